@@ -1,0 +1,189 @@
+"""The :class:`Crane`: a Pinocchio model plus what makes it a crane.
+
+A crane holds the ``pin.Model`` built from its URDF (the one source of physics), its visual and
+collision geometry, the resolved :class:`~crane_pin.model.roles.Roles`, and the wind-drag bodies
+read from the URDF's ``crane_pin:aerodynamics`` elements. Everything else — numeric dynamics, the
+CasADi twin, linearisations — is derived from this object.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from crane_pin.model.roles import Roles
+
+
+@dataclass(frozen=True)
+class DragBody:
+    """A body the wind pushes on: ``F = ½ ρ C_D A |w − v_p| (w − v_p)`` at point ``p``.
+
+    Attributes
+    ----------
+    name : str
+        Link name.
+    joint : int
+        Pinocchio joint id the link is attached to.
+    point : numpy.ndarray
+        Point where drag acts (the link's centre of mass), in the joint frame [m].
+    cda : float
+        Drag coefficient times projected area ``C_D·A`` [m²].
+    frame : int
+        Id of the operational frame ``drag:<name>`` that :func:`crane_pin.load` adds at
+        ``point`` (axes of the joint), so Pinocchio can give the point's velocity directly.
+    """
+
+    name: str
+    joint: int
+    point: np.ndarray
+    cda: float
+    frame: int
+
+
+class Crane:
+    """A crane loaded into Pinocchio (see :func:`crane_pin.load`).
+
+    Attributes
+    ----------
+    name : str
+        URDF robot name.
+    source : str
+        Where the URDF came from (a path, or ``shipped:NAME``).
+    urdf : str
+        The URDF text.
+    model : pinocchio.Model
+        Rigid-body model; ``model.damping`` and ``model.friction`` hold the viscous [N·s/m or
+        N·m·s/rad] and Coulomb [N or N·m] joint friction from the URDF ``<dynamics>`` tags.
+    visual_model, collision_model : pinocchio.GeometryModel
+    roles : Roles
+    drag_bodies : tuple of DragBody
+    hook_point : numpy.ndarray
+        The hook link's centre of mass in its joint's frame [m] (the *hook position*).
+    q0 : numpy.ndarray
+        Default configuration: travel axes at 0 (clipped into their limits), rope hanging
+        straight, hoist at the URDF's recorded initial length.
+    """
+
+    def __init__(self, name: str, source: str, urdf: str, model: pin.Model,
+                 visual_model: pin.GeometryModel, collision_model: pin.GeometryModel,
+                 roles: Roles, drag_bodies: tuple[DragBody, ...], hook_point: np.ndarray,
+                 q0: np.ndarray) -> None:
+        self.name = name
+        self.source = source
+        self.urdf = urdf
+        self.model = model
+        self.visual_model = visual_model
+        self.collision_model = collision_model
+        self.roles = roles
+        self.drag_bodies = drag_bodies
+        self.hook_point = np.asarray(hook_point, dtype=float)
+        self.q0 = np.asarray(q0, dtype=float)
+        self._data = model.createData()
+
+    # -- structure --------------------------------------------------------------------------------
+    @property
+    def nq(self) -> int:
+        return self.model.nq
+
+    @property
+    def nv(self) -> int:
+        return self.model.nv
+
+    @property
+    def joint_names(self) -> list[str]:
+        """Names of the moving joints, in configuration order."""
+        return list(self.model.names)[1:]
+
+    @property
+    def actuators(self) -> tuple[str, ...]:
+        """Actuated roles in input order, e.g. ``("gantry", "trolley", "hoist")``."""
+        return self.roles.actuators
+
+    def v_index(self, joint: int | str) -> int:
+        """Velocity index of a joint given by id or name."""
+        jid = self.model.getJointId(joint) if isinstance(joint, str) else joint
+        return self.model.joints[jid].idx_v
+
+    def q_index(self, joint: int | str) -> int:
+        """Configuration index of a joint given by id or name."""
+        jid = self.model.getJointId(joint) if isinstance(joint, str) else joint
+        return self.model.joints[jid].idx_q
+
+    @property
+    def actuator_v_indices(self) -> np.ndarray:
+        """Velocity indices of the actuated joints, in :attr:`actuators` order."""
+        return np.array([self.v_index(self.roles.joints[r]) for r in self.actuators], dtype=int)
+
+    @property
+    def rope_v_indices(self) -> np.ndarray:
+        """Velocity indices of the rope (sway) joints, top first."""
+        return np.array([self.v_index(j) for j in self.roles.rope_joints], dtype=int)
+
+    @property
+    def force_limits(self) -> np.ndarray:
+        """Motor force limits of the actuators [N] (URDF ``<limit effort>``)."""
+        return self.model.effortLimit[self.actuator_v_indices].copy()
+
+    @property
+    def hook_joint(self) -> int:
+        return self.model.frames[self.roles.hook_frame].parentJoint
+
+    @property
+    def suspension_joint(self) -> int:
+        """The top rope joint: its origin is the rope's suspension point."""
+        return self.roles.rope_joints[0]
+
+    @property
+    def total_mass(self) -> float:
+        return float(sum(inertia.mass for inertia in self.model.inertias))
+
+    def mass_below(self, joint: int) -> float:
+        """Mass of the subtree carried by ``joint`` [kg]."""
+        subtree = set(self.model.subtrees[joint])
+        return float(sum(self.model.inertias[j].mass for j in subtree))
+
+    @property
+    def suspended_mass(self) -> float:
+        """Mass hanging from the suspension point (rope and hook) [kg]."""
+        return self.mass_below(self.suspension_joint)
+
+    # -- kinematic quantities ---------------------------------------------------------------------
+    def hook_position(self, q: np.ndarray) -> np.ndarray:
+        """Hook centre of mass in the world frame [m]."""
+        pin.forwardKinematics(self.model, self._data, np.asarray(q, dtype=float))
+        return self._data.oMi[self.hook_joint].act(self.hook_point)
+
+    def suspension_point(self, q: np.ndarray) -> np.ndarray:
+        """World position of the rope's suspension point [m]."""
+        pin.forwardKinematics(self.model, self._data, np.asarray(q, dtype=float))
+        return self._data.oMi[self.suspension_joint].translation.copy()
+
+    def sway_angles(self, q: np.ndarray) -> np.ndarray:
+        """Rope angles from vertical seen in the x–z and y–z planes [rad].
+
+        ``sway_x = atan2(Δx, −Δz)``, ``sway_y = atan2(Δy, −Δz)`` with Δ the hook position minus
+        the suspension point.
+        """
+        pin.forwardKinematics(self.model, self._data, np.asarray(q, dtype=float))
+        d = (self._data.oMi[self.hook_joint].act(self.hook_point)
+             - self._data.oMi[self.suspension_joint].translation)
+        return np.array([np.arctan2(d[0], -d[2]), np.arctan2(d[1], -d[2])])
+
+    def rope_length(self, q: np.ndarray) -> float:
+        """Straight-line distance from the suspension point to the hook [m]."""
+        return float(np.linalg.norm(self.hook_position(q) - self.suspension_point(q)))
+
+    def energy(self, q: np.ndarray, v: np.ndarray) -> float:
+        """Total mechanical energy: kinetic plus gravitational potential [J]."""
+        q = np.asarray(q, dtype=float)
+        v = np.asarray(v, dtype=float)
+        kinetic = pin.computeKineticEnergy(self.model, self._data, q, v)
+        potential = pin.computePotentialEnergy(self.model, self._data, q)
+        return float(kinetic + potential)
+
+    def __repr__(self) -> str:
+        return (f"Crane(name={self.name!r}, nq={self.nq}, actuators={list(self.actuators)}, "
+                f"rope_joints={len(self.roles.rope_joints)}, drag_bodies={len(self.drag_bodies)},"
+                f" source={self.source!r})")

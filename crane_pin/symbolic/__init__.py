@@ -1,0 +1,8 @@
+"""CasADi SX twin of the Pinocchio crane model: ABA, kinematics and the full crane dynamics."""
+
+from crane_pin.symbolic.aba import aba_sx, kinematics_sx, symbolic_aba, symbolic_kinematics
+from crane_pin.symbolic.codegen import compile_function
+from crane_pin.symbolic.twin import casadi_crane_dynamics, crane_acceleration_sx
+
+__all__ = ["aba_sx", "casadi_crane_dynamics", "compile_function", "crane_acceleration_sx",
+           "kinematics_sx", "symbolic_aba", "symbolic_kinematics"]

@@ -1,0 +1,81 @@
+"""Compile a CasADi Function to a shared library with gcc, cached on disk by a content hash.
+
+The key is the SHA-256 of the generated C source plus the compiler command, so a changed model,
+air density or CasADi version gives a new library and an unchanged one is loaded without
+recompiling (``casadi.external``). The cache directory is ``$CRANE_PIN_CACHE`` if set, else
+``~/.cache/crane_pin/casadi``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import shutil
+import subprocess
+import tempfile
+from pathlib import Path
+
+import casadi as ca
+
+from crane_pin.exceptions import SymbolicError
+
+#: Compiler flags: -O1 compiles large generated functions much faster than -O2 (a 90k-instruction
+#: Jacobian takes ~25 s at -O1 and several minutes at -O2) for a small loss of speed.
+DEFAULT_FLAGS = ("-O1", "-fPIC", "-shared")
+
+
+def default_cache_dir() -> Path:
+    """``$CRANE_PIN_CACHE`` or ``~/.cache/crane_pin/casadi``."""
+    env = os.environ.get("CRANE_PIN_CACHE")
+    return Path(env) if env else Path.home() / ".cache" / "crane_pin" / "casadi"
+
+
+def compile_function(f: ca.Function, cache_dir: str | Path | None = None,
+                     compiler: str | None = None,
+                     flags: tuple[str, ...] = DEFAULT_FLAGS) -> ca.Function:
+    """The compiled equal of ``f``, built once and then loaded from ``cache_dir``.
+
+    Parameters
+    ----------
+    f : casadi.Function
+        Any code-generatable Function (e.g. :func:`~crane_pin.symbolic.casadi_crane_dynamics`).
+    cache_dir : str or Path, optional
+        Where libraries are kept; default :func:`default_cache_dir`.
+    compiler : str, optional
+        C compiler; default ``$CC``, else ``gcc``, else ``cc``.
+    flags : tuple of str
+        Compiler flags (must produce a shared library).
+
+    Raises
+    ------
+    SymbolicError
+        If no compiler is found or compilation fails (the message holds the compiler's stderr).
+    """
+    cc = compiler or os.environ.get("CC") or shutil.which("gcc") or shutil.which("cc")
+    if not cc or not shutil.which(cc):
+        raise SymbolicError(f"no C compiler found (tried {compiler or os.environ.get('CC')!r}, "
+                            "gcc, cc) to compile CasADi function "
+                            f"'{f.name()}'; set CC or install gcc")
+    cache = Path(cache_dir) if cache_dir is not None else default_cache_dir()
+    cache.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory() as tmp:
+        # generate() writes into the working directory; give it an absolute path inside tmp
+        c_file = Path(tmp) / f"{f.name()}.c"
+        generator = ca.CodeGenerator(c_file.name, {"with_header": False})
+        generator.add(f)
+        generator.generate(f"{tmp}/")
+        source = c_file.read_bytes()
+        key = hashlib.sha256(source + " ".join((cc, *flags)).encode()).hexdigest()[:20]
+        library = cache / f"{f.name()}_{key}.so"
+        if not library.exists():
+            built = Path(tmp) / library.name
+            result = subprocess.run([cc, *flags, str(c_file), "-o", str(built), "-lm"],
+                                    capture_output=True, text=True)
+            if result.returncode != 0:
+                raise SymbolicError(f"compiling CasADi function '{f.name()}' with {cc} failed:\n"
+                                    f"{result.stderr.strip()}")
+            # move into place atomically so concurrent workers never load a half-written file
+            partial = cache / f".{library.name}.{os.getpid()}"
+            shutil.copyfile(built, partial)
+            os.replace(partial, library)
+    return ca.external(f.name(), str(library))

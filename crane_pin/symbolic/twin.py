@@ -1,0 +1,110 @@
+"""CasADi twin of :class:`crane_pin.dynamics.CraneDynamics`: ``xdot = f(x, u, w)`` in SX.
+
+Same physics as the numeric dynamics (which uses ``pin.aba``), term by term:
+
+    tau   = S u - d v - c tanh(v / v_s)                      (motors, viscous + smoothed Coulomb)
+    F_b   = 1/2 rho (C_D A)_b |w_b - v_b| (w_b - v_b)         (drag on each drag body b)
+    vdot  = ABA(q, v, tau, f_ext),  f_ext_b = (R_b^T F_b, p_b x R_b^T F_b)  in the joint frame
+
+with ``d = model.damping`` (also the pivot damping of the rope joints), ``c = model.friction``,
+``w_b = R_b^T (w_x, w_y, 0)`` the one horizontal wind ``w`` seen in the axes of the body's joint and
+``v_b = v_i + omega_i x p_b`` the velocity of the drag point ``p_b`` in the same axes.
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+
+from crane_pin.dynamics.drag import AIR_DENSITY
+from crane_pin.dynamics.friction import COULOMB_VELOCITY
+from crane_pin.exceptions import SymbolicError
+from crane_pin.model.crane import Crane
+from crane_pin.symbolic.aba import aba_sx, kinematics_sx
+
+
+def _drag_speed(rel: ca.SX) -> ca.SX:
+    """``|rel|`` [m/s] whose derivative is 0 (not NaN) at ``rel = 0``.
+
+    ``sqrt`` has an infinite slope at 0, and ``d(|u| u)/du = |u| I + u u^T/|u|`` would evaluate
+    0/0 there (a crane at rest in still air); the guard masks that branch and keeps the value exact.
+    """
+    s2 = ca.dot(rel, rel)
+    return ca.if_else(s2 > 0, ca.sqrt(s2), 0)
+
+
+def crane_acceleration_sx(crane: Crane, q: ca.SX, v: ca.SX, u: ca.SX, w: ca.SX,
+                          rho: float = AIR_DENSITY,
+                          coulomb_velocity: float = COULOMB_VELOCITY) -> ca.SX:
+    """Joint accelerations ``vdot`` (nv,) as an SX expression of ``q``, ``v``, ``u``, ``w``.
+
+    Parameters
+    ----------
+    crane : Crane
+    q, v : ca.SX
+        Configuration (nq,) and velocity (nv,).
+    u : ca.SX
+        Motor forces [N] in ``crane.actuators`` order (nu,).
+    w : ca.SX
+        Horizontal wind (w_x, w_y) [m/s]: (2,) the same at every drag body, or (2, n_bodies)
+        with column ``b`` the wind at ``crane.drag_bodies[b]``.
+    rho : float
+        Air density [kg/m^3].
+    coulomb_velocity : float
+        Smoothing velocity ``v_s`` of the Coulomb friction [m/s or rad/s].
+    """
+    model = crane.model
+    kin = kinematics_sx(model, q, v)
+    tau = [ca.SX(0)] * model.nv
+    for k, iv in enumerate(crane.actuator_v_indices):
+        tau[int(iv)] = tau[int(iv)] + u[k]
+    # zero coefficients are skipped so that frictionless joints cost no instructions
+    for iv, (d, c) in enumerate(zip(model.damping, model.friction, strict=True)):
+        if d != 0:
+            tau[iv] = tau[iv] - float(d) * v[iv]
+        if c != 0:
+            tau[iv] = tau[iv] - float(c) * ca.tanh(v[iv] / coulomb_velocity)
+
+    columns = [ca.SX.zeros(6, 1) for _ in range(model.njoints - 1)]
+    for b, body in enumerate(crane.drag_bodies):
+        wb = w[:, b] if w.size2() > 1 else w
+        wind3 = ca.vertcat(wb[0], wb[1], 0)
+        k = body.joint - 1
+        point = ca.SX(ca.DM(np.asarray(body.point, dtype=float)))
+        vel = kin.velocity[k]
+        rel = kin.world[k].rotation.T @ wind3 - (vel[:3] + ca.cross(vel[3:], point))
+        f_local = 0.5 * rho * float(body.cda) * _drag_speed(rel) * rel
+        columns[k] = columns[k] + ca.vertcat(f_local, ca.cross(point, f_local))
+    fext = ca.horzcat(*columns)
+    return aba_sx(model, q, v, ca.vertcat(*tau), fext, kinematics=kin)
+
+
+def casadi_crane_dynamics(crane: Crane, rho: float = AIR_DENSITY,
+                          coulomb_velocity: float = COULOMB_VELOCITY,
+                          wind_per_body: bool = False) -> ca.Function:
+    """CasADi Function ``crane_dynamics(x[nq+nv], u[nu], w[2]) -> xdot[nq+nv]``.
+
+    ``xdot = [v; vdot]`` with ``x = [q; v]``: the symbolic equal of
+    ``CraneDynamics(crane, rho, coulomb_velocity).rhs(t, x, u, w)`` for a horizontal wind ``w``
+    [m/s] (see :func:`crane_acceleration_sx` for the terms). With ``wind_per_body=True`` the wind
+    input is ``w[2, n_bodies]``, column ``b`` at ``crane.drag_bodies[b]`` (e.g. a height profile
+    evaluated by the caller), matching ``rhs(t, x, u, w.T)``.
+
+    Raises
+    ------
+    crane_pin.exceptions.SymbolicError
+        If the crane's model has a joint type the twin does not support, or ``nq != nv``
+        (``qdot = v`` would not hold, e.g. with a URDF "continuous" joint).
+    """
+    model = crane.model
+    if model.nq != model.nv:
+        raise SymbolicError(
+            f"crane '{crane.name}': the twin's state x = [q; v] needs nq == nv, got nq={model.nq}, "
+            f"nv={model.nv} (use revolute joints with limits instead of 'continuous' ones)")
+    x = ca.SX.sym("x", model.nq + model.nv)
+    u = ca.SX.sym("u", len(crane.actuator_v_indices))
+    w = ca.SX.sym("w", 2, len(crane.drag_bodies) if wind_per_body else 1)
+    q, v = x[: model.nq], x[model.nq:]
+    vdot = crane_acceleration_sx(crane, q, v, u, w, rho, coulomb_velocity)
+    return ca.Function("crane_dynamics", [x, u, w], [ca.vertcat(v, vdot)],
+                       ["x", "u", "w"], ["xdot"])

@@ -1,0 +1,209 @@
+"""Numerical back ends that solve the transcribed NLP from a warm start.
+
+* :class:`GaussNewtonSQP` -- sequential quadratic programming with the Gauss-Newton Hessian
+  ``H = 2 J_r^T J_r`` (exact for the cost's second derivative when the outputs are linear, and
+  always positive semidefinite) and full steps. With ``max_iter=1`` it is the real-time
+  iteration (RTI) of Diehl et al. (2005). Each iteration is one CasADi call: QP data, the QP
+  solve (``casadi.conic``, default ``qrqp``, warm-started from the previous active set through
+  the multipliers) and a KKT check of the QP solution, all built into one Function.
+* :class:`NlpsolBackend` -- CasADi ``nlpsol`` (``ipopt``, ``fatrop``, ...) on the same NLP,
+  ``expand=True`` to SX.
+
+Every back end returns ``(w, lam_x, lam_g, status, success, iterations)``.
+"""
+
+from __future__ import annotations
+
+import tempfile
+import time
+
+import casadi as ca
+import numpy as np
+
+from mpc.transcription import Transcription
+
+#: Relative KKT residual above which a QP solution is rejected.
+QP_KKT_TOL = 1e-5
+#: Multipliers below this are treated as those of inactive constraints (interior-point QPs).
+LAM_ACTIVE_TOL = 1e-6
+
+
+def _jit_options(jit: bool) -> dict:
+    """Function options that compile generated C with the system ``gcc`` when ``jit``."""
+    if not jit:
+        return {}
+    return {"jit": True, "compiler": "shell", "jit_cleanup": True,
+            "jit_options": {"compiler": "gcc", "flags": ["-O2"], "verbose": False,
+                            "directory": tempfile.gettempdir()}}
+
+
+class GaussNewtonSQP:
+    """Gauss-Newton SQP with full steps; ``max_iter=1`` is the real-time iteration.
+
+    Parameters
+    ----------
+    tr
+        The transcribed NLP.
+    qpsol
+        ``casadi.conic`` plugin: ``qrqp`` (active set, warm-starts well), ``osqp``, ``hpipm`` ...
+    max_iter
+        SQP iterations per solve (1 = RTI).
+    tol
+        Converged when ``max|dw| <= tol`` (only with ``max_iter > 1``).
+    max_wall_ms
+        Stop iterating once this wall time [ms] has passed (checked between iterations).
+    qp_options
+        Extra options for the QP solver.
+    backup_qpsol
+        QP solver tried when the first one's answer fails the KKT check (qrqp occasionally
+        reports success on degenerate active sets); ``None`` disables the retry.
+    jit
+        Compile the iteration Function with gcc.
+    """
+
+    def __init__(self, tr: Transcription, qpsol: str = "qrqp", max_iter: int = 1,
+                 tol: float = 1e-6, max_wall_ms: float = np.inf, qp_options: dict | None = None,
+                 backup_qpsol: str | None = "hpipm", jit: bool = False) -> None:
+        self.tr, self.qpsol, self.max_iter, self.tol = tr, qpsol, int(max_iter), float(tol)
+        self.max_wall_ms = float(max_wall_ms)
+        nx, nw, ng = tr.ocp.nx, tr.nw, tr.ng
+        w, P = tr.w, tr.P
+        Jr = ca.jacobian(tr.res, w)
+        Jg = ca.jacobian(tr.g, w)
+        H = 2 * ca.mtimes(Jr.T, Jr)
+        grad = 2 * ca.mtimes(Jr.T, tr.res) + ca.DM(tr.c)
+        # jit compiles the SX part only: the QP solvers are compiled already, and hpipm's
+        # generated code needs blasfeo headers that the wheels do not ship
+        qp_data = ca.Function("qp_data", [w, P], [H, grad, Jg, tr.g], _jit_options(jit))
+        self.backup_calls = 0
+        self._nw, self._ng = nw, ng
+        self._z = np.zeros(2 * nw + ng + tr.nP + nx)
+        self._step = self._build_step(qp_data, H, Jg, qpsol, qp_options)
+        self._backup = (None if backup_qpsol in (None, qpsol) else
+                        self._build_step(qp_data, H, Jg, backup_qpsol, None))
+
+    def _build_step(self, qp_data, H, Jg, qpsol, qp_options) -> ca.Function:
+        """One SQP iteration as one MX Function.
+
+        ``in = [w; lam_x; lam_g; P; x0]``, ``out = [w + dw; lam_x; lam_g; kkt; max|dw|]`` with
+        ``kkt`` the QP's relative KKT residual (stationarity and primal feasibility), computed
+        here because solver statistics are not available from inside a Function. Packing keeps
+        the Python->CasADi overhead to one conversion each way.
+        """
+        tr = self.tr
+        nx, nw, ng = tr.ocp.nx, tr.nw, tr.ng
+        opts = {"error_on_fail": False}
+        if qpsol == "qrqp":
+            # bounded active-set work per step; beyond it the backup solver takes over
+            opts.update({"print_iter": False, "print_header": False, "print_info": False,
+                         "max_iter": 50})
+        elif qpsol == "osqp":
+            opts["osqp"] = {"verbose": False, "eps_abs": 1e-7, "eps_rel": 1e-7, "polish": True}
+        elif qpsol == "hpipm":
+            N = tr.ocp.N
+            opts.update({"N": N, "nx": [nx] * (N + 1), "nu": [tr.nz - nx] * N + [0],
+                         "ng": [(ng // N) - nx] * N + [0]})
+        opts.update(qp_options or {})
+        qp = ca.conic("qp", qpsol, {"h": H.sparsity(), "a": Jg.sparsity()}, opts)
+        z = ca.MX.sym("z", self._z.size)
+        wm, lxm, lgm = z[:nw], z[nw:2 * nw], z[2 * nw:2 * nw + ng]
+        Pm, x0m = z[2 * nw + ng:2 * nw + ng + tr.nP], z[2 * nw + ng + tr.nP:]
+        Hm, gm, Am, gv = qp_data(wm, Pm)
+        lbw = ca.vertcat(x0m, ca.DM(tr.lbw[nx:]))
+        ubw = ca.vertcat(x0m, ca.DM(tr.ubw[nx:]))
+        lba, uba = ca.DM(tr.lbg) - gv, ca.DM(tr.ubg) - gv
+        sol = qp(h=Hm, g=gm, a=Am, lba=lba, uba=uba, lbx=lbw - wm, ubx=ubw - wm,
+                 lam_x0=lxm, lam_a0=lgm)
+        dw, lx, la = sol["x"], sol["lam_x"], sol["lam_a"]
+        if qpsol != "qrqp":
+            # interior-point multipliers are never exactly zero; as an active-set warm start
+            # they would mark every constraint active, so drop the ones of inactive constraints
+            lx = lx * (ca.fabs(lx) > LAM_ACTIVE_TOL)
+            la = la * (ca.fabs(la) > LAM_ACTIVE_TOL)
+        Adw = ca.mtimes(Am, dw)
+        stat = ca.norm_inf(ca.mtimes(Hm, dw) + gm + ca.mtimes(Am.T, la) + lx)
+        prim = ca.fmax(ca.norm_inf(ca.fmax(0, ca.fmax(lba - Adw, Adw - uba))),
+                       ca.norm_inf(ca.fmax(0, ca.fmax(lbw - wm - dw, dw - ubw + wm))))
+        kkt = ca.fmax(stat / (1 + ca.norm_inf(gm)), prim)
+        return ca.Function("sqp_step", [z], [ca.vertcat(wm + dw, lx, la, kkt, ca.norm_inf(dw))])
+
+    def solve(self, w0, lam_x0, lam_g0, P, x0):
+        """Iterate from the warm start; see the module docstring for the return tuple."""
+        nw, ng = self._nw, self._ng
+        z = self._z
+        z[:nw], z[nw:2 * nw], z[2 * nw:2 * nw + ng] = w0, lam_x0, lam_g0
+        z[2 * nw + ng:2 * nw + ng + P.size], z[2 * nw + ng + P.size:] = P, x0
+        t0 = time.perf_counter()
+        status, it = "max_iter", 0
+        while it < self.max_iter:
+            out = self._step(z).full().ravel()
+            it += 1
+            if not (np.isfinite(out[-2]) and out[-2] <= QP_KKT_TOL) and self._backup is not None:
+                out = self._backup(z).full().ravel()
+                self.backup_calls += 1
+            if not (np.isfinite(out[-2]) and out[-2] <= QP_KKT_TOL and np.isfinite(out[-1])):
+                return w0, lam_x0, lam_g0, "qp_failed", False, it
+            z[:2 * nw + ng] = out[:2 * nw + ng]
+            if self.max_iter > 1 and out[-1] <= self.tol:
+                status = "converged"
+                break
+            if (time.perf_counter() - t0) * 1e3 > self.max_wall_ms:
+                status = "wall_time"
+                break
+        if self.max_iter == 1:
+            status = "rti"
+        ok = status in ("converged", "rti")
+        return z[:nw].copy(), z[nw:2 * nw].copy(), z[2 * nw:2 * nw + ng].copy(), status, ok, it
+
+    def __repr__(self) -> str:
+        return f"GaussNewtonSQP(qpsol={self.qpsol!r}, max_iter={self.max_iter}, tol={self.tol})"
+
+
+class NlpsolBackend:
+    """CasADi ``nlpsol`` on the transcribed NLP (``ipopt``, ``fatrop``, ``sqpmethod`` ...).
+
+    ``max_wall_ms`` is handed to the solver as its own wall-time limit where it has one
+    (ipopt ``max_wall_time``).
+    """
+
+    def __init__(self, tr: Transcription, plugin: str = "ipopt", options: dict | None = None,
+                 max_wall_ms: float = np.inf, jit: bool = False) -> None:
+        self.tr, self.plugin = tr, plugin
+        nlp = {"x": tr.w, "p": tr.P, "f": tr.f, "g": tr.g}
+        opts: dict = {"expand": True, "print_time": False, "error_on_fail": False}
+        if plugin == "ipopt":
+            opts.update({"ipopt.print_level": 0, "ipopt.sb": "yes", "ipopt.tol": 1e-8,
+                         "ipopt.warm_start_init_point": "yes",
+                         "ipopt.warm_start_bound_push": 1e-8,
+                         "ipopt.warm_start_mult_bound_push": 1e-8,
+                         "ipopt.mu_init": 1e-3, "ipopt.mu_strategy": "adaptive"})
+            if np.isfinite(max_wall_ms):
+                opts["ipopt.max_wall_time"] = max_wall_ms / 1e3
+        elif plugin == "fatrop":
+            opts.update({"structure_detection": "auto", "equality": tr.equality,
+                         "fatrop.print_level": 0, "debug": False})
+        if jit:
+            opts.update(_jit_options(True))
+        opts.update(options or {})
+        self.solver = ca.nlpsol("nlp", plugin, nlp, opts)
+        self.lbw = tr.lbw.copy()
+        self.ubw = tr.ubw.copy()
+        self.nx = tr.ocp.nx
+
+    def solve(self, w0, lam_x0, lam_g0, P, x0):
+        """One ``nlpsol`` call from the warm start."""
+        self.lbw[:self.nx] = x0
+        self.ubw[:self.nx] = x0
+        sol = self.solver(x0=w0, p=P, lbx=self.lbw, ubx=self.ubw, lbg=self.tr.lbg,
+                          ubg=self.tr.ubg, lam_x0=lam_x0, lam_g0=lam_g0)
+        st = self.solver.stats()
+        w = sol["x"].full().ravel()
+        ok = bool(st.get("success", False)) and bool(np.all(np.isfinite(w)))
+        iters = int(st.get("iter_count", -1))
+        if not 0 <= iters <= 10**6:  # uninitialised when the solver stopped before iterating
+            iters = -1
+        return (w, sol["lam_x"].full().ravel(), sol["lam_g"].full().ravel(),
+                str(st.get("return_status", "unknown")), ok, iters)
+
+    def __repr__(self) -> str:
+        return f"NlpsolBackend(plugin={self.plugin!r})"

@@ -1,0 +1,160 @@
+"""Multiple-shooting transcription of an :class:`~mpc.problem.OCP` into one parametric NLP.
+
+Decision vector, stage-wise (the layout fatrop's structure detection and Riccati-type QP solvers
+expect)::
+
+    w = [x_0, u_0, s_0,  x_1, u_1, s_1,  ...,  x_{N-1}, u_{N-1}, s_{N-1},  x_N]
+
+Parameter vector ``P = [p_0 .. p_N, r_0 .. r_N, u_{-1}]`` (stage parameters, output references,
+last applied input). Constraints are ordered stage by stage, ``[gap_0, path_0, soft_0, gap_1,
+...]`` (the order HPIPM's structure needs), the gap written ``x_{k+1} - F(x_k, u_k, p_k) = 0``.
+The objective is split as
+``f(w, P) = r(w, P)^T r(w, P) + c^T w`` (least-squares residual plus the linear exact-penalty
+term on the slacks), which gives the Gauss-Newton Hessian ``2 J_r^T J_r`` used by the SQP solvers.
+The initial state is fixed through the bounds ``lbw = ubw = x(t)`` on ``x_0``.
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+
+from mpc.integrators import rk4
+from mpc.problem import OCP
+
+
+def _sqrtm(W: np.ndarray) -> np.ndarray:
+    """``L^T`` with ``L L^T = W`` for PSD ``W`` (eigen-decomposition, works for singular W)."""
+    lam, V = np.linalg.eigh(W)
+    return (V * np.sqrt(np.clip(lam, 0.0, None))).T
+
+
+class Transcription:
+    """The NLP of an OCP: symbols, residual, constraints, bounds and index maps."""
+
+    def __init__(self, ocp: OCP) -> None:
+        self.ocp = ocp
+        N, nx, nu, ns, np_, ny = ocp.N, ocp.nx, ocp.nu, ocp.ns, ocp.np, ocp.ny
+        self.nz = nx + nu + ns
+        self.nw = N * self.nz + nx
+        self.nP = (N + 1) * (np_ + ny) + nu
+        F = rk4(ocp.dynamics, ocp.dt, ocp.substeps)
+        self.F = F
+        w = ca.SX.sym("w", self.nw)
+        P = ca.SX.sym("P", self.nP)
+        pk = [P[k * np_:(k + 1) * np_] for k in range(N + 1)]
+        off = (N + 1) * np_
+        rk = [P[off + k * ny:off + (k + 1) * ny] for k in range(N + 1)]
+        u_prev = P[self.nP - nu:]
+        X = [w[self.ix(k)] for k in range(N + 1)]
+        U = [w[self.iu(k)] for k in range(N)]
+        S = [w[self.is_(k)] for k in range(N)]
+        LQ, LQN, LR, LD = (_sqrtm(W) for W in (ocp.Q, ocp.Q_N, ocp.R, ocp.R_du))
+        res, g, lbg, ubg, eq = [], [], [], [], []
+        lbw = np.full(self.nw, -np.inf)
+        ubw = np.full(self.nw, np.inf)
+        c = np.zeros(self.nw)
+        for k in range(N):
+            res.append(LQ @ (ocp.output(X[k], pk[k]) - rk[k]))
+            if ocp.R.any():
+                res.append(LR @ U[k])
+            if ocp.R_du.any():
+                res.append(LD @ (U[k] - (u_prev if k == 0 else U[k - 1])))
+            g.append(X[k + 1] - F(X[k], U[k], pk[k]))
+            lbg.append(np.zeros(nx))
+            ubg.append(np.zeros(nx))
+            eq.extend([True] * nx)
+            for con in ocp.path:
+                g.append(con.expr(X[k], U[k], pk[k]))
+                lbg.append(con.lb)
+                ubg.append(con.ub)
+                eq.extend([False] * con.nc)
+            j = 0
+            for soft in ocp.soft:
+                h = soft.expr(X[k], pk[k])
+                s = S[k][j:j + soft.nh]
+                res.append(np.sqrt(soft.l2) * s)
+                c[self.is_(k).start + j:self.is_(k).start + j + soft.nh] = soft.l1
+                # l - s <= h <= u + s as two one-sided rows; a missing side adds no row
+                for i in range(soft.nh):
+                    if np.isfinite(soft.ub[i]):
+                        g.append(h[i] - s[i])
+                        lbg.append([-np.inf])
+                        ubg.append([soft.ub[i]])
+                        eq.append(False)
+                    if np.isfinite(soft.lb[i]):
+                        g.append(h[i] + s[i])
+                        lbg.append([soft.lb[i]])
+                        ubg.append([np.inf])
+                        eq.append(False)
+                j += soft.nh
+            lbw[self.iu(k)] = ocp.u_lb
+            ubw[self.iu(k)] = ocp.u_ub
+            lbw[self.is_(k)] = 0.0
+            if k > 0:
+                lbw[self.ix(k)] = ocp.x_lb
+                ubw[self.ix(k)] = ocp.x_ub
+        lbw[self.ix(N)] = ocp.x_lb
+        ubw[self.ix(N)] = ocp.x_ub
+        res.append(LQN @ (ocp.output(X[N], pk[N]) - rk[N]))
+        self.w, self.P = w, P
+        self.res = ca.vertcat(*res)
+        self.g = ca.vertcat(*g)
+        self.lbg = np.concatenate([np.ravel(a) for a in lbg])
+        self.ubg = np.concatenate([np.ravel(a) for a in ubg])
+        self.equality = eq
+        self.lbw, self.ubw, self.c = lbw, ubw, c
+        self.f = ca.dot(self.res, self.res) + ca.dot(ca.DM(c), w)
+
+    def ix(self, k: int) -> slice:
+        """Slice of ``x_k`` in ``w``."""
+        return slice(k * self.nz, k * self.nz + self.ocp.nx)
+
+    def iu(self, k: int) -> slice:
+        """Slice of ``u_k`` in ``w``."""
+        s = k * self.nz + self.ocp.nx
+        return slice(s, s + self.ocp.nu)
+
+    def is_(self, k: int) -> slice:
+        """Slice of the slacks ``s_k`` in ``w``."""
+        s = k * self.nz + self.ocp.nx + self.ocp.nu
+        return slice(s, s + self.ocp.ns)
+
+    @property
+    def ng(self) -> int:
+        """Number of constraint rows."""
+        return int(self.g.numel())
+
+    def pack_parameters(self, out: np.ndarray, p_stages: np.ndarray, ref: np.ndarray,
+                        u_prev: np.ndarray) -> None:
+        """Write ``P`` into the preallocated ``out`` (shapes already broadcast to (N+1, .))."""
+        N, np_, ny = self.ocp.N, self.ocp.np, self.ocp.ny
+        off = (N + 1) * np_
+        out[:off] = p_stages.ravel()
+        out[off:off + (N + 1) * ny] = ref.ravel()
+        out[off + (N + 1) * ny:] = u_prev
+
+    def shift(self, v: np.ndarray) -> np.ndarray:
+        """Shift the primal vector (or its bound multipliers) one interval forward.
+
+        Stage k takes stage k+1's values; the last interval keeps its control block and starts
+        from the old terminal state, which also stays the terminal guess (the usual RTI warm start).
+        """
+        nz, N, nx = self.nz, self.ocp.N, self.ocp.nx
+        out = np.empty_like(v)
+        out[:(N - 1) * nz] = v[nz:N * nz]
+        out[(N - 1) * nz:N * nz] = v[(N - 1) * nz:N * nz]
+        out[(N - 1) * nz:(N - 1) * nz + nx] = v[N * nz:]
+        out[N * nz:] = v[N * nz:]
+        return out
+
+    def shift_g(self, v: np.ndarray) -> np.ndarray:
+        """Shift the constraint multipliers one interval forward (equal rows per stage)."""
+        m = self.ng // self.ocp.N
+        out = np.empty_like(v)
+        out[:-m] = v[m:]
+        out[-m:] = v[-m:]
+        return out
+
+    def __repr__(self) -> str:
+        return f"Transcription(nw={self.nw}, ng={self.ng}, nP={self.nP}, N={self.ocp.N})"
