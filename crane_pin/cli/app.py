@@ -1,0 +1,64 @@
+"""The typer application every ``crane-pin`` command registers on, and its error handling."""
+
+from __future__ import annotations
+
+import functools
+import sys
+from collections.abc import Callable
+from typing import Any, TypeVar
+
+import typer
+
+from crane_pin.exceptions import CranePinError
+
+app = typer.Typer(
+    name="crane-pin",
+    help="Dynamics, wind and anti-sway control of gantry and shipyard cranes.",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+)
+
+F = TypeVar("F", bound=Callable[..., Any])
+
+
+def user_errors(func: F) -> F:
+    """Turn a :class:`CranePinError` into one line on stderr and exit code 2 (no traceback)."""
+
+    @functools.wraps(func)
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        try:
+            return func(*args, **kwargs)
+        except CranePinError as exc:
+            typer.echo(f"crane-pin: error: {exc}", err=True)
+            raise typer.Exit(code=2) from None
+
+    return wrapper  # type: ignore[return-value]
+
+
+def parse_pairs(items: list[str] | None, option: str) -> dict[str, str]:
+    """``["a=1", "b=2"]`` → ``{"a": "1", "b": "2"}``; a malformed item exits with code 2."""
+    out: dict[str, str] = {}
+    for item in items or []:
+        key, sep, value = item.partition("=")
+        if not sep or not key or not value:
+            typer.echo(f"crane-pin: error: {option} expects NAME=VALUE, got {item!r}", err=True)
+            raise typer.Exit(code=2)
+        out[key.strip()] = value.strip()
+    return out
+
+
+def parse_floats(items: list[str] | None, option: str) -> dict[str, float]:
+    """Like :func:`parse_pairs` with float values."""
+    out = {}
+    for key, value in parse_pairs(items, option).items():
+        try:
+            out[key] = float(value)
+        except ValueError:
+            typer.echo(f"crane-pin: error: {option} {key}={value!r}: not a number", err=True)
+            raise typer.Exit(code=2) from None
+    return out
+
+
+def echo(text: str) -> None:
+    sys.stdout.write(text + "\n")
