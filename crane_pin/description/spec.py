@@ -64,7 +64,8 @@ class AxisSpec:
         _check_positive(where, "speed_limit", self.speed_limit)
         _check_positive(where, "viscous", self.viscous, allow_zero=True)
         _check_positive(where, "coulomb", self.coulomb, allow_zero=True)
-        if not (math.isfinite(self.lower) and math.isfinite(self.upper) and self.lower < self.upper):
+        finite = math.isfinite(self.lower) and math.isfinite(self.upper)
+        if not (finite and self.lower < self.upper):
             raise DescriptionError(
                 f"{where}: travel limits need lower < upper, got lower={self.lower!r}, "
                 f"upper={self.upper!r}"

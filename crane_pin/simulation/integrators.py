@@ -3,7 +3,8 @@
 The default step comes from the fastest dynamics of the crane at rest: the largest eigenvalue
 magnitude ``|λ|max`` of the Jacobian ``∂f/∂x`` (the highest rope mode, or the friction time
 constant ``M / (d + c/v_s)`` of a light axis). Classic RK4 has an error per step of order
-``(|λ| h)^5`` and is stable up to ``|λ| h ≈ 2.8``; ``h = STEP_FACTOR / |λ|max`` keeps the hook error over 20 s below 1 mm on the
+``(|λ| h)^5`` and is stable up to ``|λ| h ≈ 2.8``; ``h = STEP_FACTOR / |λ|max``
+keeps the hook error over 20 s below 1 mm on the
 shipped cranes (measured in ``benchmarks/simulation.py`` against a 10× finer step).
 """
 

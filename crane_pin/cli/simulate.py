@@ -1,0 +1,85 @@
+"""``crane-pin simulate``: one run of a crane in wind, written as CSV or ``.npz``."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import typer
+
+from crane_pin.cli.app import app, echo, parse_floats, parse_pairs, user_errors
+from crane_pin.exceptions import SimulationError
+from crane_pin.model import load
+from crane_pin.simulation import simulate as run_simulation
+from crane_pin.wind import WIND_SPEC_HELP, parse_wind_spec
+
+CONTROLLERS = ("none", "shaper", "lqr", "mpc", "mpc-nopreview")
+FORECASTS = ("perfect", "persistence", "smoothing", "ar")
+
+
+def parse_target(text: str | None) -> tuple[float, float] | None:
+    """``"X,Y"`` → ``(x, y)`` [m]."""
+    if text is None:
+        return None
+    parts = text.split(",")
+    try:
+        x, y = (float(p) for p in parts)
+    except ValueError:
+        raise SimulationError(f"--target expects X,Y in metres, got {text!r}") from None
+    return x, y
+
+
+@app.command("simulate", epilog="\b\n" + WIND_SPEC_HELP)
+@user_errors
+def simulate(
+    crane: str = typer.Argument(..., help="Shipped crane name or URDF path."),
+    duration: float = typer.Option(20.0, "--duration", help="Simulated time [s]."),
+    dt: float = typer.Option(None, "--dt", help="Integration step [s] (default: from the "
+                             "crane's fastest mode)."),
+    q0: list[str] = typer.Option(None, "--q0", help="Initial joint position JOINT=VALUE "
+                                 "[m or rad], repeatable."),
+    v0: list[str] = typer.Option(None, "--v0", help="Initial joint velocity JOINT=VALUE, "
+                                 "repeatable."),
+    wind: str = typer.Option(None, "--wind", help="Wind SPEC (see below), e.g. const:12@90."),
+    role: list[str] = typer.Option(None, "--role", help="ROLE=NAME for URDFs with other "
+                                   "names (gantry, trolley, hoist, hook), repeatable."),
+    controller: str = typer.Option("none", "--controller",
+                                   help="none|shaper|lqr|mpc|mpc-nopreview."),
+    target: str = typer.Option(None, "--target", help="Hook target X,Y [m] for the "
+                               "controller."),
+    forecast: str = typer.Option("perfect", "--forecast",
+                                 help="Wind forecast the MPC uses: perfect|persistence|"
+                                      "smoothing|ar."),
+    stats: Path = typer.Option(None, "--stats", help="Write closed-loop metrics as JSON."),
+    output: Path = typer.Option(Path("run.csv"), "-o", "--output",
+                                help="Trajectory file, .csv or .npz."),
+) -> None:
+    """Simulate a crane (optionally under a controller) and write the trajectory."""
+    if output.suffix not in (".csv", ".npz"):
+        raise SimulationError(f"-o {output}: the trajectory file must end in .csv or .npz")
+    if controller not in CONTROLLERS:
+        raise SimulationError(f"--controller {controller!r}: choose one of "
+                              f"{', '.join(CONTROLLERS)}")
+    if forecast not in FORECASTS:
+        raise SimulationError(f"--forecast {forecast!r}: choose one of {', '.join(FORECASTS)}")
+    the_crane = load(crane, roles=parse_pairs(role, "--role"))
+    wind_field = parse_wind_spec(wind) if wind else None
+    goal = parse_target(target)
+    ctrl = None
+    if controller != "none" or goal is not None:
+        from mpc import make_controller  # the CLI is the one place that ties mpc in
+
+        ctrl = make_controller(controller, the_crane, target=goal, forecast=forecast)
+    traj = run_simulation(the_crane, controller=ctrl, wind=wind_field, duration=duration, dt=dt,
+                          q0=parse_floats(q0, "--q0"), v0=parse_floats(v0, "--v0"))
+    traj.info["wind_spec"] = wind
+    traj.save(output)
+    echo(f"wrote {output}: {len(traj)} samples, dt = {traj.info['dt']:.4g} s, "
+         f"{traj.info['real_time_factor']:.0f}x real time, peak sway "
+         f"{traj.sway_peak():.4f} rad")
+    if stats is not None:
+        from crane_pin.simulation.metrics import closed_loop_stats
+
+        summary = closed_loop_stats(traj, the_crane, target=goal, controller=controller)
+        stats.write_text(json.dumps(summary, indent=2))
+        echo(f"wrote {stats}")
