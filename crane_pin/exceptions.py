@@ -43,3 +43,7 @@ class SymbolicError(CranePinError, ValueError):
 
 class ControllerError(CranePinError, ValueError):
     """A controller is configured inconsistently."""
+
+
+class SweepError(CranePinError, ValueError):
+    """A sweep file, a run's parameters or a results table is invalid."""

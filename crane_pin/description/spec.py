@@ -16,6 +16,7 @@ from typing import Any
 
 import yaml
 
+from crane_pin.description.reeving import ReevingSpec
 from crane_pin.exceptions import DescriptionError
 
 
@@ -202,6 +203,11 @@ class CraneSpec:
     hoist : HoistSpec or None
     span : float
         Distance between the gantry legs [m] (visuals; the trolley limits are the travel).
+    ropes : ReevingSpec or None
+        Multi-rope reeving of the block (:mod:`crane_pin.description.reeving`); ``None`` is one
+        rope. With more than one rope, ``rope`` describes each rope (``length`` is the depth of
+        the block's centre of mass below the sheaves, ``pivot_damping`` the total over all
+        ropes) and ``hook.size`` sets where the ropes attach.
     """
 
     name: str
@@ -212,6 +218,7 @@ class CraneSpec:
     hook: HookSpec
     hoist: HoistSpec | None = None
     span: float = 0.0
+    ropes: ReevingSpec | None = None
     source: str = field(default="<spec>", repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -233,9 +240,27 @@ class CraneSpec:
                     f"{where} hoist: initial hoisted segment length {first!r} m lies outside "
                     f"[{self.hoist.min_length}, {self.hoist.max_length}]"
                 )
+        if self.ropes is not None:
+            self._validate_ropes(where)
         if self.rope.length >= self.height:
             raise DescriptionError(f"{where}: rope length {self.rope.length!r} m must be less "
                                    f"than the suspension height {self.height!r} m")
+
+    def _validate_ropes(self, where: str) -> None:
+        self.ropes.validate(f"{where} ropes")
+        if not self.ropes.multi:
+            return
+        if self.hoist is not None or self.rope.n_links != 1:
+            raise DescriptionError(f"{where} ropes: {self.ropes.count} ropes need rope.n_links = 1"
+                                   " and no hoist (each rope is one link between ball joints)")
+        sx, sy, sz = self.hook.size
+        bx, by = self.ropes.block_spread
+        if bx > sx or by > sy:
+            raise DescriptionError(f"{where} ropes: block_spread {list(self.ropes.block_spread)} "
+                                   f"m does not fit on the block (size {list(self.hook.size)})")
+        if self.rope.length <= sz / 2:
+            raise DescriptionError(f"{where} ropes: rope length {self.rope.length} m must exceed "
+                                   f"half the block height {sz / 2} m")
 
     # -- YAML round trip -------------------------------------------------------------------------
     @classmethod
@@ -245,7 +270,7 @@ class CraneSpec:
             raise DescriptionError(f"{source}: a crane spec must be a mapping, got "
                                    f"{type(data).__name__}")
         sections = {"gantry": AxisSpec, "trolley": AxisSpec, "rope": RopeSpec, "hook": HookSpec,
-                    "hoist": HoistSpec}
+                    "hoist": HoistSpec, "ropes": ReevingSpec}
         known = {f.name for f in dataclasses.fields(cls)} - {"source"}
         unknown = set(data) - known
         if unknown:
@@ -279,6 +304,11 @@ class CraneSpec:
         data = dataclasses.asdict(self)
         data.pop("source")
         data["hook"]["size"] = list(self.hook.size)
+        if self.ropes is None:
+            data.pop("ropes")
+        else:
+            data["ropes"] = {k: list(v) if isinstance(v, tuple) else v
+                             for k, v in data["ropes"].items()}
         return data
 
     def to_yaml(self) -> str:

@@ -129,6 +129,11 @@ def to_urdf(spec: CraneSpec) -> str:
     t = girder * 1.5
     parts += ['  <link name="trolley">\n', _box_inertial(spec.trolley.mass, (t, t, t)),
               _visual(_box((t, t, t * 0.6)), (0, 0, t * 0.3), "trolley"), '  </link>\n']
+    if spec.ropes is not None and spec.ropes.multi:
+        # Imported here: multirope builds on this module's element helpers.
+        from crane_pin.description.multirope import multirope_links
+
+        return "".join(parts + multirope_links(spec) + ['</robot>\n'])
 
     parent = "trolley"
     offset = 0.0

@@ -27,9 +27,13 @@ def drag_force(cda: float, relative_velocity: np.ndarray, rho: float = AIR_DENSI
     return 0.5 * rho * cda * np.linalg.norm(u, axis=-1, keepdims=u.ndim > 1) * u
 
 
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Row-wise cross product of ``(n, 3)`` arrays (``np.cross`` costs ~20 µs a call)."""
-    return a[:, [1, 2, 0]] * b[:, [2, 0, 1]] - a[:, [2, 0, 1]] * b[:, [1, 2, 0]]
+def _skew(points: np.ndarray) -> np.ndarray:
+    """Cross-product matrices ``[p]ₓ`` of ``(n, 3)`` points, so ``p × f = [p]ₓ f``."""
+    out = np.zeros((len(points), 3, 3))
+    x, y, z = points.T
+    out[:, 0, 1], out[:, 0, 2], out[:, 1, 2] = -z, y, -x
+    out[:, 1, 0], out[:, 2, 0], out[:, 2, 1] = z, -y, x
+    return out
 
 
 class WindDrag:
@@ -53,7 +57,12 @@ class WindDrag:
         self.half_rho_cda = np.array([0.5 * self.rho * b.cda for b in self.bodies])
         self.frames = [b.frame for b in self.bodies]
         self.model = crane.model
+        self._skew = _skew(self.points)
+        # Bodies sharing a joint (a rope link and the hook below it) have their wrenches summed
+        # into one Force per joint by a 0/1 matrix, so each ABA call sets each joint once.
         self._unique_joints = sorted(set(self.joints))
+        self._sum = (None if self.joints == self._unique_joints else
+                     np.array([[float(j == u) for j in self.joints] for u in self._unique_joints]))
         self._fext = pin.StdVec_Force()
         for _ in range(crane.model.njoints):
             self._fext.append(pin.Force.Zero())
@@ -67,18 +76,18 @@ class WindDrag:
 
         ``data`` must hold ``forwardKinematics(model, data, q, v)``.
         """
-        model, local = self.model, pin.ReferenceFrame.LOCAL
-        placements = [data.oMi[j] for j in self.joints]
-        rotations = np.array([m.rotation for m in placements])
-        heights = np.array([m.translation[2] for m in placements])
-        heights += np.einsum("nj,nj->n", rotations[:, 2, :], self.points)
+        model, local, placements = self.model, pin.ReferenceFrame.LOCAL, data.oMi
+        # one pybind call per body: the 4x4 placement holds rotation and translation
+        homogeneous = np.array([placements[j].homogeneous for j in self.joints]).reshape(-1, 4, 4)
+        rotations = homogeneous[:, :3, :3]
+        heights = homogeneous[:, 2, 3] + np.einsum("nj,nj->n", rotations[:, 2, :], self.points)
         velocities = np.array([pin.getFrameVelocity(model, data, f, local).linear
-                               for f in self.frames])
+                               for f in self.frames]).reshape(-1, 3)
         return rotations, heights, velocities
 
     def external_forces(self, data: pin.Data, wind_xy: np.ndarray,
                         kinematics: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
-                        ) -> tuple[pin.StdVec_Force, np.ndarray]:
+                        world: bool = True) -> tuple[pin.StdVec_Force, np.ndarray | None]:
         """Local-frame external forces for ``pin.aba`` and the world drag forces ``(n, 3)``.
 
         Parameters
@@ -89,18 +98,25 @@ class WindDrag:
             Horizontal wind at each drag point, shape ``(n, 2)`` [m/s].
         kinematics : tuple, optional
             :meth:`kinematics` of the same ``data``, if already computed.
+        world : bool
+            Also return the world-frame forces (``None`` otherwise, which saves the rotation).
         """
         rotations, _, velocities = kinematics or self.kinematics(data)
         # Work in the joint axes: |w − v| is frame-invariant, so only the wind is rotated.
         wind_local = np.einsum("nji,nj->ni", rotations[:, :2, :], wind_xy)
         rel = wind_local - velocities
-        f_local = (self.half_rho_cda * np.linalg.norm(rel, axis=1))[:, None] * rel
-        wrench = np.hstack([f_local, _cross(self.points, f_local)])
+        speed = np.sqrt(np.einsum("ni,ni->n", rel, rel))
+        f_local = (self.half_rho_cda * speed)[:, None] * rel
+        wrench = np.empty((len(rel), 6))
+        wrench[:, :3] = f_local
+        wrench[:, 3:] = np.einsum("nij,nj->ni", self._skew, f_local)
+        if self._sum is not None:
+            wrench = self._sum @ wrench
         fext = self._fext
-        for j in self._unique_joints:
-            fext[j] = pin.Force.Zero()
-        for j, w in zip(self.joints, wrench):
-            fext[j] = fext[j] + pin.Force(w)
+        for j, w in zip(self._unique_joints, wrench):
+            fext[j] = pin.Force(w)
+        if not world:
+            return fext, None
         return fext, np.einsum("nij,nj->ni", rotations, f_local)
 
     def __repr__(self) -> str:

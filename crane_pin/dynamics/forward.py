@@ -16,7 +16,11 @@ import pinocchio as pin
 from crane_pin.dynamics.drag import AIR_DENSITY, WindDrag
 from crane_pin.dynamics.friction import COULOMB_VELOCITY, JointFriction
 from crane_pin.model.crane import Crane
-from crane_pin.wind.base import WindField
+from crane_pin.wind.base import UniformWind, WindField
+from crane_pin.wind.constant import ConstantWind
+
+#: Fields that are the same at every height: evaluated once, not once per drag body.
+_HEIGHT_FREE = (ConstantWind, UniformWind)
 
 
 class CraneDynamics:
@@ -59,6 +63,8 @@ class CraneDynamics:
         n = len(self.drag)
         if wind is None:
             return np.zeros((n, 2))
+        if isinstance(wind, _HEIGHT_FREE):
+            return np.broadcast_to(np.asarray(wind.velocity(t, 0.0), dtype=float), (n, 2))
         if isinstance(wind, WindField):
             return np.asarray(wind.velocity(t, heights), dtype=float).reshape(n, 2)
         return np.broadcast_to(np.asarray(wind, dtype=float), (n, 2))
@@ -84,7 +90,7 @@ class CraneDynamics:
         pin.forwardKinematics(self.model, self.data, q, v)
         kin = self.drag.kinematics(self.data)
         w = self.wind_at_bodies(wind, t, kin[1])
-        fext, _ = self.drag.external_forces(self.data, w, kin)
+        fext, _ = self.drag.external_forces(self.data, w, kin, world=False)
         return pin.aba(self.model, self.data, q, v, tau, fext)
 
     def rhs(self, t: float, x: np.ndarray, u: np.ndarray,

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from crane_pin.model.closures import LoopClosure
 from crane_pin.model.roles import Roles
 
 
@@ -64,12 +65,18 @@ class Crane:
     q0 : numpy.ndarray
         Default configuration: travel axes at 0 (clipped into their limits), rope hanging
         straight, hoist at the URDF's recorded initial length.
+    closures : tuple of LoopClosure
+        Loop closures of a multi-rope block (:mod:`crane_pin.model.closures`); empty for a tree.
+    suspension_anchor : tuple or None
+        ``(joint id, point in its frame)`` of the point the block hangs below, when it is not the
+        top rope joint's origin (multi-rope blocks: the trolley centre).
     """
 
     def __init__(self, name: str, source: str, urdf: str, model: pin.Model,
                  visual_model: pin.GeometryModel, collision_model: pin.GeometryModel,
                  roles: Roles, drag_bodies: tuple[DragBody, ...], hook_point: np.ndarray,
-                 q0: np.ndarray) -> None:
+                 q0: np.ndarray, closures: tuple[LoopClosure, ...] = (),
+                 suspension_anchor: tuple[int, np.ndarray] | None = None) -> None:
         self.name = name
         self.source = source
         self.urdf = urdf
@@ -80,6 +87,8 @@ class Crane:
         self.drag_bodies = drag_bodies
         self.hook_point = np.asarray(hook_point, dtype=float)
         self.q0 = np.asarray(q0, dtype=float)
+        self.closures = tuple(closures)
+        self.suspension_anchor = suspension_anchor
         self._data = model.createData()
 
     # -- structure --------------------------------------------------------------------------------
@@ -156,9 +165,21 @@ class Crane:
         return self._data.oMi[self.hook_joint].act(self.hook_point)
 
     def suspension_point(self, q: np.ndarray) -> np.ndarray:
-        """World position of the rope's suspension point [m]."""
+        """World position of the rope's suspension point [m] (the suspension anchor if set)."""
         pin.forwardKinematics(self.model, self._data, np.asarray(q, dtype=float))
-        return self._data.oMi[self.suspension_joint].translation.copy()
+        return self._suspension_after_kinematics()
+
+    def _suspension_after_kinematics(self) -> np.ndarray:
+        if self.suspension_anchor is None:
+            return self._data.oMi[self.suspension_joint].translation.copy()
+        joint, point = self.suspension_anchor
+        return self._data.oMi[joint].act(point)
+
+    def hook_twist(self, q: np.ndarray) -> float:
+        """Yaw of the hook link about the vertical, ``atan2(R₁₀, R₀₀)`` [rad]."""
+        pin.forwardKinematics(self.model, self._data, np.asarray(q, dtype=float))
+        r = self._data.oMi[self.hook_joint].rotation
+        return float(np.arctan2(r[1, 0], r[0, 0]))
 
     def sway_angles(self, q: np.ndarray) -> np.ndarray:
         """Rope angles from vertical seen in the x–z and y–z planes [rad].
@@ -168,7 +189,7 @@ class Crane:
         """
         pin.forwardKinematics(self.model, self._data, np.asarray(q, dtype=float))
         d = (self._data.oMi[self.hook_joint].act(self.hook_point)
-             - self._data.oMi[self.suspension_joint].translation)
+             - self._suspension_after_kinematics())
         return np.array([np.arctan2(d[0], -d[2]), np.arctan2(d[1], -d[2])])
 
     def rope_length(self, q: np.ndarray) -> float:
@@ -186,4 +207,4 @@ class Crane:
     def __repr__(self) -> str:
         return (f"Crane(name={self.name!r}, nq={self.nq}, actuators={list(self.actuators)}, "
                 f"rope_joints={len(self.roles.rope_joints)}, drag_bodies={len(self.drag_bodies)},"
-                f" source={self.source!r})")
+                f" closures={len(self.closures)}, source={self.source!r})")

@@ -12,11 +12,13 @@ import pinocchio as pin
 from crane_pin.description.shipped import shipped_crane_names, shipped_spec
 from crane_pin.description.urdf_writer import NAMESPACE, to_urdf
 from crane_pin.exceptions import DescriptionError
+from crane_pin.model.closures import read_closures
 from crane_pin.model.crane import Crane, DragBody
 from crane_pin.model.roles import resolve_roles
 
 _AERO = f"{{{NAMESPACE}}}aerodynamics"
 _INITIAL = f"{{{NAMESPACE}}}initial_position"
+_SUSPENSION = f"{{{NAMESPACE}}}suspension_point"
 
 
 def load(name_or_path: str | Path, roles: dict[str, str] | None = None,
@@ -109,11 +111,27 @@ def load_urdf_string(urdf: str, source: str = "<string>", roles: dict[str, str] 
                                    "the URDF does not have")
         q0[model.joints[model.getJointId(joint)].idx_q] = float(el.get("value"))
     crane = Crane(root.get("name", "crane"), source, urdf, model, visual, collision, resolved,
-                  tuple(bodies), hook_point, q0)
+                  tuple(bodies), hook_point, q0, closures=read_closures(root, model, source),
+                  suspension_anchor=_suspension_anchor(root, model, source))
     if crane.rope_length(q0) <= 0.0:
         raise DescriptionError(f"{source}: rope length at the initial configuration is "
                                f"{crane.rope_length(q0)!r} m, must be > 0")
     return crane
+
+
+def _suspension_anchor(root: ET.Element, model: pin.Model,
+                       source: str) -> tuple[int, np.ndarray] | None:
+    """(joint id, point in its frame) of a ``crane_pin:suspension_point`` element, if any."""
+    el = root.find(_SUSPENSION)
+    if el is None:
+        return None
+    link = el.get("link")
+    if not model.existFrame(link, pin.FrameType.BODY):
+        raise DescriptionError(f"{source}: suspension_point names link {link!r}, which the URDF "
+                               "does not have")
+    frame = model.frames[model.getFrameId(link, pin.FrameType.BODY)]
+    point = np.array([float(x) for x in el.get("point", "0 0 0").split()])
+    return frame.parentJoint, frame.placement.act(point)
 
 
 def _parse_xml(urdf: str, source: str) -> ET.Element:

@@ -8,6 +8,7 @@ from typing import Any
 
 import numpy as np
 
+from crane_pin.dynamics.constrained import dynamics_for
 from crane_pin.dynamics.forward import CraneDynamics
 from crane_pin.exceptions import SimulationError
 from crane_pin.model.crane import Crane
@@ -92,7 +93,7 @@ def simulate(crane: Crane, controller: Controller | None = None,
     if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0):
         raise SimulationError(f"duration must be finite and > 0, got {duration!r}")
     q, v = initial_state(crane, q0, v0)
-    dyn = dynamics or CraneDynamics(crane)
+    dyn = dynamics or dynamics_for(crane)
     wind_field = wind or ConstantWind(0.0)
     ctrl = controller or ConstantForce(np.zeros(dyn.nu))
     x = np.concatenate([q, v])

@@ -1,0 +1,201 @@
+"""Static equilibrium of a crane in a steady wind, solved on the nonlinear Pinocchio model.
+
+At rest (``v = 0``, ``v̇ = 0``) the friction ``τ_f(0) = 0`` vanishes and the dynamics reduce to the
+generalised force balance
+
+    g(q) = S u + Σ_b J_b(q)ᵀ F_b(q, 0, w)
+
+(gravity = motor forces + wind drag). The travel axes and the hoist keep their given positions,
+so the unknowns are the rope (unactuated) joint angles and the motor forces ``u`` that hold the
+axes against the drag and the hoist against the weight: ``n_rope + n_u = n_v`` unknowns for
+``n_v`` equations. :func:`equilibrium` finds them with :func:`scipy.optimize.root` on
+``v̇(q, 0, u, w) = 0`` (:meth:`CraneDynamics.acceleration`), from the guess of a single pendulum at
+the drag angle ``tan θ = F/(m g)``. The result is what the model says, not an assumption: a
+multi-link rope bends, rope drag shifts the angle, the hoist force comes out as the rope tension.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import ArrayLike
+from scipy.optimize import root
+
+from crane_pin.dynamics.forward import CraneDynamics
+from crane_pin.exceptions import AnalysisError
+from crane_pin.model.crane import Crane
+from crane_pin.wind.constant import ConstantWind
+
+
+def wind_vector(wind: ArrayLike | ConstantWind | None) -> np.ndarray:
+    """Horizontal wind ``(w_x, w_y)`` [m/s] from ``None`` (still air), a pair or a ConstantWind.
+
+    Raises
+    ------
+    AnalysisError
+        If the value is not two finite numbers.
+    """
+    if wind is None:
+        return np.zeros(2)
+    if isinstance(wind, ConstantWind):
+        return wind.velocity(0.0)
+    try:
+        w = np.asarray(wind, dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        raise AnalysisError(f"wind must be (w_x, w_y) in m/s, got {wind!r}") from None
+    if w.shape != (2,) or not np.all(np.isfinite(w)):
+        raise AnalysisError(f"wind must be two finite numbers (w_x, w_y) in m/s, got {wind!r}")
+    return w
+
+
+@dataclass(frozen=True)
+class OperatingPoint:
+    """A state, motor force and wind a crane is linearised about.
+
+    Attributes
+    ----------
+    q, v : numpy.ndarray
+        Configuration and velocity (joint order of the crane's model).
+    u : numpy.ndarray
+        Motor forces in ``crane.actuators`` order [N].
+    wind : numpy.ndarray
+        Uniform horizontal wind ``(w_x, w_y)`` [m/s].
+    """
+
+    q: np.ndarray
+    v: np.ndarray
+    u: np.ndarray
+    wind: np.ndarray
+
+    @property
+    def x(self) -> np.ndarray:
+        """State ``[q; v]``."""
+        return np.concatenate([self.q, self.v])
+
+
+@dataclass(frozen=True)
+class Equilibrium(OperatingPoint):
+    """Static equilibrium in steady wind (see :func:`equilibrium`).
+
+    Attributes
+    ----------
+    sway : numpy.ndarray
+        Rope angles ``(sway_x, sway_y)`` from vertical of the hook seen from the suspension point
+        [rad] (:meth:`Crane.sway_angles`).
+    hook : numpy.ndarray
+        Hook position in the world frame [m].
+    residual : float
+        Largest joint acceleration left at the solution [m/s² or rad/s²].
+    evaluations : int
+        Dynamics evaluations the solver used.
+    actuators : tuple of str
+        Names of the entries of ``u``.
+    """
+
+    sway: np.ndarray = field(default_factory=lambda: np.zeros(2))
+    hook: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    residual: float = 0.0
+    evaluations: int = 0
+    actuators: tuple[str, ...] = ()
+
+    def __repr__(self) -> str:
+        forces = ", ".join(f"{a}={f:.6g} N" for a, f in zip(self.actuators, self.u))
+        return (f"Equilibrium(wind={self.wind.tolist()} m/s, sway={self.sway.tolist()} rad, "
+                f"u=[{forces}], residual={self.residual:.2e})")
+
+
+def equilibrium(crane: Crane, wind: ArrayLike | ConstantWind | None = None,
+                q: ArrayLike | None = None, dynamics: CraneDynamics | None = None,
+                tol: float = 1e-10, max_evaluations: int = 400) -> Equilibrium:
+    """Static state of ``crane`` in a steady uniform wind: the hook hangs at the drag angle.
+
+    Parameters
+    ----------
+    crane : Crane
+    wind : (w_x, w_y), ConstantWind or None
+        Steady horizontal wind [m/s]; ``None`` is still air.
+    q : array, optional
+        Configuration whose actuated joints (travel axes, hoist length) are kept [m]; default
+        ``crane.q0``. Its rope angles are replaced by the solution.
+    dynamics : CraneDynamics, optional
+        Dynamics to use (air density, ...); default ``CraneDynamics(crane)``.
+    tol : float
+        Largest joint acceleration accepted at the solution [m/s² or rad/s²].
+    max_evaluations : int
+        Budget of dynamics evaluations for :func:`scipy.optimize.root`.
+
+    Returns
+    -------
+    Equilibrium
+        ``v = 0``; ``u`` holds the axes in place (it balances the drag on the travel axes and the
+        rope tension on the hoist, negative = hauling in).
+
+    Raises
+    ------
+    AnalysisError
+        If the solver does not reach ``tol`` within ``max_evaluations``, or the solution leaves
+        a joint's limits (a wind too strong for the rope's swing limit).
+    """
+    dyn = dynamics or CraneDynamics(crane)
+    w = wind_vector(wind)
+    model = crane.model
+    q_ref = crane.q0.copy() if q is None else np.asarray(q, dtype=float).copy()
+    if q_ref.shape != (crane.nq,) or not np.all(np.isfinite(q_ref)):
+        raise AnalysisError(f"equilibrium: q must be {crane.nq} finite values, got {q!r}")
+    free = np.setdiff1d(np.arange(crane.nv), crane.actuator_v_indices)
+    nu = dyn.nu
+    zero_v = np.zeros(crane.nv)
+    weight = crane.suspended_mass * float(np.linalg.norm(model.gravity.linear))
+    force_scale = max(weight, 1.0)  # unknown forces ~ weight, so z stays O(1)
+
+    def unpack(z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        qz = q_ref.copy()
+        qz[free] = z[: len(free)]
+        return qz, z[len(free):] * force_scale
+
+    def residual(z: np.ndarray) -> np.ndarray:
+        qz, u = unpack(z)
+        return dyn.acceleration(qz, zero_v, u, w)
+
+    z0 = np.concatenate([_angle_guess(crane, free, dyn, q_ref, w, weight),
+                         _force_guess(crane, dyn, q_ref, w, weight) / force_scale])
+    sol = root(residual, z0, method="hybr", tol=1e-14, options={"maxfev": max_evaluations})
+    worst = float(np.max(np.abs(residual(sol.x))))
+    if not (np.all(np.isfinite(sol.x)) and worst <= tol):
+        raise AnalysisError(
+            f"equilibrium of crane '{crane.name}' in wind {w.tolist()} m/s did not converge: "
+            f"largest acceleration {worst:.3g} > tol {tol:g} after {sol.nfev} evaluations "
+            f"(max_evaluations={max_evaluations}; {sol.message.strip()})")
+    qs, u = unpack(sol.x)
+    lo, hi = model.lowerPositionLimit, model.upperPositionLimit
+    for i in free:
+        if not lo[i] <= qs[i] <= hi[i]:
+            raise AnalysisError(
+                f"equilibrium of crane '{crane.name}' in wind {w.tolist()} m/s puts joint "
+                f"'{crane.joint_names[i]}' at {qs[i]:.4g} rad, outside its limits "
+                f"[{lo[i]:.4g}, {hi[i]:.4g}]: the wind is too strong for this rope")
+    return Equilibrium(q=qs, v=zero_v.copy(), u=u, wind=w, sway=crane.sway_angles(qs),
+                       hook=crane.hook_position(qs), residual=worst, evaluations=int(sol.nfev),
+                       actuators=tuple(crane.actuators))
+
+
+def _angle_guess(crane: Crane, free: np.ndarray, dyn: CraneDynamics, q: np.ndarray,
+                 w: np.ndarray, weight: float) -> np.ndarray:
+    """Top sway joints at the single-pendulum drag angle ``atan(F/W)``, the rest straight."""
+    force = dyn.drag_forces(q, np.zeros(crane.nv), w).sum(axis=0)
+    guess = np.zeros(len(free))
+    top_x, top_y = crane.roles.rope_joints[:2]
+    for joint, f in ((top_x, force[0]), (top_y, force[1])):
+        k = int(np.flatnonzero(free == crane.v_index(joint))[0])
+        guess[k] = math.atan2(f, weight) if weight > 0 else 0.0
+    return guess
+
+
+def _force_guess(crane: Crane, dyn: CraneDynamics, q: np.ndarray, w: np.ndarray,
+                 weight: float) -> np.ndarray:
+    """Travel axes push back the total drag; the hoist carries the weight."""
+    force = dyn.drag_forces(q, np.zeros(crane.nv), w).sum(axis=0)
+    along = {"gantry": -force[0], "trolley": -force[1], "hoist": -weight}
+    return np.array([along.get(a, 0.0) for a in crane.actuators])

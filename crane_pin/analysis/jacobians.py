@@ -1,0 +1,129 @@
+"""Analytical Jacobians of the crane dynamics ``v̇ = f(q, v, u, w)`` with Pinocchio.
+
+``pin.computeABADerivatives(q, v, τ, f_ext)`` gives ``∂v̇/∂q`` and ``∂v̇/∂v`` with the external
+forces held constant *in the joints' local frames*, and ``M⁻¹ = ∂v̇/∂τ``. The rest is the chain
+rule through the two state-dependent force terms:
+
+Friction, ``τ_f = −d v − c tanh(v/v_s)``:
+
+    ∂τ_f/∂v = −diag(d + (c/v_s) sech²(v/v_s))                 (Coulomb slope optional)
+
+Drag on body ``b`` (joint ``j``, point ``p`` in the joint frame, rotation ``R``):
+
+    r   = Rᵀ (w_x, w_y, 0) − v_p            relative air velocity in joint axes [m/s]
+    f   = ½ ρ C_D A |r| r,                  ∂f/∂r = ½ ρ C_D A (|r| I + r rᵀ/|r|)
+    ∂r/∂q = [Rᵀw]_× J_ω − ∂v_p/∂q,  ∂r/∂v = −J_p,  ∂r/∂w = Rᵀ[:, :2]
+    wrench = (f, p × f)  on joint j,   ∂v̇/∂wrench = M⁻¹ J_jᵀ
+
+with ``J_ω``, ``J_p`` the LOCAL angular joint Jacobian and linear frame Jacobian of the drag point,
+and ``∂v_p/∂q`` from ``pin.getFrameVelocityDerivatives`` (LOCAL). ``[a]_×`` is the cross-product
+matrix: a world-fixed vector seen in a frame rotating by ``δθ`` changes by ``a × δθ``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from crane_pin.dynamics.forward import CraneDynamics
+
+
+def skew(a: np.ndarray) -> np.ndarray:
+    """Cross-product matrix ``[a]_×`` with ``[a]_× b = a × b``."""
+    return np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
+
+
+@dataclass(frozen=True)
+class DynamicsJacobians:
+    """Partial derivatives of ``v̇`` at one point.
+
+    Attributes
+    ----------
+    dq, dv : numpy.ndarray
+        ``∂v̇/∂q``, ``∂v̇/∂v`` (nv, nv).
+    du : numpy.ndarray
+        ``∂v̇/∂u = M⁻¹ S`` (nv, nu) [1/kg].
+    dw : numpy.ndarray
+        ``∂v̇/∂w`` (nv, 2) for a uniform wind ``(w_x, w_y)`` [1/s].
+    minv : numpy.ndarray
+        ``M⁻¹`` (nv, nv).
+    """
+
+    dq: np.ndarray
+    dv: np.ndarray
+    du: np.ndarray
+    dw: np.ndarray
+    minv: np.ndarray
+
+
+def dynamics_jacobians(dyn: CraneDynamics, q: np.ndarray, v: np.ndarray, u: np.ndarray,
+                       wind: np.ndarray, coulomb_slope: bool = False) -> DynamicsJacobians:
+    """Jacobians of :meth:`CraneDynamics.acceleration` at ``(q, v, u, wind)``.
+
+    Parameters
+    ----------
+    dyn : CraneDynamics
+    q, v : numpy.ndarray
+        Configuration and velocity.
+    u : numpy.ndarray
+        Motor forces [N].
+    wind : numpy.ndarray
+        Uniform horizontal wind ``(w_x, w_y)`` [m/s].
+    coulomb_slope : bool
+        Include the slope ``c/v_s · sech²(v/v_s)`` of the smoothed Coulomb friction. It is the
+        exact derivative of the model, but at ``v = 0`` it is a huge artificial damping
+        (``c/v_s``, e.g. 5·10⁵ N·s/m for the shipyard gantry) valid only for ``|v| ≪ v_s``;
+        without it the actuated axes see only their viscous friction, as during travel
+        (``|v| ≫ v_s``, where ``tanh`` is flat).
+    """
+    model = dyn.model
+    nv = model.nv
+    data = model.createData()
+    kin = model.createData()
+    q, v, wind = (np.asarray(a, dtype=float) for a in (q, v, wind))
+    tau = dyn.joint_torques(v, np.asarray(u, dtype=float))
+    drag = dyn.drag
+
+    fext = None
+    if len(drag):
+        pin.forwardKinematics(model, kin, q, v)
+        fext, _ = drag.external_forces(kin, np.broadcast_to(wind, (len(drag), 2)))
+    if fext is None:
+        pin.computeABADerivatives(model, data, q, v, tau)
+    else:
+        pin.computeABADerivatives(model, data, q, v, tau, fext)
+    dq, dv = data.ddq_dq.copy(), data.ddq_dv.copy()
+    minv = np.triu(data.Minv) + np.triu(data.Minv, 1).T  # symmetric whichever triangle is set
+
+    friction = dyn.friction
+    dtau_dv = -friction.viscous.copy()
+    if coulomb_slope:
+        vs = friction.coulomb_velocity
+        dtau_dv -= friction.coulomb / vs / np.cosh(v / vs) ** 2
+    dv += minv * dtau_dv[None, :]
+
+    dwrench_dq = np.zeros((nv, nv))  # generalised drag force τ_d = Σ J_jᵀ wrench_j
+    dwrench_dv = np.zeros((nv, nv))
+    dwrench_dw = np.zeros((nv, 2))
+    if len(drag):
+        pin.computeForwardKinematicsDerivatives(model, kin, q, v, np.zeros(nv))
+        pin.computeJointJacobians(model, kin, q)
+        local = pin.ReferenceFrame.LOCAL
+        for body, half_rho_cda in zip(drag.bodies, drag.half_rho_cda):
+            rot = kin.oMi[body.joint].rotation
+            jac = pin.getJointJacobian(model, kin, body.joint, local)
+            dvp_dq, dvp_dv = pin.getFrameVelocityDerivatives(model, kin, body.frame, local)
+            wind_local = rot.T @ np.array([wind[0], wind[1], 0.0])
+            vp = pin.getFrameVelocity(model, kin, body.frame, local).linear
+            rel = wind_local - vp
+            speed = float(np.linalg.norm(rel))
+            df_drel = (half_rho_cda * (speed * np.eye(3) + np.outer(rel, rel) / speed)
+                       if speed > 0 else np.zeros((3, 3)))
+            to_wrench = jac.T @ np.vstack([np.eye(3), skew(body.point)]) @ df_drel
+            dwrench_dq += to_wrench @ (skew(wind_local) @ jac[3:] - dvp_dq[:3])
+            dwrench_dv += to_wrench @ (-dvp_dv[:3])
+            dwrench_dw += to_wrench @ rot.T[:, :2]
+    return DynamicsJacobians(dq=dq + minv @ dwrench_dq, dv=dv + minv @ dwrench_dv,
+                             du=minv[:, dyn.actuated].copy(), dw=minv @ dwrench_dw, minv=minv)

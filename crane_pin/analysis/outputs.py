@@ -1,0 +1,84 @@
+"""Measured outputs of a crane and their Jacobians ``∂y/∂q`` (none depends on ``v``).
+
+Outputs by name:
+
+- ``sway_x``, ``sway_y``: rope angles ``atan2(Δx, −Δz)``, ``atan2(Δy, −Δz)`` [rad] of the hook
+  seen from the suspension point (``Δ`` = hook − suspension point, :meth:`Crane.sway_angles`);
+  ``∂ atan2(a, b) = (b δa − a δb)/(a² + b²)`` with ``b = −Δz``.
+- ``hook_x``, ``hook_y``, ``hook_z``: world hook position [m], ``J = J_lin − [R p]_× J_ω``
+  (LOCAL_WORLD_ALIGNED joint Jacobian of the hook joint, ``p`` the hook point).
+- a joint name (``trolley_travel``, ``rope_1_sway_x``, …) or an actuator role (``gantry``,
+  ``trolley``, ``hoist``): that joint's position [m or rad].
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from crane_pin.analysis.jacobians import skew
+from crane_pin.exceptions import AnalysisError
+from crane_pin.model.crane import Crane
+
+#: Outputs of :func:`crane_pin.analysis.linearize` unless others are asked for.
+DEFAULT_OUTPUTS = ("sway_x", "sway_y", "hook_x", "hook_y", "hook_z")
+_GEOMETRIC = ("sway_x", "sway_y", "hook_x", "hook_y", "hook_z")
+
+
+def available_outputs(crane: Crane) -> list[str]:
+    """Every output name :func:`output_jacobian` understands for ``crane``."""
+    return list(_GEOMETRIC) + list(crane.actuators) + crane.joint_names
+
+
+def output_values(crane: Crane, q: np.ndarray, names: list[str] | tuple[str, ...]) -> np.ndarray:
+    """Values of the named outputs at ``q`` [rad or m]."""
+    sway = crane.sway_angles(q)
+    hook = crane.hook_position(q)
+    geometric = dict(zip(_GEOMETRIC, [*sway, *hook]))
+    return np.array([geometric[n] if n in geometric else q[_joint_q_index(crane, n)]
+                     for n in names])
+
+
+def output_jacobian(crane: Crane, q: np.ndarray,
+                    names: list[str] | tuple[str, ...]) -> np.ndarray:
+    """``∂y/∂q`` of the named outputs, shape ``(len(names), nq)``.
+
+    Raises
+    ------
+    AnalysisError
+        For a name that is not an output of this crane (the message lists the valid ones).
+    """
+    for n in names:
+        if n not in _GEOMETRIC and n not in crane.actuators and n not in crane.joint_names:
+            raise AnalysisError(f"unknown output '{n}' for crane '{crane.name}'; outputs: "
+                                f"{', '.join(available_outputs(crane))}")
+    model = crane.model
+    data = model.createData()
+    pin.computeJointJacobians(model, data, q)
+    world = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+    jh = pin.getJointJacobian(model, data, crane.hook_joint, world)
+    lever = data.oMi[crane.hook_joint].rotation @ crane.hook_point
+    hook_jac = jh[:3] - skew(lever) @ jh[3:]
+    susp_jac = pin.getJointJacobian(model, data, crane.suspension_joint, world)[:3]
+    delta = data.oMi[crane.hook_joint].act(crane.hook_point) \
+        - data.oMi[crane.suspension_joint].translation
+    d_delta = hook_jac - susp_jac
+    rows = {}
+    for name, k in (("sway_x", 0), ("sway_y", 1)):
+        a, b = delta[k], -delta[2]
+        rows[name] = (b * d_delta[k] + a * d_delta[2]) / (a * a + b * b)
+    for k, name in enumerate(("hook_x", "hook_y", "hook_z")):
+        rows[name] = hook_jac[k]
+    out = np.zeros((len(names), model.nq))
+    for i, n in enumerate(names):
+        if n in rows:
+            out[i] = rows[n]
+        else:
+            out[i, _joint_q_index(crane, n)] = 1.0
+    return out
+
+
+def _joint_q_index(crane: Crane, name: str) -> int:
+    if name in crane.actuators:
+        return crane.q_index(crane.roles.joints[name])
+    return crane.q_index(name)

@@ -1,0 +1,204 @@
+"""Fast path for large open-loop sweeps: the compiled CasADi twin integrated in C over a whole run.
+
+One RK4 step of the twin ``ẋ = f(x, u, w)`` (:func:`crane_pin.symbolic.casadi_crane_dynamics`),
+
+    k1 = f(x, u, w(t)),          k2 = f(x + h/2 k1, u, w(t + h/2)),
+    k3 = f(x + h/2 k2, u, w(t + h/2)),   k4 = f(x + h k3, u, w(t + h)),
+    x⁺ = x + h/6 (k1 + 2 k2 + 2 k3 + k4),
+
+together with the outputs of ``x⁺`` (hook position, sway angles, mechanical energy), is repeated
+``chunk`` times by ``casadi.Function.mapaccum`` and the whole loop is generated as C and compiled
+(:func:`crane_pin.symbolic.compile_function`, cached on disk). A run is a few calls of that
+library, one per ``chunk`` steps, with no Python in the step loop.
+
+This is the same scheme, step and wind sampling as :func:`crane_pin.simulation.simulate` (the
+Pinocchio path), so both agree to rounding error: the input ``u`` must be known in advance
+(open loop: zero, constant or one value per step) and the wind must be the same at every height
+(a :class:`~crane_pin.wind.base.UniformWind`, or a sum of them), sampled on the half-step grid.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+from crane_pin.dynamics.drag import AIR_DENSITY
+from crane_pin.dynamics.forward import CraneDynamics
+from crane_pin.dynamics.friction import COULOMB_VELOCITY
+from crane_pin.exceptions import SimulationError
+from crane_pin.model.crane import Crane
+from crane_pin.simulation.integrators import default_step
+from crane_pin.simulation.simulate import initial_state
+from crane_pin.simulation.trajectory import Trajectory
+from crane_pin.symbolic.aba import kinematics_sx
+from crane_pin.symbolic.codegen import compile_function
+from crane_pin.symbolic.twin import casadi_crane_dynamics
+from crane_pin.wind.base import UniformWind, WindField
+from crane_pin.wind.composite import CompositeWind
+
+#: Steps per call of the compiled loop; the last chunk of a run is padded and cut.
+DEFAULT_CHUNK = 250
+
+
+def is_height_independent(wind: WindField | None) -> bool:
+    """True if ``wind`` is the same at every height (what the fast path can integrate)."""
+    if wind is None or isinstance(wind, UniformWind):
+        return True
+    return isinstance(wind, CompositeWind) and all(isinstance(f, UniformWind)
+                                                   for f in wind.fields)
+
+
+def crane_outputs_sx(crane: Crane, x: ca.SX) -> ca.SX:
+    """``[hook (3) [m]; sway_x, sway_y [rad]; energy [J]]`` of the state ``x = [q; v]`` in SX.
+
+    The symbolic equal of :meth:`Crane.hook_position`, :meth:`Crane.sway_angles` and
+    :meth:`Crane.energy`: ``E = Σ_i ½ v_iᵀ I_i v_i − Σ_i m_i gᵀ c_i`` over the bodies, with
+    ``v_i`` the spatial velocity and ``I_i`` the spatial inertia of body i in its joint frame
+    and ``c_i`` its centre of mass in the world.
+    """
+    model = crane.model
+    q, v = x[: model.nq], x[model.nq:]
+    kin = kinematics_sx(model, q, v)
+    hook = kin.world[crane.hook_joint - 1].act_point(ca.SX(ca.DM(crane.hook_point)))
+    d = hook - kin.world[crane.suspension_joint - 1].translation
+    gravity = ca.DM(model.gravity.linear)
+    energy = ca.SX(0)
+    for i in range(1, model.njoints):
+        inertia = model.inertias[i]
+        vi = kin.velocity[i - 1]
+        energy += 0.5 * ca.dot(vi, ca.DM(inertia.matrix()) @ vi)
+        com = kin.world[i - 1].act_point(ca.SX(ca.DM(inertia.lever)))
+        energy -= inertia.mass * ca.dot(gravity, com)
+    return ca.vertcat(hook, ca.atan2(d[0], -d[2]), ca.atan2(d[1], -d[2]), energy)
+
+
+class FastSimulator:
+    """Open-loop RK4 runs of a crane in the compiled CasADi twin (see the module docstring).
+
+    Parameters
+    ----------
+    crane : Crane
+    dt : float, optional
+        RK4 step [s]; default the one :func:`crane_pin.simulation.simulate` picks.
+    chunk : int
+        Steps per compiled call.
+    compiled : bool
+        Compile to C (default); ``False`` runs the same loop in CasADi's virtual machine.
+    cache_dir : str or Path, optional
+        Library cache (default :func:`crane_pin.symbolic.codegen.default_cache_dir`).
+    rho, coulomb_velocity : float
+        Air density [kg/m³] and Coulomb smoothing velocity, as in :class:`CraneDynamics`.
+    """
+
+    def __init__(self, crane: Crane, dt: float | None = None, chunk: int = DEFAULT_CHUNK,
+                 compiled: bool = True, cache_dir: str | Path | None = None,
+                 rho: float = AIR_DENSITY, coulomb_velocity: float = COULOMB_VELOCITY) -> None:
+        self.crane = crane
+        self.nx, self.nu = crane.nq + crane.nv, len(crane.actuator_v_indices)
+        if dt is None:
+            dyn = CraneDynamics(crane, rho, coulomb_velocity)
+            x0 = np.concatenate([crane.q0, np.zeros(crane.nv)])
+            dt = default_step(lambda s: dyn.rhs(0.0, s, np.zeros(self.nu), None), x0)
+        if not (math.isfinite(dt) and dt > 0):
+            raise SimulationError(f"dt must be finite and > 0, got {dt!r}")
+        if chunk < 1:
+            raise SimulationError(f"chunk must be >= 1 step, got {chunk!r}")
+        self.dt, self.chunk, self.compiled = float(dt), int(chunk), compiled
+        f = casadi_crane_dynamics(crane, rho, coulomb_velocity)
+        x = ca.SX.sym("x", self.nx)
+        p = ca.SX.sym("p", self.nu + 6)  # u, w(t), w(t + h/2), w(t + h)
+        u, w0, wm, w1 = p[: self.nu], p[self.nu:self.nu + 2], p[-4:-2], p[-2:]
+        h = self.dt
+        k1 = f(x, u, w0)
+        k2 = f(x + 0.5 * h * k1, u, wm)
+        k3 = f(x + 0.5 * h * k2, u, wm)
+        k4 = f(x + h * k3, u, w1)
+        x_next = x + (h / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
+        y = ca.SX.sym("y", self.nx)
+        self._outputs = ca.Function("crane_outputs", [y], [crane_outputs_sx(crane, y)])
+        step = ca.Function("rk4_step", [x, p], [x_next, crane_outputs_sx(crane, x_next)])
+        loop = step.mapaccum("rk4_run", self.chunk)
+        self._loop = compile_function(loop, cache_dir) if compiled else loop
+
+    def simulate(self, wind: WindField | None = None, duration: float = 20.0,
+                 u: np.ndarray | None = None, q0: np.ndarray | dict[str, float] | None = None,
+                 v0: np.ndarray | dict[str, float] | None = None) -> Trajectory:
+        """One open-loop run; the same arguments and result as :func:`simulate`.
+
+        Parameters
+        ----------
+        wind : WindField, optional
+            Height-independent wind field (``None``: still air).
+        duration : float
+            Simulated time [s], rounded to a whole number of steps.
+        u : array, optional
+            Motor forces [N]: ``(nu,)`` held over the run or ``(n_steps, nu)`` one per step;
+            clipped to the force limits like the Pinocchio path. Default zero.
+        q0, v0 : array or dict, optional
+            Initial state (see :func:`crane_pin.simulation.simulate`).
+        """
+        if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0):
+            raise SimulationError(f"duration must be finite and > 0, got {duration!r}")
+        if not is_height_independent(wind):
+            raise SimulationError(f"the fast path needs a wind that is the same at every height "
+                                  f"(no profile), got {wind!r}; use crane_pin.simulate")
+        q, v = initial_state(self.crane, q0, v0)
+        n = int(round(duration / self.dt))
+        ts = np.arange(n + 1) * self.dt
+        us = self._inputs(u, n)
+        half = np.arange(2 * n + 1) * (0.5 * self.dt)
+        w = np.zeros((2 * n + 1, 2)) if wind is None else np.asarray(wind.sample(half), float)
+        params = np.hstack([us[:n], w[0:-1:2], w[1::2], w[2::2]]).T  # (nu + 6, n)
+
+        wall0 = time.perf_counter()
+        x = np.concatenate([q, v])
+        xs, ys = [x[:, None]], [np.asarray(self._outputs(x)).reshape(-1, 1)]
+        for start in range(0, n, self.chunk):
+            block = params[:, start:start + self.chunk]
+            used = block.shape[1]
+            if used < self.chunk:  # pad with the last column; the extra steps are cut
+                block = np.hstack([block, np.repeat(block[:, -1:], self.chunk - used, axis=1)])
+            X, Y = self._loop(x, block)
+            X, Y = np.asarray(X)[:, :used], np.asarray(Y)[:, :used]
+            xs.append(X)
+            ys.append(Y)
+            x = X[:, -1]
+        wall = time.perf_counter() - wall0
+        X, Y = np.hstack(xs).T, np.hstack(ys).T
+        if not np.all(np.isfinite(X)):
+            k = int(np.argwhere(~np.isfinite(X))[0, 0])
+            raise SimulationError(f"the state became non-finite at t = {ts[k]} s "
+                                  f"(dt = {self.dt} s may be too large)")
+        nq = self.crane.nq
+        traj = Trajectory(t=ts, q=X[:, :nq].copy(), v=X[:, nq:].copy(), u=us, wind=w[::2].copy(),
+                          hook=Y[:, :3].copy(), sway=Y[:, 3:5].copy(), energy=Y[:, 5].copy(),
+                          joint_names=self.crane.joint_names, actuators=list(self.crane.actuators))
+        traj.info.update({"crane": self.crane.name, "source": self.crane.source, "dt": self.dt,
+                          "control_dt": self.dt, "wind": repr(wind), "controller": "open loop",
+                          "engine": "fast" if self.compiled else "casadi-vm",
+                          "wall_time_s": wall,
+                          "real_time_factor": duration / wall if wall > 0 else math.inf})
+        return traj
+
+    def _inputs(self, u: np.ndarray | None, n: int) -> np.ndarray:
+        """``(n + 1, nu)`` motor forces, clipped to the limits (the last row repeats)."""
+        if u is None:
+            return np.zeros((n + 1, self.nu))
+        arr = np.asarray(u, dtype=float)
+        if arr.shape == (self.nu,):
+            arr = np.tile(arr, (n, 1))
+        if arr.shape != (n, self.nu):
+            raise SimulationError(f"u: expected ({self.nu},) or ({n}, {self.nu}) forces, got "
+                                  f"{arr.shape}")
+        if not np.all(np.isfinite(arr)):
+            raise SimulationError("u: non-finite motor force")
+        arr = np.clip(arr, -self.crane.force_limits, self.crane.force_limits)
+        return np.vstack([arr, arr[-1:]])
+
+    def __repr__(self) -> str:
+        return (f"FastSimulator({self.crane.name!r}, dt={self.dt:.4g} s, chunk={self.chunk}, "
+                f"compiled={self.compiled})")

@@ -1,0 +1,195 @@
+"""Run a sweep serially or on ``dask.distributed``, writing each row as it finishes, resumable.
+
+Every run is one task :func:`crane_pin.sweep.task.run_task` (which returns an ``error`` row instead
+of raising, so a failing run never stops the others; a worker that dies is recorded the same way).
+Runs whose id is already in the results file are skipped, so re-running an interrupted sweep
+finishes it without duplicates. The default cluster is a :class:`distributed.LocalCluster` with
+one single-threaded worker process per core, its scheduler and dashboard bound to loopback
+(``127.0.0.1``, dashboard on a free port) unless ``dashboard_address`` says otherwise.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import sys
+import time
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, TextIO
+
+from crane_pin.exceptions import SweepError
+from crane_pin.sweep.design import RUN_ID, SweepSpec
+from crane_pin.sweep.progress import Progress
+from crane_pin.sweep.results import ResultsFile
+from crane_pin.sweep.task import ERROR, STATUS, WALL, run_task
+
+#: Default dashboard address of a local cluster: loopback, any free port.
+LOOPBACK_DASHBOARD = "127.0.0.1:0"
+
+
+def machine_cores() -> int:
+    """Cores this process may run on."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
+
+
+@dataclass
+class SweepReport:
+    """What :func:`run_sweep` did: ``total`` runs in the design, ``skipped`` (already in the
+    file), ``ran`` now, of which ``failed``; ``wall_s`` [s] of the runs (cluster start-up
+    excluded) and the dashboard link of the cluster used (None when serial)."""
+
+    path: Path
+    total: int
+    skipped: int
+    ran: int
+    failed: int
+    wall_s: float
+    dashboard: str | None = None
+
+    @property
+    def throughput(self) -> float:
+        """Runs per second [1/s]."""
+        return self.ran / self.wall_s if self.wall_s > 0 else 0.0
+
+    @property
+    def complete(self) -> bool:
+        return self.skipped + self.ran == self.total
+
+    def __repr__(self) -> str:
+        return (f"SweepReport({str(self.path)!r}, total={self.total}, skipped={self.skipped}, "
+                f"ran={self.ran}, failed={self.failed}, {self.throughput:.2f} runs/s)")
+
+
+@contextlib.contextmanager
+def dask_client(scheduler: str | None = None, workers: int | None = None,
+                dashboard_address: str = LOOPBACK_DASHBOARD) -> Iterator[Any]:
+    """A ``distributed.Client`` of an existing scheduler (``tcp://HOST:PORT``) or of a new local
+    cluster of ``workers`` processes (default: one per core), closed on exit."""
+    from distributed import Client, LocalCluster  # imported here: only dask runs need it
+
+    if scheduler:
+        try:
+            client = Client(scheduler, timeout="10s")
+        except OSError as exc:
+            raise SweepError(f"--scheduler {scheduler}: cannot connect ({exc})") from None
+        try:
+            yield client
+        finally:
+            client.close()
+        return
+    n = workers or machine_cores()
+    if n < 1:
+        raise SweepError(f"workers must be >= 1, got {n}")
+    # one single-threaded process per worker: the step loop holds the GIL
+    with LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
+                      dashboard_address=dashboard_address) as cluster, Client(cluster) as client:
+        yield client
+
+
+def _error_row(params: dict[str, Any], exc: BaseException) -> dict[str, Any]:
+    return {**params, STATUS: "error", ERROR: f"{type(exc).__name__}: {exc}", WALL: float("nan")}
+
+
+def pending_runs(runs: Sequence[dict[str, Any]], results: ResultsFile,
+                 max_runs: int | None = None) -> list[dict[str, Any]]:
+    """The runs not yet in ``results``, at most ``max_runs`` of them, in design order."""
+    done = results.completed_ids
+    todo = [r for r in runs if r[RUN_ID] not in done]
+    return todo if max_runs is None else todo[:max_runs]
+
+
+def run_sweep(sweep: SweepSpec | Sequence[dict[str, Any]], output: str | Path, *,
+              serial: bool = False, scheduler: str | None = None, workers: int | None = None,
+              max_runs: int | None = None, dashboard_address: str = LOOPBACK_DASHBOARD,
+              progress: TextIO | None = sys.stderr, log: TextIO | None = sys.stderr,
+              client: Any = None) -> SweepReport:
+    """Run every run of ``sweep`` not already in ``output`` and append its row.
+
+    Parameters
+    ----------
+    sweep : SweepSpec or list of dict
+        The design, or run parameter dicts that each hold a ``run_id``.
+    output : str or Path
+        Results CSV (created or resumed).
+    serial : bool
+        Run in this process, one after the other (no dask).
+    scheduler : str, optional
+        Address of an existing dask scheduler, ``tcp://HOST:PORT``.
+    workers : int, optional
+        Worker processes of the local cluster (default: one per core).
+    max_runs : int, optional
+        Stop after this many new runs (the rest is done by a later call).
+    dashboard_address : str
+        Where a local cluster serves its dashboard (default loopback, free port).
+    progress, log : file, optional
+        Streams of the progress bar and of the dashboard link (``None``: silent).
+    client : distributed.Client, optional
+        Use this client instead of creating a cluster.
+    """
+    runs = sweep.runs() if isinstance(sweep, SweepSpec) else list(sweep)
+    missing = [i for i, r in enumerate(runs) if RUN_ID not in r]
+    if missing:
+        raise SweepError(f"run {missing[0]} has no '{RUN_ID}'")
+    if max_runs is not None and max_runs < 0:
+        raise SweepError(f"max_runs must be >= 0, got {max_runs}")
+    results = ResultsFile(output)
+    todo = pending_runs(runs, results, max_runs)
+    skipped = sum(r[RUN_ID] in results.completed_ids for r in runs)
+    bar = Progress(len(todo), progress)
+    report = SweepReport(results.path, len(runs), skipped, 0, 0, 0.0)
+    if not todo:
+        return report
+
+    def begin() -> float:
+        bar.start = time.perf_counter()  # the rate counts runs, not the cluster's start-up
+        return bar.start
+
+    def record(row: dict[str, Any]) -> None:
+        results.append(row)
+        ok = row.get(STATUS) == "ok"
+        report.ran += 1
+        report.failed += not ok
+        bar.update(ok)
+
+    start = begin()
+    try:
+        if serial:
+            for params in todo:
+                record(run_task(params))
+        elif client is not None:
+            _run_on(client, todo, record)
+        else:
+            with dask_client(scheduler, workers, dashboard_address) as own:
+                report.dashboard = own.dashboard_link
+                if log is not None:
+                    log.write(f"dask dashboard: {report.dashboard}\n")
+                    log.flush()
+                start = begin()
+                _run_on(own, todo, record)
+    finally:
+        bar.close()
+    report.wall_s = time.perf_counter() - start
+    return report
+
+
+def _run_on(client: Any, todo: list[dict[str, Any]], record: Any) -> None:
+    """Submit every run, record rows in completion order; cancel what is left on interrupt."""
+    from distributed import as_completed
+
+    # the key is the run id: a run submitted twice (two clients on one scheduler) runs once
+    futures = {client.submit(run_task, p, key=f"run-{p[RUN_ID]}", pure=False): p for p in todo}
+    try:
+        for future in as_completed(futures):
+            try:
+                row = future.result()
+            except Exception as exc:  # noqa: BLE001 -- e.g. KilledWorker: record it, go on
+                row = _error_row(futures[future], exc)
+            record(row)
+            future.release()
+    finally:
+        client.cancel(list(futures))

@@ -1,0 +1,213 @@
+"""Baseline crane controllers behind the simulator's protocol, and :func:`make_controller`.
+
+* :class:`NoControl` -- only the force that holds the crane at rest (a hoist carrying its load);
+  the axes run free.
+* :class:`TrapezoidalMove` -- the unshaped trapezoidal reference of the axes, tracked by PD with
+  feedforward: ``u = M a_ref + d v_ref + c tanh(v_ref/v_s) + K_p (p_ref − p) + K_d (v_ref − v)``,
+  ``K_p = M ω²``, ``K_d = 2 ζ M ω`` with ``ω = pd_ratio × 2π/T`` (T the pendulum period). The
+  rope angle is not fed back.
+* :class:`ShapedMove` -- the same with the reference convolved with a ZV or ZVD shaper tuned to
+  the pendulum period (:mod:`mpc.profiles`).
+* :class:`LQRController` -- ``u = u_hold + u_ff − K (x − x_ref)`` with ``K`` the infinite-horizon
+  LQR gain (python-control ``lqr``) of the twin linearised at the goal in still air (Coulomb
+  friction left out of the linearisation: its smoothed slope at v = 0 is a stiction artefact),
+  tracking the trapezoidal reference with zero sway.
+
+Every controller times its calls and reports ``summary()`` with the keys of
+:func:`crane_pin.simulation.metrics.closed_loop_stats`.
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+import control
+import numpy as np
+
+from crane_pin.exceptions import ControllerError
+from crane_pin.model.crane import Crane
+from crane_pin.symbolic.twin import casadi_crane_dynamics
+from mpc.crane_task import CallTimer, MoveTask
+from mpc.profiles import ShapedProfile, shaper
+
+
+class _Baseline:
+    """Common plumbing: the task, the timer, the reference profile fixed at the first call."""
+
+    name = "baseline"
+    control_dt = 0.05
+
+    def __init__(self, crane: Crane, target, task: MoveTask | None = None,
+                 control_dt: float | None = None) -> None:
+        self.crane = crane
+        self.task = task or MoveTask(crane, target)
+        if control_dt is not None:
+            self.control_dt = float(control_dt)
+        self.timer = CallTimer()
+        self.profile = None
+
+    def reset(self, crane: Crane | None = None, wind=None) -> None:
+        self.timer = CallTimer()
+        self.profile = None
+
+    def _make_profile(self, t: float, q: np.ndarray):
+        return self.task.profile(t, q[self.task.iq])
+
+    def __call__(self, t: float, q: np.ndarray, v: np.ndarray, wind: np.ndarray) -> np.ndarray:
+        return self.timer.time(self._law, t, np.asarray(q, float), np.asarray(v, float))
+
+    def _reference(self, t: float, q: np.ndarray):
+        if self.profile is None:
+            self.profile = self._make_profile(t, q)
+            self._q_start = q.copy()
+        return self.profile(t)
+
+    def summary(self) -> dict:
+        return self.timer.summary(self.name)
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}(target={self.task.target.tolist()})"
+
+
+class NoControl(_Baseline):
+    """Zero motor force except what holds the crane at rest (e.g. a hoist carrying the load)."""
+
+    name = "none"
+
+    def _law(self, t, q, v):
+        return self.task.u_hold.copy()
+
+
+class TrapezoidalMove(_Baseline):
+    """Unshaped trapezoidal move tracked by PD with feedforward (see the module docstring)."""
+
+    name = "trapezoid"
+
+    def __init__(self, crane: Crane, target, task: MoveTask | None = None,
+                 pd_ratio: float = 3.0, zeta: float = 0.9, hold_gain: float = 50.0,
+                 control_dt: float | None = None) -> None:
+        super().__init__(crane, target, task, control_dt)
+        omega = pd_ratio * 2 * np.pi / self.task.period
+        m = self.task.axis_mass
+        self.kp, self.kd = m * omega ** 2, 2 * zeta * m * omega
+        self.hold_gain = hold_gain
+        self.v_s = 0.01 * self.task.v_limit
+
+    def _law(self, t, q, v):
+        task = self.task
+        p_ref, v_ref, a_ref = self._reference(t, q)
+        u = task.u_hold.copy()
+        u[task.act] += (task.axis_mass * a_ref + task.viscous * v_ref
+                        + task.coulomb * np.tanh(v_ref / self.v_s)
+                        + self.kp * (p_ref - q[task.iq]) + self.kd * (v_ref - v[task.iq]))
+        if "hoist" in self.crane.actuators:  # hold the rope length where it started
+            k = list(self.crane.actuators).index("hoist")
+            j = self.crane.roles.joints["hoist"]
+            iq, iv = self.crane.q_index(j), self.crane.v_index(j)
+            lim = self.crane.force_limits[k]
+            u[k] += lim * (self.hold_gain * (self._q_start[iq] - q[iq]) - 5.0 * v[iv])
+        return u
+
+
+class ShapedMove(TrapezoidalMove):
+    """ZV / ZVD input-shaped trapezoidal move with PD tracking.
+
+    Parameters
+    ----------
+    kind : {"zv", "zvd"}
+    zeta : float
+        Damping ratio the shaper is tuned to (the crane's rope damping is light: 0).
+    """
+
+    name = "shaper"
+
+    def __init__(self, crane: Crane, target, task: MoveTask | None = None, kind: str = "zvd",
+                 shaper_zeta: float = 0.0, **kw) -> None:
+        super().__init__(crane, target, task, **kw)
+        self.kind = kind
+        self.impulses = shaper(kind, self.task.period, shaper_zeta)
+
+    def _make_profile(self, t, q):
+        return ShapedProfile(self.task.profile(t, q[self.task.iq]), *self.impulses)
+
+
+class LQRController(_Baseline):
+    """LQR on the twin linearised at the goal, tracking the trapezoidal reference.
+
+    Parameters
+    ----------
+    q_pos, q_ang, q_vel, q_rate : float
+        State weights: axis position [1/m²], rope angle [1/rad²], axis speed, rope rate.
+    r : float
+        Weight on the scaled input ``u / F_max``.
+    """
+
+    name = "lqr"
+
+    def __init__(self, crane: Crane, target, task: MoveTask | None = None,
+                 q_pos: float = 1.0, q_ang: float = 1e3, q_vel: float = 1.0,
+                 q_rate: float = 1e3, r: float = 1.0, control_dt: float | None = None) -> None:
+        super().__init__(crane, target, task, control_dt)
+        nq = crane.nq
+        f = casadi_crane_dynamics(crane, coulomb_velocity=1e6)
+        x = ca.SX.sym("x", 2 * nq)
+        us = ca.SX.sym("u", len(crane.actuators))
+        scale = crane.force_limits
+        xd = f(x, us * ca.DM(scale), ca.DM.zeros(2))
+        jac = ca.Function("linearisation", [x, us], [ca.jacobian(xd, x), ca.jacobian(xd, us)])
+        self.x_goal = np.concatenate([crane.q0, np.zeros(nq)])
+        self.x_goal[self.task.iq] = self.task.goal
+        A, B = (m.full() for m in jac(self.x_goal, self.task.u_hold / scale))
+        rope_q = [crane.q_index(j) for j in crane.roles.rope_joints]
+        w = np.zeros(2 * nq)
+        axes = [crane.q_index(crane.roles.joints[r_]) for r_ in crane.actuators]
+        w[axes] = q_pos
+        w[rope_q] = q_ang
+        w[nq + np.array(axes)] = q_vel
+        w[nq + np.array(rope_q)] = q_rate
+        try:
+            K, _, _ = control.lqr(A, B, np.diag(w), r * np.eye(B.shape[1]))
+        except Exception as err:  # python-control raises several types for unstabilisable pairs
+            raise ControllerError(f"LQR design failed for crane '{crane.name}': {err}") from None
+        self.K = np.asarray(K) * scale[:, None]
+        self.scale = scale
+
+    def _law(self, t, q, v):
+        task = self.task
+        p_ref, v_ref, a_ref = self._reference(t, q)
+        x_ref = self.x_goal.copy()
+        x_ref[task.iq] = p_ref
+        x_ref[self.crane.nq + task.iv] = v_ref
+        if "hoist" in self.crane.actuators:
+            j = self.crane.q_index(self.crane.roles.joints["hoist"])
+            x_ref[j] = self._q_start[j]
+        u = task.u_hold - self.K @ (np.concatenate([q, v]) - x_ref)
+        u[task.act] += task.axis_mass * a_ref + task.viscous * v_ref
+        return u
+
+
+CONTROLLERS = ("none", "trapezoid", "shaper", "lqr", "mpc", "mpc-nopreview")
+
+
+def make_controller(name: str, crane: Crane, target, forecast: str = "perfect", **kw):
+    """Controller by name for ``crane_pin.simulate``.
+
+    ``none`` | ``trapezoid`` | ``shaper`` (ZVD, ``kind="zv"`` for ZV) | ``lqr`` | ``mpc`` (wind
+    preview from ``forecast``: perfect, persistence, smoothing, ar, none) | ``mpc-nopreview``
+    (the MPC with the persistence forecast, whatever ``forecast`` says). ``target`` is the hook
+    target ``(x, y)`` [m]; ``kw`` go to the controller class.
+    """
+    from mpc.crane_nmpc import CraneMPC  # deferred: building casadi graphs is not free
+
+    if name == "none":
+        return NoControl(crane, target, **kw)
+    if name == "trapezoid":
+        return TrapezoidalMove(crane, target, **kw)
+    if name == "shaper":
+        return ShapedMove(crane, target, **kw)
+    if name == "lqr":
+        return LQRController(crane, target, **kw)
+    if name == "mpc":
+        return CraneMPC(crane, target, forecast=forecast, name=f"mpc[{forecast}]", **kw)
+    if name == "mpc-nopreview":
+        return CraneMPC(crane, target, forecast="persistence", name="mpc-nopreview", **kw)
+    raise ControllerError(f"unknown controller {name!r}; expected one of {CONTROLLERS}")

@@ -1,0 +1,218 @@
+"""``CraneMPC``: anti-sway NMPC of a crane with wind preview, behind the simulator's protocol.
+
+The OCP (see :mod:`mpc.problem`) on a :mod:`mpc.crane_model` prediction model, scaled inputs
+``u_s = u / F_max`` (``|u_s| <= 1``), stage parameter = the forecast wind ``ŵ_k`` [m/s]::
+
+    y(x, ŵ) = [hook_xy,  v_axes,  θ − θ_qs(ŵ − v_s),  θ̇,  (q_hoist)]
+    r_k     = [hook reference = trapezoidal move of the axes + hook offset,  v_ref,  0,  0,
+               (q_hoist at the start)]
+
+``θ_qs = atan(k |w_rel| w_rel)`` is the drag equilibrium the forecast wind holds the hook at
+(:func:`crane_pin.simulation.metrics.drag_equilibrium_gain`), so the controller damps the sway
+about it and keeps the hook, not the trolley, on the reference: with a wind preview it leans the
+trolley upwind before a gust arrives. Hard bounds: axis travel and ``speed_margin`` × the URDF
+speed limits; soft bound ``|θ − θ_qs| <= sway_limit`` (exact l1 penalty); an input-rate weight.
+
+A failed or late solve never stops the loop (:class:`mpc.nmpc.NMPC`): the shifted previous plan,
+then a braking law, is applied and the step is counted in ``summary()["fallbacks"]``.
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+
+from crane_pin.dynamics.drag import AIR_DENSITY
+from crane_pin.exceptions import ControllerError
+from crane_pin.model.crane import Crane
+from crane_pin.wind.base import WindField
+from crane_pin.wind.forecast import Forecaster, make_forecaster
+from mpc.crane_model import PredictionModel, make_model
+from mpc.crane_task import CallTimer, MoveTask
+from mpc.nmpc import NMPC
+from mpc.problem import OCP, SoftConstraint
+
+#: Forecast names; "none" predicts still air.
+FORECASTS = ("perfect", "persistence", "smoothing", "ar", "none")
+
+
+class CraneMPC:
+    """NMPC of a crane move / hold with a wind forecast.
+
+    Parameters
+    ----------
+    crane : Crane
+    target : array_like
+        Hook target ``(x, y)`` [m].
+    forecast : str or Forecaster
+        ``"perfect"`` (reads the wind field given to :meth:`reset`), ``"persistence"``,
+        ``"smoothing"``, ``"ar"``, ``"none"``, or a :class:`Forecaster`.
+    model : str
+        Prediction model, ``"twin"`` (full) or ``"pendulum"`` (reduced).
+    N, dt : int, float
+        Shooting intervals and interval = control period [s].
+    solver : str
+        NMPC solver (``"sqp-rti"``, ``"sqp"``, ``"ipopt"``, ``"fatrop"``).
+    weights : dict, optional
+        Scales the default cost terms: ``hook``, ``speed``, ``sway``, ``sway_rate``, ``hoist``,
+        ``input``, ``input_rate``, ``terminal``.
+    sway_limit : float
+        Soft bound on ``|θ − θ_qs|`` [rad].
+    speed_margin : float
+        Fraction of the URDF speed limits used as the hard speed bound.
+    task : MoveTask, optional
+        The move (built from ``target`` if not given).
+    max_wall_ms : float
+        Solve time-out [ms].
+    name : str
+        Name in the statistics.
+    nmpc_options : dict, optional
+        Extra :class:`NMPC` keyword arguments.
+    """
+
+    def __init__(self, crane: Crane, target, *, forecast: str | Forecaster = "perfect",
+                 model: str = "twin", N: int = 40, dt: float = 0.1, solver: str = "sqp-rti",
+                 weights: dict | None = None, sway_limit: float = 0.08,
+                 speed_margin: float = 0.98, task: MoveTask | None = None,
+                 max_wall_ms: float = np.inf, rho: float = AIR_DENSITY,
+                 coulomb_velocity: float = 0.05, name: str = "mpc",
+                 nmpc_options: dict | None = None) -> None:
+        if not isinstance(forecast, Forecaster) and forecast not in FORECASTS:
+            raise ControllerError(f"unknown forecast {forecast!r}; expected one of {FORECASTS}")
+        self.crane, self.name = crane, name
+        self.task = task or MoveTask(crane, target)
+        self.forecast_spec = forecast
+        self.control_dt = float(dt)
+        self.model: PredictionModel = make_model(model, crane, rho=rho,
+                                                 coulomb_velocity=coulomb_velocity)
+        self.hoist_q = self._hoist_index()
+        self.ocp = self._problem(N, dt, weights or {}, sway_limit, speed_margin)
+        # the input-rate cost couples u_k and u_{k-1}: HPIPM's stage structure cannot take that
+        # Hessian, so the QP backup is osqp
+        opts = {"backup_qpsol": "osqp"} if solver.startswith("sqp") else {}
+        self.nmpc = NMPC(self.ocp, solver, max_wall_ms=max_wall_ms, fallback=self._brake,
+                         **{**opts, **(nmpc_options or {})})
+        self.forecaster: Forecaster | None = None
+        self.profile = None
+        self.timer = CallTimer()
+
+    # -- problem -------------------------------------------------------------------------------
+    def _hoist_index(self) -> int | None:
+        if "hoist" not in self.crane.actuators:
+            return None
+        return int(self.model.axis_q[list(self.crane.actuators).index("hoist")])
+
+    def _outputs(self) -> ca.Function:
+        m = self.model
+        x = ca.SX.sym("x", m.nx)
+        w = ca.SX.sym("w", 2)
+        travel = [list(self.crane.actuators).index(r) for r in ("gantry", "trolley")]
+        v_s = ca.vertcat(*[x[int(m.axis_v[i])] for i in travel])
+        rel = w - v_s
+        speed = ca.sqrt(ca.dot(rel, rel) + 1e-6)
+        theta_qs = ca.atan(m.drag_gain * speed * rel)
+        sway = m.sway(x)
+        parts = [m.hook(x)[:2], x[m.axis_v.tolist()], sway[:2] - theta_qs, sway[2:]]
+        if self.hoist_q is not None:
+            parts.append(x[self.hoist_q])
+        return ca.Function("y", [x, w], [ca.vertcat(*parts)], ["x", "p"], ["y"])
+
+    def _problem(self, N: int, dt: float, weights: dict, sway_limit: float,
+                 speed_margin: float) -> OCP:
+        m, task, crane = self.model, self.task, self.crane
+        rope = crane.rope_length(crane.q0)
+        omega = 2 * np.pi / task.period
+        # characteristic sizes: each term costs ~1 at its scale
+        s_pos = 0.02 * rope
+        s_ang = s_pos / rope
+        w = {"hook": 1.0, "speed": 1.0, "sway": 8.0, "sway_rate": 8.0, "hoist": 1.0,
+             "input": 1.0, "input_rate": 1.0, "terminal": 5.0, **weights}
+        v_lim = m.x_ub[m.axis_v]
+        q = [w["hook"] / s_pos ** 2] * 2
+        q += list(w["speed"] / (0.5 * v_lim) ** 2)
+        q += [w["sway"] / s_ang ** 2] * 2 + [w["sway_rate"] / (s_ang * omega) ** 2] * 2
+        if self.hoist_q is not None:
+            q.append(w["hoist"] / (0.2 * s_pos) ** 2)
+        Q = np.diag(q) * dt
+        x_lb, x_ub = m.x_lb.copy(), m.x_ub.copy()
+        x_lb[m.axis_v] *= speed_margin
+        x_ub[m.axis_v] *= speed_margin
+        out = self._outputs()
+        ny = out.size1_out(0)
+        sx = ca.SX.sym("x", m.nx)
+        sw = ca.SX.sym("w", 2)
+        dev = out(sx, sw)[2 + m.nu:4 + m.nu]
+        soft = SoftConstraint(ca.Function("sway_dev", [sx, sw], [dev]), -sway_limit, sway_limit,
+                              l1=10.0 * q[2 + m.nu] * sway_limit * dt, l2=q[2 + m.nu] * dt)
+        self._ny = ny
+        return OCP(m.f, N=N, dt=dt, output=out, Q=Q, Q_N=w["terminal"] * Q,
+                   R=1e-2 * w["input"] * dt, R_du=1.0 * w["input_rate"],
+                   x_lb=x_lb, x_ub=x_ub, u_lb=-1.0, u_ub=1.0, soft=[soft])
+
+    def _brake(self, x: np.ndarray) -> np.ndarray:
+        """Safe braking input: oppose each axis' motion, full force above a third of its limit."""
+        m = self.model
+        v = x[m.axis_v] / m.x_ub[m.axis_v]
+        return np.clip(-3.0 * v, -1.0, 1.0) + self.task.u_hold / m.u_scale
+
+    # -- simulator protocol --------------------------------------------------------------------
+    def reset(self, crane: Crane | None = None, wind: WindField | None = None) -> None:
+        """Start a run: fresh forecaster (``perfect`` reads ``wind``), solver and statistics."""
+        spec = self.forecast_spec
+        if isinstance(spec, Forecaster):
+            self.forecaster = spec
+            spec.reset()
+        elif spec == "none":
+            self.forecaster = None
+        elif spec == "perfect":
+            if wind is None:
+                raise ControllerError("forecast 'perfect' needs the wind field: call "
+                                      "reset(crane, wind) (crane_pin.simulate does)")
+            z = float(self.crane.hook_position(self.crane.q0)[2])
+            self.forecaster = make_forecaster("perfect", wind, z=z)
+        else:
+            self.forecaster = make_forecaster(spec)
+        self.nmpc.reset(self.task.u_hold / self.model.u_scale)
+        self.profile = None
+        self.timer = CallTimer()
+
+    def _stage_data(self, t: float, x: np.ndarray, wind: np.ndarray):
+        N, dt = self.ocp.N, self.ocp.dt
+        leads = dt * np.arange(N + 1)
+        if self.forecaster is None:
+            w = np.zeros((N + 1, 2))
+        else:
+            self.forecaster.observe(t, np.asarray(wind, dtype=float)[:2])
+            w = self.forecaster.predict(t, leads)
+        m = self.model
+        if self.profile is None:
+            self.profile = self.task.profile(t, x[m.axis_q[self.task.act]])
+            self._x_start = x.copy()
+        pos, vel, _ = self.profile(t + leads)
+        ref = np.zeros((N + 1, self._ny))
+        ref[:, :2] = pos + self.task.hook_offset
+        ref[:, 2 + self.task.act] = vel
+        if self.hoist_q is not None:
+            ref[:, -1] = self._x_start[self.hoist_q]
+        return w, ref
+
+    def __call__(self, t: float, q: np.ndarray, v: np.ndarray, wind: np.ndarray) -> np.ndarray:
+        """Motor forces [N] for the measured state and the wind measured at the hook [m/s]."""
+        return self.timer.time(self._step, t, q, v, wind)
+
+    def _step(self, t, q, v, wind):
+        x = self.model.state(np.asarray(q, float), np.asarray(v, float))
+        w, ref = self._stage_data(t, x, wind)
+        return self.nmpc.solve(x, w, ref) * self.model.u_scale
+
+    def summary(self) -> dict:
+        """Solve statistics: ``controller, solves, fallbacks, solve_time_ms`` and the NMPC's."""
+        s = self.nmpc.stats.summary()
+        return self.timer.summary(self.name, fallbacks=s.get("fallbacks", 0),
+                                  nmpc=s, model=self.model.name, N=self.ocp.N, dt=self.ocp.dt,
+                                  forecast=getattr(self.forecaster, "name", "none"))
+
+    def __repr__(self) -> str:
+        return (f"CraneMPC(name={self.name!r}, model={self.model.name!r}, N={self.ocp.N}, "
+                f"dt={self.ocp.dt}, forecast={self.forecast_spec!r}, "
+                f"solver={self.nmpc.solver_name!r})")

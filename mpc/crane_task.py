@@ -1,0 +1,110 @@
+"""A crane move task: hook target, axis goals, reference profile and the per-call timing record.
+
+Shared by the NMPC and the baselines so every controller solves the same task: move the hook
+horizontally to ``target = (x, y)`` [m], the gantry along x and the trolley along y (a hoist holds
+its length). The reference motion is a trapezoidal move of the axes at ``speed_fraction`` of the
+URDF speed limits and ``accel_fraction`` of the acceleration the force limits allow,
+``a_max = (F_max − F_coulomb) / M_axis`` with ``M_axis`` all mass the axis moves.
+"""
+
+from __future__ import annotations
+
+import time
+
+import casadi as ca
+import numpy as np
+
+from crane_pin.exceptions import ControllerError
+from crane_pin.model.crane import Crane
+from crane_pin.symbolic.twin import casadi_crane_dynamics
+from mpc.crane_model import pendulum_period
+from mpc.profiles import TrapezoidProfile
+
+TRAVEL = ("gantry", "trolley")
+
+
+class MoveTask:
+    """What to do: the hook target and the reference move of the axes.
+
+    Parameters
+    ----------
+    crane : Crane
+    target : array_like
+        Hook target ``(x, y)`` [m], world frame.
+    speed_fraction, accel_fraction : float
+        Reference cruise speed and acceleration as fractions of the axis limits.
+    """
+
+    def __init__(self, crane: Crane, target, speed_fraction: float = 0.9,
+                 accel_fraction: float = 0.5) -> None:
+        self.crane = crane
+        self.target = np.asarray(target, dtype=float).ravel()
+        if self.target.size != 2 or not np.all(np.isfinite(self.target)):
+            raise ControllerError(f"target must be two finite numbers X,Y [m], got {target!r}")
+        missing = [r for r in TRAVEL if r not in crane.roles.joints]
+        if missing:
+            raise ControllerError(f"crane '{crane.name}' has no {missing} axis")
+        model = crane.model
+        self.iq = np.array([crane.q_index(crane.roles.joints[r]) for r in TRAVEL])
+        self.iv = np.array([crane.v_index(crane.roles.joints[r]) for r in TRAVEL])
+        self.act = np.array([list(crane.actuators).index(r) for r in TRAVEL])
+        self.hook_offset = crane.hook_position(crane.q0)[:2] - crane.q0[self.iq]
+        self.goal = self.target - self.hook_offset
+        lo, hi = model.lowerPositionLimit[self.iq], model.upperPositionLimit[self.iq]
+        if np.any(self.goal < lo) or np.any(self.goal > hi):
+            raise ControllerError(f"target {self.target.tolist()} puts the axes at "
+                                  f"{self.goal.tolist()}, outside their travel [{lo}, {hi}]")
+        self.axis_mass = np.array([crane.mass_below(crane.roles.joints[r]) for r in TRAVEL])
+        self.v_limit = model.velocityLimit[self.iv].copy()
+        self.coulomb = model.friction[self.iv].copy()
+        self.viscous = model.damping[self.iv].copy()
+        f_max = crane.force_limits[self.act]
+        self.a_limit = (f_max - self.coulomb) / self.axis_mass
+        self.speed_fraction, self.accel_fraction = speed_fraction, accel_fraction
+        self.period = pendulum_period(crane)
+        self.u_hold = holding_force(crane)
+
+    def profile(self, t0: float, start: np.ndarray) -> TrapezoidProfile:
+        """Trapezoidal move of (gantry, trolley) from ``start`` [m] to the goal, from ``t0``."""
+        return TrapezoidProfile(start, self.goal, self.speed_fraction * self.v_limit,
+                                self.accel_fraction * self.a_limit, t0)
+
+    def __repr__(self) -> str:
+        return (f"MoveTask(crane={self.crane.name!r}, target={self.target.tolist()}, "
+                f"period={self.period:.2f} s)")
+
+
+def holding_force(crane: Crane) -> np.ndarray:
+    """Motor forces [N] that hold the crane at rest at ``crane.q0`` in still air.
+
+    ``vdot`` is affine in ``u``: ``u = −B_a⁺ a_0`` on the actuated rows, with ``a_0`` the
+    acceleration at ``u = 0`` and ``B_a = ∂vdot_a/∂u`` (e.g. the hoist carrying the load).
+    """
+    f = casadi_crane_dynamics(crane)
+    x0 = np.concatenate([crane.q0, np.zeros(crane.nv)])
+    u = ca.SX.sym("u", len(crane.actuators))
+    xd = f(ca.DM(x0), u, ca.DM.zeros(2))
+    rows = crane.nq + crane.actuator_v_indices
+    B = ca.Function("B", [u], [ca.jacobian(xd[rows], u)])(0).full()
+    a0 = ca.Function("a0", [u], [xd[rows]])(0).full().ravel()
+    return -np.linalg.lstsq(B, a0, rcond=None)[0]
+
+
+class CallTimer:
+    """Wall time of each control call [ms], and the ``summary()`` dict every controller gives."""
+
+    def __init__(self) -> None:
+        self.times: list[float] = []
+
+    def time(self, fn, *args):
+        t0 = time.perf_counter()
+        out = fn(*args)
+        self.times.append((time.perf_counter() - t0) * 1e3)
+        return out
+
+    def summary(self, name: str, fallbacks: int = 0, **extra) -> dict:
+        ms = np.array(self.times[1:] or self.times or [0.0])
+        return {"controller": name, "solves": len(self.times), "fallbacks": int(fallbacks),
+                "solve_time_ms": {"median": float(np.median(ms)),
+                                  "p99": float(np.percentile(ms, 99)), "max": float(ms.max())},
+                **extra}
