@@ -34,14 +34,13 @@ class _Baseline:
     """Common plumbing: the task, the timer, the reference profile fixed at the first call."""
 
     name = "baseline"
-    control_dt = 0.05
 
     def __init__(self, crane: Crane, target, task: MoveTask | None = None,
                  control_dt: float | None = None) -> None:
         self.crane = crane
         self.task = task or MoveTask(crane, target)
-        if control_dt is not None:
-            self.control_dt = float(control_dt)
+        # a hundred samples per pendulum period at least
+        self.control_dt = float(control_dt or min(0.05, self.task.period / 100))
         self.timer = CallTimer()
         self.profile = None
 

@@ -50,7 +50,8 @@ class CraneMPC:
     model : str
         Prediction model, ``"twin"`` (full) or ``"pendulum"`` (reduced).
     N, dt : int, float
-        Shooting intervals and interval = control period [s].
+        Shooting intervals and interval = control period [s]; default ``dt`` is 0.1 s or a
+        fiftieth of the pendulum period, whichever is shorter (rounded to 10 ms).
     solver : str
         NMPC solver (``"sqp-rti"``, ``"sqp"``, ``"ipopt"``, ``"fatrop"``).
     weights : dict, optional
@@ -71,7 +72,7 @@ class CraneMPC:
     """
 
     def __init__(self, crane: Crane, target, *, forecast: str | Forecaster = "perfect",
-                 model: str = "twin", N: int = 40, dt: float = 0.1, solver: str = "sqp-rti",
+                 model: str = "twin", N: int = 40, dt: float | None = None, solver: str = "sqp-rti",
                  weights: dict | None = None, sway_limit: float = 0.08,
                  speed_margin: float = 0.98, task: MoveTask | None = None,
                  max_wall_ms: float = np.inf, rho: float = AIR_DENSITY,
@@ -82,6 +83,8 @@ class CraneMPC:
         self.crane, self.name = crane, name
         self.task = task or MoveTask(crane, target)
         self.forecast_spec = forecast
+        if dt is None:
+            dt = max(0.01, round(min(0.1, self.task.period / 50) / 0.01) * 0.01)
         self.control_dt = float(dt)
         self.model: PredictionModel = make_model(model, crane, rho=rho,
                                                  coulomb_velocity=coulomb_velocity)

@@ -226,17 +226,6 @@ class Trajectory:
                    sway=stack(["sway_x", "sway_y"]), energy=col["energy"], joint_names=joints,
                    actuators=actuators, info={"source": str(path)})
 
-    # -- Jupyter: the view package renders; imported lazily so the core never needs it ---------
-    def _repr_png_(self) -> bytes:
-        from crane_pin.view.notebook import trajectory_png
-
-        return trajectory_png(self)
-
-    def _repr_html_(self) -> str:
-        from crane_pin.view.notebook import trajectory_html
-
-        return trajectory_html(self)
-
     def __repr__(self) -> str:
         return (f"Trajectory(n={len(self)}, t=[{self.t[0]:.3g}, {self.t[-1]:.3g}] s, "
                 f"joints={len(self.joint_names)}, actuators={self.actuators}, "

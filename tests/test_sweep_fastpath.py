@@ -1,0 +1,74 @@
+"""Fast path (compiled twin, mapaccum of RK4 steps) against the Pinocchio simulation path."""
+
+import shutil
+
+import numpy as np
+import pytest
+
+from crane_pin.exceptions import SimulationError
+from crane_pin.model import load
+from crane_pin.simulation import ConstantForce, simulate
+from crane_pin.sweep.fastpath import FastSimulator
+from crane_pin.sweep.task import run_task
+from crane_pin.wind import parse_wind_spec
+
+pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="needs gcc")
+
+
+@pytest.fixture(scope="module")
+def crane():
+    return load("shipyard_gantry")
+
+
+@pytest.fixture(scope="module")
+def fast(crane, tmp_path_factory):
+    return FastSimulator(crane, chunk=128, cache_dir=tmp_path_factory.mktemp("cache"))
+
+
+def test_fast_path_matches_pinocchio_within_1mm_over_60s(crane, fast):
+    wind = parse_wind_spec("kaimal:12:ti=0.15:seed=3:duration=600@30")
+    q0 = {"rope_1_sway_x": 0.05}
+    ref = simulate(crane, wind=wind, duration=60.0, q0=q0)
+    got = fast.simulate(wind, 60.0, q0=q0)
+    assert got.info["dt"] == ref.info["dt"] and len(got) == len(ref) == 601
+    assert np.max(np.linalg.norm(got.hook - ref.hook, axis=1)) < 1e-3
+    np.testing.assert_allclose(got.sway, ref.sway, atol=1e-6)
+    np.testing.assert_allclose(got.energy, ref.energy, rtol=1e-9)
+    np.testing.assert_allclose(got.wind, ref.wind, atol=1e-12)
+    assert got.sway_peak() == pytest.approx(ref.sway_peak(), abs=1e-6)
+
+
+def test_outputs_equal_crane_methods(crane, fast):
+    rng = np.random.default_rng(1)
+    for _ in range(5):
+        x = np.concatenate([crane.q0 + rng.uniform(-0.3, 0.3, crane.nq),
+                            rng.uniform(-0.5, 0.5, crane.nv)])
+        y = np.asarray(fast._outputs(x)).ravel()
+        q, v = x[:crane.nq], x[crane.nq:]
+        np.testing.assert_allclose(y[:3], crane.hook_position(q), atol=1e-12)
+        np.testing.assert_allclose(y[3:5], crane.sway_angles(q), atol=1e-12)
+        assert y[5] == pytest.approx(crane.energy(q, v), rel=1e-12)
+
+
+def test_constant_input_matches_open_loop_simulation(crane, fast):
+    u = np.array([5e4, -1e4])
+    ref = simulate(crane, ConstantForce(u), duration=13.0)
+    got = fast.simulate(None, 13.0, u=u)  # 130 steps: crosses a chunk boundary
+    assert np.max(np.linalg.norm(got.hook - ref.hook, axis=1)) < 1e-6
+    np.testing.assert_array_equal(got.u, ref.u)
+
+
+def test_profiled_wind_and_bad_inputs_are_rejected(fast):
+    with pytest.raises(SimulationError, match="same at every height"):
+        fast.simulate(parse_wind_spec("const:10:profile=power"), 5.0)
+    with pytest.raises(SimulationError, match="u: expected"):
+        fast.simulate(None, 5.0, u=np.zeros(3))
+
+
+def test_engine_fast_in_a_sweep_row():
+    params = {"run_id": "x", "duration": 20.0, "wind": "const:{wind_speed}", "wind_speed": 8.0}
+    ref, got = run_task(params), run_task({**params, "engine": "fast"})
+    assert ref["status"] == got["status"] == "ok"
+    assert got["sway_peak_rad"] == pytest.approx(ref["sway_peak_rad"], abs=1e-9)
+    bad = run_task({**params, "engine": "fast", "controller": "mpc"})
+    assert bad["status"] == "error" and "open loop only" in bad["error"]
