@@ -4,6 +4,7 @@ The data flows one way: description (specs → URDF) → model (``pin.Model`` wi
 dynamics (``pin.aba`` with friction and wind drag) → simulation → analysis / control → view.
 """
 
+from crane_pin.analysis import equilibrium, linearize
 from crane_pin.description import CraneSpec, shipped_crane_names, to_urdf
 from crane_pin.dynamics import CraneDynamics
 from crane_pin.exceptions import CranePinError
@@ -13,4 +14,5 @@ from crane_pin.simulation import Trajectory, simulate
 __version__ = "0.1.0"
 
 __all__ = ["Crane", "CraneDynamics", "CranePinError", "CraneSpec", "Trajectory", "__version__",
-           "load", "load_urdf_string", "shipped_crane_names", "simulate", "to_urdf"]
+           "equilibrium", "linearize", "load", "load_urdf_string", "shipped_crane_names",
+           "simulate", "to_urdf"]

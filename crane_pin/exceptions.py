@@ -47,3 +47,7 @@ class ControllerError(CranePinError, ValueError):
 
 class SweepError(CranePinError, ValueError):
     """A sweep file, a run's parameters or a results table is invalid."""
+
+
+class IdentificationError(CranePinError, ValueError):
+    """Parameter identification cannot run: unknown parameter, unusable record, no convergence."""

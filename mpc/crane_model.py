@@ -305,5 +305,6 @@ MODELS = {"twin": twin_model, "pendulum": pendulum_model}
 def make_model(name: str, crane: Crane, **kw) -> PredictionModel:
     """Prediction model by name: ``"twin"`` or ``"pendulum"``."""
     if name not in MODELS:
-        raise ControllerError(f"unknown prediction model {name!r}; expected one of {sorted(MODELS)}")
+        raise ControllerError(f"unknown prediction model {name!r}; "
+                              f"expected one of {sorted(MODELS)}")
     return MODELS[name](crane, **kw)

@@ -145,7 +145,6 @@ def equilibrium(crane: Crane, wind: ArrayLike | ConstantWind | None = None,
     if q_ref.shape != (crane.nq,) or not np.all(np.isfinite(q_ref)):
         raise AnalysisError(f"equilibrium: q must be {crane.nq} finite values, got {q!r}")
     free = np.setdiff1d(np.arange(crane.nv), crane.actuator_v_indices)
-    nu = dyn.nu
     zero_v = np.zeros(crane.nv)
     weight = crane.suspended_mass * float(np.linalg.norm(model.gravity.linear))
     force_scale = max(weight, 1.0)  # unknown forces ~ weight, so z stays O(1)

@@ -30,10 +30,22 @@ from numpy.typing import ArrayLike
 from crane_pin.analysis.discrete import discretize
 from crane_pin.analysis.equilibrium import Equilibrium, equilibrium
 from crane_pin.analysis.linearize import linearize
-from crane_pin.analysis.lqr import LQRDesign, Margins, closed_loop, design_lqr, loop_transfer, \
-    margins
-from crane_pin.analysis.transfer import Mode, Resonance, dc_gain, modes, resonance, \
-    transfer_function
+from crane_pin.analysis.lqr import (
+    LQRDesign,
+    Margins,
+    closed_loop,
+    design_lqr,
+    loop_transfer,
+    margins,
+)
+from crane_pin.analysis.transfer import (
+    Mode,
+    Resonance,
+    dc_gain,
+    modes,
+    resonance,
+    transfer_function,
+)
 from crane_pin.dynamics.forward import CraneDynamics
 from crane_pin.model.crane import Crane
 from crane_pin.wind.constant import ConstantWind

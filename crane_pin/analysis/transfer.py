@@ -63,7 +63,7 @@ def modes(sys: ct.StateSpace, oscillatory_only: bool = False) -> list[Mode]:
         wn = abs(s)
         period = 2 * math.pi / abs(s.imag) if abs(s.imag) > 0 else math.inf
         out.append(Mode(pole=s, natural_frequency=wn,
-                        damping_ratio=-s.real / wn if wn > 0 else 1.0, period=period))
+                        damping_ratio=-s.real / wn + 0.0 if wn > 0 else 1.0, period=period))
     out.sort(key=lambda m: (m.natural_frequency, m.pole.imag))
     return [m for m in out if m.oscillatory] if oscillatory_only else out
 

@@ -80,7 +80,7 @@ class WindDrag:
         # one pybind call per body: the 4x4 placement holds rotation and translation
         homogeneous = np.array([placements[j].homogeneous for j in self.joints]).reshape(-1, 4, 4)
         rotations = homogeneous[:, :3, :3]
-        heights = homogeneous[:, 2, 3] + np.einsum("nj,nj->n", rotations[:, 2, :], self.points)
+        heights = homogeneous[:, 2, 3] + (rotations[:, 2, :] * self.points).sum(axis=1)
         velocities = np.array([pin.getFrameVelocity(model, data, f, local).linear
                                for f in self.frames]).reshape(-1, 3)
         return rotations, heights, velocities
@@ -103,13 +103,14 @@ class WindDrag:
         """
         rotations, _, velocities = kinematics or self.kinematics(data)
         # Work in the joint axes: |w − v| is frame-invariant, so only the wind is rotated.
-        wind_local = np.einsum("nji,nj->ni", rotations[:, :2, :], wind_xy)
+        # matmul, not einsum: einsum's Python dispatch costs more than the arithmetic here
+        wind_local = (wind_xy[:, None, :] @ rotations[:, :2, :])[:, 0, :]
         rel = wind_local - velocities
-        speed = np.sqrt(np.einsum("ni,ni->n", rel, rel))
+        speed = np.sqrt((rel * rel).sum(axis=1))
         f_local = (self.half_rho_cda * speed)[:, None] * rel
         wrench = np.empty((len(rel), 6))
         wrench[:, :3] = f_local
-        wrench[:, 3:] = np.einsum("nij,nj->ni", self._skew, f_local)
+        wrench[:, 3:] = (self._skew @ f_local[:, :, None])[:, :, 0]
         if self._sum is not None:
             wrench = self._sum @ wrench
         fext = self._fext

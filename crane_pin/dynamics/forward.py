@@ -64,7 +64,9 @@ class CraneDynamics:
         if wind is None:
             return np.zeros((n, 2))
         if isinstance(wind, _HEIGHT_FREE):
-            return np.broadcast_to(np.asarray(wind.velocity(t, 0.0), dtype=float), (n, 2))
+            out = np.empty((n, 2))  # filling beats np.broadcast_to (~10 µs) at this size
+            out[:] = wind.velocity(t, 0.0)
+            return out
         if isinstance(wind, WindField):
             return np.asarray(wind.velocity(t, heights), dtype=float).reshape(n, 2)
         return np.broadcast_to(np.asarray(wind, dtype=float), (n, 2))

@@ -111,14 +111,11 @@ class Trajectory:
         return float(self.t[outside[-1] + 1])
 
     def metrics(self, after: float = 0.0) -> dict[str, float]:
-        """Peak and RMS sway, residual sway after ``after`` and energy drift, as a dict."""
-        e0 = self.energy[0]
-        scale = max(abs(e0), 1e-12)
+        """Peak and RMS sway and the residual sway after ``after`` [s], as a dict."""
         return {
             "sway_peak_rad": self.sway_peak(),
             "sway_rms_rad": self.sway_rms(),
             "residual_sway_rad": self.residual_sway(after),
-            "energy_drift_rel": float(np.max(np.abs(self.energy - e0)) / scale),
             "duration_s": self.duration,
         }
 

@@ -14,7 +14,8 @@ library, one per ``chunk`` steps, with no Python in the step loop.
 This is the same scheme, step and wind sampling as :func:`crane_pin.simulation.simulate` (the
 Pinocchio path), so both agree to rounding error: the input ``u`` must be known in advance
 (open loop: zero, constant or one value per step) and the wind must be the same at every height
-(a :class:`~crane_pin.wind.base.UniformWind`, or a sum of them), sampled on the half-step grid.
+(constant, turbulent, gust, sine or recorded wind, or a sum of them; no height profile); it is
+sampled on the half-step grid.
 """
 
 from __future__ import annotations
@@ -39,6 +40,7 @@ from crane_pin.symbolic.codegen import compile_function
 from crane_pin.symbolic.twin import casadi_crane_dynamics
 from crane_pin.wind.base import UniformWind, WindField
 from crane_pin.wind.composite import CompositeWind
+from crane_pin.wind.constant import ConstantWind
 
 #: Steps per call of the compiled loop; the last chunk of a run is padded and cut.
 DEFAULT_CHUNK = 250
@@ -46,10 +48,10 @@ DEFAULT_CHUNK = 250
 
 def is_height_independent(wind: WindField | None) -> bool:
     """True if ``wind`` is the same at every height (what the fast path can integrate)."""
-    if wind is None or isinstance(wind, UniformWind):
+    uniform = (UniformWind, ConstantWind)
+    if wind is None or isinstance(wind, uniform):
         return True
-    return isinstance(wind, CompositeWind) and all(isinstance(f, UniformWind)
-                                                   for f in wind.fields)
+    return isinstance(wind, CompositeWind) and all(isinstance(f, uniform) for f in wind.fields)
 
 
 def crane_outputs_sx(crane: Crane, x: ca.SX) -> ca.SX:

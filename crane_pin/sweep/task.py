@@ -35,6 +35,7 @@ import math
 import time
 import traceback
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -58,6 +59,7 @@ SPEC_SECTIONS = ("gantry", "trolley", "rope", "hook", "hoist")
 STATUS, ERROR, WALL = "status", "error", "wall_time_s"
 _DEFAULT_CRANE = "shipyard_gantry"
 _DEFAULT_DURATION = 60.0
+_OPEN_LOOP = ("none", "zero", "")
 
 ControllerFactory = Callable[..., Any]
 
@@ -146,7 +148,7 @@ def _import_factory(path: str) -> ControllerFactory:
 def controller_factory(name: str) -> ControllerFactory | None:
     """``factory(crane, target, forecast, params) -> controller`` for a controller name, or
     ``None`` for ``none`` (zero motor force). See the module docstring for the names."""
-    if name in ("none", "zero", ""):
+    if name in _OPEN_LOOP:
         return None
     if ":" in name:
         return _import_factory(name)
@@ -174,15 +176,15 @@ def simulate_run(params: dict[str, Any]) -> Trajectory:
     dt = _number(params, "dt", None)
     q0, v0 = _prefixed(params, "q0."), _prefixed(params, "v0.")
     name = str(params.get("controller", "none"))
-    factory = controller_factory(name)
     engine = str(params.get("engine", "pinocchio"))
     if engine == "fast":
-        if factory is not None:
+        if name not in _OPEN_LOOP:
             raise SweepError(f"engine 'fast' runs open loop only; controller {name!r} needs "
                              "engine 'pinocchio'")
         return _fast_simulator(crane, dt).simulate(wind, duration, q0=q0 or None, v0=v0 or None)
     if engine != "pinocchio":
         raise SweepError(f"parameter 'engine': expected 'pinocchio' or 'fast', got {engine!r}")
+    factory = controller_factory(name)
     controller = None
     if factory is not None:
         target = _prefixed(params, "target.") or None
@@ -220,8 +222,8 @@ def run_task(params: dict[str, Any]) -> dict[str, Any]:
         metrics = run_metrics(traj, _number(params, "metrics_after", 0.0) or 0.0)
     except Exception as exc:  # noqa: BLE001 -- a failed run is a result, not a crash of the sweep
         where = traceback.extract_tb(exc.__traceback__)[-1]
-        row.update({STATUS: "error", ERROR: f"{type(exc).__name__}: {exc} "
-                                            f"[{where.filename.rsplit('/', 1)[-1]}:{where.lineno}]"})
+        origin = f"{Path(where.filename).name}:{where.lineno}"
+        row.update({STATUS: "error", ERROR: f"{type(exc).__name__}: {exc} [{origin}]"})
     else:
         row.update({STATUS: "ok", ERROR: "", **metrics})
     row[WALL] = time.perf_counter() - wall0

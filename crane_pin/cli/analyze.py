@@ -1,0 +1,50 @@
+"""``crane-pin analyze``: linear analysis of a crane (poles, modes, wind gains, LQR margins)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import typer
+
+from crane_pin.analysis.report import analyze as run_analysis
+from crane_pin.cli.app import app, echo, parse_pairs, user_errors
+from crane_pin.exceptions import AnalysisError
+from crane_pin.model import load
+from crane_pin.wind.spec import parse_wind_spec
+
+
+@app.command("analyze")
+@user_errors
+def analyze(
+    crane: str = typer.Argument(..., help="Shipped crane name or URDF path."),
+    wind: str = typer.Option("0", "--wind", help="Steady wind SPEED[@DIR] [m/s], DIR [deg] "
+                             "the direction it blows towards, from +x towards +y."),
+    role: list[str] = typer.Option(None, "--role", help="ROLE=NAME, e.g. hook=hook_link "
+                                   "(repeatable)."),
+    input_mode: str = typer.Option("force", "--input", help="force | acceleration"),
+    dt: float = typer.Option(None, "--dt", help="Sample time [s] of a zero-order-hold model."),
+    as_json: bool = typer.Option(False, "--json", help="Print one JSON object."),
+    plots: Path = typer.Option(None, "--plots", help="Directory for bode/nichols/pole_zero/"
+                               "step PNGs."),
+) -> None:
+    """Equilibrium in steady wind, linearisation, modes, sway/wind gains and an LQR baseline."""
+    if input_mode not in ("force", "acceleration"):
+        raise AnalysisError(f"--input must be force or acceleration, got {input_mode!r}")
+    field = parse_wind_spec(f"const:{wind}")
+    model = load(crane, roles=parse_pairs(role, "--role") or None)
+    report = run_analysis(model, wind=field.velocity(0.0), inputs=input_mode, dt=dt)
+    written = []
+    if plots is not None:
+        from crane_pin.analysis.figures import write_figures  # matplotlib only when asked
+
+        written = write_figures(report, plots)
+    if as_json:
+        data = report.to_dict()
+        if written:
+            data["plots"] = [str(p) for p in written]
+        echo(json.dumps(data))
+        return
+    echo(report.summary())
+    for path in written:
+        echo(f"  wrote {path}")
