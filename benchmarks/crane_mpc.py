@@ -29,7 +29,7 @@ def solve_times(crane_name: str, model: str, duration: float = 20.0) -> dict:
 def main() -> None:
     rows = [solve_times("shipyard_gantry", "twin"), solve_times("shipyard_gantry", "pendulum"),
             solve_times("shipyard_gantry_chain", "pendulum"),
-            solve_times("shipyard_gantry_chain", "twin", duration=5.0)]
+            solve_times("shipyard_gantry_chain", "twin", duration=1.0)]
     print(f"{'crane':<24}{'model':<10}{'nx':>4}{'N':>4}{'median':>9}{'p99':>9}{'max':>9}"
           f"{'cold':>9}{'fallb':>6}")
     for r in rows:

@@ -17,7 +17,7 @@ Writes benchmarks/results/sweep.json.
 from __future__ import annotations
 
 import json
-import statistics
+import os
 import tempfile
 import time
 from pathlib import Path
@@ -69,7 +69,7 @@ def measure_throughput(workdir: Path) -> dict:
             "cluster_start_s": up}
 
 
-def measure_fast_path(workdir: Path, repeats: int = 5) -> dict:
+def measure_fast_path(workdir: Path, repeats: int = 20) -> dict:
     crane = load("shipyard_gantry")
     wind = parse_wind_spec("kaimal:12:ti=0.15:seed=3:duration=600")
     t0 = time.perf_counter()
@@ -78,19 +78,20 @@ def measure_fast_path(workdir: Path, repeats: int = 5) -> dict:
     q0 = {"rope_1_sway_x": 0.05}
     fast.simulate(wind, 60.0, q0=q0)
 
-    def wall(fn) -> float:
+    def wall(fn, repeats: int = repeats) -> float:
+        # the minimum: the machine is shared, and other load only ever adds time
         times = []
         for _ in range(repeats):
             t = time.perf_counter()
             fn()
             times.append(time.perf_counter() - t)
-        return statistics.median(times)
+        return min(times)
 
     ref = simulate(crane, wind=wind, duration=60.0, q0=q0)
     got = fast.simulate(wind, 60.0, q0=q0)
-    pin_wall = wall(lambda: simulate(crane, wind=wind, duration=60.0, q0=q0))
+    pin_wall = wall(lambda: simulate(crane, wind=wind, duration=60.0, q0=q0), 3)
     fast_wall = wall(lambda: fast.simulate(wind, 60.0, q0=q0))
-    return {"crane": crane.name, "duration_s": 60.0, "dt_s": fast.dt, "steps": len(got) - 1,
+    return {"crane": crane.name, "duration_s": 60.0, "dt_s": got.info["dt"], "steps": len(got) - 1,
             "build_and_compile_s": build,
             "pinocchio_wall_s": pin_wall, "pinocchio_real_time_factor": 60.0 / pin_wall,
             "fast_wall_s": fast_wall, "fast_real_time_factor": 60.0 / fast_wall,
@@ -100,6 +101,7 @@ def measure_fast_path(workdir: Path, repeats: int = 5) -> dict:
 
 
 def main() -> None:
+    load_before = os.getloadavg()[0]
     with tempfile.TemporaryDirectory() as tmp:
         fast = measure_fast_path(Path(tmp))
         sweep = measure_throughput(Path(tmp))
@@ -122,7 +124,11 @@ def main() -> None:
           f"{fast['max_hook_difference_m']:.2e} m (target <= 1e-3)")
     out = Path(__file__).parent / "results" / "sweep.json"
     out.parent.mkdir(exist_ok=True)
-    out.write_text(json.dumps({"sweep": sweep, "fast_path": fast}, indent=2) + "\n")
+    # other jobs on the shared machine steal the second core: record the load seen
+    out.write_text(json.dumps({"sweep": sweep, "fast_path": fast,
+                               "load_average_1min": [load_before, os.getloadavg()[0]]},
+                              indent=2) + "\n")
+    print(f"load average (1 min) before/after: {load_before:.2f} / {os.getloadavg()[0]:.2f}")
     print(f"wrote {out}")
 
 

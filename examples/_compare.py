@@ -1,24 +1,12 @@
-"""Shared by the examples: run every controller on a scenario, print the table, save a plot."""
+"""Shared by the examples: run every controller on a scenario, print the table, save plots."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
-from crane_pin.cli.demo import _plot
-from crane_pin.simulation.metrics import format_table
-
-CONTROLLERS = ("none", "trapezoid", "shaper", "lqr", "mpc-nopreview", "mpc")
+from crane_pin.cli.demo import compare as _compare
 
 
-def compare(sc, outdir: str = "example-output", **kw) -> list[dict]:
-    out = Path(outdir)
-    out.mkdir(exist_ok=True)
-    rows, runs = [], {}
-    for name in CONTROLLERS:
-        traj, stats = sc.run(name, **kw)
-        rows.append(stats)
-        runs[name] = (traj, sc.crane)
-    print(f"{sc.name}: {sc.crane.name}, hook target {sc.target.tolist()} m")
-    print(format_table(rows))
-    print("plot:", _plot(runs, out / f"{sc.name}.png"))
-    return rows
+def compare(scenario, outdir: str = "example-output") -> list[dict]:
+    """Every controller on ``scenario``: table on stdout, files in ``outdir/<scenario>``."""
+    return _compare(scenario, Path(outdir) / scenario.name)

@@ -54,14 +54,7 @@ def test_shipped_crane_names():
     assert shipped_crane_names() == sorted(shipped_crane_names())
 
 
-_STALE = pytest.mark.xfail(
-    strict=True, reason="urdf/shipyard_gantry_chain.urdf predates internal_damping: it has "
-    "damping 50000 on every rope joint, the generator 0 below the pivot; the lead must "
-    "regenerate urdf/")
-
-
-@pytest.mark.parametrize("name", [pytest.param(n, marks=_STALE) if n == "shipyard_gantry_chain"
-                                  else n for n in shipped_crane_names()])
+@pytest.mark.parametrize("name", shipped_crane_names())
 def test_committed_urdf_equals_generator(name):
     committed = (REPO / "urdf" / f"{name}.urdf").read_text()
     assert committed == to_urdf(shipped_spec(name)), (

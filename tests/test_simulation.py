@@ -102,9 +102,6 @@ def test_energy_drift_60s_free_swing_shipyard_scale():
     assert drift < 1e-6, f"drift {drift:.3g} at dt = {dt} s"
 
 
-@pytest.mark.xfail(strict=True, reason="default step h = min(0.1 s, 1/|λ|max) gives ωh = 0.31 "
-                   "here; RK4 loses ≈(ωh)⁶/72 of the swing energy per step, 1.3e-2 over 60 s "
-                   "(the 1e-6 target needs h ≈ 0.01 s at lab scale)")
 def test_energy_drift_60s_free_swing_lab_scale():
     """1 m rope (ω = 3.1 rad/s), 1 kg hook on a free 10 kg gantry: the same criterion at lab
     scale. (Not on a "pinned" 1e12 kg gantry: its potential energy, ~1e13 J, would bury the
@@ -222,8 +219,6 @@ def test_bad_settings_raise_simulation_error(gantry, kw, pattern):
         simulate(gantry, **({"duration": 1.0} | kw))
 
 
-@pytest.mark.xfail(strict=True, reason="simulate.py formats numpy scalars with !r, so under "
-                   "numpy 2 the messages read 'np.float64(nan)' instead of 'nan'; use float(x)")
 def test_initial_state_errors_print_plain_numbers(gantry):
     with pytest.raises(SimulationError, match=r"non-finite value nan$"):
         simulate(gantry, duration=1.0, q0={"rope_1_sway_x": math.nan})
@@ -242,9 +237,14 @@ def test_unknown_wind_spec_names_the_token(spec, token):
     assert token in str(err.value)
 
 
-@pytest.mark.xfail(strict=True, reason="simulate() uses any non-None 'wind' as a WindField: a "
-                   "spec string fails later with AttributeError ('str' object has no attribute "
-                   "'velocity'); simulate.py should raise a CranePinError naming the value")
 def test_wind_that_is_not_a_field_is_a_clear_error(gantry):
-    with pytest.raises(CranePinError, match=r"const:5"):
-        simulate(gantry, wind="const:5", duration=1.0)
+    with pytest.raises(CranePinError, match=r"float 5.0"):
+        simulate(gantry, wind=5.0, duration=1.0)
+
+
+def test_wind_spec_string_is_parsed(gantry):
+    from_string = simulate(gantry, wind="const:5@90", duration=2.0)
+    from_field = simulate(gantry, wind=parse_wind_spec("const:5@90"), duration=2.0)
+    np.testing.assert_array_equal(from_string.hook, from_field.hook)
+    with pytest.raises(WindSpecError, match="breeze"):
+        simulate(gantry, wind="breeze:5", duration=1.0)

@@ -29,8 +29,9 @@ def test_fast_path_matches_pinocchio_within_1mm_over_60s(crane, fast):
     wind = parse_wind_spec("kaimal:12:ti=0.15:seed=3:duration=600@30")
     q0 = {"rope_1_sway_x": 0.05}
     ref = simulate(crane, wind=wind, duration=60.0, q0=q0)
-    got = fast.simulate(wind, 60.0, q0=q0)
-    assert got.info["dt"] == ref.info["dt"] and len(got) == len(ref) == 601
+    got = fast.simulate(wind, 60.0, q0=q0)  # the same default step as the Pinocchio path
+    assert got.info["dt"] == ref.info["dt"] and len(got) == len(ref)
+    assert got.t[-1] == pytest.approx(60.0, abs=1e-9)
     assert np.max(np.linalg.norm(got.hook - ref.hook, axis=1)) < 1e-3
     np.testing.assert_allclose(got.sway, ref.sway, atol=1e-6)
     np.testing.assert_allclose(got.energy, ref.energy, rtol=1e-9)
@@ -50,10 +51,12 @@ def test_outputs_equal_crane_methods(crane, fast):
         assert y[5] == pytest.approx(crane.energy(q, v), rel=1e-12)
 
 
-def test_constant_input_matches_open_loop_simulation(crane, fast):
+def test_constant_input_matches_open_loop_simulation(crane, tmp_path):
     u = np.array([5e4, -1e4])
-    ref = simulate(crane, ConstantForce(u), duration=13.0)
-    got = fast.simulate(None, 13.0, u=u)  # 130 steps: crosses a chunk boundary
+    ref = simulate(crane, ConstantForce(u), duration=13.0, dt=0.05)
+    fast = FastSimulator(crane, dt=0.05, chunk=128, cache_dir=tmp_path)
+    got = fast.simulate(None, 13.0, u=u)  # 260 steps: crosses chunk boundaries
+    assert len(got) == len(ref) == 261
     assert np.max(np.linalg.norm(got.hook - ref.hook, axis=1)) < 1e-6
     np.testing.assert_array_equal(got.u, ref.u)
 

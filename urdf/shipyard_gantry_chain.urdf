@@ -98,7 +98,7 @@
     <origin xyz="0.0 0.0 -3.125" rpy="0 0 0"/>
     <axis xyz="0.0 -1.0 0.0"/>
     <limit lower="-1.2" upper="1.2" effort="0.0" velocity="100.0"/>
-    <dynamics damping="50000.0" friction="0.0"/>
+    <dynamics damping="0.0" friction="0.0"/>
   </joint>
   <link name="rope_2_gimbal"/>
   <joint name="rope_2_sway_y" type="revolute">
@@ -107,7 +107,7 @@
     <origin xyz="0.0 0.0 0.0" rpy="0 0 0"/>
     <axis xyz="1.0 0.0 0.0"/>
     <limit lower="-1.2" upper="1.2" effort="0.0" velocity="100.0"/>
-    <dynamics damping="50000.0" friction="0.0"/>
+    <dynamics damping="0.0" friction="0.0"/>
   </joint>
   <link name="rope_2">
     <inertial>
@@ -128,7 +128,7 @@
     <origin xyz="0.0 0.0 -3.125" rpy="0 0 0"/>
     <axis xyz="0.0 -1.0 0.0"/>
     <limit lower="-1.2" upper="1.2" effort="0.0" velocity="100.0"/>
-    <dynamics damping="50000.0" friction="0.0"/>
+    <dynamics damping="0.0" friction="0.0"/>
   </joint>
   <link name="rope_3_gimbal"/>
   <joint name="rope_3_sway_y" type="revolute">
@@ -137,7 +137,7 @@
     <origin xyz="0.0 0.0 0.0" rpy="0 0 0"/>
     <axis xyz="1.0 0.0 0.0"/>
     <limit lower="-1.2" upper="1.2" effort="0.0" velocity="100.0"/>
-    <dynamics damping="50000.0" friction="0.0"/>
+    <dynamics damping="0.0" friction="0.0"/>
   </joint>
   <link name="rope_3">
     <inertial>
@@ -158,7 +158,7 @@
     <origin xyz="0.0 0.0 -3.125" rpy="0 0 0"/>
     <axis xyz="0.0 -1.0 0.0"/>
     <limit lower="-1.2" upper="1.2" effort="0.0" velocity="100.0"/>
-    <dynamics damping="50000.0" friction="0.0"/>
+    <dynamics damping="0.0" friction="0.0"/>
   </joint>
   <link name="rope_4_gimbal"/>
   <joint name="rope_4_sway_y" type="revolute">
@@ -167,7 +167,7 @@
     <origin xyz="0.0 0.0 0.0" rpy="0 0 0"/>
     <axis xyz="1.0 0.0 0.0"/>
     <limit lower="-1.2" upper="1.2" effort="0.0" velocity="100.0"/>
-    <dynamics damping="50000.0" friction="0.0"/>
+    <dynamics damping="0.0" friction="0.0"/>
   </joint>
   <link name="rope_4">
     <inertial>
@@ -188,7 +188,7 @@
     <origin xyz="0.0 0.0 -3.125" rpy="0 0 0"/>
     <axis xyz="0.0 -1.0 0.0"/>
     <limit lower="-1.2" upper="1.2" effort="0.0" velocity="100.0"/>
-    <dynamics damping="50000.0" friction="0.0"/>
+    <dynamics damping="0.0" friction="0.0"/>
   </joint>
   <link name="rope_5_gimbal"/>
   <joint name="rope_5_sway_y" type="revolute">
@@ -197,7 +197,7 @@
     <origin xyz="0.0 0.0 0.0" rpy="0 0 0"/>
     <axis xyz="1.0 0.0 0.0"/>
     <limit lower="-1.2" upper="1.2" effort="0.0" velocity="100.0"/>
-    <dynamics damping="50000.0" friction="0.0"/>
+    <dynamics damping="0.0" friction="0.0"/>
   </joint>
   <link name="rope_5">
     <inertial>
@@ -218,7 +218,7 @@
     <origin xyz="0.0 0.0 -3.125" rpy="0 0 0"/>
     <axis xyz="0.0 -1.0 0.0"/>
     <limit lower="-1.2" upper="1.2" effort="0.0" velocity="100.0"/>
-    <dynamics damping="50000.0" friction="0.0"/>
+    <dynamics damping="0.0" friction="0.0"/>
   </joint>
   <link name="rope_6_gimbal"/>
   <joint name="rope_6_sway_y" type="revolute">
@@ -227,7 +227,7 @@
     <origin xyz="0.0 0.0 0.0" rpy="0 0 0"/>
     <axis xyz="1.0 0.0 0.0"/>
     <limit lower="-1.2" upper="1.2" effort="0.0" velocity="100.0"/>
-    <dynamics damping="50000.0" friction="0.0"/>
+    <dynamics damping="0.0" friction="0.0"/>
   </joint>
   <link name="rope_6">
     <inertial>
@@ -248,7 +248,7 @@
     <origin xyz="0.0 0.0 -3.125" rpy="0 0 0"/>
     <axis xyz="0.0 -1.0 0.0"/>
     <limit lower="-1.2" upper="1.2" effort="0.0" velocity="100.0"/>
-    <dynamics damping="50000.0" friction="0.0"/>
+    <dynamics damping="0.0" friction="0.0"/>
   </joint>
   <link name="rope_7_gimbal"/>
   <joint name="rope_7_sway_y" type="revolute">
@@ -257,7 +257,7 @@
     <origin xyz="0.0 0.0 0.0" rpy="0 0 0"/>
     <axis xyz="1.0 0.0 0.0"/>
     <limit lower="-1.2" upper="1.2" effort="0.0" velocity="100.0"/>
-    <dynamics damping="50000.0" friction="0.0"/>
+    <dynamics damping="0.0" friction="0.0"/>
   </joint>
   <link name="rope_7">
     <inertial>
@@ -278,7 +278,7 @@
     <origin xyz="0.0 0.0 -3.125" rpy="0 0 0"/>
     <axis xyz="0.0 -1.0 0.0"/>
     <limit lower="-1.2" upper="1.2" effort="0.0" velocity="100.0"/>
-    <dynamics damping="50000.0" friction="0.0"/>
+    <dynamics damping="0.0" friction="0.0"/>
   </joint>
   <link name="rope_8_gimbal"/>
   <joint name="rope_8_sway_y" type="revolute">
@@ -287,7 +287,7 @@
     <origin xyz="0.0 0.0 0.0" rpy="0 0 0"/>
     <axis xyz="1.0 0.0 0.0"/>
     <limit lower="-1.2" upper="1.2" effort="0.0" velocity="100.0"/>
-    <dynamics damping="50000.0" friction="0.0"/>
+    <dynamics damping="0.0" friction="0.0"/>
   </joint>
   <link name="rope_8">
     <inertial>

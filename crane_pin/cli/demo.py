@@ -3,62 +3,63 @@
 from __future__ import annotations
 
 import json
+import time
 from pathlib import Path
 
 import typer
 
 from crane_pin.cli.app import app, echo, user_errors
 
+#: Every controller the demo compares, baselines first.
 CONTROLLERS = ("none", "trapezoid", "shaper", "lqr", "mpc-nopreview", "mpc")
 
 
-def _plot(runs: dict, path: Path) -> Path:
-    """Hook x, sway about the drag equilibrium and forces of every run (matplotlib)."""
-    import matplotlib
+def compare(scenario, outdir: Path, controllers: tuple[str, ...] = CONTROLLERS,
+            replay: bool = True) -> list[dict]:
+    """Run ``scenario`` under every controller; write CSVs, ``stats.json``, plots and a replay.
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    Returns the closed-loop statistics, one dict per controller (the keys of
+    :func:`crane_pin.simulation.metrics.closed_loop_stats`).
+    """
+    from crane_pin.simulation.metrics import format_table
+    from crane_pin.view import write_replay_html, write_report_plots
 
-    from crane_pin.simulation.metrics import quasi_static_angles
-
-    fig, ax = plt.subplots(3, 1, figsize=(9, 8), sharex=True)
-    for name, (traj, crane) in runs.items():
-        ax[0].plot(traj.t, traj.hook[:, 0], label=name)
-        ax[1].plot(traj.t, 1e3 * (traj.sway[:, 0] - quasi_static_angles(crane, traj)[:, 0]))
-        ax[2].plot(traj.t, traj.u[:, 0] / 1e3)
-    ax[0].set_ylabel("hook x [m]")
-    ax[1].set_ylabel("sway about drag eq. [mrad]")
-    ax[2].set_ylabel("gantry force [kN]")
-    ax[2].set_xlabel("t [s]")
-    ax[0].legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    outdir.mkdir(parents=True, exist_ok=True)
+    rows, trajs = [], {}
+    for name in controllers:
+        traj, stats = scenario.run(name)
+        traj.to_csv(outdir / f"{name}.csv")
+        rows.append(stats)
+        trajs[name] = traj
+    (outdir / "stats.json").write_text(json.dumps(rows, indent=2))
+    target = scenario.target.tolist()
+    echo(f"{scenario.name}: {scenario.crane.name}, hook to {target} m, "
+         f"{scenario.duration:.0f} s")
+    echo(format_table(rows))
+    plots = write_report_plots(list(trajs.values()), outdir / "plots", labels=list(trajs),
+                               target=target, formats=("png",))
+    echo(f"plots: {', '.join(str(p[0]) for p in plots.values())}")
+    if replay and "mpc" in trajs:
+        ghost = trajs.get("none")
+        path = write_replay_html(outdir / "replay.html", trajs["mpc"], crane=scenario.crane,
+                                 ghost=ghost, target=target)
+        echo(f"3-D replay (MPC, uncontrolled as ghost): {path}")
+    return rows
 
 
 @app.command("demo")
 @user_errors
-def demo(outdir: Path = typer.Option(Path("crane-pin-demo"), "-o", "--outdir",
-                                     help="Directory for trajectories, stats and plots."),
+def demo(outdir: Path = typer.Option(Path("demo-output"), "-o", "--outdir",
+                                     help="Directory for trajectories, stats, plots, replay."),
          quick: bool = typer.Option(False, "--quick",
                                     help="Shorter run (40 s, 10 m move).")) -> None:
     """MPC with wind preview vs no control, trapezoid, ZVD shaper, LQR and MPC without preview:
-    shipyard gantry, 20 m move, 12 m/s wind with a gust. Prints the table, writes CSV/JSON/PNG."""
-    from crane_pin.simulation.metrics import format_table
+    shipyard gantry, 20 m move, 12 m/s wind with a gust. Prints the table, writes CSV, JSON,
+    plots and an offline 3-D replay."""
     from mpc import scenarios
 
-    sc = (scenarios.transport(distance=10.0, duration=40.0) if quick
-          else scenarios.transport())
-    outdir.mkdir(parents=True, exist_ok=True)
-    rows, runs = [], {}
-    for name in CONTROLLERS:
-        traj, stats = sc.run(name)
-        traj.to_csv(outdir / f"{name}.csv")
-        rows.append(stats)
-        runs[name] = (traj, sc.crane)
-    (outdir / "stats.json").write_text(json.dumps(rows, indent=2))
-    echo(f"{sc.name}: shipyard gantry, hook to {sc.target.tolist()} m, {sc.duration:.0f} s")
-    echo(format_table(rows))
-    echo(f"plot: {_plot(runs, outdir / 'demo.png')}")
-    echo(f"trajectories, stats.json: {outdir}")
+    start = time.perf_counter()
+    scenario = (scenarios.transport(distance=10.0, duration=40.0) if quick
+                else scenarios.transport())
+    compare(scenario, outdir)
+    echo(f"done in {time.perf_counter() - start:.0f} s; files in {outdir}/")

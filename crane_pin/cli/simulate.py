@@ -13,7 +13,7 @@ from crane_pin.model import load
 from crane_pin.simulation import simulate as run_simulation
 from crane_pin.wind import WIND_SPEC_HELP, parse_wind_spec
 
-CONTROLLERS = ("none", "shaper", "lqr", "mpc", "mpc-nopreview")
+CONTROLLERS = ("none", "trapezoid", "shaper", "lqr", "mpc", "mpc-nopreview")
 FORECASTS = ("perfect", "persistence", "smoothing", "ar")
 
 
@@ -44,7 +44,8 @@ def simulate(
     role: list[str] = typer.Option(None, "--role", help="ROLE=NAME for URDFs with other "
                                    "names (gantry, trolley, hoist, hook), repeatable."),
     controller: str = typer.Option("none", "--controller",
-                                   help="none|shaper|lqr|mpc|mpc-nopreview."),
+                                   help="none|trapezoid|shaper|lqr|mpc|mpc-nopreview "
+                                        "(trapezoid: unshaped move with PD tracking)."),
     target: str = typer.Option(None, "--target", help="Hook target X,Y [m] for the "
                                "controller."),
     forecast: str = typer.Option("perfect", "--forecast",
@@ -65,11 +66,13 @@ def simulate(
     the_crane = load(crane, roles=parse_pairs(role, "--role"))
     wind_field = parse_wind_spec(wind) if wind else None
     goal = parse_target(target)
+    if controller != "none" and goal is None:
+        raise SimulationError(f"--controller {controller} needs --target X,Y")
     ctrl = None
-    if controller != "none" or goal is not None:
+    if goal is not None:
         from mpc import make_controller  # the CLI is the one place that ties mpc in
 
-        ctrl = make_controller(controller, the_crane, target=goal, forecast=forecast)
+        ctrl = make_controller(controller, the_crane, goal, forecast=forecast)
     traj = run_simulation(the_crane, controller=ctrl, wind=wind_field, duration=duration, dt=dt,
                           q0=parse_floats(q0, "--q0"), v0=parse_floats(v0, "--v0"))
     traj.info["wind_spec"] = wind
@@ -80,6 +83,6 @@ def simulate(
     if stats is not None:
         from crane_pin.simulation.metrics import closed_loop_stats
 
-        summary = closed_loop_stats(traj, the_crane, target=goal, controller=controller)
+        summary = closed_loop_stats(traj, the_crane, goal, controller=controller)
         stats.write_text(json.dumps(summary, indent=2))
         echo(f"wrote {stats}")

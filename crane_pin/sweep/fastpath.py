@@ -43,7 +43,7 @@ from crane_pin.wind.composite import CompositeWind
 from crane_pin.wind.constant import ConstantWind
 
 #: Steps per call of the compiled loop; the last chunk of a run is padded and cut.
-DEFAULT_CHUNK = 250
+DEFAULT_CHUNK = 200
 
 
 def is_height_independent(wind: WindField | None) -> bool:
@@ -85,7 +85,10 @@ class FastSimulator:
     ----------
     crane : Crane
     dt : float, optional
-        RK4 step [s]; default the one :func:`crane_pin.simulation.simulate` picks.
+        Longest RK4 step [s]; default, per run, the step :func:`crane_pin.simulation.simulate`
+        picks (:func:`crane_pin.simulation.integrators.default_step`). As in
+        :func:`crane_pin.simulation.simulate`, each run shortens it to divide its duration into
+        whole steps (the step is an input of the compiled loop, so one library serves all).
     chunk : int
         Steps per compiled call.
     compiled : bool
@@ -101,20 +104,22 @@ class FastSimulator:
                  rho: float = AIR_DENSITY, coulomb_velocity: float = COULOMB_VELOCITY) -> None:
         self.crane = crane
         self.nx, self.nu = crane.nq + crane.nv, len(crane.actuator_v_indices)
-        if dt is None:
-            dyn = CraneDynamics(crane, rho, coulomb_velocity)
-            x0 = np.concatenate([crane.q0, np.zeros(crane.nv)])
-            dt = default_step(lambda s: dyn.rhs(0.0, s, np.zeros(self.nu), None), x0)
-        if not (math.isfinite(dt) and dt > 0):
+        if getattr(crane, "closures", None):
+            raise SimulationError(f"crane '{crane.name}' has loop closures; the fast path "
+                                  "integrates open chains only (use crane_pin.simulate)")
+        if dt is not None and not (math.isfinite(dt) and dt > 0):
             raise SimulationError(f"dt must be finite and > 0, got {dt!r}")
         if chunk < 1:
             raise SimulationError(f"chunk must be >= 1 step, got {chunk!r}")
-        self.dt, self.chunk, self.compiled = float(dt), int(chunk), compiled
+        self.dt = None if dt is None else float(dt)
+        self.chunk, self.compiled = int(chunk), compiled
+        self._dynamics = CraneDynamics(crane, rho, coulomb_velocity)
+        self._default_steps: dict[bytes, float] = {}
         f = casadi_crane_dynamics(crane, rho, coulomb_velocity)
         x = ca.SX.sym("x", self.nx)
-        p = ca.SX.sym("p", self.nu + 6)  # u, w(t), w(t + h/2), w(t + h)
-        u, w0, wm, w1 = p[: self.nu], p[self.nu:self.nu + 2], p[-4:-2], p[-2:]
-        h = self.dt
+        p = ca.SX.sym("p", self.nu + 7)  # u, w(t), w(t + h/2), w(t + h), h
+        u, w0, wm, w1 = p[: self.nu], p[self.nu:self.nu + 2], p[-5:-3], p[-3:-1]
+        h = p[-1]
         k1 = f(x, u, w0)
         k2 = f(x + 0.5 * h * k1, u, wm)
         k3 = f(x + 0.5 * h * k2, u, wm)
@@ -136,10 +141,11 @@ class FastSimulator:
         wind : WindField, optional
             Height-independent wind field (``None``: still air).
         duration : float
-            Simulated time [s], rounded to a whole number of steps.
+            Simulated time [s]; the step is shortened to divide it into whole steps.
         u : array, optional
             Motor forces [N]: ``(nu,)`` held over the run or ``(n_steps, nu)`` one per step;
-            clipped to the force limits like the Pinocchio path. Default zero.
+            clipped to the force limits like the Pinocchio path. Default zero. The number of
+            steps is ``ceil(duration / dt)``.
         q0, v0 : array or dict, optional
             Initial state (see :func:`crane_pin.simulation.simulate`).
         """
@@ -149,23 +155,25 @@ class FastSimulator:
             raise SimulationError(f"the fast path needs a wind that is the same at every height "
                                   f"(no profile), got {wind!r}; use crane_pin.simulate")
         q, v = initial_state(self.crane, q0, v0)
-        n = int(round(duration / self.dt))
-        ts = np.arange(n + 1) * self.dt
+        x = np.concatenate([q, v])
+        n = max(1, math.ceil(duration / self.step(x) - 1e-9))  # the rule of crane_pin.simulate
+        dt = duration / n
+        ts = np.arange(n + 1) * dt
         us = self._inputs(u, n)
-        half = np.arange(2 * n + 1) * (0.5 * self.dt)
-        w = np.zeros((2 * n + 1, 2)) if wind is None else np.asarray(wind.sample(half), float)
-        params = np.hstack([us[:n], w[0:-1:2], w[1::2], w[2::2]]).T  # (nu + 6, n)
+        stage = np.empty(2 * n + 1)  # t_k and t_k + h/2, computed as the Pinocchio path does
+        stage[0::2], stage[1::2] = ts, ts[:-1] + 0.5 * dt
+        w = np.zeros((2 * n + 1, 2)) if wind is None else np.asarray(wind.sample(stage), float)
+        params = np.hstack([us[:n], w[0:-1:2], w[1::2], w[2::2], np.full((n, 1), dt)]).T
 
         wall0 = time.perf_counter()
-        x = np.concatenate([q, v])
-        xs, ys = [x[:, None]], [np.asarray(self._outputs(x)).reshape(-1, 1)]
+        xs, ys = [x[:, None]], [self._outputs(x).full()]
         for start in range(0, n, self.chunk):
             block = params[:, start:start + self.chunk]
             used = block.shape[1]
             if used < self.chunk:  # pad with the last column; the extra steps are cut
                 block = np.hstack([block, np.repeat(block[:, -1:], self.chunk - used, axis=1)])
             X, Y = self._loop(x, block)
-            X, Y = np.asarray(X)[:, :used], np.asarray(Y)[:, :used]
+            X, Y = X.full()[:, :used], Y.full()[:, :used]
             xs.append(X)
             ys.append(Y)
             x = X[:, -1]
@@ -179,12 +187,26 @@ class FastSimulator:
         traj = Trajectory(t=ts, q=X[:, :nq].copy(), v=X[:, nq:].copy(), u=us, wind=w[::2].copy(),
                           hook=Y[:, :3].copy(), sway=Y[:, 3:5].copy(), energy=Y[:, 5].copy(),
                           joint_names=self.crane.joint_names, actuators=list(self.crane.actuators))
-        traj.info.update({"crane": self.crane.name, "source": self.crane.source, "dt": self.dt,
-                          "control_dt": self.dt, "wind": repr(wind), "controller": "open loop",
+        traj.info.update({"crane": self.crane.name, "source": self.crane.source, "dt": dt,
+                          "control_dt": dt, "wind": repr(wind), "controller": "open loop",
                           "engine": "fast" if self.compiled else "casadi-vm",
                           "wall_time_s": wall,
                           "real_time_factor": duration / wall if wall > 0 else math.inf})
         return traj
+
+    def step(self, x: np.ndarray) -> float:
+        """Longest step [s] of a run from ``x``: ``dt``, or the default step as
+        :func:`crane_pin.simulation.simulate` computes it, at rest with the rope hanging
+        (cached per configuration)."""
+        if self.dt is not None:
+            return self.dt
+        rest = np.concatenate([x[: self.crane.nq], np.zeros(self.crane.nv)])
+        rest[[self.crane.q_index(j) for j in self.crane.roles.rope_joints]] = 0.0
+        key = rest.tobytes()
+        if key not in self._default_steps:
+            dyn, zero = self._dynamics, np.zeros(self.nu)
+            self._default_steps[key] = default_step(lambda s: dyn.rhs(0.0, s, zero, None), rest)
+        return self._default_steps[key]
 
     def _inputs(self, u: np.ndarray | None, n: int) -> np.ndarray:
         """``(n + 1, nu)`` motor forces, clipped to the limits (the last row repeats)."""
@@ -202,5 +224,6 @@ class FastSimulator:
         return np.vstack([arr, arr[-1:]])
 
     def __repr__(self) -> str:
-        return (f"FastSimulator({self.crane.name!r}, dt={self.dt:.4g} s, chunk={self.chunk}, "
+        dt = "default" if self.dt is None else f"{self.dt:.4g} s"
+        return (f"FastSimulator({self.crane.name!r}, dt={dt}, chunk={self.chunk}, "
                 f"compiled={self.compiled})")

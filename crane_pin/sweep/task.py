@@ -12,14 +12,20 @@ the wind template):
 - ``duration`` [s] (default 60), ``dt`` [s] (default from the crane), ``control_dt`` [s].
 - ``wind``: wind spec template (:func:`crane_pin.wind.parse_wind_spec`), formatted with all run
   parameters by ``str.format``, e.g. ``kaimal:{wind_speed}:ti={ti}:seed={seed}``; default still air.
-- ``controller``: ``none`` (zero motor force), a name given to ``mpc.make_controller`` (e.g.
-  ``mpc``, ``lqr``), or ``module:function`` for a factory
+- ``controller``: ``none`` (zero motor force), a name given to ``mpc.make_controller`` (``lqr``,
+  ``mpc``, ``mpc-nopreview``, ``shaper``, ``trapezoid``), or ``module:function`` for a factory
   ``function(crane, target=..., forecast=..., params=...)`` importable on every worker.
-- ``target.JOINT`` [m]: the controller's set point (a dict joint → position); ``forecast``: the
-  forecaster name passed to the controller factory.
+- ``target_x``, ``target_y`` [m]: the hook target in the world frame (default: where the hook
+  starts, i.e. hold the load in the wind); ``forecast``: the wind forecaster of the controller
+  (``perfect``, ``persistence``, ...; default the controller's).
 - ``engine``: ``pinocchio`` (default, :func:`crane_pin.simulation.simulate`) or ``fast`` (the
   compiled twin, :class:`crane_pin.sweep.fastpath.FastSimulator`; open loop only).
-- ``metrics_after`` [s]: start of the window of the residual-sway metric (default 0).
+- ``metrics_after`` [s]: start of the "after arrival" window of the residual metrics when the
+  hook never arrives (default: the last quarter of the run).
+
+The metrics are those of :func:`crane_pin.simulation.metrics.closed_loop_stats` for every
+controller (``none`` included, so rows compare): ``sway_peak_rad`` is the peak sway about the
+quasi-static drag angle, ``sway_raw_peak_rad`` the peak raw rope angle.
 
 ``mpc`` is imported inside the task, only when a controller other than ``none`` is asked for:
 the physics core never imports it at module import time. Cranes and fast simulators are cached
@@ -46,7 +52,8 @@ from crane_pin.description.urdf_writer import to_urdf
 from crane_pin.exceptions import SweepError
 from crane_pin.model.crane import Crane
 from crane_pin.model.load import load, load_urdf_string
-from crane_pin.simulation.simulate import simulate
+from crane_pin.simulation.metrics import closed_loop_stats
+from crane_pin.simulation.simulate import initial_state, simulate
 from crane_pin.simulation.trajectory import Trajectory
 from crane_pin.sweep.design import RUN_ID
 from crane_pin.sweep.fastpath import FastSimulator
@@ -125,13 +132,18 @@ def _mpc_factory(name: str) -> ControllerFactory:
     # imported at run time: the physics core must not import mpc at module import time
     try:
         mpc = importlib.import_module("mpc")
-    except ImportError as exc:
-        raise SweepError(f"controller {name!r} needs the 'mpc' package ({exc})") from exc
-    make = getattr(mpc, "make_controller", None)
-    if make is None:
-        raise SweepError(f"controller {name!r}: this version of mpc has no make_controller; "
-                         "only controller 'none' is available")
-    return lambda crane, target, forecast, params: make(name, crane, target, forecast=forecast)
+        make = getattr(mpc, "make_controller", None) or importlib.import_module(
+            "mpc.baselines").make_controller
+    except (ImportError, AttributeError) as exc:
+        raise SweepError(f"controller {name!r} needs mpc.make_controller ({exc}); only "
+                         "controller 'none' is available") from exc
+
+    def factory(crane: Crane, target: np.ndarray, forecast: str | None,
+                params: dict[str, Any]) -> Any:
+        kw = {} if forecast is None else {"forecast": forecast}
+        return make(name, crane, target, **kw)
+
+    return factory
 
 
 def _import_factory(path: str) -> ControllerFactory:
@@ -187,24 +199,35 @@ def simulate_run(params: dict[str, Any]) -> Trajectory:
     factory = controller_factory(name)
     controller = None
     if factory is not None:
-        target = _prefixed(params, "target.") or None
         forecast = params.get("forecast")
-        controller = factory(crane, target, forecast, params)
+        controller = factory(crane, hook_target(crane, params), forecast, params)
     return simulate(crane, controller, wind, duration=duration, dt=dt, q0=q0 or None,
                     v0=v0 or None, control_dt=_number(params, "control_dt", None))
 
 
-def run_metrics(traj: Trajectory, after: float) -> dict[str, float]:
-    """The row's metrics: :meth:`Trajectory.metrics` (``sway_peak_rad`` etc.), the peak
-    horizontal hook excursion from its start [m] and numeric controller statistics
-    (``controller_<name>``)."""
-    out = dict(traj.metrics(after))
+def hook_target(crane: Crane, params: dict[str, Any]) -> np.ndarray:
+    """Hook target ``(target_x, target_y)`` [m]; each defaults to the hook's start position."""
+    q0, _ = initial_state(crane, _prefixed(params, "q0.") or None, None)
+    start = crane.hook_position(q0)
+    return np.array([_number(params, "target_x", start[0]), _number(params, "target_y", start[1])])
+
+
+def run_metrics(traj: Trajectory, params: dict[str, Any]) -> dict[str, float]:
+    """The row's metrics: :func:`closed_loop_stats` flattened (``solve_time_ms_p99``,
+    ``violations_speed``, ...; a never-arriving hook has ``arrival_time_s`` NaN), the peak
+    horizontal hook excursion from its start [m] and the run's real-time factor."""
+    crane = build_crane(params)
+    stats = closed_loop_stats(traj, crane, hook_target(crane, params),
+                              settle_from=_number(params, "metrics_after", None))
+    out: dict[str, float] = {}
+    for key, value in stats.items():
+        if isinstance(value, dict):
+            out.update({f"{key}_{k}": float(v) for k, v in value.items()})
+        elif key != "controller":  # the parameter column already names it
+            out[key] = math.nan if value is None else float(value)
     offset = traj.hook[:, :2] - traj.hook[0, :2]
     out["hook_excursion_m"] = float(np.max(np.hypot(offset[:, 0], offset[:, 1])))
     out["real_time_factor"] = float(traj.info.get("real_time_factor", math.nan))
-    for key, value in (traj.info.get("controller_stats") or {}).items():
-        if isinstance(value, (int, float)) and not isinstance(value, bool):
-            out[f"controller_{key}"] = float(value)
     return out
 
 
@@ -219,7 +242,7 @@ def run_task(params: dict[str, Any]) -> dict[str, Any]:
     row: dict[str, Any] = dict(params)
     try:
         traj = simulate_run(params)
-        metrics = run_metrics(traj, _number(params, "metrics_after", 0.0) or 0.0)
+        metrics = run_metrics(traj, params)
     except Exception as exc:  # noqa: BLE001 -- a failed run is a result, not a crash of the sweep
         where = traceback.extract_tb(exc.__traceback__)[-1]
         origin = f"{Path(where.filename).name}:{where.lineno}"
