@@ -3,7 +3,8 @@
 1. The same sweep (shipyard gantry, Kaimal wind, ``N_RUNS`` runs of ``RUN_S`` simulated seconds)
    run serially in this process and on a ``LocalCluster`` of 2 single-threaded worker processes.
    The dask throughput is measured with the cluster up and crane-pin imported on the workers
-   (what a long sweep amortises), and end to end (cluster start-up included).
+   (what a long sweep amortises), best of 3 alternating serial/dask repeats, and once end to
+   end (cluster start-up included).
    Target: dask throughput >= 1.7 x serial on this 2-core machine.
 2. One 60 s open-loop run of the one-link crane in Kaimal turbulence by the Pinocchio path
    (:func:`crane_pin.simulation.simulate`) and by the fast path (compiled twin, ``mapaccum`` of
@@ -48,24 +49,30 @@ def _warm() -> None:
     build_crane({"crane": "shipyard_gantry"})
 
 
-def measure_throughput(workdir: Path) -> dict:
+def measure_throughput(workdir: Path, repeats: int = 3) -> dict:
+    """Best of ``repeats`` alternating serial / dask sweeps (the machine is shared: other jobs
+    only ever slow a measurement down), each into a new results file."""
     spec = sweep_spec()
     _warm()
-    serial = run_sweep(spec, workdir / "serial.csv", serial=True, progress=None)
+    serial, warm = [], []
     t0 = time.perf_counter()
     with dask_client(workers=2) as client:
         up = time.perf_counter() - t0
         client.run(_warm)
-        warm = run_sweep(spec, workdir / "dask.csv", client=client, progress=None)
+        for i in range(repeats):
+            serial.append(run_sweep(spec, workdir / f"serial{i}.csv", serial=True,
+                                    progress=None).throughput)
+            warm.append(run_sweep(spec, workdir / f"dask{i}.csv", client=client,
+                                  progress=None).throughput)
     cold_t0 = time.perf_counter()
     cold = run_sweep(spec, workdir / "dask_cold.csv", workers=2, progress=None, log=None)
-    cold_wall = time.perf_counter() - cold_t0
-    return {"runs": serial.ran, "simulated_s_per_run": RUN_S,
-            "serial_runs_per_s": serial.throughput,
-            "dask2_runs_per_s": warm.throughput,
-            "speedup": warm.throughput / serial.throughput,
-            "dask2_end_to_end_runs_per_s": cold.ran / cold_wall,
-            "end_to_end_speedup": cold.ran / cold_wall / serial.throughput,
+    cold_rate = cold.ran / (time.perf_counter() - cold_t0)
+    return {"runs": cold.ran, "simulated_s_per_run": RUN_S, "repeats": repeats,
+            "serial_runs_per_s": max(serial), "serial_all": serial,
+            "dask2_runs_per_s": max(warm), "dask2_all": warm,
+            "speedup": max(warm) / max(serial),
+            "dask2_end_to_end_runs_per_s": cold_rate,
+            "end_to_end_speedup": cold_rate / max(serial),
             "cluster_start_s": up}
 
 

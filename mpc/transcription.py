@@ -50,7 +50,7 @@ class Transcription:
         U = [w[self.iu(k)] for k in range(N)]
         S = [w[self.is_(k)] for k in range(N)]
         LQ, LQN, LR, LD = (_sqrtm(W) for W in (ocp.Q, ocp.Q_N, ocp.R, ocp.R_du))
-        res, g, lbg, ubg, eq = [], [], [], [], []
+        res, g, lbg, ubg, eq, gaps = [], [], [], [], [], []
         lbw = np.full(self.nw, -np.inf)
         ubw = np.full(self.nw, np.inf)
         c = np.zeros(self.nw)
@@ -60,6 +60,7 @@ class Transcription:
                 res.append(LR @ U[k])
             if ocp.R_du.any():
                 res.append(LD @ (U[k] - (u_prev if k == 0 else U[k - 1])))
+            gaps.append(len(g))
             g.append(X[k + 1] - F(X[k], U[k], pk[k]))
             lbg.append(np.zeros(nx))
             ubg.append(np.zeros(nx))
@@ -105,6 +106,51 @@ class Transcription:
         self.equality = eq
         self.lbw, self.ubw, self.c = lbw, ubw, c
         self.f = ca.dot(self.res, self.res) + ca.dot(ca.DM(c), w)
+        self._g_parts, self._gaps = g, gaps
+        self._stage_lin: ca.Function | None = None
+
+    def stage_linearisation(self) -> ca.Function:
+        """``L(x, u, p) -> [F(x, u, p); nonzeros of ∂F/∂(x, u)]``: one interval's RK4 map and its
+        Jacobian, the costly part of the QP data (built once, shared by all solvers)."""
+        if self._stage_lin is None:
+            F, nx, nu, np_ = self.F, self.ocp.nx, self.ocp.nu, self.ocp.np
+            x, u, p = ca.SX.sym("x", nx), ca.SX.sym("u", nu), ca.SX.sym("p", np_)
+            xn = F(x, u, p)
+            J = ca.jacobian(xn, ca.vertcat(x, u))
+            self._jac_sparsity = J.sparsity()
+            self._stage_lin = ca.Function("stage_linearisation", [x, u, p],
+                                          [ca.vertcat(xn, *J.nonzeros())])
+        return self._stage_lin
+
+    def linearised_constraints(self) -> tuple[ca.SX, ca.SX, ca.SX]:
+        """Constraints with every gap replaced by its linearisation at ``w̄``.
+
+        ``x_{k+1} − F_k − A_k (z_k − z̄_k)`` with ``z_k = (x_k, u_k)``, ``(F_k, A_k)`` the rows of
+        :meth:`stage_linearisation` at ``z̄_k`` and the stage parameters. At ``w = w̄`` value and
+        Jacobian equal those of :attr:`g`, but differentiating it costs nothing: the SQP
+        evaluates the (compiled) stage linearisation once per stage instead.
+
+        Returns ``(g_lin, w̄, L)`` with ``L`` the (nL, N) symbol of the stacked stage outputs.
+        """
+        self.stage_linearisation()
+        N, nx, nu = self.ocp.N, self.ocp.nx, self.ocp.nu
+        sp = self._jac_sparsity
+        wbar = ca.SX.sym("wbar", self.nw)
+        L = ca.SX.sym("L", nx + sp.nnz(), N)
+        parts = list(self._g_parts)
+        for k, pos in enumerate(self._gaps):
+            A = ca.SX(sp, L[nx:, k])
+            z = ca.vertcat(self.w[self.ix(k)], self.w[self.iu(k)])
+            zbar = ca.vertcat(wbar[self.ix(k)], wbar[self.iu(k)])
+            parts[pos] = self.w[self.ix(k + 1)] - L[:nx, k] - ca.mtimes(A, z - zbar)
+        return ca.vertcat(*parts), wbar, L
+
+    def stage_arguments(self, w, P) -> tuple:
+        """``(X, U, Pk)`` of stages 0..N-1 as (n, N) matrices from ``w`` and ``P`` (SX or MX)."""
+        N, nx, nu, np_ = self.ocp.N, self.ocp.nx, self.ocp.nu, self.ocp.np
+        Z = ca.reshape(w[:N * self.nz], self.nz, N)
+        Pk = ca.reshape(P[:N * np_], np_, N) if np_ else ca.MX(0, N)
+        return Z[:nx, :], Z[nx:nx + nu, :], Pk
 
     def ix(self, k: int) -> slice:
         """Slice of ``x_k`` in ``w``."""

@@ -8,11 +8,13 @@ RK4 under the recorded ``u_k`` and wind (uniform, as measured at the hook), and
 
     min_{θ, x_0}  Σ_k Σ_c ((ŷ_c(t_k; θ, x_0) − y_{c,k}) / σ_c)²
 
-is solved with ``scipy.optimize.least_squares`` (trust-region reflective, finite-difference
-Jacobian) over ``log θ``, which keeps every coefficient positive and scales them alike. ``σ_c`` is
-each channel's noise level, estimated from the record as ``std(Δy_c)/√2`` (sample-to-sample
-differences of a densely sampled smooth signal are noise). The initial state is fitted too (for
-cranes without loop closures), since a noisy first sample would bias the damping.
+is solved with ``scipy.optimize.least_squares`` (trust-region reflective; exact Jacobian by
+CasADi AD of the rollout, :mod:`crane_pin.identify.rollout`, or finite differences for cranes
+with loop closures) over ``log θ``, which keeps every coefficient positive and scales them alike.
+``σ_c`` is each channel's noise level, estimated from the record as ``std(Δy_c)/√2``
+(sample-to-sample differences of a densely sampled smooth signal are noise). The initial state
+is fitted too (for cranes without loop closures), since a noisy first sample would bias the
+damping.
 
 Confidence intervals: with the Jacobian ``J`` of the weighted residuals at the optimum and
 ``s² = SSR/(m − p)``, ``Cov(log θ) = s² (JᵀJ)⁻¹`` and the 95 % interval is
@@ -29,6 +31,7 @@ from scipy.optimize import least_squares
 from crane_pin.dynamics.constrained import dynamics_for
 from crane_pin.exceptions import IdentificationError
 from crane_pin.identify.parameters import PARAMETERS, UNITS, FrictionParameters
+from crane_pin.identify.rollout import Rollout
 from crane_pin.model.crane import Crane
 from crane_pin.simulation.integrators import rk4_step
 from crane_pin.simulation.trajectory import Trajectory
@@ -120,9 +123,17 @@ class OutputError:
         self.sigma = np.maximum(sigma, 1e-6 * np.maximum(span, 1e-3))
         self.fit_initial = fit_initial and not crane.closures
         self.n_theta = len(parameters.names)
+        self.nx = self.measured.shape[1]
+        # Tree cranes get the compiled rollout with an exact Jacobian; closures need pin's
+        # constraint dynamics (numeric, finite differences).
+        self.rollout = (None if crane.closures else
+                        Rollout(crane, parameters, record.u[:-1], record.wind, self.dt,
+                                self.dyn.friction.coulomb_velocity))
 
     def simulate(self, theta: np.ndarray, x0: np.ndarray) -> np.ndarray:
         """States ``(n, nq + nv)`` of the re-simulation with parameters ``theta``."""
+        if self.rollout is not None:
+            return self.rollout.states(x0, theta)
         self.parameters.apply(self.dyn.friction, theta)
         xs = np.empty_like(self.measured)
         xs[0] = x0
@@ -133,17 +144,33 @@ class OutputError:
         return xs
 
     def unpack(self, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Parameters ``θ = exp(z_θ)`` and initial state ``x_0 = y_0 + σ z_x``."""
         theta = np.exp(z[: self.n_theta])
         x0 = (self.measured[0] + z[self.n_theta:] * self.sigma if self.fit_initial
               else self.measured[0])
         return theta, x0
 
     def __call__(self, z: np.ndarray) -> np.ndarray:
+        """Noise-normalised residuals ``(ŷ − y)/σ``, flattened."""
         theta, x0 = self.unpack(z)
         xs = self.simulate(theta, x0)
         if not np.all(np.isfinite(xs)):
             return np.full(self.measured.size, 1e6)
         return ((xs - self.measured) / self.sigma).ravel()
+
+    def jacobian(self, z: np.ndarray) -> np.ndarray:
+        """Exact ``∂r/∂z`` from the CasADi rollout (tree cranes only)."""
+        theta, x0 = self.unpack(z)
+        _, jac = self.rollout.jacobian(x0, theta)
+        nx = self.nx
+        scale = np.tile(1.0 / self.sigma, len(self.measured) - 1)[:, None]
+        d_theta = jac[:, nx:] * theta[None, :] * scale
+        first = np.zeros((nx, z.size))
+        if not self.fit_initial:
+            return np.vstack([first, d_theta])
+        d_x0 = jac[:, :nx] * self.sigma[None, :] * scale
+        first[:, self.n_theta:] = np.eye(nx)
+        return np.vstack([first, np.hstack([d_theta, d_x0])])
 
 
 def identify_friction(crane: Crane, record: Trajectory,
@@ -185,7 +212,8 @@ def identify_friction(crane: Crane, record: Trajectory,
                                   f"{start[params.names.index(bad)]!r}; pass an initial value")
     n_state = problem.measured.shape[1] if problem.fit_initial else 0
     z0 = np.concatenate([np.log(start), np.zeros(n_state)])
-    sol = least_squares(problem, z0, method="trf", x_scale=1.0, max_nfev=max_nfev,
+    jac = problem.jacobian if problem.rollout is not None else "2-point"
+    sol = least_squares(problem, z0, jac=jac, method="trf", x_scale=1.0, max_nfev=max_nfev,
                         diff_step=1e-4)
     m, p = sol.fun.size, sol.x.size
     s2 = 2.0 * sol.cost / max(m - p, 1)

@@ -1,0 +1,1 @@
+"""Parameter studies built on the simulator (``crane-pin study``)."""

@@ -1,0 +1,219 @@
+"""Rope-count study: hook sway and twist in turbulent wind for 1, 2 and 4 ropes.
+
+Cases: the single-rope ``shipyard_gantry`` and its 2- and 4-rope variants
+(``shipyard_gantry_2rope``/``_4rope``) with parallel ropes (top spread = block spread) and with
+inclined reeving (top spread ``INCLINED_RATIO`` × the block spread). Each runs in Kaimal turbulence
+(intensity 15 %, blowing at ``DIRECTION_DEG``) at a range of mean speeds, uncontrolled and under the
+MPC.
+
+Metrics after a ``SETTLE`` transient: sway (hook angle from the vertical through the trolley
+centre) and twist (block yaw) as RMS and peak of the deviation from their mean — the mean is the
+quasi-static lean in the mean wind, which no controller should fight — and the smallest rope
+tension over the run relative to the static share ``m g / n``.
+
+The MPC is :class:`mpc.crane_nmpc.CraneMPC` designed on the single-rope crane; on a multi-rope
+crane it runs through :class:`EquivalentRopeController`, which hands it the equivalent single-rope
+state (travel axes, and the rope angles of a rope from the trolley centre to the hook).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Callable, Sequence
+
+import numpy as np
+import pinocchio as pin
+
+from crane_pin.description import shipped_spec, to_urdf
+from crane_pin.dynamics.constrained import dynamics_for
+from crane_pin.model import Crane, load, load_urdf_string
+from crane_pin.simulation import simulate
+from crane_pin.wind.turbulence import TurbulentWind
+
+#: Mean wind speeds of the default study [m/s].
+SPEEDS = (10.0, 15.0, 20.0)
+#: Direction the wind blows towards [deg from +x towards +y].
+DIRECTION_DEG = 45.0
+#: Turbulence intensity σ_u / V [-].
+INTENSITY = 0.15
+#: Top spread / block spread of the inclined reeving [-].
+INCLINED_RATIO = 3.0
+#: Transient left out of the metrics [s].
+SETTLE = 60.0
+SINGLE = "shipyard_gantry"
+
+
+def rope_cases() -> dict[str, Crane]:
+    """Label → crane of the study: ``1 rope``, ``2 ropes parallel``, ``2 ropes inclined``, …"""
+    cases = {"1 rope": load(SINGLE)}
+    for n in (2, 4):
+        spec = shipped_spec(f"shipyard_gantry_{n}rope")
+        cases[f"{n} ropes parallel"] = load(f"shipyard_gantry_{n}rope")
+        top = tuple(INCLINED_RATIO * s for s in spec.ropes.block_spread)
+        inclined = dataclasses.replace(spec, name=f"{spec.name}_inclined",
+                                       ropes=dataclasses.replace(spec.ropes, top_spread=top))
+        cases[f"{n} ropes inclined"] = load_urdf_string(to_urdf(inclined), f"{spec.name} inclined")
+    return cases
+
+
+class EquivalentRopeController:
+    """Runs a controller designed on a single-rope crane on a multi-rope plant.
+
+    The plant state is reduced to the single-rope model's ``(q, v)``: travel axes as they are,
+    and the angles ``a = atan2(d_x, −d_z)``, ``b = asin(d_y / |d|)`` of the hook offset ``d`` from
+    the suspension centre (those of the model's ``rope_1_sway_x``, ``rope_1_sway_y``), with their
+    rates from the hook's velocity.
+
+    Parameters
+    ----------
+    inner : callable
+        Controller for ``model``.
+    plant, model : Crane
+    """
+
+    def __init__(self, inner: Callable, plant: Crane, model: Crane) -> None:
+        self.inner, self.plant, self.model = inner, plant, model
+        self.control_dt = getattr(inner, "control_dt", None)
+        self._data = plant.model.createData()
+
+    def reduce(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Single-rope ``(q, v)`` equivalent to the plant's."""
+        plant, data = self.plant, self._data
+        pin.forwardKinematics(plant.model, data, q, v)
+        joint = plant.hook_joint
+        place = data.oMi[joint]
+        d = place.act(plant.hook_point) - plant.suspension_point(q)
+        vel = data.v[joint]
+        hook_v = place.rotation @ (vel.linear + np.cross(vel.angular, plant.hook_point))
+        top_v = np.zeros(3)
+        for role, axis in (("gantry", 0), ("trolley", 1)):
+            top_v[axis] = v[plant.v_index(plant.roles.joints[role])]
+        dd = hook_v - top_v
+        r = float(np.linalg.norm(d))
+        a = math.atan2(d[0], -d[2])
+        b = math.asin(d[1] / r)
+        a_dot = (-d[2] * dd[0] + d[0] * dd[2]) / (d[0] ** 2 + d[2] ** 2)
+        r_dot = float(d @ dd) / r
+        b_dot = (dd[1] * r - d[1] * r_dot) / (r * r * math.cos(b))
+        qm, vm = self.model.q0.copy(), np.zeros(self.model.nv)
+        for role in ("gantry", "trolley"):
+            qm[self.model.q_index(self.model.roles.joints[role])] = q[
+                plant.q_index(plant.roles.joints[role])]
+            vm[self.model.v_index(self.model.roles.joints[role])] = v[
+                plant.v_index(plant.roles.joints[role])]
+        sway_x, sway_y = self.model.roles.rope_joints[:2]
+        qm[self.model.q_index(sway_x)], qm[self.model.q_index(sway_y)] = a, b
+        vm[self.model.v_index(sway_x)], vm[self.model.v_index(sway_y)] = a_dot, b_dot
+        return qm, vm
+
+    def reset(self, crane: Crane, wind) -> None:
+        if hasattr(self.inner, "reset"):
+            self.inner.reset(self.model, wind)
+
+    def __call__(self, t: float, q: np.ndarray, v: np.ndarray, wind: np.ndarray) -> np.ndarray:
+        return self.inner(t, *self.reduce(q, v), wind)
+
+    def summary(self) -> dict:
+        return self.inner.summary() if hasattr(self.inner, "summary") else {}
+
+    def __repr__(self) -> str:
+        return f"EquivalentRopeController({self.inner!r} on {self.model.name!r})"
+
+
+def _controller(kind: str, crane: Crane, single: Crane):
+    if kind == "none":
+        return None
+    from mpc.baselines import make_controller  # the study is the only core code that runs MPC
+
+    target = tuple(crane.hook_position(crane.q0)[:2])
+    inner = make_controller(kind, single, target)
+    return inner if crane is single or not crane.closures else EquivalentRopeController(
+        inner, crane, single)
+
+
+def run_case(crane: Crane, speed: float, controller: str = "none", duration: float = 600.0,
+             seed: int = 0, single: Crane | None = None) -> dict[str, float]:
+    """Sway/twist metrics of one crane at one mean wind speed [m/s] (see module doc).
+
+    Returns
+    -------
+    dict
+        ``sway_rms_deg``, ``sway_peak_deg``, ``twist_rms_deg``, ``twist_peak_deg``,
+        ``min_tension_ratio`` (NaN for one rope), ``real_time_factor``.
+    """
+    wind = TurbulentWind(speed, INTENSITY, seed=seed, duration=max(duration, 600.0), dt=0.1,
+                         z=crane.hook_position(crane.q0)[2], direction_deg=DIRECTION_DEG)
+    dyn = dynamics_for(crane)
+    ctrl = _controller(controller, crane, single or load(SINGLE))
+    traj = simulate(crane, controller=ctrl, wind=wind, duration=duration, dynamics=dyn)
+    keep = traj.t >= min(SETTLE, 0.5 * duration)
+    sway = np.degrees(traj.sway[keep])
+    dev = np.hypot(*(sway - sway.mean(axis=0)).T)
+    twist = np.degrees(np.unwrap([crane.hook_twist(q) for q in traj.q[keep]]))
+    tw = np.abs(twist - twist.mean())
+    out = {"sway_rms_deg": float(np.sqrt(np.mean(dev ** 2))), "sway_peak_deg": float(dev.max()),
+           "twist_rms_deg": float(np.sqrt(np.mean(tw ** 2))), "twist_peak_deg": float(tw.max()),
+           "min_tension_ratio": math.nan,
+           "real_time_factor": float(traj.info["real_time_factor"])}
+    if crane.closures:
+        share = crane.model.inertias[crane.hook_joint].mass * 9.81 / len(crane.closures)
+        idx = np.flatnonzero(keep)[::10]
+        tensions = [dyn.tensions(traj.q[k], traj.v[k], traj.u[k], wind, traj.t[k]) for k in idx]
+        out["min_tension_ratio"] = float(np.min(tensions) / share)
+    return out
+
+
+def rope_study(speeds: Sequence[float] = SPEEDS, duration: float = 600.0,
+               controllers: Sequence[str] = ("none", "mpc"), seed: int = 0,
+               progress: Callable[[str], None] | None = None) -> list[dict]:
+    """Every case × speed × controller; one row (dict) per run."""
+    single = load(SINGLE)
+    rows = []
+    for label, crane in rope_cases().items():
+        for speed in speeds:
+            for kind in controllers:
+                row = {"case": label, "ropes": max(1, len(crane.closures)),
+                       "mean_speed": float(speed), "controller": kind}
+                row |= run_case(crane, speed, kind, duration, seed, single)
+                rows.append(row)
+                if progress:
+                    progress(f"{label:<18} {speed:5.1f} m/s {kind:<5} sway rms "
+                             f"{row['sway_rms_deg']:.3f}° twist rms {row['twist_rms_deg']:.3f}°")
+    return rows
+
+
+def plot_study(rows: list[dict], path) -> None:
+    """Sway and twist RMS against mean wind speed, one line per case and controller."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
+    keys = sorted({(r["case"], r["controller"]) for r in rows})
+    for case, kind in keys:
+        sel = [r for r in rows if r["case"] == case and r["controller"] == kind]
+        style = "-" if kind == "none" else "--"
+        for ax, metric in zip(axes, ("sway_rms_deg", "twist_rms_deg")):
+            ax.plot([r["mean_speed"] for r in sel], [r[metric] for r in sel], style,
+                    marker="o", label=f"{case}, {kind}")
+    axes[0].set_ylabel("sway RMS [deg]")
+    axes[1].set_ylabel("twist RMS [deg]")
+    for ax in axes:
+        ax.set_xlabel("mean wind speed [m/s]")
+        ax.grid(True, alpha=0.3)
+    axes[1].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def table(rows: list[dict]) -> str:
+    """Markdown table of the study."""
+    head = ("| case | wind [m/s] | control | sway RMS [°] | sway peak [°] | twist RMS [°] | "
+            "twist peak [°] | min T / (mg/n) |\n|---|---|---|---|---|---|---|---|\n")
+    return head + "".join(
+        f"| {r['case']} | {r['mean_speed']:.0f} | {r['controller']} | {r['sway_rms_deg']:.3f} | "
+        f"{r['sway_peak_deg']:.3f} | {r['twist_rms_deg']:.3f} | {r['twist_peak_deg']:.3f} | "
+        f"{r['min_tension_ratio']:.2f} |\n" for r in rows)

@@ -1,0 +1,81 @@
+"""Friction identification recovers known parameters from a noisy synthetic record.
+
+The record is a simulation of ``shipyard_gantry`` (true values in its spec: gantry 5000 N·s/m and
+5000 N, trolley 1000 N·s/m and 1000 N, pivot damping 50000 N·m·s/rad) driven by a multisine
+force on both axes, with sensor noise added: 1 mm on the travel encoders, 1 mrad on the rope
+angles, 5 mm/s and 2 mrad/s on the velocities.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+import crane_pin.cli.identify  # noqa: F401  (registers the command)
+from crane_pin.cli.app import app
+from crane_pin.exceptions import IdentificationError
+from crane_pin.identify import identify_friction
+from crane_pin.model import load
+from crane_pin.simulation import simulate
+from crane_pin.simulation.trajectory import Trajectory
+
+TRUTH = {"gantry_viscous": 5000.0, "gantry_coulomb": 5000.0, "trolley_viscous": 1000.0,
+         "trolley_coulomb": 1000.0, "pivot_damping": 50000.0}
+GUESS = {"gantry_viscous": 2500.0, "gantry_coulomb": 10000.0, "trolley_viscous": 2000.0,
+         "trolley_coulomb": 500.0, "pivot_damping": 100000.0}
+
+
+def _excitation(t, q, v, w):
+    # Multisine with a slowly varying amplitude: slow and fast passes tell viscous from Coulomb.
+    env = 0.6 + 0.4 * np.sin(2 * np.pi * t / 70)
+    return env * np.array([40e3 * np.sin(2 * np.pi * t / 25) + 15e3 * np.sin(2 * np.pi * t / 9 + 1),
+                           12e3 * np.sin(2 * np.pi * t / 17 + 0.5)
+                           + 5e3 * np.sin(2 * np.pi * t / 6.3)])
+
+
+@pytest.fixture(scope="module")
+def record_csv(tmp_path_factory):
+    crane = load("shipyard_gantry")
+    traj = simulate(crane, controller=_excitation, duration=100.0, dt=0.05)
+    rng = np.random.default_rng(7)
+    traj.q = traj.q + rng.normal(size=traj.q.shape) * [1e-3, 1e-3, 1e-3, 1e-3]
+    traj.v = traj.v + rng.normal(size=traj.v.shape) * [5e-3, 5e-3, 2e-3, 2e-3]
+    return traj.to_csv(tmp_path_factory.mktemp("identify") / "run.csv")
+
+
+def test_recovers_friction_within_five_percent(record_csv):
+    crane = load("shipyard_gantry")
+    result = identify_friction(crane, Trajectory.load(record_csv), initial=GUESS)
+    for name, value, low, high in zip(result.names, result.values, result.low, result.high):
+        assert value == pytest.approx(TRUTH[name], rel=0.05), name
+        assert high > low and high - low < 0.2 * TRUTH[name], name   # informative interval
+    assert 0.5 < result.rms_residual < 1.5   # residuals at the noise level
+
+
+def test_cli_identify_writes_json(record_csv, tmp_path):
+    out = tmp_path / "fit.json"
+    res = CliRunner().invoke(app, ["identify", "shipyard_gantry", str(record_csv), "--fit",
+                                   "gantry_viscous,trolley_viscous", "--initial",
+                                   "gantry_viscous=3000", "--json", str(out)])
+    assert res.exit_code == 0, res.output
+    assert "gantry_viscous" in res.output and "95 % CI" in res.output
+    fit = json.loads(out.read_text())
+    assert fit["gantry_viscous"]["value"] == pytest.approx(5000.0, rel=0.05)
+    assert fit["gantry_viscous"]["unit"] == "N·s/m"
+
+
+def test_cli_identify_reports_bad_input(record_csv):
+    res = CliRunner().invoke(app, ["identify", "shipyard_gantry", str(record_csv), "--fit",
+                                   "rail_grease"])
+    assert res.exit_code == 2 and "rail_grease" in res.output
+    res = CliRunner().invoke(app, ["identify", "inteco_3d_crane", str(record_csv)])
+    assert res.exit_code == 2 and "joints" in res.output
+
+
+def test_parameters_need_a_positive_start(record_csv):
+    with pytest.raises(IdentificationError, match="pivot_damping"):
+        identify_friction(load("shipyard_gantry"), Trajectory.load(record_csv),
+                          ("pivot_damping",), initial={"pivot_damping": 0.0})
