@@ -55,6 +55,9 @@ class NMPC:
         SQP iterations of the first solve after :meth:`reset` (RTI needs a good first guess).
     solver_options, jit
         Extra back-end options; compile the generated code with gcc.
+    compile_stage
+        SQP variants: compile the stage linearisation with gcc, cached on disk (default: when it
+        is large, see :class:`mpc.solvers.GaussNewtonSQP`).
     """
 
     def __init__(self, problem: OCP, solver: str = "sqp-rti", *, qpsol: str = "qrqp",
@@ -62,7 +65,7 @@ class NMPC:
                  max_iter: int | None = None, max_wall_ms: float = np.inf, tol: float = 1e-6,
                  ref=None, fallback: Callable[[np.ndarray], np.ndarray] | None = None,
                  cold_iterations: int = 30, solver_options: dict | None = None,
-                 jit: bool = False) -> None:
+                 jit: bool = False, compile_stage: bool | None = None) -> None:
         if solver not in SOLVERS:
             raise ControllerError(f"NMPC solver must be one of {SOLVERS}, got {solver!r}")
         self.problem, self.solver_name = problem, solver
@@ -71,7 +74,7 @@ class NMPC:
         if solver in ("sqp-rti", "sqp"):
             n = max_iter if max_iter is not None else (1 if solver == "sqp-rti" else 50)
             kw = {"qpsol": qpsol, "tol": tol, "qp_options": solver_options,
-                  "backup_qpsol": backup_qpsol, "jit": jit}
+                  "backup_qpsol": backup_qpsol, "jit": jit, "compile_stage": compile_stage}
             self.backend = GaussNewtonSQP(self.tr, max_iter=n, max_wall_ms=max_wall_ms, **kw)
             # the first solve after a reset has no warm start: iterate it to convergence
             self._cold = (GaussNewtonSQP(self.tr, max_iter=cold_iterations, **kw)

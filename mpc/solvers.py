@@ -20,10 +20,13 @@ import time
 import casadi as ca
 import numpy as np
 
+from mpc.codegen import compiled
 from mpc.transcription import Transcription
 
 #: Relative KKT residual above which a QP solution is rejected.
 QP_KKT_TOL = 1e-5
+#: Stage linearisations larger than this [SX instructions] are compiled by default.
+COMPILE_MIN_INSTRUCTIONS = 2000
 #: Multipliers below this are treated as those of inactive constraints (interior-point QPs).
 LAM_ACTIVE_TOL = 1e-6
 
@@ -58,26 +61,41 @@ class GaussNewtonSQP:
         QP solver tried when the first one's answer fails the KKT check (qrqp occasionally
         reports success on degenerate active sets); ``None`` disables the retry.
     jit
-        Compile the iteration Function with gcc.
+        Compile the QP data's SX part with gcc (CasADi jit, at every construction).
+    compile_stage
+        Compile the per-stage linearisation (RK4 map and Jacobian) with gcc, cached on disk
+        (:mod:`mpc.codegen`); ``None``: when it exceeds :data:`COMPILE_MIN_INSTRUCTIONS`.
     """
 
     def __init__(self, tr: Transcription, qpsol: str = "qrqp", max_iter: int = 1,
                  tol: float = 1e-6, max_wall_ms: float = np.inf, qp_options: dict | None = None,
-                 backup_qpsol: str | None = "hpipm", jit: bool = False) -> None:
+                 backup_qpsol: str | None = "hpipm", jit: bool = False,
+                 compile_stage: bool | None = None) -> None:
         self.tr, self.qpsol, self.max_iter, self.tol = tr, qpsol, int(max_iter), float(tol)
         self.max_wall_ms = float(max_wall_ms)
         nx, nw, ng = tr.ocp.nx, tr.nw, tr.ng
         w, P = tr.w, tr.P
         Jr = ca.jacobian(tr.res, w)
-        Jg = ca.jacobian(tr.g, w)
         H = 2 * ca.mtimes(Jr.T, Jr)
         grad = 2 * ca.mtimes(Jr.T, tr.res) + ca.DM(tr.c)
+        # the gaps' Jacobian (RK4 of the dynamics, ~90 % of the work) comes from the stage
+        # linearisation mapped over the horizon; the rest is cheap SX on top of it
+        g_lin, wbar, L = tr.linearised_constraints()
+        Jg = ca.jacobian(g_lin, w)
         # jit compiles the SX part only: the QP solvers are compiled already, and hpipm's
         # generated code needs blasfeo headers that the wheels do not ship
-        qp_data = ca.Function("qp_data", [w, P], [H, grad, Jg, tr.g], _jit_options(jit))
+        qp_lin = ca.Function("qp_lin", [w, P, wbar, L], [H, grad, Jg, g_lin], _jit_options(jit))
+        stage = tr.stage_linearisation()
+        if compile_stage or (compile_stage is None
+                             and stage.n_instructions() > COMPILE_MIN_INSTRUCTIONS):
+            stage = compiled(stage)
+        wm, Pm = ca.MX.sym("w", nw), ca.MX.sym("P", tr.nP)
+        Lm = stage.map(tr.ocp.N)(*tr.stage_arguments(wm, Pm))
+        qp_data = ca.Function("qp_data", [wm, Pm], qp_lin(wm, Pm, wm, Lm))
         self.backup_calls = 0
         self._nw, self._ng = nw, ng
         self._z = np.zeros(2 * nw + ng + tr.nP + nx)
+        self.qp_data = qp_data
         self._step = self._build_step(qp_data, H, Jg, qpsol, qp_options)
         self._backup = (None if backup_qpsol in (None, qpsol) else
                         self._build_step(qp_data, H, Jg, backup_qpsol, None))

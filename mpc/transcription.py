@@ -149,7 +149,7 @@ class Transcription:
         """``(X, U, Pk)`` of stages 0..N-1 as (n, N) matrices from ``w`` and ``P`` (SX or MX)."""
         N, nx, nu, np_ = self.ocp.N, self.ocp.nx, self.ocp.nu, self.ocp.np
         Z = ca.reshape(w[:N * self.nz], self.nz, N)
-        Pk = ca.reshape(P[:N * np_], np_, N) if np_ else ca.MX(0, N)
+        Pk = ca.reshape(P[:N * np_], np_, N)
         return Z[:nx, :], Z[nx:nx + nu, :], Pk
 
     def ix(self, k: int) -> slice:

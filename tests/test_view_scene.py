@@ -59,10 +59,9 @@ def test_frame_times_cover_the_run_at_the_requested_speed():
 
 
 def test_sample_interpolates_linearly(run):
-    t = np.array([0.05, 1.95, 99.0])
+    t = np.array([0.5 * (run.t[0] + run.t[1]), 1.95, 99.0])  # half-way between samples 0, 1
     q, hook, _ = sample(run, t)
-    i = 1  # t = 0.05 lies half-way between samples 0 and 1 (dt = 0.1 s)
-    np.testing.assert_allclose(q[0], 0.5 * (run.q[i - 1] + run.q[i]))
+    np.testing.assert_allclose(q[0], 0.5 * (run.q[0] + run.q[1]))
     np.testing.assert_allclose(hook[2], run.hook[-1])  # clamped at the end
 
 
