@@ -93,11 +93,16 @@ class CraneMPC:
         # the input-rate cost couples u_k and u_{k-1}: HPIPM's stage structure cannot take that
         # Hessian, so the QP backup is osqp
         opts = {"backup_qpsol": "osqp"} if solver.startswith("sqp") else {}
+        if solver.startswith("sqp") and (nmpc_options or {}).get("qpsol", "qrqp") == "qrqp":
+            # one qrqp iteration refactorises the KKT system (~1.5 ms here): past ten active-set
+            # changes the osqp backup is quicker than going on (50 iterations made 170 ms spikes)
+            opts["solver_options"] = {"max_iter": 10}
         self.nmpc = NMPC(self.ocp, solver, max_wall_ms=max_wall_ms, fallback=self._brake,
                          **{**opts, **(nmpc_options or {})})
         self.forecaster: Forecaster | None = None
         self.profile = None
         self.timer = CallTimer()
+        self._forecast_log = ([], [])
 
     # -- problem -------------------------------------------------------------------------------
     def _hoist_index(self) -> int | None:
@@ -178,6 +183,7 @@ class CraneMPC:
         self.nmpc.reset(self.task.u_hold / self.model.u_scale)
         self.profile = None
         self.timer = CallTimer()
+        self._forecast_log: tuple[list, list] = ([], [])
 
     def _stage_data(self, t: float, x: np.ndarray, wind: np.ndarray):
         N, dt = self.ocp.N, self.ocp.dt
@@ -187,6 +193,9 @@ class CraneMPC:
         else:
             self.forecaster.observe(t, np.asarray(wind, dtype=float)[:2])
             w = self.forecaster.predict(t, leads)
+        # the one-step-ahead forecast, for the report plots
+        self._forecast_log[0].append(float(t + dt))
+        self._forecast_log[1].append(w[1].tolist())
         m = self.model
         if self.profile is None:
             self.profile = self.task.profile(t, x[m.axis_q[self.task.act]])
@@ -209,11 +218,17 @@ class CraneMPC:
         return self.nmpc.solve(x, w, ref) * self.model.u_scale
 
     def summary(self) -> dict:
-        """Solve statistics: ``controller, solves, fallbacks, solve_time_ms`` and the NMPC's."""
+        """Solve statistics: ``controller, solves, fallbacks, solve_time_ms``, the NMPC's
+        summary (``nmpc``), the per-solve ``records`` (:meth:`mpc.stats.RunStats.to_list`, solve
+        ``k`` at ``t0 + k dt``) and ``wind_forecast`` ``{"t": [s], "wind": [[w_x, w_y], ...]}``,
+        the one-step-ahead forecast [m/s] of each solve (for ``t + dt``)."""
         s = self.nmpc.stats.summary()
+        t, wind = self._forecast_log
         return self.timer.summary(self.name, fallbacks=s.get("fallbacks", 0),
                                   nmpc=s, model=self.model.name, N=self.ocp.N, dt=self.ocp.dt,
-                                  forecast=getattr(self.forecaster, "name", "none"))
+                                  forecast=getattr(self.forecaster, "name", "none"),
+                                  records=self.nmpc.stats.to_list(),
+                                  wind_forecast={"t": list(t), "wind": list(wind)})
 
     def __repr__(self) -> str:
         return (f"CraneMPC(name={self.name!r}, model={self.model.name!r}, N={self.ocp.N}, "

@@ -29,7 +29,6 @@ from crane_pin.exceptions import TrajectoryError
 from crane_pin.model.crane import Crane
 from crane_pin.simulation.trajectory import Trajectory
 
-G = 9.81
 #: Relative slack on the limits before a sample counts as a constraint violation.
 LIMIT_SLACK = 1e-3
 
@@ -53,7 +52,8 @@ def drag_equilibrium_gain(crane: Crane, rho: float = AIR_DENSITY) -> float:
                       for b in crane.drag_bodies)
     if moment_mass <= 0:
         raise TrajectoryError(f"crane '{crane.name}': no mass hangs below the suspension point")
-    return 0.5 * rho * moment_drag / (G * moment_mass)
+    g = -float(model.gravity.linear[2])
+    return 0.5 * rho * moment_drag / (g * moment_mass)
 
 
 def quasi_static_angles(crane: Crane, traj: Trajectory, rho: float = AIR_DENSITY) -> np.ndarray:
