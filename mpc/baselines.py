@@ -9,9 +9,9 @@
 * :class:`ShapedMove` -- the same with the reference convolved with a ZV or ZVD shaper tuned to
   the pendulum period (:mod:`mpc.profiles`).
 * :class:`LQRController` -- ``u = u_hold + u_ff − K (x − x_ref)`` with ``K`` the infinite-horizon
-  LQR gain (python-control ``lqr``) of the twin linearised at the goal in still air (Coulomb
-  friction left out of the linearisation: its smoothed slope at v = 0 is a stiction artefact),
-  tracking the trapezoidal reference with zero sway.
+  LQR gain (:func:`crane_pin.analysis.design_lqr`) of the crane linearised at the goal in still
+  air (:func:`crane_pin.analysis.linearize`, Coulomb friction in its sliding regime), tracking
+  the trapezoidal reference with zero sway, the axis forces bounded by a speed governor.
 
 Every controller times its calls and reports ``summary()`` with the keys of
 :func:`crane_pin.simulation.metrics.closed_loop_stats`.
@@ -19,13 +19,11 @@ Every controller times its calls and reports ``summary()`` with the keys of
 
 from __future__ import annotations
 
-import casadi as ca
-import control
 import numpy as np
 
-from crane_pin.exceptions import ControllerError
+from crane_pin.analysis import OperatingPoint, design_lqr, linearize
+from crane_pin.exceptions import AnalysisError, ControllerError
 from crane_pin.model.crane import Crane
-from crane_pin.symbolic.twin import casadi_crane_dynamics
 from mpc.crane_task import CallTimer, MoveTask
 from mpc.profiles import ShapedProfile, shaper
 
@@ -130,7 +128,15 @@ class ShapedMove(TrapezoidalMove):
 
 
 class LQRController(_Baseline):
-    """LQR on the twin linearised at the goal, tracking the trapezoidal reference.
+    """LQR on the crane linearised at the goal, tracking the trapezoidal reference.
+
+    The gain comes from :func:`crane_pin.analysis.linearize` (force inputs, still air, hanging at
+    the goal with the holding force; Coulomb friction in its sliding regime) and
+    :func:`crane_pin.analysis.design_lqr`. A speed governor keeps the axes within
+    ``speed_margin`` × their URDF speed limits: each axis force is clipped to what brings the
+    axis speed to that bound within ``governor_tau``,
+    ``|u − u_hold − d v − c sgn v| <= M_axis (v_safe ∓ v) / τ`` (the feedback alone, on top of a
+    reference cruising at 0.9 × the limit, overshoots it).
 
     Parameters
     ----------
@@ -138,24 +144,25 @@ class LQRController(_Baseline):
         State weights: axis position [1/m²], rope angle [1/rad²], axis speed, rope rate.
     r : float
         Weight on the scaled input ``u / F_max``.
+    speed_margin : float
+        Fraction of the speed limits the governor holds the axes under.
+    governor_tau : float
+        Time constant [s] of the speed governor.
     """
 
     name = "lqr"
 
     def __init__(self, crane: Crane, target, task: MoveTask | None = None,
                  q_pos: float = 1.0, q_ang: float = 1e3, q_vel: float = 1.0,
-                 q_rate: float = 1e3, r: float = 1.0, control_dt: float | None = None) -> None:
+                 q_rate: float = 1e3, r: float = 1.0, speed_margin: float = 0.97,
+                 governor_tau: float = 0.2, control_dt: float | None = None) -> None:
         super().__init__(crane, target, task, control_dt)
         nq = crane.nq
-        f = casadi_crane_dynamics(crane, coulomb_velocity=1e6)
-        x = ca.SX.sym("x", 2 * nq)
-        us = ca.SX.sym("u", len(crane.actuators))
-        scale = crane.force_limits
-        xd = f(x, us * ca.DM(scale), ca.DM.zeros(2))
-        jac = ca.Function("linearisation", [x, us], [ca.jacobian(xd, x), ca.jacobian(xd, us)])
-        self.x_goal = np.concatenate([crane.q0, np.zeros(nq)])
-        self.x_goal[self.task.iq] = self.task.goal
-        A, B = (m.full() for m in jac(self.x_goal, self.task.u_hold / scale))
+        q_goal = crane.q0.copy()
+        q_goal[self.task.iq] = self.task.goal
+        self.x_goal = np.concatenate([q_goal, np.zeros(nq)])
+        at = OperatingPoint(q=q_goal, v=np.zeros(nq), u=self.task.u_hold, wind=np.zeros(2))
+        sys = linearize(crane, at, inputs="force", outputs=("hook_x", "hook_y"))
         rope_q = [crane.q_index(j) for j in crane.roles.rope_joints]
         w = np.zeros(2 * nq)
         axes = [crane.q_index(crane.roles.joints[r_]) for r_ in crane.actuators]
@@ -163,12 +170,15 @@ class LQRController(_Baseline):
         w[rope_q] = q_ang
         w[nq + np.array(axes)] = q_vel
         w[nq + np.array(rope_q)] = q_rate
-        try:
-            K, _, _ = control.lqr(A, B, np.diag(w), r * np.eye(B.shape[1]))
-        except Exception as err:  # python-control raises several types for unstabilisable pairs
+        scale = crane.force_limits.astype(float)
+        try:  # r weighs the scaled input u / F_max
+            self.design = design_lqr(sys, np.diag(w), r * np.diag(1.0 / scale ** 2))
+        except AnalysisError as err:
             raise ControllerError(f"LQR design failed for crane '{crane.name}': {err}") from None
-        self.K = np.asarray(K) * scale[:, None]
+        self.K = self.design.K
         self.scale = scale
+        self.v_safe = speed_margin * self.task.v_limit
+        self.governor_tau = float(governor_tau)
 
     def _law(self, t, q, v):
         task = self.task
@@ -181,6 +191,12 @@ class LQRController(_Baseline):
             x_ref[j] = self._q_start[j]
         u = task.u_hold - self.K @ (np.concatenate([q, v]) - x_ref)
         u[task.act] += task.axis_mass * a_ref + task.viscous * v_ref
+        # speed governor: the force that brings the axis to ±v_safe within tau, as a bound
+        va = v[task.iv]
+        base = task.u_hold[task.act] + task.viscous * va + task.coulomb * np.sign(va)
+        gain = task.axis_mass / self.governor_tau
+        u[task.act] = np.clip(u[task.act], base + gain * (-self.v_safe - va),
+                              base + gain * (self.v_safe - va))
         return u
 
 

@@ -32,6 +32,9 @@ from mpc.crane_task import CallTimer, MoveTask
 from mpc.nmpc import NMPC
 from mpc.problem import OCP, SoftConstraint
 
+#: ``h ρ`` bound of the prediction's RK4 substeps (its stability limit is 2.78 on the real axis,
+#: 2.83 on the imaginary one).
+RK4_STEP_RHO = 2.0
 #: Forecast names; "none" predicts still air.
 FORECASTS = ("perfect", "persistence", "smoothing", "ar", "none")
 
@@ -153,9 +156,22 @@ class CraneMPC:
         soft = SoftConstraint(ca.Function("sway_dev", [sx, sw], [dev]), -sway_limit, sway_limit,
                               l1=10.0 * q[2 + m.nu] * sway_limit * dt, l2=q[2 + m.nu] * dt)
         self._ny = ny
-        return OCP(m.f, N=N, dt=dt, output=out, Q=Q, Q_N=w["terminal"] * Q,
+        return OCP(m.f, N=N, dt=dt, substeps=self._substeps(dt), output=out, Q=Q,
+                   Q_N=w["terminal"] * Q,
                    R=1e-2 * w["input"] * dt, R_du=1.0 * w["input_rate"],
                    x_lb=x_lb, x_ub=x_ub, u_lb=-1.0, u_ub=1.0, soft=[soft])
+
+    def _substeps(self, dt: float) -> int:
+        """RK4 substeps per interval that keep the prediction stable: ``h ρ <= RK4_STEP_RHO``
+        with ``ρ`` the spectral radius of ``∂f/∂x`` at rest (holding force, still air), where the
+        smoothed Coulomb slope ``c / v_s`` is steepest (stiff for light axes such as a lab hoist
+        carrying 1 kg against 75 N·s/m)."""
+        m, crane = self.model, self.crane
+        x = ca.SX.sym("x", m.nx)
+        jac = ca.Function("state_jacobian", [x], [ca.jacobian(m.f(x, self.task.u_hold / m.u_scale,
+                                                       ca.DM.zeros(2)), x)])
+        rho = np.abs(np.linalg.eigvals(jac(m.state(crane.q0, np.zeros(crane.nv))).full())).max()
+        return max(1, int(np.ceil(dt * rho / RK4_STEP_RHO)))
 
     def _brake(self, x: np.ndarray) -> np.ndarray:
         """Safe braking input: oppose each axis' motion, full force above a third of its limit."""

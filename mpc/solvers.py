@@ -16,19 +16,38 @@ from __future__ import annotations
 
 import tempfile
 import time
+import warnings
 
 import casadi as ca
 import numpy as np
 
-from mpc.codegen import compiled
+from crane_pin.exceptions import SymbolicError
+from crane_pin.symbolic.codegen import compile_function
 from mpc.transcription import Transcription
 
 #: Relative KKT residual above which a QP solution is rejected.
 QP_KKT_TOL = 1e-5
-#: Stage linearisations larger than this [SX instructions] are compiled by default.
+#: Stage linearisations larger than this [SX instructions] are compiled by default ...
 COMPILE_MIN_INSTRUCTIONS = 2000
+#: ... and smaller than this one: gcc -O2 needs minutes and gigabytes beyond ~10^6 (the 8-link
+#: chain twin with 4 RK4 substeps has 4·10^6 per stage).
+COMPILE_MAX_INSTRUCTIONS = 300_000
 #: Multipliers below this are treated as those of inactive constraints (interior-point QPs).
 LAM_ACTIVE_TOL = 1e-6
+
+
+#: gcc -O2: the stage linearisation is small enough that the slower build pays off at run time.
+STAGE_FLAGS = ("-O2", "-fPIC", "-shared")
+
+
+def _compiled(fn: ca.Function) -> ca.Function:
+    """``fn`` compiled with gcc and cached by hash, or ``fn`` itself (with a warning) when no
+    compiler works: the controller must run either way."""
+    try:
+        return compile_function(fn, flags=STAGE_FLAGS)
+    except SymbolicError as exc:
+        warnings.warn(f"evaluating '{fn.name()}' uncompiled: {exc}", stacklevel=3)
+        return fn
 
 
 def _jit_options(jit: bool) -> dict:
@@ -64,7 +83,8 @@ class GaussNewtonSQP:
         Compile the QP data's SX part with gcc (CasADi jit, at every construction).
     compile_stage
         Compile the per-stage linearisation (RK4 map and Jacobian) with gcc, cached on disk
-        (:mod:`mpc.codegen`); ``None``: when it exceeds :data:`COMPILE_MIN_INSTRUCTIONS`.
+        (:func:`crane_pin.symbolic.compile_function`); ``None``: when its size lies between
+        :data:`COMPILE_MIN_INSTRUCTIONS` and :data:`COMPILE_MAX_INSTRUCTIONS`.
     """
 
     def __init__(self, tr: Transcription, qpsol: str = "qrqp", max_iter: int = 1,
@@ -86,9 +106,10 @@ class GaussNewtonSQP:
         # generated code needs blasfeo headers that the wheels do not ship
         qp_lin = ca.Function("qp_lin", [w, P, wbar, L], [H, grad, Jg, g_lin], _jit_options(jit))
         stage = tr.stage_linearisation()
+        size = stage.n_instructions()
         if compile_stage or (compile_stage is None
-                             and stage.n_instructions() > COMPILE_MIN_INSTRUCTIONS):
-            stage = compiled(stage)
+                             and COMPILE_MIN_INSTRUCTIONS < size < COMPILE_MAX_INSTRUCTIONS):
+            stage = _compiled(stage)
         wm, Pm = ca.MX.sym("w", nw), ca.MX.sym("P", tr.nP)
         Lm = stage.map(tr.ocp.N)(*tr.stage_arguments(wm, Pm))
         qp_data = ca.Function("qp_data", [wm, Pm], qp_lin(wm, Pm, wm, Lm))

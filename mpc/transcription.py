@@ -133,7 +133,7 @@ class Transcription:
         Returns ``(g_lin, w̄, L)`` with ``L`` the (nL, N) symbol of the stacked stage outputs.
         """
         self.stage_linearisation()
-        N, nx, nu = self.ocp.N, self.ocp.nx, self.ocp.nu
+        N, nx = self.ocp.N, self.ocp.nx
         sp = self._jac_sparsity
         wbar = ca.SX.sym("wbar", self.nw)
         L = ca.SX.sym("L", nx + sp.nnz(), N)

@@ -47,3 +47,18 @@ def test_equivalent_rope_state_of_a_displaced_block():
     assert qm[single.q_index("trolley_travel")] == 3.0
     np.testing.assert_allclose(vm, 0.0, atol=1e-12)
     assert qm[single.q_index("rope_1_sway_x")] == pytest.approx(math.atan2(0.6, 25.0), abs=0.01)
+
+
+def test_equivalent_rope_rates_are_the_derivatives_of_its_angles():
+    from crane_pin.simulation import simulate
+    from crane_pin.wind.constant import ConstantWind
+
+    plant, single = load("shipyard_gantry_4rope"), load("shipyard_gantry")
+    traj = simulate(plant, wind=ConstantWind(15.0, 45.0), duration=20.0, dt=0.02)
+    eq = EquivalentRopeController(None, plant, single)
+    reduced = [eq.reduce(q, v) for q, v in zip(traj.q, traj.v)]
+    angles = np.array([r[0][2:] for r in reduced])
+    rates = np.array([r[1][2:] for r in reduced])
+    numeric = np.gradient(angles, traj.t, axis=0)
+    assert np.abs(rates).max() > 1e-3                       # the block does swing
+    np.testing.assert_allclose(rates[5:-5], numeric[5:-5], atol=1e-5)

@@ -169,6 +169,8 @@ def simulate(crane: Crane, controller: Controller | None = None,
                       "real_time_factor": duration / wall if wall > 0 else math.inf})
     if hasattr(ctrl, "summary"):
         traj.info["controller_stats"] = ctrl.summary()
+        if "wind_forecast" in traj.info["controller_stats"]:  # the wind plot reads it here
+            traj.info["wind_forecast"] = traj.info["controller_stats"]["wind_forecast"]
     return traj
 
 
