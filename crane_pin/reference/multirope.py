@@ -1,6 +1,7 @@
 r"""Closed-form small-oscillation frequencies of a block on n inextensible ropes.
 
-Written from the geometry only (nothing here uses Pinocchio); derivation in ``docs/multirope.md``.
+Written from the geometry only (nothing here uses Pinocchio); derivation in the README section
+"Multi-rope hook blocks".
 
 Geometry: ``n`` = 2 or 4 ropes, sheave points at ``(±A_x, ±A_y, 0)``, block attachment points
 at ``(±B_x, ±B_y, −h)`` on the block's top face, whose centre of mass lies ``c`` below that face.
