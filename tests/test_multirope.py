@@ -8,6 +8,7 @@ and drop ``h``), and the rope geometry from the spec's numbers.
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import matplotlib
 import numpy as np
@@ -116,7 +117,7 @@ def test_static_tensions_carry_the_block_weight(count, top, block):
         assert tensions.sum() == pytest.approx(weight, rel=1e-6)
 
 
-def test_tensions_stay_positive_and_drift_bounded_in_gusty_wind(tmp_path):
+def test_tensions_stay_positive_and_drift_bounded_in_gusty_wind():
     crane = load("shipyard_gantry_4rope")
     dyn = dynamics_for(crane)
     wind = TurbulentWind(20.0, 0.2, seed=3, duration=600.0, direction_deg=60.0, z=25.0)
@@ -131,9 +132,11 @@ def test_tensions_stay_positive_and_drift_bounded_in_gusty_wind(tmp_path):
     ax2.plot(traj.t[idx], tensions / 1e3)
     ax2.set_ylabel("rope tension [kN]")
     ax2.set_xlabel("t [s]")
-    fig.savefig(tmp_path / "multirope_drift.png")
+    out = Path(__file__).resolve().parent.parent / "test-output"  # kept for a person to look at
+    out.mkdir(exist_ok=True)
+    fig.savefig(out / "multirope_drift.png")
     plt.close(fig)
-    assert (tmp_path / "multirope_drift.png").stat().st_size > 0
+    assert (out / "multirope_drift.png").stat().st_size > 0
     assert gaps.max() < 1e-3, "Baumgarte stabilisation must keep the rope length to < 1 mm"
     assert gaps[len(gaps) // 2:].max() < 2 * gaps[: len(gaps) // 2].max() + 1e-5  # not growing
     assert tensions.min() > 0.2 * M * G / 4, "a rope went (nearly) slack"
