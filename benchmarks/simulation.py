@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 import platform
 import time
 import timeit
@@ -31,6 +32,7 @@ import pinocchio as pin
 
 from crane_pin.description import shipped_spec, to_urdf
 from crane_pin.dynamics import CraneDynamics
+from crane_pin.exceptions import SimulationError
 from crane_pin.model import load, load_urdf_string
 from crane_pin.simulation import simulate
 from crane_pin.wind.constant import ConstantWind
@@ -87,7 +89,11 @@ def measure_simulation(name: str, target: float, repeat: int = 3) -> dict:
     larger = {}
     for factor in STEP_STUDY:
         step = DURATION / round(DURATION / (factor * dt))  # a whole number of steps
-        coarse = simulate(crane, wind=WIND, duration=DURATION, q0=SWAY, dt=step)
+        try:
+            coarse = simulate(crane, wind=WIND, duration=DURATION, q0=SWAY, dt=step)
+        except SimulationError:  # past RK4's stability limit on the fastest mode
+            larger[f"{factor}x"] = math.inf
+            continue
         ref = simulate(crane, wind=WIND, duration=DURATION, q0=SWAY, dt=step / 10)
         larger[f"{factor}x"] = float(np.max(np.linalg.norm(coarse.hook - ref.hook[::10],
                                                            axis=1))) * 1e3
