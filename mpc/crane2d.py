@@ -23,6 +23,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from crane_pin.symbolic.integrators import rk4_step
 from mpc.base import Controller
 from mpc.problem import OCP
 
@@ -76,11 +77,8 @@ def plant() -> ca.Function:
         return 8.0 + 4.0 * ca.sin(2 * np.pi * t / 9.0)
 
     step_x, step_t = ca.SX.sym("xs", 4), ca.SX.sym("ts")
-    k1 = _xdot(step_x, u, w_sx(step_t))
-    k2 = _xdot(step_x + h / 2 * k1, u, w_sx(step_t + h / 2))
-    k3 = _xdot(step_x + h / 2 * k2, u, w_sx(step_t + h / 2))
-    k4 = _xdot(step_x + h * k3, u, w_sx(step_t + h))
-    xn = step_x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    winds = (w_sx(step_t), w_sx(step_t + h / 2), w_sx(step_t + h))
+    xn = rk4_step(_xdot, step_x, u, winds, h)
     rk = ca.Function("rk4_1ms", [step_x, step_t, u], [xn])
     xk = x
     for i in range(int(round(DT / h))):

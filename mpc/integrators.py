@@ -1,7 +1,9 @@
 """Fixed-step Runge-Kutta integrators for CasADi dynamics.
 
 The NMPC discretises ``xdot = f(x, u, p)`` on each shooting interval of length ``dt`` [s] with the
-classical fourth-order Runge-Kutta scheme, ``M`` equal substeps, ``u`` and ``p`` held constant::
+classical fourth-order Runge-Kutta scheme (the project's one step,
+:func:`crane_pin.symbolic.integrators.rk4_step`), ``M`` equal substeps, ``u`` and ``p`` held
+constant::
 
     h = dt / M
     k1 = f(x, u, p)            k2 = f(x + h/2 k1, u, p)
@@ -16,6 +18,7 @@ from __future__ import annotations
 import casadi as ca
 
 from crane_pin.exceptions import ControllerError
+from crane_pin.symbolic.integrators import rk4_step
 
 
 def as_xup(f: ca.Function) -> ca.Function:
@@ -72,9 +75,5 @@ def rk4(f: ca.Function, dt: float, substeps: int = 1) -> ca.Function:
     h = dt / int(substeps)
     xk = x
     for _ in range(int(substeps)):
-        k1 = f(xk, u, p)
-        k2 = f(xk + h / 2 * k1, u, p)
-        k3 = f(xk + h / 2 * k2, u, p)
-        k4 = f(xk + h * k3, u, p)
-        xk = xk + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        xk = rk4_step(f, xk, u, p, h)
     return ca.Function("rk4", [x, u, p], [xk], ["x", "u", "p"], ["xnext"])

@@ -79,3 +79,25 @@ def test_parameters_need_a_positive_start(record_csv):
     with pytest.raises(IdentificationError, match="pivot_damping"):
         identify_friction(load("shipyard_gantry"), Trajectory.load(record_csv),
                           ("pivot_damping",), initial={"pivot_damping": 0.0})
+
+
+def test_rollout_at_the_true_parameters_is_the_simulation():
+    # Same record, same step: the CasADi rollout of the twin (friction coefficients as symbols,
+    # set to the URDF's values) must reproduce crane_pin.simulate to rounding error. The wind is
+    # linear between knots on the step grid, so the rollout's mid-step mean is the simulated one.
+    from crane_pin.identify.parameters import PARAMETERS, FrictionParameters
+    from crane_pin.identify.rollout import Rollout
+    from crane_pin.wind.recorded import RecordedWind
+
+    crane = load("shipyard_gantry")
+    knots = np.arange(0.0, 20.5, 0.5)
+    wind = RecordedWind(knots, np.c_[9.0 + 3.0 * np.sin(knots), 2.0 * np.cos(0.7 * knots)])
+    dt = 0.05
+    record = simulate(crane, controller=_excitation, wind=wind, duration=20.0, dt=dt,
+                      q0={"rope_1_sway_x": 0.03}, v0={"gantry_travel": 0.2})
+    params = FrictionParameters(PARAMETERS, crane)
+    np.testing.assert_allclose(params.values(), [TRUTH[n] for n in PARAMETERS], rtol=1e-12)
+    x = np.hstack([record.q, record.v])
+    got = Rollout(crane, params, record.u[:-1], record.wind, dt).states(x[0], params.values())
+    assert np.ptp(record.q[:, crane.q_index("rope_1_sway_y")]) > 1e-3   # the wind does act
+    np.testing.assert_allclose(got, x, rtol=0, atol=1e-9)

@@ -26,13 +26,16 @@ def fast(crane, tmp_path_factory):
 
 
 def test_fast_path_matches_pinocchio_within_1mm_over_60s(crane, fast):
+    """The issue asks for the hook within 1 mm of the Pinocchio path over 60 s of turbulence;
+    the two run the same RK4 scheme, step and wind samples, so they agree to rounding error
+    (measured 4e-15 m), and the test holds them to 1e-9 m."""
     wind = parse_wind_spec("kaimal:12:ti=0.15:seed=3:duration=600@30")
     q0 = {"rope_1_sway_x": 0.05}
     ref = simulate(crane, wind=wind, duration=60.0, q0=q0)
     got = fast.simulate(wind, 60.0, q0=q0)  # the same default step as the Pinocchio path
     assert got.info["dt"] == ref.info["dt"] and len(got) == len(ref)
     assert got.t[-1] == pytest.approx(60.0, abs=1e-9)
-    assert np.max(np.linalg.norm(got.hook - ref.hook, axis=1)) < 1e-3
+    assert np.max(np.linalg.norm(got.hook - ref.hook, axis=1)) < 1e-9
     np.testing.assert_allclose(got.sway, ref.sway, atol=1e-6)
     np.testing.assert_allclose(got.energy, ref.energy, rtol=1e-9)
     np.testing.assert_allclose(got.wind, ref.wind, atol=1e-12)

@@ -26,7 +26,8 @@ F = TypeVar("F", bound=Callable[..., Any])
 
 
 def user_errors(func: F) -> F:
-    """Turn a :class:`CranePinError` into one line on stderr and exit code 2 (no traceback)."""
+    """Turn a :class:`CranePinError`, or a file the command cannot read or write, into one line
+    on stderr and exit code 2 (no traceback)."""
 
     @functools.wraps(func)
     def wrapper(*args: Any, **kwargs: Any) -> Any:
@@ -34,6 +35,10 @@ def user_errors(func: F) -> F:
             return func(*args, **kwargs)
         except CranePinError as exc:
             typer.echo(f"crane-pin: error: {exc}", err=True)
+            raise typer.Exit(code=2) from None
+        except OSError as exc:  # e.g. an output folder that does not exist
+            where = exc.filename if exc.filename is not None else ""
+            typer.echo(f"crane-pin: error: {where}: {exc.strerror or exc}", err=True)
             raise typer.Exit(code=2) from None
 
     return wrapper  # type: ignore[return-value]

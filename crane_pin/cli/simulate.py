@@ -51,13 +51,17 @@ def simulate(
     forecast: str = typer.Option("perfect", "--forecast",
                                  help="Wind forecast the MPC uses: perfect|persistence|"
                                       "smoothing|ar."),
-    stats: Path = typer.Option(None, "--stats", help="Write closed-loop metrics as JSON."),
+    stats: Path = typer.Option(None, "--stats", help="Write closed-loop metrics as JSON "
+                               "(against --target, or the hook's start when none is given)."),
     output: Path = typer.Option(Path("run.csv"), "-o", "--output",
                                 help="Trajectory file, .csv or .npz."),
 ) -> None:
     """Simulate a crane (optionally under a controller) and write the trajectory."""
     if output.suffix not in (".csv", ".npz"):
         raise SimulationError(f"-o {output}: the trajectory file must end in .csv or .npz")
+    for path in (output, stats):
+        if path is not None and not path.resolve().parent.is_dir():
+            raise SimulationError(f"{path}: the folder {path.parent} does not exist")
     if controller not in CONTROLLERS:
         raise SimulationError(f"--controller {controller!r}: choose one of "
                               f"{', '.join(CONTROLLERS)}")
@@ -83,6 +87,8 @@ def simulate(
     if stats is not None:
         from crane_pin.simulation.metrics import closed_loop_stats
 
-        summary = closed_loop_stats(traj, the_crane, goal, controller=controller)
+        # Without a target the job is to hold the load where it started.
+        hold = goal if goal is not None else tuple(traj.hook[0, :2])
+        summary = closed_loop_stats(traj, the_crane, hold, controller=controller)
         stats.write_text(json.dumps(summary, indent=2))
         echo(f"wrote {stats}")

@@ -78,7 +78,7 @@ class FrictionParameters:
     def pivot(self) -> np.ndarray:
         return pivot_v_indices(self.crane)
 
-    def _slot(self, name: str) -> tuple[str, np.ndarray, float]:
+    def slot(self, name: str) -> tuple[str, np.ndarray, float]:
         """(``viscous``/``coulomb``, velocity indices, share per index) of a parameter."""
         if name == "pivot_damping":
             pivot = self.pivot
@@ -91,12 +91,12 @@ class FrictionParameters:
         friction = friction or JointFriction(self.crane.model)
         out = []
         for name in self.names:
-            kind, idx, share = self._slot(name)
+            kind, idx, share = self.slot(name)
             out.append(float(getattr(friction, kind)[idx[0]] / share))
         return np.array(out)
 
     def apply(self, friction: JointFriction, values: np.ndarray) -> None:
         """Write ``values`` (in :attr:`names` order) into ``friction`` in place."""
         for name, value in zip(self.names, values):
-            kind, idx, share = self._slot(name)
+            kind, idx, share = self.slot(name)
             getattr(friction, kind)[idx] = value * share

@@ -43,6 +43,42 @@ class DragBody:
     frame: int
 
 
+@dataclass(frozen=True)
+class PendulumMoments:
+    """Moments of the suspended bodies about the suspension point, hanging at ``crane.q0``.
+
+    ``d`` is the depth of a point below the suspension point. The bodies taken as one rigid
+    pendulum have the small-sway frequency ``ω² = g S / I`` and the drag-equilibrium gain
+    ``k = ρ/2 · D / (g S)`` (:func:`crane_pin.simulation.metrics.drag_equilibrium_gain`).
+
+    Attributes
+    ----------
+    mass : float
+        ``m = Σ m_i`` [kg].
+    first : float
+        First mass moment ``S = Σ m_i d_i`` [kg·m] (``d_i`` of the centres of mass).
+    inertia : float
+        Moment of inertia ``I = Σ (m_i d_i² + I_i)`` [kg·m²] about the horizontal axis through
+        the suspension point normal to the x–z sway plane (``I_i`` the body's own, about its
+        centre of mass; the shipped rods and hooks are symmetric, so the y–z plane is the same).
+    drag : float
+        Drag-area moment ``D = Σ_b (C_D A)_b d_b`` [m³] over the drag bodies.
+    height : float
+        World height of the suspension point [m].
+    """
+
+    mass: float
+    first: float
+    inertia: float
+    drag: float
+    height: float
+
+    @property
+    def length(self) -> float:
+        """Equivalent point-pendulum length ``l_eq = I / S`` [m] (same period)."""
+        return self.inertia / self.first
+
+
 class Crane:
     """A crane loaded into Pinocchio (see :func:`crane_pin.load`).
 
@@ -158,6 +194,31 @@ class Crane:
         """Mass hanging from the suspension point (rope and hook) [kg]."""
         return self.mass_below(self.suspension_joint)
 
+    @property
+    def gravity(self) -> float:
+        """Gravitational acceleration ``g = −model.gravity.linear[2]`` [m/s²]."""
+        return -float(self.model.gravity.linear[2])
+
+    def pendulum_moments(self) -> PendulumMoments:
+        """Mass, first, inertia and drag moments of the bodies below the suspension joint about
+        its origin, at :attr:`q0` (see :class:`PendulumMoments`)."""
+        model, data = self.model, self._data
+        pin.forwardKinematics(model, data, self.q0)
+        z_s = float(data.oMi[self.suspension_joint].translation[2])
+        mass = first = inertia = 0.0
+        for j in model.subtrees[self.suspension_joint]:
+            body = model.inertias[j]
+            place = data.oMi[j]
+            d = z_s - place.act(body.lever)[2]
+            # the body's own inertia about the world y axis (x–z sway plane)
+            own = (place.rotation @ body.inertia @ place.rotation.T)[1, 1]
+            mass += body.mass
+            first += body.mass * d
+            inertia += body.mass * d * d + own
+        drag = sum(b.cda * (z_s - data.oMi[b.joint].act(np.asarray(b.point))[2])
+                   for b in self.drag_bodies)
+        return PendulumMoments(float(mass), float(first), float(inertia), float(drag), z_s)
+
     # -- kinematic quantities ---------------------------------------------------------------------
     def hook_position(self, q: np.ndarray) -> np.ndarray:
         """Hook centre of mass in the world frame [m]."""
@@ -191,6 +252,47 @@ class Crane:
         d = (self._data.oMi[self.hook_joint].act(self.hook_point)
              - self._suspension_after_kinematics())
         return np.array([np.arctan2(d[0], -d[2]), np.arctan2(d[1], -d[2])])
+
+    def chord_angles(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Joint angles of a single rigid rope along the chord suspension point → hook, and rates.
+
+        With ``d`` the hook position minus the suspension point (:meth:`suspension_point`) and
+        the single-link URDF convention ``d/|d| = (sin a cos c, sin c, −cos a cos c)``::
+
+            a = atan2(d_x, −d_z),            ȧ = (d_x ḋ_z − d_z ḋ_x) / ρ²,    ρ = √(d_x² + d_z²)
+            c = atan2(d_y, ρ) = asin(d_y/|d|),  ċ = (ρ ḋ_y − d_y ρ̇) / |d|²,   ρ̇ = (d_x ḋ_x + d_z ḋ_z)/ρ
+
+        ``ḋ`` is the difference of the two points' world velocities from Pinocchio's joint
+        velocities. ``a`` equals ``sway_angles(q)[0]``; ``tan c = tan(sway_y) cos a``.
+
+        Returns
+        -------
+        angles : numpy.ndarray
+            ``(a, c)`` [rad].
+        rates : numpy.ndarray
+            ``(ȧ, ċ)`` [rad/s].
+        """
+        pin.forwardKinematics(self.model, self._data, np.asarray(q, dtype=float),
+                              np.asarray(v, dtype=float))
+        joint, point = self.suspension_anchor or (self.suspension_joint, np.zeros(3))
+        d = (self._data.oMi[self.hook_joint].act(self.hook_point)
+             - self._data.oMi[joint].act(np.asarray(point, dtype=float)))
+        dd = self._point_velocity(self.hook_joint, self.hook_point) - self._point_velocity(
+            joint, point)
+        rho2 = d[0] ** 2 + d[2] ** 2
+        rho = np.sqrt(rho2)
+        r2 = rho2 + d[1] ** 2
+        rho_dot = (d[0] * dd[0] + d[2] * dd[2]) / rho
+        angles = np.array([np.arctan2(d[0], -d[2]), np.arctan2(d[1], rho)])
+        rates = np.array([(d[0] * dd[2] - d[2] * dd[0]) / rho2,
+                          (rho * dd[1] - d[1] * rho_dot) / r2])
+        return angles, rates
+
+    def _point_velocity(self, joint: int, point: np.ndarray) -> np.ndarray:
+        """World velocity [m/s] of ``point`` (joint frame) after ``forwardKinematics(q, v)``:
+        the joint's LOCAL twist moved to the point, in world axes, ``R (v + ω × p)``."""
+        twist = pin.SE3(np.eye(3), np.asarray(point, dtype=float)).actInv(self._data.v[joint])
+        return self._data.oMi[joint].rotation @ twist.linear
 
     def rope_length(self, q: np.ndarray) -> float:
         """Straight-line distance from the suspension point to the hook [m]."""

@@ -10,6 +10,7 @@ import numpy as np
 import pinocchio as pin
 
 from crane_pin.description.shipped import shipped_crane_names, shipped_spec
+from crane_pin.description.spec import CraneSpec
 from crane_pin.description.urdf_writer import NAMESPACE, to_urdf
 from crane_pin.exceptions import DescriptionError
 from crane_pin.model.closures import read_closures
@@ -28,7 +29,8 @@ def load(name_or_path: str | Path, roles: dict[str, str] | None = None,
     Parameters
     ----------
     name_or_path : str or Path
-        A shipped crane name (see ``crane-pin cranes``) or the path of a URDF file.
+        A shipped crane name (see ``crane-pin cranes``), the path of a URDF file, or of a crane
+        spec YAML (``.yaml``/``.yml``, see :class:`~crane_pin.description.CraneSpec`).
     roles : dict, optional
         Role → URDF name for URDFs that do not follow crane-pin's naming, e.g.
         ``{"gantry": "rail_travel", "trolley": "crab_travel", "hook": "block"}``.
@@ -52,6 +54,8 @@ def load(name_or_path: str | Path, roles: dict[str, str] | None = None,
     if not path.is_file():
         raise DescriptionError(f"{path}: no such URDF file, and not a shipped crane "
                                f"({', '.join(shipped_crane_names())})")
+    if path.suffix in (".yaml", ".yml"):  # a crane spec: generate its URDF
+        return load_urdf_string(to_urdf(CraneSpec.from_yaml(path)), str(path), roles, drag)
     try:
         urdf = path.read_text()
     except (OSError, UnicodeDecodeError) as exc:

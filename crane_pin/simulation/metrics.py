@@ -37,23 +37,13 @@ def drag_equilibrium_gain(crane: Crane, rho: float = AIR_DENSITY) -> float:
     """``k`` [s²/m²] of ``tan θ_qs = k |w_rel| w_rel`` for the crane hanging at ``crane.q0``.
 
     ``k = ρ/2 Σ_b (C_D A)_b d_b / (g Σ_i m_i d_i)`` over the drag bodies and the bodies below the
-    suspension joint (rigid-pendulum moment balance about the suspension point).
+    suspension joint (rigid-pendulum moment balance about the suspension point,
+    :meth:`crane_pin.model.Crane.pendulum_moments`).
     """
-    model = crane.model
-    data = model.createData()
-    pin.forwardKinematics(model, data, crane.q0)
-    pin.updateFramePlacements(model, data)
-    z_s = data.oMi[crane.suspension_joint].translation[2]
-    moment_mass = 0.0
-    for j in model.subtrees[crane.suspension_joint]:
-        inertia = model.inertias[j]
-        moment_mass += inertia.mass * (z_s - data.oMi[j].act(inertia.lever)[2])
-    moment_drag = sum(b.cda * (z_s - data.oMi[b.joint].act(np.asarray(b.point))[2])
-                      for b in crane.drag_bodies)
-    if moment_mass <= 0:
+    moments = crane.pendulum_moments()
+    if moments.first <= 0:
         raise TrajectoryError(f"crane '{crane.name}': no mass hangs below the suspension point")
-    g = -float(model.gravity.linear[2])
-    return 0.5 * rho * moment_drag / (g * moment_mass)
+    return 0.5 * rho * moments.drag / (crane.gravity * moments.first)
 
 
 def quasi_static_angles(crane: Crane, traj: Trajectory, rho: float = AIR_DENSITY) -> np.ndarray:

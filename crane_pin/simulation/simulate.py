@@ -19,6 +19,9 @@ from crane_pin.wind.base import WindField
 from crane_pin.wind.constant import ConstantWind
 from crane_pin.wind.spec import parse_wind_spec
 
+#: Most integration steps one run may take (the trajectory is held in memory).
+MAX_STEPS = 20_000_000
+
 
 def initial_state(crane: Crane, q0: np.ndarray | dict[str, float] | None,
                   v0: np.ndarray | dict[str, float] | None) -> tuple[np.ndarray, np.ndarray]:
@@ -125,6 +128,9 @@ def simulate(crane: Crane, controller: Controller | None = None,
         every = max(1, math.ceil(control_dt / dt - 1e-9))
         dt = control_dt / every
         n = max(1, math.ceil(duration / dt - 1e-9))
+    if n > MAX_STEPS:
+        raise SimulationError(f"duration {duration} s at dt = {dt:.4g} s needs {n} steps, more "
+                              f"than {MAX_STEPS}: shorten the run or lengthen the step")
     if hasattr(ctrl, "reset"):
         ctrl.reset(crane, wind_field)
 

@@ -1,6 +1,7 @@
 """Fast path for large open-loop sweeps: the compiled CasADi twin integrated in C over a whole run.
 
-One RK4 step of the twin ``ẋ = f(x, u, w)`` (:func:`crane_pin.symbolic.casadi_crane_dynamics`),
+One RK4 step (:func:`crane_pin.symbolic.integrators.rk4_step`) of the twin ``ẋ = f(x, u, w)``
+(:func:`crane_pin.symbolic.casadi_crane_dynamics`),
 
     k1 = f(x, u, w(t)),          k2 = f(x + h/2 k1, u, w(t + h/2)),
     k3 = f(x + h/2 k2, u, w(t + h/2)),   k4 = f(x + h k3, u, w(t + h)),
@@ -37,6 +38,7 @@ from crane_pin.simulation.simulate import initial_state
 from crane_pin.simulation.trajectory import Trajectory
 from crane_pin.symbolic.aba import kinematics_sx
 from crane_pin.symbolic.codegen import compile_function
+from crane_pin.symbolic.integrators import rk4_step
 from crane_pin.symbolic.twin import casadi_crane_dynamics
 from crane_pin.wind.base import UniformWind, WindField
 from crane_pin.wind.composite import CompositeWind
@@ -119,12 +121,7 @@ class FastSimulator:
         x = ca.SX.sym("x", self.nx)
         p = ca.SX.sym("p", self.nu + 7)  # u, w(t), w(t + h/2), w(t + h), h
         u, w0, wm, w1 = p[: self.nu], p[self.nu:self.nu + 2], p[-5:-3], p[-3:-1]
-        h = p[-1]
-        k1 = f(x, u, w0)
-        k2 = f(x + 0.5 * h * k1, u, wm)
-        k3 = f(x + 0.5 * h * k2, u, wm)
-        k4 = f(x + h * k3, u, w1)
-        x_next = x + (h / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
+        x_next = rk4_step(f, x, u, (w0, wm, w1), p[-1])
         y = ca.SX.sym("y", self.nx)
         self._outputs = ca.Function("crane_outputs", [y], [crane_outputs_sx(crane, y)])
         step = ca.Function("rk4_step", [x, p], [x_next, crane_outputs_sx(crane, x_next)])

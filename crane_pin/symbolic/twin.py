@@ -35,7 +35,8 @@ def _drag_speed(rel: ca.SX) -> ca.SX:
 
 def crane_acceleration_sx(crane: Crane, q: ca.SX, v: ca.SX, u: ca.SX, w: ca.SX,
                           rho: float = AIR_DENSITY,
-                          coulomb_velocity: float = COULOMB_VELOCITY) -> ca.SX:
+                          coulomb_velocity: float = COULOMB_VELOCITY,
+                          damping: ca.SX | None = None, friction: ca.SX | None = None) -> ca.SX:
     """Joint accelerations ``vdot`` (nv,) as an SX expression of ``q``, ``v``, ``u``, ``w``.
 
     Parameters
@@ -52,18 +53,29 @@ def crane_acceleration_sx(crane: Crane, q: ca.SX, v: ca.SX, u: ca.SX, w: ca.SX,
         Air density [kg/m^3].
     coulomb_velocity : float
         Smoothing velocity ``v_s`` of the Coulomb friction [m/s or rad/s].
+    damping, friction : ca.SX or array, optional
+        Viscous ``d`` [N·s/m or N·m·s/rad] and Coulomb ``c`` [N or N·m] coefficients (nv,) in
+        place of ``model.damping`` / ``model.friction``, e.g. with symbolic entries for the
+        parameters an identification fits.
     """
     model = crane.model
+    d_all = ca.SX(ca.DM(np.asarray(model.damping, float)) if damping is None else damping)
+    c_all = ca.SX(ca.DM(np.asarray(model.friction, float)) if friction is None else friction)
+    for label, coef in (("damping", d_all), ("friction", c_all)):
+        if coef.shape != (model.nv, 1):
+            raise SymbolicError(f"crane '{crane.name}': {label} needs {model.nv} coefficients, "
+                                f"got shape {coef.shape}")
     kin = kinematics_sx(model, q, v)
     tau = [ca.SX(0)] * model.nv
     for k, iv in enumerate(crane.actuator_v_indices):
         tau[int(iv)] = tau[int(iv)] + u[k]
     # zero coefficients are skipped so that frictionless joints cost no instructions
-    for iv, (d, c) in enumerate(zip(model.damping, model.friction, strict=True)):
-        if d != 0:
-            tau[iv] = tau[iv] - float(d) * v[iv]
-        if c != 0:
-            tau[iv] = tau[iv] - float(c) * ca.tanh(v[iv] / coulomb_velocity)
+    for iv in range(model.nv):
+        d, c = d_all[iv], c_all[iv]
+        if not d.is_zero():
+            tau[iv] = tau[iv] - d * v[iv]
+        if not c.is_zero():
+            tau[iv] = tau[iv] - c * ca.tanh(v[iv] / coulomb_velocity)
 
     columns = [ca.SX.zeros(6, 1) for _ in range(model.njoints - 1)]
     for b, body in enumerate(crane.drag_bodies):
