@@ -31,7 +31,6 @@ from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
-import pinocchio as pin
 
 from crane_pin.dynamics.drag import AIR_DENSITY
 from crane_pin.exceptions import ControllerError
@@ -39,8 +38,6 @@ from crane_pin.model.crane import Crane
 from crane_pin.simulation.metrics import drag_equilibrium_gain
 from crane_pin.symbolic.aba import kinematics_sx
 from crane_pin.symbolic.twin import crane_acceleration_sx
-
-G = 9.81
 
 
 @dataclass
@@ -160,6 +157,7 @@ class PendulumParameters:
     m_eq, l_eq : [kg], [m] equivalent point pendulum
     hook_length : [m] suspension point to hook
     height : [m] suspension point height
+    gravity : [m/s²] the crane model's ``g``
     cda_eq : [m²] equivalent drag area at ``l_eq``
     damping, coulomb : (2,) axis viscous [N·s/m] and Coulomb [N] friction
     pivot_damping : [N·m·s/rad] per sway angle
@@ -170,6 +168,7 @@ class PendulumParameters:
     l_eq: float
     hook_length: float
     height: float
+    gravity: float
     cda_eq: float
     damping: np.ndarray
     coulomb: np.ndarray
@@ -182,45 +181,28 @@ class PendulumParameters:
                                   f"{crane.actuators}; the reduced model has gantry and trolley "
                                   "only (use the twin model for a hoist)")
         model = crane.model
-        first, inertia, moment, z_s = pendulum_moments(crane)
+        mom = crane.pendulum_moments()
         s_joint = crane.suspension_joint
-        m_sus = crane.suspended_mass
-        l_eq = inertia / first
-        m_eq = first * first / inertia
+        m_sus = mom.mass
+        l_eq = mom.length
+        m_eq = mom.first * mom.first / mom.inertia
         g_id, t_id = crane.roles.joints["gantry"], crane.roles.joints["trolley"]
         m_gantry = crane.mass_below(g_id) - m_sus
         m_trolley = crane.mass_below(t_id) - m_sus
         iv = crane.actuator_v_indices
         return cls(carriage_mass=np.array([m_gantry, m_trolley]) + (m_sus - m_eq),
-                   m_eq=m_eq, l_eq=l_eq, hook_length=crane.rope_length(crane.q0), height=z_s,
-                   cda_eq=moment / l_eq, damping=model.damping[iv].copy(),
+                   m_eq=m_eq, l_eq=l_eq, hook_length=crane.rope_length(crane.q0),
+                   height=mom.height, gravity=crane.gravity, cda_eq=mom.drag / l_eq,
+                   damping=model.damping[iv].copy(),
                    coulomb=model.friction[iv].copy(),
                    pivot_damping=float(model.damping[crane.v_index(s_joint)]))
 
 
-def pendulum_moments(crane: Crane) -> tuple[float, float, float, float]:
-    """First mass moment ``S`` [kg·m], inertia ``I`` [kg·m²] and drag-area moment
-    ``Σ (C_D A)_b d_b`` [m³] of the suspended bodies about the suspension point, and its height
-    [m], in the hanging configuration ``crane.q0``."""
-    model = crane.model
-    data = model.createData()
-    pin.forwardKinematics(model, data, crane.q0)
-    z_s = data.oMi[crane.suspension_joint].translation[2]
-    first = inertia = 0.0
-    for j in model.subtrees[crane.suspension_joint]:
-        body = model.inertias[j]
-        d = z_s - data.oMi[j].act(body.lever)[2]
-        first += body.mass * d
-        inertia += body.mass * d * d + body.inertia[0, 0]
-    moment = sum(b.cda * (z_s - data.oMi[b.joint].act(np.asarray(b.point))[2])
-                 for b in crane.drag_bodies)
-    return float(first), float(inertia), float(moment), float(z_s)
-
-
 def pendulum_period(crane: Crane) -> float:
-    """Small-sway period ``2π √(I / (g S))`` [s] of the suspended bodies as one rigid pendulum."""
-    first, inertia, _, _ = pendulum_moments(crane)
-    return 2 * np.pi * float(np.sqrt(inertia / (G * first)))
+    """Small-sway period ``2π √(I / (g S))`` [s] of the suspended bodies as one rigid pendulum
+    (:meth:`crane_pin.model.Crane.pendulum_moments`, ``g`` of the model)."""
+    mom = crane.pendulum_moments()
+    return 2 * np.pi * float(np.sqrt(mom.inertia / (crane.gravity * mom.first)))
 
 
 def _direction(a: ca.SX, c: ca.SX) -> ca.SX:
@@ -251,7 +233,7 @@ def pendulum_model(crane: Crane, rho: float = AIR_DENSITY,
                      u[1] - par.damping[1] * sd[1]
                      - par.coulomb[1] * ca.tanh(sd[1] / coulomb_velocity),
                      -par.pivot_damping * sd[2], -par.pivot_damping * sd[3])
-    rhs = tau + J.T @ (drag - ca.vertcat(0, 0, par.m_eq * G)) - par.m_eq * J.T @ Jd_sd
+    rhs = tau + J.T @ (drag - ca.vertcat(0, 0, par.m_eq * par.gravity)) - par.m_eq * J.T @ Jd_sd
     sdd = ca.solve(M, rhs)
     f = ca.Function("crane_pendulum", [x, us, w], [ca.vertcat(sd, sdd)],
                     ["x", "u", "p"], ["xdot"])
@@ -265,38 +247,15 @@ def pendulum_model(crane: Crane, rho: float = AIR_DENSITY,
         lb[k], ub[k] = model.lowerPositionLimit[iq], model.upperPositionLimit[iq]
         lb[4 + k], ub[4 + k] = -model.velocityLimit[iv], model.velocityLimit[iv]
     axes = [crane.q_index(crane.roles.joints[r]) for r in ("gantry", "trolley")]
-    angle_fn = _chord_joint_angles(crane)
 
     def state(q: np.ndarray, v: np.ndarray) -> np.ndarray:
-        a, ad = angle_fn(q, v)
-        return np.concatenate([q[axes], np.asarray(a).ravel(), v[axes], np.asarray(ad).ravel()])
+        a, ad = crane.chord_angles(q, v)
+        return np.concatenate([q[axes], a, v[axes], ad])
 
     return PredictionModel(
         name=f"pendulum:{crane.name}", f=f, hook=hook, sway=_sway_function(x, d_hook, 4),
         state=state, u_scale=scale, axis_q=np.array([0, 1]), axis_v=np.array([4, 5]),
         x_lb=lb, x_ub=ub, drag_gain=drag_equilibrium_gain(crane, rho))
-
-
-def _chord_joint_angles(crane: Crane) -> Callable[[np.ndarray, np.ndarray], tuple]:
-    """``(q, v) -> ((a, c), (ȧ, ċ))``: single-link joint angles of the suspension-to-hook chord.
-
-    Inverts ``d/|d| = (sin a cos c, sin c, −cos a cos c)``: ``a = atan2(d_x, −d_z)``,
-    ``c = asin(d_y / |d|)``; the rates by the chain rule through the crane's kinematics.
-    """
-    model = crane.model
-    q = ca.SX.sym("q", model.nq)
-    v = ca.SX.sym("v", model.nv)
-    kin = kinematics_sx(model, q, v)
-    d = (kin.world[crane.hook_joint - 1].act_point(ca.DM(crane.hook_point))
-         - kin.world[crane.suspension_joint - 1].translation)
-    ang = ca.vertcat(ca.atan2(d[0], -d[2]), ca.asin(d[1] / ca.norm_2(d)))
-    fn = ca.Function("chord_angles", [q, v], [ang, ca.jtimes(ang, q, v)])
-
-    def angles(qq: np.ndarray, vv: np.ndarray) -> tuple:
-        a, ad = fn(qq, vv)
-        return a.full().ravel(), ad.full().ravel()
-
-    return angles
 
 
 MODELS = {"twin": twin_model, "pendulum": pendulum_model}

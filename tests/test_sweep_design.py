@@ -69,6 +69,25 @@ def test_bad_sweep_files_name_the_key(data, words):
     assert words in str(err.value) and "s.yaml" in str(err.value)
 
 
+@pytest.mark.parametrize("text, words", [
+    ("grid: {wind_speed: [2, .nan]}", "grid wind_speed: non-finite value nan"),
+    ("grid: {wind_speed: .inf}", "grid wind_speed: non-finite value inf"),
+    ("grid: {wind_speed: {linspace: [.nan, 4, 3]}}", "grid wind_speed: linspace start and stop"),
+    ("grid: {x: [1]}\nbase: {ti: .nan}", "base.ti: non-finite"),
+    ("random: {n: 3, parameters: {wind_speed: {uniform: [0, .inf]}}}",
+     "random.parameters wind_speed: uniform bounds must be finite"),
+    ("random: {n: 3, parameters: {ti: {loguniform: [0.1, .nan]}}}",
+     "random.parameters ti: loguniform bounds must be finite"),
+    ("random: {n: 3, parameters: {ti: {choice: [0.1, -.inf]}}}", "ti: non-finite value -inf"),
+])
+def test_non_finite_design_values_are_rejected_naming_the_key(tmp_path, text, words):
+    path = tmp_path / "s.yaml"
+    path.write_text(text + "\n")
+    with pytest.raises(SweepError) as err:
+        SweepSpec.from_yaml(path)
+    assert words in str(err.value) and "s.yaml" in str(err.value)
+
+
 def test_yaml_file_errors(tmp_path):
     bad = tmp_path / "bad.yaml"
     bad.write_text("grid: [unclosed\n")

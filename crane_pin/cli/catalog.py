@@ -8,6 +8,7 @@ import typer
 
 from crane_pin.cli.app import app, echo, user_errors
 from crane_pin.description import CraneSpec, shipped_crane_names, shipped_spec, to_urdf
+from crane_pin.exceptions import DescriptionError
 from crane_pin.model import load_urdf_string
 
 
@@ -23,6 +24,23 @@ def cranes() -> None:
              f"{'yes' if spec.hoist else 'no'}")
 
 
+def check_with_yourdfpy(urdf_text: str, source: str) -> None:
+    """Parse and validate URDF text with yourdfpy, an independent parser (links, joints, limits)."""
+    import io
+
+    import yourdfpy
+
+    try:
+        robot = yourdfpy.URDF.load(io.StringIO(urdf_text), build_scene_graph=False,
+                                   load_meshes=False)
+        valid = robot.validate()
+    except Exception as exc:  # yourdfpy raises assorted parser errors
+        raise DescriptionError(f"{source}: yourdfpy cannot parse the generated URDF: {exc}") \
+            from exc
+    if not valid:
+        raise DescriptionError(f"{source}: yourdfpy finds the generated URDF invalid")
+
+
 @app.command("urdf")
 @user_errors
 def urdf(
@@ -34,6 +52,7 @@ def urdf(
     crane_spec = (shipped_spec(spec) if spec in shipped_crane_names()
                   else CraneSpec.from_yaml(spec))
     text = to_urdf(crane_spec)
+    check_with_yourdfpy(text, spec)
     load_urdf_string(text, source=spec)  # the URDF we write must load, with all its roles
     if output is None:
         typer.echo(text, nl=False)

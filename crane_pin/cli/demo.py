@@ -52,14 +52,13 @@ def compare(scenario, outdir: Path, controllers: tuple[str, ...] = CONTROLLERS,
 def demo(outdir: Path = typer.Option(Path("demo-output"), "-o", "--outdir",
                                      help="Directory for trajectories, stats, plots, replay."),
          quick: bool = typer.Option(False, "--quick",
-                                    help="Shorter run (40 s, 10 m move).")) -> None:
+                                    help="Only no control, the unshaped move and MPC.")) -> None:
     """MPC with wind preview vs no control, trapezoid, ZVD shaper, LQR and MPC without preview:
     shipyard gantry, 20 m move, 12 m/s wind with a gust. Prints the table, writes CSV, JSON,
     plots and an offline 3-D replay."""
     from mpc import scenarios
 
     start = time.perf_counter()
-    scenario = (scenarios.transport(distance=10.0, duration=40.0) if quick
-                else scenarios.transport())
-    compare(scenario, outdir)
+    compare(scenarios.transport(), outdir,
+            controllers=("none", "trapezoid", "mpc") if quick else CONTROLLERS)
     echo(f"done in {time.perf_counter() - start:.0f} s; files in {outdir}/")

@@ -17,6 +17,7 @@ from typing import Any
 import yaml
 
 from crane_pin.description.reeving import ReevingSpec
+from crane_pin.description.yamlio import read_yaml
 from crane_pin.exceptions import DescriptionError
 
 
@@ -291,14 +292,7 @@ class CraneSpec:
     @classmethod
     def from_yaml(cls, path: str | Path) -> CraneSpec:
         """Load a spec from a YAML file; errors name the file and the field."""
-        path = Path(path)
-        try:
-            data = yaml.safe_load(path.read_text())
-        except OSError as exc:
-            raise DescriptionError(f"{path}: cannot read crane spec ({exc.strerror})") from exc
-        except yaml.YAMLError as exc:
-            raise DescriptionError(f"{path}: not valid YAML: {exc}") from exc
-        return cls.from_dict(data, source=str(path))
+        return cls.from_dict(read_yaml(path, DescriptionError, "crane spec"), source=str(path))
 
     def to_dict(self) -> dict[str, Any]:
         data = dataclasses.asdict(self)

@@ -259,8 +259,8 @@ class Crane:
         With ``d`` the hook position minus the suspension point (:meth:`suspension_point`) and
         the single-link URDF convention ``d/|d| = (sin a cos c, sin c, −cos a cos c)``::
 
-            a = atan2(d_x, −d_z),            ȧ = (d_x ḋ_z − d_z ḋ_x) / ρ²,    ρ = √(d_x² + d_z²)
-            c = atan2(d_y, ρ) = asin(d_y/|d|),  ċ = (ρ ḋ_y − d_y ρ̇) / |d|²,   ρ̇ = (d_x ḋ_x + d_z ḋ_z)/ρ
+            a = atan2(d_x, −d_z),   ȧ = (d_x ḋ_z − d_z ḋ_x) / ρ²,   ρ = √(d_x² + d_z²)
+            c = atan2(d_y, ρ),      ċ = (ρ ḋ_y − d_y ρ̇) / |d|²,    ρ̇ = (d_x ḋ_x + d_z ḋ_z) / ρ
 
         ``ḋ`` is the difference of the two points' world velocities from Pinocchio's joint
         velocities. ``a`` equals ``sway_angles(q)[0]``; ``tan c = tan(sway_y) cos a``.

@@ -22,7 +22,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import pinocchio as pin
 
 from crane_pin.dynamics.drag import AIR_DENSITY
 from crane_pin.exceptions import TrajectoryError

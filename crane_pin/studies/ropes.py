@@ -23,7 +23,6 @@ import math
 from collections.abc import Callable, Sequence
 
 import numpy as np
-import pinocchio as pin
 
 from crane_pin.description import shipped_spec, to_urdf
 from crane_pin.dynamics.constrained import dynamics_for
@@ -61,9 +60,9 @@ class EquivalentRopeController:
     """Runs a controller designed on a single-rope crane on a multi-rope plant.
 
     The plant state is reduced to the single-rope model's ``(q, v)``: travel axes as they are,
-    and the angles ``a = atan2(d_x, −d_z)``, ``b = asin(d_y / |d|)`` of the hook offset ``d`` from
-    the suspension centre (those of the model's ``rope_1_sway_x``, ``rope_1_sway_y``), with their
-    rates from the hook's velocity.
+    and the chord angles ``a = atan2(d_x, −d_z)``, ``b = asin(d_y / |d|)`` of the hook offset ``d``
+    from the suspension centre (those of the model's ``rope_1_sway_x``, ``rope_1_sway_y``) with
+    their rates, :meth:`~crane_pin.model.Crane.chord_angles`.
 
     Parameters
     ----------
@@ -75,27 +74,11 @@ class EquivalentRopeController:
     def __init__(self, inner: Callable, plant: Crane, model: Crane) -> None:
         self.inner, self.plant, self.model = inner, plant, model
         self.control_dt = getattr(inner, "control_dt", None)
-        self._data = plant.model.createData()
 
     def reduce(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Single-rope ``(q, v)`` equivalent to the plant's."""
-        plant, data = self.plant, self._data
-        pin.forwardKinematics(plant.model, data, q, v)
-        joint = plant.hook_joint
-        place = data.oMi[joint]
-        d = place.act(plant.hook_point) - plant.suspension_point(q)
-        vel = data.v[joint]
-        hook_v = place.rotation @ (vel.linear + np.cross(vel.angular, plant.hook_point))
-        top_v = np.zeros(3)
-        for role, axis in (("gantry", 0), ("trolley", 1)):
-            top_v[axis] = v[plant.v_index(plant.roles.joints[role])]
-        dd = hook_v - top_v
-        r = float(np.linalg.norm(d))
-        a = math.atan2(d[0], -d[2])
-        b = math.asin(d[1] / r)
-        a_dot = (-d[2] * dd[0] + d[0] * dd[2]) / (d[0] ** 2 + d[2] ** 2)
-        r_dot = float(d @ dd) / r
-        b_dot = (dd[1] * r - d[1] * r_dot) / (r * r * math.cos(b))
+        """Single-rope ``(q, v)`` equivalent to the plant's (:meth:`Crane.chord_angles`)."""
+        plant = self.plant
+        (a, b), (a_dot, b_dot) = plant.chord_angles(q, v)
         qm, vm = self.model.q0.copy(), np.zeros(self.model.nv)
         for role in ("gantry", "trolley"):
             qm[self.model.q_index(self.model.roles.joints[role])] = q[
@@ -157,7 +140,7 @@ def run_case(crane: Crane, speed: float, controller: str = "none", duration: flo
            "min_tension_ratio": math.nan,
            "real_time_factor": float(traj.info["real_time_factor"])}
     if crane.closures:
-        share = crane.model.inertias[crane.hook_joint].mass * 9.81 / len(crane.closures)
+        share = crane.model.inertias[crane.hook_joint].mass * crane.gravity / len(crane.closures)
         idx = np.flatnonzero(keep)[::10]
         tensions = [dyn.tensions(traj.q[k], traj.v[k], traj.u[k], wind, traj.t[k]) for k in idx]
         out["min_tension_ratio"] = float(np.min(tensions) / share)

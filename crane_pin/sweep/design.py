@@ -40,8 +40,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
+from crane_pin.description.yamlio import read_yaml
 from crane_pin.exceptions import SweepError
 
 #: Column holding the run id in every results row.
@@ -63,6 +63,12 @@ def _scalar(value: Any, where: str) -> Any:
     if value is None:
         return "none"
     raise SweepError(f"{where}: a parameter value must be a number or a string, got {value!r}")
+
+
+def _is_finite_number(value: Any) -> bool:
+    """True for an int or float (not a bool) that is finite."""
+    return (isinstance(value, (int, float)) and not isinstance(value, bool)
+            and math.isfinite(value))
 
 
 def run_id(params: dict[str, Any]) -> str:
@@ -95,6 +101,9 @@ def _values(name: str, spec: Any, where: str) -> list[Any]:
             if not (isinstance(arg, list) and len(arg) == 3 and isinstance(arg[2], int)
                     and arg[2] >= 1):
                 raise SweepError(f"{where}: linspace takes [start, stop, count], got {arg!r}")
+            if not all(_is_finite_number(a) for a in arg[:2]):
+                raise SweepError(f"{where}: linspace start and stop must be finite numbers, "
+                                 f"got {arg!r}")
             return [float(v) for v in np.linspace(float(arg[0]), float(arg[1]), arg[2])]
     if isinstance(spec, (str, int, float)):
         return [_scalar(spec, where)]
@@ -126,6 +135,8 @@ class Distribution:
             return cls(kind, tuple(_scalar(v, where) for v in arg))
         if len(arg) != 2 or not all(isinstance(a, (int, float)) for a in arg) or arg[0] >= arg[1]:
             raise SweepError(f"{where}: {kind} needs [low, high] with low < high, got {arg!r}")
+        if not all(_is_finite_number(a) for a in arg):
+            raise SweepError(f"{where}: {kind} bounds must be finite numbers, got {arg!r}")
         if kind == "integers" and not all(isinstance(a, int) for a in arg):
             raise SweepError(f"{where}: integers needs integer bounds, got {arg!r}")
         if kind == "loguniform" and arg[0] <= 0:
@@ -211,14 +222,7 @@ class SweepSpec:
 
     @classmethod
     def from_yaml(cls, path: str | Path) -> SweepSpec:
-        path = Path(path)
-        try:
-            data = yaml.safe_load(path.read_text())
-        except OSError as exc:
-            raise SweepError(f"{path}: cannot read sweep file ({exc.strerror})") from exc
-        except yaml.YAMLError as exc:
-            raise SweepError(f"{path}: not valid YAML: {exc}") from exc
-        return cls.from_dict(data, source=str(path))
+        return cls.from_dict(read_yaml(path, SweepError, "sweep file"), source=str(path))
 
     @property
     def varied(self) -> list[str]:
