@@ -157,12 +157,15 @@ class AnalysisReport:
         return _finite(data)
 
     def summary(self) -> str:
-        """Readable multi-line summary."""
+        """Readable multi-line summary (round-off below 1e-9 of the largest value shown as 0)."""
         eq = self.equilibrium
+        wind = _clean(eq.wind)
+        sway = _clean(eq.sway, scale=1.0)
+        forces = _clean(eq.u)
         lines = [f"crane {self.crane.name}: linear analysis, {self.inputs} input, wind "
-                 f"{eq.wind.tolist()} m/s",
-                 f"  equilibrium sway: x {eq.sway[0]:.5g} rad, y {eq.sway[1]:.5g} rad; motor "
-                 "forces " + ", ".join(f"{a} {f:.5g} N" for a, f in zip(eq.actuators, eq.u)),
+                 f"[{wind[0]:.4g}, {wind[1]:.4g}] m/s",
+                 f"  equilibrium sway: x {sway[0]:.5g} rad, y {sway[1]:.5g} rad; motor "
+                 "forces " + ", ".join(f"{a} {f:.5g} N" for a, f in zip(eq.actuators, forces)),
                  "  oscillatory modes:"]
         for m in self.modes:
             lines.append(f"    wn {m.natural_frequency:9.5g} rad/s  period {m.period:9.5g} s  "
@@ -186,6 +189,15 @@ class AnalysisReport:
     def __repr__(self) -> str:
         return (f"AnalysisReport({self.crane.name!r}, inputs={self.inputs!r}, "
                 f"modes={len(self.modes)}, pm={self.margins.phase_margin_deg:.3g} deg)")
+
+
+def _clean(values: ArrayLike, scale: float | None = None) -> np.ndarray:
+    """``values`` with entries below ``1e-9 · scale`` (default: the largest magnitude) set to
+    0, so round-off such as ``cos(90°)·10`` prints as 0 (and never as ``-0``)."""
+    arr = np.asarray(values, dtype=float)
+    ref = float(np.max(np.abs(arr))) if scale is None and arr.size else (scale or 0.0)
+    out = np.where(np.abs(arr) <= 1e-9 * ref, 0.0, arr)
+    return out + 0.0  # -0.0 + 0.0 == +0.0
 
 
 def analyze(crane: Crane, wind: ArrayLike | ConstantWind | None = None, inputs: str = "force",

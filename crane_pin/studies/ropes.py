@@ -4,15 +4,16 @@ Cases: the single-rope ``shipyard_gantry`` and its 2- and 4-rope variants
 (``shipyard_gantry_2rope``/``_4rope``) with parallel ropes (top spread = block spread) and with
 inclined reeving (top spread ``INCLINED_RATIO`` × the block spread). Each runs in Kaimal turbulence
 (intensity 15 %, blowing at ``DIRECTION_DEG``) at a range of mean speeds, uncontrolled and under the
-MPC.
+MPC (any controller of a ``controller_factory``, e.g. :func:`mpc.make_controller`, which the
+CLI passes: the physics core does not import :mod:`mpc`).
 
 Metrics after a ``SETTLE`` transient: sway (hook angle from the vertical through the trolley
 centre) and twist (block yaw) as RMS and peak of the deviation from their mean — the mean is the
 quasi-static lean in the mean wind, which no controller should fight — and the smallest rope
 tension over the run relative to the static share ``m g / n``.
 
-The MPC is :class:`mpc.crane_nmpc.CraneMPC` designed on the single-rope crane; on a multi-rope
-crane it runs through :class:`EquivalentRopeController`, which hands it the equivalent single-rope
+The MPC is :class:`mpc.crane_nmpc.CraneMPC` designed on the single-rope crane, built once and
+reset for every run; on a multi-rope crane it runs through :class:`EquivalentRopeController`, which hands it the equivalent single-rope
 state (travel axes, and the rope angles of a rope from the trolley centre to the hook).
 """
 
@@ -26,8 +27,9 @@ import numpy as np
 
 from crane_pin.description import shipped_spec, to_urdf
 from crane_pin.dynamics.constrained import dynamics_for
+from crane_pin.exceptions import SimulationError
 from crane_pin.model import Crane, load, load_urdf_string
-from crane_pin.simulation import simulate
+from crane_pin.simulation import Controller, simulate
 from crane_pin.wind.turbulence import TurbulentWind
 
 #: Mean wind speeds of the default study [m/s].
@@ -41,6 +43,8 @@ INCLINED_RATIO = 3.0
 #: Transient left out of the metrics [s].
 SETTLE = 60.0
 SINGLE = "shipyard_gantry"
+#: ``controller_factory(name, crane, target) -> controller``, e.g. :func:`mpc.make_controller`.
+ControllerFactory = Callable[[str, Crane, tuple[float, ...]], Controller]
 
 
 def rope_cases() -> dict[str, Crane]:
@@ -104,20 +108,25 @@ class EquivalentRopeController:
         return f"EquivalentRopeController({self.inner!r} on {self.model.name!r})"
 
 
-def _controller(kind: str, crane: Crane, single: Crane):
-    if kind == "none":
-        return None
-    from mpc.baselines import make_controller  # the study is the only core code that runs MPC
-
-    target = tuple(crane.hook_position(crane.q0)[:2])
-    inner = make_controller(kind, single, target)
-    return inner if crane is single or not crane.closures else EquivalentRopeController(
-        inner, crane, single)
-
-
-def run_case(crane: Crane, speed: float, controller: str = "none", duration: float = 600.0,
-             seed: int = 0, single: Crane | None = None) -> dict[str, float]:
+def run_case(crane: Crane, speed: float, controller: Controller | None = None,
+             duration: float = 600.0, seed: int = 0,
+             single: Crane | None = None) -> dict[str, float]:
     """Sway/twist metrics of one crane at one mean wind speed [m/s] (see module doc).
+
+    Parameters
+    ----------
+    crane : Crane
+        The plant.
+    speed : float
+        Mean wind speed [m/s].
+    controller : Controller, optional
+        Designed on the single-rope crane ``single`` (default ``shipyard_gantry``); on a
+        multi-rope plant it runs through :class:`EquivalentRopeController`. ``simulate`` resets
+        it, so one controller serves many runs. ``None``: zero motor force.
+    duration : float
+        Simulated time [s].
+    seed : int
+        Turbulence seed.
 
     Returns
     -------
@@ -128,7 +137,9 @@ def run_case(crane: Crane, speed: float, controller: str = "none", duration: flo
     wind = TurbulentWind(speed, INTENSITY, seed=seed, duration=max(duration, 600.0), dt=0.1,
                          z=crane.hook_position(crane.q0)[2], direction_deg=DIRECTION_DEG)
     dyn = dynamics_for(crane)
-    ctrl = _controller(controller, crane, single or load(SINGLE))
+    ctrl = controller
+    if controller is not None and crane.closures:
+        ctrl = EquivalentRopeController(controller, crane, single or load(SINGLE))
     traj = simulate(crane, controller=ctrl, wind=wind, duration=duration, dynamics=dyn)
     keep = traj.t >= min(SETTLE, 0.5 * duration)
     sway = np.degrees(traj.sway[keep])
@@ -140,7 +151,7 @@ def run_case(crane: Crane, speed: float, controller: str = "none", duration: flo
            "min_tension_ratio": math.nan,
            "real_time_factor": float(traj.info["real_time_factor"])}
     if crane.closures:
-        share = crane.model.inertias[crane.hook_joint].mass * crane.gravity / len(crane.closures)
+        share = crane.model.inertias[crane.hook_joint].mass * 9.81 / len(crane.closures)
         idx = np.flatnonzero(keep)[::10]
         tensions = [dyn.tensions(traj.q[k], traj.v[k], traj.u[k], wind, traj.t[k]) for k in idx]
         out["min_tension_ratio"] = float(np.min(tensions) / share)
@@ -149,16 +160,39 @@ def run_case(crane: Crane, speed: float, controller: str = "none", duration: flo
 
 def rope_study(speeds: Sequence[float] = SPEEDS, duration: float = 600.0,
                controllers: Sequence[str] = ("none", "mpc"), seed: int = 0,
-               progress: Callable[[str], None] | None = None) -> list[dict]:
-    """Every case × speed × controller; one row (dict) per run."""
+               progress: Callable[[str], None] | None = None,
+               controller_factory: ControllerFactory | None = None) -> list[dict]:
+    """Every case × speed × controller; one row (dict) per run.
+
+    Parameters
+    ----------
+    controllers : sequence of str
+        ``none`` (zero motor force) or names given to ``controller_factory``.
+    controller_factory : callable, optional
+        ``controller_factory(name, crane, target) -> controller`` with the single-rope crane and
+        the hook target ``(x, y)`` [m], e.g. :func:`mpc.make_controller` (the physics core does
+        not import :mod:`mpc`; the CLI passes it). Each controller is built once per name and
+        target and reset by ``simulate`` for every run. Needed unless every name is ``none``.
+    """
+    named = sorted({k for k in controllers if k != "none"})
+    if named and controller_factory is None:
+        raise SimulationError(f"controllers {named} need a controller_factory(name, crane, "
+                              "target), e.g. mpc.make_controller")
     single = load(SINGLE)
+    built: dict[tuple[str, tuple[float, ...]], Controller] = {}
     rows = []
     for label, crane in rope_cases().items():
+        target = tuple(float(c) for c in crane.hook_position(crane.q0)[:2])
         for speed in speeds:
             for kind in controllers:
+                ctrl = None
+                if kind != "none":
+                    if (kind, target) not in built:
+                        built[kind, target] = controller_factory(kind, single, target)
+                    ctrl = built[kind, target]
                 row = {"case": label, "ropes": max(1, len(crane.closures)),
                        "mean_speed": float(speed), "controller": kind}
-                row |= run_case(crane, speed, kind, duration, seed, single)
+                row |= run_case(crane, speed, ctrl, duration, seed, single)
                 rows.append(row)
                 if progress:
                     progress(f"{label:<18} {speed:5.1f} m/s {kind:<5} sway rms "
@@ -168,12 +202,10 @@ def rope_study(speeds: Sequence[float] = SPEEDS, duration: float = 600.0,
 
 def plot_study(rows: list[dict], path) -> None:
     """Sway and twist RMS against mean wind speed, one line per case and controller."""
-    import matplotlib
+    from matplotlib.figure import Figure  # no pyplot: works without a display, keeps the backend
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
+    fig = Figure(figsize=(11, 4.2), layout="constrained")
+    axes = fig.subplots(1, 2)
     keys = sorted({(r["case"], r["controller"]) for r in rows})
     for case, kind in keys:
         sel = [r for r in rows if r["case"] == case and r["controller"] == kind]
@@ -187,9 +219,7 @@ def plot_study(rows: list[dict], path) -> None:
         ax.set_xlabel("mean wind speed [m/s]")
         ax.grid(True, alpha=0.3)
     axes[1].legend(fontsize=7)
-    fig.tight_layout()
     fig.savefig(path, dpi=120)
-    plt.close(fig)
 
 
 def table(rows: list[dict]) -> str:
