@@ -62,3 +62,95 @@ def test_equivalent_rope_rates_are_the_derivatives_of_its_angles():
     numeric = np.gradient(angles, traj.t, axis=0)
     assert np.abs(rates).max() > 1e-3                       # the block does swing
     np.testing.assert_allclose(rates[5:-5], numeric[5:-5], atol=1e-5)
+
+
+def test_study_cli_reports_only_the_bad_field(tmp_path):
+    res = CliRunner().invoke(app, ["study", "ropes", "--duration", "nan", "-o", str(tmp_path)])
+    assert res.exit_code == 2 and "--duration" in res.output and "nan" in res.output
+    assert "--speeds" not in res.output
+    res = CliRunner().invoke(app, ["study", "ropes", "--speeds", "10,nan", "-o", str(tmp_path)])
+    assert res.exit_code == 2 and "--speeds" in res.output and "--duration" not in res.output
+
+
+class _Hold:
+    """Zero-force controller that counts its resets (the study must reuse, not rebuild)."""
+
+    control_dt = 0.5
+
+    def __init__(self, crane, target):
+        self.crane, self.target, self.resets = crane, target, 0
+
+    def reset(self, crane, wind):
+        self.resets += 1
+
+    def __call__(self, t, q, v, wind):
+        return np.zeros(len(self.crane.actuators))
+
+
+def test_study_builds_each_controller_once_and_resets_it_per_run():
+    from crane_pin.studies.ropes import rope_study
+
+    built = []
+
+    def factory(name, crane, target):
+        built.append((name, crane.name, target, _Hold(crane, target)))
+        return built[-1][-1]
+
+    rows = rope_study(speeds=(12.0, 16.0), duration=4.0, controllers=("none", "hold"),
+                      controller_factory=factory)
+    assert len(rows) == 5 * 2 * 2
+    # Every case hangs its hook under the trolley at the origin: one target, one controller.
+    assert [b[:3] for b in built] == [("hold", "shipyard_gantry", (0.0, 0.0))]
+    assert built[0][3].resets == 5 * 2                       # once per run it served
+    assert [r["controller"] for r in rows[:2]] == ["none", "hold"]
+
+
+def test_study_without_a_factory_runs_only_uncontrolled_cases():
+    from crane_pin.exceptions import SimulationError
+    from crane_pin.studies.ropes import rope_study
+
+    with pytest.raises(SimulationError, match=r"\['mpc'\] need a controller_factory"):
+        rope_study(speeds=(12.0,), duration=4.0, controllers=("none", "mpc"))
+
+
+def test_physics_core_never_imports_mpc():
+    # Every crane_pin module but the CLI (which ties the packages together), in a fresh
+    # interpreter, then a study run through a factory: mpc must stay unloaded.
+    import subprocess
+    import sys
+
+    code = """
+import importlib, pkgutil, sys
+import crane_pin
+for m in pkgutil.walk_packages(crane_pin.__path__, "crane_pin."):
+    if not m.name.startswith("crane_pin.cli"):
+        importlib.import_module(m.name)
+from crane_pin.studies.ropes import run_case
+from crane_pin.model import load
+run_case(load("shipyard_gantry_2rope"), 12.0, lambda t, q, v, w: [0.0, 0.0], duration=2.0)
+loaded = sorted(n for n in sys.modules if n == "mpc" or n.startswith("mpc."))
+assert not loaded, loaded
+"""
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=120)
+    assert res.returncode == 0, res.stderr[-2000:]
+
+
+def test_a_reset_mpc_repeats_the_run_of_a_fresh_one():
+    # The study reuses one CraneMPC for all runs: after reset(crane, wind) (simulate calls it)
+    # a controller that has already run in another wind must act as a new one.
+    from crane_pin.simulation import simulate
+    from crane_pin.wind.turbulence import TurbulentWind
+    from mpc import make_controller
+
+    single = load("shipyard_gantry")
+    winds = [TurbulentWind(s, 0.15, seed=s, duration=600.0, dt=0.1, z=25.0, direction_deg=45.0)
+             for s in (10, 15)]
+    reused = make_controller("mpc", single, (0.0, 0.0))
+    simulate(single, controller=reused, wind=winds[0], duration=6.0)
+    again = simulate(single, controller=reused, wind=winds[1], duration=6.0)
+    fresh = simulate(single, controller=make_controller("mpc", single, (0.0, 0.0)),
+                     wind=winds[1], duration=6.0)
+    assert np.abs(fresh.u).max() > 1e3                       # the MPC does act
+    np.testing.assert_allclose(again.u, fresh.u, rtol=0, atol=1e-9 * single.force_limits.max())
+    assert again.info["controller_stats"]["solves"] == fresh.info["controller_stats"]["solves"]

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import math
 from pathlib import Path
 
 import typer
@@ -28,19 +29,22 @@ def ropes_command(
     """Sway/twist RMS and peak for 1, 2 and 4 ropes (parallel and inclined reeving) in
     turbulence; writes ropes.csv, ropes.md and ropes.png to the output directory."""
     from crane_pin.studies.ropes import plot_study, rope_study, table
+    from mpc import make_controller  # the CLI is where the physics core and mpc meet
 
     try:
         values = [float(s) for s in speeds.split(",") if s.strip()]
     except ValueError:
         raise SimulationError(f"--speeds: expected numbers, got {speeds!r}") from None
-    if not values or min(values) <= 0 or not duration > 0:
-        raise SimulationError(f"--speeds must be > 0 and --duration > 0, got {speeds!r}, "
-                              f"{duration!r}")
+    if not values or not all(math.isfinite(v) and v > 0 for v in values):
+        raise SimulationError(f"--speeds: every speed must be finite and > 0, got {speeds!r}")
+    if not (math.isfinite(duration) and duration > 0):
+        raise SimulationError(f"--duration: must be finite and > 0, got {duration!r}")
     kinds = [k.strip() for k in controllers.split(",") if k.strip()]
     bad = [k for k in kinds if k not in ("none", "mpc")]
     if bad or not kinds:
         raise SimulationError(f"--controllers: unknown {bad or kinds}; choose none, mpc")
-    rows = rope_study(values, duration, kinds, seed, progress=echo)
+    rows = rope_study(values, duration, kinds, seed, progress=echo,
+                      controller_factory=make_controller)
     out.mkdir(parents=True, exist_ok=True)
     with (out / "ropes.csv").open("w", newline="") as fh:
         writer = csv.DictWriter(fh, fieldnames=list(rows[0]))

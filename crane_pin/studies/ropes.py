@@ -13,8 +13,9 @@ quasi-static lean in the mean wind, which no controller should fight — and the
 tension over the run relative to the static share ``m g / n``.
 
 The MPC is :class:`mpc.crane_nmpc.CraneMPC` designed on the single-rope crane, built once and
-reset for every run; on a multi-rope crane it runs through :class:`EquivalentRopeController`, which hands it the equivalent single-rope
-state (travel axes, and the rope angles of a rope from the trolley centre to the hook).
+reset for every run; on a multi-rope crane it runs through :class:`EquivalentRopeController`,
+which hands it the equivalent single-rope state (travel axes, and the rope angles of a rope from
+the trolley centre to the hook).
 """
 
 from __future__ import annotations
