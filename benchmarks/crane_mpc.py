@@ -1,12 +1,13 @@
-"""Crane NMPC solve times (3-D 1-link twin, reduced pendulum, 8-link chain, INTECO lab crane) and
-the closed-loop quality targets.
+"""Crane NMPC solve times (3-D 1-link twin, reduced pendulum, 8-link chain, INTECO lab crane), the
+README gust run under each wind forecast (late solves, backup QPs) and the closed-loop quality
+targets.
 
 Prints two tables and writes benchmarks/results/crane_mpc.json.
 
 Usage::
 
     python benchmarks/crane_mpc.py            # 20 s runs, 60 s transport, 40 s resonant hold
-    python benchmarks/crane_mpc.py --quick    # 10 s runs, 30 s hold, no chain twin
+    python benchmarks/crane_mpc.py --quick    # 10 s runs, 30 s hold, 30 s gust, no chain twin
 """
 
 from __future__ import annotations
@@ -40,6 +41,27 @@ def solve_times(crane_name: str, model: str, duration: float, target=(10.0, 0.0)
             **s["solve_time_ms"], "cold_ms": s["nmpc"]["cold_ms"], "build_s": build,
             "fallbacks": s["fallbacks"],
             "violations": closed_loop_stats(traj, crane, list(target))["constraint_violations"]}
+
+
+def gust_forecasts(duration: float = 60.0) -> list[dict]:
+    """The README gust run (``--wind "const:12,gust:0:+6:t0=20:rise=8" --target 20,0``) under each
+    forecast: late solves and backup-QP calls at the default deadline (half the control period).
+    """
+    from crane_pin.wind.spec import parse_wind_spec
+
+    crane = load("shipyard_gantry")
+    rows = []
+    for forecast in ("perfect", "persistence", "ar"):
+        ctrl = CraneMPC(crane, [20.0, 0.0], forecast=forecast, name=f"mpc[{forecast}]")
+        wind = parse_wind_spec("const:12,gust:0:+6:t0=20:rise=8")
+        traj = simulate(crane, ctrl, wind, duration=duration)
+        s = ctrl.summary()
+        rows.append({"forecast": forecast, **s["solve_time_ms"], "solves": s["solves"],
+                     "fallbacks": s["fallbacks"], "late": s["late"],
+                     "backup_qp_calls": s["backup_qp_calls"], "deadline_ms": s["max_wall_ms"],
+                     "violations": closed_loop_stats(traj, crane, [20.0, 0.0])
+                     ["constraint_violations"]})
+    return rows
 
 
 def quality(quick: bool) -> tuple[dict, list[dict]]:
@@ -83,6 +105,12 @@ def main() -> None:
         print(f"{r['crane']:<24}{r['model']:<10}{r['nx']:>4}{r['nu']:>3}{r['N']:>4}"
               f"{r['substeps']:>3}{r['median']:>9.2f}{r['p99']:>9.2f}{r['max']:>9.2f}"
               f"{r['cold_ms']:>9.1f}{r['build_s']:>8.1f}{r['fallbacks']:>6}{r['violations']:>5}")
+    gust = gust_forecasts(30.0 if args.quick else 60.0)
+    print(f"\ngust run  {'forecast':<12}{'median':>9}{'p99':>9}{'max':>9}{'late':>6}"
+          f"{'backup':>7}{'fallb':>6}{'viol':>5}")
+    for r in gust:
+        print(f"{'':<10}{r['forecast']:<12}{r['median']:>9.2f}{r['p99']:>9.2f}{r['max']:>9.2f}"
+              f"{r['late']:>6}{r['backup_qp_calls']:>7}{r['fallbacks']:>6}{r['violations']:>5}")
     targets, qrows = quality(args.quick)
     for scen in dict.fromkeys(r["scenario"] for r in qrows):
         print(f"\n{scen}")
@@ -90,7 +118,8 @@ def main() -> None:
     print(json.dumps(targets, indent=1))
     RESULTS.parent.mkdir(parents=True, exist_ok=True)
     RESULTS.write_text(json.dumps({"quick": args.quick, "solve_times_ms": rows,
-                                   "quality_targets": targets, "quality": qrows}, indent=2))
+                                   "gust_forecasts": gust, "quality_targets": targets,
+                                   "quality": qrows}, indent=2))
     print(f"done in {time.perf_counter() - start:.0f} s; wrote {RESULTS}")
 
 

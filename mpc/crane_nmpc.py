@@ -35,6 +35,13 @@ from mpc.problem import OCP, SoftConstraint
 #: ``h ρ`` bound of the prediction's RK4 substeps (its stability limit is 2.78 on the real axis,
 #: 2.83 on the imaginary one).
 RK4_STEP_RHO = 2.0
+#: Default solve deadline as a fraction of the control period: a later answer would reach the
+#: drives after the step it was computed for, so it is rejected and counted as a fallback.
+DEADLINE_FRACTION = 0.5
+#: qrqp active-set iterations per RTI step. An unforecast gust (persistence or an AR forecast that
+#: falls back to persistence) moves ~20 constraints in one step: 22 iterations at ~0.6 ms each
+#: were measured; with a cap of 10 those steps ran the osqp backup instead, ~100 ms each.
+QRQP_MAX_ITER = 30
 #: Forecast names; "none" predicts still air.
 FORECASTS = ("perfect", "persistence", "smoothing", "ar", "none")
 
@@ -66,8 +73,11 @@ class CraneMPC:
         Fraction of the URDF speed limits used as the hard speed bound.
     task : MoveTask, optional
         The move (built from ``target`` if not given).
-    max_wall_ms : float
-        Solve time-out [ms].
+    max_wall_ms : float, optional
+        Solve deadline [ms]; a later answer is rejected and counted as a fallback (``late`` in
+        :meth:`summary`). Default :data:`DEADLINE_FRACTION` × the control period; ``inf`` turns
+        it off. The cold first solve after :meth:`reset` (start-up, before the loop runs) is
+        exempt.
     name : str
         Name in the statistics.
     nmpc_options : dict, optional
@@ -78,7 +88,7 @@ class CraneMPC:
                  model: str = "twin", N: int = 40, dt: float | None = None, solver: str = "sqp-rti",
                  weights: dict | None = None, sway_limit: float = 0.08,
                  speed_margin: float = 0.98, task: MoveTask | None = None,
-                 max_wall_ms: float = np.inf, rho: float = AIR_DENSITY,
+                 max_wall_ms: float | None = None, rho: float = AIR_DENSITY,
                  coulomb_velocity: float = 0.05, name: str = "mpc",
                  nmpc_options: dict | None = None) -> None:
         if not isinstance(forecast, Forecaster) and forecast not in FORECASTS:
@@ -89,6 +99,8 @@ class CraneMPC:
         if dt is None:
             dt = max(0.01, round(min(0.1, self.task.period / 50) / 0.01) * 0.01)
         self.control_dt = float(dt)
+        if max_wall_ms is None:
+            max_wall_ms = DEADLINE_FRACTION * self.control_dt * 1e3
         self.model: PredictionModel = make_model(model, crane, rho=rho,
                                                  coulomb_velocity=coulomb_velocity)
         self.hoist_q = self._hoist_index()
@@ -97,9 +109,7 @@ class CraneMPC:
         # Hessian, so the QP backup is osqp
         opts = {"backup_qpsol": "osqp"} if solver.startswith("sqp") else {}
         if solver.startswith("sqp") and (nmpc_options or {}).get("qpsol", "qrqp") == "qrqp":
-            # one qrqp iteration refactorises the KKT system (~1.5 ms here): past ten active-set
-            # changes the osqp backup is quicker than going on (50 iterations made 170 ms spikes)
-            opts["solver_options"] = {"max_iter": 10}
+            opts["solver_options"] = {"max_iter": QRQP_MAX_ITER}
         self.nmpc = NMPC(self.ocp, solver, max_wall_ms=max_wall_ms, fallback=self._brake,
                          **{**opts, **(nmpc_options or {})})
         self.forecaster: Forecaster | None = None
@@ -234,14 +244,19 @@ class CraneMPC:
         return self.nmpc.solve(x, w, ref) * self.model.u_scale
 
     def summary(self) -> dict:
-        """Solve statistics: ``controller, solves, fallbacks, solve_time_ms``, the NMPC's
-        summary (``nmpc``), the per-solve ``records`` (:meth:`mpc.stats.RunStats.to_list`, solve
-        ``k`` at ``t0 + k dt``) and ``wind_forecast`` ``{"t": [s], "wind": [[w_x, w_y], ...]}``,
-        the one-step-ahead forecast [m/s] of each solve (for ``t + dt``)."""
+        """Solve statistics: ``controller, solves, fallbacks, late`` (solves past the deadline,
+        counted in ``fallbacks`` too), ``backup_qp_calls`` (steps whose QP went to the backup
+        solver), ``max_wall_ms`` (the deadline), ``solve_time_ms``, the NMPC's summary
+        (``nmpc``), the per-solve ``records`` (:meth:`mpc.stats.RunStats.to_list`, solve ``k`` at
+        ``t0 + k dt``) and ``wind_forecast`` ``{"t": [s], "wind": [[w_x, w_y], ...]}``, the
+        one-step-ahead forecast [m/s] of each solve (for ``t + dt``)."""
         s = self.nmpc.stats.summary()
         t, wind = self._forecast_log
         return self.timer.summary(self.name, fallbacks=s.get("fallbacks", 0),
-                                  nmpc=s, model=self.model.name, N=self.ocp.N, dt=self.ocp.dt,
+                                  late=s.get("late", 0),
+                                  backup_qp_calls=self.nmpc.backup_qp_calls,
+                                  max_wall_ms=self.nmpc.max_wall_ms, nmpc=s,
+                                  model=self.model.name, N=self.ocp.N, dt=self.ocp.dt,
                                   forecast=getattr(self.forecaster, "name", "none"),
                                   records=self.nmpc.stats.to_list(),
                                   wind_forecast={"t": list(t), "wind": list(wind)})

@@ -43,7 +43,9 @@ class NMPC:
     max_iter
         Iteration cap; default 1 for ``sqp-rti``, 50 for ``sqp``, solver default otherwise.
     max_wall_ms
-        Time-out [ms]: a step whose solve takes longer is rejected and the fallback is applied.
+        Deadline [ms]: a warm step whose solve takes longer is rejected (status ``timeout``) and
+        the fallback is applied. The cold first solve after :meth:`reset` is exempt: it is the
+        start-up solve, made before the loop runs.
     tol
         Step tolerance of ``sqp``.
     ref
@@ -105,6 +107,15 @@ class NMPC:
         self._age = 0
         self.stats = RunStats()
         self.last = None
+        for backend in (self.backend, self._cold):
+            if isinstance(backend, GaussNewtonSQP):
+                backend.backup_calls = 0
+
+    @property
+    def backup_qp_calls(self) -> int:
+        """QP solves since :meth:`reset` that fell to the backup QP solver (SQP variants)."""
+        return sum(b.backup_calls for b in (self.backend, self._cold)
+                   if isinstance(b, GaussNewtonSQP))
 
     def __call__(self, t: float, x: np.ndarray, forecast: np.ndarray | None = None) -> np.ndarray:
         """Controller protocol: ``solve(x, forecast)`` with the default reference."""
@@ -170,7 +181,7 @@ class NMPC:
         except RuntimeError as err:  # CasADi raises for errors inside a solver: still go on
             w, lam_x, lam_g, ok, iters = w0, self._lam_x, self._lam_g, False, 0
             status = f"exception: {str(err).strip().splitlines()[-1][:120]}"
-        if ok and (time.perf_counter() - t0) * 1e3 > self.max_wall_ms:
+        if ok and not cold and (time.perf_counter() - t0) * 1e3 > self.max_wall_ms:
             ok, status = False, "timeout"
         if ok:
             self._plan = w[: ocp.N * tr.nz].reshape(ocp.N, tr.nz)[:, ocp.nx:ocp.nx + ocp.nu]

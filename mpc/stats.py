@@ -52,14 +52,19 @@ class RunStats:
         """Number of steps that applied a fallback input."""
         return sum(r.fallback for r in self.records)
 
+    @property
+    def late(self) -> int:
+        """Number of solves rejected for missing the deadline (status ``timeout``)."""
+        return sum(r.status == "timeout" for r in self.records)
+
     def summary(self) -> dict:
         """Counts and wall-time percentiles [ms] of the warm solves (all but the first).
 
-        Keys: ``solves, fallbacks, cold_ms, median_ms, p90_ms, p99_ms, max_ms, mean_iterations,
-        statuses`` (count per status string).
+        Keys: ``solves, fallbacks, late, cold_ms, median_ms, p90_ms, p99_ms, max_ms,
+        mean_iterations, statuses`` (count per status string).
         """
         if not self.records:
-            return {"solves": 0, "fallbacks": 0}
+            return {"solves": 0, "fallbacks": 0, "late": 0}
         warm = np.array([r.wall_ms for r in self.records[1:]] or [self.records[0].wall_ms])
         statuses: dict[str, int] = {}
         for r in self.records:
@@ -67,6 +72,7 @@ class RunStats:
         return {
             "solves": self.solves,
             "fallbacks": self.fallbacks,
+            "late": self.late,
             "cold_ms": self.records[0].wall_ms,
             "median_ms": float(np.median(warm)),
             "p90_ms": float(np.percentile(warm, 90)),

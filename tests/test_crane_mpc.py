@@ -14,8 +14,8 @@ from crane_pin.simulation.metrics import (
 )
 from crane_pin.wind import ConstantWind
 from mpc import scenarios
-from mpc.crane_model import pendulum_model, twin_model
-from mpc.crane_nmpc import CraneMPC
+from mpc.crane_model import PendulumParameters, pendulum_model, pendulum_period, twin_model
+from mpc.crane_nmpc import DEADLINE_FRACTION, CraneMPC
 from mpc.integrators import rk4
 from mpc.profiles import TrapezoidProfile, shaper
 
@@ -50,6 +50,102 @@ def test_pendulum_model_matches_twin():
     travel = float(np.abs(xt[:2]).max())
     assert travel > 1.0
     assert worst < 0.03 * travel
+
+
+def _pendulum_linearisation(crane):
+    """``(A, B)`` of the reduced model at rest in still air, ``B`` per newton."""
+    import casadi as ca
+
+    pm = pendulum_model(crane)
+    x, u = ca.SX.sym("x", 8), ca.SX.sym("u", 2)
+    xdot = pm.f(x, u, ca.DM.zeros(2))
+    jac = ca.Function("pendulum_jacobians", [x, u], [ca.jacobian(xdot, x), ca.jacobian(xdot, u)])
+    A, B = jac(pm.state(crane.q0, np.zeros(crane.nv)), np.zeros(2))
+    return A.full(), B.full() / pm.u_scale
+
+
+def test_pendulum_model_linearisation_equals_pinocchio():
+    """One rigid link: the reduced model is the Pinocchio model, term for term, at rest."""
+    from crane_pin.analysis import linearize
+    from crane_pin.dynamics import CraneDynamics
+
+    crane = load("shipyard_gantry")
+    crane.model.gravity.linear = np.array([0.0, 0.0, -9.0])   # catches a hard-coded 9.81
+    ss = linearize(crane, inputs="force", dynamics=CraneDynamics(crane, coulomb_velocity=0.01),
+                   coulomb_slope=True)
+    A, B = _pendulum_linearisation(crane)
+    scale = np.abs(ss.A).max()
+    np.testing.assert_allclose(A, ss.A, rtol=1e-6, atol=1e-9 * scale)
+    np.testing.assert_allclose(B, ss.B[:, :2], rtol=1e-6, atol=1e-12)
+    np.testing.assert_allclose(np.sort_complex(np.linalg.eigvals(A)),
+                               np.sort_complex(np.linalg.eigvals(ss.A)), rtol=1e-6, atol=1e-9)
+
+
+def test_pendulum_model_sway_modes_closed_forms():
+    """Frictionless, g = 9 m/s²: cart–pendulum ``ω² = g S / (J − S²/M)`` with force inputs,
+    ``ω² = g S / J`` and sway gain ``−S/J`` with acceleration inputs (S, J the first moment and
+    inertia of the suspended bodies about the pivot, M all mass the axis moves)."""
+    from crane_pin.analysis import linearize
+
+    crane = load("shipyard_gantry")
+    g = 9.0
+    crane.model.gravity.linear = np.array([0.0, 0.0, -g])
+    crane.model.damping[:] = 0.0
+    crane.model.friction[:] = 0.0
+    # hook 20 t at 25 m (3 × 3 × 2 m box), rope 1250 kg, 25 m rod of Ø 0.2 m
+    S = 20000 * 25 + 1250 * 12.5
+    J = (20000 * 25 ** 2 + 20000 * (3 ** 2 + 2 ** 2) / 12
+         + 1250 * 25 ** 2 / 3 + 1250 * 3 * 0.1 ** 2 / 12)
+    mom = crane.pendulum_moments()
+    assert mom.first == pytest.approx(S, rel=1e-12) and mom.inertia == pytest.approx(J, rel=1e-12)
+    par = PendulumParameters.from_crane(crane)
+    assert par.m_eq * par.l_eq == pytest.approx(S, rel=1e-12)
+    assert par.m_eq * par.l_eq ** 2 == pytest.approx(J, rel=1e-12)
+    axis_mass = [crane.mass_below(crane.roles.joints[r]) for r in ("gantry", "trolley")]
+    np.testing.assert_allclose(par.carriage_mass + par.m_eq, axis_mass, rtol=1e-12)
+    assert pendulum_period(crane) == pytest.approx(2 * np.pi * np.sqrt(J / (g * S)), rel=1e-12)
+    A, B = _pendulum_linearisation(crane)
+    coupled = sorted(np.sqrt(g * S / (J - S * S / m)) for m in axis_mass)
+    omega = sorted(np.abs(np.linalg.eigvals(A).imag))[-4::2]
+    np.testing.assert_allclose(omega, coupled, rtol=1e-6)
+    # force → sway acceleration: −S / (M J − S²) per newton, both planes
+    np.testing.assert_allclose(np.diag(B[6:8]), [-S / (m * J - S * S) for m in axis_mass],
+                               rtol=1e-6)
+    acc = linearize(crane, inputs="acceleration")
+    w_acc = sorted(np.abs(np.linalg.eigvals(acc.A).imag))[-2:]
+    np.testing.assert_allclose(w_acc, [np.sqrt(g * S / J)] * 2, rtol=1e-6)
+    np.testing.assert_allclose(np.diag(acc.B[6:8, :2]), [-S / J] * 2, rtol=1e-6)
+    assert -1 / par.l_eq == pytest.approx(-S / J, rel=1e-12)
+
+
+def test_mpc_deadline_defaults_to_half_the_control_period():
+    crane = load("shipyard_gantry")
+    ctrl = CraneMPC(crane, [5.0, 0.0], forecast="persistence", N=20)
+    assert ctrl.nmpc.max_wall_ms == pytest.approx(DEADLINE_FRACTION * ctrl.control_dt * 1e3)
+    backend = ctrl.nmpc.backend
+    real = backend.solve
+
+    def slow(*args):   # every tenth warm solve arrives after the deadline
+        out = real(*args)
+        slow.n += 1
+        if slow.n % 10 == 0:
+            import time
+
+            time.sleep(1.2 * ctrl.nmpc.max_wall_ms / 1e3)
+        return out
+
+    slow.n = 0
+    backend.solve = slow
+    traj = simulate(crane, ctrl, ConstantWind(8.0), duration=3.0, dt=0.05)
+    summary = traj.info["controller_stats"]
+    injected = (summary["solves"] - 1) // 10   # the cold first solve has its own backend
+    # a loaded machine may make an honest solve late too: at least the injected ones count
+    assert injected == 2 and summary["late"] >= injected
+    assert summary["late"] == summary["nmpc"]["statuses"]["timeout"] <= summary["fallbacks"]
+    assert summary["backup_qp_calls"] == ctrl.nmpc.backup_qp_calls
+    stats = closed_loop_stats(traj, crane, [5.0, 0.0])
+    assert stats["late_solves"] == summary["late"] and stats["fallbacks"] == summary["fallbacks"]
+    assert stats["backup_qp_calls"] == summary["backup_qp_calls"]
 
 
 def test_trapezoid_and_zvd_closed_forms():

@@ -234,3 +234,71 @@ def test_bad_drag_override():
         load_urdf_string(foreign_urdf(), "yard.urdf", roles=ROLES, drag={"sail": 1.0})
     with pytest.raises(DescriptionError, match=r"link 'block'.*cda.*got -2\.0"):
         load_urdf_string(foreign_urdf(), "yard.urdf", roles=ROLES, drag={"block": -2.0})
+
+
+def _probe_crane():
+    """Two 4 m rope rods (20 kg/m, Ø 0.1 m, C_D 1.2) and a 500 kg point hook (C_D A 3 m²)."""
+    from crane_pin.description import AxisSpec, CraneSpec, HookSpec, RopeSpec, to_urdf
+
+    def axis(**kw):
+        return AxisSpec(**(dict(mass=100.0, lower=-10.0, upper=10.0, force_limit=1e4,
+                                speed_limit=1.0) | kw))
+
+    spec = CraneSpec(name="probe", height=12.0, gantry=axis(mass=1000.0), trolley=axis(),
+                     rope=RopeSpec(length=8.0, n_links=2, mass_per_length=20.0, diameter=0.1,
+                                   drag_coefficient=1.2),
+                     hook=HookSpec(mass=500.0, point_mass=True, cda=3.0))
+    return load_urdf_string(to_urdf(spec))
+
+
+def test_pendulum_moments_closed_forms():
+    crane = _probe_crane()
+    mom = crane.pendulum_moments()
+    link = 80.0   # 20 kg/m × 4 m, centres at 2 m and 6 m below the pivot
+    own = link * (3 * 0.05 ** 2 + 4.0 ** 2) / 12   # solid cylinder about a diameter
+    assert mom.mass == pytest.approx(2 * link + 500.0, rel=1e-12)
+    assert mom.first == pytest.approx(link * (2 + 6) + 500.0 * 8, rel=1e-12)
+    assert mom.inertia == pytest.approx(link * (4 + 36) + 2 * own + 500.0 * 64, rel=1e-12)
+    rod_cda = 1.2 * 0.1 * 4.0
+    assert mom.drag == pytest.approx(rod_cda * (2 + 6) + 3.0 * 8, rel=1e-12)
+    assert mom.height == pytest.approx(12.0)
+    assert mom.length == pytest.approx(mom.inertia / mom.first)
+    # point masses of the hand-written URDF: S = m1 L1 + m2 (L1 + L2), I = m1 L1² + m2 (L1 + L2)²
+    foreign = load_urdf_string(foreign_urdf(), roles=ROLES)
+    fm = foreign.pendulum_moments()
+    assert fm.first == pytest.approx(M1 * L1 + M2 * (L1 + L2), rel=1e-12)
+    assert fm.inertia == pytest.approx(M1 * L1 ** 2 + M2 * (L1 + L2) ** 2, rel=1e-12)
+    assert fm.drag == 0.0
+
+
+def test_gravity_is_the_models():
+    crane = _probe_crane()
+    assert crane.gravity == pytest.approx(G)
+    crane.model.gravity.linear = np.array([0.0, 0.0, -3.71])
+    assert crane.gravity == pytest.approx(3.71)
+
+
+@pytest.mark.parametrize("name", ["shipyard_gantry_chain", "shipyard_gantry_2rope"])
+def test_chord_angles_match_finite_differences_of_sway_angles(name):
+    import pinocchio as pin
+
+    crane = load(name)
+    rng = np.random.default_rng(7)
+    q = crane.q0.copy()
+    if not crane.closures:   # bend the chain; a multi-rope block must keep its loops closed
+        q[[crane.q_index(j) for j in crane.roles.rope_joints]] += rng.uniform(
+            -0.3, 0.3, len(crane.roles.rope_joints))
+    v = rng.normal(0.0, 0.3, crane.nv)
+
+    def chord(qq):
+        # a = sway_x; tan c = d_y / √(d_x² + d_z²) = tan(sway_y) cos(sway_x)
+        sx, sy = crane.sway_angles(qq)
+        return np.array([sx, math.atan(math.tan(sy) * math.cos(sx))])
+
+    angles, rates = crane.chord_angles(q, v)
+    np.testing.assert_allclose(angles, chord(q), atol=1e-12)
+    h = 1e-6
+    fd = (chord(pin.integrate(crane.model, q, h * v))
+          - chord(pin.integrate(crane.model, q, -h * v))) / (2 * h)
+    np.testing.assert_allclose(rates, fd, rtol=1e-6, atol=1e-8)
+    assert np.abs(rates).max() > 1e-3   # the check is not trivially zero

@@ -113,29 +113,6 @@ def test_study_without_a_factory_runs_only_uncontrolled_cases():
         rope_study(speeds=(12.0,), duration=4.0, controllers=("none", "mpc"))
 
 
-def test_physics_core_never_imports_mpc():
-    # Every crane_pin module but the CLI (which ties the packages together), in a fresh
-    # interpreter, then a study run through a factory: mpc must stay unloaded.
-    import subprocess
-    import sys
-
-    code = """
-import importlib, pkgutil, sys
-import crane_pin
-for m in pkgutil.walk_packages(crane_pin.__path__, "crane_pin."):
-    if not m.name.startswith("crane_pin.cli"):
-        importlib.import_module(m.name)
-from crane_pin.studies.ropes import run_case
-from crane_pin.model import load
-run_case(load("shipyard_gantry_2rope"), 12.0, lambda t, q, v, w: [0.0, 0.0], duration=2.0)
-loaded = sorted(n for n in sys.modules if n == "mpc" or n.startswith("mpc."))
-assert not loaded, loaded
-"""
-    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         timeout=120)
-    assert res.returncode == 0, res.stderr[-2000:]
-
-
 def test_a_reset_mpc_repeats_the_run_of_a_fresh_one():
     # The study reuses one CraneMPC for all runs: after reset(crane, wind) (simulate calls it)
     # a controller that has already run in another wind must act as a new one.

@@ -12,9 +12,10 @@ configuration. *Sway* is ``θ - θ_qs``, the oscillation about that equilibrium;
 reported too (``*_raw_*`` keys).
 
 ``closed_loop_stats`` returns the keys the ``crane-pin simulate --stats`` JSON holds:
-``controller``, ``solve_time_ms`` (``median``, ``p99``, ``max``), ``solves``, ``fallbacks``,
-``constraint_violations``, ``sway_peak_rad``, ``sway_rms_rad``, ``residual_sway_rad``,
-``hook_error_rms_m``, ``arrival_time_s`` and a few more (see the function).
+``controller``, ``solve_time_ms`` (``median``, ``p99``, ``max``), ``solves``, ``fallbacks``
+(of which ``late_solves`` missed the deadline), ``backup_qp_calls``, ``constraint_violations``,
+``sway_peak_rad``, ``sway_rms_rad``, ``residual_sway_rad``, ``hook_error_rms_m``,
+``arrival_time_s`` and a few more (see the function).
 """
 
 from __future__ import annotations
@@ -149,6 +150,8 @@ def closed_loop_stats(traj: Trajectory, crane: Crane, target: np.ndarray, *,
         "solve_time_ms": {k: float(times.get(k, 0.0)) for k in ("median", "p99", "max")},
         "solves": int(cstats.get("solves", 0)),
         "fallbacks": int(cstats.get("fallbacks", 0)),
+        "late_solves": int(cstats.get("late", 0)),
+        "backup_qp_calls": int(cstats.get("backup_qp_calls", 0)),
         "constraint_violations": int(sum(viol.values())),
         "violations": viol,
         "sway_peak_rad": float(dev.max()),
