@@ -116,6 +116,11 @@ class RopeSpec:
             raise DescriptionError(f"{where}: field 'n_links' must be an integer >= 1, "
                                    f"got {self.n_links!r}")
         _check_positive(where, "mass_per_length", self.mass_per_length, allow_zero=True)
+        if self.n_links > 1 and not self.mass_per_length > 0:
+            # Massless links between sway joints leave their angles undetermined: the mass
+            # matrix is singular (ABA returns NaN) once the joints outnumber the hook's DOF.
+            raise DescriptionError(f"{where}: a rope of n_links={self.n_links} needs "
+                                   f"mass_per_length > 0, got {self.mass_per_length!r}")
         _check_positive(where, "diameter", self.diameter, allow_zero=True)
         _check_positive(where, "drag_coefficient", self.drag_coefficient, allow_zero=True)
         _check_positive(where, "pivot_damping", self.pivot_damping, allow_zero=True)
