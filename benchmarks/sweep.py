@@ -18,6 +18,7 @@ Writes benchmarks/results/sweep.json.
 from __future__ import annotations
 
 import json
+import multiprocessing
 import os
 import tempfile
 import time
@@ -47,6 +48,22 @@ def _warm() -> None:
     from crane_pin.sweep.task import build_crane
 
     build_crane({"crane": "shipyard_gantry"})
+
+
+def _serial_rate(spec: SweepSpec, path: Path) -> float:
+    _warm()
+    return run_sweep(spec, path, serial=True, progress=None).throughput
+
+
+def measure_hardware_ceiling(workdir: Path) -> float:
+    """Throughput of two plain processes each running the whole serial sweep at once, over one
+    such process: what two cores of this machine give for this work with no dask at all."""
+    spec = sweep_spec()
+    one = _serial_rate(spec, workdir / "alone.csv")
+    ctx = multiprocessing.get_context("spawn")
+    with ctx.Pool(2) as pool:
+        rates = pool.starmap(_serial_rate, [(spec, workdir / f"pair{i}.csv") for i in (0, 1)])
+    return sum(rates) / one
 
 
 def measure_throughput(workdir: Path, repeats: int = 3) -> dict:
@@ -112,6 +129,7 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         fast = measure_fast_path(Path(tmp))
         sweep = measure_throughput(Path(tmp))
+        sweep["two_process_ceiling"] = measure_hardware_ceiling(Path(tmp))
     print(f"Sweep: {sweep['runs']} runs x {RUN_S:g} s simulated (shipyard_gantry, Kaimal)")
     print(f"  {'mode':28s} {'runs/s':>8s} {'x serial':>9s}")
     print(f"  {'serial':28s} {sweep['serial_runs_per_s']:8.2f} {1.0:9.2f}")
@@ -119,6 +137,8 @@ def main() -> None:
           f"{sweep['speedup']:9.2f}   (target >= 1.7)")
     print(f"  {'dask, 2 workers (end to end)':28s} {sweep['dask2_end_to_end_runs_per_s']:8.2f} "
           f"{sweep['end_to_end_speedup']:9.2f}   (cluster start {sweep['cluster_start_s']:.1f} s)")
+    print(f"  {'2 plain processes (ceiling)':28s} {'':8s} {sweep['two_process_ceiling']:9.2f}"
+          "   (no dask: what this machine's two cores give)")
     print(f"Fast path: {fast['crane']}, 60 s run, dt = {fast['dt_s']:g} s, "
           f"{fast['steps']} steps (build + compile {fast['build_and_compile_s']:.2f} s)")
     print(f"  {'engine':28s} {'wall [ms]':>10s} {'x real time':>12s}")
