@@ -32,6 +32,14 @@ def _check_positive(where: str, name: str, value: float, allow_zero: bool = Fals
         raise DescriptionError(f"{where}: field '{name}' must be finite and {need}, got {value!r}")
 
 
+def _check_drive(where: str, drive: AxisSpec | HoistSpec) -> None:
+    """The motor and friction fields every driven joint has."""
+    _check_positive(where, "force_limit", drive.force_limit)
+    _check_positive(where, "speed_limit", drive.speed_limit)
+    _check_positive(where, "viscous", drive.viscous, allow_zero=True)
+    _check_positive(where, "coulomb", drive.coulomb, allow_zero=True)
+
+
 @dataclass
 class AxisSpec:
     """A driven travel axis (gantry along x, trolley along y).
@@ -62,10 +70,7 @@ class AxisSpec:
 
     def validate(self, where: str) -> None:
         _check_positive(where, "mass", self.mass)
-        _check_positive(where, "force_limit", self.force_limit)
-        _check_positive(where, "speed_limit", self.speed_limit)
-        _check_positive(where, "viscous", self.viscous, allow_zero=True)
-        _check_positive(where, "coulomb", self.coulomb, allow_zero=True)
+        _check_drive(where, self)
         finite = math.isfinite(self.lower) and math.isfinite(self.upper)
         if not (finite and self.lower < self.upper):
             raise DescriptionError(
@@ -153,10 +158,7 @@ class HoistSpec:
 
     def validate(self, where: str) -> None:
         _check_positive(where, "min_length", self.min_length)
-        _check_positive(where, "force_limit", self.force_limit)
-        _check_positive(where, "speed_limit", self.speed_limit)
-        _check_positive(where, "viscous", self.viscous, allow_zero=True)
-        _check_positive(where, "coulomb", self.coulomb, allow_zero=True)
+        _check_drive(where, self)
         if not self.max_length > self.min_length:
             raise DescriptionError(f"{where}: need max_length > min_length, got "
                                    f"{self.max_length!r} <= {self.min_length!r}")
