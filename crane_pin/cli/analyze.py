@@ -7,7 +7,6 @@ from pathlib import Path
 
 import typer
 
-from crane_pin.analysis.report import analyze as run_analysis
 from crane_pin.cli.app import app, echo, parse_pairs, user_errors
 from crane_pin.exceptions import AnalysisError
 from crane_pin.model import load
@@ -33,6 +32,8 @@ def analyze(
         raise AnalysisError(f"--input must be force or acceleration, got {input_mode!r}")
     field = parse_wind_spec(f"const:{wind}")
     model = load(crane, roles=parse_pairs(role, "--role") or None)
+    from crane_pin.analysis.report import analyze as run_analysis  # python-control: slow import
+
     report = run_analysis(model, wind=field.velocity(0.0), inputs=input_mode, dt=dt)
     written = []
     if plots is not None:
