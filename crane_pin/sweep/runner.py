@@ -6,6 +6,12 @@ Runs whose id is already in the results file are skipped, so re-running an inter
 finishes it without duplicates. The default cluster is a :class:`distributed.LocalCluster` with
 one single-threaded worker process per core, its scheduler and dashboard bound to loopback
 (``127.0.0.1``, dashboard on a free port) unless ``dashboard_address`` says otherwise.
+
+The local cluster polls less often than dask's defaults (:data:`LOCAL_CLUSTER_CONFIG`): an idle
+2-worker cluster with the defaults burns ~1 CPU-second per 10 s (5 % of a 2-core machine), mostly
+the worker's statistical profiler sampling every 10 ms, the 100 ms memory monitors and the 20 ms
+event-loop ticks of every server; with these settings it burns ~0.3 s. The profile, the memory
+limits and the dashboard all still work, at a coarser time resolution.
 """
 
 from __future__ import annotations
@@ -27,6 +33,13 @@ from crane_pin.sweep.task import ERROR, STATUS, WALL, run_task
 
 #: Default dashboard address of a local cluster: loopback, any free port.
 LOOPBACK_DASHBOARD = "127.0.0.1:0"
+#: dask settings of a local cluster (see the module docstring): sweep runs last ~0.1-10 s, so
+#: 100 ms profile samples and 0.5 s memory checks lose nothing a user of the dashboard needs.
+LOCAL_CLUSTER_CONFIG = {
+    "distributed.worker.profile.interval": "100ms",
+    "distributed.worker.memory.monitor-interval": "500ms",
+    "distributed.admin.tick.interval": "500ms",
+}
 
 
 def machine_cores() -> int:
@@ -70,7 +83,8 @@ def dask_client(scheduler: str | None = None, workers: int | None = None,
                 dashboard_address: str = LOOPBACK_DASHBOARD) -> Iterator[Any]:
     """A ``distributed.Client`` of an existing scheduler (``tcp://HOST:PORT``) or of a new local
     cluster of ``workers`` processes (default: one per core), closed on exit."""
-    from distributed import Client, LocalCluster  # imported here: only dask runs need it
+    import dask.config  # imported here: only dask runs need dask
+    from distributed import Client, LocalCluster
 
     if scheduler:
         try:
@@ -85,9 +99,12 @@ def dask_client(scheduler: str | None = None, workers: int | None = None,
     n = workers or machine_cores()
     if n < 1:
         raise SweepError(f"workers must be >= 1, got {n}")
-    # one single-threaded process per worker: the step loop holds the GIL
-    with LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
-                      dashboard_address=dashboard_address) as cluster, Client(cluster) as client:
+    # one single-threaded process per worker: the step loop holds the GIL. The servers read the
+    # intervals when they start (the nannies pass them on to the worker processes).
+    with dask.config.set(LOCAL_CLUSTER_CONFIG):
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                               host="127.0.0.1", dashboard_address=dashboard_address)
+    with cluster, Client(cluster) as client:
         yield client
 
 
