@@ -17,9 +17,15 @@ Writes benchmarks/results/sweep.json.
 
 from __future__ import annotations
 
+import os
+
+# Dask's nanny starts every worker with one BLAS/OpenMP thread; give the serial run and the
+# plain-process ceiling the same, before numpy loads, so all three do the same work.
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ[_var] = "1"
+
 import json
 import multiprocessing
-import os
 import tempfile
 import time
 from pathlib import Path
