@@ -17,10 +17,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from crane_pin.analysis import equilibrium
 from crane_pin.model import load
 from crane_pin.model.crane import Crane
 from crane_pin.simulation import simulate
-from crane_pin.simulation.metrics import closed_loop_stats, drag_equilibrium_gain
+from crane_pin.simulation.metrics import closed_loop_stats
 from crane_pin.simulation.trajectory import Trajectory
 from crane_pin.wind import ConstantWind, GustWind, HarmonicWind, TurbulentWind
 from crane_pin.wind.base import WindField
@@ -40,13 +41,12 @@ class Scenario:
     dt: float = 0.05
 
     def initial_state(self) -> dict[str, float]:
-        """Rope angles of the drag equilibrium in the wind at ``t = 0`` (first rope link)."""
-        k = drag_equilibrium_gain(self.crane)
+        """Rope angles of the drag equilibrium in the wind at ``t = 0``, solved on the nonlinear
+        model (:func:`crane_pin.equilibrium`)."""
         w = self.wind.velocity(0.0, float(self.crane.hook_position(self.crane.q0)[2]))
-        a = np.arctan(k * np.linalg.norm(w) * w)
-        j1, j2 = (self.crane.joint_names[self.crane.q_index(j)]
-                  for j in self.crane.roles.rope_joints[:2])
-        return {j1: float(a[0]), j2: float(a[1])}
+        q = equilibrium(self.crane, wind=w).q
+        return {self.crane.model.names[j]: float(q[self.crane.q_index(j)])
+                for j in self.crane.roles.rope_joints}
 
     def run(self, controller: str, forecast: str = "perfect", **kw) -> tuple[Trajectory, dict]:
         """Simulate one controller; returns the trajectory and its closed-loop stats."""

@@ -51,11 +51,6 @@ def jacobian_eigenvalues(f: Callable[[np.ndarray], np.ndarray], x: np.ndarray,
     return np.linalg.eigvals(jac)
 
 
-def spectral_radius(f: Callable[[np.ndarray], np.ndarray], x: np.ndarray) -> float:
-    """Largest eigenvalue magnitude of ``∂f/∂x`` at ``x``."""
-    return float(np.max(np.abs(jacobian_eigenvalues(f, x))))
-
-
 def default_step(f: Callable[[np.ndarray], np.ndarray], x: np.ndarray) -> float:
     """Default RK4 step [s] for ``ẋ = f(x)`` near ``x`` (see the module docstring)."""
     lam = jacobian_eigenvalues(f, x)
