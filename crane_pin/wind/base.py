@@ -52,6 +52,16 @@ class WindField(abc.ABC):
         """Wind velocity at the times ``t`` [s] and one height ``z`` [m], shape ``(len(t), 2)``."""
         return np.array([self.velocity(float(ti), z) for ti in np.asarray(t, dtype=float)])
 
+    def velocity_at(self, t: float, points: np.ndarray) -> np.ndarray:
+        """Wind velocity at time ``t`` [s] at world points ``points`` ``(n, 3)`` [m] → ``(n, 2)``.
+
+        The spatial form every consumer (simulator drag, forecasters, sensors) calls. This default
+        depends on the height only; fields that vary along x and y (frozen turbulence advected
+        with the mean wind, travelling gusts) override it.
+        """
+        pts = np.asarray(points, dtype=float).reshape(-1, 3)
+        return np.asarray(self.velocity(t, pts[:, 2]), dtype=float).reshape(len(pts), 2)
+
     def __add__(self, other: WindField) -> WindField:
         """``a + b`` is the field whose velocity is the sum of both (a :class:`CompositeWind`)."""
         if not isinstance(other, WindField):
