@@ -1,0 +1,216 @@
+"""Analytical derivatives of the crane dynamics and of its RK4 shooting map, from Pinocchio.
+
+Continuous part, ``v̇ = a(q, v, u, w)`` of :class:`~crane_pin.dynamics.CraneDynamics`:
+``pin.computeABADerivatives(q, v, τ, f_ext)`` gives ``∂v̇/∂q``, ``∂v̇/∂v`` (external forces held
+constant in the joints' local frames) and ``M⁻¹ = ∂v̇/∂τ``; the friction and drag terms follow by
+the chain rule, as in :func:`crane_pin.analysis.jacobians.dynamics_jacobians` (same formulas, with
+the smoothed Coulomb slope ``c/v_s sech²(v/v_s)`` always kept: this is the exact derivative of the
+model, which a shooting map needs):
+
+    ∂v̇/∂v += M⁻¹ diag(−d − (c/v_s) sech²(v/v_s))
+    ∂v̇/∂q += M⁻¹ Σ_b J_bᵀ [I; [p_b]×] ∂f_b/∂r ([Rᵀw]× J_ω − ∂v_p/∂q)
+    ∂v̇/∂v += M⁻¹ Σ_b J_bᵀ [I; [p_b]×] ∂f_b/∂r (−J_p)
+    ∂v̇/∂u  = M⁻¹ S
+
+Discrete part, the classic RK4 step ``x⁺ = x + h/6 (k₁ + 2k₂ + 2k₃ + k₄)`` on ``x = [q; v]``
+(``q̇ = v``, every crane joint has ``nq = nv``) with ``u`` and ``w`` held. Its Jacobian
+``Φ = ∂x⁺/∂(x, u)`` is the chain rule through the four stages: with ``y_i`` the stage points and
+``Σ_i = ∂y_i/∂(x, u)``,
+
+    Σ₁ = Σ,  Σ₂ = Σ + h/2 K₁,  Σ₃ = Σ + h/2 K₂,  Σ₄ = Σ + h K₃,
+    K_i = ∂f/∂x(y_i) Σ_i + [0  ∂f/∂u(y_i)],     Σ⁺ = Σ + h/6 (K₁ + 2K₂ + 2K₃ + K₄),
+
+starting from ``Σ = [I 0]`` and repeated over the substeps. ``∂f/∂x = [[0, I], [∂v̇/∂q, ∂v̇/∂v]]``
+is never formed: ``K_i = [Σ_i,v; ∂v̇/∂q Σ_i,q + ∂v̇/∂v Σ_i,v + [0 M⁻¹S]]``. This is the exact
+derivative of the same RK4 map the CasADi twin gives (:mod:`crane_pin.symbolic.twin`), at the cost
+of four ABA-derivative calls per substep instead of a dense symbolic Jacobian of ABA whose size
+grows with the square of the number of joints.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from crane_pin.dynamics.forward import CraneDynamics
+from crane_pin.exceptions import SimulationError
+
+
+@dataclass(frozen=True)
+class AccelerationDerivatives:
+    """``v̇`` and its partial derivatives at one point.
+
+    Attributes
+    ----------
+    a : numpy.ndarray
+        ``v̇`` (nv,) [m/s² or rad/s²].
+    dq, dv : numpy.ndarray
+        ``∂v̇/∂q``, ``∂v̇/∂v`` (nv, nv).
+    du : numpy.ndarray
+        ``∂v̇/∂u = M⁻¹ S`` (nv, nu) [1/kg or 1/(kg m²)].
+    """
+
+    a: np.ndarray
+    dq: np.ndarray
+    dv: np.ndarray
+    du: np.ndarray
+
+
+class DynamicsDerivatives:
+    """``v̇`` of a :class:`CraneDynamics` with its exact derivatives (see the module docstring).
+
+    Holds its own ``pin.Data`` (creating one costs more than a derivative evaluation), so one
+    instance must not be shared between threads.
+
+    Parameters
+    ----------
+    dyn : CraneDynamics
+        The dynamics (its ``coulomb_velocity`` and air density are the ones differentiated).
+    """
+
+    def __init__(self, dyn: CraneDynamics) -> None:
+        crane, model = dyn.crane, dyn.model
+        if dyn.nq != dyn.nv:
+            raise SimulationError(f"crane '{crane.name}': derivatives of x = [q; v] need "
+                                  f"nq == nv, got nq={dyn.nq}, nv={dyn.nv}")
+        if crane.closures:
+            raise SimulationError(f"crane '{crane.name}' has loop closures (a multi-rope "
+                                  "block): its dynamics are constrained, not plain ABA")
+        for b in dyn.drag.bodies:
+            frame = model.frames[b.frame]
+            if frame.parentJoint != b.joint or not np.allclose(frame.placement.rotation,
+                                                               np.eye(3)):
+                raise SimulationError(f"crane '{crane.name}': drag body '{b.name}' needs a frame "
+                                      "on its joint with the joint's axes")
+        self.dyn, self.model = dyn, model
+        self.data = model.createData()
+        self.kin = model.createData()
+        self._frames = list(dyn.drag.frames)
+        self._half_rho_cda = dyn.drag.half_rho_cda[:, None, None]
+        self._zeros = np.zeros(dyn.nv)
+        # pin 4.1 fills both triangles of Minv; older releases only the upper one
+        pin.computeABADerivatives(model, self.data, crane.q0, self._zeros, self._zeros)
+        self._mirror = not np.array_equal(self.data.Minv, self.data.Minv.T)
+
+    def __call__(self, q: np.ndarray, v: np.ndarray, u: np.ndarray,
+                 wind: np.ndarray) -> AccelerationDerivatives:
+        """Derivatives at ``(q, v)`` for motor forces ``u`` [N] and a uniform horizontal wind
+        ``wind = (w_x, w_y)`` [m/s] at every drag body."""
+        dyn, model, data, kin = self.dyn, self.model, self.data, self.kin
+        wind = np.asarray(wind, dtype=float)
+        tau = dyn.joint_torques(v, np.asarray(u, dtype=float))
+        drag = dyn.drag
+        n = len(drag)
+        if n:
+            pin.forwardKinematics(model, kin, q, v)
+            rots, heights, vels = drag.kinematics(kin)
+            wind_b = np.empty((n, 2))
+            wind_b[:] = wind[:2]
+            fext, _ = drag.external_forces(kin, wind_b, (rots, heights, vels), world=False)
+            pin.computeABADerivatives(model, data, q, v, tau, fext)
+        else:
+            pin.computeABADerivatives(model, data, q, v, tau)
+        minv = data.Minv
+        if self._mirror:
+            minv = np.triu(minv) + np.triu(minv, 1).T
+        fr = dyn.friction
+        # sech² = 1 − tanh²: cosh overflows at |v| ≫ v_s, where the slope is just 0
+        dtau_dv = -fr.viscous - fr.coulomb / fr.coulomb_velocity * (
+            1.0 - np.tanh(v / fr.coulomb_velocity) ** 2)
+        dq = data.ddq_dq.copy()
+        dv = data.ddq_dv + minv * dtau_dv[None, :]
+        if n:
+            pin.computeForwardKinematicsDerivatives(model, kin, q, v, self._zeros)
+            local = pin.ReferenceFrame.LOCAL
+            pairs = [pin.getFrameVelocityDerivatives(model, kin, f, local) for f in self._frames]
+            dvp_dq = np.array([p[0][:3] for p in pairs])     # (n, 3, nv), joint axes
+            jac = np.array([p[1] for p in pairs])            # (n, 6, nv): [J_p; J_ω]
+            jp = jac[:, :3]
+            w_local = (wind_b[:, None, :] @ rots[:, :2, :])[:, 0, :]  # Rᵀ (w_x, w_y, 0)
+            rel = w_local - vels
+            speed = np.sqrt((rel * rel).sum(axis=1))[:, None, None]
+            # |r| r has zero slope at r = 0: the guard keeps 0/0 out of that case
+            outer = rel[:, :, None] * rel[:, None, :] / np.where(speed > 0, speed, 1.0)
+            df = self._half_rho_cda * (speed * np.eye(3) + outer)
+            to_gen = np.transpose(jp, (0, 2, 1)) @ df            # (n, nv, 3) = J_pᵀ ∂f/∂r
+            wx = np.zeros((n, 3, 3))
+            wx[:, 0, 1], wx[:, 0, 2], wx[:, 1, 2] = -w_local[:, 2], w_local[:, 1], -w_local[:, 0]
+            wx[:, 1, 0], wx[:, 2, 0], wx[:, 2, 1] = w_local[:, 2], -w_local[:, 1], w_local[:, 0]
+            dq += minv @ (to_gen @ (wx @ jac[:, 3:] - dvp_dq)).sum(axis=0)
+            dv -= minv @ (to_gen @ jp).sum(axis=0)
+        return AccelerationDerivatives(a=data.ddq.copy(), dq=dq, dv=dv,
+                                       du=minv[:, dyn.actuated])
+
+
+class RK4Linearisation:
+    """The RK4 shooting map ``x⁺ = F(x, u, w)`` over one interval and its exact Jacobians.
+
+    Parameters
+    ----------
+    dyn : CraneDynamics
+    dt : float
+        Interval [s].
+    substeps : int
+        Equal RK4 steps per interval.
+    u_scale : array_like, optional
+        Force per unit input [N]: ``F`` takes ``u / u_scale`` (e.g. inputs scaled by the force
+        limits, as the NMPC uses them); default 1 (inputs in newtons).
+
+    Examples
+    --------
+    >>> from crane_pin import load
+    >>> crane = load("shipyard_gantry")
+    >>> lin = RK4Linearisation(CraneDynamics(crane), dt=0.1, substeps=1)
+    >>> x_next, A, B = lin(np.concatenate([crane.q0, np.zeros(4)]), np.zeros(2), np.zeros(2))
+    """
+
+    def __init__(self, dyn: CraneDynamics, dt: float, substeps: int = 1,
+                 u_scale: np.ndarray | float = 1.0) -> None:
+        if not (np.isfinite(dt) and dt > 0):
+            raise SimulationError(f"RK4 linearisation: dt must be > 0 [s], got {dt!r}")
+        if int(substeps) != substeps or substeps < 1:
+            raise SimulationError(f"RK4 linearisation: substeps must be an integer >= 1, "
+                                  f"got {substeps!r}")
+        self.deriv = DynamicsDerivatives(dyn)
+        self.dt, self.substeps = float(dt), int(substeps)
+        self.nq, self.nu = dyn.nq, dyn.nu
+        self.u_scale = np.broadcast_to(np.asarray(u_scale, dtype=float), (dyn.nu,)).copy()
+        self.evaluations = 0
+
+    def _stage(self, y: np.ndarray, sig: np.ndarray, u: np.ndarray, w: np.ndarray):
+        """``(f(y), K)`` of one RK4 stage with ``K = ∂f/∂x(y) Σ + [0 ∂f/∂u]``."""
+        nq = self.nq
+        d = self.deriv(y[:nq], y[nq:], u, w)
+        self.evaluations += 1
+        k = np.concatenate([y[nq:], d.a])
+        K = np.empty_like(sig)
+        K[:nq] = sig[nq:]
+        K[nq:] = d.dq @ sig[:nq] + d.dv @ sig[nq:]
+        K[nq:, 2 * nq:] += d.du * self.u_scale[None, :]
+        return k, K
+
+    def __call__(self, x: np.ndarray, u: np.ndarray,
+                 w: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(x⁺, A, B)``: the state after ``dt`` [s] from ``x`` with the (scaled) input ``u``
+        and wind ``w`` [m/s] held, ``A = ∂x⁺/∂x`` (nx, nx) and ``B = ∂x⁺/∂u`` (nx, nu)."""
+        x = np.asarray(x, dtype=float).ravel()
+        nx = 2 * self.nq
+        force = np.asarray(u, dtype=float).ravel() * self.u_scale
+        w = np.asarray(w, dtype=float).ravel()[:2]
+        h = self.dt / self.substeps
+        sig = np.zeros((nx, nx + self.nu))
+        sig[:, :nx] = np.eye(nx)
+        for _ in range(self.substeps):
+            k1, K1 = self._stage(x, sig, force, w)
+            k2, K2 = self._stage(x + 0.5 * h * k1, sig + 0.5 * h * K1, force, w)
+            k3, K3 = self._stage(x + 0.5 * h * k2, sig + 0.5 * h * K2, force, w)
+            k4, K4 = self._stage(x + h * k3, sig + h * K3, force, w)
+            x = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+            sig = sig + (h / 6.0) * (K1 + 2.0 * K2 + 2.0 * K3 + K4)
+        return x, sig[:, :nx], sig[:, nx:]
+
+    def __repr__(self) -> str:
+        return (f"RK4Linearisation({self.deriv.dyn.crane.name!r}, dt={self.dt}, "
+                f"substeps={self.substeps})")

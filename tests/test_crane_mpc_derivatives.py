@@ -1,0 +1,78 @@
+"""The Pinocchio-derivative linearisation of the RK4 shooting map against the CasADi twin."""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from crane_pin.dynamics import CraneDynamics
+from crane_pin.dynamics.derivatives import DynamicsDerivatives, RK4Linearisation
+from crane_pin.exceptions import SimulationError
+from crane_pin.model import load
+from crane_pin.symbolic.integrators import rk4_step
+from crane_pin.symbolic.twin import casadi_crane_dynamics
+
+#: Coulomb smoothing of the NMPC's prediction (wider than the plant's, see CraneMPC).
+V_S = 0.05
+
+
+def _twin_map(crane, dt, substeps):
+    """The twin's RK4 map over one interval, inputs scaled by the force limits."""
+    f = casadi_crane_dynamics(crane, coulomb_velocity=V_S)
+    x = ca.SX.sym("x", 2 * crane.nq)
+    u = ca.SX.sym("u", len(crane.actuators))
+    w = ca.SX.sym("w", 2)
+    xn = x
+    for _ in range(substeps):
+        xn = rk4_step(f, xn, u * ca.DM(crane.force_limits.astype(float)), w, dt / substeps)
+    return ca.Function("F", [x, u, w], [xn])
+
+
+def _central_differences(F, x, u, w, eps=1e-6):
+    def ev(xx, uu):
+        return F(xx, uu, w).full().ravel()
+
+    A = np.column_stack([(ev(x + e, u) - ev(x - e, u)) / (2 * eps)
+                         for e in eps * np.eye(x.size)])
+    B = np.column_stack([(ev(x, u + e) - ev(x, u - e)) / (2 * eps)
+                         for e in eps * np.eye(u.size)])
+    return ev(x, u), A, B
+
+
+@pytest.mark.parametrize("name, substeps", [("shipyard_gantry", 1),
+                                            ("shipyard_gantry_chain", 4),
+                                            ("inteco_3d_crane", 2)])
+def test_rk4_linearisation_equals_finite_differences_of_the_twin(name, substeps):
+    crane = load(name)
+    rng = np.random.default_rng(3)
+    # off equilibrium, moving, in a cross wind: every drag, friction and Coriolis term active
+    x = np.concatenate([crane.q0 + 0.05 * rng.standard_normal(crane.nq),
+                        0.1 * rng.standard_normal(crane.nv)])
+    u = rng.uniform(-0.5, 0.5, len(crane.actuators))
+    w = np.array([11.0, -4.0])
+    lin = RK4Linearisation(CraneDynamics(crane, coulomb_velocity=V_S), dt=0.1,
+                           substeps=substeps, u_scale=crane.force_limits)
+    x_next, A, B = lin(x, u, w)
+    assert lin.evaluations == 4 * substeps
+    F = _twin_map(crane, 0.1, substeps)
+    x_fd, A_fd, B_fd = _central_differences(F, x, u, w)
+    np.testing.assert_allclose(x_next, x_fd, rtol=0, atol=1e-10 * (1 + np.abs(x_fd).max()))
+    np.testing.assert_allclose(A, A_fd, rtol=0, atol=1e-7 * (1 + np.abs(A_fd).max()))
+    np.testing.assert_allclose(B, B_fd, rtol=0, atol=1e-7 * (1 + np.abs(B_fd).max()))
+
+
+def test_acceleration_derivatives_in_still_air_at_rest():
+    """No wind, no motion: the drag guard (|r| = 0) must give the slope 0, not NaN."""
+    crane = load("shipyard_gantry")
+    dd = DynamicsDerivatives(CraneDynamics(crane))
+    d = dd(crane.q0, np.zeros(crane.nv), np.zeros(2), np.zeros(2))
+    assert np.all(np.isfinite(d.dq)) and np.all(np.isfinite(d.dv))
+    np.testing.assert_allclose(d.a, CraneDynamics(crane).acceleration(
+        crane.q0, np.zeros(crane.nv), np.zeros(2)), atol=1e-12)
+
+
+def test_multirope_block_is_refused_with_a_clear_error():
+    crane = load("shipyard_gantry_2rope")
+    with pytest.raises(SimulationError, match="loop closures"):
+        DynamicsDerivatives(CraneDynamics(crane))
