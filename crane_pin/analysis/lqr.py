@@ -52,6 +52,9 @@ class LQRDesign:
         The open-loop model (with wind inputs).
     inputs : tuple of str
         Actuator input names, the rows of ``K``.
+    input_joints : tuple of str or None
+        The joint each input drives (its position state), from the crane's roles; ``None`` when
+        designed without a crane.
     """
 
     K: np.ndarray
@@ -61,6 +64,7 @@ class LQRDesign:
     poles: np.ndarray
     sys: ct.StateSpace
     inputs: tuple[str, ...]
+    input_joints: tuple[str, ...] | None = None
 
     @property
     def input_indices(self) -> list[int]:
@@ -151,40 +155,51 @@ def design_lqr(sys: ct.StateSpace, Q: np.ndarray | None = None, R: np.ndarray | 
     except (ValueError, np.linalg.LinAlgError, ct.ControlArgument) as exc:
         raise AnalysisError(f"design_lqr on {sys.name}: no stabilising solution ({exc})") \
             from exc
+    joints = None if crane is None else tuple(_joint_of_input(crane, n) for n in names)
     return LQRDesign(K=np.asarray(K), Q=Q, R=R, S=np.asarray(S), poles=np.asarray(E), sys=sys,
-                     inputs=tuple(names))
+                     inputs=tuple(names), input_joints=joints)
 
 
-def closed_loop(design: LQRDesign) -> ct.StateSpace:
+def _joint_of_input(crane: Crane, name: str) -> str:
+    """The joint an actuator input ``F_<role>`` / ``a_<role>`` drives, from the crane's roles."""
+    role = name.split("_", 1)[1]
+    if role not in crane.roles.joints:
+        raise AnalysisError(f"input '{name}': crane '{crane.name}' has no actuator role "
+                            f"'{role}' (roles: {', '.join(crane.actuators)})")
+    return crane.model.names[crane.roles.joints[role]]
+
+
+def closed_loop(design: LQRDesign, crane: Crane | None = None) -> ct.StateSpace:
     """Closed loop ``ẋ = (A − B K) x + B K E r + B_w w`` with references of the actuated joints.
 
-    Inputs are ``r_<joint>`` (set point of each actuated joint's position [m], which in
-    steady state the hook follows) and the wind inputs; outputs are those of the model.
+    Inputs are ``r_<role>`` (set point of each actuated joint's position [m], which in
+    steady state the hook follows) and the wind inputs; outputs are those of the model. The
+    joints come from the crane's roles: ``design.input_joints``, or ``crane`` for a design made
+    without one.
     """
     sys = design.sys
+    if design.input_joints is not None:
+        joints = design.input_joints
+    elif crane is not None:
+        joints = tuple(_joint_of_input(crane, n) for n in design.inputs)
+    else:
+        raise AnalysisError("closed_loop: the design has no crane roles; pass crane= (or design "
+                            "with design_lqr(..., crane=...))")
     A, B = np.asarray(sys.A), np.asarray(sys.B)
     Bu = B[:, design.input_indices]
     wind = [i for i, n in enumerate(sys.input_labels) if n in WIND_INPUTS]
     E = np.zeros((sys.nstates, len(design.inputs)))
     refs = []
-    for k, name in enumerate(design.inputs):
-        role = name.split("_", 1)[1]
-        joint = _joint_of_role(sys, role)
+    for k, (name, joint) in enumerate(zip(design.inputs, joints)):
+        if joint not in sys.state_labels:
+            raise AnalysisError(f"no state '{joint}' for input '{name}' in {sys.name}")
         E[sys.state_labels.index(joint), k] = 1.0
-        refs.append("r_" + role)
+        refs.append("r_" + name.split("_", 1)[1])
     Acl = A - Bu @ design.K
     Bcl = np.hstack([Bu @ design.K @ E, B[:, wind]])
     return ct.ss(Acl, Bcl, sys.C, np.zeros((sys.noutputs, Bcl.shape[1])), sys.dt,
                  states=sys.state_labels, inputs=refs + [sys.input_labels[i] for i in wind],
                  outputs=sys.output_labels, name=f"{sys.name}_lqr")
-
-
-def _joint_of_role(sys: ct.StateSpace, role: str) -> str:
-    """The joint state of an actuator role, by the shipped naming (``gantry_travel``, ...)."""
-    for state in sys.state_labels:
-        if not state.endswith("_dot") and (state == role or state.startswith(role + "_")):
-            return state
-    raise AnalysisError(f"no state for actuator '{role}' in {sys.name}")
 
 
 def loop_transfer(design: LQRDesign, at: str | None = None) -> ct.StateSpace:

@@ -7,9 +7,8 @@ from pathlib import Path
 
 import typer
 
-from crane_pin.cli.app import app, echo, parse_pairs, user_errors
+from crane_pin.cli.app import PACKAGE_DIR_HELP, ROLE_HELP, app, echo, load_crane, user_errors
 from crane_pin.exceptions import AnalysisError
-from crane_pin.model import load
 from crane_pin.wind.spec import parse_wind_spec
 
 
@@ -19,8 +18,8 @@ def analyze(
     crane: str = typer.Argument(..., help="Shipped crane name or URDF path."),
     wind: str = typer.Option("0", "--wind", help="Steady wind SPEED[@DIR] [m/s], DIR [deg] "
                              "the direction it blows towards, from +x towards +y."),
-    role: list[str] = typer.Option(None, "--role", help="ROLE=NAME, e.g. hook=hook_link "
-                                   "(repeatable)."),
+    role: list[str] = typer.Option(None, "--role", help=ROLE_HELP),
+    package_dir: list[Path] = typer.Option(None, "--package-dir", help=PACKAGE_DIR_HELP),
     input_mode: str = typer.Option("force", "--input", help="force | acceleration"),
     dt: float = typer.Option(None, "--dt", help="Sample time [s] of a zero-order-hold model."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object."),
@@ -31,7 +30,7 @@ def analyze(
     if input_mode not in ("force", "acceleration"):
         raise AnalysisError(f"--input must be force or acceleration, got {input_mode!r}")
     field = parse_wind_spec(f"const:{wind}")
-    model = load(crane, roles=parse_pairs(role, "--role") or None)
+    model = load_crane(crane, role, package_dir)
     from crane_pin.analysis.report import analyze as run_analysis  # python-control: slow import
 
     report = run_analysis(model, wind=field.velocity(0.0), inputs=input_mode, dt=dt)

@@ -5,11 +5,15 @@ from __future__ import annotations
 import functools
 import sys
 from collections.abc import Callable
-from typing import Any, TypeVar
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, TypeVar
 
 import typer
 
 from crane_pin.exceptions import CranePinError
+
+if TYPE_CHECKING:
+    from crane_pin.model import Crane
 
 app = typer.Typer(
     name="crane-pin",
@@ -66,6 +70,23 @@ def parse_floats(items: list[str] | None, option: str) -> dict[str, float]:
             typer.echo(f"crane-pin: error: {option} {key}={value!r}: not a number", err=True)
             raise typer.Exit(code=2) from None
     return out
+
+
+#: Help of the ``--role`` and ``--package-dir`` options every command that takes a crane has.
+ROLE_HELP = ("ROLE=NAME for URDFs with other names (gantry, trolley, hoist: joints; hook: link), "
+             "repeatable.")
+PACKAGE_DIR_HELP = ("Folder searched for package:// meshes (the package folder or the one "
+                    "holding it), before ROS_PACKAGE_PATH; repeatable.")
+
+
+def load_crane(crane: str, role: list[str] | None = None,
+               package_dir: list[Path] | None = None) -> Crane:
+    """``crane_pin.load`` of a command's crane argument with its ``--role`` and
+    ``--package-dir`` options."""
+    from crane_pin.model import load
+
+    return load(crane, roles=parse_pairs(role, "--role") or None,
+                package_dirs=list(package_dir or ()))
 
 
 def echo(text: str) -> None:

@@ -6,7 +6,15 @@ from pathlib import Path
 
 import typer
 
-from crane_pin.cli.app import app, echo, user_errors
+from crane_pin.cli.app import (
+    PACKAGE_DIR_HELP,
+    ROLE_HELP,
+    app,
+    echo,
+    load_crane,
+    parse_pairs,
+    user_errors,
+)
 from crane_pin.description import CraneSpec, shipped_crane_names, shipped_spec, to_urdf
 from crane_pin.exceptions import DescriptionError
 from crane_pin.model import load_urdf_string
@@ -44,16 +52,31 @@ def check_with_yourdfpy(urdf_text: str, source: str) -> None:
 @app.command("urdf")
 @user_errors
 def urdf(
-    spec: str = typer.Argument(..., help="Crane spec YAML file, or a shipped crane name."),
+    spec: str = typer.Argument(..., help="Crane spec YAML file, a shipped crane name, or a "
+                               "URDF file (checked and printed as it is)."),
     output: Path = typer.Option(None, "-o", "--output", help="URDF file to write (default: "
                                 "print to stdout)."),
+    role: list[str] = typer.Option(None, "--role", help=ROLE_HELP),
+    package_dir: list[Path] = typer.Option(None, "--package-dir", help=PACKAGE_DIR_HELP),
 ) -> None:
-    """Generate the URDF of a crane spec (YAML), checked by loading it into Pinocchio."""
-    crane_spec = (shipped_spec(spec) if spec in shipped_crane_names()
-                  else CraneSpec.from_yaml(spec))
-    text = to_urdf(crane_spec)
+    """Generate the URDF of a crane spec (YAML), checked by loading it into Pinocchio with its
+    roles and meshes; a URDF file is checked the same way."""
+    if spec in shipped_crane_names():
+        text = to_urdf(shipped_spec(spec))
+    elif Path(spec).suffix.lower() == ".urdf":
+        try:
+            text = Path(spec).read_text()
+        except (OSError, UnicodeDecodeError) as exc:
+            raise DescriptionError(f"{spec}: cannot read URDF ({exc})") from exc
+    else:
+        text = to_urdf(CraneSpec.from_yaml(spec))
     check_with_yourdfpy(text, spec)
-    load_urdf_string(text, source=spec)  # the URDF we write must load, with all its roles
+    # the URDF must load, with all its roles and meshes
+    if Path(spec).suffix.lower() == ".urdf":
+        load_crane(spec, role, package_dir)
+    else:
+        load_urdf_string(text, source=spec, roles=parse_pairs(role, "--role") or None,
+                         package_dirs=list(package_dir or ()))
     if output is None:
         typer.echo(text, nl=False)
     else:

@@ -7,9 +7,16 @@ from pathlib import Path
 
 import typer
 
-from crane_pin.cli.app import app, echo, parse_floats, user_errors
+from crane_pin.cli.app import (
+    PACKAGE_DIR_HELP,
+    ROLE_HELP,
+    app,
+    echo,
+    load_crane,
+    parse_floats,
+    user_errors,
+)
 from crane_pin.identify import PARAMETERS, identify_friction
-from crane_pin.model import load
 from crane_pin.simulation.trajectory import Trajectory
 
 
@@ -25,10 +32,12 @@ def identify_command(
     fixed_start: bool = typer.Option(False, "--fixed-start",
                                      help="Use the first sample as the initial state."),
     output: Path = typer.Option(None, "--json", help="Also write the estimates as JSON."),
+    role: list[str] = typer.Option(None, "--role", help=ROLE_HELP),
+    package_dir: list[Path] = typer.Option(None, "--package-dir", help=PACKAGE_DIR_HELP),
 ) -> None:
     """Fit viscous + Coulomb rail friction and rope-pivot damping by nonlinear least squares on
     the simulated response, with 95 % confidence intervals."""
-    model = load(crane)
+    model = load_crane(crane, role, package_dir)
     record = Trajectory.load(run)
     names = tuple(n.strip() for n in fit.split(",") if n.strip())
     result = identify_friction(model, record, names, parse_floats(initial, "--initial"),

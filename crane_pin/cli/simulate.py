@@ -7,9 +7,8 @@ from pathlib import Path
 
 import typer
 
-from crane_pin.cli.app import app, echo, parse_floats, parse_pairs, user_errors
+from crane_pin.cli.app import PACKAGE_DIR_HELP, app, echo, load_crane, parse_floats, user_errors
 from crane_pin.exceptions import SimulationError
-from crane_pin.model import load
 from crane_pin.simulation import simulate as run_simulation
 from crane_pin.wind import WIND_SPEC_HELP, parse_wind_spec
 
@@ -43,6 +42,7 @@ def simulate(
     wind: str = typer.Option(None, "--wind", help="Wind SPEC (see below), e.g. const:12@90."),
     role: list[str] = typer.Option(None, "--role", help="ROLE=NAME for URDFs with other "
                                    "names (gantry, trolley, hoist, hook), repeatable."),
+    package_dir: list[Path] = typer.Option(None, "--package-dir", help=PACKAGE_DIR_HELP),
     controller: str = typer.Option("none", "--controller",
                                    help="none|trapezoid|shaper|lqr|mpc|mpc-nopreview "
                                         "(trapezoid: unshaped move with PD tracking)."),
@@ -67,7 +67,7 @@ def simulate(
                               f"{', '.join(CONTROLLERS)}")
     if forecast not in FORECASTS:
         raise SimulationError(f"--forecast {forecast!r}: choose one of {', '.join(FORECASTS)}")
-    the_crane = load(crane, roles=parse_pairs(role, "--role"))
+    the_crane = load_crane(crane, role, package_dir)
     wind_field = parse_wind_spec(wind) if wind else None
     goal = parse_target(target)
     if controller != "none" and goal is None:

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import typer
 
-from crane_pin.cli.app import app, echo, user_errors
+from crane_pin.cli.app import PACKAGE_DIR_HELP, ROLE_HELP, app, echo, load_crane, user_errors
 from crane_pin.exceptions import TrajectoryError
 
 
@@ -43,6 +43,8 @@ def view(
     wait: bool = typer.Option(False, "--wait", help="Start playing once a browser connects."),
     keep: bool = typer.Option(True, help="After playing, keep serving the looping animation "
                               "(time slider) until Ctrl-C."),
+    role: list[str] = typer.Option(None, "--role", help=ROLE_HELP + " With --crane."),
+    package_dir: list[Path] = typer.Option(None, "--package-dir", help=PACKAGE_DIR_HELP),
 ) -> None:
     """Replay a run in 3-D: live in meshcat, or as one HTML file that plays offline."""
     from crane_pin.simulation.trajectory import Trajectory
@@ -56,7 +58,9 @@ def view(
     )
 
     traj = Trajectory.load(run)
-    the_crane = crane_for(traj, crane)
+    if crane is None and (role or package_dir):
+        raise TrajectoryError("--role and --package-dir apply to --crane CRANE; give the crane")
+    the_crane = crane_for(traj, None if crane is None else load_crane(crane, role, package_dir))
     ghost_traj = Trajectory.load(ghost) if ghost is not None else None
     if html is not None:
         path = write_replay_html(html, traj, crane=the_crane, ghost=ghost_traj,

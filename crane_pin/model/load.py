@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import xml.etree.ElementTree as ET
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -15,6 +16,7 @@ from crane_pin.description.urdf_writer import NAMESPACE, to_urdf
 from crane_pin.exceptions import DescriptionError
 from crane_pin.model.closures import read_closures
 from crane_pin.model.crane import Crane, DragBody
+from crane_pin.model.meshes import resolve_meshes
 from crane_pin.model.roles import resolve_roles
 
 _AERO = f"{{{NAMESPACE}}}aerodynamics"
@@ -23,7 +25,8 @@ _SUSPENSION = f"{{{NAMESPACE}}}suspension_point"
 
 
 def load(name_or_path: str | Path, roles: dict[str, str] | None = None,
-         drag: dict[str, float] | None = None) -> Crane:
+         drag: dict[str, float] | None = None,
+         package_dirs: Sequence[str | Path] = ()) -> Crane:
     """Load a crane.
 
     Parameters
@@ -36,6 +39,9 @@ def load(name_or_path: str | Path, roles: dict[str, str] | None = None,
         ``{"gantry": "rail_travel", "trolley": "crab_travel", "hook": "block"}``.
     drag : dict, optional
         Link name → ``C_D·A`` [m²], overriding or adding to the URDF's aerodynamics elements.
+    package_dirs : sequence of path
+        Folders searched for the ``package://`` meshes before ``ROS_PACKAGE_PATH``
+        (:mod:`crane_pin.model.meshes`); relative mesh paths are relative to the URDF's folder.
 
     Returns
     -------
@@ -49,30 +55,45 @@ def load(name_or_path: str | Path, roles: dict[str, str] | None = None,
     """
     text = str(name_or_path)
     if text in shipped_crane_names():
-        return load_urdf_string(to_urdf(shipped_spec(text)), f"shipped:{text}", roles, drag)
+        return load_urdf_string(to_urdf(shipped_spec(text)), f"shipped:{text}", roles, drag,
+                                package_dirs)
     path = Path(name_or_path)
     if not path.is_file():
         raise DescriptionError(f"{path}: no such URDF file, and not a shipped crane "
                                f"({', '.join(shipped_crane_names())})")
     if path.suffix in (".yaml", ".yml"):  # a crane spec: generate its URDF
-        return load_urdf_string(to_urdf(CraneSpec.from_yaml(path)), str(path), roles, drag)
+        return load_urdf_string(to_urdf(CraneSpec.from_yaml(path)), str(path), roles, drag,
+                                package_dirs, base_dir=path.resolve().parent)
     try:
         urdf = path.read_text()
     except (OSError, UnicodeDecodeError) as exc:
         raise DescriptionError(f"{path}: cannot read URDF ({exc})") from exc
-    return load_urdf_string(urdf, str(path), roles, drag)
+    return load_urdf_string(urdf, str(path), roles, drag, package_dirs,
+                            base_dir=path.resolve().parent)
 
 
 def load_urdf_string(urdf: str, source: str = "<string>", roles: dict[str, str] | None = None,
-                     drag: dict[str, float] | None = None) -> Crane:
-    """Load a crane from URDF text; ``source`` names it in error messages."""
+                     drag: dict[str, float] | None = None,
+                     package_dirs: Sequence[str | Path] = (),
+                     base_dir: str | Path | None = None) -> Crane:
+    """Load a crane from URDF text; ``source`` names it in error messages.
+
+    ``base_dir`` is the folder relative mesh paths start from (the URDF file's folder; default
+    the working directory), ``package_dirs`` as in :func:`load`.
+    """
     root = _parse_xml(urdf, source)
     links = {link.get("name"): link for link in root.iter("link")}
     _check_inertials(links, source)
+    base = None if base_dir is None else Path(base_dir)
+    # Pinocchio gets the geometry with every mesh filename made absolute (meshes.py), so a
+    # missing mesh is reported with the link and the folders searched.
+    geometry_urdf = (ET.tostring(root, encoding="unicode")
+                     if resolve_meshes(root, source, base, package_dirs) else urdf)
     try:
         model = pin.buildModelFromXML(urdf)
-        visual = pin.buildGeomFromUrdfString(model, urdf, pin.GeometryType.VISUAL)
-        collision = pin.buildGeomFromUrdfString(model, urdf, pin.GeometryType.COLLISION)
+        visual = pin.buildGeomFromUrdfString(model, geometry_urdf, pin.GeometryType.VISUAL)
+        collision = pin.buildGeomFromUrdfString(model, geometry_urdf,
+                                                pin.GeometryType.COLLISION)
     except (RuntimeError, ValueError) as exc:
         raise DescriptionError(f"{source}: Pinocchio cannot build a model: {exc}") from exc
     for jid in range(1, model.njoints):

@@ -3,7 +3,10 @@
 Run parameters (every other parameter is free, e.g. ``wind_speed`` or ``seed``, and only fills
 the wind template):
 
-- ``crane``: shipped crane name or URDF path (default ``shipyard_gantry``).
+- ``crane``: shipped crane name or URDF path (default ``shipyard_gantry``); ``role.ROLE``:
+  the URDF name of a role (``role.gantry: rail_travel``, as ``--role`` on the command line);
+  ``package_dir``: folder(s) searched for ``package://`` meshes (a list, or one string with
+  ``os.pathsep`` between folders), as ``--package-dir``.
 - ``SECTION.FIELD`` with SECTION one of gantry, trolley, rope, hook, hoist, or ``spec.FIELD``
   for a top-level field (height, span): overrides of a shipped crane's spec, e.g.
   ``rope.length: 20``, ``rope.n_links: 4``, ``hook.mass: 15000`` (the rope configuration and
@@ -38,6 +41,7 @@ import functools
 import importlib
 import json
 import math
+import os
 import time
 import traceback
 from collections.abc import Callable
@@ -83,10 +87,12 @@ def spec_overrides(params: dict[str, Any]) -> dict[str, Any]:
 
 
 @functools.lru_cache(maxsize=32)
-def _crane(name: str, overrides_json: str) -> Crane:
+def _crane(name: str, overrides_json: str, roles_json: str = "{}",
+           package_dirs: tuple[str, ...] = ()) -> Crane:
     overrides = json.loads(overrides_json)
+    roles = json.loads(roles_json) or None
     if not overrides:
-        return load(name)
+        return load(name, roles=roles, package_dirs=package_dirs)
     if name not in shipped_crane_names():
         raise SweepError(f"crane {name!r}: spec overrides {sorted(overrides)} need a shipped "
                          f"crane ({', '.join(shipped_crane_names())})")
@@ -99,13 +105,19 @@ def _crane(name: str, overrides_json: str) -> Crane:
                              f"{section!r}")
         target[fld] = value
     spec = CraneSpec.from_dict(data, source=f"sweep parameters {overrides}")
-    return load_urdf_string(to_urdf(spec), f"shipped:{name}+{overrides_json}")
+    return load_urdf_string(to_urdf(spec), f"shipped:{name}+{overrides_json}", roles=roles,
+                            package_dirs=package_dirs)
 
 
 def build_crane(params: dict[str, Any]) -> Crane:
-    """The run's crane (cached per process by name and spec overrides)."""
+    """The run's crane (cached per process by name, spec overrides, roles and package dirs)."""
     name = str(params.get("crane", _DEFAULT_CRANE))
-    return _crane(name, json.dumps(spec_overrides(params), sort_keys=True))
+    roles = {k: str(v) for k, v in _prefixed(params, "role.").items()}
+    dirs = params.get("package_dir") or ()
+    if isinstance(dirs, str):
+        dirs = [d for d in dirs.split(os.pathsep) if d]
+    return _crane(name, json.dumps(spec_overrides(params), sort_keys=True),
+                  json.dumps(roles, sort_keys=True), tuple(str(d) for d in dirs))
 
 
 @functools.lru_cache(maxsize=8)
