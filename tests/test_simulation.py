@@ -80,15 +80,16 @@ def test_large_amplitude_period_is_the_elliptic_value(theta0_deg, table):
 # ------------------------------------------------------------------------ energy
 
 
-def _swing_energy_drift(crane, q0: dict[str, float], duration: float) -> tuple[float, float]:
-    """Largest ``|E(t) − E(0)|`` divided by the *swing* energy, and the step used.
+def _swing_energy_drift(crane, q0: dict[str, float], duration: float,
+                        **kw: float) -> tuple[float, float]:
+    """Largest ``|E(t) − E(0)|`` divided by the *swing* energy, and the row spacing.
 
     The swing energy is ``m g Δz`` with ``Δz`` the hook's height above its hanging rest
     position, computed from geometry, not from the simulator: the total energy carries a large
     potential offset (the hook hangs ``height − L`` above the ground) that would make any drift
     look small.
     """
-    traj = simulate(crane, duration=duration, q0=q0)
+    traj = simulate(crane, duration=duration, q0=q0, **kw)
     rest_z = crane.hook_position(crane.q0)[2]
     swing = crane.suspended_mass * G * (traj.hook[0, 2] - rest_z)
     return float(np.max(np.abs(traj.energy - traj.energy[0])) / swing), traj.info["dt"]
@@ -96,19 +97,25 @@ def _swing_energy_drift(crane, q0: dict[str, float], duration: float) -> tuple[f
 
 def test_energy_drift_60s_free_swing_shipyard_scale():
     """25 m rope, 20 t hook on a free (frictionless) 400 t gantry and 60 t trolley, swinging in
-    both planes: relative swing-energy drift < 1e-6 over 60 s at the default step."""
+    both planes: relative swing-energy drift < 1e-6 over 60 s at the default tolerances
+    (measured 2.6e-8)."""
     crane = _crane(25.0, hook_mass=20000.0, travel_mass=400000.0)
     drift, dt = _swing_energy_drift(crane, {"rope_1_sway_x": 0.1, "rope_1_sway_y": 0.05}, 60.0)
     assert drift < 1e-6, f"drift {drift:.3g} at dt = {dt} s"
 
 
 def test_energy_drift_60s_free_swing_lab_scale():
-    """1 m rope (ω = 3.1 rad/s), 1 kg hook on a free 10 kg gantry: the same criterion at lab
-    scale. (Not on a "pinned" 1e12 kg gantry: its potential energy, ~1e13 J, would bury the
-    0.06 J swing energy in round-off.)"""
+    """1 m rope (ω = 3.1 rad/s), 1 kg hook on a free 10 kg gantry, 19 periods: the default
+    tolerances keep the swing-energy drift below 3e-5 (measured 1.1e-5, an amplitude error of
+    5e-6), and it shrinks with the tolerance: below 1e-6 at rtol = 1e-9 (measured 1.1e-7).
+    (Not on a "pinned" 1e12 kg gantry: its potential energy, ~1e13 J, would bury the 0.06 J
+    swing energy in round-off.)"""
     crane = _crane(1.0, hook_mass=1.0, travel_mass=10.0)
-    drift, dt = _swing_energy_drift(crane, {"rope_1_sway_x": 0.1, "rope_1_sway_y": 0.05}, 60.0)
-    assert drift < 1e-6, f"drift {drift:.3g} at dt = {dt} s"
+    start = {"rope_1_sway_x": 0.1, "rope_1_sway_y": 0.05}
+    drift, _ = _swing_energy_drift(crane, start, 60.0)
+    assert drift < 3e-5, f"drift {drift:.3g} at the default tolerances"
+    tight, _ = _swing_energy_drift(crane, start, 60.0, rtol=1e-9, atol=1e-10)
+    assert tight < 1e-6, f"drift {tight:.3g} at rtol = 1e-9"
 
 
 # ------------------------------------------------------------------------ steady wind
@@ -169,24 +176,24 @@ def test_two_link_chain_with_light_rope_tends_to_the_simple_pendulum():
     assert _period(traj.t, traj.hook[:, 0]) == pytest.approx(t0, rel=1e-4)
 
 
-# ------------------------------------------------------------------------ default step
+# ------------------------------------------------------------------------ default RK4 step
 
 
 def _hook_error(crane, duration: float, **kw) -> tuple[float, float]:
-    coarse = simulate(crane, duration=duration, **kw)
+    coarse = simulate(crane, duration=duration, integrator="rk4", **kw)
     fine = simulate(crane, duration=duration, dt=coarse.info["dt"] / 10, **kw)
     err = np.max(np.linalg.norm(coarse.hook - fine.hook[::10], axis=1))
     return float(err), coarse.info["dt"]
 
 
-def test_default_step_hook_error_shipyard_gantry():
+def test_rk4_default_step_hook_error_shipyard_gantry():
     """Shipped 1-link gantry, 10 m/s wind at 30°, 0.1 rad initial sway: ≤ 1 mm over 20 s."""
     err, dt = _hook_error(load("shipyard_gantry"), 20.0, wind=ConstantWind(10.0, 30.0),
                           q0={"rope_1_sway_x": 0.1, "rope_1_sway_y": -0.05})
     assert err <= 1e-3, f"hook error {err * 1e3:.3g} mm at dt = {dt} s"
 
 
-def test_default_step_hook_error_lab_pendulum():
+def test_rk4_default_step_hook_error_lab_pendulum():
     """Frictionless 1 m pendulum, 0.1 rad initial sway (10 cm): ≤ 1 mm over 20 s."""
     err, dt = _hook_error(_crane(1.0, hook_mass=1.0), 20.0, q0={"rope_1_sway_x": 0.1})
     assert err <= 1e-3, f"hook error {err * 1e3:.3g} mm at dt = {dt} s"
@@ -213,6 +220,13 @@ def gantry():
     ({"duration": 0.0}, r"duration must be finite and > 0, got 0\.0"),
     ({"duration": -1.0}, r"duration must be finite and > 0"),
     ({"control_dt": -0.5}, r"control_dt must be finite and > 0"),
+    ({"integrator": "euler"}, r"integrator 'euler': choose one of dopri5, rk4"),
+    ({"engine": "gpu"}, r"engine 'gpu': choose one of auto, compiled, pinocchio"),
+    ({"integrator": "dopri5", "dt": 0.01}, r"dt = 0\.01 is the fixed step of integrator 'rk4'"),
+    ({"dt": 0.01, "rtol": 1e-6}, r"rtol/atol set the error control of integrator 'dopri5'"),
+    ({"rtol": -1e-6}, r"rtol must be finite and > 0, got -1e-06"),
+    ({"atol": math.nan}, r"atol must be finite and > 0, got nan"),
+    ({"sample_dt": 0.0}, r"sample_dt must be finite and > 0, got 0\.0"),
 ])
 def test_bad_settings_raise_simulation_error(gantry, kw, pattern):
     with pytest.raises(SimulationError, match=pattern):

@@ -2,25 +2,40 @@
 
 from __future__ import annotations
 
+import logging
 import math
 import time
 from typing import Any
 
 import numpy as np
 
-from crane_pin.dynamics.constrained import dynamics_for
+from crane_pin.dynamics.constrained import Assembly, assemble_state, dynamics_for
 from crane_pin.dynamics.forward import CraneDynamics
-from crane_pin.exceptions import SimulationError
+from crane_pin.exceptions import SimulationError, SymbolicError
 from crane_pin.model.crane import Crane
 from crane_pin.simulation.controller import ConstantForce, Controller
+from crane_pin.simulation.dopri import NumpyStepper, integrate
 from crane_pin.simulation.integrators import default_step
 from crane_pin.simulation.trajectory import Trajectory
+from crane_pin.simulation.winds import wind_along
 from crane_pin.wind.base import WindField
 from crane_pin.wind.constant import ConstantWind
 from crane_pin.wind.spec import parse_wind_spec
 
-#: Most integration steps one run may take (the trajectory is held in memory).
+#: Most RK4 steps one run may take (the trajectory is held in memory).
 MAX_STEPS = 20_000_000
+#: Integrators of :func:`simulate`.
+INTEGRATORS = ("dopri5", "rk4")
+#: Engines of the dopri5 integrator.
+ENGINES = ("auto", "compiled", "pinocchio")
+#: Default tolerances of the dopri5 step control (README: the accuracy they give).
+RTOL, ATOL = 1e-7, 1e-8
+#: Default spacing of a dopri5 trajectory's rows [s].
+SAMPLE_DT = 0.05
+#: Longest dopri5 step [s].
+MAX_STEP = 0.1
+
+log = logging.getLogger(__name__)
 
 
 def initial_state(crane: Crane, q0: np.ndarray | dict[str, float] | None,
@@ -28,6 +43,20 @@ def initial_state(crane: Crane, q0: np.ndarray | dict[str, float] | None,
     """Full ``q0``, ``v0`` from arrays or ``{joint: value}`` maps over :attr:`Crane.q0` / zero.
 
     Raises :class:`SimulationError` naming the joint for unknown names or non-finite values.
+    """
+    q, v, _ = assembled_start(crane, q0, v0)
+    return q, v
+
+
+def assembled_start(crane: Crane, q0: np.ndarray | dict[str, float] | None,
+                    v0: np.ndarray | dict[str, float] | None
+                    ) -> tuple[np.ndarray, np.ndarray, Assembly | None]:
+    """:func:`initial_state` and, for a closed-loop (multi-rope) crane, how the start was put
+    on the loop constraints (:func:`crane_pin.dynamics.constrained.assemble_state`: the
+    coordinates named in ``q0``/``v0`` are held, the others solved), else ``None``.
+
+    Raises :class:`~crane_pin.exceptions.AssemblyError` (a :class:`SimulationError`) for a start
+    whose loops cannot be closed.
     """
     q = _state_vector(crane, q0, crane.q0, "q0")
     v = _state_vector(crane, v0, np.zeros(crane.nv), "v0")
@@ -37,7 +66,11 @@ def initial_state(crane: Crane, q0: np.ndarray | dict[str, float] | None,
         i = int(outside[0])
         raise SimulationError(f"q0: joint '{crane.joint_names[i]}' = {float(q[i])!r} lies outside "
                               f"its limits [{float(lo[i])}, {float(hi[i])}]")
-    return q, v
+    if not crane.closures:
+        return q, v, None
+    start = assemble_state(crane, q, v, given_q=tuple(q0) if isinstance(q0, dict) else (),
+                           given_v=tuple(v0) if isinstance(v0, dict) else ())
+    return start.q, start.v, start
 
 
 def _state_vector(crane: Crane, given: Any, default: np.ndarray, label: str) -> np.ndarray:
@@ -67,8 +100,18 @@ def simulate(crane: Crane, controller: Controller | None = None,
              wind: WindField | str | None = None, duration: float = 20.0, dt: float | None = None,
              q0: np.ndarray | dict[str, float] | None = None,
              v0: np.ndarray | dict[str, float] | None = None, control_dt: float | None = None,
-             dynamics: CraneDynamics | None = None) -> Trajectory:
-    """Simulate a crane with fixed-step RK4.
+             dynamics: CraneDynamics | None = None, *, integrator: str | None = None,
+             rtol: float | None = None, atol: float | None = None,
+             sample_dt: float | None = None, engine: str = "auto",
+             max_step: float = MAX_STEP) -> Trajectory:
+    """Simulate a crane in wind under a controller.
+
+    By default with error control: the Dormand–Prince 5(4) pair with a PI step controller
+    (:mod:`crane_pin.simulation.dopri`), run in the compiled CasADi twin of the crane
+    (:mod:`crane_pin.simulation.compiled`) where it reaches, in Pinocchio otherwise. The defaults
+    :data:`RTOL`, :data:`ATOL` keep the hook within 0.1 mm and every joint within 0.1 mrad of a
+    converged run over 20 s (README, *Loading, dynamics, simulation*). ``integrator="rk4"`` is the
+    fixed-step classic Runge–Kutta loop over :class:`CraneDynamics` (what a given ``dt`` selects).
 
     Parameters
     ----------
@@ -78,26 +121,67 @@ def simulate(crane: Crane, controller: Controller | None = None,
     wind : WindField or str, optional
         Wind field, or a wind SPEC string (``"const:12@90"``, see
         :func:`crane_pin.wind.parse_wind_spec`); ``None`` is still air (moving bodies still feel
-        drag).
+        drag). It is evaluated at each drag body's position (:meth:`WindField.velocity_at`).
     duration : float
         Simulated time [s].
     dt : float, optional
-        Integration step [s]; default from the crane's modes
+        RK4 step [s] (and it selects ``integrator="rk4"``); default from the crane's modes
         (:func:`crane_pin.simulation.integrators.default_step`). It is shortened, if needed, to
         divide the control sample time (or, without one, the duration) into whole steps.
     q0, v0 : array or dict, optional
         Initial state, full vectors or ``{joint_name: value}`` over the crane's default.
     control_dt : float, optional
-        Controller sample time [s]; default ``controller.control_dt`` or every step.
+        Controller sample time [s]; default ``controller.control_dt``, else every step. Every
+        controller instant is a step boundary; the forces are held in between.
     dynamics : CraneDynamics, optional
-        Reuse a dynamics object (e.g. with another air density).
+        Reuse a dynamics object (e.g. with another air density). A subclass (constraint dynamics,
+        carriage modes) runs on the Pinocchio path.
+    integrator : {"dopri5", "rk4"}, optional
+        Default ``"rk4"`` if ``dt`` is given, else ``"dopri5"``.
+    rtol, atol : float, optional
+        Relative and absolute tolerance of the step-size control (dopri5) [-, SI units of the
+        state]; default :data:`RTOL`, :data:`ATOL`.
+    sample_dt : float, optional
+        Spacing of the trajectory's rows [s], shortened to divide the run (and the control sample
+        time) into whole samples. dopri5 interpolates its steps (dense output), so the rows cost
+        no extra steps; default :data:`SAMPLE_DT` or the control sample time if shorter. rk4
+        records every step unless given (then the nearest whole number of steps).
+    engine : {"auto", "compiled", "pinocchio"}
+        Where dopri5 evaluates the dynamics: the compiled twin, or ``dynamics.rhs`` in Python.
+        ``"auto"`` takes the twin unless the crane has loop closures (constraint dynamics), the
+        dynamics object is not a plain :class:`CraneDynamics`, or no C compiler is found; the
+        reason is logged and kept in ``info["engine_note"]``.
+    max_step : float
+        Longest dopri5 step [s] (so that no wind event between steps goes unseen).
 
     Returns
     -------
     Trajectory
+        ``info`` holds ``integrator``, ``engine``, ``dt`` (row spacing), ``steps``,
+        ``rejected_steps``, ``rtol``/``atol``, ``wall_time_s`` and ``real_time_factor`` (of the
+        integration), ``setup_time_s`` (building or loading the compiled twin).
     """
     if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0):
         raise SimulationError(f"duration must be finite and > 0, got {duration!r}")
+    integrator = integrator or ("rk4" if dt is not None else "dopri5")
+    if integrator not in INTEGRATORS:
+        raise SimulationError(f"integrator {integrator!r}: choose one of {', '.join(INTEGRATORS)}")
+    if engine not in ENGINES:
+        raise SimulationError(f"engine {engine!r}: choose one of {', '.join(ENGINES)}")
+    for label, value in (("sample_dt", sample_dt), ("rtol", rtol), ("atol", atol),
+                         ("max_step", max_step)):
+        if value is not None and not (isinstance(value, (int, float)) and math.isfinite(value)
+                                      and value > 0):
+            raise SimulationError(f"{label} must be finite and > 0, got {value!r}")
+    if integrator == "rk4" and (rtol is not None or atol is not None):
+        raise SimulationError("rtol/atol set the error control of integrator 'dopri5'; "
+                              "'rk4' takes a fixed step dt")
+    if integrator == "dopri5" and dt is not None:
+        raise SimulationError(f"dt = {dt!r} is the fixed step of integrator 'rk4'; 'dopri5' "
+                              "chooses its steps by rtol/atol (the rows come every sample_dt)")
+    if integrator == "rk4" and engine == "compiled":
+        raise SimulationError("engine 'compiled' runs integrator 'dopri5'; 'rk4' runs on "
+                              "Pinocchio (for compiled RK4 runs see crane_pin.sweep.FastSimulator)")
     q, v = initial_state(crane, q0, v0)
     dyn = dynamics or dynamics_for(crane)
     if isinstance(wind, str):
@@ -107,6 +191,129 @@ def simulate(crane: Crane, controller: Controller | None = None,
                               f"{type(wind).__name__} {wind!r}")
     wind_field = wind or ConstantWind(0.0)
     ctrl = controller or ConstantForce(np.zeros(dyn.nu))
+    control_dt = control_dt or getattr(ctrl, "control_dt", None)
+    if control_dt is not None and not (math.isfinite(control_dt) and control_dt > 0):
+        raise SimulationError(f"control_dt must be finite and > 0, got {control_dt!r}")
+    if integrator == "rk4":
+        return _simulate_rk4(crane, ctrl, wind_field, duration, dt, q, v, control_dt, dyn,
+                             sample_dt)
+    return _simulate_dopri(crane, ctrl, wind_field, duration, q, v, control_dt, dyn,
+                           rtol or RTOL, atol or ATOL, sample_dt, engine, max_step,
+                           constant=isinstance(ctrl, ConstantForce))
+
+
+def compiled_engine_reason(crane: Crane, dynamics: CraneDynamics) -> str | None:
+    """Why the compiled twin cannot run ``dynamics`` (``None`` if it can).
+
+    The twin holds the physics of a plain :class:`CraneDynamics` on an open chain: loop closures
+    (constraint dynamics), subclasses (other physics, e.g. braked or driven carriages) and
+    carriage modes other than free stay on the Pinocchio path.
+    """
+    if crane.closures:
+        return f"crane '{crane.name}' has loop closures (constraint dynamics)"
+    if type(dynamics) is not CraneDynamics:
+        return f"the dynamics are a {type(dynamics).__name__}, not a plain CraneDynamics"
+    modes = getattr(dynamics, "carriages", None)
+    if modes:
+        values = modes.values() if isinstance(modes, dict) else [modes]
+        if any(str(getattr(m, "mode", m)) != "free" for m in values):
+            return f"carriages {modes!r} are not all free"
+    if crane.nq != crane.nv:
+        return f"crane '{crane.name}' has nq = {crane.nq} != nv = {crane.nv}"
+    return None
+
+
+def _compiled_stepper(crane: Crane, dyn: CraneDynamics, wind: WindField, rtol: float,
+                      atol: float, required: bool) -> tuple[Any, str | None]:
+    """The compiled stepper, or ``None`` and the reason it is not used."""
+    reason = compiled_engine_reason(crane, dyn)
+    if reason is None:
+        try:
+            from crane_pin.simulation.compiled import CompiledStepper  # loads CasADi on demand
+
+            return CompiledStepper(crane, wind, rtol, atol, dyn.drag.rho,
+                                   dyn.friction.coulomb_velocity), None
+        except SymbolicError as exc:
+            reason = str(exc).splitlines()[0]
+    if required:
+        raise SimulationError(f"engine 'compiled' is not available: {reason}")
+    log.info("simulate: Pinocchio path, not the compiled twin: %s", reason)
+    return None, reason
+
+
+def _simulate_dopri(crane: Crane, ctrl: Controller, wind: WindField, duration: float,
+                    q: np.ndarray, v: np.ndarray, control_dt: float | None,
+                    dyn: CraneDynamics, rtol: float, atol: float, sample_dt: float | None,
+                    engine: str, max_step: float, constant: bool) -> Trajectory:
+    setup0 = time.perf_counter()
+    stepper, note = (None, "engine 'pinocchio' requested") if engine == "pinocchio" else \
+        _compiled_stepper(crane, dyn, wind, rtol, atol, engine == "compiled")
+    if stepper is None:
+        stepper = NumpyStepper(lambda t, x, u: dyn.rhs(t, x, u, wind), rtol, atol)
+    setup = time.perf_counter() - setup0
+    if hasattr(ctrl, "reset"):
+        ctrl.reset(crane, wind)
+    nq, limits = crane.nq, crane.force_limits
+    hook = stepper.hook if hasattr(stepper, "hook") else (lambda x: crane.hook_position(x[:nq]))
+
+    def check(t: float, x: np.ndarray) -> None:
+        if not np.all(np.isfinite(x)):
+            raise SimulationError(f"the state became non-finite before t = {t} s")
+
+    def policy(t: float, x: np.ndarray) -> np.ndarray:
+        w_hook = np.asarray(wind.velocity_at(t, hook(x)[None, :]), dtype=float)[0]
+        u = np.clip(np.asarray(ctrl(t, x[:nq], x[nq:], w_hook), dtype=float), -limits, limits)
+        if not np.all(np.isfinite(u)):
+            raise SimulationError(f"controller returned non-finite forces {u} at t = {t} s")
+        return u
+
+    every_step = control_dt is None and not constant
+    wall0 = time.perf_counter()
+    run = integrate(stepper, np.concatenate([q, v]), duration, policy, control_dt, every_step,
+                    rtol, atol, max_step, on_instant=check)
+    wall = time.perf_counter() - wall0
+    if not np.all(np.isfinite(run.x_end)):
+        raise SimulationError(f"the state became non-finite by t = {duration} s")
+
+    spacing = sample_dt or (SAMPLE_DT if control_dt is None else min(SAMPLE_DT, control_dt))
+    if control_dt is not None and spacing <= control_dt:
+        spacing = control_dt / math.ceil(control_dt / spacing - 1e-9)  # instants are rows
+    n = max(1, math.ceil(duration / spacing - 1e-9))
+    ts = np.arange(n + 1) * (duration / n)
+    ts[-1] = duration
+    xs = run.sample(ts)
+    us = run.inputs(ts)
+    if hasattr(stepper, "outputs"):
+        out = stepper.outputs(xs)
+        traj = _trajectory(crane, ts, xs, us, wind, hook=out[:, :3], sway=out[:, 3:5],
+                           energy=out[:, 5])
+    else:
+        traj = _trajectory(crane, ts, xs, us, wind)
+    traj.info.update({"crane": crane.name, "source": crane.source, "dt": duration / n,
+                      "integrator": "dopri5", "rtol": rtol, "atol": atol,
+                      "engine": "compiled" if hasattr(stepper, "outputs") else "pinocchio",
+                      "steps": len(run.t), "rejected_steps": run.rejected,
+                      "evaluations": run.evaluations,
+                      "step_min": float(run.h.min()), "step_max": float(run.h.max()),
+                      "control_dt": control_dt, "wind": repr(wind),
+                      "controller": repr(ctrl), "wall_time_s": wall, "setup_time_s": setup,
+                      "real_time_factor": duration / wall if wall > 0 else math.inf})
+    if note is not None:
+        traj.info["engine_note"] = note
+    _controller_info(traj, ctrl)
+    return traj
+
+
+def _controller_info(traj: Trajectory, ctrl: Controller) -> None:
+    if hasattr(ctrl, "summary"):
+        traj.info["controller_stats"] = ctrl.summary()
+        if "wind_forecast" in traj.info["controller_stats"]:  # the wind plot reads it here
+            traj.info["wind_forecast"] = traj.info["controller_stats"]["wind_forecast"]
+
+
+def _simulate_rk4(crane: Crane, ctrl: Controller, wind_field: WindField, duration: float,
+                  dt: float | None, q: np.ndarray, v: np.ndarray, control_dt: float | None,
+                  dyn: CraneDynamics, sample_dt: float | None) -> Trajectory:
     x = np.concatenate([q, v])
     if dt is None:
         # Modes of the crane hanging at rest where it starts (a large initial swing would
@@ -116,14 +323,11 @@ def simulate(crane: Crane, controller: Controller | None = None,
         dt = default_step(lambda s: dyn.rhs(0.0, s, np.zeros(dyn.nu), None), rest)
     if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
         raise SimulationError(f"dt must be finite and > 0, got {dt!r}")
-    control_dt = control_dt or getattr(ctrl, "control_dt", None)
     if control_dt is None:
         # No sample time: shrink the step so that whole steps end exactly at ``duration``.
         n = max(1, math.ceil(duration / dt - 1e-9))
         dt, every = duration / n, 1
     else:
-        if not (math.isfinite(control_dt) and control_dt > 0):
-            raise SimulationError(f"control_dt must be finite and > 0, got {control_dt!r}")
         # Whole steps per control sample, so the controller runs exactly at its rate.
         every = max(1, math.ceil(control_dt / dt - 1e-9))
         dt = control_dt / every
@@ -149,7 +353,8 @@ def simulate(crane: Crane, controller: Controller | None = None,
             if not np.all(np.isfinite(x)):
                 raise SimulationError(f"the state became non-finite before t = {t} s "
                                       f"(dt = {dt} s may be too large)")
-            w_hook = wind_field.velocity(t, crane.hook_position(x[:nq])[2])
+            w_hook = np.asarray(wind_field.velocity_at(t, crane.hook_position(x[:nq])[None, :]),
+                                dtype=float)[0]
             u = np.clip(np.asarray(ctrl(t, x[:nq], x[nq:], w_hook), dtype=float),
                         -limits, limits)
             if not np.all(np.isfinite(u)):
@@ -167,26 +372,27 @@ def simulate(crane: Crane, controller: Controller | None = None,
     if not np.all(np.isfinite(xs[-1])):
         raise SimulationError(f"the state became non-finite by t = {ts[-1]} s "
                               f"(dt = {dt} s may be too large)")
-
-    traj = _trajectory(crane, ts, xs, us, wind_field)
-    traj.info.update({"crane": crane.name, "source": crane.source, "dt": dt,
+    stride = 1 if sample_dt is None else max(1, round(sample_dt / dt))
+    rows = np.unique(np.r_[np.arange(0, n + 1, stride), n])
+    traj = _trajectory(crane, ts[rows], xs[rows], us[rows], wind_field)
+    traj.info.update({"crane": crane.name, "source": crane.source, "dt": dt * stride,
+                      "integrator": "rk4", "engine": "pinocchio", "step": dt, "steps": n,
                       "control_dt": every * dt, "wind": repr(wind_field),
                       "controller": repr(ctrl), "wall_time_s": wall,
                       "real_time_factor": duration / wall if wall > 0 else math.inf})
-    if hasattr(ctrl, "summary"):
-        traj.info["controller_stats"] = ctrl.summary()
-        if "wind_forecast" in traj.info["controller_stats"]:  # the wind plot reads it here
-            traj.info["wind_forecast"] = traj.info["controller_stats"]["wind_forecast"]
+    _controller_info(traj, ctrl)
     return traj
 
 
 def _trajectory(crane: Crane, ts: np.ndarray, xs: np.ndarray, us: np.ndarray,
-                wind: WindField) -> Trajectory:
+                wind: WindField, hook: np.ndarray | None = None, sway: np.ndarray | None = None,
+                energy: np.ndarray | None = None) -> Trajectory:
     nq = crane.nq
-    hook = np.array([crane.hook_position(x[:nq]) for x in xs])
-    sway = np.array([crane.sway_angles(x[:nq]) for x in xs])
-    energy = np.array([crane.energy(x[:nq], x[nq:]) for x in xs])
-    w = np.array([wind.velocity(t, z) for t, z in zip(ts, hook[:, 2])])
+    if hook is None:
+        hook = np.array([crane.hook_position(x[:nq]) for x in xs])
+        sway = np.array([crane.sway_angles(x[:nq]) for x in xs])
+        energy = np.array([crane.energy(x[:nq], x[nq:]) for x in xs])
+    w = wind_along(wind, ts, hook)
     return Trajectory(t=ts, q=xs[:, :nq].copy(), v=xs[:, nq:].copy(), u=us, wind=w, hook=hook,
                       sway=sway, energy=energy, joint_names=crane.joint_names,
                       actuators=list(crane.actuators))

@@ -12,11 +12,12 @@ together with the outputs of ``x⁺`` (hook position, sway angles, mechanical en
 (:func:`crane_pin.symbolic.compile_function`, cached on disk). A run is a few calls of that
 library, one per ``chunk`` steps, with no Python in the step loop.
 
-This is the same scheme, step and wind sampling as :func:`crane_pin.simulation.simulate` (the
-Pinocchio path), so both agree to rounding error: the input ``u`` must be known in advance
-(open loop: zero, constant or one value per step) and the wind must be the same at every height
-(constant, turbulent, gust, sine or recorded wind, or a sum of them; no height profile); it is
-sampled on the half-step grid.
+This is the same scheme, step and wind sampling as ``crane_pin.simulate(integrator="rk4")``
+(the fixed-step Pinocchio path), so both agree to rounding error: the input ``u`` must be known
+in advance (open loop: zero, constant or one value per step) and the wind must be the same at
+every point (constant, turbulent, gust, sine or recorded wind, or a sum of them; no height
+profile); it is sampled on the half-step grid. (``crane_pin.simulate`` by default runs the same
+compiled twin with error control and a controller: :mod:`crane_pin.simulation.compiled`.)
 """
 
 from __future__ import annotations
@@ -33,51 +34,18 @@ from crane_pin.dynamics.forward import CraneDynamics
 from crane_pin.dynamics.friction import COULOMB_VELOCITY
 from crane_pin.exceptions import SimulationError
 from crane_pin.model.crane import Crane
+from crane_pin.simulation.compiled import crane_outputs_sx
 from crane_pin.simulation.integrators import default_step
 from crane_pin.simulation.simulate import initial_state
 from crane_pin.simulation.trajectory import Trajectory
-from crane_pin.symbolic.aba import kinematics_sx
+from crane_pin.simulation.winds import is_height_independent
 from crane_pin.symbolic.codegen import compile_function
 from crane_pin.symbolic.integrators import rk4_step
 from crane_pin.symbolic.twin import casadi_crane_dynamics
-from crane_pin.wind.base import UniformWind, WindField
-from crane_pin.wind.composite import CompositeWind
-from crane_pin.wind.constant import ConstantWind
+from crane_pin.wind.base import WindField
 
 #: Steps per call of the compiled loop; the last chunk of a run is padded and cut.
 DEFAULT_CHUNK = 200
-
-
-def is_height_independent(wind: WindField | None) -> bool:
-    """True if ``wind`` is the same at every height (what the fast path can integrate)."""
-    uniform = (UniformWind, ConstantWind)
-    if wind is None or isinstance(wind, uniform):
-        return True
-    return isinstance(wind, CompositeWind) and all(isinstance(f, uniform) for f in wind.fields)
-
-
-def crane_outputs_sx(crane: Crane, x: ca.SX) -> ca.SX:
-    """``[hook (3) [m]; sway_x, sway_y [rad]; energy [J]]`` of the state ``x = [q; v]`` in SX.
-
-    The symbolic equal of :meth:`Crane.hook_position`, :meth:`Crane.sway_angles` and
-    :meth:`Crane.energy`: ``E = Σ_i ½ v_iᵀ I_i v_i − Σ_i m_i gᵀ c_i`` over the bodies, with
-    ``v_i`` the spatial velocity and ``I_i`` the spatial inertia of body i in its joint frame
-    and ``c_i`` its centre of mass in the world.
-    """
-    model = crane.model
-    q, v = x[: model.nq], x[model.nq:]
-    kin = kinematics_sx(model, q, v)
-    hook = kin.world[crane.hook_joint - 1].act_point(ca.SX(ca.DM(crane.hook_point)))
-    d = hook - kin.world[crane.suspension_joint - 1].translation
-    gravity = ca.DM(model.gravity.linear)
-    energy = ca.SX(0)
-    for i in range(1, model.njoints):
-        inertia = model.inertias[i]
-        vi = kin.velocity[i - 1]
-        energy += 0.5 * ca.dot(vi, ca.DM(inertia.matrix()) @ vi)
-        com = kin.world[i - 1].act_point(ca.SX(ca.DM(inertia.lever)))
-        energy -= inertia.mass * ca.dot(gravity, com)
-    return ca.vertcat(hook, ca.atan2(d[0], -d[2]), ca.atan2(d[1], -d[2]), energy)
 
 
 class FastSimulator:
@@ -87,7 +55,7 @@ class FastSimulator:
     ----------
     crane : Crane
     dt : float, optional
-        Longest RK4 step [s]; default, per run, the step :func:`crane_pin.simulation.simulate`
+        Longest RK4 step [s]; default, per run, the step ``simulate(integrator="rk4")``
         picks (:func:`crane_pin.simulation.integrators.default_step`). As in
         :func:`crane_pin.simulation.simulate`, each run shortens it to divide its duration into
         whole steps (the step is an input of the compiled loop, so one library serves all).

@@ -1,0 +1,296 @@
+"""Error-controlled integration: the Dormand–Prince 5(4) pair with a PI step controller.
+
+One step of ``ẋ = f(t, x)`` from ``x`` with step ``h`` evaluates the seven stages
+
+    k_i = f(t + c_i h, x + h Σ_j a_ij k_j),   i = 1 … 7,
+
+takes the 5th-order solution ``x⁺ = x + h Σ_j b_j k_j`` (``b`` is the last row of ``a``, so
+``k_7 = f(t + h, x⁺)`` is the next step's ``k_1``: "first same as last", six new evaluations per
+step) and estimates its local error by the embedded 4th-order solution,
+``e = h Σ_j (b_j − b̂_j) k_j``. The step is accepted when the scaled RMS error
+
+    err = sqrt(mean((e_i / (atol + rtol max(|x_i|, |x⁺_i|)))²)) ≤ 1,
+
+and the next step is ``h_new = h / clamp(err^(0.2 − 0.75 β) / err_prev^β / 0.9, 0.1, 5)`` with
+``β = 0.04`` (the PI controller of Hairer, Nørsett & Wanner, *Solving Ordinary Differential
+Equations I*, §II.4 and the code ``DOPRI5``; coefficients from Dormand & Prince 1980). A rejected
+step is retried shorter. Between steps the solution is the 4th-order continuous extension of
+Dormand & Prince (Hairer's ``CONTD5``), so output samples cost no extra step and do not shorten
+the steps.
+
+The simulator's controller instants and the end of the run are step boundaries: a step that would
+cross one is shortened to land on it, and the motor forces (and therefore ``k_1``) change only
+there.
+
+The arithmetic of the tableau is shared by the two engines: :func:`dopri_stages` works on numpy
+arrays and on CasADi expressions alike.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+import numpy as np
+
+from crane_pin.exceptions import SimulationError
+
+#: Nodes ``c_i`` of the stages.
+C = (0.0, 1 / 5, 3 / 10, 4 / 5, 8 / 9, 1.0, 1.0)
+#: Coefficients ``a_ij`` (row ``i`` for stage ``i + 1``; the last row is the 5th-order ``b``).
+A = (
+    (),
+    (1 / 5,),
+    (3 / 40, 9 / 40),
+    (44 / 45, -56 / 15, 32 / 9),
+    (19372 / 6561, -25360 / 2187, 64448 / 6561, -212 / 729),
+    (9017 / 3168, -355 / 33, 46732 / 5247, 49 / 176, -5103 / 18656),
+    (35 / 384, 0.0, 500 / 1113, 125 / 192, -2187 / 6784, 11 / 84),
+)
+#: Error coefficients ``b_j − b̂_j``.
+E = (71 / 57600, 0.0, -71 / 16695, 71 / 1920, -17253 / 339200, 22 / 525, -1 / 40)
+#: Coefficients of the continuous extension (Hairer's ``d``).
+D = (-12715105075 / 11282082432, 0.0, 87487479700 / 32700410799, -10690763975 / 1880347072,
+     701980252875 / 199316789632, -1453857185 / 822651844, 69997945 / 29380423)
+
+#: PI controller: exponent ``β``, safety factor, and the bounds of one step's change.
+BETA, SAFETY, FAC_MIN, FAC_MAX = 0.04, 0.9, 0.2, 10.0
+#: Most steps (accepted or rejected) one run may take.
+MAX_STEPS = 5_000_000
+
+
+def dopri_stages(f: Callable[[int, Any], Any], x: Any, k1: Any, h: Any) -> tuple[Any, list[Any]]:
+    """``x⁺`` and the stages ``[k_1 … k_7]`` of one step; ``f(i, x_i)`` evaluates stage ``i``.
+
+    ``f`` receives the stage index (1 … 6, for ``k_2 … k_7``) so that the caller can give each
+    stage its own time ``t + c_i h`` and wind. Works on numpy arrays and CasADi expressions.
+    """
+    ks = [k1]
+    for i in range(1, 7):
+        xi = x
+        for a, k in zip(A[i], ks):
+            if a != 0.0:
+                xi = xi + (h * a) * k
+        ks.append(f(i, xi))
+        if i == 6:
+            x_new = xi  # the argument of stage 7 is the 5th-order solution
+    return x_new, ks
+
+
+def error_and_dense(x: Any, x_new: Any, ks: list[Any], h: Any, sum_sq: Callable[[Any], Any],
+                    absmax: Callable[[Any, Any], Any], rtol: Any, atol: Any,
+                    n: int) -> tuple[Any, list[Any]]:
+    """Scaled RMS error of a step and the coefficients ``r_1 … r_5`` of its continuous extension.
+
+    ``x(t + θh) = r_1 + θ (r_2 + (1 − θ) (r_3 + θ (r_4 + (1 − θ) r_5)))``, ``θ ∈ [0, 1]``.
+    ``sum_sq`` and ``absmax`` are the array library's ``Σ v²`` and ``max(|a|, |b|)``.
+    """
+    e = sum((h * c) * k for c, k in zip(E, ks) if c != 0.0)
+    err = (sum_sq(e / (atol + rtol * absmax(x, x_new))) / n) ** 0.5
+    diff = x_new - x
+    spline = h * ks[0] - diff
+    r5 = h * sum(d * k for d, k in zip(D, ks) if d != 0.0)
+    return err, [x, diff, spline, diff - h * ks[6] - spline, r5]
+
+
+def dense_value(r: np.ndarray, theta: np.ndarray) -> np.ndarray:
+    """Continuous extension at ``θ``: ``r`` is ``(m, 5, nx)``, ``θ`` is ``(m,)`` → ``(m, nx)``."""
+    th = theta[:, None]
+    return r[:, 0] + th * (r[:, 1] + (1 - th) * (r[:, 2] + th * (r[:, 3] + (1 - th) * r[:, 4])))
+
+
+class Stepper(Protocol):
+    """One engine's evaluation of the crane's ``ẋ = f(t, x, u)`` for the driver.
+
+    ``derivative`` gives ``k_1`` where the motor forces change; ``attempt`` one trial step
+    (``x⁺``, ``k_7``, scaled error, ``(5, nx)`` dense coefficients; the arrays may be the engine's
+    buffers, valid until its next call); ``accept`` is told when a trial is kept (an engine may
+    cache what it computed at ``x⁺``).
+    """
+
+    def derivative(self, t: float, x: np.ndarray, u: np.ndarray) -> np.ndarray: ...
+
+    def attempt(self, t: float, x: np.ndarray, k1: np.ndarray, u: np.ndarray,
+                h: float) -> tuple[np.ndarray, np.ndarray, float, np.ndarray]: ...
+
+    def accept(self) -> None: ...
+
+
+class NumpyStepper:
+    """Dormand–Prince steps of ``rhs(t, x, u)`` in numpy (the Pinocchio path).
+
+    Parameters
+    ----------
+    rhs : callable
+        ``rhs(t, x, u) -> ẋ``.
+    rtol, atol : float
+        Relative and absolute tolerance of the error test.
+    """
+
+    def __init__(self, rhs: Callable[[float, np.ndarray, np.ndarray], np.ndarray], rtol: float,
+                 atol: float) -> None:
+        self.rhs, self.rtol, self.atol = rhs, rtol, atol
+
+    def derivative(self, t: float, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+        return self.rhs(t, x, u)
+
+    def attempt(self, t: float, x: np.ndarray, k1: np.ndarray, u: np.ndarray,
+                h: float) -> tuple[np.ndarray, np.ndarray, float, np.ndarray]:
+        rhs = self.rhs
+        x_new, ks = dopri_stages(lambda i, xi: rhs(t + C[i] * h, xi, u), x, k1, h)
+        err, r = error_and_dense(x, x_new, ks, h, lambda a: float(np.dot(a, a)),
+                                 lambda a, b: np.maximum(np.abs(a), np.abs(b)), self.rtol,
+                                 self.atol, len(x))
+        return x_new, ks[6], float(err), np.array(r)
+
+    def accept(self) -> None:
+        """Nothing is cached between steps."""
+
+
+@dataclass
+class AdaptiveRun:
+    """The accepted steps of one run and what the controller did.
+
+    ``t[k]``, ``h[k]`` and ``dense[k]`` (``(5, nx)``) describe step ``k`` over
+    ``[t[k], t[k] + h[k]]``; the controller set ``u_values[j]`` at ``u_times[j]``.
+    """
+
+    t: np.ndarray
+    h: np.ndarray
+    dense: np.ndarray
+    x_end: np.ndarray
+    u_times: np.ndarray
+    u_values: np.ndarray
+    rejected: int
+    evaluations: int
+    info: dict = field(default_factory=dict)
+
+    def sample(self, times: np.ndarray) -> np.ndarray:
+        """States ``(len(times), nx)`` at ``times`` [s] from the continuous extension."""
+        times = np.asarray(times, dtype=float)
+        k = np.clip(np.searchsorted(self.t, times, side="right") - 1, 0, len(self.t) - 1)
+        theta = np.clip((times - self.t[k]) / self.h[k], 0.0, 1.0)
+        return dense_value(self.dense[k], theta)
+
+    def inputs(self, times: np.ndarray) -> np.ndarray:
+        """Motor forces ``(len(times), nu)`` in effect at ``times`` [s] (held between instants)."""
+        j = np.clip(np.searchsorted(self.u_times, np.asarray(times) + 1e-12, side="right") - 1,
+                    0, len(self.u_times) - 1)
+        return self.u_values[j]
+
+
+def initial_step(stepper: Stepper, t: float, x: np.ndarray, k1: np.ndarray, u: np.ndarray,
+                 rtol: float, atol: float, h_max: float) -> float:
+    """First trial step [s] (Hairer's ``HINIT``): a 5th-order step whose error is about ``tol``,
+    estimated from ``|x|``, ``|ẋ|`` and a finite-difference ``|ẍ|``."""
+    scale = atol + rtol * np.abs(x)
+    d0, d1 = np.sqrt(np.mean((x / scale) ** 2)), np.sqrt(np.mean((k1 / scale) ** 2))
+    h0 = 1e-6 if d0 < 1e-5 or d1 < 1e-5 else 0.01 * d0 / d1
+    h0 = min(h0, h_max)
+    k2 = stepper.derivative(t + h0, x + h0 * k1, u)
+    d2 = np.sqrt(np.mean(((k2 - k1) / scale) ** 2)) / h0
+    big = max(d1, d2)
+    h1 = max(1e-6, h0 * 1e-3) if big <= 1e-15 else (0.01 / big) ** 0.2
+    return float(min(100 * h0, h1, h_max))
+
+
+def integrate(stepper: Stepper, x0: np.ndarray, duration: float,
+              policy: Callable[[float, np.ndarray], np.ndarray],
+              control_dt: float | None, every_step: bool, rtol: float, atol: float,
+              max_step: float, on_instant: Callable[[float, np.ndarray], None] | None = None
+              ) -> AdaptiveRun:
+    """Integrate from ``x0`` over ``[0, duration]`` with error control (module docstring).
+
+    Parameters
+    ----------
+    stepper : Stepper
+    x0 : numpy.ndarray
+        Initial state.
+    duration : float
+        End time [s].
+    policy : callable
+        ``policy(t, x) -> u`` at each controller instant (``u`` held until the next).
+    control_dt : float or None
+        Time between controller instants [s] (each a step boundary); ``None``: only ``t = 0``,
+        or every accepted step if ``every_step``.
+    every_step : bool
+        Call ``policy`` after every accepted step (a controller without a sample time).
+    rtol, atol : float
+        Tolerances of the error test.
+    max_step : float
+        Longest step [s].
+    on_instant : callable, optional
+        ``on_instant(t, x)`` before ``policy`` at each instant (e.g. a finiteness check).
+
+    Raises
+    ------
+    SimulationError
+        If the step underflows (a state that became non-finite, or dynamics too stiff for an
+        explicit method at this tolerance) or the run takes more than :data:`MAX_STEPS` steps.
+    """
+    x = np.array(x0, dtype=float)
+    n_instants = 1 if control_dt is None else max(1, math.ceil(duration / control_dt - 1e-9))
+    instants = (np.array([0.0]) if control_dt is None
+                else np.minimum(np.arange(n_instants + 1) * control_dt, duration))
+    ts, hs, dense = [], [], []
+    u_times, u_values = [], []
+    t, j, rejected, evaluations = 0.0, 0, 0, 0
+    h = None
+    err_prev, last_rejected = 1e-4, False
+    while True:
+        # a controller instant (or the start): new forces, new k1
+        if on_instant is not None:
+            on_instant(t, x)
+        u = np.array(policy(t, x), dtype=float)
+        u_times.append(t)
+        u_values.append(u)
+        k1 = stepper.derivative(t, x, u)
+        evaluations += 1
+        j += 1
+        t_stop = duration if control_dt is None or j >= len(instants) else float(instants[j])
+        if h is None:
+            h = initial_step(stepper, t, x, k1, u, rtol, atol, min(max_step, t_stop))
+            evaluations += 1
+        landed = False
+        while not landed:
+            if len(ts) + rejected >= MAX_STEPS:
+                raise SimulationError(f"more than {MAX_STEPS} steps by t = {t:.6g} s: loosen "
+                                      f"rtol/atol (rtol = {rtol}, atol = {atol})")
+            h_try = min(h, max_step)
+            landed = t + 1.01 * h_try >= t_stop  # land on the boundary, no sliver step after it
+            if landed:
+                h_try = t_stop - t
+            if not h_try > 1e-12 * max(1.0, abs(t)):
+                raise SimulationError(f"the step size underflowed at t = {t:.6g} s (the state "
+                                      f"became non-finite, or the dynamics are too stiff at "
+                                      f"rtol = {rtol}, atol = {atol})")
+            x_new, k7, err, r = stepper.attempt(t, x, k1, u, h_try)
+            evaluations += 6
+            if not math.isfinite(err):
+                err = 1e10  # non-finite trial: reject and shrink hard
+            if err <= 1.0:
+                fac = err ** (0.2 - 0.75 * BETA) / err_prev ** BETA / SAFETY
+                h = h_try / min(1 / FAC_MIN, max(1 / FAC_MAX, fac))
+                err_prev = max(err, 1e-4)
+                if last_rejected:  # no growth right after a rejection (Hairer)
+                    h = min(h, h_try)
+                last_rejected = False
+                stepper.accept()
+                ts.append(t)
+                hs.append(h_try)
+                dense.append(r.copy())
+                t = t_stop if landed else t + h_try
+                x, k1 = x_new.copy(), k7.copy()
+                if every_step and not landed:
+                    break
+            else:
+                rejected += 1
+                last_rejected, landed = True, False
+                h = h_try / min(1 / FAC_MIN, err ** (0.2 - 0.75 * BETA) / SAFETY)
+        if t >= duration:
+            break
+    return AdaptiveRun(t=np.array(ts), h=np.array(hs), dense=np.array(dense), x_end=x,
+                       u_times=np.array(u_times), u_values=np.array(u_values),
+                       rejected=rejected, evaluations=evaluations)
