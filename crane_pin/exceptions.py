@@ -51,3 +51,7 @@ class SweepError(CranePinError, ValueError):
 
 class IdentificationError(CranePinError, ValueError):
     """Parameter identification cannot run: unknown parameter, unusable record, no convergence."""
+
+
+class SensorError(CranePinError, ValueError):
+    """A sensor set (``--sensors`` preset or YAML file) is invalid: unknown field, bad value."""

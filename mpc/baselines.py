@@ -207,7 +207,8 @@ def make_controller(name: str, crane: Crane, target, forecast: str = "perfect", 
     """Controller by name for ``crane_pin.simulate``.
 
     ``none`` | ``trapezoid`` | ``shaper`` (ZVD, ``kind="zv"`` for ZV) | ``lqr`` | ``mpc`` (wind
-    preview from ``forecast``: perfect, persistence, smoothing, ar, none) | ``mpc-nopreview``
+    preview from ``forecast``: a spec of :func:`crane_pin.wind.forecast.make_forecaster`, e.g.
+    perfect, persistence, smoothing, ar, ``upwind:150``, kalman, none) | ``mpc-nopreview``
     (the MPC with the persistence forecast, whatever ``forecast`` says). ``target`` is the hook
     target ``(x, y)`` [m]; ``kw`` go to the controller class.
     """

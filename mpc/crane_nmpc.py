@@ -26,7 +26,12 @@ from crane_pin.dynamics.drag import AIR_DENSITY
 from crane_pin.exceptions import ControllerError
 from crane_pin.model.crane import Crane
 from crane_pin.wind.base import WindField
-from crane_pin.wind.forecast import Forecaster, make_forecaster
+from crane_pin.wind.forecast import (
+    FORECASTER_NAMES,
+    Forecaster,
+    make_forecaster,
+    parse_forecast_spec,
+)
 from mpc.crane_model import PredictionModel, make_model
 from mpc.crane_task import CallTimer, MoveTask
 from mpc.nmpc import NMPC
@@ -42,8 +47,9 @@ DEADLINE_FRACTION = 0.5
 #: falls back to persistence) moves ~20 constraints in one step: 22 iterations at ~0.6 ms each
 #: were measured; with a cap of 10 those steps ran the osqp backup instead, ~100 ms each.
 QRQP_MAX_ITER = 30
-#: Forecast names; "none" predicts still air.
-FORECASTS = ("perfect", "persistence", "smoothing", "ar", "none")
+#: Forecast names (the registry of :mod:`crane_pin.wind.forecast`; a spec may add options,
+#: e.g. ``upwind:150:noise=0.3``); "none" holds the measured wind (no preview).
+FORECASTS = FORECASTER_NAMES
 
 
 class CraneMPC:
@@ -55,8 +61,9 @@ class CraneMPC:
     target : array_like
         Hook target ``(x, y)`` [m].
     forecast : str or Forecaster
-        ``"perfect"`` (reads the wind field given to :meth:`reset`), ``"persistence"``,
-        ``"smoothing"``, ``"ar"``, ``"none"``, or a :class:`Forecaster`.
+        A forecast spec of :func:`crane_pin.wind.forecast.make_forecaster` (``"perfect"`` and
+        ``"upwind:DIST"`` read the wind field given to :meth:`reset`; ``"none"`` holds the
+        measured wind), or a :class:`Forecaster`.
     model : str
         Prediction model, ``"twin"`` (full) or ``"pendulum"`` (reduced).
     N, dt : int, float
@@ -91,8 +98,8 @@ class CraneMPC:
                  max_wall_ms: float | None = None, rho: float = AIR_DENSITY,
                  coulomb_velocity: float = 0.05, name: str = "mpc",
                  nmpc_options: dict | None = None) -> None:
-        if not isinstance(forecast, Forecaster) and forecast not in FORECASTS:
-            raise ControllerError(f"unknown forecast {forecast!r}; expected one of {FORECASTS}")
+        if not isinstance(forecast, Forecaster):
+            parse_forecast_spec(forecast)  # a bad spec fails here, not at the first run
         self.crane, self.name = crane, name
         self.task = task or MoveTask(crane, target)
         self.forecast_spec = forecast
@@ -191,21 +198,19 @@ class CraneMPC:
 
     # -- simulator protocol --------------------------------------------------------------------
     def reset(self, crane: Crane | None = None, wind: WindField | None = None) -> None:
-        """Start a run: fresh forecaster (``perfect`` reads ``wind``), solver and statistics."""
+        """Start a run: fresh forecaster (``perfect``, ``upwind`` read ``wind``), solver and
+        statistics."""
         spec = self.forecast_spec
         if isinstance(spec, Forecaster):
             self.forecaster = spec
-            spec.reset()
-        elif spec == "none":
-            self.forecaster = None
-        elif spec == "perfect":
-            if wind is None:
-                raise ControllerError("forecast 'perfect' needs the wind field: call "
-                                      "reset(crane, wind) (crane_pin.simulate does)")
-            z = float(self.crane.hook_position(self.crane.q0)[2])
-            self.forecaster = make_forecaster("perfect", wind, z=z)
+            spec.reset(wind)
         else:
             self.forecaster = make_forecaster(spec)
+            if self.forecaster.needs_field:
+                if wind is None:
+                    raise ControllerError(f"forecast {spec!r} needs the wind field: call "
+                                          "reset(crane, wind) (crane_pin.simulate does)")
+                self.forecaster.reset(wind)
         self.nmpc.reset(self.task.u_hold / self.model.u_scale)
         self.profile = None
         self.timer = CallTimer()
@@ -217,7 +222,8 @@ class CraneMPC:
         if self.forecaster is None:
             w = np.zeros((N + 1, 2))
         else:
-            self.forecaster.observe(t, np.asarray(wind, dtype=float)[:2])
+            hook = np.asarray(self.model.hook(x), dtype=float).ravel()
+            self.forecaster.observe(t, np.asarray(wind, dtype=float)[:2], hook_position=hook)
             w = self.forecaster.predict(t, leads)
         # the one-step-ahead forecast, for the report plots
         self._forecast_log[0].append(float(t + dt))

@@ -8,12 +8,17 @@ from crane_pin.wind.base import DirectionalWind, UniformWind, WindField
 from crane_pin.wind.composite import CompositeWind
 from crane_pin.wind.constant import ConstantWind
 from crane_pin.wind.forecast import (
+    FORECASTER_NAMES,
     ARForecaster,
     Forecaster,
+    KalmanForecaster,
+    NoPreviewForecaster,
     PerfectForecaster,
     PersistenceForecaster,
     SmoothingForecaster,
+    UpwindForecaster,
     forecast_error,
+    forecast_skill,
     make_forecaster,
 )
 from crane_pin.wind.gust import GustWind, iec_eog_amplitude
@@ -31,6 +36,11 @@ from crane_pin.wind.spectra import (
 from crane_pin.wind.turbulence import TurbulentWind, synthesise
 
 __all__ = [
+    "forecast_skill",
+    "UpwindForecaster",
+    "NoPreviewForecaster",
+    "KalmanForecaster",
+    "FORECASTER_NAMES",
     "ARForecaster",
     "CompositeWind",
     "ConstantWind",

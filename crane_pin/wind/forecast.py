@@ -1,26 +1,37 @@
 """Short-term wind forecasts: what a model-predictive controller sees of the future wind.
 
-A :class:`Forecaster` is fed the wind measured at one height (an anemometer) with
-:meth:`~Forecaster.observe` and predicts it at lead times ``τ`` ahead with
-:meth:`~Forecaster.predict`. physics.md §3.5 lists the options implemented here:
+A :class:`Forecaster` is fed the wind measured at the hook (an anemometer on the trolley or the
+block) with :meth:`~Forecaster.observe`, together with the hook position, and predicts the wind at
+the hook at lead times ``τ`` ahead with :meth:`~Forecaster.predict`. Forecasters that read the
+wind field itself — the oracle, or a sensor placed upwind in it — receive the field with
+:meth:`~Forecaster.reset`. physics.md §3.5–3.6 of the project's reference lists the options
+implemented here:
 
-* ``perfect``: the true future from the :class:`~crane_pin.wind.base.WindField` (an oracle, the
-  upper bound a controller with ideal preview could reach),
-* ``persistence``: the last measured value held (the standard baseline, Burton et al. §2.9.1),
+* ``perfect``: the true future at the hook from the :class:`~crane_pin.wind.base.WindField` (an
+  oracle, the upper bound a controller with ideal preview could reach),
+* ``persistence``: the last measured value held (the standard baseline, Burton et al., *Wind
+  Energy Handbook*, §2.9.1); ``none`` is the same, named for an MPC without preview,
 * ``smoothing``: exponential smoothing of the measurements, held,
 * ``ar``: an AR(p) model with intercept, fitted online by recursive least squares with
   exponential forgetting (Zhang et al. 2011), on samples ``Δ`` seconds apart and iterated forward;
-  it contains the Gauss-Markov conditional mean ``ū + (u − ū) e^{−τ/T}`` of §3.5 as the case
-  p = 1. It is what a real crane can run from an anemometer.
+  it contains the Gauss-Markov conditional mean ``ū + (u − ū) e^{−τ/T}`` as the case p = 1,
+* ``upwind``: an anemometer or lidar beam ``D`` metres upwind of the hook; under Taylor's frozen
+  turbulence the hook sees its record ``D/U`` seconds later (:class:`UpwindForecaster`),
+* ``kalman``: a Kalman filter on a two-mode shaping filter fitted to the Kaimal spectrum plus a
+  random-walk mean, forecasting the conditional mean (:class:`KalmanForecaster`).
 
-:func:`forecast_error` replays a wind field through a forecaster and returns the RMS error over a
-horizon.
+:data:`FORECASTERS` is the one registry of forecaster names (the CLI derives its choices from
+it); :func:`make_forecaster` builds one from a spec such as ``"upwind:150:noise=0.3"``.
+:func:`forecast_skill` and :func:`forecast_error` replay a wind field through a forecaster and
+return the RMS error per lead time or over a horizon.
 """
 
 from __future__ import annotations
 
 import abc
+import functools
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -28,21 +39,47 @@ from crane_pin.exceptions import ControllerError
 from crane_pin.wind.base import WindField
 
 
+def wind_at(wind: WindField, times: np.ndarray, point: np.ndarray | None, z: float) -> np.ndarray:
+    """Wind [m/s] at the times ``times`` [s] at one point ``(x, y, z)`` [m], shape ``(n, 2)``.
+
+    Without ``point`` (or for a field that depends on the height only) this is
+    ``wind.sample(times, z)``; a spatial field is asked point by point with
+    :meth:`~crane_pin.wind.base.WindField.velocity_at`.
+    """
+    times = np.atleast_1d(np.asarray(times, dtype=float))
+    if point is None:
+        return wind.sample(times, z)
+    p = np.asarray(point, dtype=float).reshape(1, 3)
+    if type(wind).velocity_at is WindField.velocity_at:  # height-only: the vectorised path
+        return wind.sample(times, float(p[0, 2]))
+    return np.array([wind.velocity_at(float(t), p)[0] for t in times]).reshape(-1, 2)
+
+
 class Forecaster(abc.ABC):
-    """Predicts the horizontal wind ``(w_x, w_y)`` [m/s] at one height from past measurements."""
+    """Predicts the horizontal wind ``(w_x, w_y)`` [m/s] at the hook from past measurements.
+
+    Protocol: :meth:`reset` (optionally with the wind field, which only :attr:`needs_field`
+    forecasters read), then :meth:`observe` at non-decreasing times and :meth:`predict`.
+    """
 
     name: str = "forecaster"
+    #: True for forecasters that read the wind field (the oracle, a sensor placed in the field):
+    #: they must be given it with :meth:`reset`.
+    needs_field: bool = False
 
     def __init__(self) -> None:
         self.reset()
 
     @abc.abstractmethod
-    def reset(self) -> None:
-        """Forget every observation."""
+    def reset(self, wind: WindField | None = None) -> None:
+        """Forget every observation; ``wind`` is the field of the coming run (read only by the
+        forecasters with :attr:`needs_field`)."""
 
     @abc.abstractmethod
-    def observe(self, t: float, w_xy: np.ndarray) -> None:
-        """Feed the wind ``w_xy`` (2,) [m/s] measured at time ``t`` [s] (non-decreasing)."""
+    def observe(self, t: float, w_xy: np.ndarray, hook_position: np.ndarray | None = None) -> None:
+        """Feed the wind ``w_xy`` (2,) [m/s] measured at the hook at time ``t`` [s]
+        (non-decreasing) and the hook position ``(x, y, z)`` [m] at that time (used by the
+        forecasters that place a sensor relative to the hook)."""
 
     @abc.abstractmethod
     def predict(self, t: float, times_ahead: np.ndarray) -> np.ndarray:
@@ -56,25 +93,39 @@ class Forecaster(abc.ABC):
 
 
 class PerfectForecaster(Forecaster):
-    """The true future wind at height ``z`` [m] (needs the wind field; ignores observations)."""
+    """The true future wind at the hook (an oracle; ignores the measurements).
+
+    It forecasts the field at the last observed hook position (held over the horizon), or at
+    height ``z`` [m] above the origin before any hook position was given.
+    """
 
     name = "perfect"
+    needs_field = True
 
-    def __init__(self, wind: WindField, z: float = 10.0) -> None:
-        if not isinstance(wind, WindField):
+    def __init__(self, wind: WindField | None = None, z: float = 10.0) -> None:
+        if wind is not None and not isinstance(wind, WindField):
             raise ControllerError(f"perfect forecaster needs a WindField, got {wind!r}")
         self.wind = wind
         self.z = float(z)
         super().__init__()
 
-    def reset(self) -> None:
-        """Nothing to forget: the oracle does not learn."""
+    def reset(self, wind: WindField | None = None) -> None:
+        """Take the field of the coming run, if given; the oracle does not learn."""
+        if wind is not None:
+            if not isinstance(wind, WindField):
+                raise ControllerError(f"perfect forecaster needs a WindField, got {wind!r}")
+            self.wind = wind
+        self._point: np.ndarray | None = None
 
-    def observe(self, t: float, w_xy: np.ndarray) -> None:
-        """Ignored: the oracle reads the wind field directly."""
+    def observe(self, t: float, w_xy: np.ndarray, hook_position: np.ndarray | None = None) -> None:
+        """Only the hook position is used: the oracle reads the wind field directly."""
+        if hook_position is not None:
+            self._point = np.asarray(hook_position, dtype=float).reshape(3)
 
     def predict(self, t: float, times_ahead: np.ndarray) -> np.ndarray:
-        return self.wind.sample(t + np.asarray(times_ahead, dtype=float), self.z)
+        if self.wind is None:
+            raise ControllerError("the perfect forecaster needs the wind field: reset(wind)")
+        return wind_at(self.wind, t + np.asarray(times_ahead, dtype=float), self._point, self.z)
 
     def __repr__(self) -> str:
         return f"PerfectForecaster({self.wind!r}, z={self.z:g} m)"
@@ -83,7 +134,7 @@ class PerfectForecaster(Forecaster):
 class _HeldForecaster(Forecaster):
     """Forecasters that hold one level ``self._level`` over the whole horizon."""
 
-    def reset(self) -> None:
+    def reset(self, wind: WindField | None = None) -> None:
         self._level: np.ndarray | None = None
         self._t_last = -math.inf
 
@@ -98,12 +149,18 @@ class PersistenceForecaster(_HeldForecaster):
 
     name = "persistence"
 
-    def observe(self, t: float, w_xy: np.ndarray) -> None:
+    def observe(self, t: float, w_xy: np.ndarray, hook_position: np.ndarray | None = None) -> None:
         self._level = np.array(w_xy, dtype=float)
         self._t_last = float(t)
 
     def __repr__(self) -> str:
-        return "PersistenceForecaster()"
+        return f"{type(self).__name__}()"
+
+
+class NoPreviewForecaster(PersistenceForecaster):
+    """``none``: no preview — the wind measured now is assumed to stay (persistence)."""
+
+    name = "none"
 
 
 class SmoothingForecaster(_HeldForecaster):
@@ -124,7 +181,7 @@ class SmoothingForecaster(_HeldForecaster):
         self.time_constant = float(time_constant)
         super().__init__()
 
-    def observe(self, t: float, w_xy: np.ndarray) -> None:
+    def observe(self, t: float, w_xy: np.ndarray, hook_position: np.ndarray | None = None) -> None:
         w = np.asarray(w_xy, dtype=float)
         if self._level is None:
             self._level = w.copy()
@@ -177,7 +234,7 @@ class ARForecaster(Forecaster):
         self.warmup = float(warmup)
         super().__init__()
 
-    def reset(self) -> None:
+    def reset(self, wind: WindField | None = None) -> None:
         n = self.order + 1
         # prior: persistence (a_1 = 1), weakly held so the data take over quickly
         self.theta = np.zeros((2, n))
@@ -196,7 +253,7 @@ class ARForecaster(Forecaster):
             [np.interp(at, times, values[:, 0]), np.interp(at, times, values[:, 1])]
         )
 
-    def observe(self, t: float, w_xy: np.ndarray) -> None:
+    def observe(self, t: float, w_xy: np.ndarray, hook_position: np.ndarray | None = None) -> None:
         t = float(t)
         w = np.asarray(w_xy, dtype=float)
         if t <= self._t_last:  # a repeated time carries no new information for the fit
@@ -267,30 +324,445 @@ class ARForecaster(Forecaster):
         )
 
 
-FORECASTERS = {
-    "perfect": PerfectForecaster,
-    "persistence": PersistenceForecaster,
-    "smoothing": SmoothingForecaster,
-    "ar": ARForecaster,
+class UpwindForecaster(Forecaster):
+    """An anemometer (or a lidar beam) ``distance`` metres upwind of the hook.
+
+    The sensor sits at hook height, ``D = distance`` upwind of the hook along the current mean
+    wind direction ``ê = w̄/|w̄|``, i.e. at ``hook − D ê``, and is sampled at ``rate`` [Hz] with
+    white noise of standard deviation ``noise`` [m/s] on each component. Under Taylor's frozen
+    turbulence (physics.md §3.6: ``u(x, t) ≈ u(x − U τ ê, t − τ)``) the hook sees the sensor's
+    record ``L = D / U`` seconds later, so the forecast is
+
+        ŵ(t + τ) = r(t + τ − L)          for τ <= L   (the record, linearly interpolated),
+        ŵ(t + τ) = AR forecast of r       for τ > L   (an :class:`ARForecaster` fed the record),
+
+    with ``r`` the sensor record. The mean wind ``w̄`` (direction and speed ``U``) is estimated
+    online: started from the first hook measurement, then exponentially averaged over the
+    sensor's samples with the time constant ``memory``. At the first observation the record is
+    back-filled over the lead (the sensor has been running before the controller starts).
+    Beyond the lead the coherence of the upwind record with the hook's wind decays (eddies evolve),
+    which the AR forecast, fitted on the record itself, does not know: it is the best estimate
+    the record alone gives.
+
+    Parameters
+    ----------
+    distance : float
+        ``D`` [m], > 0.
+    noise : float
+        Sensor noise standard deviation [m/s] per component, >= 0.
+    rate : float
+        Sample rate [Hz], > 0.
+    memory : float
+        Time constant of the running mean [s].
+    min_speed : float
+        Speed [m/s] below which the lead is taken as ``D / min_speed`` (still air carries no
+        information from upwind).
+    seed : int
+        Seed of the sensor noise.
+    """
+
+    name = "upwind"
+    needs_field = True
+
+    def __init__(self, distance: float, noise: float = 0.0, rate: float = 10.0,
+                 memory: float = 600.0, min_speed: float = 1.0, seed: int = 0) -> None:
+        for label, value, low in (("distance", distance, 0.0), ("rate", rate, 0.0),
+                                  ("memory", memory, 0.0), ("min_speed", min_speed, 0.0)):
+            if not (math.isfinite(float(value)) and float(value) > low):
+                raise ControllerError(f"upwind {label} must be finite and > 0, got {value!r}")
+        if not (math.isfinite(float(noise)) and float(noise) >= 0.0):
+            raise ControllerError(f"upwind noise must be finite and >= 0 m/s, got {noise!r}")
+        self.distance, self.noise, self.rate = float(distance), float(noise), float(rate)
+        self.memory, self.min_speed, self.seed = float(memory), float(min_speed), int(seed)
+        self.wind: WindField | None = None
+        self._ar = ARForecaster()
+        super().__init__()
+
+    def reset(self, wind: WindField | None = None) -> None:
+        if wind is not None:
+            if not isinstance(wind, WindField):
+                raise ControllerError(f"upwind forecaster needs a WindField, got {wind!r}")
+            self.wind = wind
+        self._rng = np.random.default_rng(self.seed)
+        self._times: list[float] = []
+        self._values: list[np.ndarray] = []
+        self._mean: np.ndarray | None = None
+        self._next = -math.inf
+        self._ar.reset()
+
+    @property
+    def lead(self) -> float:
+        """Current preview ``D / max(U, min_speed)`` [s] (``nan`` before the first observation)."""
+        if self._mean is None:
+            return math.nan
+        return self.distance / max(float(np.hypot(*self._mean)), self.min_speed)
+
+    def sensor_position(self, hook_position: np.ndarray) -> np.ndarray:
+        """Where the sensor is now: ``hook − D ê`` at hook height [m]."""
+        e = self._mean / max(float(np.hypot(*self._mean)), 1e-9)
+        p = np.asarray(hook_position, dtype=float).reshape(3).copy()
+        p[:2] -= self.distance * e
+        return p
+
+    def _sample(self, t: float, point: np.ndarray) -> np.ndarray:
+        w = np.asarray(self.wind.velocity_at(t, point.reshape(1, 3)), dtype=float).reshape(2)
+        if self.noise > 0.0:
+            w = w + self.noise * self._rng.standard_normal(2)
+        return w
+
+    def observe(self, t: float, w_xy: np.ndarray, hook_position: np.ndarray | None = None) -> None:
+        if self.wind is None:
+            raise ControllerError("the upwind forecaster needs the wind field: reset(wind) "
+                                  "(the MPC passes the simulator's field)")
+        if hook_position is None:
+            raise ControllerError("the upwind forecaster needs the hook position: "
+                                  "observe(t, w_xy, hook_position=...)")
+        t = float(t)
+        step = 1.0 / self.rate
+        if self._mean is None:
+            self._mean = np.array(w_xy, dtype=float).reshape(2)
+            # back-fill: the sensor has been recording for a lead (and a sample) already
+            first = math.ceil((t - self.lead - step) * self.rate - 1e-9) / self.rate
+            self._next = first
+        gain = 1.0 - math.exp(-step / self.memory)
+        while self._next <= t + 1e-9:
+            ts = self._next
+            w = self._sample(ts, self.sensor_position(hook_position))
+            self._times.append(ts)
+            self._values.append(w)
+            self._mean += gain * (w - self._mean)
+            self._ar.observe(ts, w)
+            self._next = round((ts + step) * self.rate) / self.rate
+        # keep the record the lead needs, with margin for a slower mean wind
+        horizon = 2.0 * self.lead + 2.0 * step
+        drop = 0
+        while drop < len(self._times) - 2 and self._times[drop + 1] < t - horizon:
+            drop += 1
+        if drop:
+            del self._times[:drop], self._values[:drop]
+
+    def predict(self, t: float, times_ahead: np.ndarray) -> np.ndarray:
+        if not self._times:
+            raise ControllerError("upwind forecaster: predict() called before observe()")
+        tau = np.asarray(times_ahead, dtype=float).reshape(-1)
+        s = float(t) + tau - self.lead  # when the wind now due at the hook passed the sensor
+        times = np.asarray(self._times)
+        values = np.asarray(self._values)
+        out = np.column_stack([np.interp(s, times, values[:, 0]),
+                               np.interp(s, times, values[:, 1])])
+        ahead = s > times[-1]
+        if np.any(ahead):
+            out[ahead] = self._ar.predict(times[-1], s[ahead] - times[-1])
+        return out
+
+    def __repr__(self) -> str:
+        return (f"UpwindForecaster(distance={self.distance:g} m, noise={self.noise:g} m/s, "
+                f"rate={self.rate:g} Hz, memory={self.memory:g} s)")
+
+
+@dataclass(frozen=True)
+class ShapingFilter:
+    """Two first-order modes whose sum has the Kaimal spectrum's shape, in time units ``T = L/V``.
+
+    ``u'(t) = r_1 ξ_1 + r_2 ξ_2``, ``dξ_i = −λ_i ξ_i dt + λ_i dW`` with ``λ_i = 1 / (a_i T)``: the
+    transfer function ``H(s) = r_1/(1 + a_1 T s) + r_2/(1 + a_2 T s)`` from the white noise.
+    ``a_1, a_2, r_2/r_1`` are fitted (least squares on ``log |H|²``, normalised at ``f = 0``) to
+    ``(1 + 6 n)^{−5/3}`` over ``n = f T`` in ``[1e−3, 10]`` (physics.md §3.2 and §3.4 item 2
+    suggest such a low-order fit); ``rms_log_error`` is the fit's RMS error of ``ln S``.
+    """
+
+    a: tuple[float, float]
+    r: tuple[float, float]
+    rms_log_error: float
+
+
+@functools.lru_cache(maxsize=1)
+def kaimal_shaping_filter() -> ShapingFilter:
+    """The two-mode fit of the Kaimal spectrum shape (see :class:`ShapingFilter`), cached."""
+    from scipy.optimize import least_squares  # deferred: scipy.optimize is slow to import
+
+    n = np.logspace(-3.0, 1.0, 200)
+    target = -5.0 / 3.0 * np.log1p(6.0 * n)
+    s = 2j * np.pi * n
+
+    def residual(p: np.ndarray) -> np.ndarray:
+        a1, a2, r2 = math.exp(p[0]), math.exp(p[1]), p[2]
+        h = 1.0 / (1.0 + a1 * s) + r2 / (1.0 + a2 * s)
+        return np.log(np.abs(h) ** 2 / (1.0 + r2) ** 2) - target
+
+    sol = least_squares(residual, [0.0, -2.0, 0.3])
+    a1, a2 = math.exp(sol.x[0]), math.exp(sol.x[1])
+    return ShapingFilter(a=(a1, a2), r=(1.0, float(sol.x[2])),
+                         rms_log_error=float(np.sqrt(np.mean(sol.fun ** 2))))
+
+
+class KalmanForecaster(Forecaster):
+    """Kalman filter on a state-space wind model; forecasts its conditional mean.
+
+    Per horizontal component the state is ``[m, ξ_1, ξ_2]``: the mean wind ``m`` as a random walk
+    (intensity ``σ_m² = (mean_drift σ)² / T`` with ``T = L/V``) and the turbulence
+    ``u' = r·ξ`` as the two-mode shaping filter fitted to the Kaimal spectrum
+    (:func:`kaimal_shaping_filter`) with time scale ``T = L/V``, scaled to the variance ``σ²``
+    (``σ = ti · V``). ``V = |m̂|`` is the estimated mean speed (the filter is re-discretised when
+    it moves by more than 2 %); ``L`` is the IEC Kaimal length scale ``8.1 · 0.7 min(z, 60 m)``
+    at the hook height ``z`` unless ``length`` is given. The measurement is ``w = m + u' + v``
+    with white noise ``v`` of standard deviation ``noise``. Each :meth:`observe` is one exact
+    discrete prediction over the time since the last observation (the modes' transition
+    ``e^{−λΔ}`` and their covariance in closed form) and one update; :attr:`innovation` is
+    ``w − ŵ⁻``, the error of the forecast made at the previous observation for this one.
+
+    :meth:`predict` returns the conditional mean ``m̂ + Σ r_i ξ̂_i e^{−λ_i (t + τ − t_k)}`` from
+    the last update at ``t_k``.
+
+    Not :mod:`filterpy`: its ``KalmanFilter`` runs the same four matrix equations in numpy; the
+    modal model here needs its transition and noise re-discretised at every irregular step, so
+    the filter is written out (and the project gains no dependency for twenty lines).
+
+    Parameters
+    ----------
+    ti : float
+        Turbulence intensity ``σ/V`` assumed for both components [-].
+    length : float, optional
+        Turbulence length scale ``L`` [m] (default: IEC Kaimal at the hook height).
+    noise : float
+        Measurement noise [m/s].
+    mean_drift : float
+        Random-walk intensity of the mean as a fraction of ``σ`` per ``√T`` [-].
+    z : float
+        Hook height [m] used until :meth:`observe` gives the hook position.
+    """
+
+    name = "kalman"
+
+    def __init__(self, ti: float = 0.15, length: float | None = None, noise: float = 0.05,
+                 mean_drift: float = 0.1, z: float = 10.0) -> None:
+        for label, value in (("ti", ti), ("noise", noise), ("mean_drift", mean_drift),
+                             ("z", z), ("length", 1.0 if length is None else length)):
+            if not (math.isfinite(float(value)) and float(value) > 0.0):
+                raise ControllerError(f"kalman {label} must be finite and > 0, got {value!r}")
+        self.ti, self.noise, self.mean_drift = float(ti), float(noise), float(mean_drift)
+        self.length = None if length is None else float(length)
+        self.z = float(z)
+        shaping = kaimal_shaping_filter()
+        self._a = np.array(shaping.a)
+        self._r = np.array([0.0, *shaping.r])  # output row over [m, ξ1, ξ2]
+        self._c = np.array([1.0, *shaping.r])
+        super().__init__()
+
+    def reset(self, wind: WindField | None = None) -> None:
+        self._x: np.ndarray | None = None  # (2, 3): one state per component
+        self._P: np.ndarray | None = None  # (2, 3, 3)
+        self._t_last = -math.inf
+        self._T_used = math.nan
+        self.innovation = np.full(2, np.nan)
+
+    def _length(self) -> float:
+        if self.length is not None:
+            return self.length
+        return 8.1 * 0.7 * min(max(self.z, 1e-3), 60.0)
+
+    def _model(self, speed: float) -> None:
+        """Rates ``λ_i``, unit-noise intensity ``q`` and mean-drift intensity at speed ``V``."""
+        T = self._length() / max(speed, 0.5)
+        lam = 1.0 / (self._a * T)
+        self._lam = lam
+        sigma = self.ti * max(speed, 0.5)
+        # stationary covariance of the modes for unit white-noise intensity: λ_i λ_j/(λ_i + λ_j)
+        p_unit = np.outer(lam, lam) / np.add.outer(lam, lam)
+        r = self._r[1:]
+        self._q = sigma ** 2 / float(r @ p_unit @ r)
+        self._q_mean = (self.mean_drift * sigma) ** 2 / T
+        self._P_stationary = self._q * p_unit
+        self._T_used = T
+
+    def _transition(self, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        lam = self._lam
+        F = np.diag([1.0, *np.exp(-lam * dt)])
+        lsum = np.add.outer(lam, lam)
+        Q = np.zeros((3, 3))
+        Q[0, 0] = self._q_mean * dt
+        Q[1:, 1:] = self._q * np.outer(lam, lam) * -np.expm1(-lsum * dt) / lsum
+        return F, Q
+
+    def observe(self, t: float, w_xy: np.ndarray, hook_position: np.ndarray | None = None) -> None:
+        t = float(t)
+        w = np.asarray(w_xy, dtype=float).reshape(2)
+        if hook_position is not None:
+            self.z = float(np.asarray(hook_position, dtype=float).reshape(3)[2])
+        R = self.noise ** 2
+        if self._x is None:
+            self._model(float(np.hypot(*w)))
+            self._x = np.zeros((2, 3))
+            self._x[:, 0] = w
+            self._P = np.zeros((2, 3, 3))
+            self._P[:, 1:, 1:] = self._P_stationary
+            self._P[:, 0, 0] = self._P_stationary.sum()  # the mean is as uncertain as u'
+        elif t > self._t_last:
+            speed = float(np.hypot(*self._x[:, 0]))
+            T = self._length() / max(speed, 0.5)
+            if abs(T - self._T_used) > 0.02 * self._T_used:
+                self._model(speed)
+            F, Q = self._transition(t - self._t_last)
+            self._x = self._x @ F.T
+            self._P = F @ self._P @ F.T + Q
+        c = self._c
+        prior = self._x @ c
+        self.innovation = w - prior
+        pc = self._P @ c  # (2, 3)
+        s = pc @ c + R  # (2,)
+        gain = pc / s[:, None]
+        self._x = self._x + gain * self.innovation[:, None]
+        P = self._P - gain[:, :, None] * pc[:, None, :]
+        self._P = 0.5 * (P + P.transpose(0, 2, 1))
+        self._t_last = t
+
+    def predict(self, t: float, times_ahead: np.ndarray) -> np.ndarray:
+        if self._x is None:
+            raise ControllerError("kalman forecaster: predict() called before observe()")
+        h = np.maximum(float(t) + np.asarray(times_ahead, dtype=float).reshape(-1)
+                       - self._t_last, 0.0)
+        decay = np.exp(-np.outer(h, self._lam)) * self._r[1:]  # (n, 2)
+        return self._x[:, 0][None, :] + decay @ self._x[:, 1:].T
+
+    def __repr__(self) -> str:
+        length = "IEC" if self.length is None else f"{self.length:g} m"
+        return (f"KalmanForecaster(ti={self.ti:g}, L={length}, noise={self.noise:g} m/s, "
+                f"mean_drift={self.mean_drift:g})")
+
+
+@dataclass(frozen=True)
+class ForecasterKind:
+    """One registry entry: the class, its positional arguments (after ``NAME:``) and a help line."""
+
+    cls: type
+    positional: tuple[str, ...]
+    help: str
+
+
+#: The one registry of forecaster names: ``name → ForecasterKind``.
+FORECASTERS: dict[str, ForecasterKind] = {
+    "perfect": ForecasterKind(PerfectForecaster, (), "the true future at the hook (an oracle)"),
+    "persistence": ForecasterKind(PersistenceForecaster, (), "the last measurement held"),
+    "smoothing": ForecasterKind(SmoothingForecaster, (),
+                                "exponential smoothing, held [:time_constant=2]"),
+    "ar": ForecasterKind(ARForecaster, (),
+                         "AR(p) by recursive least squares [:order=4][:lag=0.5][:memory=600]"),
+    "upwind": ForecasterKind(UpwindForecaster, ("distance",),
+                             "upwind:DIST[:noise=SIGMA][:rate=HZ] sensor DIST m upwind of the "
+                             "hook"),
+    "kalman": ForecasterKind(KalmanForecaster, (),
+                             "Kalman filter on a Kaimal shaping filter [:ti=0.15][:length=L]"
+                             "[:noise=0.05]"),
+    "none": ForecasterKind(NoPreviewForecaster, (), "no preview: the wind now is held"),
 }
+#: Forecaster names, in registry order.
+FORECASTER_NAMES: tuple[str, ...] = tuple(FORECASTERS)
+#: Help text for ``--forecast``.
+FORECAST_HELP = "Wind forecast the MPC uses: " + "; ".join(
+    f"{name}: {kind.help}" for name, kind in FORECASTERS.items())
+
+
+def _option_value(text: str) -> float:
+    value = float(text)
+    if not math.isfinite(value):
+        raise ValueError(text)
+    return int(value) if value.is_integer() and "." not in text and "e" not in text.lower() \
+        else value
+
+
+def parse_forecast_spec(spec: str) -> tuple[str, dict[str, float]]:
+    """``"NAME[:ARG...][:KEY=VALUE...]"`` → ``(name, keyword arguments)``.
+
+    Raises :class:`ControllerError` naming the spec and the bad part.
+    """
+    if not isinstance(spec, str) or not spec.strip():
+        raise ControllerError(f"forecast spec must be a non-empty string, got {spec!r}")
+    name, *parts = spec.strip().split(":")
+    if name not in FORECASTERS:
+        raise ControllerError(f"unknown forecaster {name!r} in {spec!r}; expected one of "
+                              f"{', '.join(FORECASTER_NAMES)}")
+    kind = FORECASTERS[name]
+    kw: dict[str, float] = {}
+    positional = list(kind.positional)
+    for part in parts:
+        key, eq, text = part.partition("=")
+        if not eq:
+            if not positional:
+                raise ControllerError(f"forecast {spec!r}: unexpected argument {part!r}")
+            key, text = positional.pop(0), part
+        try:
+            kw[key.strip()] = _option_value(text.strip())
+        except ValueError:
+            raise ControllerError(f"forecast {spec!r}: {key.strip()}={text!r} is not a finite "
+                                  "number") from None
+    if positional:
+        raise ControllerError(f"forecast {spec!r}: missing {', '.join(positional)} "
+                              f"({kind.help})")
+    return name, kw
 
 
 def make_forecaster(name: str, wind: WindField | None = None, **kw: float) -> Forecaster:
-    """Forecaster by name: "perfect" (needs ``wind``), "persistence", "smoothing", "ar".
+    """Forecaster from a name or spec (:data:`FORECASTERS`), e.g. ``"ar"``, ``"upwind:150"``.
 
-    Keyword arguments go to the class (``z`` for perfect; ``time_constant`` for smoothing;
-    ``order``, ``lag``, ``memory``, ``warmup`` for ar).
+    ``wind`` is the field for the forecasters that read it (``perfect`` needs it now;
+    ``upwind`` can also receive it later with :meth:`Forecaster.reset`). Keyword arguments go to
+    the class on top of those in the spec (``z`` for perfect and kalman; ``time_constant`` for
+    smoothing; ``order``, ``lag``, ``memory``, ``warmup`` for ar; ``distance``, ``noise``,
+    ``rate``, ``memory``, ``seed`` for upwind; ``ti``, ``length``, ``noise``, ``mean_drift`` for
+    kalman).
     """
-    if name not in FORECASTERS:
-        raise ControllerError(f"unknown forecaster {name!r}; expected one of {sorted(FORECASTERS)}")
+    kind_name, spec_kw = parse_forecast_spec(name)
+    kind = FORECASTERS[kind_name]
+    if kind_name == "perfect" and wind is None:
+        raise ControllerError("the perfect forecaster needs the wind field (wind=...)")
     try:
-        if name == "perfect":
-            if wind is None:
-                raise ControllerError("the perfect forecaster needs the wind field (wind=...)")
-            return PerfectForecaster(wind, **kw)
-        return FORECASTERS[name](**kw)
+        forecaster = kind.cls(**{**spec_kw, **kw})
     except TypeError as err:
         raise ControllerError(f"forecaster {name!r}: bad option: {err}") from None
+    if wind is not None and forecaster.needs_field:
+        forecaster.reset(wind)
+    return forecaster
+
+
+def forecast_skill(
+    forecaster: Forecaster,
+    wind: WindField,
+    t_grid: np.ndarray,
+    leads: np.ndarray,
+    *,
+    z: float = 10.0,
+    point: np.ndarray | None = None,
+    warmup: float = 0.0,
+    every: int = 1,
+) -> np.ndarray:
+    """RMS forecast error [m/s] per lead time of ``forecaster`` replaying ``wind``.
+
+    The forecaster is reset with the field, then fed the wind at the hook — at ``point``
+    ``(x, y, z)`` [m] if given (and that position as the hook position), else at height ``z`` —
+    at every time of ``t_grid`` [s]. At every ``every``-th time after ``t_grid[0] + warmup`` it
+    forecasts the lead times ``leads`` [s], compared with the true wind at the hook at ``t + τ``:
+
+        RMSE(τ) = √( mean over issue times of |ŵ(t + τ) − w(t + τ)|² ).
+    """
+    t_grid = np.asarray(t_grid, dtype=float)
+    leads = np.atleast_1d(np.asarray(leads, dtype=float))
+    if leads.size == 0 or t_grid.size < 2:
+        raise ControllerError("forecast skill needs >= 2 grid times and at least one lead time")
+    hook = None if point is None else np.asarray(point, dtype=float).reshape(3)
+    measured = wind_at(wind, t_grid, hook, z)
+    forecaster.reset(wind)
+    squared = np.zeros(leads.size)
+    count = 0
+    t_start = t_grid[0] + warmup
+    for i, t in enumerate(t_grid):
+        forecaster.observe(t, measured[i], hook_position=hook)
+        if t >= t_start and i % every == 0:
+            err = forecaster.predict(t, leads) - wind_at(wind, t + leads, hook, z)
+            squared += np.sum(err * err, axis=1)
+            count += 1
+    if count == 0:
+        raise ControllerError(f"forecast skill: warmup {warmup} s leaves no issue times")
+    return np.sqrt(squared / count)
 
 
 def forecast_error(
@@ -300,37 +772,26 @@ def forecast_error(
     horizon: float | np.ndarray,
     *,
     z: float = 10.0,
+    point: np.ndarray | None = None,
     warmup: float = 0.0,
     every: int = 1,
 ) -> float:
-    """RMS forecast error [m/s] of ``forecaster`` replaying ``wind`` measured at height ``z`` [m].
+    """RMS forecast error [m/s] over a horizon of ``forecaster`` replaying ``wind``.
 
-    The forecaster is reset, then fed ``wind`` at every time of ``t_grid`` [s]. At every
-    ``every``-th time after ``t_grid[0] + warmup`` it forecasts the lead times ``τ`` (``horizon``:
-    an array of leads [s], or a float ``H`` for the grid steps in ``(0, H]``), which are compared
-    with the true ``wind`` at ``t + τ``:
+    As :func:`forecast_skill`, with ``horizon`` an array of leads [s] or a float ``H`` for the
+    grid steps in ``(0, H]``:
 
         RMS = √( mean over issue times and leads of |ŵ(t + τ) − w(t + τ)|² ).
     """
     t_grid = np.asarray(t_grid, dtype=float)
     if np.ndim(horizon) == 0:
-        step = float(np.median(np.diff(t_grid)))
-        leads = step * np.arange(1, int(math.floor(float(horizon) / step + 1e-9)) + 1)
+        step = float(np.median(np.diff(t_grid))) if t_grid.size > 1 else 0.0
+        n = int(math.floor(float(horizon) / step + 1e-9)) if step > 0 else 0
+        leads = step * np.arange(1, n + 1)
     else:
         leads = np.asarray(horizon, dtype=float)
     if leads.size == 0 or t_grid.size < 2:
         raise ControllerError("forecast_error needs >= 2 grid times and at least one lead time")
-    measured = wind.sample(t_grid, z)
-    forecaster.reset()
-    squared = 0.0
-    count = 0
-    t_start = t_grid[0] + warmup
-    for i, t in enumerate(t_grid):
-        forecaster.observe(t, measured[i])
-        if t >= t_start and i % every == 0:
-            err = forecaster.predict(t, leads) - wind.sample(t + leads, z)
-            squared += float(np.sum(err * err))
-            count += leads.size
-    if count == 0:
-        raise ControllerError(f"forecast_error: warmup {warmup} s leaves no issue times")
-    return math.sqrt(squared / count)
+    per_lead = forecast_skill(forecaster, wind, t_grid, leads, z=z, point=point, warmup=warmup,
+                              every=every)
+    return float(np.sqrt(np.mean(per_lead ** 2)))
