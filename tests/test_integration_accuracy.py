@@ -1,0 +1,163 @@
+"""Accuracy of the default integration on starts that excite every mode, and its two engines.
+
+The issue's bar: at the default tolerances the hook stays within 0.1 mm and every joint within
+0.1 mrad of a converged run over 20 s, on any crane and any start. A start with one small angle
+excites only the first mode (the easy case); here every rope joint gets its own random angle, so
+the fastest modes of a chain swing too, and the INTECO lab crane adds its stiff smoothed Coulomb
+friction. The converged reference is the same crane at rtol = 1e-11.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import shutil
+
+import numpy as np
+import pytest
+
+from crane_pin.description import shipped_spec, to_urdf
+from crane_pin.model import load, load_urdf_string
+from crane_pin.simulation import simulate
+
+HOOK_BAR = 1e-4    # [m]
+JOINT_BAR = 1e-4   # [rad]
+TIGHT = {"rtol": 1e-11, "atol": 1e-12}
+
+needs_gcc = pytest.mark.skipif(shutil.which("gcc") is None, reason="the twin is compiled by gcc")
+
+
+def _gantry_with_links(n: int):
+    base = shipped_spec("shipyard_gantry")
+    spec = dataclasses.replace(base, name=f"gantry_{n}_links",
+                               rope=dataclasses.replace(base.rope, n_links=n))
+    return load_urdf_string(to_urdf(spec), spec.name)
+
+
+def _multimode_start(crane, seed: int, amplitude: float) -> dict[str, float]:
+    """A random angle on every rope joint (both planes): all modes of the rope swing."""
+    rng = np.random.default_rng(seed)
+    names = [crane.joint_names[crane.q_index(j)] for j in crane.roles.rope_joints]
+    return {name: float(rng.uniform(-amplitude, amplitude)) for name in names}
+
+
+def _errors(crane, q0, wind=None, duration=20.0, **kw) -> tuple[float, float, dict]:
+    """Largest hook deviation [m] and largest joint deviation ([rad] or [m]: the bar is 1e-4 in
+    both) of the default run from the tight one."""
+    run = simulate(crane, wind=wind, duration=duration, q0=q0, sample_dt=0.02, **kw)
+    ref = simulate(crane, wind=wind, duration=duration, q0=q0, sample_dt=0.02,
+                   **(kw | TIGHT))
+    hook = float(np.max(np.linalg.norm(run.hook - ref.hook, axis=1)))
+    joints = float(np.max(np.abs(run.q - ref.q)))
+    return hook, joints, run.info
+
+
+@needs_gcc
+@pytest.mark.parametrize("seed", [1, 2])
+def test_three_link_rope_with_three_different_link_angles(seed):
+    """Measured: hook 3.5e-4 / 3.2e-5 mm, joints 3.5e-4 / 3.6e-5 mrad at the defaults."""
+    crane = _gantry_with_links(3)
+    q0 = _multimode_start(crane, seed, 0.1)
+    assert len({round(v, 6) for v in q0.values()}) == 6  # every link its own angle
+    hook, joints, info = _errors(crane, q0, wind="const:10@30")
+    assert info["engine"] == "compiled" and info["integrator"] == "dopri5"
+    assert hook < HOOK_BAR and joints < JOINT_BAR, (hook, joints)
+
+
+@needs_gcc
+def test_shipped_eight_link_chain_started_in_all_modes():
+    """Measured: hook 1.4e-6 mm, joints 1.4e-5 mrad at the defaults (the old default RK4 step
+    was 5 mm and 34 mrad off on such a start)."""
+    crane = load("shipyard_gantry_chain")
+    hook, joints, _ = _errors(crane, _multimode_start(crane, 3, 0.05), wind="const:10@30")
+    assert hook < HOOK_BAR and joints < JOINT_BAR, (hook, joints)
+
+
+@needs_gcc
+def test_inteco_with_its_stiff_coulomb_friction():
+    """The lab crane's smoothed Coulomb friction (v_s = 0.01) makes the cart dynamics stiff near
+    rest: the step control follows it. Measured: hook 3e-7 mm, joints 4e-7 mrad."""
+    crane = load("inteco_3d_crane")
+    hook, joints, info = _errors(crane, _multimode_start(crane, 4, 0.3))
+    assert info["rejected_steps"] < info["steps"]
+    assert hook < HOOK_BAR and joints < JOINT_BAR, (hook, joints)
+
+
+@needs_gcc
+def test_tolerance_is_a_convergence_knob():
+    """Tighter tolerances give a smaller error (the error is controlled, not fixed by a step)."""
+    crane = _gantry_with_links(3)
+    q0 = _multimode_start(crane, 5, 0.1)
+    loose, _, loose_info = _errors(crane, q0, rtol=1e-5, atol=1e-6)
+    default, _, default_info = _errors(crane, q0)
+    assert default < loose / 10
+    assert default_info["steps"] > loose_info["steps"]
+
+
+def test_multi_rope_block_runs_on_pinocchio_to_the_same_bar():
+    """Constraint dynamics are not in the twin: the Pinocchio path, with the same error control
+    (5 s, the block displaced in both directions). Measured: hook 1.2e-6 mm, joints 7e-6."""
+    crane = load("shipyard_gantry_2rope")
+    q0 = {"block_x": 0.2, "block_y": -0.1}
+    hook, joints, info = _errors(crane, q0, duration=5.0)
+    assert info["engine"] == "pinocchio" and "loop closures" in info["engine_note"]
+    assert hook < HOOK_BAR and joints < JOINT_BAR, (hook, joints)
+
+
+# ------------------------------------------------------------------------ the two engines
+
+
+class _HoldPosition:
+    """A PD law on the gantry and trolley at 10 Hz that records when it is called."""
+
+    control_dt = 0.1
+
+    def __init__(self, crane) -> None:
+        self.iv = crane.actuator_v_indices
+        self.calls: list[float] = []
+
+    def __call__(self, t, q, v, wind):
+        self.calls.append(t)
+        return -2e4 * q[self.iv] - 6e4 * v[self.iv]
+
+
+@needs_gcc
+@pytest.mark.parametrize("wind, tol, bar", [
+    ("const:6@60", 1e-10, 1e-9),               # measured 2e-13 m: the same arithmetic
+    ("gust:6:8:t0=1:rise=2@60", 1e-10, 1e-6),  # measured 1.4e-7 m
+    ("gust:6:8:t0=1:rise=2@60", None, 1e-5),   # the defaults
+])
+def test_compiled_closed_loop_equals_the_pinocchio_path(wind, tol, bar):
+    """The same controller, wind and start in the compiled twin and in ``CraneDynamics.rhs``.
+    In a steady wind they agree to rounding error. A gust travels with the mean wind, so it
+    differs from point to point: the Pinocchio path evaluates it at each stage's own drag-body
+    positions, the compiled path at positions extrapolated over the step (``p + c h ṗ``), which
+    differ by O(h²): 1.4e-7 m at rtol = 1e-10, 2.6e-8 m at 1e-12, far below the 0.1 mm bar."""
+    crane = _gantry_with_links(2)
+    q0 = _multimode_start(crane, 6, 0.1)
+    kw = {"wind": wind, "duration": 4.0, "q0": q0}
+    if tol is not None:
+        kw |= {"rtol": tol, "atol": tol / 10}
+    fast = simulate(crane, _HoldPosition(crane), engine="compiled", **kw)
+    slow = simulate(crane, _HoldPosition(crane), engine="pinocchio", **kw)
+    assert fast.info["engine"] == "compiled" and slow.info["engine"] == "pinocchio"
+    assert np.max(np.linalg.norm(fast.hook - slow.hook, axis=1)) < bar
+    np.testing.assert_allclose(fast.q, slow.q, atol=bar)
+    np.testing.assert_allclose(fast.u, slow.u, rtol=1e-6, atol=bar * 1e5)
+    np.testing.assert_allclose(fast.energy, slow.energy, rtol=1e-9)
+    np.testing.assert_allclose(fast.wind, slow.wind, atol=bar)
+
+
+@needs_gcc
+def test_rows_are_interpolated_not_steps_and_instants_are_boundaries(tmp_path):
+    """``sample_dt`` changes the rows, never the steps; every controller instant is a step
+    boundary at a multiple of ``control_dt``."""
+    crane = load("shipyard_gantry")
+    kw = {"wind": "const:8@90", "duration": 3.0, "q0": {"rope_1_sway_x": 0.1}}
+    ctrl_a, ctrl_b = _HoldPosition(crane), _HoldPosition(crane)
+    coarse = simulate(crane, ctrl_a, sample_dt=0.05, **kw)
+    fine = simulate(crane, ctrl_b, sample_dt=0.01, **kw)
+    assert coarse.info["steps"] == fine.info["steps"]
+    assert len(fine) == 301 and len(coarse) == 61
+    np.testing.assert_allclose(fine.q[::5], coarse.q, atol=1e-13)
+    np.testing.assert_allclose(ctrl_a.calls, np.arange(30) * 0.1, atol=1e-12)
+    assert coarse.info["steps"] >= 30  # at least one step per control interval
