@@ -24,6 +24,7 @@ import numpy as np
 from crane_pin.analysis import OperatingPoint, design_lqr, linearize
 from crane_pin.exceptions import AnalysisError, ControllerError
 from crane_pin.model.crane import Crane
+from crane_pin.sensors import SensorConfig, load_sensor_config
 from mpc.crane_task import CallTimer, MoveTask
 from mpc.profiles import ShapedProfile, shaper
 
@@ -203,8 +204,11 @@ class LQRController(_Baseline):
 CONTROLLERS = ("none", "trapezoid", "shaper", "lqr", "mpc", "mpc-nopreview")
 
 
-def make_controller(name: str, crane: Crane, target, forecast: str = "perfect", **kw):
-    """Controller by name for ``crane_pin.simulate``.
+def make_controller(name: str, crane: Crane, target, forecast: str = "perfect",
+                    sensors: SensorConfig | str | None = None, **kw):
+    """Controller by name for ``crane_pin.simulate``, fed the true state or, with ``sensors``
+    other than ideal (a :class:`~crane_pin.sensors.SensorConfig`, ``"realistic"`` or a sensor
+    YAML path), the estimate of :class:`mpc.estimator.EstimatingController`.
 
     ``none`` | ``trapezoid`` | ``shaper`` (ZVD, ``kind="zv"`` for ZV) | ``lqr`` | ``mpc`` (wind
     preview from ``forecast``: a spec of :func:`crane_pin.wind.forecast.make_forecaster`, e.g.
@@ -212,6 +216,17 @@ def make_controller(name: str, crane: Crane, target, forecast: str = "perfect", 
     (the MPC with the persistence forecast, whatever ``forecast`` says). ``target`` is the hook
     target ``(x, y)`` [m]; ``kw`` go to the controller class.
     """
+    ctrl = _controller(name, crane, target, forecast, **kw)
+    config = sensors if isinstance(sensors, SensorConfig) or sensors is None \
+        else load_sensor_config(sensors)
+    if config is None or config.ideal:
+        return ctrl
+    from mpc.estimator import EstimatingController  # deferred: compiles the filter step
+
+    return EstimatingController(ctrl, crane, config)
+
+
+def _controller(name: str, crane: Crane, target, forecast: str, **kw):
     from mpc.crane_nmpc import CraneMPC  # deferred: building casadi graphs is not free
 
     if name == "none":

@@ -284,6 +284,7 @@ class EstimatingController:
             raise ControllerError(f"the estimator needs a sampled controller (control_dt); "
                                   f"{inner!r} has none")
         self.inner, self.crane, self.config = inner, crane, sensors
+        self.task = getattr(inner, "task", None)  # the move, for the closed-loop statistics
         self.control_dt = float(inner.control_dt)
         self.suite = SensorSuite(crane, sensors)
         model = getattr(inner, "model", None)

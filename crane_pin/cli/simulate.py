@@ -9,11 +9,15 @@ import typer
 
 from crane_pin.cli.app import PACKAGE_DIR_HELP, app, echo, load_crane, parse_floats, user_errors
 from crane_pin.exceptions import SimulationError
+from crane_pin.sensors import PRESETS as SENSOR_PRESETS
+from crane_pin.sensors import load_sensor_config
 from crane_pin.simulation import simulate as run_simulation
 from crane_pin.wind import WIND_SPEC_HELP, parse_wind_spec
+from crane_pin.wind.forecast import FORECASTER_NAMES, parse_forecast_spec
 
 CONTROLLERS = ("none", "trapezoid", "shaper", "lqr", "mpc", "mpc-nopreview")
-FORECASTS = ("perfect", "persistence", "smoothing", "ar")
+#: Forecast names of ``--forecast`` (the registry of :mod:`crane_pin.wind.forecast`).
+FORECASTS = FORECASTER_NAMES
 
 
 def parse_target(text: str | None) -> tuple[float, float] | None:
@@ -49,8 +53,14 @@ def simulate(
     target: str = typer.Option(None, "--target", help="Hook target X,Y [m] for the "
                                "controller."),
     forecast: str = typer.Option("perfect", "--forecast",
-                                 help="Wind forecast the MPC uses: perfect|persistence|"
-                                      "smoothing|ar."),
+                                 help="Wind forecast the MPC uses: " + "|".join(FORECASTS)
+                                      + " with options, e.g. upwind:150:noise=0.3:rate=10 "
+                                      "(sensor 150 m upwind), kalman:ti=0.15; none = no "
+                                      "preview."),
+    sensors: str = typer.Option("ideal", "--sensors",
+                                help="|".join(SENSOR_PRESETS) + "|FILE.yaml: what the "
+                                     "controller measures; other than ideal, an EKF estimates "
+                                     "the state and the wind (est_* columns in the output)."),
     stats: Path = typer.Option(None, "--stats", help="Write closed-loop metrics as JSON "
                                "(against --target, or the hook's start when none is given)."),
     output: Path = typer.Option(Path("run.csv"), "-o", "--output",
@@ -65,18 +75,22 @@ def simulate(
     if controller not in CONTROLLERS:
         raise SimulationError(f"--controller {controller!r}: choose one of "
                               f"{', '.join(CONTROLLERS)}")
-    if forecast not in FORECASTS:
-        raise SimulationError(f"--forecast {forecast!r}: choose one of {', '.join(FORECASTS)}")
+    parse_forecast_spec(forecast)
+    sensor_config = load_sensor_config(sensors)
     the_crane = load_crane(crane, role, package_dir)
     wind_field = parse_wind_spec(wind) if wind else None
     goal = parse_target(target)
     if controller != "none" and goal is None:
         raise SimulationError(f"--controller {controller} needs --target X,Y")
+    if not sensor_config.ideal and goal is None:
+        raise SimulationError(f"--sensors {sensors}: the estimator feeds a controller; give "
+                              "--controller and --target X,Y")
     ctrl = None
     if goal is not None:
         from mpc import make_controller  # the CLI is the one place that ties mpc in
 
-        ctrl = make_controller(controller, the_crane, goal, forecast=forecast)
+        ctrl = make_controller(controller, the_crane, goal, forecast=forecast,
+                               sensors=sensor_config)
     traj = run_simulation(the_crane, controller=ctrl, wind=wind_field, duration=duration, dt=dt,
                           q0=parse_floats(q0, "--q0"), v0=parse_floats(v0, "--v0"))
     traj.info["wind_spec"] = wind

@@ -3,7 +3,9 @@
 CSV layout (one header row, SI units): ``t``, ``hook_x``, ``hook_y``, ``hook_z`` [m],
 ``sway_x``, ``sway_y`` [rad], ``energy`` [J], ``wind_x``, ``wind_y`` [m/s] (at the hook),
 then ``q_<joint>`` [m or rad] and ``v_<joint>`` [m/s or rad/s] per joint and ``u_<role>`` [N]
-per actuator.
+per actuator; a run with a state estimator adds its estimates beside them as ``est_q_<joint>``,
+``est_v_<joint>``, ``est_wind_x``, ``est_wind_y``, ``est_wind_force_x``/``_y`` [N] and
+``est_sway_bias_x``/``_y`` [rad] (:class:`mpc.estimator.EstimatingController`).
 """
 
 from __future__ import annotations
@@ -123,12 +125,25 @@ class Trajectory:
     @property
     def columns(self) -> list[str]:
         return (_FIXED + [f"q_{j}" for j in self.joint_names]
-                + [f"v_{j}" for j in self.joint_names] + [f"u_{a}" for a in self.actuators])
+                + [f"v_{j}" for j in self.joint_names] + [f"u_{a}" for a in self.actuators]
+                + self._estimates()[0])
+
+    def _estimates(self) -> tuple[list[str], np.ndarray]:
+        """``est_<name>`` columns from a state estimator's log (``info["estimate"]`` or the
+        controller's ``info["controller_stats"]["estimate"]``: ``t``, ``columns``, ``values``),
+        each estimate held from its sample time to the next (what the controller used)."""
+        est = self.info.get("estimate") or (self.info.get("controller_stats") or {}).get(
+            "estimate")
+        if not est or not est.get("t"):
+            return [], np.zeros((len(self.t), 0))
+        t_est = np.asarray(est["t"], dtype=float)
+        idx = np.clip(np.searchsorted(t_est, self.t + 1e-9, side="right") - 1, 0, len(t_est) - 1)
+        return [f"est_{c}" for c in est["columns"]], np.asarray(est["values"], dtype=float)[idx]
 
     def table(self) -> np.ndarray:
         """All CSV columns as one ``(n, ncols)`` array."""
         return np.column_stack([self.t, self.hook, self.sway, self.energy, self.wind, self.q,
-                                self.v, self.u])
+                                self.v, self.u, self._estimates()[1]])
 
     def to_csv(self, path: str | Path) -> Path:
         path = Path(path)
