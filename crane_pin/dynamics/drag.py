@@ -1,7 +1,8 @@
 """Aerodynamic drag of the wind on the crane's drag bodies.
 
 For each :class:`~crane_pin.model.crane.DragBody` at point ``p`` with velocity ``v_p`` and the
-horizontal wind ``w = (w_x, w_y, 0)`` at the point's height:
+horizontal wind ``w = (w_x, w_y, 0)`` at the point's world position (the wind field's
+:meth:`~crane_pin.wind.base.WindField.velocity_at`):
 
     F = ½ ρ C_D A |w − v_p| (w − v_p)        [N]
 
@@ -71,8 +72,8 @@ class WindDrag:
         return len(self.bodies)
 
     def kinematics(self, data: pin.Data) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Joint rotations ``(n, 3, 3)``, world heights ``(n,)`` of the drag points and their
-        velocities in the joint axes ``(n, 3)``.
+        """Joint rotations ``(n, 3, 3)``, world positions ``(n, 3)`` [m] of the drag points (where
+        the wind field is evaluated) and their velocities in the joint axes ``(n, 3)`` [m/s].
 
         ``data`` must hold ``forwardKinematics(model, data, q, v)``.
         """
@@ -80,10 +81,10 @@ class WindDrag:
         # one pybind call per body: the 4x4 placement holds rotation and translation
         homogeneous = np.array([placements[j].homogeneous for j in self.joints]).reshape(-1, 4, 4)
         rotations = homogeneous[:, :3, :3]
-        heights = homogeneous[:, 2, 3] + (rotations[:, 2, :] * self.points).sum(axis=1)
+        positions = homogeneous[:, :3, 3] + (rotations @ self.points[:, :, None])[:, :, 0]
         velocities = np.array([pin.getFrameVelocity(model, data, f, local).linear
                                for f in self.frames]).reshape(-1, 3)
-        return rotations, heights, velocities
+        return rotations, positions, velocities
 
     def external_forces(self, data: pin.Data, wind_xy: np.ndarray,
                         kinematics: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,

@@ -16,11 +16,7 @@ import pinocchio as pin
 from crane_pin.dynamics.drag import AIR_DENSITY, WindDrag
 from crane_pin.dynamics.friction import COULOMB_VELOCITY, JointFriction
 from crane_pin.model.crane import Crane
-from crane_pin.wind.base import UniformWind, WindField
-from crane_pin.wind.constant import ConstantWind
-
-#: Fields that are the same at every height: evaluated once, not once per drag body.
-_HEIGHT_FREE = (ConstantWind, UniformWind)
+from crane_pin.wind.base import WindField
 
 
 class CraneDynamics:
@@ -58,17 +54,17 @@ class CraneDynamics:
         return tau
 
     def wind_at_bodies(self, wind: WindField | np.ndarray | None, t: float,
-                       heights: np.ndarray) -> np.ndarray:
-        """Horizontal wind at the drag points, ``(n, 2)`` [m/s]."""
+                       positions: np.ndarray) -> np.ndarray:
+        """Horizontal wind at the drag points' world positions ``(n, 3)`` [m], ``(n, 2)`` [m/s]."""
         n = len(self.drag)
         if wind is None:
             return np.zeros((n, 2))
-        if isinstance(wind, _HEIGHT_FREE):
-            out = np.empty((n, 2))  # filling beats np.broadcast_to (~10 µs) at this size
-            out[:] = wind.velocity(t, 0.0)
-            return out
         if isinstance(wind, WindField):
-            return np.asarray(wind.velocity(t, heights), dtype=float).reshape(n, 2)
+            if wind.spatially_uniform:
+                out = np.empty((n, 2))  # filling beats np.broadcast_to (~10 µs) at this size
+                out[:] = wind.velocity(t, 0.0)
+                return out
+            return wind.velocity_at(t, positions)
         return np.broadcast_to(np.asarray(wind, dtype=float), (n, 2))
 
     def acceleration(self, q: np.ndarray, v: np.ndarray, u: np.ndarray,
@@ -82,7 +78,8 @@ class CraneDynamics:
         u : numpy.ndarray
             Motor forces in :attr:`Crane.actuators` order [N].
         wind : WindField, array of shape (2,) or (n_bodies, 2), or None
-            Horizontal wind [m/s]; a field is evaluated at each drag point's height at time ``t``.
+            Horizontal wind [m/s]; a field is evaluated at each drag point's position at time
+            ``t``.
         t : float
             Time [s], for a wind field.
         """

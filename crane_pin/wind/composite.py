@@ -1,4 +1,8 @@
-"""The sum of several wind fields, ``w(t, z) = Σ_i w_i(t, z)`` (e.g. turbulence plus a gust)."""
+"""The sum of several wind fields, ``w(t, p) = Σ_i w_i(t, p)`` (e.g. turbulence plus a gust).
+
+The sum travels with the mean of the sum: each term is advected with ``Σ_i U_i e_i``, so a pure
+gust term (``gust:0:...``) on turbulence moves with the turbulence's mean wind.
+"""
 
 from __future__ import annotations
 
@@ -7,7 +11,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from crane_pin.exceptions import WindSpecError
-from crane_pin.wind.base import WindField
+from crane_pin.wind.base import WindField, as_points
 
 
 class CompositeWind(WindField):
@@ -30,6 +34,32 @@ class CompositeWind(WindField):
     def sample(self, t: np.ndarray, z: float = 10.0) -> np.ndarray:
         first, *rest = self.fields
         return sum((f.sample(t, z) for f in rest), first.sample(t, z))
+
+    def mean_velocity(self) -> np.ndarray:
+        return sum((f.mean_velocity() for f in self.fields), np.zeros(2))
+
+    @property
+    def spatially_uniform(self) -> bool:
+        return all(f.spatially_uniform for f in self.fields)
+
+    @property
+    def reference_point(self) -> np.ndarray:
+        """The first term's reference point [m]; setting it sets every term's."""
+        return self.fields[0].reference_point
+
+    @reference_point.setter
+    def reference_point(self, point: np.ndarray) -> None:
+        for f in self.fields:
+            f.reference_point = point
+
+    def velocity_at(self, t: float, points: np.ndarray) -> np.ndarray:
+        pts = as_points(points)
+        return self.evaluate(np.full(len(pts), float(t)), pts, self.mean_velocity())
+
+    def evaluate(self, times: np.ndarray, points: np.ndarray, drift: np.ndarray) -> np.ndarray:
+        first, *rest = self.fields
+        return sum((f.evaluate(times, points, drift) for f in rest),
+                   first.evaluate(times, points, drift))
 
     def __repr__(self) -> str:
         return "CompositeWind(" + " + ".join(repr(f) for f in self.fields) + ")"

@@ -1,4 +1,4 @@
-"""Constant wind: ``w = speed · (cos dir, sin dir)``, the same at every height and time."""
+"""Constant wind: ``w = speed · (cos dir, sin dir)``, the same at every point and time."""
 
 from __future__ import annotations
 
@@ -39,6 +39,16 @@ class ConstantWind(WindField):
 
     def sample(self, t: np.ndarray, z: float = 10.0) -> np.ndarray:
         return np.tile(self._w, (len(np.atleast_1d(t)), 1))
+
+    def mean_velocity(self) -> np.ndarray:
+        return self._w.copy()
+
+    @property
+    def spatially_uniform(self) -> bool:
+        return True
+
+    def evaluate(self, times: np.ndarray, points: np.ndarray, drift: np.ndarray) -> np.ndarray:
+        return np.tile(self._w, (len(points), 1))
 
     def __repr__(self) -> str:
         return f"ConstantWind(speed={self.speed} m/s, direction={self.direction_deg} deg)"

@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from crane_pin.exceptions import WindSpecError
-from crane_pin.wind.base import WindField, check_number
+from crane_pin.wind.base import WindField, as_points, check_number
 
 
 class PowerLawProfile:
@@ -54,7 +54,8 @@ class ProfiledWind(WindField):
     """``w(t, z) = w_base(t, z_ref) · factor(z)``: a base field read at ``z_ref``, scaled by height.
 
     The whole velocity (mean and fluctuation) is scaled, i.e. the turbulence intensity is the same
-    at every height.
+    at every height. In space (:meth:`velocity_at`) the base is evaluated at the point itself and
+    scaled by the point's factor.
     """
 
     def __init__(self, base: WindField, profile: PowerLawProfile | LogProfile) -> None:
@@ -69,6 +70,28 @@ class ProfiledWind(WindField):
 
     def sample(self, t: np.ndarray, z: float = 10.0) -> np.ndarray:
         return self.base.sample(t, self.profile.z_ref) * self.profile.factor(float(z))
+
+    def mean_velocity(self) -> np.ndarray:
+        """The base field's mean [m/s] (at ``z_ref``, where the factor is 1)."""
+        return self.base.mean_velocity()
+
+    @property
+    def reference_point(self) -> np.ndarray:
+        """The base field's reference point [m]; setting it sets the base's."""
+        return self.base.reference_point
+
+    @reference_point.setter
+    def reference_point(self, point: np.ndarray) -> None:
+        self.base.reference_point = point
+
+    def velocity_at(self, t: float, points: np.ndarray) -> np.ndarray:
+        pts = as_points(points)
+        return self.evaluate(np.full(len(pts), float(t)), pts, self.mean_velocity())
+
+    def evaluate(self, times: np.ndarray, points: np.ndarray, drift: np.ndarray) -> np.ndarray:
+        # the base at the point itself (spatial turbulence varies with height too), scaled
+        factor = self.profile.factor(points[:, 2])
+        return self.base.evaluate(times, points, drift) * factor[:, None]
 
     def __repr__(self) -> str:
         return f"ProfiledWind({self.base!r}, {self.profile!r})"

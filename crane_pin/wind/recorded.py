@@ -12,6 +12,10 @@ Validation: strictly increasing time, finite values, speed >= 0, every needed co
 Errors name the file and the line. Beyond the record the first/last sample is held
 (``extend="hold"``) or the record is repeated with period ``t_last − t_first`` (``"repeat"``).
 Speed/direction records are converted to ``(w_x, w_y)`` once, so interpolation never wraps angles.
+
+In space the record is taken as measured at the field's ``reference_point`` (default the origin,
+above which a shipped crane's hook starts) and travels as frozen turbulence with its time-mean
+velocity :meth:`RecordedWind.mean_velocity`: ``w(t, p) = w_rec(t − (p − p_ref)·e / U)``.
 """
 
 from __future__ import annotations
@@ -129,6 +133,13 @@ class RecordedWind(UniformWind):
         # contiguous copies: np.interp would copy a strided column on every call
         self._wx = np.ascontiguousarray(self.wind_xy[:, 0])
         self._wy = np.ascontiguousarray(self.wind_xy[:, 1])
+        if times.size == 1:
+            self._mean = self.wind_xy[0].copy()
+        else:
+            half_steps = 0.5 * np.diff(times)[:, None]
+            self._mean = (half_steps * (self.wind_xy[1:] + self.wind_xy[:-1])).sum(axis=0) / (
+                times[-1] - times[0]
+            )
         self.extend = extend
         self.direction_deg = float(direction_deg)
         self.source = source
@@ -194,6 +205,11 @@ class RecordedWind(UniformWind):
         return cls(
             data[:, 0], wind_xy, extend=extend, direction_deg=direction_deg, source=str(path)
         )
+
+    def mean_velocity(self) -> np.ndarray:
+        """Time average of the record [m/s] (trapezoidal; the one sample if there is one): the
+        record travels with it, taken as measured at :attr:`reference_point`."""
+        return self._mean.copy()
 
     def series(self, t: np.ndarray) -> np.ndarray:
         t = np.asarray(t, dtype=float)

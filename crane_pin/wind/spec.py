@@ -38,10 +38,13 @@ Wind SPEC: TERM[,TERM...]  (comma-separated terms are summed)
   sine:MEAN:AMP:f=F:f2=F2[:n=8][:seed=0]     band of n tones over [F, F2], random
         phases, same RMS (AMP/sqrt2) as one tone; e.g. sine:5:2:period=8.5
   kaimal|davenport|vonkarman:MEAN[:ti=0.15|sigma=S][:seed=0][:duration=3600][:dt=0.1]
-        [:z=10][:L=LU][:lat=0.8]
+        [:z=10][:L=LU][:lat=0.8][:coh=12][:cohx=4][:h=5]
         turbulence synthesised by FFT from the spectrum; same seed = same series;
         repeats after 'duration'; 'z' [m] sets the IEC length scale (0.7*min(z,60)),
         'L' [m] overrides it; 'lat' = sigma_v/sigma_u of the cross-wind part (0 = none).
+        In space: that series at (0,0,z), a field around it with coherence
+        exp(-a*f*d/U), a='coh' across the wind, 'cohx' along it (0 = frozen), on a
+        lattice of spacing 'h' [m], carried downwind at the mean speed.
         e.g. kaimal:12:ti=0.15:seed=3
   file:PATH[:extend=hold|repeat]    recorded CSV with header 't,speed,direction' or
         't,wind_x,wind_y' (units optional, e.g. 'speed [km/h]'); @DIR rotates it;
@@ -49,6 +52,8 @@ Wind SPEC: TERM[,TERM...]  (comma-separated terms are summed)
   PROFILE (must be the last option of its term; the term is read at zref and scaled):
     power[:ALPHA][:zref=10]    w(z) = w(zref)*(z/zref)^ALPHA, ALPHA default 0.14
     log[:z0=0.03][:zref=10]    w(z) = w(zref)*ln(z/z0)/ln(zref/z0)
+  Every term travels with the mean wind of the spec (frozen turbulence): a point D m
+  upwind of the origin sees it D/U s earlier.
   Examples: kaimal:12:ti=0.15:seed=3:profile=power:0.14@90
             kaimal:10:ti=0.12,gust:0:+7:t0=20:rise=4     const:8@45,sine:0:1:f=0.17"""
 
@@ -100,12 +105,22 @@ _TURBULENCE_KEYS = {
     "z": _number,
     "L": _number,
     "lat": _number,
+    "coh": _number,
+    "cohx": _number,
+    "h": _number,
 }
 
 
 def _turbulence(spectrum: str) -> Callable[..., WindField]:
     def build(mean: float, direction_deg: float, **kw: object) -> WindField:
-        renamed = {"ti": "turbulence_intensity", "L": "length_scale", "lat": "lateral_ratio"}
+        renamed = {
+            "ti": "turbulence_intensity",
+            "L": "length_scale",
+            "lat": "lateral_ratio",
+            "coh": "coherence_decay",
+            "cohx": "along_wind_decay",
+            "h": "spacing",
+        }
         kw = {renamed.get(k, k): v for k, v in kw.items()}
         return TurbulentWind(mean, spectrum=spectrum, direction_deg=direction_deg, **kw)
 

@@ -11,6 +11,20 @@ is periodic with period ``N Δt`` (the ``duration``) and is repeated seamlessly 
 The sample variance is exactly ``Σ S(f_k) Δf``, which misses the spectral content below
 ``1/duration`` and above the Nyquist frequency (about 1-3 % of σ² for an hour at 10 Hz). By default
 the amplitudes are scaled so that the series has exactly the requested σ (``match_std=True``).
+
+In space (:meth:`TurbulentWind.velocity_at`) the series above is the one at the field's
+``reference_point``; around it the turbulence is a spatially coherent field
+(:mod:`crane_pin.wind.coherence`: Veers' method with the Davenport coherence
+``exp(−a f Δ / U)``, ``a = coh`` across the wind and ``cohx`` along it, on a lattice of spacing
+``h``) that is advected with the mean wind (Taylor's frozen turbulence):
+
+    w(t, p) = U e + u'(ξ, η, ζ; t − ξ/U) e + v'(ξ, η, ζ; t − ξ/U) n,
+
+with ``ξ, η`` the along-wind and cross-wind distances of ``p`` from the reference point and ``ζ``
+its height above it. A point ``D`` upwind sees the reference point's wind ``D/U`` earlier, decayed
+by the along-wind coherence (``cohx=0`` gives the pure frozen limit, coherence 1). Between nodes
+the field is interpolated linearly (which lowers the variance there at the frequencies whose
+coherence across one spacing is low).
 """
 
 from __future__ import annotations
@@ -20,8 +34,36 @@ from collections.abc import Callable
 import numpy as np
 
 from crane_pin.exceptions import WindSpecError
-from crane_pin.wind.base import DirectionalWind, check_number
+from crane_pin.wind.base import DirectionalWind, advection_lead, as_points, check_number
+from crane_pin.wind.coherence import CoherentLattice
 from crane_pin.wind.spectra import make_spectrum
+
+#: Davenport decay constant ``a`` of the coherence ``exp(−a f Δ / U)`` across the wind
+#: (lateral and vertical separations), the IEC 61400-1 value for the Kaimal model.
+COHERENCE_DECAY = 12.0
+#: ``a`` for along-wind separations: frozen eddies decorrelate more slowly as they travel than
+#: across the wind; the low end of the 4-12 usually quoted for it.
+ALONG_WIND_DECAY = 4.0
+#: Node spacing [m] of the lattice the spatial field is synthesised on.
+LATTICE_SPACING = 5.0
+
+
+def spectral_amplitudes(
+    psd: Callable[[np.ndarray], np.ndarray], n: int, dt: float, sigma: float | None = None
+) -> np.ndarray:
+    """Cosine amplitudes ``√(2 S(f_k) Δf)`` on ``rfftfreq(n, dt)`` [unit], with the mean and the
+    Nyquist bin zeroed and, if ``sigma`` is given, scaled so the series has exactly that standard
+    deviation (see :func:`synthesise`)."""
+    f = np.fft.rfftfreq(n, dt)
+    amp = np.sqrt(2.0 * psd(f) * (1.0 / (n * dt)))
+    amp[0] = 0.0  # the mean is added by the caller
+    if n % 2 == 0:
+        amp[-1] = 0.0  # the Nyquist bin has no phase freedom
+    if sigma is not None:
+        resolved = np.sqrt(0.5 * np.sum(amp**2))  # the exact sample std of the cosine sum
+        if resolved > 0.0:
+            amp *= sigma / resolved
+    return amp
 
 
 def synthesise(
@@ -44,16 +86,8 @@ def synthesise(
     sigma : float, optional
         If given, scale the amplitudes so that the sample standard deviation is exactly ``sigma``.
     """
-    f = np.fft.rfftfreq(n, dt)
-    amp = np.sqrt(2.0 * psd(f) * (1.0 / (n * dt)))
-    amp[0] = 0.0  # the mean is added by the caller
-    if n % 2 == 0:
-        amp[-1] = 0.0  # the Nyquist bin has no phase freedom
-    phases = rng.uniform(0.0, 2.0 * np.pi, size=f.size)
-    if sigma is not None:
-        resolved = np.sqrt(0.5 * np.sum(amp**2))  # the exact sample std of the cosine sum
-        if resolved > 0.0:
-            amp *= sigma / resolved
+    amp = spectral_amplitudes(psd, n, dt, sigma)
+    phases = rng.uniform(0.0, 2.0 * np.pi, size=amp.size)
     return np.fft.irfft(0.5 * n * amp * np.exp(1j * phases), n)
 
 
@@ -85,6 +119,23 @@ class TurbulentWind(DirectionalWind):
         Mean direction the wind blows towards [deg from +x towards +y].
     match_std : bool
         Scale the resolved band so the series standard deviations are exactly ``σ_u``, ``σ_v``.
+    coherence_decay : float
+        Davenport ``a`` [-] for cross-wind and vertical separations (>= 0).
+    along_wind_decay : float
+        Davenport ``a`` [-] for along-wind separations (>= 0; 0 = frozen, no decay).
+    spacing : float
+        Lattice node spacing ``h`` [m] of the spatial field.
+    reference_point : array (3,), optional
+        ``p_ref`` [m], where the field equals the point series; default ``(0, 0, z)``.
+
+    Attributes
+    ----------
+    u, v : numpy.ndarray
+        Along-wind (with the mean) and cross-wind series [m/s] at the reference point.
+    mean_speed : float
+        ``U`` [m/s], the advection speed; the mean direction is ``direction_deg``.
+    lattice : CoherentLattice or None
+        The spatial field's nodes, built on the first call away from the reference point.
     """
 
     def __init__(
@@ -102,6 +153,10 @@ class TurbulentWind(DirectionalWind):
         lateral_ratio: float = 0.8,
         direction_deg: float = 0.0,
         match_std: bool = True,
+        coherence_decay: float = COHERENCE_DECAY,
+        along_wind_decay: float = ALONG_WIND_DECAY,
+        spacing: float = LATTICE_SPACING,
+        reference_point: np.ndarray | None = None,
     ) -> None:
         super().__init__(direction_deg)
         self.mean_speed = check_number("mean wind speed [m/s]", mean_speed, positive=True)
@@ -136,8 +191,30 @@ class TurbulentWind(DirectionalWind):
         rng = np.random.default_rng(self.seed)
         target_u = self.sigma if match_std else None
         target_v = self.lateral_ratio * self.sigma if match_std else None
-        self.u = self.mean_speed + synthesise(self.spectrum_u.psd, self.n, self.dt, rng, target_u)
-        self.v = synthesise(self.spectrum_v.psd, self.n, self.dt, rng, target_v)
+        # the same draws and arithmetic as synthesise(), keeping the phases for the lattice
+        amp_u = spectral_amplitudes(self.spectrum_u.psd, self.n, self.dt, target_u)
+        phases_u = rng.uniform(0.0, 2.0 * np.pi, size=amp_u.size)
+        amp_v = spectral_amplitudes(self.spectrum_v.psd, self.n, self.dt, target_v)
+        phases_v = rng.uniform(0.0, 2.0 * np.pi, size=amp_v.size)
+        self.u = self.mean_speed + np.fft.irfft(
+            0.5 * self.n * amp_u * np.exp(1j * phases_u), self.n
+        )
+        self.v = np.fft.irfft(0.5 * self.n * amp_v * np.exp(1j * phases_v), self.n)
+        self._amplitudes = np.array([amp_u, amp_v])
+        self._phases = np.array([phases_u, phases_v])
+        self.coherence_decay = check_number("coherence decay coh", coherence_decay, minimum=0.0)
+        self.along_wind_decay = check_number(
+            "along-wind coherence decay cohx", along_wind_decay, minimum=0.0
+        )
+        self.spacing = check_number("lattice spacing h [m]", spacing, positive=True)
+        self.z = check_number("turbulence height z [m]", z, positive=True)
+        self._reference = as_points(
+            (0.0, 0.0, self.z) if reference_point is None else reference_point
+        )[0].copy()
+        self.lattice: CoherentLattice | None = None
+        self._to_grid = np.array(
+            [[self._e[0], self._n[0], 0.0], [self._e[1], self._n[1], 0.0], [0.0, 0.0, 1.0]]
+        ) / self.spacing
 
     @property
     def times(self) -> np.ndarray:
@@ -154,6 +231,51 @@ class TurbulentWind(DirectionalWind):
         u = self.u[i0] + frac * (self.u[i1] - self.u[i0])
         v = self.v[i0] + frac * (self.v[i1] - self.v[i0])
         return u, v
+
+    def coherence(self, separation: float, f: np.ndarray, axis: str = "lateral") -> np.ndarray:
+        """Model coherence ``exp(−a f Δ / U)`` [-] (magnitude, not squared) at frequencies ``f``
+        [Hz] for a separation ``Δ`` [m] along ``axis`` "along" (the wind), "lateral" or
+        "vertical"."""
+        if axis not in ("along", "lateral", "vertical"):
+            raise WindSpecError(f"axis must be 'along', 'lateral' or 'vertical', got {axis!r}")
+        a = self.along_wind_decay if axis == "along" else self.coherence_decay
+        return np.exp(-a * np.asarray(f, dtype=float) * abs(separation) / self.mean_speed)
+
+    @property
+    def reference_point(self) -> np.ndarray:
+        """``p_ref`` [m]: the reference node of the lattice; setting it drops the lattice."""
+        return self._reference.copy()
+
+    @reference_point.setter
+    def reference_point(self, point: np.ndarray) -> None:
+        self._reference = as_points(point)[0].copy()
+        self.lattice = None  # its nodes are laid out around the old reference point
+
+    def _lattice(self) -> CoherentLattice:
+        if self.lattice is None:
+            f = np.fft.rfftfreq(self.n, self.dt)
+            decay = np.array([self.along_wind_decay, self.coherence_decay, self.coherence_decay])
+            rho = np.exp(-np.outer(decay, f) * self.spacing / self.mean_speed)
+            self.lattice = CoherentLattice(self._amplitudes, self._phases, self.n, self.dt,
+                                           self.seed, rho, self.spacing)
+        return self.lattice
+
+    def evaluate(self, times: np.ndarray, points: np.ndarray, drift: np.ndarray) -> np.ndarray:
+        tau = times - advection_lead(points, self._reference, drift)
+        # wind frame (ξ along e, η along n, ζ up) in node spacings
+        grid = (points - self._reference) @ self._to_grid
+        at_reference = ~grid.any(axis=1)
+        if at_reference.all():
+            return self.series(tau)
+        uv = self._lattice().fluctuations(grid, tau)
+        w = (self.mean_speed + uv[:, :1]) * self._e + uv[:, 1:] * self._n
+        if at_reference.any():  # the point series itself, bit for bit
+            w[at_reference] = self.series(tau[at_reference])
+        return w
+
+    def velocity_at(self, t: float, points: np.ndarray) -> np.ndarray:
+        pts = as_points(points)
+        return self.evaluate(np.full(len(pts), float(t)), pts, self.mean_velocity())
 
     def __repr__(self) -> str:
         return (

@@ -1,0 +1,201 @@
+"""Spatially coherent turbulence on a lazily grown lattice (the Veers/Sandia method, separable).
+
+The Veers (1988) method gives the Fourier coefficients of the turbulence at several points as
+``X(f) = H(f) Z(f)``, with ``H Hᴴ`` the cross-spectral matrix and ``Z`` independent unit phasors
+``e^{iφ}``. Here the points are the nodes ``(i, j, k)`` of a regular lattice with spacing ``h``
+in the *wind frame* (``ξ`` along the mean wind, ``η`` across it, ``ζ`` up, relative to the
+reference point), and the coherence between two nodes is the separable Davenport form
+
+    coh(Δ, f) = exp(−f (a_ξ |Δξ| + a_η |Δη| + a_ζ |Δζ|) / U),
+
+which is exactly ``exp(−a f Δ / U)`` (Davenport; IEC 61400-1 uses ``a = 12``) for two points
+separated along one axis, and the product of the three factors for a diagonal separation (a
+Euclidean distance in the exponent would decay up to √3 times slower there). Along one axis the
+exponential coherence is a Markov chain in space, so its Cholesky factor, started at the reference
+node and run outwards, is the recursion ``X_m = ρ X_{m∓1} + √(1 − ρ²) Z_m`` with
+``ρ = exp(−a f h / U)``; the three axes factor as a Kronecker product. Synthesis therefore costs
+``O(nodes × frequencies)`` (no per-frequency Cholesky of a dense matrix) plus one inverse FFT per
+node, and the reference node is ``X_0 = Z_0``: its series is the point series drawn from the seed.
+
+Each node's coefficients come from its own seeded generator, so a node's series depends only on the
+seed and its index, not on which nodes were asked for first: the lattice is infinite and is
+materialised on demand (the nodes between the reference node and each node asked for).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from crane_pin.exceptions import WindSpecError
+
+#: Largest memory [bytes] the node series of one lattice may take.
+MAX_LATTICE_BYTES = 512 * 2**20
+#: Corner offsets of a lattice cell, (8, 3).
+_CORNERS = np.array([[a, b, c] for a in (0, 1) for b in (0, 1) for c in (0, 1)], dtype=bool)
+#: A sample and the next one, for linear interpolation in time.
+_NEXT = np.array([0, 1])
+#: Node index range of the keys of :func:`_unique_nodes`: |index| < 2**19.
+_KEY_BASE = 2**20
+_KEY_HALF = 2**19
+#: Offset that keeps the lattice indices non-negative in the seed sequence.
+_INDEX_OFFSET = 2**31
+
+
+def _unique_nodes(nodes: np.ndarray) -> np.ndarray:
+    """The distinct rows of an integer ``(m, 3)`` array (via one int64 key: sorting rows with
+    ``np.unique(axis=0)`` is two orders of magnitude slower)."""
+    shifted = nodes + _KEY_HALF
+    keys = np.unique((shifted[:, 0] * _KEY_BASE + shifted[:, 1]) * _KEY_BASE + shifted[:, 2])
+    return np.column_stack([keys // _KEY_BASE**2, (keys // _KEY_BASE) % _KEY_BASE,
+                            keys % _KEY_BASE]) - _KEY_HALF
+
+
+class CoherentLattice:
+    """Fluctuation series of the along-wind and cross-wind components at lattice nodes.
+
+    Parameters
+    ----------
+    amplitudes : numpy.ndarray, shape (2, n // 2 + 1)
+        Cosine amplitudes [m/s] of the along-wind (``u``) and cross-wind (``v``) spectra.
+    reference_phases : numpy.ndarray, shape (2, n // 2 + 1)
+        Phases [rad] of the reference node (those of the point series).
+    n, dt : int, float
+        Samples and sample spacing [s] of one period.
+    seed : int
+        Seed of the per-node coefficients.
+    rho : numpy.ndarray, shape (3, n // 2 + 1)
+        Coherence between neighbouring nodes along ξ, η, ζ at each frequency [-].
+    spacing : float
+        Node spacing ``h`` [m].
+    """
+
+    def __init__(self, amplitudes: np.ndarray, reference_phases: np.ndarray, n: int, dt: float,
+                 seed: int, rho: np.ndarray, spacing: float) -> None:
+        self.amplitudes = amplitudes
+        self.reference_phases = reference_phases
+        self.n, self.dt, self.seed = int(n), float(dt), int(seed)
+        self.rho = rho
+        self.sigma_factor = np.sqrt(1.0 - rho**2)
+        self.spacing = float(spacing)
+        self.nodes: list[tuple[int, int, int]] = []
+        # (nodes, n, 2) fluctuations (u, v) [m/s]; float32 halves the memory of a big lattice
+        self.series = np.empty((0, self.n, 2), dtype=np.float32)
+        self._lo = np.zeros(3, dtype=np.int64)
+        self._rows = np.full((1, 1, 1), -1, dtype=np.int64)
+        self._last_cell: np.ndarray | None = None
+        self._last_rows = np.empty((0, 8), dtype=np.int64)
+
+    def __len__(self) -> int:
+        return len(self.nodes)
+
+    @property
+    def nbytes(self) -> int:
+        return int(self.series.nbytes)
+
+    def _coefficients(self, node: tuple[int, int, int], out: np.ndarray) -> None:
+        """Write a node's independent unit phasors ``Z = e^{iφ}`` into ``out`` ``(2, n_f)``."""
+        if node == (0, 0, 0):
+            phases = self.reference_phases
+        else:
+            rng = np.random.default_rng([self.seed, *(int(i) + _INDEX_OFFSET for i in node)])
+            phases = rng.random(out.shape, dtype=np.float32) * np.float32(2.0 * np.pi)
+        out.real = np.cos(phases)
+        out.imag = np.sin(phases)
+
+    def materialise(self, wanted: np.ndarray) -> None:
+        """Add the nodes ``wanted`` ``(m, 3)`` (and those between them and the reference node).
+
+        Only the boxes between the reference node and the new nodes are recomputed (a node's
+        coefficients depend on those in its box), and only the new nodes are transformed.
+        """
+        have = set(self.nodes)
+        closure: set[tuple[int, int, int]] = set()
+        for node in {tuple(int(v) for v in row) for row in np.asarray(wanted)}:
+            if node in have:
+                continue
+            ranges = [range(min(0, c), max(0, c) + 1) for c in node]
+            closure.update((i, j, k) for i in ranges[0] for j in ranges[1] for k in ranges[2])
+        new = sorted(closure - have)
+        if not new:
+            return
+        nodes = self.nodes + new
+        size = len(nodes) * self.n * 2 * self.series.itemsize
+        if size > MAX_LATTICE_BYTES:
+            far = max(max(abs(c) for c in node) for node in new) * self.spacing
+            raise WindSpecError(
+                f"the turbulence field would need {len(nodes)} lattice nodes "
+                f"({size / 2**20:.0f} MB > {MAX_LATTICE_BYTES / 2**20:.0f} MB) to reach points "
+                f"{far:g} m from its reference point; use a coarser lattice (h=), a shorter "
+                f"duration or points closer to the reference point"
+            )
+        box = sorted(closure)
+        index = {node: r for r, node in enumerate(box)}
+        arr = np.array(box)
+        # (box nodes, 2 components, n_f); a node's coefficients are redrawn from its own seed
+        # whenever a box contains it, since keeping them would cost as much as the series
+        spec = np.empty((len(box), 2, self.amplitudes.shape[1]), dtype=np.complex64)
+        for r, node in enumerate(box):
+            self._coefficients(node, spec[r])
+        # outwards along ζ, then η, then ξ: the Kronecker product of the three Markov factors;
+        # above the frequency where neighbours are uncorrelated (ρ < 1e-6) a node keeps its Z
+        for axis in (2, 1, 0):
+            band = int(np.searchsorted(-self.rho[axis], -1e-6))
+            level = np.abs(arr[:, axis])
+            if band == 0 or not level.any():
+                continue
+            rho = self.rho[axis, :band].astype(np.float32)
+            sig = self.sigma_factor[axis, :band].astype(np.float32)
+            for m in range(1, int(level.max()) + 1):
+                child = np.flatnonzero(level == m)
+                parent_nodes = arr[child]
+                parent_nodes[:, axis] -= np.sign(parent_nodes[:, axis])
+                parent = [index[tuple(p)] for p in parent_nodes.tolist()]
+                mixed = spec[parent, :, :band]
+                mixed *= rho
+                own = spec[child, :, :band]
+                own *= sig
+                mixed += own
+                spec[child, :, :band] = mixed
+        fresh = spec[[index[node] for node in new]]
+        fresh *= ((0.5 * self.n) * self.amplitudes).astype(np.float32)
+        out = np.fft.irfft(fresh, self.n, axis=2)  # float32, (new, 2, n)
+        self.nodes = nodes
+        self.series = np.concatenate([self.series, out.transpose(0, 2, 1)])
+        arr = np.array(nodes)
+        self._lo = arr.min(axis=0)
+        shape = arr.max(axis=0) - self._lo + 1
+        self._rows = np.full(tuple(shape), -1, dtype=np.int64)
+        local = arr - self._lo
+        self._rows[local[:, 0], local[:, 1], local[:, 2]] = np.arange(len(nodes))
+        self._last_cell = None
+
+    def cell_rows(self, cell: np.ndarray) -> np.ndarray:
+        """Row of each corner of each cell ``(m, 3)`` (lower corner index) → ``(m, 8)``,
+        materialising missing nodes."""
+        if self._last_cell is not None and np.array_equal(cell, self._last_cell):
+            return self._last_rows  # a point stays in its cell for many integration stages
+        corners = cell[:, None, :] + _CORNERS.astype(np.int64)
+        local = corners - self._lo
+        inside = np.all((local >= 0) & (local < self._rows.shape), axis=2).all()
+        if not (inside and (self._rows[local[..., 0], local[..., 1], local[..., 2]] >= 0).all()):
+            self.materialise(_unique_nodes(corners.reshape(-1, 3)))
+            local = corners - self._lo
+        self._last_cell = cell
+        self._last_rows = self._rows[local[..., 0], local[..., 1], local[..., 2]]
+        return self._last_rows
+
+    def fluctuations(self, grid: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        """``(u', v')`` [m/s] of the frozen field at points ``grid`` ``(m, 3)`` given in node
+        spacings of the wind frame, at times ``tau`` ``(m,)`` [s]: trilinear in space, linear in
+        time, periodic."""
+        cell = np.floor(grid)
+        f = (grid - cell)[:, None, :]
+        rows = self.cell_rows(cell.astype(np.int64))
+        space = np.where(_CORNERS, f, 1.0 - f).prod(axis=2)  # (m, 8)
+        s = tau / self.dt
+        i0 = np.floor(s)
+        ft = (s - i0)[:, None]
+        weights = space[:, :, None] * np.hstack([1.0 - ft, ft])[:, None, :]  # (m, 8, 2)
+        i0 = i0.astype(np.int64)[:, None] + _NEXT
+        values = self.series[rows[:, :, None], (i0 % self.n)[:, None, :]]  # (m, 8, 2, 2)
+        return (weights[..., None] * values).sum(axis=(1, 2))

@@ -1,0 +1,194 @@
+"""The spatial wind field ``w(t, p)``: coherent turbulence advected with the mean wind, travelling
+gusts and records, and the simulator reading the field at each drag body."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy import signal
+
+from crane_pin import load
+from crane_pin.dynamics.forward import CraneDynamics
+from crane_pin.exceptions import WindSpecError
+from crane_pin.wind import GustWind, RecordedWind, TurbulentWind, parse_wind_spec
+
+DT = 0.1
+TIMES = np.arange(0.0, 3600.0, DT)
+
+
+def _series(field, point: np.ndarray, times: np.ndarray = TIMES) -> np.ndarray:
+    return field.velocity_along(times, np.tile(point, (len(times), 1)))
+
+
+def _peak_lag(a: np.ndarray, b: np.ndarray, max_lag: float = 30.0) -> float:
+    """Lag τ [s] maximising the cross-correlation Σ a(t) b(t − τ)."""
+    a, b = a - a.mean(), b - b.mean()
+    n, m = len(a), int(round(max_lag / DT))
+    cc = np.fft.irfft(np.fft.rfft(a, 2 * n) * np.conj(np.fft.rfft(b, 2 * n)))
+    lags = np.r_[np.arange(0, m + 1), np.arange(-m, 0)]
+    return float(lags[np.argmax(np.r_[cc[: m + 1], cc[-m:]])] * DT)
+
+
+def _axes(direction_deg: float) -> tuple[np.ndarray, np.ndarray]:
+    rad = np.radians(direction_deg)
+    e = np.array([np.cos(rad), np.sin(rad), 0.0])
+    return e, np.array([-e[1], e[0], 0.0])
+
+
+def test_the_reference_point_keeps_the_point_series_bit_for_bit():
+    field = TurbulentWind(12.0, 0.15, seed=4, direction_deg=20.0)
+    ref = field.reference_point
+    np.testing.assert_array_equal(ref, [0.0, 0.0, 10.0])
+    t = np.array([0.0, 12.34, 1800.05, 4000.0])
+    expected = field.sample(t)
+    points = np.vstack([ref, ref + [3.0, 1.0, 2.0]])  # a point off the reference beside it
+    for k, tk in enumerate(t):
+        assert np.array_equal(field.velocity_at(tk, points)[0], expected[k])
+        assert np.array_equal(field.velocity(tk), expected[k])
+    assert field.lattice is not None  # the other point did need the spatial field
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_along_wind_cross_correlation_peaks_at_distance_over_speed(seed):
+    """30 m upwind at 12 m/s: the upwind point leads by 2.5 s (±10 %), with the default
+    along-wind coherence decay."""
+    field = TurbulentWind(12.0, 0.15, seed=seed, direction_deg=30.0)
+    e, _ = _axes(30.0)
+    ref = field.reference_point
+    hook = _series(field, ref) @ e[:2]
+    upwind = _series(field, ref - 30.0 * e) @ e[:2]
+    assert _peak_lag(hook, upwind) == pytest.approx(30.0 / 12.0, rel=0.1)
+
+
+def test_frozen_limit_is_a_pure_time_shift():
+    """cohx=0: the point 150 m upwind (not on a node) sees the reference series 12.5 s early."""
+    field = parse_wind_spec("kaimal:12:ti=0.15:seed=5:cohx=0:duration=600")
+    ref = field.reference_point
+    upwind = _series(field, ref - [152.5, 0.0, 0.0], TIMES[:3000])
+    np.testing.assert_allclose(upwind, field.sample(TIMES[:3000] + 152.5 / 12.0), atol=1e-5)
+
+
+def _coherence(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
+    nperseg = 1024
+    f, c = signal.coherence(a, b, fs=1.0 / DT, nperseg=nperseg)
+    return f, c, len(a) // nperseg  # independent segments (overlap not counted: conservative)
+
+
+@pytest.mark.parametrize("separation", [5.0, 15.0])
+def test_lateral_coherence_follows_the_model_within_the_sampling_error(separation):
+    """Magnitude-squared coherence of the along-wind component across the wind vs the model
+    ``exp(−2 a f Δ / U)``, averaged over frequency bands; the tolerance is four standard errors
+    of the band mean (Carter: var γ̂² ≈ 2 γ² (1 − γ²)² / K for K segments) plus the bias
+    ``(1 − γ²)² / K``."""
+    field = TurbulentWind(10.0, 0.15, seed=7, direction_deg=-40.0)
+    e, n = _axes(-40.0)
+    ref = field.reference_point
+    a = _series(field, ref) @ e[:2]
+    b = _series(field, ref + separation * n) @ e[:2]
+    f, c, k = _coherence(a, b)
+    model = field.coherence(separation, f, "lateral") ** 2
+    for lo, hi in ((0.01, 0.05), (0.05, 0.1), (0.1, 0.2)):
+        band = (f >= lo) & (f < hi)
+        g = model[band]
+        bias = np.mean((1 - g) ** 2) / k
+        err = np.sqrt(np.sum(2 * g * (1 - g) ** 2 / k)) / band.sum()
+        assert abs(np.mean(c[band]) - np.mean(g) - bias) < 4 * err + 0.01, (lo, hi)
+
+
+def test_a_lateral_pair_is_less_coherent_than_an_along_wind_pair():
+    field = TurbulentWind(12.0, 0.15, seed=8)
+    ref = field.reference_point
+    hook = _series(field, ref)[:, 0]
+    _, along, _ = _coherence(hook, _series(field, ref - [20.0, 0.0, 0.0])[:, 0])
+    f, lateral, _ = _coherence(hook, _series(field, ref + [0.0, 20.0, 0.0])[:, 0])
+    band = (f > 0.01) & (f < 0.1)
+    assert np.mean(lateral[band]) < 0.5 * np.mean(along[band])
+
+
+def test_a_node_does_not_depend_on_which_points_were_asked_for_first():
+    a = TurbulentWind(12.0, 0.15, seed=9, duration=600.0)
+    b = TurbulentWind(12.0, 0.15, seed=9, duration=600.0)
+    p = np.array([[-12.0, 7.0, 18.0]])
+    a.velocity_at(3.0, [[40.0, -30.0, 2.0]])
+    np.testing.assert_array_equal(a.velocity_at(55.5, p), b.velocity_at(55.5, p))
+    assert len(a.lattice) > len(b.lattice)
+
+
+def test_the_spatial_field_keeps_the_turbulence_level_between_nodes():
+    """Off the nodes the linear interpolation lowers σ a little (documented); on a node σ is
+    the point series' within the sampling scatter."""
+    field = TurbulentWind(12.0, 0.15, seed=10, z=40.0)
+    ref = field.reference_point
+    on_node = _series(field, ref + [0.0, 10.0, 5.0])[:, 0].std()
+    between = _series(field, ref + [2.5, 12.5, 2.5])[:, 0].std()
+    assert on_node == pytest.approx(1.8, rel=0.05)
+    assert 0.85 * on_node < between < 1.02 * on_node
+
+
+@pytest.mark.parametrize(
+    "spec", ["gust:10:+5:t0=20:rise=3@90", "const:10@90,gust:0:+5:t0=20:rise=3"]
+)
+def test_a_gust_reaches_a_point_upwind_earlier(spec):
+    """50 m upwind of the reference point at 10 m/s: the gust peaks 5 s earlier (the sum travels
+    with its total mean, so a pure gust term moves too)."""
+    field = parse_wind_spec(spec)
+    direction = np.array([0.0, 1.0]) if "@90" in spec.split(",")[0] else np.array([1.0, 0.0])
+    t = np.arange(0.0, 40.0, 0.01)
+    upwind = -50.0 * np.r_[direction, 0.0] + [0.0, 0.0, 25.0]
+    speed_ref = np.hypot(*_series(field, np.zeros(3), t).T)
+    speed_up = np.hypot(*_series(field, upwind, t).T)
+    assert t[np.argmax(speed_ref)] == pytest.approx(23.0, abs=0.01)
+    assert t[np.argmax(speed_up)] == pytest.approx(18.0, abs=0.01)
+    downwind = _series(field, [0.0, 30.0, 5.0] if "@90" in spec else [30.0, 0.0, 5.0], t)
+    assert t[np.argmax(np.hypot(*downwind.T))] == pytest.approx(26.0, abs=0.01)
+
+
+def test_a_recorded_file_travels_at_its_mean_speed_along_its_mean_direction(tmp_path):
+    t = np.arange(0.0, 60.0, 0.5)
+    speed = 8.0 + 3.0 * np.exp(-(((t - 30.0) / 3.0) ** 2))
+    path = tmp_path / "wind.csv"
+    path.write_text("t,speed,direction\n" + "".join(f"{a},{b},135\n" for a, b in zip(t, speed)))
+    field = parse_wind_spec(f"file:{path}")
+    u, e = field.mean_speed_and_direction
+    assert u == pytest.approx(np.trapezoid(speed, t) / 60.0 * 60.0 / (t[-1] - t[0]), rel=1e-9)
+    np.testing.assert_allclose(e, [-np.sqrt(0.5), np.sqrt(0.5)])
+    ref = np.array([5.0, -3.0, 20.0])
+    field.reference_point = ref
+    query = np.arange(10.0, 40.0, 0.1)
+    upwind = ref - 40.0 * np.r_[e, 0.0]
+    np.testing.assert_allclose(_series(field, upwind, query), field.sample(query + 40.0 / u),
+                               rtol=1e-12)
+    np.testing.assert_array_equal(_series(field, ref, query), field.sample(query))
+    # the point series at the reference point is the file, as before
+    assert isinstance(field, RecordedWind)
+
+
+def test_velocity_at_and_along_reject_malformed_input():
+    field = GustWind(10.0, 2.0)
+    with pytest.raises(WindSpecError, match="shape"):
+        field.velocity_at(0.0, np.zeros((3, 2)))
+    with pytest.raises(WindSpecError, match="finite"):
+        field.velocity_at(0.0, [[0.0, np.nan, 1.0]])
+    with pytest.raises(WindSpecError, match="one time per point"):
+        field.velocity_along(np.zeros(2), np.zeros((3, 3)))
+
+
+def test_the_simulator_reads_the_wind_at_each_drag_body():
+    """Moving the gantry 20 m upwind along a travelling gust gives the drag force the hook had at
+    the start 2 s later; the two bodies of the rope at different heights see turbulence that
+    differs."""
+    crane = load("shipyard_gantry")
+    dyn = CraneDynamics(crane)
+    gust = parse_wind_spec("gust:10:+6:t0=5:rise=2")
+    q, v = crane.q0.copy(), np.zeros(crane.nv)
+    i = crane.joint_names.index("gantry_travel")
+    moved = q.copy()
+    moved[i] -= 20.0
+    assert crane.hook_position(moved)[0] == pytest.approx(-20.0)
+    np.testing.assert_allclose(dyn.drag_forces(moved, v, gust, 6.0),
+                               dyn.drag_forces(q, v, gust, 8.0), rtol=1e-12)
+    turbulence = TurbulentWind(12.0, 0.15, seed=2)
+    f = dyn.drag_forces(q, v, turbulence, 100.0)
+    w = dyn.wind_at_bodies(turbulence, 100.0, np.array([[0.0, 0.0, 37.5], [0.0, 0.0, 25.0]]))
+    assert not np.allclose(w[0], w[1])
+    assert np.all(np.sign(f[:, 0]) == 1.0)
