@@ -1,4 +1,5 @@
-"""Wind forecasters: closed-form errors on simple signals; AR beats persistence on turbulence."""
+"""Wind forecasters: closed-form errors on simple signals; AR beats persistence on turbulence;
+the upwind sensor equals the oracle over its lead on a frozen field; the Kalman filter."""
 
 from __future__ import annotations
 
@@ -10,17 +11,25 @@ from scipy.signal import lfilter
 
 from crane_pin.exceptions import ControllerError
 from crane_pin.wind import (
+    FORECASTER_NAMES,
     ARForecaster,
     ConstantWind,
+    GustWind,
     HarmonicWind,
+    KalmanForecaster,
+    NoPreviewForecaster,
     PerfectForecaster,
     PersistenceForecaster,
     RecordedWind,
     SmoothingForecaster,
     TurbulentWind,
+    UpwindForecaster,
+    WindField,
     forecast_error,
+    forecast_skill,
     make_forecaster,
 )
+from crane_pin.wind.forecast import kaimal_shaping_filter, parse_forecast_spec
 
 
 def _gauss_markov(n, a, seed):
@@ -124,3 +133,130 @@ def test_predict_shape_and_reset():
     f.reset()
     with pytest.raises(ControllerError):
         f.predict(0.0, np.array([1.0]))
+
+
+# -- forecasters a crane can have: upwind sensor, Kalman filter; the registry --------------------
+
+
+class _Frozen(WindField):
+    """``base`` advected frozen along +x at ``speed``: ``w(t, p) = base(t − p_x / speed)``."""
+
+    def __init__(self, base, speed):
+        self.base, self.speed = base, speed
+
+    def velocity(self, t, z=10.0):
+        return self.base.velocity(t, z)
+
+    def velocity_at(self, t, points):
+        pts = np.asarray(points, dtype=float).reshape(-1, 3)
+        return self.base.sample(t - pts[:, 0] / self.speed, 10.0)
+
+    def velocity_along(self, times, points):
+        pts = np.asarray(points, dtype=float).reshape(-1, 3)
+        return self.base.sample(np.asarray(times) - pts[:, 0] / self.speed, 10.0)
+
+
+HOOK = np.array([0.0, 0.0, 25.0])
+
+
+def _frozen_gust():
+    return _Frozen(GustWind(12.0, 6.0, t0=25.0, rise=6.0, hold=4.0), 12.0)
+
+
+def test_upwind_without_noise_on_a_frozen_field_equals_perfect_over_its_lead():
+    # D = 150 m at U = 12 m/s: 12.5 s of preview; the advection speed is the long-run mean
+    # (memory long against the gust), so the lead is exact
+    wind = _frozen_gust()
+    leads = np.arange(0.0, 12.5 + 1e-9, 0.5)
+    up = make_forecaster("upwind:150:memory=1e9", wind=wind)
+    assert isinstance(up, UpwindForecaster)
+    err = forecast_skill(up, wind, np.arange(0.0, 60.0, 0.1), leads, point=HOOK)
+    assert up.lead == pytest.approx(12.5)
+    assert np.max(err) < 1e-6  # the mean still moves by 1e-10 of the gust per sample
+    # the gust is unforeseeable for persistence over the same leads
+    err_p = forecast_skill(PersistenceForecaster(), wind, np.arange(0.0, 60.0, 0.1), leads,
+                           point=HOOK)
+    assert np.max(err_p) > 2.0
+    # with the running mean over the default memory the lead drifts by < 1 %
+    err_default = forecast_skill(make_forecaster("upwind:150", wind=wind), wind,
+                                 np.arange(0.0, 60.0, 0.1), leads, point=HOOK)
+    assert np.max(err_default) < 0.05 * 6.0
+
+
+def test_upwind_noise_degrades_its_skill_by_the_noise():
+    # leads and issue times on the sensor's 10 Hz grid and a lead of 125 samples: each forecast
+    # inside the lead is one noisy sample, so RMSE(τ) = √(2 σ²) (two components)
+    wind = _frozen_gust()
+    sigma = 0.5
+    leads = np.arange(0.5, 12.5 + 1e-9, 0.5)
+    up = make_forecaster(f"upwind:150:noise={sigma}:memory=1e9:seed=4", wind=wind)
+    err = forecast_skill(up, wind, np.arange(0.0, 300.0, 0.1), leads, point=HOOK)
+    assert np.sqrt(np.mean(err ** 2)) == pytest.approx(math.sqrt(2.0) * sigma, rel=0.05)
+    assert np.all(err > 0.8 * math.sqrt(2.0) * sigma)
+
+
+def test_upwind_needs_the_field_and_the_hook():
+    up = UpwindForecaster(100.0)
+    with pytest.raises(ControllerError, match="wind field"):
+        up.observe(0.0, [10.0, 0.0], hook_position=HOOK)
+    up.reset(ConstantWind(10.0))
+    with pytest.raises(ControllerError, match="hook position"):
+        up.observe(0.0, [10.0, 0.0])
+    with pytest.raises(ControllerError, match="distance"):
+        UpwindForecaster(-5.0)
+
+
+def test_kalman_zero_lead_forecast_error_is_its_innovation():
+    wind = TurbulentWind(12.0, 0.15, seed=3, duration=300.0, z=25.0)
+    f = KalmanForecaster()
+    f.reset()
+    grid = np.arange(0.0, 60.0, 0.1)
+    w = wind.sample(grid, 25.0)
+    f.observe(grid[0], w[0], hook_position=HOOK)
+    for t, wk in zip(grid[1:], w[1:]):
+        before = f.predict(t, np.array([0.0]))[0]
+        f.observe(t, wk, hook_position=HOOK)
+        assert f.innovation == pytest.approx(wk - before, abs=1e-12)
+
+
+def test_kaimal_shaping_filter_fits_the_spectrum_shape():
+    fit = kaimal_shaping_filter()
+    assert fit.rms_log_error < 0.2  # |H|² within ~20 % of (1 + 6n)^(-5/3) over 4 decades
+
+
+@pytest.mark.parametrize("seed", [21, 22])
+def test_kalman_is_never_worse_than_persistence_on_held_out_turbulence(seed):
+    wind = TurbulentWind(12.0, 0.15, seed=seed, duration=600.0, z=25.0)
+    grid = np.arange(0.0, 600.0, 0.1)
+    leads = np.array([0.1, 0.5, 1.0, 2.0, 5.0, 10.0])
+    kw = {"warmup": 60.0, "every": 10, "z": 25.0}
+    err_k = forecast_skill(make_forecaster("kalman"), wind, grid, leads, **kw)
+    err_p = forecast_skill(make_forecaster("persistence"), wind, grid, leads, **kw)
+    assert np.all(err_k <= err_p * 1.001)
+    assert err_k[-1] < 0.85 * err_p[-1]  # at 10 s the conditional mean is clearly better
+
+
+def test_forecast_specs_and_the_one_registry():
+    from crane_pin.cli.simulate import FORECASTS
+    from mpc.crane_nmpc import FORECASTS as MPC_FORECASTS
+
+    assert FORECASTS == FORECASTER_NAMES == MPC_FORECASTS
+    assert {"perfect", "persistence", "smoothing", "ar", "upwind", "kalman", "none"} == set(
+        FORECASTER_NAMES)
+    assert parse_forecast_spec("upwind:150:noise=0.3:rate=5") == (
+        "upwind", {"distance": 150, "noise": 0.3, "rate": 5})
+    assert parse_forecast_spec("kalman:ti=0.1") == ("kalman", {"ti": 0.1})
+    f = make_forecaster("upwind:80:rate=2", wind=ConstantWind(8.0))
+    assert (f.distance, f.rate) == (80.0, 2.0)
+    for bad, why in (("upwind", "missing distance"), ("upwind:x", "not a finite number"),
+                     ("ar:1", "unexpected argument"), ("oracle:3", "unknown forecaster"),
+                     ("kalman:foo=1", "bad option"), ("upwind:100:noise=-1", "noise")):
+        with pytest.raises(ControllerError, match=why):
+            make_forecaster(bad, wind=ConstantWind(8.0))
+
+
+def test_none_is_no_preview():
+    f = make_forecaster("none")
+    assert isinstance(f, NoPreviewForecaster) and isinstance(f, PersistenceForecaster)
+    f.observe(0.0, [3.0, 1.0])
+    assert f.predict(0.0, np.array([0.0, 5.0])) == pytest.approx(np.array([[3.0, 1.0]] * 2))

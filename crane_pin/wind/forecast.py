@@ -43,7 +43,8 @@ def wind_at(wind: WindField, times: np.ndarray, point: np.ndarray | None, z: flo
     """Wind [m/s] at the times ``times`` [s] at one point ``(x, y, z)`` [m], shape ``(n, 2)``.
 
     Without ``point`` (or for a field that depends on the height only) this is
-    ``wind.sample(times, z)``; a spatial field is asked point by point with
+    ``wind.sample(times, z)``; a spatial field is asked with its vectorised ``velocity_along``
+    (times and points pairwise) where it has one, else point by point with
     :meth:`~crane_pin.wind.base.WindField.velocity_at`.
     """
     times = np.atleast_1d(np.asarray(times, dtype=float))
@@ -52,6 +53,9 @@ def wind_at(wind: WindField, times: np.ndarray, point: np.ndarray | None, z: flo
     p = np.asarray(point, dtype=float).reshape(1, 3)
     if type(wind).velocity_at is WindField.velocity_at:  # height-only: the vectorised path
         return wind.sample(times, float(p[0, 2]))
+    along = getattr(wind, "velocity_along", None)
+    if along is not None:
+        return np.asarray(along(times, np.repeat(p, times.size, axis=0)), dtype=float)
     return np.array([wind.velocity_at(float(t), p)[0] for t in times]).reshape(-1, 2)
 
 
@@ -503,11 +507,12 @@ class KalmanForecaster(Forecaster):
     (intensity ``σ_m² = (mean_drift σ)² / T`` with ``T = L/V``) and the turbulence
     ``u' = r·ξ`` as the two-mode shaping filter fitted to the Kaimal spectrum
     (:func:`kaimal_shaping_filter`) with time scale ``T = L/V``, scaled to the variance ``σ²``
-    (``σ = ti · V``). ``V = |m̂|`` is the estimated mean speed (the filter is re-discretised when
-    it moves by more than 2 %); ``L`` is the IEC Kaimal length scale ``8.1 · 0.7 min(z, 60 m)``
-    at the hook height ``z`` unless ``length`` is given. The measurement is ``w = m + u' + v``
-    with white noise ``v`` of standard deviation ``noise``. Each :meth:`observe` is one exact
-    discrete prediction over the time since the last observation (the modes' transition
+    (``σ = ti · V``). ``V = |m̂|`` is the estimated mean speed (the model is rebuilt after an
+    update that moves ``L/V`` by more than 2 %); ``L`` is the IEC Kaimal length scale
+    ``8.1 · 0.7 min(z, 60 m)`` at the hook height ``z`` unless ``length`` is given. The
+    measurement is ``w = m + u' + v`` with white noise ``v`` of standard deviation ``noise``.
+    Each :meth:`observe` is one exact discrete prediction over the time since the last
+    observation (the modes' transition
     ``e^{−λΔ}`` and their covariance in closed form) and one update; :attr:`innovation` is
     ``w − ŵ⁻``, the error of the forecast made at the previous observation for this one.
 
@@ -598,10 +603,6 @@ class KalmanForecaster(Forecaster):
             self._P[:, 1:, 1:] = self._P_stationary
             self._P[:, 0, 0] = self._P_stationary.sum()  # the mean is as uncertain as u'
         elif t > self._t_last:
-            speed = float(np.hypot(*self._x[:, 0]))
-            T = self._length() / max(speed, 0.5)
-            if abs(T - self._T_used) > 0.02 * self._T_used:
-                self._model(speed)
             F, Q = self._transition(t - self._t_last)
             self._x = self._x @ F.T
             self._P = F @ self._P @ F.T + Q
@@ -615,6 +616,11 @@ class KalmanForecaster(Forecaster):
         P = self._P - gain[:, :, None] * pc[:, None, :]
         self._P = 0.5 * (P + P.transpose(0, 2, 1))
         self._t_last = t
+        # re-fit the time scale to the mean speed for the next step (after the update, so that
+        # predict() and the next prediction step use the same model)
+        speed = float(np.hypot(*self._x[:, 0]))
+        if abs(self._length() / max(speed, 0.5) - self._T_used) > 0.02 * self._T_used:
+            self._model(speed)
 
     def predict(self, t: float, times_ahead: np.ndarray) -> np.ndarray:
         if self._x is None:
