@@ -8,7 +8,7 @@ import importlib
 from crane_pin.cli.app import app
 
 _COMMAND_MODULES = ["catalog", "simulate", "demo", "analyze", "view", "identify", "study",
-                    "sweep"]
+                    "sweep", "wind"]
 
 for _name in _COMMAND_MODULES:
     try:

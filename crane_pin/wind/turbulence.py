@@ -241,6 +241,17 @@ class TurbulentWind(DirectionalWind):
         a = self.along_wind_decay if axis == "along" else self.coherence_decay
         return np.exp(-a * np.asarray(f, dtype=float) * abs(separation) / self.mean_speed)
 
+    def coherence_between(self, p: np.ndarray, q: np.ndarray, f: np.ndarray) -> np.ndarray:
+        """Model coherence [-] (magnitude) of the field at points ``p`` and ``q`` [m] at the
+        frequencies ``f`` [Hz]: ``exp(−f (a_ξ |Δξ| + a |Δη| + a |Δζ|) / U)`` (the lattice's
+        separable form; the linear interpolation between nodes is not in it)."""
+        d = (np.asarray(q, dtype=float) - np.asarray(p, dtype=float)) @ self._to_grid
+        reach = self.spacing * (
+            self.along_wind_decay * abs(d[0])
+            + self.coherence_decay * (abs(d[1]) + abs(d[2]))
+        )
+        return np.exp(-np.asarray(f, dtype=float) * reach / self.mean_speed)
+
     @property
     def reference_point(self) -> np.ndarray:
         """``p_ref`` [m]: the reference node of the lattice; setting it drops the lattice."""
