@@ -55,3 +55,7 @@ class IdentificationError(CranePinError, ValueError):
 
 class SensorError(CranePinError, ValueError):
     """A sensor set (``--sensors`` preset or YAML file) is invalid: unknown field, bad value."""
+
+
+class AssemblyError(SimulationError):
+    """The start of a closed-loop (multi-rope) crane cannot be put on its loop constraints."""

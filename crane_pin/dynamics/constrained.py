@@ -28,12 +28,15 @@ stayed positive.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 import pinocchio as pin
 
 from crane_pin.dynamics.drag import AIR_DENSITY
 from crane_pin.dynamics.forward import CraneDynamics
 from crane_pin.dynamics.friction import COULOMB_VELOCITY
+from crane_pin.exceptions import AssemblyError
 from crane_pin.model.closures import constraint_models
 from crane_pin.model.crane import Crane
 from crane_pin.wind.base import WindField
@@ -174,13 +177,186 @@ def dynamics_for(crane: Crane, **kwargs: float) -> CraneDynamics:
     return CraneDynamics(crane, **kwargs)
 
 
+#: Largest closure gap [m] of an assembled configuration.
+ASSEMBLY_TOLERANCE = 1e-10
+#: A given coordinate the closest closed configuration moves by less than this [m or rad] counts
+#: as kept (the loop closes with it held, to round-off).
+KEPT_TOLERANCE = 1e-7
+
+
+@dataclass(frozen=True)
+class Assembly:
+    """A start put on the loop constraints (:func:`assemble_state`).
+
+    Attributes
+    ----------
+    q, v : numpy.ndarray
+        Assembled configuration and velocity (``φ(q) = 0``, ``J(q) v = 0`` to the tolerance).
+    gap : float
+        Largest closure gap ``max |φ_i(q)|`` after assembly [m].
+    velocity_residual : float
+        ``max |J(q) v|`` after assembly [m/s].
+    initial_gap : float
+        Largest closure gap of the configuration as given [m].
+    moved : dict
+        Joint → change [m or rad] of the coordinates the assembly set (those not given).
+    iterations : int
+        Gauss–Newton iterations used.
+    """
+
+    q: np.ndarray
+    v: np.ndarray
+    gap: float
+    velocity_residual: float
+    initial_gap: float
+    moved: dict[str, float]
+    iterations: int
+
+    def summary(self) -> str:
+        """One line for the console: gaps before and after, and what moved most."""
+        top = sorted(self.moved.items(), key=lambda kv: -abs(kv[1]))[:3]
+        moved = ", ".join(f"{k} {v:+.4g}" for k, v in top if abs(v) > 0) or "nothing"
+        return (f"assembled the start onto the rope loops: gap {self.initial_gap:.3g} m -> "
+                f"{self.gap:.2g} m in {self.iterations} iteration(s), |J v| "
+                f"{self.velocity_residual:.2g} m/s; moved {moved}")
+
+
+def _gaps_and_jacobian(crane: Crane, data: pin.Data, q: np.ndarray,
+                       jacobian: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
+    model = crane.model
+    pin.forwardKinematics(model, data, q)
+    gaps = np.concatenate([data.oMi[c.parent_joint].act(c.parent_point)
+                           - data.oMi[c.child_joint].act(c.child_point)
+                           for c in crane.closures])
+    if not jacobian:
+        return gaps, None
+    pin.computeJointJacobians(model, data, q)
+    jac = np.vstack([_point_jacobian(model, data, c.parent_joint, c.parent_point)
+                     - _point_jacobian(model, data, c.child_joint, c.child_point)
+                     for c in crane.closures])
+    return gaps, jac
+
+
+def _close(crane: Crane, data: pin.Data, q: np.ndarray, free: np.ndarray, tol: float,
+           max_iter: int) -> tuple[np.ndarray, float, int]:
+    """Damped Gauss–Newton (Levenberg–Marquardt) on the closure gaps over the ``free``
+    velocity coordinates: ``δq = −(JᵀJ + λI)⁻¹ Jᵀ φ``, ``λ`` raised when a step does not reduce
+    ``|φ|`` and lowered when it does, so a far start converges where plain Gauss–Newton may
+    overshoot the rope angles. Returns ``(q, max gap, iterations)``."""
+    model = crane.model
+    gaps, jac = _gaps_and_jacobian(crane, data, q)
+    cost = float(gaps @ gaps)
+    damping = 1e-6
+    for it in range(1, max_iter + 1):
+        if np.max(np.abs(gaps)) < tol:
+            return q, float(np.max(np.abs(gaps))), it - 1
+        jf = jac[:, free]
+        grad = jf.T @ gaps
+        while True:
+            step = np.zeros(model.nv)
+            step[free] = -np.linalg.solve(jf.T @ jf + damping * np.eye(jf.shape[1]), grad)
+            trial = pin.integrate(model, q, step)
+            trial_gaps, _ = _gaps_and_jacobian(crane, data, trial, jacobian=False)
+            trial_cost = float(trial_gaps @ trial_gaps)
+            if trial_cost < cost or damping > 1e12:
+                break
+            damping *= 10.0
+        if trial_cost >= cost:  # no descent at any damping: a local minimum of |φ|
+            break
+        damping = max(damping / 10.0, 1e-12)
+        q, cost = trial, trial_cost
+        gaps, jac = _gaps_and_jacobian(crane, data, q)
+    return q, float(np.max(np.abs(gaps))), max_iter
+
+
+def assemble_state(crane: Crane, q: np.ndarray, v: np.ndarray | None = None,
+                   given_q: tuple[str, ...] = (), given_v: tuple[str, ...] = (),
+                   tol: float = ASSEMBLY_TOLERANCE, max_iter: int = 100) -> Assembly:
+    """Put a start ``(q, v)`` of a closed-loop crane on its loop constraints.
+
+    The coordinates in ``given_q`` (the ones the user set) and the actuated joints are held;
+    the others are found by damped Gauss–Newton on the closure gaps ``φ(q)``. The velocity is
+    projected onto ``J(q) v = 0`` with the ``given_v`` entries and the actuated joints held (the
+    least-norm change of the others). A start whose loops do not close with the given
+    coordinates held is refused, naming how far the closest closed configuration is.
+
+    Parameters
+    ----------
+    crane : Crane
+        A crane with loop closures.
+    q, v : numpy.ndarray
+        The start as given (``v`` default zero).
+    given_q, given_v : tuple of str
+        Joint names whose position / velocity the user set.
+    tol : float
+        Largest closure gap accepted [m].
+    max_iter : int
+        Gauss–Newton iteration limit.
+
+    Raises
+    ------
+    AssemblyError
+        The loops cannot be closed with the given coordinates held (or violate joint limits).
+    """
+    model = crane.model
+    data = model.createData()
+    q = np.array(q, dtype=float)
+    v = np.zeros(model.nv) if v is None else np.array(v, dtype=float)
+    held = np.zeros(model.nv, dtype=bool)
+    for name in given_q:
+        held[crane.v_index(name)] = True
+    held[crane.actuator_v_indices] = True
+    gaps0, _ = _gaps_and_jacobian(crane, data, q, jacobian=False)
+    initial_gap = float(np.max(np.abs(gaps0)))
+    closed, gap, iterations = _close(crane, data, q, ~held, tol, max_iter)
+    if gap >= tol:
+        given = ", ".join(given_q) or "none"
+        hint = ""
+        if given_q:  # how far the given coordinates are from any closed configuration
+            free = np.ones(model.nv, dtype=bool)
+            free[crane.actuator_v_indices] = False
+            nearest, nearest_gap, _ = _close(crane, data, q, free, tol, max_iter)
+            if nearest_gap < tol:
+                diff = pin.difference(model, q, nearest)
+                changes = ", ".join(f"{n} {q[crane.q_index(n)]:.4g} -> "
+                                    f"{q[crane.q_index(n)] + diff[crane.v_index(n)]:.4g}"
+                                    for n in given_q)
+                hint = f"; the nearest closed configuration has {changes}"
+        raise AssemblyError(f"q0: the rope loops of '{crane.name}' do not close with the given "
+                            f"coordinates ({given}) held: smallest gap {gap:.3g} m (needs "
+                            f"< {tol:g} m){hint}")
+    lo, hi = model.lowerPositionLimit, model.upperPositionLimit
+    outside = np.flatnonzero((closed < lo - 1e-12) | (closed > hi + 1e-12))
+    if len(outside):
+        i = int(outside[0])
+        raise AssemblyError(f"q0: closing the rope loops of '{crane.name}' puts joint "
+                            f"'{crane.joint_names[i]}' at {closed[i]:.4g}, outside its limits "
+                            f"[{lo[i]:g}, {hi[i]:g}]")
+    _, jac = _gaps_and_jacobian(crane, data, closed)
+    vheld = np.zeros(model.nv, dtype=bool)
+    for name in given_v:
+        vheld[crane.v_index(name)] = True
+    vheld[crane.actuator_v_indices] = True
+    v = v.copy()
+    residual = jac @ v
+    if np.any(~vheld):
+        v[~vheld] -= np.linalg.lstsq(jac[:, ~vheld], residual, rcond=None)[0]
+    velocity_residual = float(np.max(np.abs(jac @ v)))
+    scale = max(1.0, float(np.max(np.abs(v))))
+    if velocity_residual > 1e-9 * scale:
+        raise AssemblyError(f"v0: the given velocities ({', '.join(given_v) or 'none'}) open the "
+                            f"rope loops of '{crane.name}' at rate {velocity_residual:.3g} m/s "
+                            "with the given ones held; give fewer velocities")
+    diff = pin.difference(model, q, closed)
+    moved = {crane.joint_names[i]: float(diff[i]) for i in np.flatnonzero(~held)}
+    return Assembly(q=closed, v=v, gap=gap, velocity_residual=velocity_residual,
+                    initial_gap=initial_gap, moved=moved, iterations=iterations)
+
+
 def assemble(dynamics: ConstrainedCraneDynamics, q: np.ndarray,
              fixed: tuple[str, ...] = (), tol: float = 1e-12, max_iter: int = 50) -> np.ndarray:
-    """A configuration near ``q`` that closes every loop, keeping the ``fixed`` joints' values.
-
-    Gauss–Newton on the closure gaps, ``δq = −J⁺ φ(q)`` over the joints not fixed, so a displaced
-    start (``q0={"block_x": 0.5}``) begins on the constraint manifold instead of with a gap the
-    Baumgarte terms would snap shut.
+    """A configuration near ``q`` that closes every loop, keeping the ``fixed`` joints' values
+    (and the actuated joints'): :func:`assemble_state` without velocities.
 
     Parameters
     ----------
@@ -191,30 +367,14 @@ def assemble(dynamics: ConstrainedCraneDynamics, q: np.ndarray,
         Joint names whose values stay as given.
     tol : float
         Largest closure gap accepted [m].
+
+    Raises
+    ------
+    AssemblyError
+        (a ``ValueError``) when the loops do not close.
     """
-    model, crane = dynamics.model, dynamics.crane
-    data = model.createData()
-    free = np.ones(model.nv, dtype=bool)
-    for name in fixed:
-        free[crane.v_index(name)] = False
-    free[crane.actuator_v_indices] = False
-    q = np.array(q, dtype=float)
-    for _ in range(max_iter):
-        pin.forwardKinematics(model, data, q)
-        gaps = np.concatenate([data.oMi[c.parent_joint].act(c.parent_point)
-                               - data.oMi[c.child_joint].act(c.child_point)
-                               for c in crane.closures])
-        if np.max(np.abs(gaps)) < tol:
-            return q
-        pin.computeJointJacobians(model, data, q)
-        jac = np.vstack([_point_jacobian(model, data, c.parent_joint, c.parent_point)
-                         - _point_jacobian(model, data, c.child_joint, c.child_point)
-                         for c in crane.closures])
-        step = np.zeros(model.nv)
-        step[free] = -np.linalg.lstsq(jac[:, free], gaps, rcond=None)[0]
-        q = pin.integrate(model, q, step)
-    raise ValueError(f"cannot close the loops of {crane.name!r} near the given configuration "
-                     f"(gap {np.max(np.abs(gaps)):.3g} m)")
+    return assemble_state(dynamics.crane, q, None, given_q=tuple(fixed), tol=tol,
+                          max_iter=max_iter).q
 
 
 def _point_jacobian(model: pin.Model, data: pin.Data, joint: int, point: np.ndarray) -> np.ndarray:
