@@ -12,6 +12,7 @@ from crane_pin.exceptions import SimulationError
 from crane_pin.sensors import PRESETS as SENSOR_PRESETS
 from crane_pin.sensors import load_sensor_config
 from crane_pin.simulation import simulate as run_simulation
+from crane_pin.simulation.simulate import assembled_start
 from crane_pin.wind import WIND_SPEC_HELP, parse_wind_spec
 from crane_pin.wind.forecast import FORECASTER_NAMES, parse_forecast_spec
 
@@ -78,6 +79,11 @@ def simulate(
     parse_forecast_spec(forecast)
     sensor_config = load_sensor_config(sensors)
     the_crane = load_crane(crane, role, package_dir)
+    # A multi-rope start is put on the rope loops first (or refused, exit 2), and said so.
+    start_q, start_v, assembly = assembled_start(the_crane, parse_floats(q0, "--q0"),
+                                                 parse_floats(v0, "--v0"))
+    if assembly is not None and (assembly.initial_gap > 0 or v0):
+        echo(assembly.summary())
     wind_field = parse_wind_spec(wind) if wind else None
     goal = parse_target(target)
     if controller != "none" and goal is None:
@@ -92,7 +98,7 @@ def simulate(
         ctrl = make_controller(controller, the_crane, goal, forecast=forecast,
                                sensors=sensor_config)
     traj = run_simulation(the_crane, controller=ctrl, wind=wind_field, duration=duration, dt=dt,
-                          q0=parse_floats(q0, "--q0"), v0=parse_floats(v0, "--v0"))
+                          q0=start_q, v0=start_v)
     traj.info["wind_spec"] = wind
     traj.save(output)
     echo(f"wrote {output}: {len(traj)} samples, dt = {traj.info['dt']:.4g} s, "
