@@ -205,7 +205,7 @@ class CraneMPC:
             self.forecaster = spec
             spec.reset(wind)
         else:
-            self.forecaster = make_forecaster(spec)
+            self.forecaster = make_forecaster(spec, wind=wind)
             if self.forecaster.needs_field:
                 if wind is None:
                     raise ControllerError(f"forecast {spec!r} needs the wind field: call "

@@ -182,6 +182,10 @@ class CraneEKF:
                            [z_new, P_new, innovation, S, force_of(z_new)],
                            ["z", "P", "u", "y", "Q", "R", "latency"],
                            ["z_new", "P_new", "innovation", "S", "force"])
+        #: ``transition(z, u_s) -> z⁺`` and ``measure(z, latency) -> (y, H)``: the filter's
+        #: model (e.g. to simulate a truth that follows it exactly)
+        self.transition = ca.Function("ekf_transition", [z, us], [z_pred])
+        self.measure = measure
         self.compiled = False
         if compiled:
             try:
@@ -297,12 +301,16 @@ class EstimatingController:
         if not self.ekf.model.name.startswith("twin"):
             raise ControllerError("the estimator maps its state to (q, v): it runs on the twin")
         self.name = f"{getattr(inner, 'name', type(inner).__name__)}+ekf[{sensors.name}]"
-        self.reset()
+        self._start()
 
     def reset(self, crane: Crane | None = None, wind: WindField | None = None) -> None:
+        """Start a run in ``wind``: sensors, filter, and the inner controller's own reset."""
         self.suite.reset(wind)
         if hasattr(self.inner, "reset"):
             self.inner.reset(crane, wind)
+        self._start()
+
+    def _start(self) -> None:
         self.ekf.x = None
         self._u = None
         self._log_t: list[float] = []

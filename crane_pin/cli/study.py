@@ -10,6 +10,7 @@ import typer
 
 from crane_pin.cli.app import app, echo, user_errors
 from crane_pin.exceptions import SimulationError
+from crane_pin.studies.forecast import FORECASTS as FORECAST_STUDY_DEFAULT
 
 study_app = typer.Typer(help="Parameter studies.", no_args_is_help=True)
 app.add_typer(study_app, name="study")
@@ -54,6 +55,72 @@ def ropes_command(
     plot_study(rows, out / "ropes.png")
     echo(table(rows))
     echo(f"wrote {out / 'ropes.csv'}, {out / 'ropes.md'}, {out / 'ropes.png'}")
+
+
+@study_app.command("forecast")
+@user_errors
+def forecast_command(
+    forecasts: str = typer.Option(",".join(FORECAST_STUDY_DEFAULT), "--forecasts",
+                                  help="Comma-separated forecast specs (see crane-pin simulate "
+                                       "--help)."),
+    sensors: str = typer.Option("ideal,realistic", "--sensors",
+                                help="Comma-separated sensor sets: ideal, realistic, FILE.yaml."),
+    realistic_forecasts: str = typer.Option(None, "--realistic-forecasts",
+                                            help="Only these forecasts with non-ideal sensors "
+                                                 "(default: all)."),
+    duration: float = typer.Option(100.0, "--duration", help="Closed-loop run length [s]."),
+    window: float = typer.Option(50.0, "--window", help="Hook error RMS over the last "
+                                 "WINDOW seconds [s]."),
+    skill_duration: float = typer.Option(600.0, "--skill-duration",
+                                         help="Replayed wind per seed in the skill part [s]."),
+    skip_closed_loop: bool = typer.Option(False, "--skip-closed-loop",
+                                          help="Only the forecast skill."),
+    out: Path = typer.Option(Path("forecast_study"), "-o", "--output", help="Output directory."),
+) -> None:
+    """Forecast skill (RMSE vs lead 0-10 s) of every forecaster on held-out turbulence and gust
+    records, and the MPC's closed-loop table per forecaster and sensor set on transport-in-gust
+    and hold-in-turbulence; writes skill.csv, closed_loop.csv, forecast.md and PNGs."""
+    from crane_pin.sensors import load_sensor_config
+    from crane_pin.studies import forecast as study
+    from crane_pin.wind.forecast import parse_forecast_spec
+    from mpc import make_controller  # the CLI is where the physics core and mpc meet
+
+    specs = [s.strip() for s in forecasts.split(",") if s.strip()]
+    for spec in specs:
+        parse_forecast_spec(spec)
+    sets = [s.strip() for s in sensors.split(",") if s.strip()]
+    for s in sets:
+        load_sensor_config(s)
+    for label, value in (("--duration", duration), ("--window", window),
+                         ("--skill-duration", skill_duration)):
+        if not (math.isfinite(value) and value > 0):
+            raise SimulationError(f"{label}: must be finite and > 0, got {value!r}")
+    if window > duration:
+        raise SimulationError(f"--window {window} s is longer than --duration {duration} s")
+    out.mkdir(parents=True, exist_ok=True)
+    skill = study.skill_study(specs, duration=skill_duration, progress=echo)
+    _write_csv(out / "skill.csv", skill)
+    study.plot_skill(skill, out / "skill.png")
+    text = "## Forecast skill: RMSE of the hook wind [m/s] at lead\n\n" + study.skill_table(skill)
+    if not skip_closed_loop:
+        only = None if realistic_forecasts is None else [
+            s.strip() for s in realistic_forecasts.split(",") if s.strip()]
+        loop = study.closed_loop_study(make_controller, specs, sets, only, duration, window,
+                                       progress=echo)
+        _write_csv(out / "closed_loop.csv", loop)
+        study.plot_closed_loop(loop, out / "closed_loop.png")
+        text += "\n## Closed loop (MPC)\n\n" + study.closed_loop_table(loop)
+    (out / "forecast.md").write_text(text)
+    echo(text)
+    echo(f"wrote {out}/skill.csv, forecast.md, skill.png"
+         + ("" if skip_closed_loop else ", closed_loop.csv, closed_loop.png"))
+
+
+def _write_csv(path: Path, rows: list[dict]) -> None:
+    with path.open("w", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
 
 
 @study_app.command("models")
