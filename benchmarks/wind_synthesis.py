@@ -1,7 +1,12 @@
-"""Wind benchmark: FFT synthesis of 1 h of turbulence at 10 Hz, per-call field cost, forecasters.
+"""Wind benchmark: FFT synthesis of 1 h of turbulence at 10 Hz, per-call field cost, forecasters,
+the spatial field and what evaluating it along the hook path costs a simulation.
 
-Target (issue 4): synthesising a 1-hour turbulent series at 10 Hz takes well under a second.
-Run ``python benchmarks/wind_synthesis.py``; prints a table and writes
+Targets: synthesising a 1-hour turbulent series at 10 Hz takes well under a second (issue 4);
+the spatial field for a 1 h run at 10 Hz at a few hundred points in <= 1 s, and evaluating it at
+the drag bodies slows ``simulate`` by at most 20 % (issue 11). The simulation rows compare, side
+by side in one run, the spatial field with the same field read as its reference point series at
+every body (the pre-spatial behaviour), medians of repeated alternating passes, wall and CPU time.
+Run ``python benchmarks/wind_synthesis.py [--quick]``; prints a table and writes
 ``benchmarks/results/wind_synthesis.json``.
 """
 
@@ -9,11 +14,15 @@ from __future__ import annotations
 
 import json
 import platform
+import statistics
+import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
+from crane_pin import load
+from crane_pin.simulation.simulate import simulate
 from crane_pin.wind import (
     ConstantWind,
     RecordedWind,
@@ -36,7 +45,76 @@ def best_time(fn, repeat: int = 5, number: int = 1) -> float:
     return min(times)
 
 
+def median_times(fn, repeat: int) -> tuple[float, float]:
+    """Median wall and CPU time [s] of ``repeat`` calls."""
+    wall, cpu = [], []
+    for _ in range(repeat):
+        w0, c0 = time.perf_counter(), time.process_time()
+        fn()
+        wall.append(time.perf_counter() - w0)
+        cpu.append(time.process_time() - c0)
+    return statistics.median(wall), statistics.median(cpu)
+
+
+class PointSeriesWind(TurbulentWind):
+    """The same turbulence read as its reference point series at every point (what the
+    simulator did before the field was spatial): the baseline of the overhead rows."""
+
+    def velocity_at(self, t: float, points: np.ndarray) -> np.ndarray:
+        return np.tile(self.velocity(t), (len(points), 1))
+
+    def evaluate(self, times: np.ndarray, points: np.ndarray, drift: np.ndarray) -> np.ndarray:
+        return self.series(times)  # velocity_along's path
+
+
+def spatial_rows(quick: bool) -> list[dict]:
+    rows = []
+    # 300 nodes: 10 along the wind (45 m upwind), 6 across, 5 heights at the 5 m spacing
+    grid = np.array([[-5.0 * i, 5.0 * j, 10.0 + 5.0 * k]
+                     for i in range(10) for j in range(6) for k in range(5)])
+
+    def build():
+        field = TurbulentWind(12.0, 0.15, seed=1)
+        field.velocity_at(0.0, grid)
+        return field
+
+    wall, cpu = median_times(build, 1 if quick else 3)
+    n_nodes = len(build().lattice)
+    rows.append({"case": f"spatial field 1 h @ 10 Hz, u+v, {n_nodes} points (lattice nodes)",
+                 "seconds": wall, "cpu_seconds": cpu, "points": n_nodes, "target_seconds": 1.0})
+
+    field = build()
+    hook = np.array([[1.3, 2.1, 37.5], [1.3, 2.1, 25.0]])  # two drag bodies of a rope
+    for name, f in (("spatial", field), ("point series", PointSeriesWind(12.0, 0.15, seed=1))):
+        f.velocity_at(0.0, hook)
+        sec = best_time(lambda f=f: f.velocity_at(1234.56, hook), number=2000)
+        rows.append({"case": f"velocity_at(t, 2 drag bodies) kaimal, {name}", "seconds": sec})
+
+    crane = load("shipyard_gantry")
+    duration = 20.0 if quick else 60.0
+    for engine, kw in (("dopri5 compiled (default)", {}), ("rk4 Pinocchio dt=0.01", {"dt": 0.01})):
+        times: dict[str, list[tuple[float, float]]] = {"spatial": [], "point series": []}
+        for _ in range(1 if quick else 3):
+            for name, cls in (("spatial", TurbulentWind), ("point series", PointSeriesWind)):
+                wind = cls(12.0, 0.15, seed=1, direction_deg=60.0)
+                w0, c0 = time.perf_counter(), time.process_time()
+                simulate(crane, None, wind, duration=duration, q0={"rope_1_sway_x": 0.05}, **kw)
+                times[name].append((time.perf_counter() - w0, time.process_time() - c0))
+        med = {k: (statistics.median(a for a, _ in v), statistics.median(b for _, b in v))
+               for k, v in times.items()}
+        for name in ("point series", "spatial"):
+            rows.append({"case": f"simulate {duration:g} s shipyard_gantry kaimal, {engine}, "
+                                 f"wind {name}",
+                         "seconds": med[name][0], "cpu_seconds": med[name][1]})
+        rows.append({"case": f"  -> spatial / point series ({engine}), wall",
+                     "ratio": med["spatial"][0] / med["point series"][0], "target_ratio": 1.2})
+        rows.append({"case": f"  -> spatial / point series ({engine}), cpu",
+                     "ratio": med["spatial"][1] / med["point series"][1], "target_ratio": 1.2})
+    return rows
+
+
 def main() -> None:
+    quick = "--quick" in sys.argv[1:]
     rows: list[dict] = []
     for kind in ("kaimal", "davenport", "vonkarman"):
         sec = best_time(lambda k=kind: TurbulentWind(12.0, 0.15, spectrum=k, seed=1))
@@ -80,18 +158,27 @@ def main() -> None:
             }
         )
 
+    rows += spatial_rows(quick)
+
     width = max(len(r["case"]) for r in rows)
     print(f"{'case':<{width}}  time")
     for r in rows:
+        if "ratio" in r:
+            print(f"{r['case']:<{width}}  {r['ratio']:9.3f} x  (target <= {r['target_ratio']})")
+            continue
         s = r["seconds"]
         shown = f"{s * 1e3:9.3f} ms" if s >= 1e-3 else f"{s * 1e6:9.2f} us"
+        if "cpu_seconds" in r:
+            shown += f"  (cpu {r['cpu_seconds'] * 1e3:.1f} ms)"
         print(f"{r['case']:<{width}}  {shown}")
     RESULTS.parent.mkdir(parents=True, exist_ok=True)
     RESULTS.write_text(
         json.dumps(
             {
                 "benchmark": "wind_synthesis",
-                "target": "1 h turbulent series at 10 Hz well under 1 s",
+                "target": "1 h turbulent series at 10 Hz well under 1 s; the spatial field at a "
+                "few hundred points in <= 1 s; spatial evaluation slows simulate <= 20 %",
+                "quick": quick,
                 "python": platform.python_version(),
                 "numpy": np.__version__,
                 "machine": platform.machine(),

@@ -192,3 +192,13 @@ def test_the_simulator_reads_the_wind_at_each_drag_body():
     w = dyn.wind_at_bodies(turbulence, 100.0, np.array([[0.0, 0.0, 37.5], [0.0, 0.0, 25.0]]))
     assert not np.allclose(w[0], w[1])
     assert np.all(np.sign(f[:, 0]) == 1.0)
+
+
+def test_the_few_point_path_of_the_simulator_equals_the_vectorised_one():
+    field = TurbulentWind(11.0, 0.2, seed=12, direction_deg=75.0, duration=600.0)
+    rng = np.random.default_rng(0)
+    points = rng.uniform([-40.0, -40.0, 0.0], [40.0, 40.0, 50.0], size=(3, 3))
+    for t in (0.0, 17.35, 599.95, 1234.5):
+        few = field.velocity_at(t, points)  # three points: the Python-float path
+        many = field.velocity_along(np.full(3, t), points)
+        np.testing.assert_allclose(few, many, rtol=1e-12, atol=1e-12)

@@ -24,6 +24,8 @@ materialised on demand (the nodes between the reference node and each node asked
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from crane_pin.exceptions import WindSpecError
@@ -67,23 +69,34 @@ class CoherentLattice:
         Coherence between neighbouring nodes along ξ, η, ζ at each frequency [-].
     spacing : float
         Node spacing ``h`` [m].
+    mean : numpy.ndarray, shape (2,)
+        Mean wind ``U e`` [m/s] in the world frame, added to every node.
+    axes : numpy.ndarray, shape (2, 2)
+        Rows ``e`` and ``n``: the world directions of the ``u`` and ``v`` components.
     """
 
     def __init__(self, amplitudes: np.ndarray, reference_phases: np.ndarray, n: int, dt: float,
-                 seed: int, rho: np.ndarray, spacing: float) -> None:
+                 seed: int, rho: np.ndarray, spacing: float, mean: np.ndarray,
+                 axes: np.ndarray) -> None:
         self.amplitudes = amplitudes
         self.reference_phases = reference_phases
         self.n, self.dt, self.seed = int(n), float(dt), int(seed)
         self.rho = rho
         self.sigma_factor = np.sqrt(1.0 - rho**2)
         self.spacing = float(spacing)
+        self.mean = np.asarray(mean, dtype=np.float32)
+        self.axes = np.asarray(axes, dtype=np.float32)
         self.nodes: list[tuple[int, int, int]] = []
-        # (nodes, n, 2) fluctuations (u, v) [m/s]; float32 halves the memory of a big lattice
-        self.series = np.empty((0, self.n, 2), dtype=np.float32)
+        # (nodes, n + 1, 2) world wind (w_x, w_y) [m/s], the first sample repeated at the end so
+        # that interpolation never wraps; float32 halves the memory of a big lattice
+        self.series = np.empty((0, self.n + 1, 2), dtype=np.float32)
+        self._flat = self.series.reshape(-1, 2)
         self._lo = np.zeros(3, dtype=np.int64)
         self._rows = np.full((1, 1, 1), -1, dtype=np.int64)
-        self._last_cell: np.ndarray | None = None
-        self._last_rows = np.empty((0, 8), dtype=np.int64)
+        self._last_key = b""
+        self._last_base = np.empty((0, 8), dtype=np.int64)
+        self._few_key: tuple = ()
+        self._few_base: list[list[int]] = []
 
     def __len__(self) -> int:
         return len(self.nodes)
@@ -158,44 +171,83 @@ class CoherentLattice:
                 spec[child, :, :band] = mixed
         fresh = spec[[index[node] for node in new]]
         fresh *= ((0.5 * self.n) * self.amplitudes).astype(np.float32)
-        out = np.fft.irfft(fresh, self.n, axis=2)  # float32, (new, 2, n)
+        uv = np.fft.irfft(fresh, self.n, axis=2)  # float32, (new, 2, n)
+        world = np.empty((len(new), self.n + 1, 2), dtype=np.float32)
+        world[:, : self.n] = uv.transpose(0, 2, 1) @ self.axes + self.mean
+        world[:, self.n] = world[:, 0]
         self.nodes = nodes
-        self.series = np.concatenate([self.series, out.transpose(0, 2, 1)])
+        self.series = np.concatenate([self.series, world])
+        self._flat = self.series.reshape(-1, 2)
         arr = np.array(nodes)
         self._lo = arr.min(axis=0)
         shape = arr.max(axis=0) - self._lo + 1
         self._rows = np.full(tuple(shape), -1, dtype=np.int64)
         local = arr - self._lo
         self._rows[local[:, 0], local[:, 1], local[:, 2]] = np.arange(len(nodes))
-        self._last_cell = None
+        self._last_key = b""
+        self._few_key = ()
 
     def cell_rows(self, cell: np.ndarray) -> np.ndarray:
         """Row of each corner of each cell ``(m, 3)`` (lower corner index) → ``(m, 8)``,
         materialising missing nodes."""
-        if self._last_cell is not None and np.array_equal(cell, self._last_cell):
-            return self._last_rows  # a point stays in its cell for many integration stages
         corners = cell[:, None, :] + _CORNERS.astype(np.int64)
         local = corners - self._lo
         inside = np.all((local >= 0) & (local < self._rows.shape), axis=2).all()
         if not (inside and (self._rows[local[..., 0], local[..., 1], local[..., 2]] >= 0).all()):
             self.materialise(_unique_nodes(corners.reshape(-1, 3)))
             local = corners - self._lo
-        self._last_cell = cell
-        self._last_rows = self._rows[local[..., 0], local[..., 1], local[..., 2]]
-        return self._last_rows
+        return self._rows[local[..., 0], local[..., 1], local[..., 2]]
 
-    def fluctuations(self, grid: np.ndarray, tau: np.ndarray) -> np.ndarray:
-        """``(u', v')`` [m/s] of the frozen field at points ``grid`` ``(m, 3)`` given in node
-        spacings of the wind frame, at times ``tau`` ``(m,)`` [s]: trilinear in space, linear in
-        time, periodic."""
+    def wind_few(self, grid: list[tuple[float, float, float, float]]) -> list[list[float]]:
+        """:meth:`wind` for a few points in plain Python floats: the simulator asks for two to a
+        handful of drag bodies per integration stage, where each numpy call would cost more than
+        the arithmetic. One numpy gather fetches the 16 samples per point."""
+        cells, fracs, steps = [], [], []
+        for gx, gy, gz, gt in grid:
+            ix, iy, iz, it = math.floor(gx), math.floor(gy), math.floor(gz), math.floor(gt)
+            cells.append((ix, iy, iz))
+            fracs.append((gx - ix, gy - iy, gz - iz, gt - it))
+            steps.append(it % self.n)
+        key = tuple(cells)
+        if key != self._few_key:
+            self._few_base = (self.cell_rows(np.array(cells, dtype=np.int64))
+                              * (self.n + 1)).tolist()
+            self._few_key = key
+        samples = [b + it + k for base, it in zip(self._few_base, steps, strict=True)
+                   for b in base for k in (0, 1)]
+        values = self._flat[samples].tolist()
+        out = []
+        for p, (fx, fy, fz, ft) in enumerate(fracs):
+            wx = wy = 0.0
+            r = 16 * p
+            for ax in (1.0 - fx, fx):
+                for ay in (1.0 - fy, fy):
+                    axy = ax * ay
+                    for az in (1.0 - fz, fz):
+                        c = axy * az
+                        v0, v1 = values[r], values[r + 1]
+                        wx += c * (v0[0] + ft * (v1[0] - v0[0]))
+                        wy += c * (v0[1] + ft * (v1[1] - v0[1]))
+                        r += 2
+            out.append([wx, wy])
+        return out
+
+    def wind(self, grid: np.ndarray) -> np.ndarray:
+        """World wind ``(m, 2)`` [m/s] at ``grid`` ``(m, 4)``: the wind-frame position in node
+        spacings (ξ/h, η/h, ζ/h) and the frozen time ``τ/dt`` of each point; trilinear in space,
+        linear in time, periodic. Called at every integration stage, hence the few numpy calls:
+        one gather of the 16 samples per point and one weighted sum."""
         cell = np.floor(grid)
-        f = (grid - cell)[:, None, :]
-        rows = self.cell_rows(cell.astype(np.int64))
-        space = np.where(_CORNERS, f, 1.0 - f).prod(axis=2)  # (m, 8)
-        s = tau / self.dt
-        i0 = np.floor(s)
-        ft = (s - i0)[:, None]
-        weights = space[:, :, None] * np.hstack([1.0 - ft, ft])[:, None, :]  # (m, 8, 2)
-        i0 = i0.astype(np.int64)[:, None] + _NEXT
-        values = self.series[rows[:, :, None], (i0 % self.n)[:, None, :]]  # (m, 8, 2, 2)
-        return (weights[..., None] * values).sum(axis=(1, 2))
+        frac = grid - cell
+        index = cell.astype(np.int64)
+        key = index[:, :3].tobytes()
+        if key != self._last_key:  # a point stays in its cell for many integration stages
+            self._last_base = self.cell_rows(index[:, :3]) * (self.n + 1)
+            self._last_key = key
+        samples = self._last_base[:, :, None] + (index[:, 3:] % self.n + _NEXT)[:, None, :]
+        values = self._flat[samples]  # (m, 8, 2, 2)
+        a = np.stack([1.0 - frac, frac], axis=2)  # (m, 4 axes, 2 sides)
+        weights = (a[:, 0, :, None, None, None] * a[:, 1, None, :, None, None]
+                   * a[:, 2, None, None, :, None] * a[:, 3, None, None, None, :])
+        m = len(grid)
+        return (weights.reshape(m, 1, 16) @ values.reshape(m, 16, 2))[:, 0]

@@ -34,7 +34,13 @@ from collections.abc import Callable
 import numpy as np
 
 from crane_pin.exceptions import WindSpecError
-from crane_pin.wind.base import DirectionalWind, advection_lead, as_points, check_number
+from crane_pin.wind.base import (
+    MIN_ADVECTION_SPEED,
+    DirectionalWind,
+    advection_lead,
+    as_points,
+    check_number,
+)
 from crane_pin.wind.coherence import CoherentLattice
 from crane_pin.wind.spectra import make_spectrum
 
@@ -46,6 +52,8 @@ COHERENCE_DECAY = 12.0
 ALONG_WIND_DECAY = 4.0
 #: Node spacing [m] of the lattice the spatial field is synthesised on.
 LATTICE_SPACING = 5.0
+#: Up to this many points :meth:`TurbulentWind.velocity_at` works in Python floats.
+_FEW_POINTS = 8
 
 
 def spectral_amplitudes(
@@ -212,9 +220,22 @@ class TurbulentWind(DirectionalWind):
             (0.0, 0.0, self.z) if reference_point is None else reference_point
         )[0].copy()
         self.lattice: CoherentLattice | None = None
-        self._to_grid = np.array(
-            [[self._e[0], self._n[0], 0.0], [self._e[1], self._n[1], 0.0], [0.0, 0.0, 1.0]]
-        ) / self.spacing
+        # [Δx, Δy, Δz, t] → [ξ/h, η/h, ζ/h, τ/dt] with the frozen time τ = t − ξ/U
+        self._drift = self.mean_velocity()
+        h = self.spacing
+        self._to_grid_untimed = np.array(
+            [
+                [self._e[0] / h, self._n[0] / h, 0.0, 0.0],
+                [self._e[1] / h, self._n[1] / h, 0.0, 0.0],
+                [0.0, 0.0, 1.0 / h, 0.0],
+                [0.0, 0.0, 0.0, 1.0 / self.dt],
+            ]
+        )
+        self._to_grid = self._to_grid_untimed.copy()
+        if self.mean_speed >= MIN_ADVECTION_SPEED:
+            self._to_grid[:2, 3] = -self._e / (self.mean_speed * self.dt)
+        self._grid_rows = self._to_grid.tolist()
+        self._reference_list = self._reference.tolist()
 
     @property
     def times(self) -> np.ndarray:
@@ -245,7 +266,8 @@ class TurbulentWind(DirectionalWind):
         """Model coherence [-] (magnitude) of the field at points ``p`` and ``q`` [m] at the
         frequencies ``f`` [Hz]: ``exp(−f (a_ξ |Δξ| + a |Δη| + a |Δζ|) / U)`` (the lattice's
         separable form; the linear interpolation between nodes is not in it)."""
-        d = (np.asarray(q, dtype=float) - np.asarray(p, dtype=float)) @ self._to_grid
+        d = np.asarray(q, dtype=float) - np.asarray(p, dtype=float)
+        d = d @ self._to_grid_untimed[:3, :3]
         reach = self.spacing * (
             self.along_wind_decay * abs(d[0])
             + self.coherence_decay * (abs(d[1]) + abs(d[2]))
@@ -260,6 +282,7 @@ class TurbulentWind(DirectionalWind):
     @reference_point.setter
     def reference_point(self, point: np.ndarray) -> None:
         self._reference = as_points(point)[0].copy()
+        self._reference_list = self._reference.tolist()
         self.lattice = None  # its nodes are laid out around the old reference point
 
     def _lattice(self) -> CoherentLattice:
@@ -268,25 +291,43 @@ class TurbulentWind(DirectionalWind):
             decay = np.array([self.along_wind_decay, self.coherence_decay, self.coherence_decay])
             rho = np.exp(-np.outer(decay, f) * self.spacing / self.mean_speed)
             self.lattice = CoherentLattice(self._amplitudes, self._phases, self.n, self.dt,
-                                           self.seed, rho, self.spacing)
+                                           self.seed, rho, self.spacing, self.mean_velocity(),
+                                           np.array([self._e, self._n]))
         return self.lattice
 
     def evaluate(self, times: np.ndarray, points: np.ndarray, drift: np.ndarray) -> np.ndarray:
-        tau = times - advection_lead(points, self._reference, drift)
-        # wind frame (ξ along e, η along n, ζ up) in node spacings
-        grid = (points - self._reference) @ self._to_grid
-        at_reference = ~grid.any(axis=1)
+        d = points - self._reference
+        x = np.empty((len(d), 4))
+        x[:, :3] = d
+        x[:, 3] = times
+        if drift[0] == self._drift[0] and drift[1] == self._drift[1]:
+            grid = x @ self._to_grid  # the frozen time τ = t − ξ/U is in the transform
+        else:  # a term of a sum travels with the sum's mean
+            x[:, 3] -= advection_lead(points, self._reference, drift)
+            grid = x @ self._to_grid_untimed
+        at_reference = ~d.any(axis=1)
         if at_reference.all():
-            return self.series(tau)
-        uv = self._lattice().fluctuations(grid, tau)
-        w = (self.mean_speed + uv[:, :1]) * self._e + uv[:, 1:] * self._n
+            return self.series(times)  # τ = t at the reference point
+        w = self._lattice().wind(grid)
         if at_reference.any():  # the point series itself, bit for bit
-            w[at_reference] = self.series(tau[at_reference])
+            w[at_reference] = self.series(times[at_reference])
         return w
 
     def velocity_at(self, t: float, points: np.ndarray) -> np.ndarray:
         pts = as_points(points)
-        return self.evaluate(np.full(len(pts), float(t)), pts, self.mean_velocity())
+        if len(pts) > _FEW_POINTS:
+            return self.evaluate(np.full(len(pts), float(t)), pts, self._drift)
+        # the simulator's case (a few drag bodies per integration stage), in Python floats
+        t = float(t)
+        (a, c, _, cx), (b, d, _, cy), (_, _, ih, _), (_, _, _, idt) = self._grid_rows
+        rx, ry, rz = self._reference_list
+        grid = []
+        for x, y, z in pts.tolist():
+            dx, dy, dz = x - rx, y - ry, z - rz
+            if dx == 0.0 and dy == 0.0 and dz == 0.0:
+                return self.evaluate(np.full(len(pts), t), pts, self._drift)
+            grid.append((dx * a + dy * b, dx * c + dy * d, dz * ih, t * idt + dx * cx + dy * cy))
+        return np.array(self._lattice().wind_few(grid))
 
     def __repr__(self) -> str:
         return (
