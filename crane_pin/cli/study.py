@@ -75,6 +75,13 @@ def forecast_command(
                                          help="Replayed wind per seed in the skill part [s]."),
     skip_closed_loop: bool = typer.Option(False, "--skip-closed-loop",
                                           help="Only the forecast skill."),
+    skip_skill: bool = typer.Option(False, "--skip-skill", help="Only the closed loop."),
+    scenario_names: str = typer.Option("transport-in-gust,hold-in-turbulence", "--scenarios",
+                                       help="Comma-separated closed-loop scenarios."),
+    deadline_ms: float = typer.Option(None, "--deadline-ms",
+                                      help="MPC solve deadline [ms] (default: half the "
+                                           "control period; inf = off, for a loaded machine: "
+                                           "then fallbacks count solver failures only)."),
     out: Path = typer.Option(Path("forecast_study"), "-o", "--output", help="Output directory."),
 ) -> None:
     """Forecast skill (RMSE vs lead 0-10 s) of every forecaster on held-out turbulence and gust
@@ -97,22 +104,31 @@ def forecast_command(
             raise SimulationError(f"{label}: must be finite and > 0, got {value!r}")
     if window > duration:
         raise SimulationError(f"--window {window} s is longer than --duration {duration} s")
+    names = [s.strip() for s in scenario_names.split(",") if s.strip()]
+    unknown = [n for n in names if n not in study.SCENARIOS]
+    if unknown or not names:
+        raise SimulationError(f"--scenarios: unknown {unknown or names}; choose "
+                              f"{', '.join(study.SCENARIOS)}")
     out.mkdir(parents=True, exist_ok=True)
-    skill = study.skill_study(specs, duration=skill_duration, progress=echo)
-    _write_csv(out / "skill.csv", skill)
-    study.plot_skill(skill, out / "skill.png")
-    text = "## Forecast skill: RMSE of the hook wind [m/s] at lead\n\n" + study.skill_table(skill)
+    text = ""
+    if not skip_skill:
+        skill = study.skill_study(specs, duration=skill_duration, progress=echo)
+        _write_csv(out / "skill.csv", skill)
+        study.plot_skill(skill, out / "skill.png")
+        text += "## Forecast skill: RMSE of the hook wind [m/s] at lead\n\n"
+        text += study.skill_table(skill)
     if not skip_closed_loop:
         only = None if realistic_forecasts is None else [
             s.strip() for s in realistic_forecasts.split(",") if s.strip()]
+        kw = {} if deadline_ms is None else {"max_wall_ms": deadline_ms}
         loop = study.closed_loop_study(make_controller, specs, sets, only, duration, window,
-                                       progress=echo)
+                                       progress=echo, scenario_names=names, **kw)
         _write_csv(out / "closed_loop.csv", loop)
         study.plot_closed_loop(loop, out / "closed_loop.png")
         text += "\n## Closed loop (MPC)\n\n" + study.closed_loop_table(loop)
     (out / "forecast.md").write_text(text)
     echo(text)
-    echo(f"wrote {out}/skill.csv, forecast.md, skill.png"
+    echo(f"wrote {out}/forecast.md" + ("" if skip_skill else ", skill.csv, skill.png")
          + ("" if skip_closed_loop else ", closed_loop.csv, closed_loop.png"))
 
 

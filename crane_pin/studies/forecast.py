@@ -132,6 +132,10 @@ class Scenario:
                 for j in self.crane.roles.rope_joints}
 
 
+#: Closed-loop scenarios of the study.
+SCENARIOS = ("transport-in-gust", "hold-in-turbulence")
+
+
 def scenarios(duration: float = 100.0, window: float = 50.0) -> list[Scenario]:
     """``transport-in-gust`` (15 m along the bridge in :func:`gust_record`) and
     ``hold-in-turbulence`` (hold at the start in Kaimal turbulence)."""
@@ -170,15 +174,19 @@ def closed_loop_study(controller_factory: ControllerFactory,
                       sensors: Sequence[str] = ("ideal", "realistic"),
                       realistic_forecasts: Sequence[str] | None = None,
                       duration: float = 100.0, window: float = 50.0,
-                      progress: Callable[[str], None] | None = None, **kw) -> list[dict]:
-    """The closed-loop table: every scenario × forecaster × sensor set.
+                      progress: Callable[[str], None] | None = None,
+                      scenario_names: Sequence[str] = SCENARIOS, **kw) -> list[dict]:
+    """The closed-loop table: every scenario (of ``scenario_names``) × forecaster × sensor set.
 
-    ``realistic_forecasts`` limits the non-ideal sensor sets to those forecasters (default all).
+    ``realistic_forecasts`` limits the non-ideal sensor sets to those forecasters (default all);
+    ``kw`` go to the controller factory (e.g. ``max_wall_ms``).
     """
     if not forecasts:
         raise SimulationError("forecast study: no forecasters given")
     rows = []
     for scenario in scenarios(duration, window):
+        if scenario.name not in scenario_names:
+            continue
         for sens in sensors:
             chosen = forecasts if sens == "ideal" or realistic_forecasts is None \
                 else [f for f in forecasts if f in realistic_forecasts]
