@@ -671,14 +671,16 @@ def _integrate(f: Callable[[float, np.ndarray], np.ndarray], x0: np.ndarray,
     wall = time.perf_counter()
     for a, b in zip(edges[:-1], edges[1:]):
         inside = np.flatnonzero((grid > a + 1e-12) & (grid <= b + 1e-12))
-        sol = solve_ivp(f, (a, b), x, method="DOP853", rtol=1e-10, atol=1e-12,
-                        t_eval=grid[inside], dense_output=False)
+        # the segment's end is always evaluated: it starts the next segment
+        times = np.clip(grid[inside], a, b)
+        if not len(times) or times[-1] < b:
+            times = np.append(times, b)
+        sol = solve_ivp(f, (a, b), x, method="DOP853", rtol=1e-10, atol=1e-12, t_eval=times)
         if not sol.success:
             raise SimulationError(f"reference model integration failed at t = {a} s: "
                                   f"{sol.message}")
-        out[inside] = sol.y.T
-        x = sol.y[:, -1] if len(inside) and abs(grid[inside[-1]] - b) < 1e-12 else \
-            solve_ivp(f, (a, b), x, method="DOP853", rtol=1e-10, atol=1e-12).y[:, -1]
+        out[inside] = sol.y[:, : len(inside)].T
+        x = sol.y[:, -1]
     return out, time.perf_counter() - wall
 
 
@@ -893,7 +895,40 @@ def measure_period(t: np.ndarray, sway: np.ndarray, after: float = 0.0,
             times.append(tt[i] + shift * h)
         if len(times) >= 2:
             periods.append((times[-1] - times[0]) / (len(times) - 1))
-    return float(np.mean(periods)) if periods else math.nan
+    if not periods:
+        return math.nan
+    return _fitted_period(tt, y, float(np.mean(periods)))
+
+
+def _fitted_period(t: np.ndarray, y: np.ndarray, guess: float) -> float:
+    """Refine a period [s] by least squares over a whole number of periods.
+
+    ``y ≈ c₀ + c₁ t + e^{−σt} (a cos ωt + b sin ωt)`` with the linear coefficients solved for
+    each ``(ω, σ)``: over whole periods the harmonics of a large swing and faster rope modes are
+    (nearly) orthogonal to the fundamental, so they leave ``ω`` alone, where they shift the
+    extremes the first estimate comes from.
+    """
+    from scipy.optimize import least_squares
+
+    whole = math.floor((t[-1] - t[0]) / guess)
+    if whole < 1:
+        return guess
+    keep = t <= t[0] + whole * guess + 1e-9
+    tt, yy = t[keep] - t[0], y[keep]
+
+    def residual(p: np.ndarray) -> np.ndarray:
+        decay = np.exp(-p[1] * tt)
+        basis = np.column_stack([np.ones_like(tt), tt, decay * np.cos(p[0] * tt),
+                                 decay * np.sin(p[0] * tt)])
+        coef = np.linalg.lstsq(basis, yy, rcond=None)[0]
+        return basis @ coef - yy
+
+    omega = 2 * math.pi / guess
+    fit = least_squares(residual, [omega, 0.0], x_scale=[omega, omega], xtol=1e-14,
+                        ftol=1e-14, gtol=1e-14)
+    refined = 2 * math.pi / float(fit.x[0])
+    # a fit that wandered off to another mode is not the swing's period
+    return refined if abs(refined / guess - 1.0) < 0.05 else guess
 
 
 def compare(runs: list[ModelRun], scenario: Scenario, nominal: float | None = None
