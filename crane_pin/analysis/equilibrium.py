@@ -21,8 +21,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.optimize import root
+from scipy.optimize import least_squares, root
 
+from crane_pin.dynamics.constrained import dynamics_for
 from crane_pin.dynamics.forward import CraneDynamics
 from crane_pin.exceptions import AnalysisError
 from crane_pin.model.crane import Crane
@@ -120,7 +121,8 @@ def equilibrium(crane: Crane, wind: ArrayLike | ConstantWind | None = None,
         Configuration whose actuated joints (travel axes, hoist length) are kept [m]; default
         ``crane.q0``. Its rope angles are replaced by the solution.
     dynamics : CraneDynamics, optional
-        Dynamics to use (air density, ...); default ``CraneDynamics(crane)``.
+        Dynamics to use (air density, ...); default ``dynamics_for(crane)`` (the constraint
+        dynamics of a multi-rope block).
     tol : float
         Largest joint acceleration accepted at the solution [m/s² or rad/s²].
     max_evaluations : int
@@ -138,7 +140,7 @@ def equilibrium(crane: Crane, wind: ArrayLike | ConstantWind | None = None,
         If the solver does not reach ``tol`` within ``max_evaluations``, or the solution leaves
         a joint's limits (a wind too strong for the rope's swing limit).
     """
-    dyn = dynamics or CraneDynamics(crane)
+    dyn = dynamics or dynamics_for(crane)
     w = wind_vector(wind)
     model = crane.model
     q_ref = crane.q0.copy() if q is None else np.asarray(q, dtype=float).copy()
@@ -158,9 +160,20 @@ def equilibrium(crane: Crane, wind: ArrayLike | ConstantWind | None = None,
         qz, u = unpack(z)
         return dyn.acceleration(qz, zero_v, u, w)
 
-    z0 = np.concatenate([_angle_guess(crane, free, dyn, q_ref, w, weight),
-                         _force_guess(crane, dyn, q_ref, w, weight) / force_scale])
-    sol = root(residual, z0, method="hybr", tol=1e-14, options={"maxfev": max_evaluations})
+    if crane.closures:
+        # A multi-rope block: the unknowns are the block pose and every rope angle, tied by the
+        # loop closures, so the Jacobian of v̇ is singular along redundant ropes; damped
+        # least squares (Levenberg–Marquardt) from the hanging rest handles that where
+        # Powell's hybrid method stalls.
+        z0 = np.concatenate([q_ref[free], _force_guess(crane, dyn, q_ref, w, weight)
+                             / force_scale])
+        sol = least_squares(residual, z0, method="lm", xtol=1e-15, ftol=1e-15, gtol=1e-15,
+                            max_nfev=max_evaluations)
+        sol.message = str(sol.message)
+    else:
+        z0 = np.concatenate([_angle_guess(crane, free, dyn, q_ref, w, weight),
+                             _force_guess(crane, dyn, q_ref, w, weight) / force_scale])
+        sol = root(residual, z0, method="hybr", tol=1e-14, options={"maxfev": max_evaluations})
     worst = float(np.max(np.abs(residual(sol.x))))
     if not (np.all(np.isfinite(sol.x)) and worst <= tol):
         raise AnalysisError(

@@ -27,6 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from crane_pin.dynamics.constrained import ConstrainedCraneDynamics
 from crane_pin.dynamics.forward import CraneDynamics
 
 
@@ -127,3 +128,51 @@ def dynamics_jacobians(dyn: CraneDynamics, q: np.ndarray, v: np.ndarray, u: np.n
             dwrench_dw += to_wrench @ rot.T[:, :2]
     return DynamicsJacobians(dq=dq + minv @ dwrench_dq, dv=dv + minv @ dwrench_dv,
                              du=minv[:, dyn.actuated].copy(), dw=minv @ dwrench_dw, minv=minv)
+
+
+def constrained_jacobians(dyn: ConstrainedCraneDynamics, q: np.ndarray, v: np.ndarray,
+                          u: np.ndarray, wind: np.ndarray,
+                          coulomb_slope: bool = False) -> DynamicsJacobians:
+    """Jacobians of the closed-loop (multi-rope) dynamics, by central differences.
+
+    Pinocchio 4.1's ``computeConstraintDynamicsDerivatives`` has no external forces, so the
+    wind enters only through differences here: ``∂v̇/∂q``, ``∂v̇/∂v``, ``∂v̇/∂w`` with steps
+    ``h = 1e-6 (1 + |x|)`` (truncation ~h², round-off ~ε/h, so ~1e-10 relative), and the
+    constrained inverse inertia ``G = ∂v̇/∂τ`` column by column (``v̇`` is affine in ``τ``, so a
+    unit step is exact to round-off). ``G`` stands where ``M⁻¹`` stands for a tree: it maps a
+    generalised force to the accelerations the loops allow. The Coulomb slope is left out unless
+    ``coulomb_slope`` (as in :func:`dynamics_jacobians`).
+    """
+    q, v, u, wind = (np.asarray(a, dtype=float) for a in (q, v, u, wind))
+    nv = dyn.nv
+
+    def acc(qq: np.ndarray, vv: np.ndarray, ww: np.ndarray) -> np.ndarray:
+        return dyn.acceleration(qq, vv, u, ww)
+
+    def central(f, x: np.ndarray) -> np.ndarray:
+        cols = []
+        for i in range(len(x)):
+            h = 1e-6 * (1.0 + abs(x[i]))
+            e = np.zeros(len(x))
+            e[i] = h
+            cols.append((f(x + e) - f(x - e)) / (2 * h))
+        return np.column_stack(cols)
+
+    dq = central(lambda qq: acc(qq, v, wind), q)
+    dv = central(lambda vv: acc(q, vv, wind), v)
+    dw = central(lambda ww: acc(q, v, ww), wind)
+    tau = dyn.joint_torques(v, u) + dyn.external_torque(q, v, wind, 0.0)
+
+    def solve(t: np.ndarray) -> np.ndarray:
+        return pin.constraintDynamics(dyn.model, dyn.data, q, v, t, dyn.constraints,
+                                      dyn.constraint_data, dyn.settings).copy()
+
+    base = solve(tau)
+    scale = max(1.0, float(np.max(np.abs(tau))))
+    minv = np.column_stack([(solve(tau + scale * np.eye(nv)[i]) - base) / scale
+                            for i in range(nv)])
+    if not coulomb_slope:  # differences saw the slope: take it out again
+        friction = dyn.friction
+        vs = friction.coulomb_velocity
+        dv += minv * (friction.coulomb / vs / np.cosh(v / vs) ** 2)[None, :]
+    return DynamicsJacobians(dq=dq, dv=dv, du=minv[:, dyn.actuated].copy(), dw=dw, minv=minv)

@@ -32,10 +32,12 @@ from collections.abc import Sequence
 
 import control as ct
 import numpy as np
+import pinocchio as pin
 
 from crane_pin.analysis.equilibrium import OperatingPoint, equilibrium
-from crane_pin.analysis.jacobians import dynamics_jacobians
+from crane_pin.analysis.jacobians import constrained_jacobians, dynamics_jacobians
 from crane_pin.analysis.outputs import DEFAULT_OUTPUTS, output_jacobian
+from crane_pin.dynamics.constrained import REDUNDANCY_CUTOFF, closure_jacobian, dynamics_for
 from crane_pin.dynamics.forward import CraneDynamics
 from crane_pin.exceptions import AnalysisError
 from crane_pin.model.crane import Crane
@@ -89,7 +91,7 @@ def linearize(crane: Crane, at: OperatingPoint | None = None, inputs: str = "for
     if inputs not in INPUT_MODES:
         raise AnalysisError(f"inputs must be one of {', '.join(INPUT_MODES)}, got {inputs!r}")
     outputs = list(outputs)
-    dyn = dynamics or CraneDynamics(crane)
+    dyn = dynamics or dynamics_for(crane)
     at = at or equilibrium(crane, dynamics=dyn)
     nq, nv = crane.nq, crane.nv
     if at.q.shape != (nq,) or at.v.shape != (nv,) or at.u.shape != (dyn.nu,):
@@ -97,7 +99,10 @@ def linearize(crane: Crane, at: OperatingPoint | None = None, inputs: str = "for
                             f" v {at.v.shape}, u {at.u.shape}; expected ({nq},), ({nv},), "
                             f"({dyn.nu},)")
     C = np.hstack([output_jacobian(crane, at.q, outputs), np.zeros((len(outputs), nv))])
-    jac = dynamics_jacobians(dyn, at.q, at.v, at.u, at.wind, coulomb_slope)
+    if crane.closures:
+        jac = constrained_jacobians(dyn, at.q, at.v, at.u, at.wind, coulomb_slope)
+    else:
+        jac = dynamics_jacobians(dyn, at.q, at.v, at.u, at.wind, coulomb_slope)
     X = np.hstack([jac.dq, jac.dv, jac.dw])  # ∂v̇/∂(q, v, w)
     nu = dyn.nu
     if inputs == "force":
@@ -114,6 +119,86 @@ def linearize(crane: Crane, at: OperatingPoint | None = None, inputs: str = "for
         drive[act, np.arange(nu)] = 1.0
     A = np.block([[np.zeros((nq, nq)), np.eye(nq)], [X[:, : nq + nv]]])
     B = np.vstack([np.zeros((nq, nu + 2)), np.hstack([drive, X[:, nq + nv:]])])
-    return ct.ss(A, B, C, np.zeros((len(outputs), nu + 2)), states=state_names(crane),
+    states = state_names(crane)
+    if crane.closures:
+        A, B, C, states = _on_the_loops(crane, at.q, A, B, C)
+    return ct.ss(A, B, C, np.zeros((len(outputs), nu + 2)), states=states,
                  inputs=input_names(crane, inputs), outputs=outputs,
                  name=f"{crane.name}_{inputs}")
+
+
+def independent_coordinates(crane: Crane, q: np.ndarray,
+                            rtol: float = REDUNDANCY_CUTOFF) -> tuple[np.ndarray, np.ndarray]:
+    """Joints that parametrise a closed-loop crane's motion near ``q``, and the map to all.
+
+    The closure Jacobian ``J`` (:func:`crane_pin.dynamics.constrained.closure_jacobian`) fixes
+    ``rank J`` velocity coordinates from the others. They are taken among the rope joints first,
+    then the block's, so the independent ones are the travel axes, the block pose along its free
+    directions (sway, twist) and whatever else the loops leave free. Singular values of ``J``
+    below ``rtol`` of the largest count as redundant, as in the rope-force split of
+    :class:`~crane_pin.dynamics.constrained.ConstrainedCraneDynamics`: four ropes whose
+    rectangles stop being similar (a block yawed by an eccentric wind load) lock the twist only
+    to ~1e-8, and the twist mode is kept. Returns the independent
+    velocity indices ``I`` and ``N`` (nv × |I|) with ``δq = N δq_I`` and ``J N = 0``.
+    """
+    jac = closure_jacobian(crane, q)
+    rank = np.linalg.matrix_rank(jac, tol=rtol * max(1.0, np.abs(jac).max()))
+    ropes = [crane.model.joints[j].idx_v for c in crane.closures
+             for j in _rope_chain(crane, c.parent_joint)]
+    # After the ropes, joints that lift or tilt the block are fixed first, so the ones left
+    # free are the horizontal shifts and the yaw: the sway and twist coordinates.
+    model, data = crane.model, crane.model.createData()
+    pin.computeJointJacobians(model, data, np.asarray(q, dtype=float))
+    lift = {}
+    for j in range(1, model.njoints):
+        i = model.joints[j].idx_v
+        col = pin.getJointJacobian(model, data, j, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)[:, i]
+        lift[i] = abs(col[2]) + np.hypot(col[3], col[4]) - np.hypot(col[0], col[1]) - abs(col[5])
+    rest = sorted((i for i in range(crane.nv) if i not in ropes), key=lambda i: -lift[i])
+    order = ropes + rest
+    dependent: list[int] = []
+    for i in order:
+        if len(dependent) == rank:
+            break
+        trial = dependent + [i]
+        if np.linalg.matrix_rank(jac[:, trial], tol=rtol * max(1.0, np.abs(jac).max())) \
+                == len(trial):
+            dependent = trial
+    independent = np.array([i for i in range(crane.nv) if i not in dependent], dtype=int)
+    N = np.zeros((crane.nv, len(independent)))
+    N[independent, np.arange(len(independent))] = 1.0
+    N[dependent] = -np.linalg.lstsq(jac[:, dependent], jac[:, independent], rcond=None)[0]
+    return independent, N
+
+
+def _rope_chain(crane: Crane, joint: int) -> list[int]:
+    """The joints of one rope: from its last link up to the block's or trolley's subtree."""
+    model = crane.model
+    chain = []
+    hook_path = set()
+    j = crane.hook_joint
+    while j:
+        hook_path.add(j)
+        j = model.parents[j]
+    while joint and joint not in hook_path:
+        chain.append(joint)
+        joint = model.parents[joint]
+    return chain
+
+
+def _on_the_loops(crane: Crane, q: np.ndarray, A: np.ndarray, B: np.ndarray,
+                  C: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[str]]:
+    """The linear model of a closed-loop crane on its constraint manifold.
+
+    With ``T = diag(N, N)`` (:func:`independent_coordinates`) the loop-consistent deviations
+    are ``δx = T δx_I``. The Baumgarte-stabilised constraint error obeys ``ë + k_d ė + k_p e =
+    0``, so ``{J δq = 0, J δv = 0}`` is invariant under ``A`` and ``A T = T A_I`` exactly:
+    ``A_I = T⁺ A T``, ``B_I = T⁺ B``, ``C_I = C T``, without the Baumgarte modes and without
+    the redundant coordinates (states named by the independent joints).
+    """
+    independent, N = independent_coordinates(crane, q)
+    zero = np.zeros_like(N)
+    T = np.block([[N, zero], [zero, N]])
+    Tp = np.linalg.pinv(T)
+    names = [crane.joint_names[i] for i in independent]
+    return Tp @ A @ T, Tp @ B, C @ T, names + [n + "_dot" for n in names]

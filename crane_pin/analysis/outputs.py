@@ -59,9 +59,12 @@ def output_jacobian(crane: Crane, q: np.ndarray,
     jh = pin.getJointJacobian(model, data, crane.hook_joint, world)
     lever = data.oMi[crane.hook_joint].rotation @ crane.hook_point
     hook_jac = jh[:3] - skew(lever) @ jh[3:]
-    susp_jac = pin.getJointJacobian(model, data, crane.suspension_joint, world)[:3]
-    delta = data.oMi[crane.hook_joint].act(crane.hook_point) \
-        - data.oMi[crane.suspension_joint].translation
+    # the suspension point: the top rope joint's origin, or a multi-rope block's anchor
+    joint, point = crane.suspension_anchor or (crane.suspension_joint, np.zeros(3))
+    js = pin.getJointJacobian(model, data, joint, world)
+    anchor = data.oMi[joint].rotation @ np.asarray(point, dtype=float)
+    susp_jac = js[:3] - skew(anchor) @ js[3:]
+    delta = data.oMi[crane.hook_joint].act(crane.hook_point) - data.oMi[joint].act(point)
     d_delta = hook_jac - susp_jac
     rows = {}
     for name, k in (("sway_x", 0), ("sway_y", 1)):

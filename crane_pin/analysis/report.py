@@ -46,6 +46,7 @@ from crane_pin.analysis.transfer import (
     resonance,
     transfer_function,
 )
+from crane_pin.dynamics.constrained import dynamics_for
 from crane_pin.dynamics.forward import CraneDynamics
 from crane_pin.model.crane import Crane
 from crane_pin.wind.constant import ConstantWind
@@ -219,7 +220,7 @@ def analyze(crane: Crane, wind: ArrayLike | ConstantWind | None = None, inputs: 
     AnalysisError
         From :func:`equilibrium`, :func:`linearize`, :func:`discretize` or :func:`design_lqr`.
     """
-    dyn = dynamics or CraneDynamics(crane)
+    dyn = dynamics or dynamics_for(crane)
     eq = equilibrium(crane, wind, dynamics=dyn)
     sys = linearize(crane, at=eq, inputs=inputs, dynamics=dyn)
     held = sys if inputs == "acceleration" else linearize(crane, at=eq, inputs="acceleration",

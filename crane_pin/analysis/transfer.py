@@ -65,7 +65,12 @@ def modes(sys: ct.StateSpace, oscillatory_only: bool = False) -> list[Mode]:
         out.append(Mode(pole=s, natural_frequency=wn,
                         damping_ratio=-s.real / wn + 0.0 if wn > 0 else 1.0, period=period))
     out.sort(key=lambda m: (m.natural_frequency, m.pole.imag))
-    return [m for m in out if m.oscillatory] if oscillatory_only else out
+    if not oscillatory_only:
+        return out
+    # A double rigid-body pole (a free carriage) splits into a ±1e-11 pair in a model from
+    # differences (closed-loop cranes): that is no oscillation.
+    floor = 1e-8 * max((m.natural_frequency for m in out), default=0.0)
+    return [m for m in out if m.oscillatory and m.natural_frequency > floor]
 
 
 def _krylov_basis(A: np.ndarray, B: np.ndarray, rtol: float) -> np.ndarray:

@@ -237,6 +237,11 @@ def _gaps_and_jacobian(crane: Crane, data: pin.Data, q: np.ndarray,
     return gaps, jac
 
 
+def closure_jacobian(crane: Crane, q: np.ndarray) -> np.ndarray:
+    """``J = ∂φ/∂q`` of the stacked closure gaps (world axes), ``(3 n_closures, nv)`` [m/rad]."""
+    return _gaps_and_jacobian(crane, crane.model.createData(), np.asarray(q, dtype=float))[1]
+
+
 def _close(crane: Crane, data: pin.Data, q: np.ndarray, free: np.ndarray, tol: float,
            max_iter: int) -> tuple[np.ndarray, float, int]:
     """Damped Gauss–Newton (Levenberg–Marquardt) on the closure gaps over the ``free``
