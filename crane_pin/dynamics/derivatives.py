@@ -87,8 +87,21 @@ class DynamicsDerivatives:
         self.dyn, self.model = dyn, model
         self.data = model.createData()
         self.kin = model.createData()
-        self._frames = list(dyn.drag.frames)
-        self._half_rho_cda = dyn.drag.half_rho_cda[:, None, None]
+        drag = dyn.drag
+        self._frames = list(drag.frames)
+        self._joints = list(drag.joints)
+        self._half_rho_cda = drag.half_rho_cda
+        p = drag.points  # [p]× of each drag point: the moment p × f about its joint
+        lever = np.zeros((len(p), 3, 3))
+        lever[:, 0, 1], lever[:, 0, 2], lever[:, 1, 2] = -p[:, 2], p[:, 1], -p[:, 0]
+        lever[:, 1, 0], lever[:, 2, 0], lever[:, 2, 1] = p[:, 2], -p[:, 1], p[:, 0]
+        self._lever = lever
+        # bodies sharing a joint (a rope link and the hook below it) add into one wrench
+        self._unique = sorted(set(self._joints))
+        self._sum = np.array([[float(j == k) for j in self._joints] for k in self._unique])
+        self._fext = pin.StdVec_Force()
+        for _ in range(model.njoints):
+            self._fext.append(pin.Force.Zero())
         self._zeros = np.zeros(dyn.nv)
         # pin 4.1 fills both triangles of Minv; older releases only the upper one
         pin.computeABADerivatives(model, self.data, crane.q0, self._zeros, self._zeros)
@@ -101,14 +114,26 @@ class DynamicsDerivatives:
         dyn, model, data, kin = self.dyn, self.model, self.data, self.kin
         wind = np.asarray(wind, dtype=float)
         tau = dyn.joint_torques(v, np.asarray(u, dtype=float))
-        drag = dyn.drag
-        n = len(drag)
+        n = len(self._frames)
         if n:
-            pin.forwardKinematics(model, kin, q, v)
-            rots, heights, vels = drag.kinematics(kin)
-            wind_b = np.empty((n, 2))
-            wind_b[:] = wind[:2]
-            fext, _ = drag.external_forces(kin, wind_b, (rots, heights, vels), world=False)
+            # placements, velocities and their derivatives in one pass; the drag points'
+            # velocities are their LOCAL frame Jacobians times v (the same numbers WindDrag
+            # reads one by one)
+            pin.computeForwardKinematicsDerivatives(model, kin, q, v, self._zeros)
+            local = pin.ReferenceFrame.LOCAL
+            pairs = [pin.getFrameVelocityDerivatives(model, kin, f, local) for f in self._frames]
+            dvp_dq = np.array([p[0][:3] for p in pairs])     # (n, 3, nv), joint axes
+            jac = np.array([p[1] for p in pairs])            # (n, 6, nv): [J_p; J_ω]
+            jp = jac[:, :3]
+            rots = np.array([kin.oMi[j].rotation for j in self._joints])
+            w_local = wind[0] * rots[:, 0, :] + wind[1] * rots[:, 1, :]  # Rᵀ (w_x, w_y, 0)
+            rel = w_local - jp @ v
+            speed = np.sqrt((rel * rel).sum(axis=1))
+            f_local = (self._half_rho_cda * speed)[:, None] * rel
+            wrench = self._sum @ np.hstack([f_local, (self._lever @ f_local[:, :, None])[:, :, 0]])
+            fext = self._fext
+            for j, wr in zip(self._unique, wrench, strict=True):
+                fext[j] = pin.Force(wr)
             pin.computeABADerivatives(model, data, q, v, tau, fext)
         else:
             pin.computeABADerivatives(model, data, q, v, tau)
@@ -122,18 +147,10 @@ class DynamicsDerivatives:
         dq = data.ddq_dq.copy()
         dv = data.ddq_dv + minv * dtau_dv[None, :]
         if n:
-            pin.computeForwardKinematicsDerivatives(model, kin, q, v, self._zeros)
-            local = pin.ReferenceFrame.LOCAL
-            pairs = [pin.getFrameVelocityDerivatives(model, kin, f, local) for f in self._frames]
-            dvp_dq = np.array([p[0][:3] for p in pairs])     # (n, 3, nv), joint axes
-            jac = np.array([p[1] for p in pairs])            # (n, 6, nv): [J_p; J_ω]
-            jp = jac[:, :3]
-            w_local = (wind_b[:, None, :] @ rots[:, :2, :])[:, 0, :]  # Rᵀ (w_x, w_y, 0)
-            rel = w_local - vels
-            speed = np.sqrt((rel * rel).sum(axis=1))[:, None, None]
+            s3 = speed[:, None, None]
             # |r| r has zero slope at r = 0: the guard keeps 0/0 out of that case
-            outer = rel[:, :, None] * rel[:, None, :] / np.where(speed > 0, speed, 1.0)
-            df = self._half_rho_cda * (speed * np.eye(3) + outer)
+            outer = rel[:, :, None] * rel[:, None, :] / np.where(s3 > 0, s3, 1.0)
+            df = self._half_rho_cda[:, None, None] * (s3 * np.eye(3) + outer)
             to_gen = np.transpose(jp, (0, 2, 1)) @ df            # (n, nv, 3) = J_pᵀ ∂f/∂r
             wx = np.zeros((n, 3, 3))
             wx[:, 0, 1], wx[:, 0, 2], wx[:, 1, 2] = -w_local[:, 2], w_local[:, 1], -w_local[:, 0]
