@@ -92,24 +92,33 @@ def spatial_rows(quick: bool) -> list[dict]:
 
     crane = load("shipyard_gantry")
     duration = 20.0 if quick else 60.0
+    passes = 3
+
+    def run(wind, kw):
+        w0, c0 = time.perf_counter(), time.process_time()
+        simulate(crane, None, wind, duration=duration, q0={"rope_1_sway_x": 0.05}, **kw)
+        return time.perf_counter() - w0, time.process_time() - c0
+
     for engine, kw in (("dopri5 compiled (default)", {}), ("rk4 Pinocchio dt=0.01", {"dt": 0.01})):
-        times: dict[str, list[tuple[float, float]]] = {"spatial": [], "point series": []}
-        for _ in range(1 if quick else 3):
-            for name, cls in (("spatial", TurbulentWind), ("point series", PointSeriesWind)):
-                wind = cls(12.0, 0.15, seed=1, direction_deg=60.0)
-                w0, c0 = time.perf_counter(), time.process_time()
-                simulate(crane, None, wind, duration=duration, q0={"rope_1_sway_x": 0.05}, **kw)
-                times[name].append((time.perf_counter() - w0, time.process_time() - c0))
+        cases = ("point series", "spatial, fresh field", "spatial, lattice built")
+        times: dict[str, list[tuple[float, float]]] = {c: [] for c in cases}
+        for _ in range(passes):  # alternating, so drifts of the machine's load hit all alike
+            times["point series"].append(run(PointSeriesWind(12.0, 0.15, seed=1,
+                                                             direction_deg=60.0), kw))
+            field = TurbulentWind(12.0, 0.15, seed=1, direction_deg=60.0)
+            times["spatial, fresh field"].append(run(field, kw))  # includes the synthesis
+            times["spatial, lattice built"].append(run(field, kw))  # the same path again
         med = {k: (statistics.median(a for a, _ in v), statistics.median(b for _, b in v))
                for k, v in times.items()}
-        for name in ("point series", "spatial"):
+        for name in cases:
             rows.append({"case": f"simulate {duration:g} s shipyard_gantry kaimal, {engine}, "
                                  f"wind {name}",
                          "seconds": med[name][0], "cpu_seconds": med[name][1]})
-        rows.append({"case": f"  -> spatial / point series ({engine}), wall",
-                     "ratio": med["spatial"][0] / med["point series"][0], "target_ratio": 1.2})
-        rows.append({"case": f"  -> spatial / point series ({engine}), cpu",
-                     "ratio": med["spatial"][1] / med["point series"][1], "target_ratio": 1.2})
+        for name in cases[1:]:
+            for i, clock in ((0, "wall"), (1, "cpu")):
+                rows.append({"case": f"  -> {name} / point series ({engine}), {clock}",
+                             "ratio": med[name][i] / med["point series"][i],
+                             "target_ratio": 1.2})
     return rows
 
 

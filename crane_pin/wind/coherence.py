@@ -69,14 +69,14 @@ class CoherentLattice:
         Coherence between neighbouring nodes along ξ, η, ζ at each frequency [-].
     spacing : float
         Node spacing ``h`` [m].
-    mean : numpy.ndarray, shape (2,)
-        Mean wind ``U e`` [m/s] in the world frame, added to every node.
+    mean_speed : float
+        ``U`` [m/s], added to the along-wind component of every node.
     axes : numpy.ndarray, shape (2, 2)
         Rows ``e`` and ``n``: the world directions of the ``u`` and ``v`` components.
     """
 
     def __init__(self, amplitudes: np.ndarray, reference_phases: np.ndarray, n: int, dt: float,
-                 seed: int, rho: np.ndarray, spacing: float, mean: np.ndarray,
+                 seed: int, rho: np.ndarray, spacing: float, mean_speed: float,
                  axes: np.ndarray) -> None:
         self.amplitudes = amplitudes
         self.reference_phases = reference_phases
@@ -84,17 +84,21 @@ class CoherentLattice:
         self.rho = rho
         self.sigma_factor = np.sqrt(1.0 - rho**2)
         self.spacing = float(spacing)
-        self.mean = np.asarray(mean, dtype=np.float32)
-        self.axes = np.asarray(axes, dtype=np.float32)
+        self.mean_speed = float(mean_speed)
+        self.axes = np.asarray(axes, dtype=float)
+        self._axes_list = self.axes.tolist()
+        self._axes_t = self.axes.T.copy()
         self.nodes: list[tuple[int, int, int]] = []
-        # (nodes, n + 1, 2) world wind (w_x, w_y) [m/s], the first sample repeated at the end so
-        # that interpolation never wraps; float32 halves the memory of a big lattice
-        self.series = np.empty((0, self.n + 1, 2), dtype=np.float32)
-        self._flat = self.series.reshape(-1, 2)
+        # (capacity, 2, n + 1): U + u' and v' [m/s] of each node, the first sample repeated at
+        # the end so that interpolation never wraps; float32 halves the memory of a big lattice.
+        # Grown by doubling, so adding nodes does not copy the old ones every time.
+        self._store = np.empty((0, 2, self.n + 1), dtype=np.float32)
+        self._flat = self._store.reshape(-1)
         self._lo = np.zeros(3, dtype=np.int64)
         self._rows = np.full((1, 1, 1), -1, dtype=np.int64)
         self._last_key = b""
-        self._last_base = np.empty((0, 8), dtype=np.int64)
+        self._last_base = np.empty((0, 8, 2, 1), dtype=np.int64)
+        self._component_offsets = np.array([0, self.n + 1])[:, None, None]
         self._few_key: tuple = ()
         self._few_base: list[list[int]] = []
 
@@ -102,8 +106,13 @@ class CoherentLattice:
         return len(self.nodes)
 
     @property
+    def series(self) -> np.ndarray:
+        """``(nodes, 2, n + 1)`` along-wind (with the mean) and cross-wind series [m/s]."""
+        return self._store[: len(self.nodes)]
+
+    @property
     def nbytes(self) -> int:
-        return int(self.series.nbytes)
+        return int(self._store.nbytes)
 
     def _coefficients(self, node: tuple[int, int, int], out: np.ndarray) -> None:
         """Write a node's independent unit phasors ``Z = e^{iφ}`` into ``out`` ``(2, n_f)``."""
@@ -132,7 +141,7 @@ class CoherentLattice:
         if not new:
             return
         nodes = self.nodes + new
-        size = len(nodes) * self.n * 2 * self.series.itemsize
+        size = len(nodes) * (self.n + 1) * 2 * self._store.itemsize
         if size > MAX_LATTICE_BYTES:
             far = max(max(abs(c) for c in node) for node in new) * self.spacing
             raise WindSpecError(
@@ -171,13 +180,17 @@ class CoherentLattice:
                 spec[child, :, :band] = mixed
         fresh = spec[[index[node] for node in new]]
         fresh *= ((0.5 * self.n) * self.amplitudes).astype(np.float32)
-        uv = np.fft.irfft(fresh, self.n, axis=2)  # float32, (new, 2, n)
-        world = np.empty((len(new), self.n + 1, 2), dtype=np.float32)
-        world[:, : self.n] = uv.transpose(0, 2, 1) @ self.axes + self.mean
-        world[:, self.n] = world[:, 0]
+        if len(nodes) > len(self._store):
+            grown = np.empty((min(2 * len(nodes), max(len(nodes), MAX_LATTICE_BYTES // (
+                (self.n + 1) * 2 * self._store.itemsize))), 2, self.n + 1), dtype=np.float32)
+            grown[: len(self.nodes)] = self._store[: len(self.nodes)]
+            self._store = grown
+            self._flat = self._store.reshape(-1)
+        block = self._store[len(self.nodes): len(nodes)]
+        block[:, :, : self.n] = np.fft.irfft(fresh, self.n, axis=2)  # float32
+        block[:, 0, : self.n] += np.float32(self.mean_speed)
+        block[:, :, self.n] = block[:, :, 0]
         self.nodes = nodes
-        self.series = np.concatenate([self.series, world])
-        self._flat = self.series.reshape(-1, 2)
         arr = np.array(nodes)
         self._lo = arr.min(axis=0)
         shape = arr.max(axis=0) - self._lo + 1
@@ -211,25 +224,27 @@ class CoherentLattice:
         key = tuple(cells)
         if key != self._few_key:
             self._few_base = (self.cell_rows(np.array(cells, dtype=np.int64))
-                              * (self.n + 1)).tolist()
+                              * (2 * (self.n + 1))).tolist()
             self._few_key = key
+        stride = self.n + 1
         samples = [b + it + k for base, it in zip(self._few_base, steps, strict=True)
-                   for b in base for k in (0, 1)]
+                   for b in base for k in (0, 1, stride, stride + 1)]
         values = self._flat[samples].tolist()
+        (ex, ey), (nx, ny) = self._axes_list
         out = []
-        for p, (fx, fy, fz, ft) in enumerate(fracs):
-            wx = wy = 0.0
-            r = 16 * p
+        r = 0
+        for fx, fy, fz, ft in fracs:
+            u = v = 0.0
             for ax in (1.0 - fx, fx):
                 for ay in (1.0 - fy, fy):
                     axy = ax * ay
                     for az in (1.0 - fz, fz):
                         c = axy * az
-                        v0, v1 = values[r], values[r + 1]
-                        wx += c * (v0[0] + ft * (v1[0] - v0[0]))
-                        wy += c * (v0[1] + ft * (v1[1] - v0[1]))
-                        r += 2
-            out.append([wx, wy])
+                        u0, u1, v0, v1 = values[r: r + 4]
+                        u += c * (u0 + ft * (u1 - u0))
+                        v += c * (v0 + ft * (v1 - v0))
+                        r += 4
+            out.append([u * ex + v * nx, u * ey + v * ny])
         return out
 
     def wind(self, grid: np.ndarray) -> np.ndarray:
@@ -242,12 +257,13 @@ class CoherentLattice:
         index = cell.astype(np.int64)
         key = index[:, :3].tobytes()
         if key != self._last_key:  # a point stays in its cell for many integration stages
-            self._last_base = self.cell_rows(index[:, :3]) * (self.n + 1)
+            base = self.cell_rows(index[:, :3]) * (2 * (self.n + 1))  # (m, 8)
+            self._last_base = base[:, None, :, None] + self._component_offsets  # (m, 2, 8, 1)
             self._last_key = key
-        samples = self._last_base[:, :, None] + (index[:, 3:] % self.n + _NEXT)[:, None, :]
-        values = self._flat[samples]  # (m, 8, 2, 2)
-        a = np.stack([1.0 - frac, frac], axis=2)  # (m, 4 axes, 2 sides)
-        weights = (a[:, 0, :, None, None, None] * a[:, 1, None, :, None, None]
-                   * a[:, 2, None, None, :, None] * a[:, 3, None, None, None, :])
         m = len(grid)
-        return (weights.reshape(m, 1, 16) @ values.reshape(m, 16, 2))[:, 0]
+        samples = self._last_base + (index[:, 3:] % self.n + _NEXT)[:, None, None, :]
+        values = self._flat[samples.reshape(m, 2, 16)]  # components × (8 corners × 2 times)
+        a0, a1, a2, at = (np.stack([1.0 - frac, frac], axis=2)).transpose(1, 0, 2)
+        w = (a0[:, :, None] * a1[:, None, :]).reshape(m, 4, 1) * a2[:, None, :]
+        w = (w.reshape(m, 8, 1) * at[:, None, :]).reshape(m, 16, 1)
+        return (self._axes_t @ (values @ w)).reshape(m, 2)  # (u, v) → world

@@ -291,7 +291,7 @@ class TurbulentWind(DirectionalWind):
             decay = np.array([self.along_wind_decay, self.coherence_decay, self.coherence_decay])
             rho = np.exp(-np.outer(decay, f) * self.spacing / self.mean_speed)
             self.lattice = CoherentLattice(self._amplitudes, self._phases, self.n, self.dt,
-                                           self.seed, rho, self.spacing, self.mean_velocity(),
+                                           self.seed, rho, self.spacing, self.mean_speed,
                                            np.array([self._e, self._n]))
         return self.lattice
 
@@ -305,12 +305,12 @@ class TurbulentWind(DirectionalWind):
         else:  # a term of a sum travels with the sum's mean
             x[:, 3] -= advection_lead(points, self._reference, drift)
             grid = x @ self._to_grid_untimed
-        at_reference = ~d.any(axis=1)
-        if at_reference.all():
+        off_reference = d.any(axis=1)
+        if not off_reference.any():
             return self.series(times)  # τ = t at the reference point
         w = self._lattice().wind(grid)
-        if at_reference.any():  # the point series itself, bit for bit
-            w[at_reference] = self.series(times[at_reference])
+        if not off_reference.all():  # the point series itself, bit for bit
+            w[~off_reference] = self.series(times[~off_reference])
         return w
 
     def velocity_at(self, t: float, points: np.ndarray) -> np.ndarray:
