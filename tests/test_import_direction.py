@@ -12,11 +12,16 @@ from pathlib import Path
 import pytest
 
 # ``crane_pin`` itself imports description, model, dynamics, wind, simulation and analysis.
-CORE = ["crane_pin", "crane_pin.simulation.metrics", "crane_pin.symbolic", "crane_pin.reference",
-        "crane_pin.sweep", "crane_pin.identify", "crane_pin.studies.ropes"]
+CORE = ["crane_pin", "crane_pin.description", "crane_pin.model", "crane_pin.dynamics",
+        "crane_pin.wind", "crane_pin.simulation", "crane_pin.analysis",
+        "crane_pin.simulation.metrics", "crane_pin.symbolic", "crane_pin.reference",
+        "crane_pin.sweep", "crane_pin.identify", "crane_pin.studies.ropes", "crane_pin.io",
+        "crane_pin.children"]
 REPO = Path(__file__).resolve().parent.parent
-#: The one documented exception: a sweep task looks its controller factory up at run time.
-LAZY_ALLOWED = {"crane_pin/sweep/task.py"}
+#: An import written as a statement, or through importlib / __import__ with a literal name.
+_DOWNSTREAM = r"(mpc\b|crane_pin\.(view|cli)\b)"
+_PATTERNS = [re.compile(rf"^\s*(from|import)\s+{_DOWNSTREAM}", re.M),
+             re.compile(rf"(import_module|__import__)\(\s*[rbuf]?['\"]{_DOWNSTREAM}")]
 
 
 def _loaded(module: str) -> list[str]:
@@ -39,13 +44,41 @@ def test_mpc_never_imports_view_or_cli():
     assert not bad, f"mpc pulls in {bad}"
 
 
-def test_core_sources_do_not_import_downstream_even_lazily():
-    """Catches imports inside functions, which a fresh-interpreter import cannot see."""
-    pattern = re.compile(r"^\s*(from|import)\s+(mpc\b|crane_pin\.(view|cli)\b)", re.M)
+def _lazy_imports(folder: str, downstream: re.Pattern[str] | None = None) -> list[str]:
     offenders = []
-    for path in sorted((REPO / "crane_pin").rglob("*.py")):
+    for path in sorted((REPO / folder).rglob("*.py")):
         rel = path.relative_to(REPO).as_posix()
-        if rel.startswith(("crane_pin/view/", "crane_pin/cli/")) or rel in LAZY_ALLOWED:
+        if rel.startswith(("crane_pin/view/", "crane_pin/cli/")):
             continue
-        offenders += [f"{rel}: {m.group(0).strip()}" for m in pattern.finditer(path.read_text())]
+        text = path.read_text()
+        for pattern in _PATTERNS:
+            offenders += [f"{rel}: {m.group(0).strip()}" for m in pattern.finditer(text)
+                          if downstream is None or downstream.search(m.group(0))]
+    return offenders
+
+
+def test_core_sources_do_not_import_downstream_even_lazily():
+    """Catches imports inside functions (also through ``importlib.import_module``), which a
+    fresh-interpreter import cannot see."""
+    offenders = _lazy_imports("crane_pin")
     assert not offenders, offenders
+
+
+def test_mpc_sources_do_not_import_view_or_cli_even_lazily():
+    offenders = _lazy_imports("mpc", re.compile(r"crane_pin\.(view|cli)"))
+    assert not offenders, offenders
+
+
+def test_the_pattern_sees_import_module():
+    text = 'mod = importlib.import_module("mpc")\nimport mpc.baselines\n'
+    assert [p.findall(text) != [] for p in _PATTERNS] == [True, True]
+
+
+def test_view_never_imports_mpc():
+    offenders = [m for m in _loaded("crane_pin.view") if m.split(".")[0] == "mpc"]
+    assert not offenders, f"crane_pin.view pulls in {offenders}"
+    pattern = re.compile(r"mpc\b")
+    for path in sorted((REPO / "crane_pin" / "view").rglob("*.py")):
+        for p in _PATTERNS:
+            hits = [m.group(0) for m in p.finditer(path.read_text()) if pattern.search(m.group(0))]
+            assert not hits, f"{path.relative_to(REPO)}: {hits}"

@@ -130,5 +130,5 @@ def test_progress_bar_and_errors(tmp_path):
     other.write_text("a,b\n1,2\n")
     with pytest.raises(SweepError, match="no 'run_id' column"):
         run_sweep(tiny_sweep(), other, serial=True, progress=None)
-    with pytest.raises(SweepError, match="use a .csv name"):
-        run_sweep(tiny_sweep(), tmp_path / "r.parquet", serial=True, progress=None)
+    with pytest.raises(SweepError, match="use a .csv or .parquet name"):
+        run_sweep(tiny_sweep(), tmp_path / "r.xlsx", serial=True, progress=None)

@@ -36,8 +36,16 @@ def sweep_command(
     """Run every closed-loop run of a sweep (skipping those already in the results file)."""
     spec = SweepSpec.from_yaml(sweep_file)
     output = output or sweep_file.with_suffix(".results.csv")
+    make, names = None, None
+    if any(str(r.get("controller", "none")) not in ("none", "zero", "") for r in spec.runs()):
+        # the CLI is where the physics core and mpc meet
+        from mpc import make_controller
+        from mpc.baselines import CONTROLLERS
+
+        make, names = make_controller, CONTROLLERS
     report = run_sweep(spec, output, serial=serial, scheduler=scheduler, workers=workers,
-                       max_runs=max_runs, dashboard_address=dashboard)
+                       max_runs=max_runs, dashboard_address=dashboard, make_controller=make,
+                       controllers=names)
     echo(f"{spec.name}: {report.ran} run(s) done ({report.failed} failed), {report.skipped} "
          f"already in {output}, {report.total - report.skipped - report.ran} left; "
          f"{report.throughput:.2f} runs/s")

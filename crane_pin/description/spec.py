@@ -20,6 +20,9 @@ from crane_pin.description.reeving import ReevingSpec
 from crane_pin.description.yamlio import read_yaml
 from crane_pin.exceptions import DescriptionError
 
+#: Most rope links of a spec (2 joints each: the URDF stays under its joint cap).
+MAX_ROPE_LINKS = 60
+
 
 def _check_positive(where: str, name: str, value: float, allow_zero: bool = False) -> None:
     try:
@@ -117,9 +120,10 @@ class RopeSpec:
 
     def validate(self, where: str) -> None:
         _check_positive(where, "length", self.length)
-        if not (isinstance(self.n_links, int) and self.n_links >= 1):
-            raise DescriptionError(f"{where}: field 'n_links' must be an integer >= 1, "
-                                   f"got {self.n_links!r}")
+        if not (isinstance(self.n_links, int) and 1 <= self.n_links <= MAX_ROPE_LINKS):
+            raise DescriptionError(f"{where}: field 'n_links' must be an integer from 1 to "
+                                   f"{MAX_ROPE_LINKS}, got {self.n_links!r} (memory grows faster "
+                                   "than the link count: 100 links take 0.6 GB to load)")
         _check_positive(where, "mass_per_length", self.mass_per_length, allow_zero=True)
         if self.n_links > 1 and not self.mass_per_length > 0:
             # Massless links between sway joints leave their angles undetermined: the mass
@@ -294,6 +298,7 @@ class CraneSpec:
                    if f.default is dataclasses.MISSING and f.name not in kwargs]
         if missing:
             raise DescriptionError(f"{source}: missing field(s) {missing}")
+        _typed(cls, {k: v for k, v in kwargs.items() if k not in sections}, source)
         return cls(**kwargs, source=source)
 
     @classmethod
@@ -316,6 +321,33 @@ class CraneSpec:
         return yaml.safe_dump(self.to_dict(), sort_keys=False)
 
 
+def _typed(kind: type, values: dict[str, Any], where: str) -> None:
+    """Check each value against its field's annotation before the dataclass is built, so text
+    where a number goes (``size: big``) or a string boolean (``'no'``, which Python reads as
+    true) is named instead of crashing or being misread."""
+    for f in dataclasses.fields(kind):
+        if f.name not in values or values[f.name] is None and f.default is None:
+            continue
+        value, annotation = values[f.name], str(f.type)
+        number = isinstance(value, (int, float)) and not isinstance(value, bool)
+        if annotation == "bool" and not isinstance(value, bool):
+            raise DescriptionError(f"{where}: field '{f.name}' must be true or false, got "
+                                   f"{value!r}")
+        if annotation == "int" and not (number and isinstance(value, int)):
+            raise DescriptionError(f"{where}: field '{f.name}' must be an integer, got {value!r}")
+        if annotation == "float" and not number:
+            raise DescriptionError(f"{where}: field '{f.name}' must be a number, got {value!r}")
+        if annotation == "str" and not isinstance(value, str):
+            raise DescriptionError(f"{where}: field '{f.name}' must be text, got {value!r}")
+        if annotation.startswith("tuple[float"):
+            count = annotation.count("float")
+            ok = (isinstance(value, (list, tuple)) and len(value) == count
+                  and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value))
+            if not ok:
+                raise DescriptionError(f"{where}: field '{f.name}' must be a list of {count} "
+                                       f"numbers, got {value!r}")
+
+
 def _section(kind: type, value: Any, where: str) -> Any:
     if not isinstance(value, dict):
         raise DescriptionError(f"{where}: must be a mapping, got {value!r}")
@@ -324,6 +356,7 @@ def _section(kind: type, value: Any, where: str) -> Any:
     if unknown:
         raise DescriptionError(f"{where}: unknown field(s) {sorted(unknown)}; known: "
                                f"{sorted(names)}")
+    _typed(kind, value, where)
     try:
         return kind(**value)
     except TypeError as exc:

@@ -107,7 +107,7 @@ def to_urdf(spec: CraneSpec) -> str:
     span = spec.span if spec.span > 0 else max(spec.trolley.upper - spec.trolley.lower, 1.0)
     girder = max(0.02 * span, 0.02)
     leg = (girder, girder, h)
-    parts = [f'<?xml version="1.0"?>\n<robot name="{spec.name}" '
+    parts = [f'<?xml version="1.0"?>\n<robot name={quoteattr(spec.name)} '
              f'xmlns:crane_pin="{NAMESPACE}">\n',
              '  <link name="world">\n',
              _visual(_box((spec.gantry.upper - spec.gantry.lower + span * 0.2, girder, girder)),

@@ -12,8 +12,9 @@ import pinocchio as pin
 
 from crane_pin.description.shipped import shipped_crane_names, shipped_spec
 from crane_pin.description.spec import CraneSpec
+from crane_pin.description.urdf_check import check_urdf_tree
 from crane_pin.description.urdf_writer import NAMESPACE, to_urdf
-from crane_pin.exceptions import DescriptionError
+from crane_pin.exceptions import DescriptionError, RoleError
 from crane_pin.model.closures import read_closures
 from crane_pin.model.crane import Crane, DragBody
 from crane_pin.model.meshes import resolve_meshes
@@ -84,6 +85,7 @@ def load_urdf_string(urdf: str, source: str = "<string>", roles: dict[str, str] 
     root = _parse_xml(urdf, source)
     links = {link.get("name"): link for link in root.iter("link")}
     _check_inertials(links, source)
+    check_urdf_tree(root, source)  # numbers, axes, inertias, size: before Pinocchio sees them
     base = None if base_dir is None else Path(base_dir)
     # Pinocchio gets the geometry with every mesh filename made absolute (meshes.py), so a
     # missing mesh is reported with the link and the folders searched.
@@ -102,6 +104,7 @@ def load_urdf_string(urdf: str, source: str = "<string>", roles: dict[str, str] 
                                    f"({model.joints[jid].shortname()}) has nq != nv; use "
                                    "'revolute' with limits instead of 'continuous'")
     resolved = resolve_roles(model, source, roles)
+    _check_drives(model, resolved, source)
 
     hook_link = resolved.names["hook"]
     hook_frame = model.frames[resolved.hook_frame]
@@ -141,7 +144,29 @@ def load_urdf_string(urdf: str, source: str = "<string>", roles: dict[str, str] 
     if crane.rope_length(q0) <= 0.0:
         raise DescriptionError(f"{source}: rope length at the initial configuration is "
                                f"{crane.rope_length(q0)!r} m, must be > 0")
+    drop = crane.suspension_point(q0)[2] - crane.hook_position(q0)[2]
+    if not drop > 0.0:
+        raise DescriptionError(f"{source}: the hook '{hook_link}' hangs {-drop:.3g} m above its "
+                               "suspension point at the initial configuration; it must hang "
+                               "below it")
     return crane
+
+
+def _check_drives(model: pin.Model, resolved, source: str) -> None:
+    """One joint per role, and every drive can push and move (effort and velocity limits > 0)."""
+    by_joint: dict[int, list[str]] = {}
+    for role, jid in resolved.joints.items():
+        by_joint.setdefault(jid, []).append(role)
+    for jid, shared in by_joint.items():
+        if len(shared) > 1:
+            raise RoleError(f"{source}: roles {shared} all name joint "
+                            f"'{model.names[jid]}'; each role needs its own joint")
+    for role, jid in resolved.joints.items():
+        iv = model.joints[jid].idx_v
+        for what, limits in (("velocity", model.velocityLimit), ("effort", model.effortLimit)):
+            if not limits[iv] > 0.0:
+                raise DescriptionError(f"{source}: {role} joint '{model.names[jid]}': <limit> "
+                                       f"{what} must be > 0, got {limits[iv]!r}")
 
 
 def _suspension_anchor(root: ET.Element, model: pin.Model,

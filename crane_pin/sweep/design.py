@@ -47,6 +47,9 @@ from crane_pin.exceptions import SweepError
 #: Column holding the run id in every results row.
 RUN_ID = "run_id"
 _TOP_KEYS = {"name", "base", "grid", "random", "envelope"}
+#: Most runs a design may have: a million 0.1-s runs is a day on one core; larger designs are
+#: refused with their size before anything is allocated.
+MAX_RUNS = 10**6
 _DISTRIBUTIONS = ("uniform", "integers", "choice", "loguniform")
 
 
@@ -93,13 +96,17 @@ def _values(name: str, spec: Any, where: str) -> list[Any]:
             args = arg if isinstance(arg, list) else [arg]
             if not (1 <= len(args) <= 3 and all(isinstance(a, int) for a in args)):
                 raise SweepError(f"{where}: range takes 1 to 3 integers, got {arg!r}")
-            values = list(range(*args))
+            span = range(*args)
+            if len(span) > MAX_RUNS:
+                raise SweepError(f"{where}: range {arg!r} has {len(span):.3g} values; a sweep "
+                                 f"has at most {MAX_RUNS:.0e} runs")
+            values = list(span)
             if not values:
                 raise SweepError(f"{where}: range {arg!r} is empty")
             return values
         if kind == "linspace":
             if not (isinstance(arg, list) and len(arg) == 3 and isinstance(arg[2], int)
-                    and arg[2] >= 1):
+                    and 1 <= arg[2] <= MAX_RUNS):
                 raise SweepError(f"{where}: linspace takes [start, stop, count], got {arg!r}")
             if not all(_is_finite_number(a) for a in arg[:2]):
                 raise SweepError(f"{where}: linspace start and stop must be finite numbers, "
@@ -109,6 +116,30 @@ def _values(name: str, spec: Any, where: str) -> list[Any]:
         return [_scalar(spec, where)]
     raise SweepError(f"{where}: expected a list, {{range: ...}} or {{linspace: [a, b, n]}}, "
                      f"got {spec!r}")
+
+
+def _envelope(section: Any, where: str) -> dict[str, Any]:
+    """The ``envelope`` defaults: ``tolerance`` [rad] > 0, ``weibull`` {k > 0, c > 0 [m/s]}."""
+    if section is None:
+        return {}
+    if not isinstance(section, dict):
+        raise SweepError(f"{where}: must be a mapping with tolerance and weibull, got "
+                         f"{section!r}")
+    unknown = set(section) - {"tolerance", "weibull"}
+    if unknown:
+        raise SweepError(f"{where}: unknown key(s) {sorted(unknown)}; known: tolerance, weibull")
+    if "tolerance" in section and not (_is_finite_number(section["tolerance"])
+                                       and section["tolerance"] > 0):
+        raise SweepError(f"{where}.tolerance: expected a number > 0 [rad], got "
+                         f"{section['tolerance']!r}")
+    weibull = section.get("weibull")
+    if weibull is not None:
+        ok = (isinstance(weibull, dict) and set(weibull) == {"k", "c"}
+              and all(_is_finite_number(v) and v > 0 for v in weibull.values()))
+        if not ok:
+            raise SweepError(f"{where}.weibull: expected {{k: SHAPE, c: SCALE [m/s]}}, both > 0, "
+                             f"got {weibull!r}")
+    return dict(section)
 
 
 @dataclass(frozen=True)
@@ -197,19 +228,25 @@ class SweepSpec:
             raise SweepError(f"{source} base: must be a mapping, got {base!r}")
         spec = cls(name=str(data.get("name", Path(source).stem)),
                    base={str(k): _scalar(v, f"{source} base.{k}") for k, v in base.items()},
-                   envelope=dict(data.get("envelope") or {}), source=source)
+                   envelope=_envelope(data.get("envelope"), f"{source} envelope"), source=source)
         if "grid" in data:
             grid = data["grid"]
             if not isinstance(grid, dict) or not grid:
                 raise SweepError(f"{source} grid: must be a non-empty mapping of parameter: values")
             spec.grid = {str(k): _values(str(k), v, f"{source} grid") for k, v in grid.items()}
+            size = math.prod(len(v) for v in spec.grid.values())
+            if size > MAX_RUNS:
+                raise SweepError(f"{source} grid: {size:.3g} runs "
+                                 f"({' x '.join(str(len(v)) for v in spec.grid.values())}); a "
+                                 f"sweep has at most {MAX_RUNS:.0e}")
         else:
             rnd = data["random"]
             if not isinstance(rnd, dict) or set(rnd) - {"n", "seed", "parameters"}:
                 raise SweepError(f"{source} random: expected keys n, seed, parameters; got {rnd!r}")
             n, seed = rnd.get("n"), rnd.get("seed", 0)
-            if not isinstance(n, int) or n < 1:
-                raise SweepError(f"{source} random.n: expected a positive integer, got {n!r}")
+            if not isinstance(n, int) or isinstance(n, bool) or not 1 <= n <= MAX_RUNS:
+                raise SweepError(f"{source} random.n: expected an integer from 1 to "
+                                 f"{MAX_RUNS:.0e}, got {n!r}")
             if not isinstance(seed, int):
                 raise SweepError(f"{source} random.seed: expected an integer, got {seed!r}")
             params = rnd.get("parameters")

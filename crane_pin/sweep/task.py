@@ -15,9 +15,11 @@ the wind template):
 - ``duration`` [s] (default 60), ``dt`` [s] (default from the crane), ``control_dt`` [s].
 - ``wind``: wind spec template (:func:`crane_pin.wind.parse_wind_spec`), formatted with all run
   parameters by ``str.format``, e.g. ``kaimal:{wind_speed}:ti={ti}:seed={seed}``; default still air.
-- ``controller``: ``none`` (zero motor force), a name given to ``mpc.make_controller`` (``lqr``,
-  ``mpc``, ``mpc-nopreview``, ``shaper``, ``trapezoid``), or ``module:function`` for a factory
-  ``function(crane, target=..., forecast=..., params=...)`` importable on every worker.
+- ``controller``: ``none`` (zero motor force), a name given to the ``make_controller`` the caller
+  passes (the CLI passes ``mpc.make_controller``: ``lqr``, ``mpc``, ``mpc-nopreview``,
+  ``shaper``, ``trapezoid``), or a plug-in declared as an entry point of the group
+  ``crane_pin.controllers``: a factory ``f(crane, target=..., forecast=..., params=...)``
+  installed on every worker. A sweep file cannot name a module to import (``module:function``).
 - ``target_x``, ``target_y`` [m]: the hook target in the world frame (default: where the hook
   starts, i.e. hold the load in the wind); ``forecast``: the wind forecaster of the controller
   (``perfect``, ``persistence``, ...; default the controller's).
@@ -30,21 +32,22 @@ The metrics are those of :func:`crane_pin.simulation.metrics.closed_loop_stats` 
 controller (``none`` included, so rows compare): ``sway_peak_rad`` is the peak sway about the
 quasi-static drag angle, ``sway_raw_peak_rad`` the peak raw rope angle.
 
-``mpc`` is imported inside the task, only when a controller other than ``none`` is asked for:
-the physics core never imports it at module import time. Cranes and fast simulators are cached
+The physics core never imports ``mpc``: the controller factory is passed in (as
+:func:`crane_pin.studies.ropes.rope_study` takes one). Cranes and fast simulators are cached
 per worker process, keyed by the parameters that define them.
 """
 
 from __future__ import annotations
 
+import difflib
 import functools
-import importlib
 import json
 import math
 import os
+import string
 import time
 import traceback
-from collections.abc import Callable
+from collections.abc import Callable, Collection
 from pathlib import Path
 from typing import Any
 
@@ -72,7 +75,11 @@ _DEFAULT_CRANE = "shipyard_gantry"
 _DEFAULT_DURATION = 60.0
 _OPEN_LOOP = ("none", "zero", "")
 
+#: ``factory(crane, target, forecast, params) -> controller``.
 ControllerFactory = Callable[..., Any]
+#: ``make_controller(name, crane, target, forecast=...) -> controller``, e.g.
+#: :func:`mpc.make_controller`.
+MakeController = Callable[..., Any]
 
 
 def _prefixed(params: dict[str, Any], prefix: str) -> dict[str, Any]:
@@ -140,43 +147,125 @@ def build_wind(params: dict[str, Any]) -> WindField | None:
     return parse_wind_spec(spec)
 
 
-def _mpc_factory(name: str) -> ControllerFactory:
-    # imported at run time: the physics core must not import mpc at module import time
-    try:
-        mpc = importlib.import_module("mpc")
-        make = getattr(mpc, "make_controller", None) or importlib.import_module(
-            "mpc.baselines").make_controller
-    except (ImportError, AttributeError) as exc:
-        raise SweepError(f"controller {name!r} needs mpc.make_controller ({exc}); only "
-                         "controller 'none' is available") from exc
+#: Entry-point group of controller plug-ins: ``NAME = "package.module:factory"`` with
+#: ``factory(crane, target=..., forecast=..., params=...) -> controller``.
+PLUGIN_GROUP = "crane_pin.controllers"
+
+
+def controller_plugins() -> dict[str, Any]:
+    """Controller plug-ins declared as entry points of :data:`PLUGIN_GROUP` (name → entry point)."""
+    from importlib.metadata import entry_points
+
+    return {ep.name: ep for ep in entry_points(group=PLUGIN_GROUP)}
+
+
+def controller_factory(name: str, make_controller: MakeController | None = None,
+                       ) -> ControllerFactory | None:
+    """``factory(crane, target, forecast, params) -> controller`` for a controller name, or
+    ``None`` for ``none`` (zero motor force).
+
+    Parameters
+    ----------
+    name : str
+        ``none``, a plug-in of :data:`PLUGIN_GROUP`, or a name ``make_controller`` knows.
+    make_controller : callable, optional
+        ``make_controller(name, crane, target, forecast=...)``, e.g. :func:`mpc.make_controller`,
+        which the CLI passes: the physics core does not import :mod:`mpc` (nor, from a sweep
+        file, any module it names: ``module:function`` is refused).
+    """
+    if name in _OPEN_LOOP:
+        return None
+    if ":" in name:
+        raise SweepError(f"controller {name!r}: a sweep file cannot name a module to import; use "
+                         "a registered controller or a plug-in declared under the entry-point "
+                         f"group {PLUGIN_GROUP!r}")
+    plugins = controller_plugins()
+    if name in plugins:
+        factory = plugins[name].load()
+        return lambda crane, target, forecast, params: factory(crane, target=target,
+                                                                forecast=forecast, params=params)
+    if make_controller is None:
+        raise SweepError(f"controller {name!r} needs a controller factory (crane-pin sweep "
+                         "passes mpc.make_controller); only 'none' runs without one")
 
     def factory(crane: Crane, target: np.ndarray, forecast: str | None,
                 params: dict[str, Any]) -> Any:
         kw = {} if forecast is None else {"forecast": forecast}
-        return make(name, crane, target, **kw)
+        return make_controller(name, crane, target, **kw)
 
     return factory
 
 
-def _import_factory(path: str) -> ControllerFactory:
-    module, _, attr = path.partition(":")
+#: Parameters :func:`simulate_run` reads (besides ``q0.*``, ``v0.*`` and spec overrides).
+RUN_PARAMETERS = ("crane", "package_dir", "duration", "dt", "control_dt", "wind", "controller",
+                  "target_x", "target_y", "forecast", "engine", "metrics_after")
+
+
+def _template_names(template: Any) -> set[str]:
     try:
-        factory = getattr(importlib.import_module(module), attr)
-    except (ImportError, AttributeError) as exc:
-        raise SweepError(f"controller {path!r}: cannot import {attr!r} from {module!r} "
-                         f"({exc})") from None
-    return lambda crane, target, forecast, params: factory(crane, target=target,
-                                                            forecast=forecast, params=params)
+        return {f for _, f, _, _ in string.Formatter().parse(str(template)) if f}
+    except ValueError:  # a malformed template fails its runs with the parser's message
+        return set()
 
 
-def controller_factory(name: str) -> ControllerFactory | None:
-    """``factory(crane, target, forecast, params) -> controller`` for a controller name, or
-    ``None`` for ``none`` (zero motor force). See the module docstring for the names."""
-    if name in _OPEN_LOOP:
-        return None
-    if ":" in name:
-        return _import_factory(name)
-    return _mpc_factory(name)
+def check_runs(runs: list[dict[str, Any]], controllers: Collection[str] | None = None) -> None:
+    """Check a design before its first run, so a misspelt name does not cost a whole sweep.
+
+    Every parameter must be one :func:`simulate_run` reads (:data:`RUN_PARAMETERS`, ``role.*``),
+    ``q0.JOINT``
+    / ``v0.JOINT`` of a joint of the run's crane, a spec field of the run's (shipped) crane, or a
+    name the run's wind template uses; every controller must be ``none``, a plug-in, or one of
+    ``controllers`` (when given).
+
+    Raises
+    ------
+    SweepError
+        Naming the parameter and the nearest known name.
+    """
+    cranes: dict[str, set[str]] = {}
+    for params in runs:
+        cranes.setdefault(str(params.get("crane", _DEFAULT_CRANE)), set()).update(params)
+    templates = {params.get("wind") for params in runs}
+    used = set().union(*(_template_names(t) for t in templates))
+    for crane, names in cranes.items():
+        spec = shipped_spec(crane).to_dict() if crane in shipped_crane_names() else None
+        joints: list[str] | None = None
+        known = set(RUN_PARAMETERS) | used | {RUN_ID}
+        if spec is not None:
+            known |= {f"{section}.{k}" for section in SPEC_SECTIONS
+                      if isinstance(spec.get(section), dict) for k in spec[section]}
+            known |= {f"spec.{k}" for k, v in spec.items() if not isinstance(v, dict)}
+        for name in sorted(names - known):
+            if name.startswith("role."):  # checked when the crane loads
+                continue
+            if name.startswith(("q0.", "v0.")):
+                if joints is None:
+                    joints = list(build_crane({"crane": crane}).model.names)[1:]
+                if name[3:] in joints:
+                    continue
+                near = difflib.get_close_matches(name[3:], joints, n=1)
+                hint = f"; did you mean {name[:3]}{near[0]!r}" if near else ""
+                raise SweepError(f"parameter {name!r}: crane {crane!r} has no joint "
+                                 f"{name[3:]!r}{hint}")
+            if name.partition(".")[0] in SPEC_SECTIONS + ("spec",) and spec is None:
+                raise SweepError(f"parameter {name!r}: spec overrides need a shipped crane "
+                                 f"({', '.join(shipped_crane_names())}), not {crane!r}")
+            near = difflib.get_close_matches(name, sorted(known), n=1)
+            hint = f"; did you mean {near[0]!r}?" if near else ""
+            raise SweepError(f"parameter {name!r} is neither a run parameter nor a spec field of "
+                             f"{crane!r} nor used by the wind template{hint}")
+    plugins = None
+    for name in sorted({str(params.get("controller", "none")) for params in runs}):
+        if name in _OPEN_LOOP or (controllers is not None and name in controllers):
+            continue
+        plugins = controller_plugins() if plugins is None else plugins
+        if name in plugins:
+            continue
+        if ":" in name:
+            controller_factory(name)  # raises: a sweep file cannot name a module
+        if controllers is not None:
+            raise SweepError(f"controller {name!r}: unknown; choose one of "
+                             f"{', '.join(sorted(set(controllers) | set(plugins)))}")
 
 
 def _number(params: dict[str, Any], key: str, default: float | None) -> float | None:
@@ -192,8 +281,10 @@ def _number(params: dict[str, Any], key: str, default: float | None) -> float | 
     return x
 
 
-def simulate_run(params: dict[str, Any]) -> Trajectory:
-    """Build crane, wind and controller from the run parameters and simulate the run."""
+def simulate_run(params: dict[str, Any],
+                 make_controller: MakeController | None = None) -> Trajectory:
+    """Build crane, wind and controller from the run parameters and simulate the run
+    (``make_controller`` as in :func:`controller_factory`)."""
     crane = build_crane(params)
     wind = build_wind(params)
     duration = _number(params, "duration", _DEFAULT_DURATION)
@@ -208,7 +299,7 @@ def simulate_run(params: dict[str, Any]) -> Trajectory:
         return _fast_simulator(crane, dt).simulate(wind, duration, q0=q0 or None, v0=v0 or None)
     if engine != "pinocchio":
         raise SweepError(f"parameter 'engine': expected 'pinocchio' or 'fast', got {engine!r}")
-    factory = controller_factory(name)
+    factory = controller_factory(name, make_controller)
     controller = None
     if factory is not None:
         forecast = params.get("forecast")
@@ -243,8 +334,10 @@ def run_metrics(traj: Trajectory, params: dict[str, Any]) -> dict[str, float]:
     return out
 
 
-def run_task(params: dict[str, Any]) -> dict[str, Any]:
-    """Run one sweep point; never raises for a failing run.
+def run_task(params: dict[str, Any],
+             make_controller: MakeController | None = None) -> dict[str, Any]:
+    """Run one sweep point; never raises for a failing run (``make_controller`` as in
+    :func:`controller_factory`).
 
     Returns the results row: the parameters, ``status`` (``ok`` or ``error``), ``error`` (the
     exception type and message, empty when ok), ``wall_time_s`` [s] and the metrics of
@@ -253,7 +346,7 @@ def run_task(params: dict[str, Any]) -> dict[str, Any]:
     wall0 = time.perf_counter()
     row: dict[str, Any] = dict(params)
     try:
-        traj = simulate_run(params)
+        traj = simulate_run(params, make_controller)
         metrics = run_metrics(traj, params)
     except Exception as exc:  # noqa: BLE001 -- a failed run is a result, not a crash of the sweep
         where = traceback.extract_tb(exc.__traceback__)[-1]

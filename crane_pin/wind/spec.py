@@ -57,6 +57,10 @@ Wind SPEC: TERM[,TERM...]  (comma-separated terms are summed)
   Examples: kaimal:12:ti=0.15:seed=3:profile=power:0.14@90
             kaimal:10:ti=0.12,gust:0:+7:t0=20:rise=4     const:8@45,sine:0:1:f=0.17"""
 
+#: Largest mean or gust speed a spec may give [m/s].
+MAX_WIND_SPEED = 120.0
+#: Most samples a synthesised turbulence series may have (8 bytes each, a few arrays of them).
+MAX_TURBULENCE_SAMPLES = 2 * 10**7
 _NUMBER = re.compile(r"^[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?$")
 
 
@@ -76,6 +80,21 @@ def _integer(text: str) -> int:
     return int(text)
 
 
+def _seed(text: str) -> int:
+    seed = _integer(text)
+    if seed < 0:
+        raise ValueError("a seed must be an integer >= 0")
+    return seed
+
+
+def _speed(text: str) -> float:
+    speed = _number(text)
+    if abs(speed) > MAX_WIND_SPEED:
+        raise ValueError(f"|{speed:g}| m/s exceeds {MAX_WIND_SPEED:g} m/s (the strongest gust "
+                         "ever measured at the surface is 113 m/s)")
+    return speed
+
+
 def _word(*choices: str) -> Callable[[str], str]:
     def convert(text: str) -> str:
         if text not in choices:
@@ -93,13 +112,13 @@ class _Kind:
     positional: tuple[str, ...]
     required: int
     keys: dict[str, Callable[[str], object]] = field(default_factory=dict)
-    positional_type: Callable[[str], object] = _number
+    positional_type: Callable[[str], object] = _speed
 
 
 _TURBULENCE_KEYS = {
     "ti": _number,
     "sigma": _number,
-    "seed": _integer,
+    "seed": _seed,
     "duration": _number,
     "dt": _number,
     "z": _number,
@@ -121,6 +140,13 @@ def _turbulence(spectrum: str) -> Callable[..., WindField]:
             "cohx": "along_wind_decay",
             "h": "spacing",
         }
+        if "ti" in kw and "sigma" in kw:
+            raise WindSpecError("give ti= or sigma=, not both (sigma = ti * mean)")
+        duration, dt = float(kw.get("duration", 3600.0)), float(kw.get("dt", 0.1))
+        samples = duration / dt if dt > 0 else 0.0  # dt <= 0: TurbulentWind names the field
+        if samples > MAX_TURBULENCE_SAMPLES:
+            raise WindSpecError(f"duration/dt = {samples:.3g} samples; at most "
+                                f"{MAX_TURBULENCE_SAMPLES:.0e} (raise dt or shorten duration)")
         kw = {renamed.get(k, k): v for k, v in kw.items()}
         return TurbulentWind(mean, spectrum=spectrum, direction_deg=direction_deg, **kw)
 
@@ -178,7 +204,7 @@ _KINDS: dict[str, _Kind] = {
             "period": _number,
             "f2": _number,
             "n": _integer,
-            "seed": _integer,
+            "seed": _seed,
             "phase": _number,
         },
     ),

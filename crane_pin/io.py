@@ -1,0 +1,99 @@
+"""Output files that cannot lie: written under a temporary name, renamed when complete.
+
+A run cut by a full disk, an error or a signal then leaves either the previous file or none, never
+a truncated one that a reader would take as valid. Errors name the file.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import tempfile
+from collections.abc import Iterator
+from pathlib import Path
+from typing import IO, Any
+
+from crane_pin.exceptions import CranePinError
+
+
+class OutputError(CranePinError, OSError):
+    """An output file cannot be written (full disk, no permission, file too large, ...)."""
+
+
+@contextlib.contextmanager
+def atomic_write(path: str | Path, mode: str = "w", **open_kw: Any) -> Iterator[IO[Any]]:
+    """Open a temporary file next to ``path``; on success flush, fsync and rename it to ``path``.
+
+    Parameters
+    ----------
+    path : str or Path
+        The final file.
+    mode : str
+        ``"w"`` (text, UTF-8 unless ``encoding`` is given) or ``"wb"``.
+
+    Raises
+    ------
+    OutputError
+        ``"<path>: cannot write (<reason>)"``; the temporary file is removed and ``path`` is left
+        as it was.
+    """
+    path = Path(path)
+    if "b" not in mode:
+        open_kw.setdefault("encoding", "utf-8")
+    tmp = None
+    try:
+        fd, name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=path.parent)
+        tmp = Path(name)
+        with os.fdopen(fd, mode, **open_kw) as fh:
+            yield fh
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.chmod(tmp, 0o666 & ~_umask())
+        os.replace(tmp, path)
+        tmp = None
+    except OSError as exc:
+        raise OutputError(f"{path}: cannot write ({exc.strerror or exc})") from None
+    finally:
+        if tmp is not None:
+            tmp.unlink(missing_ok=True)
+
+
+def atomic_path(path: str | Path) -> contextlib.AbstractContextManager[Path]:
+    """Like :func:`atomic_write` for writers that take a file name (``savefig``, ``savez``,
+    ``to_parquet``): yields a temporary path with the same suffix, renamed to ``path`` after
+    the block."""
+    return _atomic_path(Path(path))
+
+
+@contextlib.contextmanager
+def _atomic_path(path: Path) -> Iterator[Path]:
+    tmp = None
+    try:
+        fd, name = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=f".part{path.suffix}",
+                                    dir=path.parent)
+        os.close(fd)
+        tmp = Path(name)
+        yield tmp
+        with open(tmp, "rb+") as fh:
+            os.fsync(fh.fileno())
+        os.chmod(tmp, 0o666 & ~_umask())
+        os.replace(tmp, path)
+        tmp = None
+    except OSError as exc:
+        raise OutputError(f"{path}: cannot write ({exc.strerror or exc})") from None
+    finally:
+        if tmp is not None:
+            tmp.unlink(missing_ok=True)
+
+
+def write_text(path: str | Path, text: str) -> Path:
+    """Write ``text`` to ``path`` atomically (:func:`atomic_write`); returns the path."""
+    with atomic_write(path) as fh:
+        fh.write(text)
+    return Path(path)
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
