@@ -8,7 +8,8 @@ direction [deg]``; without a unit SI is assumed (s, m/s, deg). Accepted units: t
 is where the wind blows *towards*, from +x (rails) towards +y (bridge), like everywhere in
 :mod:`crane_pin.wind` (not the meteorological "from north" convention).
 
-Validation: strictly increasing time, finite values, speed >= 0, every needed column present.
+Validation: strictly increasing time, finite values, speed >= 0, every needed column present
+(once), every row as wide as the header, at most 200 MB.
 Errors name the file and the line. Beyond the record the first/last sample is held
 (``extend="hold"``) or the record is repeated with period ``t_last − t_first`` (``"repeat"``).
 Speed/direction records are converted to ``(w_x, w_y)`` once, so interpolation never wraps angles.
@@ -58,6 +59,15 @@ _HEADER = re.compile(r"^\s*([A-Za-z_]+)\s*(?:[\[(]\s*([^\])]*?)\s*[\])])?\s*$")
 EXTEND_MODES = ("hold", "repeat")
 
 
+#: Largest wind file read [bytes] (a year of 1 Hz samples is ~15 MB).
+MAX_FILE_BYTES = 200 * 10**6
+
+
+def _quote(text: str, limit: int = 40) -> str:
+    """A foreign file's text quoted in a message: at most ``limit`` characters."""
+    return repr(text) if len(text) <= limit else repr(text[:limit]) + "…"
+
+
 def _parse_header(fields: list[str], where: str) -> dict[str, tuple[int, float]]:
     """Map canonical column name -> (index, factor to SI)."""
     columns: dict[str, tuple[int, float]] = {}
@@ -73,12 +83,15 @@ def _parse_header(fields: list[str], where: str) -> dict[str, tuple[int, float]]
                 f"{where}: column {raw.strip()!r} has unknown unit {unit!r}; "
                 f"expected one of {sorted(units)}"
             )
+        if name in columns:
+            raise WindSpecError(f"{where}: column {name!r} appears twice in the header")
         columns[name] = (i, units[unit] if unit else 1.0)
     for needed in (("t", "speed", "direction"), ("t", "wind_x", "wind_y")):
         if all(c in columns for c in needed):
             return {c: columns[c] for c in needed}
     raise WindSpecError(
-        f"{where}: missing column(s); the header {','.join(f.strip() for f in fields)!r} must "
+        f"{where}: missing column(s); the header {_quote(','.join(f.strip() for f in fields))}"
+        " must "
         f"name 't, speed, direction' or 't, wind_x, wind_y'"
     )
 
@@ -150,6 +163,12 @@ class RecordedWind(UniformWind):
     ) -> RecordedWind:
         """Read and validate a wind CSV file (format in the module docstring)."""
         path = Path(path)
+        if path.exists() and not path.is_file():
+            raise WindSpecError(f"wind file {str(path)!r} is not a regular file")
+        if path.is_file() and path.stat().st_size > MAX_FILE_BYTES:
+            raise WindSpecError(f"wind file {str(path)!r} has {path.stat().st_size / 1e6:.0f} MB;"
+                                f" wind records are read whole, at most {MAX_FILE_BYTES // 10**6}"
+                                " MB")
         try:
             lines = path.read_text(encoding="utf-8").splitlines()
         except OSError as err:
@@ -167,7 +186,11 @@ class RecordedWind(UniformWind):
             where = f"{path} line {number}"
             if columns is None:
                 columns = _parse_header(fields, where)
+                width = len(fields)
                 continue
+            if len(fields) > width:
+                raise WindSpecError(f"{where}: {len(fields)} values, the header has only {width}"
+                                    " columns")
             values = []
             for name, (index, factor) in columns.items():
                 if index >= len(fields):
