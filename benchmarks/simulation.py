@@ -1,28 +1,32 @@
-"""Speed of the numeric crane dynamics and of the simulator, and the default step's accuracy.
+"""Speed and accuracy of the default simulator (error-controlled, compiled) beside RK4 loops.
 
-Table 1, per rope link count (1, 8, 20; the ``shipyard_gantry`` spec with ``n_links`` changed):
-``pin.aba`` from Python with external forces, and ``CraneDynamics.acceleration`` (friction, drag
-on every rope link and the hook, a constant wind field), µs per call.
+Every crane starts with a random angle on every rope joint (seed 1; ±0.1 rad on one and three
+links, ±0.05 rad on the 8-link chain, ±0.3 rad on the INTECO lab crane), so every mode swings,
+and runs 20 s in a 10 m/s wind at 30° (INTECO: still air). Columns, side by side in one run:
 
-Table 2, per shipped crane (``shipyard_gantry``, ``shipyard_gantry_chain``): a 20 s run at the
-default settings with a 10 m/s wind at 30° and 0.1 rad / −0.05 rad initial sway. Real-time
-factor = simulated seconds per wall second of the integration loop (``info["real_time_factor"]``)
-and of the whole ``simulate`` call (including the Trajectory post-processing); accuracy = largest
-hook position error over the run against the same run at a 10× finer step. Targets: ≥ 300× for
-one link, ≥ 30× for the 8-link chain, at ≤ 1 mm. "RTF cpu" divides by the process CPU time
-instead, which a loaded machine disturbs less. The last columns give the hook error at 1.5, 2 and
-2.5 times the default step (each against its own 10× finer run), to show the headroom.
+- default: ``crane_pin.simulate`` at its defaults (dopri5, rtol 1e-7, atol 1e-8, compiled twin):
+  real-time factor of the integration (wall and CPU, medians of 5 runs), accepted steps, and the
+  largest hook [mm] and joint [mrad or mm] deviation from the same run at rtol = 1e-11;
+- pinocchio: the same integrator and tolerances on the Pinocchio path (``engine="pinocchio"``,
+  ``CraneDynamics.rhs`` in Python), one run;
+- rk4@default: the old default, fixed-step RK4 at :func:`default_step`, its errors;
+- rk4 for the bar: the longest RK4 step (the default step divided by 1, 1.5, 2, 3, …) whose run
+  keeps the hook within 0.1 mm and every joint within 0.1 mrad (found with the compiled RK4 fast
+  path, which is the same scheme), and the real-time factor of a bare Python RK4 loop over
+  ``pin.aba`` (no friction, no drag: a lower bound on any Python RK4 loop) at that step, medians
+  of 3 runs, and the default's speed-up over it (CPU time).
 
-Timings take the best of several repeats (the machine is shared). Writes
-benchmarks/results/simulation.json.
+Targets (issue 13): ≥ 1000× real time for one link, ≥ 200× for the 8-link chain, and faster than
+the bare RK4 loop. Table 1 gives per-call costs [µs, CPU]. The machine is shared: compare the
+ratios, which are measured side by side. Writes benchmarks/results/simulation.json.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import json
-import math
 import platform
+import statistics
 import time
 import timeit
 from pathlib import Path
@@ -32,99 +36,193 @@ import pinocchio as pin
 
 from crane_pin.description import shipped_spec, to_urdf
 from crane_pin.dynamics import CraneDynamics
-from crane_pin.exceptions import SimulationError
 from crane_pin.model import load, load_urdf_string
 from crane_pin.simulation import simulate
+from crane_pin.simulation.compiled import CompiledStepper
+from crane_pin.simulation.integrators import default_step
+from crane_pin.simulation.simulate import ATOL, RTOL, initial_state
+from crane_pin.sweep.fastpath import FastSimulator
 from crane_pin.wind.constant import ConstantWind
 
 RESULTS = Path(__file__).resolve().parent / "results" / "simulation.json"
-LINKS = (1, 8, 20)
-CRANES = {"shipyard_gantry": 300.0, "shipyard_gantry_chain": 30.0}
-WIND = ConstantWind(10.0, 30.0)
-SWAY = {"rope_1_sway_x": 0.1, "rope_1_sway_y": -0.05}
 DURATION = 20.0
-STEP_STUDY = (1.5, 2.0, 2.5)
+WIND = ConstantWind(10.0, 30.0)
+TIGHT = {"rtol": 1e-11, "atol": 1e-12}
+BAR = 1e-4  # 0.1 mm and 0.1 mrad
+RK4_DIVISORS = (1, 1.5, 2, 3, 4, 6, 8, 12, 16, 24, 32, 48, 64)
+REPEAT, BARE_REPEAT = 5, 3
+
+
+def _links(n: int):
+    base = shipped_spec("shipyard_gantry")
+    spec = dataclasses.replace(base, name=f"gantry_{n}_links",
+                               rope=dataclasses.replace(base.rope, n_links=n))
+    return load_urdf_string(to_urdf(spec), spec.name)
+
+
+#: name → (crane factory, start amplitude [rad], wind, real-time target or None)
+CASES = {
+    "shipyard_gantry": (lambda: load("shipyard_gantry"), 0.1, WIND, 1000.0),
+    "gantry_3_links": (lambda: _links(3), 0.1, WIND, None),
+    "shipyard_gantry_chain": (lambda: load("shipyard_gantry_chain"), 0.05, WIND, 200.0),
+    "inteco_3d_crane": (lambda: load("inteco_3d_crane"), 0.3, None, None),
+}
+
+
+def _start(crane, amplitude: float) -> dict[str, float]:
+    rng = np.random.default_rng(1)
+    return {crane.joint_names[crane.q_index(j)]: float(rng.uniform(-amplitude, amplitude))
+            for j in crane.roles.rope_joints}
+
+
+def _errors(traj, ref) -> tuple[float, float]:
+    """Largest hook [m] and joint [rad or m] deviation of ``traj`` from ``ref`` on ``traj``'s
+    rows (``ref``'s rows are as fine or finer, on the same grid)."""
+    step = round((traj.t[1] - traj.t[0]) / (ref.t[1] - ref.t[0]))
+    r_hook, r_q = ref.hook[::step], ref.q[::step]
+    assert len(r_hook) == len(traj) and np.allclose(ref.t[::step], traj.t)
+    return (float(np.max(np.linalg.norm(traj.hook - r_hook, axis=1))),
+            float(np.max(np.abs(traj.q - r_q))))
 
 
 def _per_call_us(fn, number: int = 2000, repeat: int = 5) -> float:
-    """Best CPU time per call [µs] (process time: robust to other jobs on a shared machine)."""
-    best = min(timeit.repeat(fn, number=number, repeat=repeat, timer=time.process_time))
-    return best / number * 1e6
+    """Median CPU time per call [µs]."""
+    return statistics.median(timeit.repeat(fn, number=number, repeat=repeat,
+                                           timer=time.process_time)) / number * 1e6
 
 
-def measure_dynamics(n_links: int) -> dict:
-    base = shipped_spec("shipyard_gantry")
-    spec = dataclasses.replace(base, name=f"gantry_{n_links}",
-                               rope=dataclasses.replace(base.rope, n_links=n_links))
-    crane = load_urdf_string(to_urdf(spec), spec.name)
+def measure_calls(crane) -> dict:
     dyn = CraneDynamics(crane)
     rng = np.random.default_rng(1)
     q = crane.q0 + np.concatenate([[0, 0], rng.uniform(-0.1, 0.1, crane.nq - 2)])
     v = rng.uniform(-0.2, 0.2, crane.nv)
-    u = np.array([1e4, -5e3])
-    tau = dyn.joint_torques(v, u)
-    pin.forwardKinematics(dyn.model, dyn.data, q, v)
-    fext, _ = dyn.drag.external_forces(dyn.data, np.tile([8.0, 4.0], (len(dyn.drag), 1)))
+    x, u = np.concatenate([q, v]), np.array([1e4, -5e3])
     data = dyn.model.createData()
+    tau = dyn.joint_torques(v, u)
+    stepper = CompiledStepper(crane, WIND, RTOL, ATOL, dyn.drag.rho,
+                              dyn.friction.coulomb_velocity)
+    k1 = stepper.derivative(0.0, x, u)
+    return {"crane": crane.name, "nv": crane.nv, "drag_bodies": len(dyn.drag),
+            "pin_aba_us": _per_call_us(lambda: pin.aba(dyn.model, data, q, v, tau)),
+            "crane_dynamics_rhs_us": _per_call_us(lambda: dyn.rhs(0.0, x, u, WIND), 500),
+            "compiled_twin_us": _per_call_us(lambda: stepper.derivative(0.0, x, u)),
+            "compiled_dopri_step_us": _per_call_us(lambda: stepper.attempt(0.0, x, k1, u, 0.01))}
+
+
+def _bare_rk4(model: pin.Model, x0: np.ndarray, h: float, n: int) -> np.ndarray:
+    """Classic RK4 over ``pin.aba`` with zero torque: the least a Python RK4 loop can do."""
+    data, nq = model.createData(), model.nq
+    tau = np.zeros(model.nv)
+
+    def f(x: np.ndarray) -> np.ndarray:
+        return np.concatenate([x[nq:], pin.aba(model, data, x[:nq], x[nq:], tau)])
+
+    x = x0.copy()
+    for _ in range(n):
+        k1 = f(x)
+        k2 = f(x + 0.5 * h * k1)
+        k3 = f(x + 0.5 * h * k2)
+        k4 = f(x + h * k3)
+        x = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    return x
+
+
+def measure_case(name: str) -> dict:
+    factory, amplitude, wind, target = CASES[name]
+    crane = factory()
+    q0 = _start(crane, amplitude)
+    ref = simulate(crane, wind=wind, duration=DURATION, q0=q0, sample_dt=0.01, **TIGHT)
+    simulate(crane, wind=wind, duration=1.0, q0=q0)  # builds or loads the compiled twin
+
+    walls, cpus = [], []
+    for _ in range(REPEAT):
+        cpu = time.process_time()
+        traj = simulate(crane, wind=wind, duration=DURATION, q0=q0)
+        cpus.append(time.process_time() - cpu)
+        walls.append(traj.info["wall_time_s"])
+    hook, joints = _errors(traj, ref)
+    cpu = time.process_time()
+    slow = simulate(crane, wind=wind, duration=DURATION, q0=q0, engine="pinocchio")
+    slow_cpu = time.process_time() - cpu
+
+    q, v = initial_state(crane, q0, None)
+    dyn = CraneDynamics(crane)
+    rest = np.concatenate([q, np.zeros(crane.nv)])
+    rest[[crane.q_index(j) for j in crane.roles.rope_joints]] = 0.0
+    h0 = default_step(lambda s: dyn.rhs(0.0, s, np.zeros(dyn.nu), None), rest)
+    rk4_errors, needed = {}, None
+    for div in RK4_DIVISORS:
+        run = FastSimulator(crane, dt=h0 / div).simulate(wind, DURATION, q0=q0)
+        # the converged run sampled on this run's rows (its dense output: no interpolation)
+        err = _errors(run, simulate(crane, wind=wind, duration=DURATION, q0=q0,
+                                    sample_dt=run.info["dt"], **TIGHT))
+        rk4_errors[str(div)] = [e * 1e3 for e in err]
+        if err[0] < BAR and err[1] < BAR:
+            needed = run.info["dt"]
+            break
+    bare = None
+    if needed is not None:
+        n = round(DURATION / needed)
+        x0 = np.concatenate([q, v])
+        bw, bc = [], []
+        for _ in range(BARE_REPEAT):
+            w0, c0 = time.perf_counter(), time.process_time()
+            _bare_rk4(crane.model, x0, needed, n)
+            bw.append(time.perf_counter() - w0)
+            bc.append(time.process_time() - c0)
+        bare = {"step_s": needed, "rtf_wall": DURATION / statistics.median(bw),
+                "rtf_cpu": DURATION / statistics.median(bc)}
+    rtf_wall = DURATION / statistics.median(walls)
+    rtf_cpu = DURATION / statistics.median(cpus)
     return {
-        "rope_links": n_links, "nv": crane.nv, "drag_bodies": len(dyn.drag),
-        "pin_aba_us": _per_call_us(lambda: pin.aba(dyn.model, data, q, v, tau, fext)),
-        "acceleration_us": _per_call_us(lambda: dyn.acceleration(q, v, u, WIND, 0.0), 500),
+        "crane": name, "nv": crane.nv, "start_amplitude_rad": amplitude, "wind": repr(wind),
+        "default": {"rtol": RTOL, "atol": ATOL, "engine": traj.info["engine"],
+                    "steps": traj.info["steps"], "rejected": traj.info["rejected_steps"],
+                    "rtf_wall": rtf_wall, "rtf_cpu_whole_call": rtf_cpu,
+                    "hook_error_mm": hook * 1e3, "joint_error_mrad_or_mm": joints * 1e3},
+        "pinocchio_path": {"rtf_wall": slow.info["real_time_factor"],
+                           "rtf_cpu_whole_call": DURATION / slow_cpu,
+                           "hook_error_mm": _errors(slow, ref)[0] * 1e3},
+        "rk4_default_step": {"step_s": h0, "hook_error_mm": rk4_errors["1"][0],
+                             "joint_error_mrad_or_mm": rk4_errors["1"][1]},
+        "rk4_errors_by_divisor_mm_mrad": rk4_errors,
+        "bare_rk4_pin_aba_at_the_bar": bare,
+        "speedup_over_bare_rk4_cpu": None if bare is None else rtf_cpu / bare["rtf_cpu"],
+        "target_rtf": target,
+        "meets_target": None if target is None else bool(rtf_wall >= target and rtf_cpu >= target
+                                                         and hook < BAR and joints < BAR),
     }
 
 
-def measure_simulation(name: str, target: float, repeat: int = 3) -> dict:
-    crane = load(name)
-    runs = []
-    for _ in range(repeat):
-        start, cpu = time.perf_counter(), time.process_time()
-        traj = simulate(crane, wind=WIND, duration=DURATION, q0=SWAY)
-        runs.append((traj.info["real_time_factor"], DURATION / (time.perf_counter() - start),
-                     DURATION / (time.process_time() - cpu)))
-    loop_rtf, call_rtf, cpu_rtf = (max(r[i] for r in runs) for i in range(3))
-    dt = traj.info["dt"]
-    fine = simulate(crane, wind=WIND, duration=DURATION, q0=SWAY, dt=dt / 10)
-    error = float(np.max(np.linalg.norm(traj.hook - fine.hook[::10], axis=1)))
-    # how much larger a step would still hold 1 mm (for tuning the default)
-    larger = {}
-    for factor in STEP_STUDY:
-        step = DURATION / round(DURATION / (factor * dt))  # a whole number of steps
-        try:
-            coarse = simulate(crane, wind=WIND, duration=DURATION, q0=SWAY, dt=step)
-        except SimulationError:  # past RK4's stability limit on the fastest mode
-            larger[f"{factor}x"] = math.inf
-            continue
-        ref = simulate(crane, wind=WIND, duration=DURATION, q0=SWAY, dt=step / 10)
-        larger[f"{factor}x"] = float(np.max(np.linalg.norm(coarse.hook - ref.hook[::10],
-                                                           axis=1))) * 1e3
-    return {"crane": name, "dt_s": dt, "steps": len(traj) - 1, "rtf_loop": loop_rtf,
-            "rtf_call": call_rtf, "rtf_call_cpu": cpu_rtf, "rtf_target": target,
-            "hook_error_mm": error * 1e3, "hook_error_mm_at_larger_steps": larger,
-            "meets_target": bool(loop_rtf >= target and error <= 1e-3)}
-
-
 def main() -> None:
-    dynamics = [measure_dynamics(n) for n in LINKS]
-    print(f"{'links':>5} {'nv':>4} {'drag':>4} {'pin.aba [µs]':>13} {'acceleration [µs]':>18}")
-    for r in dynamics:
-        print(f"{r['rope_links']:5d} {r['nv']:4d} {r['drag_bodies']:4d} {r['pin_aba_us']:13.2f} "
-              f"{r['acceleration_us']:18.2f}")
+    calls = [measure_calls(load("shipyard_gantry")), measure_calls(load("shipyard_gantry_chain"))]
+    print(f"{'crane':<24} {'nv':>3} {'pin.aba':>8} {'rhs':>8} {'twin':>8} {'dopri step':>11}"
+          "   [µs per call, CPU]")
+    for r in calls:
+        print(f"{r['crane']:<24} {r['nv']:3d} {r['pin_aba_us']:8.2f} "
+              f"{r['crane_dynamics_rhs_us']:8.1f} {r['compiled_twin_us']:8.2f} "
+              f"{r['compiled_dopri_step_us']:11.2f}")
     print()
-    sims = [measure_simulation(name, target) for name, target in CRANES.items()]
-    print(f"{'crane':<24} {'dt [s]':>9} {'steps':>6} {'RTF loop':>9} {'RTF call':>9} "
-          f"{'RTF cpu':>8} {'target':>7} {'hook err [mm]':>14} {'ok':>3}   "
-          + " ".join(f"{'err@' + str(f) + 'dt':>10}" for f in STEP_STUDY))
-    for r in sims:
-        print(f"{r['crane']:<24} {r['dt_s']:9.4g} {r['steps']:6d} {r['rtf_loop']:9.1f} "
-              f"{r['rtf_call']:9.1f} {r['rtf_call_cpu']:8.1f} {r['rtf_target']:7.0f} "
-              f"{r['hook_error_mm']:14.4g} {'yes' if r['meets_target'] else 'NO':>3}   "
-              + " ".join(f"{v:10.3g}" for v in r["hook_error_mm_at_larger_steps"].values()))
+    cases = [measure_case(name) for name in CASES]
+    print(f"{'crane':<22} {'steps':>6} {'RTF wall':>9} {'RTF cpu':>8} {'target':>7} "
+          f"{'hook mm':>9} {'joint':>9} {'pin RTF':>8} {'rk4 dt0':>8} {'hook mm':>8} "
+          f"{'joint':>8} {'rk4 dt':>8} {'bare RTF':>9} {'speed-up':>9}")
+    for r in cases:
+        d, b = r["default"], r["bare_rk4_pin_aba_at_the_bar"] or {}
+        print(f"{r['crane']:<22} {d['steps']:6d} {d['rtf_wall']:9.0f} "
+              f"{d['rtf_cpu_whole_call']:8.0f} {r['target_rtf'] or 0:7.0f} "
+              f"{d['hook_error_mm']:9.2g} {d['joint_error_mrad_or_mm']:9.2g} "
+              f"{r['pinocchio_path']['rtf_wall']:8.1f} {r['rk4_default_step']['step_s']:8.4f} "
+              f"{r['rk4_default_step']['hook_error_mm']:8.2g} "
+              f"{r['rk4_default_step']['joint_error_mrad_or_mm']:8.2g} "
+              f"{b.get('step_s', float('nan')):8.5f} {b.get('rtf_cpu', float('nan')):9.0f} "
+              f"{r['speedup_over_bare_rk4_cpu'] or float('nan'):9.1f}")
     RESULTS.parent.mkdir(parents=True, exist_ok=True)
     RESULTS.write_text(json.dumps({
         "machine": f"{platform.processor() or platform.machine()}, {platform.python_version()}, "
                    f"pinocchio {pin.__version__}",
-        "settings": {"duration_s": DURATION, "wind": repr(WIND), "q0": SWAY},
-        "dynamics": dynamics, "simulation": sims}, indent=2) + "\n")
+        "settings": {"duration_s": DURATION, "reference": TIGHT, "bar": BAR, "repeat": REPEAT},
+        "calls": calls, "simulation": cases}, indent=2) + "\n")
     print(f"\nwrote {RESULTS}")
 
 

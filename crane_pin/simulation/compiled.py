@@ -18,12 +18,13 @@ from __future__ import annotations
 
 import weakref
 from pathlib import Path
+from typing import Any
 
 import casadi as ca
 import numpy as np
 
 from crane_pin.model.crane import Crane
-from crane_pin.simulation.dopri import C, dopri_stages, error_and_dense
+from crane_pin.simulation.dopri import C, dopri_stages, error_and_dense, next_steps
 from crane_pin.simulation.winds import is_height_independent, wind_along
 from crane_pin.symbolic.aba import kinematics_sx
 from crane_pin.symbolic.codegen import compile_function
@@ -128,6 +129,15 @@ class CompiledStepper:
             steady = np.zeros(2) if wind is None else np.asarray(wind.velocity(0.0, 10.0), float)
             self._stage_wind[:] = steady
             self._f.args[2].reshape(nb, 2)[:] = steady
+        # in a steady wind whole batches of trial steps run in C (:meth:`segment`)
+        self.segment = None
+        if self._steady:
+            self._segment = _Buffered(_kernels(crane, rho, coulomb_velocity, cache_dir,
+                                               segment=True))
+            q = self._segment.args[1]
+            q[self.nu + 1], q[self.nu + 2] = rtol, atol
+            q[self.nu + 4:] = np.tile(steady, nb)
+            self.segment = self._run_segment
         self._c = np.array(C[1:])
         self._dense = self._step.res[3].reshape(5, -1)
         # positions and velocities of the drag points at the current state (for the wind)
@@ -179,6 +189,20 @@ class CompiledStepper:
         res = step.res  # views of the output buffers: the driver copies what it keeps
         return res[0], res[1], float(res[2][0]), self._dense
 
+    def _run_segment(self, state: np.ndarray, u: np.ndarray, t_stop: float,
+                     max_step: float) -> tuple[np.ndarray, np.ndarray, int]:
+        """One batch of trial steps (:func:`_build_segment`): the new driver state, the accepted
+        steps' rows ``[t, h, r_1 … r_5]`` and the number of trials made."""
+        seg = self._segment
+        seg.args[0][:] = state
+        p = seg.args[1]
+        p[: self.nu] = u
+        p[self.nu], p[self.nu + 3] = t_stop, max_step
+        seg()
+        rows = seg.res[1].reshape(SEGMENT_TRIALS, -1)
+        kept = rows[:, 1] > 0.5
+        return seg.res[0].copy(), rows[kept, 2:].copy(), int(np.count_nonzero(rows[:, 0] > 0.5))
+
     def accept(self) -> None:
         """The drag points of the accepted ``x⁺`` come with the step (for the next winds)."""
         if self._uniform:
@@ -198,18 +222,68 @@ class CompiledStepper:
         return out
 
 
+#: Trial steps per call of the compiled segment (a call past the boundary idles the rest).
+SEGMENT_TRIALS = 16
+
 #: Kernels built in this process, per crane object and physics constants.
 _BUILT: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
 def _kernels(crane: Crane, rho: float, coulomb_velocity: float,
-             cache_dir: str | Path | None) -> tuple[ca.Function, ...]:
-    """The compiled kernels of a crane, built (or loaded from the disk cache) once per process."""
-    key = (float(rho), float(coulomb_velocity), None if cache_dir is None else str(cache_dir))
+             cache_dir: str | Path | None, segment: bool = False) -> Any:
+    """The compiled kernels of a crane (or, with ``segment``, its segment function), built or
+    loaded from the disk cache once per process."""
+    key = (float(rho), float(coulomb_velocity), None if cache_dir is None else str(cache_dir),
+           segment)
     built = _BUILT.setdefault(crane, {})
     if key not in built:
-        built[key] = _build_kernels(crane, rho, coulomb_velocity, cache_dir)
+        build = _build_segment if segment else _build_kernels
+        built[key] = build(crane, rho, coulomb_velocity, cache_dir)
     return built[key]
+
+
+def _build_segment(crane: Crane, rho: float, coulomb_velocity: float,
+                   cache_dir: str | Path | None) -> ca.Function:
+    """Up to :data:`SEGMENT_TRIALS` trial steps with step control in a steady wind, in C.
+
+    ``segment(s, p) -> (s⁺, rows)`` with the driver's state ``s = [x; k1; t; h; err_prev;
+    last_rejected; done]`` and ``p = [u; t_stop; rtol; atol; max_step; w (2 n_b)]``; each trial
+    does what one pass of the Python loop of :func:`crane_pin.simulation.dopri.integrate` does
+    (land on ``t_stop``, accept or reject, :func:`~crane_pin.simulation.dopri.next_steps`), and
+    once ``t_stop`` is reached the remaining trials leave ``s`` unchanged. ``rows`` holds per
+    trial ``[active; accepted; t; h; r_1 … r_5]``.
+    """
+    f_sx = casadi_crane_dynamics(crane, rho, coulomb_velocity, wind_per_body=True)
+    nx, nu, nb = crane.nq + crane.nv, len(crane.actuator_v_indices), len(crane.drag_bodies)
+    s = ca.MX.sym("s", 2 * nx + 5)
+    p = ca.MX.sym("p", nu + 4 + 2 * nb)
+    x, k1 = s[:nx], s[nx:2 * nx]
+    t, h, err_prev, last_rejected, done = (s[2 * nx + i] for i in range(5))
+    u, t_stop, rtol, atol, max_step = p[:nu], p[nu], p[nu + 1], p[nu + 2], p[nu + 3]
+    w = ca.reshape(p[nu + 4:], 2, nb)
+    h_try = ca.fmin(h, max_step)
+    landed = t + 1.01 * h_try >= t_stop
+    h_try = ca.if_else(landed, t_stop - t, h_try)
+    x_new, ks = dopri_stages(lambda i, xi: f_sx(xi, u, w), x, k1, h_try)
+    err, r = error_and_dense(x, x_new, ks, h_try, ca.sumsqr,
+                             lambda a, b: ca.fmax(ca.fabs(a), ca.fabs(b)), rtol, atol, nx)
+    err = ca.if_else(err <= 1e10, err, 1e10)  # NaN or inf: reject and shrink hard
+    h_accept, h_reject, err_accept = next_steps(h_try, err, err_prev, last_rejected, ca.fmin,
+                                                ca.fmax, ca.if_else)
+    active = 1 - done
+    accepted = (err <= 1) * active
+    s_next = ca.vertcat(
+        ca.if_else(accepted, x_new, x), ca.if_else(accepted, ks[6], k1),
+        ca.if_else(accepted, ca.if_else(landed, t_stop, t + h_try), t),
+        ca.if_else(active, ca.if_else(accepted, h_accept, h_reject), h),
+        ca.if_else(accepted, err_accept, err_prev),
+        ca.if_else(active, 1 - accepted, last_rejected), ca.fmax(done, accepted * landed))
+    trial = ca.Function("crane_dopri_trial", [s, p],
+                        [s_next, ca.vertcat(active, accepted, t, h_try, *r)])
+    states, rows = trial.mapaccum("crane_dopri_trials", SEGMENT_TRIALS)(
+        s, ca.repmat(p, 1, SEGMENT_TRIALS))
+    segment = ca.Function("crane_dopri_segment", [s, p], [states[:, -1], rows])
+    return compile_function(segment, cache_dir)
 
 
 def _build_kernels(crane: Crane, rho: float, coulomb_velocity: float,

@@ -95,6 +95,23 @@ def error_and_dense(x: Any, x_new: Any, ks: list[Any], h: Any, sum_sq: Callable[
     return err, [x, diff, spline, diff - h * ks[6] - spline, r5]
 
 
+def next_steps(h_try: Any, err: Any, err_prev: Any, last_rejected: Any,
+               fmin: Callable[[Any, Any], Any], fmax: Callable[[Any, Any], Any],
+               where: Callable[[Any, Any, Any], Any]) -> tuple[Any, Any, Any]:
+    """The PI controller: the next step after accepting, the retry after rejecting a trial of
+    ``h_try`` with scaled error ``err``, and the ``err_prev`` the next step's control uses.
+
+    No growth right after a rejection (Hairer). ``fmin``, ``fmax``, ``where(c, a, b)`` are the
+    array library's (Python's own for floats, CasADi's in the compiled segments).
+    """
+    expo = 0.2 - 0.75 * BETA
+    grow = err ** expo
+    h_accept = h_try / fmin(1 / FAC_MIN, fmax(1 / FAC_MAX, grow / err_prev ** BETA / SAFETY))
+    h_accept = where(last_rejected, fmin(h_accept, h_try), h_accept)
+    h_reject = h_try / fmin(1 / FAC_MIN, grow / SAFETY)
+    return h_accept, h_reject, fmax(err, 1e-4)
+
+
 def dense_value(r: np.ndarray, theta: np.ndarray) -> np.ndarray:
     """Continuous extension at ``θ``: ``r`` is ``(m, 5, nx)``, ``θ`` is ``(m,)`` → ``(m, nx)``."""
     th = theta[:, None]
@@ -181,6 +198,10 @@ class AdaptiveRun:
         return self.u_values[j]
 
 
+def _where(condition: bool, a: float, b: float) -> float:
+    return a if condition else b
+
+
 def initial_step(stepper: Stepper, t: float, x: np.ndarray, k1: np.ndarray, u: np.ndarray,
                  rtol: float, atol: float, h_max: float) -> float:
     """First trial step [s] (Hairer's ``HINIT``): a 5th-order step whose error is about ``tol``,
@@ -253,42 +274,64 @@ def integrate(stepper: Stepper, x0: np.ndarray, duration: float,
         if h is None:
             h = initial_step(stepper, t, x, k1, u, rtol, atol, min(max_step, t_stop))
             evaluations += 1
-        landed = False
-        while not landed:
-            if len(ts) + rejected >= MAX_STEPS:
-                raise SimulationError(f"more than {MAX_STEPS} steps by t = {t:.6g} s: loosen "
-                                      f"rtol/atol (rtol = {rtol}, atol = {atol})")
-            h_try = min(h, max_step)
-            landed = t + 1.01 * h_try >= t_stop  # land on the boundary, no sliver step after it
-            if landed:
-                h_try = t_stop - t
-            if not h_try > 1e-12 * max(1.0, abs(t)):
-                raise SimulationError(f"the step size underflowed at t = {t:.6g} s (the state "
-                                      f"became non-finite, or the dynamics are too stiff at "
-                                      f"rtol = {rtol}, atol = {atol})")
-            x_new, k7, err, r = stepper.attempt(t, x, k1, u, h_try)
-            evaluations += 6
-            if not math.isfinite(err):
-                err = 1e10  # non-finite trial: reject and shrink hard
-            if err <= 1.0:
-                fac = err ** (0.2 - 0.75 * BETA) / err_prev ** BETA / SAFETY
-                h = h_try / min(1 / FAC_MIN, max(1 / FAC_MAX, fac))
-                err_prev = max(err, 1e-4)
-                if last_rejected:  # no growth right after a rejection (Hairer)
-                    h = min(h, h_try)
-                last_rejected = False
-                stepper.accept()
-                ts.append(t)
-                hs.append(h_try)
-                dense.append(r.copy())
-                t = t_stop if landed else t + h_try
-                x, k1 = x_new.copy(), k7.copy()
-                if every_step and not landed:
+        segment = None if every_step else getattr(stepper, "segment", None)
+        if segment is not None:
+            # the compiled engine runs whole batches of trial steps up to the boundary
+            nx = len(x)
+            state = np.concatenate([x, k1, [t, h, err_prev, float(last_rejected), 0.0]])
+            while True:
+                state, rows, tried = segment(state, u, t_stop, max_step)
+                ts.extend(rows[:, 0])
+                hs.extend(rows[:, 1])
+                dense.extend(rows[:, 2:].reshape(len(rows), 5, nx))
+                rejected += tried - len(rows)
+                evaluations += 6 * tried
+                t, h = float(state[2 * nx]), float(state[2 * nx + 1])
+                if state[-1] > 0.5:
                     break
-            else:
-                rejected += 1
-                last_rejected, landed = True, False
-                h = h_try / min(1 / FAC_MIN, err ** (0.2 - 0.75 * BETA) / SAFETY)
+                if len(ts) + rejected >= MAX_STEPS:
+                    raise SimulationError(f"more than {MAX_STEPS} steps by t = {t:.6g} s: "
+                                          f"loosen rtol/atol (rtol = {rtol}, atol = {atol})")
+                if not h > 1e-12 * max(1.0, abs(t)):
+                    raise SimulationError(f"the step size underflowed at t = {t:.6g} s (the "
+                                          f"state became non-finite, or the dynamics are too "
+                                          f"stiff at rtol = {rtol}, atol = {atol})")
+            x, k1 = state[:nx].copy(), state[nx:2 * nx].copy()
+            err_prev, last_rejected = float(state[2 * nx + 2]), bool(state[2 * nx + 3] > 0.5)
+            t = t_stop
+        else:
+            landed = False
+            while not landed:
+                if len(ts) + rejected >= MAX_STEPS:
+                    raise SimulationError(f"more than {MAX_STEPS} steps by t = {t:.6g} s: loosen "
+                                          f"rtol/atol (rtol = {rtol}, atol = {atol})")
+                h_try = min(h, max_step)
+                landed = t + 1.01 * h_try >= t_stop  # land on the boundary, no sliver step after it
+                if landed:
+                    h_try = t_stop - t
+                if not h_try > 1e-12 * max(1.0, abs(t)):
+                    raise SimulationError(f"the step size underflowed at t = {t:.6g} s (the state "
+                                          f"became non-finite, or the dynamics are too stiff at "
+                                          f"rtol = {rtol}, atol = {atol})")
+                x_new, k7, err, r = stepper.attempt(t, x, k1, u, h_try)
+                evaluations += 6
+                if not math.isfinite(err):
+                    err = 1e10  # non-finite trial: reject and shrink hard
+                h_accept, h_reject, err_accept = next_steps(h_try, err, err_prev, last_rejected,
+                                                            min, max, _where)
+                if err <= 1.0:
+                    h, err_prev, last_rejected = h_accept, err_accept, False
+                    stepper.accept()
+                    ts.append(t)
+                    hs.append(h_try)
+                    dense.append(r.copy())
+                    t = t_stop if landed else t + h_try
+                    x, k1 = x_new.copy(), k7.copy()
+                    if every_step and not landed:
+                        break
+                else:
+                    rejected += 1
+                    h, last_rejected, landed = h_reject, True, False
         if t >= duration:
             break
     return AdaptiveRun(t=np.array(ts), h=np.array(hs), dense=np.array(dense), x_end=x,
