@@ -8,6 +8,8 @@ from pathlib import Path
 import typer
 
 from crane_pin.cli.app import PACKAGE_DIR_HELP, app, echo, load_crane, parse_floats, user_errors
+from crane_pin.dynamics.carriages import CARRIAGE_MODES, carriage_events
+from crane_pin.dynamics.constrained import dynamics_for
 from crane_pin.exceptions import SimulationError
 from crane_pin.sensors import PRESETS as SENSOR_PRESETS
 from crane_pin.sensors import load_sensor_config
@@ -48,6 +50,12 @@ def simulate(
     role: list[str] = typer.Option(None, "--role", help="ROLE=NAME for URDFs with other "
                                    "names (gantry, trolley, hoist, hook), repeatable."),
     package_dir: list[Path] = typer.Option(None, "--package-dir", help=PACKAGE_DIR_HELP),
+    carriages: str = typer.Option("free", "--carriages", help="free (default: only motor "
+                                  "force and friction) | braked (brakes hold the travel axes "
+                                  "where they start; brake force in carriage_force_* columns) | "
+                                  "driven (the drives hold position within their force and "
+                                  "speed limits). braked/driven add rail-end buffers at the "
+                                  "URDF travel limits."),
     controller: str = typer.Option("none", "--controller",
                                    help="none|trapezoid|shaper|lqr|mpc|mpc-nopreview "
                                         "(trapezoid: unshaped move with PD tracking)."),
@@ -86,6 +94,17 @@ def simulate(
         echo(assembly.summary())
     wind_field = parse_wind_spec(wind) if wind else None
     goal = parse_target(target)
+    if carriages not in CARRIAGE_MODES:
+        raise SimulationError(f"--carriages {carriages!r}: choose one of "
+                              f"{', '.join(CARRIAGE_MODES)}")
+    if carriages != "free" and controller != "none":
+        raise SimulationError(f"--carriages {carriages} holds the travel axes where they start; "
+                              f"with --controller {controller} the controller drives them (use "
+                              "--carriages free)")
+    carriage_dyn = None
+    if carriages != "free":
+        carriage_dyn = dynamics_for(the_crane, carriages=carriages)
+        carriage_dyn.carriages.engage(start_q)
     if controller != "none" and goal is None:
         raise SimulationError(f"--controller {controller} needs --target X,Y")
     if not sensor_config.ideal and goal is None:
@@ -98,8 +117,16 @@ def simulate(
         ctrl = make_controller(controller, the_crane, goal, forecast=forecast,
                                sensors=sensor_config)
     traj = run_simulation(the_crane, controller=ctrl, wind=wind_field, duration=duration, dt=dt,
+                          dynamics=carriage_dyn,
                           q0=start_q, v0=start_v)
     traj.info["wind_spec"] = wind
+    held = carriage_dyn.carriages if carriage_dyn is not None else None
+    if held is not None:
+        traj.info["carriage_force"] = {
+            "roles": list(held.modes),
+            "values": [held.forces(q, v).tolist() for q, v in zip(traj.q, traj.v)]}
+    for event in carriage_events(the_crane, traj.t, traj.q, traj.v, traj.u, held):
+        echo(f"warning: {event}")
     traj.save(output)
     echo(f"wrote {output}: {len(traj)} samples, dt = {traj.info['dt']:.4g} s, "
          f"{traj.info['real_time_factor']:.0f}x real time, peak sway "

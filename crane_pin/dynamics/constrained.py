@@ -29,10 +29,12 @@ stayed positive.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
 
+from crane_pin.dynamics.carriages import Carriages
 from crane_pin.dynamics.drag import AIR_DENSITY
 from crane_pin.dynamics.forward import CraneDynamics
 from crane_pin.dynamics.friction import COULOMB_VELOCITY
@@ -71,13 +73,16 @@ class ConstrainedCraneDynamics(CraneDynamics):
         Absolute accuracy of the proximal iterations.
     max_iter : int
         Iteration limit of the proximal iterations.
+    carriages : str, dict or Carriages, optional
+        As for :class:`CraneDynamics`.
     """
 
     def __init__(self, crane: Crane, rho: float = AIR_DENSITY,
                  coulomb_velocity: float = COULOMB_VELOCITY,
                  bandwidth: float = BAUMGARTE_BANDWIDTH, mu: float = PROXIMAL_MU,
-                 accuracy: float = 1e-12, max_iter: int = 20) -> None:
-        super().__init__(crane, rho, coulomb_velocity)
+                 accuracy: float = 1e-12, max_iter: int = 20,
+                 carriages: str | dict[str, str] | Carriages | None = None) -> None:
+        super().__init__(crane, rho, coulomb_velocity, carriages)
         if not crane.closures:
             raise ValueError(f"crane {crane.name!r} has no loop closures; use CraneDynamics")
         if not mu > 0:
@@ -112,6 +117,8 @@ class ConstrainedCraneDynamics(CraneDynamics):
                      wind: WindField | np.ndarray | None = None, t: float = 0.0) -> np.ndarray:
         """Joint accelerations ``v̇`` of the closed-loop system [m/s² or rad/s²]."""
         tau = self.joint_torques(v, u) + self.external_torque(q, v, wind, t)
+        if self.carriages is not None:
+            tau += self.carriages.torque(q, v)
         return pin.constraintDynamics(self.model, self.data, q, v, tau, self.constraints,
                                       self.constraint_data, self.settings).copy()
 
@@ -169,7 +176,7 @@ class ConstrainedCraneDynamics(CraneDynamics):
                 f"mu={self.settings.mu})")
 
 
-def dynamics_for(crane: Crane, **kwargs: float) -> CraneDynamics:
+def dynamics_for(crane: Crane, **kwargs: Any) -> CraneDynamics:
     """The dynamics a crane needs: :class:`ConstrainedCraneDynamics` when it has loop closures,
     :class:`CraneDynamics` otherwise (keyword arguments are passed on)."""
     if crane.closures:

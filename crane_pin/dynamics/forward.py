@@ -13,6 +13,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+from crane_pin.dynamics.carriages import Carriages
 from crane_pin.dynamics.drag import AIR_DENSITY, WindDrag
 from crane_pin.dynamics.friction import COULOMB_VELOCITY, JointFriction
 from crane_pin.model.crane import Crane
@@ -29,6 +30,10 @@ class CraneDynamics:
         Air density [kg/m³].
     coulomb_velocity : float
         Coulomb friction smoothing velocity [m/s or rad/s].
+    carriages : str, dict or Carriages, optional
+        ``free`` (default), ``braked`` or ``driven`` travel axes, or ``{role: mode}``
+        (:class:`~crane_pin.dynamics.carriages.Carriages`; brakes and drives hold
+        ``crane.q0`` unless engaged elsewhere).
 
     Examples
     --------
@@ -38,7 +43,8 @@ class CraneDynamics:
     """
 
     def __init__(self, crane: Crane, rho: float = AIR_DENSITY,
-                 coulomb_velocity: float = COULOMB_VELOCITY) -> None:
+                 coulomb_velocity: float = COULOMB_VELOCITY,
+                 carriages: str | dict[str, str] | Carriages | None = None) -> None:
         self.crane = crane
         self.model = crane.model
         self.data = crane.model.createData()
@@ -46,6 +52,11 @@ class CraneDynamics:
         self.drag = WindDrag(crane, rho)
         self.actuated = crane.actuator_v_indices
         self.nq, self.nv, self.nu = crane.nq, crane.nv, len(self.actuated)
+        if carriages is not None and not isinstance(carriages, Carriages):
+            carriages = Carriages(crane, carriages)
+        #: Brakes, drives and rail-end buffers (:mod:`crane_pin.dynamics.carriages`); ``None``
+        #: when every carriage runs free (then the dynamics are exactly the URDF's).
+        self.carriages = carriages if carriages is not None and carriages.active else None
 
     def joint_torques(self, v: np.ndarray, u: np.ndarray) -> np.ndarray:
         """Motor forces plus friction as a generalised force ``S u + τ_f(v)``."""
@@ -84,6 +95,8 @@ class CraneDynamics:
             Time [s], for a wind field.
         """
         tau = self.joint_torques(v, u)
+        if self.carriages is not None:
+            tau += self.carriages.torque(q, v)
         if len(self.drag) == 0:
             return pin.aba(self.model, self.data, q, v, tau)
         pin.forwardKinematics(self.model, self.data, q, v)

@@ -5,7 +5,9 @@ CSV layout (one header row, SI units): ``t``, ``hook_x``, ``hook_y``, ``hook_z``
 then ``q_<joint>`` [m or rad] and ``v_<joint>`` [m/s or rad/s] per joint and ``u_<role>`` [N]
 per actuator; a run with a state estimator adds its estimates beside them as ``est_q_<joint>``,
 ``est_v_<joint>``, ``est_wind_x``, ``est_wind_y``, ``est_wind_force_x``/``_y`` [N] and
-``est_sway_bias_x``/``_y`` [rad] (:class:`mpc.estimator.EstimatingController`).
+``est_sway_bias_x``/``_y`` [rad] (:class:`mpc.estimator.EstimatingController`); a run with
+braked or driven carriages adds ``carriage_force_<role>`` [N], the brake, drive and buffer force
+on each travel axis.
 """
 
 from __future__ import annotations
@@ -126,7 +128,17 @@ class Trajectory:
     def columns(self) -> list[str]:
         return (_FIXED + [f"q_{j}" for j in self.joint_names]
                 + [f"v_{j}" for j in self.joint_names] + [f"u_{a}" for a in self.actuators]
-                + self._estimates()[0])
+                + self._estimates()[0] + self._carriage_forces()[0])
+
+    def _carriage_forces(self) -> tuple[list[str], np.ndarray]:
+        """``carriage_force_<role>`` [N] columns: the force braked or driven carriages felt
+        from their brakes, drives and buffers (``info["carriage_force"]``: ``roles``,
+        ``values`` per row; :mod:`crane_pin.dynamics.carriages`)."""
+        rec = self.info.get("carriage_force")
+        if not rec or len(rec.get("values", ())) != len(self.t):
+            return [], np.zeros((len(self.t), 0))
+        return ([f"carriage_force_{r}" for r in rec["roles"]],
+                np.asarray(rec["values"], dtype=float).reshape(len(self.t), -1))
 
     def _estimates(self) -> tuple[list[str], np.ndarray]:
         """``est_<name>`` columns from a state estimator's log (``info["estimate"]`` or the
@@ -143,7 +155,8 @@ class Trajectory:
     def table(self) -> np.ndarray:
         """All CSV columns as one ``(n, ncols)`` array."""
         return np.column_stack([self.t, self.hook, self.sway, self.energy, self.wind, self.q,
-                                self.v, self.u, self._estimates()[1]])
+                                self.v, self.u, self._estimates()[1],
+                                self._carriage_forces()[1]])
 
     def to_csv(self, path: str | Path) -> Path:
         path = Path(path)
