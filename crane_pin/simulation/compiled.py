@@ -2,10 +2,13 @@
 
 One trial step of :mod:`crane_pin.simulation.dopri` (six stages of the twin
 ``ẋ = f(x, u, w)`` of :func:`crane_pin.symbolic.casadi_crane_dynamics`, the 5th-order solution,
-the scaled error and the dense-output coefficients) is one generated C function, compiled once
-per crane and cached on disk (:func:`crane_pin.symbolic.compile_function`). Python keeps the step
-control, the controller and the wind, and calls the library through CasADi's zero-copy buffers
-(a few µs a call, where an ordinary call of a CasADi Function from Python costs 40–200 µs).
+the scaled error and the dense-output coefficients) is generated as C, and in a steady wind so is
+a whole batch of trial steps with the step control (:func:`_segment_function`), which runs a
+control interval with no Python in the step loop. All of a crane's kernels are one library,
+compiled once and cached on disk (:func:`crane_pin.symbolic.codegen.compile_functions`). Python
+keeps the controller and the wind (and, in a varying wind, the step control), and calls the
+library through CasADi's zero-copy buffers (a few µs a call, where an ordinary call of a CasADi
+Function from Python costs 40–200 µs).
 
 The wind enters as a parameter: for each stage, the horizontal wind at each drag body, evaluated
 in numpy by :meth:`WindField.velocity_at` at the stage's time and at the body's position
@@ -18,7 +21,6 @@ from __future__ import annotations
 
 import weakref
 from pathlib import Path
-from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -27,7 +29,7 @@ from crane_pin.model.crane import Crane
 from crane_pin.simulation.dopri import C, dopri_stages, error_and_dense, next_steps
 from crane_pin.simulation.winds import is_height_independent, wind_along
 from crane_pin.symbolic.aba import kinematics_sx
-from crane_pin.symbolic.codegen import compile_function
+from crane_pin.symbolic.codegen import compile_functions
 from crane_pin.symbolic.twin import casadi_crane_dynamics
 from crane_pin.wind.base import WindField
 from crane_pin.wind.constant import ConstantWind
@@ -116,7 +118,7 @@ class CompiledStepper:
         self.crane, self.wind = crane, wind
         self.rtol, self.atol = rtol, atol
         kernels = _kernels(crane, rho, coulomb_velocity, cache_dir)
-        self._f, self._step, self._probe, self._outputs = (_Buffered(k) for k in kernels)
+        self._f, self._step, self._probe, self._outputs = (_Buffered(k) for k in kernels[:4])
         nb = len(crane.drag_bodies)
         self.nx, self.nu, self.nb = crane.nq + crane.nv, len(crane.actuator_v_indices), nb
         self._uniform = is_height_independent(wind)
@@ -132,8 +134,7 @@ class CompiledStepper:
         # in a steady wind whole batches of trial steps run in C (:meth:`segment`)
         self.segment = None
         if self._steady:
-            self._segment = _Buffered(_kernels(crane, rho, coulomb_velocity, cache_dir,
-                                               segment=True))
+            self._segment = _Buffered(kernels[4])
             q = self._segment.args[1]
             q[self.nu + 1], q[self.nu + 2] = rtol, atol
             q[self.nu + 4:] = np.tile(steady, nb)
@@ -191,7 +192,7 @@ class CompiledStepper:
 
     def _run_segment(self, state: np.ndarray, u: np.ndarray, t_stop: float,
                      max_step: float) -> tuple[np.ndarray, np.ndarray, int]:
-        """One batch of trial steps (:func:`_build_segment`): the new driver state, the accepted
+        """One batch of trial steps (:func:`_segment_function`): the new driver state, the accepted
         steps' rows ``[t, h, r_1 … r_5]`` and the number of trials made."""
         seg = self._segment
         seg.args[0][:] = state
@@ -230,20 +231,16 @@ _BUILT: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
 def _kernels(crane: Crane, rho: float, coulomb_velocity: float,
-             cache_dir: str | Path | None, segment: bool = False) -> Any:
-    """The compiled kernels of a crane (or, with ``segment``, its segment function), built or
-    loaded from the disk cache once per process."""
-    key = (float(rho), float(coulomb_velocity), None if cache_dir is None else str(cache_dir),
-           segment)
+             cache_dir: str | Path | None) -> tuple[ca.Function, ...]:
+    """The compiled kernels of a crane, built or loaded from the disk cache once per process."""
+    key = (float(rho), float(coulomb_velocity), None if cache_dir is None else str(cache_dir))
     built = _BUILT.setdefault(crane, {})
     if key not in built:
-        build = _build_segment if segment else _build_kernels
-        built[key] = build(crane, rho, coulomb_velocity, cache_dir)
+        built[key] = _build_kernels(crane, rho, coulomb_velocity, cache_dir)
     return built[key]
 
 
-def _build_segment(crane: Crane, rho: float, coulomb_velocity: float,
-                   cache_dir: str | Path | None) -> ca.Function:
+def _segment_function(f_sx: ca.Function, crane: Crane) -> ca.Function:
     """Up to :data:`SEGMENT_TRIALS` trial steps with step control in a steady wind, in C.
 
     ``segment(s, p) -> (s⁺, rows)`` with the driver's state ``s = [x; k1; t; h; err_prev;
@@ -253,7 +250,6 @@ def _build_segment(crane: Crane, rho: float, coulomb_velocity: float,
     once ``t_stop`` is reached the remaining trials leave ``s`` unchanged. ``rows`` holds per
     trial ``[active; accepted; t; h; r_1 … r_5]``.
     """
-    f_sx = casadi_crane_dynamics(crane, rho, coulomb_velocity, wind_per_body=True)
     nx, nu, nb = crane.nq + crane.nv, len(crane.actuator_v_indices), len(crane.drag_bodies)
     s = ca.MX.sym("s", 2 * nx + 5)
     p = ca.MX.sym("p", nu + 4 + 2 * nb)
@@ -282,13 +278,13 @@ def _build_segment(crane: Crane, rho: float, coulomb_velocity: float,
                         [s_next, ca.vertcat(active, accepted, t, h_try, *r)])
     states, rows = trial.mapaccum("crane_dopri_trials", SEGMENT_TRIALS)(
         s, ca.repmat(p, 1, SEGMENT_TRIALS))
-    segment = ca.Function("crane_dopri_segment", [s, p], [states[:, -1], rows])
-    return compile_function(segment, cache_dir)
+    return ca.Function("crane_dopri_segment", [s, p], [states[:, -1], rows])
 
 
 def _build_kernels(crane: Crane, rho: float, coulomb_velocity: float,
                    cache_dir: str | Path | None) -> tuple[ca.Function, ...]:
-    """The compiled ``f(x, u, w)``, trial step, drag-point probe and outputs of a crane."""
+    """The compiled ``f(x, u, w)``, trial step, drag-point probe, outputs and segment of a
+    crane."""
     f_sx = casadi_crane_dynamics(crane, rho, coulomb_velocity, wind_per_body=True)
     nx, nu, nb = crane.nq + crane.nv, len(crane.actuator_v_indices), len(crane.drag_bodies)
     xs = ca.SX.sym("x", nx)
@@ -308,4 +304,8 @@ def _build_kernels(crane: Crane, rho: float, coulomb_velocity: float,
                              lambda a, b: ca.fmax(ca.fabs(a), ca.fabs(b)), rtol, atol, nx)
     step = ca.Function("crane_dopri_step", [x, k1, p],
                        [x_new, ks[6], err, ca.vertcat(*r), probe_sx(x_new)])
-    return tuple(compile_function(k, cache_dir) for k in (f_sx, step, probe_sx, outputs_sx))
+    segment = _segment_function(f_sx, crane)
+    # one library, one compiler run: the twin is generated once and called by the others
+    step, f, probe, outputs, segment = compile_functions(
+        [step, f_sx, probe_sx, outputs_sx, segment], cache_dir)
+    return f, step, probe, outputs, segment

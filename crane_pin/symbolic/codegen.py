@@ -51,6 +51,15 @@ def compile_function(f: ca.Function, cache_dir: str | Path | None = None,
     SymbolicError
         If no compiler is found or compilation fails (the message holds the compiler's stderr).
     """
+    return compile_functions([f], cache_dir, compiler, flags)[0]
+
+
+def compile_functions(fs: list[ca.Function], cache_dir: str | Path | None = None,
+                      compiler: str | None = None,
+                      flags: tuple[str, ...] = DEFAULT_FLAGS) -> list[ca.Function]:
+    """:func:`compile_function` for several Functions in one library (one compiler run; a
+    Function the others call is generated once). The library is named after the first."""
+    f = fs[0]
     cc = compiler or os.environ.get("CC") or shutil.which("gcc") or shutil.which("cc")
     if not cc or not shutil.which(cc):
         raise SymbolicError(f"no C compiler found (tried {compiler or os.environ.get('CC')!r}, "
@@ -62,7 +71,8 @@ def compile_function(f: ca.Function, cache_dir: str | Path | None = None,
         # generate() writes into the working directory; give it an absolute path inside tmp
         c_file = Path(tmp) / f"{f.name()}.c"
         generator = ca.CodeGenerator(c_file.name, {"with_header": False})
-        generator.add(f)
+        for g in fs:
+            generator.add(g)
         generator.generate(f"{tmp}/")
         source = c_file.read_bytes()
         key = hashlib.sha256(source + " ".join((cc, *flags)).encode()).hexdigest()[:20]
@@ -78,4 +88,4 @@ def compile_function(f: ca.Function, cache_dir: str | Path | None = None,
             partial = cache / f".{library.name}.{os.getpid()}"
             shutil.copyfile(built, partial)
             os.replace(partial, library)
-    return ca.external(f.name(), str(library))
+    return [ca.external(g.name(), str(library)) for g in fs]
