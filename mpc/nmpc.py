@@ -5,14 +5,22 @@ references and the last applied input, solve from the shifted previous solution,
 The NLP and its solver are built once, in the constructor; one step costs one solver call (RTI)
 plus a few microseconds of numpy packing.
 
+The SQP variants run, by default, the bounded-time structured path (:mod:`mpc.rti`): the QP is
+kept in its stage structure (the previous input carried in the state when there is an input-rate
+weight), fully condensed and solved by a hot-started dense active-set solver when it is small,
+else solved sparse by HPIPM, all of one iteration in one compiled CasADi call. ``qpsol="qrqp"``
+(or ``"osqp"``) selects the earlier general-sparse path (:class:`mpc.solvers.GaussNewtonSQP`).
+
 A failed or late solve never stops the loop. The controller then applies the previous accepted
 plan shifted by the number of steps since it was computed (``u_{age}``), or, once that plan is used
-up, the braking law ``fallback(x)``; the step is recorded with ``fallback=True`` and counted in
-:attr:`NMPC.stats`.
+up, the backup law ``fallback(x)`` (e.g. LQR); the step is recorded with ``fallback=True``,
+counted in :attr:`NMPC.stats` and :attr:`NMPC.fallback_reasons`, and logged (logger
+``mpc.nmpc``, level WARNING) with its reason.
 """
 
 from __future__ import annotations
 
+import logging
 import time
 from collections.abc import Callable
 
@@ -20,15 +28,24 @@ import numpy as np
 
 from crane_pin.exceptions import ControllerError
 from mpc.problem import OCP
+from mpc.rti import CONDENSINGS, StructuredSQP
 from mpc.solvers import GaussNewtonSQP, NlpsolBackend
 from mpc.stats import RunStats, SolveStats
 from mpc.transcription import Transcription
 
 SOLVERS = ("sqp-rti", "sqp", "ipopt", "fatrop")
+#: QP solvers of the structured path; ``None`` lets the condensing choose.
+STRUCTURED_QPSOLS = (None, "qpoases", "daqp", "hpipm")
+#: QP solvers of the general-sparse path (:class:`mpc.solvers.GaussNewtonSQP`).
+LEGACY_QPSOLS = ("qrqp", "osqp")
+#: Faults :meth:`NMPC.inject_fault` can inject.
+FAULTS = ("qp_failure", "timeout")
+
+log = logging.getLogger("mpc.nmpc")
 
 
 class NMPC:
-    """Multiple-shooting NMPC with warm start, fallback and per-solve statistics.
+    """Multiple-shooting NMPC with warm start, bounded-time QP, fallback and per-solve statistics.
 
     Parameters
     ----------
@@ -37,43 +54,104 @@ class NMPC:
     solver
         ``"sqp-rti"`` (one Gauss-Newton SQP iteration per step), ``"sqp"`` (Gauss-Newton SQP to
         convergence), ``"ipopt"`` or ``"fatrop"`` (CasADi ``nlpsol``).
-    qpsol, backup_qpsol
-        QP solver of the SQP variants (``casadi.conic`` plugin, default ``qrqp``) and the one
-        retried when its answer fails the KKT check (default ``hpipm``, ``None`` for no retry).
+    qpsol
+        QP solver of the SQP variants. ``None`` (default): the structured path, dense
+        ``qpoases`` after full condensing or sparse ``hpipm``, chosen by ``condensing``;
+        ``"qpoases"``, ``"daqp"`` or ``"hpipm"`` force that solver on the structured path;
+        ``"qrqp"`` or ``"osqp"`` select the general-sparse path.
+    backup_qpsol
+        General-sparse path only: QP solver retried when the first one's answer fails the KKT
+        check (default ``hpipm``, ``None`` for no retry). The structured path has no backup QP:
+        a failed QP goes straight to the fallback.
+    condensing
+        Structured path: ``"full"``, ``"sparse"`` or ``"auto"`` (full for small ``N (nu + ns)``
+        and ``nx``, see :mod:`mpc.rti`).
+    linearize
+        Structured path: optional external stage linearisation, used instead of the CasADi RK4
+        Jacobian. Called once per shooting interval and SQP iteration as
+        ``linearize(x_k, u_k, p_k) -> (x_next, A_k, B_k)`` with numpy arrays ``x_k`` (nx,),
+        ``u_k`` (nu,), ``p_k`` (np,) (the stage parameters, e.g. the wind forecast [m/s]) and
+        returning the discrete-time map over one interval ``dt`` of the OCP:
+        ``x_next = F(x_k, u_k, p_k)`` (nx,), ``A_k = ∂F/∂x`` (nx, nx), ``B_k = ∂F/∂u`` (nx, nu),
+        all finite floats in the OCP's units. ``x_k`` is the original state (never the
+        augmented one). The OCP's own ``dynamics`` still define the cost, bounds and the
+        ipopt / fatrop solvers; the callback must describe the same model (its discretisation
+        may differ, e.g. another integrator).
     max_iter
-        Iteration cap; default 1 for ``sqp-rti``, 50 for ``sqp``, solver default otherwise.
+        SQP iteration cap; default 1 for ``sqp-rti``, 50 for ``sqp``, solver default otherwise.
+    qp_max_iter
+        Structured path: QP iteration cap per SQP iteration (default
+        :data:`mpc.rti.QP_MAX_ITER`); ``solver_options["max_iter"]`` means the same there.
     max_wall_ms
-        Deadline [ms]: a warm step whose solve takes longer is rejected (status ``timeout``) and
-        the fallback is applied. The cold first solve after :meth:`reset` is exempt: it is the
+        Deadline [ms] (a closed loop uses half its control period): the structured path starts
+        no SQP iteration predicted to end past it and gives qpOASES the rest as its CPU-time
+        cap; a warm step still answering later is rejected (status ``timeout``) and the
+        fallback is applied. The cold first solve after :meth:`reset` is exempt: it is the
         start-up solve, made before the loop runs.
     tol
         Step tolerance of ``sqp``.
     ref
         Default output reference, ``(ny,)`` or ``(N + 1, ny)``.
     fallback
-        Braking law ``u = fallback(x)`` used when no previous plan is left; default: the input
-        closest to zero within the bounds.
+        Backup law ``u = fallback(x)`` (e.g. LQR or braking) used when no previous plan is left;
+        default: the input closest to zero within the bounds.
     cold_iterations
         SQP iterations of the first solve after :meth:`reset` (RTI needs a good first guess).
     solver_options, jit
-        Extra back-end options; compile the generated code with gcc.
+        Extra back-end options (QP plugin options on the SQP paths); general-sparse and nlpsol
+        paths: compile the generated code with gcc.
     compile_stage
         SQP variants: compile the stage linearisation with gcc, cached on disk (default: when it
-        is large, see :class:`mpc.solvers.GaussNewtonSQP`).
+        is large, see :class:`mpc.solvers.GaussNewtonSQP`); on the structured path it also
+        applies to the QP assembly (:mod:`mpc.rti`).
+
+    Attributes
+    ----------
+    stats : RunStats
+        Per-solve records since :meth:`reset` (``stats.fallbacks``, ``stats.late``).
+    fallback_reasons : dict
+        Fallback steps since :meth:`reset` by reason (``qp_failed``, ``timeout``,
+        ``exception``); :attr:`fallback_counts` splits them by what was applied.
     """
 
-    def __init__(self, problem: OCP, solver: str = "sqp-rti", *, qpsol: str = "qrqp",
+    def __init__(self, problem: OCP, solver: str = "sqp-rti", *, qpsol: str | None = None,
                  backup_qpsol: str | None = "hpipm",
                  max_iter: int | None = None, max_wall_ms: float = np.inf, tol: float = 1e-6,
                  ref=None, fallback: Callable[[np.ndarray], np.ndarray] | None = None,
                  cold_iterations: int = 30, solver_options: dict | None = None,
-                 jit: bool = False, compile_stage: bool | None = None) -> None:
+                 jit: bool = False, compile_stage: bool | None = None,
+                 condensing: str = "auto", linearize: Callable | None = None,
+                 qp_max_iter: int | None = None) -> None:
         if solver not in SOLVERS:
             raise ControllerError(f"NMPC solver must be one of {SOLVERS}, got {solver!r}")
+        if qpsol not in STRUCTURED_QPSOLS + LEGACY_QPSOLS:
+            raise ControllerError(f"NMPC qpsol must be one of "
+                                  f"{STRUCTURED_QPSOLS + LEGACY_QPSOLS}, got {qpsol!r}")
+        if condensing not in CONDENSINGS:
+            raise ControllerError(f"NMPC condensing must be one of {CONDENSINGS}, "
+                                  f"got {condensing!r}")
+        sqp = solver in ("sqp-rti", "sqp")
+        self.structured = sqp and qpsol in STRUCTURED_QPSOLS
+        if linearize is not None and not self.structured:
+            raise ControllerError("NMPC linearize needs solver 'sqp-rti' or 'sqp' with a "
+                                  f"structured qpsol {STRUCTURED_QPSOLS}, got solver={solver!r}, "
+                                  f"qpsol={qpsol!r}")
         self.problem, self.solver_name = problem, solver
         self.max_wall_ms = float(max_wall_ms)
-        self.tr = Transcription(problem)
-        if solver in ("sqp-rti", "sqp"):
+        self.tr = Transcription(problem, augment=self.structured and bool(problem.R_du.any()))
+        if self.structured:
+            n = max_iter if max_iter is not None else (1 if solver == "sqp-rti" else 50)
+            qp_opts = dict(solver_options or {})
+            if "max_iter" in qp_opts:  # the QP iteration cap, as for qrqp on the sparse path
+                cap = qp_opts.pop("max_iter")
+                qp_max_iter = cap if qp_max_iter is None else qp_max_iter
+            self.backend = StructuredSQP(self.tr, condensing, qpsol, max_iter=n, tol=tol,
+                                         qp_max_iter=qp_max_iter, max_wall_ms=max_wall_ms,
+                                         linearize=linearize, qp_options=qp_opts or None,
+                                         compile=compile_stage)
+            self._cold = self.backend.with_iterations(cold_iterations) if n < cold_iterations \
+                else None
+        elif sqp:
             n = max_iter if max_iter is not None else (1 if solver == "sqp-rti" else 50)
             kw = {"qpsol": qpsol, "tol": tol, "qp_options": solver_options,
                   "backup_qpsol": backup_qpsol, "jit": jit, "compile_stage": compile_stage}
@@ -91,6 +169,7 @@ class NMPC:
         self._P = np.zeros(self.tr.nP)
         self.ref = self._broadcast("ref", np.zeros(problem.ny) if ref is None else ref,
                                    problem.ny)
+        self._faults: list[str] = []
         self.stats = RunStats()
         self.last: SolveStats | None = None
         self.reset()
@@ -107,15 +186,43 @@ class NMPC:
         self._age = 0
         self.stats = RunStats()
         self.last = None
+        self.fallback_reasons: dict[str, int] = {}
+        self.fallback_counts = {"plan": 0, "law": 0}
+        self.injected_faults = 0
+        self._faults = []
         for backend in (self.backend, self._cold):
-            if isinstance(backend, GaussNewtonSQP):
+            if isinstance(backend, (GaussNewtonSQP, StructuredSQP)):
                 backend.backup_calls = 0
 
     @property
     def backup_qp_calls(self) -> int:
-        """QP solves since :meth:`reset` that fell to the backup QP solver (SQP variants)."""
+        """QP solves since :meth:`reset` that fell to the backup QP solver (general-sparse path;
+        always 0 on the structured path, which has no backup QP)."""
         return sum(b.backup_calls for b in (self.backend, self._cold)
-                   if isinstance(b, GaussNewtonSQP))
+                   if isinstance(b, (GaussNewtonSQP, StructuredSQP)))
+
+    def inject_fault(self, kind: str, count: int = 1) -> None:
+        """Make the next ``count`` solves fail as ``kind`` (fault injection for tests).
+
+        ``"qp_failure"``: the QP answer is treated as failed; ``"timeout"``: the answer is
+        treated as arriving after the deadline. Both take the fallback path exactly as real
+        faults do (counted in :attr:`stats` and :attr:`fallback_reasons`, and
+        :attr:`injected_faults`).
+        """
+        if kind not in FAULTS:
+            raise ControllerError(f"NMPC fault must be one of {FAULTS}, got {kind!r}")
+        self._faults.extend([kind] * int(count))
+
+    def fallback_summary(self) -> dict:
+        """Fallback statistics since :meth:`reset`.
+
+        Keys: ``fallbacks`` (steps), ``reasons`` (count per reason), ``plan`` (steps that applied
+        the shifted previous plan), ``law`` (steps that applied the backup law), ``injected``
+        (of them, injected by :meth:`inject_fault`), ``late`` (rejected for the deadline).
+        """
+        return {"fallbacks": self.stats.fallbacks, "reasons": dict(self.fallback_reasons),
+                **self.fallback_counts, "injected": self.injected_faults,
+                "late": self.stats.late}
 
     def __call__(self, t: float, x: np.ndarray, forecast: np.ndarray | None = None) -> np.ndarray:
         """Controller protocol: ``solve(x, forecast)`` with the default reference."""
@@ -135,12 +242,12 @@ class NMPC:
             f"NMPC {name} must have shape ({n},), ({N}, {n}) or ({N + 1}, {n}), got {arr.shape}"
         )
 
-    def _initial_guess(self, x0: np.ndarray) -> np.ndarray:
+    def _initial_guess(self, x0a: np.ndarray) -> np.ndarray:
         tr, ocp = self.tr, self.problem
         w = np.zeros(tr.nw)
         u0 = np.clip(0.0, ocp.u_lb, ocp.u_ub)
         for k in range(ocp.N + 1):
-            w[tr.ix(k)] = x0
+            w[tr.ix(k)] = x0a
             if k < ocp.N:
                 w[tr.iu(k)] = u0
         return w
@@ -172,19 +279,29 @@ class NMPC:
                              ocp.np)
         rf = self.ref if ref is None else self._broadcast("ref", ref, ocp.ny)
         tr.pack_parameters(self._P, ps, rf, self._u_prev)
+        x0a = tr.state0(x0, self._u_prev)
         cold = self._w is None
-        w0 = self._initial_guess(x0) if cold else self._w
+        w0 = self._initial_guess(x0a) if cold else self._w
+        fault = self._faults.pop(0) if self._faults else None
         backend = self._cold if (cold and self._cold is not None) else self.backend
+        if self.structured:
+            backend.inject = fault if fault == "qp_failure" else None
+            if backend is self.backend:
+                backend.max_wall_ms = self.max_wall_ms
         try:
             w, lam_x, lam_g, status, ok, iters = backend.solve(w0, self._lam_x, self._lam_g,
-                                                               self._P, x0)
+                                                               self._P, x0a)
+            if fault == "qp_failure" and not self.structured:
+                ok, status = False, "qp_failed"
         except RuntimeError as err:  # CasADi raises for errors inside a solver: still go on
             w, lam_x, lam_g, ok, iters = w0, self._lam_x, self._lam_g, False, 0
             status = f"exception: {str(err).strip().splitlines()[-1][:120]}"
-        if ok and not cold and (time.perf_counter() - t0) * 1e3 > self.max_wall_ms:
+        if ok and (fault == "timeout" or
+                   (not cold and (time.perf_counter() - t0) * 1e3 > self.max_wall_ms)):
             ok, status = False, "timeout"
         if ok:
-            self._plan = w[: ocp.N * tr.nz].reshape(ocp.N, tr.nz)[:, ocp.nx:ocp.nx + ocp.nu]
+            nz, nxa = tr.nz, tr.nxa
+            self._plan = w[: ocp.N * nz].reshape(ocp.N, nz)[:, nxa:nxa + ocp.nu]
             self._age = 0
             # interior-point answers may sit a few 1e-9 outside the bounds: never command that
             u = np.clip(self._plan[0], ocp.u_lb, ocp.u_ub)
@@ -193,8 +310,18 @@ class NMPC:
             self._age += 1
             if self._plan is not None and self._age < ocp.N:
                 u = self._plan[self._age].copy()
+                source = "plan"
             else:
                 u = self._brake(x0)
+                source = "law"
+            self.fallback_counts[source] += 1
+            reason = status.split(":")[0]
+            self.fallback_reasons[reason] = self.fallback_reasons.get(reason, 0) + 1
+            self.injected_faults += fault is not None
+            log.warning("NMPC fallback at solve %d: %s%s; applied the %s", self.stats.solves,
+                        status, " (injected)" if fault else "",
+                        f"previous plan shifted by {self._age}" if source == "plan"
+                        else "backup law")
             # keep warm-starting from the last good plan, moved along with time
             self._w = tr.shift(w0)
             self._lam_x, self._lam_g = tr.shift(self._lam_x), tr.shift_g(self._lam_g)

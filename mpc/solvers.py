@@ -93,7 +93,7 @@ class GaussNewtonSQP:
                  compile_stage: bool | None = None) -> None:
         self.tr, self.qpsol, self.max_iter, self.tol = tr, qpsol, int(max_iter), float(tol)
         self.max_wall_ms = float(max_wall_ms)
-        nx, nw, ng = tr.ocp.nx, tr.nw, tr.ng
+        nx, nw, ng = tr.nxa, tr.nw, tr.ng
         w, P = tr.w, tr.P
         Jr = ca.jacobian(tr.res, w)
         H = 2 * ca.mtimes(Jr.T, Jr)
@@ -130,7 +130,7 @@ class GaussNewtonSQP:
         the Python->CasADi overhead to one conversion each way.
         """
         tr = self.tr
-        nx, nw, ng = tr.ocp.nx, tr.nw, tr.ng
+        nx, nw, ng = tr.nxa, tr.nw, tr.ng
         opts = {"error_on_fail": False}
         if qpsol == "qrqp":
             # bounded active-set work per step; beyond it the backup solver takes over
@@ -227,7 +227,7 @@ class NlpsolBackend:
         self.solver = ca.nlpsol("nlp", plugin, nlp, opts)
         self.lbw = tr.lbw.copy()
         self.ubw = tr.ubw.copy()
-        self.nx = tr.ocp.nx
+        self.nx = tr.nxa
 
     def solve(self, w0, lam_x0, lam_g0, P, x0):
         """One ``nlpsol`` call from the warm start."""

@@ -6,9 +6,17 @@ expect)::
     w = [x_0, u_0, s_0,  x_1, u_1, s_1,  ...,  x_{N-1}, u_{N-1}, s_{N-1},  x_N]
 
 Parameter vector ``P = [p_0 .. p_N, r_0 .. r_N, u_{-1}]`` (stage parameters, output references,
-last applied input). Constraints are ordered stage by stage, ``[gap_0, path_0, soft_0, gap_1,
-...]`` (the order HPIPM's structure needs), the gap written ``x_{k+1} - F(x_k, u_k, p_k) = 0``.
-The objective is split as
+last applied input).
+
+With ``augment=True`` each state block carries the previous input as well,
+``x̃_k = (x_k, ξ_k)`` with ``ξ_{k+1} = u_k`` and ``ξ_0 = u_{-1}`` (fixed through the bounds like
+``x_0``): the input-rate term ``|u_k − ξ_k|_{R_du}`` is then local to stage k, so the Hessian is
+block diagonal by stages and the QP keeps the banded structure that Riccati solvers (HPIPM) and
+condensing need. Without it the rate term couples ``u_k`` with ``u_{k-1}``.
+
+Constraints are ordered stage by stage, ``[gap_0, path_0, soft_0, gap_1, ...]`` (the order
+HPIPM's structure needs), the gap written ``x_{k+1} - F(x_k, u_k, p_k) = 0``. The objective is
+split as
 ``f(w, P) = r(w, P)^T r(w, P) + c^T w`` (least-squares residual plus the linear exact-penalty
 term on the slacks), which gives the Gauss-Newton Hessian ``2 J_r^T J_r`` used by the SQP solvers.
 The initial state is fixed through the bounds ``lbw = ubw = x(t)`` on ``x_0``.
@@ -30,13 +38,23 @@ def _sqrtm(W: np.ndarray) -> np.ndarray:
 
 
 class Transcription:
-    """The NLP of an OCP: symbols, residual, constraints, bounds and index maps."""
+    """The NLP of an OCP: symbols, residual, constraints, bounds and index maps.
 
-    def __init__(self, ocp: OCP) -> None:
-        self.ocp = ocp
+    Parameters
+    ----------
+    ocp
+        The problem.
+    augment
+        Carry ``u_{k-1}`` in the state (see the module docstring); :attr:`nxa` is then
+        ``nx + nu`` and every state slice, bound and the ``x0`` given to the solvers has that size.
+    """
+
+    def __init__(self, ocp: OCP, augment: bool = False) -> None:
+        self.ocp, self.augment = ocp, bool(augment)
         N, nx, nu, ns, np_, ny = ocp.N, ocp.nx, ocp.nu, ocp.ns, ocp.np, ocp.ny
-        self.nz = nx + nu + ns
-        self.nw = N * self.nz + nx
+        self.nxa = nx + nu if self.augment else nx
+        self.nz = self.nxa + nu + ns
+        self.nw = N * self.nz + self.nxa
         self.nP = (N + 1) * (np_ + ny) + nu
         F = rk4(ocp.dynamics, ocp.dt, ocp.substeps)
         self.F = F
@@ -46,7 +64,8 @@ class Transcription:
         off = (N + 1) * np_
         rk = [P[off + k * ny:off + (k + 1) * ny] for k in range(N + 1)]
         u_prev = P[self.nP - nu:]
-        X = [w[self.ix(k)] for k in range(N + 1)]
+        XA = [w[self.ix(k)] for k in range(N + 1)]
+        X = [xa[:nx] for xa in XA]
         U = [w[self.iu(k)] for k in range(N)]
         S = [w[self.is_(k)] for k in range(N)]
         LQ, LQN, LR, LD = (_sqrtm(W) for W in (ocp.Q, ocp.Q_N, ocp.R, ocp.R_du))
@@ -59,12 +78,14 @@ class Transcription:
             if ocp.R.any():
                 res.append(LR @ U[k])
             if ocp.R_du.any():
-                res.append(LD @ (U[k] - (u_prev if k == 0 else U[k - 1])))
+                before = XA[k][nx:] if self.augment else (u_prev if k == 0 else U[k - 1])
+                res.append(LD @ (U[k] - before))
             gaps.append(len(g))
-            g.append(X[k + 1] - F(X[k], U[k], pk[k]))
-            lbg.append(np.zeros(nx))
-            ubg.append(np.zeros(nx))
-            eq.extend([True] * nx)
+            xnext = F(X[k], U[k], pk[k])
+            g.append(XA[k + 1] - (ca.vertcat(xnext, U[k]) if self.augment else xnext))
+            lbg.append(np.zeros(self.nxa))
+            ubg.append(np.zeros(self.nxa))
+            eq.extend([True] * self.nxa)
             for con in ocp.path:
                 g.append(con.expr(X[k], U[k], pk[k]))
                 lbg.append(con.lb)
@@ -93,10 +114,10 @@ class Transcription:
             ubw[self.iu(k)] = ocp.u_ub
             lbw[self.is_(k)] = 0.0
             if k > 0:
-                lbw[self.ix(k)] = ocp.x_lb
-                ubw[self.ix(k)] = ocp.x_ub
-        lbw[self.ix(N)] = ocp.x_lb
-        ubw[self.ix(N)] = ocp.x_ub
+                lbw[self.ix(k).start:self.ix(k).start + nx] = ocp.x_lb
+                ubw[self.ix(k).start:self.ix(k).start + nx] = ocp.x_ub
+        lbw[self.ix(N).start:self.ix(N).start + nx] = ocp.x_lb
+        ubw[self.ix(N).start:self.ix(N).start + nx] = ocp.x_ub
         res.append(LQN @ (ocp.output(X[N], pk[N]) - rk[N]))
         self.w, self.P = w, P
         self.res = ca.vertcat(*res)
@@ -122,7 +143,8 @@ class Transcription:
                                           [ca.vertcat(xn, *J.nonzeros())])
         return self._stage_lin
 
-    def linearised_constraints(self) -> tuple[ca.SX, ca.SX, ca.SX]:
+    def linearised_constraints(self, sparsity: ca.Sparsity | None = None
+                               ) -> tuple[ca.SX, ca.SX, ca.SX]:
         """Constraints with every gap replaced by its linearisation at ``w̄``.
 
         ``x_{k+1} − F_k − A_k (z_k − z̄_k)`` with ``z_k = (x_k, u_k)``, ``(F_k, A_k)`` the rows of
@@ -130,19 +152,24 @@ class Transcription:
         Jacobian equal those of :attr:`g`, but differentiating it costs nothing: the SQP
         evaluates the (compiled) stage linearisation once per stage instead.
 
-        Returns ``(g_lin, w̄, L)`` with ``L`` the (nL, N) symbol of the stacked stage outputs.
+        Returns ``(g_lin, w̄, L)`` with ``L`` the (nL, N) symbol of the stacked stage outputs;
+        ``sparsity`` is that of ``∂F/∂(x, u)`` in ``L`` (default: the CasADi Jacobian's; an
+        external linearisation gives it dense).
         """
         self.stage_linearisation()
         N, nx = self.ocp.N, self.ocp.nx
-        sp = self._jac_sparsity
+        sp = self._jac_sparsity if sparsity is None else sparsity
         wbar = ca.SX.sym("wbar", self.nw)
         L = ca.SX.sym("L", nx + sp.nnz(), N)
         parts = list(self._g_parts)
         for k, pos in enumerate(self._gaps):
             A = ca.SX(sp, L[nx:, k])
-            z = ca.vertcat(self.w[self.ix(k)], self.w[self.iu(k)])
-            zbar = ca.vertcat(wbar[self.ix(k)], wbar[self.iu(k)])
-            parts[pos] = self.w[self.ix(k + 1)] - L[:nx, k] - ca.mtimes(A, z - zbar)
+            z = ca.vertcat(self.w[self.ix(k)][:nx], self.w[self.iu(k)])
+            zbar = ca.vertcat(wbar[self.ix(k)][:nx], wbar[self.iu(k)])
+            xnext = L[:nx, k] + ca.mtimes(A, z - zbar)
+            if self.augment:
+                xnext = ca.vertcat(xnext, self.w[self.iu(k)])
+            parts[pos] = self.w[self.ix(k + 1)] - xnext
         return ca.vertcat(*parts), wbar, L
 
     def stage_arguments(self, w, P) -> tuple:
@@ -150,21 +177,25 @@ class Transcription:
         N, nx, nu, np_ = self.ocp.N, self.ocp.nx, self.ocp.nu, self.ocp.np
         Z = ca.reshape(w[:N * self.nz], self.nz, N)
         Pk = ca.reshape(P[:N * np_], np_, N)
-        return Z[:nx, :], Z[nx:nx + nu, :], Pk
+        return Z[:nx, :], Z[self.nxa:self.nxa + nu, :], Pk
 
     def ix(self, k: int) -> slice:
-        """Slice of ``x_k`` in ``w``."""
-        return slice(k * self.nz, k * self.nz + self.ocp.nx)
+        """Slice of the state block ``x_k`` (``x̃_k`` when augmented) in ``w``."""
+        return slice(k * self.nz, k * self.nz + self.nxa)
 
     def iu(self, k: int) -> slice:
         """Slice of ``u_k`` in ``w``."""
-        s = k * self.nz + self.ocp.nx
+        s = k * self.nz + self.nxa
         return slice(s, s + self.ocp.nu)
 
     def is_(self, k: int) -> slice:
         """Slice of the slacks ``s_k`` in ``w``."""
-        s = k * self.nz + self.ocp.nx + self.ocp.nu
+        s = k * self.nz + self.nxa + self.ocp.nu
         return slice(s, s + self.ocp.ns)
+
+    def state0(self, x0: np.ndarray, u_prev: np.ndarray) -> np.ndarray:
+        """The fixed first state block: ``x0``, or ``(x0, u_{-1})`` when augmented."""
+        return np.concatenate([x0, u_prev]) if self.augment else x0
 
     @property
     def ng(self) -> int:
@@ -186,7 +217,7 @@ class Transcription:
         Stage k takes stage k+1's values; the last interval keeps its control block and starts
         from the old terminal state, which also stays the terminal guess (the usual RTI warm start).
         """
-        nz, N, nx = self.nz, self.ocp.N, self.ocp.nx
+        nz, N, nx = self.nz, self.ocp.N, self.nxa
         out = np.empty_like(v)
         out[:(N - 1) * nz] = v[nz:N * nz]
         out[(N - 1) * nz:N * nz] = v[(N - 1) * nz:N * nz]

@@ -1,0 +1,490 @@
+"""Bounded-time Gauss-Newton SQP step on the stage structure of the OCP (the NMPC's fast path).
+
+The QP of one Gauss-Newton iteration at the linearisation point ``w̄`` is, stage by stage
+(``Δx̃_k`` the state block, ``v_k = (Δu_k, Δs_k)`` inputs and slacks; the previous input is in the
+state when the problem has an input-rate weight, see :class:`mpc.transcription.Transcription`)::
+
+    min  Σ_k ½|C_k Δx̃_k + D_k v_k + r̄_k|²·2 + c_k·v_k + ½|C_N Δx̃_N + r̄_N|²·2
+    s.t. Δx̃_{k+1} = A_k Δx̃_k + B_k v_k + b_k,   Δx̃_0 = x̃(t) − x̄_0
+         bounds on v_k, state bounds and linearised path / soft rows on every stage
+
+with ``(A_k, B_k)`` the interval map's Jacobians (the compiled RK4 linearisation, or an external
+``linearize`` callback) and ``C_k, D_k`` the residual Jacobians of the least-squares cost.
+
+Two ways to solve it, chosen by the problem size (``condensing="auto"``):
+
+* ``"full"`` -- full condensing: the states are eliminated by the forward recursion, leaving a
+  dense QP in the ``N (nu + ns)`` inputs and slacks, solved by a dense active-set solver warm
+  started from the previous active set (``qpoases`` hot start by default, ``daqp``, ``qrqp``).
+  The condensed Hessian is built in O(N² nx²) by the backward recursion
+  ``Λ_{k,j} = Q_k G_{k,j} + A_k^T Λ_{k+1,j}`` (``G_{k,j} = ∂Δx̃_k/∂v_j``), never as the O(N³)
+  product ``Gᵀ Q G``. Pays when ``nx·N`` is small (the 2-D benchmark: 40 inputs).
+* ``"sparse"`` -- the banded OCP QP as it stands, solved by HPIPM's Riccati interior point
+  (``casadi.conic('hpipm')`` with the stage dimensions). Pays for many states (the chain twin).
+
+QP assembly and the expansion of the solution back to the full trajectory are SX, compiled to C
+through the project's compile cache (:func:`crane_pin.symbolic.compile_function`) when that pays;
+the whole iteration -- linearisation, QP data, QP solve, KKT check, expansion -- is one CasADi
+call from Python.
+
+Bounded time: the QP solver has an iteration cap (and qpOASES a CPU-time cap). A capped QP whose
+answer is primal feasible (within :data:`FEAS_TOL`) is accepted as the best feasible step (status
+``qp_capped``; HPIPM, qrqp); only an infeasible or non-finite answer fails (``qp_failed``), which
+the NMPC turns into its fallback. qpOASES returns no answer at its cap (the CasADi call fails):
+that step is ``qp_failed`` on the first SQP iteration, and on later ones the last accepted
+iterate is returned (``capped``). The SQP loop starts no iteration predicted to end past the time
+budget and then returns the iterate it has (``capped``).
+"""
+
+from __future__ import annotations
+
+import copy
+import time
+import warnings
+from collections.abc import Callable
+
+import casadi as ca
+import numpy as np
+
+from crane_pin.exceptions import ControllerError, SymbolicError
+from crane_pin.symbolic.codegen import compile_function
+from mpc.transcription import Transcription
+
+#: Full condensing pays while the dense QP stays small: at most this many condensed variables
+#: N·(nu + ns) and states nx (the dense Hessian costs O(N² nx²) to build, O((N nu)³) to factor).
+CONDENSE_MAX_VARIABLES = 120
+CONDENSE_MAX_STATES = 12
+#: Accept a capped QP answer whose constraint violation is below this (absolute, QP units).
+FEAS_TOL = 1e-6
+#: Relative KKT residual above which an "optimal" QP answer is still rejected.
+KKT_TOL = 1e-5
+#: Default QP iteration cap per SQP iteration (active-set working-set changes / IPM iterations).
+QP_MAX_ITER = {"qpoases": 200, "daqp": 200, "qrqp": 200, "hpipm": 50, "osqp": 4000}
+#: Compile the QP assembly when its SX is at least this large [instructions] ...
+COMPILE_MIN_INSTRUCTIONS = 500
+#: ... and at most this large (gcc time and memory grow quickly beyond it).
+COMPILE_MAX_INSTRUCTIONS = 400_000
+#: gcc flags of the compiled QP assembly: -O2, it is small and runs every step.
+FLAGS = ("-O2", "-fPIC", "-shared")
+CONDENSINGS = ("auto", "full", "sparse")
+
+
+def _maybe_compiled(fn: ca.Function, compile_: bool | None) -> ca.Function:
+    size = fn.n_instructions()
+    if compile_ is False or (compile_ is None and not
+                             COMPILE_MIN_INSTRUCTIONS <= size <= COMPILE_MAX_INSTRUCTIONS):
+        return fn
+    try:
+        return compile_function(fn, flags=FLAGS)
+    except SymbolicError as exc:  # no compiler: run the SX virtual machine, slower but correct
+        warnings.warn(f"evaluating '{fn.name()}' uncompiled: {exc}", stacklevel=3)
+        return fn
+
+
+class StructuredSQP:
+    """Gauss-Newton SQP on the stage structure; ``max_iter=1`` is the real-time iteration.
+
+    Parameters
+    ----------
+    tr
+        The transcription; must be augmented when the problem has an input-rate weight.
+    condensing
+        ``"full"``, ``"sparse"`` or ``"auto"`` (full while ``N (nu + ns)`` <=
+        :data:`CONDENSE_MAX_VARIABLES` and ``nx`` <= :data:`CONDENSE_MAX_STATES`).
+    qpsol
+        QP solver; default ``qpoases`` (full) or ``hpipm`` (sparse).
+    max_iter, tol
+        SQP iterations per solve and step tolerance ``max|Δw|`` of the converged variant.
+    qp_max_iter
+        QP iteration cap (default :data:`QP_MAX_ITER`).
+    max_wall_ms
+        Time budget [ms] of one solve: no SQP iteration is started that is predicted (from the
+        previous one) to end past it; qpOASES also gets it as its CPU-time cap.
+    linearize
+        Optional external stage linearisation ``linearize(x_k, u_k, p_k) -> (x_next, A_k, B_k)``
+        (see :class:`mpc.nmpc.NMPC`); ``None`` uses the compiled CasADi RK4 Jacobian.
+    qp_options
+        Extra options of the QP solver plugin.
+    compile
+        Compile the QP assembly with gcc (cached); ``None``: when its size makes it pay.
+    """
+
+    def __init__(self, tr: Transcription, condensing: str = "auto", qpsol: str | None = None,
+                 max_iter: int = 1, tol: float = 1e-6, qp_max_iter: int | None = None,
+                 max_wall_ms: float = np.inf,
+                 linearize: Callable | None = None, qp_options: dict | None = None,
+                 compile: bool | None = None) -> None:
+        ocp = tr.ocp
+        if ocp.R_du.any() and not tr.augment:
+            raise ControllerError("StructuredSQP needs an augmented transcription when the "
+                                  "problem has an input-rate weight R_du")
+        if condensing not in CONDENSINGS:
+            raise ControllerError(f"condensing must be one of {CONDENSINGS}, got {condensing!r}")
+        nv = ocp.nu + ocp.ns
+        if condensing == "auto":
+            small = ocp.N * nv <= CONDENSE_MAX_VARIABLES and ocp.nx <= CONDENSE_MAX_STATES
+            condensing = "full" if small else "sparse"
+        self.tr, self.condensing = tr, condensing
+        self.qpsol = qpsol or ("qpoases" if condensing == "full" else "hpipm")
+        self.max_iter, self.tol = int(max_iter), float(tol)
+        self.max_wall_ms = float(max_wall_ms)
+        self.qp_max_iter = int(qp_max_iter if qp_max_iter is not None
+                               else QP_MAX_ITER.get(self.qpsol, 200))
+        self.linearize = linearize
+        self.backup_calls = 0  # no backup QP solver on this path; kept for NMPC statistics
+        self.inject: str | None = None
+        self.last_iter_ms = 0.0
+        stage = tr.stage_linearisation()
+        nx, nu = ocp.nx, ocp.nu
+        if linearize is None:
+            self._jsp = tr._jac_sparsity
+        else:
+            self._jsp = ca.Sparsity.dense(nx, nx + nu)
+        self.nL = nx + self._jsp.nnz()
+        if condensing == "full":
+            qp_fn, expand_fn, self._dual_map = self._condensed()
+        else:
+            qp_fn, expand_fn, self._dual_map = self._sparse()
+        self.qp_fn = _maybe_compiled(qp_fn, compile)
+        self.expand_fn = _maybe_compiled(expand_fn, compile)
+        self._step_L = self._build_step(qp_options)
+        N = ocp.N
+        if linearize is None:
+            if compile is not False and stage.n_instructions() >= COMPILE_MIN_INSTRUCTIONS:
+                stage = _maybe_compiled(stage, compile)
+            z = ca.MX.sym("z", self._step_L.size1_in(0))
+            wm, Pm = z[:tr.nw], z[2 * tr.nw + tr.ng:2 * tr.nw + tr.ng + tr.nP]
+            L = stage.map(N)(*tr.stage_arguments(wm, Pm))
+            self._step = ca.Function("rti_step", [z], [self._step_L(z, L)])
+        else:
+            self._step = None
+        self._z = np.zeros(self._step_L.size1_in(0))
+        self._L = np.zeros((self.nL, N))
+
+    # -- QP assembly -----------------------------------------------------------------------------
+    def _stage_blocks(self):
+        """Per-stage residual rows and constraint rows of the transcription, with their
+        Jacobians w.r.t. the stage's state block and ``v_k`` at ``w`` (= the linearisation
+        point w̄), plus the A_k, B̃_k, b_k of the linearised gaps from the symbol ``L``."""
+        tr, ocp = self.tr, self.tr.ocp
+        N, nx, nxa, nu = ocp.N, ocp.nx, tr.nxa, ocp.nu
+        nv = nu + ocp.ns
+        w = tr.w
+        nr = (tr.res.numel() - ocp.ny) // N
+        m = tr.ng // N
+        L = ca.SX.sym("L", self.nL, N)
+        stages = []
+        for k in range(N + 1):
+            xa = w[tr.ix(k)]
+            if k < N:
+                v = ca.vertcat(w[tr.iu(k)], w[tr.is_(k)])
+                r = tr.res[k * nr:(k + 1) * nr]
+                c = tr.g[k * m + nxa:(k + 1) * m]
+                J = ca.SX(self._jsp, L[nx:, k])
+                A = ca.SX.zeros(nxa, nxa)
+                A[:nx, :nx] = J[:, :nx]
+                B = ca.SX.zeros(nxa, nv)
+                B[:nx, :nu] = J[:, nx:]
+                xnext = L[:nx, k]
+                if tr.augment:
+                    B[nx:, :nu] = ca.SX.eye(nu)
+                    xnext = ca.vertcat(xnext, w[tr.iu(k)])
+                b = xnext - w[tr.ix(k + 1)]
+                cl = np.concatenate([tr.c[tr.iu(k)], tr.c[tr.is_(k)]])
+                stages.append(dict(
+                    xa=xa, v=v, r=r, Cx=ca.jacobian(r, xa), Cv=ca.jacobian(r, v),
+                    c=c, Dx=ca.jacobian(c, xa), Dv=ca.jacobian(c, v),
+                    lbc=tr.lbg[k * m + nxa:(k + 1) * m], ubc=tr.ubg[k * m + nxa:(k + 1) * m],
+                    A=A, B=B, b=b, cl=cl))
+            else:
+                r = tr.res[N * nr:]
+                stages.append(dict(xa=xa, r=r, Cx=ca.jacobian(r, xa)))
+        return stages, L
+
+    def _bounded_states(self) -> np.ndarray:
+        """Indices into the state block of the finite state bounds (stages 1..N)."""
+        ocp = self.tr.ocp
+        return np.flatnonzero(np.isfinite(ocp.x_lb) | np.isfinite(ocp.x_ub))
+
+    def _condensed(self):
+        """Dense QP in ``V = (v_0 .. v_{N-1})``; see the module docstring."""
+        tr, ocp = self.tr, self.tr.ocp
+        N, nxa = ocp.N, tr.nxa
+        nv = ocp.nu + ocp.ns
+        st, L = self._stage_blocks()
+        x0 = ca.SX.sym("x0", nxa)
+        w, P = tr.w, tr.P
+        fin = self._bounded_states()
+        # forward: e_k (free response) and G[k][j] = ∂Δx̃_k/∂v_j (j < k)
+        e = [x0 - w[tr.ix(0)]]
+        G: list[list] = [[]]
+        for k in range(N):
+            A, B = st[k]["A"], st[k]["B"]
+            e.append(ca.mtimes(A, e[k]) + st[k]["b"])
+            G.append([ca.mtimes(A, G[k][j]) for j in range(k)] + [B])
+        Q = [2 * ca.mtimes(s["Cx"].T, s["Cx"]) for s in st]
+        q = [2 * ca.mtimes(s["Cx"].T, s["r"]) for s in st]
+        S = [2 * ca.mtimes(s["Cv"].T, s["Cx"]) for s in st[:N]]
+        Bt = [s["B"].T for s in st[:N]]
+        At = [s["A"].T for s in st[:N]]
+        zero = ca.SX.zeros(nv, nv)
+        Hb = [[zero] * N for _ in range(N)]
+        for j in range(N):
+            # Λ_{k,j} = Σ_{l>=k} Φ(l,k)^T Q_l G_{l,j}, backward from N to j+1
+            lam = ca.mtimes(Q[N], G[N][j])
+            for k in range(N - 1, j, -1):
+                Hb[k][j] = ca.mtimes(Bt[k], lam) + ca.mtimes(S[k], G[k][j])
+                Hb[j][k] = Hb[k][j].T
+                lam = ca.mtimes(Q[k], G[k][j]) + ca.mtimes(At[k], lam)
+            Hb[j][j] = ca.mtimes(Bt[j], lam) + 2 * ca.mtimes(st[j]["Cv"].T, st[j]["Cv"])
+        mu = ca.mtimes(Q[N], e[N]) + q[N]
+        h = [None] * N
+        for k in range(N - 1, -1, -1):
+            s = st[k]
+            h[k] = (ca.mtimes(Bt[k], mu) + ca.mtimes(S[k], e[k])
+                    + 2 * ca.mtimes(s["Cv"].T, s["r"]) + ca.DM(s["cl"]))
+            mu = ca.mtimes(Q[k], e[k]) + q[k] + ca.mtimes(At[k], mu)
+        H = ca.blockcat(Hb)
+        # constraint rows, stage by stage: [path and soft rows of stage k, state bounds of k+1]
+        rows, lo, hi = [], [], []
+        gpos, gidx, xpos, xidx = [], [], [], []  # row -> multiplier of the NLP (warm start)
+        nrow = 0
+        nV = N * nv
+        m = tr.ng // N
+        for k in range(N):
+            s = st[k]
+            nc = s["c"].numel()
+            if nc:
+                Ak = ca.horzcat(*[ca.mtimes(s["Dx"], G[k][j]) for j in range(k)], s["Dv"],
+                                ca.SX.zeros(nc, (N - k - 1) * nv))
+                c0 = s["c"] + ca.mtimes(s["Dx"], e[k])
+                rows.append((Ak, c0))
+                lo.append(s["lbc"])
+                hi.append(s["ubc"])
+                gpos.extend(range(nrow, nrow + nc))
+                gidx.extend(range(k * m + nxa, (k + 1) * m))
+                nrow += nc
+            if fin.size:
+                Ak = ca.horzcat(*[G[k + 1][j][fin.tolist(), :] for j in range(k + 1)],
+                                ca.SX.zeros(fin.size, (N - k - 1) * nv))
+                c0 = w[tr.ix(k + 1)][fin.tolist()] + e[k + 1][fin.tolist()]
+                rows.append((Ak, c0))
+                lo.append(ocp.x_lb[fin])
+                hi.append(ocp.x_ub[fin])
+                xpos.extend(range(nrow, nrow + fin.size))
+                xidx.extend(tr.ix(k + 1).start + fin)
+                nrow += fin.size
+        Ac = ca.vertcat(*[r[0] for r in rows]) if rows else ca.SX(0, nV)
+        a0 = ca.vertcat(*[r[1] for r in rows]) if rows else ca.SX(0, 1)
+        lbA = ca.DM(np.concatenate(lo)) - a0 if rows else ca.SX(0, 1)
+        ubA = ca.DM(np.concatenate(hi)) - a0 if rows else ca.SX(0, 1)
+        iv = np.concatenate([np.r_[tr.iu(k), tr.is_(k)] for k in range(N)])
+        lbV = ca.DM(tr.lbw[iv]) - w[iv.tolist()]
+        ubV = ca.DM(tr.ubw[iv]) - w[iv.tolist()]
+        Hv, Av = ca.densify(H), ca.densify(Ac)  # dense: what the dense QP solvers take
+        qp_fn = ca.Function("rti_condensed_qp", [w, P, x0, L],
+                            [Hv, ca.vertcat(*h), Av, lbA, ubA, lbV, ubV], {"cse": True})
+        # expansion: Δx̃ by the forward recursion from the solved V
+        dV = ca.SX.sym("dV", nV)
+        dx = e[0]
+        dw = []
+        for k in range(N):
+            vk = dV[k * nv:(k + 1) * nv]
+            dw += [dx, vk]
+            dx = ca.mtimes(st[k]["A"], dx) + ca.mtimes(st[k]["B"], vk) + st[k]["b"]
+        dw.append(dx)
+        order = np.concatenate([np.r_[tr.ix(k), tr.iu(k), tr.is_(k)] for k in range(N)]
+                               + [np.r_[tr.ix(N)]])
+        dwv = ca.vertcat(*dw)
+        wn = ca.SX(w)
+        wn[order.tolist()] = w[order.tolist()] + dwv
+        expand_fn = ca.Function("rti_condensed_expand", [w, x0, L, dV], [wn], {"cse": True})
+        return qp_fn, expand_fn, (iv, gpos, gidx, xpos, [int(i) for i in xidx])
+
+    def _sparse(self):
+        """The banded QP in ``Δw`` (HPIPM layout: stage blocks, [gap_k; rows_k] per stage)."""
+        tr = self.tr
+        nxa = tr.nxa
+        g_lin, wbar, L = tr.linearised_constraints(self._jsp)
+        w, P = tr.w, tr.P
+        Jg = ca.substitute(ca.jacobian(g_lin, w), wbar, w)
+        # the linearised gaps are affine in w: their value at w̄ = w is the QP's offset
+        g_lin = ca.substitute(g_lin, wbar, w)
+        Jr = ca.jacobian(tr.res, w)
+        H = 2 * ca.mtimes(Jr.T, Jr)
+        grad = 2 * ca.mtimes(Jr.T, tr.res) + ca.DM(tr.c)
+        x0 = ca.SX.sym("x0", nxa)
+        lbx = ca.vertcat(x0, ca.DM(tr.lbw[nxa:])) - w
+        ubx = ca.vertcat(x0, ca.DM(tr.ubw[nxa:])) - w
+        qp_fn = ca.Function("rti_sparse_qp", [w, P, x0, L],
+                            [H, grad, Jg, ca.DM(tr.lbg) - g_lin, ca.DM(tr.ubg) - g_lin, lbx, ubx],
+                            {"cse": True})
+        dw = ca.SX.sym("dw", tr.nw)
+        expand_fn = ca.Function("rti_sparse_expand", [w, x0, L, dw], [w + dw])
+        return qp_fn, expand_fn, None
+
+    # -- one SQP iteration as one Function ---------------------------------------------------------
+    def _build_step(self, qp_options: dict | None) -> ca.Function:
+        """``step(z, L) -> [w+; lam_x+; lam_g+; kkt; max|Δw|; prim]``, ``z = [w; lam_x; lam_g;
+        P; x̃0]``; ``kkt`` the relative KKT residual of the QP answer and ``prim`` its largest
+        constraint violation, computed here because solver statistics do not leave a Function."""
+        tr = self.tr
+        nw, ng, nP, nxa = tr.nw, tr.ng, tr.nP, tr.nxa
+        z = ca.MX.sym("z", 2 * nw + ng + nP + nxa)
+        L = ca.MX.sym("L", self.nL, tr.ocp.N)
+        wm, lxm, lgm = z[:nw], z[nw:2 * nw], z[2 * nw:2 * nw + ng]
+        Pm, x0m = z[2 * nw + ng:2 * nw + ng + nP], z[2 * nw + ng + nP:]
+        H, g, A, lba, uba, lbx, ubx = self.qp_fn(wm, Pm, x0m, L)
+        self._qp_options = qp_options
+        qp = self.make_qp()
+        if self.condensing == "full":
+            iv, gpos, gidx, xpos, xidx = self._dual_map
+            lam_v0 = lxm[iv.tolist()]
+            lam_a0 = ca.MX.zeros(A.size1())
+            if gpos:
+                lam_a0[gpos] = lgm[gidx]
+            if xpos:
+                lam_a0[xpos] = lxm[xidx]
+        else:
+            lam_v0, lam_a0 = lxm, lgm
+        sol = qp(h=H, g=g, a=A, lba=lba, uba=uba, lbx=lbx, ubx=ubx, x0=ca.MX.zeros(g.size1()),
+                 lam_x0=lam_v0, lam_a0=lam_a0)
+        dv, lv, la = sol["x"], sol["lam_x"], sol["lam_a"]
+        Adv = ca.mtimes(A, dv)
+        stat = ca.norm_inf(ca.mtimes(H, dv) + g + ca.mtimes(A.T, la) + lv)
+        prim = ca.fmax(ca.norm_inf(ca.fmax(0, ca.fmax(lba - Adv, Adv - uba))),
+                       ca.norm_inf(ca.fmax(0, ca.fmax(lbx - dv, dv - ubx))))
+        kkt = stat / (1 + ca.norm_inf(g))
+        wn = self.expand_fn(wm, x0m, L, dv)
+        if self.condensing == "full":
+            lx = ca.MX.zeros(nw)
+            lx[iv.tolist()] = lv
+            if xpos:
+                lx[xidx] = la[xpos]
+            lg = ca.MX.zeros(ng)
+            if gpos:
+                lg[gidx] = la[gpos]
+        else:
+            lx, lg = lv, la
+        out = ca.vertcat(wn, lx, lg, kkt, ca.norm_inf(wn - wm), prim)
+        return ca.Function("rti_step_L", [z, L], [out])
+
+    def make_qp(self) -> ca.Function:
+        """A new instance of the QP solver (``casadi.conic``) with this path's options and caps:
+        the one inside the step, or a fresh one (no hot-start memory) for diagnostics."""
+        tr, nxa, ng = self.tr, self.tr.nxa, self.tr.ng
+        sp_h, sp_a = self.qp_fn.sparsity_out(0), self.qp_fn.sparsity_out(2)
+        opts: dict = {"error_on_fail": False}
+        cap = self.qp_max_iter
+        if self.qpsol == "qpoases":
+            opts.update({"printLevel": "none", "nWSR": cap, "sparse": False,
+                         "hessian_type": "posdef"})
+            if np.isfinite(self.max_wall_ms):
+                opts["CPUtime"] = self.max_wall_ms / 1e3
+        elif self.qpsol == "daqp":
+            opts["daqp"] = {"iter_limit": cap}
+        elif self.qpsol == "qrqp":
+            opts.update({"print_iter": False, "print_header": False, "print_info": False,
+                         "max_iter": cap})
+        elif self.qpsol == "hpipm":
+            N = tr.ocp.N
+            nv = tr.nz - nxa
+            opts.update({"N": N, "nx": [nxa] * (N + 1), "nu": [nv] * N + [0],
+                         "ng": [(ng // N) - nxa] * N + [0],
+                         "hpipm": {"iter_max": cap, "mode": "speed", "warm_start": 1}})
+        elif self.qpsol == "osqp":
+            opts["osqp"] = {"verbose": False, "eps_abs": 1e-7, "eps_rel": 1e-7,
+                            "max_iter": cap, "polish": True}
+        opts.update(self._qp_options or {})
+        return ca.conic("rti_qp", self.qpsol, {"h": sp_h, "a": sp_a}, opts)
+
+    def qp_data(self, w: np.ndarray, P: np.ndarray, x0: np.ndarray) -> dict:
+        """The QP of one iteration at ``w`` as conic arguments (``h, g, a, lba, uba, lbx,
+        ubx``), numeric; for diagnostics and tests, the step itself never leaves CasADi."""
+        tr = self.tr
+        if self.linearize is None:
+            L = tr.stage_linearisation().map(tr.ocp.N)(*tr.stage_arguments(ca.DM(w), ca.DM(P)))
+        else:
+            L = self._linearisation(np.asarray(w, float), np.asarray(P, float))
+        names = ("h", "g", "a", "lba", "uba", "lbx", "ubx")
+        return dict(zip(names, [o.full() for o in self.qp_fn(w, P, x0, L)], strict=True))
+
+    # -- solving -----------------------------------------------------------------------------------
+    def _linearisation(self, w: np.ndarray, P: np.ndarray) -> np.ndarray:
+        """``L`` (nL, N) from the external callback at the stages of ``w``."""
+        tr, ocp = self.tr, self.tr.ocp
+        nx, nu, np_ = ocp.nx, ocp.nu, ocp.np
+        L = self._L
+        for k in range(ocp.N):
+            xk = w[tr.ix(k)][:nx]
+            uk = w[tr.iu(k)]
+            pk = P[k * np_:(k + 1) * np_]
+            x_next, A, B = self.linearize(xk, uk, pk)
+            L[:nx, k] = np.asarray(x_next, float).ravel()
+            L[nx:nx + nx * nx, k] = np.asarray(A, float).reshape(nx, nx).ravel(order="F")
+            L[nx + nx * nx:, k] = np.asarray(B, float).reshape(nx, nu).ravel(order="F")
+        return L
+
+    def with_iterations(self, max_iter: int) -> StructuredSQP:
+        """A view of this solver with another SQP iteration cap and no time budget (the NMPC's
+        cold start); it shares the compiled functions and the QP solver's memory."""
+        view = copy.copy(self)
+        view.max_iter, view.max_wall_ms = int(max_iter), np.inf
+        return view
+
+    def solve(self, w0, lam_x0, lam_g0, P, x0):
+        """Iterate from the warm start: ``(w, lam_x, lam_g, status, success, iterations)``.
+
+        Setting :attr:`inject` to ``"qp_failure"`` makes the next solve's first QP answer count
+        as failed (fault injection for tests of the fallback path; reset after use).
+        """
+        n_iter, budget = self.max_iter, self.max_wall_ms
+        inject, self.inject = self.inject, None
+        tr = self.tr
+        nw, ng = tr.nw, tr.ng
+        z = self._z
+        z[:nw], z[nw:2 * nw], z[2 * nw:2 * nw + ng] = w0, lam_x0, lam_g0
+        z[2 * nw + ng:2 * nw + ng + P.size], z[2 * nw + ng + P.size:] = P, x0
+        t0 = time.perf_counter()
+        status, it, capped = "max_iter", 0, False
+        while it < n_iter:
+            ti = time.perf_counter()
+            try:
+                if self._step is not None:
+                    out = self._step(z).full().ravel()
+                else:
+                    out = self._step_L(z, self._linearisation(z[:nw], P)).full().ravel()
+            except RuntimeError:
+                # qpOASES reports its iteration / CPU-time cap as an evaluation failure
+                out = np.full(3, np.nan)
+            it += 1
+            kkt, dmax, prim = out[-3], out[-2], out[-1]
+            finite = np.isfinite(kkt) and np.isfinite(dmax) and np.isfinite(prim)
+            if inject == "qp_failure" and it == 1:
+                finite = False
+            if not finite or prim > FEAS_TOL:
+                if it == 1:
+                    return w0, lam_x0, lam_g0, "qp_failed", False, it
+                status = "capped"  # keep the last accepted iterate: the best feasible step
+                break
+            capped = capped or kkt > KKT_TOL
+            z[:2 * nw + ng] = out[:2 * nw + ng]
+            now = time.perf_counter()
+            self.last_iter_ms = (now - ti) * 1e3
+            if n_iter > 1 and dmax <= self.tol:
+                status = "converged"
+                break
+            # do not start an iteration predicted to end past the budget
+            if (now - t0) * 1e3 + self.last_iter_ms > budget:
+                status = "capped"
+                break
+        if n_iter == 1 and status == "max_iter":
+            status = "rti"
+        if capped and status in ("rti", "converged"):
+            status = "qp_capped"
+        ok = status in ("converged", "rti", "capped", "qp_capped", "max_iter")
+        return z[:nw].copy(), z[nw:2 * nw].copy(), z[2 * nw:2 * nw + ng].copy(), status, ok, it
+
+    def __repr__(self) -> str:
+        return (f"StructuredSQP(condensing={self.condensing!r}, qpsol={self.qpsol!r}, "
+                f"max_iter={self.max_iter}, external_linearisation={self.linearize is not None})")

@@ -1,0 +1,164 @@
+"""Tests of the bounded-time structured QP path of the NMPC (mpc.rti): condensing, HPIPM, caps,
+fault injection, the input-rate augmentation and the external linearisation interface.
+
+References come from outside the code under test: the general-sparse Gauss-Newton SQP
+(:class:`mpc.solvers.GaussNewtonSQP` with qrqp, the earlier path, rate penalty written on
+``u_k - u_{k-1}`` directly) and finite differences of the RK4 map.
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from mpc import NMPC, OCP, crane2d
+from mpc.rti import StructuredSQP
+
+DT = 0.1
+
+
+def _crane_ocp(N: int, R_du: float = 0.0) -> OCP:
+    """The 2-D benchmark crane on a shorter horizon (nonlinear, input and speed bounds)."""
+    base = crane2d.problem()
+    return OCP(base.dynamics, N=N, dt=DT, Q=np.diag(base.Q), Q_N=np.diag(base.Q_N), R=0.1,
+               R_du=R_du, x_lb=base.x_lb, x_ub=base.x_ub, u_lb=-1.0, u_ub=1.0)
+
+
+def _closed_loop(ctl: NMPC, steps: int, x0=(0.0, 0.0, 0.0, 0.0)) -> np.ndarray:
+    plant = crane2d.plant()
+    x = np.array(x0, float)
+    us = []
+    for k in range(steps):
+        u = ctl.solve(x, crane2d.forecast(k * DT, ctl.problem.N), ref=crane2d.REFERENCE)
+        us.append(u.copy())
+        x = plant(x, u, k * DT).full().ravel()
+    return np.array(us)
+
+
+def test_default_is_structured_and_condensing_follows_size():
+    ctl = NMPC(_crane_ocp(10), "sqp-rti")
+    assert ctl.structured and isinstance(ctl.backend, StructuredSQP)
+    assert ctl.backend.condensing == "full" and ctl.backend.qpsol == "qpoases"
+    legacy = NMPC(_crane_ocp(10), "sqp-rti", qpsol="qrqp")
+    assert not legacy.structured
+
+
+@pytest.mark.parametrize("condensing", ["full", "sparse"])
+def test_rate_augmentation_equals_the_coupled_rate_penalty(condensing):
+    # u_prev carried in the state (stage-local rate term) against the rate term written on
+    # u_k - u_{k-1} with u_{-1} a parameter: the same NLP, so the same converged inputs
+    ocp = _crane_ocp(12, R_du=5.0)
+    new = NMPC(ocp, "sqp", condensing=condensing, tol=1e-10)
+    old = NMPC(ocp, "sqp", qpsol="qrqp", backup_qpsol="osqp", tol=1e-10)
+    assert new.tr.augment and new.tr.nxa == ocp.nx + ocp.nu and not old.tr.augment
+    x0 = (8.5, 0.05, 1.2, -0.1)  # arriving fast: braking, the rate term shapes it
+    u_new, u_old = _closed_loop(new, 15, x0), _closed_loop(old, 15, x0)
+    np.testing.assert_allclose(u_new, u_old, atol=1e-6)
+    assert np.abs(np.diff(u_new[:, 0])).max() > 1e-3  # the rate term is actually exercised
+    assert new.stats.fallbacks == old.stats.fallbacks == 0
+
+
+def test_full_and_sparse_agree_with_the_general_sparse_rti():
+    ocp = _crane_ocp(20)
+    runs = {c: _closed_loop(NMPC(ocp, "sqp-rti", condensing=c), 20) for c in ("full", "sparse")}
+    ref = _closed_loop(NMPC(ocp, "sqp-rti", qpsol="qrqp"), 20)
+    for c, u in runs.items():
+        np.testing.assert_allclose(u, ref, atol=1e-6, err_msg=c)
+    assert np.abs(ref).max() == pytest.approx(1.0)  # the input bound is active
+
+
+def test_injected_qp_failures_and_timeouts_are_survived_and_counted():
+    brake = lambda x: np.array([-0.5 * x[2]])  # noqa: E731
+    ctl = NMPC(_crane_ocp(10), "sqp-rti", fallback=brake)
+    x = np.array([0.0, 0.0, 0.3, 0.0])
+    ctl.solve(x, [8.0], ref=crane2d.REFERENCE)
+    plan = ctl.plan
+    ctl.inject_fault("qp_failure", 2)
+    ctl.inject_fault("timeout")
+    got = [ctl.solve(x, [8.0], ref=crane2d.REFERENCE) for _ in range(3)]
+    for k in range(3):
+        np.testing.assert_array_equal(got[k], plan[k + 1])  # the shifted previous plan
+    assert [r.status for r in ctl.stats.records[1:]] == ["qp_failed", "qp_failed", "timeout"]
+    s = ctl.fallback_summary()
+    assert s == {"fallbacks": 3, "reasons": {"qp_failed": 2, "timeout": 1}, "plan": 3,
+                 "law": 0, "injected": 3, "late": 1}
+    # the plan (N = 10) runs out: the backup law takes over, still counted
+    ctl.inject_fault("qp_failure", 8)
+    for _ in range(8):
+        u = ctl.solve(x, [8.0], ref=crane2d.REFERENCE)
+    np.testing.assert_array_equal(u, brake(x))
+    s = ctl.fallback_summary()
+    assert s["fallbacks"] == 11 and s["law"] == 2 and s["plan"] == 9
+    ctl.solve(x, [8.0], ref=crane2d.REFERENCE)
+    assert ctl.last.success and ctl.plan_age == 0
+
+
+@pytest.mark.parametrize("condensing", ["full", "sparse"])
+def test_capped_qp_returns_a_feasible_input_or_falls_back(condensing):
+    # a QP iteration cap far too small for the start of the move (many bounds become active)
+    ocp = _crane_ocp(20)
+    ctl = NMPC(ocp, "sqp-rti", condensing=condensing, qp_max_iter=2)
+    us = _closed_loop(ctl, 30)
+    assert np.all(np.abs(us) <= 1.0 + 1e-12)
+    statuses = {r.status for r in ctl.stats.records}
+    assert statuses & {"qp_capped", "qp_failed"}  # the cap was hit
+    for r in ctl.stats.records:
+        assert r.success != r.fallback
+        assert r.status in ("rti", "converged", "capped", "qp_capped", "qp_failed", "max_iter")
+    assert ctl.stats.fallbacks == sum(ctl.fallback_reasons.values())
+
+
+def test_time_budget_stops_sqp_between_iterations():
+    ctl = NMPC(_crane_ocp(10), "sqp", tol=0.0, max_iter=50)
+    ctl.solve(np.zeros(4), [8.0], ref=crane2d.REFERENCE)  # cold, exempt
+    ctl.max_wall_ms = 1e-3  # no second iteration fits: the first one's step is returned
+    u = ctl.solve(np.array([0.1, 0.0, 0.2, 0.0]), [8.0], ref=crane2d.REFERENCE)
+    assert ctl.last.iterations == 1 and np.all(np.abs(u) <= 1.0)
+    assert ctl.last.status == "timeout" and ctl.last.fallback  # still late: rejected, counted
+
+
+def test_warm_start_reduces_qp_iterations():
+    ocp = _crane_ocp(20)
+    ctl = NMPC(ocp, "sqp-rti")
+    _closed_loop(ctl, 8)
+    be = ctl.backend
+    x = np.array([0.4, -0.02, 0.9, 0.0])
+    P, w = ctl._P.copy(), ctl._w.copy()
+    x0a = ctl.tr.state0(x, ctl._u_prev)
+    prev = be.qp_data(w, P, ctl.tr.state0(x * 0.98, ctl._u_prev))
+    now = be.qp_data(w, P, x0a)
+    cold = be.make_qp()
+    cold(**now)
+    n_cold = cold.stats()["iter_count"]
+    warm = be.make_qp()
+    warm(**prev)  # the previous step's QP: its active set is the hot start
+    warm(**now)
+    n_warm = warm.stats()["iter_count"]
+    assert n_cold >= 5 and n_warm < 0.5 * n_cold
+
+
+def test_external_linearisation_equals_the_casadi_jacobian():
+    ocp = _crane_ocp(10, R_du=1.0)
+    F = ocp_map = None
+    from mpc.integrators import rk4
+
+    F = rk4(ocp.dynamics, ocp.dt, ocp.substeps)
+    x, u, p = ca.SX.sym("x", 4), ca.SX.sym("u", 1), ca.SX.sym("p", 1)
+    ocp_map = ca.Function("lin", [x, u, p], [F(x, u, p), ca.jacobian(F(x, u, p), x),
+                                             ca.jacobian(F(x, u, p), u)])
+    calls = []
+
+    def linearize(xk, uk, pk):
+        calls.append((xk.shape, uk.shape, pk.shape))
+        xn, A, B = (o.full() for o in ocp_map(xk, uk, pk))
+        return xn.ravel(), A, B
+
+    for condensing in ("full", "sparse"):
+        calls.clear()
+        ext = NMPC(ocp, "sqp-rti", condensing=condensing, linearize=linearize)
+        ref = NMPC(ocp, "sqp-rti", condensing=condensing)
+        np.testing.assert_allclose(_closed_loop(ext, 10), _closed_loop(ref, 10), atol=1e-9)
+        assert calls and set(calls) == {((4,), (1,), (1,))}  # original state, never augmented
+    with pytest.raises(Exception, match="linearize"):
+        NMPC(ocp, "ipopt", linearize=linearize)
