@@ -213,11 +213,10 @@ def compiled_engine_reason(crane: Crane, dynamics: CraneDynamics) -> str | None:
         return f"crane '{crane.name}' has loop closures (constraint dynamics)"
     if type(dynamics) is not CraneDynamics:
         return f"the dynamics are a {type(dynamics).__name__}, not a plain CraneDynamics"
-    modes = getattr(dynamics, "carriages", None)
-    if modes:
-        values = modes.values() if isinstance(modes, dict) else [modes]
-        if any(str(getattr(m, "mode", m)) != "free" for m in values):
-            return f"carriages {modes!r} are not all free"
+    carriages = getattr(dynamics, "carriages", None)
+    if carriages is not None and getattr(carriages, "active", True):
+        return (f"the carriages are not all free ({getattr(carriages, 'modes', carriages)}): "
+                "brakes, drives and rail-end buffers are not in the twin")
     if crane.nq != crane.nv:
         return f"crane '{crane.name}' has nq = {crane.nq} != nv = {crane.nv}"
     return None
