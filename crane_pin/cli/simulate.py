@@ -40,8 +40,17 @@ def parse_target(text: str | None) -> tuple[float, float] | None:
 def simulate(
     crane: str = typer.Argument(..., help="Shipped crane name or URDF path."),
     duration: float = typer.Option(20.0, "--duration", help="Simulated time [s]."),
-    dt: float = typer.Option(None, "--dt", help="Integration step [s] (default: from the "
-                             "crane's fastest mode)."),
+    dt: float = typer.Option(None, "--dt", help="Fixed RK4 step [s] (selects --integrator rk4; "
+                             "default for rk4: from the crane's fastest mode)."),
+    integrator: str = typer.Option(None, "--integrator", help="dopri5 (error-controlled "
+                                   "Dormand-Prince 5(4), the default) or rk4 (fixed step)."),
+    rtol: float = typer.Option(None, "--rtol", help="Relative tolerance of dopri5 "
+                               "(default 1e-7)."),
+    atol: float = typer.Option(None, "--atol", help="Absolute tolerance of dopri5 [SI units "
+                               "of the state] (default 1e-8)."),
+    sample_dt: float = typer.Option(None, "--sample-dt", help="Spacing of the trajectory's "
+                                    "rows [s] (default 0.05, or the control sample time if "
+                                    "shorter; rk4: every step)."),
     q0: list[str] = typer.Option(None, "--q0", help="Initial joint position JOINT=VALUE "
                                  "[m or rad], repeatable."),
     v0: list[str] = typer.Option(None, "--v0", help="Initial joint velocity JOINT=VALUE, "
@@ -118,7 +127,8 @@ def simulate(
                                sensors=sensor_config)
     traj = run_simulation(the_crane, controller=ctrl, wind=wind_field, duration=duration, dt=dt,
                           dynamics=carriage_dyn,
-                          q0=start_q, v0=start_v)
+                          q0=start_q, v0=start_v, integrator=integrator, rtol=rtol, atol=atol,
+                          sample_dt=sample_dt)
     traj.info["wind_spec"] = wind
     held = carriage_dyn.carriages if carriage_dyn is not None else None
     if held is not None:
