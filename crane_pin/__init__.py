@@ -4,23 +4,34 @@ The data flows one way: description (specs → URDF) → model (``pin.Model`` wi
 dynamics (``pin.aba`` with friction and wind drag) → simulation → analysis / control → view.
 """
 
-from crane_pin.description import CraneSpec, shipped_crane_names, to_urdf
-from crane_pin.dynamics import CraneDynamics
-from crane_pin.exceptions import CranePinError
-from crane_pin.model import Crane, load, load_urdf_string
-from crane_pin.simulation import Trajectory, simulate
+from importlib import import_module
 
 __version__ = "0.1.0"
 
+#: Public name → the module that defines it. Loaded on first use (PEP 562), so that
+#: ``crane-pin --help`` and commands that need one part start without Pinocchio, CasADi or
+#: python-control (~1.5 s of imports); ``import crane_pin; crane_pin.load(...)`` is unchanged.
+_LAZY = {
+    "CraneSpec": "crane_pin.description", "shipped_crane_names": "crane_pin.description",
+    "to_urdf": "crane_pin.description", "CraneDynamics": "crane_pin.dynamics",
+    "CranePinError": "crane_pin.exceptions", "Crane": "crane_pin.model",
+    "load": "crane_pin.model", "load_urdf_string": "crane_pin.model",
+    "Trajectory": "crane_pin.simulation", "simulate": "crane_pin.simulation",
+    "equilibrium": "crane_pin.analysis", "linearize": "crane_pin.analysis",
+}
+
 
 def __getattr__(name: str):
-    # python-control (and with it pyplot) takes ~1.5 s to import: only load the analysis
-    # package when it is asked for, so commands that do not analyse start fast.
-    if name in ("equilibrium", "linearize"):
-        from crane_pin import analysis
-
-        return getattr(analysis, name)
+    if name in _LAZY:
+        value = getattr(import_module(_LAZY[name]), name)
+        globals()[name] = value
+        return value
     raise AttributeError(f"module 'crane_pin' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_LAZY))
+
 
 __all__ = ["Crane", "CraneDynamics", "CranePinError", "CraneSpec", "Trajectory", "__version__",
            "equilibrium", "linearize", "load", "load_urdf_string", "shipped_crane_names",

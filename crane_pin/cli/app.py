@@ -15,9 +15,75 @@ from crane_pin.exceptions import CranePinError
 if TYPE_CHECKING:
     from crane_pin.model import Crane
 
-app = typer.Typer(
+#: Command → the module of :mod:`crane_pin.cli` that defines it, and its one-line summary
+#: (``crane-pin --help`` prints these without importing any command; a test checks they match).
+COMMANDS: dict[str, tuple[str, str]] = {
+    "cranes": ("catalog", "List the shipped cranes with their main figures."),
+    "urdf": ("catalog", "Generate the URDF of a crane spec (YAML), checked by loading it into..."),
+    "simulate": ("simulate", "Simulate a crane (optionally under a controller) and write the "
+                             "trajectory."),
+    "demo": ("demo", "MPC with wind preview vs no control, trapezoid, ZVD shaper, LQR and MPC..."),
+    "analyze": ("analyze", "Equilibrium in steady wind, linearisation, modes, sway/wind gains and "
+                           "an LQR..."),
+    "view": ("view", "Replay a run in 3-D: live in meshcat, or as one HTML file that plays "
+                     "offline."),
+    "plot": ("view", "Plot sway, hook path, motion and inputs, wind vs forecast and solve "
+                     "time..."),
+    "identify": ("identify", "Fit viscous + Coulomb rail friction and rope-pivot damping by "
+                             "nonlinear least..."),
+    "study": ("study", "Parameter studies."),
+    "sweep": ("sweep", "Run every closed-loop run of a sweep (skipping those already in the "
+                       "results..."),
+    "envelope": ("sweep", "Largest mean wind speed whose P95 peak sway meets the tolerance, per "
+                          "group; a..."),
+    "wind": ("wind", "Write the wind field at fixed points: columns t [s], then "
+                     "p<i>_wind_x,..."),
+}
+#: Width of the summaries in :data:`COMMANDS` (click's ``get_short_help_str`` limit).
+SUMMARY_WIDTH = 80
+APP_HELP = "Dynamics, wind and anti-sway control of gantry and shipyard cranes."
+
+
+class _LazyTyper(typer.Typer):
+    """A Typer app whose command modules are imported when the app is first built: all of them,
+    or only :attr:`only` (what ``crane-pin COMMAND`` needs), so a command starts without the
+    imports of the others."""
+
+    only: set[str] | None = None
+    _loaded: set[str]
+
+    @property
+    def registered_commands(self) -> list[Any]:
+        self._load()
+        return self._commands
+
+    @registered_commands.setter
+    def registered_commands(self, value: list[Any]) -> None:
+        self._commands = value
+
+    @property
+    def registered_groups(self) -> list[Any]:
+        self._load()
+        return self._groups
+
+    @registered_groups.setter
+    def registered_groups(self, value: list[Any]) -> None:
+        self._groups = value
+
+    def _load(self) -> None:
+        import importlib
+
+        if not hasattr(self, "_loaded"):
+            self._loaded = set()
+        wanted = {m for m, _ in COMMANDS.values()} if self.only is None else self.only
+        for module in sorted(wanted - self._loaded):
+            self._loaded.add(module)  # first: the module's decorators come back here
+            importlib.import_module(f"crane_pin.cli.{module}")
+
+
+app = _LazyTyper(
     name="crane-pin",
-    help="Dynamics, wind and anti-sway control of gantry and shipyard cranes.",
+    help=APP_HELP,
     no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_enable=False,
@@ -25,6 +91,22 @@ app = typer.Typer(
     rich_markup_mode=None,
     context_settings={"max_content_width": 110, "help_option_names": ["-h", "--help"]},
 )
+
+
+
+def _version(value: bool) -> None:
+    if value:
+        from crane_pin import __version__
+
+        typer.echo(f"crane-pin {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _root(version: bool = typer.Option(False, "--version", callback=_version, is_eager=True,
+                                       help="Print the version and exit.")) -> None:
+    """Dynamics, wind and anti-sway control of gantry and shipyard cranes."""
+
 
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -41,8 +123,12 @@ def user_errors(func: F) -> F:
             typer.echo(f"crane-pin: error: {exc}", err=True)
             raise typer.Exit(code=2) from None
         except OSError as exc:  # e.g. an output folder that does not exist
-            where = exc.filename if exc.filename is not None else ""
-            typer.echo(f"crane-pin: error: {where}: {exc.strerror or exc}", err=True)
+            where = f"{exc.filename}: " if exc.filename is not None else ""
+            typer.echo(f"crane-pin: error: {where}{exc.strerror or exc}", err=True)
+            raise typer.Exit(code=2) from None
+        except MemoryError:
+            typer.echo("crane-pin: error: out of memory (the model, run or design is too large "
+                       "for this machine)", err=True)
             raise typer.Exit(code=2) from None
 
     return wrapper  # type: ignore[return-value]
@@ -55,6 +141,10 @@ def parse_pairs(items: list[str] | None, option: str) -> dict[str, str]:
         key, sep, value = item.partition("=")
         if not sep or not key or not value:
             typer.echo(f"crane-pin: error: {option} expects NAME=VALUE, got {item!r}", err=True)
+            raise typer.Exit(code=2)
+        if key.strip() in out:
+            typer.echo(f"crane-pin: error: {option} {key.strip()} given twice "
+                       f"({out[key.strip()]!r} and {value.strip()!r})", err=True)
             raise typer.Exit(code=2)
         out[key.strip()] = value.strip()
     return out

@@ -1,0 +1,57 @@
+"""``crane-pin`` starts lazily: the static top-level help matches the commands, a command imports
+only its own module, and no traceback reaches a user."""
+
+import subprocess
+import sys
+
+import click
+import typer.main
+
+from crane_pin.cli import _static_help, app, main
+from crane_pin.cli.app import COMMANDS, SUMMARY_WIDTH
+
+
+def test_static_help_lists_every_command_with_its_summary():
+    group = typer.main.get_command(app)
+    ctx = click.Context(group)
+    assert sorted(group.list_commands(ctx)) == sorted(COMMANDS)
+    for name, (module, summary) in COMMANDS.items():
+        command = group.get_command(ctx, name)
+        assert command.get_short_help_str(limit=SUMMARY_WIDTH) == summary, name
+        if command.callback is not None:  # a group (study) has none
+            assert command.callback.__module__ == f"crane_pin.cli.{module}", name
+    assert all(name in _static_help() for name in COMMANDS)
+
+
+def test_help_and_version_import_no_command_and_a_command_only_its_module():
+    code = ("import sys; from crane_pin.cli import main\n"
+            "for args in (['--help'], ['--version']):\n"
+            "    main(args)\n"
+            "print(sorted(m for m in sys.modules if m.startswith('crane_pin.cli.')))\n"
+            "print('pinocchio' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout.splitlines()
+    assert "crane-pin 0.1.0" in out and out[-1] == "False"
+    assert out[-2] == "['crane_pin.cli.app']"
+    code = ("import sys; from crane_pin.cli import main\n"
+            "try:\n    main(['cranes'])\nexcept SystemExit:\n    pass\n"
+            "print(sorted(m for m in sys.modules if m.startswith('crane_pin.cli.')))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout.splitlines()
+    assert out[-1] == "['crane_pin.cli.app', 'crane_pin.cli.catalog']"
+
+
+def test_an_unexpected_error_is_one_line_not_a_traceback(monkeypatch, capsys):
+    import crane_pin.cli.catalog as catalog
+
+    def broken(*a, **k):
+        raise TypeError("boom")
+
+    monkeypatch.setattr(catalog, "shipped_crane_names", broken)
+    monkeypatch.delenv("CRANE_PIN_TRACEBACK", raising=False)
+    try:
+        main(["cranes"])
+    except SystemExit as exc:
+        assert exc.code == 1
+    err = capsys.readouterr().err
+    assert err.startswith("crane-pin: internal error: TypeError: boom") and "Traceback" not in err
