@@ -1,13 +1,23 @@
-"""Crane NMPC solve times (3-D 1-link twin, reduced pendulum, 8-link chain, INTECO lab crane), the
-README gust run under each wind forecast (late solves, backup QPs) and the closed-loop quality
-targets.
+"""Crane NMPC solve times and the issue's real-time targets, side by side in one run.
 
-Prints two tables and writes benchmarks/results/crane_mpc.json.
+* RTI solve time per step (wall and CPU time, medians over the run's warm steps, p99, max) of the
+  3-D shipyard gantry (1-link twin and reduced pendulum), the 2- and 4-rope blocks (rope-count-
+  aware pendulum with twist), the 8-link chain (reduced pendulum, and the full twin) and the INTECO
+  lab crane (twin with hoist);
+* the stage linearisation of the 8-link chain's full twin, like for like: Pinocchio's analytical
+  derivatives through the RK4 stages (:class:`crane_pin.dynamics.derivatives.RK4Linearisation`)
+  against the CasADi SX Jacobian of the same RK4 map, per shooting interval and per horizon;
+* fallbacks (late solves, backup QPs) of the shipyard gantry on the README gust run and on Kaimal
+  turbulence under every forecaster;
+* the closed-loop quality targets (residual sway cut, hold error cut, INTECO move).
+
+Prints tables and writes benchmarks/results/crane_mpc.json.
 
 Usage::
 
-    python benchmarks/crane_mpc.py            # 20 s runs, 60 s transport, 40 s resonant hold
-    python benchmarks/crane_mpc.py --quick    # 10 s runs, 30 s hold, 30 s gust, no chain twin
+    python benchmarks/crane_mpc.py            # 20 s runs, 60 s gust / turbulence runs
+    python benchmarks/crane_mpc.py --quick    # 10 s runs, 30 s gust / turbulence, no quality
+                                              # runs
 """
 
 from __future__ import annotations
@@ -17,46 +27,108 @@ import json
 import time
 from pathlib import Path
 
+import casadi as ca
+import numpy as np
+
+from crane_pin.dynamics import CraneDynamics
+from crane_pin.dynamics.derivatives import RK4Linearisation
 from crane_pin.model import load
 from crane_pin.simulation import simulate
 from crane_pin.simulation.metrics import closed_loop_stats, format_table
-from crane_pin.wind import ConstantWind
+from crane_pin.symbolic.integrators import rk4_step
+from crane_pin.symbolic.twin import casadi_crane_dynamics
+from crane_pin.wind import ConstantWind, TurbulentWind
+from crane_pin.wind.forecast import FORECASTER_NAMES
+from crane_pin.wind.spec import parse_wind_spec
 from mpc import scenarios
 from mpc.crane_nmpc import CraneMPC
 
 RESULTS = Path(__file__).parent / "results" / "crane_mpc.json"
+#: The forecasters of the fallback runs (``upwind`` needs its sensor distance [m]).
+FORECAST_SPECS = tuple("upwind:150" if f == "upwind" else f for f in FORECASTER_NAMES)
+#: The issue's targets [ms]: 3-D shipyard RTI median / p99 / max, chain full twin median,
+#: 4-rope median.
+TARGETS = {"shipyard_median": 0.5, "shipyard_p99": 2.0, "shipyard_max": 10.0,
+           "chain_twin_median": 10.0, "four_rope_median": 2.0}
 
 
 def solve_times(crane_name: str, model: str, duration: float, target=(10.0, 0.0),
                 wind: float = 12.0) -> dict:
-    """Per-step wall time [ms] of the MPC moving the hook to ``target`` in steady wind."""
+    """Per-step wall and CPU time [ms] of the MPC moving the hook to ``target`` in steady wind,
+    at the default deadline (half the control period)."""
     crane = load(crane_name)
     t0 = time.perf_counter()
     ctrl = CraneMPC(crane, list(target), forecast="persistence", model=model)
     build = time.perf_counter() - t0
     traj = simulate(crane, ctrl, ConstantWind(wind), duration=duration)
     s = ctrl.summary()
-    return {"crane": crane_name, "model": model, "nx": ctrl.model.nx, "nu": ctrl.model.nu,
+    return {"crane": crane_name, "model": ctrl.model.name, "reason": s["model_reason"],
+            "linearisation": s["linearisation"], "nx": ctrl.model.nx, "nu": ctrl.model.nu,
             "N": ctrl.ocp.N, "dt": ctrl.ocp.dt, "substeps": ctrl.ocp.substeps,
-            **s["solve_time_ms"], "cold_ms": s["nmpc"]["cold_ms"], "build_s": build,
-            "fallbacks": s["fallbacks"],
+            **s["solve_time_ms"], "cpu_median": s["solve_cpu_ms"]["median"],
+            "cpu_p99": s["solve_cpu_ms"]["p99"], "cold_ms": s["nmpc"]["cold_ms"],
+            "build_s": build, "solves": s["solves"], "fallbacks": s["fallbacks"],
+            "late": s["late"],
             "violations": closed_loop_stats(traj, crane, list(target))["constraint_violations"]}
 
 
-def gust_forecasts(duration: float = 60.0) -> list[dict]:
-    """The README gust run (``--wind "const:12,gust:0:+6:t0=20:rise=8" --target 20,0``) under each
-    forecast: late solves and backup-QP calls at the default deadline (half the control period).
-    """
-    from crane_pin.wind.spec import parse_wind_spec
+def chain_linearisation(passes: int = 5, N: int = 40, dt: float = 0.1,
+                        substeps: int = 4) -> dict:
+    """The chain twin's stage linearisation, Pinocchio derivatives vs the CasADi SX Jacobian of
+    the same RK4 map (uncompiled: too large for gcc), per interval [ms]: medians over
+    ``passes`` passes of ``N`` intervals at the states of a swinging chain in wind."""
+    crane = load("shipyard_gantry_chain")
+    vs = 0.05
+    scale = crane.force_limits.astype(float)
+    lin = RK4Linearisation(CraneDynamics(crane, coulomb_velocity=vs), dt, substeps, scale)
+    f = casadi_crane_dynamics(crane, coulomb_velocity=vs)
+    x, u, w = ca.SX.sym("x", 2 * crane.nq), ca.SX.sym("u", 2), ca.SX.sym("w", 2)
+    xn = x
+    for _ in range(substeps):
+        xn = rk4_step(f, xn, u * ca.DM(scale), w, dt / substeps)
+    t0 = time.perf_counter()
+    sx = ca.Function("stage", [x, u, w], [xn, ca.jacobian(xn, ca.vertcat(x, u))])
+    build_sx = time.perf_counter() - t0
+    rng = np.random.default_rng(0)
+    states = [np.concatenate([crane.q0 + 0.03 * rng.standard_normal(crane.nq),
+                              0.05 * rng.standard_normal(crane.nv)]) for _ in range(N)]
+    u0, w0 = np.array([0.2, -0.1]), np.array([12.0, 2.0])
+    out = {}
+    for label, call in (("pinocchio", lambda s: lin(s, u0, w0)),
+                        ("casadi_sx", lambda s: sx(s, u0, w0))):
+        wall, cpu = [], []
+        for _ in range(passes):
+            t0, c0 = time.perf_counter(), time.process_time()
+            for s in states:
+                call(s)
+            wall.append((time.perf_counter() - t0) * 1e3 / N)
+            cpu.append((time.process_time() - c0) * 1e3 / N)
+        out[label] = {"interval_wall_ms": float(np.median(wall)),
+                      "interval_cpu_ms": float(np.median(cpu)),
+                      "horizon_wall_ms": float(np.median(wall)) * N}
+    xa, Aa, _ = lin(states[0], u0, w0)
+    xs, Js = sx(states[0], u0, w0)
+    out |= {"N": N, "substeps": substeps, "sx_instructions": int(sx.n_instructions()),
+            "sx_build_s": build_sx,
+            "max_abs_difference_A": float(np.abs(Aa - Js.full()[:, :2 * crane.nq]).max()),
+            "speedup": out["casadi_sx"]["interval_wall_ms"] / out["pinocchio"]["interval_wall_ms"]}
+    return out
 
+
+def forecast_fallbacks(kind: str, duration: float) -> list[dict]:
+    """The shipyard gantry's 20 m move under each forecaster, on the README gust run
+    (``const:12,gust:0:+6:t0=20:rise=8``) or Kaimal turbulence (12 m/s, I = 15 %, seed 3): late
+    solves, backup QPs, fallbacks at the default deadline."""
     crane = load("shipyard_gantry")
     rows = []
-    for forecast in ("perfect", "persistence", "ar"):
-        ctrl = CraneMPC(crane, [20.0, 0.0], forecast=forecast, name=f"mpc[{forecast}]")
-        wind = parse_wind_spec("const:12,gust:0:+6:t0=20:rise=8")
+    for spec in FORECAST_SPECS:
+        wind = (parse_wind_spec("const:12,gust:0:+6:t0=20:rise=8") if kind == "gust" else
+                TurbulentWind(12.0, 0.15, seed=3, duration=duration + 30.0))
+        ctrl = CraneMPC(crane, [20.0, 0.0], forecast=spec, name=f"mpc[{spec}]")
         traj = simulate(crane, ctrl, wind, duration=duration)
         s = ctrl.summary()
-        rows.append({"forecast": forecast, **s["solve_time_ms"], "solves": s["solves"],
+        rows.append({"wind": kind, "forecast": spec, **s["solve_time_ms"],
+                     "cpu_median": s["solve_cpu_ms"]["median"], "solves": s["solves"],
                      "fallbacks": s["fallbacks"], "late": s["late"],
                      "backup_qp_calls": s["backup_qp_calls"], "deadline_ms": s["max_wall_ms"],
                      "violations": closed_loop_stats(traj, crane, [20.0, 0.0])
@@ -64,13 +136,13 @@ def gust_forecasts(duration: float = 60.0) -> list[dict]:
     return rows
 
 
-def quality(quick: bool) -> tuple[dict, list[dict]]:
-    """The issue's quality targets: residual sway cut vs the trapezoid on the transport, hold
-    error cut vs LQR at resonance, and the INTECO point-to-point move."""
+def quality() -> tuple[dict, list[dict]]:
+    """The closed-loop quality targets: residual sway cut vs the trapezoid on the transport,
+    hold error cut vs LQR at resonance, and the INTECO point-to-point move."""
     rows = []
     tr = scenarios.transport()
     base, mpc = tr.run("trapezoid")[1], tr.run("mpc")[1]
-    hold = scenarios.resonant_hold(duration=30.0 if quick else 40.0)
+    hold = scenarios.resonant_hold(duration=40.0)
     lqr, mpch = hold.run("lqr")[1], hold.run("mpc")[1]
     inteco = scenarios.inteco()
     i_trap, i_mpc = inteco.run("trapezoid")[1], inteco.run("mpc")[1]
@@ -87,40 +159,76 @@ def quality(quick: bool) -> tuple[dict, list[dict]]:
     return targets, rows
 
 
+def _print_solve_times(rows: list[dict]) -> None:
+    print(f"{'crane':<24}{'model':<34}{'nx':>4}{'N':>4}{'M':>3}{'median':>9}{'p99':>9}"
+          f"{'max':>9}{'cpu med':>9}{'build s':>8}{'fallb':>6}{'viol':>5}")
+    for r in rows:
+        print(f"{r['crane']:<24}{r['model'] + ' ' + r['linearisation'][:3]:<34}{r['nx']:>4}"
+              f"{r['N']:>4}{r['substeps']:>3}{r['median']:>9.2f}{r['p99']:>9.2f}{r['max']:>9.2f}"
+              f"{r['cpu_median']:>9.2f}{r['build_s']:>8.1f}{r['fallbacks']:>6}"
+              f"{r['violations']:>5}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true", help="shorter runs, no chain twin")
+    ap.add_argument("--quick", action="store_true", help="shorter runs, no quality runs")
     args = ap.parse_args()
     start = time.perf_counter()
     dur = 10.0 if args.quick else 20.0
     rows = [solve_times("shipyard_gantry", "twin", dur),
             solve_times("shipyard_gantry", "pendulum", dur),
-            solve_times("shipyard_gantry_chain", "pendulum", dur),
+            solve_times("shipyard_gantry_2rope", "auto", dur),
+            solve_times("shipyard_gantry_4rope", "auto", dur),
+            solve_times("shipyard_gantry_chain", "auto", dur),
             solve_times("inteco_3d_crane", "twin", 4.0, target=(0.2, 0.15), wind=0.0)]
+    # the chain's full twin: a few steps (each one is ~N·4·M Pinocchio derivative evaluations)
+    rows.append(solve_times("shipyard_gantry_chain", "twin", 0.5 if args.quick else 1.0))
+    _print_solve_times(rows)
+    lin = chain_linearisation()
+    print(f"\nchain twin stage linearisation (N = {lin['N']}, {lin['substeps']} RK4 substeps; "
+          f"SX Jacobian {lin['sx_instructions']} instructions, built in {lin['sx_build_s']:.1f} s)")
+    for label in ("pinocchio", "casadi_sx"):
+        r = lin[label]
+        print(f"  {label:<10} {r['interval_wall_ms']:8.2f} ms per interval (CPU "
+              f"{r['interval_cpu_ms']:.2f}), {r['horizon_wall_ms']:8.1f} ms per horizon")
+    print(f"  speed-up {lin['speedup']:.1f}x, max |ΔA| {lin['max_abs_difference_A']:.2e}")
+    fdur = 30.0 if args.quick else 60.0
+    fallbacks = forecast_fallbacks("gust", fdur) + forecast_fallbacks("turbulence", fdur)
+    print(f"\n{'wind':<12}{'forecast':<14}{'median':>9}{'p99':>9}{'max':>9}{'cpu med':>9}"
+          f"{'late':>6}{'backup':>7}{'fallb':>6}{'viol':>5}")
+    for r in fallbacks:
+        print(f"{r['wind']:<12}{r['forecast']:<14}{r['median']:>9.2f}{r['p99']:>9.2f}"
+              f"{r['max']:>9.2f}{r['cpu_median']:>9.2f}{r['late']:>6}{r['backup_qp_calls']:>7}"
+              f"{r['fallbacks']:>6}{r['violations']:>5}")
+    ship = rows[0]
+    chain_twin = next((r for r in rows if r["crane"].endswith("chain")
+                       and r["model"].startswith("twin")), None)
+    four = next(r for r in rows if r["crane"].endswith("4rope"))
+    measured = {"shipyard_median": ship["median"], "shipyard_p99": ship["p99"],
+                "shipyard_max": ship["max"],
+                "chain_twin_median": chain_twin["median"] if chain_twin else None,
+                "four_rope_median": four["median"]}
+    met = {k: (v is not None and v <= TARGETS[k]) for k, v in measured.items()}
+    met["zero_fallbacks_every_forecaster"] = all(r["fallbacks"] == 0 for r in fallbacks)
+    print("\nissue targets [ms]: " + ", ".join(
+        f"{k} {'-' if v is None else f'{v:.2f}'} (<= {TARGETS[k]:g}: "
+        f"{'met' if met[k] else 'NOT met'})" for k, v in measured.items()))
+    print(f"zero fallbacks on gusts and turbulence with every forecaster: "
+          f"{'met' if met['zero_fallbacks_every_forecaster'] else 'NOT met'}")
+    result = {"quick": args.quick, "solve_times_ms": rows, "chain_linearisation": lin,
+              "forecast_fallbacks": fallbacks, "targets_ms": TARGETS, "measured_ms": measured,
+              "targets_met": met}
     if not args.quick:
-        rows.append(solve_times("shipyard_gantry_chain", "twin", 0.5))
-    print(f"{'crane':<24}{'model':<10}{'nx':>4}{'nu':>3}{'N':>4}{'M':>3}{'median':>9}{'p99':>9}"
-          f"{'max':>9}{'cold':>9}{'build s':>8}{'fallb':>6}{'viol':>5}")
-    for r in rows:
-        print(f"{r['crane']:<24}{r['model']:<10}{r['nx']:>4}{r['nu']:>3}{r['N']:>4}"
-              f"{r['substeps']:>3}{r['median']:>9.2f}{r['p99']:>9.2f}{r['max']:>9.2f}"
-              f"{r['cold_ms']:>9.1f}{r['build_s']:>8.1f}{r['fallbacks']:>6}{r['violations']:>5}")
-    gust = gust_forecasts(30.0 if args.quick else 60.0)
-    print(f"\ngust run  {'forecast':<12}{'median':>9}{'p99':>9}{'max':>9}{'late':>6}"
-          f"{'backup':>7}{'fallb':>6}{'viol':>5}")
-    for r in gust:
-        print(f"{'':<10}{r['forecast']:<12}{r['median']:>9.2f}{r['p99']:>9.2f}{r['max']:>9.2f}"
-              f"{r['late']:>6}{r['backup_qp_calls']:>7}{r['fallbacks']:>6}{r['violations']:>5}")
-    targets, qrows = quality(args.quick)
-    for scen in dict.fromkeys(r["scenario"] for r in qrows):
-        print(f"\n{scen}")
-        print(format_table([r for r in qrows if r["scenario"] == scen]))
-    print(json.dumps(targets, indent=1))
+        targets, qrows = quality()
+        for scen in dict.fromkeys(r["scenario"] for r in qrows):
+            print(f"\n{scen}")
+            print(format_table([r for r in qrows if r["scenario"] == scen]))
+        print(json.dumps(targets, indent=1))
+        result |= {"quality_targets": targets, "quality": qrows}
+    result["elapsed_s"] = time.perf_counter() - start
     RESULTS.parent.mkdir(parents=True, exist_ok=True)
-    RESULTS.write_text(json.dumps({"quick": args.quick, "solve_times_ms": rows,
-                                   "gust_forecasts": gust, "quality_targets": targets,
-                                   "quality": qrows}, indent=2))
-    print(f"done in {time.perf_counter() - start:.0f} s; wrote {RESULTS}")
+    RESULTS.write_text(json.dumps(result, indent=2))
+    print(f"done in {result['elapsed_s']:.0f} s; wrote {RESULTS}")
 
 
 if __name__ == "__main__":

@@ -11,7 +11,9 @@
 * :class:`LQRController` -- ``u = u_hold + u_ff − K (x − x_ref)`` with ``K`` the infinite-horizon
   LQR gain (:func:`crane_pin.analysis.design_lqr`) of the crane linearised at the goal in still
   air (:func:`crane_pin.analysis.linearize`, Coulomb friction in its sliding regime), tracking
-  the trapezoidal reference with zero sway, the axis forces bounded by a speed governor.
+  the trapezoidal reference with zero sway, the axis forces bounded by a speed governor. A
+  multi-rope block (loop closures, which the tree linearisation cannot hold) is designed on the
+  sway states of its rope-count-aware reduced model (:func:`mpc.crane_model.pendulum_model`).
 
 Every controller times its calls and reports ``summary()`` with the keys of
 :func:`crane_pin.simulation.metrics.closed_loop_stats`.
@@ -158,7 +160,15 @@ class LQRController(_Baseline):
                  q_rate: float = 1e3, r: float = 1.0, speed_margin: float = 0.97,
                  governor_tau: float = 0.2, control_dt: float | None = None) -> None:
         super().__init__(crane, target, task, control_dt)
+        self.scale = crane.force_limits.astype(float)
+        self.v_safe = speed_margin * self.task.v_limit
+        self.governor_tau = float(governor_tau)
+        if crane.closures:
+            self._reduced_design(q_pos, q_ang, q_vel, q_rate, r)
+            return
         nq = crane.nq
+        self._state = lambda q, v: np.concatenate([q, v])
+        self._ix_q, self._ix_v = self.task.iq, nq + self.task.iv
         q_goal = crane.q0.copy()
         q_goal[self.task.iq] = self.task.goal
         self.x_goal = np.concatenate([q_goal, np.zeros(nq)])
@@ -177,20 +187,50 @@ class LQRController(_Baseline):
         except AnalysisError as err:
             raise ControllerError(f"LQR design failed for crane '{crane.name}': {err}") from None
         self.K = self.design.K
-        self.scale = scale
-        self.v_safe = speed_margin * self.task.v_limit
-        self.governor_tau = float(governor_tau)
+
+    def _reduced_design(self, q_pos, q_ang, q_vel, q_rate, r) -> None:
+        """A multi-rope block: LQR on the sway states of the rope-count-aware reduced model
+        (:func:`mpc.crane_model.pendulum_model`) linearised at the goal in still air; the twist,
+        which no carriage force reaches at first order, is left out of the design."""
+        import casadi as ca
+        from scipy.linalg import solve_continuous_are
+
+        from mpc.crane_model import pendulum_model
+
+        # Coulomb friction in its sliding regime, as on the tree (no slope: v_s → ∞)
+        pm = pendulum_model(self.crane, coulomb_velocity=1e9)
+        ns = pm.nx // 2
+        keep = np.r_[0:4, ns:ns + 4]
+        x_goal = np.zeros(pm.nx)
+        x_goal[pm.axis_q] = self.task.goal
+        x, u = ca.SX.sym("x", pm.nx), ca.SX.sym("u", 2)
+        xdot = pm.f(x, u, ca.DM.zeros(2))
+        jac = ca.Function("lqr_jacobians", [x, u], [ca.jacobian(xdot, x), ca.jacobian(xdot, u)])
+        A, B = (m.full() for m in jac(x_goal, self.task.u_hold / pm.u_scale))
+        A, B = A[np.ix_(keep, keep)], B[keep] / pm.u_scale
+        Q = np.diag([q_pos, q_pos, q_ang, q_ang, q_vel, q_vel, q_rate, q_rate])
+        R = r * np.diag(1.0 / self.scale ** 2)
+        try:
+            P = solve_continuous_are(A, B, Q, R)
+        except (np.linalg.LinAlgError, ValueError) as err:
+            raise ControllerError(f"LQR design failed for crane '{self.crane.name}' on its "
+                                  f"reduced model: {err}") from None
+        self.K = np.linalg.solve(R, B.T @ P)
+        self.design = None
+        self.x_goal = x_goal[keep]
+        self._state = lambda q, v: pm.state(q, v)[keep]
+        self._ix_q, self._ix_v = np.array([0, 1]), np.array([4, 5])
 
     def _law(self, t, q, v):
         task = self.task
         p_ref, v_ref, a_ref = self._reference(t, q)
         x_ref = self.x_goal.copy()
-        x_ref[task.iq] = p_ref
-        x_ref[self.crane.nq + task.iv] = v_ref
+        x_ref[self._ix_q] = p_ref
+        x_ref[self._ix_v] = v_ref
         if "hoist" in self.crane.actuators:
             j = self.crane.q_index(self.crane.roles.joints["hoist"])
             x_ref[j] = self._q_start[j]
-        u = task.u_hold - self.K @ (np.concatenate([q, v]) - x_ref)
+        u = task.u_hold - self.K @ (self._state(q, v) - x_ref)
         u[task.act] += task.axis_mass * a_ref + task.viscous * v_ref
         # speed governor: the force that brings the axis to ±v_safe within tau, as a bound
         va = v[task.iv]

@@ -18,6 +18,21 @@ Two models, same interface (:class:`PredictionModel`):
 
   with ``J = ∂p/∂s`` of the pendulum point ``p(s)``.
 
+  **Multi-rope blocks** (``crane.closures``): the block hangs from parallel or inclined ropes, it
+  does not swing as a rigid body about the trolley. The equivalent pendulum comes from the
+  constrained Pinocchio model itself (:func:`multirope_modes`): the small-sway frequencies ``ω_x,
+  ω_y`` and the twist frequency ``ω_ψ`` with the carriages held, from the accelerations at a
+  displaced, re-assembled configuration. Then ``l_eq = g / ω̄²`` (``ω̄²`` the mean of the two
+  planes), the pendulum pivot ``hook_length − l_eq`` below the trolley centre (for parallel ropes
+  the block translates on a circle of the rope drop, so this is exact), ``m_eq`` the block plus
+  half the ropes (rods hinged at the sheaves), and a **twist** state ``ψ`` (block yaw)::
+
+      ψ̈ = −ω_ψ² ψ + M_z / I_z,   M_z = (R_z(ψ) e × F_b)_z,
+      F_b = ½ ρ (C_D A)_b |r| r,   r = w − ṗ − ψ̇ e_z × R_z(ψ) e
+
+  with ``e`` the horizontal offset of the block's wind-pressure centre from its centre of mass
+  (the URDF drag point), so eccentric wind twists the block and the air damps the twist.
+
 Both models take **scaled inputs** ``u_s = u / u_scale`` (``u_scale = crane.force_limits``, so the
 box is ``|u_s| <= 1``) and the horizontal wind ``w`` [m/s] as the stage parameter. Each gives the
 hook position and the sway angles ``(atan2(Δx, −Δz), atan2(Δy, −Δz))`` (the simulator's
@@ -26,12 +41,15 @@ definition) as CasADi Functions of ``x``, and maps the plant state ``(q, v)`` to
 
 from __future__ import annotations
 
+import weakref
 from collections.abc import Callable
 from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
+import pinocchio as pin
 
+from crane_pin.dynamics.constrained import ConstrainedCraneDynamics, assemble
 from crane_pin.dynamics.drag import AIR_DENSITY
 from crane_pin.exceptions import ControllerError
 from crane_pin.model.crane import Crane
@@ -63,6 +81,8 @@ class PredictionModel:
         Travel and speed limits of the axes, ``±inf`` elsewhere.
     drag_gain : float
         ``k`` of ``tan θ_qs = k |w_rel| w_rel`` [s²/m²] (the crane's drag equilibrium).
+    twist_v : int or None
+        Index in ``x`` of the block's twist rate (multi-rope reduced model), else ``None``.
     """
 
     name: str
@@ -76,6 +96,7 @@ class PredictionModel:
     x_lb: np.ndarray
     x_ub: np.ndarray
     drag_gain: float
+    twist_v: int | None = None
 
     @property
     def nx(self) -> int:
@@ -123,6 +144,10 @@ def twin_model(crane: Crane, rho: float = AIR_DENSITY,
     ``coulomb_velocity`` [m/s] smooths the Coulomb friction of the prediction (the plant keeps its
     own); a larger value than the plant's keeps RK4 on coarse shooting intervals stable.
     """
+    if crane.closures:
+        raise ControllerError(f"twin model: crane '{crane.name}' hangs its block from "
+                              f"{len(crane.closures)} ropes (loop closures), which the tree twin "
+                              "does not hold; use the pendulum model (rope-count aware)")
     model = crane.model
     nq = model.nq
     x = ca.SX.sym("x", 2 * nq)
@@ -147,6 +172,84 @@ def twin_model(crane: Crane, rho: float = AIR_DENSITY,
 
 
 @dataclass(frozen=True)
+class MultiRopeModes:
+    """Small-oscillation frequencies of a multi-rope block with the carriages held.
+
+    Attributes
+    ----------
+    sway : numpy.ndarray
+        ``(ω_x, ω_y)`` [rad/s] of the block translating along x and y.
+    twist : float
+        ``ω_ψ`` [rad/s] of the block turning about the vertical.
+    """
+
+    sway: np.ndarray
+    twist: float
+
+
+_MODES: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def _block_joints(crane: Crane) -> dict[str, int]:
+    """The floating block's joints between trolley and hook by kind: ``PX``, ``PY``, ``RZ``."""
+    model, found, j = crane.model, {}, crane.hook_joint
+    while j > 0:
+        kind = model.joints[j].shortname().removeprefix("JointModel")
+        if j not in crane.roles.joints.values():
+            found.setdefault(kind, j)
+        j = model.parents[j]
+    missing = [k for k in ("PX", "PY", "RZ") if k not in found]
+    if missing:
+        raise ControllerError(f"crane '{crane.name}': the multi-rope block has no {missing} "
+                              "joint between trolley and hook")
+    return found
+
+
+def multirope_modes(crane: Crane) -> MultiRopeModes:
+    """Sway and twist frequencies of a multi-rope block from its constrained Pinocchio model.
+
+    The carriages are held (their masses ×10⁹ in a copy of the model); each mode's joint (block
+    x, y, yaw) is displaced by ±δ, the loops re-closed (:func:`assemble`) and ``ω² = −Δq̈ / 2δ``
+    read from the constraint dynamics at rest. Cached per crane.
+    """
+    if crane in _MODES:
+        return _MODES[crane]
+    if not crane.closures:
+        raise ControllerError(f"crane '{crane.name}' has no loop closures (one rope)")
+    model = pin.Model(crane.model)
+    for role in ("gantry", "trolley"):
+        j = crane.roles.joints[role]
+        body = model.inertias[j]
+        model.inertias[j] = pin.Inertia(body.mass * 1e9, body.lever, body.inertia * 1e9)
+    held = Crane(crane.name, crane.source, crane.urdf, model, crane.visual_model,
+                 crane.collision_model, crane.roles, crane.drag_bodies, crane.hook_point,
+                 crane.q0, crane.closures, crane.suspension_anchor)
+    dyn = ConstrainedCraneDynamics(held)
+    joints = _block_joints(crane)
+    zero_v, zero_u = np.zeros(crane.nv), np.zeros(len(crane.actuators))
+    omega2 = {}
+    for kind in ("PX", "PY", "RZ"):
+        j = joints[kind]
+        name = crane.model.names[j]
+        delta = 1e-3 if kind == "RZ" else 1e-3 * crane.rope_length(crane.q0)
+        acc = []
+        for sign in (1.0, -1.0):
+            q = crane.q0.copy()
+            q[crane.q_index(j)] += sign * delta
+            # a 1e-10 m gap moves the Baumgarte term by 1e-8 m/s², far below ω² δ
+            q = assemble(dyn, q, fixed=(name,), tol=1e-10)
+            acc.append(dyn.acceleration(q, zero_v, zero_u)[crane.v_index(j)])
+        omega2[kind] = -(acc[0] - acc[1]) / (2 * delta)
+    if min(omega2.values()) <= 0:
+        raise ControllerError(f"crane '{crane.name}': the multi-rope block is not stable at "
+                              f"rest (ω² = {omega2})")
+    modes = MultiRopeModes(sway=np.sqrt([omega2["PX"], omega2["PY"]]),
+                           twist=float(np.sqrt(omega2["RZ"])))
+    _MODES[crane] = modes
+    return modes
+
+
+@dataclass(frozen=True)
 class PendulumParameters:
     """Lumped parameters of the reduced model, taken from a crane (see the module docstring).
 
@@ -161,6 +264,13 @@ class PendulumParameters:
     cda_eq : [m²] equivalent drag area at ``l_eq``
     damping, coulomb : (2,) axis viscous [N·s/m] and Coulomb [N] friction
     pivot_damping : [N·m·s/rad] per sway angle
+    pivot_drop : [m] depth of the pendulum pivot below the suspension point (0 for one rope)
+    drag_gain : [s²/m²] ``k`` of the drag equilibrium ``tan θ_qs = k |w_rel| w_rel`` of the
+        hook seen from the suspension point
+    twist : [rad/s] twist frequency ``ω_ψ`` of a multi-rope block (``None``: no twist state)
+    twist_inertia : [kg·m²] block inertia about the vertical through its centre of mass
+    eccentricity : (2,) [m] horizontal offset of the block's wind-pressure centre, block frame
+    cda_block : [m²] the block's own drag area (the one that twists it)
     """
 
     carriage_mass: np.ndarray
@@ -173,13 +283,21 @@ class PendulumParameters:
     damping: np.ndarray
     coulomb: np.ndarray
     pivot_damping: float
+    pivot_drop: float = 0.0
+    drag_gain: float | None = None
+    twist: float | None = None
+    twist_inertia: float = 0.0
+    eccentricity: np.ndarray | None = None
+    cda_block: float = 0.0
 
     @classmethod
-    def from_crane(cls, crane: Crane) -> PendulumParameters:
+    def from_crane(cls, crane: Crane, rho: float = AIR_DENSITY) -> PendulumParameters:
         if tuple(crane.actuators) != ("gantry", "trolley"):
             raise ControllerError(f"pendulum model: crane '{crane.name}' has actuators "
                                   f"{crane.actuators}; the reduced model has gantry and trolley "
                                   "only (use the twin model for a hoist)")
+        if crane.closures:
+            return cls._multirope(crane, rho)
         model = crane.model
         mom = crane.pendulum_moments()
         s_joint = crane.suspension_joint
@@ -195,13 +313,59 @@ class PendulumParameters:
                    height=mom.height, gravity=crane.gravity, cda_eq=mom.drag / l_eq,
                    damping=model.damping[iv].copy(),
                    coulomb=model.friction[iv].copy(),
-                   pivot_damping=float(model.damping[crane.v_index(s_joint)]))
+                   pivot_damping=float(model.damping[crane.v_index(s_joint)]),
+                   drag_gain=drag_equilibrium_gain(crane, rho))
+
+    @classmethod
+    def _multirope(cls, crane: Crane, rho: float) -> PendulumParameters:
+        """The rope-count-aware equivalent pendulum plus twist (see the module docstring)."""
+        model, data = crane.model, crane.model.createData()
+        modes = multirope_modes(crane)
+        g = crane.gravity
+        l_eq = g / float(np.mean(modes.sway ** 2))
+        t_id = crane.roles.joints["trolley"]
+        hook_j = crane.hook_joint
+        m_hook = float(model.inertias[hook_j].mass)
+        m_sus = crane.mass_below(t_id) - float(model.inertias[t_id].mass)
+        m_eq = m_hook + 0.5 * (m_sus - m_hook)
+        pin.forwardKinematics(model, data, crane.q0)
+        anchor = crane.suspension_point(crane.q0)
+        hook = crane.hook_position(crane.q0)
+        hook_length = float(np.linalg.norm(hook - anchor))
+        z_pivot = anchor[2] - (hook_length - l_eq)
+        # drag moments about the pivot: the force the pendulum point feels
+        drag_p, ecc, cda_block = 0.0, np.zeros(2), 0.0
+        for b in crane.drag_bodies:
+            drag_p += b.cda * (z_pivot - data.oMi[b.joint].act(np.asarray(b.point))[2])
+            if b.joint == hook_j:
+                ecc = (np.asarray(b.point, float) - crane.hook_point)[:2]
+                cda_block += b.cda
+        rot = data.oMi[hook_j].rotation
+        i_z = float((rot @ model.inertias[hook_j].inertia @ rot.T)[2, 2])
+        iv = crane.actuator_v_indices
+        rope_damping = sum(float(model.damping[crane.v_index(c.parent_joint)])
+                           for c in crane.closures)
+        return cls(carriage_mass=np.array([crane.mass_below(crane.roles.joints[r]) - m_eq
+                                           for r in ("gantry", "trolley")]),
+                   m_eq=m_eq, l_eq=l_eq, hook_length=hook_length, height=float(anchor[2]),
+                   gravity=g, cda_eq=drag_p / l_eq, damping=model.damping[iv].copy(),
+                   coulomb=model.friction[iv].copy(), pivot_damping=rope_damping,
+                   pivot_drop=hook_length - l_eq,
+                   drag_gain=drag_equilibrium_gain(crane, rho), twist=modes.twist,
+                   twist_inertia=i_z, eccentricity=ecc, cda_block=cda_block)
 
 
 def pendulum_period(crane: Crane) -> float:
-    """Small-sway period ``2π √(I / (g S))`` [s] of the suspended bodies as one rigid pendulum
-    (:meth:`crane_pin.model.Crane.pendulum_moments`, ``g`` of the model)."""
+    """Small-sway period [s] with the carriages held: ``2π √(I / (g S))`` of the suspended bodies
+    as one rigid pendulum (:meth:`crane_pin.model.Crane.pendulum_moments`, ``g`` of the model);
+    for a multi-rope block ``2π / ω̄`` of its sway modes (:func:`multirope_modes`, the slower
+    plane)."""
+    if crane.closures:
+        return 2 * np.pi / float(multirope_modes(crane).sway.min())
     mom = crane.pendulum_moments()
+    if mom.first <= 0:
+        raise ControllerError(f"crane '{crane.name}': no mass hangs below the suspension "
+                              "point, so it has no pendulum period")
     return 2 * np.pi * float(np.sqrt(mom.inertia / (crane.gravity * mom.first)))
 
 
@@ -209,22 +373,66 @@ def _direction(a: ca.SX, c: ca.SX) -> ca.SX:
     return ca.vertcat(ca.sin(a) * ca.cos(c), ca.sin(c), -ca.cos(a) * ca.cos(c))
 
 
+def _angles_and_rates(d: np.ndarray, dd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(a, c)`` with ``d/|d| = (sin a cos c, sin c, −cos a cos c)`` and their rates for the
+    offset ``d`` [m] and its rate ``ḋ`` [m/s] (:meth:`crane_pin.model.Crane.chord_angles`)."""
+    rho2 = d[0] ** 2 + d[2] ** 2
+    rho = np.sqrt(rho2)
+    rho_dot = (d[0] * dd[0] + d[2] * dd[2]) / rho
+    return (np.array([np.arctan2(d[0], -d[2]), np.arctan2(d[1], rho)]),
+            np.array([(d[0] * dd[2] - d[2] * dd[0]) / rho2,
+                      (rho * dd[1] - d[1] * rho_dot) / (rho2 + d[1] ** 2)]))
+
+
+def _multirope_state(crane: Crane, par: PendulumParameters, axes: list[int]):
+    """Plant ``(q, v)`` → ``[x_g, y_t, a, c, ψ; rates]`` of the multi-rope reduced model: the
+    pendulum angles of the hook about the pivot ``pivot_drop`` below the trolley centre, and
+    the block yaw."""
+    model, data = crane.model, crane.model.createData()
+    joint, point = crane.suspension_anchor or (crane.suspension_joint, np.zeros(3))
+    point = np.asarray(point, dtype=float)
+    hook_j, hook_p = crane.hook_joint, crane.hook_point
+
+    def world_point(j, p):
+        place = data.oMi[j]
+        twist = data.v[j]
+        return place.act(p), place.rotation @ (twist.linear + np.cross(twist.angular, p))
+
+    def state(q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        pin.forwardKinematics(model, data, q, v)
+        h, hd = world_point(hook_j, hook_p)
+        s, sd = world_point(joint, point)
+        d = h - s
+        d[2] += par.pivot_drop
+        ang, rate = _angles_and_rates(d, hd - sd)
+        rot = data.oMi[hook_j].rotation
+        psi = np.arctan2(rot[1, 0], rot[0, 0])
+        psi_dot = (rot @ data.v[hook_j].angular)[2]
+        return np.concatenate([q[axes], ang, [psi], v[axes], rate, [psi_dot]])
+
+    return state
+
+
 def pendulum_model(crane: Crane, rho: float = AIR_DENSITY,
                    coulomb_velocity: float = 0.01) -> PredictionModel:
-    """Reduced model: one rigid pendulum on the gantry/trolley (see the module docstring)."""
-    par = PendulumParameters.from_crane(crane)
-    x = ca.SX.sym("x", 8)
+    """Reduced model: one rigid pendulum on the gantry/trolley, plus the twist state of a
+    multi-rope block (see the module docstring)."""
+    par = PendulumParameters.from_crane(crane, rho)
+    ns = 4 if par.twist is None else 5
+    x = ca.SX.sym("x", 2 * ns)
     us = ca.SX.sym("u", 2)
     w = ca.SX.sym("w", 2)
-    s, sd = x[:4], x[4:]
+    s, sd = x[:4], x[ns:ns + 4]
     scale = crane.force_limits.astype(float)
     u = us * ca.DM(scale)
     susp = ca.vertcat(s[0], s[1], par.height)
-    p = susp + par.l_eq * _direction(s[2], s[3])
+    pivot = susp - ca.vertcat(0, 0, par.pivot_drop)
+    p = pivot + par.l_eq * _direction(s[2], s[3])
     J = ca.jacobian(p, s)
     Jd_sd = ca.jtimes(J @ sd, s, sd)
     vel = J @ sd
-    rel = ca.vertcat(w[0], w[1], 0) - vel
+    w3 = ca.vertcat(w[0], w[1], 0)
+    rel = w3 - vel
     speed = ca.if_else(ca.dot(rel, rel) > 0, ca.norm_2(rel), 0)
     drag = 0.5 * rho * par.cda_eq * speed * rel
     M = ca.diag(ca.vertcat(par.carriage_mass[0], par.carriage_mass[1], 0, 0)) + par.m_eq * J.T @ J
@@ -234,28 +442,44 @@ def pendulum_model(crane: Crane, rho: float = AIR_DENSITY,
                      - par.coulomb[1] * ca.tanh(sd[1] / coulomb_velocity),
                      -par.pivot_damping * sd[2], -par.pivot_damping * sd[3])
     rhs = tau + J.T @ (drag - ca.vertcat(0, 0, par.m_eq * par.gravity)) - par.m_eq * J.T @ Jd_sd
-    sdd = ca.solve(M, rhs)
-    f = ca.Function("crane_pendulum", [x, us, w], [ca.vertcat(sd, sdd)],
+    acc = [ca.solve(M, rhs)]
+    if par.twist is not None:
+        psi, psi_dot = x[4], x[2 * ns - 1]
+        ex, ey = float(par.eccentricity[0]), float(par.eccentricity[1])
+        e_w = ca.vertcat(ca.cos(psi) * ex - ca.sin(psi) * ey, ca.sin(psi) * ex + ca.cos(psi) * ey)
+        # the pressure centre moves with the block and turns with its yaw: the air damps twist
+        r_b = w3 - vel - ca.vertcat(-psi_dot * e_w[1], psi_dot * e_w[0], 0)
+        sp_b = ca.if_else(ca.dot(r_b, r_b) > 0, ca.norm_2(r_b), 0)
+        f_b = 0.5 * rho * par.cda_block * sp_b * r_b
+        moment = e_w[0] * f_b[1] - e_w[1] * f_b[0]
+        acc.append(-par.twist ** 2 * psi + moment / par.twist_inertia)
+    f = ca.Function("crane_pendulum", [x, us, w], [ca.vertcat(sd, x[2 * ns - 1] if ns == 5
+                                                             else ca.SX(0, 1), *acc)],
                     ["x", "u", "p"], ["xdot"])
-    d_hook = par.hook_length * _direction(s[2], s[3])
-    hook = ca.Function("hook", [x], [susp + d_hook])
-    lb, ub = np.full(8, -np.inf), np.full(8, np.inf)
+    hook_pos = pivot + (par.hook_length - par.pivot_drop) * _direction(s[2], s[3])
+    hook = ca.Function("hook", [x], [hook_pos])
+    nx = 2 * ns
+    lb, ub = np.full(nx, -np.inf), np.full(nx, np.inf)
     model = crane.model
     for k, role in enumerate(("gantry", "trolley")):
         j = crane.roles.joints[role]
         iq, iv = crane.q_index(j), crane.v_index(j)
         lb[k], ub[k] = model.lowerPositionLimit[iq], model.upperPositionLimit[iq]
-        lb[4 + k], ub[4 + k] = -model.velocityLimit[iv], model.velocityLimit[iv]
+        lb[ns + k], ub[ns + k] = -model.velocityLimit[iv], model.velocityLimit[iv]
     axes = [crane.q_index(crane.roles.joints[r]) for r in ("gantry", "trolley")]
 
-    def state(q: np.ndarray, v: np.ndarray) -> np.ndarray:
-        a, ad = crane.chord_angles(q, v)
-        return np.concatenate([q[axes], a, v[axes], ad])
+    if par.twist is None:
+        def state(q: np.ndarray, v: np.ndarray) -> np.ndarray:
+            a, ad = crane.chord_angles(q, v)
+            return np.concatenate([q[axes], a, v[axes], ad])
+    else:
+        state = _multirope_state(crane, par, axes)
 
     return PredictionModel(
-        name=f"pendulum:{crane.name}", f=f, hook=hook, sway=_sway_function(x, d_hook, 4),
-        state=state, u_scale=scale, axis_q=np.array([0, 1]), axis_v=np.array([4, 5]),
-        x_lb=lb, x_ub=ub, drag_gain=drag_equilibrium_gain(crane, rho))
+        name=f"pendulum:{crane.name}", f=f, hook=hook,
+        sway=_sway_function(x, hook_pos - susp, ns), state=state, u_scale=scale,
+        axis_q=np.array([0, 1]), axis_v=np.array([ns, ns + 1]), x_lb=lb, x_ub=ub,
+        drag_gain=par.drag_gain, twist_v=None if par.twist is None else nx - 1)
 
 
 MODELS = {"twin": twin_model, "pendulum": pendulum_model}

@@ -19,9 +19,15 @@ then a braking law, is applied and the step is counted in ``summary()["fallbacks
 
 from __future__ import annotations
 
+import inspect
+import time
+from collections.abc import Callable
+
 import casadi as ca
 import numpy as np
 
+from crane_pin.dynamics import CraneDynamics
+from crane_pin.dynamics.derivatives import DynamicsDerivatives, RK4Linearisation
 from crane_pin.dynamics.drag import AIR_DENSITY
 from crane_pin.exceptions import ControllerError
 from crane_pin.model.crane import Crane
@@ -36,6 +42,7 @@ from mpc.crane_model import PredictionModel, make_model
 from mpc.crane_task import CallTimer, MoveTask
 from mpc.nmpc import NMPC
 from mpc.problem import OCP, SoftConstraint
+from mpc.stats import Progress
 
 #: ``h ρ`` bound of the prediction's RK4 substeps (its stability limit is 2.78 on the real axis,
 #: 2.83 on the imaginary one).
@@ -47,6 +54,59 @@ DEADLINE_FRACTION = 0.5
 #: falls back to persistence) moves ~20 constraints in one step: 22 iterations at ~0.6 ms each
 #: were measured; with a cap of 10 those steps ran the osqp backup instead, ~100 ms each.
 QRQP_MAX_ITER = 30
+#: Prediction models of ``CraneMPC(model=...)``; ``auto`` picks one per crane
+#: (:func:`choose_model`).
+MODEL_CHOICES = ("auto", "twin", "pendulum")
+#: Default cost weights, each a factor on a term normalised to cost ~1 at its scale (see
+#: :meth:`CraneMPC._problem`): sway and its rate 8× the hook position, the terminal stage 5×.
+WEIGHTS = {"hook": 1.0, "speed": 1.0, "sway": 8.0, "sway_rate": 8.0, "hoist": 1.0,
+           "twist": 1.0, "input": 1.0, "input_rate": 1.0, "terminal": 5.0}
+#: ``auto`` keeps the full twin while its estimated RTI step stays under this share of the
+#: deadline (the QP and the packing need the rest).
+TWIN_BUDGET = 0.5
+
+
+def choose_model(crane: Crane, N: int, dt: float, deadline_ms: float,
+                 coulomb_velocity: float = 0.05) -> tuple[str, str]:
+    """The prediction model ``auto`` picks, and why (one line, for the console).
+
+    * a multi-rope block: ``pendulum``, the rope-count-aware equivalent pendulum with twist (the
+      tree twin cannot hold the loop closures);
+    * a hoist: ``twin`` (the reduced pendulum has no hoist);
+    * one rope link: ``twin`` (8–10 states, compiled CasADi linearisation);
+    * a chain of links: ``twin`` if its RTI step, estimated from the measured time of one
+      Pinocchio derivative evaluation times ``4 × substeps × N``, fits in
+      :data:`TWIN_BUDGET` × the deadline, else ``pendulum``.
+    """
+    if crane.closures:
+        return "pendulum", (f"{len(crane.closures)} ropes: rope-count-aware equivalent "
+                            "pendulum with the twist mode")
+    if "hoist" in crane.actuators:
+        return "twin", "hoist: the reduced pendulum has none"
+    links = len(crane.roles.rope_joints) // 2
+    if links <= 1:
+        return "twin", "one rope link: the full twin is small"
+    deriv = DynamicsDerivatives(CraneDynamics(crane, coulomb_velocity=coulomb_velocity))
+    q, v, u = crane.q0, np.zeros(crane.nv), np.zeros(len(crane.actuators))
+    d = deriv(q, v, u, np.zeros(2))
+    nv = crane.nv
+    jac = np.block([[np.zeros((nv, nv)), np.eye(nv)], [d.dq, d.dv]])
+    substeps = max(1, int(np.ceil(dt * np.abs(np.linalg.eigvals(jac)).max() / RK4_STEP_RHO)))
+    times = []
+    for _ in range(5):
+        t0 = time.perf_counter()
+        deriv(q, v, u, np.array([10.0, 0.0]))
+        times.append(time.perf_counter() - t0)
+    estimate = float(np.median(times)) * 4 * substeps * N * 1e3
+    if estimate <= TWIN_BUDGET * deadline_ms:
+        return "twin", (f"{links}-link chain: full twin, estimated {estimate:.0f} ms per RTI "
+                        f"step within the {deadline_ms:.0f} ms deadline")
+    return "pendulum", (f"{links}-link chain: the full twin ({2 * nv} states, {substeps} RK4 "
+                        f"substeps) would take ~{estimate:.0f} ms per RTI step, past "
+                        f"{TWIN_BUDGET:g} x the {deadline_ms:.0f} ms deadline; reduced "
+                        "pendulum (--mpc-model twin forces the twin)")
+
+
 #: Forecast names (the registry of :mod:`crane_pin.wind.forecast`; a spec may add options,
 #: e.g. ``upwind:150:noise=0.3``); "none" holds the measured wind (no preview).
 FORECASTS = FORECASTER_NAMES
@@ -65,15 +125,21 @@ class CraneMPC:
         ``"upwind:DIST"`` read the wind field given to :meth:`reset`; ``"none"`` holds the
         measured wind), or a :class:`Forecaster`.
     model : str
-        Prediction model, ``"twin"`` (full) or ``"pendulum"`` (reduced).
+        Prediction model, ``"twin"`` (full), ``"pendulum"`` (reduced; rope-count aware with the
+        twist mode on a multi-rope block) or ``"auto"`` (:func:`choose_model`; the choice and
+        its reason are ``model`` and ``model_reason`` in :meth:`summary`). A twin with more than
+        one rope link is linearised with Pinocchio's derivatives
+        (:class:`crane_pin.dynamics.derivatives.RK4Linearisation`) when the NMPC takes a
+        ``linearize`` callback.
     N, dt : int, float
         Shooting intervals and interval = control period [s]; default ``dt`` is 0.1 s or a
         fiftieth of the pendulum period, whichever is shorter (rounded to 10 ms).
     solver : str
         NMPC solver (``"sqp-rti"``, ``"sqp"``, ``"ipopt"``, ``"fatrop"``).
     weights : dict, optional
-        Scales the default cost terms: ``hook``, ``speed``, ``sway``, ``sway_rate``, ``hoist``,
-        ``input``, ``input_rate``, ``terminal``.
+        Scales the default cost terms (:data:`WEIGHTS`): ``hook``, ``speed``, ``sway``,
+        ``sway_rate``, ``hoist``, ``twist`` (multi-rope block), ``input``, ``input_rate``,
+        ``terminal``.
     sway_limit : float
         Soft bound on ``|θ − θ_qs|`` [rad].
     speed_margin : float
@@ -89,15 +155,19 @@ class CraneMPC:
         Name in the statistics.
     nmpc_options : dict, optional
         Extra :class:`NMPC` keyword arguments.
+    progress : Progress or callable, optional
+        Progress reporter (:class:`mpc.stats.Progress`, or where its lines go) called after
+        every step.
     """
 
     def __init__(self, crane: Crane, target, *, forecast: str | Forecaster = "perfect",
-                 model: str = "twin", N: int = 40, dt: float | None = None, solver: str = "sqp-rti",
+                 model: str = "auto", N: int = 40, dt: float | None = None, solver: str = "sqp-rti",
                  weights: dict | None = None, sway_limit: float = 0.08,
                  speed_margin: float = 0.98, task: MoveTask | None = None,
                  max_wall_ms: float | None = None, rho: float = AIR_DENSITY,
                  coulomb_velocity: float = 0.05, name: str = "mpc",
-                 nmpc_options: dict | None = None) -> None:
+                 nmpc_options: dict | None = None,
+                 progress: Progress | Callable[[str], None] | None = None) -> None:
         if not isinstance(forecast, Forecaster):
             parse_forecast_spec(forecast)  # a bad spec fails here, not at the first run
         self.crane, self.name = crane, name
@@ -108,21 +178,47 @@ class CraneMPC:
         self.control_dt = float(dt)
         if max_wall_ms is None:
             max_wall_ms = DEADLINE_FRACTION * self.control_dt * 1e3
+        if model not in MODEL_CHOICES:
+            raise ControllerError(f"unknown prediction model {model!r}; expected one of "
+                                  f"{MODEL_CHOICES}")
+        self.model_reason = "chosen"
+        if model == "auto":
+            model, self.model_reason = choose_model(crane, N, self.control_dt, max_wall_ms,
+                                                    coulomb_velocity)
         self.model: PredictionModel = make_model(model, crane, rho=rho,
                                                  coulomb_velocity=coulomb_velocity)
         self.hoist_q = self._hoist_index()
         self.ocp = self._problem(N, dt, weights or {}, sway_limit, speed_margin)
-        # the input-rate cost couples u_k and u_{k-1}: HPIPM's stage structure cannot take that
-        # Hessian, so the QP backup is osqp
-        opts = {"backup_qpsol": "osqp"} if solver.startswith("sqp") else {}
-        if solver.startswith("sqp") and (nmpc_options or {}).get("qpsol", "qrqp") == "qrqp":
-            opts["solver_options"] = {"max_iter": QRQP_MAX_ITER}
+        nmpc_options = dict(nmpc_options or {})
+        params = inspect.signature(NMPC).parameters
+        sqp = solver.startswith("sqp")
+        qpsol = nmpc_options.get("qpsol", params["qpsol"].default)
+        sparse_general = sqp and qpsol in ("qrqp", "osqp")
+        opts: dict = {}
+        if sparse_general:
+            # the input-rate cost couples u_k and u_{k-1}: HPIPM's stage structure cannot take
+            # that Hessian there, so the QP backup is osqp
+            opts["backup_qpsol"] = "osqp"
+            if qpsol == "qrqp":
+                opts["solver_options"] = {"max_iter": QRQP_MAX_ITER}
+        # large twins on the structured path: Pinocchio's analytical derivatives through the RK4
+        # stages instead of a dense symbolic Jacobian of ABA (one physics source; the chain's has
+        # 4·10^6 SX instructions per stage, too big to compile)
+        self.linearisation = "casadi"
+        if (model == "twin" and len(crane.roles.rope_joints) > 2 and sqp and not sparse_general
+                and "linearize" in params and "linearize" not in nmpc_options):
+            opts["linearize"] = RK4Linearisation(
+                CraneDynamics(crane, rho, coulomb_velocity), dt, self.ocp.substeps,
+                self.model.u_scale)
+            self.linearisation = "pinocchio"
         self.nmpc = NMPC(self.ocp, solver, max_wall_ms=max_wall_ms, fallback=self._brake,
-                         **{**opts, **(nmpc_options or {})})
+                         **{**opts, **nmpc_options})
         self.forecaster: Forecaster | None = None
         self.profile = None
         self.timer = CallTimer()
         self._forecast_log = ([], [])
+        self.progress = (progress if isinstance(progress, Progress) or progress is None
+                         else Progress(progress))
 
     # -- problem -------------------------------------------------------------------------------
     def _hoist_index(self) -> int | None:
@@ -143,6 +239,8 @@ class CraneMPC:
         parts = [m.hook(x)[:2], x[m.axis_v.tolist()], sway[:2] - theta_qs, sway[2:]]
         if self.hoist_q is not None:
             parts.append(x[self.hoist_q])
+        if m.twist_v is not None:
+            parts.append(x[m.twist_v])
         return ca.Function("y", [x, w], [ca.vertcat(*parts)], ["x", "p"], ["y"])
 
     def _problem(self, N: int, dt: float, weights: dict, sway_limit: float,
@@ -153,14 +251,18 @@ class CraneMPC:
         # characteristic sizes: each term costs ~1 at its scale
         s_pos = 0.02 * rope
         s_ang = s_pos / rope
-        w = {"hook": 1.0, "speed": 1.0, "sway": 8.0, "sway_rate": 8.0, "hoist": 1.0,
-             "input": 1.0, "input_rate": 1.0, "terminal": 5.0, **weights}
+        unknown = sorted(set(weights) - set(WEIGHTS))
+        if unknown:
+            raise ControllerError(f"unknown MPC weight(s) {unknown}; expected {sorted(WEIGHTS)}")
+        w = {**WEIGHTS, **weights}
         v_lim = m.x_ub[m.axis_v]
         q = [w["hook"] / s_pos ** 2] * 2
         q += list(w["speed"] / (0.5 * v_lim) ** 2)
         q += [w["sway"] / s_ang ** 2] * 2 + [w["sway_rate"] / (s_ang * omega) ** 2] * 2
         if self.hoist_q is not None:
             q.append(w["hoist"] / (0.2 * s_pos) ** 2)
+        if m.twist_v is not None:  # the block's twist rate, at the sway rate's scale
+            q.append(w["twist"] / (s_ang * omega) ** 2)
         Q = np.diag(q) * dt
         x_lb, x_ub = m.x_lb.copy(), m.x_ub.copy()
         x_lb[m.axis_v] *= speed_margin
@@ -237,17 +339,28 @@ class CraneMPC:
         ref[:, :2] = pos + self.task.hook_offset
         ref[:, 2 + self.task.act] = vel
         if self.hoist_q is not None:
-            ref[:, -1] = self._x_start[self.hoist_q]
+            ref[:, 6 + m.nu] = self._x_start[self.hoist_q]
         return w, ref
 
     def __call__(self, t: float, q: np.ndarray, v: np.ndarray, wind: np.ndarray) -> np.ndarray:
         """Motor forces [N] for the measured state and the wind measured at the hook [m/s]."""
-        return self.timer.time(self._step, t, q, v, wind)
+        u = self.timer.time(self._step, t, q, v, wind)
+        if self.progress is not None:
+            self.progress(t, self.nmpc.stats)
+        return u
 
     def _step(self, t, q, v, wind):
         x = self.model.state(np.asarray(q, float), np.asarray(v, float))
         w, ref = self._stage_data(t, x, wind)
         return self.nmpc.solve(x, w, ref) * self.model.u_scale
+
+    def describe(self) -> str:
+        """One line for the console: prediction model and why, linearisation, solver, horizon,
+        deadline."""
+        return (f"{self.name}: prediction model {self.model.name} ({self.model.nx} states; "
+                f"{self.model_reason}), {self.linearisation} linearisation, solver "
+                f"{self.nmpc.solver_name}, N = {self.ocp.N} x {self.ocp.dt:g} s "
+                f"({self.ocp.substeps} RK4 substeps), deadline {self.nmpc.max_wall_ms:.0f} ms")
 
     def summary(self) -> dict:
         """Solve statistics: ``controller, solves, fallbacks, late`` (solves past the deadline,
@@ -262,7 +375,9 @@ class CraneMPC:
                                   late=s.get("late", 0),
                                   backup_qp_calls=self.nmpc.backup_qp_calls,
                                   max_wall_ms=self.nmpc.max_wall_ms, nmpc=s,
-                                  model=self.model.name, N=self.ocp.N, dt=self.ocp.dt,
+                                  model=self.model.name, model_reason=self.model_reason,
+                                  linearisation=self.linearisation,
+                                  solver=self.nmpc.solver_name, N=self.ocp.N, dt=self.ocp.dt,
                                   forecast=getattr(self.forecaster, "name", "none"),
                                   records=self.nmpc.stats.to_list(),
                                   wind_forecast={"t": list(t), "wind": list(wind)})

@@ -91,20 +91,28 @@ def holding_force(crane: Crane) -> np.ndarray:
 
 
 class CallTimer:
-    """Wall time of each control call [ms], and the ``summary()`` dict every controller gives."""
+    """Wall and CPU time of each control call [ms], and the ``summary()`` dict every controller
+    gives (``solve_time_ms``: wall; ``solve_cpu_ms``: this process' CPU time, which a loaded
+    machine inflates less than the wall time)."""
 
     def __init__(self) -> None:
         self.times: list[float] = []
+        self.cpu_times: list[float] = []
 
     def time(self, fn, *args):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         out = fn(*args)
         self.times.append((time.perf_counter() - t0) * 1e3)
+        self.cpu_times.append((time.process_time() - c0) * 1e3)
         return out
 
+    @staticmethod
+    def _percentiles(values: list[float]) -> dict:
+        ms = np.array(values[1:] or values or [0.0])  # the cold first call apart
+        return {"median": float(np.median(ms)), "p99": float(np.percentile(ms, 99)),
+                "max": float(ms.max())}
+
     def summary(self, name: str, fallbacks: int = 0, **extra) -> dict:
-        ms = np.array(self.times[1:] or self.times or [0.0])
         return {"controller": name, "solves": len(self.times), "fallbacks": int(fallbacks),
-                "solve_time_ms": {"median": float(np.median(ms)),
-                                  "p99": float(np.percentile(ms, 99)), "max": float(ms.max())},
-                **extra}
+                "solve_time_ms": self._percentiles(self.times),
+                "solve_cpu_ms": self._percentiles(self.cpu_times), **extra}

@@ -42,7 +42,10 @@ class Scenario:
 
     def initial_state(self) -> dict[str, float]:
         """Rope angles of the drag equilibrium in the wind at ``t = 0``, solved on the nonlinear
-        model (:func:`crane_pin.equilibrium`)."""
+        model (:func:`crane_pin.equilibrium`); a multi-rope block (whose loops the tree
+        equilibrium cannot close) starts hanging at rest, ``{}``."""
+        if self.crane.closures:
+            return {}
         w = self.wind.velocity(0.0, float(self.crane.hook_position(self.crane.q0)[2]))
         q = equilibrium(self.crane, wind=w).q
         return {self.crane.model.names[j]: float(q[self.crane.q_index(j)])

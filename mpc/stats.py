@@ -1,7 +1,9 @@
-"""Per-solve records and their run summary."""
+"""Per-solve records, their run summary, the console line that reports them, and progress."""
 
 from __future__ import annotations
 
+import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
@@ -94,3 +96,68 @@ class RunStats:
         return (f"RunStats(solves={s['solves']}, fallbacks={s['fallbacks']}, "
                 f"median={s['median_ms']:.3f} ms, p99={s['p99_ms']:.3f} ms, "
                 f"max={s['max_ms']:.3f} ms)")
+
+
+def solve_line(summary: dict) -> str:
+    """One console line of a controller's ``summary()``: solve-time median / p99 / max [ms] of
+    the warm solves and the fallback count (late solves among them), e.g.
+    ``mpc[perfect]: 200 solves, solve time median 1.83 / p99 2.61 / max 3.30 ms, 0 fallbacks``.
+    """
+    ms = summary.get("solve_time_ms", {})
+    line = (f"{summary.get('controller', 'controller')}: {summary.get('solves', 0)} solves, "
+            f"solve time median {ms.get('median', float('nan')):.2f} / p99 "
+            f"{ms.get('p99', float('nan')):.2f} / max {ms.get('max', float('nan')):.2f} ms, "
+            f"{summary.get('fallbacks', 0)} fallbacks")
+    if "solve_cpu_ms" in summary:
+        line = line.replace(" ms, ", f" ms (CPU median {summary['solve_cpu_ms']['median']:.2f} "
+                                     "ms), ", 1)
+    if "late" in summary:
+        line += f" ({summary['late']} late"
+        if "max_wall_ms" in summary:
+            line += f" past the {summary['max_wall_ms']:.0f} ms deadline"
+        line += ")"
+    return line
+
+
+class Progress:
+    """A progress line every ``every_s`` of wall time once a run has taken ``after_s``.
+
+    Called by the controller after each step with the simulated time and its
+    :class:`RunStats`; the wall clock restarts when the simulated time goes back (a new run).
+
+    Parameters
+    ----------
+    emit : callable
+        Where the line goes, e.g. ``print`` or the CLI's ``echo``.
+    duration : float, optional
+        Simulated time of the run [s], for the percentage and the time left.
+    after_s, every_s : float
+        Wall time [s] before the first line and between lines.
+    """
+
+    def __init__(self, emit: Callable[[str], None], duration: float | None = None,
+                 after_s: float = 3.0, every_s: float = 5.0) -> None:
+        self.emit, self.duration = emit, duration
+        self.after_s, self.every_s = float(after_s), float(every_s)
+        self._start: float | None = None
+        self._last_t = np.inf
+        self._next = 0.0
+
+    def __call__(self, t: float, stats: RunStats) -> None:
+        now = time.perf_counter()
+        if self._start is None or t < self._last_t:
+            self._start, self._next = now, now + self.after_s
+        self._last_t = t
+        if now < self._next:
+            return
+        self._next = now + self.every_s
+        s = stats.summary()
+        elapsed = now - self._start
+        where = f"t = {t:.1f} s"
+        if self.duration:
+            frac = min(1.0, t / self.duration)
+            left = elapsed * (1 - frac) / frac if frac > 0 else float("nan")
+            where = f"t = {t:.1f} / {self.duration:g} s ({100 * frac:.0f} %), ~{left:.0f} s left"
+        self.emit(f"  ... {where}, {s.get('solves', 0)} solves, median "
+                  f"{s.get('median_ms', float('nan')):.1f} ms, {s.get('fallbacks', 0)} "
+                  f"fallbacks, {elapsed:.0f} s elapsed")

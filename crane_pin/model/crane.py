@@ -201,12 +201,18 @@ class Crane:
 
     def pendulum_moments(self) -> PendulumMoments:
         """Mass, first, inertia and drag moments of the bodies below the suspension joint about
-        its origin, at :attr:`q0` (see :class:`PendulumMoments`)."""
+        its origin, at :attr:`q0` (see :class:`PendulumMoments`). With a suspension anchor (a
+        multi-rope block) about the anchor, over every body below the anchor's joint."""
         model, data = self.model, self._data
         pin.forwardKinematics(model, data, self.q0)
-        z_s = float(data.oMi[self.suspension_joint].translation[2])
+        if self.suspension_anchor is None:
+            z_s = float(data.oMi[self.suspension_joint].translation[2])
+            below = model.subtrees[self.suspension_joint]
+        else:
+            z_s = float(self._suspension_after_kinematics()[2])
+            below = model.subtrees[self.suspension_anchor[0]][1:]
         mass = first = inertia = 0.0
-        for j in model.subtrees[self.suspension_joint]:
+        for j in below:
             body = model.inertias[j]
             place = data.oMi[j]
             d = z_s - place.act(body.lever)[2]

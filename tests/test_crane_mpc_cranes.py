@@ -1,0 +1,149 @@
+"""Every shipped crane under every controller; the chain and multi-rope MPC arrive; MPC options.
+
+The closed-loop arrival runs switch the solve deadline off (``max_wall_ms=inf``): they check
+what the controller does, and a loaded test machine must not turn them into fallback tests.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from crane_pin.cli.app import app
+from crane_pin.description.shipped import shipped_crane_names
+from crane_pin.exceptions import ControllerError
+from crane_pin.model import load
+from crane_pin.simulation import simulate
+from crane_pin.simulation.metrics import closed_loop_stats
+from crane_pin.wind import ConstantWind
+from mpc import make_controller
+from mpc.baselines import CONTROLLERS
+from mpc.crane_config import load_mpc_config, mpc_options
+from mpc.crane_model import multirope_modes, pendulum_model, pendulum_period
+from mpc.crane_nmpc import CraneMPC
+from mpc.stats import Progress, RunStats, SolveStats
+
+
+def _target(crane):
+    return (0.2, 0.1) if crane.name.startswith("inteco") else (3.0, 1.0)
+
+
+@pytest.mark.parametrize("name", shipped_crane_names())
+def test_no_controller_crashes_on_any_shipped_crane(name):
+    crane = load(name)
+    wind = ConstantWind(1.0 if name.startswith("inteco") else 8.0, direction_deg=30.0)
+    for kind in CONTROLLERS:
+        kw = {"N": 10} if kind.startswith("mpc") else {}
+        ctrl = make_controller(kind, crane, _target(crane), forecast="persistence", **kw)
+        traj = simulate(crane, ctrl, wind, duration=0.5)
+        assert np.all(np.isfinite(traj.q)) and np.all(np.isfinite(traj.u)), kind
+        assert traj.info["controller_stats"]["solves"] >= 1, kind
+
+
+def test_multirope_period_and_modes_from_the_constrained_model():
+    """Parallel ropes sway like one rope of the drop (√(g/24) at 25 m to the centre of mass
+    with the block's half height 1 m; the ropes' own mass and, for two ropes in one plane, the
+    block's roll shift it by < 1 %); four ropes at the corners of a 2 × 2 m square twist at
+    ω_ψ² = m g r² / (h I_z) (the README's closed form)."""
+    for name in ("shipyard_gantry_2rope", "shipyard_gantry_4rope"):
+        crane = load(name)
+        modes = multirope_modes(crane)
+        np.testing.assert_allclose(modes.sway, np.sqrt(9.81 / 24.0), rtol=1e-2)
+        assert pendulum_period(crane) == pytest.approx(2 * np.pi / modes.sway.min())
+    four = multirope_modes(load("shipyard_gantry_4rope"))
+    m, r2, h, i_z = 20000.0, 2.0, 24.0, 20000.0 * (9.0 + 9.0) / 12
+    assert four.twist == pytest.approx(np.sqrt(m * 9.81 * r2 / (h * i_z)), rel=5e-3)
+
+
+def test_multirope_reduced_model_state_and_hook_match_the_plant():
+    crane = load("shipyard_gantry_4rope")
+    pm = pendulum_model(crane)
+    assert pm.nx == 10 and pm.twist_v == 9
+    from crane_pin.dynamics.constrained import assemble, dynamics_for
+
+    q = crane.q0.copy()
+    q[crane.q_index("block_x")] = 0.4
+    q[crane.q_index("block_yaw")] = 0.03
+    q = assemble(dynamics_for(crane), q, fixed=("block_x",), tol=1e-9)
+    x = pm.state(q, np.zeros(crane.nv))
+    # the block moves on a circle of the rope drop (24 m), the equivalent pendulum's length is
+    # g/ω² (23.8 m, the ropes' mass): the two agree to second order in the 0.4 m displacement
+    np.testing.assert_allclose(pm.hook(x).full().ravel(), crane.hook_position(q), atol=2e-5)
+    np.testing.assert_allclose(pm.sway(x).full().ravel()[:2], crane.sway_angles(q), atol=1e-6)
+    assert x[4] == pytest.approx(crane.hook_twist(q), abs=1e-12)
+
+
+@pytest.mark.parametrize("name", ["shipyard_gantry_2rope", "shipyard_gantry_4rope",
+                                  "shipyard_gantry_chain"])
+def test_chain_and_multirope_mpc_arrive_at_their_target(name):
+    crane = load(name)
+    target = (6.0, 1.0)
+    ctrl = CraneMPC(crane, target, forecast="persistence", max_wall_ms=np.inf)
+    summary_reason = ctrl.model_reason
+    if name.endswith("chain"):
+        assert "chain" in summary_reason
+    else:
+        assert ctrl.model.name.startswith("pendulum") and "ropes" in summary_reason
+    traj = simulate(crane, ctrl, ConstantWind(6.0, direction_deg=30.0), duration=35.0)
+    end = ctrl.task.profile(0.0, crane.q0[ctrl.task.iq]).end_time
+    stats = closed_loop_stats(traj, crane, target, settle_from=end)
+    assert stats["arrival_time_s"] is not None
+    assert stats["constraint_violations"] == 0
+    assert traj.info["controller_stats"]["model_reason"] == summary_reason
+
+
+def test_mpc_config_file_is_validated_naming_file_field_and_value(tmp_path):
+    good = tmp_path / "mpc.yaml"
+    good.write_text("horizon: 30\ncontrol_period: 0.05\nmodel: pendulum\nsolver: sqp\n"
+                    "weights: {sway: 4.0, input_rate: 2}\n"
+                    "constraints: {sway_limit: 0.05, speed_margin: 0.9}\n")
+    assert load_mpc_config(good) == {"N": 30, "dt": 0.05, "model": "pendulum", "solver": "sqp",
+                                     "weights": {"sway": 4.0, "input_rate": 2.0},
+                                     "sway_limit": 0.05, "speed_margin": 0.9}
+    assert mpc_options(good, model="twin", horizon=12)["model"] == "twin"
+    for text, needle in [("horizon: 0\n", "'horizon' must lie in [1, 1000], got 0"),
+                         ("horizon: 2.5\n", "'horizon' must be an integer, got 2.5"),
+                         ("model: full\n", "'model' must be one of auto, twin, pendulum, got "
+                                           "'full'"),
+                         ("weights: {sway: -1}\n", "'weights.sway' must lie in [0, inf], got -1"),
+                         ("weights: {swey: 1}\n", "unknown field(s) ['swey'] in 'weights'"),
+                         ("constraints: {speed_margin: 1.5}\n", "'constraints.speed_margin'"),
+                         ("horizn: 3\n", "unknown field(s) ['horizn']"),
+                         ("- 1\n", "'(top level)' must be a mapping")]:
+        bad = tmp_path / "bad.yaml"
+        bad.write_text(text)
+        with pytest.raises(ControllerError) as err:
+            load_mpc_config(bad)
+        assert str(bad) in str(err.value) and needle in str(err.value), str(err.value)
+    with pytest.raises(ControllerError, match="--solver"):
+        mpc_options(solver="osqp")
+
+
+def test_cli_states_the_model_and_prints_solve_times_and_fallbacks(tmp_path):
+    out = tmp_path / "run.csv"
+    cfg = tmp_path / "mpc.yaml"
+    cfg.write_text("horizon: 15\ndeadline_ms: 1.0e6\n")
+    result = CliRunner().invoke(app, ["simulate", "shipyard_gantry", "--duration", "1.0",
+                                      "--controller", "mpc", "--target", "3,0", "--forecast",
+                                      "persistence", "--mpc-config", str(cfg), "--mpc-model",
+                                      "pendulum", "-o", str(out)])
+    assert result.exit_code == 0, result.output
+    assert "prediction model pendulum:shipyard_gantry" in result.output
+    assert "N = 15" in result.output
+    assert "solve time median" in result.output and "0 fallbacks" in result.output
+    bad = CliRunner().invoke(app, ["simulate", "shipyard_gantry", "--controller", "lqr",
+                                   "--target", "3,0", "--horizon", "5", "-o", str(out)])
+    assert bad.exit_code == 2 and "--horizon only apply" in bad.output
+
+
+def test_progress_line_reports_time_solves_and_fallbacks():
+    lines: list[str] = []
+    progress = Progress(lines.append, duration=20.0, after_s=0.0, every_s=0.0)
+    stats = RunStats()
+    for k in range(4):
+        stats.append(SolveStats("rti", k != 2, 1, 1.0, k == 2))
+        progress(5.0 * k, stats)
+    assert len(lines) == 4
+    assert "t = 15.0 / 20 s (75 %)" in lines[-1] and "1 fallbacks" in lines[-1]
+    assert "4 solves" in lines[-1]
