@@ -79,6 +79,15 @@ def simulate(
                                 help="|".join(SENSOR_PRESETS) + "|FILE.yaml: what the "
                                      "controller measures; other than ideal, an EKF estimates "
                                      "the state and the wind (est_* columns in the output)."),
+    mpc_config: Path = typer.Option(None, "--mpc-config", help="MPC settings FILE.yaml: "
+                                    "horizon, control_period, deadline_ms, model, solver, "
+                                    "weights, constraints (see the README)."),
+    mpc_model: str = typer.Option(None, "--mpc-model", help="MPC prediction model: auto "
+                                  "(default: per crane, stated on the console)|twin|pendulum."),
+    solver: str = typer.Option(None, "--solver", help="MPC solver: sqp-rti (default)|sqp|"
+                               "ipopt|fatrop."),
+    horizon: int = typer.Option(None, "--horizon", help="MPC shooting intervals N (default "
+                                "40, one per control period)."),
     stats: Path = typer.Option(None, "--stats", help="Write closed-loop metrics as JSON "
                                "(against --target, or the hook's start when none is given)."),
     output: Path = typer.Option(Path("run.csv"), "-o", "--output",
@@ -119,12 +128,27 @@ def simulate(
     if not sensor_config.ideal and goal is None:
         raise SimulationError(f"--sensors {sensors}: the estimator feeds a controller; give "
                               "--controller and --target X,Y")
+    is_mpc = controller in ("mpc", "mpc-nopreview")
+    given = [f for f, v in (("--mpc-config", mpc_config), ("--mpc-model", mpc_model),
+                            ("--solver", solver), ("--horizon", horizon)) if v is not None]
+    if given and not is_mpc:
+        raise SimulationError(f"{', '.join(given)} only apply to --controller mpc|mpc-nopreview")
     ctrl = None
     if goal is not None:
         from mpc import make_controller  # the CLI is the one place that ties mpc in
+        from mpc.crane_config import mpc_options
+        from mpc.stats import Progress, solve_line
+
+        mpc_kw = {}
+        if is_mpc:
+            mpc_kw = mpc_options(mpc_config, mpc_model, solver, horizon)
+            mpc_kw["progress"] = Progress(echo, duration)
 
         ctrl = make_controller(controller, the_crane, goal, forecast=forecast,
-                               sensors=sensor_config)
+                               sensors=sensor_config, **mpc_kw)
+        described = getattr(ctrl, "describe", None)
+        if described is not None:
+            echo(described())
     traj = run_simulation(the_crane, controller=ctrl, wind=wind_field, duration=duration, dt=dt,
                           dynamics=carriage_dyn,
                           q0=start_q, v0=start_v, integrator=integrator, rtol=rtol, atol=atol,
@@ -141,6 +165,8 @@ def simulate(
     echo(f"wrote {output}: {len(traj)} samples, dt = {traj.info['dt']:.4g} s, "
          f"{traj.info['real_time_factor']:.0f}x real time, peak sway "
          f"{traj.sway_peak():.4f} rad")
+    if "controller_stats" in traj.info:
+        echo(solve_line(traj.info["controller_stats"]))
     if stats is not None:
         from crane_pin.simulation.metrics import closed_loop_stats
 
