@@ -75,7 +75,14 @@ class _LazyTyper(typer.Typer):
 
         if not hasattr(self, "_loaded"):
             self._loaded = set()
-        wanted = {m for m, _ in COMMANDS.values()} if self.only is None else self.only
+        if self.only is None:  # every module of the package: a new command shows up in tests
+            import pkgutil
+
+            import crane_pin.cli as package
+
+            wanted = {m.name for m in pkgutil.iter_modules(package.__path__)} - {"app"}
+        else:
+            wanted = self.only
         for module in sorted(wanted - self._loaded):
             self._loaded.add(module)  # first: the module's decorators come back here
             importlib.import_module(f"crane_pin.cli.{module}")
