@@ -262,3 +262,30 @@ def test_wind_spec_string_is_parsed(gantry):
     np.testing.assert_array_equal(from_string.hook, from_field.hook)
     with pytest.raises(WindSpecError, match="breeze"):
         simulate(gantry, wind="breeze:5", duration=1.0)
+
+
+# ------------------------------------------------------------------------ command line
+
+
+def test_cli_integrator_options(tmp_path):
+    from typer.testing import CliRunner
+
+    from crane_pin.cli.app import app
+    from crane_pin.simulation.trajectory import Trajectory
+
+    runner = CliRunner()
+    out = tmp_path / "run.csv"
+    result = runner.invoke(app, ["simulate", "shipyard_gantry", "--duration", "2", "--q0",
+                                 "rope_1_sway_x=0.05", "--rtol", "1e-6", "--atol", "1e-7",
+                                 "--sample-dt", "0.1", "-o", str(out)])
+    assert result.exit_code == 0, result.output
+    traj = Trajectory.load(out)
+    assert len(traj) == 21 and traj.t[1] == pytest.approx(0.1)
+    result = runner.invoke(app, ["simulate", "shipyard_gantry", "--duration", "1",
+                                 "--integrator", "rk4", "--dt", "0.05", "-o", str(out)])
+    assert result.exit_code == 0, result.output
+    assert len(Trajectory.load(out)) == 21
+    result = runner.invoke(app, ["simulate", "shipyard_gantry", "--duration", "1", "--dt",
+                                 "0.05", "--integrator", "dopri5", "-o", str(out)])
+    assert result.exit_code == 2
+    assert "fixed step of integrator 'rk4'" in result.output
