@@ -112,7 +112,7 @@ def test_eight_state_model_equals_ten_state_with_the_rope_held():
 def test_ten_state_model_follows_the_hoist():
     crane = load("inteco_3d_crane")
     plan = ms.make_scenario(crane, "transport", 4.0)
-    study = ms.model_study(crane, plan, models=["ma10", "multibody"], engine="pinocchio")
+    study = ms.model_study(crane, plan, models=["ma10", "multibody"])
     runs = _runs(study)
     drop = runs["multibody"].hook[0, 2] - runs["multibody"].hook[-1, 2]
     assert drop > 0.1  # the transport scenario lowers the rope

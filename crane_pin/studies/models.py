@@ -723,8 +723,11 @@ def run_planar(name: str, d: Derivation, start: _Start, scenario: Scenario,
     half_rho = 0.5 * AIR_DENSITY
     for p, role in enumerate(("gantry", "trolley")):
         moves = drive.axis(role) is not None and np.any(drive.accel[:, drive.axis(role)] != 0)
-        windy = scenario.wind is not None and name == "damped_hook"
-        if not (moves or windy or start.angles[p] != 0 or start.rates[p] != 0):
+        windy = name == "damped_hook" and scenario.wind is not None and max(
+            abs(scenario.wind_at(t, wind_z)[p]) for t in grid) > 1e-12
+        swings = not scenario.at_rest and (abs(start.angles[p]) > 1e-12
+                                           or abs(start.rates[p]) > 1e-12)
+        if not (moves or windy or swings):
             continue
         planes += 1
         if name == "pendulum":
@@ -880,6 +883,8 @@ def measure_period(t: np.ndarray, sway: np.ndarray, after: float = 0.0,
     if len(tt) < 5:
         return math.nan
     y = s[:, int(np.argmax(np.std(s, axis=0)))]
+    if np.ptp(y) < 1e-9:  # a model that does not swing (round-off only) has no period
+        return math.nan
     h = float(tt[1] - tt[0])
     half = max(1, int(round((nominal or 0.4 * (tt[-1] - tt[0])) / 4 / h)))
     periods = []
@@ -1192,6 +1197,15 @@ _UNITS = {"amplitude": "rad", "mass_ratio": "-", "wind_speed": "m/s", "rope_leng
 SWEEP_ANGLE = 0.05
 
 
+def isolated_spec(spec: CraneSpec, drag: bool = False) -> CraneSpec:
+    """``spec`` without pivot and internal damping and, unless ``drag``, without wind area: the
+    crane on which a sweep breaks one assumption at a time."""
+    rope = dataclasses.replace(spec.rope, pivot_damping=0.0, internal_damping=0.0,
+                               diameter=spec.rope.diameter if drag else 0.0)
+    hook = dataclasses.replace(spec.hook, cda=spec.hook.cda if drag else 0.0)
+    return dataclasses.replace(spec, name=f"{spec.name}_isolated", rope=rope, hook=hook)
+
+
 def _variant(spec: CraneSpec, **rope: float) -> Crane:
     changed = dataclasses.replace(spec, rope=dataclasses.replace(spec.rope, **rope))
     return load_urdf_string(to_urdf(changed), f"{spec.name} with {rope}")
@@ -1213,9 +1227,11 @@ def validity_sweep(crane: Crane, duration: float = 30.0, max_links: int = 4,
                    progress: Callable[[str], None] | None = None) -> list[dict]:
     """Where each model's assumption breaks: one study per value of each :data:`SWEEP` axis.
 
-    ``amplitude``: free swing of ``crane`` from that angle, still air. ``mass_ratio``: the
-    crane re-derived (:func:`spec_from_crane`) with that rope/hook mass, free swing from
-    :data:`SWEEP_ANGLE`. ``wind_speed``: ``gust`` scenario, mean ``V`` with a ``+V/2`` gust.
+    Every axis runs on the crane re-derived from its ``pin.Model`` (:func:`spec_from_crane`)
+    with damping and drag taken off (:func:`isolated_spec`; drag stays on the wind axis), so
+    only the swept assumption breaks. ``amplitude``: free swing from that angle, still air.
+    ``mass_ratio``: that rope/hook mass, free swing from :data:`SWEEP_ANGLE`. ``wind_speed``:
+    ``gust`` scenario, mean ``V`` with a ``+V/2`` gust.
     ``rope_length``: re-derived with that fraction of the rope length (same mass per metre).
     ``hoist_speed``: the crane with a hoist (added if it has none) hauling the rope in by up to
     40 % at that many rope lengths per period, from :data:`SWEEP_ANGLE`.
@@ -1226,9 +1242,13 @@ def validity_sweep(crane: Crane, duration: float = 30.0, max_links: int = 4,
         Keys :data:`VALIDITY_COLUMNS`, one row per axis value and model (the finest included).
     """
     say = progress or (lambda _line: None)
-    spec = spec_from_crane(crane)
-    top = _rope_names(crane)[0]
-    d = derive(crane)
+    full = spec_from_crane(crane)
+    spec = isolated_spec(full)
+    still = load_urdf_string(to_urdf(spec), f"{crane.name} without damping and drag")
+    windy = load_urdf_string(to_urdf(isolated_spec(full, drag=True)),
+                             f"{crane.name} without damping")
+    top = _rope_names(still)[0]
+    d = derive(still)
     limit = float(crane.model.upperPositionLimit[crane.q_index(crane.roles.rope_joints[0])])
     rows: list[dict] = []
     for axis in axes or SWEEP:
@@ -1238,7 +1258,7 @@ def validity_sweep(crane: Crane, duration: float = 30.0, max_links: int = 4,
             if axis == "amplitude":
                 if value >= 0.95 * limit:
                     continue
-                target, shown = crane, value
+                target, shown = still, value
                 plan = make_scenario(target, "free", duration, {top: value})
             elif axis == "mass_ratio":
                 target = _variant(spec, mass_per_length=value * spec.hook.mass / spec.rope.length)
@@ -1246,7 +1266,7 @@ def validity_sweep(crane: Crane, duration: float = 30.0, max_links: int = 4,
                 plan = make_scenario(target, "free", duration, {_rope_names(target)[0]:
                                                                 SWEEP_ANGLE})
             elif axis == "wind_speed":
-                target, shown = crane, value
+                target, shown = windy, value
                 plan = make_scenario(target, "gust", duration,
                                      wind=f"gust:{value:g}:+{value / 2:g}:t0=5:rise=4")
             elif axis == "rope_length":
