@@ -189,10 +189,34 @@ def test_upwind_noise_degrades_its_skill_by_the_noise():
     wind = _frozen_gust()
     sigma = 0.5
     leads = np.arange(0.5, 12.5 + 1e-9, 0.5)
-    up = make_forecaster(f"upwind:150:noise={sigma}:memory=1e9:seed=4", wind=wind)
-    err = forecast_skill(up, wind, np.arange(0.0, 300.0, 0.1), leads, point=HOOK)
+    up = make_forecaster(f"upwind:150:noise={sigma}:memory=1e9:adapt=0:seed=4", wind=wind)
+    err = forecast_skill(up, wind, np.arange(0.0, 200.0, 0.1), leads, point=HOOK, every=2)
     assert np.sqrt(np.mean(err ** 2)) == pytest.approx(math.sqrt(2.0) * sigma, rel=0.05)
     assert np.all(err > 0.8 * math.sqrt(2.0) * sigma)
+
+
+def test_upwind_on_decorrelated_turbulence_is_no_worse_than_persistence():
+    # an upwind record that shares nothing with the hook's wind (another seed): the weights
+    # learn to trust the hook's own measurement
+    hook_wind = TurbulentWind(12.0, 0.15, seed=31, duration=600.0, z=25.0)
+    other = TurbulentWind(12.0, 0.15, seed=32, duration=600.0, z=25.0)
+
+    class Decorrelated(WindField):
+        def velocity(self, t, z=10.0):
+            return hook_wind.velocity(t, z)
+
+        def velocity_at(self, t, points):
+            pts = np.asarray(points, dtype=float).reshape(-1, 3)
+            at_hook = np.abs(pts[:, 1]) < 1.0
+            return np.where(at_hook[:, None], hook_wind.sample(np.full(len(pts), t), 25.0),
+                            other.sample(np.full(len(pts), t), 25.0))
+
+    wind = Decorrelated()
+    grid, leads = np.arange(0.0, 600.0, 0.1), np.array([1.0, 2.0, 5.0, 10.0])
+    kw = {"point": HOOK, "warmup": 200.0, "every": 5}
+    err_u = forecast_skill(make_forecaster("upwind:150", wind=wind), wind, grid, leads, **kw)
+    err_p = forecast_skill(PersistenceForecaster(), wind, grid, leads, **kw)
+    assert np.all(err_u <= 1.02 * err_p)
 
 
 def test_upwind_needs_the_field_and_the_hook():

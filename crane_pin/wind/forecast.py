@@ -335,18 +335,24 @@ class UpwindForecaster(Forecaster):
     wind direction ``ê = w̄/|w̄|``, i.e. at ``hook − D ê``, and is sampled at ``rate`` [Hz] with
     white noise of standard deviation ``noise`` [m/s] on each component. Under Taylor's frozen
     turbulence (physics.md §3.6: ``u(x, t) ≈ u(x − U τ ê, t − τ)``) the hook sees the sensor's
-    record ``L = D / U`` seconds later, so the forecast is
+    record ``r`` ``L = D / U`` seconds later. The forecast at lead ``τ`` is the linear estimate
 
-        ŵ(t + τ) = r(t + τ − L)          for τ <= L   (the record, linearly interpolated),
-        ŵ(t + τ) = AR forecast of r       for τ > L   (an :class:`ARForecaster` fed the record),
+        ŵ(t + τ) = w̄ + a(τ) (w(t) − w̄) + b(τ) (r(t + min(τ − L, 0)) − w̄)
 
-    with ``r`` the sensor record. The mean wind ``w̄`` (direction and speed ``U``) is estimated
-    online: started from the first hook measurement, then exponentially averaged over the
-    sensor's samples with the time constant ``memory``. At the first observation the record is
-    back-filled over the lead (the sensor has been running before the controller starts).
-    Beyond the lead the coherence of the upwind record with the hook's wind decays (eddies evolve),
-    which the AR forecast, fitted on the record itself, does not know: it is the best estimate
-    the record alone gives.
+    from the hook's own measurement ``w(t)`` and the upwind record advected to the hook (beyond
+    the lead, its latest sample). The weights ``a, b`` per lead (on a grid of ``step`` up to
+    ``horizon`` seconds, interpolated between) are fitted online by recursive least squares
+    with exponential forgetting ``memory`` on the pairs the past already resolves, starting from
+    the frozen-field prior ``a = 0, b = 1``. They learn the coherence: on a frozen field they stay
+    at the prior (the forecast is the advected record, exact over the lead); in turbulence that
+    decorrelates over ``D`` (coherence ``exp(−a f D/U)``) they shift weight to the hook's own
+    measurement, so the sensor never costs skill. ``adapt=0`` keeps the prior (the pure advected
+    record).
+
+    The mean wind ``w̄`` (direction and speed ``U``) is estimated online: started from the first
+    hook measurement, then exponentially averaged over the sensor's samples with the time
+    constant ``memory``. At the first observation the record is back-filled over the lead (the
+    sensor has been running before the controller starts).
 
     Parameters
     ----------
@@ -357,10 +363,13 @@ class UpwindForecaster(Forecaster):
     rate : float
         Sample rate [Hz], > 0.
     memory : float
-        Time constant of the running mean [s].
+        Time constant of the running mean and of the weights' forgetting [s].
+    adapt : int
+        1: fit the weights online; 0: keep the frozen-field prior.
+    horizon, step : float
+        Lead grid of the weights [s].
     min_speed : float
-        Speed [m/s] below which the lead is taken as ``D / min_speed`` (still air carries no
-        information from upwind).
+        Speed [m/s] below which the lead is taken as ``D / min_speed``.
     seed : int
         Seed of the sensor noise.
     """
@@ -369,17 +378,21 @@ class UpwindForecaster(Forecaster):
     needs_field = True
 
     def __init__(self, distance: float, noise: float = 0.0, rate: float = 10.0,
-                 memory: float = 600.0, min_speed: float = 1.0, seed: int = 0) -> None:
-        for label, value, low in (("distance", distance, 0.0), ("rate", rate, 0.0),
-                                  ("memory", memory, 0.0), ("min_speed", min_speed, 0.0)):
-            if not (math.isfinite(float(value)) and float(value) > low):
+                 memory: float = 600.0, adapt: int = 1, horizon: float = 10.0,
+                 step: float = 0.5, min_speed: float = 1.0, seed: int = 0) -> None:
+        for label, value in (("distance", distance), ("rate", rate), ("memory", memory),
+                             ("horizon", horizon), ("step", step), ("min_speed", min_speed)):
+            if not (math.isfinite(float(value)) and float(value) > 0.0):
                 raise ControllerError(f"upwind {label} must be finite and > 0, got {value!r}")
         if not (math.isfinite(float(noise)) and float(noise) >= 0.0):
             raise ControllerError(f"upwind noise must be finite and >= 0 m/s, got {noise!r}")
+        if adapt not in (0, 1):
+            raise ControllerError(f"upwind adapt must be 0 or 1, got {adapt!r}")
         self.distance, self.noise, self.rate = float(distance), float(noise), float(rate)
         self.memory, self.min_speed, self.seed = float(memory), float(min_speed), int(seed)
+        self.adapt = bool(adapt)
+        self.grid = float(step) * np.arange(int(math.floor(horizon / step + 1e-9)) + 1)
         self.wind: WindField | None = None
-        self._ar = ARForecaster()
         super().__init__()
 
     def reset(self, wind: WindField | None = None) -> None:
@@ -390,9 +403,17 @@ class UpwindForecaster(Forecaster):
         self._rng = np.random.default_rng(self.seed)
         self._times: list[float] = []
         self._values: list[np.ndarray] = []
+        self._hook_t: list[float] = []
+        self._hook_w: list[np.ndarray] = []
         self._mean: np.ndarray | None = None
         self._next = -math.inf
-        self._ar.reset()
+        self._cache: tuple[np.ndarray, ...] | None = None
+        n = self.grid.size
+        # weights per (component, lead): θ = [a, b], prior the frozen field
+        self.theta = np.zeros((2, n, 2))
+        self.theta[:, :, 1] = 1.0
+        self._P = np.tile(np.eye(2) * 0.1, (2, n, 1, 1))
+        self._t_fit = -math.inf
 
     @property
     def lead(self) -> float:
@@ -414,6 +435,42 @@ class UpwindForecaster(Forecaster):
             w = w + self.noise * self._rng.standard_normal(2)
         return w
 
+    def _arrays(self) -> tuple[np.ndarray, ...]:
+        """The histories as arrays (converted once per observation)."""
+        if self._cache is None:
+            self._cache = (np.asarray(self._hook_t), np.asarray(self._hook_w),
+                           np.asarray(self._times), np.asarray(self._values))
+        return self._cache
+
+    def _features(self, t_issue: np.ndarray, leads: np.ndarray) -> np.ndarray:
+        """Per issue time and component ``[w(t) − w̄, r(t + min(τ − L, 0)) − w̄]``, ``(n, 2, 2)``."""
+        ht, hw, rt, rw = self._arrays()
+        at = t_issue + np.minimum(leads - self.lead, 0.0)
+        x = np.empty((np.size(t_issue), 2, 2))
+        for c in range(2):
+            x[:, c, 0] = np.interp(t_issue, ht, hw[:, c]) - self._mean[c]
+            x[:, c, 1] = np.interp(at, rt, rw[:, c]) - self._mean[c]
+        return x
+
+    def _fit(self, t: float) -> None:
+        """One RLS update per (component, lead) on the pair that ends now: target ``w(t)``,
+        features at the issue time ``t − τ``."""
+        ok = t - self.grid >= self._hook_t[0]
+        if not np.any(ok):
+            return
+        x = self._features(t - self.grid[ok], self.grid[ok])  # (m, 2 components, 2)
+        y = np.asarray(self._hook_w[-1]) - self._mean  # (2,)
+        forget = math.exp(-max(t - self._t_fit, 0.0) / self.memory)
+        for c in range(2):
+            th, P, phi = self.theta[c, ok], self._P[c, ok], x[:, c, :]
+            p_phi = np.einsum("nij,nj->ni", P, phi)
+            gain = p_phi / (forget + np.sum(phi * p_phi, axis=1))[:, None]
+            th = th + gain * (y[c] - np.sum(phi * th, axis=1))[:, None]
+            P = (P - gain[:, :, None] * p_phi[:, None, :]) / forget
+            self.theta[c, ok] = th
+            self._P[c, ok] = 0.5 * (P + P.transpose(0, 2, 1))
+        self._t_fit = t
+
     def observe(self, t: float, w_xy: np.ndarray, hook_position: np.ndarray | None = None) -> None:
         if self.wind is None:
             raise ControllerError("the upwind forecaster needs the wind field: reset(wind) "
@@ -422,12 +479,13 @@ class UpwindForecaster(Forecaster):
             raise ControllerError("the upwind forecaster needs the hook position: "
                                   "observe(t, w_xy, hook_position=...)")
         t = float(t)
+        w_hook = np.array(w_xy, dtype=float).reshape(2)
         step = 1.0 / self.rate
         if self._mean is None:
-            self._mean = np.array(w_xy, dtype=float).reshape(2)
+            self._mean = w_hook.copy()
+            self._t_fit = t
             # back-fill: the sensor has been recording for a lead (and a sample) already
-            first = math.ceil((t - self.lead - step) * self.rate - 1e-9) / self.rate
-            self._next = first
+            self._next = math.ceil((t - self.lead - step) * self.rate - 1e-9) / self.rate
         gain = 1.0 - math.exp(-step / self.memory)
         while self._next <= t + 1e-9:
             ts = self._next
@@ -435,33 +493,42 @@ class UpwindForecaster(Forecaster):
             self._times.append(ts)
             self._values.append(w)
             self._mean += gain * (w - self._mean)
-            self._ar.observe(ts, w)
             self._next = round((ts + step) * self.rate) / self.rate
-        # keep the record the lead needs, with margin for a slower mean wind
-        horizon = 2.0 * self.lead + 2.0 * step
-        drop = 0
-        while drop < len(self._times) - 2 and self._times[drop + 1] < t - horizon:
-            drop += 1
-        if drop:
-            del self._times[:drop], self._values[:drop]
+        if self._hook_t and t <= self._hook_t[-1]:
+            self._hook_w[-1] = w_hook
+        else:
+            self._hook_t.append(t)
+            self._hook_w.append(w_hook)
+        self._cache = None
+        if self.adapt and len(self._hook_t) > 1:
+            self._fit(t)
+        # keep the histories the lead and the lead grid need
+        keep = max(2.0 * self.lead, float(self.grid[-1])) + 2.0 * step + 1.0
+        for times, values in ((self._times, self._values), (self._hook_t, self._hook_w)):
+            drop = 0
+            while drop < len(times) - 2 and times[drop + 1] < t - keep:
+                drop += 1
+            if drop:
+                del times[:drop], values[:drop]
+        self._cache = None
 
     def predict(self, t: float, times_ahead: np.ndarray) -> np.ndarray:
         if not self._times:
             raise ControllerError("upwind forecaster: predict() called before observe()")
         tau = np.asarray(times_ahead, dtype=float).reshape(-1)
-        s = float(t) + tau - self.lead  # when the wind now due at the hook passed the sensor
-        times = np.asarray(self._times)
-        values = np.asarray(self._values)
-        out = np.column_stack([np.interp(s, times, values[:, 0]),
-                               np.interp(s, times, values[:, 1])])
-        ahead = s > times[-1]
-        if np.any(ahead):
-            out[ahead] = self._ar.predict(times[-1], s[ahead] - times[-1])
+        t_issue = self._hook_t[-1]
+        leads = float(t) + tau - t_issue  # from the last hook measurement
+        x = self._features(np.full(tau.size, t_issue), leads)  # (n, 2, 2)
+        out = np.empty((tau.size, 2))
+        for c in range(2):
+            a = np.interp(leads, self.grid, self.theta[c, :, 0])
+            b = np.interp(leads, self.grid, self.theta[c, :, 1])
+            out[:, c] = self._mean[c] + a * x[:, c, 0] + b * x[:, c, 1]
         return out
 
     def __repr__(self) -> str:
         return (f"UpwindForecaster(distance={self.distance:g} m, noise={self.noise:g} m/s, "
-                f"rate={self.rate:g} Hz, memory={self.memory:g} s)")
+                f"rate={self.rate:g} Hz, memory={self.memory:g} s, adapt={int(self.adapt)})")
 
 
 @dataclass(frozen=True)
@@ -654,8 +721,8 @@ FORECASTERS: dict[str, ForecasterKind] = {
     "ar": ForecasterKind(ARForecaster, (),
                          "AR(p) by recursive least squares [:order=4][:lag=0.5][:memory=600]"),
     "upwind": ForecasterKind(UpwindForecaster, ("distance",),
-                             "upwind:DIST[:noise=SIGMA][:rate=HZ] sensor DIST m upwind of the "
-                             "hook"),
+                             "upwind:DIST[:noise=SIGMA][:rate=HZ][:adapt=1] sensor DIST m upwind "
+                             "of the hook"),
     "kalman": ForecasterKind(KalmanForecaster, (),
                              "Kalman filter on a Kaimal shaping filter [:ti=0.15][:length=L]"
                              "[:noise=0.05]"),
@@ -714,8 +781,8 @@ def make_forecaster(name: str, wind: WindField | None = None, **kw: float) -> Fo
     ``upwind`` can also receive it later with :meth:`Forecaster.reset`). Keyword arguments go to
     the class on top of those in the spec (``z`` for perfect and kalman; ``time_constant`` for
     smoothing; ``order``, ``lag``, ``memory``, ``warmup`` for ar; ``distance``, ``noise``,
-    ``rate``, ``memory``, ``seed`` for upwind; ``ti``, ``length``, ``noise``, ``mean_drift`` for
-    kalman).
+    ``rate``, ``memory``, ``adapt``, ``horizon``, ``step``, ``seed`` for upwind; ``ti``,
+    ``length``, ``noise``, ``mean_drift`` for kalman).
     """
     kind_name, spec_kw = parse_forecast_spec(name)
     kind = FORECASTERS[kind_name]
