@@ -1,0 +1,212 @@
+"""The bad-input probe of issue 15, kept as tests: each input once crashed with a traceback, was
+accepted silently or took unbounded memory. Every one must now exit 2 with one line naming the
+file, field or value (``crane-pin: error: ...``), before any simulation or allocation."""
+
+from __future__ import annotations
+
+import re
+
+import pytest
+from typer.testing import CliRunner
+
+from crane_pin.cli import app
+from crane_pin.description import shipped_spec, to_urdf
+from crane_pin.exceptions import DescriptionError
+from crane_pin.io import OutputError, atomic_write
+from crane_pin.model import load, load_urdf_string
+
+BASE = to_urdf(shipped_spec("shipyard_gantry"))
+YAML = shipped_spec("shipyard_gantry").to_yaml()
+runner = CliRunner()
+
+
+def fails_cleanly(args: list[str], pattern: str) -> str:
+    result = runner.invoke(app, args)
+    assert result.exception is None or isinstance(result.exception, SystemExit), (
+        f"traceback: {result.exception!r}")
+    assert result.exit_code == 2, result.output
+    lines = [line for line in result.output.splitlines() if line.startswith("crane-pin: error")]
+    assert len(lines) == 1, result.output
+    assert re.search(pattern, lines[0]), lines[0]
+    return lines[0]
+
+
+def edit(text: str, old: str, new: str) -> str:
+    assert old in text, old
+    return text.replace(old, new, 1)
+
+
+_GANTRY_ORIGIN = '<origin xyz="0.0 0.0 0.0" rpy="0 0 0"/>'
+_EXTRA_JOINTS = "".join(f'  <link name="x{i}"/>\n  <joint name="xj{i}" type="fixed"><parent '
+                        f'link="world"/><child link="x{i}"/></joint>\n' for i in range(130))
+URDF_CASES = {
+    "cda text": (('cda="60.0"', 'cda="big"'), r"'cda' must be a finite number, got 'big'"),
+    "xyz text": ((_GANTRY_ORIGIN, '<origin xyz="a b c" rpy="0 0 0"/>'),
+                 r"joint 'gantry_travel'.*'xyz' must be 3 finite numbers, got 'a b c'"),
+    "xyz two values": ((_GANTRY_ORIGIN, '<origin xyz="0 0" rpy="0 0 0"/>'),
+                       r"'xyz' must be 3 finite numbers, got '0 0'"),
+    "zero axis": (('<axis xyz="0.0 1.0 0.0"/>', '<axis xyz="0 0 0"/>'),
+                  r"joint 'trolley_travel' <axis>: 'xyz' is the zero vector"),
+    "initial position text": (("</robot>", '<crane_pin:initial_position joint="rope_1_sway_x" '
+                                           'value="abc"/></robot>'),
+                              r"'value' must be a finite number, got 'abc'"),
+    "negative inertia": (('ixx="32399.999999999996"', 'ixx="-5"'),
+                         r"link 'trolley' <inertia>: not positive semi-definite"),
+    "nan inertia": (('ixx="32399.999999999996"', 'ixx="nan"'),
+                    r"link 'trolley' <inertia>: 'ixx' must be a finite number, got 'nan'"),
+    "impossible inertia": (('ixx="32399.999999999996"', 'ixx="1e9"'),
+                           r"triangle inequality"),
+    "negative damping": (('damping="5000.0"', 'damping="-5"'),
+                         r"joint 'gantry_travel' <dynamics>: 'damping' must be >= 0"),
+    "drive velocity 0": (('velocity="0.67"', 'velocity="0"'),
+                         r"gantry joint 'gantry_travel': <limit> velocity must be > 0"),
+    "hook above suspension": (('<origin xyz="0.0 0.0 -25.0" rpy="0 0 0"/>',
+                               '<origin xyz="0.0 0.0 5.0" rpy="0 0 0"/>'),
+                              r"hook 'hook' hangs .* above its suspension point"),
+    "two parents": (("</robot>", '<joint name="loop" type="fixed"><parent link="hook"/><child '
+                                 'link="gantry"/></joint></robot>'),
+                    r"link 'gantry' has two parent joints; a URDF is a tree"),
+    "cycle": (("</robot>", '<joint name="loop" type="fixed"><parent link="hook"/><child '
+                           'link="world"/></joint></robot>'),
+              r"the joints form a cycle"),
+    "too many joints": (("</robot>", _EXTRA_JOINTS + "</robot>"),
+                        r"135 joints; crane-pin models have at most 128"),
+}
+
+
+@pytest.mark.parametrize("case", URDF_CASES)
+def test_bad_urdf(tmp_path, case):
+    (old, new), pattern = URDF_CASES[case]
+    path = tmp_path / "bad.urdf"
+    path.write_text(edit(BASE, old, new))
+    line = fails_cleanly(["simulate", str(path), "-o", str(tmp_path / "r.csv")], pattern)
+    assert "bad.urdf" in line
+    assert not (tmp_path / "r.csv").exists()
+
+
+def test_two_roles_on_one_joint(tmp_path):
+    path = tmp_path / "c.urdf"
+    path.write_text(BASE)
+    fails_cleanly(["simulate", str(path), "--role", "gantry=trolley_travel", "-o",
+                   str(tmp_path / "r.csv")], r"roles \['gantry', 'trolley'\] all name joint")
+
+
+@pytest.mark.parametrize("suffix", [".urdf", ".yaml"])
+def test_not_utf8(tmp_path, suffix):
+    path = tmp_path / f"bad{suffix}"
+    text = BASE if suffix == ".urdf" else YAML
+    path.write_bytes(text.encode().replace(b"shipyard_gantry", b"ship\xff\xfe", 1))
+    fails_cleanly(["simulate", str(path), "-o", str(tmp_path / "r.csv")],
+                  r"bad\.(urdf|yaml).*(UTF-8|utf-8)")
+
+
+SPEC_CASES = {
+    "size text": (("size:\n  - 3.0\n  - 3.0\n  - 2.0", "size: big"),
+                  r"hook: field 'size' must be a list of 3 numbers, got 'big'"),
+    "boolean as text": (("point_mass: false", "point_mass: 'no'"),
+                        r"hook: field 'point_mass' must be true or false, got 'no'"),
+    "number as text": (("mass: 20000.0", "mass: heavy"),
+                       r"hook: field 'mass' must be a number, got 'heavy'"),
+    "rope too long a chain": (("n_links: 1", "n_links: 500"),
+                              r"'n_links' must be an integer from 1 to 60, got 500"),
+}
+
+
+@pytest.mark.parametrize("case", SPEC_CASES)
+def test_bad_spec(tmp_path, case):
+    (old, new), pattern = SPEC_CASES[case]
+    path = tmp_path / "bad.yaml"
+    path.write_text(edit(YAML, old, new))
+    fails_cleanly(["simulate", str(path), "-o", str(tmp_path / "r.csv")], pattern)
+
+
+def test_a_name_with_quotes_is_escaped_in_the_urdf(tmp_path):
+    path = tmp_path / "q.yaml"
+    path.write_text(edit(YAML, "name: shipyard_gantry", "name: 'ship\"yard <&> crane'"))
+    assert load(path).name == 'ship"yard <&> crane'
+
+
+WIND_CASES = {
+    "negative seed": ("kaimal:12:seed=-1", r"seed=-1.*a seed must be an integer >= 0"),
+    "ti and sigma": ("kaimal:12:ti=0.1:sigma=2", r"give ti= or sigma=, not both"),
+    "5000 m/s": ("const:5000", r"5000.*exceeds 120 m/s"),
+    "13 TiB of samples": ("kaimal:12:dt=1e-9", r"3\.6e\+12 samples; at most 2e\+07"),
+    "a device": ("file:/dev/zero", r"/dev/zero' is not a regular file"),
+}
+
+
+@pytest.mark.parametrize("case", WIND_CASES)
+def test_bad_wind(tmp_path, case):
+    spec, pattern = WIND_CASES[case]
+    fails_cleanly(["simulate", "shipyard_gantry", "--wind", spec, "-o", str(tmp_path / "r.csv")],
+                  pattern)
+
+
+@pytest.mark.parametrize("text, pattern", [
+    ("t,wind_x,wind_x\n0,1,2\n", r"column 'wind_x' appears twice"),
+    ("t,wind_x,wind_y\n0,1,2,3\n", r"line 2: 4 values, the header has only 3 columns"),
+    ("root:x:0:0:root:/root:/bin/bash-and-a-long-tail-of-text\n", r"missing column"),
+])
+def test_bad_wind_file(tmp_path, text, pattern):
+    path = tmp_path / "w.csv"
+    path.write_text(text)
+    line = fails_cleanly(["simulate", "shipyard_gantry", "--wind", f"file:{path}", "-o",
+                          str(tmp_path / "r.csv")], pattern)
+    assert "long-tail-of-text" not in line  # a foreign file is quoted to 40 characters only
+
+
+def test_a_repeated_option_value_is_refused(tmp_path):
+    fails_cleanly(["simulate", "shipyard_gantry", "--q0", "rope_1_sway_x=0.1", "--q0",
+                   "rope_1_sway_x=0.2", "-o", str(tmp_path / "r.csv")],
+                  r"--q0 rope_1_sway_x given twice")
+
+
+SWEEP_CASES = {
+    "envelope not a mapping": ("base: {duration: 1}\ngrid: {seed: [1]}\nenvelope: 5\n", [],
+                               r"envelope: must be a mapping"),
+    "misspelt parameter": ("base: {durration: 1}\ngrid: {seed: [1]}\n", [],
+                           r"'durration'.*did you mean 'duration'"),
+    "misspelt spec field": ("base: {duration: 1}\ngrid: {hook.mas: [1000]}\n", [],
+                            r"'hook.mas'.*did you mean 'hook.mass'"),
+    "a module to import": ("base: {duration: 1, controller: 'os:system'}\ngrid: {dt: [0.1]}\n",
+                           [], r"controller 'os:system': a sweep file cannot name a module"),
+    "1e11 runs": ("grid: {a: {range: 100000}, b: {range: 100000}, c: {range: 10}}\n", [],
+                  r"grid: 1e\+11 runs \(100000 x 100000 x 10\); a sweep has at most 1e\+06"),
+    "huge range": ("grid: {a: {range: 1000000000000}}\n", [], r"1e\+12 values"),
+    "scheduler not a url": ("grid: {dt: [0.1]}\n", ["--scheduler", "notaurl"],
+                            r"--scheduler 'notaurl': expected an address like tcp://HOST:PORT"),
+    "dashboard not host:port": ("grid: {dt: [0.1]}\n", ["--dashboard", "nonsense:xx"],
+                                r"--dashboard 'nonsense:xx': expected HOST:PORT"),
+}
+
+
+@pytest.mark.parametrize("case", SWEEP_CASES)
+def test_bad_sweep(tmp_path, case):
+    text, extra, pattern = SWEEP_CASES[case]
+    path = tmp_path / "s.yaml"
+    path.write_text(text)
+    out = tmp_path / "r.csv"
+    fails_cleanly(["sweep", str(path), "-o", str(out), *extra], pattern)
+    assert not out.exists()  # refused before the first run
+
+
+def test_a_write_error_names_the_file(tmp_path):
+    target = tmp_path / "no" / "such" / "dir" / "out.csv"
+    with pytest.raises(OutputError, match=re.escape(str(target)) + r": cannot write"):
+        with atomic_write(target) as fh:
+            fh.write("x")
+
+
+def test_an_interrupted_write_leaves_the_old_file(tmp_path):
+    target = tmp_path / "out.csv"
+    target.write_text("complete\n")
+    with pytest.raises(RuntimeError), atomic_write(target) as fh:
+        fh.write("half")
+        raise RuntimeError("cut")
+    assert target.read_text() == "complete\n"
+    assert [p.name for p in tmp_path.iterdir()] == ["out.csv"]
+
+
+def test_load_api_raises_the_project_error():
+    with pytest.raises(DescriptionError, match="zero vector"):
+        load_urdf_string(edit(BASE, '<axis xyz="0.0 1.0 0.0"/>', '<axis xyz="0 0 0"/>'))
