@@ -159,9 +159,10 @@ class CoherentLattice:
         for r, node in enumerate(box):
             self._coefficients(node, spec[r])
         # outwards along ζ, then η, then ξ: the Kronecker product of the three Markov factors;
-        # above the frequency where neighbours are uncorrelated (ρ < 1e-6) a node keeps its Z
+        # above the frequency where neighbours are uncorrelated (ρ < 1e-4, far below the
+        # sampling error of any coherence estimate) a node keeps its Z
         for axis in (2, 1, 0):
-            band = int(np.searchsorted(-self.rho[axis], -1e-6))
+            band = int(np.searchsorted(-self.rho[axis], -1e-4))
             level = np.abs(arr[:, axis])
             if band == 0 or not level.any():
                 continue

@@ -29,6 +29,7 @@ coherence across one spacing is low).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 
 import numpy as np
@@ -314,8 +315,9 @@ class TurbulentWind(DirectionalWind):
         return w
 
     def velocity_at(self, t: float, points: np.ndarray) -> np.ndarray:
-        pts = as_points(points)
-        if len(pts) > _FEW_POINTS:
+        pts = np.asarray(points, dtype=float)
+        if not (pts.ndim == 2 and pts.shape[1] == 3 and len(pts) <= _FEW_POINTS):
+            pts = as_points(pts)
             return self.evaluate(np.full(len(pts), float(t)), pts, self._drift)
         # the simulator's case (a few drag bodies per integration stage), in Python floats
         t = float(t)
@@ -323,6 +325,8 @@ class TurbulentWind(DirectionalWind):
         rx, ry, rz = self._reference_list
         grid = []
         for x, y, z in pts.tolist():
+            if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)):
+                as_points(pts)  # raises, naming the problem
             dx, dy, dz = x - rx, y - ry, z - rz
             if dx == 0.0 and dy == 0.0 and dz == 0.0:
                 return self.evaluate(np.full(len(pts), t), pts, self._drift)
