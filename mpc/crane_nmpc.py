@@ -185,6 +185,7 @@ class CraneMPC:
         if model == "auto":
             model, self.model_reason = choose_model(crane, N, self.control_dt, max_wall_ms,
                                                     coulomb_velocity)
+        self._coulomb = coulomb_velocity
         self.model: PredictionModel = make_model(model, crane, rho=rho,
                                                  coulomb_velocity=coulomb_velocity)
         self.hoist_q = self._hoist_index()
@@ -286,6 +287,14 @@ class CraneMPC:
         smoothed Coulomb slope ``c / v_s`` is steepest (stiff for light axes such as a lab hoist
         carrying 1 kg against 75 N·s/m)."""
         m, crane = self.model, self.crane
+        if m.name.startswith("twin") and len(crane.roles.rope_joints) > 2:
+            # a chain: Pinocchio's derivatives, not a symbolic Jacobian of its whole ABA
+            d = DynamicsDerivatives(CraneDynamics(crane, coulomb_velocity=self._coulomb))(
+                crane.q0, np.zeros(crane.nv), self.task.u_hold, np.zeros(2))
+            nv = crane.nv
+            jac_x = np.block([[np.zeros((nv, nv)), np.eye(nv)], [d.dq, d.dv]])
+            rho = np.abs(np.linalg.eigvals(jac_x)).max()
+            return max(1, int(np.ceil(dt * rho / RK4_STEP_RHO)))
         x = ca.SX.sym("x", m.nx)
         jac = ca.Function("state_jacobian", [x], [ca.jacobian(m.f(x, self.task.u_hold / m.u_scale,
                                                        ca.DM.zeros(2)), x)])

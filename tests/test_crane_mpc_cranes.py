@@ -1,7 +1,9 @@
 """Every shipped crane under every controller; the chain and multi-rope MPC arrive; MPC options.
 
 The closed-loop arrival runs switch the solve deadline off (``max_wall_ms=inf``): they check
-what the controller does, and a loaded test machine must not turn them into fallback tests.
+what the controller does, and a loaded test machine must not turn them into fallback tests. The
+MPCs here run uncompiled (``compile_stage=False``, CasADi's virtual machine): gcc builds of every
+problem shape would cost more than the short runs themselves.
 """
 
 from __future__ import annotations
@@ -24,6 +26,8 @@ from mpc.crane_model import multirope_modes, pendulum_model, pendulum_period
 from mpc.crane_nmpc import CraneMPC
 from mpc.stats import Progress, RunStats, SolveStats
 
+UNCOMPILED = {"compile_stage": False}
+
 
 def _target(crane):
     return (0.2, 0.1) if crane.name.startswith("inteco") else (3.0, 1.0)
@@ -34,7 +38,7 @@ def test_no_controller_crashes_on_any_shipped_crane(name):
     crane = load(name)
     wind = ConstantWind(1.0 if name.startswith("inteco") else 8.0, direction_deg=30.0)
     for kind in CONTROLLERS:
-        kw = {"N": 10} if kind.startswith("mpc") else {}
+        kw = {"N": 10, "nmpc_options": UNCOMPILED} if kind.startswith("mpc") else {}
         ctrl = make_controller(kind, crane, _target(crane), forecast="persistence", **kw)
         traj = simulate(crane, ctrl, wind, duration=0.5)
         assert np.all(np.isfinite(traj.q)) and np.all(np.isfinite(traj.u)), kind
@@ -79,7 +83,8 @@ def test_multirope_reduced_model_state_and_hook_match_the_plant():
 def test_chain_and_multirope_mpc_arrive_at_their_target(name):
     crane = load(name)
     target = (6.0, 1.0)
-    ctrl = CraneMPC(crane, target, forecast="persistence", max_wall_ms=np.inf)
+    ctrl = CraneMPC(crane, target, forecast="persistence", max_wall_ms=np.inf,
+                    nmpc_options=UNCOMPILED)
     summary_reason = ctrl.model_reason
     if name.endswith("chain"):
         assert "chain" in summary_reason
