@@ -1,15 +1,20 @@
 """2-D gantry-crane NMPC benchmark (shared/benchmarks/crane2d-nmpc.md), ours against do-mpc.
 
-Runs the fixed problem through ``mpc.NMPC`` with each solver (RTI, converged Gauss-Newton SQP,
-ipopt, fatrop) and through do-mpc 5.1.2 (IPOPT + MUMPS, orthogonal collocation, its defaults) in
-the same process on the same plant, prints per-solve wall times [ms] and the closed-loop figures,
-and writes ``benchmarks/results/crane2d_nmpc.json``.
+Runs the fixed problem through ``mpc.NMPC`` with each solver and QP path -- RTI and converged SQP
+on the structured path (full condensing + qpOASES hot start, the default; sparse HPIPM) and on
+the general-sparse qrqp path, ipopt, fatrop -- and through do-mpc 5.1.2 (IPOPT + MUMPS, orthogonal
+collocation, its defaults) in the same process on the same plant. The stacks are run in
+interleaved passes (every stack once per pass, ``--passes`` passes) so that a change of machine
+load hits them alike; per-solve wall and CPU time [ms] of the whole controller call are measured
+around the call. The table prints the median over the passes of each pass's median (and p99 /
+max over all solves) and the closed-loop figures; ``benchmarks/results/crane2d_nmpc.json`` gets
+all of it, with the load average before and after.
 
 Usage::
 
-    python benchmarks/crane2d_nmpc.py            # 30 s closed loop, 300 solves per stack
-    python benchmarks/crane2d_nmpc.py --quick    # 10 s, 100 solves per stack
-    python benchmarks/crane2d_nmpc.py --jit      # also ours with gcc-compiled QP data
+    python benchmarks/crane2d_nmpc.py            # 30 s closed loop (300 solves), 3 passes
+    python benchmarks/crane2d_nmpc.py --quick    # 10 s, 100 solves per stack and pass
+    python benchmarks/crane2d_nmpc.py --jit      # also the general-sparse RTI with gcc-jit QP data
 
 do-mpc is optional (``pip install do-mpc==5.1.2``); without it its rows are skipped.
 """
@@ -18,6 +23,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import platform
 import time
 import warnings
@@ -107,82 +113,155 @@ class DoMPC:
         return np.asarray(u).ravel()
 
 
-def _summary(times_ms, iterations, cl, build_s, fallbacks=0, statuses=None) -> dict:
-    warm = np.asarray(times_ms[1:])
+class Timed:
+    """Wall and CPU time [ms] of every call of a controller, measured around the call."""
+
+    def __init__(self, ctl) -> None:
+        self.ctl = ctl
+        self.wall_ms: list[float] = []
+        self.cpu_ms: list[float] = []
+
+    def reset(self) -> None:
+        self.ctl.reset()
+        self.wall_ms, self.cpu_ms = [], []
+
+    def __call__(self, t, x, forecast=None):
+        c0, w0 = time.process_time(), time.perf_counter()
+        u = self.ctl(t, x, forecast)
+        self.wall_ms.append((time.perf_counter() - w0) * 1e3)
+        self.cpu_ms.append((time.process_time() - c0) * 1e3)
+        return u
+
+
+#: Our stacks: row name -> NMPC keyword arguments. The first of each group is the default.
+OURS = {
+    "crane-pin sqp-rti": {"solver": "sqp-rti"},
+    "crane-pin sqp-rti sparse hpipm": {"solver": "sqp-rti", "condensing": "sparse"},
+    "crane-pin sqp-rti qrqp (general sparse)": {"solver": "sqp-rti", "qpsol": "qrqp"},
+    "crane-pin sqp": {"solver": "sqp"},
+    "crane-pin sqp sparse hpipm": {"solver": "sqp", "condensing": "sparse"},
+    "crane-pin sqp qrqp (general sparse)": {"solver": "sqp", "qpsol": "qrqp"},
+    "crane-pin ipopt": {"solver": "ipopt"},
+    "crane-pin fatrop": {"solver": "fatrop"},
+}
+#: Like-for-like groups for the ratios: RTI with RTI, converged with converged.
+GROUPS = {"rti": ["crane-pin sqp-rti", "crane-pin sqp-rti sparse hpipm",
+                  "crane-pin sqp-rti qrqp (general sparse)", "crane-pin sqp-rti jit"],
+          "converged": ["crane-pin sqp", "crane-pin sqp sparse hpipm",
+                        "crane-pin sqp qrqp (general sparse)", "crane-pin ipopt",
+                        "crane-pin fatrop", "do-mpc 5.1.2 defaults",
+                        "do-mpc 5.1.2 ipopt warm"]}
+
+
+def _summary(passes: list[dict], build_s: float) -> dict:
+    """Medians over the passes of the per-pass medians; tails over all warm solves."""
+    wall = np.concatenate([np.asarray(p["wall_ms"][1:]) for p in passes])
+    cpu = np.concatenate([np.asarray(p["cpu_ms"][1:]) for p in passes])
+    last = passes[-1]
     return {
-        "build_s": build_s, "solves": len(times_ms), "fallbacks": fallbacks,
-        "cold_ms": float(times_ms[0]), "median_ms": float(np.median(warm)),
-        "p90_ms": float(np.percentile(warm, 90)), "p99_ms": float(np.percentile(warm, 99)),
-        "max_ms": float(warm.max()), "mean_iterations": float(np.mean(iterations[1:])),
-        "max_sway_late_rad": cl.max_sway_late, "final_error_m": cl.final_error,
-        "statuses": statuses or {},
+        "build_s": build_s, "passes": len(passes), "solves": len(last["wall_ms"]),
+        "fallbacks": int(sum(p["fallbacks"] for p in passes)),
+        "cold_ms": float(np.median([p["wall_ms"][0] for p in passes])),
+        "median_ms": float(np.median([np.median(p["wall_ms"][1:]) for p in passes])),
+        "pass_medians_ms": [float(np.median(p["wall_ms"][1:])) for p in passes],
+        "p90_ms": float(np.percentile(wall, 90)), "p99_ms": float(np.percentile(wall, 99)),
+        "max_ms": float(wall.max()),
+        "cpu_median_ms": float(np.median([np.median(p["cpu_ms"][1:]) for p in passes])),
+        "cpu_p99_ms": float(np.percentile(cpu, 99)), "cpu_max_ms": float(cpu.max()),
+        "mean_iterations": float(np.mean(last["iterations"][1:])),
+        "max_sway_late_rad": last["cl"].max_sway_late, "final_error_m": last["cl"].final_error,
+        "statuses": last["statuses"],
     }
 
 
-def run_ours(solver: str, t_end: float, plant, jit: bool = False) -> dict:
-    t0 = time.perf_counter()
-    ctl = NMPC(bench.problem(), solver, ref=bench.REFERENCE, jit=jit)
-    build = time.perf_counter() - t0
-    cl = bench.run(ctl, t_end, plant)
-    recs = ctl.stats.records
-    return _summary([r.wall_ms for r in recs], [r.iterations for r in recs], cl, build,
-                    ctl.stats.fallbacks, ctl.stats.summary()["statuses"])
+def _make(name: str, jit: bool):
+    if name.startswith("do-mpc"):
+        return DoMPC(ipopt_warm_start="warm" in name)
+    kw = dict(OURS[name]) if name in OURS else {"solver": "sqp-rti", "qpsol": "qrqp", "jit": jit}
+    return NMPC(bench.problem(), ref=bench.REFERENCE, **kw)
 
 
-def run_dompc(t_end: float, plant, warm: bool) -> dict | None:
-    try:
-        t0 = time.perf_counter()
-        ctl = DoMPC(ipopt_warm_start=warm)
-    except ImportError:
-        return None
-    build = time.perf_counter() - t0
-    cl = bench.run(ctl, t_end, plant)
-    statuses: dict[str, int] = {}
-    for s in ctl.statuses:
-        statuses[s] = statuses.get(s, 0) + 1
-    return _summary(ctl.times_ms, ctl.iterations, cl, build, 0, statuses)
+def _one_pass(ctl, t_end: float, plant) -> dict:
+    timed = Timed(ctl)
+    cl = bench.run(timed, t_end, plant)
+    if isinstance(ctl, NMPC):
+        recs = ctl.stats.records
+        iters, fallbacks = [r.iterations for r in recs], ctl.stats.fallbacks
+        statuses = ctl.stats.summary()["statuses"]
+    else:
+        iters, fallbacks = ctl.iterations, 0
+        statuses = {}
+        for s in ctl.statuses:
+            statuses[s] = statuses.get(s, 0) + 1
+    return {"wall_ms": timed.wall_ms, "cpu_ms": timed.cpu_ms, "iterations": iters,
+            "fallbacks": fallbacks, "statuses": statuses, "cl": cl}
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="10 s closed loop instead of 30 s")
-    ap.add_argument("--jit", action="store_true", help="add RTI with gcc-compiled QP data")
+    ap.add_argument("--passes", type=int, default=3, help="interleaved passes (default 3)")
+    ap.add_argument("--jit", action="store_true",
+                    help="add the general-sparse RTI with gcc-jit QP data")
     ap.add_argument("--no-dompc", action="store_true", help="skip the do-mpc rows")
+    ap.add_argument("--no-nlpsol", action="store_true", help="skip the ipopt and fatrop rows")
     args = ap.parse_args()
     t_end = 10.0 if args.quick else bench.T_END
     plant = bench.plant()
-    rows: dict[str, dict] = {}
-    for solver in ("sqp-rti", "sqp", "ipopt", "fatrop"):
-        rows[f"crane-pin {solver}"] = run_ours(solver, t_end, plant)
+    load_before = os.getloadavg()
+    names = [n for n in OURS if not (args.no_nlpsol and n.split()[-1] in ("ipopt", "fatrop"))]
     if args.jit:
-        rows["crane-pin sqp-rti jit"] = run_ours("sqp-rti", t_end, plant, jit=True)
+        names.append("crane-pin sqp-rti jit")
     if not args.no_dompc:
-        for warm, name in ((False, "do-mpc 5.1.2 defaults"), (True, "do-mpc 5.1.2 ipopt warm")):
-            r = run_dompc(t_end, plant, warm)
-            if r is not None:
-                rows[name] = r
-    head = (f"{'stack':<26}{'median':>8}{'p90':>8}{'p99':>8}{'max':>8}{'cold':>8}{'iter':>6}"
-            f"{'fallb':>6}{'max|th| late':>13}{'|p-10|':>9}")
-    print(f"2-D crane NMPC benchmark, {t_end:.0f} s closed loop, per-solve wall time [ms]")
+        names += ["do-mpc 5.1.2 defaults", "do-mpc 5.1.2 ipopt warm"]
+    ctls, build = {}, {}
+    for name in names:
+        t0 = time.perf_counter()
+        try:
+            ctls[name] = _make(name, args.jit)
+        except ImportError:  # do-mpc not installed
+            continue
+        build[name] = time.perf_counter() - t0
+    runs: dict[str, list] = {name: [] for name in ctls}
+    for _ in range(args.passes):
+        for name, ctl in ctls.items():
+            runs[name].append(_one_pass(ctl, t_end, plant))
+    rows = {name: _summary(runs[name], build[name]) for name in ctls}
+    head = (f"{'stack':<40}{'median':>8}{'cpu':>8}{'p99':>8}{'cpu p99':>8}{'max':>8}"
+            f"{'cold':>8}{'iter':>6}{'fallb':>6}{'max|th| late':>13}{'|p-10|':>9}")
+    print(f"2-D crane NMPC benchmark, {t_end:.0f} s closed loop, {args.passes} interleaved passes, "
+          "per-solve wall and CPU time [ms] of the controller call")
     print(head)
     print("-" * len(head))
     for name, r in rows.items():
-        print(f"{name:<26}{r['median_ms']:8.3f}{r['p90_ms']:8.3f}{r['p99_ms']:8.3f}"
-              f"{r['max_ms']:8.2f}{r['cold_ms']:8.1f}{r['mean_iterations']:6.1f}"
-              f"{r['fallbacks']:6d}{r['max_sway_late_rad']:13.4f}{r['final_error_m']:9.4f}")
-    ratios = {}
-    ours = rows["crane-pin sqp-rti"]["median_ms"]
-    for name, r in rows.items():
-        if name.startswith("do-mpc"):
-            ratios[name] = r["median_ms"] / ours
-            print(f"speed ratio {name} / crane-pin sqp-rti (median): {ratios[name]:.1f}x")
+        print(f"{name:<40}{r['median_ms']:8.3f}{r['cpu_median_ms']:8.3f}{r['p99_ms']:8.3f}"
+              f"{r['cpu_p99_ms']:8.3f}{r['max_ms']:8.2f}{r['cold_ms']:8.1f}"
+              f"{r['mean_iterations']:6.1f}{r['fallbacks']:6d}{r['max_sway_late_rad']:13.4f}"
+              f"{r['final_error_m']:9.4f}")
+    ratios: dict[str, dict[str, float]] = {}
+    for group, members in GROUPS.items():
+        members = [m for m in members if m in rows]
+        base = members[0]
+        ratios[group] = {m: rows[m]["median_ms"] / rows[base]["median_ms"] for m in members[1:]}
+        for m, r in ratios[group].items():
+            print(f"{group}: {m} / {base} (median wall): {r:.2f}x")
+    load_after = os.getloadavg()
+    print(f"load average before / after: {load_before[0]:.2f} / {load_after[0]:.2f} "
+          f"on {os.cpu_count()} cores")
     print("reference (other stacks): max|theta| after 15 s ~ 0.033 rad, final |p-10| ~ 0.006 m"
           + ("" if t_end >= 30 else "  [--quick: figures are over a shorter run]"))
     RESULTS.parent.mkdir(parents=True, exist_ok=True)
     RESULTS.write_text(json.dumps({
         "problem": "shared/benchmarks/crane2d-nmpc.md", "t_end_s": t_end,
-        "casadi": ca.__version__, "python": platform.python_version(),
-        "machine": platform.machine(), "rows": rows, "speed_ratio_vs_rti": ratios,
+        "passes": args.passes, "casadi": ca.__version__, "python": platform.python_version(),
+        "machine": platform.machine(), "cores": os.cpu_count(),
+        "load_average_before_after": [load_before[0], load_after[0]],
+        "rows": rows,
+        # earlier runs: do-mpc / our RTI; now also our other RTI paths / the default RTI
+        "speed_ratio_vs_rti": {**ratios.get("rti", {}), **{
+            m: rows[m]["median_ms"] / rows["crane-pin sqp-rti"]["median_ms"]
+            for m in rows if m.startswith("do-mpc")}},
+        "speed_ratio_vs_sqp": ratios.get("converged", {}),
     }, indent=2))
     print(f"wrote {RESULTS}")
 

@@ -38,10 +38,13 @@ budget and then returns the iterate it has (``capped``).
 
 from __future__ import annotations
 
+import contextlib
 import copy
+import os
+import sys
 import time
 import warnings
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 
 import casadi as ca
 import numpy as np
@@ -79,6 +82,24 @@ def _maybe_compiled(fn: ca.Function, compile_: bool | None) -> ca.Function:
     except SymbolicError as exc:  # no compiler: run the SX virtual machine, slower but correct
         warnings.warn(f"evaluating '{fn.name()}' uncompiled: {exc}", stacklevel=3)
         return fn
+
+
+@contextlib.contextmanager
+def _quiet_stdout(active: bool) -> Iterator[None]:
+    """Silence file descriptor 1 while ``active``: qpOASES prints its licence banner from C each
+    time a solver instance is set up, which would interleave with a closed loop's console."""
+    if not active:
+        yield
+        return
+    sys.stdout.flush()
+    saved = os.dup(1)
+    try:
+        with open(os.devnull, "w") as null:
+            os.dup2(null.fileno(), 1)
+            yield
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
 
 
 class StructuredSQP:
@@ -147,11 +168,22 @@ class StructuredSQP:
             qp_fn, expand_fn, self._dual_map = self._sparse()
         self.qp_fn = _maybe_compiled(qp_fn, compile)
         self.expand_fn = _maybe_compiled(expand_fn, compile)
-        self._step_L = self._build_step(qp_options)
         N = ocp.N
+        self._inlined = None
         if linearize is None:
-            if compile is not False and stage.n_instructions() >= COMPILE_MIN_INSTRUCTIONS:
+            if stage.n_instructions() * N + qp_fn.n_instructions() <= COMPILE_MAX_INSTRUCTIONS:
+                # linearisation and QP assembly as one SX function: one compiled C call
+                w_, P_, x0_, _ = qp_fn.sx_in()
+                Lx = stage.map(N)(*tr.stage_arguments(w_, P_))
+                self._inlined = _maybe_compiled(ca.Function(
+                    f"{qp_fn.name()}_lin", [w_, P_, x0_], [*qp_fn(w_, P_, x0_, Lx), Lx],
+                    {"cse": True}), compile)
+            elif compile is not False and stage.n_instructions() >= COMPILE_MIN_INSTRUCTIONS:
                 stage = _maybe_compiled(stage, compile)
+        self._step_L = self._build_step(qp_options, self.qp_fn)
+        if self._inlined is not None:
+            self._step = self._build_step(qp_options, self._inlined, inlined=True)
+        elif linearize is None:
             z = ca.MX.sym("z", self._step_L.size1_in(0))
             wm, Pm = z[:tr.nw], z[2 * tr.nw + tr.ng:2 * tr.nw + tr.ng + tr.nP]
             L = stage.map(N)(*tr.stage_arguments(wm, Pm))
@@ -159,6 +191,13 @@ class StructuredSQP:
         else:
             self._step = None
         self._z = np.zeros(self._step_L.size1_in(0))
+        # the first evaluation sets up the QP solver's memory (qpOASES prints there too)
+        with _quiet_stdout(self.qpsol == "qpoases"):
+            for fn, args in ((self._step, (self._z,)),
+                             (self._step_L, (self._z, np.zeros((self.nL, N))))):
+                if fn is not None:
+                    with contextlib.suppress(RuntimeError):
+                        fn(*args)
         self._L = np.zeros((self.nL, N))
 
     # -- QP assembly -----------------------------------------------------------------------------
@@ -324,17 +363,23 @@ class StructuredSQP:
         return qp_fn, expand_fn, None
 
     # -- one SQP iteration as one Function ---------------------------------------------------------
-    def _build_step(self, qp_options: dict | None) -> ca.Function:
+    def _build_step(self, qp_options: dict | None, data: ca.Function,
+                    inlined: bool = False) -> ca.Function:
         """``step(z, L) -> [w+; lam_x+; lam_g+; kkt; max|Δw|; prim]``, ``z = [w; lam_x; lam_g;
         P; x̃0]``; ``kkt`` the relative KKT residual of the QP answer and ``prim`` its largest
-        constraint violation, computed here because solver statistics do not leave a Function."""
+        constraint violation, computed here because solver statistics do not leave a Function.
+        With ``inlined`` the QP data function computes ``L`` itself and the step is ``step(z)``.
+        """
         tr = self.tr
         nw, ng, nP, nxa = tr.nw, tr.ng, tr.nP, tr.nxa
         z = ca.MX.sym("z", 2 * nw + ng + nP + nxa)
-        L = ca.MX.sym("L", self.nL, tr.ocp.N)
         wm, lxm, lgm = z[:nw], z[nw:2 * nw], z[2 * nw:2 * nw + ng]
         Pm, x0m = z[2 * nw + ng:2 * nw + ng + nP], z[2 * nw + ng + nP:]
-        H, g, A, lba, uba, lbx, ubx = self.qp_fn(wm, Pm, x0m, L)
+        if inlined:
+            H, g, A, lba, uba, lbx, ubx, L = data(wm, Pm, x0m)
+        else:
+            L = ca.MX.sym("L", self.nL, tr.ocp.N)
+            H, g, A, lba, uba, lbx, ubx = data(wm, Pm, x0m, L)
         self._qp_options = qp_options
         qp = self.make_qp()
         if self.condensing == "full":
@@ -367,6 +412,8 @@ class StructuredSQP:
         else:
             lx, lg = lv, la
         out = ca.vertcat(wn, lx, lg, kkt, ca.norm_inf(wn - wm), prim)
+        if inlined:
+            return ca.Function("rti_step", [z], [out])
         return ca.Function("rti_step_L", [z, L], [out])
 
     def make_qp(self) -> ca.Function:
@@ -396,7 +443,8 @@ class StructuredSQP:
             opts["osqp"] = {"verbose": False, "eps_abs": 1e-7, "eps_rel": 1e-7,
                             "max_iter": cap, "polish": True}
         opts.update(self._qp_options or {})
-        return ca.conic("rti_qp", self.qpsol, {"h": sp_h, "a": sp_a}, opts)
+        with _quiet_stdout(self.qpsol == "qpoases"):
+            return ca.conic("rti_qp", self.qpsol, {"h": sp_h, "a": sp_a}, opts)
 
     def qp_data(self, w: np.ndarray, P: np.ndarray, x0: np.ndarray) -> dict:
         """The QP of one iteration at ``w`` as conic arguments (``h, g, a, lba, uba, lbx,
