@@ -15,7 +15,8 @@ import pytest
 CORE = ["crane_pin", "crane_pin.description", "crane_pin.model", "crane_pin.dynamics",
         "crane_pin.wind", "crane_pin.simulation", "crane_pin.analysis",
         "crane_pin.simulation.metrics", "crane_pin.symbolic", "crane_pin.reference",
-        "crane_pin.sweep", "crane_pin.identify", "crane_pin.studies.ropes", "crane_pin.io",
+        "crane_pin.sweep", "crane_pin.identify", "crane_pin.studies.ropes",
+        "crane_pin.studies.models", "crane_pin.io",
         "crane_pin.children"]
 REPO = Path(__file__).resolve().parent.parent
 #: An import written as a statement, or through importlib / __import__ with a literal name.
