@@ -15,6 +15,8 @@ import atexit
 import contextlib
 import errno
 import io
+import os
+import signal
 import socket
 import subprocess
 import sys
@@ -27,6 +29,7 @@ from tornado.httpserver import HTTPServer
 from tornado.ioloop import IOLoop
 from tornado.netutil import bind_sockets
 
+from crane_pin.children import die_with_parent
 from crane_pin.exceptions import CranePinError
 
 LOOPBACK = "127.0.0.1"
@@ -96,7 +99,8 @@ class MeshcatServer:
     timeout : float
         Seconds to wait for the child to report its URLs [s].
 
-    Use as a context manager, or call :meth:`close`; the child is also killed at interpreter exit.
+    Use as a context manager, or call :meth:`close`; the child is also killed at interpreter exit,
+    and ends by itself when this process dies in any other way (a signal, SIGKILL included).
     """
 
     def __init__(self, host: str = LOOPBACK, port: int | None = None,
@@ -105,7 +109,8 @@ class MeshcatServer:
         _check_port(zmq_port, "zmq")
         self.host = host
         args = [sys.executable, "-u", "-m", "crane_pin.view.server", "--host", host,
-                "--port", str(port or 0), "--zmq-port", str(zmq_port or 0)]
+                "--port", str(port or 0), "--zmq-port", str(zmq_port or 0),
+                "--parent", str(os.getpid())]
         self.process = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                                         text=True, start_new_session=True)
         atexit.register(self.close)
@@ -167,13 +172,34 @@ class MeshcatServer:
         return f"MeshcatServer(web_url={self.web_url!r}, zmq_url={self.zmq_url!r}, {state})"
 
 
+def _exit_with_parent(parent: int) -> None:
+    """End this server when the command that started it ends, however it ends (SIGINT, SIGTERM,
+    SIGHUP or SIGKILL of the parent): the kernel's parent-death signal on Linux, and a watchdog
+    thread that polls the parent's pid everywhere (it started the server in a new session, so a
+    terminal's signals do not reach it directly)."""
+    import threading
+
+    die_with_parent(signal.SIGTERM, parent)
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(1.0)
+        os._exit(0)
+
+    threading.Thread(target=watch, name="parent-watchdog", daemon=True).start()
+
+
 def main(argv: list[str] | None = None) -> int:
     """Child-process entry point: bind, print ``zmq_url=`` and ``web_url=``, serve forever."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--host", default=LOOPBACK)
     parser.add_argument("--port", type=int, default=0)
     parser.add_argument("--zmq-port", type=int, default=0)
+    parser.add_argument("--parent", type=int, default=None,
+                        help="PID of the command that started this server: exit with it.")
     ns = parser.parse_args(argv)
+    if ns.parent is not None:
+        _exit_with_parent(ns.parent)
     try:
         bridge = LoopbackBridge(ns.host, ns.port, ns.zmq_port)
     except OSError as exc:
