@@ -76,7 +76,10 @@ class NMPC:
         all finite floats in the OCP's units. ``x_k`` is the original state (never the
         augmented one). The OCP's own ``dynamics`` still define the cost, bounds and the
         ipopt / fatrop solvers; the callback must describe the same model (its discretisation
-        may differ, e.g. another integrator).
+        may differ, e.g. another integrator). It is called from Python N times per SQP
+        iteration, at the current linearisation point (the shifted previous plan), so its cost
+        adds to every step. Non-finite values make that step a counted fallback (``qp_failed``);
+        wrong shapes raise :class:`ControllerError`.
     max_iter
         SQP iteration cap; default 1 for ``sqp-rti``, 50 for ``sqp``, solver default otherwise.
     qp_max_iter

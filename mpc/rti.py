@@ -467,10 +467,14 @@ class StructuredSQP:
             xk = w[tr.ix(k)][:nx]
             uk = w[tr.iu(k)]
             pk = P[k * np_:(k + 1) * np_]
-            x_next, A, B = self.linearize(xk, uk, pk)
-            L[:nx, k] = np.asarray(x_next, float).ravel()
-            L[nx:nx + nx * nx, k] = np.asarray(A, float).reshape(nx, nx).ravel(order="F")
-            L[nx + nx * nx:, k] = np.asarray(B, float).reshape(nx, nu).ravel(order="F")
+            x_next, A, B = (np.asarray(a, float) for a in self.linearize(xk, uk, pk))
+            if x_next.size != nx or A.shape != (nx, nx) or B.shape != (nx, nu):
+                raise ControllerError(
+                    f"linearize(x, u, p) must return x_next ({nx},), A ({nx}, {nx}), "
+                    f"B ({nx}, {nu}); got {x_next.shape}, {A.shape}, {B.shape} at stage {k}")
+            L[:nx, k] = x_next.ravel()
+            L[nx:nx + nx * nx, k] = A.ravel(order="F")
+            L[nx + nx * nx:, k] = B.ravel(order="F")
         return L
 
     def with_iterations(self, max_iter: int) -> StructuredSQP:

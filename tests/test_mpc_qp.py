@@ -12,7 +12,9 @@ import casadi as ca
 import numpy as np
 import pytest
 
+from crane_pin.exceptions import ControllerError
 from mpc import NMPC, OCP, crane2d
+from mpc.integrators import rk4
 from mpc.rti import StructuredSQP
 
 DT = 0.1
@@ -140,9 +142,6 @@ def test_warm_start_reduces_qp_iterations():
 
 def test_external_linearisation_equals_the_casadi_jacobian():
     ocp = _crane_ocp(10, R_du=1.0)
-    F = ocp_map = None
-    from mpc.integrators import rk4
-
     F = rk4(ocp.dynamics, ocp.dt, ocp.substeps)
     x, u, p = ca.SX.sym("x", 4), ca.SX.sym("u", 1), ca.SX.sym("p", 1)
     ocp_map = ca.Function("lin", [x, u, p], [F(x, u, p), ca.jacobian(F(x, u, p), x),
@@ -160,5 +159,8 @@ def test_external_linearisation_equals_the_casadi_jacobian():
         ref = NMPC(ocp, "sqp-rti", condensing=condensing)
         np.testing.assert_allclose(_closed_loop(ext, 10), _closed_loop(ref, 10), atol=1e-9)
         assert calls and set(calls) == {((4,), (1,), (1,))}  # original state, never augmented
-    with pytest.raises(Exception, match="linearize"):
+    with pytest.raises(ControllerError, match="linearize"):
         NMPC(ocp, "ipopt", linearize=linearize)
+    bad = NMPC(ocp, "sqp-rti", linearize=lambda x, u, p: (x, np.eye(4), np.zeros(4)))
+    with pytest.raises(ControllerError, match=r"B \(4, 1\)"):
+        bad.solve(np.zeros(4), [8.0], ref=crane2d.REFERENCE)
