@@ -114,15 +114,18 @@ def test_a_node_does_not_depend_on_which_points_were_asked_for_first():
     assert len(a.lattice) > len(b.lattice)
 
 
-def test_the_spatial_field_keeps_the_turbulence_level_between_nodes():
-    """Off the nodes the linear interpolation lowers σ a little (documented); on a node σ is
-    the point series' within the sampling scatter."""
-    field = TurbulentWind(12.0, 0.15, seed=10, z=40.0)
+@pytest.mark.parametrize("z", [10.0, 40.0])
+def test_the_spatial_field_keeps_the_turbulence_level_between_nodes(z):
+    """On a node σ is the point series' within the sampling scatter; at a cell's centre, where
+    plain interpolation would lose 19 % of σ at z = 10 m, the variance correction keeps it."""
+    field = TurbulentWind(12.0, 0.15, seed=10, z=z)
     ref = field.reference_point
-    on_node = _series(field, ref + [0.0, 10.0, 5.0])[:, 0].std()
-    between = _series(field, ref + [2.5, 12.5, 2.5])[:, 0].std()
-    assert on_node == pytest.approx(1.8, rel=0.05)
-    assert 0.85 * on_node < between < 1.02 * on_node
+    on_node = _series(field, ref + [0.0, 10.0, 5.0])
+    between = _series(field, ref + [2.5, 12.5, 2.5])
+    assert on_node[:, 0].std() == pytest.approx(1.8, rel=0.05)
+    assert between[:, 0].std() == pytest.approx(on_node[:, 0].std(), rel=0.04)
+    assert between[:, 1].std() == pytest.approx(on_node[:, 1].std(), rel=0.06)
+    assert between[:, 0].mean() == pytest.approx(12.0, abs=0.05)
 
 
 @pytest.mark.parametrize(

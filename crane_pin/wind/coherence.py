@@ -30,10 +30,13 @@ import numpy as np
 
 from crane_pin.exceptions import WindSpecError
 
-#: Largest memory [bytes] the node series of one lattice may take.
+#: Largest memory [bytes] the nodes of one lattice may take (series and recursion stages).
 MAX_LATTICE_BYTES = 512 * 2**20
 #: Corner offsets of a lattice cell, (8, 3).
 _CORNERS = np.array([[a, b, c] for a in (0, 1) for b in (0, 1) for c in (0, 1)], dtype=bool)
+#: The 8 subsets of the 3 spatial axes (ξ, η, ζ), in the order the Python loop of
+#: :meth:`CoherentLattice.wind_few` builds them: subset s holds axis a if bit a of s is set.
+_SUBSETS = np.array([[(s >> a) & 1 for a in range(3)] for s in range(8)], dtype=bool)
 #: A sample and the next one, for linear interpolation in time.
 _NEXT = np.array([0, 1])
 #: Node index range of the keys of :func:`_unique_nodes`: |index| < 2**19.
@@ -94,6 +97,25 @@ class CoherentLattice:
         # Grown by doubling, so adding nodes does not copy the old ones every time.
         self._store = np.empty((0, 2, self.n + 1), dtype=np.float32)
         self._flat = self._store.reshape(-1)
+        # recursion stages of every node (complex64): W and Y over the bands where neighbours
+        # along ζ and η are correlated (ρ >= 1e-4, far below the sampling error of any
+        # coherence estimate; above it a node's stage is its own coefficient), X in full
+        nf = self.amplitudes.shape[1]
+        self._bands = [int(np.searchsorted(-rho[axis], -1e-4)) for axis in range(3)]
+        self._rho32 = rho.astype(np.float32)
+        self._sig32 = self.sigma_factor.astype(np.float32)
+        self._w = np.empty((0, 2, self._bands[2]), dtype=np.complex64)
+        self._y = np.empty((0, 2, self._bands[1]), dtype=np.complex64)
+        self._x = np.empty((0, 2, nf), dtype=np.complex64)
+        self._scale = ((0.5 * self.n) * self.amplitudes).astype(np.float32)
+        self._node_bytes = (2 * (self.n + 1) * 4
+                            + 2 * 8 * (nf + self._bands[1] + self._bands[2]))
+        self._index: dict[tuple[int, int, int], int] = {}
+        self._moments = self._variance_moments(rho)
+        self._moments_t = self._moments.T.copy()
+        self._moments_list = self._moments.tolist()
+        self._mean_uv = np.array([self.mean_speed, 0.0])
+
         self._lo = np.zeros(3, dtype=np.int64)
         self._rows = np.full((1, 1, 1), -1, dtype=np.int64)
         self._last_key = b""
@@ -102,8 +124,34 @@ class CoherentLattice:
         self._few_key: tuple = ()
         self._few_base: list[list[int]] = []
 
+    def _variance_moments(self, rho: np.ndarray) -> np.ndarray:
+        """``M`` (2 components × 8 subsets of the axes ξ, η, ζ): linear interpolation at
+        fraction ``θ`` between two nodes of coherence ``ρ(f)`` keeps ``1 − 2θ(1 − θ)(1 − ρ(f))``
+        of the variance at ``f``; over the axes and the spectrum the kept fraction is
+        ``Σ_A Π_{a∈A} (−2 θ_a(1 − θ_a)) M_A`` with ``M_A = Σ S Π_{a∈A} (1 − ρ_a) / Σ S``,
+        exactly. It is divided out at evaluation, so σ is the point series' everywhere; between
+        nodes the highest resolved frequencies stay a little low and the lowest a little high.
+        (Time is interpolated linearly as the point series is, without correction.)"""
+        power = self.amplitudes**2  # ∝ S(f) Δf
+        total = np.maximum(power.sum(axis=1, keepdims=True), np.finfo(float).tiny)
+        products = np.ones((8, rho.shape[1]))
+        for axis in range(3):
+            products[_SUBSETS[:, axis]] *= 1.0 - rho[axis]
+        return (power @ products.T) / total
+
     def __len__(self) -> int:
         return len(self.nodes)
+
+    def _grow(self, capacity: int) -> None:
+        """Reallocate the node stores for ``capacity`` nodes, keeping the nodes so far."""
+        n_old, nf = len(self.nodes), self.amplitudes.shape[1]
+        store = np.empty((capacity, 2, self.n + 1), dtype=np.float32)
+        store[:n_old] = self._store[:n_old]
+        self._store, self._flat = store, store.reshape(-1)
+        for name, width in (("_w", self._bands[2]), ("_y", self._bands[1]), ("_x", nf)):
+            grown = np.empty((capacity, 2, width), dtype=np.complex64)
+            grown[:n_old] = getattr(self, name)[:n_old]
+            setattr(self, name, grown)
 
     @property
     def series(self) -> np.ndarray:
@@ -112,7 +160,8 @@ class CoherentLattice:
 
     @property
     def nbytes(self) -> int:
-        return int(self._store.nbytes)
+        """Memory [bytes] of the node stores (series and recursion stages)."""
+        return int(self._store.nbytes + self._w.nbytes + self._y.nbytes + self._x.nbytes)
 
     def _coefficients(self, node: tuple[int, int, int], out: np.ndarray) -> None:
         """Write a node's independent unit phasors ``Z = e^{iφ}`` into ``out`` ``(2, n_f)``."""
@@ -127,71 +176,65 @@ class CoherentLattice:
     def materialise(self, wanted: np.ndarray) -> None:
         """Add the nodes ``wanted`` ``(m, 3)`` (and those between them and the reference node).
 
-        Only the boxes between the reference node and the new nodes are recomputed (a node's
-        coefficients depend on those in its box), and only the new nodes are transformed.
+        Incremental: each node keeps its three recursion stages (``W`` after ζ, ``Y`` after η,
+        ``X`` after ξ; ``W`` and ``Y`` only over their coherent bands), so a new node needs only
+        its three parents, whatever its distance from the reference node.
         """
-        have = set(self.nodes)
+        have = self._index
         closure: set[tuple[int, int, int]] = set()
         for node in {tuple(int(v) for v in row) for row in np.asarray(wanted)}:
             if node in have:
                 continue
             ranges = [range(min(0, c), max(0, c) + 1) for c in node]
             closure.update((i, j, k) for i in ranges[0] for j in ranges[1] for k in ranges[2])
-        new = sorted(closure - have)
+        # parents (one step nearer the reference node on an axis) before children
+        new = sorted(closure.difference(have), key=lambda c: (abs(c[0]) + abs(c[1]) + abs(c[2]), c))
         if not new:
             return
-        nodes = self.nodes + new
-        size = len(nodes) * (self.n + 1) * 2 * self._store.itemsize
+        count = len(self.nodes) + len(new)
+        size = count * self._node_bytes
         if size > MAX_LATTICE_BYTES:
             far = max(max(abs(c) for c in node) for node in new) * self.spacing
             raise WindSpecError(
-                f"the turbulence field would need {len(nodes)} lattice nodes "
+                f"the turbulence field would need {count} lattice nodes "
                 f"({size / 2**20:.0f} MB > {MAX_LATTICE_BYTES / 2**20:.0f} MB) to reach points "
                 f"{far:g} m from its reference point; use a coarser lattice (h=), a shorter "
                 f"duration or points closer to the reference point"
             )
-        box = sorted(closure)
-        index = {node: r for r, node in enumerate(box)}
-        arr = np.array(box)
-        # (box nodes, 2 components, n_f); a node's coefficients are redrawn from its own seed
-        # whenever a box contains it, since keeping them would cost as much as the series
-        spec = np.empty((len(box), 2, self.amplitudes.shape[1]), dtype=np.complex64)
-        for r, node in enumerate(box):
-            self._coefficients(node, spec[r])
-        # outwards along ζ, then η, then ξ: the Kronecker product of the three Markov factors;
-        # above the frequency where neighbours are uncorrelated (ρ < 1e-4, far below the
-        # sampling error of any coherence estimate) a node keeps its Z
-        for axis in (2, 1, 0):
-            band = int(np.searchsorted(-self.rho[axis], -1e-4))
-            level = np.abs(arr[:, axis])
-            if band == 0 or not level.any():
-                continue
-            rho = self.rho[axis, :band].astype(np.float32)
-            sig = self.sigma_factor[axis, :band].astype(np.float32)
-            for m in range(1, int(level.max()) + 1):
-                child = np.flatnonzero(level == m)
-                parent_nodes = arr[child]
-                parent_nodes[:, axis] -= np.sign(parent_nodes[:, axis])
-                parent = [index[tuple(p)] for p in parent_nodes.tolist()]
-                mixed = spec[parent, :, :band]
-                mixed *= rho
-                own = spec[child, :, :band]
-                own *= sig
-                mixed += own
-                spec[child, :, :band] = mixed
-        fresh = spec[[index[node] for node in new]]
-        fresh *= ((0.5 * self.n) * self.amplitudes).astype(np.float32)
-        if len(nodes) > len(self._store):
-            grown = np.empty((min(2 * len(nodes), max(len(nodes), MAX_LATTICE_BYTES // (
-                (self.n + 1) * 2 * self._store.itemsize))), 2, self.n + 1), dtype=np.float32)
-            grown[: len(self.nodes)] = self._store[: len(self.nodes)]
-            self._store = grown
-            self._flat = self._store.reshape(-1)
-        block = self._store[len(self.nodes): len(nodes)]
-        block[:, :, : self.n] = np.fft.irfft(fresh, self.n, axis=2)  # float32
-        block[:, 0, : self.n] += np.float32(self.mean_speed)
-        block[:, :, self.n] = block[:, :, 0]
-        self.nodes = nodes
+        if count > len(self._store):
+            self._grow(min(2 * count, max(count, MAX_LATTICE_BYTES // self._node_bytes)))
+        first = len(self.nodes)
+        for r, node in enumerate(new, start=first):
+            have[node] = r
+        self.nodes = self.nodes + new
+        arr = np.array(new)
+        level = np.abs(arr).sum(axis=1)
+        bz, by, bx = self._bands[2], self._bands[1], self._bands[0]
+        for m in np.unique(level):  # a level's parents are all on the level below
+            group = np.flatnonzero(level == m)
+            nodes = arr[group]
+            rows = first + group
+            z = np.empty((len(group), 2, self.amplitudes.shape[1]), dtype=np.complex64)
+            for g, node in enumerate(nodes.tolist()):
+                self._coefficients(tuple(node), z[g])
+            stage = z  # becomes W, then Y, then X, in place beyond each band
+            for axis, band, store in ((2, bz, self._w), (1, by, self._y), (0, bx, self._x)):
+                off = nodes[:, axis] != 0
+                if band and off.any():
+                    parents = nodes[off].copy()
+                    parents[:, axis] -= np.sign(parents[:, axis])
+                    prow = [have[tuple(q)] for q in parents.tolist()]
+                    mixed = store[prow, :, :band] * self._rho32[axis][:band]
+                    mixed += stage[off, :, :band] * self._sig32[axis][:band]
+                    stage[off, :, :band] = mixed
+                store[rows] = stage[:, :, : store.shape[2]]
+            stage *= self._scale
+            block = self._store[rows]
+            block[:, :, : self.n] = np.fft.irfft(stage, self.n, axis=2)  # float32
+            block[:, 0, : self.n] += np.float32(self.mean_speed)
+            block[:, :, self.n] = block[:, :, 0]
+            self._store[rows] = block
+        nodes = self.nodes
         arr = np.array(nodes)
         self._lo = arr.min(axis=0)
         shape = arr.max(axis=0) - self._lo + 1
@@ -232,6 +275,8 @@ class CoherentLattice:
                    for b in base for k in (0, 1, stride, stride + 1)]
         values = self._flat[samples].tolist()
         (ex, ey), (nx, ny) = self._axes_list
+        mu, mv = self._moments_list
+        mean = self.mean_speed
         out = []
         r = 0
         for fx, fy, fz, ft in fracs:
@@ -245,6 +290,14 @@ class CoherentLattice:
                         u += c * (u0 + ft * (u1 - u0))
                         v += c * (v0 + ft * (v1 - v0))
                         r += 4
+            # restore the variance the interpolation took (see _variance_moments)
+            terms = [1.0]
+            for q in (fx * (fx - 1.0), fy * (fy - 1.0), fz * (fz - 1.0)):
+                terms += [c * 2.0 * q for c in terms]
+            gu = sum(c * m for c, m in zip(terms, mu, strict=True))
+            gv = sum(c * m for c, m in zip(terms, mv, strict=True))
+            u = mean + (u - mean) / math.sqrt(gu)
+            v = v / math.sqrt(gv)
             out.append([u * ex + v * nx, u * ey + v * ny])
         return out
 
@@ -267,4 +320,13 @@ class CoherentLattice:
         a0, a1, a2, at = (np.stack([1.0 - frac, frac], axis=2)).transpose(1, 0, 2)
         w = (a0[:, :, None] * a1[:, None, :]).reshape(m, 4, 1) * a2[:, None, :]
         w = (w.reshape(m, 8, 1) * at[:, None, :]).reshape(m, 16, 1)
-        return (self._axes_t @ (values @ w)).reshape(m, 2)  # (u, v) → world
+        uv = (values @ w)[:, :, 0]  # (m, 2): U + u', v'
+        # restore the variance the interpolation took (see _variance_moments)
+        q = 2.0 * frac[:, :3] * (frac[:, :3] - 1.0)
+        terms = np.ones((m, 8))
+        for axis in range(3):
+            terms[:, _SUBSETS[:, axis]] *= q[:, axis: axis + 1]
+        uv -= self._mean_uv
+        uv /= np.sqrt(terms @ self._moments_t)
+        uv += self._mean_uv
+        return uv @ self.axes  # (u, v) → world
