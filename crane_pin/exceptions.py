@@ -59,3 +59,7 @@ class SensorError(CranePinError, ValueError):
 
 class AssemblyError(SimulationError):
     """The start of a closed-loop (multi-rope) crane cannot be put on its loop constraints."""
+
+
+class MissingExtraError(CranePinError, ImportError):
+    """A command needs an optional extra that is not installed (``pip install 'crane-pin[X]'``)."""

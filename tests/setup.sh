@@ -1,10 +1,11 @@
 #!/usr/bin/env bash
-# Installs everything the test suite needs on a fresh machine: the package with its dev extra,
+# Installs everything the test suite needs on a fresh machine: the package with every extra
+# ([all]: the sweep tools) and the dev extra (pytest, pytest-timeout, ruff, ...),
 # Debian's Chromium for the browser tests of the viewer and gcc for the compiled CasADi code.
 # Safe to run again.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-python -m pip install --quiet --disable-pip-version-check -e ".[dev]"
+python -m pip install --quiet --disable-pip-version-check -e ".[all,dev]"
 # Debian packages: Chromium (browser tests of the viewer), gcc (compiled CasADi code).
 missing=()
 command -v chromium >/dev/null 2>&1 || missing+=(chromium)

@@ -210,3 +210,16 @@ def test_an_interrupted_write_leaves_the_old_file(tmp_path):
 def test_load_api_raises_the_project_error():
     with pytest.raises(DescriptionError, match="zero vector"):
         load_urdf_string(edit(BASE, '<axis xyz="0.0 1.0 0.0"/>', '<axis xyz="0 0 0"/>'))
+
+
+def test_a_missing_extra_names_what_to_install(tmp_path, monkeypatch):
+    import crane_pin.extras as extras
+
+    monkeypatch.setattr(extras, "find_spec", lambda name: None)
+    path = tmp_path / "s.yaml"
+    path.write_text("grid: {dt: [0.1]}\n")
+    fails_cleanly(["sweep", str(path), "-o", str(tmp_path / "r.csv")],
+                  r"needs the \[sweep\] extra \(missing: distributed\): "
+                  r"pip install 'crane-pin\[sweep\]'")
+    fails_cleanly(["envelope", str(tmp_path / "r.csv"), "--tolerance", "0.1"],
+                  r"crane-pin envelope needs the \[sweep\] extra \(missing: pandas\)")

@@ -27,6 +27,7 @@ def row(i: int, **extra) -> dict:
             "sway_peak_rad": 0.01 * i, **extra}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("suffix", [".csv", ".parquet"])
 def test_both_formats_resume_without_duplicates(tmp_path, suffix):
     out = tmp_path / f"r{suffix}"
@@ -97,6 +98,7 @@ def _crash_on_two(params, make_controller=None):
     return {**params, "status": "ok", "error": "", "wall_time_s": 0.0}
 
 
+@pytest.mark.slow
 def test_a_run_that_kills_its_process_is_recorded_and_the_sweep_goes_on(tmp_path, monkeypatch):
     monkeypatch.setattr(runner, "run_task", _crash_on_two)  # the forked child inherits it
     report = run_sweep(spec(3), tmp_path / "c.csv", serial=True, progress=None, log=None)

@@ -9,8 +9,8 @@ import typer
 
 from crane_pin.cli.app import app, echo, user_errors
 from crane_pin.exceptions import SweepError
+from crane_pin.extras import require_extra
 from crane_pin.sweep.design import SweepSpec
-from crane_pin.sweep.envelope import operability_envelope
 from crane_pin.sweep.runner import LOOPBACK_DASHBOARD, run_sweep
 
 
@@ -20,8 +20,9 @@ def sweep_command(
     sweep_file: Path = typer.Argument(..., help="SWEEP.yaml: base parameters and a grid or "
                                       "random design (see examples/sweep_wind.yaml)."),
     output: Path = typer.Option(None, "-o", "--output",
-                                help="Results CSV, one row per run; resumed if it exists "
-                                     "[default: <SWEEP>.results.csv]."),
+                                help="Results file, one row per run: .csv, or .parquet (typed "
+                                     "columns); resumed if it exists [default: "
+                                     "<SWEEP>.results.csv]."),
     scheduler: str = typer.Option(None, "--scheduler",
                                   help="Existing dask scheduler, tcp://HOST:PORT."),
     workers: int = typer.Option(None, "--workers", min=1,
@@ -34,6 +35,10 @@ def sweep_command(
                                        "(default loopback, free port; 0.0.0.0:8787 to share)."),
 ) -> None:
     """Run every closed-loop run of a sweep (skipping those already in the results file)."""
+    if not serial:
+        require_extra("sweep", "crane-pin sweep (without --serial)", ("distributed",))
+    if output is not None and output.suffix.lower() == ".parquet":
+        require_extra("sweep", "Parquet results", ("pandas", "pyarrow"))
     spec = SweepSpec.from_yaml(sweep_file)
     output = output or sweep_file.with_suffix(".results.csv")
     make, names = None, None
@@ -64,7 +69,8 @@ def _weibull(text: str | None) -> tuple[float, float] | None:
 @app.command("envelope")
 @user_errors
 def envelope_command(
-    results: Path = typer.Argument(..., help="Results CSV written by crane-pin sweep."),
+    results: Path = typer.Argument(..., help="Results file (.csv or .parquet) written by "
+                                   "crane-pin sweep."),
     tolerance: float = typer.Option(None, "--tolerance",
                                     help="Sway tolerance [rad] on P95 of the peak sway "
                                          "[default: the sweep file's envelope.tolerance]."),
@@ -85,6 +91,9 @@ def envelope_command(
                                       "envelope.png."),
 ) -> None:
     """Largest mean wind speed whose P95 peak sway meets the tolerance, per group; a plot."""
+    require_extra("sweep", "crane-pin envelope", ("pandas",))
+    from crane_pin.sweep.envelope import operability_envelope
+
     defaults = SweepSpec.from_yaml(sweep_file).envelope if sweep_file else {}
     tol = tolerance if tolerance is not None else defaults.get("tolerance")
     if tol is None:
