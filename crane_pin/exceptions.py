@@ -63,3 +63,7 @@ class AssemblyError(SimulationError):
 
 class MissingExtraError(CranePinError, ImportError):
     """A command needs an optional extra that is not installed (``pip install 'crane-pin[X]'``)."""
+
+
+class OutputError(CranePinError, OSError):
+    """An output file cannot be written (full disk, no permission, file too large, ...)."""

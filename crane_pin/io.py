@@ -13,11 +13,9 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import IO, Any
 
-from crane_pin.exceptions import CranePinError
+from crane_pin.exceptions import OutputError
 
-
-class OutputError(CranePinError, OSError):
-    """An output file cannot be written (full disk, no permission, file too large, ...)."""
+__all__ = ["OutputError", "atomic_path", "atomic_write", "write_text"]
 
 
 @contextlib.contextmanager
