@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from crane_pin.analysis import OperatingPoint, design_lqr, linearize
 from crane_pin.exceptions import AnalysisError, ControllerError
 from crane_pin.model.crane import Crane
 from crane_pin.sensors import SensorConfig, load_sensor_config
@@ -172,6 +171,9 @@ class LQRController(_Baseline):
         q_goal = crane.q0.copy()
         q_goal[self.task.iq] = self.task.goal
         self.x_goal = np.concatenate([q_goal, np.zeros(nq)])
+        # imported here: python-control (and matplotlib) cost ~1.5 s, and only the LQR needs them
+        from crane_pin.analysis import OperatingPoint, design_lqr, linearize
+
         at = OperatingPoint(q=q_goal, v=np.zeros(nq), u=self.task.u_hold, wind=np.zeros(2))
         sys = linearize(crane, at, inputs="force", outputs=("hook_x", "hook_y"))
         rope_q = [crane.q_index(j) for j in crane.roles.rope_joints]
