@@ -40,6 +40,11 @@ def test_core_never_imports_mpc_view_or_cli(module):
     assert not bad, f"{module} pulls in {bad}"
 
 
+def test_mpc_does_not_pull_python_control_or_matplotlib():
+    heavy = [m for m in _loaded("mpc") if m.split(".")[0] in ("control", "matplotlib")]
+    assert not heavy, f"import mpc pulls in {heavy[:5]}"
+
+
 def test_mpc_never_imports_view_or_cli():
     bad = [m for m in _loaded("mpc") if m.startswith(("crane_pin.view", "crane_pin.cli"))]
     assert not bad, f"mpc pulls in {bad}"
