@@ -76,6 +76,8 @@ def forecast_command(
     skip_closed_loop: bool = typer.Option(False, "--skip-closed-loop",
                                           help="Only the forecast skill."),
     skip_skill: bool = typer.Option(False, "--skip-skill", help="Only the closed loop."),
+    seeds: str = typer.Option("101,102,103", "--seeds", help="Held-out turbulence and gust "
+                              "seeds of the skill part, comma-separated."),
     scenario_names: str = typer.Option("transport-in-gust,hold-in-turbulence", "--scenarios",
                                        help="Comma-separated closed-loop scenarios."),
     deadline_ms: float = typer.Option(None, "--deadline-ms",
@@ -112,7 +114,14 @@ def forecast_command(
     out.mkdir(parents=True, exist_ok=True)
     text = ""
     if not skip_skill:
-        skill = study.skill_study(specs, duration=skill_duration, progress=echo)
+        try:
+            seed_list = [int(x) for x in seeds.split(",") if x.strip()]
+        except ValueError:
+            raise SimulationError(f"--seeds: expected integers, got {seeds!r}") from None
+        if not seed_list:
+            raise SimulationError("--seeds: give at least one seed")
+        skill = study.skill_study(specs, seeds=seed_list, duration=skill_duration,
+                                  progress=echo)
         _write_csv(out / "skill.csv", skill)
         study.plot_skill(skill, out / "skill.png")
         text += "## Forecast skill: RMSE of the hook wind [m/s] at lead\n\n"

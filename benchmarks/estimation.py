@@ -1,0 +1,101 @@
+"""Speed of the state estimator: one EKF step (target ≤ 0.2 ms) and the sensor model.
+
+On ``shipyard_gantry`` (8 model states + wind + bias = 12; the EKF of a many-link chain is a
+symbolic covariance algebra too large to compile in reasonable time, see the README's
+limitations), the per-call time of
+
+* ``ekf step compiled`` -- :meth:`mpc.estimator.CraneEKF.step` (RK4 transition over 0.1 s, its
+  Jacobian, covariance prediction, the update in Joseph form, the wind force), compiled with gcc;
+* ``ekf step vm`` -- the same Function run by the CasADi virtual machine (what runs without a
+  compiler), side by side in the same process, so their ratio is fair;
+* ``sensors`` -- :meth:`crane_pin.sensors.SensorSuite.measure` with the realistic set.
+
+Medians over ``REPEAT`` passes of ``NUMBER`` calls each, wall time and process CPU time (the
+machine is shared: CPU time is disturbed less). Writes benchmarks/results/estimation.json.
+
+    python benchmarks/estimation.py [--quick]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import statistics
+import time
+from pathlib import Path
+
+import numpy as np
+
+from crane_pin.model import load
+from crane_pin.sensors import SensorSuite, preset
+from crane_pin.wind import ConstantWind
+from mpc.estimator import CraneEKF
+
+RESULTS = Path(__file__).resolve().parent / "results" / "estimation.json"
+CRANES = ("shipyard_gantry",)
+TARGET_MS = 0.2
+
+
+def _timed(fn, number: int, repeat: int) -> dict:
+    """Median [ms per call] of wall and CPU time over ``repeat`` passes of ``number`` calls."""
+    wall, cpu = [], []
+    for _ in range(repeat):
+        w0, c0 = time.perf_counter(), time.process_time()
+        for _ in range(number):
+            fn()
+        wall.append((time.perf_counter() - w0) / number * 1e3)
+        cpu.append((time.process_time() - c0) / number * 1e3)
+    return {"wall_ms": statistics.median(wall), "cpu_ms": statistics.median(cpu)}
+
+
+def measure(name: str, number: int, repeat: int) -> dict:
+    crane = load(name)
+    suite = SensorSuite(crane, preset("realistic"))
+    suite.reset(ConstantWind(10.0))
+    out = {"crane": name}
+    for label, compiled in (("compiled", True), ("vm", False)):
+        ekf = CraneEKF(crane, 0.1, suite.noise_std, latency=0.05, compiled=compiled)
+        if compiled and not ekf.compiled:
+            out["note"] = "no C compiler: the compiled row ran in the VM"
+        x0 = np.concatenate([crane.q0, np.zeros(crane.nv)])
+        ekf.initialize(x0, np.array([10.0, 0.0]))
+        y = suite.measure(0.0, crane.q0, np.zeros(crane.nv))
+        u = np.zeros(len(crane.actuators))
+        n = number if compiled else max(1, number // 10)
+        out[f"ekf_step_{label}"] = _timed(lambda e=ekf, u=u, y=y: e.step(u, y), n, repeat)
+        out["states"] = ekf.nz
+        out["substeps"] = ekf.substeps
+    out["vm_over_compiled_cpu"] = (out["ekf_step_vm"]["cpu_ms"]
+                                   / out["ekf_step_compiled"]["cpu_ms"])
+    out["sensors"] = _timed(lambda: suite.measure(1.0, crane.q0, np.zeros(crane.nv)),
+                            number, repeat)
+    return out
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="fewer calls per pass")
+    args = parser.parse_args()
+    number, repeat = (200, 5) if args.quick else (2000, 7)
+    rows = [measure(name, number, repeat) for name in CRANES]
+    print(f"{'crane':24s} {'states':>6s} {'ekf compiled wall/cpu [ms]':>28s} "
+          f"{'ekf vm cpu [ms]':>16s} {'vm/compiled':>12s} {'sensors cpu [ms]':>17s}")
+    for r in rows:
+        c, v = r["ekf_step_compiled"], r["ekf_step_vm"]
+        print(f"{r['crane']:24s} {r['states']:6d} {c['wall_ms']:13.4f} / {c['cpu_ms']:.4f}"
+              f"{v['cpu_ms']:17.4f} {r['vm_over_compiled_cpu']:12.1f} "
+              f"{r['sensors']['cpu_ms']:17.4f}")
+    single = rows[0]["ekf_step_compiled"]["cpu_ms"]
+    print(f"target: EKF step <= {TARGET_MS} ms on shipyard_gantry: {single:.4f} ms CPU "
+          f"({'met' if single <= TARGET_MS else 'NOT met'})")
+    RESULTS.parent.mkdir(exist_ok=True)
+    RESULTS.write_text(json.dumps({"rows": rows, "target_ms": TARGET_MS,
+                                   "number": number, "repeat": repeat,
+                                   "machine": platform.platform(),
+                                   "python": platform.python_version()}, indent=2))
+    print(f"wrote {RESULTS}")
+
+
+if __name__ == "__main__":
+    main()
