@@ -17,6 +17,7 @@ from crane_pin.analysis import DrivenDynamics
 from crane_pin.cli import app
 from crane_pin.description import AxisSpec, CraneSpec, HookSpec, RopeSpec, to_urdf
 from crane_pin.dynamics import CraneDynamics
+from crane_pin.exceptions import SimulationError
 from crane_pin.model import load, load_urdf_string
 from crane_pin.reference import exact_period, small_angle_period
 from crane_pin.studies import models as ms
@@ -226,3 +227,20 @@ def test_cli_bad_scenario_exits_2(tmp_path):
                                       "storm", "-o", str(tmp_path)])
     assert result.exit_code == 2
     assert "scenario 'storm'" in result.output
+
+
+def test_multirope_crane_is_the_finest_model_and_sets_the_equivalent_length():
+    """Two parallel ropes: the block translates, so its equivalent length is the rope's 24 m
+    (README, multi-rope modes), not I/S about the suspension point."""
+    crane = load("shipyard_gantry_2rope")
+    assert ms.applicable_models(crane)[-1] == "multirope"
+    d = ms.derive(crane)
+    assert d.length == pytest.approx(24.0, rel=0.01)
+    plan = ms.make_scenario(crane, "free", 20.0)
+    study = ms.model_study(crane, plan, models=["pendulum", "damped_hook"])
+    rows = _rows(study)
+    assert study.finest == "multirope"
+    assert rows["pendulum"]["period_s"] == pytest.approx(rows["multirope"]["period_s"], rel=1e-3)
+    assert rows["damped_hook"]["hook_error_peak_m"] < ms.TOLERANCE_M
+    with pytest.raises(SimulationError, match="still air"):
+        ms.make_scenario(crane, "gust")

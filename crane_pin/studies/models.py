@@ -102,6 +102,8 @@ ASSUMPTIONS = {
                          "starting wind: small deviations",
     "multibody": "rigid bodies (Pinocchio): rope one rigid rod with its mass, inertia and drag",
     "chain": "rigid bodies (Pinocchio): rope as {n} rigid links with its mass and drag",
+    "multirope": "rigid bodies (Pinocchio): the block on its ropes, each a rigid rod closed by a "
+                 "loop constraint",
 }
 
 
@@ -281,11 +283,11 @@ def make_scenario(crane: Crane, kind: str = "transport", duration: float = 60.0,
         raise SimulationError(f"scenario {kind!r}: choose one of {', '.join(SCENARIOS)}")
     if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0):
         raise SimulationError(f"duration must be finite and > 0, got {duration!r}")
-    if crane.closures:
+    if crane.closures and (kind == "gust" or wind is not None):
         raise SimulationError(f"crane '{crane.name}' has {len(crane.closures)} ropes: the model "
-                              "study handles single-rope cranes (multirope: not implemented)")
-    g = crane.gravity
-    period = 2 * math.pi * math.sqrt(crane.pendulum_moments().length / g)
+                              "study runs multi-rope cranes in still air only (scenarios free, "
+                              "transport; their drag equilibrium is not solved)")
+    period = derive(crane).period
     dt = 10.0 ** round(math.log10(period / 100.0))
     spec = "" if wind is None else (wind if isinstance(wind, str) else repr(wind))
     if kind == "gust" and wind is None:
@@ -293,8 +295,8 @@ def make_scenario(crane: Crane, kind: str = "transport", duration: float = 60.0,
     field_ = parse_wind_spec(wind) if isinstance(wind, str) else wind
     axes = tuple(crane.actuators)
     q0 = dict(q0 or {})
-    if kind == "free" and not any(j in q0 for j in _rope_names(crane)):
-        q0[_rope_names(crane)[0]] = FREE_ANGLE
+    if kind == "free" and not any(j in q0 for j in _swing_joints(crane)):
+        q0[_swing_joints(crane)[0]] = FREE_ANGLE
     if kind != "transport":
         return Scenario(kind, float(duration), Drive.hold(axes, dt), field_, spec, q0,
                         dict(v0 or {}), at_rest=kind == "gust")
@@ -317,6 +319,26 @@ def make_scenario(crane: Crane, kind: str = "transport", duration: float = 60.0,
 
 def _rope_names(crane: Crane) -> list[str]:
     return [crane.model.names[j] for j in crane.roles.rope_joints]
+
+
+def _sheave_joints(crane: Crane) -> list[int]:
+    """Top sway joint of each rope of a multi-rope crane (the joint below the trolley on the
+    path to each closure's rope link)."""
+    out = []
+    trolley = crane.roles.joints["trolley"]
+    for closure in crane.closures:
+        j = closure.parent_joint
+        while crane.model.parents[j] not in (trolley, 0):
+            j = crane.model.parents[j]
+        out.append(j)
+    return out
+
+
+def _swing_joints(crane: Crane) -> list[str]:
+    """Joints a ``free`` start swings: the rope's, or the first rope's of a multi-rope crane."""
+    if crane.closures:
+        return [crane.model.names[j] for j in _sheave_joints(crane)]
+    return _rope_names(crane)
 
 
 # ---------------------------------------------------------------- parameters from the pin.Model
@@ -421,12 +443,51 @@ def derive(crane: Crane, q: np.ndarray | None = None) -> Derivation:
     cda = sum(b.cda for b in crane.drag_bodies)
     top = crane.roles.rope_joints[0]
     hoist = crane.roles.joints.get("hoist")
+    first, inertia = moments.first, moments.inertia
+    damping = float(crane.model.damping[crane.v_index(top)])
+    if crane.closures:
+        # ropes in parallel or inclined: the block's swing is not a rigid pendulum about the
+        # suspension point; the length is the one of the model's own slowest sway mode
+        length = crane.gravity / _slowest_sway(crane) ** 2
+        first, inertia = moments.mass * length, moments.mass * length ** 2
+        damping = float(sum(crane.model.damping[crane.v_index(j)] for j in _sheave_joints(crane)))
     return Derivation(
         g=crane.gravity, hook_mass=float(hook), rope_mass=float(moments.mass - hook),
-        hook_distance=crane.rope_length(crane.q0), first=moments.first, inertia=moments.inertia,
-        cda=float(cda), drag_moment=moments.drag,
-        pivot_damping=float(crane.model.damping[crane.v_index(top)]), height=moments.height,
+        hook_distance=crane.rope_length(crane.q0), first=first, inertia=inertia,
+        cda=float(cda), drag_moment=moments.drag, pivot_damping=damping, height=moments.height,
         hoist_length=None if hoist is None else float(crane.q0[crane.q_index(hoist)]))
+
+
+def _slowest_sway(crane: Crane) -> float:
+    """Frequency [rad/s] of the sway mode of a multi-rope crane hanging at rest, carriages
+    driven (:func:`driven_crane`): of the oscillating eigenvectors of the constraint dynamics'
+    Jacobian, the one that moves the hook along x most per unit of state."""
+    from crane_pin.dynamics.constrained import dynamics_for
+
+    driven, _ = driven_crane(crane)
+    dyn = dynamics_for(driven)
+    zero = np.zeros(dyn.nu)
+    x0 = np.concatenate([crane.q0, np.zeros(crane.nv)])
+    n, eps = len(x0), 1e-6
+    jac = np.empty((n, n))
+    hook_x = np.empty(crane.nq)
+    for i in range(n):
+        dx = np.zeros(n)
+        dx[i] = eps
+        jac[:, i] = (dyn.rhs(0.0, x0 + dx, zero, None) - dyn.rhs(0.0, x0 - dx, zero, None)) / (
+            2 * eps)
+        if i < crane.nq:
+            hook_x[i] = (crane.hook_position(x0[: crane.nq] + dx[: crane.nq])[0]
+                         - crane.hook_position(x0[: crane.nq] - dx[: crane.nq])[0]) / (2 * eps)
+    lam, vec = np.linalg.eig(jac)
+    best, score = None, 0.0
+    for k in np.flatnonzero(np.abs(lam.imag) > 1e-6):
+        moves = abs(hook_x @ vec[: crane.nq, k]) / np.linalg.norm(vec[: crane.nq, k])
+        if moves > score:
+            best, score = abs(lam[k]), moves
+    if best is None:
+        raise SimulationError(f"crane '{crane.name}': no sway mode found at rest")
+    return float(best)
 
 
 def _at(crane: Crane, q: np.ndarray) -> Crane:
@@ -558,8 +619,11 @@ class _Start:
 
 
 def _start_state(crane: Crane, scenario: Scenario) -> tuple[np.ndarray, np.ndarray]:
-    from crane_pin.simulation.simulate import initial_state
+    from crane_pin.simulation.simulate import assembled_start, initial_state
 
+    if crane.closures:  # the start is put on the rope loops; still air (make_scenario)
+        q, v, _ = assembled_start(crane, scenario.q0, scenario.v0)
+        return q, (np.zeros_like(v) if scenario.at_rest else v)
     q, v = initial_state(crane, scenario.q0, scenario.v0)
     if scenario.at_rest:
         from crane_pin.analysis import equilibrium
@@ -958,6 +1022,8 @@ def compare(runs: list[ModelRun], scenario: Scenario, nominal: float | None = No
 def applicable_models(crane: Crane, max_links: int = MAX_LINKS) -> list[str]:
     """Names of the models the study runs on ``crane`` (chains: the largest allowed)."""
     names = ["pendulum", "linear_pendulum", "damped_hook", "aksjonov8"]
+    if crane.closures:
+        return [*names, "multirope"]
     if "hoist" in crane.roles.joints:
         names.append("ma10")
     names += ["linear_statespace", "multibody"]
@@ -1008,7 +1074,8 @@ def model_study(crane: Crane, scenario: Scenario | None = None,
                               f"applicable: {', '.join(allowed)}")
     q, v = _start_state(crane, scenario)
     start = _analytic_start(crane, q, v)
-    d = derive(crane, _hang(crane, q))  # moments of the rope hanging straight
+    # moments of the rope hanging straight
+    d = derive(crane) if crane.closures else derive(crane, _hang(crane, q))
     wind_z = float(crane.hook_position(q)[2])
     derivation = [f"crane '{crane.name}' ({crane.source}), roles "
                   + ", ".join(f"{k}={n}" for k, n in crane.roles.names.items()), *d.lines()]
@@ -1024,6 +1091,11 @@ def model_study(crane: Crane, scenario: Scenario | None = None,
     for name in ("aksjonov8", "ma10"):
         if name in wanted:
             add(run_inteco(name, d, crane, start, scenario))
+    if crane.closures:
+        add(run_pinocchio("multirope", crane, scenario, q, v, ASSUMPTIONS["multirope"], engine))
+        derivation.append("finest model: multirope")
+        return ModelStudy(crane.name, scenario, runs, compare(runs, scenario, d.period),
+                          derivation, [])
     single = len(crane.roles.rope_joints) <= 2
     spec = spec_from_crane(crane) if (_chains_apply(crane) or not single) else None
     multibody = crane if single else chain_crane(crane, 1, spec)
