@@ -31,7 +31,7 @@ import numpy as np
 from crane_pin.exceptions import WindSpecError
 
 #: Largest memory [bytes] the nodes of one lattice may take (series and recursion stages).
-MAX_LATTICE_BYTES = 512 * 2**20
+MAX_LATTICE_BYTES = 2**30
 #: Corner offsets of a lattice cell, (8, 3).
 _CORNERS = np.array([[a, b, c] for a in (0, 1) for b in (0, 1) for c in (0, 1)], dtype=bool)
 #: The 8 subsets of the 3 spatial axes (ξ, η, ζ), in the order the Python loop of
@@ -322,11 +322,10 @@ class CoherentLattice:
         w = (w.reshape(m, 8, 1) * at[:, None, :]).reshape(m, 16, 1)
         uv = (values @ w)[:, :, 0]  # (m, 2): U + u', v'
         # restore the variance the interpolation took (see _variance_moments)
-        q = 2.0 * frac[:, :3] * (frac[:, :3] - 1.0)
-        terms = np.ones((m, 8))
-        for axis in range(3):
-            terms[:, _SUBSETS[:, axis]] *= q[:, axis: axis + 1]
+        b = np.ones((m, 3, 2))
+        b[:, :, 1] = 2.0 * frac[:, :3] * (frac[:, :3] - 1.0)
+        terms = (b[:, 2, :, None, None] * b[:, 1, None, :, None] * b[:, 0, None, None, :])
         uv -= self._mean_uv
-        uv /= np.sqrt(terms @ self._moments_t)
+        uv /= np.sqrt(terms.reshape(m, 8) @ self._moments_t)
         uv += self._mean_uv
         return uv @ self.axes  # (u, v) → world
