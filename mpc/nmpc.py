@@ -5,11 +5,14 @@ references and the last applied input, solve from the shifted previous solution,
 The NLP and its solver are built once, in the constructor; one step costs one solver call (RTI)
 plus a few microseconds of numpy packing.
 
-The SQP variants run, by default, the bounded-time structured path (:mod:`mpc.rti`): the QP is
-kept in its stage structure (the previous input carried in the state when there is an input-rate
-weight), fully condensed and solved by a hot-started dense active-set solver when it is small,
-else solved sparse by HPIPM, all of one iteration in one compiled CasADi call. ``qpsol="qrqp"``
-(or ``"osqp"``) selects the earlier general-sparse path (:class:`mpc.solvers.GaussNewtonSQP`).
+The SQP variants run the bounded-time structured path (:mod:`mpc.rti`) by default when the
+problem is small enough for full condensing: the QP is kept in its stage structure (the previous
+input carried in the state when there is an input-rate weight), condensed and solved by the
+hot-started dense active-set solver qpOASES, linearisation and QP assembly in one compiled C
+function, one CasADi call per iteration. Its sparse form (HPIPM) is used for an external
+linearisation or on request (``condensing="sparse"``); larger problems otherwise keep the
+general-sparse path (:class:`mpc.solvers.GaussNewtonSQP`, ``qrqp``), also selected by
+``qpsol="qrqp"`` or ``"osqp"``.
 
 A failed or late solve never stops the loop. The controller then applies the previous accepted
 plan shifted by the number of steps since it was computed (``u_{age}``), or, once that plan is used
@@ -28,7 +31,12 @@ import numpy as np
 
 from crane_pin.exceptions import ControllerError
 from mpc.problem import OCP
-from mpc.rti import CONDENSINGS, StructuredSQP
+from mpc.rti import (
+    CONDENSE_MAX_STATES,
+    CONDENSE_MAX_VARIABLES,
+    CONDENSINGS,
+    StructuredSQP,
+)
 from mpc.solvers import GaussNewtonSQP, NlpsolBackend
 from mpc.stats import RunStats, SolveStats
 from mpc.transcription import Transcription
@@ -55,13 +63,17 @@ class NMPC:
         ``"sqp-rti"`` (one Gauss-Newton SQP iteration per step), ``"sqp"`` (Gauss-Newton SQP to
         convergence), ``"ipopt"`` or ``"fatrop"`` (CasADi ``nlpsol``).
     qpsol
-        QP solver of the SQP variants. ``None`` (default): the structured path, dense
-        ``qpoases`` after full condensing or sparse ``hpipm``, chosen by ``condensing``;
+        QP solver of the SQP variants. ``None`` (default): the structured path with full
+        condensing and ``qpoases`` when the problem is small enough for it (``N (nu + ns)`` <=
+        :data:`mpc.rti.CONDENSE_MAX_VARIABLES`, ``nx`` <= :data:`mpc.rti.CONDENSE_MAX_STATES`),
+        or when ``linearize`` is given or ``condensing`` is not ``"auto"`` (then sparse ``hpipm``
+        for a large problem); otherwise the general-sparse path with ``qrqp``.
         ``"qpoases"``, ``"daqp"`` or ``"hpipm"`` force that solver on the structured path;
         ``"qrqp"`` or ``"osqp"`` select the general-sparse path.
     backup_qpsol
         General-sparse path only: QP solver retried when the first one's answer fails the KKT
-        check (default ``hpipm``, ``None`` for no retry). The structured path has no backup QP:
+        check (default ``hpipm``, replaced by ``osqp`` when the problem has an input-rate weight;
+        ``None`` for no retry). The structured path has no backup QP:
         a failed QP goes straight to the fallback.
     condensing
         Structured path: ``"full"``, ``"sparse"`` or ``"auto"`` (full for small ``N (nu + ns)``
@@ -134,7 +146,19 @@ class NMPC:
             raise ControllerError(f"NMPC condensing must be one of {CONDENSINGS}, "
                                   f"got {condensing!r}")
         sqp = solver in ("sqp-rti", "sqp")
-        self.structured = sqp and qpsol in STRUCTURED_QPSOLS
+        small = (problem.N * (problem.nu + problem.ns) <= CONDENSE_MAX_VARIABLES
+                 and problem.nx <= CONDENSE_MAX_STATES)
+        # default: the structured path where full condensing applies (measured, tested on the
+        # 2-D benchmark) or for an external linearisation; the general-sparse qrqp path, the
+        # one the crane closed loops were validated on, for larger problems
+        self.structured = sqp and (qpsol in STRUCTURED_QPSOLS[1:] or (qpsol is None and (
+            small or linearize is not None or condensing != "auto")))
+        if sqp and not self.structured and qpsol is None:
+            qpsol = "qrqp"
+        if not self.structured and backup_qpsol == "hpipm" and problem.R_du.any():
+            # on the general-sparse path the rate term couples u_k and u_{k-1}: HPIPM's stage
+            # structure cannot take that Hessian, osqp can
+            backup_qpsol = "osqp"
         if linearize is not None and not self.structured:
             raise ControllerError("NMPC linearize needs solver 'sqp-rti' or 'sqp' with a "
                                   f"structured qpsol {STRUCTURED_QPSOLS}, got solver={solver!r}, "

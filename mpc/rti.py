@@ -180,17 +180,18 @@ class StructuredSQP:
                     {"cse": True}), compile)
             elif compile is not False and stage.n_instructions() >= COMPILE_MIN_INSTRUCTIONS:
                 stage = _maybe_compiled(stage, compile)
-        self._step_L = self._build_step(qp_options, self.qp_fn)
+        self._step_L = None  # step(z, L), L from the callback or an MX map of the stage
         if self._inlined is not None:
             self._step = self._build_step(qp_options, self._inlined, inlined=True)
-        elif linearize is None:
+        else:
+            self._step_L = self._build_step(qp_options, self.qp_fn)
+            self._step = None
+        if self._inlined is None and linearize is None:
             z = ca.MX.sym("z", self._step_L.size1_in(0))
             wm, Pm = z[:tr.nw], z[2 * tr.nw + tr.ng:2 * tr.nw + tr.ng + tr.nP]
             L = stage.map(N)(*tr.stage_arguments(wm, Pm))
             self._step = ca.Function("rti_step", [z], [self._step_L(z, L)])
-        else:
-            self._step = None
-        self._z = np.zeros(self._step_L.size1_in(0))
+        self._z = np.zeros(2 * tr.nw + tr.ng + tr.nP + tr.nxa)
         # the first evaluation sets up the QP solver's memory (qpOASES prints there too)
         with _quiet_stdout(self.qpsol == "qpoases"):
             for fn, args in ((self._step, (self._z,)),

@@ -44,6 +44,12 @@ def test_default_is_structured_and_condensing_follows_size():
     assert ctl.backend.condensing == "full" and ctl.backend.qpsol == "qpoases"
     legacy = NMPC(_crane_ocp(10), "sqp-rti", qpsol="qrqp")
     assert not legacy.structured
+    x, u = ca.SX.sym("x", 2), ca.SX.sym("u")
+    di = ca.Function("di", [x, u], [ca.vertcat(x[1], u)])
+    big = OCP(di, N=130, dt=DT, Q=[1.0, 0.1], R=0.1, u_lb=-1, u_ub=1)  # 130 inputs: too many
+    assert not NMPC(big, "sqp-rti").structured
+    sparse = NMPC(big, "sqp-rti", condensing="sparse")
+    assert sparse.structured and sparse.backend.qpsol == "hpipm"
 
 
 @pytest.mark.parametrize("condensing", ["full", "sparse"])
