@@ -223,3 +223,18 @@ def test_a_missing_extra_names_what_to_install(tmp_path, monkeypatch):
                   r"pip install 'crane-pin\[sweep\]'")
     fails_cleanly(["envelope", str(tmp_path / "r.csv"), "--tolerance", "0.1"],
                   r"crane-pin envelope needs the \[sweep\] extra \(missing: pandas\)")
+
+
+@pytest.mark.parametrize("suffix", [".csv", ".npz"])
+def test_trajectory_files_are_written_whole_and_a_truncated_one_is_refused(tmp_path, suffix):
+    from crane_pin.exceptions import TrajectoryError
+    from crane_pin.simulation import Trajectory, simulate
+
+    path = tmp_path / f"run{suffix}"
+    simulate(load("shipyard_gantry"), duration=0.5).save(path)
+    assert [p.name for p in tmp_path.iterdir()] == [path.name]  # no temporary left behind
+    assert len(Trajectory.load(path)) > 1
+    data = path.read_bytes()
+    path.write_bytes(data[: len(data) // 2])
+    with pytest.raises(TrajectoryError, match=re.escape(str(path))):
+        Trajectory.load(path)

@@ -15,6 +15,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -22,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from crane_pin.exceptions import TrajectoryError
+from crane_pin.io import atomic_path, atomic_write
 
 _FIXED = ["t", "hook_x", "hook_y", "hook_z", "sway_x", "sway_y", "energy", "wind_x", "wind_y"]
 
@@ -160,7 +162,7 @@ class Trajectory:
 
     def to_csv(self, path: str | Path) -> Path:
         path = Path(path)
-        with path.open("w", newline="") as fh:
+        with atomic_write(path, newline="") as fh:  # a cut run leaves no truncated file
             writer = csv.writer(fh)
             writer.writerow(self.columns)
             writer.writerows(self.table().tolist())
@@ -168,12 +170,16 @@ class Trajectory:
 
     def to_npz(self, path: str | Path) -> Path:
         path = Path(path)
+        with atomic_path(path) as tmp:
+            self._savez(tmp)
+        return path
+
+    def _savez(self, path: Path) -> None:
         np.savez_compressed(path, t=self.t, q=self.q, v=self.v, u=self.u, wind=self.wind,
                             hook=self.hook, sway=self.sway, energy=self.energy,
                             joint_names=np.array(self.joint_names),
                             actuators=np.array(self.actuators),
                             info=np.array(json.dumps(self.info, default=str)))
-        return path
 
     def save(self, path: str | Path) -> Path:
         """Save as CSV or ``.npz`` by the file's suffix."""
@@ -204,8 +210,10 @@ class Trajectory:
                            joint_names=[str(s) for s in z["joint_names"]],
                            actuators=[str(s) for s in z["actuators"]],
                            info=json.loads(str(z["info"])))
-        except (KeyError, ValueError, OSError) as exc:
-            raise TrajectoryError(f"{path}: not a crane-pin trajectory ({exc})") from exc
+        except (KeyError, ValueError, OSError, zipfile.BadZipFile, EOFError) as exc:
+            # a truncated .npz is a broken zip archive
+            raise TrajectoryError(f"{path}: not a crane-pin trajectory, or truncated "
+                                  f"({type(exc).__name__}: {exc})") from None
 
     @classmethod
     def _from_csv(cls, path: Path) -> Trajectory:

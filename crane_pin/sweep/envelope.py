@@ -29,6 +29,7 @@ import pandas as pd
 from scipy.stats import weibull_min
 
 from crane_pin.exceptions import SweepError
+from crane_pin.io import atomic_path, atomic_write
 from crane_pin.sweep.results import read_results
 from crane_pin.sweep.task import SPEC_SECTIONS, STATUS
 
@@ -90,9 +91,11 @@ class Envelope:
         out = Path(directory)
         out.mkdir(parents=True, exist_ok=True)
         paths = [out / "envelope.csv", out / "envelope_cells.csv", out / "envelope.png"]
-        self.summary.to_csv(paths[0], index=False)
-        self.cells.to_csv(paths[1], index=False)
-        plot_envelope(self).savefig(paths[2], dpi=120)
+        for table, path in ((self.summary, paths[0]), (self.cells, paths[1])):
+            with atomic_write(path, newline="") as fh:
+                table.to_csv(fh, index=False)
+        with atomic_path(paths[2]) as tmp:
+            plot_envelope(self).savefig(tmp, dpi=120)
         return paths
 
     def __repr__(self) -> str:

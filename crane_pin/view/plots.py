@@ -16,6 +16,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from crane_pin.exceptions import TrajectoryError
+from crane_pin.io import atomic_path
 from crane_pin.model.roles import DEFAULT_ROLES
 from crane_pin.simulation.trajectory import Trajectory
 
@@ -166,7 +167,8 @@ def save_figure(fig: Figure, stem: Path, formats: Sequence[str] = FORMATS) -> li
     paths = []
     for fmt in formats:
         path = stem.with_suffix(f".{fmt}")
-        fig.savefig(path, dpi=120)
+        with atomic_path(path) as tmp:  # a cut run leaves no half-written image
+            fig.savefig(tmp, dpi=120, format=fmt)
         paths.append(path)
     return paths
 

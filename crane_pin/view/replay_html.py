@@ -11,6 +11,7 @@ from meshcat import Visualizer
 from meshcat.servers.tree import SceneTree, find_node, walk
 from meshcat.servers.zmqserver import VIEWER_ROOT, create_command
 
+from crane_pin.io import write_text
 from crane_pin.model import Crane
 from crane_pin.simulation.trajectory import Trajectory
 from crane_pin.view.match import crane_for
@@ -117,5 +118,5 @@ def replay_html(traj: Trajectory, crane: str | Path | Crane | None = None,
 def write_replay_html(path: str | Path, traj: Trajectory, **kwargs) -> Path:
     """Write :func:`replay_html` to ``path`` (keyword arguments as there)."""
     path = Path(path)
-    path.write_text(replay_html(traj, **kwargs), encoding="utf-8")
+    write_text(path, replay_html(traj, **kwargs))  # temporary name, renamed when complete
     return path
