@@ -52,6 +52,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
+import pinocchio as pin
 from scipy.integrate import solve_ivp
 from scipy.interpolate import CubicSpline
 
@@ -425,8 +426,6 @@ def _hook_inertia(crane: Crane):
     model = crane.model
     frame = model.frames[crane.roles.hook_frame]
     parent = model.frames[frame.parentFrame]
-    import pinocchio as pin
-
     if parent.type == pin.FrameType.FIXED_JOINT and parent.inertia.mass > 0:
         return parent.inertia
     if frame.inertia.mass > 0:
@@ -682,8 +681,6 @@ def driven_crane(crane: Crane) -> tuple[Crane, float]:
     :class:`~crane_pin.analysis.DrivenDynamics`, as a plain :class:`CraneDynamics` that
     :func:`simulate` can run in its compiled twin.
     """
-    import pinocchio as pin
-
     model = pin.Model(crane.model)
     armature = DRIVE_ARMATURE * crane.total_mass
     for iv in crane.actuator_v_indices:
