@@ -32,6 +32,10 @@ def identify_command(
     fixed_start: bool = typer.Option(False, "--fixed-start",
                                      help="Use the first sample as the initial state."),
     output: Path = typer.Option(None, "--json", help="Also write the estimates as JSON."),
+    wind: str = typer.Option(None, "--wind", help="Wind SPEC of the run (as given to "
+                             "'crane-pin simulate'), replayed at every drag body; default the "
+                             "spec a .npz run keeps, else the record's wind at the hook for "
+                             "every body."),
     role: list[str] = typer.Option(None, "--role", help=ROLE_HELP),
     package_dir: list[Path] = typer.Option(None, "--package-dir", help=PACKAGE_DIR_HELP),
 ) -> None:
@@ -41,7 +45,7 @@ def identify_command(
     record = Trajectory.load(run)
     names = tuple(n.strip() for n in fit.split(",") if n.strip())
     result = identify_friction(model, record, names, parse_floats(initial, "--initial"),
-                               fit_initial=not fixed_start)
+                               fit_initial=not fixed_start, wind=wind)
     echo(result.table())
     if output is not None:
         output.write_text(json.dumps(result.as_dict(), indent=2) + "\n")

@@ -11,14 +11,21 @@ RK4 under the recorded ``u_k`` and wind (uniform, as measured at the hook), and
 is solved with ``scipy.optimize.least_squares`` (trust-region reflective; exact Jacobian by
 CasADi AD of the rollout, :mod:`crane_pin.identify.rollout`, or finite differences for cranes
 with loop closures) over ``log θ``, which keeps every coefficient positive and scales them alike.
-``σ_c`` is each channel's noise level, estimated from the record as ``std(Δy_c)/√2``
-(sample-to-sample differences of a densely sampled smooth signal are noise). The initial state
+``σ_c`` is each channel's noise level, estimated from the record as ``std(Δ²y_c)/√6``
+(second differences of a densely sampled smooth signal are noise), at least
+:data:`NOISE_FLOOR`. The initial state
 is fitted too (for cranes without loop closures), since a noisy first sample would bias the
 damping.
 
 Confidence intervals: with the Jacobian ``J`` of the weighted residuals at the optimum and
-``s² = SSR/(m − p)``, ``Cov(log θ) = s² (JᵀJ)⁻¹`` and the 95 % interval is
-``θ · exp(± 1.96 σ_logθ)``.
+``s² = max(SSR/(m − p), 1)``, ``Cov(log θ) = s² (JᵀJ)⁻¹`` and the 95 % interval is
+``θ · exp(± 1.96 σ_logθ)``. A parameter whose ``σ_logθ`` exceeds :data:`EXCITATION_LIMIT` is
+reported as not excited and held at its URDF value while the others are refitted.
+
+The wind is replayed as every drag body felt it when the run's wind field is known
+(``wind=``, or the ``wind_spec`` a ``.npz`` run keeps): a rope link 12 m above the hook meets
+other turbulence (up to 4.5 m/s apart on the README's Kaimal run), and replaying the hook's wind
+for it biased the README example's estimates (trolley viscous 946 for 1000 N·s/m).
 """
 
 from __future__ import annotations
@@ -26,16 +33,19 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+import pinocchio as pin
 from scipy.optimize import least_squares
 
 from crane_pin.dynamics.constrained import dynamics_for
 from crane_pin.exceptions import IdentificationError
 from crane_pin.identify.parameters import PARAMETERS, UNITS, FrictionParameters
-from crane_pin.identify.rollout import Rollout
+from crane_pin.identify.rollout import Rollout, stage_times
 from crane_pin.model.crane import Crane
 from crane_pin.simulation.integrators import rk4_step
 from crane_pin.simulation.trajectory import Trajectory
+from crane_pin.wind.base import WindField
 from crane_pin.wind.recorded import RecordedWind
+from crane_pin.wind.spec import parse_wind_spec
 
 #: Two-sided 95 % quantile of the normal distribution.
 Z95 = 1.959963984540054
@@ -68,24 +78,89 @@ class IdentificationResult:
     rms_residual: float
     nfev: int
     initial_state: np.ndarray = field(repr=False)
+    not_excited: dict[str, float] = field(default_factory=dict)
 
-    def as_dict(self) -> dict[str, dict[str, float | str]]:
-        return {n: {"value": float(v), "stderr": float(s), "ci95_low": float(lo),
-                    "ci95_high": float(hi), "unit": UNITS[n]}
-                for n, v, s, lo, hi in zip(self.names, self.values, self.stderr, self.low,
-                                           self.high)}
+    def as_dict(self) -> dict[str, dict[str, float | str | bool | None]]:
+        """Per parameter ``value``, ``stderr``, ``ci95_low``, ``ci95_high``, ``unit`` and
+        ``excited``; a parameter the record does not excite has ``null`` estimates and
+        ``held_at`` (the URDF value the fit kept)."""
+        out: dict[str, dict[str, float | str | bool | None]] = {
+            n: {"value": float(v), "stderr": float(s), "ci95_low": float(lo),
+                "ci95_high": float(hi), "unit": UNITS[n], "excited": True}
+            for n, v, s, lo, hi in zip(self.names, self.values, self.stderr, self.low,
+                                       self.high)}
+        for n, value in self.not_excited.items():
+            out[n] = {"value": None, "stderr": None, "ci95_low": None, "ci95_high": None,
+                      "unit": UNITS[n], "excited": False, "held_at": float(value)}
+        return out
 
     def table(self) -> str:
         """Plain-text table of the estimates."""
         rows = [f"{'parameter':<16} {'value':>12} {'± stderr':>11} {'95 % CI':>27}  unit"]
         for n, v, s, lo, hi in zip(self.names, self.values, self.stderr, self.low, self.high):
             rows.append(f"{n:<16} {v:12.5g} {s:11.3g} [{lo:12.5g}, {hi:12.5g}]  {UNITS[n]}")
+        for n, value in self.not_excited.items():
+            rows.append(f"{n:<16} not excited by this record: held at the URDF's {value:.5g} "
+                        f"{UNITS[n]}")
         rows.append(f"rms normalised residual {self.rms_residual:.3f}, {self.nfev} simulations")
         return "\n".join(rows)
 
     def __repr__(self) -> str:
         est = ", ".join(f"{n}={v:.4g}" for n, v in zip(self.names, self.values))
         return f"IdentificationResult({est}, rms_residual={self.rms_residual:.3f})"
+
+
+#: Least noise level assumed on every channel [m, rad, m/s, rad/s]: a good encoder's
+#: resolution. A record smoother than that (a simulation) is weighed as if measured at it, so
+#: its intervals say what such a measurement would determine; without the floor the
+#: intervals of a noise-free record shrink to its integration error (1e-6 of the signal) and
+#: exclude the truth for every weakly excited parameter.
+NOISE_FLOOR = 1e-4
+
+
+def noise_level(measured: np.ndarray) -> np.ndarray:
+    """Per-channel noise level ``σ_c`` from the record: ``std(Δ²y_c)/√6``, at least
+    :data:`NOISE_FLOOR`.
+
+    White noise of variance ``σ²`` gives second differences of variance ``6σ²``, while a smooth
+    signal sampled densely contributes only ``ÿ Δt²``; first differences (``std(Δy)/√2``) would
+    count the signal's own rate ``ẏ Δt`` as noise and weigh the fast channels down.
+    """
+    sigma = np.std(np.diff(measured, n=2, axis=0), axis=0) / np.sqrt(6.0)
+    return np.maximum(sigma, NOISE_FLOOR)
+
+
+def body_winds(crane: Crane, record: Trajectory, wind: WindField) -> np.ndarray:
+    """The wind of ``wind`` at each drag body at every RK4 stage time of the rollout
+    (:func:`~crane_pin.identify.rollout.stage_times`), ``(n − 1, stages, n_bodies, 2)`` [m/s],
+    at the body positions of the record interpolated linearly between its samples: the run's
+    wind replayed as every body felt it."""
+    model, data = crane.model, crane.model.createData()
+    dt = float(record.t[1] - record.t[0])
+    offsets = stage_times(dt)
+    out = np.empty((len(record.t) - 1, len(offsets), len(crane.drag_bodies), 2))
+    points = np.empty((len(record.t), len(crane.drag_bodies), 3))
+    for k, q in enumerate(record.q):
+        pin.forwardKinematics(model, data, q)
+        pin.updateFramePlacements(model, data)
+        points[k] = [data.oMf[b.frame].translation for b in crane.drag_bodies]
+    for k in range(len(record.t) - 1):
+        for s, off in enumerate(offsets):
+            frac = off / dt
+            at = (1 - frac) * points[k] + frac * points[k + 1]
+            out[k, s] = wind.velocity_at(float(record.t[k] + off), at)
+    return out
+
+
+def check_record(crane: Crane, record: Trajectory) -> None:
+    """Raise :class:`IdentificationError` unless the record has the crane's joints and
+    actuators."""
+    if record.joint_names != crane.joint_names:
+        raise IdentificationError(f"record joints {record.joint_names} do not match crane "
+                                  f"{crane.name!r} joints {crane.joint_names}")
+    if list(record.actuators) != list(crane.actuators):
+        raise IdentificationError(f"record actuators {record.actuators} do not match crane "
+                                  f"{crane.name!r} actuators {list(crane.actuators)}")
 
 
 class OutputError:
@@ -102,13 +177,8 @@ class OutputError:
     """
 
     def __init__(self, crane: Crane, record: Trajectory, parameters: FrictionParameters,
-                 fit_initial: bool = True) -> None:
-        if record.joint_names != crane.joint_names:
-            raise IdentificationError(f"record joints {record.joint_names} do not match crane "
-                                      f"{crane.name!r} joints {crane.joint_names}")
-        if list(record.actuators) != list(crane.actuators):
-            raise IdentificationError(f"record actuators {record.actuators} do not match crane "
-                                      f"{crane.name!r} actuators {list(crane.actuators)}")
+                 fit_initial: bool = True, wind: WindField | None = None) -> None:
+        check_record(crane, record)
         steps = np.diff(record.t)
         if len(record) < 20 or not np.allclose(steps, steps[0], rtol=1e-6, atol=1e-9):
             raise IdentificationError("the record needs at least 20 samples on a uniform time "
@@ -116,19 +186,22 @@ class OutputError:
         self.crane, self.record, self.parameters = crane, record, parameters
         self.dt = float(steps[0])
         self.dyn = dynamics_for(crane)
-        self.wind = RecordedWind(record.t - record.t[0], record.wind, source="record wind")
+        # The run's own wind field replays what every drag body felt; the wind measured at the
+        # hook is all a measurement has (the rope meets other turbulence higher up).
+        self.field = wind
+        self.wind = wind or RecordedWind(record.t - record.t[0], record.wind,
+                                         source="record wind")
         self.measured = np.hstack([record.q, record.v])
-        sigma = np.std(np.diff(self.measured, axis=0), axis=0) / np.sqrt(2.0)
-        span = np.ptp(self.measured, axis=0)
-        self.sigma = np.maximum(sigma, 1e-6 * np.maximum(span, 1e-3))
+        self.sigma = noise_level(self.measured)
         self.fit_initial = fit_initial and not crane.closures
         self.n_theta = len(parameters.names)
         self.nx = self.measured.shape[1]
         # Tree cranes get the compiled rollout with an exact Jacobian; closures need pin's
         # constraint dynamics (numeric, finite differences).
         self.rollout = (None if crane.closures else
-                        Rollout(crane, parameters, record.u[:-1], record.wind, self.dt,
-                                self.dyn.friction.coulomb_velocity))
+                        Rollout(crane, parameters, record.u[:-1],
+                                record.wind if wind is None else body_winds(crane, record, wind),
+                                self.dt, self.dyn.friction.coulomb_velocity))
 
     def simulate(self, theta: np.ndarray, x0: np.ndarray) -> np.ndarray:
         """States ``(n, nq + nv)`` of the re-simulation with parameters ``theta``."""
@@ -138,8 +211,9 @@ class OutputError:
         xs = np.empty_like(self.measured)
         xs[0] = x0
         x, dt, us, rhs, wind = x0, self.dt, self.record.u, self.dyn.rhs, self.wind
+        t0 = float(self.record.t[0]) if self.field is not None else 0.0
         for k in range(len(xs) - 1):
-            x = rk4_step(lambda s, y, u=us[k]: rhs(s, y, u, wind), k * dt, x, dt)
+            x = rk4_step(lambda s, y, u=us[k]: rhs(s, y, u, wind), t0 + k * dt, x, dt)
             xs[k + 1] = x
         return xs
 
@@ -173,10 +247,41 @@ class OutputError:
         return np.vstack([first, np.hstack([d_theta, d_x0])])
 
 
+#: A parameter whose 95 % interval would span more than a factor ``exp(2 · 1.96 · 0.35)`` ≈ 4
+#: (``σ`` of its log above this) is not excited by the record: it is held, not reported.
+EXCITATION_LIMIT = 0.35
+
+
+def _fit(crane: Crane, record: Trajectory, names: tuple[str, ...], start: np.ndarray,
+         fit_initial: bool, wind: WindField | None, max_nfev: int):
+    params = FrictionParameters(names, crane)
+    problem = OutputError(crane, record, params, fit_initial, wind)
+    n_state = problem.measured.shape[1] if problem.fit_initial else 0
+    z0 = np.concatenate([np.log(start), np.zeros(n_state)])
+    jac = problem.jacobian if problem.rollout is not None else "2-point"
+    sol = least_squares(problem, z0, jac=jac, method="trf", x_scale=1.0, max_nfev=max_nfev,
+                        diff_step=1e-4)
+    m, p = sol.fun.size, sol.x.size
+    # residuals are in units of the noise level: a fit closer than the noise (a noise-free
+    # record) does not make the estimates surer than that noise would allow
+    s2 = max(2.0 * sol.cost / max(m - p, 1), 1.0)
+    # pinv: a parameter the record does not excite leaves JᵀJ singular; its variance then
+    # comes out huge (or zero on the null space) and the excitation test below sorts it out
+    info = sol.jac.T @ sol.jac
+    cov = s2 * np.linalg.pinv(info, rcond=1e-14)
+    theta, x0 = problem.unpack(sol.x)
+    sd_log = np.sqrt(np.abs(np.diag(cov)[: len(names)]))
+    # a direction of JᵀJ below 1e-12 of its largest is no information at all
+    weak = np.diag(info)[: len(names)] <= 1e-12 * max(float(np.max(np.diag(info))), 1e-300)
+    sd_log[weak] = np.inf
+    return theta, sd_log, x0, float(np.sqrt(2.0 * sol.cost / m)), int(sol.nfev)
+
+
 def identify_friction(crane: Crane, record: Trajectory,
                       parameters: tuple[str, ...] = PARAMETERS,
                       initial: dict[str, float] | None = None,
-                      fit_initial: bool = True, max_nfev: int = 200) -> IdentificationResult:
+                      fit_initial: bool = True, max_nfev: int = 200,
+                      wind: WindField | str | None = None) -> IdentificationResult:
     """Fit friction and pivot damping to a recorded run.
 
     Parameters
@@ -193,13 +298,25 @@ def identify_friction(crane: Crane, record: Trajectory,
         Fit the initial state as well.
     max_nfev : int
         Limit on the optimiser's residual evaluations.
+    wind : WindField or str, optional
+        The run's wind field (or its SPEC), replayed at every drag body's recorded position.
+        Default: the record's ``info["wind_spec"]`` (``.npz`` runs) if any, else the wind
+        measured at the hook for every body (all a measurement has; turbulence that differs up
+        the rope then biases the fit).
 
     Returns
     -------
     IdentificationResult
+        Parameters the record does not excite (log-σ above :data:`EXCITATION_LIMIT`) are listed
+        in ``not_excited``, held at their URDF values, and the others refitted without them.
     """
-    params = FrictionParameters(tuple(parameters), crane)
-    problem = OutputError(crane, record, params, fit_initial)
+    check_record(crane, record)
+    if wind is None and record.info.get("wind_spec"):
+        wind = str(record.info["wind_spec"])
+    if isinstance(wind, str):
+        wind = parse_wind_spec(wind)
+    names = tuple(parameters)
+    params = FrictionParameters(names, crane)
     start = params.values()
     for name, value in (initial or {}).items():
         if name not in params.names:
@@ -210,23 +327,25 @@ def identify_friction(crane: Crane, record: Trajectory,
         bad = params.names[int(np.argmin(start > 0))]
         raise IdentificationError(f"starting guess of '{bad}' must be > 0, got "
                                   f"{start[params.names.index(bad)]!r}; pass an initial value")
-    n_state = problem.measured.shape[1] if problem.fit_initial else 0
-    z0 = np.concatenate([np.log(start), np.zeros(n_state)])
-    jac = problem.jacobian if problem.rollout is not None else "2-point"
-    sol = least_squares(problem, z0, jac=jac, method="trf", x_scale=1.0, max_nfev=max_nfev,
-                        diff_step=1e-4)
-    m, p = sol.fun.size, sol.x.size
-    s2 = 2.0 * sol.cost / max(m - p, 1)
-    jac = sol.jac
-    try:
-        cov = s2 * np.linalg.inv(jac.T @ jac)
-    except np.linalg.LinAlgError:
-        raise IdentificationError("the record does not excite the fitted parameters (singular "
-                                  "Jacobian); drive both axes back and forth, and let the "
-                                  "block sway") from None
-    theta, x0 = problem.unpack(sol.x)
-    sd_log = np.sqrt(np.diag(cov)[: len(params.names)])
-    return IdentificationResult(list(params.names), theta, theta * sd_log,
-                                theta * np.exp(-Z95 * sd_log), theta * np.exp(Z95 * sd_log),
-                                float(np.sqrt(2.0 * sol.cost / m)), int(sol.nfev), x0)
-
+    guess = dict(zip(names, start))
+    held: list[str] = []
+    active = list(names)
+    while True:
+        theta, sd_log, x0, rms, nfev = _fit(crane, record, tuple(active),
+                                            np.array([guess[n] for n in active]), fit_initial,
+                                            wind, max_nfev)
+        loose = [n for n, s in zip(active, sd_log) if not s <= EXCITATION_LIMIT]
+        if not loose:
+            break
+        # hold the least determined one and refit: one weak parameter inflates its partners'
+        worst = active[int(np.argmax(np.where(np.isfinite(sd_log), sd_log, np.inf)))]
+        held.append(worst)
+        active.remove(worst)
+        if not active:
+            raise IdentificationError(f"the record excites none of {', '.join(names)} (95 % "
+                                      "intervals wider than a factor 4); drive both axes back "
+                                      "and forth, and let the block sway")
+    urdf = FrictionParameters(tuple(held), crane).values() if held else np.zeros(0)
+    return IdentificationResult(active, theta, theta * sd_log, theta * np.exp(-Z95 * sd_log),
+                                theta * np.exp(Z95 * sd_log), rms, nfev, x0,
+                                not_excited=dict(zip(held, urdf.tolist())))

@@ -9,11 +9,15 @@ with the fitted friction coefficients as symbols ``θ``: joint ``i`` of paramete
 (:meth:`FrictionParameters.slot`), in the twin's ``τ = S u − d v − c tanh(v / v_s)``. The
 Jacobian with respect to ``(x_0, θ)`` comes from forward-mode AD instead of finite differences.
 
-The wind is linear between the record's samples, so the mid-step wind is their mean; with that,
-the rollout at the true parameters is :func:`crane_pin.simulation.simulate` of the record.
+The wind is linear between the record's samples, so the mid-step wind is their mean. It is given
+per drag body (each body's own wind, e.g. replayed from the run's wind field at the recorded body
+positions) or once for all bodies (the wind measured at the hook).
 """
 
 from __future__ import annotations
+
+import functools
+import math
 
 import casadi as ca
 import numpy as np
@@ -23,6 +27,23 @@ from crane_pin.identify.parameters import FrictionParameters
 from crane_pin.model.crane import Crane
 from crane_pin.symbolic.integrators import rk4_step
 from crane_pin.symbolic.twin import crane_acceleration_sx
+
+#: Longest RK4 substep of the rollout [s]. A record sampled every 0.05 s replayed in one RK4
+#: step per sample carries RK4's own error (~1e-6 of the swing on the shipyard gantry), which a
+#: noise-free record shows as a bias of the weakly excited parameters (measured: gantry viscous
+#: 4363 vs 5000 N·s/m on the README's Kaimal run); 0.0125 s substeps make it negligible.
+MAX_SUBSTEP = 0.0125
+
+
+def substeps_for(dt: float) -> int:
+    """RK4 substeps per sample interval of ``dt`` [s] (none longer than :data:`MAX_SUBSTEP`)."""
+    return max(1, math.ceil(dt / MAX_SUBSTEP - 1e-9))
+
+
+def stage_times(dt: float) -> np.ndarray:
+    """Offsets [s] within a sample interval of the RK4 stage times of its substeps,
+    ``(2 S + 1,)``: ``0, h/2, h, …, S h``."""
+    return np.linspace(0.0, dt, 2 * substeps_for(dt) + 1)
 
 
 class Rollout:
@@ -36,49 +57,82 @@ class Rollout:
     u : numpy.ndarray
         Motor forces over each step ``(N, nu)`` [N].
     wind : numpy.ndarray
-        Horizontal wind at the sample times ``(N + 1, 2)`` [m/s] (linear in between).
+        Horizontal wind [m/s]: ``(N + 1, 2)`` at the sample times, the same at every drag body
+        and linear in between; or ``(N, 2 S + 1, n_bodies, 2)`` at each of
+        ``crane.drag_bodies`` at every RK4 stage time of the ``S`` substeps of each sample
+        interval (:func:`stage_times`), as replayed from a wind field.
     dt : float
         Step [s].
     """
 
     def __init__(self, crane: Crane, parameters: FrictionParameters, u: np.ndarray,
                  wind: np.ndarray, dt: float, coulomb_velocity: float = COULOMB_VELOCITY) -> None:
-        model = crane.model
-        nx, nu, npar = model.nq + model.nv, len(crane.actuators), len(parameters.names)
-        x, uu = ca.SX.sym("x", nx), ca.SX.sym("u", nu)
-        w, theta = ca.SX.sym("w", 2), ca.SX.sym("theta", npar)
-        damping = ca.SX(ca.DM(np.asarray(model.damping, dtype=float)))
-        friction = ca.SX(ca.DM(np.asarray(model.friction, dtype=float)))
-        for p, name in enumerate(parameters.names):
-            kind, idx, share = parameters.slot(name)
-            coefficients = damping if kind == "viscous" else friction
-            for i in idx:
-                coefficients[int(i)] = share * theta[p]
-        q, v = x[: model.nq], x[model.nq:]
-        vdot = crane_acceleration_sx(crane, q, v, uu, w, coulomb_velocity=coulomb_velocity,
-                                     damping=damping, friction=friction)
-        f = ca.Function("f", [x, uu, w, theta], [ca.vertcat(v, vdot)])
-        w0, w1 = ca.SX.sym("w0", 2), ca.SX.sym("w1", 2)
-        x_next = rk4_step(lambda xs, us, ws: f(xs, us, ws, theta), x, uu,
-                          (w0, 0.5 * (w0 + w1), w1), dt)
-        step = ca.Function("step", [x, uu, w0, w1, theta], [x_next])
+        wind = np.asarray(wind, dtype=float)
+        nb = max(len(crane.drag_bodies), 1)
         n = len(u)
-        roll = step.mapaccum("roll", n)
-        x0s, ths = ca.MX.sym("x0", nx), ca.MX.sym("theta", npar)
-        traj = roll(x0s, ca.DM(u.T), ca.DM(wind[:-1].T), ca.DM(wind[1:].T), ca.repmat(ths, 1, n))
-        flat = ca.vec(traj)
-        z = ca.vertcat(x0s, ths)
-        self._f = ca.Function("rollout", [x0s, ths], [flat])
-        self._jac = ca.Function("rollout_jac", [x0s, ths], [flat, ca.jacobian(flat, z)])
-        self.nx, self.n = nx, n
+        substeps = substeps_for(dt)
+        stages = 2 * substeps + 1
+        if wind.ndim == 2:  # uniform, linear between the samples
+            frac = np.linspace(0.0, 1.0, stages)
+            per_stage = (wind[:-1, None, :] * (1 - frac)[None, :, None]
+                         + wind[1:, None, :] * frac[None, :, None])
+            wind = np.repeat(per_stage[:, :, None, :], nb, axis=2)
+        self._f, self._jac = _rollout_functions(crane, parameters.names, n, float(dt),
+                                                float(coulomb_velocity), nb, substeps)
+        # rows: stage s, body b at (s nb + b) 2 + (0, 1), as the twin's (2, n_bodies) input
+        flat = wind.reshape(n, stages * nb * 2).T
+        self._inputs = (ca.DM(np.asarray(u, dtype=float).T), ca.DM(flat))
+        self.nx, self.n = crane.model.nq + crane.model.nv, n
 
     def states(self, x0: np.ndarray, theta: np.ndarray) -> np.ndarray:
         """States ``(N + 1, nx)`` including ``x_0``."""
-        xs = np.asarray(self._f(x0, theta)).reshape(self.n, self.nx)
+        xs = np.asarray(self._f(x0, theta, *self._inputs)).reshape(self.n, self.nx)
         return np.vstack([x0, xs])
 
     def jacobian(self, x0: np.ndarray, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """States ``(N + 1, nx)`` and ``∂vec(x_1 … x_N)/∂(x_0, θ)`` ``(N·nx, nx + p)``."""
-        flat, jac = self._jac(x0, theta)
+        flat, jac = self._jac(x0, theta, *self._inputs)
         xs = np.asarray(flat).reshape(self.n, self.nx)
         return np.vstack([x0, xs]), np.asarray(jac)
+
+
+@functools.lru_cache(maxsize=8)
+def _rollout_functions(crane: Crane, names: tuple[str, ...], n: int, dt: float,
+                       coulomb_velocity: float, nb: int,
+                       substeps: int) -> tuple[ca.Function, ca.Function]:
+    """The rollout and its Jacobian for ``n`` steps, with the inputs and winds as arguments,
+    so records of one length (a coverage study over seeds) share one build."""
+    parameters = FrictionParameters(names, crane)
+    model = crane.model
+    nx, nu, npar = model.nq + model.nv, len(crane.actuators), len(names)
+    x, uu = ca.SX.sym("x", nx), ca.SX.sym("u", nu)
+    theta = ca.SX.sym("theta", npar)
+    damping = ca.SX(ca.DM(np.asarray(model.damping, dtype=float)))
+    friction = ca.SX(ca.DM(np.asarray(model.friction, dtype=float)))
+    for p, name in enumerate(names):
+        kind, idx, share = parameters.slot(name)
+        coefficients = damping if kind == "viscous" else friction
+        for i in idx:
+            coefficients[int(i)] = share * theta[p]
+    q, v = x[: model.nq], x[model.nq:]
+    w = ca.SX.sym("w", 2 * nb)
+    wind = ca.reshape(w, 2, nb) if crane.drag_bodies else w[:2]
+    vdot = crane_acceleration_sx(crane, q, v, uu, wind, coulomb_velocity=coulomb_velocity,
+                                 damping=damping, friction=friction)
+    f = ca.Function("f", [x, uu, w, theta], [ca.vertcat(v, vdot)])
+    stages = 2 * substeps + 1
+    ws = ca.SX.sym("ws", 2 * nb * stages)
+    x_next, h = x, dt / substeps
+    for j in range(substeps):  # RK4 substeps with the wind at each stage time
+        at = [ws[2 * nb * (2 * j + k): 2 * nb * (2 * j + k + 1)] for k in range(3)]
+        x_next = rk4_step(lambda xs, us, ww: f(xs, us, ww, theta), x_next, uu, tuple(at), h)
+    step = ca.Function("step", [x, uu, ws, theta], [x_next])
+    roll = step.mapaccum("roll", n)
+    x0s, ths = ca.MX.sym("x0", nx), ca.MX.sym("theta", npar)
+    us, wss = ca.MX.sym("u", nu, n), ca.MX.sym("ws", 2 * nb * stages, n)
+    traj = roll(x0s, us, wss, ca.repmat(ths, 1, n))
+    flat = ca.vec(traj)
+    z = ca.vertcat(x0s, ths)
+    args = [x0s, ths, us, wss]
+    return (ca.Function("rollout", args, [flat]),
+            ca.Function("rollout_jac", args, [flat, ca.jacobian(flat, z)]))
