@@ -154,6 +154,9 @@ def models_command(
     crane: str = typer.Argument(..., help="Shipped crane name, URDF or spec YAML path."),
     role: list[str] = typer.Option(None, "--role", help="ROLE=NAME for URDFs with other names "
                                    "(gantry, trolley, hoist: joints; hook: link), repeatable."),
+    package_dir: list[Path] = typer.Option(None, "--package-dir", help="Folder searched for "
+                                           "package:// meshes, before ROS_PACKAGE_PATH; "
+                                           "repeatable."),
     q0: list[str] = typer.Option(None, "--q0", help="Initial joint position JOINT=VALUE "
                                  "[m or rad], repeatable (free scenario: the swing)."),
     v0: list[str] = typer.Option(None, "--v0", help="Initial joint velocity JOINT=VALUE, "
@@ -179,7 +182,7 @@ def models_command(
 
     if max_links < 1:
         raise SimulationError(f"--max-links: must be >= 1, got {max_links}")
-    the_crane = load_crane(crane, role)
+    the_crane = load_crane(crane, role, package_dir)
     plan = study.make_scenario(the_crane, scenario, duration, parse_floats(q0, "--q0"),
                                parse_floats(v0, "--v0"), wind)
     result = study.model_study(the_crane, plan, max_links=max_links, progress=echo)
