@@ -19,6 +19,8 @@ model's hook path is compared with the finest model's:
 ``multibody``          Pinocchio, the rope as one rigid rod with its mass and drag
 ``chain<N>``           Pinocchio, the rope as ``N`` rigid links (``N`` doubled until the hook path
                        stops changing by more than ``CONVERGED_M``)
+``multirope``          Pinocchio constraint dynamics of a multi-rope crane (then the finest; the
+                       reduced models take the equivalent length of its sway mode; still air)
 =====================  ==========================================================================
 
 Inputs. The carriages are *driven kinematically* (a :class:`Drive`: piecewise-constant
