@@ -105,7 +105,8 @@ def next_steps(h_try: Any, err: Any, err_prev: Any, last_rejected: Any,
     array library's (Python's own for floats, CasADi's in the compiled segments).
     """
     expo = 0.2 - 0.75 * BETA
-    grow = err ** expo
+    # an exact zero error (a step in which nothing moves) would divide by zero in the retry
+    grow = fmax(err, 1e-10) ** expo
     h_accept = h_try / fmin(1 / FAC_MIN, fmax(1 / FAC_MAX, grow / err_prev ** BETA / SAFETY))
     h_accept = where(last_rejected, fmin(h_accept, h_try), h_accept)
     h_reject = h_try / fmin(1 / FAC_MIN, grow / SAFETY)
