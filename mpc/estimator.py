@@ -7,7 +7,7 @@
                      [m/s] (random walk), b the sway sensor's bias [rad] (random walk),
 
 with the model's RK4 transition over one control period (inputs held, the substeps of the MPC's
-stability rule) and its exact Jacobian from CasADi (physics.md §3.6 of the project's reference:
+stability rule) and its exact Jacobian from CasADi (docs/physics.md §3.6:
 the standard estimator for a crane, wind as a random-walk state). The measurements are those of
 :class:`crane_pin.sensors.SensorSuite`: the axis encoders, the sway angles
 ``sway(x) − latency · sway_rate(x) + b`` (the sensor's latency to first order) and the

@@ -103,7 +103,7 @@ def test_acceleration_input_gives_pendulum_poles_and_period(pendulum_crane):
         assert m.pole.real == pytest.approx(0.0, abs=1e-9)
         assert m.pole.imag == pytest.approx(w0, rel=1e-9)
         assert m.period == pytest.approx(2 * math.pi * math.sqrt(R / G), rel=1e-9)
-    # the textbook θ/a = −(1/r)/(s² + g/r) (physics.md §6.5)
+    # the textbook θ/a = −(1/r)/(s² + g/r) (docs/physics.md §6.5)
     tf = transfer_function(sys, "sway_x", "a_gantry")
     num, den = np.asarray(tf.num[0][0]), np.asarray(tf.den[0][0])
     np.testing.assert_allclose(num / den[0], [-1.0 / R], rtol=1e-9)

@@ -3,7 +3,7 @@
 The user URDF below is written by hand with foreign names (``rail_travel``, ``crab_travel``,
 ``upper_*``, ``lower_*``, ``block``): a point-mass double pendulum (m1 at the end of the upper
 link, m2 the block) hung from a trolley. It is loaded through a role map and its normal modes,
-measured from simulated hook motion, match the analytic double pendulum (physics.md §6.3).
+measured from simulated hook motion, match the analytic double pendulum (docs/physics.md §6.3).
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Sway and twist frequencies of multi-rope blocks against the closed forms of physics.md §5.
+"""Sway and twist frequencies of multi-rope blocks against the closed forms of docs/physics.md §5.
 
 Free oscillations are simulated on cranes with very heavy carriages (1e9 kg, so the trolley
 stands still: the cart correction ``ω² = g/L (1 + m/M)`` is 2e-5) and ropes of negligible mass.
@@ -96,7 +96,7 @@ def test_inclined_reeving_raises_sway_and_twist_as_predicted(count, spread):
 
 
 def test_closed_form_reproduces_the_planar_table_of_physics_md():
-    # physics.md §5: L = 20 m ropes, b = 1 m, point-mass block on the attachment line.
+    # docs/physics.md §5: L = 20 m ropes, b = 1 m, point-mass block on the attachment line.
     for a, ratio in ((1.0, 1.000), (2.0, 1.003), (3.0, 1.018), (5.0, 1.111)):
         h = math.sqrt(20.0 ** 2 - (a - 1.0) ** 2)
         w = sway_frequency(h, a, 1.0, 0.0, 1.0, 0.0)

@@ -1,4 +1,4 @@
-"""Simulated crane motion against closed forms (physics.md §6.1–6.4, §6.5 steady wind).
+"""Simulated crane motion against closed forms (docs/physics.md §6.1–6.4, §6.5 steady wind).
 
 Every crane here is built from a :class:`CraneSpec` with a point-mass hook. "Pinned" cranes give
 the gantry and trolley a practically infinite mass (1e12 kg), so the suspension point stays put
@@ -69,7 +69,7 @@ def test_large_amplitude_period_is_the_elliptic_value(theta0_deg, table):
     theta0 = math.radians(theta0_deg)
     t0 = 2 * math.pi * math.sqrt(length / G)
     exact = 4 * math.sqrt(length / G) * ellipk(math.sin(theta0 / 2) ** 2)  # ellipk takes m = k²
-    assert exact / t0 == pytest.approx(table, abs=1e-6)  # physics.md §6.1 table
+    assert exact / t0 == pytest.approx(table, abs=1e-6)  # docs/physics.md §6.1 table
     crane = _crane(length)
     traj = simulate(crane, duration=4.3 * exact, q0={"rope_1_sway_x": theta0})
     assert _period(traj.t, traj.hook[:, 0]) == pytest.approx(exact, rel=2e-4)
@@ -168,7 +168,7 @@ def test_two_link_chain_normal_modes(mode):
 
 
 def test_two_link_chain_with_light_rope_tends_to_the_simple_pendulum():
-    """Rope mass ≪ hook mass: the first mode → √(g/L) (physics.md §6.4 light-rope table)."""
+    """Rope mass ≪ hook mass: the first mode → √(g/L) (docs/physics.md §6.4 light-rope table)."""
     length = 4.0
     crane = _crane(length, hook_mass=1000.0, n_links=2, mass_per_length=0.01)
     t0 = 2 * math.pi * math.sqrt(length / G)

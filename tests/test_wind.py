@@ -1,6 +1,6 @@
 """Wind fields: spectra, synthesised turbulence, gusts, sinusoids, profiles, sums, CSV records.
 
-Reference values come from physics.md §3 (closed forms and worked numbers), not from the code.
+Reference values come from docs/physics.md §3 (closed forms and worked numbers), not from the code.
 """
 
 from __future__ import annotations
@@ -62,7 +62,8 @@ def test_kaimal_closed_form_values():
 
 
 def test_iec_length_scales_match_reference():
-    # physics.md §3.2: Λ = 0.7 min(z, 60); at z >= 60 m L_u = 8.1·42 = 340 m, T_u = 22.7 s at 15 m/s
+    # docs/physics.md §3.2: Λ = 0.7 min(z, 60); at z >= 60 m L_u = 8.1·42 = 340 m,
+    # T_u = 22.7 s at 15 m/s
     assert iec_turbulence_scale(10.0) == pytest.approx(7.0)
     assert iec_turbulence_scale(100.0) == pytest.approx(42.0)
     s = KaimalSpectrum.iec(1.0, 15.0, 80.0)
@@ -106,7 +107,8 @@ def test_turbulence_psd_unscaled_is_unbiased():
 
 
 def test_unscaled_variance_is_resolved_band():
-    # physics.md §3.4: without scaling the sample variance is Σ S(f_k) Δf over 1/T ... < Nyquist
+    # docs/physics.md §3.4: without scaling the sample variance is Σ S(f_k) Δf
+    # over 1/T ... < Nyquist
     w = TurbulentWind(10.0, 0.2, spectrum="kaimal", seed=0, match_std=False, lateral_ratio=0)
     df = 1.0 / 3600.0
     f = np.arange(1, 18000) * df
@@ -181,7 +183,7 @@ def test_gust_hold_and_lull_and_direction():
 
 
 def test_eog_shape_matches_iec_numbers():
-    # physics.md §3.3: dip −0.268 V_gust at 0.234 T, peak +0.740 V_gust at T/2, T = 10.5 s
+    # docs/physics.md §3.3: dip −0.268 V_gust at 0.234 T, peak +0.740 V_gust at T/2, T = 10.5 s
     g = GustWind(15.0, 8.65, t0=0.0, shape="eog")
     assert g.rise == pytest.approx(5.25)
     t = np.linspace(0.0, 10.5, 100001)
@@ -196,7 +198,7 @@ def test_eog_shape_matches_iec_numbers():
 
 
 def test_iec_eog_amplitude_reference_example():
-    # physics.md §3.3: V_hub 15 m/s, z 50 m, D 10 m, class I-A -> V_gust = 8.65 m/s
+    # docs/physics.md §3.3: V_hub 15 m/s, z 50 m, D 10 m, class I-A -> V_gust = 8.65 m/s
     assert iec_eog_amplitude(15.0, 50.0, 10.0, "I", "A") == pytest.approx(8.65, abs=0.005)
     # the 1.35 (V_e1 − V_hub) branch binds close to V_e1 = 0.8·1.4·37.5 = 42 m/s (class III)
     assert iec_eog_amplitude(40.0, 50.0, 10.0, "III", "A") == pytest.approx(1.35 * 2.0)

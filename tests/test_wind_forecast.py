@@ -33,7 +33,7 @@ from crane_pin.wind.forecast import kaimal_shaping_filter, parse_forecast_spec
 
 
 def _gauss_markov(n, a, seed):
-    """Unit-variance AR(1) series u_{k+1} = a u_k + √(1 − a²) e_k (physics.md §3.4 item 2)."""
+    """Unit-variance AR(1) series u_{k+1} = a u_k + √(1 − a²) e_k (docs/physics.md §3.4 item 2)."""
     e = np.random.default_rng(seed).standard_normal(n)
     return lfilter([math.sqrt(1.0 - a * a)], [1.0, -a], e)
 
@@ -70,7 +70,7 @@ def test_smoothing_step_response_uses_time_constant():
 
 def test_ar_fits_gauss_markov_and_reaches_optimal_error():
     # AR(1) with a = e^{-Δ/T}, Δ = 0.5 s, T = 5 s. Optimal m-step error variance σ²(1 − a^{2m});
-    # persistence's is 2σ²(1 − a^m) (physics.md §3.5). σ_x = 1, σ_y = 0.5.
+    # persistence's is 2σ²(1 − a^m) (docs/physics.md §3.5). σ_x = 1, σ_y = 0.5.
     a, n, dt = math.exp(-0.5 / 5.0), 20000, 0.5
     u = _gauss_markov(n, a, seed=0)
     wind = RecordedWind(np.arange(n) * dt, np.column_stack([10.0 + u, 0.5 * u]))

@@ -17,7 +17,7 @@ times over) by the least-norm forces. Least norm is the load split of equally st
 is why no rope is part of the tree: a tree joint's force would escape the minimisation.
 
 Why constraints rather than tension-only stiff rope springs: a hoist rope is axially stiff
-(``EA/L`` of order MN/m, physics.md §5), so a spring model adds a bounce mode near 3 Hz that
+(``EA/L`` of order MN/m, docs/physics.md §5), so a spring model adds a bounce mode near 3 Hz that
 sets the step and carries no information about sway, whereas a constraint keeps the rope length
 exact up to a bounded drift at no step-size cost, and it is the formulation
 ``pin.computeConstraintDynamicsDerivatives`` differentiates. The price is that a constraint can

@@ -23,7 +23,7 @@ constraints (block pose: translation ``δX``, small rotation ``δθ``, ``δp_i =
 
 ``k = 1`` gives ``ω² = g/h``, the pendulum of the rope length, for any number of ropes; ``k > 1``
 raises it (the block's instantaneous centre, where the rope lines meet, lies ``h/(k−1)`` below
-the attachment face). Point-mass check against physics.md §5 (``ℓ = 20`` m, ``B = 1`` m,
+the attachment face). Point-mass check against docs/physics.md §5 (``ℓ = 20`` m, ``B = 1`` m,
 ``A = 5`` m): ``ω/√(g/ℓ) = 1.111``.
 
 **Yaw** (tangent space ``δz = 0`` because ``A_x B_y − A_y B_x = 0`` for similar rectangles)::

@@ -4,7 +4,7 @@ A :class:`Forecaster` is fed the wind measured at the hook (an anemometer on the
 block) with :meth:`~Forecaster.observe`, together with the hook position, and predicts the wind at
 the hook at lead times ``τ`` ahead with :meth:`~Forecaster.predict`. Forecasters that read the
 wind field itself — the oracle, or a sensor placed upwind in it — receive the field with
-:meth:`~Forecaster.reset`. physics.md §3.5–3.6 of the project's reference lists the options
+:meth:`~Forecaster.reset`. docs/physics.md §3.5–3.6 lists the options
 implemented here:
 
 * ``perfect``: the true future at the hook from the :class:`~crane_pin.wind.base.WindField` (an
@@ -334,7 +334,7 @@ class UpwindForecaster(Forecaster):
     The sensor sits at hook height, ``D = distance`` upwind of the hook along the current mean
     wind direction ``ê = w̄/|w̄|``, i.e. at ``hook − D ê``, and is sampled at ``rate`` [Hz] with
     white noise of standard deviation ``noise`` [m/s] on each component. Under Taylor's frozen
-    turbulence (physics.md §3.6: ``u(x, t) ≈ u(x − U τ ê, t − τ)``) the hook sees the sensor's
+    turbulence (docs/physics.md §3.6: ``u(x, t) ≈ u(x − U τ ê, t − τ)``) the hook sees the sensor's
     record ``r`` ``L = D / U`` seconds later. The forecast at lead ``τ`` is the linear estimate
 
         ŵ(t + τ) = w̄ + a(τ) (w(t) − w̄) + b(τ) (r(t + min(τ − L, 0)) − w̄)
@@ -538,7 +538,7 @@ class ShapingFilter:
     ``u'(t) = r_1 ξ_1 + r_2 ξ_2``, ``dξ_i = −λ_i ξ_i dt + λ_i dW`` with ``λ_i = 1 / (a_i T)``: the
     transfer function ``H(s) = r_1/(1 + a_1 T s) + r_2/(1 + a_2 T s)`` from the white noise.
     ``a_1, a_2, r_2/r_1`` are fitted (least squares on ``log |H|²``, normalised at ``f = 0``) to
-    ``(1 + 6 n)^{−5/3}`` over ``n = f T`` in ``[1e−3, 10]`` (physics.md §3.2 and §3.4 item 2
+    ``(1 + 6 n)^{−5/3}`` over ``n = f T`` in ``[1e−3, 10]`` (docs/physics.md §3.2 and §3.4 item 2
     suggest such a low-order fit); ``rms_log_error`` is the fit's RMS error of ``ln S``.
     """
 

@@ -1,6 +1,6 @@
 """Discrete gusts on a mean wind: the "1 − cos" gust and the IEC 61400-1 extreme operating gust.
 
-physics.md §3.3:
+docs/physics.md §3.3:
 
 * "1 − cos" gust (MIL-F-8785C discrete gust): ``ΔV(τ) = (A/2)(1 − cos(π τ / t_r))`` for
   ``0 ≤ τ ≤ t_r`` with ``τ = t − t0``, so it reaches ``A`` at ``t0 + t_r``; here it may then hold
@@ -34,7 +34,7 @@ GUST_SHAPES = ("1-cos", "eog")
 def iec_eog_amplitude(
     v_hub: float, z_hub: float, diameter: float, wind_class: str = "I", turbulence: str = "A"
 ) -> float:
-    """IEC 61400-1 EOG magnitude ``V_gust`` [m/s] (physics.md §3.3).
+    """IEC 61400-1 EOG magnitude ``V_gust`` [m/s] (docs/physics.md §3.3).
 
     ``V_gust = min{1.35 (V_e1 − V_hub), 3.3 σ_1 / (1 + 0.1 D / Λ_1)}`` with ``V_e1 = 0.8 · 1.4
     V_ref``, the normal turbulence ``σ_1 = I_ref (0.75 V_hub + 5.6)`` and ``Λ_1 = 0.7 min(z, 60)``.

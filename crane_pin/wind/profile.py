@@ -1,6 +1,6 @@
 """Mean wind height profiles and a field that scales another field with height.
 
-physics.md §3.1:
+docs/physics.md §3.1:
 
 * power law ``v(z) = v_ref (z / z_ref)^α`` (IEC 61400-1 normal profile α = 0.2; the crane-industry
   gust profile of the Grove manual uses α = 0.14),

@@ -1,6 +1,6 @@
 """One-sided turbulence power spectral densities ``S(f)`` [m²/s²/Hz] with ``∫₀^∞ S df = σ²``.
 
-Formulas from physics.md §3.2 (IEC 61400-1 Ed.3 Kaimal and von Kármán, Davenport 1961):
+Formulas from docs/physics.md §3.2 (IEC 61400-1 Ed.3 Kaimal and von Kármán, Davenport 1961):
 
 * Kaimal: ``S(f) = 4 σ² (L/V) / (1 + 6 f L/V)^(5/3)``, with the IEC scales ``L_u = 8.1 Λ``,
   ``L_v = 2.7 Λ`` and ``Λ = 0.7 min(z, 60 m)``.
@@ -18,7 +18,7 @@ import numpy as np
 from crane_pin.exceptions import WindSpecError
 from crane_pin.wind.base import check_number
 
-#: Kaimal and von Kármán length scale factors on Λ (physics.md §3.2)
+#: Kaimal and von Kármán length scale factors on Λ (docs/physics.md §3.2)
 _KAIMAL_SCALE = {"u": 8.1, "v": 2.7}
 _VON_KARMAN_SCALE = 3.5
 #: Davenport's fixed length [m]

@@ -1,6 +1,6 @@
 """Turbulent wind synthesised from a spectrum by the spectral representation method.
 
-physics.md §3.4 (Shinozuka; Branlard 2010): a zero-mean series with one-sided PSD ``S(f)`` is
+docs/physics.md §3.4 (Shinozuka; Branlard 2010): a zero-mean series with one-sided PSD ``S(f)`` is
 
     u(t) = Σ_{k=1}^{N/2-1} √(2 S(f_k) Δf) cos(2π f_k t + φ_k),   f_k = k Δf,  Δf = 1 / (N Δt),
 
