@@ -76,12 +76,6 @@ class DrivenDynamics:
         """All joint accelerations ``[a_A; a_U]`` for prescribed ``a_A`` [m/s²]."""
         return self._solve(q, v, a_act, wind, t)[0]
 
-    def motor_forces(self, q: np.ndarray, v: np.ndarray, a_act: np.ndarray,
-                     wind: WindField | np.ndarray | None = None, t: float = 0.0) -> np.ndarray:
-        """Motor forces ``u = (M a + b − τ_f)_A`` [N] that produce ``a_A``."""
-        a, mass, bias = self._solve(q, v, a_act, wind, t)
-        return (mass @ a + bias - self.dynamics.friction.torque(v))[self.actuated]
-
     def rhs(self, t: float, x: np.ndarray, a_act: np.ndarray,
             wind: WindField | np.ndarray | None = None) -> np.ndarray:
         """State derivative ``ẋ = [v; a]``."""

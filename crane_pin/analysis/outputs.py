@@ -30,15 +30,6 @@ def available_outputs(crane: Crane) -> list[str]:
     return list(_GEOMETRIC) + list(crane.actuators) + crane.joint_names
 
 
-def output_values(crane: Crane, q: np.ndarray, names: list[str] | tuple[str, ...]) -> np.ndarray:
-    """Values of the named outputs at ``q`` [rad or m]."""
-    sway = crane.sway_angles(q)
-    hook = crane.hook_position(q)
-    geometric = dict(zip(_GEOMETRIC, [*sway, *hook]))
-    return np.array([geometric[n] if n in geometric else q[_joint_q_index(crane, n)]
-                     for n in names])
-
-
 def output_jacobian(crane: Crane, q: np.ndarray,
                     names: list[str] | tuple[str, ...]) -> np.ndarray:
     """``∂y/∂q`` of the named outputs, shape ``(len(names), nq)``.

@@ -162,11 +162,6 @@ class Crane:
         return np.array([self.v_index(self.roles.joints[r]) for r in self.actuators], dtype=int)
 
     @property
-    def rope_v_indices(self) -> np.ndarray:
-        """Velocity indices of the rope (sway) joints, top first."""
-        return np.array([self.v_index(j) for j in self.roles.rope_joints], dtype=int)
-
-    @property
     def force_limits(self) -> np.ndarray:
         """Motor force limits of the actuators [N] (URDF ``<limit effort>``)."""
         return self.model.effortLimit[self.actuator_v_indices].copy()

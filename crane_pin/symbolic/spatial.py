@@ -70,11 +70,6 @@ class Placement:
         """Point coordinates in frame a from coordinates ``x`` in frame b [m]."""
         return self.rotation @ x + self.translation
 
-    def act_motion(self, m: ca.SX) -> ca.SX:
-        R, p = self.rotation, self.translation
-        w = R @ m[3:]
-        return ca.vertcat(R @ m[:3] + ca.cross(p, w), w)
-
     def act_inv_motion(self, m: ca.SX) -> ca.SX:
         R, p = self.rotation, self.translation
         return ca.vertcat(R.T @ (m[:3] - ca.cross(p, m[3:])), R.T @ m[3:])

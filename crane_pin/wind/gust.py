@@ -107,11 +107,6 @@ class GustWind(DirectionalWind):
             raise WindSpecError("the EOG gust has a fixed shape; hold must be 0")
         self.hold = float(hold)
 
-    @property
-    def t_peak(self) -> float:
-        """Time the gust first reaches its peak [s]."""
-        return self.t0 + self.rise
-
     def gust(self, t: np.ndarray) -> np.ndarray:
         """Speed deviation ``ΔV(t)`` [m/s] from the mean."""
         tau = np.asarray(t, dtype=float) - self.t0
