@@ -238,3 +238,25 @@ def test_trajectory_files_are_written_whole_and_a_truncated_one_is_refused(tmp_p
     path.write_bytes(data[: len(data) // 2])
     with pytest.raises(TrajectoryError, match=re.escape(str(path))):
         Trajectory.load(path)
+
+
+def test_a_step_beyond_the_rk4_limit_is_warned(tmp_path):
+    out = tmp_path / "r.csv"
+    result = runner.invoke(app, ["simulate", "inteco_3d_crane", "--duration", "0.05", "--dt",
+                                 "0.01", "-o", str(out)])
+    assert result.exit_code == 0, result.output
+    assert "warning: --dt 0.01 s is beyond RK4's stability limit" in result.output
+    result = runner.invoke(app, ["simulate", "shipyard_gantry", "--duration", "0.2", "--dt",
+                                 "0.05", "-o", str(out)])
+    assert "warning" not in result.output and "x real time" in result.output
+
+
+def test_an_html_replay_needs_an_html_name(tmp_path):
+    fails_cleanly(["view", str(tmp_path / "run.csv"), "--html", str(tmp_path / "a.png")],
+                  r"--html .*a\.png: the replay is an HTML page")
+    assert not (tmp_path / "a.png").exists()
+
+
+def test_urdf_of_an_unknown_name_lists_the_shipped_cranes():
+    fails_cleanly(["urdf", "shipyard"], r"shipyard: not a shipped crane \(inteco_3d_crane, "
+                                        r"shipyard_gantry")

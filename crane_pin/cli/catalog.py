@@ -68,6 +68,9 @@ def urdf(
             text = Path(spec).read_text()
         except (OSError, UnicodeDecodeError) as exc:
             raise DescriptionError(f"{spec}: cannot read URDF ({exc})") from exc
+    elif not Path(spec).exists():
+        raise DescriptionError(f"{spec}: not a shipped crane ({', '.join(shipped_crane_names())})"
+                               " nor a spec or URDF file")
     else:
         text = to_urdf(CraneSpec.from_yaml(spec))
     check_with_yourdfpy(text, spec)

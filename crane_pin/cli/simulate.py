@@ -35,6 +35,29 @@ def parse_target(text: str | None) -> tuple[float, float] | None:
     return x, y
 
 
+#: |λ| h where classical RK4's stability region ends on the imaginary axis (2√2).
+RK4_LIMIT = 2.83
+
+
+def step_warning(crane, dt: float) -> str | None:
+    """A sentence if ``dt`` [s] lies beyond RK4's stability limit for the crane hanging at rest
+    (the largest eigenvalue of its linearisation), else None."""
+    import numpy as np
+
+    from crane_pin.simulation.integrators import jacobian_eigenvalues
+
+    dyn = dynamics_for(crane)
+    rest = np.concatenate([crane.q0, np.zeros(crane.nv)])
+    rest[[crane.q_index(j) for j in crane.roles.rope_joints]] = 0.0
+    lam = jacobian_eigenvalues(lambda x: dyn.rhs(0.0, x, np.zeros(dyn.nu), None), rest)
+    radius = float(np.max(np.abs(lam)))
+    if radius * dt <= RK4_LIMIT:
+        return None
+    return (f"--dt {dt:g} s is beyond RK4's stability limit for this crane "
+            f"({RK4_LIMIT / radius:.3g} s, fastest mode |λ| = {radius:.3g} 1/s): the run may grow "
+            "without bound")
+
+
 @app.command("simulate", epilog="\b\n" + WIND_SPEC_HELP)
 @user_errors
 def simulate(
@@ -149,6 +172,10 @@ def simulate(
         described = getattr(ctrl, "describe", None)
         if described is not None:
             echo(described())
+    if dt is not None:
+        warning = step_warning(the_crane, dt)
+        if warning:
+            echo(f"warning: {warning}")
     traj = run_simulation(the_crane, controller=ctrl, wind=wind_field, duration=duration, dt=dt,
                           dynamics=carriage_dyn,
                           q0=start_q, v0=start_v, integrator=integrator, rtol=rtol, atol=atol,
@@ -163,7 +190,7 @@ def simulate(
         echo(f"warning: {event}")
     traj.save(output)
     echo(f"wrote {output}: {len(traj)} samples, dt = {traj.info['dt']:.4g} s, "
-         f"{traj.info['real_time_factor']:.0f}x real time, peak sway "
+         f"{traj.info['real_time_factor']:.3g}x real time, peak sway "
          f"{traj.sway_peak():.4f} rad")
     if "controller_stats" in traj.info:
         echo(solve_line(traj.info["controller_stats"]))

@@ -57,6 +57,8 @@ def view(
         write_replay_html,
     )
 
+    if html is not None and html.suffix.lower() not in (".html", ".htm"):
+        raise TrajectoryError(f"--html {html}: the replay is an HTML page; give a .html name")
     traj = Trajectory.load(run)
     if crane is None and (role or package_dir):
         raise TrajectoryError("--role and --package-dir apply to --crane CRANE; give the crane")
