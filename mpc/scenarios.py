@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from crane_pin.analysis import equilibrium
+from crane_pin.analysis import equilibrium_start
 from crane_pin.model import load
 from crane_pin.model.crane import Crane
 from crane_pin.simulation import simulate
@@ -42,14 +42,10 @@ class Scenario:
 
     def initial_state(self) -> dict[str, float]:
         """Rope angles of the drag equilibrium in the wind at ``t = 0``, solved on the nonlinear
-        model (:func:`crane_pin.equilibrium`); a multi-rope block (whose loops the tree
-        equilibrium cannot close) starts hanging at rest, ``{}``."""
-        if self.crane.closures:
-            return {}
-        w = self.wind.velocity(0.0, float(self.crane.hook_position(self.crane.q0)[2]))
-        q = equilibrium(self.crane, wind=w).q
-        return {self.crane.model.names[j]: float(q[self.crane.q_index(j)])
-                for j in self.crane.roles.rope_joints}
+        model; a multi-rope block (whose loops the tree equilibrium cannot close) starts hanging
+        at rest, ``{}`` (:func:`crane_pin.analysis.equilibrium_start`, one source with
+        ``crane-pin simulate --start equilibrium``)."""
+        return equilibrium_start(self.crane, self.wind)
 
     def run(self, controller: str, forecast: str = "perfect", **kw) -> tuple[Trajectory, dict]:
         """Simulate one controller; returns the trajectory and its closed-loop stats."""

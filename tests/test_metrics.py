@@ -2,11 +2,15 @@
 
 from __future__ import annotations
 
+import json
 import math
 
+import numpy as np
 import pytest
+from typer.testing import CliRunner
 
 from crane_pin.analysis import equilibrium
+from crane_pin.cli import app
 from crane_pin.model import load
 from crane_pin.simulation.metrics import drag_equilibrium_gain
 
@@ -24,3 +28,47 @@ def test_quasi_static_angle_equals_the_solved_equilibrium(speed, direction):
     # tan θ = k |w|² (the plane angles follow from the lean's direction).
     lean = math.atan2(math.hypot(hook[0], hook[1]), -hook[2])
     assert lean == pytest.approx(math.atan(k * speed**2), rel=1e-6)
+
+
+@pytest.fixture(scope="module")
+def held_in_wind(tmp_path_factory):
+    """``crane-pin simulate`` with braked travel axes in a steady wind, started in the drag
+    equilibrium and (the default) from the URDF's straight-down start."""
+    out = tmp_path_factory.mktemp("eq")
+    runner = CliRunner()
+    args = ["simulate", "shipyard_gantry", "--wind", "const:12@30", "--carriages", "braked",
+            "--duration", "3", "-o", str(out / "run.csv"), "--stats", str(out / "stats.json")]
+    runs = {"equilibrium": runner.invoke(app, [*args, "--start", "equilibrium"])}
+    stats_eq = json.loads((out / "stats.json").read_text())
+    runs["urdf"] = runner.invoke(app, args)
+    return runs, stats_eq, json.loads((out / "stats.json").read_text())
+
+
+def test_a_run_started_in_equilibrium_stays_still(held_in_wind):
+    runs, eq, urdf = held_in_wind
+    assert all(r.exit_code == 0 for r in runs.values()), [r.output for r in runs.values()]
+    crane = load("shipyard_gantry")
+    w = 12.0 * np.array([math.cos(math.radians(30)), math.sin(math.radians(30))])
+    lean = float(np.hypot(*equilibrium(crane, wind=w).sway))
+    # in equilibrium: it hangs at the drag angle and does not swing about it
+    assert eq["sway_about_equilibrium_peak_rad"] < 1e-4
+    assert eq["sway_angle_peak_rad"] == pytest.approx(lean, rel=1e-3)
+    # from the URDF start (straight down) the wind sets it swinging by the drag angle
+    assert urdf["sway_about_equilibrium_peak_rad"] > 0.9 * lean
+    assert "about the drag equilibrium" in runs["equilibrium"].output
+
+
+def test_stats_keys_name_what_they_measure(held_in_wind):
+    _, _, stats = held_in_wind  # the URDF start: it swings
+    # old keys stay and mean what they meant in --stats: sway about the drag equilibrium
+    assert stats["sway_peak_rad"] == stats["sway_about_equilibrium_peak_rad"]
+    assert stats["sway_rms_rad"] == stats["sway_about_equilibrium_rms_rad"]
+    assert stats["residual_sway_rad"] == stats["residual_sway_about_equilibrium_rad"]
+    assert stats["sway_raw_peak_rad"] == stats["sway_angle_peak_rad"]
+    assert stats["sway_angle_peak_rad"] > stats["sway_about_equilibrium_peak_rad"]
+
+
+def test_equilibrium_start_is_refused_with_a_rope_angle_in_q0(tmp_path):
+    r = CliRunner().invoke(app, ["simulate", "shipyard_gantry", "--start", "equilibrium",
+                                 "--q0", "rope_1_sway_x=0.1", "-o", str(tmp_path / "r.csv")])
+    assert r.exit_code == 2 and "--start equilibrium solves the rope angles" in r.output

@@ -90,6 +90,28 @@ def test_metrics_of_a_known_signal():
     assert traj.settling_time(1e-9, ref) == math.inf  # needs t > 5 ln(2e7) = 84 s > 40 s
 
 
+def test_metrics_name_the_raw_angle_and_the_sway_about_equilibrium_apart():
+    """A rope hanging at 0.1 rad in the wind and swinging ±0.02 rad about it: the raw angle peaks
+    at 0.12 rad, the sway about the equilibrium at 0.02 rad; each name means one of them."""
+    t = np.linspace(0.0, 10.0, 10001)
+    theta = 0.1 + 0.02 * np.cos(2 * np.pi * t)
+    traj = _synthetic(theta, t)
+    equilibrium = np.column_stack([np.full(len(t), 0.1), np.zeros(len(t))])
+    m = traj.metrics(5.0, equilibrium=equilibrium)
+    assert m["sway_angle_peak_rad"] == pytest.approx(0.12)
+    assert m["sway_angle_rms_rad"] == pytest.approx(math.sqrt(0.1**2 + 0.02**2 / 2), rel=1e-4)
+    assert m["sway_about_equilibrium_peak_rad"] == pytest.approx(0.02)
+    assert m["sway_about_equilibrium_rms_rad"] == pytest.approx(0.02 / math.sqrt(2), rel=1e-3)
+    assert m["residual_sway_about_equilibrium_rad"] == pytest.approx(0.02)
+    assert m["residual_sway_about_mean_rad"] == pytest.approx(0.02, rel=1e-3)
+    # the old keys keep their meaning: here the raw angle (and the residual about the mean)
+    assert (m["sway_peak_rad"], m["sway_rms_rad"], m["residual_sway_rad"]) == (
+        m["sway_angle_peak_rad"], m["sway_angle_rms_rad"], m["residual_sway_about_mean_rad"])
+    assert "sway_about_equilibrium_peak_rad" not in traj.metrics()
+    with pytest.raises(TrajectoryError, match="equilibrium angles have shape"):
+        traj.metrics(equilibrium=equilibrium[:10])
+
+
 def test_unknown_joint_and_empty_window(run):
     _, traj = run
     with pytest.raises(TrajectoryError, match=r"no joint 'hoist'.*gantry_travel"):

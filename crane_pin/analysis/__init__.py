@@ -9,7 +9,12 @@ margins (:mod:`~crane_pin.analysis.lqr`), the report (:func:`analyze`) and its f
 
 from crane_pin.analysis.discrete import discretize
 from crane_pin.analysis.driven import DrivenDynamics
-from crane_pin.analysis.equilibrium import Equilibrium, OperatingPoint, equilibrium
+from crane_pin.analysis.equilibrium import (
+    Equilibrium,
+    OperatingPoint,
+    equilibrium,
+    equilibrium_start,
+)
 from crane_pin.analysis.jacobians import DynamicsJacobians, dynamics_jacobians
 from crane_pin.analysis.linearize import linearize
 from crane_pin.analysis.lqr import (
@@ -53,6 +58,7 @@ __all__ = [
     "discretize",
     "dynamics_jacobians",
     "equilibrium",
+    "equilibrium_start",
     "linearize",
     "loop_transfer",
     "margins",

@@ -27,6 +27,7 @@ from crane_pin.dynamics.constrained import dynamics_for
 from crane_pin.dynamics.forward import CraneDynamics
 from crane_pin.exceptions import AnalysisError
 from crane_pin.model.crane import Crane
+from crane_pin.wind.base import WindField
 from crane_pin.wind.constant import ConstantWind
 
 
@@ -191,6 +192,34 @@ def equilibrium(crane: Crane, wind: ArrayLike | ConstantWind | None = None,
     return Equilibrium(q=qs, v=zero_v.copy(), u=u, wind=w, sway=crane.sway_angles(qs),
                        hook=crane.hook_position(qs), residual=worst, evaluations=int(sol.nfev),
                        actuators=tuple(crane.actuators))
+
+
+def equilibrium_start(crane: Crane, wind: WindField | ArrayLike | None = None,
+                      q: ArrayLike | None = None) -> dict[str, float]:
+    """Rope angles [rad] that start a run at rest in its drag equilibrium, ``{joint: angle}``.
+
+    The wind is the field's velocity at ``t = 0`` at the hook (the wind has been blowing before
+    the run starts), solved on the nonlinear model (:func:`equilibrium`) with the travel axes and
+    the hoist where ``q`` puts them (default ``crane.q0``). A multi-rope block, whose loops the
+    tree equilibrium cannot close, starts hanging at rest: ``{}``. This is the start of
+    ``crane-pin simulate --start equilibrium`` and of the closed-loop scenarios.
+
+    Parameters
+    ----------
+    crane : Crane
+    wind : WindField, (w_x, w_y) or None
+        The run's wind [m/s]; ``None`` is still air.
+    q : array, optional
+        Configuration whose actuated joints are kept [m]; default ``crane.q0``.
+    """
+    if crane.closures:
+        return {}
+    q_ref = crane.q0 if q is None else np.asarray(q, dtype=float)
+    if isinstance(wind, WindField):
+        wind = wind.velocity(0.0, float(crane.hook_position(q_ref)[2]))
+    q_eq = equilibrium(crane, wind=wind, q=q_ref).q
+    return {crane.model.names[j]: float(q_eq[crane.q_index(j)])
+            for j in crane.roles.rope_joints}
 
 
 def _angle_guess(crane: Crane, free: np.ndarray, dyn: CraneDynamics, q: np.ndarray,

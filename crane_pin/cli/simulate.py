@@ -14,11 +14,13 @@ from crane_pin.exceptions import SimulationError
 from crane_pin.sensors import PRESETS as SENSOR_PRESETS
 from crane_pin.sensors import load_sensor_config
 from crane_pin.simulation import simulate as run_simulation
-from crane_pin.simulation.simulate import assembled_start
+from crane_pin.simulation.simulate import assembled_start, initial_state
 from crane_pin.wind import WIND_SPEC_HELP, parse_wind_spec
 from crane_pin.wind.forecast import FORECASTER_NAMES, parse_forecast_spec
 
 CONTROLLERS = ("none", "trapezoid", "shaper", "lqr", "mpc", "mpc-nopreview")
+#: Starts of ``--start``: the URDF's initial position, or at rest in the drag equilibrium.
+STARTS = ("urdf", "equilibrium")
 #: Forecast names of ``--forecast`` (the registry of :mod:`crane_pin.wind.forecast`).
 FORECASTS = FORECASTER_NAMES
 
@@ -76,6 +78,10 @@ def simulate(
                                     "shorter; rk4: every step)."),
     q0: list[str] = typer.Option(None, "--q0", help="Initial joint position JOINT=VALUE "
                                  "[m or rad], repeatable."),
+    start: str = typer.Option("urdf", "--start", help="urdf (default: the URDF's "
+                              "initial_position, hanging straight) | equilibrium (at rest in "
+                              "the drag equilibrium of the wind at t = 0, as the demo starts; "
+                              "travel axes where --q0 puts them)."),
     v0: list[str] = typer.Option(None, "--v0", help="Initial joint velocity JOINT=VALUE, "
                                  "repeatable."),
     wind: str = typer.Option(None, "--wind", help="Wind SPEC (see below), e.g. const:12@90."),
@@ -128,12 +134,25 @@ def simulate(
     parse_forecast_spec(forecast)
     sensor_config = load_sensor_config(sensors)
     the_crane = load_crane(crane, role, package_dir)
+    wind_field = parse_wind_spec(wind) if wind else None
+    given_q = parse_floats(q0, "--q0")
+    if start not in STARTS:
+        raise SimulationError(f"--start {start!r}: choose one of {', '.join(STARTS)}")
+    if start == "equilibrium":
+        from crane_pin.analysis.equilibrium import equilibrium_start
+
+        ropes = equilibrium_start(the_crane, wind_field,
+                                  q=initial_state(the_crane, given_q, None)[0])
+        clash = sorted(set(ropes) & set(given_q))
+        if clash:
+            raise SimulationError(f"--q0 {clash[0]}: --start equilibrium solves the rope "
+                                  "angles; give only travel axes with --q0")
+        given_q.update(ropes)
     # A multi-rope start is put on the rope loops first (or refused, exit 2), and said so.
-    start_q, start_v, assembly = assembled_start(the_crane, parse_floats(q0, "--q0"),
+    start_q, start_v, assembly = assembled_start(the_crane, given_q,
                                                  parse_floats(v0, "--v0"))
     if assembly is not None and (assembly.initial_gap > 0 or v0):
         echo(assembly.summary())
-    wind_field = parse_wind_spec(wind) if wind else None
     goal = parse_target(target)
     if carriages not in CARRIAGE_MODES:
         raise SimulationError(f"--carriages {carriages!r}: choose one of "
@@ -189,9 +208,13 @@ def simulate(
     for event in carriage_events(the_crane, traj.t, traj.q, traj.v, traj.u, held):
         echo(f"warning: {event}")
     traj.save(output)
+    from crane_pin.simulation.metrics import quasi_static_angles
+
+    sway = traj.metrics(equilibrium=quasi_static_angles(the_crane, traj))
     echo(f"wrote {output}: {len(traj)} samples, dt = {traj.info['dt']:.4g} s, "
-         f"{traj.info['real_time_factor']:.3g}x real time, peak sway "
-         f"{traj.sway_peak():.4f} rad")
+         f"{traj.info['real_time_factor']:.3g}x real time, peak sway angle "
+         f"{sway['sway_angle_peak_rad']:.4f} rad from vertical, "
+         f"{sway['sway_about_equilibrium_peak_rad']:.4f} rad about the drag equilibrium")
     if "controller_stats" in traj.info:
         echo(solve_line(traj.info["controller_stats"]))
     if stats is not None:

@@ -8,14 +8,18 @@ suspension point::
     tan θ_qs = k |w_rel| w_rel,     k = ρ/2 Σ_b (C_D A)_b d_b / (g Σ_i m_i d_i)        (per plane)
 
 with ``d`` the depth of a drag point or centre of mass below the suspension point in the hanging
-configuration. *Sway* is ``θ - θ_qs``, the oscillation about that equilibrium; the raw angles are
-reported too (``*_raw_*`` keys).
+configuration. The two quantities get two names: ``sway_angle_*`` is the raw rope angle ``θ`` from
+vertical, ``sway_about_equilibrium_*`` is ``θ - θ_qs``, the oscillation about that equilibrium. The
+older keys stay, with the meaning they had here: ``sway_peak_rad``, ``sway_rms_rad`` and
+``residual_sway_rad`` are the sway about the equilibrium, ``sway_raw_*`` the raw angle (in
+:meth:`Trajectory.metrics` the old ``sway_peak_rad``, ``sway_rms_rad`` are the raw angle).
 
 ``closed_loop_stats`` returns the keys the ``crane-pin simulate --stats`` JSON holds:
 ``controller``, ``solve_time_ms`` (``median``, ``p99``, ``max``), ``solves``, ``fallbacks``
 (of which ``late_solves`` missed the deadline), ``backup_qp_calls``, ``constraint_violations``,
-``sway_peak_rad``, ``sway_rms_rad``, ``residual_sway_rad``, ``hook_error_rms_m``,
-``arrival_time_s`` and a few more (see the function).
+``sway_about_equilibrium_peak_rad``, ``sway_about_equilibrium_rms_rad``,
+``residual_sway_about_equilibrium_rad``, ``sway_angle_peak_rad``, ``sway_angle_rms_rad``,
+``hook_error_rms_m``, ``arrival_time_s`` and a few more (see the function).
 """
 
 from __future__ import annotations
@@ -115,11 +119,16 @@ def closed_loop_stats(traj: Trajectory, crane: Crane, target: np.ndarray, *,
     dict
         ``controller``; ``solve_time_ms`` {``median``, ``p99``, ``max``}, ``solves``,
         ``fallbacks`` (from the controller's ``summary()``); ``constraint_violations`` (samples
-        beyond travel/speed/force limits) and ``violations`` per kind; ``sway_peak_rad``,
-        ``sway_rms_rad`` (|θ − θ_qs| over the run); ``residual_sway_rad`` (max |θ − θ_qs| after
+        beyond travel/speed/force limits) and ``violations`` per kind;
+        ``sway_about_equilibrium_peak_rad``, ``sway_about_equilibrium_rms_rad`` (|θ − θ_qs| over
+        the run [rad]) and ``residual_sway_about_equilibrium_rad`` (max |θ − θ_qs| after
+        arrival), also under their old names ``sway_peak_rad``, ``sway_rms_rad``,
+        ``residual_sway_rad``; ``sway_angle_peak_rad``, ``sway_angle_rms_rad`` (raw angle |θ|
+        from vertical over the run, also as ``sway_raw_peak_rad``, ``sway_raw_rms_rad``),
+        ``residual_sway_about_mean_rad`` (max |θ − mean θ| after arrival, as in
+        :meth:`Trajectory.metrics`) and ``residual_sway_raw_rad`` (max ||θ| − mean |θ|| after
         arrival); ``hook_error_rms_m``, ``hook_error_max_m`` (horizontal hook − target after
         arrival); ``arrival_time_s`` (``None`` if never); ``window_start_s``;
-        ``sway_raw_peak_rad``, ``sway_raw_rms_rad``, ``residual_sway_raw_rad`` (raw angles);
         ``drag_angle_mean_rad``; ``tolerance_m``.
     """
     target = np.asarray(target, dtype=float).ravel()
@@ -140,7 +149,8 @@ def closed_loop_stats(traj: Trajectory, crane: Crane, target: np.ndarray, *,
     if not window.any():
         window = traj.t >= traj.t[-1]
     qs = quasi_static_angles(crane, traj, rho)
-    dev = np.hypot(*(traj.sway - qs).T)
+    window_start = float(traj.t[window][0])
+    sway = traj.metrics(window_start, equilibrium=qs)
     raw = np.hypot(*traj.sway.T)
     cstats = dict(traj.info.get("controller_stats") or {})
     times = cstats.get("solve_time_ms") or {"median": 0.0, "p99": 0.0, "max": 0.0}
@@ -154,18 +164,22 @@ def closed_loop_stats(traj: Trajectory, crane: Crane, target: np.ndarray, *,
         "backup_qp_calls": int(cstats.get("backup_qp_calls", 0)),
         "constraint_violations": int(sum(viol.values())),
         "violations": viol,
-        "sway_peak_rad": float(dev.max()),
-        "sway_rms_rad": float(np.sqrt(np.mean(dev ** 2))),
-        "residual_sway_rad": traj.residual_sway(float(traj.t[window][0]), reference=qs),
+        "sway_peak_rad": sway["sway_about_equilibrium_peak_rad"],
+        "sway_rms_rad": sway["sway_about_equilibrium_rms_rad"],
+        "residual_sway_rad": sway["residual_sway_about_equilibrium_rad"],
         "hook_error_rms_m": float(np.sqrt(np.mean(hook_err[window] ** 2))),
         "hook_error_max_m": float(hook_err[window].max()),
         "arrival_time_s": arrived if math.isfinite(arrived) else None,
-        "window_start_s": float(traj.t[window][0]),
-        "sway_raw_peak_rad": float(raw.max()),
-        "sway_raw_rms_rad": float(np.sqrt(np.mean(raw ** 2))),
+        "window_start_s": window_start,
+        "sway_raw_peak_rad": sway["sway_angle_peak_rad"],
+        "sway_raw_rms_rad": sway["sway_angle_rms_rad"],
         "residual_sway_raw_rad": float(np.max(np.abs(raw[window] - raw[window].mean()))),
         "drag_angle_mean_rad": float(np.hypot(*qs.mean(axis=0))),
         "tolerance_m": float(tolerance),
+        **{k: sway[k] for k in ("sway_about_equilibrium_peak_rad",
+                                "sway_about_equilibrium_rms_rad",
+                                "residual_sway_about_equilibrium_rad", "sway_angle_peak_rad",
+                                "sway_angle_rms_rad", "residual_sway_about_mean_rad")},
     }
 
 

@@ -116,14 +116,51 @@ class Trajectory:
             return math.inf
         return float(self.t[outside[-1] + 1])
 
-    def metrics(self, after: float = 0.0) -> dict[str, float]:
-        """Peak and RMS sway and the residual sway after ``after`` [s], as a dict."""
-        return {
-            "sway_peak_rad": self.sway_peak(),
-            "sway_rms_rad": self.sway_rms(),
-            "residual_sway_rad": self.residual_sway(after),
+    def metrics(self, after: float = 0.0,
+                equilibrium: np.ndarray | None = None) -> dict[str, float]:
+        """Sway figures of the run, as a dict; every name says what it measures.
+
+        Parameters
+        ----------
+        after : float
+            Start [s] of the window of the residual sway.
+        equilibrium : (n, 2) array, optional
+            Quasi-static (drag equilibrium) angles [rad] per sample, e.g.
+            :func:`crane_pin.simulation.metrics.quasi_static_angles`; adds the sway about it.
+
+        Returns
+        -------
+        dict
+            ``sway_angle_peak_rad``, ``sway_angle_rms_rad``: the raw rope angle from vertical
+            [rad] over the run; ``residual_sway_about_mean_rad``: max |θ − mean θ| after
+            ``after``; ``duration_s``. With ``equilibrium``: ``sway_about_equilibrium_peak_rad``,
+            ``sway_about_equilibrium_rms_rad`` (|θ − θ_qs| over the run) and
+            ``residual_sway_about_equilibrium_rad`` (max after ``after``). The older keys stay:
+            ``sway_peak_rad``, ``sway_rms_rad`` are the raw angle (= ``sway_angle_*``) and
+            ``residual_sway_rad`` is ``residual_sway_about_mean_rad`` here (in
+            :func:`~crane_pin.simulation.metrics.closed_loop_stats` these three old keys are the
+            sway about the equilibrium).
+        """
+        peak, rms, resid = self.sway_peak(), self.sway_rms(), self.residual_sway(after)
+        out = {
+            "sway_angle_peak_rad": peak,
+            "sway_angle_rms_rad": rms,
+            "residual_sway_about_mean_rad": resid,
+            "sway_peak_rad": peak,
+            "sway_rms_rad": rms,
+            "residual_sway_rad": resid,
             "duration_s": self.duration,
         }
+        if equilibrium is not None:
+            ref = np.asarray(equilibrium, dtype=float)
+            if ref.shape != self.sway.shape:
+                raise TrajectoryError(f"equilibrium angles have shape {ref.shape}, the sway "
+                                      f"{self.sway.shape}")
+            dev = np.hypot(*(self.sway - ref).T)
+            out.update(sway_about_equilibrium_peak_rad=float(dev.max()),
+                       sway_about_equilibrium_rms_rad=float(np.sqrt(np.mean(dev ** 2))),
+                       residual_sway_about_equilibrium_rad=self.residual_sway(after, ref))
+        return out
 
     # -- CSV / npz -------------------------------------------------------------------------------
     @property
