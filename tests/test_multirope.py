@@ -8,6 +8,7 @@ and drop ``h``), and the rope geometry from the spec's numbers.
 from __future__ import annotations
 
 import math
+import os
 from pathlib import Path
 
 import matplotlib
@@ -117,7 +118,7 @@ def test_static_tensions_carry_the_block_weight(count, top, block):
         assert tensions.sum() == pytest.approx(weight, rel=1e-6)
 
 
-def test_tensions_stay_positive_and_drift_bounded_in_gusty_wind():
+def test_tensions_stay_positive_and_drift_bounded_in_gusty_wind(tmp_path):
     crane = load("shipyard_gantry_4rope")
     dyn = dynamics_for(crane)
     wind = TurbulentWind(20.0, 0.2, seed=3, duration=600.0, direction_deg=60.0, z=25.0)
@@ -132,8 +133,9 @@ def test_tensions_stay_positive_and_drift_bounded_in_gusty_wind():
     ax2.plot(traj.t[idx], tensions / 1e3)
     ax2.set_ylabel("rope tension [kN]")
     ax2.set_xlabel("t [s]")
-    out = Path(__file__).resolve().parent.parent / "test-output"  # kept for a person to look at
-    out.mkdir(exist_ok=True)
+    # kept for a person to look at in $CRANE_PIN_TEST_OUTPUT; never written into the repository
+    out = Path(os.environ.get("CRANE_PIN_TEST_OUTPUT") or tmp_path)
+    out.mkdir(parents=True, exist_ok=True)
     fig.savefig(out / "multirope_drift.png")
     plt.close(fig)
     assert (out / "multirope_drift.png").stat().st_size > 0

@@ -1,8 +1,10 @@
 """The replays in a real browser (headless Chromium): the crane is drawn and the animation moves.
 
-Screenshots are kept in ``test-output/view/`` at the repository root.
+Screenshots are kept in ``$CRANE_PIN_TEST_OUTPUT/view/`` (default: the temporary folder), not in
+the repository.
 """
 
+import os
 import re
 import shutil
 import subprocess
@@ -19,7 +21,8 @@ from crane_pin.view import CraneScene, MeshcatServer, set_animation, write_repla
 from crane_pin.wind.constant import ConstantWind
 
 CHROMIUM = shutil.which("chromium")
-OUT = Path(__file__).resolve().parent.parent / "test-output" / "view"
+OUT = Path(os.environ.get("CRANE_PIN_TEST_OUTPUT")
+           or Path(tempfile.gettempdir()) / "crane-pin-test-output") / "view"
 pytestmark = pytest.mark.skipif(CHROMIUM is None, reason="Debian package 'chromium' is not "
                                 "installed (apt-get install -y chromium)")
 
