@@ -7,6 +7,8 @@ frictionless crane in vacuum keeps its energy to the integrator's tolerance.
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 from typer.testing import CliRunner
@@ -65,3 +67,22 @@ def test_cli_reports_the_residual(tmp_path):
                                  "--duration", "1", "-o", str(tmp_path / "r.csv")])
     assert result.exit_code == 0, result.output
     assert "assembled the start onto the rope loops: gap 0.5 m ->" in result.output
+
+
+def test_stats_and_sweeps_on_a_displaced_multi_rope_start(tmp_path):
+    runner = CliRunner()
+    stats = tmp_path / "stats.json"
+    result = runner.invoke(app, ["simulate", "shipyard_gantry_4rope", "--q0", "block_x=0.3",
+                                 "--duration", "2", "--stats", str(stats), "-o",
+                                 str(tmp_path / "r.csv")])
+    assert result.exit_code == 0, result.output
+    assert json.loads(stats.read_text())["sway_raw_peak_rad"] > 0.01
+    import crane_pin.cli.sweep  # noqa: F401  (registers the command)
+
+    sweep = tmp_path / "s.yaml"
+    sweep.write_text("name: ropes\nbase: {crane: shipyard_gantry_4rope, duration: 2.0, "
+                     "controller: none, q0.block_x: 0.3, wind: 'const:{wind_speed}'}\n"
+                     "grid: {wind_speed: [5.0]}\n")
+    out = tmp_path / "rows.csv"
+    result = runner.invoke(app, ["sweep", str(sweep), "-o", str(out), "--serial"])
+    assert result.exit_code == 0 and "1 run(s) done (0 failed)" in result.output, result.output
