@@ -115,7 +115,8 @@ def test_half_written_last_line_is_cut_and_rerun(tmp_path):
     run_sweep(spec, out, serial=True, max_runs=4, progress=None)
     with out.open("a") as fh:
         fh.write("deadbeef00000000,shipyard_gan")  # a kill in the middle of a row
-    assert len(ResultsFile(out)) == 4
+    with ResultsFile(out, warn=None) as results:  # holds the lock until closed
+        assert len(results) == 4
     report = run_sweep(spec, out, serial=True, progress=None)
     assert report.ran == 8 and len(read_results(out)) == 12
 
