@@ -54,9 +54,11 @@ from crane_pin.symbolic.codegen import compile_function
 from mpc.transcription import Transcription
 
 #: Full condensing pays while the dense QP stays small: at most this many condensed variables
-#: N·(nu + ns) and states nx (the dense Hessian costs O(N² nx²) to build, O((N nu)³) to factor).
-CONDENSE_MAX_VARIABLES = 120
-CONDENSE_MAX_STATES = 12
+#: N·(nu + ns) and states nx (the dense Hessian costs O(N² nx²) to build, O((N nu)³) to factor,
+#: and its C code grows as fast: the 2-D benchmark's 40 inputs and 4 states give ~55k
+#: instructions, a crane's 100 inputs and slacks with 8 states took gcc over ten minutes).
+CONDENSE_MAX_VARIABLES = 60
+CONDENSE_MAX_STATES = 6
 #: Accept a capped QP answer whose constraint violation is below this (absolute, QP units).
 FEAS_TOL = 1e-6
 #: Relative KKT residual above which an "optimal" QP answer is still rejected.
@@ -66,7 +68,7 @@ QP_MAX_ITER = {"qpoases": 200, "daqp": 200, "qrqp": 200, "hpipm": 50, "osqp": 40
 #: Compile the QP assembly when its SX is at least this large [instructions] ...
 COMPILE_MIN_INSTRUCTIONS = 500
 #: ... and at most this large (gcc time and memory grow quickly beyond it).
-COMPILE_MAX_INSTRUCTIONS = 400_000
+COMPILE_MAX_INSTRUCTIONS = 150_000
 #: gcc flags of the compiled QP assembly: -O2, it is small and runs every step.
 FLAGS = ("-O2", "-fPIC", "-shared")
 CONDENSINGS = ("auto", "full", "sparse")

@@ -46,9 +46,9 @@ def test_default_is_structured_and_condensing_follows_size():
     assert not legacy.structured
     x, u = ca.SX.sym("x", 2), ca.SX.sym("u")
     di = ca.Function("di", [x, u], [ca.vertcat(x[1], u)])
-    big = OCP(di, N=130, dt=DT, Q=[1.0, 0.1], R=0.1, u_lb=-1, u_ub=1)  # 130 inputs: too many
+    big = OCP(di, N=70, dt=DT, Q=[1.0, 0.1], R=0.1, u_lb=-1, u_ub=1)  # 70 inputs: too many
     assert not NMPC(big, "sqp-rti").structured
-    sparse = NMPC(big, "sqp-rti", condensing="sparse")
+    sparse = NMPC(big, "sqp-rti", condensing="sparse", compile_stage=False)
     assert sparse.structured and sparse.backend.qpsol == "hpipm"
 
 
