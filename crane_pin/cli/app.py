@@ -15,6 +15,8 @@ from crane_pin.exceptions import CranePinError
 if TYPE_CHECKING:
     from crane_pin.model import Crane
 
+F = TypeVar("F", bound=Callable[..., Any])
+
 #: Command → the module of :mod:`crane_pin.cli` that defines it, and its one-line summary
 #: (``crane-pin --help`` prints these without importing any command; a test checks they match).
 COMMANDS: dict[str, tuple[str, str]] = {
@@ -51,10 +53,31 @@ class _LazyTyper(typer.Typer):
 
     only: set[str] | None = None
     _loaded: set[str]
+    _registering = False  # a command module registering itself must not load the others
+
+    def command(self, *args: Any, **kwargs: Any) -> Callable[[F], F]:
+        decorator = super().command(*args, **kwargs)
+
+        def register(func: F) -> F:
+            self._registering = True
+            try:
+                return decorator(func)
+            finally:
+                self._registering = False
+
+        return register
+
+    def add_typer(self, *args: Any, **kwargs: Any) -> None:
+        self._registering = True
+        try:
+            super().add_typer(*args, **kwargs)
+        finally:
+            self._registering = False
 
     @property
     def registered_commands(self) -> list[Any]:
-        self._load()
+        if not self._registering:
+            self._load()
         return self._commands
 
     @registered_commands.setter
@@ -63,7 +86,8 @@ class _LazyTyper(typer.Typer):
 
     @property
     def registered_groups(self) -> list[Any]:
-        self._load()
+        if not self._registering:
+            self._load()
         return self._groups
 
     @registered_groups.setter
@@ -113,9 +137,6 @@ def _version(value: bool) -> None:
 def _root(version: bool = typer.Option(False, "--version", callback=_version, is_eager=True,
                                        help="Print the version and exit.")) -> None:
     """Dynamics, wind and anti-sway control of gantry and shipyard cranes."""
-
-
-F = TypeVar("F", bound=Callable[..., Any])
 
 
 def user_errors(func: F) -> F:

@@ -25,7 +25,7 @@ Wind areas go into a namespaced extension element that URDF parsers ignore::
 
 from __future__ import annotations
 
-from xml.sax.saxutils import quoteattr
+from html import escape
 
 from crane_pin.description.spec import AxisSpec, CraneSpec
 
@@ -38,6 +38,14 @@ _COLOURS = {
     "hook": "0.95 0.80 0.10 1",
     "rail": "0.50 0.50 0.50 1",
 }
+
+
+def quoteattr(text: str) -> str:
+    """``text`` as a double-quoted XML attribute value (``&``, ``<``, ``>``, quotes escaped).
+
+    Not ``xml.sax.saxutils.quoteattr``: importing it pulls in urllib and http (~0.2 s of start-up).
+    """
+    return '"' + escape(str(text), quote=True) + '"'
 
 
 def _f(x: float) -> str:
