@@ -97,26 +97,26 @@ class CoherentLattice:
         # Grown by doubling, so adding nodes does not copy the old ones every time.
         self._store = np.empty((0, 2, self.n + 1), dtype=np.float32)
         self._flat = self._store.reshape(-1)
-        # recursion stages of every node (complex64): W and Y over the bands where neighbours
-        # along ζ and η are correlated (ρ >= 1e-4, far below the sampling error of any
-        # coherence estimate; above it a node's stage is its own coefficient), X in full
-        nf = self.amplitudes.shape[1]
+        # The recursion of axis a only mixes over the band where neighbours along it are
+        # correlated (ρ >= 1e-4, far below the sampling error of any coherence estimate; above
+        # it a node's stage is its own coefficient). Only the box's six faces keep their stages
+        # (W on the ζ faces, Y on the η faces, X on the ξ faces): a new plane of nodes needs
+        # nothing else, so the stages take memory in proportion to the box's surface.
         self._bands = [int(np.searchsorted(-rho[axis], -1e-4)) for axis in range(3)]
         self._rho32 = rho.astype(np.float32)
         self._sig32 = self.sigma_factor.astype(np.float32)
-        self._w = np.empty((0, 2, self._bands[2]), dtype=np.complex64)
-        self._y = np.empty((0, 2, self._bands[1]), dtype=np.complex64)
-        self._x = np.empty((0, 2, nf), dtype=np.complex64)
         self._scale = ((0.5 * self.n) * self.amplitudes).astype(np.float32)
-        self._node_bytes = (2 * (self.n + 1) * 4
-                            + 2 * 8 * (nf + self._bands[1] + self._bands[2]))
+        self._series_bytes = 2 * (self.n + 1) * 4
         self._index: dict[tuple[int, int, int], int] = {}
         self._moments = self._variance_moments(rho)
         self._moments_t = self._moments.T.copy()
         self._moments_list = self._moments.tolist()
         self._mean_uv = np.array([self.mean_speed, 0.0])
 
+        # the box [lo, hi] (inclusive, in node indices) holds every node built so far
         self._lo = np.zeros(3, dtype=np.int64)
+        self._hi = np.zeros(3, dtype=np.int64)
+        self._faces: list[list[np.ndarray]] = []
         self._rows = np.full((1, 1, 1), -1, dtype=np.int64)
         self._last_key = b""
         self._last_base = np.empty((0, 8, 2, 1), dtype=np.int64)
@@ -143,15 +143,10 @@ class CoherentLattice:
         return len(self.nodes)
 
     def _grow(self, capacity: int) -> None:
-        """Reallocate the node stores for ``capacity`` nodes, keeping the nodes so far."""
-        n_old, nf = len(self.nodes), self.amplitudes.shape[1]
+        """Reallocate the series store for ``capacity`` nodes, keeping the nodes so far."""
         store = np.empty((capacity, 2, self.n + 1), dtype=np.float32)
-        store[:n_old] = self._store[:n_old]
+        store[: len(self.nodes)] = self._store[: len(self.nodes)]
         self._store, self._flat = store, store.reshape(-1)
-        for name, width in (("_w", self._bands[2]), ("_y", self._bands[1]), ("_x", nf)):
-            grown = np.empty((capacity, 2, width), dtype=np.complex64)
-            grown[:n_old] = getattr(self, name)[:n_old]
-            setattr(self, name, grown)
 
     @property
     def series(self) -> np.ndarray:
@@ -160,8 +155,16 @@ class CoherentLattice:
 
     @property
     def nbytes(self) -> int:
-        """Memory [bytes] of the node stores (series and recursion stages)."""
-        return int(self._store.nbytes + self._w.nbytes + self._y.nbytes + self._x.nbytes)
+        """Memory [bytes] of the node series and the face stages."""
+        return int(self._store.nbytes + sum(f.nbytes for pair in self._faces for f in pair))
+
+    def box_bytes(self, lo: np.ndarray, hi: np.ndarray) -> int:
+        """Memory [bytes] the lattice needs for the box of nodes ``lo``..``hi`` (inclusive node
+        indices along ξ, η, ζ): the series of every node and the stages of the six faces."""
+        shape = np.asarray(hi, dtype=np.int64) - np.asarray(lo, dtype=np.int64) + 1
+        volume = int(np.prod(shape))
+        faces = sum(2 * (volume // int(shape[a])) * 2 * self._bands[a] * 8 for a in range(3))
+        return volume * self._series_bytes + faces
 
     def _coefficients(self, node: tuple[int, int, int], out: np.ndarray) -> None:
         """Write a node's independent unit phasors ``Z = e^{iφ}`` into ``out`` ``(2, n_f)``."""
@@ -173,74 +176,107 @@ class CoherentLattice:
         out.real = np.cos(phases)
         out.imag = np.sin(phases)
 
-    def materialise(self, wanted: np.ndarray) -> None:
-        """Add the nodes ``wanted`` ``(m, 3)`` (and those between them and the reference node).
+    def _append(self, nodes: list[tuple[int, int, int]], stage: np.ndarray) -> None:
+        """Store the series of ``nodes`` from their final stages ``X`` ``(m, 2, n_f)``."""
+        first = len(self.nodes)
+        count = first + len(nodes)
+        if count > len(self._store):
+            self._grow(count)
+        block = np.empty((len(nodes), 2, self.n + 1), dtype=np.float32)
+        block[:, :, : self.n] = np.fft.irfft(stage * self._scale, self.n, axis=2)  # float32
+        block[:, 0, : self.n] += np.float32(self.mean_speed)
+        block[:, :, self.n] = block[:, :, 0]
+        self._store[first:count] = block
+        for r, node in enumerate(nodes, start=first):
+            self._index[node] = r
+        self.nodes = self.nodes + nodes
 
-        Incremental: each node keeps its three recursion stages (``W`` after ζ, ``Y`` after η,
-        ``X`` after ξ; ``W`` and ``Y`` only over their coherent bands), so a new node needs only
-        its three parents, whatever its distance from the reference node.
+    def _start(self) -> None:
+        """The reference node: ``X = Y = W = Z``, the point series' phasors."""
+        z = np.empty((1, 1, 2, self.amplitudes.shape[1]), dtype=np.complex64)
+        self._coefficients((0, 0, 0), z[0, 0])
+        self._faces = [[z[..., :band].copy(), z[..., :band].copy()] for band in self._bands]
+        self._append([(0, 0, 0)], z[0])
+
+    def _extend(self, axis: int, direction: int) -> None:
+        """Add the plane of nodes just beyond the box along ``axis`` (``direction`` ±1).
+
+        A node's stages are, with ``p_a`` its parent one step nearer the reference node along
+        axis ``a`` (none on ``a``'s zero plane): ``W = ρ_ζ W(p_ζ) + √(1−ρ_ζ²) Z``, then
+        ``Y = ρ_η Y(p_η) + √(1−ρ_η²) W`` and ``X = ρ_ξ X(p_ξ) + √(1−ρ_ξ²) Y``. For the new plane
+        the parents along ``axis`` are on the box's face; along the other two axes they are in
+        the plane itself, so those recursions run outwards from the plane's zero line.
         """
-        have = self._index
-        closure: set[tuple[int, int, int]] = set()
-        for node in {tuple(int(v) for v in row) for row in np.asarray(wanted)}:
-            if node in have:
+        c = int(self._hi[axis] + 1 if direction > 0 else self._lo[axis] - 1)
+        side = 1 if direction > 0 else 0
+        others = [a for a in range(3) if a != axis]
+        ranges = [np.arange(self._lo[a], self._hi[a] + 1) for a in others]
+        coords = np.empty((len(ranges[0]), len(ranges[1]), 3), dtype=np.int64)
+        coords[..., axis] = c
+        coords[..., others[0]] = ranges[0][:, None]
+        coords[..., others[1]] = ranges[1][None, :]
+        nodes = [tuple(node) for node in coords.reshape(-1, 3).tolist()]
+        stage = np.empty((*coords.shape[:2], 2, self.amplitudes.shape[1]), dtype=np.complex64)
+        flat = stage.reshape(-1, *stage.shape[2:])
+        for g, node in enumerate(nodes):
+            self._coefficients(node, flat[g])
+        for a in (2, 1, 0):  # Z → W → Y → X, in place
+            band = self._bands[a]
+            rho, sig = self._rho32[a][:band], self._sig32[a][:band]
+            if a == axis:
+                stage[..., :band] = self._faces[a][side] * rho + stage[..., :band] * sig
+                self._faces[a][side] = stage[..., :band].copy()
                 continue
-            ranges = [range(min(0, c), max(0, c) + 1) for c in node]
-            closure.update((i, j, k) for i in ranges[0] for j in ranges[1] for k in ranges[2])
-        # parents (one step nearer the reference node on an axis) before children
-        new = sorted(closure.difference(have), key=lambda c: (abs(c[0]) + abs(c[1]) + abs(c[2]), c))
-        if not new:
+            d = others.index(a)
+            along = np.moveaxis(stage, d, 0)  # a view: the plane's lines along axis a
+            zero = int(-ranges[d][0])
+            for pos in (*range(zero + 1, len(ranges[d])), *range(zero - 1, -1, -1)):
+                parent = along[pos - 1 if pos > zero else pos + 1, ..., :band]
+                along[pos, ..., :band] = parent * rho + along[pos, ..., :band] * sig
+            e = [b for b in range(3) if b != a].index(axis)  # where `axis` is in a's faces
+            for s, pos in ((0, 0), (1, len(ranges[d]) - 1)):
+                line = np.expand_dims(along[pos, ..., :band], e)
+                pair = [self._faces[a][s], line] if direction > 0 else [line, self._faces[a][s]]
+                self._faces[a][s] = np.concatenate(pair, axis=e)
+        self._append(nodes, flat)
+        if direction > 0:
+            self._hi[axis] = c
+        else:
+            self._lo[axis] = c
+
+    def materialise(self, wanted: np.ndarray) -> None:
+        """Grow the box of nodes to hold the nodes ``wanted`` ``(m, 3)`` (and the reference
+        node), one plane at a time.
+
+        Memory is the series of every node in the box and the stages of its six faces (see
+        :meth:`box_bytes`); beyond :data:`MAX_LATTICE_BYTES` it refuses before building anything.
+        """
+        wanted = np.asarray(wanted, dtype=np.int64).reshape(-1, 3)
+        lo = np.minimum(self._lo, wanted.min(axis=0))
+        hi = np.maximum(self._hi, wanted.max(axis=0))
+        if self.nodes and (lo == self._lo).all() and (hi == self._hi).all():
             return
-        count = len(self.nodes) + len(new)
-        size = count * self._node_bytes
+        size = self.box_bytes(lo, hi)
         if size > MAX_LATTICE_BYTES:
-            far = max(max(abs(c) for c in node) for node in new) * self.spacing
+            far = float(np.abs(np.concatenate([lo, hi])).max()) * self.spacing
             raise WindSpecError(
-                f"the turbulence field would need {count} lattice nodes "
+                f"the turbulence field would need {int(np.prod(hi - lo + 1))} lattice nodes "
                 f"({size / 2**20:.0f} MB > {MAX_LATTICE_BYTES / 2**20:.0f} MB) to reach points "
                 f"{far:g} m from its reference point; use a coarser lattice (h=), a shorter "
                 f"duration or points closer to the reference point"
             )
-        if count > len(self._store):
-            self._grow(min(2 * count, max(count, MAX_LATTICE_BYTES // self._node_bytes)))
-        first = len(self.nodes)
-        for r, node in enumerate(new, start=first):
-            have[node] = r
-        self.nodes = self.nodes + new
-        arr = np.array(new)
-        level = np.abs(arr).sum(axis=1)
-        bz, by, bx = self._bands[2], self._bands[1], self._bands[0]
-        for m in np.unique(level):  # a level's parents are all on the level below
-            group = np.flatnonzero(level == m)
-            nodes = arr[group]
-            rows = first + group
-            z = np.empty((len(group), 2, self.amplitudes.shape[1]), dtype=np.complex64)
-            for g, node in enumerate(nodes.tolist()):
-                self._coefficients(tuple(node), z[g])
-            stage = z  # becomes W, then Y, then X, in place beyond each band
-            for axis, band, store in ((2, bz, self._w), (1, by, self._y), (0, bx, self._x)):
-                off = nodes[:, axis] != 0
-                if band and off.any():
-                    parents = nodes[off].copy()
-                    parents[:, axis] -= np.sign(parents[:, axis])
-                    prow = [have[tuple(q)] for q in parents.tolist()]
-                    mixed = store[prow, :, :band] * self._rho32[axis][:band]
-                    mixed += stage[off, :, :band] * self._sig32[axis][:band]
-                    stage[off, :, :band] = mixed
-                store[rows] = stage[:, :, : store.shape[2]]
-            stage *= self._scale
-            block = self._store[rows]
-            block[:, :, : self.n] = np.fft.irfft(stage, self.n, axis=2)  # float32
-            block[:, 0, : self.n] += np.float32(self.mean_speed)
-            block[:, :, self.n] = block[:, :, 0]
-            self._store[rows] = block
-        nodes = self.nodes
-        arr = np.array(nodes)
-        self._lo = arr.min(axis=0)
-        shape = arr.max(axis=0) - self._lo + 1
-        self._rows = np.full(tuple(shape), -1, dtype=np.int64)
+        self._grow(int(np.prod(hi - lo + 1)))  # the whole box at once: no copies while growing
+        if not self.nodes:
+            self._start()
+        for axis in range(3):
+            while self._hi[axis] < hi[axis]:
+                self._extend(axis, +1)
+            while self._lo[axis] > lo[axis]:
+                self._extend(axis, -1)
+        arr = np.array(self.nodes)
         local = arr - self._lo
-        self._rows[local[:, 0], local[:, 1], local[:, 2]] = np.arange(len(nodes))
+        self._rows = np.full(tuple(self._hi - self._lo + 1), -1, dtype=np.int64)
+        self._rows[local[:, 0], local[:, 1], local[:, 2]] = np.arange(len(arr))
         self._last_key = b""
         self._few_key = ()
 
@@ -249,9 +285,8 @@ class CoherentLattice:
         materialising missing nodes."""
         corners = cell[:, None, :] + _CORNERS.astype(np.int64)
         local = corners - self._lo
-        inside = np.all((local >= 0) & (local < self._rows.shape), axis=2).all()
-        if not (inside and (self._rows[local[..., 0], local[..., 1], local[..., 2]] >= 0).all()):
-            self.materialise(_unique_nodes(corners.reshape(-1, 3)))
+        if not (self.nodes and np.all((local >= 0) & (local < self._rows.shape))):
+            self.materialise(corners.reshape(-1, 3))
             local = corners - self._lo
         return self._rows[local[..., 0], local[..., 1], local[..., 2]]
 
