@@ -37,7 +37,7 @@ def compare(scenario, outdir: Path, controllers: tuple[str, ...] = CONTROLLERS,
          f"{scenario.duration:.0f} s")
     echo(format_table(rows))
     plots = write_report_plots(list(trajs.values()), outdir / "plots", labels=list(trajs),
-                               target=target, formats=("png",))
+                               target=target, formats=("png",), crane=scenario.crane)
     echo(f"plots: {', '.join(str(p[0]) for p in plots.values())}")
     if replay and "mpc" in trajs:
         ghost = trajs.get("none")

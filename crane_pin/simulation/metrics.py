@@ -27,6 +27,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from crane_pin.dynamics.drag import AIR_DENSITY
 from crane_pin.exceptions import TrajectoryError
@@ -181,6 +182,18 @@ def closed_loop_stats(traj: Trajectory, crane: Crane, target: np.ndarray, *,
                                 "residual_sway_about_equilibrium_rad", "sway_angle_peak_rad",
                                 "sway_angle_rms_rad", "residual_sway_about_mean_rad")},
     }
+
+
+def solve_time_percentiles(values_ms: ArrayLike) -> dict[str, float]:
+    """``median``, ``p99``, ``max`` [ms] of the warm solves: all but the cold first one.
+
+    The rule of the controllers' ``solve_time_ms`` summaries (the ``--stats`` JSON and the
+    tables); the solve-time plot takes its median from here, so the two agree.
+    """
+    ms = np.asarray(values_ms, dtype=float).ravel()
+    warm = ms[1:] if len(ms) > 1 else (ms if len(ms) else np.zeros(1))
+    return {"median": float(np.median(warm)), "p99": float(np.percentile(warm, 99)),
+            "max": float(warm.max())}
 
 
 def format_table(rows: list[dict]) -> str:
