@@ -143,6 +143,9 @@ def simulate(
 
         ropes = equilibrium_start(the_crane, wind_field,
                                   q=initial_state(the_crane, given_q, None)[0])
+        if the_crane.closures:
+            echo("--start equilibrium: a multi-rope block starts hanging at rest (the drag "
+                 "equilibrium is solved for single-rope cranes only)")
         clash = sorted(set(ropes) & set(given_q))
         if clash:
             raise SimulationError(f"--q0 {clash[0]}: --start equilibrium solves the rope "
