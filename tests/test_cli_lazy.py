@@ -55,3 +55,11 @@ def test_an_unexpected_error_is_one_line_not_a_traceback(monkeypatch, capsys):
         assert exc.code == 1
     err = capsys.readouterr().err
     assert err.startswith("crane-pin: internal error: TypeError: boom") and "Traceback" not in err
+
+
+def test_help_names_what_a_value_is():
+    from typer.testing import CliRunner
+
+    text = CliRunner().invoke(app, ["simulate", "--help"]).output
+    assert "--q0 JOINT=VALUE" in text and "--wind SPEC" in text and "--role ROLE=NAME" in text
+    assert "<list[str]>" not in text and "--wind <str>" not in text

@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, TypeVar
 
 import typer
+import typer.core
 
 from crane_pin.exceptions import CranePinError
 
@@ -46,6 +47,23 @@ SUMMARY_WIDTH = 80
 APP_HELP = "Dynamics, wind and anti-sway control of gantry and shipyard cranes."
 
 
+#: Metavars of options that take a structured value (help shows ``--q0 JOINT=VALUE``, not the
+#: Python type). Other options and arguments show their name in capitals.
+METAVARS = {"q0": "JOINT=VALUE", "v0": "JOINT=VALUE", "role": "ROLE=NAME", "wind": "SPEC",
+            "package_dir": "DIR", "target": "X,Y"}
+
+
+class _Command(typer.core.TyperCommand):
+    """A command whose help names what each value is (``SPEC``, ``JOINT=VALUE``)."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        for param in self.params:
+            if param.metavar is not None or getattr(param, "is_flag", False) or not param.name:
+                continue
+            param.metavar = METAVARS.get(param.name, param.name.upper())
+
+
 class _LazyTyper(typer.Typer):
     """A Typer app whose command modules are imported when the app is first built: all of them,
     or only :attr:`only` (what ``crane-pin COMMAND`` needs), so a command starts without the
@@ -56,6 +74,7 @@ class _LazyTyper(typer.Typer):
     _registering = False  # a command module registering itself must not load the others
 
     def command(self, *args: Any, **kwargs: Any) -> Callable[[F], F]:
+        kwargs.setdefault("cls", _Command)
         decorator = super().command(*args, **kwargs)
 
         def register(func: F) -> F:
