@@ -79,7 +79,9 @@ def view(
         if wait:
             echo("waiting for a browser to connect ...")
             viewer.wait()
-        echo(repr(play_live(scene, speed=speed, fps=fps)))
+        played = play_live(scene, speed=speed, fps=fps)
+        echo(f"played {played.run_s:.1f} s of the run in {played.wall_s:.1f} s "
+             f"({played.frames} frames, {played.speed:.3g}x real time)")
         set_animation(scene, fps=fps, speed=speed)
         if keep:
             echo("looping animation in the viewer (Animations panel: time slider); Ctrl-C stops")
