@@ -12,7 +12,7 @@ from typer.testing import CliRunner
 from crane_pin.analysis import equilibrium
 from crane_pin.cli import app
 from crane_pin.model import load
-from crane_pin.simulation.metrics import drag_equilibrium_gain
+from crane_pin.simulation.metrics import drag_equilibrium_gain, format_table
 
 
 @pytest.mark.parametrize("speed, direction", [(8.0, 0.0), (15.0, 90.0), (22.0, 30.0)])
@@ -72,3 +72,10 @@ def test_equilibrium_start_is_refused_with_a_rope_angle_in_q0(tmp_path):
     r = CliRunner().invoke(app, ["simulate", "shipyard_gantry", "--start", "equilibrium",
                                  "--q0", "rope_1_sway_x=0.1", "-o", str(tmp_path / "r.csv")])
     assert r.exit_code == 2 and "--start equilibrium solves the rope angles" in r.output
+
+
+def test_the_table_says_which_sway_it_shows(held_in_wind):
+    _, eq, urdf = held_in_wind
+    table = format_table([eq, urdf]).splitlines()
+    assert f"{1e3 * urdf['sway_about_equilibrium_peak_rad']:.1f}" in table[3]
+    assert "about the drag equilibrium" in table[-1]

@@ -197,7 +197,9 @@ def solve_time_percentiles(values_ms: ArrayLike) -> dict[str, float]:
 
 
 def format_table(rows: list[dict]) -> str:
-    """Plain-text comparison table of :func:`closed_loop_stats` dicts (one row per run)."""
+    """Plain-text comparison table of :func:`closed_loop_stats` dicts (one row per run); the
+    sway columns are the sway about the drag equilibrium (``sway_about_equilibrium_*``), as
+    the last line says."""
     head = (f"{'controller':<16}{'sway pk':>9}{'sway rms':>9}{'resid':>8}{'hook rms':>9}"
             f"{'arrive':>8}{'med ms':>8}{'p99 ms':>8}{'max ms':>8}{'fallb':>6}{'viol':>5}")
     units = (f"{'':<16}{'[mrad]':>9}{'[mrad]':>9}{'[mrad]':>8}{'[m]':>9}{'[s]':>8}"
@@ -211,4 +213,6 @@ def format_table(rows: list[dict]) -> str:
             f"{1e3 * r['residual_sway_rad']:>8.1f}{r['hook_error_rms_m']:>9.3f}{arr:>8}"
             f"{st['median']:>8.2f}{st['p99']:>8.2f}{st['max']:>8.2f}{r['fallbacks']:>6d}"
             f"{r['constraint_violations']:>5d}")
+    lines.append("sway: about the drag equilibrium (sway_about_equilibrium_*), not the raw angle "
+                 "from vertical; solve times: warm solves")
     return "\n".join(lines)
