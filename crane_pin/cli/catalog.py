@@ -17,6 +17,7 @@ from crane_pin.cli.app import (
 )
 from crane_pin.description import CraneSpec, shipped_crane_names, shipped_spec, to_urdf
 from crane_pin.exceptions import DescriptionError
+from crane_pin.io import write_text
 from crane_pin.model import load_urdf_string
 
 
@@ -83,5 +84,5 @@ def urdf(
     if output is None:
         typer.echo(text, nl=False)
     else:
-        output.write_text(text)
+        write_text(output, text)
         echo(f"wrote {output}")

@@ -9,6 +9,7 @@ from pathlib import Path
 import typer
 
 from crane_pin.cli.app import app, echo, user_errors
+from crane_pin.io import write_text
 
 #: Every controller the demo compares, baselines first.
 CONTROLLERS = ("none", "trapezoid", "shaper", "lqr", "mpc-nopreview", "mpc")
@@ -31,7 +32,7 @@ def compare(scenario, outdir: Path, controllers: tuple[str, ...] = CONTROLLERS,
         traj.to_csv(outdir / f"{name}.csv")
         rows.append(stats)
         trajs[name] = traj
-    (outdir / "stats.json").write_text(json.dumps(rows, indent=2))
+    write_text(outdir / "stats.json", json.dumps(rows, indent=2))
     target = scenario.target.tolist()
     echo(f"{scenario.name}: {scenario.crane.name}, hook to {target} m, "
          f"{scenario.duration:.0f} s")

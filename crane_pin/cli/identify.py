@@ -17,6 +17,7 @@ from crane_pin.cli.app import (
     user_errors,
 )
 from crane_pin.identify import PARAMETERS, identify_friction
+from crane_pin.io import write_text
 from crane_pin.simulation.trajectory import Trajectory
 
 
@@ -48,4 +49,4 @@ def identify_command(
                                fit_initial=not fixed_start, wind=wind)
     echo(result.table())
     if output is not None:
-        output.write_text(json.dumps(result.as_dict(), indent=2) + "\n")
+        write_text(output, json.dumps(result.as_dict(), indent=2) + "\n")

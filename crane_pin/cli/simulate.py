@@ -11,6 +11,7 @@ from crane_pin.cli.app import PACKAGE_DIR_HELP, app, echo, load_crane, parse_flo
 from crane_pin.dynamics.carriages import CARRIAGE_MODES, carriage_events
 from crane_pin.dynamics.constrained import dynamics_for
 from crane_pin.exceptions import SimulationError
+from crane_pin.io import write_text
 from crane_pin.sensors import PRESETS as SENSOR_PRESETS
 from crane_pin.sensors import load_sensor_config
 from crane_pin.simulation import simulate as run_simulation
@@ -226,5 +227,5 @@ def simulate(
         # Without a target the job is to hold the load where it started.
         hold = goal if goal is not None else tuple(traj.hook[0, :2])
         summary = closed_loop_stats(traj, the_crane, hold, controller=controller)
-        stats.write_text(json.dumps(summary, indent=2))
+        write_text(stats, json.dumps(summary, indent=2))
         echo(f"wrote {stats}")

@@ -10,6 +10,7 @@ import typer
 
 from crane_pin.cli.app import app, echo, user_errors
 from crane_pin.exceptions import SimulationError
+from crane_pin.io import atomic_write, write_text
 from crane_pin.studies.forecast import FORECASTS as FORECAST_STUDY_DEFAULT
 
 study_app = typer.Typer(help="Parameter studies.", no_args_is_help=True)
@@ -47,11 +48,11 @@ def ropes_command(
     rows = rope_study(values, duration, kinds, seed, progress=echo,
                       controller_factory=make_controller)
     out.mkdir(parents=True, exist_ok=True)
-    with (out / "ropes.csv").open("w", newline="") as fh:
+    with atomic_write(out / "ropes.csv", newline="") as fh:
         writer = csv.DictWriter(fh, fieldnames=list(rows[0]))
         writer.writeheader()
         writer.writerows(rows)
-    (out / "ropes.md").write_text(table(rows))
+    write_text(out / "ropes.md", table(rows))
     plot_study(rows, out / "ropes.png")
     echo(table(rows))
     echo(f"wrote {out / 'ropes.csv'}, {out / 'ropes.md'}, {out / 'ropes.png'}")
@@ -135,14 +136,14 @@ def forecast_command(
         _write_csv(out / "closed_loop.csv", loop)
         study.plot_closed_loop(loop, out / "closed_loop.png")
         text += "\n## Closed loop (MPC)\n\n" + study.closed_loop_table(loop)
-    (out / "forecast.md").write_text(text)
+    write_text(out / "forecast.md", text)
     echo(text)
     echo(f"wrote {out}/forecast.md" + ("" if skip_skill else ", skill.csv, skill.png")
          + ("" if skip_closed_loop else ", closed_loop.csv, closed_loop.png"))
 
 
 def _write_csv(path: Path, rows: list[dict]) -> None:
-    with path.open("w", newline="") as fh:
+    with atomic_write(path, newline="") as fh:
         writer = csv.DictWriter(fh, fieldnames=list(rows[0]))
         writer.writeheader()
         writer.writerows(rows)
