@@ -44,6 +44,12 @@ _KEY_BASE = 2**20
 _KEY_HALF = 2**19
 #: Offset that keeps the lattice indices non-negative in the seed sequence.
 _INDEX_OFFSET = 2**31
+#: Nodes within this many spacings (on every axis) of a node asked for get their series too: a
+#: point that moves on meets them next, so a path rarely needs a node the box left without one.
+NEIGHBOURHOOD = 2
+_AROUND = np.array([[a, b, c] for a in range(-NEIGHBOURHOOD, NEIGHBOURHOOD + 1)
+                    for b in range(-NEIGHBOURHOOD, NEIGHBOURHOOD + 1)
+                    for c in range(-NEIGHBOURHOOD, NEIGHBOURHOOD + 1)], dtype=np.int64)
 
 
 def _unique_nodes(nodes: np.ndarray) -> np.ndarray:
@@ -158,13 +164,13 @@ class CoherentLattice:
         """Memory [bytes] of the node series and the face stages."""
         return int(self._store.nbytes + sum(f.nbytes for pair in self._faces for f in pair))
 
-    def box_bytes(self, lo: np.ndarray, hi: np.ndarray) -> int:
-        """Memory [bytes] the lattice needs for the box of nodes ``lo``..``hi`` (inclusive node
-        indices along ξ, η, ζ): the series of every node and the stages of the six faces."""
+    def box_bytes(self, lo: np.ndarray, hi: np.ndarray, stored: int) -> int:
+        """Memory [bytes] of a box of nodes ``lo``..``hi`` (inclusive node indices along ξ, η,
+        ζ) with ``stored`` node series: the series and the stages of the box's six faces."""
         shape = np.asarray(hi, dtype=np.int64) - np.asarray(lo, dtype=np.int64) + 1
         volume = int(np.prod(shape))
         faces = sum(2 * (volume // int(shape[a])) * 2 * self._bands[a] * 8 for a in range(3))
-        return volume * self._series_bytes + faces
+        return stored * self._series_bytes + faces
 
     def _coefficients(self, node: tuple[int, int, int], out: np.ndarray) -> None:
         """Write a node's independent unit phasors ``Z = e^{iφ}`` into ``out`` ``(2, n_f)``."""
@@ -191,15 +197,20 @@ class CoherentLattice:
             self._index[node] = r
         self.nodes = self.nodes + nodes
 
-    def _start(self) -> None:
-        """The reference node: ``X = Y = W = Z``, the point series' phasors."""
+    def _start(self, keep: set[tuple[int, int, int]]) -> None:
+        """Reset the box to the reference node: ``X = Y = W = Z``, the point series' phasors
+        (its series stored if it is in ``keep``)."""
+        self._lo[:] = 0
+        self._hi[:] = 0
         z = np.empty((1, 1, 2, self.amplitudes.shape[1]), dtype=np.complex64)
         self._coefficients((0, 0, 0), z[0, 0])
         self._faces = [[z[..., :band].copy(), z[..., :band].copy()] for band in self._bands]
-        self._append([(0, 0, 0)], z[0])
+        if (0, 0, 0) in keep:
+            self._append([(0, 0, 0)], z[0])
 
-    def _extend(self, axis: int, direction: int) -> None:
-        """Add the plane of nodes just beyond the box along ``axis`` (``direction`` ±1).
+    def _extend(self, axis: int, direction: int, keep: set[tuple[int, int, int]]) -> None:
+        """Add the plane of nodes just beyond the box along ``axis`` (``direction`` ±1), storing
+        the series of those in ``keep``.
 
         A node's stages are, with ``p_a`` its parent one step nearer the reference node along
         axis ``a`` (none on ``a``'s zero plane): ``W = ρ_ζ W(p_ζ) + √(1−ρ_ζ²) Z``, then
@@ -238,41 +249,56 @@ class CoherentLattice:
                 line = np.expand_dims(along[pos, ..., :band], e)
                 pair = [self._faces[a][s], line] if direction > 0 else [line, self._faces[a][s]]
                 self._faces[a][s] = np.concatenate(pair, axis=e)
-        self._append(nodes, flat)
+        chosen = [g for g, node in enumerate(nodes) if node in keep]
+        if chosen:
+            self._append([nodes[g] for g in chosen], flat[chosen])
         if direction > 0:
             self._hi[axis] = c
         else:
             self._lo[axis] = c
 
     def materialise(self, wanted: np.ndarray) -> None:
-        """Grow the box of nodes to hold the nodes ``wanted`` ``(m, 3)`` (and the reference
-        node), one plane at a time.
+        """Give the nodes ``wanted`` ``(m, 3)`` and their neighbours (:data:`NEIGHBOURHOOD`)
+        their series, growing the box of nodes (which holds the reference node) one plane at a
+        time.
 
-        Memory is the series of every node in the box and the stages of its six faces (see
-        :meth:`box_bytes`); beyond :data:`MAX_LATTICE_BYTES` it refuses before building anything.
+        Only the box's faces keep recursion stages, so memory is the stored series plus the faces
+        (:meth:`box_bytes`), whatever the volume a travelling point sweeps out; beyond
+        :data:`MAX_LATTICE_BYTES` it refuses before building anything. A node inside the box
+        that was built without its series (far from every point asked for until then) is rebuilt
+        by sweeping the box again from the reference node.
         """
         wanted = np.asarray(wanted, dtype=np.int64).reshape(-1, 3)
         lo = np.minimum(self._lo, wanted.min(axis=0))
         hi = np.maximum(self._hi, wanted.max(axis=0))
-        if self.nodes and (lo == self._lo).all() and (hi == self._hi).all():
+        near = _unique_nodes((wanted[:, None, :] + _AROUND).reshape(-1, 3))
+        near = near[np.all((near >= lo) & (near <= hi), axis=1)]
+        keep = {tuple(node) for node in near.tolist()}.difference(self._index)
+        grows = not self.nodes or (lo != self._lo).any() or (hi != self._hi).any()
+        if not keep and not grows:
             return
-        size = self.box_bytes(lo, hi)
+        size = self.box_bytes(lo, hi, len(self.nodes) + len(keep))
         if size > MAX_LATTICE_BYTES:
             far = float(np.abs(np.concatenate([lo, hi])).max()) * self.spacing
             raise WindSpecError(
-                f"the turbulence field would need {int(np.prod(hi - lo + 1))} lattice nodes "
+                f"the turbulence field would need {len(self.nodes) + len(keep)} node series "
                 f"({size / 2**20:.0f} MB > {MAX_LATTICE_BYTES / 2**20:.0f} MB) to reach points "
                 f"{far:g} m from its reference point; use a coarser lattice (h=), a shorter "
                 f"duration or points closer to the reference point"
             )
-        self._grow(int(np.prod(hi - lo + 1)))  # the whole box at once: no copies while growing
-        if not self.nodes:
-            self._start()
+        need = len(self.nodes) + len(keep)
+        if need > len(self._store):  # doubling (within the cap): few copies as a path goes on
+            room = (MAX_LATTICE_BYTES - (size - need * self._series_bytes)) // self._series_bytes
+            self._grow(max(need, min(2 * len(self._store), room)))
+        inside = [node for node in keep if self._faces
+                  and all(a <= c <= b for a, c, b in zip(self._lo, node, self._hi, strict=True))]
+        if inside or not self._faces:
+            self._start(keep)  # sweep the box again for the nodes it holds without series
         for axis in range(3):
             while self._hi[axis] < hi[axis]:
-                self._extend(axis, +1)
+                self._extend(axis, +1, keep)
             while self._lo[axis] > lo[axis]:
-                self._extend(axis, -1)
+                self._extend(axis, -1, keep)
         arr = np.array(self.nodes)
         local = arr - self._lo
         self._rows = np.full(tuple(self._hi - self._lo + 1), -1, dtype=np.int64)
@@ -285,7 +311,8 @@ class CoherentLattice:
         materialising missing nodes."""
         corners = cell[:, None, :] + _CORNERS.astype(np.int64)
         local = corners - self._lo
-        if not (self.nodes and np.all((local >= 0) & (local < self._rows.shape))):
+        inside = self.nodes and np.all((local >= 0) & (local < self._rows.shape))
+        if not (inside and (self._rows[local[..., 0], local[..., 1], local[..., 2]] >= 0).all()):
             self.materialise(corners.reshape(-1, 3))
             local = corners - self._lo
         return self._rows[local[..., 0], local[..., 1], local[..., 2]]
