@@ -28,8 +28,7 @@ def fast(crane, tmp_path_factory):
 def test_fast_path_matches_pinocchio_within_1mm_over_60s(crane, fast):
     """The issue asks for the hook within 1 mm of the Pinocchio path over 60 s; the two run the
     same RK4 scheme, step and wind samples, so they agree to rounding error (measured 4e-15 m),
-    and the test holds them to 1e-9 m. (Turbulence travels with the mean wind, so it differs
-    from point to point and the fast path refuses it: the wind here is steady.)"""
+    and the test holds them to 1e-9 m in a steady wind (the same at every point)."""
     wind = parse_wind_spec("const:12@30")
     q0 = {"rope_1_sway_x": 0.05}
     ref = simulate(crane, wind=wind, duration=60.0, q0=q0, integrator="rk4")
@@ -65,11 +64,27 @@ def test_constant_input_matches_open_loop_simulation(crane, tmp_path):
     np.testing.assert_array_equal(got.u, ref.u)
 
 
-def test_profiled_wind_and_bad_inputs_are_rejected(fast):
-    with pytest.raises(SimulationError, match="same at every height"):
-        fast.simulate(parse_wind_spec("const:10:profile=power"), 5.0)
-    with pytest.raises(SimulationError, match="same at every height"):
-        fast.simulate(parse_wind_spec("kaimal:12:ti=0.15:seed=3:duration=600@30"), 5.0)
+def test_spatial_turbulence_stays_within_1cm_of_the_full_path(crane, fast):
+    """Spatial turbulence is sampled along the drag bodies' path of a run before (module
+    docstring): over 60 s, while the free gantry drifts ~30 m downwind, the hook stays within
+    1 cm of ``simulate(integrator="rk4")``, which reads the field at every stage's own body
+    positions (measured 2 mm; with the bodies held at rest alone it is ~1 m)."""
+    spec = "kaimal:12:ti=0.15:seed=3:duration=600@30"
+    q0 = {"rope_1_sway_x": 0.05}
+    ref = simulate(crane, wind=parse_wind_spec(spec), duration=60.0, q0=q0, integrator="rk4")
+    got = fast.simulate(parse_wind_spec(spec), 60.0, q0=q0)
+    travel = np.linalg.norm(ref.hook[:, :2] - ref.hook[0, :2], axis=1)
+    assert travel.max() > 10.0  # the case travels: rest positions alone would not do
+    assert np.max(np.linalg.norm(got.hook - ref.hook, axis=1)) < 1e-2
+    np.testing.assert_allclose(got.sway, ref.sway, atol=1e-4)
+    np.testing.assert_allclose(got.wind, ref.wind, atol=1e-2)  # at the hook, as simulate says
+
+
+def test_a_height_profile_runs_and_bad_inputs_are_rejected(crane, fast):
+    wind = parse_wind_spec("const:10:profile=power")
+    ref = simulate(crane, wind=wind, duration=5.0, integrator="rk4")
+    got = fast.simulate(wind, 5.0)
+    assert np.max(np.linalg.norm(got.hook - ref.hook, axis=1)) < 1e-3
     with pytest.raises(SimulationError, match="u: expected"):
         fast.simulate(None, 5.0, u=np.zeros(3))
 

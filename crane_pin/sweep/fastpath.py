@@ -13,11 +13,26 @@ together with the outputs of ``x⁺`` (hook position, sway angles, mechanical en
 library, one per ``chunk`` steps, with no Python in the step loop.
 
 This is the same scheme, step and wind sampling as ``crane_pin.simulate(integrator="rk4")``
-(the fixed-step Pinocchio path), so both agree to rounding error: the input ``u`` must be known
-in advance (open loop: zero, constant or one value per step) and the wind must be the same at
-every point (constant, turbulent, gust, sine or recorded wind, or a sum of them; no height
-profile); it is sampled on the half-step grid. (``crane_pin.simulate`` by default runs the same
-compiled twin with error control and a controller: :mod:`crane_pin.simulation.compiled`.)
+(the fixed-step Pinocchio path): the input ``u`` must be known in advance (open loop: zero,
+constant or one value per step), and the wind is sampled on the half-step grid before the run,
+each drag body's column of ``w`` at its own point. In a wind that is the same at every point
+(constant, gust, sine or recorded wind, or a sum of them) both paths agree to rounding error.
+
+A wind that varies in space (spatial turbulence travelling with the mean wind, a height profile)
+cannot be read inside the compiled loop, so it is sampled before each run, at stage points
+guessed from a run before: the first run has every drag body at its nominal rest position (the
+initial configuration with the ropes hanging straight, :meth:`FastSimulator.rest_points`), each
+further one (:data:`SPATIAL_PASSES` in all) the bodies' path of the run before (at the steps and,
+for the midpoint stages, halfway between them). The wind depends only weakly on the position (a
+carriage drifting tens of metres changes it; sway of decimetres barely does, against turbulence
+length scales of tens to hundreds of metres and the 5 m lattice), so the passes converge fast;
+what is left is the difference between the interpolated path and the RK4 stage states.
+``tests/test_sweep_fastpath.py`` holds the result to the full ``simulate(integrator="rk4")``
+path on a turbulent case in which the gantry drifts ~30 m: hook within 1 cm over 60 s (measured
+2 mm), sway within 1e-4 rad. The cost is ``SPATIAL_PASSES`` runs of the loop and field
+evaluations at ``2 n + 1`` stage times per body.
+(``crane_pin.simulate`` by default runs the same compiled twin with error control and a
+controller: :mod:`crane_pin.simulation.compiled`.)
 """
 
 from __future__ import annotations
@@ -34,11 +49,11 @@ from crane_pin.dynamics.forward import CraneDynamics
 from crane_pin.dynamics.friction import COULOMB_VELOCITY
 from crane_pin.exceptions import SimulationError
 from crane_pin.model.crane import Crane
-from crane_pin.simulation.compiled import crane_outputs_sx
+from crane_pin.simulation.compiled import crane_outputs_sx, drag_points_sx
 from crane_pin.simulation.integrators import default_step
 from crane_pin.simulation.simulate import initial_state
 from crane_pin.simulation.trajectory import Trajectory
-from crane_pin.simulation.winds import is_height_independent
+from crane_pin.simulation.winds import is_height_independent, wind_along
 from crane_pin.symbolic.codegen import compile_function
 from crane_pin.symbolic.integrators import rk4_step
 from crane_pin.symbolic.twin import casadi_crane_dynamics
@@ -46,6 +61,9 @@ from crane_pin.wind.base import WindField
 
 #: Steps per call of the compiled loop; the last chunk of a run is padded and cut.
 DEFAULT_CHUNK = 200
+#: Runs in a wind that varies in space: the first with the drag bodies at rest, each further one
+#: with the wind sampled along the bodies' path of the run before (see the module docstring).
+SPATIAL_PASSES = 3
 
 
 class FastSimulator:
@@ -85,13 +103,21 @@ class FastSimulator:
         self.chunk, self.compiled = int(chunk), compiled
         self._dynamics = CraneDynamics(crane, rho, coulomb_velocity)
         self._default_steps: dict[bytes, float] = {}
-        f = casadi_crane_dynamics(crane, rho, coulomb_velocity)
+        f = casadi_crane_dynamics(crane, rho, coulomb_velocity, wind_per_body=True)
+        self.nb = len(crane.drag_bodies)
         x = ca.SX.sym("x", self.nx)
-        p = ca.SX.sym("p", self.nu + 7)  # u, w(t), w(t + h/2), w(t + h), h
-        u, w0, wm, w1 = p[: self.nu], p[self.nu:self.nu + 2], p[-5:-3], p[-3:-1]
+        nw = 2 * self.nb  # the wind at each drag body, (x, y) per body
+        p = ca.SX.sym("p", self.nu + 3 * nw + 1)  # u, w(t), w(t + h/2), w(t + h), h
+        u = p[: self.nu]
+        w0, wm, w1 = (ca.reshape(p[self.nu + k * nw:self.nu + (k + 1) * nw], 2, self.nb)
+                      for k in range(3))
         x_next = rk4_step(f, x, u, (w0, wm, w1), p[-1])
         y = ca.SX.sym("y", self.nx)
         self._outputs = ca.Function("crane_outputs", [y], [crane_outputs_sx(crane, y)])
+        points = drag_points_sx(crane, y)[3:3 + 3 * self.nb]
+        self._points = ca.Function("drag_points", [y], [ca.reshape(points, 3, self.nb).T])
+        # called with the states as columns, CasADi maps it over them
+        self._points_map = ca.Function("drag_points_flat", [y], [points])
         step = ca.Function("rk4_step", [x, p], [x_next, crane_outputs_sx(crane, x_next)])
         loop = step.mapaccum("rk4_run", self.chunk)
         self._loop = compile_function(loop, cache_dir) if compiled else loop
@@ -104,7 +130,8 @@ class FastSimulator:
         Parameters
         ----------
         wind : WindField, optional
-            Height-independent wind field (``None``: still air).
+            Wind field (``None``: still air); one that varies in space is sampled along the
+            drag bodies' path of a run before (see the module docstring).
         duration : float
             Simulated time [s]; the step is shortened to divide it into whole steps.
         u : array, optional
@@ -116,21 +143,68 @@ class FastSimulator:
         """
         if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0):
             raise SimulationError(f"duration must be finite and > 0, got {duration!r}")
-        if not is_height_independent(wind):
-            raise SimulationError(f"the fast path needs a wind that is the same at every height "
-                                  f"(no profile), got {wind!r}; use crane_pin.simulate")
+        if wind is not None and not is_height_independent(wind):
+            passes = SPATIAL_PASSES
+        else:
+            passes = 1
         q, v = initial_state(self.crane, q0, v0)
-        x = np.concatenate([q, v])
-        n = max(1, math.ceil(duration / self.step(x) - 1e-9))  # the rule of crane_pin.simulate
+        x0 = np.concatenate([q, v])
+        n = max(1, math.ceil(duration / self.step(x0) - 1e-9))  # the rule of crane_pin.simulate
         dt = duration / n
         ts = np.arange(n + 1) * dt
         us = self._inputs(u, n)
         stage = np.empty(2 * n + 1)  # t_k and t_k + h/2, computed as the Pinocchio path does
         stage[0::2], stage[1::2] = ts, ts[:-1] + 0.5 * dt
-        w = np.zeros((2 * n + 1, 2)) if wind is None else np.asarray(wind.sample(stage), float)
-        params = np.hstack([us[:n], w[0:-1:2], w[1::2], w[2::2], np.full((n, 1), dt)]).T
+        w = np.zeros((2 * n + 1, self.nb, 2))  # (stage, body, x/y)
 
+        def at(path: np.ndarray) -> np.ndarray:  # the wind at the bodies' stage points
+            return wind_along(wind, np.repeat(stage, self.nb), path.reshape(-1, 3)).reshape(
+                len(stage), self.nb, 2)
+
+        if wind is not None and passes == 1:
+            w[:] = np.asarray(wind.sample(stage), float)[:, None, :]
+        elif wind is not None:  # pass 1: every body at its rest position all along
+            w[:] = at(np.broadcast_to(self.rest_points(x0), (len(stage), self.nb, 3)))
         wall0 = time.perf_counter()
+        X, Y = self._run(x0, self._params(us, w, dt))
+        for _ in range(passes - 1):  # the bodies' path of the pass before, midpoints between
+            p_steps = np.asarray(self._points_map(X.T), dtype=float).T.reshape(n + 1, self.nb, 3)
+            path = np.empty((len(stage), self.nb, 3))
+            path[0::2] = p_steps
+            path[1::2] = 0.5 * (p_steps[:-1] + p_steps[1:])
+            w[:] = at(path)
+            X, Y = self._run(x0, self._params(us, w, dt))
+        wall = time.perf_counter() - wall0
+        if not np.all(np.isfinite(X)):
+            k = int(np.argwhere(~np.isfinite(X))[0, 0])
+            raise SimulationError(f"the state became non-finite at t = {ts[k]} s "
+                                  f"(dt = {self.dt} s may be too large)")
+        nq = self.crane.nq
+        hook = Y[:, :3].copy()
+        # the wind at the hook, as crane_pin.simulate reports it
+        w_hook = np.zeros((n + 1, 2)) if wind is None else wind_along(wind, ts, hook)
+        traj = Trajectory(t=ts, q=X[:, :nq].copy(), v=X[:, nq:].copy(), u=us, wind=w_hook,
+                          hook=hook, sway=Y[:, 3:5].copy(), energy=Y[:, 5].copy(),
+                          joint_names=self.crane.joint_names, actuators=list(self.crane.actuators))
+        traj.info.update({"crane": self.crane.name, "source": self.crane.source, "dt": dt,
+                          "control_dt": dt, "wind": repr(wind), "controller": "open loop",
+                          "engine": "fast" if self.compiled else "casadi-vm",
+                          "wall_time_s": wall,
+                          "real_time_factor": duration / wall if wall > 0 else math.inf})
+        return traj
+
+    @staticmethod
+    def _params(us: np.ndarray, w: np.ndarray, dt: float) -> np.ndarray:
+        """Loop parameters ``(n_p, n)``: per step ``u``, the winds ``(2 n_bodies)`` at ``t``,
+        ``t + h/2`` and ``t + h`` from the stage winds ``w`` ``(2 n + 1, n_bodies, 2)``, ``h``."""
+        flat = w.reshape(len(w), -1)
+        n = len(us) - 1
+        return np.hstack([us[:n], flat[0:-1:2], flat[1::2], flat[2::2], np.full((n, 1), dt)]).T
+
+    def _run(self, x: np.ndarray, params: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """States ``(n + 1, nx)`` and outputs ``(n + 1, 6)`` of the steps of ``params``
+        ``(n_p, n)`` from ``x``, ``chunk`` steps per compiled call."""
+        n = params.shape[1]
         xs, ys = [x[:, None]], [self._outputs(x).full()]
         for start in range(0, n, self.chunk):
             block = params[:, start:start + self.chunk]
@@ -142,22 +216,15 @@ class FastSimulator:
             xs.append(X)
             ys.append(Y)
             x = X[:, -1]
-        wall = time.perf_counter() - wall0
-        X, Y = np.hstack(xs).T, np.hstack(ys).T
-        if not np.all(np.isfinite(X)):
-            k = int(np.argwhere(~np.isfinite(X))[0, 0])
-            raise SimulationError(f"the state became non-finite at t = {ts[k]} s "
-                                  f"(dt = {self.dt} s may be too large)")
-        nq = self.crane.nq
-        traj = Trajectory(t=ts, q=X[:, :nq].copy(), v=X[:, nq:].copy(), u=us, wind=w[::2].copy(),
-                          hook=Y[:, :3].copy(), sway=Y[:, 3:5].copy(), energy=Y[:, 5].copy(),
-                          joint_names=self.crane.joint_names, actuators=list(self.crane.actuators))
-        traj.info.update({"crane": self.crane.name, "source": self.crane.source, "dt": dt,
-                          "control_dt": dt, "wind": repr(wind), "controller": "open loop",
-                          "engine": "fast" if self.compiled else "casadi-vm",
-                          "wall_time_s": wall,
-                          "real_time_factor": duration / wall if wall > 0 else math.inf})
-        return traj
+        return np.hstack(xs).T, np.hstack(ys).T
+
+    def rest_points(self, x: np.ndarray) -> np.ndarray:
+        """World positions ``(n_bodies, 3)`` [m] of the drag bodies at rest in the configuration
+        of ``x``: the ropes hanging straight (rope joints zero) and no motion; where a wind that
+        varies in space is sampled."""
+        rest = np.concatenate([x[: self.crane.nq], np.zeros(self.crane.nv)])
+        rest[[self.crane.q_index(j) for j in self.crane.roles.rope_joints]] = 0.0
+        return np.asarray(self._points(rest), dtype=float).reshape(self.nb, 3)
 
     def step(self, x: np.ndarray) -> float:
         """Longest step [s] of a run from ``x``: ``dt``, or the default step as
