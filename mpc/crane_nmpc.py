@@ -183,7 +183,10 @@ class CraneMPC:
                                   f"{MODEL_CHOICES}")
         self.model_reason = "chosen"
         if model == "auto":
-            model, self.model_reason = choose_model(crane, N, self.control_dt, max_wall_ms,
+            # real time is set by the control period, also when late answers are not rejected
+            budget = (max_wall_ms if np.isfinite(max_wall_ms)
+                      else DEADLINE_FRACTION * self.control_dt * 1e3)
+            model, self.model_reason = choose_model(crane, N, self.control_dt, budget,
                                                     coulomb_velocity)
         self._coulomb = coulomb_velocity
         self.model: PredictionModel = make_model(model, crane, rho=rho,

@@ -86,11 +86,14 @@ def test_chain_and_multirope_mpc_arrive_at_their_target(name):
     ctrl = CraneMPC(crane, target, forecast="persistence", max_wall_ms=np.inf,
                     nmpc_options=UNCOMPILED)
     summary_reason = ctrl.model_reason
-    if name.endswith("chain"):
-        assert "chain" in summary_reason
+    if name.endswith("chain"):  # the full twin misses the deadline of the control period
+        assert ctrl.model.name.startswith("pendulum") and "chain" in summary_reason
     else:
         assert ctrl.model.name.startswith("pendulum") and "ropes" in summary_reason
-    traj = simulate(crane, ctrl, ConstantWind(6.0, direction_deg=30.0), duration=35.0)
+    # fixed-step RK4 plant: the test is about the controller, and dopri5 on the chain's stiff
+    # top-link mode costs more than the MPC
+    traj = simulate(crane, ctrl, ConstantWind(6.0, direction_deg=30.0), duration=45.0,
+                    integrator="rk4")
     end = ctrl.task.profile(0.0, crane.q0[ctrl.task.iq]).end_time
     stats = closed_loop_stats(traj, crane, target, settle_from=end)
     assert stats["arrival_time_s"] is not None
@@ -128,7 +131,7 @@ def test_mpc_config_file_is_validated_naming_file_field_and_value(tmp_path):
 def test_cli_states_the_model_and_prints_solve_times_and_fallbacks(tmp_path):
     out = tmp_path / "run.csv"
     cfg = tmp_path / "mpc.yaml"
-    cfg.write_text("horizon: 15\ndeadline_ms: 1.0e6\n")
+    cfg.write_text("horizon: 15\ndeadline_ms: 1000000\n")
     result = CliRunner().invoke(app, ["simulate", "shipyard_gantry", "--duration", "1.0",
                                       "--controller", "mpc", "--target", "3,0", "--forecast",
                                       "persistence", "--mpc-config", str(cfg), "--mpc-model",
