@@ -125,7 +125,7 @@ class CoherentLattice:
         self._faces: list[list[np.ndarray]] = []
         self._rows = np.full((1, 1, 1), -1, dtype=np.int64)
         self._last_key = b""
-        self._last_base = np.empty((0, 8, 2, 1), dtype=np.int64)
+        self._last_base = np.empty((0, 32), dtype=np.int64)
         self._component_offsets = np.array([0, self.n + 1])[:, None, None]
         self._few_key: tuple = ()
         self._few_base: list[list[int]] = []
@@ -366,28 +366,29 @@ class CoherentLattice:
     def wind(self, grid: np.ndarray) -> np.ndarray:
         """World wind ``(m, 2)`` [m/s] at ``grid`` ``(m, 4)``: the wind-frame position in node
         spacings (ξ/h, η/h, ζ/h) and the frozen time ``τ/dt`` of each point; trilinear in space,
-        linear in time, periodic. Called at every integration stage, hence the few numpy calls:
-        one gather of the 16 samples per point and one weighted sum."""
+        linear in time, periodic. Called at every integration step for all its stage points,
+        hence few numpy calls: one gather of the 32 samples per point (2 components × 8 corners
+        × 2 times), the corner and variance weights as products over the axes, two matmuls."""
         cell = np.floor(grid)
         frac = grid - cell
         index = cell.astype(np.int64)
         key = index[:, :3].tobytes()
         if key != self._last_key:  # a point stays in its cell for many integration stages
             base = self.cell_rows(index[:, :3]) * (2 * (self.n + 1))  # (m, 8)
-            self._last_base = base[:, None, :, None] + self._component_offsets  # (m, 2, 8, 1)
+            self._last_base = (base[:, None, :, None] + self._component_offsets
+                               + _NEXT).reshape(len(grid), 32)  # (m, 2 × 8 × 2)
             self._last_key = key
         m = len(grid)
-        samples = self._last_base + (index[:, 3:] % self.n + _NEXT)[:, None, None, :]
-        values = self._flat[samples.reshape(m, 2, 16)]  # components × (8 corners × 2 times)
-        a0, a1, a2, at = (np.stack([1.0 - frac, frac], axis=2)).transpose(1, 0, 2)
-        w = (a0[:, :, None] * a1[:, None, :]).reshape(m, 4, 1) * a2[:, None, :]
-        w = (w.reshape(m, 8, 1) * at[:, None, :]).reshape(m, 16, 1)
-        uv = (values @ w)[:, :, 0]  # (m, 2): U + u', v'
+        values = self._flat[self._last_base + (index[:, 3] % self.n)[:, None]].astype(float)
+        values = values.reshape(m, 2, 8, 2)
+        ft = frac[:, 3, None, None]
+        at_t = values[..., 0] + ft * (values[..., 1] - values[..., 0])  # (m, 2, 8)
+        fs = frac[:, None, :3]
+        weights = np.where(_CORNERS, fs, 1.0 - fs).prod(axis=2)  # (m, 8) trilinear
+        uv = np.matmul(at_t, weights[:, :, None])[:, :, 0]  # (m, 2): U + u', v'
         # restore the variance the interpolation took (see _variance_moments)
-        b = np.ones((m, 3, 2))
-        b[:, :, 1] = 2.0 * frac[:, :3] * (frac[:, :3] - 1.0)
-        terms = (b[:, 2, :, None, None] * b[:, 1, None, :, None] * b[:, 0, None, None, :])
+        terms = np.where(_SUBSETS, 2.0 * fs * (fs - 1.0), 1.0).prod(axis=2)  # (m, 8)
         uv -= self._mean_uv
-        uv /= np.sqrt(terms.reshape(m, 8) @ self._moments_t)
+        uv /= np.sqrt(terms @ self._moments_t)
         uv += self._mean_uv
         return uv @ self.axes  # (u, v) → world
