@@ -19,7 +19,9 @@ node, and the reference node is ``X_0 = Z_0``: its series is the point series dr
 
 Each node's coefficients come from its own seeded generator, so a node's series depends only on the
 seed and its index, not on which nodes were asked for first: the lattice is infinite and is
-materialised on demand (the nodes between the reference node and each node asked for).
+materialised on demand, as a box around the reference node grown one plane at a time, keeping
+the recursion stages only on the box's faces and the series only near the points asked for
+(:meth:`CoherentLattice.materialise`).
 """
 
 from __future__ import annotations
@@ -122,7 +124,7 @@ class CoherentLattice:
         # the box [lo, hi] (inclusive, in node indices) holds every node built so far
         self._lo = np.zeros(3, dtype=np.int64)
         self._hi = np.zeros(3, dtype=np.int64)
-        self._faces: list[list[np.ndarray]] = []
+        self._faces: list[list[np.ndarray] | None] = []
         self._rows = np.full((1, 1, 1), -1, dtype=np.int64)
         self._last_key = b""
         self._last_base = np.empty((0, 32), dtype=np.int64)
@@ -162,14 +164,15 @@ class CoherentLattice:
     @property
     def nbytes(self) -> int:
         """Memory [bytes] of the node series and the face stages."""
-        return int(self._store.nbytes + sum(f.nbytes for pair in self._faces for f in pair))
+        return int(self._store.nbytes + sum(f.nbytes for pair in self._faces if pair for f in pair))
 
     def box_bytes(self, lo: np.ndarray, hi: np.ndarray, stored: int) -> int:
         """Memory [bytes] of a box of nodes ``lo``..``hi`` (inclusive node indices along ξ, η,
         ζ) with ``stored`` node series: the series and the stages of the box's six faces."""
         shape = np.asarray(hi, dtype=np.int64) - np.asarray(lo, dtype=np.int64) + 1
         volume = int(np.prod(shape))
-        faces = sum(2 * (volume // int(shape[a])) * 2 * self._bands[a] * 8 for a in range(3))
+        # the ζ faces (W) are dropped once the box has its height (see materialise)
+        faces = sum(2 * (volume // int(shape[a])) * 2 * self._bands[a] * 8 for a in range(2))
         return stored * self._series_bytes + faces
 
     def _coefficients(self, node: tuple[int, int, int], out: np.ndarray) -> None:
@@ -244,6 +247,8 @@ class CoherentLattice:
             for pos in (*range(zero + 1, len(ranges[d])), *range(zero - 1, -1, -1)):
                 parent = along[pos - 1 if pos > zero else pos + 1, ..., :band]
                 along[pos, ..., :band] = parent * rho + along[pos, ..., :band] * sig
+            if self._faces[a] is None:
+                continue
             e = [b for b in range(3) if b != a].index(axis)  # where `axis` is in a's faces
             for s, pos in ((0, 0), (1, len(ranges[d]) - 1)):
                 line = np.expand_dims(along[pos, ..., :band], e)
@@ -266,7 +271,9 @@ class CoherentLattice:
         (:meth:`box_bytes`), whatever the volume a travelling point sweeps out; beyond
         :data:`MAX_LATTICE_BYTES` it refuses before building anything. A node inside the box
         that was built without its series (far from every point asked for until then) is rebuilt
-        by sweeping the box again from the reference node.
+        by sweeping the box again from the reference node, and so is a box that needs a new
+        height range (the ζ faces are as wide as the box's plan, so they are not kept; heights
+        are bounded for a crane, which travels across and along the wind).
         """
         wanted = np.asarray(wanted, dtype=np.int64).reshape(-1, 3)
         lo = np.minimum(self._lo, wanted.min(axis=0))
@@ -292,9 +299,17 @@ class CoherentLattice:
             self._grow(max(need, min(2 * len(self._store), room)))
         inside = [node for node in keep if self._faces
                   and all(a <= c <= b for a, c, b in zip(self._lo, node, self._hi, strict=True))]
-        if inside or not self._faces:
-            self._start(keep)  # sweep the box again for the nodes it holds without series
-        for axis in range(3):
+        if inside or not self._faces or lo[2] != self._lo[2] or hi[2] != self._hi[2]:
+            # sweep the box again: for the nodes it holds without series, or to a new height
+            # range, which comes first so that the ζ faces (W, as wide as the box's plan) are
+            # dropped before the box spreads across and along the wind
+            self._start(keep)
+            while self._hi[2] < hi[2]:
+                self._extend(2, +1, keep)
+            while self._lo[2] > lo[2]:
+                self._extend(2, -1, keep)
+            self._faces[2] = None
+        for axis in (1, 0):
             while self._hi[axis] < hi[axis]:
                 self._extend(axis, +1, keep)
             while self._lo[axis] > lo[axis]:
