@@ -205,3 +205,22 @@ def test_the_few_point_path_of_the_simulator_equals_the_vectorised_one():
         few = field.velocity_at(t, points)  # three points: the Python-float path
         many = field.velocity_along(np.full(3, t), points)
         np.testing.assert_allclose(few, many, rtol=1e-12, atol=1e-12)
+
+
+def test_a_travelling_point_keeps_series_only_along_its_path():
+    """A point travelling 250 m diagonally to the wind: the box of nodes from the reference point
+    spans the whole rectangle, but only the nodes near the path keep a series (and only the box's
+    faces their recursion stages), so memory follows the path; the values are those of a fresh
+    field asked for one point alone."""
+    field = TurbulentWind(12.0, 0.15, seed=4, duration=60.0)
+    path = np.column_stack([np.linspace(0.0, 150.0, 31), np.linspace(0.0, 200.0, 31),
+                            np.full(31, 10.0)])
+    times = np.linspace(0.0, 50.0, 31)
+    w = field.velocity_along(times, path)
+    lattice = field.lattice
+    volume = int(np.prod(lattice._hi - lattice._lo + 1))
+    assert len(lattice) < 0.3 * volume
+    # with the series store's spare room (it grows by doubling)
+    assert lattice.nbytes < 0.5 * lattice.box_bytes(lattice._lo, lattice._hi, volume)
+    fresh = TurbulentWind(12.0, 0.15, seed=4, duration=60.0)
+    np.testing.assert_array_equal(fresh.velocity_along(times[15:16], path[15:16]), w[15:16])
