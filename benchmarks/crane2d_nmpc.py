@@ -33,7 +33,7 @@ import casadi as ca
 import numpy as np
 
 from mpc import NMPC
-from mpc import crane2d as bench
+from mpc.crane import planar as bench
 
 RESULTS = Path(__file__).resolve().parent / "results" / "crane2d_nmpc.json"
 

@@ -42,7 +42,7 @@ from crane_pin.wind import ConstantWind, TurbulentWind
 from crane_pin.wind.forecast import FORECASTER_NAMES
 from crane_pin.wind.spec import parse_wind_spec
 from mpc import scenarios
-from mpc.crane_nmpc import CraneMPC
+from mpc.crane.controller import CraneMPC
 
 RESULTS = Path(__file__).parent / "results" / "crane_mpc.json"
 #: The forecasters of the fallback runs (``upwind`` needs its sensor distance [m]).

@@ -4,7 +4,7 @@ On ``shipyard_gantry`` (8 model states + wind + bias = 12; the EKF of a many-lin
 symbolic covariance algebra too large to compile in reasonable time, see the README's
 limitations), the per-call time of
 
-* ``ekf step compiled`` -- :meth:`mpc.estimator.CraneEKF.step` (RK4 transition over 0.1 s, its
+* ``ekf step compiled`` -- :meth:`mpc.crane.estimator.CraneEKF.step` (RK4 transition over 0.1 s, its
   Jacobian, covariance prediction, the update in Joseph form, the wind force), compiled with gcc;
 * ``ekf step vm`` -- the same Function run by the CasADi virtual machine (what runs without a
   compiler), side by side in the same process, so their ratio is fair;
@@ -30,7 +30,7 @@ import numpy as np
 from crane_pin.model import load
 from crane_pin.sensors import SensorSuite, preset
 from crane_pin.wind import ConstantWind
-from mpc.estimator import CraneEKF
+from mpc.crane.estimator import CraneEKF
 
 RESULTS = Path(__file__).resolve().parent / "results" / "estimation.json"
 CRANES = ("shipyard_gantry",)

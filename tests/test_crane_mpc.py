@@ -14,10 +14,10 @@ from crane_pin.simulation.metrics import (
 )
 from crane_pin.wind import ConstantWind
 from mpc import scenarios
-from mpc.crane_model import PendulumParameters, pendulum_model, pendulum_period, twin_model
-from mpc.crane_nmpc import DEADLINE_FRACTION, CraneMPC
-from mpc.integrators import rk4
-from mpc.profiles import TrapezoidProfile, shaper
+from mpc.crane.controller import DEADLINE_FRACTION, CraneMPC
+from mpc.crane.model import PendulumParameters, pendulum_model, pendulum_period, twin_model
+from mpc.crane.profiles import TrapezoidProfile, shaper
+from mpc.nmpc.integrators import rk4
 
 
 @pytest.fixture(scope="module")

@@ -20,11 +20,11 @@ from crane_pin.simulation import simulate
 from crane_pin.simulation.metrics import closed_loop_stats
 from crane_pin.wind import ConstantWind
 from mpc import make_controller
-from mpc.baselines import CONTROLLERS
-from mpc.crane_config import load_mpc_config, mpc_options
-from mpc.crane_model import multirope_modes, pendulum_model, pendulum_period
-from mpc.crane_nmpc import CraneMPC
-from mpc.stats import Progress, RunStats, SolveStats
+from mpc.crane.baselines import CONTROLLERS
+from mpc.crane.config import load_mpc_config, mpc_options
+from mpc.crane.controller import CraneMPC
+from mpc.crane.model import multirope_modes, pendulum_model, pendulum_period
+from mpc.nmpc.stats import Progress, RunStats, SolveStats
 
 UNCOMPILED = {"compile_stage": False}
 

@@ -1,4 +1,4 @@
-"""The EKF of mpc.estimator: consistent on its own model (NEES within χ² bounds), and with
+"""The EKF of mpc.crane.estimator: consistent on its own model (NEES within χ² bounds), and with
 noise-free sensors it reproduces the true state of the Pinocchio plant in closed loop."""
 
 from __future__ import annotations
@@ -11,8 +11,8 @@ import crane_pin
 from crane_pin.exceptions import ControllerError
 from crane_pin.sensors import SensorConfig, preset
 from crane_pin.wind import GustWind
-from mpc.baselines import LQRController, make_controller
-from mpc.estimator import CraneEKF, EstimatingController
+from mpc.crane.baselines import LQRController, make_controller
+from mpc.crane.estimator import CraneEKF, EstimatingController
 
 
 @pytest.fixture(scope="module")

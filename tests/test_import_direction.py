@@ -76,7 +76,7 @@ def test_mpc_sources_do_not_import_view_or_cli_even_lazily():
 
 
 def test_the_pattern_sees_import_module():
-    text = 'mod = importlib.import_module("mpc")\nimport mpc.baselines\n'
+    text = 'mod = importlib.import_module("mpc")\nimport mpc.crane.baselines\n'
     assert [p.findall(text) != [] for p in _PATTERNS] == [True, True]
 
 

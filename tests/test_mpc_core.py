@@ -14,7 +14,8 @@ import pytest
 import scipy.linalg
 
 from crane_pin.exceptions import ControllerError
-from mpc import NMPC, OCP, Controller, PathConstraint, SoftConstraint, crane2d
+from mpc import NMPC, OCP, PathConstraint, SoftConstraint, StateFeedback
+from mpc.crane import planar as crane2d
 
 DT = 0.1
 
@@ -159,7 +160,7 @@ def test_unavailable_linear_solver_is_survived():
 
 def test_benchmark_closed_loop_matches_other_stacks():
     ctl = NMPC(crane2d.problem(), "sqp-rti", ref=crane2d.REFERENCE)
-    assert isinstance(ctl, Controller)
+    assert isinstance(ctl, StateFeedback)
     cl = crane2d.run(ctl)
     assert cl.max_sway_late == pytest.approx(0.033, abs=0.0015)
     assert cl.final_error == pytest.approx(0.006, abs=0.002)

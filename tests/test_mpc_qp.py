@@ -1,8 +1,8 @@
-"""Tests of the bounded-time structured QP path of the NMPC (mpc.rti): condensing, HPIPM, caps,
+"""Tests of the bounded-time structured QP path of the NMPC (mpc.nmpc.rti): condensing, HPIPM, caps,
 fault injection, the input-rate augmentation and the external linearisation interface.
 
 References come from outside the code under test: the general-sparse Gauss-Newton SQP
-(:class:`mpc.solvers.GaussNewtonSQP` with qrqp, the earlier path, rate penalty written on
+(:class:`mpc.nmpc.solvers.GaussNewtonSQP` with qrqp, the earlier path, rate penalty written on
 ``u_k - u_{k-1}`` directly) and finite differences of the RK4 map.
 """
 
@@ -13,9 +13,10 @@ import numpy as np
 import pytest
 
 from crane_pin.exceptions import ControllerError
-from mpc import NMPC, OCP, crane2d
-from mpc.integrators import rk4
-from mpc.rti import StructuredSQP
+from mpc import NMPC, OCP
+from mpc.crane import planar as crane2d
+from mpc.nmpc.integrators import rk4
+from mpc.nmpc.rti import StructuredSQP
 
 DT = 0.1
 

@@ -262,7 +262,7 @@ def test_kalman_is_never_worse_than_persistence_on_held_out_turbulence(seed):
 
 def test_forecast_specs_and_the_one_registry():
     from crane_pin.cli.simulate import FORECASTS
-    from mpc.crane_nmpc import FORECASTS as MPC_FORECASTS
+    from mpc.crane.controller import FORECASTS as MPC_FORECASTS
 
     assert FORECASTS == FORECASTER_NAMES == MPC_FORECASTS
     assert {"perfect", "persistence", "smoothing", "ar", "upwind", "kalman", "none"} == set(

@@ -182,8 +182,8 @@ def simulate(
     ctrl = None
     if goal is not None:
         from mpc import make_controller  # the CLI is the one place that ties mpc in
-        from mpc.crane_config import mpc_options
-        from mpc.stats import Progress, solve_line
+        from mpc.crane.config import mpc_options
+        from mpc.nmpc.stats import Progress, solve_line
 
         mpc_kw = {}
         if is_mpc:

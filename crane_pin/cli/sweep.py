@@ -45,7 +45,7 @@ def sweep_command(
     if any(str(r.get("controller", "none")) not in ("none", "zero", "") for r in spec.runs()):
         # the CLI is where the physics core and mpc meet
         from mpc import make_controller
-        from mpc.baselines import CONTROLLERS
+        from mpc.crane.baselines import CONTROLLERS
 
         make, names = make_controller, CONTROLLERS
     report = run_sweep(spec, output, serial=serial, scheduler=scheduler, workers=workers,

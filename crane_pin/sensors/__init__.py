@@ -2,7 +2,7 @@
 
 :mod:`crane_pin.sensors.config` holds the figures (presets and YAML files),
 :mod:`crane_pin.sensors.suite` the instruments in the loop. The estimator that turns the
-measurements back into a state is :mod:`mpc.estimator`.
+measurements back into a state is :mod:`mpc.crane.estimator`.
 """
 
 from crane_pin.sensors.config import (

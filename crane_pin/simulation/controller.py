@@ -19,7 +19,7 @@ import numpy as np
 
 
 @runtime_checkable
-class Controller(Protocol):
+class CraneController(Protocol):
     """Motor-force feedback law ``u = κ(t, q, v, w)``."""
 
     def __call__(self, t: float, q: np.ndarray, v: np.ndarray,

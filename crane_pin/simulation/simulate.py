@@ -13,7 +13,7 @@ from crane_pin.dynamics.constrained import Assembly, assemble_state, dynamics_fo
 from crane_pin.dynamics.forward import CraneDynamics
 from crane_pin.exceptions import SimulationError, SymbolicError
 from crane_pin.model.crane import Crane
-from crane_pin.simulation.controller import ConstantForce, Controller
+from crane_pin.simulation.controller import ConstantForce, CraneController
 from crane_pin.simulation.dopri import NumpyStepper, integrate
 from crane_pin.simulation.integrators import default_step
 from crane_pin.simulation.trajectory import Trajectory
@@ -96,7 +96,7 @@ def _state_vector(crane: Crane, given: Any, default: np.ndarray, label: str) -> 
     return out
 
 
-def simulate(crane: Crane, controller: Controller | None = None,
+def simulate(crane: Crane, controller: CraneController | None = None,
              wind: WindField | str | None = None, duration: float = 20.0, dt: float | None = None,
              q0: np.ndarray | dict[str, float] | None = None,
              v0: np.ndarray | dict[str, float] | None = None, control_dt: float | None = None,
@@ -116,7 +116,7 @@ def simulate(crane: Crane, controller: Controller | None = None,
     Parameters
     ----------
     crane : Crane
-    controller : Controller, optional
+    controller : CraneController, optional
         ``u = controller(t, q, v, wind_at_hook)``; ``None`` applies zero motor force.
     wind : WindField or str, optional
         Wind field, or a wind SPEC string (``"const:12@90"``, see
@@ -240,7 +240,7 @@ def _compiled_stepper(crane: Crane, dyn: CraneDynamics, wind: WindField, rtol: f
     return None, reason
 
 
-def _simulate_dopri(crane: Crane, ctrl: Controller, wind: WindField, duration: float,
+def _simulate_dopri(crane: Crane, ctrl: CraneController, wind: WindField, duration: float,
                     q: np.ndarray, v: np.ndarray, control_dt: float | None,
                     dyn: CraneDynamics, rtol: float, atol: float, sample_dt: float | None,
                     engine: str, max_step: float, constant: bool) -> Trajectory:
@@ -303,14 +303,14 @@ def _simulate_dopri(crane: Crane, ctrl: Controller, wind: WindField, duration: f
     return traj
 
 
-def _controller_info(traj: Trajectory, ctrl: Controller) -> None:
+def _controller_info(traj: Trajectory, ctrl: CraneController) -> None:
     if hasattr(ctrl, "summary"):
         traj.info["controller_stats"] = ctrl.summary()
         if "wind_forecast" in traj.info["controller_stats"]:  # the wind plot reads it here
             traj.info["wind_forecast"] = traj.info["controller_stats"]["wind_forecast"]
 
 
-def _simulate_rk4(crane: Crane, ctrl: Controller, wind_field: WindField, duration: float,
+def _simulate_rk4(crane: Crane, ctrl: CraneController, wind_field: WindField, duration: float,
                   dt: float | None, q: np.ndarray, v: np.ndarray, control_dt: float | None,
                   dyn: CraneDynamics, sample_dt: float | None) -> Trajectory:
     x = np.concatenate([q, v])

@@ -5,7 +5,7 @@ CSV layout (one header row, SI units): ``t``, ``hook_x``, ``hook_y``, ``hook_z``
 then ``q_<joint>`` [m or rad] and ``v_<joint>`` [m/s or rad/s] per joint and ``u_<role>`` [N]
 per actuator; a run with a state estimator adds its estimates beside them as ``est_q_<joint>``,
 ``est_v_<joint>``, ``est_wind_x``, ``est_wind_y``, ``est_wind_force_x``/``_y`` [N] and
-``est_sway_bias_x``/``_y`` [rad] (:class:`mpc.estimator.EstimatingController`); a run with
+``est_sway_bias_x``/``_y`` [rad] (:class:`mpc.crane.estimator.EstimatingController`); a run with
 braked or driven carriages adds ``carriage_force_<role>`` [N], the brake, drive and buffer force
 on each travel axis.
 """

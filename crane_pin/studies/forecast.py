@@ -8,7 +8,7 @@ Two parts:
   height, blowing along the bridge) and on gust records (:func:`gust_record`).
 * **Closed loop** (:func:`closed_loop_study`): the shipyard gantry under the MPC with each
   forecaster, with ideal and realistic sensors (:mod:`crane_pin.sensors`; the EKF of
-  :mod:`mpc.estimator` in the loop), on two scenarios (:func:`scenarios`):
+  :mod:`mpc.crane.estimator` in the loop), on two scenarios (:func:`scenarios`):
 
   - ``transport-in-gust``: the block moved 15 m along the bridge in the gust record — 11 m/s with
     light turbulence and an unforecast 9 m/s 1-cos gust after the move;

@@ -12,7 +12,7 @@ centre) and twist (block yaw) as RMS and peak of the deviation from their mean â
 quasi-static lean in the mean wind, which no controller should fight â€” and the smallest rope
 tension over the run relative to the static share ``m g / n``.
 
-The MPC is :class:`mpc.crane_nmpc.CraneMPC` designed on the single-rope crane, built once and
+The MPC is :class:`mpc.crane.controller.CraneMPC` designed on the single-rope crane, built once and
 reset for every run; on a multi-rope crane it runs through :class:`EquivalentRopeController`,
 which hands it the equivalent single-rope state (travel axes, and the rope angles of a rope from
 the trolley centre to the hook).
@@ -30,7 +30,7 @@ from crane_pin.description import shipped_spec, to_urdf
 from crane_pin.dynamics.constrained import dynamics_for
 from crane_pin.exceptions import SimulationError
 from crane_pin.model import Crane, load, load_urdf_string
-from crane_pin.simulation import Controller, simulate
+from crane_pin.simulation import CraneController, simulate
 from crane_pin.wind.turbulence import TurbulentWind
 
 #: Mean wind speeds of the default study [m/s].
@@ -45,7 +45,7 @@ INCLINED_RATIO = 3.0
 SETTLE = 60.0
 SINGLE = "shipyard_gantry"
 #: ``controller_factory(name, crane, target) -> controller``, e.g. :func:`mpc.make_controller`.
-ControllerFactory = Callable[[str, Crane, tuple[float, ...]], Controller]
+ControllerFactory = Callable[[str, Crane, tuple[float, ...]], CraneController]
 
 
 def rope_cases() -> dict[str, Crane]:
@@ -109,7 +109,7 @@ class EquivalentRopeController:
         return f"EquivalentRopeController({self.inner!r} on {self.model.name!r})"
 
 
-def run_case(crane: Crane, speed: float, controller: Controller | None = None,
+def run_case(crane: Crane, speed: float, controller: CraneController | None = None,
              duration: float = 600.0, seed: int = 0,
              single: Crane | None = None) -> dict[str, float]:
     """Sway/twist metrics of one crane at one mean wind speed [m/s] (see module doc).
@@ -120,7 +120,7 @@ def run_case(crane: Crane, speed: float, controller: Controller | None = None,
         The plant.
     speed : float
         Mean wind speed [m/s].
-    controller : Controller, optional
+    controller : CraneController, optional
         Designed on the single-rope crane ``single`` (default ``shipyard_gantry``); on a
         multi-rope plant it runs through :class:`EquivalentRopeController`. ``simulate`` resets
         it, so one controller serves many runs. ``None``: zero motor force.
@@ -180,7 +180,7 @@ def rope_study(speeds: Sequence[float] = SPEEDS, duration: float = 600.0,
         raise SimulationError(f"controllers {named} need a controller_factory(name, crane, "
                               "target), e.g. mpc.make_controller")
     single = load(SINGLE)
-    built: dict[tuple[str, tuple[float, ...]], Controller] = {}
+    built: dict[tuple[str, tuple[float, ...]], CraneController] = {}
     rows = []
     for label, crane in rope_cases().items():
         target = tuple(float(c) for c in crane.hook_position(crane.q0)[:2])

@@ -42,7 +42,7 @@ def _runs(trajs: Trajectory | Sequence[Trajectory],
 def solve_times(traj: Trajectory) -> tuple[np.ndarray, np.ndarray] | None:
     """Controller step times [s] and wall time per solve [ms], if the run recorded them.
 
-    Read from ``info["controller_stats"]["records"]`` (``mpc.stats.RunStats.to_list()``: dicts
+    Read from ``info["controller_stats"]["records"]`` (``mpc.nmpc.stats.RunStats.to_list()``: dicts
     with ``wall_ms``; solve ``k`` ran at ``t0 + k·info["control_dt"]``) or ``info["solve_ms"]``.
     """
     stats = traj.info.get("controller_stats") or {}

@@ -1,4 +1,4 @@
-"""Multiple-shooting transcription of an :class:`~mpc.problem.OCP` into one parametric NLP.
+"""Multiple-shooting transcription of an :class:`~mpc.nmpc.problem.OCP` into one parametric NLP.
 
 Decision vector, stage-wise (the layout fatrop's structure detection and Riccati-type QP solvers
 expect)::
@@ -27,8 +27,8 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from mpc.integrators import rk4
-from mpc.problem import OCP
+from mpc.nmpc.integrators import rk4
+from mpc.nmpc.problem import OCP
 
 
 def _sqrtm(W: np.ndarray) -> np.ndarray:

@@ -23,7 +23,7 @@ import numpy as np
 
 from crane_pin.exceptions import SymbolicError
 from crane_pin.symbolic.codegen import compile_function
-from mpc.transcription import Transcription
+from mpc.nmpc.transcription import Transcription
 
 #: Relative KKT residual above which a QP solution is rejected.
 QP_KKT_TOL = 1e-5

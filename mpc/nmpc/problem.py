@@ -25,7 +25,7 @@ import casadi as ca
 import numpy as np
 
 from crane_pin.exceptions import ControllerError
-from mpc.integrators import as_xup
+from mpc.nmpc.integrators import as_xup
 
 
 def _vector(name: str, value, n: int, default: float) -> np.ndarray:

@@ -7,13 +7,13 @@
   ``K_p = M ω²``, ``K_d = 2 ζ M ω`` with ``ω = pd_ratio × 2π/T`` (T the pendulum period). The
   rope angle is not fed back.
 * :class:`ShapedMove` -- the same with the reference convolved with a ZV or ZVD shaper tuned to
-  the pendulum period (:mod:`mpc.profiles`).
+  the pendulum period (:mod:`mpc.crane.profiles`).
 * :class:`LQRController` -- ``u = u_hold + u_ff − K (x − x_ref)`` with ``K`` the infinite-horizon
   LQR gain (:func:`crane_pin.analysis.design_lqr`) of the crane linearised at the goal in still
   air (:func:`crane_pin.analysis.linearize`, Coulomb friction in its sliding regime), tracking
   the trapezoidal reference with zero sway, the axis forces bounded by a speed governor. A
   multi-rope block (loop closures, which the tree linearisation cannot hold) is designed on the
-  sway states of its rope-count-aware reduced model (:func:`mpc.crane_model.pendulum_model`).
+  sway states of its rope-count-aware reduced model (:func:`mpc.crane.model.pendulum_model`).
 
 Every controller times its calls and reports ``summary()`` with the keys of
 :func:`crane_pin.simulation.metrics.closed_loop_stats`.
@@ -26,8 +26,8 @@ import numpy as np
 from crane_pin.exceptions import AnalysisError, ControllerError
 from crane_pin.model.crane import Crane
 from crane_pin.sensors import SensorConfig, load_sensor_config
-from mpc.crane_task import CallTimer, MoveTask
-from mpc.profiles import ShapedProfile, shaper
+from mpc.crane.profiles import ShapedProfile, shaper
+from mpc.crane.task import CallTimer, MoveTask
 
 
 class _Baseline:
@@ -192,12 +192,12 @@ class LQRController(_Baseline):
 
     def _reduced_design(self, q_pos, q_ang, q_vel, q_rate, r) -> None:
         """A multi-rope block: LQR on the sway states of the rope-count-aware reduced model
-        (:func:`mpc.crane_model.pendulum_model`) linearised at the goal in still air; the twist,
+        (:func:`mpc.crane.model.pendulum_model`) linearised at the goal in still air; the twist,
         which no carriage force reaches at first order, is left out of the design."""
         import casadi as ca
         from scipy.linalg import solve_continuous_are
 
-        from mpc.crane_model import pendulum_model
+        from mpc.crane.model import pendulum_model
 
         # Coulomb friction in its sliding regime, as on the tree (no slope: v_s → ∞)
         pm = pendulum_model(self.crane, coulomb_velocity=1e9)
@@ -250,7 +250,7 @@ def make_controller(name: str, crane: Crane, target, forecast: str = "perfect",
                     sensors: SensorConfig | str | None = None, **kw):
     """Controller by name for ``crane_pin.simulate``, fed the true state or, with ``sensors``
     other than ideal (a :class:`~crane_pin.sensors.SensorConfig`, ``"realistic"`` or a sensor
-    YAML path), the estimate of :class:`mpc.estimator.EstimatingController`.
+    YAML path), the estimate of :class:`mpc.crane.estimator.EstimatingController`.
 
     ``none`` | ``trapezoid`` | ``shaper`` (ZVD, ``kind="zv"`` for ZV) | ``lqr`` | ``mpc`` (wind
     preview from ``forecast``: a spec of :func:`crane_pin.wind.forecast.make_forecaster`, e.g.
@@ -263,13 +263,13 @@ def make_controller(name: str, crane: Crane, target, forecast: str = "perfect",
         else load_sensor_config(sensors)
     if config is None or config.ideal:
         return ctrl
-    from mpc.estimator import EstimatingController  # deferred: compiles the filter step
+    from mpc.crane.estimator import EstimatingController  # deferred: compiles the filter step
 
     return EstimatingController(ctrl, crane, config)
 
 
 def _controller(name: str, crane: Crane, target, forecast: str, **kw):
-    from mpc.crane_nmpc import CraneMPC  # deferred: building casadi graphs is not free
+    from mpc.crane.controller import CraneMPC  # deferred: building casadi graphs is not free
 
     if name == "none":
         return NoControl(crane, target, **kw)

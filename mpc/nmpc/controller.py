@@ -1,24 +1,24 @@
-"""Nonlinear model predictive controller over an :class:`~mpc.problem.OCP`.
+"""Nonlinear model predictive controller over an :class:`~mpc.nmpc.problem.OCP`.
 
 Each step: fix ``x_0`` to the measured state, load the stage parameters (wind forecast), the
 references and the last applied input, solve from the shifted previous solution, apply ``u_0``.
 The NLP and its solver are built once, in the constructor; one step costs one solver call (RTI)
 plus a few microseconds of numpy packing.
 
-The SQP variants run the bounded-time structured path (:mod:`mpc.rti`) by default when the
+The SQP variants run the bounded-time structured path (:mod:`mpc.nmpc.rti`) by default when the
 problem is small enough for full condensing: the QP is kept in its stage structure (the previous
 input carried in the state when there is an input-rate weight), condensed and solved by the
 hot-started dense active-set solver qpOASES, linearisation and QP assembly in one compiled C
 function, one CasADi call per iteration. Its sparse form (HPIPM) is used for an external
 linearisation or on request (``condensing="sparse"``); larger problems otherwise keep the
-general-sparse path (:class:`mpc.solvers.GaussNewtonSQP`, ``qrqp``), also selected by
+general-sparse path (:class:`mpc.nmpc.solvers.GaussNewtonSQP`, ``qrqp``), also selected by
 ``qpsol="qrqp"`` or ``"osqp"``.
 
 A failed or late solve never stops the loop. The controller then applies the previous accepted
 plan shifted by the number of steps since it was computed (``u_{age}``), or, once that plan is used
 up, the backup law ``fallback(x)`` (e.g. LQR); the step is recorded with ``fallback=True``,
 counted in :attr:`NMPC.stats` and :attr:`NMPC.fallback_reasons`, and logged (logger
-``mpc.nmpc``, level WARNING) with its reason.
+``mpc.nmpc.controller``, level WARNING) with its reason.
 """
 
 from __future__ import annotations
@@ -30,26 +30,26 @@ from collections.abc import Callable
 import numpy as np
 
 from crane_pin.exceptions import ControllerError
-from mpc.problem import OCP
-from mpc.rti import (
+from mpc.nmpc.problem import OCP
+from mpc.nmpc.rti import (
     CONDENSE_MAX_STATES,
     CONDENSE_MAX_VARIABLES,
     CONDENSINGS,
     StructuredSQP,
 )
-from mpc.solvers import GaussNewtonSQP, NlpsolBackend
-from mpc.stats import RunStats, SolveStats
-from mpc.transcription import Transcription
+from mpc.nmpc.solvers import GaussNewtonSQP, NlpsolBackend
+from mpc.nmpc.stats import RunStats, SolveStats
+from mpc.nmpc.transcription import Transcription
 
 SOLVERS = ("sqp-rti", "sqp", "ipopt", "fatrop")
 #: QP solvers of the structured path; ``None`` lets the condensing choose.
 STRUCTURED_QPSOLS = (None, "qpoases", "daqp", "hpipm")
-#: QP solvers of the general-sparse path (:class:`mpc.solvers.GaussNewtonSQP`).
+#: QP solvers of the general-sparse path (:class:`mpc.nmpc.solvers.GaussNewtonSQP`).
 LEGACY_QPSOLS = ("qrqp", "osqp")
 #: Faults :meth:`NMPC.inject_fault` can inject.
 FAULTS = ("qp_failure", "timeout")
 
-log = logging.getLogger("mpc.nmpc")
+log = logging.getLogger("mpc.nmpc.controller")
 
 
 class NMPC:
@@ -65,7 +65,8 @@ class NMPC:
     qpsol
         QP solver of the SQP variants. ``None`` (default): the structured path with full
         condensing and ``qpoases`` when the problem is small enough for it (``N (nu + ns)`` <=
-        :data:`mpc.rti.CONDENSE_MAX_VARIABLES`, ``nx`` <= :data:`mpc.rti.CONDENSE_MAX_STATES`),
+        :data:`mpc.nmpc.rti.CONDENSE_MAX_VARIABLES`,
+        ``nx`` <= :data:`mpc.nmpc.rti.CONDENSE_MAX_STATES`),
         or when ``linearize`` is given or ``condensing`` is not ``"auto"`` (then sparse ``hpipm``
         for a large problem); otherwise the general-sparse path with ``qrqp``.
         ``"qpoases"``, ``"daqp"`` or ``"hpipm"`` force that solver on the structured path;
@@ -77,7 +78,7 @@ class NMPC:
         a failed QP goes straight to the fallback.
     condensing
         Structured path: ``"full"``, ``"sparse"`` or ``"auto"`` (full for small ``N (nu + ns)``
-        and ``nx``, see :mod:`mpc.rti`).
+        and ``nx``, see :mod:`mpc.nmpc.rti`).
     linearize
         Structured path: optional external stage linearisation, used instead of the CasADi RK4
         Jacobian. Called once per shooting interval and SQP iteration as
@@ -96,7 +97,7 @@ class NMPC:
         SQP iteration cap; default 1 for ``sqp-rti``, 50 for ``sqp``, solver default otherwise.
     qp_max_iter
         Structured path: QP iteration cap per SQP iteration (default
-        :data:`mpc.rti.QP_MAX_ITER`); ``solver_options["max_iter"]`` means the same there.
+        :data:`mpc.nmpc.rti.QP_MAX_ITER`); ``solver_options["max_iter"]`` means the same there.
     max_wall_ms
         Deadline [ms] (a closed loop uses half its control period): the structured path starts
         no SQP iteration predicted to end past it and gives qpOASES the rest as its CPU-time
@@ -117,8 +118,8 @@ class NMPC:
         paths: compile the generated code with gcc.
     compile_stage
         SQP variants: compile the stage linearisation with gcc, cached on disk (default: when it
-        is large, see :class:`mpc.solvers.GaussNewtonSQP`); on the structured path it also
-        applies to the QP assembly (:mod:`mpc.rti`).
+        is large, see :class:`mpc.nmpc.solvers.GaussNewtonSQP`); on the structured path it also
+        applies to the QP assembly (:mod:`mpc.nmpc.rti`).
 
     Attributes
     ----------

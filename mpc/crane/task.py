@@ -17,8 +17,8 @@ import numpy as np
 from crane_pin.exceptions import ControllerError
 from crane_pin.model.crane import Crane
 from crane_pin.symbolic.twin import casadi_crane_dynamics
-from mpc.crane_model import pendulum_period
-from mpc.profiles import TrapezoidProfile
+from mpc.crane.model import pendulum_period
+from mpc.crane.profiles import TrapezoidProfile
 
 TRAVEL = ("gantry", "trolley")
 

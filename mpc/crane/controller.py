@@ -1,6 +1,6 @@
 """``CraneMPC``: anti-sway NMPC of a crane with wind preview, behind the simulator's protocol.
 
-The OCP (see :mod:`mpc.problem`) on a :mod:`mpc.crane_model` prediction model, scaled inputs
+The OCP (see :mod:`mpc.nmpc.problem`) on a :mod:`mpc.crane.model` prediction model, scaled inputs
 ``u_s = u / F_max`` (``|u_s| <= 1``), stage parameter = the forecast wind ``ŵ_k`` [m/s]::
 
     y(x, ŵ) = [hook_xy,  v_axes,  θ − θ_qs(ŵ − v_s),  θ̇,  (q_hoist)]
@@ -13,8 +13,8 @@ about it and keeps the hook, not the trolley, on the reference: with a wind prev
 trolley upwind before a gust arrives. Hard bounds: axis travel and ``speed_margin`` × the URDF
 speed limits; soft bound ``|θ − θ_qs| <= sway_limit`` (exact l1 penalty); an input-rate weight.
 
-A failed or late solve never stops the loop (:class:`mpc.nmpc.NMPC`): the shifted previous plan,
-then a braking law, is applied and the step is counted in ``summary()["fallbacks"]``.
+A failed or late solve never stops the loop (:class:`mpc.nmpc.controller.NMPC`): the shifted
+previous plan, then a braking law, is applied and the step is counted in ``summary()["fallbacks"]``.
 """
 
 from __future__ import annotations
@@ -38,11 +38,11 @@ from crane_pin.wind.forecast import (
     make_forecaster,
     parse_forecast_spec,
 )
-from mpc.crane_model import PredictionModel, make_model
-from mpc.crane_task import CallTimer, MoveTask
-from mpc.nmpc import NMPC
-from mpc.problem import OCP, SoftConstraint
-from mpc.stats import Progress
+from mpc.crane.model import PredictionModel, make_model
+from mpc.crane.task import CallTimer, MoveTask
+from mpc.nmpc.controller import NMPC
+from mpc.nmpc.problem import OCP, SoftConstraint
+from mpc.nmpc.stats import Progress
 
 #: ``h ρ`` bound of the prediction's RK4 substeps (its stability limit is 2.78 on the real axis,
 #: 2.83 on the imaginary one).
@@ -156,7 +156,7 @@ class CraneMPC:
     nmpc_options : dict, optional
         Extra :class:`NMPC` keyword arguments.
     progress : Progress or callable, optional
-        Progress reporter (:class:`mpc.stats.Progress`, or where its lines go) called after
+        Progress reporter (:class:`mpc.nmpc.stats.Progress`, or where its lines go) called after
         every step.
     """
 
@@ -378,9 +378,10 @@ class CraneMPC:
         """Solve statistics: ``controller, solves, fallbacks, late`` (solves past the deadline,
         counted in ``fallbacks`` too), ``backup_qp_calls`` (steps whose QP went to the backup
         solver), ``max_wall_ms`` (the deadline), ``solve_time_ms``, the NMPC's summary
-        (``nmpc``), the per-solve ``records`` (:meth:`mpc.stats.RunStats.to_list`, solve ``k`` at
-        ``t0 + k dt``) and ``wind_forecast`` ``{"t": [s], "wind": [[w_x, w_y], ...]}``, the
-        one-step-ahead forecast [m/s] of each solve (for ``t + dt``)."""
+        (``nmpc``), the per-solve ``records`` (:meth:`mpc.nmpc.stats.RunStats.to_list`,
+        solve ``k`` at ``t0 + k dt``) and ``wind_forecast``
+        ``{"t": [s], "wind": [[w_x, w_y], ...]}``, the one-step-ahead
+        forecast [m/s] of each solve (for ``t + dt``)."""
         s = self.nmpc.stats.summary()
         t, wind = self._forecast_log
         return self.timer.summary(self.name, fallbacks=s.get("fallbacks", 0),

@@ -24,8 +24,8 @@ import casadi as ca
 import numpy as np
 
 from crane_pin.symbolic.integrators import rk4_step
-from mpc.base import Controller
-from mpc.problem import OCP
+from mpc.nmpc.problem import OCP
+from mpc.nmpc.protocol import StateFeedback
 
 R_ROPE, G, MASS, RHO, CDA = 10.0, 9.81, 1000.0, 1.2, 2.0
 P_REF = 10.0
@@ -110,7 +110,7 @@ class ClosedLoop:
                 f"final|p-10|={self.final_error:.4f} m)")
 
 
-def run(controller: Controller | Callable, t_end: float = T_END,
+def run(controller: StateFeedback | Callable, t_end: float = T_END,
         plant_fn: ca.Function | None = None) -> ClosedLoop:
     """Run the scenario: 10 Hz, start at rest at p = 0, perfect forecast, benchmark plant."""
     plant_fn = plant() if plant_fn is None else plant_fn

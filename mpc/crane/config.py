@@ -1,13 +1,13 @@
 """MPC settings from a YAML file (``crane-pin simulate --mpc-config FILE.yaml``).
 
-Every key is optional; a missing key keeps the :class:`~mpc.crane_nmpc.CraneMPC` default::
+Every key is optional; a missing key keeps the :class:`~mpc.crane.controller.CraneMPC` default::
 
     horizon: 40                  # shooting intervals N
     control_period: 0.1          # interval = control period [s]
     deadline_ms: 50              # solve deadline [ms] (default half the control period)
     model: auto                  # prediction model: auto | twin | pendulum
     solver: sqp-rti              # sqp-rti | sqp | ipopt | fatrop
-    weights:                     # factors on the default cost terms (mpc.crane_nmpc.WEIGHTS)
+    weights:                     # factors on the default cost terms (mpc.crane.controller.WEIGHTS)
       hook: 1.0
       sway: 8.0
     constraints:
@@ -26,8 +26,8 @@ from typing import Any
 
 from crane_pin.description.yamlio import read_yaml
 from crane_pin.exceptions import ControllerError
-from mpc.crane_nmpc import MODEL_CHOICES, WEIGHTS
-from mpc.nmpc import SOLVERS
+from mpc.crane.controller import MODEL_CHOICES, WEIGHTS
+from mpc.nmpc.controller import SOLVERS
 
 #: Top-level keys of the file.
 KEYS = ("horizon", "control_period", "deadline_ms", "model", "solver", "weights", "constraints")

@@ -24,7 +24,7 @@ import numpy as np
 
 
 @runtime_checkable
-class Controller(Protocol):
+class StateFeedback(Protocol):
     """Sampled-data feedback law ``u = controller(t, x, forecast)``; see the module docstring."""
 
     def reset(self) -> None:

@@ -25,8 +25,8 @@ from crane_pin.simulation.metrics import closed_loop_stats
 from crane_pin.simulation.trajectory import Trajectory
 from crane_pin.wind import ConstantWind, GustWind, HarmonicWind, TurbulentWind
 from crane_pin.wind.base import WindField
-from mpc.baselines import make_controller
-from mpc.crane_model import pendulum_period
+from mpc.crane.baselines import make_controller
+from mpc.crane.model import pendulum_period
 
 
 @dataclass

@@ -2,7 +2,8 @@
 
 The QP of one Gauss-Newton iteration at the linearisation point ``w̄`` is, stage by stage
 (``Δx̃_k`` the state block, ``v_k = (Δu_k, Δs_k)`` inputs and slacks; the previous input is in the
-state when the problem has an input-rate weight, see :class:`mpc.transcription.Transcription`)::
+state when the problem has an input-rate weight,
+see :class:`mpc.nmpc.transcription.Transcription`)::
 
     min  Σ_k ½|C_k Δx̃_k + D_k v_k + r̄_k|²·2 + c_k·v_k + ½|C_N Δx̃_N + r̄_N|²·2
     s.t. Δx̃_{k+1} = A_k Δx̃_k + B_k v_k + b_k,   Δx̃_0 = x̃(t) − x̄_0
@@ -51,7 +52,7 @@ import numpy as np
 
 from crane_pin.exceptions import ControllerError, SymbolicError
 from crane_pin.symbolic.codegen import compile_function
-from mpc.transcription import Transcription
+from mpc.nmpc.transcription import Transcription
 
 #: Full condensing pays while the dense QP stays small: at most this many condensed variables
 #: N·(nu + ns) and states nx (the dense Hessian costs O(N² nx²) to build, O((N nu)³) to factor,
@@ -125,7 +126,7 @@ class StructuredSQP:
         previous one) to end past it; qpOASES also gets it as its CPU-time cap.
     linearize
         Optional external stage linearisation ``linearize(x_k, u_k, p_k) -> (x_next, A_k, B_k)``
-        (see :class:`mpc.nmpc.NMPC`); ``None`` uses the compiled CasADi RK4 Jacobian.
+        (see :class:`mpc.nmpc.controller.NMPC`); ``None`` uses the compiled CasADi RK4 Jacobian.
     qp_options
         Extra options of the QP solver plugin.
     compile

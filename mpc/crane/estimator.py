@@ -2,7 +2,7 @@
 
 :class:`CraneEKF` is an extended Kalman filter on the augmented state
 
-    z = [x, w, b]:   x the prediction model's state (:mod:`mpc.crane_model`, derived from the
+    z = [x, w, b]:   x the prediction model's state (:mod:`mpc.crane.model`, derived from the
                      ``pin.Model``: the twin's ``[q; v]``), w the horizontal wind at the hook
                      [m/s] (random walk), b the sway sensor's bias [rad] (random walk),
 
@@ -36,9 +36,10 @@ from crane_pin.model.crane import Crane
 from crane_pin.sensors import SensorConfig, SensorSuite
 from crane_pin.symbolic.codegen import compile_function
 from crane_pin.wind.base import WindField
-from mpc.crane_model import PredictionModel, make_model
+from mpc.crane.model import PredictionModel, make_model
 
-#: ``h ρ`` bound of the RK4 substeps (as the MPC's prediction, :data:`mpc.crane_nmpc.RK4_STEP_RHO`).
+#: ``h ρ`` bound of the RK4 substeps (as the MPC's prediction,
+#: :data:`mpc.crane.controller.RK4_STEP_RHO`).
 RK4_STEP_RHO = 2.0
 #: Smallest measurement standard deviations (a noise-free channel still needs ``R > 0``):
 #: encoders [m], sway [rad], anemometer [m/s].
@@ -56,7 +57,7 @@ def _wind_parameter(model: PredictionModel, w: ca.SX) -> ca.SX:
 
 
 class CraneEKF:
-    """Extended Kalman filter on a :class:`~mpc.crane_model.PredictionModel` plus wind and bias.
+    """Extended Kalman filter on a :class:`~mpc.crane.model.PredictionModel` plus wind and bias.
 
     Parameters
     ----------
@@ -69,7 +70,7 @@ class CraneEKF:
     latency : float
         Sway sensor latency [s] (compensated to first order in the measurement model).
     model : PredictionModel, optional
-        Default: the twin (``mpc.crane_model.make_model("twin", crane, coulomb_velocity=0.05)``,
+        Default: the twin (``mpc.crane.model.make_model("twin", crane, coulomb_velocity=0.05)``,
         the MPC's default).
     accel_std : float
         Process noise: white acceleration on every joint, as a fraction of ``g`` per joint
@@ -275,7 +276,7 @@ class EstimatingController:
     Parameters
     ----------
     inner : controller
-        E.g. :class:`mpc.crane_nmpc.CraneMPC` or :class:`mpc.baselines.LQRController`.
+        E.g. :class:`mpc.crane.controller.CraneMPC` or :class:`mpc.crane.baselines.LQRController`.
     crane : Crane
     sensors : SensorConfig
     ekf_options : dict, optional
