@@ -41,7 +41,7 @@ from crane_pin.symbolic.twin import casadi_crane_dynamics
 from crane_pin.wind import ConstantWind, TurbulentWind
 from crane_pin.wind.forecast import FORECASTER_NAMES
 from crane_pin.wind.spec import parse_wind_spec
-from mpc import scenarios
+from mpc.crane import scenarios
 from mpc.crane.controller import CraneMPC
 
 RESULTS = Path(__file__).parent / "results" / "crane_mpc.json"

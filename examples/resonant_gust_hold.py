@@ -2,7 +2,7 @@
 
 from _compare import compare
 
-from mpc import scenarios
+from mpc.crane import scenarios
 
 if __name__ == "__main__":
     compare(scenarios.resonant_hold())

@@ -3,7 +3,7 @@ a discrete gust; compare all controllers."""
 
 from _compare import compare
 
-from mpc import scenarios
+from mpc.crane import scenarios
 
 if __name__ == "__main__":
     compare(scenarios.transport(turbulent=True))

@@ -13,7 +13,7 @@ from crane_pin.simulation.metrics import (
     drag_equilibrium_gain,
 )
 from crane_pin.wind import ConstantWind
-from mpc import scenarios
+from mpc.crane import scenarios
 from mpc.crane.controller import DEADLINE_FRACTION, CraneMPC
 from mpc.crane.model import PendulumParameters, pendulum_model, pendulum_period, twin_model
 from mpc.crane.profiles import TrapezoidProfile, shaper

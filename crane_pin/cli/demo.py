@@ -57,7 +57,7 @@ def demo(outdir: Path = typer.Option(Path("demo-output"), "-o", "--outdir",
     """MPC with wind preview vs no control, trapezoid, ZVD shaper, LQR and MPC without preview:
     shipyard gantry, 20 m move, 12 m/s wind with a gust. Prints the table, writes CSV, JSON,
     plots and an offline 3-D replay."""
-    from mpc import scenarios
+    from mpc.crane import scenarios
 
     start = time.perf_counter()
     compare(scenarios.transport(), outdir,
