@@ -260,3 +260,29 @@ def test_an_html_replay_needs_an_html_name(tmp_path):
 def test_urdf_of_an_unknown_name_lists_the_shipped_cranes():
     fails_cleanly(["urdf", "shipyard"], r"shipyard: not a shipped crane \(inteco_3d_crane, "
                                         r"shipyard_gantry")
+
+
+def test_simulate_and_analyze_read_one_wind_grammar(tmp_path):
+    """``--wind`` takes the same SPEC in both commands: ``const:10`` and the bare ``10`` alike."""
+    import json
+
+    runs = {}
+    for spec in ("const:10@90", "10@90"):
+        out = tmp_path / f"{spec.replace(':', '_')}.csv"
+        result = runner.invoke(app, ["simulate", "shipyard_gantry", "--wind", spec,
+                                     "--duration", "0.1", "-o", str(out)])
+        assert result.exit_code == 0, result.output
+        runs[spec] = out.read_bytes()
+        result = runner.invoke(app, ["analyze", "shipyard_gantry", "--wind", spec, "--json"])
+        assert result.exit_code == 0, result.output
+        sway = json.loads(result.output)["equilibrium_sway_rad"]
+        assert sway[0] == pytest.approx(0.0, abs=1e-9) and sway[1] > 0.01  # blown towards +y
+        runs[spec + " analyze"] = sway
+    assert runs["const:10@90"] == runs["10@90"]
+    assert runs["const:10@90 analyze"] == runs["10@90 analyze"]
+    # analyze linearises about the mean wind of any spec, turbulence included
+    result = runner.invoke(app, ["analyze", "shipyard_gantry", "--wind", "kaimal:10:ti=0.1@90",
+                                 "--json"])
+    assert result.exit_code == 0, result.output
+    assert json.loads(result.output)["equilibrium_sway_rad"] == pytest.approx(
+        runs["10@90 analyze"], rel=1e-9)

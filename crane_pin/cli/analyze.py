@@ -16,8 +16,8 @@ from crane_pin.wind.spec import parse_wind_spec
 @user_errors
 def analyze(
     crane: str = typer.Argument(..., help="Shipped crane name or URDF path."),
-    wind: str = typer.Option("0", "--wind", help="Steady wind SPEED[@DIR] [m/s], DIR [deg] "
-                             "the direction it blows towards, from +x towards +y."),
+    wind: str = typer.Option("0", "--wind", help="Wind SPEC as for simulate (e.g. const:12@90, "
+                             "or just 12@90); the crane is linearised about its mean wind [m/s]."),
     role: list[str] = typer.Option(None, "--role", help=ROLE_HELP),
     package_dir: list[Path] = typer.Option(None, "--package-dir", help=PACKAGE_DIR_HELP),
     input_mode: str = typer.Option("force", "--input", help="force | acceleration"),
@@ -29,11 +29,11 @@ def analyze(
     """Equilibrium in steady wind, linearisation, modes, sway/wind gains and an LQR baseline."""
     if input_mode not in ("force", "acceleration"):
         raise AnalysisError(f"--input must be force or acceleration, got {input_mode!r}")
-    field = parse_wind_spec(f"const:{wind}")
+    field = parse_wind_spec(wind)
     model = load_crane(crane, role, package_dir)
     from crane_pin.analysis.report import analyze as run_analysis  # python-control: slow import
 
-    report = run_analysis(model, wind=field.velocity(0.0), inputs=input_mode, dt=dt)
+    report = run_analysis(model, wind=field.mean_velocity(), inputs=input_mode, dt=dt)
     written = []
     if plots is not None:
         from crane_pin.analysis.figures import write_figures  # matplotlib only when asked

@@ -27,7 +27,7 @@ Wind SPEC: TERM[,TERM...]  (comma-separated terms are summed)
   @DIR  direction the wind blows towards [deg], from +x (rails) towards +y (bridge);
         default 0; allowed on every term, applies to that term only.
   Units: speeds [m/s], times [s], frequencies [Hz], heights and lengths [m].
-  const:SPEED                       steady wind, e.g. const:12@90
+  const:SPEED                       steady wind, e.g. const:12@90 (or just 12@90)
   gust:MEAN:AMP[:t0=10][:rise=4][:hold=0][:shape=1-cos|eog]
         discrete gust on MEAN. 1-cos: reaches MEAN+AMP at t0+rise, holds for 'hold' s
         (inf = stays), falls back in 'rise' s. eog: IEC 61400-1 extreme operating gust,
@@ -275,6 +275,8 @@ class _TermParser:
 
     def term(self, term: str) -> WindField:
         body, direction = self.direction(term.strip())
+        if _NUMBER.match(body.strip()):  # a bare SPEED[@DIR] is short for const:SPEED[@DIR]
+            body = "const:" + body
         tokens = [t.strip() for t in body.split(":")]
         name = tokens[0].lower()
         name = _ALIASES.get(name, name)
