@@ -81,14 +81,15 @@ def test_parameters_need_a_positive_start(record_csv):
                           ("pivot_damping",), initial={"pivot_damping": 0.0})
 
 
-@pytest.mark.xfail(strict=False, reason="known: since the simulator and wind rework the "
-                   "rollout differs from simulate by ~1e-6 m (was 1e-9); cause not found yet")
 def test_rollout_at_the_true_parameters_is_the_simulation():
-    # Same record, same step: the CasADi rollout of the twin (friction coefficients as symbols,
-    # set to the URDF's values) must reproduce crane_pin.simulate to rounding error. The wind is
-    # linear between knots on the step grid, so the rollout's mid-step mean is the simulated one.
+    # Like with like: the CasADi rollout of the twin (friction coefficients as symbols, set to the
+    # URDF's values) must reproduce crane_pin.simulate's RK4 to rounding error when both take the
+    # same steps. The rollout's default substeps (0.0125 s, rollout.MAX_SUBSTEP) against one
+    # 0.05 s RK4 step per sample differ by RK4's own error, 1.06e-6 m over this run: that, not
+    # the wind, was the "1e-6 m since the rework". The wind is linear between knots on the step
+    # grid, so the rollout's stage winds interpolated from the record are the simulated ones.
     from crane_pin.identify.parameters import PARAMETERS, FrictionParameters
-    from crane_pin.identify.rollout import Rollout
+    from crane_pin.identify.rollout import MAX_SUBSTEP, Rollout
     from crane_pin.wind.recorded import RecordedWind
 
     class StandingRecord(RecordedWind):
@@ -102,11 +103,22 @@ def test_rollout_at_the_true_parameters_is_the_simulation():
     knots = np.arange(0.0, 20.5, 0.5)
     wind = StandingRecord(knots, np.c_[9.0 + 3.0 * np.sin(knots), 2.0 * np.cos(0.7 * knots)])
     dt = 0.05
-    record = simulate(crane, controller=_excitation, wind=wind, duration=20.0, dt=dt,
-                      q0={"rope_1_sway_x": 0.03}, v0={"gantry_travel": 0.2})
+    start = {"q0": {"rope_1_sway_x": 0.03}, "v0": {"gantry_travel": 0.2}}
     params = FrictionParameters(PARAMETERS, crane)
     np.testing.assert_allclose(params.values(), [TRUTH[n] for n in PARAMETERS], rtol=1e-12)
+    # one RK4 step per sample, as simulate(dt=0.05)
+    record = simulate(crane, controller=_excitation, wind=wind, duration=20.0, dt=dt, **start)
     x = np.hstack([record.q, record.v])
-    got = Rollout(crane, params, record.u[:-1], record.wind, dt).states(x[0], params.values())
+    got = Rollout(crane, params, record.u[:-1], record.wind, dt, substeps=1).states(
+        x[0], params.values())
     assert np.ptp(record.q[:, crane.q_index("rope_1_sway_y")]) > 1e-3   # the wind does act
-    np.testing.assert_allclose(got, x, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(got, x, rtol=0, atol=1e-12)
+    # the default substeps, as simulate at that step with the forces held over each sample
+    fine = simulate(crane, controller=_excitation, wind=wind, duration=20.0, dt=MAX_SUBSTEP,
+                    control_dt=dt, sample_dt=dt, **start)
+    xf = np.hstack([fine.q, fine.v])
+    np.testing.assert_allclose(fine.t, record.t, rtol=0, atol=1e-12)
+    got = Rollout(crane, params, fine.u[:-1], fine.wind, dt).states(xf[0], params.values())
+    np.testing.assert_allclose(got, xf, rtol=0, atol=1e-12)
+    # and the two step sizes differ by RK4's error, which the comparison above must not hide
+    assert 1e-8 < np.max(np.abs(xf - x)) < 1e-4

@@ -23,6 +23,7 @@ import casadi as ca
 import numpy as np
 
 from crane_pin.dynamics.friction import COULOMB_VELOCITY
+from crane_pin.exceptions import IdentificationError
 from crane_pin.identify.parameters import FrictionParameters
 from crane_pin.model.crane import Crane
 from crane_pin.symbolic.integrators import rk4_step
@@ -40,10 +41,10 @@ def substeps_for(dt: float) -> int:
     return max(1, math.ceil(dt / MAX_SUBSTEP - 1e-9))
 
 
-def stage_times(dt: float) -> np.ndarray:
-    """Offsets [s] within a sample interval of the RK4 stage times of its substeps,
-    ``(2 S + 1,)``: ``0, h/2, h, …, S h``."""
-    return np.linspace(0.0, dt, 2 * substeps_for(dt) + 1)
+def stage_times(dt: float, substeps: int | None = None) -> np.ndarray:
+    """Offsets [s] within a sample interval of the RK4 stage times of its ``substeps``
+    (default :func:`substeps_for`), ``(2 S + 1,)``: ``0, h/2, h, …, S h``."""
+    return np.linspace(0.0, dt, 2 * (substeps or substeps_for(dt)) + 1)
 
 
 class Rollout:
@@ -63,20 +64,33 @@ class Rollout:
         interval (:func:`stage_times`), as replayed from a wind field.
     dt : float
         Step [s].
+    coulomb_velocity : float
+        Smoothing velocity of the Coulomb friction [m/s or rad/s].
+    substeps : int, optional
+        RK4 substeps per sample interval; default :func:`substeps_for` (``1`` replays
+        ``simulate(..., integrator="rk4", dt=dt)`` step for step).
     """
 
     def __init__(self, crane: Crane, parameters: FrictionParameters, u: np.ndarray,
-                 wind: np.ndarray, dt: float, coulomb_velocity: float = COULOMB_VELOCITY) -> None:
+                 wind: np.ndarray, dt: float, coulomb_velocity: float = COULOMB_VELOCITY,
+                 substeps: int | None = None) -> None:
         wind = np.asarray(wind, dtype=float)
         nb = max(len(crane.drag_bodies), 1)
         n = len(u)
-        substeps = substeps_for(dt)
+        substeps = substeps or substeps_for(dt)
+        if not (isinstance(substeps, int) and substeps >= 1):
+            raise IdentificationError(f"rollout substeps must be a whole number >= 1, got "
+                                      f"{substeps!r}")
         stages = 2 * substeps + 1
         if wind.ndim == 2:  # uniform, linear between the samples
             frac = np.linspace(0.0, 1.0, stages)
             per_stage = (wind[:-1, None, :] * (1 - frac)[None, :, None]
                          + wind[1:, None, :] * frac[None, :, None])
             wind = np.repeat(per_stage[:, :, None, :], nb, axis=2)
+        if wind.shape != (n, stages, nb, 2):
+            raise IdentificationError(f"rollout wind: expected ({n}, {stages}, {nb}, 2) (steps, "
+                                      f"stage times of {substeps} substeps, drag bodies, x/y), "
+                                      f"got {wind.shape}")
         self._f, self._jac = _rollout_functions(crane, parameters.names, n, float(dt),
                                                 float(coulomb_velocity), nb, substeps)
         # rows: stage s, body b at (s nb + b) 2 + (0, 1), as the twin's (2, n_bodies) input
