@@ -12,6 +12,7 @@ Drag on body ``b`` (joint ``j``, point ``p`` in the joint frame, rotation ``R``)
 
     r   = Rᵀ (w_x, w_y, 0) − v_p            relative air velocity in joint axes [m/s]
     f   = ½ ρ C_D A |r| r,                  ∂f/∂r = ½ ρ C_D A (|r| I + r rᵀ/|r|)
+                                            (:func:`crane_pin.laws.drag_force_jacobian`)
     ∂r/∂q = [Rᵀw]_× J_ω − ∂v_p/∂q,  ∂r/∂v = −J_p,  ∂r/∂w = Rᵀ[:, :2]
     wrench = (f, p × f)  on joint j,   ∂v̇/∂wrench = M⁻¹ J_jᵀ
 
@@ -27,6 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from crane_pin import laws
 from crane_pin.dynamics.constrained import ConstrainedCraneDynamics
 from crane_pin.dynamics.forward import CraneDynamics
 
@@ -112,16 +114,13 @@ def dynamics_jacobians(dyn: CraneDynamics, q: np.ndarray, v: np.ndarray, u: np.n
         pin.computeForwardKinematicsDerivatives(model, kin, q, v, np.zeros(nv))
         pin.computeJointJacobians(model, kin, q)
         local = pin.ReferenceFrame.LOCAL
-        for body, half_rho_cda in zip(drag.bodies, drag.half_rho_cda):
+        for body in drag.bodies:
             rot = kin.oMi[body.joint].rotation
             jac = pin.getJointJacobian(model, kin, body.joint, local)
             dvp_dq, dvp_dv = pin.getFrameVelocityDerivatives(model, kin, body.frame, local)
             wind_local = rot.T @ np.array([wind[0], wind[1], 0.0])
             vp = pin.getFrameVelocity(model, kin, body.frame, local).linear
-            rel = wind_local - vp
-            speed = float(np.linalg.norm(rel))
-            df_drel = (half_rho_cda * (speed * np.eye(3) + np.outer(rel, rel) / speed)
-                       if speed > 0 else np.zeros((3, 3)))
+            df_drel = laws.drag_force_jacobian(body.cda, wind_local - vp, drag.rho)
             to_wrench = jac.T @ np.vstack([np.eye(3), skew(body.point)]) @ df_drel
             dwrench_dq += to_wrench @ (skew(wind_local) @ jac[3:] - dvp_dq[:3])
             dwrench_dv += to_wrench @ (-dvp_dv[:3])

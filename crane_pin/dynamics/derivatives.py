@@ -34,6 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from crane_pin import laws
 from crane_pin.dynamics.forward import CraneDynamics
 from crane_pin.exceptions import SimulationError
 
@@ -90,7 +91,7 @@ class DynamicsDerivatives:
         drag = dyn.drag
         self._frames = list(drag.frames)
         self._joints = list(drag.joints)
-        self._half_rho_cda = drag.half_rho_cda
+        self._cda, self._rho = drag.cda, drag.rho
         p = drag.points  # [p]× of each drag point: the moment p × f about its joint
         lever = np.zeros((len(p), 3, 3))
         lever[:, 0, 1], lever[:, 0, 2], lever[:, 1, 2] = -p[:, 2], p[:, 1], -p[:, 0]
@@ -128,8 +129,7 @@ class DynamicsDerivatives:
             rots = np.array([kin.oMi[j].rotation for j in self._joints])
             w_local = wind[0] * rots[:, 0, :] + wind[1] * rots[:, 1, :]  # Rᵀ (w_x, w_y, 0)
             rel = w_local - jp @ v
-            speed = np.sqrt((rel * rel).sum(axis=1))
-            f_local = (self._half_rho_cda * speed)[:, None] * rel
+            f_local = laws.drag_force(self._cda, rel, self._rho, laws.NUMPY)
             wrench = self._sum @ np.hstack([f_local, (self._lever @ f_local[:, :, None])[:, :, 0]])
             fext = self._fext
             for j, wr in zip(self._unique, wrench, strict=True):
@@ -147,10 +147,7 @@ class DynamicsDerivatives:
         dq = data.ddq_dq.copy()
         dv = data.ddq_dv + minv * dtau_dv[None, :]
         if n:
-            s3 = speed[:, None, None]
-            # |r| r has zero slope at r = 0: the guard keeps 0/0 out of that case
-            outer = rel[:, :, None] * rel[:, None, :] / np.where(s3 > 0, s3, 1.0)
-            df = self._half_rho_cda[:, None, None] * (s3 * np.eye(3) + outer)
+            df = laws.drag_force_jacobian(self._cda, rel, self._rho)  # (n, 3, 3)
             to_gen = np.transpose(jp, (0, 2, 1)) @ df            # (n, nv, 3) = J_pᵀ ∂f/∂r
             wx = np.zeros((n, 3, 3))
             wx[:, 0, 1], wx[:, 0, 2], wx[:, 1, 2] = -w_local[:, 2], w_local[:, 1], -w_local[:, 0]

@@ -6,6 +6,8 @@ horizontal wind ``w = (w_x, w_y, 0)`` at the point's world position (the wind fi
 
     F = ½ ρ C_D A |w − v_p| (w − v_p)        [N]
 
+(:func:`crane_pin.laws.drag_force`, docs/physics.md §2).
+
 The force is handed to Pinocchio as an external spatial force on the body's joint, *expressed in
 that joint's local frame* (``f_local = Rᵀ F``, moment ``p × f_local`` about the joint origin), as
 ``pin.aba`` expects.
@@ -16,16 +18,11 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+from crane_pin import laws
+from crane_pin.laws import AIR_DENSITY, drag_force
 from crane_pin.model.crane import Crane
 
-#: Air density [kg/m³] used by the reference article.
-AIR_DENSITY = 1.2
-
-
-def drag_force(cda: float, relative_velocity: np.ndarray, rho: float = AIR_DENSITY) -> np.ndarray:
-    """``½ ρ C_D A |u| u`` for a relative air velocity ``u = w − v`` [m/s] → force [N]."""
-    u = np.asarray(relative_velocity, dtype=float)
-    return 0.5 * rho * cda * np.linalg.norm(u, axis=-1, keepdims=u.ndim > 1) * u
+__all__ = ["AIR_DENSITY", "WindDrag", "drag_force"]
 
 
 def _skew(points: np.ndarray) -> np.ndarray:
@@ -55,7 +52,8 @@ class WindDrag:
         self.bodies = crane.drag_bodies
         self.joints = [b.joint for b in self.bodies]
         self.points = np.array([b.point for b in self.bodies], dtype=float).reshape(-1, 3)
-        self.half_rho_cda = np.array([0.5 * self.rho * b.cda for b in self.bodies])
+        #: ``C_D·A`` of each body [m²]
+        self.cda = np.array([b.cda for b in self.bodies], dtype=float)
         self.frames = [b.frame for b in self.bodies]
         self.model = crane.model
         self._skew = _skew(self.points)
@@ -106,10 +104,8 @@ class WindDrag:
         # Work in the joint axes: |w − v| is frame-invariant, so only the wind is rotated.
         # matmul, not einsum: einsum's Python dispatch costs more than the arithmetic here
         wind_local = (wind_xy[:, None, :] @ rotations[:, :2, :])[:, 0, :]
-        rel = wind_local - velocities
-        speed = np.sqrt((rel * rel).sum(axis=1))
-        f_local = (self.half_rho_cda * speed)[:, None] * rel
-        wrench = np.empty((len(rel), 6))
+        f_local = laws.drag_force(self.cda, wind_local - velocities, self.rho, laws.NUMPY)
+        wrench = np.empty((len(f_local), 6))
         wrench[:, :3] = f_local
         wrench[:, 3:] = (self._skew @ f_local[:, :, None])[:, :, 0]
         if self._sum is not None:

@@ -1,7 +1,9 @@
 r"""Planar single pendulum: nonlinear and linear ODEs, closed-form periods, wind-loaded hook.
 
-Analytic reference for validating the Pinocchio crane dynamics (physics reference §6.1, §6.2,
-§6.5). Written from the equations only; nothing here uses Pinocchio.
+Analytic reference for validating the Pinocchio crane dynamics (docs/physics.md §6.1, §6.2,
+§6.5). Written from the equations only; nothing here uses Pinocchio. The drag law is the
+project's one (:func:`crane_pin.laws.drag_force`), so a change of the law reaches this reference
+too; ``tests/test_laws.py`` checks the law itself against its closed form.
 
 Convention: the pivot sits at ``(x_p, 0)``, the point mass ``m`` [kg] hangs at
 ``(x_p + r sinθ, -r cosθ)`` on a massless rod of length ``r`` [m]; ``θ = 0`` is hanging straight
@@ -17,10 +19,12 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.special import ellipk
 
+from crane_pin import laws
+
 #: Standard gravity [m/s²], the value the physics reference uses.
 G = 9.81
 #: Air density [kg/m³], the value the physics reference uses.
-RHO_AIR = 1.2
+RHO_AIR = laws.AIR_DENSITY
 
 
 def pendulum_rhs(t: float, x: np.ndarray, r: float, g: float = G, a: float = 0.0) -> np.ndarray:
@@ -121,7 +125,8 @@ def exact_period(theta0: float, r: float, g: float = G) -> float:
 
 
 def drag_force(relative_speed: float | np.ndarray, cd_area: float, rho: float = RHO_AIR):
-    r"""Quadratic drag ``F = ½ ρ C_D A · u|u|`` [N] for the relative air speed ``u`` [m/s].
+    r"""Quadratic drag ``F = ½ ρ C_D A · u|u|`` [N] for the relative air speed ``u`` [m/s]
+    along one axis (:func:`crane_pin.laws.drag_force` of a one-component velocity).
 
     Parameters
     ----------
@@ -133,7 +138,7 @@ def drag_force(relative_speed: float | np.ndarray, cd_area: float, rho: float = 
         Air density [kg/m³].
     """
     u = np.asarray(relative_speed, dtype=float)
-    return 0.5 * rho * cd_area * u * np.abs(u)
+    return laws.drag_force(cd_area, u[..., None], rho, laws.NUMPY)[..., 0]
 
 
 def static_drag_angle(force: float, m: float, g: float = G) -> float:
@@ -216,7 +221,7 @@ class WindLoadedHook:
         if not self.vertical_drag:
             return np.array([float(drag_force(u_x, self.cd_area, self.rho)), 0.0])
         u = np.array([u_x, -self.r * math.sin(theta) * dtheta])
-        return 0.5 * self.rho * self.cd_area * float(np.hypot(*u)) * u
+        return laws.drag_force(self.cd_area, u, self.rho, laws.NUMPY)
 
     def rhs(self, t: float, x: np.ndarray) -> np.ndarray:
         """``(θ̇, θ̈)`` [rad/s, rad/s²] at time ``t`` [s] and state ``x = (θ, θ̇)``."""

@@ -59,11 +59,11 @@ from scipy.integrate import solve_ivp
 from scipy.interpolate import CubicSpline
 
 from crane_pin.description import AxisSpec, CraneSpec, HoistSpec, HookSpec, RopeSpec, to_urdf
-from crane_pin.dynamics.drag import AIR_DENSITY
 from crane_pin.exceptions import SimulationError
 from crane_pin.model import Crane, load_urdf_string
 from crane_pin.reference import (
     IntecoParams,
+    drag_force,
     inteco_from_joint,
     linear_pendulum_rhs,
     payload_offset,
@@ -783,7 +783,6 @@ def run_planar(name: str, d: Derivation, start: _Start, scenario: Scenario,
     sway = np.zeros((len(grid), 2))
     wall, planes = 0.0, 0
     k, S, inertia, dd, cda = d.pivot_damping, d.first, d.inertia, d.drag_centre, d.cda
-    half_rho = 0.5 * AIR_DENSITY
     for p, role in enumerate(("gantry", "trolley")):
         moves = drive.axis(role) is not None and np.any(drive.accel[:, drive.axis(role)] != 0)
         windy = name == "damped_hook" and scenario.wind is not None and max(
@@ -807,12 +806,12 @@ def run_planar(name: str, d: Derivation, start: _Start, scenario: Scenario,
                     if drive.axis(role) is not None else start.carriage_v[p]
                 u = scenario.wind_at(t, wind_z)[p] - (pivot + dd * c * dtheta)
                 torque = (-S * (g * math.sin(theta) + _accel(drive, role, t) * c)
-                          - k * dtheta + dd * c * half_rho * cda * abs(u) * u)
+                          - k * dtheta + dd * c * drag_force(u, cda))
                 return np.array([dtheta, torque / inertia])
         theta0 = start.angles[p]
         if scenario.at_rest:
             w0 = scenario.wind_at(0.0, wind_z)[p] - start.carriage_v[p]
-            theta0 = (math.atan2(dd * half_rho * cda * abs(w0) * w0, S * g)
+            theta0 = (math.atan2(dd * drag_force(w0, cda), S * g)
                       if name == "damped_hook" else 0.0)
         xs, w = _integrate(f, np.array([theta0, 0.0 if scenario.at_rest else start.rates[p]]),
                            scenario)

@@ -1,6 +1,7 @@
 """CasADi twin of :class:`crane_pin.dynamics.CraneDynamics`: ``xdot = f(x, u, w)`` in SX.
 
-Same physics as the numeric dynamics (which uses ``pin.aba``), term by term:
+Same physics as the numeric dynamics (which uses ``pin.aba``), term by term, through the same
+laws (:mod:`crane_pin.laws`, docs/physics.md §2):
 
     tau   = S u - d v - c tanh(v / v_s)                      (motors, viscous + smoothed Coulomb)
     F_b   = 1/2 rho (C_D A)_b |w_b - v_b| (w_b - v_b)         (drag on each drag body b)
@@ -16,21 +17,11 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from crane_pin.dynamics.drag import AIR_DENSITY
-from crane_pin.dynamics.friction import COULOMB_VELOCITY
+from crane_pin import laws
 from crane_pin.exceptions import SymbolicError
+from crane_pin.laws import AIR_DENSITY, COULOMB_VELOCITY
 from crane_pin.model.crane import Crane
 from crane_pin.symbolic.aba import aba_sx, kinematics_sx
-
-
-def _drag_speed(rel: ca.SX) -> ca.SX:
-    """``|rel|`` [m/s] whose derivative is 0 (not NaN) at ``rel = 0``.
-
-    ``sqrt`` has an infinite slope at 0, and ``d(|u| u)/du = |u| I + u u^T/|u|`` would evaluate
-    0/0 there (a crane at rest in still air); the guard masks that branch and keeps the value exact.
-    """
-    s2 = ca.dot(rel, rel)
-    return ca.if_else(s2 > 0, ca.sqrt(s2), 0)
 
 
 def crane_acceleration_sx(crane: Crane, q: ca.SX, v: ca.SX, u: ca.SX, w: ca.SX,
@@ -65,6 +56,7 @@ def crane_acceleration_sx(crane: Crane, q: ca.SX, v: ca.SX, u: ca.SX, w: ca.SX,
         if coef.shape != (model.nv, 1):
             raise SymbolicError(f"crane '{crane.name}': {label} needs {model.nv} coefficients, "
                                 f"got shape {coef.shape}")
+    xp = laws.casadi_namespace()
     kin = kinematics_sx(model, q, v)
     tau = [ca.SX(0)] * model.nv
     for k, iv in enumerate(crane.actuator_v_indices):
@@ -85,7 +77,7 @@ def crane_acceleration_sx(crane: Crane, q: ca.SX, v: ca.SX, u: ca.SX, w: ca.SX,
         point = ca.SX(ca.DM(np.asarray(body.point, dtype=float)))
         vel = kin.velocity[k]
         rel = kin.world[k].rotation.T @ wind3 - (vel[:3] + ca.cross(vel[3:], point))
-        f_local = 0.5 * rho * float(body.cda) * _drag_speed(rel) * rel
+        f_local = laws.drag_force(float(body.cda), rel, rho, xp)
         columns[k] = columns[k] + ca.vertcat(f_local, ca.cross(point, f_local))
     fext = ca.horzcat(*columns)
     return aba_sx(model, q, v, ca.vertcat(*tau), fext, kinematics=kin)

@@ -30,6 +30,7 @@ import time
 import casadi as ca
 import numpy as np
 
+from crane_pin import laws
 from crane_pin.dynamics.drag import AIR_DENSITY
 from crane_pin.exceptions import ControllerError, SymbolicError
 from crane_pin.model.crane import Crane
@@ -177,8 +178,7 @@ class CraneEKF:
         # wind force on the hook at the updated estimate
         v_hook = ca.jtimes(m.hook(xp), xp, ca.vertcat(xp[nq:], ca.DM.zeros(nq)))[:2]
         rel = wpred - v_hook
-        force_of = ca.Function("ekf_force", [zp], [
-            0.5 * rho * self._cda * ca.sqrt(ca.dot(rel, rel) + 1e-12) * rel])
+        force_of = ca.Function("ekf_force", [zp], [laws.drag_force(self._cda, rel, rho)])
         step = ca.Function("ekf_step", [z, P, us, y_meas, Qs, Rs, lat],
                            [z_new, P_new, innovation, S, force_of(z_new)],
                            ["z", "P", "u", "y", "Q", "R", "latency"],

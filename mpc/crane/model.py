@@ -49,6 +49,7 @@ import casadi as ca
 import numpy as np
 import pinocchio as pin
 
+from crane_pin import laws
 from crane_pin.dynamics.constrained import ConstrainedCraneDynamics, assemble
 from crane_pin.dynamics.drag import AIR_DENSITY
 from crane_pin.exceptions import ControllerError
@@ -433,8 +434,7 @@ def pendulum_model(crane: Crane, rho: float = AIR_DENSITY,
     vel = J @ sd
     w3 = ca.vertcat(w[0], w[1], 0)
     rel = w3 - vel
-    speed = ca.if_else(ca.dot(rel, rel) > 0, ca.norm_2(rel), 0)
-    drag = 0.5 * rho * par.cda_eq * speed * rel
+    drag = laws.drag_force(par.cda_eq, rel, rho)
     M = ca.diag(ca.vertcat(par.carriage_mass[0], par.carriage_mass[1], 0, 0)) + par.m_eq * J.T @ J
     tau = ca.vertcat(u[0] - par.damping[0] * sd[0]
                      - par.coulomb[0] * ca.tanh(sd[0] / coulomb_velocity),
@@ -449,8 +449,7 @@ def pendulum_model(crane: Crane, rho: float = AIR_DENSITY,
         e_w = ca.vertcat(ca.cos(psi) * ex - ca.sin(psi) * ey, ca.sin(psi) * ex + ca.cos(psi) * ey)
         # the pressure centre moves with the block and turns with its yaw: the air damps twist
         r_b = w3 - vel - ca.vertcat(-psi_dot * e_w[1], psi_dot * e_w[0], 0)
-        sp_b = ca.if_else(ca.dot(r_b, r_b) > 0, ca.norm_2(r_b), 0)
-        f_b = 0.5 * rho * par.cda_block * sp_b * r_b
+        f_b = laws.drag_force(par.cda_block, r_b, rho)
         moment = e_w[0] * f_b[1] - e_w[1] * f_b[0]
         acc.append(-par.twist ** 2 * psi + moment / par.twist_inertia)
     f = ca.Function("crane_pendulum", [x, us, w], [ca.vertcat(sd, x[2 * ns - 1] if ns == 5

@@ -1,0 +1,113 @@
+"""The laws of :mod:`crane_pin.laws`: each against its closed form, numpy against CasADi, its
+derivative against finite differences, and every use of it calling it.
+
+The use tests double a law (monkeypatch ``crane_pin.laws.<law>`` with ``2 × law``) and check that
+each form of the physics that evaluates the law follows: a use that went back to writing the law
+inline would keep its old value and fail here.
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from crane_pin import laws, load
+from crane_pin.dynamics import CraneDynamics
+
+RNG = np.random.default_rng(20261216)
+
+
+@pytest.fixture(scope="module")
+def gantry():
+    return load("shipyard_gantry")
+
+
+def _doubled(monkeypatch, name: str) -> None:
+    law = getattr(laws, name)
+    monkeypatch.setattr(laws, name, lambda *a, **k: 2.0 * law(*a, **k))
+
+
+def _state(crane, scale: float = 0.3):
+    rng = np.random.default_rng(3)
+    q = crane.q0 + 0.05 * rng.standard_normal(crane.nq)
+    return q, scale * rng.standard_normal(crane.nv)
+
+
+# --- drag -------------------------------------------------------------------------------------
+
+def test_drag_closed_form():
+    # ½ · 1.2 kg/m³ · 2 m² · |(3, 4, 0)| m/s · (3, 4, 0) m/s = 1.2 · 5 · (3, 4, 0) N
+    np.testing.assert_allclose(laws.drag_force(2.0, [3.0, 4.0, 0.0]), [18.0, 24.0, 0.0],
+                               rtol=1e-15)
+    # one axis: a signed speed, u|u|, and a row per body with its own C_D·A
+    np.testing.assert_allclose(laws.drag_force(1.0, [[-2.0]], rho=1.0), [[-2.0]], rtol=1e-15)
+    rows = laws.drag_force(np.array([1.0, 3.0]), np.array([[1.0, 0, 0], [0, -2.0, 0]]))
+    np.testing.assert_allclose(rows, [[0.6, 0, 0], [0, -7.2, 0]], rtol=1e-15)
+
+
+def test_drag_numpy_equals_casadi():
+    u = ca.SX.sym("u", 3)
+    f = ca.Function("f", [u], [laws.drag_force(1.7, u, 1.1)])
+    for rel in RNG.standard_normal((20, 3)) * 10:
+        np.testing.assert_allclose(f(rel).full().ravel(), laws.drag_force(1.7, rel, 1.1),
+                                   rtol=1e-14, atol=1e-14)
+    assert laws.namespace(u) is laws.casadi_namespace()
+    assert laws.namespace(np.ones(3)) is laws.NUMPY
+
+
+def test_drag_jacobian_against_differences_and_casadi_ad():
+    u = ca.SX.sym("u", 3)
+    ad = ca.Function("j", [u], [ca.jacobian(laws.drag_force(0.8, u), u)])
+    rel = RNG.standard_normal((10, 3)) * 5
+    jac = laws.drag_force_jacobian(0.8, rel)
+    h = 1e-6
+    for r, j in zip(rel, jac, strict=True):
+        fd = np.column_stack([(laws.drag_force(0.8, r + h * e) - laws.drag_force(0.8, r - h * e))
+                              / (2 * h) for e in np.eye(3)])
+        np.testing.assert_allclose(j, fd, rtol=1e-7, atol=1e-8)
+        np.testing.assert_allclose(j, ad(r).full(), rtol=1e-13, atol=1e-13)
+    # at rest in still air: a zero slope, not 0/0
+    assert np.array_equal(laws.drag_force_jacobian(0.8, np.zeros(3)), np.zeros((3, 3)))
+    assert np.array_equal(ad(np.zeros(3)).full(), np.zeros((3, 3)))
+
+
+def test_every_drag_use_calls_the_law(gantry, monkeypatch):
+    from crane_pin.analysis.jacobians import dynamics_jacobians
+    from crane_pin.dynamics.derivatives import DynamicsDerivatives
+    from crane_pin.reference import WindLoadedHook, drag_force
+    from crane_pin.symbolic.twin import casadi_crane_dynamics
+    from mpc.crane.estimator import CraneEKF
+    from mpc.crane.model import pendulum_model
+
+    q, v = _state(gantry)
+    u, w = np.array([3e4, -2e3]), np.array([8.0, -3.0])
+    x = np.concatenate([q, v])
+
+    def uses():
+        dyn = CraneDynamics(gantry)
+        model = pendulum_model(gantry)
+        xm = model.state(q, v)
+        ekf = CraneEKF(gantry, 0.1, np.full(6, 0.01), model=model, compiled=False)
+        z = np.concatenate([xm, w, np.zeros(2)])
+        hook = WindLoadedHook(m=10.0, r=2.0, k=0.0, cd_area=0.5, wind=7.0, vertical_drag=True)
+        return {"WindDrag": dyn.drag_forces(q, v, w),
+                "twin": casadi_crane_dynamics(gantry)(x, u, w).full().ravel(),
+                "numeric": dyn.rhs(0.0, x, u, w),
+                "jacobians.dw": dynamics_jacobians(dyn, q, v, u, w).dw,
+                "derivatives.dv": DynamicsDerivatives(dyn)(q, v, u, w).dv,
+                "pendulum_model": model.f(xm, u / gantry.force_limits, w).full().ravel(),
+                "ekf_force": ekf._force(z).full().ravel(),
+                "reference": drag_force(np.array([-3.0, 5.0]), 0.4),
+                "reference_hook": hook.wind_force(0.0, 0.3, 0.5)}
+
+    base = uses()
+    _doubled(monkeypatch, "drag_force")
+    _doubled(monkeypatch, "drag_force_jacobian")
+    twice = uses()
+    for name in base:
+        assert not np.allclose(twice[name], base[name], rtol=1e-9, atol=0), name
+    for name in ("WindDrag", "jacobians.dw", "ekf_force", "reference", "reference_hook"):
+        np.testing.assert_allclose(twice[name], 2 * base[name], rtol=1e-12, err_msg=name)
+    # the twin follows the numeric dynamics under the changed law
+    np.testing.assert_allclose(twice["twin"], twice["numeric"], rtol=1e-9, atol=1e-12)
