@@ -63,3 +63,42 @@ def test_help_names_what_a_value_is():
     text = CliRunner().invoke(app, ["simulate", "--help"]).output
     assert "--q0 JOINT=VALUE" in text and "--wind SPEC" in text and "--role ROLE=NAME" in text
     assert "<list[str]>" not in text and "--wind <str>" not in text
+
+
+def test_a_command_parses_its_values_without_pydantic():
+    """typer would import pydantic (~0.2 s CPU) to convert str/float/int/Path values; the app's
+    own converter gives the same values and refuses bad ones with exit 2."""
+    code = ("import sys; from crane_pin.cli import main\n"
+            "try:\n    main(['cranes', '--help'])\nexcept SystemExit:\n    pass\n"
+            "print('pydantic' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout.splitlines()
+    assert out[-1] == "False"
+    from pathlib import Path
+
+    from typer.testing import CliRunner
+
+    from crane_pin.cli.app import _Command
+
+    seen = {}
+    probe_app = typer.Typer()
+
+    @probe_app.command(cls=_Command)
+    def probe(x: float = typer.Option(0.5, "--x"), n: int = typer.Option(None, "--n", min=1),
+              p: list[str] = typer.Option(None, "--p"),
+              path: Path = typer.Option(None, "--path"),
+              flag: bool = typer.Option(False, "--flag")) -> None:
+        seen.update(x=x, n=n, p=p, path=path, flag=flag)
+
+    runner = CliRunner()
+    ok = runner.invoke(probe_app, ["--x", " 1e-3", "--n", "3", "--p", "a=1", "--p", "b",
+                                   "--path", "out/r.csv", "--flag"])
+    assert ok.exit_code == 0, ok.output
+    assert seen == {"x": 1e-3, "n": 3, "p": ["a=1", "b"], "path": Path("out/r.csv"),
+                    "flag": True}
+    assert type(seen["x"]) is float and type(seen["n"]) is int
+    for args, message in ((["--x", "abc"], "Input should be a valid number, got 'abc'"),
+                          (["--n", "1.5"], "Input should be a valid integer, got '1.5'"),
+                          (["--n", "0"], "greater than or equal to 1")):
+        bad = runner.invoke(probe_app, args)
+        assert bad.exit_code == 2 and message in bad.output, bad.output

@@ -6,7 +6,7 @@ import functools
 import sys
 from collections.abc import Callable
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, TypeVar
+from typing import TYPE_CHECKING, Any, TypeVar, get_args, get_origin
 
 import typer
 import typer.core
@@ -53,12 +53,117 @@ METAVARS = {"q0": "JOINT=VALUE", "v0": "JOINT=VALUE", "role": "ROLE=NAME", "wind
             "package_dir": "DIR", "target": "X,Y"}
 
 
-class _Command(typer.core.TyperCommand):
-    """A command whose help names what each value is (``SPEC``, ``JOINT=VALUE``)."""
+try:  # typer >= 0.2x coerces every value through a pydantic TypeAdapter
+    from typer._coercion import RuntimeParam as _RuntimeParam
+except ImportError:  # older typer: click's own types, nothing to replace
+    _RuntimeParam = None
+
+#: Value types :class:`_PlainValue` converts itself (leaf types and lists of them).
+_BOOL_WORDS = {"true": True, "1": True, "yes": True, "on": True, "t": True, "y": True,
+               "false": False, "0": False, "no": False, "off": False, "f": False, "n": False}
+
+
+def _bool(value: Any) -> bool:
+    if isinstance(value, bool):
+        return value
+    if isinstance(value, str) and value.strip().lower() in _BOOL_WORDS:
+        return _BOOL_WORDS[value.strip().lower()]
+    raise ValueError(value)
+
+
+_PLAIN_TYPES: dict[Any, Callable[[Any], Any]] = {str: str, float: float, int: int, Path: Path,
+                                                 bool: _bool}
+_TYPE_WORDS = {float: "a valid number", int: "a valid integer", bool: "a valid boolean"}
+
+
+def _plain_value_class() -> type | None:
+    if _RuntimeParam is None:
+        return None
+
+    class _PlainValue(_RuntimeParam):  # type: ignore[misc, valid-type]
+        """Converts a ``str``, ``float``, ``int`` or ``Path`` value (or a list of them) without
+        pydantic: importing pydantic and building its adapters cost ~0.25 s CPU of every
+        command's start-up (``benchmarks/startup.py``), for values this simple."""
+
+        def _coerce_value(self, value: Any, param: Any, ctx: Any) -> Any:
+            leaf = get_args(self.annotation)[0] if get_origin(self.annotation) is list else None
+            if leaf is None:
+                return self._leaf(self.annotation, value, param, ctx)
+            items = value if isinstance(value, (list, tuple)) else [value]
+            return [self._leaf(leaf, item, param, ctx) for item in items]
+
+        def _leaf(self, kind: Any, value: Any, param: Any, ctx: Any) -> Any:
+            if kind in (float, int) and (isinstance(value, bool) or not isinstance(
+                    value, (str, int, float))):
+                raise typer.BadParameter(f"Input should be {_TYPE_WORDS[kind]}", ctx, param)
+            try:
+                out = _PLAIN_TYPES[kind](value)
+            except (TypeError, ValueError):
+                raise typer.BadParameter(f"Input should be {_TYPE_WORDS.get(kind, kind)}, got "
+                                         f"{value!r}", ctx, param) from None
+            info = self.parameter_info
+            if getattr(info, "min", None) is not None and out < info.min:
+                raise typer.BadParameter(f"Input should be greater than or equal to {info.min}",
+                                         ctx, param)
+            if getattr(info, "max", None) is not None and out > info.max:
+                raise typer.BadParameter(f"Input should be less than or equal to {info.max}",
+                                         ctx, param)
+            return out
+
+    return _PlainValue
+
+
+_PlainValue = _plain_value_class()
+
+
+def _is_plain(annotation: Any, info: Any) -> bool:
+    """True for a value :class:`_PlainValue` converts as typer would: no parser, clamp, file
+    or path checks."""
+    leaf = get_args(annotation)[0] if get_origin(annotation) is list else annotation
+    if leaf not in _PLAIN_TYPES or getattr(info, "parser", None) is not None:
+        return False
+    if getattr(info, "clamp", False) or getattr(info, "exists", False):
+        return False
+    return not any(getattr(info, flag, False) for flag in ("resolve_path", "allow_dash"))
+
+
+def _convert_plainly(param: Any) -> None:
+    """Give ``param`` a :class:`_PlainValue` converter if its value type is plain."""
+    descriptor = getattr(param, "type_descriptor", None)
+    if (_PlainValue is not None and descriptor is not None
+            and getattr(param, "_runtime_param", False) is None
+            and _is_plain(descriptor.annotation, descriptor.parameter_info)):
+        param._runtime_param = _PlainValue(parameter_info=descriptor.parameter_info,
+                                           annotation=descriptor.annotation)
+
+
+class _PlainHelp:
+    """The ``--help`` option of a command or group converted without pydantic too."""
+
+    def get_help_option(self, ctx: Any) -> Any:
+        option = super().get_help_option(ctx)  # type: ignore[misc]
+        if option is not None:
+            _convert_plainly(option)
+        return option
+
+
+class _Group(_PlainHelp, typer.core.TyperGroup):
+    """The ``crane-pin`` group, its values converted without pydantic."""
 
     def __init__(self, *args: Any, **kwargs: Any) -> None:
         super().__init__(*args, **kwargs)
         for param in self.params:
+            _convert_plainly(param)
+
+
+class _Command(_PlainHelp, typer.core.TyperCommand):
+    """A command whose help names what each value is (``SPEC``, ``JOINT=VALUE``) and whose plain
+    values are converted without pydantic (:class:`_PlainValue`)."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        for param in self.params:
+            _convert_plainly(param)
             if param.metavar is not None or getattr(param, "is_flag", False) or not param.name:
                 continue
             param.metavar = METAVARS.get(param.name, param.name.upper())
@@ -133,6 +238,7 @@ class _LazyTyper(typer.Typer):
 
 app = _LazyTyper(
     name="crane-pin",
+    cls=_Group,
     help=APP_HELP,
     no_args_is_help=True,
     add_completion=False,
