@@ -59,6 +59,16 @@ def compile_functions(fs: list[ca.Function], cache_dir: str | Path | None = None
                       flags: tuple[str, ...] = DEFAULT_FLAGS) -> list[ca.Function]:
     """:func:`compile_function` for several Functions in one library (one compiler run; a
     Function the others call is generated once). The library is named after the first."""
+    library = compile_library(fs, cache_dir, compiler, flags)
+    return [ca.external(g.name(), str(library)) for g in fs]
+
+
+def compile_library(fs: list[ca.Function], cache_dir: str | Path | None = None,
+                    compiler: str | None = None, flags: tuple[str, ...] = DEFAULT_FLAGS,
+                    extra_source: str = "") -> Path:
+    """The shared library [path] of :func:`compile_functions`, with ``extra_source`` (hand-written
+    C that calls the generated functions by name, e.g. an integration loop loaded with
+    ``ctypes``) appended to the generated file and so part of the cache key."""
     f = fs[0]
     cc = compiler or os.environ.get("CC") or shutil.which("gcc") or shutil.which("cc")
     if not cc or not shutil.which(cc):
@@ -74,18 +84,44 @@ def compile_functions(fs: list[ca.Function], cache_dir: str | Path | None = None
         for g in fs:
             generator.add(g)
         generator.generate(f"{tmp}/")
-        source = c_file.read_bytes()
-        key = hashlib.sha256(source + " ".join((cc, *flags)).encode()).hexdigest()[:20]
-        library = cache / f"{f.name()}_{key}.so"
-        if not library.exists():
-            built = Path(tmp) / library.name
-            result = subprocess.run([cc, *flags, str(c_file), "-o", str(built), "-lm"],
-                                    capture_output=True, text=True)
-            if result.returncode != 0:
-                raise SymbolicError(f"compiling CasADi function '{f.name()}' with {cc} failed:\n"
-                                    f"{result.stderr.strip()}")
-            # move into place atomically so concurrent workers never load a half-written file
-            partial = cache / f".{library.name}.{os.getpid()}"
-            shutil.copyfile(built, partial)
-            os.replace(partial, library)
-    return [ca.external(g.name(), str(library)) for g in fs]
+        if extra_source:
+            c_file.write_text(c_file.read_text() + "\n" + extra_source)
+        return _build(c_file, f.name(), f"CasADi function '{f.name()}'", cc, flags, cache)
+
+
+def compile_source(name: str, source: str, cache_dir: str | Path | None = None,
+                   compiler: str | None = None,
+                   flags: tuple[str, ...] = DEFAULT_FLAGS) -> Path:
+    """The shared library [path] of hand-written C ``source`` (no CasADi; e.g. the wind lattice
+    lookup of :mod:`crane_pin.wind.kernel`), cached like :func:`compile_library` by the hash of
+    the source and the compiler command."""
+    cc = compiler or os.environ.get("CC") or shutil.which("gcc") or shutil.which("cc")
+    if not cc or not shutil.which(cc):
+        raise SymbolicError(f"no C compiler found (tried {compiler or os.environ.get('CC')!r}, "
+                            f"gcc, cc) to compile '{name}'; set CC or install gcc")
+    cache = Path(cache_dir) if cache_dir is not None else default_cache_dir()
+    cache.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory() as tmp:
+        c_file = Path(tmp) / f"{name}.c"
+        c_file.write_text(source)
+        return _build(c_file, name, f"'{name}'", cc, flags, cache)
+
+
+def _build(c_file: Path, name: str, what: str, cc: str, flags: tuple[str, ...],
+           cache: Path) -> Path:
+    """Compile ``c_file`` into ``cache`` unless a library of the same source and command is
+    there already; its path."""
+    source = c_file.read_bytes()
+    key = hashlib.sha256(source + " ".join((cc, *flags)).encode()).hexdigest()[:20]
+    library = cache / f"{name}_{key}.so"
+    if not library.exists():
+        built = c_file.parent / library.name
+        result = subprocess.run([cc, *flags, str(c_file), "-o", str(built), "-lm"],
+                                capture_output=True, text=True)
+        if result.returncode != 0:
+            raise SymbolicError(f"compiling {what} with {cc} failed:\n{result.stderr.strip()}")
+        # move into place atomically so concurrent workers never load a half-written file
+        partial = cache / f".{library.name}.{os.getpid()}"
+        shutil.copyfile(built, partial)
+        os.replace(partial, library)
+    return library

@@ -103,6 +103,11 @@ class WindField(abc.ABC):
     @reference_point.setter
     def reference_point(self, point: np.ndarray) -> None:
         self._reference = as_points(point)[0].copy()
+        self._reference_moved()
+
+    def _reference_moved(self) -> None:  # noqa: B027 (a hook: most fields keep nothing)
+        """Called after :attr:`reference_point` is set: a field that keeps anything laid out
+        around the old point (the turbulence lattice) drops or updates it here."""
 
     @abc.abstractmethod
     def velocity(self, t: float, z: float | np.ndarray = 10.0) -> np.ndarray:

@@ -26,8 +26,6 @@ the recursion stages only on the box's faces and the series only near the points
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from crane_pin.exceptions import WindSpecError
@@ -97,8 +95,6 @@ class CoherentLattice:
         self.spacing = float(spacing)
         self.mean_speed = float(mean_speed)
         self.axes = np.asarray(axes, dtype=float)
-        self._axes_list = self.axes.tolist()
-        self._axes_t = self.axes.T.copy()
         self.nodes: list[tuple[int, int, int]] = []
         # (capacity, 2, n + 1): U + u' and v' [m/s] of each node, the first sample repeated at
         # the end so that interpolation never wraps; float32 halves the memory of a big lattice.
@@ -116,9 +112,9 @@ class CoherentLattice:
         self._scale = ((0.5 * self.n) * self.amplitudes).astype(np.float32)
         self._series_bytes = 2 * (self.n + 1) * 4
         self._index: dict[tuple[int, int, int], int] = {}
-        self._moments = self._variance_moments(rho)
-        self._moments_t = self._moments.T.copy()
-        self._moments_list = self._moments.tolist()
+        #: (2, 8) variance moments of u and v (see :meth:`_variance_moments`)
+        self.variance_moments = self._variance_moments(rho)
+        self._moments_t = self.variance_moments.T.copy()
         self._mean_uv = np.array([self.mean_speed, 0.0])
 
         # the box [lo, hi] (inclusive, in node indices) holds every node built so far
@@ -129,8 +125,17 @@ class CoherentLattice:
         self._last_key = b""
         self._last_base = np.empty((0, 32), dtype=np.int64)
         self._component_offsets = np.array([0, self.n + 1])[:, None, None]
-        self._few_key: tuple = ()
-        self._few_base: list[list[int]] = []
+        self._box = np.zeros(6, dtype=np.int64)
+        self._address()
+
+    def _address(self) -> None:
+        """Refresh :attr:`addresses` after the store or the row table was replaced."""
+        self._box[:3] = self._lo
+        self._box[3:] = self._rows.shape
+        #: Addresses of the series store (float32), the row of each node of the box (int64,
+        #: -1 if it has no series) and the box ``[lo (3), shape (3)]`` for the compiled lookup
+        #: (:mod:`crane_pin.wind.kernel`); always those of the current arrays.
+        self.addresses = (self._store.ctypes.data, self._rows.ctypes.data, self._box.ctypes.data)
 
     def _variance_moments(self, rho: np.ndarray) -> np.ndarray:
         """``M`` (2 components × 8 subsets of the axes ξ, η, ζ): linear interpolation at
@@ -155,6 +160,7 @@ class CoherentLattice:
         store = np.empty((capacity, 2, self.n + 1), dtype=np.float32)
         store[: len(self.nodes)] = self._store[: len(self.nodes)]
         self._store, self._flat = store, store.reshape(-1)
+        self._address()
 
     @property
     def series(self) -> np.ndarray:
@@ -319,7 +325,7 @@ class CoherentLattice:
         self._rows = np.full(tuple(self._hi - self._lo + 1), -1, dtype=np.int64)
         self._rows[local[:, 0], local[:, 1], local[:, 2]] = np.arange(len(arr))
         self._last_key = b""
-        self._few_key = ()
+        self._address()
 
     def cell_rows(self, cell: np.ndarray) -> np.ndarray:
         """Row of each corner of each cell ``(m, 3)`` (lower corner index) → ``(m, 8)``,
@@ -331,52 +337,6 @@ class CoherentLattice:
             self.materialise(corners.reshape(-1, 3))
             local = corners - self._lo
         return self._rows[local[..., 0], local[..., 1], local[..., 2]]
-
-    def wind_few(self, grid: list[tuple[float, float, float, float]]) -> list[list[float]]:
-        """:meth:`wind` for a few points in plain Python floats: the simulator asks for two to a
-        handful of drag bodies per integration stage, where each numpy call would cost more than
-        the arithmetic. One numpy gather fetches the 16 samples per point."""
-        cells, fracs, steps = [], [], []
-        for gx, gy, gz, gt in grid:
-            ix, iy, iz, it = math.floor(gx), math.floor(gy), math.floor(gz), math.floor(gt)
-            cells.append((ix, iy, iz))
-            fracs.append((gx - ix, gy - iy, gz - iz, gt - it))
-            steps.append(it % self.n)
-        key = tuple(cells)
-        if key != self._few_key:
-            self._few_base = (self.cell_rows(np.array(cells, dtype=np.int64))
-                              * (2 * (self.n + 1))).tolist()
-            self._few_key = key
-        stride = self.n + 1
-        samples = [b + it + k for base, it in zip(self._few_base, steps, strict=True)
-                   for b in base for k in (0, 1, stride, stride + 1)]
-        values = self._flat[samples].tolist()
-        (ex, ey), (nx, ny) = self._axes_list
-        mu, mv = self._moments_list
-        mean = self.mean_speed
-        out = []
-        r = 0
-        for fx, fy, fz, ft in fracs:
-            u = v = 0.0
-            for ax in (1.0 - fx, fx):
-                for ay in (1.0 - fy, fy):
-                    axy = ax * ay
-                    for az in (1.0 - fz, fz):
-                        c = axy * az
-                        u0, u1, v0, v1 = values[r: r + 4]
-                        u += c * (u0 + ft * (u1 - u0))
-                        v += c * (v0 + ft * (v1 - v0))
-                        r += 4
-            # restore the variance the interpolation took (see _variance_moments)
-            terms = [1.0]
-            for q in (fx * (fx - 1.0), fy * (fy - 1.0), fz * (fz - 1.0)):
-                terms += [c * 2.0 * q for c in terms]
-            gu = sum(c * m for c, m in zip(terms, mu, strict=True))
-            gv = sum(c * m for c, m in zip(terms, mv, strict=True))
-            u = mean + (u - mean) / math.sqrt(gu)
-            v = v / math.sqrt(gv)
-            out.append([u * ex + v * nx, u * ey + v * ny])
-        return out
 
     def wind(self, grid: np.ndarray) -> np.ndarray:
         """World wind ``(m, 2)`` [m/s] at ``grid`` ``(m, 4)``: the wind-frame position in node

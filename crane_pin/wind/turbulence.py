@@ -29,12 +29,12 @@ coherence across one spacing is low).
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
 
 import numpy as np
 
 from crane_pin.exceptions import WindSpecError
+from crane_pin.wind import kernel
 from crane_pin.wind.base import (
     MIN_ADVECTION_SPEED,
     DirectionalWind,
@@ -53,8 +53,6 @@ COHERENCE_DECAY = 12.0
 ALONG_WIND_DECAY = 4.0
 #: Node spacing [m] of the lattice the spatial field is synthesised on.
 LATTICE_SPACING = 5.0
-#: Up to this many points :meth:`TurbulentWind.velocity_at` works in Python floats.
-_FEW_POINTS = 8
 
 
 def spectral_amplitudes(
@@ -235,8 +233,36 @@ class TurbulentWind(DirectionalWind):
         self._to_grid = self._to_grid_untimed.copy()
         if self.mean_speed >= MIN_ADVECTION_SPEED:
             self._to_grid[:2, 3] = -self._e / (self.mean_speed * self.dt)
-        self._grid_rows = self._to_grid.tolist()
-        self._reference_list = self._reference.tolist()
+        # the parameters of the compiled lookup (kernel.SOURCE) with either transform, and the
+        # buffers it reads and writes (addresses refreshed whenever the lattice grows)
+        self._parameters = np.zeros((2, kernel.P_SIZE))
+        for prm, grid in zip(self._parameters, (self._to_grid, self._to_grid_untimed),
+                             strict=True):
+            prm[kernel.P_GRID:kernel.P_N] = grid.reshape(-1)
+            prm[kernel.P_N], prm[kernel.P_DT] = self.n, self.dt
+            prm[kernel.P_MEAN] = self.mean_speed
+            prm[kernel.P_E:kernel.P_E + 2] = self._e
+            prm[kernel.P_NORMAL:kernel.P_NORMAL + 2] = self._n
+        self._parameters[:, :3] = self._reference
+        self._addresses = [self._parameters[0].ctypes.data, self._parameters[1].ctypes.data]
+        self._series = (self.u, self.v)  # held: the lookup reads them by address
+        self._series_addresses = (self.u.ctypes.data, self.v.ctypes.data)
+        self._no_box = np.zeros(6, dtype=np.int64)  # an empty box: every cell lacks its nodes
+        self._no_lattice = (None, None, self._no_box.ctypes.data)
+        self._scratch(8)
+
+    def _scratch(self, capacity: int) -> None:
+        """(Re)allocate the lookup's buffers for ``capacity`` points: inputs are copied in and
+        the output copied out, cheaper than taking the address of every caller's array."""
+        self._times = np.empty(capacity)
+        self._points = np.empty((capacity, 3))
+        self._out = np.empty((capacity, 2))
+        self._cells = np.empty((capacity, 3), dtype=np.int64)
+        self._missing = np.empty(capacity, dtype=np.int8)
+        self._capacity = capacity
+        self._inputs = (self._times.ctypes.data, self._points.ctypes.data)
+        self._outputs = (self._out.ctypes.data, self._cells.ctypes.data,
+                         self._missing.ctypes.data)
 
     @property
     def times(self) -> np.ndarray:
@@ -275,16 +301,10 @@ class TurbulentWind(DirectionalWind):
         )
         return np.exp(-np.asarray(f, dtype=float) * reach / self.mean_speed)
 
-    @property
-    def reference_point(self) -> np.ndarray:
-        """``p_ref`` [m]: the reference node of the lattice; setting it drops the lattice."""
-        return self._reference.copy()
-
-    @reference_point.setter
-    def reference_point(self, point: np.ndarray) -> None:
-        self._reference = as_points(point)[0].copy()
-        self._reference_list = self._reference.tolist()
-        self.lattice = None  # its nodes are laid out around the old reference point
+    def _reference_moved(self) -> None:
+        # the lattice's nodes are laid out around the old reference point: drop it
+        self.lattice = None
+        self._parameters[:, :3] = self._reference
 
     def _lattice(self) -> CoherentLattice:
         if self.lattice is None:
@@ -294,18 +314,45 @@ class TurbulentWind(DirectionalWind):
             self.lattice = CoherentLattice(self._amplitudes, self._phases, self.n, self.dt,
                                            self.seed, rho, self.spacing, self.mean_speed,
                                            np.array([self._e, self._n]))
+            moments = self.lattice.variance_moments
+            self._parameters[:, kernel.P_MOMENTS_U:kernel.P_MOMENTS_V] = moments[0]
+            self._parameters[:, kernel.P_MOMENTS_V:] = moments[1]
         return self.lattice
 
     def evaluate(self, times: np.ndarray, points: np.ndarray, drift: np.ndarray) -> np.ndarray:
+        timed = drift[0] == self._drift[0] and drift[1] == self._drift[1]
+        if not timed:  # a term of a sum travels with the sum's mean
+            times = times - advection_lead(points, self._reference, drift)
+        lookup = kernel.lattice_kernel()
+        if lookup is None:
+            return self._evaluate_numpy(times, points, timed)
+        m = len(points)
+        if m > self._capacity:
+            self._scratch(max(m, 2 * self._capacity))
+        self._times[:m] = times
+        self._points[:m] = points
+        args = (m, *self._inputs, self._addresses[0 if timed else 1], *self._series_addresses)
+        lattice = self.lattice
+        status = lookup(*args, *(self._no_lattice if lattice is None else lattice.addresses),
+                        *self._outputs)
+        while status > 0:  # cells with nodes not built yet: build them, then look again
+            lattice = self._lattice()
+            lattice.cell_rows(self._cells[:m][self._missing[:m] != 0])
+            status = lookup(*args, *lattice.addresses, *self._outputs)
+        if status < 0:
+            as_points(points)  # raises, naming the problem
+            raise WindSpecError(f"wind times must be finite, got {times[-status - 1]!r}")
+        return self._out[:m].copy()
+
+    def _evaluate_numpy(self, times: np.ndarray, points: np.ndarray, timed: bool) -> np.ndarray:
+        """:meth:`evaluate` without the compiled lookup (no C compiler): the same arithmetic in
+        numpy, ``times`` already frozen-shifted unless ``timed``."""
         d = points - self._reference
         x = np.empty((len(d), 4))
         x[:, :3] = d
         x[:, 3] = times
-        if drift[0] == self._drift[0] and drift[1] == self._drift[1]:
-            grid = x @ self._to_grid  # the frozen time τ = t − ξ/U is in the transform
-        else:  # a term of a sum travels with the sum's mean
-            x[:, 3] -= advection_lead(points, self._reference, drift)
-            grid = x @ self._to_grid_untimed
+        # with the field's own mean, the frozen time τ = t − ξ/U is in the transform
+        grid = x @ (self._to_grid if timed else self._to_grid_untimed)
         off_reference = d.any(axis=1)
         if not off_reference.any():
             return self.series(times)  # τ = t at the reference point
@@ -316,22 +363,17 @@ class TurbulentWind(DirectionalWind):
 
     def velocity_at(self, t: float, points: np.ndarray) -> np.ndarray:
         pts = np.asarray(points, dtype=float)
-        if not (pts.ndim == 2 and pts.shape[1] == 3 and len(pts) <= _FEW_POINTS):
-            pts = as_points(pts)
-            return self.evaluate(np.full(len(pts), float(t)), pts, self._drift)
-        # the simulator's case (a few drag bodies per integration stage), in Python floats
-        t = float(t)
-        (a, c, _, cx), (b, d, _, cy), (_, _, ih, _), (_, _, _, idt) = self._grid_rows
-        rx, ry, rz = self._reference_list
-        grid = []
-        for x, y, z in pts.tolist():
-            if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)):
-                as_points(pts)  # raises, naming the problem
-            dx, dy, dz = x - rx, y - ry, z - rz
-            if dx == 0.0 and dy == 0.0 and dz == 0.0:
-                return self.evaluate(np.full(len(pts), t), pts, self._drift)
-            grid.append((dx * a + dy * b, dx * c + dy * d, dz * ih, t * idt + dx * cx + dy * cy))
-        return np.array(self._lattice().wind_few(grid))
+        if pts.ndim != 2 or pts.shape[1] != 3:
+            pts = as_points(pts)  # a single point (3,), or raises naming the shape
+        # finiteness is checked in the lookup (the simulator calls this at every stage)
+        return self.evaluate(np.full(len(pts), float(t)), pts, self._drift)
+
+    def velocity_along(self, times: np.ndarray, points: np.ndarray) -> np.ndarray:
+        pts = np.asarray(points, dtype=float)
+        times = np.asarray(times, dtype=float).reshape(-1)
+        if pts.ndim != 2 or pts.shape[1] != 3 or times.size != len(pts):
+            return super().velocity_along(times, pts)  # raises, naming the mismatch
+        return self.evaluate(times, pts, self._drift)
 
     def __repr__(self) -> str:
         return (

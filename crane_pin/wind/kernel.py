@@ -1,0 +1,169 @@
+"""The lookup of the spatial turbulence field in C: every point of a call in one pass.
+
+:meth:`crane_pin.wind.turbulence.TurbulentWind.evaluate` is called at every integration step of a
+simulation for all drag bodies and stages; in numpy its dozens of small array operations cost
+~100 µs per call, in C the same arithmetic costs well under 1 µs per point. The source below is
+compiled once with gcc through the project's compile cache
+(:func:`crane_pin.symbolic.codegen.compile_source`) and called with :mod:`ctypes`. It does what
+the numpy path (:meth:`crane_pin.wind.coherence.CoherentLattice.wind` plus the reference-point
+series, kept as the fallback without a compiler) does, operation for operation:
+
+* the frozen-turbulence transform ``[Δx, Δy, Δz, t] → [ξ/h, η/h, ζ/h, τ/dt]``;
+* a point exactly at the reference point gets the point series bit for bit (the same periodic
+  linear interpolation as :meth:`TurbulentWind.components`, no fused multiply-adds);
+* elsewhere, trilinear interpolation of the 8 corner nodes, linear in time, with the variance
+  correction of :meth:`CoherentLattice._variance_moments`, rotated to the world frame.
+
+A point whose cell has a corner without a series is reported (its cell is written out) so that
+the caller materialises the nodes and calls again.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import logging
+
+from crane_pin.exceptions import SymbolicError
+
+log = logging.getLogger(__name__)
+
+#: Layout of the parameter vector (float64) of the C routine.
+P_REFERENCE, P_GRID, P_N, P_DT, P_MEAN, P_E, P_NORMAL, P_MOMENTS_U, P_MOMENTS_V = (
+    0, 3, 19, 20, 21, 22, 24, 26, 34)
+P_SIZE = 42
+
+SOURCE = r"""
+#include <math.h>
+#include <stdint.h>
+
+/* Layout of prm: reference point (3), the 4x4 transform G (row-major, grid_j = sum_i x_i G_ij),
+   n, dt, U, e (2), n (2), variance moments of u (8) and v (8). */
+#define P_REFERENCE 0
+#define P_GRID 3
+#define P_N 19
+#define P_DT 20
+#define P_MEAN 21
+#define P_E 22
+#define P_NORMAL 24
+#define P_MOMENTS_U 26
+#define P_MOMENTS_V 34
+
+/* Returns 0 if every point was evaluated, -(i + 1) if point i is not finite, else the number of
+   points whose cell lacks a node (their lower cell corners are in cells, flagged in missing). */
+int64_t crane_pin_lattice_wind(int64_t m, const double *times, const double *points,
+                               const double *prm, const double *series_u,
+                               const double *series_v, const float *store,
+                               const int64_t *rows, const int64_t *box, double *out,
+                               int64_t *cells, int8_t *missing)
+{
+    const int64_t n = (int64_t)prm[P_N];
+    const double dt = prm[P_DT], mean = prm[P_MEAN];
+    const double *g = prm + P_GRID;
+    const double ex = prm[P_E], ey = prm[P_E + 1], nx = prm[P_NORMAL], ny = prm[P_NORMAL + 1];
+    const int64_t stride = n + 1;
+    int64_t absent = 0;
+    for (int64_t i = 0; i < m; ++i) {
+        const double t = times[i];
+        const double px = points[3 * i], py = points[3 * i + 1], pz = points[3 * i + 2];
+        if (!(isfinite(t) && isfinite(px) && isfinite(py) && isfinite(pz)))
+            return -(i + 1);
+        const double dx = px - prm[P_REFERENCE], dy = py - prm[P_REFERENCE + 1],
+                     dz = pz - prm[P_REFERENCE + 2];
+        missing[i] = 0;
+        if (dx == 0.0 && dy == 0.0 && dz == 0.0) {
+            /* the point series, as TurbulentWind.components and DirectionalWind.series */
+            const double s = t / dt, s0 = floor(s), frac = s - s0;
+            int64_t i0 = (int64_t)s0 % n;
+            if (i0 < 0)
+                i0 += n;
+            const int64_t i1 = (i0 + 1) % n;
+            const double u = series_u[i0] + frac * (series_u[i1] - series_u[i0]);
+            const double v = series_v[i0] + frac * (series_v[i1] - series_v[i0]);
+            const double ux = u * ex, uy = u * ey, vx = v * nx, vy = v * ny;
+            out[2 * i] = ux + vx;
+            out[2 * i + 1] = uy + vy;
+            continue;
+        }
+        double grid[4];
+        for (int j = 0; j < 4; ++j)
+            grid[j] = dx * g[j] + dy * g[4 + j] + dz * g[8 + j] + t * g[12 + j];
+        double f[3];
+        int64_t local[3];
+        int outside = 0;
+        for (int a = 0; a < 3; ++a) {
+            const double c = floor(grid[a]);
+            f[a] = grid[a] - c;
+            cells[3 * i + a] = (int64_t)c;
+            local[a] = (int64_t)c - box[a];
+            if (local[a] < 0 || local[a] + 1 >= box[3 + a])
+                outside = 1;
+        }
+        const double tc = floor(grid[3]), ft = grid[3] - tc;
+        int64_t it = (int64_t)tc % n;
+        if (it < 0)
+            it += n;
+        double u = 0.0, v = 0.0;
+        for (int corner = 0; corner < 8 && !outside; ++corner) {
+            const int a = (corner >> 2) & 1, b = (corner >> 1) & 1, c = corner & 1;
+            const int64_t row = rows[((local[0] + a) * box[4] + local[1] + b) * box[5]
+                                     + local[2] + c];
+            if (row < 0) {
+                outside = 1;
+                break;
+            }
+            const float *su = store + row * 2 * stride + it, *sv = su + stride;
+            const double u0 = su[0], u1 = su[1], v0 = sv[0], v1 = sv[1];
+            const double w = (a ? f[0] : 1.0 - f[0]) * (b ? f[1] : 1.0 - f[1])
+                             * (c ? f[2] : 1.0 - f[2]);
+            u += (u0 + ft * (u1 - u0)) * w;
+            v += (v0 + ft * (v1 - v0)) * w;
+        }
+        if (outside) {
+            missing[i] = 1;
+            ++absent;
+            continue;
+        }
+        /* restore the variance the interpolation took: subset s holds axis a if bit a is set */
+        double gu = 0.0, gv = 0.0;
+        for (int s = 0; s < 8; ++s) {
+            double term = 1.0;
+            for (int a = 0; a < 3; ++a)
+                if ((s >> a) & 1)
+                    term *= 2.0 * f[a] * (f[a] - 1.0);
+            gu += term * prm[P_MOMENTS_U + s];
+            gv += term * prm[P_MOMENTS_V + s];
+        }
+        u = mean + (u - mean) / sqrt(gu);
+        v = v / sqrt(gv);
+        out[2 * i] = u * ex + v * nx;
+        out[2 * i + 1] = u * ey + v * ny;
+    }
+    return absent;
+}
+"""
+
+#: Flags: optimised, and no fused multiply-adds, so the reference point is bit for bit.
+FLAGS = ("-O2", "-fPIC", "-shared", "-ffp-contract=off")
+
+_LOADED: list = []
+
+
+def lattice_kernel() -> ctypes._CFuncPtr | None:
+    """The compiled routine (built or loaded from the cache once per process), or ``None`` if no
+    C compiler works (then the numpy path is used; logged once)."""
+    if not _LOADED:
+        from crane_pin.symbolic.codegen import compile_source  # loads CasADi on first use
+
+        try:
+            library = ctypes.CDLL(str(compile_source("crane_pin_lattice_wind", SOURCE,
+                                                     flags=FLAGS)))
+        except (SymbolicError, OSError) as exc:
+            log.info("wind lattice: numpy lookup, no compiled kernel: %s",
+                     str(exc).splitlines()[0])
+            _LOADED.append(None)
+        else:
+            fn = library.crane_pin_lattice_wind
+            fn.restype = ctypes.c_int64
+            fn.argtypes = [ctypes.c_int64] + [ctypes.c_void_p] * 11
+            _LOADED.append(fn)
+    return _LOADED[0]
