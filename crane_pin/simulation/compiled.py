@@ -1,35 +1,40 @@
-"""The compiled engine of the simulator: Dormand–Prince steps of the CasADi twin, in C.
+"""The compiled engine of the simulator: the Dormand–Prince loop of the CasADi twin, in C.
 
-One trial step of :mod:`crane_pin.simulation.dopri` (six stages of the twin
-``ẋ = f(x, u, w)`` of :func:`crane_pin.symbolic.casadi_crane_dynamics`, the 5th-order solution,
-the scaled error and the dense-output coefficients) is generated as C, and in a steady wind so is
-a whole batch of trial steps with the step control (:func:`_segment_function`), which runs a
-control interval with no Python in the step loop. All of a crane's kernels are one library,
-compiled once and cached on disk (:func:`crane_pin.symbolic.codegen.compile_functions`). Python
-keeps the controller and the wind (and, in a varying wind, the step control), and calls the
-library through CasADi's zero-copy buffers (a few µs a call, where an ordinary call of a CasADi
-Function from Python costs 40–200 µs).
+The twin ``ẋ = f(x, u, w)`` of :func:`crane_pin.symbolic.casadi_crane_dynamics`, the drag-point
+probe and the outputs are generated as C by CasADi; a hand-written C driver
+(:func:`_driver_source`, generated from the tableau and the step control of
+:mod:`crane_pin.simulation.dopri`, so the numbers have one source) runs the trial steps of
+:func:`crane_pin.simulation.dopri.integrate` — the six stages, the scaled error, the accept/reject
+decision and the PI controller, the dense-output coefficients — up to the next controller instant
+in one call, with no Python in the step loop. All of a crane's code is one library, compiled once
+and cached on disk (:func:`crane_pin.symbolic.codegen.compile_library`), the driver loaded with
+``ctypes``, the CasADi functions through their zero-copy buffers (a few µs a call, where an
+ordinary call of a CasADi Function from Python costs 40–200 µs).
 
-The wind enters as a parameter: for each stage, the horizontal wind at each drag body, evaluated
-in numpy by :meth:`WindField.velocity_at` at the stage's time and at the body's position
+The wind enters as a parameter: for each stage, the horizontal wind at each drag body. A steady
+uniform wind is written once. Any other field is evaluated in numpy by
+:meth:`WindField.velocity_at` (through :func:`~crane_pin.simulation.winds.wind_along`) from a
+callback the driver makes once per trial step, at the stages' times and at the bodies' positions
 extrapolated from the start of the step (``p + c_i h ṗ``; the Pinocchio path evaluates it at the
 stage's own position, the two differ by ``O(h²)`` in position, which only a spatially varying
-field notices). A field that is the same everywhere is sampled once per step for all stages.
+field notices). A field that is the same everywhere is sampled at the stages' times only.
 """
 
 from __future__ import annotations
 
+import ctypes
 import weakref
 from pathlib import Path
 
 import casadi as ca
 import numpy as np
 
+from crane_pin.exceptions import SimulationError
 from crane_pin.model.crane import Crane
-from crane_pin.simulation.dopri import C, dopri_stages, error_and_dense, next_steps
+from crane_pin.simulation import dopri
 from crane_pin.simulation.winds import is_height_independent, wind_along
 from crane_pin.symbolic.aba import kinematics_sx
-from crane_pin.symbolic.codegen import compile_functions
+from crane_pin.symbolic.codegen import compile_library
 from crane_pin.symbolic.twin import casadi_crane_dynamics
 from crane_pin.wind.base import WindField
 from crane_pin.wind.constant import ConstantWind
@@ -91,8 +96,9 @@ class _Buffered:
 
 
 class CompiledStepper:
-    """Dormand–Prince trial steps of the compiled twin (a :class:`~crane_pin.simulation.dopri.
-    Stepper`), with the wind of a :class:`WindField` at the drag bodies.
+    """The Dormand–Prince loop of the compiled twin (an
+    :class:`~crane_pin.simulation.dopri.IntervalStepper`), with the wind of a :class:`WindField`
+    at the drag bodies.
 
     Parameters
     ----------
@@ -117,33 +123,41 @@ class CompiledStepper:
                  cache_dir: str | Path | None = None) -> None:
         self.crane, self.wind = crane, wind
         self.rtol, self.atol = rtol, atol
-        kernels = _kernels(crane, rho, coulomb_velocity, cache_dir)
-        self._f, self._step, self._probe, self._outputs = (_Buffered(k) for k in kernels[:4])
+        f, probe, outputs, lib = _kernels(crane, rho, coulomb_velocity, cache_dir)
+        self._f, self._probe = _Buffered(f), _Buffered(probe)
+        self._drive, self._outputs_many = lib.crane_dopri_drive, lib.crane_outputs_many
         nb = len(crane.drag_bodies)
         self.nx, self.nu, self.nb = crane.nq + crane.nv, len(crane.actuator_v_indices), nb
         self._uniform = is_height_independent(wind)
-        p = self._step.args[2]
-        p[self.nu + 1], p[self.nu + 2] = rtol, atol
-        self._stage_wind = p[self.nu + 3:].reshape(6, nb, 2)
-        # a steady uniform wind is written into the parameters once
+        # the driver's parameters [u; w (2 n_b); t_stop; rtol; atol; max_step], its state
+        # [x; k1; t; h; err_prev; last_rejected], the rows of accepted steps, the counts
+        self._p = np.zeros(self.nu + 2 * nb + 4)
+        self._p[self.nu + 2 * nb + 1: self.nu + 2 * nb + 3] = rtol, atol
+        self._s = np.zeros(2 * self.nx + 4)
+        self._rows = np.zeros((ROWS_PER_CALL, 2 + 5 * self.nx))
+        self._counts = np.zeros(2, dtype=np.int64)
+        # a steady uniform wind is written into the parameters once; any other is asked for by
+        # the driver at every trial step (:meth:`_stage_winds`) through this exchange buffer:
+        # [t; h; points (6, n_b, 3) [m]; winds (6, n_b, 2) [m/s]] of stages 2 … 7
         self._steady = wind is None or (self._uniform and isinstance(wind, ConstantWind))
+        self._exchange = np.zeros(2 + 30 * nb)
+        self._stage_points = self._exchange[2: 2 + 18 * nb].reshape(6, nb, 3)
+        self._stage_wind = self._exchange[2 + 18 * nb:].reshape(6, nb, 2)
+        self._c = np.array(dopri.C[1:])
+        self._callback = None
+        self._callback_error: BaseException | None = None
         if self._steady:
             steady = np.zeros(2) if wind is None else np.asarray(wind.velocity(0.0, 10.0), float)
-            self._stage_wind[:] = steady
+            self._p[self.nu: self.nu + 2 * nb] = np.tile(steady, nb)
             self._f.args[2].reshape(nb, 2)[:] = steady
-        # in a steady wind whole batches of trial steps run in C (:meth:`segment`)
-        self.segment = None
-        if self._steady:
-            self._segment = _Buffered(kernels[4])
-            q = self._segment.args[1]
-            q[self.nu + 1], q[self.nu + 2] = rtol, atol
-            q[self.nu + 4:] = np.tile(steady, nb)
-            self.segment = self._run_segment
-        self._c = np.array(C[1:])
-        self._dense = self._step.res[3].reshape(5, -1)
-        # positions and velocities of the drag points at the current state (for the wind)
+        else:
+            self._callback = _WIND_CALLBACK(self._stage_winds)
+        callback = None if self._callback is None else ctypes.cast(self._callback,
+                                                                   ctypes.c_void_p).value
+        self._pointers = (self._s.ctypes.data, self._p.ctypes.data, self._rows.ctypes.data,
+                          self._exchange.ctypes.data, callback, self._counts.ctypes.data)
+        # positions of the drag points at the current state (for the wind of k1)
         self._points = np.zeros((nb, 3))
-        self._velocities = np.zeros((nb, 3))
 
     def _look(self, x: np.ndarray) -> None:
         probe = self._probe
@@ -151,7 +165,6 @@ class CompiledStepper:
         probe()
         r = probe.res[0]
         self._points[:] = r[3:3 + 3 * self.nb].reshape(-1, 3)
-        self._velocities[:] = r[3 + 3 * self.nb:].reshape(-1, 3)
 
     def hook(self, x: np.ndarray) -> np.ndarray:
         """Hook position [m] at ``x``."""
@@ -159,79 +172,77 @@ class CompiledStepper:
         return self._probe.res[0][:3].copy()
 
     def derivative(self, t: float, x: np.ndarray, u: np.ndarray) -> np.ndarray:
-        self._look(x)
         f = self._f
         f.args[0][:] = x
         f.args[1][:] = u
         if not self._steady:
-            w = (self.wind.sample(np.array([t]))[0] if self._uniform
-                 else self.wind.velocity_at(t, self._points))
+            if self._uniform:
+                w = self.wind.sample(np.array([t]))[0]
+            else:
+                self._look(x)
+                w = self.wind.velocity_at(t, self._points)
             f.args[2].reshape(self.nb, 2)[:] = w
         f()
         return f.res[0].copy()
 
-    def attempt(self, t: float, x: np.ndarray, k1: np.ndarray, u: np.ndarray,
-                h: float) -> tuple[np.ndarray, np.ndarray, float, np.ndarray]:
-        step = self._step
-        step.args[0][:] = x
-        step.args[1][:] = k1
-        p = step.args[2]
-        p[: self.nu] = u
-        p[self.nu] = h
-        if not self._steady:
+    def _stage_winds(self) -> int:
+        """The driver's callback: the winds of stages 2 … 7 of the trial step from ``t`` with
+        ``h`` at the extrapolated drag points (all in the exchange buffer); 1 on an error (kept
+        for :meth:`segment` to raise)."""
+        try:
+            t, h = self._exchange[0], self._exchange[1]
             times = t + self._c * h
             if self._uniform:
                 self._stage_wind[:] = np.asarray(self.wind.sample(times), float)[:, None, :]
             else:
-                points = self._points + (self._c * h)[:, None, None] * self._velocities
                 self._stage_wind[:] = wind_along(self.wind, np.repeat(times, self.nb),
-                                                 points.reshape(-1, 3)).reshape(6, self.nb, 2)
-        step()
-        res = step.res  # views of the output buffers: the driver copies what it keeps
-        return res[0], res[1], float(res[2][0]), self._dense
+                                                 self._stage_points.reshape(-1, 3)
+                                                 ).reshape(6, self.nb, 2)
+            return 0
+        except BaseException as exc:  # noqa: BLE001 - re-raised by segment, outside the C frame
+            self._callback_error = exc
+            return 1
 
-    def _run_segment(self, state: np.ndarray, u: np.ndarray, t_stop: float,
-                     max_step: float) -> tuple[np.ndarray, np.ndarray, int]:
-        """One batch of trial steps (:func:`_segment_function`): the new driver state, the accepted
-        steps' rows ``[t, h, r_1 … r_5]`` and the number of trials made."""
-        seg = self._segment
-        seg.args[0][:] = state
-        p = seg.args[1]
-        p[: self.nu] = u
-        p[self.nu], p[self.nu + 3] = t_stop, max_step
-        seg()
-        rows = seg.res[1].reshape(SEGMENT_TRIALS, -1)
-        kept = rows[:, 1] > 0.5
-        return seg.res[0].copy(), rows[kept, 2:].copy(), int(np.count_nonzero(rows[:, 0] > 0.5))
-
-    def accept(self) -> None:
-        """The drag points of the accepted ``x⁺`` come with the step (for the next winds)."""
-        if self._uniform:
-            return
-        r = self._step.res[4]
-        self._points[:] = r[3:3 + 3 * self.nb].reshape(-1, 3)
-        self._velocities[:] = r[3 + 3 * self.nb:].reshape(-1, 3)
+    def segment(self, state: np.ndarray, u: np.ndarray, t_stop: float, max_step: float,
+                max_trials: int, one_step: bool) -> tuple[np.ndarray, int, int]:
+        """Trial steps from ``state`` (``[x; k1; t; h; err_prev; last_rejected]``, updated in
+        place) up to ``t_stop`` [s]: the accepted steps' rows ``[t, h, r_1 … r_5]`` (a view of
+        the engine's buffer, valid until the next call), the number of trials made and the
+        driver's status (:data:`~crane_pin.simulation.dopri.LANDED` and the others)."""
+        s, p, nu, nb = self._s, self._p, self.nu, self.nb
+        s[:] = state
+        p[:nu] = u
+        p[nu + 2 * nb], p[nu + 2 * nb + 3] = t_stop, max_step
+        status = self._drive(*self._pointers[:3], ROWS_PER_CALL, max_trials, int(one_step),
+                             *self._pointers[3:])
+        if status == dopri.CALLBACK_FAILED:
+            error, self._callback_error = self._callback_error, None
+            raise SimulationError(f"the wind could not be evaluated at t = {s[2 * self.nx]:.6g} "
+                                  f"s: {error}") from error
+        state[:] = s
+        accepted, trials = int(self._counts[0]), int(self._counts[1])
+        return self._rows[:accepted], trials, status
 
     def outputs(self, xs: np.ndarray) -> np.ndarray:
         """``(len(xs), 6)``: hook (3) [m], sway_x, sway_y [rad], energy [J] of each state."""
+        xs = np.ascontiguousarray(xs, dtype=float)
         out = np.empty((len(xs), 6))
-        f = self._outputs
-        for i, x in enumerate(xs):
-            f.args[0][:] = x
-            f()
-            out[i] = f.res[0]
+        self._outputs_many(xs.ctypes.data, len(xs), out.ctypes.data)
         return out
 
 
-#: Trial steps per call of the compiled segment (a call past the boundary idles the rest).
-SEGMENT_TRIALS = 16
+#: Most accepted steps one call of the driver returns (then it is called again).
+ROWS_PER_CALL = 4096
+
+#: ``int wind(void)``: the driver's wind callback.
+_WIND_CALLBACK = ctypes.CFUNCTYPE(ctypes.c_int)
 
 #: Kernels built in this process, per crane object and physics constants.
 _BUILT: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
 def _kernels(crane: Crane, rho: float, coulomb_velocity: float,
-             cache_dir: str | Path | None) -> tuple[ca.Function, ...]:
+             cache_dir: str | Path | None) -> tuple:
     """The compiled kernels of a crane, built or loaded from the disk cache once per process."""
     key = (float(rho), float(coulomb_velocity), None if cache_dir is None else str(cache_dir))
     built = _BUILT.setdefault(crane, {})
@@ -240,72 +251,184 @@ def _kernels(crane: Crane, rho: float, coulomb_velocity: float,
     return built[key]
 
 
-def _segment_function(f_sx: ca.Function, crane: Crane) -> ca.Function:
-    """Up to :data:`SEGMENT_TRIALS` trial steps with step control in a steady wind, in C.
+def _c_array(values) -> str:
+    return "{" + ", ".join(repr(float(v)) for v in values) + "}"
 
-    ``segment(s, p) -> (s⁺, rows)`` with the driver's state ``s = [x; k1; t; h; err_prev;
-    last_rejected; done]`` and ``p = [u; t_stop; rtol; atol; max_step; w (2 n_b)]``; each trial
-    does what one pass of the Python loop of :func:`crane_pin.simulation.dopri.integrate` does
-    (land on ``t_stop``, accept or reject, :func:`~crane_pin.simulation.dopri.next_steps`), and
-    once ``t_stop`` is reached the remaining trials leave ``s`` unchanged. ``rows`` holds per
-    trial ``[active; accepted; t; h; r_1 … r_5]``.
+
+def _driver_source(nx: int, nu: int, nb: int, functions: list[ca.Function]) -> str:
+    """C of the Dormand–Prince driver and the batched outputs, calling the generated
+    ``crane_dynamics``, ``crane_probe`` and ``crane_outputs`` (``functions``, for their work
+    sizes).
+
+    ``int crane_dopri_drive(s, p, rows, capacity, max_trials, one_step, exchange, wind, counts)``
+    does what the trial loop of :func:`crane_pin.simulation.dopri.integrate` does (land on
+    ``t_stop``, the error test, :func:`~crane_pin.simulation.dopri.next_steps`) until it lands,
+    until one step is accepted (``one_step``), or until ``capacity`` rows or ``max_trials``
+    trials; it returns the status (:data:`crane_pin.simulation.dopri.LANDED` …). The arithmetic
+    is in the order of the numpy code, so the two loops agree to rounding.
     """
-    nx, nu, nb = crane.nq + crane.nv, len(crane.actuator_v_indices), len(crane.drag_bodies)
-    s = ca.MX.sym("s", 2 * nx + 5)
-    p = ca.MX.sym("p", nu + 4 + 2 * nb)
-    x, k1 = s[:nx], s[nx:2 * nx]
-    t, h, err_prev, last_rejected, done = (s[2 * nx + i] for i in range(5))
-    u, t_stop, rtol, atol, max_step = p[:nu], p[nu], p[nu + 1], p[nu + 2], p[nu + 3]
-    w = ca.reshape(p[nu + 4:], 2, nb)
-    h_try = ca.fmin(h, max_step)
-    landed = t + 1.01 * h_try >= t_stop
-    h_try = ca.if_else(landed, t_stop - t, h_try)
-    x_new, ks = dopri_stages(lambda i, xi: f_sx(xi, u, w), x, k1, h_try)
-    err, r = error_and_dense(x, x_new, ks, h_try, ca.sumsqr,
-                             lambda a, b: ca.fmax(ca.fabs(a), ca.fabs(b)), rtol, atol, nx)
-    err = ca.if_else(err <= 1e10, err, 1e10)  # NaN or inf: reject and shrink hard
-    h_accept, h_reject, err_accept = next_steps(h_try, err, err_prev, last_rejected, ca.fmin,
-                                                ca.fmax, ca.if_else)
-    active = 1 - done
-    accepted = (err <= 1) * active
-    s_next = ca.vertcat(
-        ca.if_else(accepted, x_new, x), ca.if_else(accepted, ks[6], k1),
-        ca.if_else(accepted, ca.if_else(landed, t_stop, t + h_try), t),
-        ca.if_else(active, ca.if_else(accepted, h_accept, h_reject), h),
-        ca.if_else(accepted, err_accept, err_prev),
-        ca.if_else(active, 1 - accepted, last_rejected), ca.fmax(done, accepted * landed))
-    trial = ca.Function("crane_dopri_trial", [s, p],
-                        [s_next, ca.vertcat(active, accepted, t, h_try, *r)])
-    states, rows = trial.mapaccum("crane_dopri_trials", SEGMENT_TRIALS)(
-        s, ca.repmat(p, 1, SEGMENT_TRIALS))
-    return ca.Function("crane_dopri_segment", [s, p], [states[:, -1], rows])
+    a = [list(row) + [0.0] * (7 - len(row)) for row in dopri.A]
+    expo = 0.2 - 0.75 * dopri.BETA
+    size = {k: max(getattr(f, f"sz_{k}")() for f in functions) for k in ("arg", "res", "iw", "w")}
+    return f"""
+/* ---- crane_pin.simulation.compiled: the Dormand-Prince driver ---- */
+#include <stdlib.h>
+#include <string.h>
+#define CP_NX {nx}
+#define CP_NU {nu}
+#define CP_NB {nb}
+static const casadi_real cp_a[7][7] = {{{", ".join(_c_array(r) for r in a)}}};
+static const casadi_real cp_c[7] = {_c_array(dopri.C)};
+static const casadi_real cp_e[7] = {_c_array(dopri.E)};
+static const casadi_real cp_d[7] = {_c_array(dopri.D)};
+
+typedef struct {{
+  const casadi_real* arg[{size["arg"] + 3}];
+  casadi_real* res[{size["res"] + 1}];
+  casadi_int iw[{size["iw"] + 1}];
+  casadi_real w[{size["w"] + 1}];
+}} cp_work;
+
+typedef int (*cp_fun)(const casadi_real**, casadi_real**, casadi_int*, casadi_real*, int);
+
+static int cp_eval(cp_fun fn, cp_work* wk, const casadi_real* a0, const casadi_real* a1,
+                   const casadi_real* a2, casadi_real* r0) {{
+  wk->arg[0] = a0; wk->arg[1] = a1; wk->arg[2] = a2; wk->res[0] = r0;
+  return fn(wk->arg, wk->res, wk->iw, wk->w, 0);
+}}
+
+CASADI_SYMBOL_EXPORT int crane_outputs_many(const casadi_real* xs, casadi_int n,
+                                            casadi_real* out) {{
+  cp_work* wk = (cp_work*) malloc(sizeof(cp_work));
+  casadi_int i;
+  if (!wk) return 1;
+  for (i = 0; i < n; ++i) cp_eval(crane_outputs, wk, xs + i * CP_NX, 0, 0, out + i * 6);
+  free(wk);
+  return 0;
+}}
+
+CASADI_SYMBOL_EXPORT int crane_dopri_drive(casadi_real* s, const casadi_real* p,
+                                           casadi_real* rows, casadi_int capacity,
+                                           casadi_int max_trials, casadi_int one_step,
+                                           casadi_real* exchange, int (*wind)(void),
+                                           casadi_int* counts) {{
+  typedef struct {{ cp_work wk; casadi_real k[7][CP_NX], xn[CP_NX], look[3 + 6 * CP_NB]; }} mem_t;
+  mem_t* m = (mem_t*) malloc(sizeof(mem_t));
+  casadi_real *x = s, *k1 = s + CP_NX;
+  casadi_real t = s[2 * CP_NX], h = s[2 * CP_NX + 1], err_prev = s[2 * CP_NX + 2];
+  int last_rejected = s[2 * CP_NX + 3] > 0.5, status = -1, landed, i, j, b, c, n;
+  const casadi_real *u = p, *w_steady = p + CP_NU;
+  const casadi_real t_stop = p[CP_NU + 2 * CP_NB], rtol = p[CP_NU + 2 * CP_NB + 1];
+  const casadi_real atol = p[CP_NU + 2 * CP_NB + 2], max_step = p[CP_NU + 2 * CP_NB + 3];
+  casadi_real *points = exchange + 2, *winds = exchange + 2 + 18 * CP_NB;
+  casadi_int accepted = 0, trials = 0;
+  if (!m) return {dopri.NO_MEMORY};
+  if (wind) cp_eval(crane_probe, &m->wk, x, 0, 0, m->look);
+  while (status < 0) {{
+    casadi_real h_try, err, sum, grow, h_accept, h_reject, *row;
+    if (accepted >= capacity) {{ status = {dopri.ROWS_FULL}; break; }}
+    if (trials >= max_trials) {{ status = {dopri.TOO_MANY_STEPS}; break; }}
+    h_try = fmin(h, max_step);
+    landed = t + 1.01 * h_try >= t_stop;  /* land on the boundary, no sliver step after it */
+    if (landed) h_try = t_stop - t;
+    if (!(h_try > 1e-12 * fmax(1.0, fabs(t)))) {{ status = {dopri.UNDERFLOW}; break; }}
+    if (wind) {{
+      exchange[0] = t; exchange[1] = h_try;
+      for (i = 0; i < 6; ++i)
+        for (b = 0; b < CP_NB; ++b)
+          for (c = 0; c < 3; ++c)
+            points[(i * CP_NB + b) * 3 + c] = m->look[3 + 3 * b + c]
+              + (cp_c[i + 1] * h_try) * m->look[3 + 3 * CP_NB + 3 * b + c];
+      if (wind()) {{ status = {dopri.CALLBACK_FAILED}; break; }}
+    }}
+    memcpy(m->k[0], k1, sizeof(m->k[0]));
+    for (i = 1; i < 7; ++i) {{
+      casadi_real* xi = m->xn;  /* the argument of stage 7 is the 5th-order solution */
+      for (n = 0; n < CP_NX; ++n) {{
+        casadi_real v = x[n];
+        for (j = 0; j < i; ++j)
+          if (cp_a[i][j] != 0.0) v = v + (h_try * cp_a[i][j]) * m->k[j][n];
+        xi[n] = v;
+      }}
+      cp_eval(crane_dynamics, &m->wk, xi, u, wind ? winds + (i - 1) * 2 * CP_NB : w_steady,
+              m->k[i]);
+    }}
+    sum = 0.0;
+    for (n = 0; n < CP_NX; ++n) {{
+      casadi_real e = 0.0, q;
+      for (j = 0; j < 7; ++j)
+        if (cp_e[j] != 0.0) e = e + (h_try * cp_e[j]) * m->k[j][n];
+      q = e / (atol + rtol * fmax(fabs(x[n]), fabs(m->xn[n])));
+      sum += q * q;
+    }}
+    err = sqrt(sum / CP_NX);
+    if (!isfinite(err)) err = 1e10;  /* non-finite trial: reject and shrink hard */
+    grow = pow(fmax(err, 1e-10), {expo!r});
+    h_accept = h_try / fmin({1 / dopri.FAC_MIN!r}, fmax({1 / dopri.FAC_MAX!r},
+                                grow / pow(err_prev, {dopri.BETA!r}) / {dopri.SAFETY!r}));
+    if (last_rejected) h_accept = fmin(h_accept, h_try);
+    h_reject = h_try / fmin({1 / dopri.FAC_MIN!r}, grow / {dopri.SAFETY!r});
+    ++trials;
+    if (err <= 1.0) {{
+      row = rows + accepted * (2 + 5 * CP_NX);
+      row[0] = t; row[1] = h_try;
+      for (n = 0; n < CP_NX; ++n) {{
+        casadi_real diff = m->xn[n] - x[n], spline = h_try * m->k[0][n] - diff, r5 = 0.0;
+        for (j = 0; j < 7; ++j)
+          if (cp_d[j] != 0.0) r5 = r5 + cp_d[j] * m->k[j][n];
+        row[2 + n] = x[n];
+        row[2 + CP_NX + n] = diff;
+        row[2 + 2 * CP_NX + n] = spline;
+        row[2 + 3 * CP_NX + n] = diff - h_try * m->k[6][n] - spline;
+        row[2 + 4 * CP_NX + n] = h_try * r5;
+      }}
+      ++accepted;
+      t = landed ? t_stop : t + h_try;
+      memcpy(x, m->xn, sizeof(m->xn));
+      memcpy(k1, m->k[6], sizeof(m->k[6]));
+      h = h_accept;
+      err_prev = fmax(err, 1e-4);
+      last_rejected = 0;
+      if (wind) cp_eval(crane_probe, &m->wk, x, 0, 0, m->look);
+      if (landed) status = {dopri.LANDED};
+      else if (one_step) status = {dopri.ONE_STEP};
+    }} else {{
+      h = h_reject;
+      last_rejected = 1;
+    }}
+  }}
+  s[2 * CP_NX] = t; s[2 * CP_NX + 1] = h; s[2 * CP_NX + 2] = err_prev;
+  s[2 * CP_NX + 3] = last_rejected;
+  counts[0] = accepted; counts[1] = trials;
+  free(m);
+  return status;
+}}
+"""
 
 
 def _build_kernels(crane: Crane, rho: float, coulomb_velocity: float,
-                   cache_dir: str | Path | None) -> tuple[ca.Function, ...]:
-    """The compiled ``f(x, u, w)``, trial step, drag-point probe, outputs and segment of a
-    crane."""
+                   cache_dir: str | Path | None) -> tuple:
+    """The compiled ``f(x, u, w)``, drag-point probe and outputs of a crane, and the library
+    (``ctypes``) with the driver."""
     f_sx = casadi_crane_dynamics(crane, rho, coulomb_velocity, wind_per_body=True)
     nx, nu, nb = crane.nq + crane.nv, len(crane.actuator_v_indices), len(crane.drag_bodies)
     xs = ca.SX.sym("x", nx)
     probe_sx = ca.Function("crane_probe", [xs], [drag_points_sx(crane, xs)])
     outputs_sx = ca.Function("crane_outputs", [xs], [crane_outputs_sx(crane, xs)])
+    functions = [f_sx, probe_sx, outputs_sx]
+    # one library, one compiler run, named after the twin
+    library = compile_library(functions, cache_dir, flags=DRIVER_FLAGS,
+                              extra_source=_driver_source(nx, nu, nb, functions))
+    lib = ctypes.CDLL(str(library))
+    pointer, size = ctypes.c_void_p, ctypes.c_longlong
+    lib.crane_dopri_drive.argtypes = [pointer, pointer, pointer, size, size, size, pointer,
+                                      pointer, pointer]
+    lib.crane_dopri_drive.restype = ctypes.c_int
+    lib.crane_outputs_many.argtypes = [pointer, size, pointer]
+    lib.crane_outputs_many.restype = ctypes.c_int
+    f, probe, outputs = (ca.external(g.name(), str(library)) for g in functions)
+    return f, probe, outputs, lib
 
-    x, k1 = ca.MX.sym("x", nx), ca.MX.sym("k1", nx)
-    p = ca.MX.sym("p", nu + 3 + 12 * nb)  # u, h, rtol, atol, wind (2 nb) at stages 2…7
-    u, h, rtol, atol = p[:nu], p[nu], p[nu + 1], p[nu + 2]
 
-    def stage(i: int, xi: ca.MX) -> ca.MX:
-        w = ca.reshape(p[nu + 3 + 2 * nb * (i - 1): nu + 3 + 2 * nb * i], 2, nb)
-        return f_sx(xi, u, w)
-
-    x_new, ks = dopri_stages(stage, x, k1, h)
-    err, r = error_and_dense(x, x_new, ks, h, ca.sumsqr,
-                             lambda a, b: ca.fmax(ca.fabs(a), ca.fabs(b)), rtol, atol, nx)
-    step = ca.Function("crane_dopri_step", [x, k1, p],
-                       [x_new, ks[6], err, ca.vertcat(*r), probe_sx(x_new)])
-    segment = _segment_function(f_sx, crane)
-    # one library, one compiler run: the twin is generated once and called by the others
-    step, f, probe, outputs, segment = compile_functions(
-        [step, f_sx, probe_sx, outputs_sx, segment], cache_dir)
-    return f, step, probe, outputs, segment
+#: Compiler flags of the engine's library: the twin is small enough for -O2.
+DRIVER_FLAGS = ("-O2", "-fPIC", "-shared")

@@ -22,8 +22,10 @@ The simulator's controller instants and the end of the run are step boundaries: 
 cross one is shortened to land on it, and the motor forces (and therefore ``k_1``) change only
 there.
 
-The arithmetic of the tableau is shared by the two engines: :func:`dopri_stages` works on numpy
-arrays and on CasADi expressions alike.
+Two engines run this loop: :func:`integrate` itself over a :class:`Stepper` (numpy, the
+Pinocchio path), and the compiled twin's C driver over whole control intervals
+(:class:`IntervalStepper`, :mod:`crane_pin.simulation.compiled`), which is generated from the
+constants of this module and does the arithmetic in the same order.
 """
 
 from __future__ import annotations
@@ -59,13 +61,17 @@ D = (-12715105075 / 11282082432, 0.0, 87487479700 / 32700410799, -10690763975 / 
 BETA, SAFETY, FAC_MIN, FAC_MAX = 0.04, 0.9, 0.2, 10.0
 #: Most steps (accepted or rejected) one run may take.
 MAX_STEPS = 5_000_000
+#: Statuses of an :class:`IntervalStepper`'s ``segment``: landed on ``t_stop``; one step
+#: accepted (``one_step``); its row buffer is full (call again); the step underflowed; the
+#: trials allowed are used up; the wind callback failed; no memory.
+LANDED, ONE_STEP, ROWS_FULL, UNDERFLOW, TOO_MANY_STEPS, CALLBACK_FAILED, NO_MEMORY = range(7)
 
 
 def dopri_stages(f: Callable[[int, Any], Any], x: Any, k1: Any, h: Any) -> tuple[Any, list[Any]]:
     """``x⁺`` and the stages ``[k_1 … k_7]`` of one step; ``f(i, x_i)`` evaluates stage ``i``.
 
     ``f`` receives the stage index (1 … 6, for ``k_2 … k_7``) so that the caller can give each
-    stage its own time ``t + c_i h`` and wind. Works on numpy arrays and CasADi expressions.
+    stage its own time ``t + c_i h`` and wind.
     """
     ks = [k1]
     for i in range(1, 7):
@@ -79,38 +85,36 @@ def dopri_stages(f: Callable[[int, Any], Any], x: Any, k1: Any, h: Any) -> tuple
     return x_new, ks
 
 
-def error_and_dense(x: Any, x_new: Any, ks: list[Any], h: Any, sum_sq: Callable[[Any], Any],
-                    absmax: Callable[[Any, Any], Any], rtol: Any, atol: Any,
-                    n: int) -> tuple[Any, list[Any]]:
+def error_and_dense(x: np.ndarray, x_new: np.ndarray, ks: list[np.ndarray], h: float,
+                    rtol: float, atol: float) -> tuple[float, list[np.ndarray]]:
     """Scaled RMS error of a step and the coefficients ``r_1 … r_5`` of its continuous extension.
 
     ``x(t + θh) = r_1 + θ (r_2 + (1 − θ) (r_3 + θ (r_4 + (1 − θ) r_5)))``, ``θ ∈ [0, 1]``.
-    ``sum_sq`` and ``absmax`` are the array library's ``Σ v²`` and ``max(|a|, |b|)``.
     """
     e = sum((h * c) * k for c, k in zip(E, ks) if c != 0.0)
-    err = (sum_sq(e / (atol + rtol * absmax(x, x_new))) / n) ** 0.5
+    scaled = e / (atol + rtol * np.maximum(np.abs(x), np.abs(x_new)))
+    err = (float(np.dot(scaled, scaled)) / len(x)) ** 0.5
     diff = x_new - x
     spline = h * ks[0] - diff
     r5 = h * sum(d * k for d, k in zip(D, ks) if d != 0.0)
     return err, [x, diff, spline, diff - h * ks[6] - spline, r5]
 
 
-def next_steps(h_try: Any, err: Any, err_prev: Any, last_rejected: Any,
-               fmin: Callable[[Any, Any], Any], fmax: Callable[[Any, Any], Any],
-               where: Callable[[Any, Any, Any], Any]) -> tuple[Any, Any, Any]:
+def next_steps(h_try: float, err: float, err_prev: float,
+               last_rejected: bool) -> tuple[float, float, float]:
     """The PI controller: the next step after accepting, the retry after rejecting a trial of
     ``h_try`` with scaled error ``err``, and the ``err_prev`` the next step's control uses.
 
-    No growth right after a rejection (Hairer). ``fmin``, ``fmax``, ``where(c, a, b)`` are the
-    array library's (Python's own for floats, CasADi's in the compiled segments).
+    No growth right after a rejection (Hairer).
     """
     expo = 0.2 - 0.75 * BETA
     # an exact zero error (a step in which nothing moves) would divide by zero in the retry
-    grow = fmax(err, 1e-10) ** expo
-    h_accept = h_try / fmin(1 / FAC_MIN, fmax(1 / FAC_MAX, grow / err_prev ** BETA / SAFETY))
-    h_accept = where(last_rejected, fmin(h_accept, h_try), h_accept)
-    h_reject = h_try / fmin(1 / FAC_MIN, grow / SAFETY)
-    return h_accept, h_reject, fmax(err, 1e-4)
+    grow = max(err, 1e-10) ** expo
+    h_accept = h_try / min(1 / FAC_MIN, max(1 / FAC_MAX, grow / err_prev ** BETA / SAFETY))
+    if last_rejected:
+        h_accept = min(h_accept, h_try)
+    h_reject = h_try / min(1 / FAC_MIN, grow / SAFETY)
+    return h_accept, h_reject, max(err, 1e-4)
 
 
 def dense_value(r: np.ndarray, theta: np.ndarray) -> np.ndarray:
@@ -136,6 +140,21 @@ class Stepper(Protocol):
     def accept(self) -> None: ...
 
 
+class IntervalStepper(Protocol):
+    """An engine that runs the trial loop itself, up to the next controller instant.
+
+    ``derivative`` as in :class:`Stepper`; ``segment(state, u, t_stop, max_step, max_trials,
+    one_step)`` makes trial steps from ``state = [x; k1; t; h; err_prev; last_rejected]``
+    (updated in place) exactly as the loop of :func:`integrate` does and returns the accepted
+    steps' rows ``[t, h, r_1 … r_5]``, the number of trials and a status (:data:`LANDED` …).
+    """
+
+    def derivative(self, t: float, x: np.ndarray, u: np.ndarray) -> np.ndarray: ...
+
+    def segment(self, state: np.ndarray, u: np.ndarray, t_stop: float, max_step: float,
+                max_trials: int, one_step: bool) -> tuple[np.ndarray, int, int]: ...
+
+
 class NumpyStepper:
     """Dormand–Prince steps of ``rhs(t, x, u)`` in numpy (the Pinocchio path).
 
@@ -158,10 +177,8 @@ class NumpyStepper:
                 h: float) -> tuple[np.ndarray, np.ndarray, float, np.ndarray]:
         rhs = self.rhs
         x_new, ks = dopri_stages(lambda i, xi: rhs(t + C[i] * h, xi, u), x, k1, h)
-        err, r = error_and_dense(x, x_new, ks, h, lambda a: float(np.dot(a, a)),
-                                 lambda a, b: np.maximum(np.abs(a), np.abs(b)), self.rtol,
-                                 self.atol, len(x))
-        return x_new, ks[6], float(err), np.array(r)
+        err, r = error_and_dense(x, x_new, ks, h, self.rtol, self.atol)
+        return x_new, ks[6], err, np.array(r)
 
     def accept(self) -> None:
         """Nothing is cached between steps."""
@@ -199,10 +216,6 @@ class AdaptiveRun:
         return self.u_values[j]
 
 
-def _where(condition: bool, a: float, b: float) -> float:
-    return a if condition else b
-
-
 def initial_step(stepper: Stepper, t: float, x: np.ndarray, k1: np.ndarray, u: np.ndarray,
                  rtol: float, atol: float, h_max: float) -> float:
     """First trial step [s] (Hairer's ``HINIT``): a 5th-order step whose error is about ``tol``,
@@ -218,7 +231,7 @@ def initial_step(stepper: Stepper, t: float, x: np.ndarray, k1: np.ndarray, u: n
     return float(min(100 * h0, h1, h_max))
 
 
-def integrate(stepper: Stepper, x0: np.ndarray, duration: float,
+def integrate(stepper: Stepper | IntervalStepper, x0: np.ndarray, duration: float,
               policy: Callable[[float, np.ndarray], np.ndarray],
               control_dt: float | None, every_step: bool, rtol: float, atol: float,
               max_step: float, on_instant: Callable[[float, np.ndarray], None] | None = None
@@ -227,7 +240,8 @@ def integrate(stepper: Stepper, x0: np.ndarray, duration: float,
 
     Parameters
     ----------
-    stepper : Stepper
+    stepper : Stepper or IntervalStepper
+        An engine with ``segment`` runs each control interval's trial loop itself.
     x0 : numpy.ndarray
         Initial state.
     duration : float
@@ -253,14 +267,26 @@ def integrate(stepper: Stepper, x0: np.ndarray, duration: float,
         explicit method at this tolerance) or the run takes more than :data:`MAX_STEPS` steps.
     """
     x = np.array(x0, dtype=float)
+    nx = len(x)
     n_instants = 1 if control_dt is None else max(1, math.ceil(duration / control_dt - 1e-9))
     instants = (np.array([0.0]) if control_dt is None
                 else np.minimum(np.arange(n_instants + 1) * control_dt, duration))
-    ts, hs, dense = [], [], []
+    blocks: list[np.ndarray] = []  # rows [t, h, r_1 … r_5] of the accepted steps
     u_times, u_values = [], []
-    t, j, rejected, evaluations = 0.0, 0, 0, 0
+    t, j, accepted, rejected, evaluations = 0.0, 0, 0, 0, 0
     h = None
     err_prev, last_rejected = 1e-4, False
+    segment = getattr(stepper, "segment", None)
+
+    def too_many() -> SimulationError:
+        return SimulationError(f"more than {MAX_STEPS} steps by t = {t:.6g} s: loosen rtol/atol "
+                               f"(rtol = {rtol}, atol = {atol})")
+
+    def underflow() -> SimulationError:
+        return SimulationError(f"the step size underflowed at t = {t:.6g} s (the state became "
+                               f"non-finite, or the dynamics are too stiff at rtol = {rtol}, "
+                               f"atol = {atol})")
+
     while True:
         # a controller instant (or the start): new forces, new k1
         if on_instant is not None:
@@ -275,57 +301,51 @@ def integrate(stepper: Stepper, x0: np.ndarray, duration: float,
         if h is None:
             h = initial_step(stepper, t, x, k1, u, rtol, atol, min(max_step, t_stop))
             evaluations += 1
-        segment = None if every_step else getattr(stepper, "segment", None)
         if segment is not None:
-            # the compiled engine runs whole batches of trial steps up to the boundary
-            nx = len(x)
-            state = np.concatenate([x, k1, [t, h, err_prev, float(last_rejected), 0.0]])
+            # the engine runs the trial loop of the interval (in C for the compiled twin)
+            state = np.concatenate([x, k1, [t, h, err_prev, float(last_rejected)]])
             while True:
-                state, rows, tried = segment(state, u, t_stop, max_step)
-                ts.extend(rows[:, 0])
-                hs.extend(rows[:, 1])
-                dense.extend(rows[:, 2:].reshape(len(rows), 5, nx))
+                rows, tried, status = segment(state, u, t_stop, max_step,
+                                              MAX_STEPS - accepted - rejected, every_step)
+                if len(rows):
+                    blocks.append(rows.copy())
+                accepted += len(rows)
                 rejected += tried - len(rows)
                 evaluations += 6 * tried
-                t, h = float(state[2 * nx]), float(state[2 * nx + 1])
-                if state[-1] > 0.5:
+                t = float(state[2 * nx])
+                if status in (LANDED, ONE_STEP):
                     break
-                if len(ts) + rejected >= MAX_STEPS:
-                    raise SimulationError(f"more than {MAX_STEPS} steps by t = {t:.6g} s: "
-                                          f"loosen rtol/atol (rtol = {rtol}, atol = {atol})")
-                if not h > 1e-12 * max(1.0, abs(t)):
-                    raise SimulationError(f"the step size underflowed at t = {t:.6g} s (the "
-                                          f"state became non-finite, or the dynamics are too "
-                                          f"stiff at rtol = {rtol}, atol = {atol})")
+                if status == TOO_MANY_STEPS:
+                    raise too_many()
+                if status == UNDERFLOW:
+                    raise underflow()
+                if status != ROWS_FULL:
+                    raise SimulationError(f"the compiled engine failed at t = {t:.6g} s "
+                                          f"(status {status})")
             x, k1 = state[:nx].copy(), state[nx:2 * nx].copy()
-            err_prev, last_rejected = float(state[2 * nx + 2]), bool(state[2 * nx + 3] > 0.5)
-            t = t_stop
+            h, err_prev = float(state[2 * nx + 1]), float(state[2 * nx + 2])
+            last_rejected = bool(state[2 * nx + 3] > 0.5)
         else:
             landed = False
             while not landed:
-                if len(ts) + rejected >= MAX_STEPS:
-                    raise SimulationError(f"more than {MAX_STEPS} steps by t = {t:.6g} s: loosen "
-                                          f"rtol/atol (rtol = {rtol}, atol = {atol})")
+                if accepted + rejected >= MAX_STEPS:
+                    raise too_many()
                 h_try = min(h, max_step)
                 landed = t + 1.01 * h_try >= t_stop  # land on the boundary, no sliver step after it
                 if landed:
                     h_try = t_stop - t
                 if not h_try > 1e-12 * max(1.0, abs(t)):
-                    raise SimulationError(f"the step size underflowed at t = {t:.6g} s (the state "
-                                          f"became non-finite, or the dynamics are too stiff at "
-                                          f"rtol = {rtol}, atol = {atol})")
+                    raise underflow()
                 x_new, k7, err, r = stepper.attempt(t, x, k1, u, h_try)
                 evaluations += 6
                 if not math.isfinite(err):
                     err = 1e10  # non-finite trial: reject and shrink hard
-                h_accept, h_reject, err_accept = next_steps(h_try, err, err_prev, last_rejected,
-                                                            min, max, _where)
+                h_accept, h_reject, err_accept = next_steps(h_try, err, err_prev, last_rejected)
                 if err <= 1.0:
                     h, err_prev, last_rejected = h_accept, err_accept, False
                     stepper.accept()
-                    ts.append(t)
-                    hs.append(h_try)
-                    dense.append(r.copy())
+                    blocks.append(np.concatenate([[t, h_try], np.ravel(r)])[None, :])
+                    accepted += 1
                     t = t_stop if landed else t + h_try
                     x, k1 = x_new.copy(), k7.copy()
                     if every_step and not landed:
@@ -335,6 +355,7 @@ def integrate(stepper: Stepper, x0: np.ndarray, duration: float,
                     h, last_rejected, landed = h_reject, True, False
         if t >= duration:
             break
-    return AdaptiveRun(t=np.array(ts), h=np.array(hs), dense=np.array(dense), x_end=x,
+    rows = np.concatenate(blocks)
+    return AdaptiveRun(t=rows[:, 0], h=rows[:, 1], dense=rows[:, 2:].reshape(-1, 5, nx), x_end=x,
                        u_times=np.array(u_times), u_values=np.array(u_values),
                        rejected=rejected, evaluations=evaluations)

@@ -17,7 +17,7 @@ from crane_pin.simulation.controller import ConstantForce, CraneController
 from crane_pin.simulation.dopri import NumpyStepper, integrate
 from crane_pin.simulation.integrators import default_step
 from crane_pin.simulation.trajectory import Trajectory
-from crane_pin.simulation.winds import wind_along
+from crane_pin.simulation.winds import is_height_independent, wind_along
 from crane_pin.wind.base import WindField
 from crane_pin.wind.constant import ConstantWind
 from crane_pin.wind.spec import parse_wind_spec
@@ -255,14 +255,20 @@ def _simulate_dopri(crane: Crane, ctrl: CraneController, wind: WindField, durati
     nq, limits = crane.nq, crane.force_limits
     hook = stepper.hook if hasattr(stepper, "hook") else (lambda x: crane.hook_position(x[:nq]))
 
+    # a steady uniform wind is the same at the hook at every instant
+    steady = (np.asarray(wind.velocity_at(0.0, np.zeros((1, 3))), dtype=float)[0]
+              if isinstance(wind, ConstantWind) and is_height_independent(wind) else None)
+
     def check(t: float, x: np.ndarray) -> None:
-        if not np.all(np.isfinite(x)):
+        if not np.isfinite(x).all():
             raise SimulationError(f"the state became non-finite before t = {t} s")
 
     def policy(t: float, x: np.ndarray) -> np.ndarray:
-        w_hook = np.asarray(wind.velocity_at(t, hook(x)[None, :]), dtype=float)[0]
-        u = np.clip(np.asarray(ctrl(t, x[:nq], x[nq:], w_hook), dtype=float), -limits, limits)
-        if not np.all(np.isfinite(u)):
+        w_hook = (steady.copy() if steady is not None
+                  else np.asarray(wind.velocity_at(t, hook(x)[None, :]), dtype=float)[0])
+        u = np.minimum(np.maximum(np.asarray(ctrl(t, x[:nq], x[nq:], w_hook), dtype=float),
+                                  -limits), limits)
+        if not np.isfinite(u).all():
             raise SimulationError(f"controller returned non-finite forces {u} at t = {t} s")
         return u
 
