@@ -111,3 +111,68 @@ def test_every_drag_use_calls_the_law(gantry, monkeypatch):
         np.testing.assert_allclose(twice[name], 2 * base[name], rtol=1e-12, err_msg=name)
     # the twin follows the numeric dynamics under the changed law
     np.testing.assert_allclose(twice["twin"], twice["numeric"], rtol=1e-9, atol=1e-12)
+
+
+# --- friction ---------------------------------------------------------------------------------
+
+def test_friction_closed_form():
+    # −d v − c tanh(v / v_s) at v = 0.02, d = 3, c = 5, v_s = 0.01
+    assert laws.friction_torque(0.02, 3.0, 5.0, 0.01) == pytest.approx(-0.06 - 5 * np.tanh(2.0),
+                                                                        rel=1e-15)
+    # sliding far above v_s: viscous plus the full Coulomb force against the motion
+    np.testing.assert_allclose(laws.friction_torque(np.array([-1.0, 2.0]), 10.0, 7.0),
+                               [10.0 + 7.0, -20.0 - 7.0], rtol=1e-15)
+    assert laws.friction_torque(0.0, 10.0, 7.0) == 0.0
+
+
+def test_friction_numpy_equals_casadi_and_slope_against_differences():
+    v = ca.SX.sym("v")
+    f = ca.Function("f", [v], [laws.friction_torque(v, 2.5, 4.0, 0.05)])
+    ad = ca.Function("df", [v], [ca.jacobian(laws.friction_torque(v, 2.5, 4.0, 0.05), v)])
+    vs = np.concatenate([RNG.standard_normal(10) * 0.1, [0.0, 3.0, -40.0]])
+    h = 1e-7
+    for x in vs:
+        assert float(f(x)) == pytest.approx(laws.friction_torque(x, 2.5, 4.0, 0.05), rel=1e-14,
+                                            abs=1e-15)
+        slope = laws.friction_slope(x, 2.5, 4.0, 0.05)
+        fd = (laws.friction_torque(x + h, 2.5, 4.0, 0.05)
+              - laws.friction_torque(x - h, 2.5, 4.0, 0.05)) / (2 * h)
+        assert slope == pytest.approx(fd, rel=1e-6)
+        assert slope == pytest.approx(float(ad(x)), rel=1e-13)
+    # far beyond v_s: the viscous slope, no overflow of cosh
+    assert laws.friction_slope(1e3, 2.5, 4.0, 0.01) == -2.5
+
+
+def test_every_friction_use_calls_the_law(gantry, monkeypatch):
+    from crane_pin.analysis.jacobians import dynamics_jacobians
+    from crane_pin.dynamics.derivatives import DynamicsDerivatives
+    from crane_pin.symbolic.twin import casadi_crane_dynamics
+    from mpc.crane.baselines import make_controller
+    from mpc.crane.model import pendulum_model
+
+    q, v = _state(gantry, scale=0.005)  # |v| ~ v_s: both friction terms count
+    u, w = np.array([3e4, -2e3]), np.zeros(2)
+    x = np.concatenate([q, v])
+
+    def uses():
+        dyn = CraneDynamics(gantry)
+        model = pendulum_model(gantry)
+        ctrl = make_controller("trapezoid", gantry, [5.0, 2.0])
+        ctrl(0.0, gantry.q0, np.zeros(gantry.nv), w)
+        return {"JointFriction": dyn.friction.torque(v),
+                "twin": casadi_crane_dynamics(gantry)(x, u, w).full().ravel(),
+                "numeric": dyn.rhs(0.0, x, u, w),
+                "jacobians.dv": dynamics_jacobians(dyn, q, v, u, w, coulomb_slope=True).dv,
+                "derivatives.dv": DynamicsDerivatives(dyn)(q, v, u, w).dv,
+                "pendulum_model": model.f(model.state(q, v), u / gantry.force_limits,
+                                          w).full().ravel(),
+                "trapezoid": ctrl(2.0, gantry.q0, np.zeros(gantry.nv), w)}
+
+    base = uses()
+    _doubled(monkeypatch, "friction_torque")
+    _doubled(monkeypatch, "friction_slope")
+    twice = uses()
+    for name in base:
+        assert not np.allclose(twice[name], base[name], rtol=1e-9, atol=0), name
+    np.testing.assert_allclose(twice["JointFriction"], 2 * base["JointFriction"], rtol=1e-15)
+    np.testing.assert_allclose(twice["twin"], twice["numeric"], rtol=1e-9, atol=1e-12)

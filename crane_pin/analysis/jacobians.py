@@ -100,12 +100,7 @@ def dynamics_jacobians(dyn: CraneDynamics, q: np.ndarray, v: np.ndarray, u: np.n
     dq, dv = data.ddq_dq.copy(), data.ddq_dv.copy()
     minv = np.triu(data.Minv) + np.triu(data.Minv, 1).T  # symmetric whichever triangle is set
 
-    friction = dyn.friction
-    dtau_dv = -friction.viscous.copy()
-    if coulomb_slope:
-        vs = friction.coulomb_velocity
-        dtau_dv -= friction.coulomb / vs / np.cosh(v / vs) ** 2
-    dv += minv * dtau_dv[None, :]
+    dv += minv * dyn.friction.slope(v, coulomb=coulomb_slope)[None, :]
 
     dwrench_dq = np.zeros((nv, nv))  # generalised drag force τ_d = Σ J_jᵀ wrench_j
     dwrench_dv = np.zeros((nv, nv))
@@ -172,6 +167,6 @@ def constrained_jacobians(dyn: ConstrainedCraneDynamics, q: np.ndarray, v: np.nd
                             for i in range(nv)])
     if not coulomb_slope:  # differences saw the slope: take it out again
         friction = dyn.friction
-        vs = friction.coulomb_velocity
-        dv += minv * (friction.coulomb / vs / np.cosh(v / vs) ** 2)[None, :]
+        coulomb_part = laws.friction_slope(v, 0.0, friction.coulomb, friction.coulomb_velocity)
+        dv -= minv * coulomb_part[None, :]
     return DynamicsJacobians(dq=dq, dv=dv, du=minv[:, dyn.actuated].copy(), dw=dw, minv=minv)

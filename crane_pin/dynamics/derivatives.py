@@ -140,10 +140,7 @@ class DynamicsDerivatives:
         minv = data.Minv
         if self._mirror:
             minv = np.triu(minv) + np.triu(minv, 1).T
-        fr = dyn.friction
-        # sech² = 1 − tanh²: cosh overflows at |v| ≫ v_s, where the slope is just 0
-        dtau_dv = -fr.viscous - fr.coulomb / fr.coulomb_velocity * (
-            1.0 - np.tanh(v / fr.coulomb_velocity) ** 2)
+        dtau_dv = dyn.friction.slope(v)
         dq = data.ddq_dq.copy()
         dv = data.ddq_dv + minv * dtau_dv[None, :]
         if n:

@@ -4,7 +4,8 @@
 ``c = model.friction`` [N or N·m] read from the URDF ``<dynamics damping friction>`` tags. The
 Coulomb term is smoothed by ``tanh`` over a velocity scale ``v_s`` so the ODE stays Lipschitz (an
 exact ``sign`` would need an event-driven stick/slip integrator). On the rope joints ``d`` is the
-pivot damping ``k`` of the damped hook model.
+pivot damping ``k`` of the damped hook model. The law is :func:`crane_pin.laws.friction_torque`
+(docs/physics.md §2).
 """
 
 from __future__ import annotations
@@ -12,8 +13,10 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-#: Default Coulomb smoothing velocity ``v_s`` [m/s or rad/s].
-COULOMB_VELOCITY = 0.01
+from crane_pin import laws
+from crane_pin.laws import COULOMB_VELOCITY
+
+__all__ = ["COULOMB_VELOCITY", "JointFriction"]
 
 
 class JointFriction:
@@ -35,7 +38,14 @@ class JointFriction:
 
     def torque(self, v: np.ndarray) -> np.ndarray:
         """Friction generalised force ``τ_f(v)`` [N or N·m]."""
-        return -self.viscous * v - self.coulomb * np.tanh(v / self.coulomb_velocity)
+        return laws.friction_torque(v, self.viscous, self.coulomb, self.coulomb_velocity,
+                                    laws.NUMPY)
+
+    def slope(self, v: np.ndarray, coulomb: bool = True) -> np.ndarray:
+        """``∂τ_f/∂v`` (nv,) [N·s/m or N·m·s/rad], diagonal; without the smoothed Coulomb part
+        (the viscous friction alone) if ``coulomb`` is false."""
+        return laws.friction_slope(v, self.viscous, self.coulomb if coulomb else 0.0,
+                                   self.coulomb_velocity)
 
     def __repr__(self) -> str:
         return (f"JointFriction(viscous={self.viscous.tolist()}, coulomb={self.coulomb.tolist()},"

@@ -61,13 +61,10 @@ def crane_acceleration_sx(crane: Crane, q: ca.SX, v: ca.SX, u: ca.SX, w: ca.SX,
     tau = [ca.SX(0)] * model.nv
     for k, iv in enumerate(crane.actuator_v_indices):
         tau[int(iv)] = tau[int(iv)] + u[k]
-    # zero coefficients are skipped so that frictionless joints cost no instructions
     for iv in range(model.nv):
-        d, c = d_all[iv], c_all[iv]
-        if not d.is_zero():
-            tau[iv] = tau[iv] - d * v[iv]
-        if not c.is_zero():
-            tau[iv] = tau[iv] - c * ca.tanh(v[iv] / coulomb_velocity)
+        friction = laws.friction_torque(v[iv], d_all[iv], c_all[iv], coulomb_velocity, xp)
+        if not friction.is_zero():  # zero coefficients fold away: frictionless joints cost nothing
+            tau[iv] = tau[iv] + friction
 
     columns = [ca.SX.zeros(6, 1) for _ in range(model.njoints - 1)]
     for b, body in enumerate(crane.drag_bodies):

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from crane_pin import laws
 from crane_pin.exceptions import AnalysisError, ControllerError
 from crane_pin.model.crane import Crane
 from crane_pin.sensors import SensorConfig, load_sensor_config
@@ -95,8 +96,9 @@ class TrapezoidalMove(_Baseline):
         task = self.task
         p_ref, v_ref, a_ref = self._reference(t, q)
         u = task.u_hold.copy()
-        u[task.act] += (task.axis_mass * a_ref + task.viscous * v_ref
-                        + task.coulomb * np.tanh(v_ref / self.v_s)
+        # feedforward of the friction the reference motion meets: −τ_f(v_ref)
+        u[task.act] += (task.axis_mass * a_ref
+                        - laws.friction_torque(v_ref, task.viscous, task.coulomb, self.v_s)
                         + self.kp * (p_ref - q[task.iq]) + self.kd * (v_ref - v[task.iq]))
         if "hoist" in self.crane.actuators:  # hold the rope length where it started
             k = list(self.crane.actuators).index("hoist")

@@ -38,7 +38,7 @@ from crane_pin.wind.forecast import (
     make_forecaster,
     parse_forecast_spec,
 )
-from mpc.crane.model import PredictionModel, make_model
+from mpc.crane.model import PREDICTION_COULOMB_VELOCITY, PredictionModel, make_model
 from mpc.crane.task import CallTimer, MoveTask
 from mpc.nmpc.controller import NMPC
 from mpc.nmpc.problem import OCP, SoftConstraint
@@ -67,7 +67,7 @@ TWIN_BUDGET = 0.5
 
 
 def choose_model(crane: Crane, N: int, dt: float, deadline_ms: float,
-                 coulomb_velocity: float = 0.05) -> tuple[str, str]:
+                 coulomb_velocity: float = PREDICTION_COULOMB_VELOCITY) -> tuple[str, str]:
     """The prediction model ``auto`` picks, and why (one line, for the console).
 
     * a multi-rope block: ``pendulum``, the rope-count-aware equivalent pendulum with twist (the
@@ -165,7 +165,7 @@ class CraneMPC:
                  weights: dict | None = None, sway_limit: float = 0.08,
                  speed_margin: float = 0.98, task: MoveTask | None = None,
                  max_wall_ms: float | None = None, rho: float = AIR_DENSITY,
-                 coulomb_velocity: float = 0.05, name: str = "mpc",
+                 coulomb_velocity: float = PREDICTION_COULOMB_VELOCITY, name: str = "mpc",
                  nmpc_options: dict | None = None,
                  progress: Progress | Callable[[str], None] | None = None) -> None:
         if not isinstance(forecast, Forecaster):

@@ -37,7 +37,7 @@ from crane_pin.model.crane import Crane
 from crane_pin.sensors import SensorConfig, SensorSuite
 from crane_pin.symbolic.codegen import compile_function
 from crane_pin.wind.base import WindField
-from mpc.crane.model import PredictionModel, make_model
+from mpc.crane.model import PREDICTION_COULOMB_VELOCITY, PredictionModel, make_model
 
 #: ``h ρ`` bound of the RK4 substeps (as the MPC's prediction,
 #: :data:`mpc.crane.controller.RK4_STEP_RHO`).
@@ -71,8 +71,8 @@ class CraneEKF:
     latency : float
         Sway sensor latency [s] (compensated to first order in the measurement model).
     model : PredictionModel, optional
-        Default: the twin (``mpc.crane.model.make_model("twin", crane, coulomb_velocity=0.05)``,
-        the MPC's default).
+        Default: the twin with the MPC's Coulomb smoothing
+        (:data:`mpc.crane.model.PREDICTION_COULOMB_VELOCITY`), the MPC's default.
     accel_std : float
         Process noise: white acceleration on every joint, as a fraction of ``g`` per joint
         (axes [m/s²], rope angles [rad/s²] scaled by the rope length) [-].
@@ -97,7 +97,8 @@ class CraneEKF:
         if not (math.isfinite(dt) and dt > 0):
             raise ControllerError(f"EKF period must be finite and > 0 s, got {dt!r}")
         self.crane, self.dt = crane, float(dt)
-        self.model = model or make_model("twin", crane, rho=rho, coulomb_velocity=0.05)
+        self.model = model or make_model("twin", crane, rho=rho,
+                                         coulomb_velocity=PREDICTION_COULOMB_VELOCITY)
         m = self.model
         self.nx = m.nx
         self.nz = m.nx + 4

@@ -133,13 +133,19 @@ def _axis_limits(crane: Crane, nx: int, nq: int) -> tuple[np.ndarray, np.ndarray
     return lb, ub
 
 
+#: Coulomb smoothing velocity ``v_s`` [m/s] of the MPC's and the estimator's predictions: wider
+#: than the plant's (:data:`crane_pin.laws.COULOMB_VELOCITY`), so that RK4 on coarse shooting
+#: intervals stays stable (the slope ``c / v_s`` at rest is 5× smaller).
+PREDICTION_COULOMB_VELOCITY = 0.05
+
+
 def crane_axis_q(crane: Crane) -> list[int]:
     """Configuration indices of the actuated axes, in actuator order."""
     return [crane.q_index(crane.roles.joints[r]) for r in crane.actuators]
 
 
 def twin_model(crane: Crane, rho: float = AIR_DENSITY,
-               coulomb_velocity: float = 0.01) -> PredictionModel:
+               coulomb_velocity: float = laws.COULOMB_VELOCITY) -> PredictionModel:
     """The full twin ``xdot = f([q; v], u, w)`` of :func:`casadi_crane_dynamics`, scaled inputs.
 
     ``coulomb_velocity`` [m/s] smooths the Coulomb friction of the prediction (the plant keeps its
@@ -415,7 +421,7 @@ def _multirope_state(crane: Crane, par: PendulumParameters, axes: list[int]):
 
 
 def pendulum_model(crane: Crane, rho: float = AIR_DENSITY,
-                   coulomb_velocity: float = 0.01) -> PredictionModel:
+                   coulomb_velocity: float = laws.COULOMB_VELOCITY) -> PredictionModel:
     """Reduced model: one rigid pendulum on the gantry/trolley, plus the twist state of a
     multi-rope block (see the module docstring)."""
     par = PendulumParameters.from_crane(crane, rho)
@@ -436,11 +442,12 @@ def pendulum_model(crane: Crane, rho: float = AIR_DENSITY,
     rel = w3 - vel
     drag = laws.drag_force(par.cda_eq, rel, rho)
     M = ca.diag(ca.vertcat(par.carriage_mass[0], par.carriage_mass[1], 0, 0)) + par.m_eq * J.T @ J
-    tau = ca.vertcat(u[0] - par.damping[0] * sd[0]
-                     - par.coulomb[0] * ca.tanh(sd[0] / coulomb_velocity),
-                     u[1] - par.damping[1] * sd[1]
-                     - par.coulomb[1] * ca.tanh(sd[1] / coulomb_velocity),
-                     -par.pivot_damping * sd[2], -par.pivot_damping * sd[3])
+    # axes: drive, viscous and Coulomb friction; sway angles: the pivot damping alone
+    drive = [u[0], u[1], 0, 0]
+    viscous = [par.damping[0], par.damping[1], par.pivot_damping, par.pivot_damping]
+    coulomb = [par.coulomb[0], par.coulomb[1], 0.0, 0.0]
+    tau = ca.vertcat(*[drive[k] + laws.friction_torque(sd[k], viscous[k], coulomb[k],
+                                                        coulomb_velocity) for k in range(4)])
     rhs = tau + J.T @ (drag - ca.vertcat(0, 0, par.m_eq * par.gravity)) - par.m_eq * J.T @ Jd_sd
     acc = [ca.solve(M, rhs)]
     if par.twist is not None:
