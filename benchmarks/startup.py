@@ -1,9 +1,14 @@
 """Start-up of the command line and of the packages, in fresh interpreters.
 
 Each case runs 5 times in a new interpreter (the one running this script, without a shell or a
-pyenv shim in front); the table gives the median wall time and the median CPU time (user +
-system of the child) [s]. ``python -c pass`` is measured beside them: the cost of the
-interpreter itself, which no change to crane-pin can remove.
+pyenv shim in front), after one warm-up run that is not counted; the table gives the median wall
+time and the median CPU time (user + system of the child) [s]. ``python -c pass`` is measured
+beside them: the cost of the interpreter itself, which no change to crane-pin can remove.
+
+Like a user's installed copy, the children may write and then read bytecode caches
+(``PYTHONDONTWRITEBYTECODE`` is dropped from their environment; the warm-up run writes the
+caches and the compiled-twin library of the shipyard gantry), so a module edited a minute ago is
+not timed as a fresh compile.
 
 Targets (issue 15): ``crane-pin --help`` and ``--version`` ≤ 0.25 s, ``crane-pin simulate``
 start-up ≤ 0.8 s (measured as a 0.01-s run of the shipyard gantry written to a temporary CSV, so it
@@ -28,13 +33,16 @@ CLI = "from crane_pin.cli import main; main()"
 
 
 def measure(args: list[str]) -> tuple[float, float]:
-    """Median wall and CPU time [s] of ``python args`` over :data:`RUNS` runs."""
+    """Median wall and CPU time [s] of ``python args`` over :data:`RUNS` runs after a warm-up."""
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+    subprocess.run([sys.executable, *args], check=True, stdout=subprocess.DEVNULL,
+                   stderr=subprocess.DEVNULL, env=env)
     walls, cpus = [], []
     for _ in range(RUNS):
         before = os.times()
         start = time.perf_counter()
         subprocess.run([sys.executable, *args], check=True, stdout=subprocess.DEVNULL,
-                       stderr=subprocess.DEVNULL)
+                       stderr=subprocess.DEVNULL, env=env)
         walls.append(time.perf_counter() - start)
         after = os.times()
         cpus.append((after.children_user - before.children_user)

@@ -35,25 +35,10 @@ def atomic_write(path: str | Path, mode: str = "w", **open_kw: Any) -> Iterator[
         ``"<path>: cannot write (<reason>)"``; the temporary file is removed and ``path`` is left
         as it was.
     """
-    path = Path(path)
     if "b" not in mode:
         open_kw.setdefault("encoding", "utf-8")
-    tmp = None
-    try:
-        fd, name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=path.parent)
-        tmp = Path(name)
-        with os.fdopen(fd, mode, **open_kw) as fh:
-            yield fh
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.chmod(tmp, 0o666 & ~_umask())
-        os.replace(tmp, path)
-        tmp = None
-    except OSError as exc:
-        raise OutputError(f"{path}: cannot write ({exc.strerror or exc})") from None
-    finally:
-        if tmp is not None:
-            tmp.unlink(missing_ok=True)
+    with _replacing(Path(path), ".part") as (fd, _), os.fdopen(fd, mode, **open_kw) as fh:
+        yield fh
 
 
 def atomic_path(path: str | Path) -> contextlib.AbstractContextManager[Path]:
@@ -65,15 +50,27 @@ def atomic_path(path: str | Path) -> contextlib.AbstractContextManager[Path]:
 
 @contextlib.contextmanager
 def _atomic_path(path: Path) -> Iterator[Path]:
+    with _replacing(path, f".part{path.suffix}") as (fd, tmp):
+        os.close(fd)  # the writer opens the file by its name
+        yield tmp
+
+
+@contextlib.contextmanager
+def _replacing(path: Path, suffix: str) -> Iterator[tuple[int, Path]]:
+    """A temporary file next to ``path`` (its open descriptor and its name) that replaces
+    ``path`` when the block ends: synced to disk first, with the permissions a new file gets
+    (``mkstemp`` makes it 0600). Removed if the block fails; an ``OSError`` becomes an
+    :class:`OutputError` naming ``path``."""
     tmp = None
     try:
-        fd, name = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=f".part{path.suffix}",
-                                    dir=path.parent)
-        os.close(fd)
+        fd, name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=suffix, dir=path.parent)
         tmp = Path(name)
-        yield tmp
-        with open(tmp, "rb+") as fh:
-            os.fsync(fh.fileno())
+        yield fd, tmp
+        sync = os.open(tmp, os.O_RDONLY)
+        try:
+            os.fsync(sync)
+        finally:
+            os.close(sync)
         os.chmod(tmp, 0o666 & ~_umask())
         os.replace(tmp, path)
         tmp = None
@@ -92,6 +89,12 @@ def write_text(path: str | Path, text: str) -> Path:
 
 
 def _umask() -> int:
+    """The process umask, read from ``/proc`` where it can be: setting it to read it back, even
+    for a moment, gives a file another thread creates meanwhile the wrong permissions."""
+    with contextlib.suppress(OSError, ValueError):
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("Umask:"):
+                return int(line.split()[1], 8)
     mask = os.umask(0)
     os.umask(mask)
     return mask

@@ -286,3 +286,30 @@ def test_simulate_and_analyze_read_one_wind_grammar(tmp_path):
     assert result.exit_code == 0, result.output
     assert json.loads(result.output)["equilibrium_sway_rad"] == pytest.approx(
         runs["10@90 analyze"], rel=1e-9)
+
+
+def test_a_plot_needs_an_image_name(tmp_path):
+    out = tmp_path / "w.csv"
+    fails_cleanly(["wind", "const:5", "--points", "0,0,10", "--duration", "1", "-o", str(out),
+                   "--plot", str(tmp_path / "w.csv.txt")], r"--plot .*w\.csv\.txt: a plot is "
+                                                           r"written as \.png, \.svg, \.pdf")
+    assert not out.exists()  # refused before any work
+
+
+def test_an_atomic_file_gets_the_permissions_of_a_new_file(tmp_path):
+    import os
+
+    from crane_pin.io import atomic_path
+
+    mask = os.umask(0o027)
+    try:
+        with atomic_write(tmp_path / "a.txt") as fh:
+            fh.write("a")
+        with atomic_path(tmp_path / "b.npz") as tmp:
+            assert tmp.suffix == ".npz" and tmp.parent == tmp_path
+            tmp.write_bytes(b"b")
+    finally:
+        os.umask(mask)
+    for name in ("a.txt", "b.npz"):
+        assert (tmp_path / name).stat().st_mode & 0o777 == 0o640, name
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.txt", "b.npz"]

@@ -332,5 +332,24 @@ def load_crane(crane: str, role: list[str] | None = None,
                 package_dirs=list(package_dir or ()))
 
 
+#: Image files matplotlib writes from the name alone.
+IMAGE_SUFFIXES = (".png", ".svg", ".pdf")
+
+
+def check_image_name(path: Path, option: str) -> None:
+    """Refuse an image file name matplotlib cannot write (``--plot run.csv``) before any work.
+
+    Raises
+    ------
+    OutputError
+        ``"--plot <path>: ..."`` naming the suffixes that work.
+    """
+    from crane_pin.exceptions import OutputError
+
+    if Path(path).suffix.lower() not in IMAGE_SUFFIXES:
+        raise OutputError(f"{option} {path}: a plot is written as {', '.join(IMAGE_SUFFIXES)}; "
+                          "give one of these names")
+
+
 def echo(text: str) -> None:
     sys.stdout.write(text + "\n")

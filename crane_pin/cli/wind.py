@@ -10,8 +10,9 @@ from pathlib import Path
 import numpy as np
 import typer
 
-from crane_pin.cli.app import app, echo, user_errors
+from crane_pin.cli.app import app, check_image_name, echo, user_errors
 from crane_pin.exceptions import WindSpecError
+from crane_pin.io import atomic_path, atomic_write
 from crane_pin.wind import WIND_SPEC_HELP, parse_wind_spec
 from crane_pin.wind.base import WindField
 from crane_pin.wind.composite import CompositeWind
@@ -115,7 +116,8 @@ def write_plot(path: Path, field: WindField, times: np.ndarray, points: np.ndarr
         ax_f.text(0.5, 0.5, "coherence needs two points and >= 128 samples", ha="center",
                   transform=ax_f.transAxes)
     ax_f.set(xlabel="f [Hz]", ylabel="coherence² with p0 [-]", ylim=(0.0, 1.05))
-    fig.savefig(path, dpi=110)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=110)
 
 
 @app.command("wind", epilog="\b\n" + WIND_SPEC_HELP)
@@ -133,13 +135,16 @@ def wind_command(
 ) -> None:
     """Write the wind field at fixed points: columns t [s], then p<i>_wind_x, p<i>_wind_y [m/s]
     for point i = 0, 1, ... (the field is horizontal: no z columns)."""
+    if plot is not None:
+        check_image_name(plot, "--plot")
     pts = parse_points(points)
     times = sample_times(duration, dt, len(pts))
     field = parse_wind_spec(spec)
     wind = field_at_points(field, times, pts)
     header = ",".join(["t"] + [f"p{i}_wind_{c}" for i in range(len(pts)) for c in "xy"])
     table = np.column_stack([times, wind.reshape(len(times), -1)])
-    np.savetxt(output, table, delimiter=",", header=header, comments="", fmt="%.9g")
+    with atomic_write(output) as fh:
+        np.savetxt(fh, table, delimiter=",", header=header, comments="", fmt="%.9g")
     echo(f"wrote {output}: {len(times)} samples at {len(pts)} points")
     if plot is not None:
         write_plot(plot, field, times, pts, wind)
