@@ -16,8 +16,10 @@ import numpy as np
 import pytest
 
 from crane_pin.description import shipped_spec, to_urdf
+from crane_pin.exceptions import SimulationError
 from crane_pin.model import load, load_urdf_string
 from crane_pin.simulation import simulate
+from crane_pin.wind.base import WindField
 
 HOOK_BAR = 1e-4    # [m]
 JOINT_BAR = 1e-4   # [rad]
@@ -161,3 +163,46 @@ def test_rows_are_interpolated_not_steps_and_instants_are_boundaries(tmp_path):
     np.testing.assert_allclose(fine.q[::5], coarse.q, atol=1e-13)
     np.testing.assert_allclose(ctrl_a.calls, np.arange(30) * 0.1, atol=1e-12)
     assert coarse.info["steps"] >= 30  # at least one step per control interval
+
+
+class _EveryStep(_HoldPosition):
+    """The PD law with no sample time: called after every accepted step."""
+
+    control_dt = None
+
+
+@needs_gcc
+def test_controller_without_sample_time_runs_every_step_on_both_engines():
+    """A controller with no sample time is asked after every accepted step (the C driver
+    stops after one step): the two engines agree in a steady wind to rounding error."""
+    crane = load("shipyard_gantry")
+    kw = {"wind": "const:8@90", "duration": 2.0, "q0": {"rope_1_sway_x": 0.1}}
+    fast_ctrl, slow_ctrl = _EveryStep(crane), _EveryStep(crane)
+    fast = simulate(crane, fast_ctrl, engine="compiled", **kw)
+    slow = simulate(crane, slow_ctrl, engine="pinocchio", **kw)
+    assert fast.info["engine"] == "compiled" and fast.info["steps"] == slow.info["steps"]
+    assert len(fast_ctrl.calls) == fast.info["steps"]  # the start and after each step but the last
+    np.testing.assert_allclose(fast_ctrl.calls, slow_ctrl.calls, atol=1e-12)
+    np.testing.assert_allclose(fast.q, slow.q, atol=1e-9)
+
+
+class _BrokenAloft(WindField):
+    """A height profile whose batched lookup fails once the run is under way."""
+
+    def velocity(self, t, z=10.0):
+        return np.array([0.5 * float(z), 0.0])
+
+    def velocity_along(self, times, points):
+        if np.max(times) > 0.5:
+            raise ValueError("lattice lookup out of range")
+        return super().velocity_along(times, points)
+
+
+@needs_gcc
+def test_wind_error_inside_the_compiled_loop_is_a_simulation_error():
+    """The C driver asks Python for the stage winds of a varying field; an error there stops the
+    run with a SimulationError that names it (not a crash, not a silent zero wind)."""
+    crane = load("shipyard_gantry")
+    with pytest.raises(SimulationError, match=r"wind could not be evaluated at t = 0\.\d+ s: "
+                                              r"lattice lookup out of range"):
+        simulate(crane, wind=_BrokenAloft(), duration=2.0, engine="compiled")
