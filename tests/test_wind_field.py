@@ -10,7 +10,10 @@ from scipy import signal
 from crane_pin import load
 from crane_pin.dynamics.forward import CraneDynamics
 from crane_pin.exceptions import WindSpecError
+from crane_pin.simulation.simulate import simulate
+from crane_pin.simulation.winds import check_wind_memory, reach_path
 from crane_pin.wind import GustWind, RecordedWind, TurbulentWind, parse_wind_spec
+from crane_pin.wind.base import advection_lead
 
 DT = 0.1
 TIMES = np.arange(0.0, 3600.0, DT)
@@ -197,14 +200,60 @@ def test_the_simulator_reads_the_wind_at_each_drag_body():
     assert np.all(np.sign(f[:, 0]) == 1.0)
 
 
-def test_the_few_point_path_of_the_simulator_equals_the_vectorised_one():
+def test_the_compiled_lookup_equals_the_numpy_path():
+    """The C lookup (kernel.py) against the numpy arithmetic it replaces, on points in and out
+    of the lattice's box, at the reference point, at negative and wrapped times, and as a term
+    of a sum (advected with the sum's mean)."""
     field = TurbulentWind(11.0, 0.2, seed=12, direction_deg=75.0, duration=600.0)
     rng = np.random.default_rng(0)
-    points = rng.uniform([-40.0, -40.0, 0.0], [40.0, 40.0, 50.0], size=(3, 3))
-    for t in (0.0, 17.35, 599.95, 1234.5):
-        few = field.velocity_at(t, points)  # three points: the Python-float path
-        many = field.velocity_along(np.full(3, t), points)
-        np.testing.assert_allclose(few, many, rtol=1e-12, atol=1e-12)
+    points = rng.uniform([-40.0, -40.0, 0.0], [40.0, 40.0, 50.0], size=(60, 3))
+    points[7] = field.reference_point
+    times = rng.uniform(-700.0, 1300.0, size=60)
+    c = field.velocity_along(times, points)
+    np.testing.assert_allclose(c, field._evaluate_numpy(times, points, True), rtol=0, atol=1e-10)
+    assert np.array_equal(c[7], field.sample(times[7:8])[0])
+    for t in (0.0, 17.35, 599.95):  # velocity_at: the simulator's call, a few bodies at once
+        np.testing.assert_array_equal(field.velocity_at(t, points[:3]),
+                                      field.velocity_along(np.full(3, t), points[:3]))
+    gusty = field + GustWind(3.0, 5.0, t0=20.0, direction_deg=30.0)
+    drift = gusty.mean_velocity()
+    shifted = times - advection_lead(points, field.reference_point, drift)
+    np.testing.assert_allclose(field.evaluate(times, points, drift),
+                               field._evaluate_numpy(shifted, points, False), rtol=0, atol=1e-10)
+    with pytest.raises(WindSpecError, match="finite"):
+        field.velocity_at(np.nan, points[:2])
+
+
+def test_moving_the_reference_point_drops_the_lattice_and_keeps_the_series_there():
+    field = TurbulentWind(12.0, 0.15, seed=3, duration=600.0)
+    field.velocity_at(10.0, [[20.0, 0.0, 10.0]])
+    assert field.lattice is not None
+    field.reference_point = [5.0, -3.0, 20.0]
+    assert field.lattice is None
+    t = np.array([1.0, 33.3])
+    np.testing.assert_array_equal(field.velocity_along(t, np.tile([5.0, -3.0, 20.0], (2, 1))),
+                                  field.sample(t))
+    np.testing.assert_array_equal(field.reference_point, [5.0, -3.0, 20.0])
+
+
+def test_a_run_whose_lattice_would_not_fit_is_refused_before_it_starts():
+    """1 m spacing: the nodes along the shipyard gantry's 40 m of travel in a minute would take
+    gigabytes; simulate refuses at once, naming the spec and the figure, and builds nothing."""
+    crane = load("shipyard_gantry")
+    spec = "kaimal:12:ti=0.15:seed=1:h=1"
+    with pytest.raises(WindSpecError, match=r"kaimal:12:ti=0.15:seed=1:h=1.* \d+ MB > 1024 MB"):
+        simulate(crane, None, spec, duration=60.0)
+    field = parse_wind_spec(spec)
+    with pytest.raises(WindSpecError, match="MB"):
+        check_wind_memory(crane, field, crane.q0, 60.0, spec)
+    assert field.lattice is None or len(field.lattice) == 0
+    default = parse_wind_spec("kaimal:12:ti=0.15:seed=1:duration=600")
+    size = check_wind_memory(crane, default, crane.q0, 60.0)
+    # the estimate is the lattice of a transport along the gantry's reach: build that one
+    path = reach_path(crane, crane.q0, 60.0, default.spacing)
+    default.velocity_along(np.zeros(len(path)), path)
+    assert size == pytest.approx(default.lattice.box_bytes(default.lattice._lo, default.lattice._hi,
+                                                           len(default.lattice)), rel=1e-9)
 
 
 def test_a_travelling_point_keeps_series_only_along_its_path():

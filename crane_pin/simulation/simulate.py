@@ -9,6 +9,7 @@ from typing import Any
 
 import numpy as np
 
+from crane_pin import laws
 from crane_pin.dynamics.constrained import Assembly, assemble_state, dynamics_for
 from crane_pin.dynamics.forward import CraneDynamics
 from crane_pin.exceptions import SimulationError, SymbolicError
@@ -17,7 +18,7 @@ from crane_pin.simulation.controller import ConstantForce, CraneController
 from crane_pin.simulation.dopri import NumpyStepper, integrate
 from crane_pin.simulation.integrators import default_step
 from crane_pin.simulation.trajectory import Trajectory
-from crane_pin.simulation.winds import is_height_independent, wind_along
+from crane_pin.simulation.winds import check_wind_memory, is_height_independent, wind_along
 from crane_pin.wind.base import WindField
 from crane_pin.wind.constant import ConstantWind
 from crane_pin.wind.spec import parse_wind_spec
@@ -184,12 +185,14 @@ def simulate(crane: Crane, controller: CraneController | None = None,
                               "Pinocchio (for compiled RK4 runs see crane_pin.sweep.FastSimulator)")
     q, v = initial_state(crane, q0, v0)
     dyn = dynamics or dynamics_for(crane)
+    spec = wind if isinstance(wind, str) else None
     if isinstance(wind, str):
         wind = parse_wind_spec(wind)
     if wind is not None and not isinstance(wind, WindField):
         raise SimulationError(f"wind must be a WindField or a wind spec string, got "
                               f"{type(wind).__name__} {wind!r}")
     wind_field = wind or ConstantWind(0.0)
+    check_wind_memory(crane, wind_field, q, duration, spec)  # refuse now, not mid-run
     ctrl = controller or ConstantForce(np.zeros(dyn.nu))
     control_dt = control_dt or getattr(ctrl, "control_dt", None)
     if control_dt is not None and not (math.isfinite(control_dt) and control_dt > 0):
@@ -348,7 +351,11 @@ def _simulate_rk4(crane: Crane, ctrl: CraneController, wind_field: WindField, du
     ts = np.arange(n + 1) * dt
     xs = np.empty((n + 1, 2 * nq))
     us = np.zeros((n + 1, dyn.nu))
-    rhs, half = dyn.rhs, 0.5 * dt
+    rhs = dyn.rhs
+
+    def stage(c: float, y: np.ndarray) -> np.ndarray:  # reads this step's t and u
+        return rhs(t + c * dt, y, u, wind_field)
+
     wall0 = time.perf_counter()
     u = np.zeros(dyn.nu)
     xs[0] = x
@@ -365,12 +372,7 @@ def _simulate_rk4(crane: Crane, ctrl: CraneController, wind_field: WindField, du
             if not np.all(np.isfinite(u)):
                 raise SimulationError(f"controller returned non-finite forces {u} at t = {t} s")
         us[k] = u
-        # Classic RK4, written out: a closure per step would cost as much as the arithmetic.
-        k1 = rhs(t, x, u, wind_field)
-        k2 = rhs(t + half, x + half * k1, u, wind_field)
-        k3 = rhs(t + half, x + half * k2, u, wind_field)
-        k4 = rhs(t + dt, x + dt * k3, u, wind_field)
-        x = x + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        x = laws.rk4_step(stage, x, dt)
         xs[k + 1] = x
     us[n] = u
     wall = time.perf_counter() - wall0

@@ -174,6 +174,12 @@ class WindField(abc.ABC):
             out[i] = self.velocity(float(t), float(z))
         return out
 
+    def lattice_bytes(self, points: np.ndarray) -> int:
+        """Memory [bytes] the field would hold to be evaluated at ``points`` ``(n, 3)`` [m] at
+        any times: 0 here (nothing per point); the turbulence's lattice of node series
+        overrides it, so a run can be refused before it starts."""
+        return 0
+
     def __add__(self, other: WindField) -> WindField:
         """``a + b`` is the field whose velocity is the sum of both (a :class:`CompositeWind`)."""
         if not isinstance(other, WindField):

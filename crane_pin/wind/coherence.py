@@ -52,11 +52,18 @@ _AROUND = np.array([[a, b, c] for a in range(-NEIGHBOURHOOD, NEIGHBOURHOOD + 1)
                     for c in range(-NEIGHBOURHOOD, NEIGHBOURHOOD + 1)], dtype=np.int64)
 
 
-def _unique_nodes(nodes: np.ndarray) -> np.ndarray:
-    """The distinct rows of an integer ``(m, 3)`` array (via one int64 key: sorting rows with
-    ``np.unique(axis=0)`` is two orders of magnitude slower)."""
+def _keys(nodes: np.ndarray) -> np.ndarray:
+    """One int64 key per row of an integer ``(m, 3)`` array of node indices."""
     shifted = nodes + _KEY_HALF
-    keys = np.unique((shifted[:, 0] * _KEY_BASE + shifted[:, 1]) * _KEY_BASE + shifted[:, 2])
+    return (shifted[:, 0] * _KEY_BASE + shifted[:, 1]) * _KEY_BASE + shifted[:, 2]
+
+
+def _unique_nodes(nodes: np.ndarray) -> np.ndarray:
+    """The distinct rows of an integer ``(m, 3)`` array, sorted (via one int64 key: sorting rows
+    with ``np.unique(axis=0)`` is two orders of magnitude slower, and on the keys a sort and a
+    comparison are several times faster than ``np.unique``'s hashing)."""
+    keys = np.sort(_keys(nodes))
+    keys = keys[np.concatenate(([True], keys[1:] != keys[:-1]))]
     return np.column_stack([keys // _KEY_BASE**2, (keys // _KEY_BASE) % _KEY_BASE,
                             keys % _KEY_BASE]) - _KEY_HALF
 
@@ -107,9 +114,12 @@ class CoherentLattice:
         # (W on the ζ faces, Y on the η faces, X on the ξ faces): a new plane of nodes needs
         # nothing else, so the stages take memory in proportion to the box's surface.
         self._bands = [int(np.searchsorted(-rho[axis], -1e-4)) for axis in range(3)]
-        self._rho32 = rho.astype(np.float32)
-        self._sig32 = self.sigma_factor.astype(np.float32)
-        self._scale = ((0.5 * self.n) * self.amplitudes).astype(np.float32)
+        # the recursion and the scaling multiply complex phasors by real factors: done on the
+        # float32 view (re, im interleaved) with each factor repeated twice, which gives the
+        # same bits as the complex product at half its arithmetic
+        self._rho32 = np.repeat(rho.astype(np.float32), 2, axis=1)
+        self._sig32 = np.repeat(self.sigma_factor.astype(np.float32), 2, axis=1)
+        self._scale = np.repeat(((0.5 * self.n) * self.amplitudes).astype(np.float32), 2, axis=1)
         self._series_bytes = 2 * (self.n + 1) * 4
         self._index: dict[tuple[int, int, int], int] = {}
         #: (2, 8) variance moments of u and v (see :meth:`_variance_moments`)
@@ -181,15 +191,21 @@ class CoherentLattice:
         faces = sum(2 * (volume // int(shape[a])) * 2 * self._bands[a] * 8 for a in range(2))
         return stored * self._series_bytes + faces
 
-    def _coefficients(self, node: tuple[int, int, int], out: np.ndarray) -> None:
-        """Write a node's independent unit phasors ``Z = e^{iφ}`` into ``out`` ``(2, n_f)``."""
-        if node == (0, 0, 0):
-            phases = self.reference_phases
-        else:
+    def _coefficients(self, nodes: list[tuple[int, int, int]], out: np.ndarray) -> None:
+        """Write the independent unit phasors ``Z = e^{iφ}`` of ``nodes`` into ``out``
+        ``(len(nodes), 2, n_f)`` (complex64); each node's phases come from its own seeded
+        generator, the reference node's are the point series'."""
+        phases = np.empty(out.shape, dtype=np.float32)
+        for g, node in enumerate(nodes):
             rng = np.random.default_rng([self.seed, *(int(i) + _INDEX_OFFSET for i in node)])
-            phases = rng.random(out.shape, dtype=np.float32) * np.float32(2.0 * np.pi)
-        out.real = np.cos(phases)
-        out.imag = np.sin(phases)
+            rng.random(dtype=np.float32, out=phases[g])
+        phases *= np.float32(2.0 * np.pi)
+        np.cos(phases, out=out.real)
+        np.sin(phases, out=out.imag)
+        if (0, 0, 0) in nodes:  # the point series' phasors, from its float64 phases
+            reference = out[nodes.index((0, 0, 0))]
+            reference.real = np.cos(self.reference_phases)
+            reference.imag = np.sin(self.reference_phases)
 
     def _append(self, nodes: list[tuple[int, int, int]], stage: np.ndarray) -> None:
         """Store the series of ``nodes`` from their final stages ``X`` ``(m, 2, n_f)``."""
@@ -197,11 +213,11 @@ class CoherentLattice:
         count = first + len(nodes)
         if count > len(self._store):
             self._grow(count)
-        block = np.empty((len(nodes), 2, self.n + 1), dtype=np.float32)
-        block[:, :, : self.n] = np.fft.irfft(stage * self._scale, self.n, axis=2)  # float32
+        scaled = (stage.view(np.float32) * self._scale).view(np.complex64)
+        block = self._store[first:count]
+        np.fft.irfft(scaled, self.n, axis=2, out=block[:, :, : self.n])  # float32
         block[:, 0, : self.n] += np.float32(self.mean_speed)
         block[:, :, self.n] = block[:, :, 0]
-        self._store[first:count] = block
         for r, node in enumerate(nodes, start=first):
             self._index[node] = r
         self.nodes = self.nodes + nodes
@@ -212,7 +228,7 @@ class CoherentLattice:
         self._lo[:] = 0
         self._hi[:] = 0
         z = np.empty((1, 1, 2, self.amplitudes.shape[1]), dtype=np.complex64)
-        self._coefficients((0, 0, 0), z[0, 0])
+        self._coefficients([(0, 0, 0)], z[0])
         self._faces = [[z[..., :band].copy(), z[..., :band].copy()] for band in self._bands]
         if (0, 0, 0) in keep:
             self._append([(0, 0, 0)], z[0])
@@ -238,30 +254,37 @@ class CoherentLattice:
         nodes = [tuple(node) for node in coords.reshape(-1, 3).tolist()]
         stage = np.empty((*coords.shape[:2], 2, self.amplitudes.shape[1]), dtype=np.complex64)
         flat = stage.reshape(-1, *stage.shape[2:])
-        for g, node in enumerate(nodes):
-            self._coefficients(node, flat[g])
+        self._coefficients(nodes, flat)
+        real = stage.view(np.float32)  # (re, im) interleaved: the factors are real
         for a in (2, 1, 0):  # Z → W → Y → X, in place
             band = self._bands[a]
-            rho, sig = self._rho32[a][:band], self._sig32[a][:band]
+            rho, sig = self._rho32[a][: 2 * band], self._sig32[a][: 2 * band]
             if a == axis:
-                stage[..., :band] = self._faces[a][side] * rho + stage[..., :band] * sig
+                part = real[..., : 2 * band]
+                part *= sig
+                part += self._faces[a][side].view(np.float32) * rho
                 self._faces[a][side] = stage[..., :band].copy()
                 continue
             d = others.index(a)
-            along = np.moveaxis(stage, d, 0)  # a view: the plane's lines along axis a
+            along = np.moveaxis(real, d, 0)  # a view: the plane's lines along axis a
             zero = int(-ranges[d][0])
             for pos in (*range(zero + 1, len(ranges[d])), *range(zero - 1, -1, -1)):
-                parent = along[pos - 1 if pos > zero else pos + 1, ..., :band]
-                along[pos, ..., :band] = parent * rho + along[pos, ..., :band] * sig
+                parent = along[pos - 1 if pos > zero else pos + 1, ..., : 2 * band]
+                part = along[pos, ..., : 2 * band]
+                part *= sig
+                part += parent * rho
             if self._faces[a] is None:
                 continue
             e = [b for b in range(3) if b != a].index(axis)  # where `axis` is in a's faces
+            lines = np.moveaxis(stage, d, 0)
             for s, pos in ((0, 0), (1, len(ranges[d]) - 1)):
-                line = np.expand_dims(along[pos, ..., :band], e)
+                line = np.expand_dims(lines[pos, ..., :band], e)
                 pair = [self._faces[a][s], line] if direction > 0 else [line, self._faces[a][s]]
                 self._faces[a][s] = np.concatenate(pair, axis=e)
         chosen = [g for g, node in enumerate(nodes) if node in keep]
-        if chosen:
+        if len(chosen) == len(nodes):
+            self._append(nodes, flat)
+        elif chosen:
             self._append([nodes[g] for g in chosen], flat[chosen])
         if direction > 0:
             self._hi[axis] = c
@@ -281,11 +304,7 @@ class CoherentLattice:
         height range (the ζ faces are as wide as the box's plan, so they are not kept; heights
         are bounded for a crane, which travels across and along the wind).
         """
-        wanted = np.asarray(wanted, dtype=np.int64).reshape(-1, 3)
-        lo = np.minimum(self._lo, wanted.min(axis=0))
-        hi = np.maximum(self._hi, wanted.max(axis=0))
-        near = _unique_nodes((wanted[:, None, :] + _AROUND).reshape(-1, 3))
-        near = near[np.all((near >= lo) & (near <= hi), axis=1)]
+        lo, hi, near = self._plan(wanted)
         keep = {tuple(node) for node in near.tolist()}.difference(self._index)
         grows = not self.nodes or (lo != self._lo).any() or (hi != self._hi).any()
         if not keep and not grows:
@@ -326,6 +345,26 @@ class CoherentLattice:
         self._rows[local[:, 0], local[:, 1], local[:, 2]] = np.arange(len(arr))
         self._last_key = b""
         self._address()
+
+    def _plan(self, wanted: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """What :meth:`materialise` of ``wanted`` ``(m, 3)`` needs: the box ``lo``, ``hi`` it
+        grows to and the distinct nodes ``(k, 3)`` near the wanted ones that need a series
+        (some may have one already)."""
+        wanted = _unique_nodes(np.asarray(wanted, dtype=np.int64).reshape(-1, 3))
+        lo = np.minimum(self._lo, wanted.min(axis=0))
+        hi = np.maximum(self._hi, wanted.max(axis=0))
+        near = _unique_nodes((wanted[:, None, :] + _AROUND).reshape(-1, 3))
+        return lo, hi, near[np.all((near >= lo) & (near <= hi), axis=1)]
+
+    def required_bytes(self, cells: np.ndarray) -> int:
+        """Size [bytes] (:meth:`box_bytes`) the lattice would have once the cells ``(m, 3)``
+        (lower corner indices) were looked up, without building anything."""
+        corners = np.asarray(cells, dtype=np.int64)[:, None, :] + _CORNERS.astype(np.int64)
+        lo, hi, near = self._plan(corners.reshape(-1, 3))
+        new = len(near)
+        if self.nodes:
+            new -= int(np.count_nonzero(np.isin(_keys(near), _keys(np.array(self.nodes)))))
+        return self.box_bytes(lo, hi, len(self.nodes) + new)
 
     def cell_rows(self, cell: np.ndarray) -> np.ndarray:
         """Row of each corner of each cell ``(m, 3)`` (lower corner index) → ``(m, 8)``,

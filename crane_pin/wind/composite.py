@@ -52,6 +52,9 @@ class CompositeWind(WindField):
         for f in self.fields:
             f.reference_point = point
 
+    def lattice_bytes(self, points: np.ndarray) -> int:
+        return sum(f.lattice_bytes(points) for f in self.fields)
+
     def velocity_at(self, t: float, points: np.ndarray) -> np.ndarray:
         pts = as_points(points)
         return self.evaluate(np.full(len(pts), float(t)), pts, self.mean_velocity())

@@ -84,6 +84,9 @@ class ProfiledWind(WindField):
     def reference_point(self, point: np.ndarray) -> None:
         self.base.reference_point = point
 
+    def lattice_bytes(self, points: np.ndarray) -> int:
+        return self.base.lattice_bytes(points)
+
     def velocity_at(self, t: float, points: np.ndarray) -> np.ndarray:
         pts = as_points(points)
         return self.evaluate(np.full(len(pts), float(t)), pts, self.mean_velocity())

@@ -361,6 +361,18 @@ class TurbulentWind(DirectionalWind):
             w[~off_reference] = self.series(times[~off_reference])
         return w
 
+    def lattice_bytes(self, points: np.ndarray) -> int:
+        """Size [bytes] of the lattice (node series and face stages) once the field was
+        evaluated at ``points`` ``(n, 3)`` [m], at any times (the frozen advection shifts time,
+        not the nodes), without building it (:meth:`CoherentLattice.required_bytes`)."""
+        pts = as_points(points)
+        d = pts - self._reference
+        off = d.any(axis=1)
+        if not off.any():
+            return 0 if self.lattice is None else self.lattice.nbytes
+        cells = np.floor(d[off] @ self._to_grid_untimed[:3, :3]).astype(np.int64)
+        return self._lattice().required_bytes(cells)
+
     def velocity_at(self, t: float, points: np.ndarray) -> np.ndarray:
         pts = np.asarray(points, dtype=float)
         if pts.ndim != 2 or pts.shape[1] != 3:
