@@ -1,5 +1,6 @@
 """Carriages: brakes hold in a storm, drives hold position, buffers stop a carriage at the rail
-end, and a run that reaches a rail end or a speed limit says so."""
+end in every mode (free included, on both engines and in the twin), and a run that reaches a rail
+end or a speed limit says so."""
 
 from __future__ import annotations
 
@@ -10,8 +11,9 @@ from typer.testing import CliRunner
 
 import crane_pin.cli.simulate  # noqa: F401  (registers the command)
 from crane_pin.cli.app import app
-from crane_pin.dynamics.carriages import Carriages, carriage_events
+from crane_pin.dynamics.carriages import BUFFER_BANDWIDTH, Carriages, carriage_events
 from crane_pin.dynamics.constrained import dynamics_for
+from crane_pin.dynamics.forward import CraneDynamics
 from crane_pin.exceptions import SimulationError
 from crane_pin.model import load
 from crane_pin.simulation import simulate
@@ -68,7 +70,7 @@ def test_cli_says_so_and_records_the_brake_force(tmp_path):
                                  str(out)])
     assert result.exit_code == 0, result.output
     assert "warning: trolley reached its travel limit [-25, 25] m" in result.output
-    assert "past its rail end" in result.output
+    assert "on its rail-end buffer" in result.output     # free carriages have them too
     for args, message in ((["--carriages", "parked"], "choose one of free, braked, driven"),
                           (["--carriages", "braked", "--controller", "lqr", "--target", "1,0"],
                            "the controller drives them")):
@@ -79,3 +81,56 @@ def test_cli_says_so_and_records_the_brake_force(tmp_path):
 def test_unknown_axis_is_an_error(crane):
     with pytest.raises(SimulationError, match="'hoist' is not a travel axis"):
         Carriages(crane, {"hoist": "braked"})
+
+
+def test_free_carriages_stop_on_the_rail_end_buffers(crane):
+    # the README's free trolley at 1.9 m/s towards its rail end at 25 m: no controller, no brake
+    i = crane.q_index("trolley_travel")
+    runs = {engine: simulate(crane, duration=8.0, q0={"trolley_travel": 24.5},
+                             v0={"trolley_travel": 1.9}, engine=engine)
+            for engine in ("pinocchio", "compiled")}
+    kinetic = 0.5 * crane.mass_below(crane.roles.joints["trolley"]) * 1.9 ** 2
+    for engine, traj in runs.items():
+        assert traj.info["engine"] == engine
+        assert 25.0 < traj.q[:, i].max() < 25.0 + 1.9 / BUFFER_BANDWIDTH   # within about v/ω_s
+        assert traj.q[-1, i] < 25.0 and traj.v[-1, i] < 0.0      # pushed back, not through
+        assert traj.energy[0] - traj.energy[-1] > 0.5 * kinetic   # the buffer absorbs the run-in
+        events = carriage_events(crane, traj.t, traj.q, traj.v, traj.u)
+        assert any(e.startswith("trolley reached its travel limit [-25, 25] m") and
+                   "on its rail-end buffer" in e for e in events)
+    # the compiled twin has the same buffers as the Pinocchio path (measured 3e-5 m apart)
+    np.testing.assert_allclose(runs["compiled"].q, runs["pinocchio"].q, rtol=0, atol=1e-3)
+
+
+def test_free_buffers_act_only_past_the_travel_limits(crane):
+    # Inside the travel the free crane is exactly the URDF's (the physics checks keep their
+    # meaning); past a limit the buffer pushes back, never pulls, in pin and in the twin alike.
+    from crane_pin.symbolic.twin import casadi_crane_dynamics
+
+    free = CraneDynamics(crane)
+    f = casadi_crane_dynamics(crane)
+    g, t = crane.q_index("gantry_travel"), crane.q_index("trolley_travel")
+    q, v = crane.q0.copy(), np.zeros(crane.nv)
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        q[[g, t]] = rng.uniform([-99.9, -24.9], [99.9, 24.9])
+        v[:] = rng.uniform(-2.0, 2.0, crane.nv)
+        assert not np.any(free.carriages.torque(q, v))
+    for x_g, x_t, v_g, v_t in ((100.2, 0.0, 0.5, 0.0), (0.0, -25.1, 0.0, -0.3),
+                               (-100.05, 25.02, 1.5, -1.0)):
+        q[[g, t]], v[[g, t]] = (x_g, x_t), (v_g, v_t)
+        tau = free.carriages.torque(q, v)
+        for j, x, xd, lo, hi in ((g, x_g, v_g, -100.0, 100.0), (t, x_t, v_t, -25.0, 25.0)):
+            if x > hi:
+                assert tau[j] < 0.0 or xd < 0.0
+            elif x < lo:
+                assert tau[j] > 0.0 or xd > 0.0
+            else:
+                assert tau[j] == 0.0
+            assert tau[j] * (x - np.clip(x, lo, hi)) <= 0.0     # pushes back only
+        x = np.concatenate([q, v])
+        u, w = np.array([1e4, -2e3]), np.array([8.0, -3.0])
+        np.testing.assert_allclose(np.asarray(f(x, u, w)).ravel(), free.rhs(0.0, x, u, w),
+                                   rtol=1e-9, atol=1e-9)
+    # the third state leaves the gantry's buffer (at 1.5 m/s out of it): it does not pull
+    assert free.carriages.torque(q, v)[g] == 0.0

@@ -5,7 +5,8 @@ Modes, per actuated travel axis:
 
 ``free``
     Nothing but the motor force ``u`` and the URDF friction (today's behaviour, the default:
-    the physics checks keep their meaning).
+    the physics checks keep their meaning, since inside the travel limits the buffers below
+    exert no force and the dynamics are exactly the URDF's).
 ``braked``
     The brakes hold the carriage where it was engaged: a stiff spring–damper to that position,
     ``F_b = sat(−k (x − x_b) − c ẋ, F_hold)``, with ``k = m ω_b²``, ``c = 2 m ω_b`` (critically
@@ -18,17 +19,21 @@ Modes, per actuated travel axis:
     pushes no further in the direction of travel once the axis runs at its speed limit (URDF
     ``<limit velocity>``). Its force adds to the motor force ``u`` of a controller.
 
-In every mode other than free each axis also has **rail-end buffers** at its URDF travel limits:
-a compression-only spring–damper ``F_s = −k_s (x − x_lim) − c_s ẋ`` past the limit (pushing
-back only), with ``k_s = m ω_s²`` at :data:`BUFFER_BANDWIDTH` and damping ratio
+In every mode, free included (a real rail has its end stops whatever holds the carriage), each
+travel axis has **rail-end buffers** at its URDF travel limits (:func:`rail_buffers`): a
+compression-only spring–damper ``F_s = −k_s (x − x_lim) − c_s ẋ`` past the limit (pushing back
+only), with ``k_s = m ω_s²`` at :data:`BUFFER_BANDWIDTH` and damping ratio
 :data:`BUFFER_DAMPING` (a hydraulic buffer absorbs the run-in energy). A carriage that reaches
-1.9 m/s stops within about ``v/ω_s`` ≈ 0.2 m of the rail end. :func:`carriage_events` tells a run
-that reached a buffer, exceeded a speed limit or slipped a brake.
+1.9 m/s stops within about ``v/ω_s`` ≈ 0.2 m of the rail end. The CasADi twin has the same
+buffers (:func:`crane_pin.symbolic.twin.crane_acceleration_sx`), so the compiled engine and the
+identification rollout see them too. :func:`carriage_events` tells a run that reached a buffer,
+exceeded a speed limit or slipped a brake.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -48,6 +53,65 @@ BUFFER_DAMPING = 0.5
 
 
 @dataclass(frozen=True)
+class Buffer:
+    """The rail-end buffers of one travel axis.
+
+    Attributes
+    ----------
+    role : str
+    q_index, v_index : int
+        Configuration and velocity index of the axis' joint.
+    lower, upper : float
+        URDF travel limits [m], where the buffers start.
+    stiffness : float
+        ``k_s = m ω_s²`` [N/m] on the mass ``m`` the axis carries.
+    damping : float
+        ``c_s = 2 ζ m ω_s`` [N·s/m].
+    """
+
+    role: str
+    q_index: int
+    v_index: int
+    lower: float
+    upper: float
+    stiffness: float
+    damping: float
+
+    def force(self, x: float, xd: float) -> float:
+        """Buffer force [N] at position ``x`` [m] and speed ``xd`` [m/s]: zero inside the
+        travel, past a limit the spring–damper, pushing back only (it does not pull)."""
+        if x > self.upper:
+            return min(0.0, -self.stiffness * (x - self.upper) - self.damping * xd)
+        if x < self.lower:
+            return max(0.0, -self.stiffness * (x - self.lower) - self.damping * xd)
+        return 0.0
+
+    def force_sx(self, x: Any, xd: Any) -> Any:
+        """:meth:`force` as a CasADi expression of ``x``, ``xd`` (the twin's buffers)."""
+        import casadi as ca  # the numeric core does not load CasADi
+
+        upper = ca.fmin(0.0, -self.stiffness * (x - self.upper) - self.damping * xd)
+        lower = ca.fmax(0.0, -self.stiffness * (x - self.lower) - self.damping * xd)
+        return ca.if_else(x > self.upper, upper, ca.if_else(x < self.lower, lower, 0.0))
+
+
+def rail_buffers(crane: Crane) -> tuple[Buffer, ...]:
+    """The rail-end buffers of the crane's travel axes (:data:`TRAVEL_ROLES` it actuates), at
+    their URDF travel limits; an axis without finite limits has none."""
+    model, out = crane.model, []
+    for role in (r for r in TRAVEL_ROLES if r in crane.actuators):
+        joint = crane.roles.joints[role]
+        qi, vi = crane.q_index(joint), crane.v_index(joint)
+        lower, upper = float(model.lowerPositionLimit[qi]), float(model.upperPositionLimit[qi])
+        if not (np.isfinite(lower) and np.isfinite(upper)) or max(abs(lower), abs(upper)) > 1e12:
+            continue  # an unlimited joint (Pinocchio's ±max double): no rail end
+        mass = crane.mass_below(joint)
+        out.append(Buffer(role, qi, vi, lower, upper, mass * BUFFER_BANDWIDTH ** 2,
+                          2 * BUFFER_DAMPING * mass * BUFFER_BANDWIDTH))
+    return tuple(out)
+
+
+@dataclass(frozen=True)
 class Axis:
     """One travel axis: role, velocity index, carried mass [kg], limits and mode."""
 
@@ -62,7 +126,8 @@ class Axis:
 
 
 class Carriages:
-    """Brakes, drives and buffers of a crane's travel axes (module docstring).
+    """Brakes, drives and buffers of a crane's travel axes (module docstring); the buffers act
+    on every travel axis in every mode.
 
     Parameters
     ----------
@@ -99,6 +164,8 @@ class Carriages:
         self.actuator_column = {r: list(crane.actuators).index(r) for r in modes}
         self.hold = {a.role: float(crane.q0[a.index]) for a in self.axes}
         self.hold.update(hold or {})
+        self.buffers = rail_buffers(crane)
+        self._buffer_of = {b.role: b for b in self.buffers}
 
     @property
     def modes(self) -> dict[str, str]:
@@ -107,7 +174,8 @@ class Carriages:
 
     @property
     def active(self) -> bool:
-        """Whether anything but free carriages is modelled (else the dynamics are unchanged)."""
+        """Whether brakes or drives are modelled (the buffers act in every mode, and only past
+        the travel limits)."""
         return any(a.mode != "free" for a in self.axes)
 
     def engage(self, q: np.ndarray) -> None:
@@ -118,9 +186,12 @@ class Carriages:
         """Brake or drive force plus buffer force on each axis, ``(n_axes,)`` [N]."""
         out = np.zeros(len(self.axes))
         for k, a in enumerate(self.axes):
+            x, xd = float(q[a.index]), float(v[a.index])
+            buffer = self._buffer_of.get(a.role)
+            f_buffer = buffer.force(x, xd) if buffer is not None else 0.0
             if a.mode == "free":
+                out[k] = f_buffer
                 continue
-            x, xd = q[a.index], v[a.index]
             if a.mode == "braked":
                 w = BRAKE_BANDWIDTH
                 f = -a.mass * w * w * (x - self.hold[a.role]) - 2 * a.mass * w * xd
@@ -131,25 +202,29 @@ class Carriages:
                 f = float(np.clip(f, -a.force_limit, a.force_limit))
                 if abs(xd) >= a.speed_limit and f * xd > 0:  # at its speed limit: no more push
                     f = 0.0
-            out[k] = f + self._buffer(a, x, xd)
+            out[k] = f + f_buffer
         return out
 
-    @staticmethod
-    def _buffer(a: Axis, x: float, xd: float) -> float:
-        k = a.mass * BUFFER_BANDWIDTH ** 2
-        c = 2 * BUFFER_DAMPING * a.mass * BUFFER_BANDWIDTH
-        if x > a.upper:
-            return min(0.0, -k * (x - a.upper) - c * xd)
-        if x < a.lower:
-            return max(0.0, -k * (x - a.lower) - c * xd)
-        return 0.0
+    def add_torque(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> None:
+        """Add the brake, drive and buffer forces to the generalised force ``tau`` [N] in place
+        (called at every evaluation of the dynamics: inside the travel of free carriages it
+        only compares two positions with their limits)."""
+        if self.active:
+            for a, f in zip(self.axes, self.forces(q, v)):
+                tau[a.index] += f
+            for b in self.buffers:  # the axes without a mode of their own
+                if b.role not in self.modes:
+                    tau[b.v_index] += b.force(float(q[b.q_index]), float(v[b.v_index]))
+            return
+        for b in self.buffers:
+            x = q[b.q_index]
+            if not b.lower <= x <= b.upper:
+                tau[b.v_index] += b.force(float(x), float(v[b.v_index]))
 
     def torque(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """The forces as a generalised force over all joints [N]."""
         tau = np.zeros(self.crane.nv)
-        if self.active:
-            for a, f in zip(self.axes, self.forces(q, v)):
-                tau[a.index] += f
+        self.add_torque(q, v, tau)
         return tau
 
     def __repr__(self) -> str:
@@ -160,12 +235,11 @@ def carriage_events(crane: Crane, t: np.ndarray, q: np.ndarray, v: np.ndarray, u
                     carriages: Carriages | None = None) -> list[str]:
     """What a run did at the rail ends and the speed limits, one sentence each.
 
-    A travel axis past its URDF travel limit (on its buffer when they are modelled, else
-    through the rail end), faster than its URDF speed limit, or a brake at its holding force.
+    A travel axis past its URDF travel limit (on its rail-end buffer, which every mode has),
+    faster than its URDF speed limit, or a brake at its holding force.
     """
     out = []
     model = crane.model
-    buffers = carriages is not None and carriages.active
     for role in (r for r in TRAVEL_ROLES if r in crane.actuators):
         i = crane.v_index(crane.roles.joints[role])
         lo, hi = model.lowerPositionLimit[i], model.upperPositionLimit[i]
@@ -173,11 +247,9 @@ def carriage_events(crane: Crane, t: np.ndarray, q: np.ndarray, v: np.ndarray, u
         if len(past):
             k = int(past[0])
             depth = float(np.max(np.maximum(q[:, i] - hi, lo - q[:, i])))
-            what = ("on its rail-end buffer" if buffers else
-                    "past its rail end (free carriages have no buffers: --carriages braked|"
-                    "driven models them)")
             out.append(f"{role} reached its travel limit [{lo:g}, {hi:g}] m at t = {t[k]:.2f} s"
-                       f" at {abs(v[k, i]):.2f} m/s and went {depth:.3g} m {what}")
+                       f" at {abs(v[k, i]):.2f} m/s and went {depth:.3g} m on its rail-end "
+                       "buffer")
         fast = np.flatnonzero(np.abs(v[:, i]) > model.velocityLimit[i] * (1 + 1e-6))
         if len(fast):
             k = int(fast[0])

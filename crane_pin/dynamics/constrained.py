@@ -117,8 +117,7 @@ class ConstrainedCraneDynamics(CraneDynamics):
                      wind: WindField | np.ndarray | None = None, t: float = 0.0) -> np.ndarray:
         """Joint accelerations ``v̇`` of the closed-loop system [m/s² or rad/s²]."""
         tau = self.joint_torques(v, u) + self.external_torque(q, v, wind, t)
-        if self.carriages is not None:
-            tau += self.carriages.torque(q, v)
+        self.carriages.add_torque(q, v, tau)
         return pin.constraintDynamics(self.model, self.data, q, v, tau, self.constraints,
                                       self.constraint_data, self.settings).copy()
 

@@ -33,7 +33,8 @@ class CraneDynamics:
     carriages : str, dict or Carriages, optional
         ``free`` (default), ``braked`` or ``driven`` travel axes, or ``{role: mode}``
         (:class:`~crane_pin.dynamics.carriages.Carriages`; brakes and drives hold
-        ``crane.q0`` unless engaged elsewhere).
+        ``crane.q0`` unless engaged elsewhere). Every mode has the rail-end buffers at the URDF
+        travel limits; inside them free carriages feel only ``u`` and the friction.
 
     Examples
     --------
@@ -52,11 +53,11 @@ class CraneDynamics:
         self.drag = WindDrag(crane, rho)
         self.actuated = crane.actuator_v_indices
         self.nq, self.nv, self.nu = crane.nq, crane.nv, len(self.actuated)
-        if carriages is not None and not isinstance(carriages, Carriages):
-            carriages = Carriages(crane, carriages)
-        #: Brakes, drives and rail-end buffers (:mod:`crane_pin.dynamics.carriages`); ``None``
-        #: when every carriage runs free (then the dynamics are exactly the URDF's).
-        self.carriages = carriages if carriages is not None and carriages.active else None
+        if not isinstance(carriages, Carriages):
+            carriages = Carriages(crane, carriages or "free")
+        #: Brakes, drives and rail-end buffers (:mod:`crane_pin.dynamics.carriages`); with
+        #: every carriage free and inside its travel the dynamics are exactly the URDF's.
+        self.carriages = carriages
 
     def joint_torques(self, v: np.ndarray, u: np.ndarray) -> np.ndarray:
         """Motor forces plus friction as a generalised force ``S u + τ_f(v)``."""
@@ -95,8 +96,7 @@ class CraneDynamics:
             Time [s], for a wind field.
         """
         tau = self.joint_torques(v, u)
-        if self.carriages is not None:
-            tau += self.carriages.torque(q, v)
+        self.carriages.add_torque(q, v, tau)
         if len(self.drag) == 0:
             return pin.aba(self.model, self.data, q, v, tau)
         pin.forwardKinematics(self.model, self.data, q, v)

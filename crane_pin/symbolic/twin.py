@@ -4,6 +4,7 @@ Same physics as the numeric dynamics (which uses ``pin.aba``), term by term, thr
 laws (:mod:`crane_pin.laws`, docs/physics.md §2):
 
     tau   = S u - d v - c tanh(v / v_s)                      (motors, viscous + smoothed Coulomb)
+          + F_s(x, xdot) on a travel axis past its URDF limit  (rail-end buffers)
     F_b   = 1/2 rho (C_D A)_b |w_b - v_b| (w_b - v_b)         (drag on each drag body b)
     vdot  = ABA(q, v, tau, f_ext),  f_ext_b = (R_b^T F_b, p_b x R_b^T F_b)  in the joint frame
 
@@ -18,6 +19,7 @@ import casadi as ca
 import numpy as np
 
 from crane_pin import laws
+from crane_pin.dynamics.carriages import rail_buffers
 from crane_pin.exceptions import SymbolicError
 from crane_pin.laws import AIR_DENSITY, COULOMB_VELOCITY
 from crane_pin.model.crane import Crane
@@ -27,7 +29,8 @@ from crane_pin.symbolic.aba import aba_sx, kinematics_sx
 def crane_acceleration_sx(crane: Crane, q: ca.SX, v: ca.SX, u: ca.SX, w: ca.SX,
                           rho: float = AIR_DENSITY,
                           coulomb_velocity: float = COULOMB_VELOCITY,
-                          damping: ca.SX | None = None, friction: ca.SX | None = None) -> ca.SX:
+                          damping: ca.SX | None = None, friction: ca.SX | None = None,
+                          buffers: bool = True) -> ca.SX:
     """Joint accelerations ``vdot`` (nv,) as an SX expression of ``q``, ``v``, ``u``, ``w``.
 
     Parameters
@@ -48,6 +51,10 @@ def crane_acceleration_sx(crane: Crane, q: ca.SX, v: ca.SX, u: ca.SX, w: ca.SX,
         Viscous ``d`` [N·s/m or N·m·s/rad] and Coulomb ``c`` [N or N·m] coefficients (nv,) in
         place of ``model.damping`` / ``model.friction``, e.g. with symbolic entries for the
         parameters an identification fits.
+    buffers : bool
+        Add the rail-end buffers of the travel axes at their URDF limits
+        (:func:`crane_pin.dynamics.carriages.rail_buffers`), as :class:`CraneDynamics` has in
+        every carriage mode; they act only past the limits.
     """
     model = crane.model
     d_all = ca.SX(ca.DM(np.asarray(model.damping, float)) if damping is None else damping)
@@ -65,6 +72,10 @@ def crane_acceleration_sx(crane: Crane, q: ca.SX, v: ca.SX, u: ca.SX, w: ca.SX,
         friction = laws.friction_torque(v[iv], d_all[iv], c_all[iv], coulomb_velocity, xp)
         if not friction.is_zero():  # zero coefficients fold away: frictionless joints cost nothing
             tau[iv] = tau[iv] + friction
+
+    if buffers:
+        for b in rail_buffers(crane):
+            tau[b.v_index] = tau[b.v_index] + b.force_sx(q[b.q_index], v[b.v_index])
 
     columns = [ca.SX.zeros(6, 1) for _ in range(model.njoints - 1)]
     for b, body in enumerate(crane.drag_bodies):
