@@ -29,6 +29,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
+from crane_pin import laws
 from crane_pin.exceptions import SimulationError
 from crane_pin.model.crane import Crane
 from crane_pin.simulation import dopri
@@ -61,7 +62,7 @@ def crane_outputs_sx(crane: Crane, x: ca.SX) -> ca.SX:
         energy += 0.5 * ca.dot(vi, ca.DM(inertia.matrix()) @ vi)
         com = kin.world[i - 1].act_point(ca.SX(ca.DM(inertia.lever)))
         energy -= inertia.mass * ca.dot(gravity, com)
-    return ca.vertcat(hook, ca.atan2(d[0], -d[2]), ca.atan2(d[1], -d[2]), energy)
+    return ca.vertcat(hook, laws.sway_angles(d), energy)
 
 
 def drag_points_sx(crane: Crane, x: ca.SX) -> ca.SX:
@@ -134,7 +135,10 @@ class CompiledStepper:
         self._p = np.zeros(self.nu + 2 * nb + 4)
         self._p[self.nu + 2 * nb + 1: self.nu + 2 * nb + 3] = rtol, atol
         self._s = np.zeros(2 * self.nx + 4)
-        self._rows = np.zeros((ROWS_PER_CALL, 2 + 5 * self.nx))
+        # rows are written into a buffer after the ones already handed out, and a full buffer is
+        # replaced by a fresh one, so the views :meth:`segment` returns stay valid (no copies)
+        self._rows = np.empty((0, 2 + 5 * self.nx))
+        self._used = 0
         self._counts = np.zeros(2, dtype=np.int64)
         # a steady uniform wind is written into the parameters once; any other is asked for by
         # the driver at every trial step (:meth:`_stage_winds`) through this exchange buffer:
@@ -154,8 +158,8 @@ class CompiledStepper:
             self._callback = _WIND_CALLBACK(self._stage_winds)
         callback = None if self._callback is None else ctypes.cast(self._callback,
                                                                    ctypes.c_void_p).value
-        self._pointers = (self._s.ctypes.data, self._p.ctypes.data, self._rows.ctypes.data,
-                          self._exchange.ctypes.data, callback, self._counts.ctypes.data)
+        self._pointers = (self._s.ctypes.data, self._p.ctypes.data, self._exchange.ctypes.data,
+                          callback, self._counts.ctypes.data)
         # positions of the drag points at the current state (for the wind of k1)
         self._points = np.zeros((nb, 3))
 
@@ -207,21 +211,27 @@ class CompiledStepper:
                 max_trials: int, one_step: bool) -> tuple[np.ndarray, int, int]:
         """Trial steps from ``state`` (``[x; k1; t; h; err_prev; last_rejected]``, updated in
         place) up to ``t_stop`` [s]: the accepted steps' rows ``[t, h, r_1 … r_5]`` (a view of
-        the engine's buffer, valid until the next call), the number of trials made and the
+        the engine's buffer, never written again), the number of trials made and the
         driver's status (:data:`~crane_pin.simulation.dopri.LANDED` and the others)."""
+        if self._used == len(self._rows):
+            self._rows, self._used = np.empty((ROWS_PER_BUFFER, 2 + 5 * self.nx)), 0
+            self._rows_at = self._rows.ctypes.data
+        used = self._used
         s, p, nu, nb = self._s, self._p, self.nu, self.nb
         s[:] = state
         p[:nu] = u
         p[nu + 2 * nb], p[nu + 2 * nb + 3] = t_stop, max_step
-        status = self._drive(*self._pointers[:3], ROWS_PER_CALL, max_trials, int(one_step),
-                             *self._pointers[3:])
+        status = self._drive(*self._pointers[:2], self._rows_at + used * self._rows.strides[0],
+                             ROWS_PER_BUFFER - used, max_trials, int(one_step),
+                             *self._pointers[2:])
         if status == dopri.CALLBACK_FAILED:
             error, self._callback_error = self._callback_error, None
             raise SimulationError(f"the wind could not be evaluated at t = {s[2 * self.nx]:.6g} "
                                   f"s: {error}") from error
         state[:] = s
         accepted, trials = int(self._counts[0]), int(self._counts[1])
-        return self._rows[:accepted], trials, status
+        self._used = used + accepted
+        return self._rows[used:used + accepted], trials, status
 
     def outputs(self, xs: np.ndarray) -> np.ndarray:
         """``(len(xs), 6)``: hook (3) [m], sway_x, sway_y [rad], energy [J] of each state."""
@@ -231,8 +241,8 @@ class CompiledStepper:
         return out
 
 
-#: Most accepted steps one call of the driver returns (then it is called again).
-ROWS_PER_CALL = 4096
+#: Rows of accepted steps per buffer (a full one makes the driver return; it is called again).
+ROWS_PER_BUFFER = 1024
 
 #: ``int wind(void)``: the driver's wind callback.
 _WIND_CALLBACK = ctypes.CFUNCTYPE(ctypes.c_int)

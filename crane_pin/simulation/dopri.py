@@ -146,7 +146,8 @@ class IntervalStepper(Protocol):
     ``derivative`` as in :class:`Stepper`; ``segment(state, u, t_stop, max_step, max_trials,
     one_step)`` makes trial steps from ``state = [x; k1; t; h; err_prev; last_rejected]``
     (updated in place) exactly as the loop of :func:`integrate` does and returns the accepted
-    steps' rows ``[t, h, r_1 … r_5]``, the number of trials and a status (:data:`LANDED` …).
+    steps' rows ``[t, h, r_1 … r_5]`` (kept by the caller, so never overwritten), the number of
+    trials and a status (:data:`LANDED` …).
     """
 
     def derivative(self, t: float, x: np.ndarray, u: np.ndarray) -> np.ndarray: ...
@@ -308,7 +309,7 @@ def integrate(stepper: Stepper | IntervalStepper, x0: np.ndarray, duration: floa
                 rows, tried, status = segment(state, u, t_stop, max_step,
                                               MAX_STEPS - accepted - rejected, every_step)
                 if len(rows):
-                    blocks.append(rows.copy())
+                    blocks.append(rows)
                 accepted += len(rows)
                 rejected += tried - len(rows)
                 evaluations += 6 * tried
@@ -355,7 +356,7 @@ def integrate(stepper: Stepper | IntervalStepper, x0: np.ndarray, duration: floa
                     h, last_rejected, landed = h_reject, True, False
         if t >= duration:
             break
-    rows = np.concatenate(blocks)
+    rows = blocks[0] if len(blocks) == 1 else np.concatenate(blocks)
     return AdaptiveRun(t=rows[:, 0], h=rows[:, 1], dense=rows[:, 2:].reshape(-1, 5, nx), x_end=x,
                        u_times=np.array(u_times), u_values=np.array(u_values),
                        rejected=rejected, evaluations=evaluations)
