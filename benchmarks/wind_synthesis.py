@@ -4,8 +4,12 @@ the spatial field and what evaluating it along the hook path costs a simulation.
 Targets: synthesising a 1-hour turbulent series at 10 Hz takes well under a second (issue 4);
 the spatial field for a 1 h run at 10 Hz at a few hundred points in <= 1 s, and evaluating it at
 the drag bodies slows ``simulate`` by at most 20 % (issue 11). The simulation rows compare, side
-by side in one run, the spatial field with the same field read as its reference point series at
-every body (the pre-spatial behaviour), medians of repeated alternating passes, wall and CPU time.
+by side in one run, the spatial field with the same run in uniform wind: the spatial field's own
+series at the hook read at every body (the like-with-like baseline: the hook meets the same wind,
+so the integrator takes about as many steps) and the reference point series at every body (the
+pre-spatial behaviour, another realisation), medians of repeated alternating passes, CPU time
+(what to judge by on a shared machine) and wall time; "fresh field" includes synthesising the
+nodes the run meets.
 Run ``python benchmarks/wind_synthesis.py [--quick]``; prints a table and writes
 ``benchmarks/results/wind_synthesis.json``.
 """
@@ -30,6 +34,7 @@ from crane_pin.wind import (
     make_forecaster,
     parse_wind_spec,
 )
+from crane_pin.wind.base import advection_lead
 
 RESULTS = Path(__file__).parent / "results" / "wind_synthesis.json"
 
@@ -56,20 +61,43 @@ def median_times(fn, repeat: int) -> tuple[float, float]:
     return statistics.median(wall), statistics.median(cpu)
 
 
-class PointSeriesWind(TurbulentWind):
-    """The same turbulence read as its reference point series at every point (what the
-    simulator did before the field was spatial): the baseline of the overhead rows."""
+class UniformTurbulence(TurbulentWind):
+    """Turbulence read as one series at every point, a field the simulator treats as uniform
+    (one lookup per stage for all bodies): the baseline of the overhead rows.
+
+    With ``spatial`` and ``hook`` it is that spatial field's own series at the hook's start
+    (sampled where the frozen field's kinks are, so it is exact there), so the hook meets the
+    same wind in both runs and the step counts compare like with like; without, it is the
+    reference point series (what the simulator did before the field was spatial)."""
+
+    def __init__(self, *args, spatial: TurbulentWind | None = None,
+                 hook: np.ndarray | None = None, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self._lead = 0.0
+        if spatial is not None:
+            self._lead = float(advection_lead(hook[None, :], spatial.reference_point,
+                                              spatial.mean_velocity())[0])
+            t = spatial.times + self._lead
+            w = spatial.velocity_along(t, np.tile(hook, (len(t), 1)))
+            self.u, self.v = w @ self._e, w @ self._n
+
+    @property
+    def spatially_uniform(self) -> bool:
+        return True
+
+    def components(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return super().components(np.asarray(t, dtype=float) - self._lead)
 
     def velocity_at(self, t: float, points: np.ndarray) -> np.ndarray:
         return np.tile(self.velocity(t), (len(points), 1))
 
     def evaluate(self, times: np.ndarray, points: np.ndarray, drift: np.ndarray) -> np.ndarray:
-        return self.series(times)  # velocity_along's path
+        return self.series(times)
 
 
 def spatial_rows(quick: bool) -> list[dict]:
     rows = []
-    # 300 nodes: 10 along the wind (45 m upwind), 6 across, 5 heights at the 5 m spacing
+    # 300 points: 10 along the wind (45 m upwind), 6 across, 5 heights at the 5 m spacing
     grid = np.array([[-5.0 * i, 5.0 * j, 10.0 + 5.0 * k]
                      for i in range(10) for j in range(6) for k in range(5)])
 
@@ -78,47 +106,75 @@ def spatial_rows(quick: bool) -> list[dict]:
         field.velocity_at(0.0, grid)
         return field
 
-    wall, cpu = median_times(build, 1 if quick else 3)
+    wall, cpu = median_times(build, 1 if quick else 5)
     n_nodes = len(build().lattice)
-    rows.append({"case": f"spatial field 1 h @ 10 Hz, u+v, {n_nodes} points (lattice nodes)",
-                 "seconds": wall, "cpu_seconds": cpu, "points": n_nodes, "target_seconds": 1.0})
+    rows.append({"case": f"spatial field 1 h @ 10 Hz, u+v, {n_nodes} points (lattice nodes), "
+                         "median", "seconds": wall, "cpu_seconds": cpu, "points": n_nodes,
+                 "target_seconds": 1.0})
 
     field = build()
     hook = np.array([[1.3, 2.1, 37.5], [1.3, 2.1, 25.0]])  # two drag bodies of a rope
-    for name, f in (("spatial", field), ("point series", PointSeriesWind(12.0, 0.15, seed=1))):
+    stages = np.tile(hook, (6, 1))  # ... at the six stages of a dopri5 step
+    for name, f in (("spatial", field), ("uniform", UniformTurbulence(12.0, 0.15, seed=1))):
         f.velocity_at(0.0, hook)
         sec = best_time(lambda f=f: f.velocity_at(1234.56, hook), number=2000)
         rows.append({"case": f"velocity_at(t, 2 drag bodies) kaimal, {name}", "seconds": sec})
+        sec = best_time(lambda f=f: f.velocity_along(np.full(12, 1234.56), stages), number=2000)
+        rows.append({"case": f"velocity_along(6 stages x 2 bodies) kaimal, {name}",
+                     "seconds": sec})
+    return rows + simulate_rows(quick)
 
+
+def simulate_rows(quick: bool) -> list[dict]:
+    """``simulate`` in the spatial field against the same run in uniform wind, side by side:
+    the passes alternate, so drifts of the machine's load hit all cases alike; medians."""
+    rows = []
     crane = load("shipyard_gantry")
-    duration = 20.0 if quick else 60.0
-    passes = 3
+    q0 = {"rope_1_sway_x": 0.05}
+    direction = 60.0
+    probe = simulate(crane, None, None, duration=0.1, q0=q0)
+    hook = probe.hook[0]
 
     def run(wind, kw):
         w0, c0 = time.perf_counter(), time.process_time()
-        simulate(crane, None, wind, duration=duration, q0={"rope_1_sway_x": 0.05}, **kw)
-        return time.perf_counter() - w0, time.process_time() - c0
+        traj = simulate(crane, None, wind, duration=duration, q0=q0, **kw)
+        return time.perf_counter() - w0, time.process_time() - c0, traj.info.get("steps")
 
-    for engine, kw in (("dopri5 compiled (default)", {}), ("rk4 Pinocchio dt=0.01", {"dt": 0.01})):
-        cases = ("point series", "spatial, fresh field", "spatial, lattice built")
-        times: dict[str, list[tuple[float, float]]] = {c: [] for c in cases}
-        for _ in range(passes):  # alternating, so drifts of the machine's load hit all alike
-            times["point series"].append(run(PointSeriesWind(12.0, 0.15, seed=1,
-                                                             direction_deg=60.0), kw))
-            field = TurbulentWind(12.0, 0.15, seed=1, direction_deg=60.0)
-            times["spatial, fresh field"].append(run(field, kw))  # includes the synthesis
-            times["spatial, lattice built"].append(run(field, kw))  # the same path again
-        med = {k: (statistics.median(a for a, _ in v), statistics.median(b for _, b in v))
+    # (the Pinocchio RK4 path costs ~100 times more per simulated second: shorter, fewer passes)
+    for engine, kw, duration, passes in (
+        ("dopri5 compiled (default)", {}, 20.0 if quick else 60.0, 3 if quick else 7),
+        ("rk4 Pinocchio dt=0.01", {"dt": 0.01}, 10.0 if quick else 20.0, 3),
+    ):
+        built = TurbulentWind(12.0, 0.15, seed=1, direction_deg=direction)
+        uniform = {
+            "uniform: the spatial field's series at the hook": UniformTurbulence(
+                12.0, 0.15, seed=1, direction_deg=direction, spatial=built, hook=hook),
+            "uniform: the reference point series": UniformTurbulence(
+                12.0, 0.15, seed=1, direction_deg=direction),
+        }
+        run(built, kw)  # builds the nodes along the path (and the compiled kernels)
+        cases = (*uniform, "spatial, lattice built", "spatial, fresh field")
+        times: dict[str, list[tuple]] = {c: [] for c in cases}
+        for _ in range(passes):
+            for name, wind in uniform.items():
+                times[name].append(run(wind, kw))
+            times["spatial, lattice built"].append(run(built, kw))
+            fresh = TurbulentWind(12.0, 0.15, seed=1, direction_deg=direction)
+            times["spatial, fresh field"].append(run(fresh, kw))  # + synthesis of the nodes
+        med = {k: tuple(statistics.median(r[i] for r in v) for i in range(2))
                for k, v in times.items()}
+        steps = {k: v[0][2] for k, v in times.items()}
         for name in cases:
             rows.append({"case": f"simulate {duration:g} s shipyard_gantry kaimal, {engine}, "
-                                 f"wind {name}",
-                         "seconds": med[name][0], "cpu_seconds": med[name][1]})
-        for name in cases[1:]:
-            for i, clock in ((0, "wall"), (1, "cpu")):
-                rows.append({"case": f"  -> {name} / point series ({engine}), {clock}",
-                             "ratio": med[name][i] / med["point series"][i],
-                             "target_ratio": 1.2})
+                                 f"{name}, median of {passes}",
+                         "seconds": med[name][0], "cpu_seconds": med[name][1],
+                         "steps": steps[name]})
+        base = cases[0]
+        for name in cases[2:]:
+            for i, clock in ((1, "cpu"), (0, "wall")):
+                rows.append({"case": f"  -> {name} / {base.split(':')[0]} ({engine}), {clock}",
+                             "ratio": med[name][i] / med[base][i],
+                             "target_ratio": 1.2 if "built" in name else None})
     return rows
 
 
@@ -173,12 +229,15 @@ def main() -> None:
     print(f"{'case':<{width}}  time")
     for r in rows:
         if "ratio" in r:
-            print(f"{r['case']:<{width}}  {r['ratio']:9.3f} x  (target <= {r['target_ratio']})")
+            target = "" if r["target_ratio"] is None else f"  (target <= {r['target_ratio']})"
+            print(f"{r['case']:<{width}}  {r['ratio']:9.3f} x{target}")
             continue
         s = r["seconds"]
         shown = f"{s * 1e3:9.3f} ms" if s >= 1e-3 else f"{s * 1e6:9.2f} us"
         if "cpu_seconds" in r:
             shown += f"  (cpu {r['cpu_seconds'] * 1e3:.1f} ms)"
+        if r.get("steps") is not None:
+            shown += f"  {r['steps']} steps"
         print(f"{r['case']:<{width}}  {shown}")
     RESULTS.parent.mkdir(parents=True, exist_ok=True)
     RESULTS.write_text(
