@@ -113,8 +113,6 @@ def test_study_without_a_factory_runs_only_uncontrolled_cases():
         rope_study(speeds=(12.0,), duration=4.0, controllers=("none", "mpc"))
 
 
-@pytest.mark.xfail(strict=False, reason="known bug: a reset CraneMPC differs from a fresh one "
-                   "by ~3e-4 of the force after a backup-QP call; not yet found")
 def test_a_reset_mpc_repeats_the_run_of_a_fresh_one():
     # The study reuses one CraneMPC for all runs: after reset(crane, wind) (simulate calls it)
     # a controller that has already run in another wind must act as a new one.
@@ -125,10 +123,13 @@ def test_a_reset_mpc_repeats_the_run_of_a_fresh_one():
     single = load("shipyard_gantry")
     winds = [TurbulentWind(s, 0.15, seed=s, duration=600.0, dt=0.1, z=25.0, direction_deg=45.0)
              for s in (10, 15)]
-    reused = make_controller("mpc", single, (0.0, 0.0))
+    # no deadline: under machine load a late (rejected) solve would make the runs differ by
+    # timing; what must repeat is the state a reset clears (the backup QP's osqp memory was not)
+    reused = make_controller("mpc", single, (0.0, 0.0), max_wall_ms=math.inf)
     simulate(single, controller=reused, wind=winds[0], duration=6.0)
     again = simulate(single, controller=reused, wind=winds[1], duration=6.0)
-    fresh = simulate(single, controller=make_controller("mpc", single, (0.0, 0.0)),
+    fresh = simulate(single, controller=make_controller("mpc", single, (0.0, 0.0),
+                                                        max_wall_ms=math.inf),
                      wind=winds[1], duration=6.0)
     assert np.abs(fresh.u).max() > 1e3                       # the MPC does act
     np.testing.assert_allclose(again.u, fresh.u, rtol=0, atol=1e-9 * single.force_limits.max())

@@ -218,9 +218,11 @@ class NMPC:
         self.fallback_counts = {"plan": 0, "law": 0}
         self.injected_faults = 0
         self._faults = []
+        # the QP solvers' own memory (hot-start working sets, osqp's rho) goes too: a reset
+        # controller must repeat the run of a fresh one
         for backend in (self.backend, self._cold):
             if isinstance(backend, (GaussNewtonSQP, StructuredSQP)):
-                backend.backup_calls = 0
+                backend.reset()
 
     @property
     def backup_qp_calls(self) -> int:

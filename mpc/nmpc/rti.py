@@ -24,9 +24,11 @@ Two ways to solve it, chosen by the problem size (``condensing="auto"``):
   (``casadi.conic('hpipm')`` with the stage dimensions). Pays for many states (the chain twin).
 
 QP assembly and the expansion of the solution back to the full trajectory are SX, compiled to C
-through the project's compile cache (:func:`crane_pin.symbolic.compile_function`) when that pays;
-the whole iteration -- linearisation, QP data, QP solve, KKT check, expansion -- is one CasADi
-call from Python.
+through the project's compile cache (:func:`crane_pin.symbolic.compile_function`) when that pays.
+An iteration is three calls through preallocated buffers (``Function.buffer``, no argument
+conversion): linearisation and QP assembly (one compiled function), the QP solver, and the
+expansion with the KKT check (one compiled function). With an external ``linearize`` callback
+no symbolic Jacobian of the dynamics is built and the QP assembly is not compiled by default.
 
 Bounded time: the QP solver has an iteration cap (and qpOASES a CPU-time cap). A capped QP whose
 answer is primal feasible (within :data:`FEAS_TOL`) is accepted as the best feasible step (status
@@ -158,51 +160,107 @@ class StructuredSQP:
         self.backup_calls = 0  # no backup QP solver on this path; kept for NMPC statistics
         self.inject: str | None = None
         self.last_iter_ms = 0.0
-        stage = tr.stage_linearisation()
+        self._qp_options = qp_options
         nx, nu = ocp.nx, ocp.nu
         if linearize is None:
+            stage = tr.stage_linearisation()
             self._jsp = tr._jac_sparsity
         else:
+            # the callback gives A_k, B_k: no symbolic Jacobian of the dynamics is built (for
+            # the 8-link chain twin it has 4·10^6 SX instructions per stage)
+            stage = None
             self._jsp = ca.Sparsity.dense(nx, nx + nu)
         self.nL = nx + self._jsp.nnz()
         if condensing == "full":
             qp_fn, expand_fn, self._dual_map = self._condensed()
         else:
             qp_fn, expand_fn, self._dual_map = self._sparse()
-        self.qp_fn = _maybe_compiled(qp_fn, compile)
-        self.expand_fn = _maybe_compiled(expand_fn, compile)
-        N = ocp.N
-        self._inlined = None
-        if linearize is None:
-            if stage.n_instructions() * N + qp_fn.n_instructions() <= COMPILE_MAX_INSTRUCTIONS:
-                # linearisation and QP assembly as one SX function: one compiled C call
-                w_, P_, x0_, _ = qp_fn.sx_in()
-                Lx = stage.map(N)(*tr.stage_arguments(w_, P_))
-                self._inlined = _maybe_compiled(ca.Function(
-                    f"{qp_fn.name()}_lin", [w_, P_, x0_], [*qp_fn(w_, P_, x0_, Lx), Lx],
-                    {"cse": True}), compile)
-            elif compile is not False and stage.n_instructions() >= COMPILE_MIN_INSTRUCTIONS:
-                stage = _maybe_compiled(stage, compile)
-        self._step_L = None  # step(z, L), L from the callback or an MX map of the stage
-        if self._inlined is not None:
-            self._step = self._build_step(qp_options, self._inlined, inlined=True)
+        self.qp_fn = qp_fn
+        self._data, self._post = self._pipeline(qp_fn, expand_fn, stage,
+                                                False if linearize is not None and compile is None
+                                                else compile)
+        self._rt = _Runtime(self)
+
+    def reset(self) -> None:
+        """Forget the QP solver's memory (its hot-start working set): a new solver instance, so
+        that a reset controller repeats the run of a fresh one."""
+        self._rt.new_qp()
+        self.backup_calls = 0
+
+    # -- one SQP iteration: QP data, QP solve, KKT check and expansion -----------------------------
+    def _pipeline(self, qp_fn: ca.Function, expand_fn: ca.Function, stage: ca.Function | None,
+                  compile_: bool | None) -> tuple[ca.Function, ca.Function]:
+        """The two compiled halves of an iteration around the QP solver call.
+
+        ``data(z[, L]) -> [h, g, a, lba, uba, lbx, ubx, lam_x0, lam_a0(, L)]`` with ``z = [w;
+        lam_x; lam_g; P; x̃0]``: linearisation (unless ``L`` comes from the external callback)
+        and QP assembly, one C call when the stage is small enough to inline.
+        ``post(z, L, h, g, a, lba, uba, lbx, ubx, x, lam_x, lam_a) -> [w+; lam_x+; lam_g+; kkt;
+        max|Δw|; prim]``: the expansion to the full trajectory and multipliers, ``kkt`` the
+        relative KKT residual of the QP answer and ``prim`` its largest constraint violation
+        (solver statistics do not leave a Function). Both are called through preallocated
+        buffers, so the Python side of a step is a few array copies (:class:`_Runtime`).
+        """
+        tr = self.tr
+        nw, ng, nP, nxa, N = tr.nw, tr.ng, tr.nP, tr.nxa, tr.ocp.N
+        z = ca.SX.sym("z", 2 * nw + ng + nP + nxa)
+        w, lx, lg = z[:nw], z[nw:2 * nw], z[2 * nw:2 * nw + ng]
+        P, x0 = z[2 * nw + ng:2 * nw + ng + nP], z[2 * nw + ng + nP:]
+        sp_h, sp_a = qp_fn.sparsity_out(0), qp_fn.sparsity_out(2)
+        nA = sp_a.size1()
+        if self.condensing == "full":
+            iv, gpos, gidx, xpos, xidx = self._dual_map
+            lam_v0 = lx[iv.tolist()]
+            lam_a0 = ca.SX.zeros(nA)
+            if gpos:
+                lam_a0[gpos] = lg[gidx]
+            if xpos:
+                lam_a0[xpos] = lx[xidx]
         else:
-            self._step_L = self._build_step(qp_options, self.qp_fn)
-            self._step = None
-        if self._inlined is None and linearize is None:
-            z = ca.MX.sym("z", self._step_L.size1_in(0))
-            wm, Pm = z[:tr.nw], z[2 * tr.nw + tr.ng:2 * tr.nw + tr.ng + tr.nP]
-            L = stage.map(N)(*tr.stage_arguments(wm, Pm))
-            self._step = ca.Function("rti_step", [z], [self._step_L(z, L)])
-        self._z = np.zeros(2 * tr.nw + tr.ng + tr.nP + tr.nxa)
-        # the first evaluation sets up the QP solver's memory (qpOASES prints there too)
-        with _quiet_stdout(self.qpsol == "qpoases"):
-            for fn, args in ((self._step, (self._z,)),
-                             (self._step_L, (self._z, np.zeros((self.nL, N))))):
-                if fn is not None:
-                    with contextlib.suppress(RuntimeError):
-                        fn(*args)
-        self._L = np.zeros((self.nL, N))
+            lam_v0, lam_a0 = lx, lg
+        Ls = ca.SX.sym("L", self.nL, N)
+        inline = stage is not None and (stage.n_instructions() * N + qp_fn.n_instructions()
+                                        <= COMPILE_MAX_INSTRUCTIONS)
+        if inline:
+            # linearisation and QP assembly as one SX function: one compiled C call
+            L = stage.map(N)(*tr.stage_arguments(w, P))
+            data = _maybe_compiled(ca.Function(
+                f"{qp_fn.name()}_lin", [z], [*qp_fn(w, P, x0, L), lam_v0, lam_a0, L],
+                {"cse": True}), compile_)
+        else:
+            data = _maybe_compiled(ca.Function(
+                f"{qp_fn.name()}_data", [z, Ls], [*qp_fn(w, P, x0, Ls), lam_v0, lam_a0],
+                {"cse": True}), compile_)
+            if stage is not None:
+                if compile_ is not False and stage.n_instructions() >= COMPILE_MIN_INSTRUCTIONS:
+                    stage = _maybe_compiled(stage, compile_)
+                zm = ca.MX.sym("z", z.numel())
+                Lm = stage.map(N)(*tr.stage_arguments(zm[:nw], zm[2 * nw + ng:2 * nw + ng + nP]))
+                data = ca.Function(f"{qp_fn.name()}_lin", [zm], [*data(zm, Lm), Lm])
+        Hs, As = ca.SX.sym("h", sp_h), ca.SX.sym("a", sp_a)
+        nV = sp_h.size1()
+        gs, lbxs, ubxs, dv, lv = (ca.SX.sym(n, nV) for n in ("g", "lbx", "ubx", "x", "lam_x"))
+        lbas, ubas, la = (ca.SX.sym(n, nA) for n in ("lba", "uba", "lam_a"))
+        Adv = ca.mtimes(As, dv)
+        stat = ca.norm_inf(ca.mtimes(Hs, dv) + gs + ca.mtimes(As.T, la) + lv)
+        prim = ca.fmax(ca.norm_inf(ca.fmax(0, ca.fmax(lbas - Adv, Adv - ubas))),
+                       ca.norm_inf(ca.fmax(0, ca.fmax(lbxs - dv, dv - ubxs))))
+        kkt = stat / (1 + ca.norm_inf(gs))
+        wn = expand_fn(w, x0, Ls, dv)
+        if self.condensing == "full":
+            lxn = ca.SX.zeros(nw)
+            lxn[iv.tolist()] = lv
+            if xpos:
+                lxn[xidx] = la[xpos]
+            lgn = ca.SX.zeros(ng)
+            if gpos:
+                lgn[gidx] = la[gpos]
+        else:
+            lxn, lgn = lv, la
+        post = _maybe_compiled(ca.Function(
+            "rti_post", [z, Ls, Hs, gs, As, lbas, ubas, lbxs, ubxs, dv, lv, la],
+            [ca.vertcat(wn, lxn, lgn, kkt, ca.norm_inf(wn - w), prim)], {"cse": True}), compile_)
+        return data, post
 
     # -- QP assembly -----------------------------------------------------------------------------
     def _stage_blocks(self):
@@ -366,60 +424,6 @@ class StructuredSQP:
         expand_fn = ca.Function("rti_sparse_expand", [w, x0, L, dw], [w + dw])
         return qp_fn, expand_fn, None
 
-    # -- one SQP iteration as one Function ---------------------------------------------------------
-    def _build_step(self, qp_options: dict | None, data: ca.Function,
-                    inlined: bool = False) -> ca.Function:
-        """``step(z, L) -> [w+; lam_x+; lam_g+; kkt; max|Δw|; prim]``, ``z = [w; lam_x; lam_g;
-        P; x̃0]``; ``kkt`` the relative KKT residual of the QP answer and ``prim`` its largest
-        constraint violation, computed here because solver statistics do not leave a Function.
-        With ``inlined`` the QP data function computes ``L`` itself and the step is ``step(z)``.
-        """
-        tr = self.tr
-        nw, ng, nP, nxa = tr.nw, tr.ng, tr.nP, tr.nxa
-        z = ca.MX.sym("z", 2 * nw + ng + nP + nxa)
-        wm, lxm, lgm = z[:nw], z[nw:2 * nw], z[2 * nw:2 * nw + ng]
-        Pm, x0m = z[2 * nw + ng:2 * nw + ng + nP], z[2 * nw + ng + nP:]
-        if inlined:
-            H, g, A, lba, uba, lbx, ubx, L = data(wm, Pm, x0m)
-        else:
-            L = ca.MX.sym("L", self.nL, tr.ocp.N)
-            H, g, A, lba, uba, lbx, ubx = data(wm, Pm, x0m, L)
-        self._qp_options = qp_options
-        qp = self.make_qp()
-        if self.condensing == "full":
-            iv, gpos, gidx, xpos, xidx = self._dual_map
-            lam_v0 = lxm[iv.tolist()]
-            lam_a0 = ca.MX.zeros(A.size1())
-            if gpos:
-                lam_a0[gpos] = lgm[gidx]
-            if xpos:
-                lam_a0[xpos] = lxm[xidx]
-        else:
-            lam_v0, lam_a0 = lxm, lgm
-        sol = qp(h=H, g=g, a=A, lba=lba, uba=uba, lbx=lbx, ubx=ubx, x0=ca.MX.zeros(g.size1()),
-                 lam_x0=lam_v0, lam_a0=lam_a0)
-        dv, lv, la = sol["x"], sol["lam_x"], sol["lam_a"]
-        Adv = ca.mtimes(A, dv)
-        stat = ca.norm_inf(ca.mtimes(H, dv) + g + ca.mtimes(A.T, la) + lv)
-        prim = ca.fmax(ca.norm_inf(ca.fmax(0, ca.fmax(lba - Adv, Adv - uba))),
-                       ca.norm_inf(ca.fmax(0, ca.fmax(lbx - dv, dv - ubx))))
-        kkt = stat / (1 + ca.norm_inf(g))
-        wn = self.expand_fn(wm, x0m, L, dv)
-        if self.condensing == "full":
-            lx = ca.MX.zeros(nw)
-            lx[iv.tolist()] = lv
-            if xpos:
-                lx[xidx] = la[xpos]
-            lg = ca.MX.zeros(ng)
-            if gpos:
-                lg[gidx] = la[gpos]
-        else:
-            lx, lg = lv, la
-        out = ca.vertcat(wn, lx, lg, kkt, ca.norm_inf(wn - wm), prim)
-        if inlined:
-            return ca.Function("rti_step", [z], [out])
-        return ca.Function("rti_step_L", [z, L], [out])
-
     def make_qp(self) -> ca.Function:
         """A new instance of the QP solver (``casadi.conic``) with this path's options and caps:
         the one inside the step, or a fresh one (no hot-start memory) for diagnostics."""
@@ -452,21 +456,23 @@ class StructuredSQP:
 
     def qp_data(self, w: np.ndarray, P: np.ndarray, x0: np.ndarray) -> dict:
         """The QP of one iteration at ``w`` as conic arguments (``h, g, a, lba, uba, lbx,
-        ubx``), numeric; for diagnostics and tests, the step itself never leaves CasADi."""
+        ubx``), numeric; for diagnostics and tests (the step itself uses preallocated
+        buffers)."""
         tr = self.tr
+        z = np.concatenate([w, np.zeros(tr.nw + tr.ng), P, x0])
         if self.linearize is None:
-            L = tr.stage_linearisation().map(tr.ocp.N)(*tr.stage_arguments(ca.DM(w), ca.DM(P)))
+            out = self._data(z)
         else:
-            L = self._linearisation(np.asarray(w, float), np.asarray(P, float))
+            out = self._data(z, self._linearisation(np.asarray(w, float), np.asarray(P, float),
+                                                    np.zeros((self.nL, tr.ocp.N))))
         names = ("h", "g", "a", "lba", "uba", "lbx", "ubx")
-        return dict(zip(names, [o.full() for o in self.qp_fn(w, P, x0, L)], strict=True))
+        return dict(zip(names, [o.full() for o in out[:7]], strict=True))
 
     # -- solving -----------------------------------------------------------------------------------
-    def _linearisation(self, w: np.ndarray, P: np.ndarray) -> np.ndarray:
-        """``L`` (nL, N) from the external callback at the stages of ``w``."""
+    def _linearisation(self, w: np.ndarray, P: np.ndarray, L: np.ndarray) -> np.ndarray:
+        """``L`` (nL, N) from the external callback at the stages of ``w``, written into ``L``."""
         tr, ocp = self.tr, self.tr.ocp
         nx, nu, np_ = ocp.nx, ocp.nu, ocp.np
-        L = self._L
         for k in range(ocp.N):
             xk = w[tr.ix(k)][:nx]
             uk = w[tr.iu(k)]
@@ -496,28 +502,24 @@ class StructuredSQP:
         """
         n_iter, budget = self.max_iter, self.max_wall_ms
         inject, self.inject = self.inject, None
-        tr = self.tr
+        tr, rt = self.tr, self._rt
         nw, ng = tr.nw, tr.ng
-        z = self._z
+        z, out = rt.z, rt.out
         z[:nw], z[nw:2 * nw], z[2 * nw:2 * nw + ng] = w0, lam_x0, lam_g0
         z[2 * nw + ng:2 * nw + ng + P.size], z[2 * nw + ng + P.size:] = P, x0
         t0 = time.perf_counter()
         status, it, capped = "max_iter", 0, False
         while it < n_iter:
             ti = time.perf_counter()
-            try:
-                if self._step is not None:
-                    out = self._step(z).full().ravel()
-                else:
-                    out = self._step_L(z, self._linearisation(z[:nw], P)).full().ravel()
-            except RuntimeError:
-                # qpOASES reports its iteration / CPU-time cap as an evaluation failure
-                out = np.full(3, np.nan)
+            if self.linearize is not None:
+                self._linearisation(z[:nw], P, rt.L)
             it += 1
-            kkt, dmax, prim = out[-3], out[-2], out[-1]
-            finite = np.isfinite(kkt) and np.isfinite(dmax) and np.isfinite(prim)
-            if inject == "qp_failure" and it == 1:
+            # qpOASES reports its iteration / CPU-time cap as a failed evaluation
+            if not rt.iterate() or (inject == "qp_failure" and it == 1):
                 finite = False
+            else:
+                kkt, dmax, prim = out[-3], out[-2], out[-1]
+                finite = np.isfinite(kkt) and np.isfinite(dmax) and np.isfinite(prim)
             if not finite or prim > FEAS_TOL:
                 if it == 1:
                     return w0, lam_x0, lam_g0, "qp_failed", False, it
@@ -544,3 +546,79 @@ class StructuredSQP:
     def __repr__(self) -> str:
         return (f"StructuredSQP(condensing={self.condensing!r}, qpsol={self.qpsol!r}, "
                 f"max_iter={self.max_iter}, external_linearisation={self.linearize is not None})")
+
+
+class _Runtime:
+    """The buffers of one :class:`StructuredSQP`'s iteration: ``data``, the QP solver and
+    ``post`` read and write preallocated numpy arrays (CasADi ``Function.buffer``), the outputs
+    of one being the inputs of the next, so a step crosses from Python to C three times with no
+    conversion (a plain ``Function`` call converts every argument: ~0.3 ms of the 2-D RTI step).
+    Shared by the views of :meth:`StructuredSQP.with_iterations`.
+    """
+
+    def __init__(self, sqp: StructuredSQP) -> None:
+        self.sqp = sqp
+        data, post = sqp._data, sqp._post
+        tr = sqp.tr
+        self.z = np.zeros(data.nnz_in(0))
+        self.L = np.zeros((sqp.nL, tr.ocp.N), order="F")  # column-major, as CasADi stores it
+        self.qp_args = [np.zeros(data.nnz_out(i)) for i in range(9)]  # h g a lba uba lbx ubx ..
+        self._data_buf, self._data = data.buffer()
+        self._data_buf.set_arg(0, memoryview(self.z))
+        if data.n_in() == 2:
+            self._data_buf.set_arg(1, memoryview(self.L.reshape(-1, order="F")))
+        else:
+            self._data_buf.set_res(9, memoryview(self.L.reshape(-1, order="F")))
+        for i, a in enumerate(self.qp_args):
+            self._data_buf.set_res(i, memoryview(a))
+        self.qp_res = None
+        self.out = np.zeros(post.nnz_out(0))
+        self.new_qp()
+        self._post_buf, self._post = post.buffer()
+        for i, a in enumerate([self.z, self.L.reshape(-1, order="F"), *self.qp_args[:7],
+                               *self.qp_res]):
+            self._post_buf.set_arg(i, memoryview(a))
+        self._post_buf.set_res(0, memoryview(self.out))
+
+    def new_qp(self) -> None:
+        """A fresh QP solver instance (no hot-start memory) on the same buffers; nothing to do
+        while the current one has not solved yet."""
+        if self.qp_res is not None and not self.used:
+            return
+        self.used = False
+        sqp = self.sqp
+        qp = sqp.make_qp()
+        names = ("h", "g", "a", "lba", "uba", "lbx", "ubx", "lam_x0", "lam_a0")
+        # called inside an MX Function: a plugin called through a buffer of its own does not
+        # always see new data (HPIPM returned its previous answer), and the wrapper passes on
+        # the solver's failure flag
+        ins = [ca.MX.sym(n, qp.sparsity_in(n)) for n in names]
+        sol = qp(**dict(zip(names, ins, strict=True)), x0=ca.MX.zeros(qp.sparsity_in("x0")))
+        qp = ca.Function("rti_qp_call", ins, [sol["x"], sol["lam_x"], sol["lam_a"]])
+        with _quiet_stdout(sqp.qpsol == "qpoases"):  # its banner, when its memory is set up
+            buf, call = qp.buffer()
+        for i, a in enumerate(self.qp_args):
+            buf.set_arg(i, memoryview(a))
+        if self.qp_res is None:
+            self.qp_res = [np.zeros(qp.nnz_out(i)) for i in range(3)]
+        for i, a in enumerate(self.qp_res):
+            buf.set_res(i, memoryview(a))
+        self._qp_buf, self._qp_call, self._qp = buf, call, qp
+        self.quiet_first = sqp.qpsol == "qpoases"
+
+    def iterate(self) -> bool:
+        """One iteration on the arrays (``z`` and, for an external linearisation, ``L`` set by
+        the caller): ``out`` holds its result; ``False`` when the QP solver reported failure."""
+        self._data()
+        self.used = True
+        if self.quiet_first:  # qpOASES prints its banner when its memory is first set up
+            with _quiet_stdout(True):
+                self._qp_call()
+            self.quiet_first = False
+        else:
+            self._qp_call()
+        if self._qp_buf.ret() != 0:
+            self.out[-3:] = np.nan
+            return False
+        self._post()
+        return True

@@ -113,13 +113,25 @@ class GaussNewtonSQP:
         wm, Pm = ca.MX.sym("w", nw), ca.MX.sym("P", tr.nP)
         Lm = stage.map(tr.ocp.N)(*tr.stage_arguments(wm, Pm))
         qp_data = ca.Function("qp_data", [wm, Pm], qp_lin(wm, Pm, wm, Lm))
-        self.backup_calls = 0
         self._nw, self._ng = nw, ng
         self._z = np.zeros(2 * nw + ng + tr.nP + nx)
         self.qp_data = qp_data
-        self._step = self._build_step(qp_data, H, Jg, qpsol, qp_options)
-        self._backup = (None if backup_qpsol in (None, qpsol) else
+        self._parts = (qp_data, H, Jg, qp_options, backup_qpsol)
+        self._used = True
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the QP solvers' memory: the steps are rebuilt with new solver instances (osqp
+        keeps its adapted penalty ``rho`` and its last iterate from one call to the next, which
+        made a reset controller differ from a fresh one after a backup-QP call)."""
+        if not self._used:  # nothing solved since the last build: the memory is still fresh
+            return
+        qp_data, H, Jg, qp_options, backup_qpsol = self._parts
+        self._step = self._build_step(qp_data, H, Jg, self.qpsol, qp_options)
+        self._backup = (None if backup_qpsol in (None, self.qpsol) else
                         self._build_step(qp_data, H, Jg, backup_qpsol, None))
+        self.backup_calls = 0
+        self._used = False
 
     def _build_step(self, qp_data, H, Jg, qpsol, qp_options) -> ca.Function:
         """One SQP iteration as one MX Function.
@@ -174,6 +186,7 @@ class GaussNewtonSQP:
         z[2 * nw + ng:2 * nw + ng + P.size], z[2 * nw + ng + P.size:] = P, x0
         t0 = time.perf_counter()
         status, it = "max_iter", 0
+        self._used = True
         while it < self.max_iter:
             out = self._step(z).full().ravel()
             it += 1

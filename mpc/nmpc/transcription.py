@@ -156,7 +156,8 @@ class Transcription:
         ``sparsity`` is that of ``∂F/∂(x, u)`` in ``L`` (default: the CasADi Jacobian's; an
         external linearisation gives it dense).
         """
-        self.stage_linearisation()
+        if sparsity is None:  # an external linearisation needs no symbolic Jacobian
+            self.stage_linearisation()
         N, nx = self.ocp.N, self.ocp.nx
         sp = self._jac_sparsity if sparsity is None else sparsity
         wbar = ca.SX.sym("wbar", self.nw)
