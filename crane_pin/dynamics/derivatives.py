@@ -211,16 +211,17 @@ class RK4Linearisation:
         force = np.asarray(u, dtype=float).ravel() * self.u_scale
         w = np.asarray(w, dtype=float).ravel()[:2]
         h = self.dt / self.substeps
-        sig = np.zeros((nx, nx + self.nu))
-        sig[:, :nx] = np.eye(nx)
+        # x and Σ advance together through the one RK4 step, as columns [x | Σ]
+        z = np.zeros((nx, 1 + nx + self.nu))
+        z[:, 0], z[:, 1:1 + nx] = x, np.eye(nx)
+
+        def stage(c: float, y: np.ndarray) -> np.ndarray:
+            k, K = self._stage(y[:, 0], y[:, 1:], force, w)
+            return np.column_stack([k, K])
+
         for _ in range(self.substeps):
-            k1, K1 = self._stage(x, sig, force, w)
-            k2, K2 = self._stage(x + 0.5 * h * k1, sig + 0.5 * h * K1, force, w)
-            k3, K3 = self._stage(x + 0.5 * h * k2, sig + 0.5 * h * K2, force, w)
-            k4, K4 = self._stage(x + h * k3, sig + h * K3, force, w)
-            x = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-            sig = sig + (h / 6.0) * (K1 + 2.0 * K2 + 2.0 * K3 + K4)
-        return x, sig[:, :nx], sig[:, nx:]
+            z = laws.rk4_step(stage, z, h)
+        return z[:, 0], z[:, 1:1 + nx], z[:, 1 + nx:]
 
     def __repr__(self) -> str:
         return (f"RK4Linearisation({self.deriv.dyn.crane.name!r}, dt={self.dt}, "

@@ -21,6 +21,8 @@ from collections.abc import Callable
 
 import numpy as np
 
+from crane_pin import laws
+
 #: ``h ≤ STEP_FACTOR / |λ|max``.
 STEP_FACTOR = 2.0
 #: ``h ≤ PHASE_FACTOR / ω_min`` for the slowest oscillatory mode.
@@ -31,12 +33,9 @@ MAX_STEP = 0.1
 
 def rk4_step(f: Callable[[float, np.ndarray], np.ndarray], t: float, x: np.ndarray,
              h: float) -> np.ndarray:
-    """One classic Runge–Kutta step of ``ẋ = f(t, x)`` with step ``h`` [s]."""
-    k1 = f(t, x)
-    k2 = f(t + 0.5 * h, x + 0.5 * h * k1)
-    k3 = f(t + 0.5 * h, x + 0.5 * h * k2)
-    k4 = f(t + h, x + h * k3)
-    return x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    """One classic Runge–Kutta step of ``ẋ = f(t, x)`` from ``t`` [s] with step ``h`` [s]
+    (:func:`crane_pin.laws.rk4_step`)."""
+    return laws.rk4_step(lambda c, y: f(t + c * h, y), x, h)
 
 
 def jacobian_eigenvalues(f: Callable[[np.ndarray], np.ndarray], x: np.ndarray,

@@ -1,6 +1,7 @@
-"""The one classic Runge–Kutta step every CasADi discretisation of the project uses.
+"""The classic Runge–Kutta step every CasADi discretisation of the project uses.
 
-For ``ẋ = f(x, u, w)`` with ``u`` held over the step and the wind ``w`` either held or sampled
+The step is the project's one (:func:`crane_pin.laws.rk4_step`, docs/physics.md §2), here with
+a stage parameter picked per node. For ``ẋ = f(x, u, w)`` with ``u`` held over the step and the wind ``w`` either held or sampled
 at the start, middle and end of the step (``w(t)``, ``w(t + h/2)``, ``w(t + h)``)::
 
     k1 = f(x, u, w(t)),                  k2 = f(x + h/2 k1, u, w(t + h/2)),
@@ -18,6 +19,8 @@ from collections.abc import Callable
 from typing import Any
 
 import casadi as ca
+
+from crane_pin import laws
 
 #: ``w`` of :func:`rk4_step`: one value held over the step, or ``(w(t), w(t + h/2), w(t + h))``.
 Wind = Any
@@ -45,8 +48,5 @@ def rk4_step(f: Callable[[Any, Any, Any], Any], x: Any, u: Any, w: Wind,
         ``x⁺``, of the type of ``x``.
     """
     w0, wm, w1 = w if isinstance(w, tuple) else (w, w, w)
-    k1 = f(x, u, w0)
-    k2 = f(x + 0.5 * h * k1, u, wm)
-    k3 = f(x + 0.5 * h * k2, u, wm)
-    k4 = f(x + h * k3, u, w1)
-    return x + (h / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
+    at_node = {0.0: w0, 0.5: wm, 1.0: w1}
+    return laws.rk4_step(lambda c, y: f(y, u, at_node[c]), x, h)

@@ -36,6 +36,7 @@ from crane_pin.exceptions import ControllerError, SymbolicError
 from crane_pin.model.crane import Crane
 from crane_pin.sensors import SensorConfig, SensorSuite
 from crane_pin.symbolic.codegen import compile_function
+from crane_pin.symbolic.integrators import rk4_step
 from crane_pin.wind.base import WindField
 from mpc.crane.model import PREDICTION_COULOMB_VELOCITY, PredictionModel, make_model
 
@@ -152,11 +153,7 @@ class CraneEKF:
         h = self.dt / self.substeps
         xs = x
         for _ in range(self.substeps):
-            k1 = m.f(xs, us, wp)
-            k2 = m.f(xs + 0.5 * h * k1, us, wp)
-            k3 = m.f(xs + 0.5 * h * k2, us, wp)
-            k4 = m.f(xs + h * k3, us, wp)
-            xs = xs + (h / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
+            xs = rk4_step(m.f, xs, us, wp, h)
         z_pred = ca.vertcat(xs, w, b)
         F = ca.jacobian(z_pred, z)
         P_pred = F @ P @ F.T + Qs
