@@ -176,3 +176,102 @@ def test_every_friction_use_calls_the_law(gantry, monkeypatch):
         assert not np.allclose(twice[name], base[name], rtol=1e-9, atol=0), name
     np.testing.assert_allclose(twice["JointFriction"], 2 * base["JointFriction"], rtol=1e-15)
     np.testing.assert_allclose(twice["twin"], twice["numeric"], rtol=1e-9, atol=1e-12)
+
+
+# --- RK4 --------------------------------------------------------------------------------------
+
+def _counted(monkeypatch, name: str) -> list[int]:
+    law, calls = getattr(laws, name), [0]
+
+    def counting(*a, **k):
+        calls[0] += 1
+        return law(*a, **k)
+
+    monkeypatch.setattr(laws, name, counting)
+    return calls
+
+
+def test_rk4_closed_form_numpy_and_casadi():
+    # ẋ = λ x: one step multiplies by the degree-4 Taylor polynomial of e^{λh}
+    lam, h = np.array([-1.3, 0.7, -4.0]), 0.2
+    z = lam * h
+    taylor = 1 + z + z**2 / 2 + z**3 / 6 + z**4 / 24
+    x0 = np.array([1.0, -2.0, 0.5])
+    np.testing.assert_allclose(laws.rk4_step(lambda c, y: lam * y, x0, h), taylor * x0,
+                               rtol=1e-15)
+    # the node argument is the stage time: ẋ = t from t = 1 integrates exactly (cubic order)
+    t0 = 1.0
+    assert laws.rk4_step(lambda c, y: t0 + c * h, 0.0, h) == pytest.approx(t0 * h + h**2 / 2,
+                                                                           rel=1e-15)
+    x, hs = ca.SX.sym("x", 3), ca.SX.sym("h")
+    step = ca.Function("s", [x, hs], [laws.rk4_step(lambda c, y: ca.DM(lam) * y, x, hs)])
+    np.testing.assert_allclose(step(x0, h).full().ravel(), taylor * x0, rtol=1e-15)
+
+
+def test_every_rk4_use_calls_the_law(gantry, monkeypatch):
+    from crane_pin.dynamics.derivatives import RK4Linearisation
+    from crane_pin.simulation import rk4_step, simulate
+    from crane_pin.symbolic import rk4_step as rk4_sx
+    from mpc.crane.estimator import CraneEKF
+    from mpc.crane.model import pendulum_model
+    from mpc.nmpc.integrators import rk4
+
+    calls = _counted(monkeypatch, "rk4_step")
+
+    def count(run) -> int:
+        before = calls[0]
+        run()
+        return calls[0] - before
+
+    x = ca.SX.sym("x")
+    assert count(lambda: rk4_step(lambda t, y: -y, 0.0, np.ones(2), 0.1)) == 1
+    assert count(lambda: rk4_sx(lambda y, u, w: -y, x, 0, 0, 0.1)) == 1
+    assert count(lambda: rk4(ca.Function("f", [x, ca.SX.sym("u")], [-x]), 0.3, substeps=3)) == 3
+    lin = RK4Linearisation(CraneDynamics(gantry), dt=0.1, substeps=2)
+    x0 = np.concatenate([gantry.q0, np.zeros(gantry.nv)])
+    assert count(lambda: lin(x0, np.zeros(2), np.zeros(2))) == 2
+    traj = []
+    n = count(lambda: traj.append(simulate(gantry, duration=0.5, integrator="rk4",
+                                           engine="pinocchio")))
+    assert n == traj[0].info["steps"]
+    assert count(lambda: CraneEKF(gantry, 0.1, np.full(6, 0.01), model=pendulum_model(gantry),
+                                  compiled=False)) >= 1
+
+
+# --- sway angles ------------------------------------------------------------------------------
+
+def test_sway_angles_closed_form_numpy_and_casadi():
+    # hook 1 m to +x and √3 m to −y of a point √3 m above it: 30° and −45°
+    d = np.array([1.0, -np.sqrt(3.0), -np.sqrt(3.0)])
+    np.testing.assert_allclose(laws.sway_angles(d), [np.pi / 6, -np.pi / 4], rtol=1e-15)
+    rows = RNG.standard_normal((6, 3)) - [0, 0, 3]
+    np.testing.assert_allclose(laws.sway_angles(rows)[:, 0],
+                               np.arctan(rows[:, 0] / -rows[:, 2]), rtol=1e-14)
+    x = ca.SX.sym("d", 3)
+    f = ca.Function("s", [x], [laws.sway_angles(x)])
+    for r in rows:
+        np.testing.assert_allclose(f(r).full().ravel(), laws.sway_angles(r), rtol=1e-15)
+
+
+def test_every_sway_use_calls_the_law(gantry, monkeypatch):
+    from crane_pin.simulation.compiled import crane_outputs_sx
+    from mpc.crane.model import pendulum_model, twin_model
+
+    q, v = _state(gantry)
+    x = np.concatenate([q, v])
+
+    def uses():
+        xs = ca.SX.sym("x", 2 * gantry.nq)
+        outputs = ca.Function("o", [xs], [crane_outputs_sx(gantry, xs)])
+        pend = pendulum_model(gantry)
+        return {"Crane": gantry.sway_angles(q),
+                "compiled": outputs(x).full().ravel()[3:5],
+                "twin_model": twin_model(gantry).sway(x).full().ravel()[:2],
+                "pendulum_model": pend.sway(pend.state(q, v)).full().ravel()[:2]}
+
+    base = uses()
+    _doubled(monkeypatch, "sway_angles")
+    twice = uses()
+    for name in base:
+        np.testing.assert_allclose(twice[name], 2 * base[name], rtol=1e-12, err_msg=name)
+        assert np.all(np.abs(base[name]) > 1e-6), name

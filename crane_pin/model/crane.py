@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from crane_pin import laws
 from crane_pin.model.closures import LoopClosure
 from crane_pin.model.roles import Roles
 
@@ -247,12 +248,12 @@ class Crane:
         """Rope angles from vertical seen in the x–z and y–z planes [rad].
 
         ``sway_x = atan2(Δx, −Δz)``, ``sway_y = atan2(Δy, −Δz)`` with Δ the hook position minus
-        the suspension point.
+        the suspension point (:func:`crane_pin.laws.sway_angles`).
         """
         pin.forwardKinematics(self.model, self._data, np.asarray(q, dtype=float))
         d = (self._data.oMi[self.hook_joint].act(self.hook_point)
              - self._suspension_after_kinematics())
-        return np.array([np.arctan2(d[0], -d[2]), np.arctan2(d[1], -d[2])])
+        return laws.sway_angles(d, laws.NUMPY)
 
     def chord_angles(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Joint angles of a single rigid rope along the chord suspension point → hook, and rates.

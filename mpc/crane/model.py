@@ -113,8 +113,9 @@ class PredictionModel:
 
 
 def _angles(d: ca.SX) -> ca.SX:
-    """Sway angles ``(atan2(dx, −dz), atan2(dy, −dz))`` of the hook-minus-suspension vector."""
-    return ca.vertcat(ca.atan2(d[0], -d[2]), ca.atan2(d[1], -d[2]))
+    """Sway angles ``(atan2(dx, −dz), atan2(dy, −dz))`` of the hook-minus-suspension vector
+    (:func:`crane_pin.laws.sway_angles`)."""
+    return laws.sway_angles(d)
 
 
 def _sway_function(x: ca.SX, d: ca.SX, nq: int) -> ca.Function:
