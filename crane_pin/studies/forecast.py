@@ -32,6 +32,7 @@ import numpy as np
 
 from crane_pin.analysis import equilibrium
 from crane_pin.exceptions import SimulationError
+from crane_pin.io import atomic_path
 from crane_pin.model import Crane, load
 from crane_pin.simulation import simulate
 from crane_pin.simulation.metrics import closed_loop_stats
@@ -240,7 +241,8 @@ def plot_skill(rows: list[dict], path) -> None:
         ax.grid(alpha=0.3)
     axes[0][0].legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=110)
     plt.close(fig)
 
 
@@ -260,5 +262,6 @@ def plot_closed_loop(rows: list[dict], path) -> None:
         ax.invert_yaxis()
         ax.grid(alpha=0.3, axis="x")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=110)
     plt.close(fig)

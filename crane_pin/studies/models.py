@@ -60,6 +60,7 @@ from scipy.interpolate import CubicSpline
 
 from crane_pin.description import AxisSpec, CraneSpec, HoistSpec, HookSpec, RopeSpec, to_urdf
 from crane_pin.exceptions import SimulationError
+from crane_pin.io import atomic_path, atomic_write, write_text
 from crane_pin.model import Crane, load_urdf_string
 from crane_pin.reference import (
     IntecoParams,
@@ -1196,7 +1197,8 @@ def plot_study(study: ModelStudy, out) -> list:
         ax.grid(True, alpha=0.3)
     fig.suptitle(f"{study.crane}: hook paths ({study.scenario.kind})")
     paths.append(out / "models_hook_paths.png")
-    fig.savefig(paths[-1], dpi=110)
+    with atomic_path(paths[-1]) as tmp:
+        fig.savefig(tmp, dpi=110)
 
     fig = Figure(figsize=(8, 4.5), layout="constrained")
     ax = fig.subplots()
@@ -1209,7 +1211,8 @@ def plot_study(study: ModelStudy, out) -> list:
     ax.grid(True, alpha=0.3, which="both")
     ax.legend(fontsize=7)
     paths.append(out / "models_error_time.png")
-    fig.savefig(paths[-1], dpi=110)
+    with atomic_path(paths[-1]) as tmp:
+        fig.savefig(tmp, dpi=110)
 
     fig = Figure(figsize=(7, 4.5), layout="constrained")
     ax = fig.subplots()
@@ -1222,7 +1225,8 @@ def plot_study(study: ModelStudy, out) -> list:
     ax.set_ylabel(f"hook error RMS against {ref.name} [m]")
     ax.grid(True, alpha=0.3, which="both")
     paths.append(out / "models_error_states.png")
-    fig.savefig(paths[-1], dpi=110)
+    with atomic_path(paths[-1]) as tmp:
+        fig.savefig(tmp, dpi=110)
     return paths
 
 
@@ -1233,7 +1237,7 @@ def write_study(study: ModelStudy, out) -> list:
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    with (out / "models.csv").open("w", newline="") as fh:
+    with atomic_write(out / "models.csv", newline="") as fh:
         writer = csv.DictWriter(fh, fieldnames=list(COLUMNS))
         writer.writeheader()
         writer.writerows(study.rows)
@@ -1245,7 +1249,7 @@ def write_study(study: ModelStudy, out) -> list:
           *[f"- {line}" for line in study.derivation], ""]
     if study.convergence:
         md += ["## Chain convergence", "", *[f"- {line}" for line in study.convergence], ""]
-    (out / "models.md").write_text("\n".join(md))
+    write_text(out / "models.md", "\n".join(md))
     return [out / "models.csv", out / "models.md", *plot_study(study, out)]
 
 
@@ -1420,7 +1424,7 @@ def write_validity(rows: list[dict], out) -> list:
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    with (out / "validity.csv").open("w", newline="") as fh:
+    with atomic_write(out / "validity.csv", newline="") as fh:
         writer = csv.DictWriter(fh, fieldnames=list(VALIDITY_COLUMNS))
         writer.writeheader()
         writer.writerows(rows)
@@ -1432,5 +1436,5 @@ def write_validity(rows: list[dict], out) -> list:
              *[f"| {r['axis']} | {r['value']:.4g} {r['unit']} | {r['model']} | {r['finest']} | "
                f"{r['hook_error_peak_m']:.3g} | {'yes' if r['within_tolerance'] else 'no'} |"
                for r in rows], ""]
-    (out / "validity.md").write_text("\n".join(lines))
+    write_text(out / "validity.md", "\n".join(lines))
     return [out / "validity.csv", out / "validity.md"]

@@ -29,6 +29,7 @@ import numpy as np
 from crane_pin.description import shipped_spec, to_urdf
 from crane_pin.dynamics.constrained import dynamics_for
 from crane_pin.exceptions import SimulationError
+from crane_pin.io import atomic_path
 from crane_pin.model import Crane, load, load_urdf_string
 from crane_pin.simulation import CraneController, simulate
 from crane_pin.wind.turbulence import TurbulentWind
@@ -220,7 +221,8 @@ def plot_study(rows: list[dict], path) -> None:
         ax.set_xlabel("mean wind speed [m/s]")
         ax.grid(True, alpha=0.3)
     axes[1].legend(fontsize=7)
-    fig.savefig(path, dpi=120)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=120)
 
 
 def table(rows: list[dict]) -> str:
