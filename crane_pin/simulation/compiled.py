@@ -335,10 +335,10 @@ CASADI_SYMBOL_EXPORT int crane_dopri_drive(casadi_real* s, const casadi_real* p,
   if (!m) return {dopri.NO_MEMORY};
   if (wind) cp_eval(crane_probe, &m->wk, x, 0, 0, m->look);
   while (status < 0) {{
-    casadi_real h_try, err, sum, grow, h_accept, h_reject, *row;
+    casadi_real h_try, h_free, err, sum, grow, h_accept, h_reject, *row;
     if (accepted >= capacity) {{ status = {dopri.ROWS_FULL}; break; }}
     if (trials >= max_trials) {{ status = {dopri.TOO_MANY_STEPS}; break; }}
-    h_try = fmin(h, max_step);
+    h_try = h_free = fmin(h, max_step);
     landed = t + 1.01 * h_try >= t_stop;  /* land on the boundary, no sliver step after it */
     if (landed) h_try = t_stop - t;
     if (!(h_try > 1e-12 * fmax(1.0, fabs(t)))) {{ status = {dopri.UNDERFLOW}; break; }}
@@ -396,7 +396,7 @@ CASADI_SYMBOL_EXPORT int crane_dopri_drive(casadi_real* s, const casadi_real* p,
       t = landed ? t_stop : t + h_try;
       memcpy(x, m->xn, sizeof(m->xn));
       memcpy(k1, m->k[6], sizeof(m->k[6]));
-      h = h_accept;
+      h = landed ? fmax(h_accept, h_free) : h_accept;  /* a cut step says nothing against h */
       err_prev = fmax(err, 1e-4);
       last_rejected = 0;
       if (wind) cp_eval(crane_probe, &m->wk, x, 0, 0, m->look);

@@ -331,7 +331,7 @@ def integrate(stepper: Stepper | IntervalStepper, x0: np.ndarray, duration: floa
             while not landed:
                 if accepted + rejected >= MAX_STEPS:
                     raise too_many()
-                h_try = min(h, max_step)
+                h_try = h_free = min(h, max_step)
                 landed = t + 1.01 * h_try >= t_stop  # land on the boundary, no sliver step after it
                 if landed:
                     h_try = t_stop - t
@@ -343,7 +343,9 @@ def integrate(stepper: Stepper | IntervalStepper, x0: np.ndarray, duration: floa
                     err = 1e10  # non-finite trial: reject and shrink hard
                 h_accept, h_reject, err_accept = next_steps(h_try, err, err_prev, last_rejected)
                 if err <= 1.0:
-                    h, err_prev, last_rejected = h_accept, err_accept, False
+                    # a step cut short to land says nothing against the step it was cut from
+                    h = max(h_accept, h_free) if landed else h_accept
+                    err_prev, last_rejected = err_accept, False
                     stepper.accept()
                     blocks.append(np.concatenate([[t, h_try], np.ravel(r)])[None, :])
                     accepted += 1
