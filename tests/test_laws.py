@@ -275,3 +275,19 @@ def test_every_sway_use_calls_the_law(gantry, monkeypatch):
     for name in base:
         np.testing.assert_allclose(twice[name], 2 * base[name], rtol=1e-12, err_msg=name)
         assert np.all(np.abs(base[name]) > 1e-6), name
+
+
+# --- registries -------------------------------------------------------------------------------
+
+def test_cli_choices_come_from_the_registries():
+    from crane_pin.cli import simulate as cli_simulate
+    from crane_pin.cli.demo import demo_controllers
+    from crane_pin.wind.forecast import FORECASTER_NAMES
+    from mpc.crane.baselines import CONTROLLERS, REGISTRY
+
+    assert CONTROLLERS == tuple(REGISTRY)
+    listed = cli_simulate.CONTROLLER_HELP.split(" ")[0].split("|")
+    assert sorted(listed) == sorted(CONTROLLERS)
+    assert sorted(demo_controllers()) == sorted(CONTROLLERS)
+    assert demo_controllers()[-1] == "mpc"
+    assert cli_simulate.FORECASTS is FORECASTER_NAMES

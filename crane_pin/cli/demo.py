@@ -11,13 +11,19 @@ import typer
 from crane_pin.cli.app import app, echo, user_errors
 from crane_pin.io import write_text
 
-#: Every controller the demo compares, baselines first.
-CONTROLLERS = ("none", "trapezoid", "shaper", "lqr", "mpc-nopreview", "mpc")
+
+def demo_controllers() -> tuple[str, ...]:
+    """Every registered controller (:data:`mpc.crane.baselines.CONTROLLERS`), the MPC with wind
+    preview last: the order the demo compares them in."""
+    from mpc.crane.baselines import CONTROLLERS
+
+    return tuple(sorted(CONTROLLERS, key=lambda name: name == "mpc"))
 
 
-def compare(scenario, outdir: Path, controllers: tuple[str, ...] = CONTROLLERS,
+def compare(scenario, outdir: Path, controllers: tuple[str, ...] | None = None,
             replay: bool = True) -> list[dict]:
-    """Run ``scenario`` under every controller; write CSVs, ``stats.json``, plots and a replay.
+    """Run ``scenario`` under every controller (default :func:`demo_controllers`); write CSVs,
+    ``stats.json``, plots and a replay.
 
     Returns the closed-loop statistics, one dict per controller (the keys of
     :func:`crane_pin.simulation.metrics.closed_loop_stats`).
@@ -27,7 +33,7 @@ def compare(scenario, outdir: Path, controllers: tuple[str, ...] = CONTROLLERS,
 
     outdir.mkdir(parents=True, exist_ok=True)
     rows, trajs = [], {}
-    for name in controllers:
+    for name in controllers or demo_controllers():
         traj, stats = scenario.run(name)
         traj.to_csv(outdir / f"{name}.csv")
         rows.append(stats)
@@ -61,5 +67,5 @@ def demo(outdir: Path = typer.Option(Path("demo-output"), "-o", "--outdir",
 
     start = time.perf_counter()
     compare(scenarios.transport(), outdir,
-            controllers=("none", "trapezoid", "mpc") if quick else CONTROLLERS)
+            controllers=("none", "trapezoid", "mpc") if quick else demo_controllers())
     echo(f"done in {time.perf_counter() - start:.0f} s; files in {outdir}/")

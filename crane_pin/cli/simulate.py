@@ -19,7 +19,10 @@ from crane_pin.simulation.simulate import assembled_start, initial_state
 from crane_pin.wind import WIND_SPEC_HELP, parse_wind_spec
 from crane_pin.wind.forecast import FORECASTER_NAMES, parse_forecast_spec
 
-CONTROLLERS = ("none", "trapezoid", "shaper", "lqr", "mpc", "mpc-nopreview")
+#: ``--controller`` help; the choices are :data:`mpc.crane.baselines.CONTROLLERS`, imported only
+#: when a controller runs (start-up time); tests/test_laws.py checks the two agree.
+CONTROLLER_HELP = ("none|trapezoid|shaper|lqr|mpc|mpc-nopreview (trapezoid: unshaped move with "
+                   "PD tracking).")
 #: Starts of ``--start``: the URDF's initial position, or at rest in the drag equilibrium.
 STARTS = ("urdf", "equilibrium")
 #: Forecast names of ``--forecast`` (the registry of :mod:`crane_pin.wind.forecast`).
@@ -96,8 +99,7 @@ def simulate(
                                   "speed limits). braked/driven add rail-end buffers at the "
                                   "URDF travel limits."),
     controller: str = typer.Option("none", "--controller",
-                                   help="none|trapezoid|shaper|lqr|mpc|mpc-nopreview "
-                                        "(trapezoid: unshaped move with PD tracking)."),
+                                   help=CONTROLLER_HELP),
     target: str = typer.Option(None, "--target", help="Hook target X,Y [m] for the "
                                "controller."),
     forecast: str = typer.Option("perfect", "--forecast",
@@ -129,9 +131,12 @@ def simulate(
     for path in (output, stats):
         if path is not None and not path.resolve().parent.is_dir():
             raise SimulationError(f"{path}: the folder {path.parent} does not exist")
-    if controller not in CONTROLLERS:
-        raise SimulationError(f"--controller {controller!r}: choose one of "
-                              f"{', '.join(CONTROLLERS)}")
+    if controller != "none":  # the one controller that needs no mpc import to be known
+        from mpc.crane.baselines import CONTROLLERS
+
+        if controller not in CONTROLLERS:
+            raise SimulationError(f"--controller {controller!r}: choose one of "
+                                  f"{', '.join(CONTROLLERS)}")
     parse_forecast_spec(forecast)
     sensor_config = load_sensor_config(sensors)
     the_crane = load_crane(crane, role, package_dir)

@@ -245,9 +245,6 @@ class LQRController(_Baseline):
         return u
 
 
-CONTROLLERS = ("none", "trapezoid", "shaper", "lqr", "mpc", "mpc-nopreview")
-
-
 def make_controller(name: str, crane: Crane, target, forecast: str = "perfect",
                     sensors: SensorConfig | str | None = None, **kw):
     """Controller by name for ``crane_pin.simulate``, fed the true state or, with ``sensors``
@@ -270,19 +267,34 @@ def make_controller(name: str, crane: Crane, target, forecast: str = "perfect",
     return EstimatingController(ctrl, crane, config)
 
 
-def _controller(name: str, crane: Crane, target, forecast: str, **kw):
+def _mpc(crane: Crane, target, forecast: str, **kw):
     from mpc.crane.controller import CraneMPC  # deferred: building casadi graphs is not free
 
-    if name == "none":
-        return NoControl(crane, target, **kw)
-    if name == "trapezoid":
-        return TrapezoidalMove(crane, target, **kw)
-    if name == "shaper":
-        return ShapedMove(crane, target, **kw)
-    if name == "lqr":
-        return LQRController(crane, target, **kw)
-    if name == "mpc":
-        return CraneMPC(crane, target, forecast=forecast, name=f"mpc[{forecast}]", **kw)
-    if name == "mpc-nopreview":
-        return CraneMPC(crane, target, forecast="persistence", name="mpc-nopreview", **kw)
-    raise ControllerError(f"unknown controller {name!r}; expected one of {CONTROLLERS}")
+    return CraneMPC(crane, target, forecast=forecast, name=f"mpc[{forecast}]", **kw)
+
+
+def _mpc_nopreview(crane: Crane, target, forecast: str, **kw):
+    from mpc.crane.controller import CraneMPC
+
+    return CraneMPC(crane, target, forecast="persistence", name="mpc-nopreview", **kw)
+
+
+#: The controller registry of :func:`make_controller`: name → factory
+#: ``(crane, target, forecast, **kw)``. Every list of controller names (the CLI's choices, the
+#: demo's comparison, the sweep's check) is derived from it.
+REGISTRY = {
+    "none": lambda crane, target, forecast, **kw: NoControl(crane, target, **kw),
+    "trapezoid": lambda crane, target, forecast, **kw: TrapezoidalMove(crane, target, **kw),
+    "shaper": lambda crane, target, forecast, **kw: ShapedMove(crane, target, **kw),
+    "lqr": lambda crane, target, forecast, **kw: LQRController(crane, target, **kw),
+    "mpc": _mpc,
+    "mpc-nopreview": _mpc_nopreview,
+}
+#: Names of :data:`REGISTRY`.
+CONTROLLERS = tuple(REGISTRY)
+
+
+def _controller(name: str, crane: Crane, target, forecast: str, **kw):
+    if name not in REGISTRY:
+        raise ControllerError(f"unknown controller {name!r}; expected one of {CONTROLLERS}")
+    return REGISTRY[name](crane, target, forecast, **kw)
