@@ -79,3 +79,64 @@ def test_the_table_says_which_sway_it_shows(held_in_wind):
     table = format_table([eq, urdf]).splitlines()
     assert f"{1e3 * urdf['sway_about_equilibrium_peak_rad']:.1f}" in table[3]
     assert "about the drag equilibrium" in table[-1]
+
+
+#: Every key of the ``--stats`` JSON, in its order (the old alias names included).
+STATS_KEYS = ["controller", "solve_time_ms", "solves", "fallbacks", "late_solves",
+              "backup_qp_calls", "constraint_violations", "violations", "sway_peak_rad",
+              "sway_rms_rad", "residual_sway_rad", "hook_error_rms_m", "hook_error_max_m",
+              "arrival_time_s", "window_start_s", "sway_raw_peak_rad", "sway_raw_rms_rad",
+              "residual_sway_raw_rad", "drag_angle_mean_rad", "tolerance_m",
+              "sway_about_equilibrium_peak_rad", "sway_about_equilibrium_rms_rad",
+              "residual_sway_about_equilibrium_rad", "sway_angle_peak_rad", "sway_angle_rms_rad",
+              "residual_sway_about_mean_rad"]
+
+
+def test_closed_loop_stats_are_typed_and_keep_the_json_keys():
+    from crane_pin.exceptions import ControllerError
+    from crane_pin.simulation import simulate
+    from crane_pin.simulation.metrics import (
+        ClosedLoopStats,
+        ControllerSummary,
+        closed_loop_metrics,
+        closed_loop_stats,
+    )
+
+    crane = load("shipyard_gantry")
+    traj = simulate(crane, None, "const:8", duration=1.0)
+    stats = closed_loop_metrics(traj, crane, [0.0, 0.0])
+    assert isinstance(stats, ClosedLoopStats) and stats.summary is None
+    data = closed_loop_stats(traj, crane, [0.0, 0.0])
+    assert list(data) == STATS_KEYS and data == stats.to_dict()
+    assert data["sway_peak_rad"] == stats.sway_about_equilibrium_peak_rad > 0
+    assert data["sway_raw_peak_rad"] == stats.sway_angle_peak_rad
+    assert data["solves"] == 0 and data["solve_time_ms"] == {"median": 0.0, "p99": 0.0,
+                                                              "max": 0.0}
+    mpc_like = {"controller": "mpc", "solves": 40, "fallbacks": 3,
+                "solve_time_ms": {"median": 2.0, "p99": 5.0, "max": 9.0},
+                "solve_cpu_ms": {"median": 1.0, "p99": 4.0, "max": 8.0}, "late": 2,
+                "backup_qp_calls": 1, "max_wall_ms": 25.0, "records": [{"k": 0}]}
+    summary = ControllerSummary.from_dict(mpc_like)
+    assert (summary.solves, summary.fallbacks, summary.late, summary.backup_qp_calls) == (
+        40, 3, 2, 1)
+    assert summary.solve_time_ms.p99 == 5.0 and summary.extra["max_wall_ms"] == 25.0
+    assert list(summary.to_dict().items()) == list(mpc_like.items())  # the JSON round-trips
+    traj.info["controller_stats"] = mpc_like
+    data = closed_loop_stats(traj, crane, [0.0, 0.0])
+    assert list(data) == STATS_KEYS
+    assert (data["controller"], data["solves"], data["fallbacks"], data["late_solves"],
+            data["backup_qp_calls"]) == ("mpc", 40, 3, 2, 1)
+    assert data["solve_time_ms"] == mpc_like["solve_time_ms"]
+    # a baseline has no deadline and no QP: none late, no backup calls
+    traj.info["controller_stats"] = {"controller": "lqr", "solves": 20, "fallbacks": 0}
+    data = closed_loop_stats(traj, crane, [0.0, 0.0])
+    assert (data["late_solves"], data["backup_qp_calls"]) == (0, 0)
+    # a malformed summary is an error naming the key, not a silent 0
+    for bad, key in (({"controller": "x"}, "'solves'"),
+                     ({"controller": "x", "solves": "3"}, "'solves'"),
+                     ({"controller": "x", "solves": 3, "fallbacks": -1}, "'fallbacks'"),
+                     ({"controller": "x", "solves": 3, "solve_time_ms": {"median": 1}},
+                      "solve_time_ms.p99")):
+        traj.info["controller_stats"] = bad
+        with pytest.raises(ControllerError, match=key):
+            closed_loop_metrics(traj, crane, [0.0, 0.0])

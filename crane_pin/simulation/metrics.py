@@ -14,7 +14,9 @@ older keys stay, with the meaning they had here: ``sway_peak_rad``, ``sway_rms_r
 ``residual_sway_rad`` are the sway about the equilibrium, ``sway_raw_*`` the raw angle (in
 :meth:`Trajectory.metrics` the old ``sway_peak_rad``, ``sway_rms_rad`` are the raw angle).
 
-``closed_loop_stats`` returns the keys the ``crane-pin simulate --stats`` JSON holds:
+:func:`closed_loop_metrics` returns them typed (:class:`ClosedLoopStats`, the controller's own
+figures as a :class:`ControllerSummary`); ``closed_loop_stats`` returns the keys the
+``crane-pin simulate --stats`` JSON holds (:meth:`ClosedLoopStats.to_dict`):
 ``controller``, ``solve_time_ms`` (``median``, ``p99``, ``max``), ``solves``, ``fallbacks``
 (of which ``late_solves`` missed the deadline), ``backup_qp_calls``, ``constraint_violations``,
 ``sway_about_equilibrium_peak_rad``, ``sway_about_equilibrium_rms_rad``,
@@ -25,12 +27,15 @@ older keys stay, with the meaning they had here: ``sway_peak_rad``, ``sway_rms_r
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 from crane_pin.dynamics.drag import AIR_DENSITY
-from crane_pin.exceptions import TrajectoryError
+from crane_pin.exceptions import ControllerError, TrajectoryError
 from crane_pin.model.crane import Crane
 from crane_pin.simulation.trajectory import Trajectory
 
@@ -93,10 +98,221 @@ def constraint_violations(crane: Crane, traj: Trajectory) -> dict[str, int]:
     }
 
 
+@dataclass(frozen=True)
+class SolveTimes:
+    """Percentiles [ms] of a controller's warm solves (:func:`solve_time_percentiles`)."""
+
+    median: float
+    p99: float
+    max: float
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any], where: str) -> SolveTimes:
+        """Read ``{"median", "p99", "max"}``; a missing or non-numeric entry raises
+        :class:`ControllerError` naming ``where``."""
+        if not isinstance(data, Mapping):
+            raise ControllerError(f"{where}: expected {{median, p99, max}} [ms], got {data!r}")
+        values = {}
+        for key in ("median", "p99", "max"):
+            value = data.get(key)
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise ControllerError(f"{where}.{key}: expected a number [ms], got {value!r}")
+            values[key] = float(value)
+        return cls(**values)
+
+    def to_dict(self) -> dict[str, float]:
+        return {"median": self.median, "p99": self.p99, "max": self.max}
+
+
+#: Keys of a controller summary that :class:`ControllerSummary` reads into fields.
+_SUMMARY_FIELDS = ("controller", "solves", "fallbacks", "solve_time_ms", "solve_cpu_ms", "late",
+                   "backup_qp_calls")
+
+
+@dataclass(frozen=True)
+class ControllerSummary:
+    """A controller's ``summary()`` (the ``Trajectory.info["controller_stats"]`` dict), typed.
+
+    Attributes
+    ----------
+    controller : str
+        The controller's name.
+    solves : int
+        Control laws evaluated (solves of an MPC).
+    fallbacks : int
+        Steps that applied a fallback instead of a fresh solve.
+    solve_time_ms, solve_cpu_ms : SolveTimes or None
+        Wall and CPU percentiles [ms] of the warm solves; ``None`` if not timed.
+    late : int or None
+        Solves rejected for missing the deadline (counted in ``fallbacks`` too); ``None`` for a
+        controller without a deadline.
+    backup_qp_calls : int or None
+        Steps whose QP went to the backup solver; ``None`` for a controller without a QP.
+    extra : dict
+        Every other key of the summary (the MPC's ``records``, ``nmpc``, ``wind_forecast``...).
+    """
+
+    controller: str
+    solves: int
+    fallbacks: int = 0
+    solve_time_ms: SolveTimes | None = None
+    solve_cpu_ms: SolveTimes | None = None
+    late: int | None = None
+    backup_qp_calls: int | None = None
+    extra: Mapping[str, Any] = field(default_factory=dict)
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> ControllerSummary:
+        """Read a ``summary()`` dict; a missing ``controller`` or ``solves``, or a count that is
+        not an integer >= 0, raises :class:`ControllerError` naming the key (no silent 0)."""
+        if not isinstance(data, Mapping):
+            raise ControllerError(f"controller summary: expected a dict, got {data!r}")
+        name = data.get("controller")
+        if not isinstance(name, str):
+            raise ControllerError(f"controller summary: 'controller' must be a name, got "
+                                  f"{name!r}")
+        counts: dict[str, int | None] = {}
+        for key in ("solves", "fallbacks", "late", "backup_qp_calls"):
+            value = data.get(key)
+            if value is None and key != "solves":
+                counts[key] = None
+                continue
+            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 0:
+                raise ControllerError(f"controller summary of {name!r}: {key!r} must be an "
+                                      f"integer >= 0, got {value!r}")
+            counts[key] = int(value)
+        times = {key: None if data.get(key) is None else SolveTimes.from_dict(
+            data[key], f"controller summary of {name!r}: {key}")
+            for key in ("solve_time_ms", "solve_cpu_ms")}
+        return cls(controller=name, solves=counts["solves"], fallbacks=counts["fallbacks"] or 0,
+                   late=counts["late"], backup_qp_calls=counts["backup_qp_calls"], **times,
+                   extra={k: v for k, v in data.items() if k not in _SUMMARY_FIELDS})
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON form: ``controller, solves, fallbacks, solve_time_ms, solve_cpu_ms``, then
+        ``late`` and ``backup_qp_calls`` where the controller has them, then :attr:`extra`."""
+        out: dict[str, Any] = {"controller": self.controller, "solves": self.solves,
+                               "fallbacks": self.fallbacks}
+        for key in ("solve_time_ms", "solve_cpu_ms"):
+            value = getattr(self, key)
+            if value is not None:
+                out[key] = value.to_dict()
+        for key in ("late", "backup_qp_calls"):
+            if getattr(self, key) is not None:
+                out[key] = getattr(self, key)
+        return {**out, **self.extra}
+
+
+@dataclass(frozen=True)
+class ClosedLoopStats:
+    """Metrics of one closed-loop run (:func:`closed_loop_stats` gives them as its JSON dict).
+
+    Attributes
+    ----------
+    controller : str
+    summary : ControllerSummary or None
+        The controller's own statistics; ``None`` if it has no ``summary()`` (then it reports
+        no solves, fallbacks or solve times).
+    violations : dict
+        Samples beyond the ``travel``, ``speed`` and ``force`` limits.
+    sway_about_equilibrium_peak_rad, sway_about_equilibrium_rms_rad : float
+        ``|θ − θ_qs|`` over the run [rad].
+    residual_sway_about_equilibrium_rad : float
+        max ``|θ − θ_qs|`` after arrival [rad].
+    sway_angle_peak_rad, sway_angle_rms_rad : float
+        Raw angle ``|θ|`` from vertical over the run [rad].
+    residual_sway_about_mean_rad : float
+        max ``|θ − mean θ|`` after arrival [rad] (as in :meth:`Trajectory.metrics`).
+    residual_sway_raw_rad : float
+        max ``||θ| − mean |θ||`` after arrival [rad].
+    hook_error_rms_m, hook_error_max_m : float
+        Horizontal hook − target after arrival [m].
+    arrival_time_s : float or None
+        ``None`` if the hook never arrives.
+    window_start_s : float
+        Start of the after-arrival window [s].
+    drag_angle_mean_rad : float
+        Mean drag equilibrium angle ``|θ_qs|`` [rad].
+    tolerance_m : float
+        Arrival tolerance [m].
+    """
+
+    controller: str
+    summary: ControllerSummary | None
+    violations: dict[str, int]
+    sway_about_equilibrium_peak_rad: float
+    sway_about_equilibrium_rms_rad: float
+    residual_sway_about_equilibrium_rad: float
+    sway_angle_peak_rad: float
+    sway_angle_rms_rad: float
+    residual_sway_about_mean_rad: float
+    residual_sway_raw_rad: float
+    hook_error_rms_m: float
+    hook_error_max_m: float
+    arrival_time_s: float | None
+    window_start_s: float
+    drag_angle_mean_rad: float
+    tolerance_m: float
+
+    @property
+    def constraint_violations(self) -> int:
+        """Samples beyond any limit."""
+        return int(sum(self.violations.values()))
+
+    def to_dict(self) -> dict[str, Any]:
+        """The ``crane-pin simulate --stats`` JSON: every key it ever had, in its order, with the
+        old names (``sway_peak_rad``, ``sway_rms_rad``, ``residual_sway_rad`` = about the
+        equilibrium; ``sway_raw_*`` = the raw angle) beside the new ones. A controller without
+        a summary reports 0 solves, fallbacks and solve times; one without a deadline or a QP
+        0 ``late_solves`` and ``backup_qp_calls``."""
+        s = self.summary
+        times = s.solve_time_ms if s is not None and s.solve_time_ms is not None else SolveTimes(
+            0.0, 0.0, 0.0)
+        return {
+            "controller": self.controller,
+            "solve_time_ms": times.to_dict(),
+            "solves": s.solves if s is not None else 0,
+            "fallbacks": s.fallbacks if s is not None else 0,
+            "late_solves": s.late or 0 if s is not None else 0,
+            "backup_qp_calls": s.backup_qp_calls or 0 if s is not None else 0,
+            "constraint_violations": self.constraint_violations,
+            "violations": dict(self.violations),
+            "sway_peak_rad": self.sway_about_equilibrium_peak_rad,
+            "sway_rms_rad": self.sway_about_equilibrium_rms_rad,
+            "residual_sway_rad": self.residual_sway_about_equilibrium_rad,
+            "hook_error_rms_m": self.hook_error_rms_m,
+            "hook_error_max_m": self.hook_error_max_m,
+            "arrival_time_s": self.arrival_time_s,
+            "window_start_s": self.window_start_s,
+            "sway_raw_peak_rad": self.sway_angle_peak_rad,
+            "sway_raw_rms_rad": self.sway_angle_rms_rad,
+            "residual_sway_raw_rad": self.residual_sway_raw_rad,
+            "drag_angle_mean_rad": self.drag_angle_mean_rad,
+            "tolerance_m": self.tolerance_m,
+            "sway_about_equilibrium_peak_rad": self.sway_about_equilibrium_peak_rad,
+            "sway_about_equilibrium_rms_rad": self.sway_about_equilibrium_rms_rad,
+            "residual_sway_about_equilibrium_rad": self.residual_sway_about_equilibrium_rad,
+            "sway_angle_peak_rad": self.sway_angle_peak_rad,
+            "sway_angle_rms_rad": self.sway_angle_rms_rad,
+            "residual_sway_about_mean_rad": self.residual_sway_about_mean_rad,
+        }
+
+
 def closed_loop_stats(traj: Trajectory, crane: Crane, target: np.ndarray, *,
                       tolerance: float | None = None, settle_from: float | None = None,
                       rho: float = AIR_DENSITY, controller: str | None = None) -> dict:
-    """Metrics of one closed-loop run, as a JSON-ready dict.
+    """Metrics of one closed-loop run, as a JSON-ready dict: ``closed_loop_metrics(...).to_dict()``
+    (:meth:`ClosedLoopStats.to_dict` lists the keys; the parameters are those of
+    :func:`closed_loop_metrics`)."""
+    return closed_loop_metrics(traj, crane, target, tolerance=tolerance, settle_from=settle_from,
+                               rho=rho, controller=controller).to_dict()
+
+
+def closed_loop_metrics(traj: Trajectory, crane: Crane, target: np.ndarray, *,
+                        tolerance: float | None = None, settle_from: float | None = None,
+                        rho: float = AIR_DENSITY,
+                        controller: str | None = None) -> ClosedLoopStats:
+    """Metrics of one closed-loop run.
 
     Parameters
     ----------
@@ -113,24 +329,15 @@ def closed_loop_stats(traj: Trajectory, crane: Crane, target: np.ndarray, *,
     rho : float
         Air density [kg/m³] of the equilibrium angle.
     controller : str, optional
-        Name to report; default ``traj.info["controller_stats"]["controller"]``.
+        Name to report; default the name in the controller's summary
+        (``traj.info["controller_stats"]``), else ``traj.info["controller"]``.
 
-    Returns
-    -------
-    dict
-        ``controller``; ``solve_time_ms`` {``median``, ``p99``, ``max``}, ``solves``,
-        ``fallbacks`` (from the controller's ``summary()``); ``constraint_violations`` (samples
-        beyond travel/speed/force limits) and ``violations`` per kind;
-        ``sway_about_equilibrium_peak_rad``, ``sway_about_equilibrium_rms_rad`` (|θ − θ_qs| over
-        the run [rad]) and ``residual_sway_about_equilibrium_rad`` (max |θ − θ_qs| after
-        arrival), also under their old names ``sway_peak_rad``, ``sway_rms_rad``,
-        ``residual_sway_rad``; ``sway_angle_peak_rad``, ``sway_angle_rms_rad`` (raw angle |θ|
-        from vertical over the run, also as ``sway_raw_peak_rad``, ``sway_raw_rms_rad``),
-        ``residual_sway_about_mean_rad`` (max |θ − mean θ| after arrival, as in
-        :meth:`Trajectory.metrics`) and ``residual_sway_raw_rad`` (max ||θ| − mean |θ|| after
-        arrival); ``hook_error_rms_m``, ``hook_error_max_m`` (horizontal hook − target after
-        arrival); ``arrival_time_s`` (``None`` if never); ``window_start_s``;
-        ``drag_angle_mean_rad``; ``tolerance_m``.
+    Raises
+    ------
+    TrajectoryError
+        A target that is not two finite numbers.
+    ControllerError
+        A controller summary without ``controller`` or ``solves`` or with a malformed count.
     """
     target = np.asarray(target, dtype=float).ravel()
     if target.size != 2 or not np.all(np.isfinite(target)):
@@ -153,35 +360,22 @@ def closed_loop_stats(traj: Trajectory, crane: Crane, target: np.ndarray, *,
     window_start = float(traj.t[window][0])
     sway = traj.metrics(window_start, equilibrium=qs)
     raw = np.hypot(*traj.sway.T)
-    cstats = dict(traj.info.get("controller_stats") or {})
-    times = cstats.get("solve_time_ms") or {"median": 0.0, "p99": 0.0, "max": 0.0}
-    viol = constraint_violations(crane, traj)
-    return {
-        "controller": controller or cstats.get("controller", traj.info.get("controller", "?")),
-        "solve_time_ms": {k: float(times.get(k, 0.0)) for k in ("median", "p99", "max")},
-        "solves": int(cstats.get("solves", 0)),
-        "fallbacks": int(cstats.get("fallbacks", 0)),
-        "late_solves": int(cstats.get("late", 0)),
-        "backup_qp_calls": int(cstats.get("backup_qp_calls", 0)),
-        "constraint_violations": int(sum(viol.values())),
-        "violations": viol,
-        "sway_peak_rad": sway["sway_about_equilibrium_peak_rad"],
-        "sway_rms_rad": sway["sway_about_equilibrium_rms_rad"],
-        "residual_sway_rad": sway["residual_sway_about_equilibrium_rad"],
-        "hook_error_rms_m": float(np.sqrt(np.mean(hook_err[window] ** 2))),
-        "hook_error_max_m": float(hook_err[window].max()),
-        "arrival_time_s": arrived if math.isfinite(arrived) else None,
-        "window_start_s": window_start,
-        "sway_raw_peak_rad": sway["sway_angle_peak_rad"],
-        "sway_raw_rms_rad": sway["sway_angle_rms_rad"],
-        "residual_sway_raw_rad": float(np.max(np.abs(raw[window] - raw[window].mean()))),
-        "drag_angle_mean_rad": float(np.hypot(*qs.mean(axis=0))),
-        "tolerance_m": float(tolerance),
+    info = traj.info.get("controller_stats")
+    summary = ControllerSummary.from_dict(info) if info else None
+    name = controller or (summary.controller if summary is not None
+                          else str(traj.info.get("controller", "?")))
+    return ClosedLoopStats(
+        controller=name, summary=summary, violations=constraint_violations(crane, traj),
         **{k: sway[k] for k in ("sway_about_equilibrium_peak_rad",
                                 "sway_about_equilibrium_rms_rad",
                                 "residual_sway_about_equilibrium_rad", "sway_angle_peak_rad",
                                 "sway_angle_rms_rad", "residual_sway_about_mean_rad")},
-    }
+        residual_sway_raw_rad=float(np.max(np.abs(raw[window] - raw[window].mean()))),
+        hook_error_rms_m=float(np.sqrt(np.mean(hook_err[window] ** 2))),
+        hook_error_max_m=float(hook_err[window].max()),
+        arrival_time_s=arrived if math.isfinite(arrived) else None,
+        window_start_s=window_start, drag_angle_mean_rad=float(np.hypot(*qs.mean(axis=0))),
+        tolerance_m=float(tolerance))
 
 
 def solve_time_percentiles(values_ms: ArrayLike) -> dict[str, float]:

@@ -16,6 +16,7 @@ import numpy as np
 
 from crane_pin.exceptions import ControllerError
 from crane_pin.model.crane import Crane
+from crane_pin.simulation.metrics import ControllerSummary, SolveTimes
 from crane_pin.symbolic.twin import casadi_crane_dynamics
 from mpc.crane.model import pendulum_period
 from mpc.crane.profiles import TrapezoidProfile
@@ -112,7 +113,15 @@ class CallTimer:
         return {"median": float(np.median(ms)), "p99": float(np.percentile(ms, 99)),
                 "max": float(ms.max())}
 
-    def summary(self, name: str, fallbacks: int = 0, **extra) -> dict:
-        return {"controller": name, "solves": len(self.times), "fallbacks": int(fallbacks),
-                "solve_time_ms": self._percentiles(self.times),
-                "solve_cpu_ms": self._percentiles(self.cpu_times), **extra}
+    def summary(self, name: str, fallbacks: int = 0, late: int | None = None,
+                backup_qp_calls: int | None = None, **extra) -> dict:
+        """The controller's ``summary()`` dict, built as the
+        :class:`~crane_pin.simulation.metrics.ControllerSummary` the closed-loop statistics read
+        back (``late``, ``backup_qp_calls``: only for a controller with a deadline, a QP)."""
+        return ControllerSummary(
+            controller=name, solves=len(self.times), fallbacks=int(fallbacks),
+            solve_time_ms=SolveTimes(**self._percentiles(self.times)),
+            solve_cpu_ms=SolveTimes(**self._percentiles(self.cpu_times)),
+            late=None if late is None else int(late),
+            backup_qp_calls=None if backup_qp_calls is None else int(backup_qp_calls),
+            extra=extra).to_dict()
