@@ -199,6 +199,7 @@ def test_no_drag_bodies_is_plain_aba():
     assert len(dyn.drag) == 0
     q, v = _random_state(dyn.crane, RNG, speed=0.2)
     u = np.array([3.0, -2.0, 1.0])
+    # the random travel (±5 m) lies past the lab crane's ±0.3 m: its rail-end buffers push
+    tau = dyn.joint_torques(v, u) + dyn.carriages.torque(q, v)
     np.testing.assert_allclose(dyn.acceleration(q, v, u, np.array([30.0, 0.0])),
-                               _accel_from_torques(dyn.model, q, v, dyn.joint_torques(v, u)),
-                               rtol=1e-9, atol=1e-9)
+                               _accel_from_torques(dyn.model, q, v, tau), rtol=1e-9, atol=1e-9)
