@@ -51,7 +51,8 @@ class Namespace:
         Euclidean norm of a vector: over the last axis with the axis kept for numpy (rows of
         vectors, ``(..., k) -> (..., 1)``), of a column for CasADi (``(k, 1) -> (1, 1)``). The
         CasADi norm is guarded to a zero slope at 0: ``sqrt`` has an infinite slope there and
-        ``d(|u| u)/du = |u| I + u uᵀ/|u|`` would evaluate 0/0 (a crane at rest in still air).
+        ``d(|u| u)/du = |u| I + u uᵀ/|u|`` would evaluate 0/0 (a crane at rest in still air); of
+        a scalar it is ``fabs`` (same value, slope ``sign(u)``, 0 at 0).
     stack : callable
         Components ``[a, b, ...]`` into one vector: the last numpy axis, a CasADi column.
     """
@@ -76,6 +77,8 @@ def casadi_namespace() -> Namespace:
     import casadi as ca
 
     def norm(u):
+        if u.numel() == 1:
+            return ca.fabs(u)
         s2 = ca.dot(u, u)
         return ca.if_else(s2 > 0, ca.sqrt(s2), 0)
 

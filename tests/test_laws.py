@@ -113,6 +113,35 @@ def test_every_drag_use_calls_the_law(gantry, monkeypatch):
     np.testing.assert_allclose(twice["twin"], twice["numeric"], rtol=1e-9, atol=1e-12)
 
 
+def test_scalar_drag_uses_call_the_law(gantry, monkeypatch):
+    """The one-axis uses: the planar benchmark crane and the study's damped-hook model."""
+    from crane_pin.studies import models as ms
+    from mpc.crane.planar import dynamics
+
+    x = np.array([1.0, 0.2, 0.5, -0.1])
+    scenario = ms.make_scenario(gantry, "gust", 3.0)
+    q = gantry.q0  # hanging straight, at rest: the gust alone moves the hook
+    start = ms._analytic_start(gantry, q, np.zeros(gantry.nv))
+    d, height = ms.derive(gantry, ms._hang(gantry, q)), float(gantry.hook_position(q)[2])
+
+    def uses():
+        return {"planar": dynamics()(x, 0.3, 8.0).full().ravel(),
+                "damped_hook": ms.run_planar("damped_hook", d, start, scenario, height).sway}
+
+    base = uses()
+    _doubled(monkeypatch, "drag_force")
+    twice = uses()
+    for name in base:
+        assert not np.allclose(twice[name], base[name], rtol=1e-6, atol=0), name
+    # ẍ, θ̇ untouched; θ̈'s drag term doubled
+    np.testing.assert_allclose(twice["planar"][:3], base["planar"][:3], rtol=1e-15)
+    with monkeypatch.context() as m:
+        m.setattr(laws, "drag_force", lambda *a, **k: 0 * a[1])
+        no_drag = dynamics()(x, 0.3, 8.0).full().ravel()[3]
+    assert twice["planar"][3] - no_drag == pytest.approx(2 * (base["planar"][3] - no_drag),
+                                                         rel=1e-12)
+
+
 # --- friction ---------------------------------------------------------------------------------
 
 def test_friction_closed_form():

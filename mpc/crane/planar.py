@@ -23,6 +23,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from crane_pin import laws
 from crane_pin.symbolic.integrators import rk4_step
 from mpc.nmpc.problem import OCP
 from mpc.nmpc.protocol import StateFeedback
@@ -42,7 +43,7 @@ def wind(t):
 def _xdot(x, u, w):
     c, s = ca.cos(x[1]), ca.sin(x[1])
     rel = w - (x[2] + R_ROPE * c * x[3])
-    drag = 0.5 * RHO * CDA * rel * ca.fabs(rel)
+    drag = laws.drag_force(CDA, rel, RHO)
     return ca.vertcat(x[2], x[3], u, (-u * c - G * s + drag * c / MASS) / R_ROPE)
 
 
