@@ -56,7 +56,8 @@ def test_closed_loop_on_the_gusty_record():
     crane = load(study.CRANE)
     hook = crane.hook_position(crane.q0)
     scenario = study.Scenario("transport-in-gust", crane, study.gust_record(t0=30.0,
-                              duration=90.0), hook[:2] + np.array([0.0, 15.0]), 55.0, 25.0)
+                              duration=90.0), hook[:2] + np.array([0.0, 15.0]), 55.0, dt=None,
+                              window=25.0)
     runs = {(f, s): study.run_closed_loop(scenario, f, s, make_controller)
             for f, s in (("perfect", "ideal"), ("upwind:150", "ideal"),
                          ("persistence", "ideal"), ("upwind:150", "realistic"))}

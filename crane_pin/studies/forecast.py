@@ -26,16 +26,14 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
 
 import numpy as np
 
-from crane_pin.analysis import equilibrium
 from crane_pin.exceptions import SimulationError
 from crane_pin.io import atomic_path
-from crane_pin.model import Crane, load
-from crane_pin.simulation import simulate
+from crane_pin.model import load
 from crane_pin.simulation.metrics import closed_loop_stats
+from crane_pin.simulation.scenario import Scenario
 from crane_pin.wind.base import WindField
 from crane_pin.wind.forecast import forecast_skill, make_forecaster
 from crane_pin.wind.gust import GustWind
@@ -113,26 +111,6 @@ def skill_study(forecasts: Sequence[str] = FORECASTS, seeds: Sequence[int] = SKI
     return rows
 
 
-@dataclass
-class Scenario:
-    """A closed-loop case: crane, wind, hook target [m], duration [s], metric window [s]."""
-
-    name: str
-    crane: Crane
-    wind: WindField
-    target: np.ndarray
-    duration: float
-    window: float
-
-    def initial_state(self) -> dict[str, float]:
-        """Rope angles of the drag equilibrium in the wind at ``t = 0``."""
-        hook = self.crane.hook_position(self.crane.q0)
-        w = np.asarray(self.wind.velocity_at(0.0, hook[None, :]), dtype=float).reshape(2)
-        q = equilibrium(self.crane, wind=w).q
-        return {self.crane.model.names[j]: float(q[self.crane.q_index(j)])
-                for j in self.crane.roles.rope_joints}
-
-
 #: Closed-loop scenarios of the study.
 SCENARIOS = ("transport-in-gust", "hold-in-turbulence")
 
@@ -144,9 +122,9 @@ def scenarios(duration: float = 100.0, window: float = 50.0) -> list[Scenario]:
     hook = crane.hook_position(crane.q0)
     move = hook[:2] + np.array([0.0, 15.0])
     return [Scenario("transport-in-gust", crane, gust_record(duration=duration + 30.0), move,
-                     duration, window),
+                     duration, dt=None, window=window),
             Scenario("hold-in-turbulence", crane, turbulence(5, duration + 60.0, float(hook[2])),
-                     hook[:2].copy(), duration, window)]
+                     hook[:2].copy(), duration, dt=None, window=window)]
 
 
 def run_closed_loop(scenario: Scenario, forecast: str, sensors: str,
@@ -154,8 +132,7 @@ def run_closed_loop(scenario: Scenario, forecast: str, sensors: str,
     """One MPC run; the row of the closed-loop table (see the module docstring)."""
     ctrl = controller_factory("mpc", scenario.crane, scenario.target, forecast=forecast,
                               sensors=sensors, **kw)
-    traj = simulate(scenario.crane, ctrl, scenario.wind, duration=scenario.duration,
-                    q0=scenario.initial_state())
+    traj = scenario.simulate(ctrl)
     stats = closed_loop_stats(traj, scenario.crane, scenario.target,
                               controller=f"mpc[{forecast}]")
     last = traj.t >= scenario.duration - scenario.window
