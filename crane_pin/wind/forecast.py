@@ -328,6 +328,16 @@ class ARForecaster(Forecaster):
         )
 
 
+#: Lag search range of the upwind lead estimate, in units of ``D/U`` [-].
+XCORR_RANGE = (0.5, 1.5)
+#: Shortest span of hook measurements [s] the lag is estimated from.
+XCORR_MIN_SPAN = 15.0
+#: Peak correlation [-] below which the lag estimate is not trusted (``D/U`` is used).
+XCORR_MIN_CORR = 0.3
+#: Period of the lag re-estimation [s].
+XCORR_EVERY = 1.0
+
+
 class UpwindForecaster(Forecaster):
     """An anemometer (or a lidar beam) ``distance`` metres upwind of the hook.
 
@@ -351,8 +361,16 @@ class UpwindForecaster(Forecaster):
 
     The mean wind ``w̄`` (direction and speed ``U``) is estimated online: started from the first
     hook measurement, then exponentially averaged over the sensor's samples with the time
-    constant ``memory``. At the first observation the record is back-filled over the lead (the
-    sensor has been running before the controller starts).
+    constant ``memory``. The lead ``L`` is the lag that maximises the cross-correlation of the
+    hook's measurements with the upwind record over the last ``window`` seconds (searched over
+    :data:`XCORR_RANGE` × ``D/U`` on the sensor's sample grid, refined between the neighbours of
+    the peak, re-estimated every :data:`XCORR_EVERY` s once :data:`XCORR_MIN_SPAN` s of hook
+    measurements are in), and ``D/U`` while there is no estimate or the peak correlation is
+    below :data:`XCORR_MIN_CORR`: a record's advection speed is its own mean, which the running
+    mean of a few minutes misses by several per cent in a gusty record (a 1 s lead error on
+    150 m), while the cross-correlation peak sits at the travel time itself (Taylor's
+    hypothesis as a measurement). At the first observation the record is back-filled over
+    ``XCORR_RANGE[1]`` leads (the sensor has been running before the controller starts).
 
     Parameters
     ----------
@@ -370,6 +388,8 @@ class UpwindForecaster(Forecaster):
         Lead grid of the weights [s].
     min_speed : float
         Speed [m/s] below which the lead is taken as ``D / min_speed``.
+    window : float
+        Cross-correlation window of the lead estimate [s]; 0: the lead is ``D/U`` only.
     seed : int
         Seed of the sensor noise.
     """
@@ -379,11 +399,17 @@ class UpwindForecaster(Forecaster):
 
     def __init__(self, distance: float, noise: float = 0.0, rate: float = 10.0,
                  memory: float = 600.0, adapt: int = 1, horizon: float = 10.0,
-                 step: float = 0.5, min_speed: float = 1.0, seed: int = 0) -> None:
+                 step: float = 0.5, min_speed: float = 1.0, window: float = 60.0,
+                 seed: int = 0) -> None:
         for label, value in (("distance", distance), ("rate", rate), ("memory", memory),
                              ("horizon", horizon), ("step", step), ("min_speed", min_speed)):
             if not (math.isfinite(float(value)) and float(value) > 0.0):
                 raise ControllerError(f"upwind {label} must be finite and > 0, got {value!r}")
+        if not (math.isfinite(float(window)) and (float(window) == 0.0
+                                                  or float(window) >= XCORR_MIN_SPAN)):
+            raise ControllerError(f"upwind window must be 0 (off) or >= {XCORR_MIN_SPAN:g} s, "
+                                  f"got {window!r}")
+        self.window = float(window)
         if not (math.isfinite(float(noise)) and float(noise) >= 0.0):
             raise ControllerError(f"upwind noise must be finite and >= 0 m/s, got {noise!r}")
         if adapt not in (0, 1):
@@ -414,13 +440,73 @@ class UpwindForecaster(Forecaster):
         self.theta[:, :, 1] = 1.0
         self._P = np.tile(np.eye(2) * 0.1, (2, n, 1, 1))
         self._t_fit = -math.inf
+        self._lag: float | None = None
+        self._t_lag = -math.inf
+        #: peak cross-correlation of the last lead estimate (``nan`` before one) [-]
+        self.correlation = math.nan
 
     @property
-    def lead(self) -> float:
-        """Current preview ``D / max(U, min_speed)`` [s] (``nan`` before the first observation)."""
+    def nominal_lead(self) -> float:
+        """``D / max(U, min_speed)`` [s] from the running mean (``nan`` before the first
+        observation)."""
         if self._mean is None:
             return math.nan
         return self.distance / max(float(np.hypot(*self._mean)), self.min_speed)
+
+    @property
+    def lead(self) -> float:
+        """Current preview [s]: the cross-correlation lag, or :attr:`nominal_lead` without one."""
+        return self.nominal_lead if self._lag is None else self._lag
+
+    def _estimate_lag(self, t: float) -> None:
+        """Lead from the peak of the normalised cross-correlation (both components) of the
+        hook's measurements in the window with the upwind record lagged by the candidates."""
+        from scipy.optimize import minimize_scalar  # deferred: scipy.optimize is slow to import
+
+        ht, hw, rt, rw = self._arrays()
+        j_lo = int(math.ceil(XCORR_RANGE[0] * self.nominal_lead * self.rate))
+        j_hi = int(math.floor(XCORR_RANGE[1] * self.nominal_lead * self.rate))
+        # the window on the sensor's sample grid (uniform at ``rate``), late enough that every
+        # candidate lag finds its record
+        first = max(int(np.searchsorted(rt, max(t - self.window, ht[0]) - 1e-9)), j_hi)
+        last = int(np.searchsorted(rt, t + 1e-9))
+        n = last - first
+        if j_hi - j_lo < 2 or n < 3 or rt[last - 1] - rt[first] < XCORR_MIN_SPAN:
+            return
+        self._t_lag = t
+        tk = rt[first:last]
+        a = np.column_stack([np.interp(tk, ht, hw[:, c]) for c in range(2)])
+        a -= a.mean(axis=0)
+        a_norm = float(np.sum(a * a))
+        if a_norm <= 0.0:
+            return  # a steady wind at the hook says nothing about the lag
+        # integer lags j_hi .. j_lo: sliding sums over the record segment
+        seg = rw[first - j_hi:last - j_lo]
+        num = sum(np.correlate(seg[:, c], a[:, c], mode="valid") for c in range(2))
+        csum = np.vstack([np.zeros(2), np.cumsum(seg, axis=0)])
+        csq = np.concatenate([[0.0], np.cumsum(np.sum(seg * seg, axis=1))])
+        s1 = csum[n:] - csum[:-n]
+        var = (csq[n:] - csq[:-n]) - np.sum(s1 * s1, axis=1) / n
+        rho = num / np.sqrt(np.maximum(var, 1e-300) * a_norm)  # [m] is lag (j_hi − m) / rate
+        m = int(np.argmax(rho))
+        self.correlation = float(rho[m])
+        if rho[m] < XCORR_MIN_CORR or m in (0, rho.size - 1):
+            self._lag = None  # no clear peak inside the range: the nominal lead
+            return
+
+        def corr(lag: float) -> float:
+            b = np.column_stack([np.interp(tk - lag, rt, rw[:, c]) for c in range(2)])
+            b -= b.mean(axis=0)
+            return float(np.sum(a * b) / math.sqrt(max(float(np.sum(b * b)), 1e-300) * a_norm))
+
+        # between the grid neighbours of the peak the record is interpolated linearly, so the
+        # correlation is smooth there: a bounded scalar search finds the peak to 1 ms
+        peak = (j_hi - m) / self.rate
+        best = minimize_scalar(lambda lag: -corr(lag), method="bounded",
+                               bounds=(peak - 1.0 / self.rate, peak + 1.0 / self.rate),
+                               options={"xatol": 1e-3})
+        self._lag = float(best.x)
+        self.correlation = float(-best.fun)
 
     def sensor_position(self, hook_position: np.ndarray) -> np.ndarray:
         """Where the sensor is now: ``hook − D ê`` at hook height [m]."""
@@ -484,8 +570,9 @@ class UpwindForecaster(Forecaster):
         if self._mean is None:
             self._mean = w_hook.copy()
             self._t_fit = t
-            # back-fill: the sensor has been recording for a lead (and a sample) already
-            self._next = math.ceil((t - self.lead - step) * self.rate - 1e-9) / self.rate
+            # back-fill: the sensor has been recording for the lag search range already
+            back = XCORR_RANGE[1] * self.lead if self.window > 0.0 else self.lead
+            self._next = math.ceil((t - back - step) * self.rate - 1e-9) / self.rate
         gain = 1.0 - math.exp(-step / self.memory)
         while self._next <= t + 1e-9:
             ts = self._next
@@ -500,10 +587,13 @@ class UpwindForecaster(Forecaster):
             self._hook_t.append(t)
             self._hook_w.append(w_hook)
         self._cache = None
+        if self.window > 0.0 and t >= self._t_lag + XCORR_EVERY - 1e-9:
+            self._estimate_lag(t)
         if self.adapt and len(self._hook_t) > 1:
             self._fit(t)
-        # keep the histories the lead and the lead grid need
-        keep = max(2.0 * self.lead, float(self.grid[-1])) + 2.0 * step + 1.0
+        # keep the histories the lead, the lag search and the lead grid need
+        keep = max(2.0 * max(self.lead, XCORR_RANGE[1] * self.nominal_lead) + self.window,
+                   float(self.grid[-1])) + 2.0 * step + 1.0
         for times, values in ((self._times, self._values), (self._hook_t, self._hook_w)):
             drop = 0
             while drop < len(times) - 2 and times[drop + 1] < t - keep:
@@ -528,7 +618,8 @@ class UpwindForecaster(Forecaster):
 
     def __repr__(self) -> str:
         return (f"UpwindForecaster(distance={self.distance:g} m, noise={self.noise:g} m/s, "
-                f"rate={self.rate:g} Hz, memory={self.memory:g} s, adapt={int(self.adapt)})")
+                f"rate={self.rate:g} Hz, memory={self.memory:g} s, adapt={int(self.adapt)}, "
+                f"window={self.window:g} s)")
 
 
 @dataclass(frozen=True)
@@ -721,8 +812,8 @@ FORECASTERS: dict[str, ForecasterKind] = {
     "ar": ForecasterKind(ARForecaster, (),
                          "AR(p) by recursive least squares [:order=4][:lag=0.5][:memory=600]"),
     "upwind": ForecasterKind(UpwindForecaster, ("distance",),
-                             "upwind:DIST[:noise=SIGMA][:rate=HZ][:adapt=1] sensor DIST m upwind "
-                             "of the hook"),
+                             "upwind:DIST[:noise=SIGMA][:rate=HZ][:adapt=1][:window=60] sensor "
+                             "DIST m upwind of the hook"),
     "kalman": ForecasterKind(KalmanForecaster, (),
                              "Kalman filter on a Kaimal shaping filter [:ti=0.15][:length=L]"
                              "[:noise=0.05]"),
@@ -781,7 +872,7 @@ def make_forecaster(name: str, wind: WindField | None = None, **kw: float) -> Fo
     ``upwind`` can also receive it later with :meth:`Forecaster.reset`). Keyword arguments go to
     the class on top of those in the spec (``z`` for perfect and kalman; ``time_constant`` for
     smoothing; ``order``, ``lag``, ``memory``, ``warmup`` for ar; ``distance``, ``noise``,
-    ``rate``, ``memory``, ``adapt``, ``horizon``, ``step``, ``seed`` for upwind; ``ti``,
+    ``rate``, ``memory``, ``adapt``, ``horizon``, ``step``, ``window``, ``seed`` for upwind; ``ti``,
     ``length``, ``noise``, ``mean_drift`` for kalman).
     """
     kind_name, spec_kw = parse_forecast_spec(name)
