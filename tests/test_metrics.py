@@ -140,3 +140,33 @@ def test_closed_loop_stats_are_typed_and_keep_the_json_keys():
         traj.info["controller_stats"] = bad
         with pytest.raises(ControllerError, match=key):
             closed_loop_metrics(traj, crane, [0.0, 0.0])
+
+
+def test_a_scenario_starts_in_its_drag_equilibrium_and_runs_a_controller():
+    from crane_pin.exceptions import ControllerError
+    from crane_pin.simulation.controller import ConstantForce
+    from crane_pin.simulation.scenario import Scenario
+    from crane_pin.wind import ConstantWind
+
+    crane = load("shipyard_gantry")
+    sc = Scenario("hold", crane, ConstantWind(12.0, 90.0), np.zeros(2), 1.0)
+    start = sc.initial_state()
+    eq = equilibrium(crane, wind=(0.0, 12.0))
+    assert start["rope_1_sway_y"] == pytest.approx(eq.q[crane.q_index(
+        crane.model.getJointId("rope_1_sway_y"))], abs=1e-12) and start["rope_1_sway_y"] > 0.02
+    with pytest.raises(ControllerError, match="controller factory"):
+        sc.run("lqr")
+    hold = ConstantForce(np.zeros(len(crane.actuators)))
+    built = []
+
+    def factory(name, crane_, target, forecast, **kw):
+        built.append((name, forecast, kw))
+        return hold
+
+    sc.controllers = factory
+    traj, stats = sc.run("mpc", forecast="persistence", horizon=3)
+    assert built == [("mpc", "persistence", {"horizon": 3})]
+    assert stats["controller"] == "mpc[persistence]" and list(stats) == STATS_KEYS
+    assert traj.duration == pytest.approx(1.0)
+    # started in the drag equilibrium: the hook barely swings about it
+    assert stats["sway_about_equilibrium_peak_rad"] < 0.1 * stats["sway_angle_peak_rad"]
