@@ -3,6 +3,9 @@ gusts and records, and the simulator reading the field at each drag body."""
 
 from __future__ import annotations
 
+import copy
+import pickle
+
 import numpy as np
 import pytest
 from scipy import signal
@@ -12,7 +15,7 @@ from crane_pin.dynamics.forward import CraneDynamics
 from crane_pin.exceptions import WindSpecError
 from crane_pin.simulation.simulate import simulate
 from crane_pin.simulation.winds import check_wind_memory, reach_path
-from crane_pin.wind import GustWind, RecordedWind, TurbulentWind, parse_wind_spec
+from crane_pin.wind import GustWind, RecordedWind, TurbulentWind, kernel, parse_wind_spec
 from crane_pin.wind.base import advection_lead
 
 DT = 0.1
@@ -222,6 +225,23 @@ def test_the_compiled_lookup_equals_the_numpy_path():
                                field._evaluate_numpy(shifted, points, False), rtol=0, atol=1e-10)
     with pytest.raises(WindSpecError, match="finite"):
         field.velocity_at(np.nan, points[:2])
+
+
+def test_a_copied_or_unpickled_field_looks_up_its_own_arrays(monkeypatch):
+    """The compiled lookup reads arrays by address: a deep copy or an unpickled field (a dask
+    worker's) must take its own, and without a compiler the numpy path gives the same wind."""
+    field = TurbulentWind(12.0, 0.15, seed=1, duration=300.0)
+    points = np.array([[3.0, 4.0, 20.0], [0.0, 0.0, 10.0]])
+    expected = field.velocity_at(12.3, points)
+    copies = [copy.deepcopy(field), pickle.loads(pickle.dumps(field))]
+    del field
+    far = [[30.0, -20.0, 5.0]]  # grows the copies' lattices (new store, new addresses)
+    fresh = TurbulentWind(12.0, 0.15, seed=1, duration=300.0).velocity_at(40.0, far)
+    for c in copies:
+        np.testing.assert_array_equal(c.velocity_at(12.3, points), expected)
+        np.testing.assert_array_equal(c.velocity_at(40.0, far), fresh)
+    monkeypatch.setattr(kernel, "lattice_kernel", lambda: None)
+    np.testing.assert_allclose(copies[0].velocity_at(12.3, points), expected, rtol=0, atol=1e-10)
 
 
 def test_moving_the_reference_point_drops_the_lattice_and_keeps_the_series_there():

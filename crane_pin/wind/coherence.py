@@ -147,6 +147,15 @@ class CoherentLattice:
         #: (:mod:`crane_pin.wind.kernel`); always those of the current arrays.
         self.addresses = (self._store.ctypes.data, self._rows.ctypes.data, self._box.ctypes.data)
 
+    def __getstate__(self) -> dict:
+        state = self.__dict__.copy()
+        del state["addresses"]  # a copy's arrays live elsewhere
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._address()
+
     def _variance_moments(self, rho: np.ndarray) -> np.ndarray:
         """``M`` (2 components × 8 subsets of the axes ξ, η, ζ): linear interpolation at
         fraction ``θ`` between two nodes of coherence ``ρ(f)`` keeps ``1 − 2θ(1 − θ)(1 − ρ(f))``
@@ -268,11 +277,12 @@ class CoherentLattice:
             d = others.index(a)
             along = np.moveaxis(real, d, 0)  # a view: the plane's lines along axis a
             zero = int(-ranges[d][0])
+            scratch = np.empty(along.shape[1:-1] + (2 * band,), dtype=np.float32)
             for pos in (*range(zero + 1, len(ranges[d])), *range(zero - 1, -1, -1)):
                 parent = along[pos - 1 if pos > zero else pos + 1, ..., : 2 * band]
                 part = along[pos, ..., : 2 * band]
                 part *= sig
-                part += parent * rho
+                part += np.multiply(parent, rho, out=scratch)
             if self._faces[a] is None:
                 continue
             e = [b for b in range(3) if b != a].index(axis)  # where `axis` is in a's faces

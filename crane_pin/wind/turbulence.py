@@ -244,12 +244,29 @@ class TurbulentWind(DirectionalWind):
             prm[kernel.P_E:kernel.P_E + 2] = self._e
             prm[kernel.P_NORMAL:kernel.P_NORMAL + 2] = self._n
         self._parameters[:, :3] = self._reference
-        self._addresses = [self._parameters[0].ctypes.data, self._parameters[1].ctypes.data]
         self._series = (self.u, self.v)  # held: the lookup reads them by address
-        self._series_addresses = (self.u.ctypes.data, self.v.ctypes.data)
         self._no_box = np.zeros(6, dtype=np.int64)  # an empty box: every cell lacks its nodes
-        self._no_lattice = (None, None, self._no_box.ctypes.data)
         self._scratch(8)
+
+    def _address(self) -> None:
+        """Take the addresses of the arrays the compiled lookup reads and writes (again after a
+        copy or unpickling, whose arrays live elsewhere)."""
+        self._addresses = [self._parameters[0].ctypes.data, self._parameters[1].ctypes.data]
+        self._series_addresses = tuple(a.ctypes.data for a in self._series)
+        self._no_lattice = (None, None, self._no_box.ctypes.data)
+        self._inputs = (self._times.ctypes.data, self._points.ctypes.data)
+        self._outputs = (self._out.ctypes.data, self._cells.ctypes.data,
+                         self._missing.ctypes.data)
+
+    def __getstate__(self) -> dict:
+        state = self.__dict__.copy()
+        for key in ("_addresses", "_series_addresses", "_no_lattice", "_inputs", "_outputs"):
+            del state[key]
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._address()
 
     def _scratch(self, capacity: int) -> None:
         """(Re)allocate the lookup's buffers for ``capacity`` points: inputs are copied in and
@@ -260,9 +277,7 @@ class TurbulentWind(DirectionalWind):
         self._cells = np.empty((capacity, 3), dtype=np.int64)
         self._missing = np.empty(capacity, dtype=np.int8)
         self._capacity = capacity
-        self._inputs = (self._times.ctypes.data, self._points.ctypes.data)
-        self._outputs = (self._out.ctypes.data, self._cells.ctypes.data,
-                         self._missing.ctypes.data)
+        self._address()
 
     @property
     def times(self) -> np.ndarray:
