@@ -390,9 +390,10 @@ class CoherentLattice:
     def wind(self, grid: np.ndarray) -> np.ndarray:
         """World wind ``(m, 2)`` [m/s] at ``grid`` ``(m, 4)``: the wind-frame position in node
         spacings (ξ/h, η/h, ζ/h) and the frozen time ``τ/dt`` of each point; trilinear in space,
-        linear in time, periodic. Called at every integration step for all its stage points,
-        hence few numpy calls: one gather of the 32 samples per point (2 components × 8 corners
-        × 2 times), the corner and variance weights as products over the axes, two matmuls."""
+        linear in time, periodic. The numpy form of the compiled lookup
+        (:mod:`crane_pin.wind.kernel`), used without a C compiler: one gather of the 32 samples
+        per point (2 components × 8 corners × 2 times), the corner and variance weights as
+        products over the axes, two matmuls."""
         cell = np.floor(grid)
         frac = grid - cell
         index = cell.astype(np.int64)
