@@ -4,9 +4,12 @@ Every crane starts with a random angle on every rope joint (seed 1; ±0.1 rad on
 links, ±0.05 rad on the 8-link chain, ±0.3 rad on the INTECO lab crane), so every mode swings,
 and runs 20 s in a 10 m/s wind at 30° (INTECO: still air). Columns, side by side in one run:
 
-- default: ``crane_pin.simulate`` at its defaults (dopri5, rtol 1e-7, atol 1e-8, compiled twin):
-  real-time factor of the integration (wall and CPU, medians of 5 runs), accepted steps, and the
-  largest hook [mm] and joint [mrad or mm] deviation from the same run at rtol = 1e-11;
+- default: ``crane_pin.simulate`` at its defaults (dopri5, rtol 1e-7, atol 1e-8, the compiled
+  twin's C driver): real-time factor of the whole call (CPU and wall, medians of 7 runs; JSON
+  also the integration's own wall time), accepted steps, and the largest hook [mm] and joint
+  [mrad or mm] deviation from the same run at rtol = 1e-11;
+- closed loop: the same with a PD law on the gantry and trolley at 10 Hz (every instant a step
+  boundary, the controller called from Python between compiled intervals), CPU median;
 - pinocchio: the same integrator and tolerances on the Pinocchio path (``engine="pinocchio"``,
   ``CraneDynamics.rhs`` in Python), one run;
 - rk4@default: the old default, fixed-step RK4 at :func:`default_step`, its errors;
@@ -17,7 +20,9 @@ and runs 20 s in a 10 m/s wind at 30° (INTECO: still air). Columns, side by sid
   of 3 runs, and the default's speed-up over it (CPU time).
 
 Targets (issue 13): ≥ 1000× real time for one link, ≥ 200× for the 8-link chain, and faster than
-the bare RK4 loop. Table 1 gives per-call costs [µs, CPU]. The machine is shared: compare the
+the bare RK4 loop; judged on CPU time (the machine is shared, wall time is inflated by the
+load). Table 1 gives per-call costs [µs, CPU]: ``dopri step`` is one trial step through the C
+driver (six twin evaluations, error, step control, dense output) called from Python. Compare the
 ratios, which are measured side by side. Writes benchmarks/results/simulation.json.
 """
 
@@ -50,7 +55,19 @@ WIND = ConstantWind(10.0, 30.0)
 TIGHT = {"rtol": 1e-11, "atol": 1e-12}
 BAR = 1e-4  # 0.1 mm and 0.1 mrad
 RK4_DIVISORS = (1, 1.5, 2, 3, 4, 6, 8, 12, 16, 24, 32, 48, 64)
-REPEAT, BARE_REPEAT = 5, 3
+REPEAT, BARE_REPEAT = 7, 3
+
+
+class HoldPosition:
+    """PD law on the gantry and trolley at 10 Hz (a cheap closed loop)."""
+
+    control_dt = 0.1
+
+    def __init__(self, crane) -> None:
+        self.iv = crane.actuator_v_indices
+
+    def __call__(self, t, q, v, wind):
+        return -2e4 * q[self.iv] - 6e4 * v[self.iv]
 
 
 def _links(n: int):
@@ -102,11 +119,16 @@ def measure_calls(crane) -> dict:
     stepper = CompiledStepper(crane, WIND, RTOL, ATOL, dyn.drag.rho,
                               dyn.friction.coulomb_velocity)
     k1 = stepper.derivative(0.0, x, u)
+    state = np.concatenate([x, k1, [0.0, 0.01, 1e-4, 0.0]])
+
+    def one_trial() -> None:  # one trial of h = 0.01 s, accepted or not
+        stepper.segment(state.copy(), u, 1.0, 0.01, 1, True)
+
     return {"crane": crane.name, "nv": crane.nv, "drag_bodies": len(dyn.drag),
             "pin_aba_us": _per_call_us(lambda: pin.aba(dyn.model, data, q, v, tau)),
             "crane_dynamics_rhs_us": _per_call_us(lambda: dyn.rhs(0.0, x, u, WIND), 500),
             "compiled_twin_us": _per_call_us(lambda: stepper.derivative(0.0, x, u)),
-            "compiled_dopri_step_us": _per_call_us(lambda: stepper.attempt(0.0, x, k1, u, 0.01))}
+            "compiled_dopri_step_us": _per_call_us(one_trial)}
 
 
 def _bare_rk4(model: pin.Model, x0: np.ndarray, h: float, n: int) -> np.ndarray:
@@ -134,12 +156,16 @@ def measure_case(name: str) -> dict:
     ref = simulate(crane, wind=wind, duration=DURATION, q0=q0, sample_dt=0.01, **TIGHT)
     simulate(crane, wind=wind, duration=1.0, q0=q0)  # builds or loads the compiled twin
 
-    walls, cpus = [], []
+    walls, cpus, inner, loop_cpus = [], [], [], []
     for _ in range(REPEAT):
-        cpu = time.process_time()
+        wall, cpu = time.perf_counter(), time.process_time()
         traj = simulate(crane, wind=wind, duration=DURATION, q0=q0)
         cpus.append(time.process_time() - cpu)
-        walls.append(traj.info["wall_time_s"])
+        walls.append(time.perf_counter() - wall)
+        inner.append(traj.info["wall_time_s"])
+        cpu = time.process_time()
+        closed = simulate(crane, HoldPosition(crane), wind=wind, duration=DURATION, q0=q0)
+        loop_cpus.append(time.process_time() - cpu)
     hook, joints = _errors(traj, ref)
     cpu = time.process_time()
     slow = simulate(crane, wind=wind, duration=DURATION, q0=q0, engine="pinocchio")
@@ -174,12 +200,15 @@ def measure_case(name: str) -> dict:
                 "rtf_cpu": DURATION / statistics.median(bc)}
     rtf_wall = DURATION / statistics.median(walls)
     rtf_cpu = DURATION / statistics.median(cpus)
+    rtf_loop = DURATION / statistics.median(loop_cpus)
     return {
         "crane": name, "nv": crane.nv, "start_amplitude_rad": amplitude, "wind": repr(wind),
         "default": {"rtol": RTOL, "atol": ATOL, "engine": traj.info["engine"],
                     "steps": traj.info["steps"], "rejected": traj.info["rejected_steps"],
-                    "rtf_wall": rtf_wall, "rtf_cpu_whole_call": rtf_cpu,
+                    "rtf_wall": DURATION / statistics.median(inner),
+                    "rtf_wall_whole_call": rtf_wall, "rtf_cpu_whole_call": rtf_cpu,
                     "hook_error_mm": hook * 1e3, "joint_error_mrad_or_mm": joints * 1e3},
+        "closed_loop_10hz": {"steps": closed.info["steps"], "rtf_cpu_whole_call": rtf_loop},
         "pinocchio_path": {"rtf_wall": slow.info["real_time_factor"],
                            "rtf_cpu_whole_call": DURATION / slow_cpu,
                            "hook_error_mm": _errors(slow, ref)[0] * 1e3},
@@ -189,7 +218,7 @@ def measure_case(name: str) -> dict:
         "bare_rk4_pin_aba_at_the_bar": bare,
         "speedup_over_bare_rk4_cpu": None if bare is None else rtf_cpu / bare["rtf_cpu"],
         "target_rtf": target,
-        "meets_target": None if target is None else bool(rtf_wall >= target and rtf_cpu >= target
+        "meets_target": None if target is None else bool(rtf_cpu >= target and rtf_loop >= target
                                                          and hook < BAR and joints < BAR),
     }
 
@@ -204,15 +233,18 @@ def main() -> None:
               f"{r['compiled_dopri_step_us']:11.2f}")
     print()
     cases = [measure_case(name) for name in CASES]
-    print(f"{'crane':<22} {'steps':>6} {'RTF wall':>9} {'RTF cpu':>8} {'target':>7} "
-          f"{'hook mm':>9} {'joint':>9} {'pin RTF':>8} {'rk4 dt0':>8} {'hook mm':>8} "
+    print(f"{'crane':<22} {'steps':>6} {'RTF cpu':>8} {'RTF wall':>9} {'loop cpu':>9} "
+          f"{'target':>7} "
+          f"{'hook mm':>9} {'joint':>9} {'pin cpu':>8} {'rk4 dt0':>8} {'hook mm':>8} "
           f"{'joint':>8} {'rk4 dt':>8} {'bare RTF':>9} {'speed-up':>9}")
     for r in cases:
         d, b = r["default"], r["bare_rk4_pin_aba_at_the_bar"] or {}
-        print(f"{r['crane']:<22} {d['steps']:6d} {d['rtf_wall']:9.0f} "
-              f"{d['rtf_cpu_whole_call']:8.0f} {r['target_rtf'] or 0:7.0f} "
+        print(f"{r['crane']:<22} {d['steps']:6d} {d['rtf_cpu_whole_call']:8.0f} "
+              f"{d['rtf_wall_whole_call']:9.0f} "
+              f"{r['closed_loop_10hz']['rtf_cpu_whole_call']:9.0f} {r['target_rtf'] or 0:7.0f} "
               f"{d['hook_error_mm']:9.2g} {d['joint_error_mrad_or_mm']:9.2g} "
-              f"{r['pinocchio_path']['rtf_wall']:8.1f} {r['rk4_default_step']['step_s']:8.4f} "
+              f"{r['pinocchio_path']['rtf_cpu_whole_call']:8.1f} "
+              f"{r['rk4_default_step']['step_s']:8.4f} "
               f"{r['rk4_default_step']['hook_error_mm']:8.2g} "
               f"{r['rk4_default_step']['joint_error_mrad_or_mm']:8.2g} "
               f"{b.get('step_s', float('nan')):8.5f} {b.get('rtf_cpu', float('nan')):9.0f} "
