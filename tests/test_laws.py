@@ -76,6 +76,7 @@ def test_every_drag_use_calls_the_law(gantry, monkeypatch):
     from crane_pin.analysis.jacobians import dynamics_jacobians
     from crane_pin.dynamics.derivatives import DynamicsDerivatives
     from crane_pin.reference import WindLoadedHook, drag_force
+    from crane_pin.simulation.metrics import drag_equilibrium_gain
     from crane_pin.symbolic.twin import casadi_crane_dynamics
     from mpc.crane.estimator import CraneEKF
     from mpc.crane.model import pendulum_model
@@ -99,7 +100,8 @@ def test_every_drag_use_calls_the_law(gantry, monkeypatch):
                 "pendulum_model": model.f(xm, u / gantry.force_limits, w).full().ravel(),
                 "ekf_force": ekf._force(z).full().ravel(),
                 "reference": drag_force(np.array([-3.0, 5.0]), 0.4),
-                "reference_hook": hook.wind_force(0.0, 0.3, 0.5)}
+                "reference_hook": hook.wind_force(0.0, 0.3, 0.5),
+                "drag_gain": drag_equilibrium_gain(gantry)}
 
     base = uses()
     _doubled(monkeypatch, "drag_force")
@@ -107,7 +109,8 @@ def test_every_drag_use_calls_the_law(gantry, monkeypatch):
     twice = uses()
     for name in base:
         assert not np.allclose(twice[name], base[name], rtol=1e-9, atol=0), name
-    for name in ("WindDrag", "jacobians.dw", "ekf_force", "reference", "reference_hook"):
+    for name in ("WindDrag", "jacobians.dw", "ekf_force", "reference", "reference_hook",
+                 "drag_gain"):
         np.testing.assert_allclose(twice[name], 2 * base[name], rtol=1e-12, err_msg=name)
     # the twin follows the numeric dynamics under the changed law
     np.testing.assert_allclose(twice["twin"], twice["numeric"], rtol=1e-9, atol=1e-12)
@@ -284,10 +287,14 @@ def test_sway_angles_closed_form_numpy_and_casadi():
 
 def test_every_sway_use_calls_the_law(gantry, monkeypatch):
     from crane_pin.simulation.compiled import crane_outputs_sx
+    from crane_pin.studies import models as ms
     from mpc.crane.model import pendulum_model, twin_model
 
     q, v = _state(gantry)
     x = np.concatenate([q, v])
+    swing = ms.make_scenario(gantry, "free", 1.0, {"rope_1_sway_x": 0.05, "rope_1_sway_y": 0.03})
+    q_s, v_s = ms._start_state(gantry, swing)
+    start, d = ms._analytic_start(gantry, q_s, v_s), ms.derive(gantry, ms._hang(gantry, q_s))
 
     def uses():
         xs = ca.SX.sym("x", 2 * gantry.nq)
@@ -296,7 +303,8 @@ def test_every_sway_use_calls_the_law(gantry, monkeypatch):
         return {"Crane": gantry.sway_angles(q),
                 "compiled": outputs(x).full().ravel()[3:5],
                 "twin_model": twin_model(gantry).sway(x).full().ravel()[:2],
-                "pendulum_model": pend.sway(pend.state(q, v)).full().ravel()[:2]}
+                "pendulum_model": pend.sway(pend.state(q, v)).full().ravel()[:2],
+                "study_aksjonov8": ms.run_inteco("aksjonov8", d, gantry, start, swing).sway[-1]}
 
     base = uses()
     _doubled(monkeypatch, "sway_angles")

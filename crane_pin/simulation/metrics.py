@@ -34,6 +34,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
+from crane_pin import laws
 from crane_pin.dynamics.drag import AIR_DENSITY
 from crane_pin.exceptions import ControllerError, TrajectoryError
 from crane_pin.model.crane import Crane
@@ -48,12 +49,14 @@ def drag_equilibrium_gain(crane: Crane, rho: float = AIR_DENSITY) -> float:
 
     ``k = ρ/2 Σ_b (C_D A)_b d_b / (g Σ_i m_i d_i)`` over the drag bodies and the bodies below the
     suspension joint (rigid-pendulum moment balance about the suspension point,
-    :meth:`crane_pin.model.Crane.pendulum_moments`).
+    :meth:`crane_pin.model.Crane.pendulum_moments`): the drag moment of the law
+    (:func:`crane_pin.laws.drag_force`) at a relative speed of 1 m/s over the gravity moment.
     """
     moments = crane.pendulum_moments()
     if moments.first <= 0:
         raise TrajectoryError(f"crane '{crane.name}': no mass hangs below the suspension point")
-    return 0.5 * rho * moments.drag / (crane.gravity * moments.first)
+    unit_moment = float(laws.drag_force(moments.drag, np.ones(1), rho, laws.NUMPY)[0])
+    return unit_moment / (crane.gravity * moments.first)
 
 
 def quasi_static_angles(crane: Crane, traj: Trajectory, rho: float = AIR_DENSITY) -> np.ndarray:

@@ -58,6 +58,7 @@ import pinocchio as pin
 from scipy.integrate import solve_ivp
 from scipy.interpolate import CubicSpline
 
+from crane_pin import laws
 from crane_pin.description import AxisSpec, CraneSpec, HoistSpec, HookSpec, RopeSpec, to_urdf
 from crane_pin.exceptions import SimulationError
 from crane_pin.io import atomic_path, atomic_write, write_text
@@ -866,8 +867,7 @@ def run_inteco(name: str, d: Derivation, crane: Crane, start: _Start,
     hook_r = rope + (d.hook_distance - r0)
     offsets = np.array([payload_offset(a, b, r) for a, b, r in zip(xs[:, 4], xs[:, 6], hook_r)])
     hook = start.suspension + np.column_stack([xs[:, 2], xs[:, 0], np.zeros(len(xs))]) + offsets
-    sway = np.column_stack([np.arctan2(offsets[:, 0], -offsets[:, 2]),
-                            np.arctan2(offsets[:, 1], -offsets[:, 2])])
+    sway = laws.sway_angles(offsets, laws.NUMPY)
     return ModelRun(name, 10 if ten else 8, scenario.grid, hook, sway, wall, ASSUMPTIONS[name])
 
 

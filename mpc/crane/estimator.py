@@ -111,8 +111,10 @@ class CraneEKF:
         floor = np.array([MIN_STD[0]] * len(m.axis_q) + [MIN_STD[1]] * 2 + [MIN_STD[2]] * 2)
         self.R = np.diag(np.maximum(std, floor) ** 2)
         self.latency = float(latency)
-        # drag area from the drag equilibrium gain k = ½ ρ (C_D A) / (m g)
-        self._cda = m.drag_gain * 2.0 * crane.suspended_mass * crane.gravity / rho
+        # drag area whose law force is the equilibrium's m g tan θ_qs = m g k |w| w: the gain
+        # over the law's force per m² at 1 m/s (½ ρ), so the area does not depend on the law
+        per_area = float(laws.drag_force(1.0, np.ones(1), rho, laws.NUMPY)[0])
+        self._cda = m.drag_gain * crane.suspended_mass * crane.gravity / per_area
         nq = m.nx // 2
         rope = crane.rope_length(crane.q0)
         g = crane.gravity
