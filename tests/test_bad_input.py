@@ -248,7 +248,9 @@ def test_a_step_beyond_the_rk4_limit_is_warned(tmp_path):
     assert "warning: --dt 0.01 s is beyond RK4's stability limit" in result.output
     result = runner.invoke(app, ["simulate", "shipyard_gantry", "--duration", "0.2", "--dt",
                                  "0.05", "-o", str(out)])
-    assert "warning" not in result.output and "x real time" in result.output
+    assert "warning" not in result.output
+    speed = re.search(r"([\d.e+-]+)x real time", result.output)
+    assert speed and float(speed.group(1)) > 0  # a real figure, not "0x"
 
 
 def test_an_html_replay_needs_an_html_name(tmp_path):

@@ -1,10 +1,12 @@
 """``crane-pin`` starts lazily: the static top-level help matches the commands, a command imports
 only its own module, and no traceback reaches a user."""
 
+import re
 import subprocess
 import sys
 
 import click
+import typer.core
 import typer.main
 
 from crane_pin.cli import _static_help, app, main
@@ -102,3 +104,37 @@ def test_a_command_parses_its_values_without_pydantic():
                           (["--n", "0"], "greater than or equal to 1")):
         bad = runner.invoke(probe_app, args)
         assert bad.exit_code == 2 and message in bad.output, bad.output
+
+
+def _commands(group, ctx, prefix=()):
+    for name in group.list_commands(ctx):
+        command = group.get_command(ctx, name)
+        if isinstance(command, typer.core.TyperGroup):
+            yield from _commands(command, click.Context(command, parent=ctx), (*prefix, name))
+        else:
+            yield " ".join((*prefix, name)), command
+
+
+def test_every_output_folder_is_dash_o_output():
+    group = typer.main.get_command(app)
+    folders = {}
+    for name, command in _commands(group, click.Context(group)):
+        for param in command.params:
+            if (isinstance(param, typer.core.TyperOption)
+                    and "directory" in (param.help or "").lower()):
+                folders[name] = param
+                assert {"-o", "--output"} <= set(param.opts), (name, param.opts)
+                assert param.metavar == "DIR", (name, param.metavar)
+    # the commands that write a folder: demo, plot, analyze's plots, studies, envelope
+    assert {"demo", "plot", "analyze", "study ropes", "study forecast", "study models",
+            "envelope"} <= set(folders), sorted(folders)
+
+
+def test_arguments_show_their_name_not_a_python_type():
+    from typer.testing import CliRunner
+
+    runner = CliRunner()
+    group = typer.main.get_command(app)
+    for name, _ in _commands(group, click.Context(group)):
+        text = runner.invoke(app, [*name.split(), "--help"]).output
+        assert not re.search(r"<(str|int|float|path|Path|list\[\w+\])>", text), (name, text)

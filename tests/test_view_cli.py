@@ -44,3 +44,12 @@ def test_user_errors_exit_2(csv, tmp_path, args, message):
     result = runner.invoke(app, args)
     assert result.exit_code == 2
     assert message in result.output
+
+
+def test_live_playback_ends_with_a_sentence_and_a_real_speed():
+    from crane_pin.view.playback import PlaybackReport
+
+    assert PlaybackReport(frames=4, wall_s=0.146, run_s=2.0).sentence() == (
+        "played 2 s of the run in 0.146 s (4 frames, 13.7x real time)")
+    slow = PlaybackReport(frames=3, wall_s=240.0, run_s=1.0).sentence()
+    assert "0.00417x real time" in slow and "PlaybackReport" not in slow

@@ -23,8 +23,9 @@ def analyze(
     input_mode: str = typer.Option("force", "--input", help="force | acceleration"),
     dt: float = typer.Option(None, "--dt", help="Sample time [s] of a zero-order-hold model."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object."),
-    plots: Path = typer.Option(None, "--plots", help="Directory for bode/nichols/pole_zero/"
-                               "step PNGs."),
+    plots: Path = typer.Option(None, "-o", "--output", "--plots",
+                               help="Output directory: write bode/nichols/pole_zero/step PNGs "
+                                    "there (--plots: the same)."),
 ) -> None:
     """Equilibrium in steady wind, linearisation, modes, sway/wind gains and an LQR baseline."""
     if input_mode not in ("force", "acceleration"):

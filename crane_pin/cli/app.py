@@ -50,7 +50,8 @@ APP_HELP = "Dynamics, wind and anti-sway control of gantry and shipyard cranes."
 #: Metavars of options that take a structured value (help shows ``--q0 JOINT=VALUE``, not the
 #: Python type). Other options and arguments show their name in capitals.
 METAVARS = {"q0": "JOINT=VALUE", "v0": "JOINT=VALUE", "role": "ROLE=NAME", "wind": "SPEC",
-            "package_dir": "DIR", "target": "X,Y"}
+            "package_dir": "DIR", "target": "X,Y", "outdir": "DIR", "out": "DIR",
+            "out_dir": "DIR", "plots": "DIR"}
 
 
 try:  # typer >= 0.2x coerces every value through a pydantic TypeAdapter
@@ -164,9 +165,29 @@ class _Command(_PlainHelp, typer.core.TyperCommand):
         super().__init__(*args, **kwargs)
         for param in self.params:
             _convert_plainly(param)
+            if isinstance(param, typer.core.TyperArgument):
+                # the name says what it is; typer would add the Python type ("CRANE <str>")
+                param.display_type_rich = _no_type
             if param.metavar is not None or getattr(param, "is_flag", False) or not param.name:
                 continue
             param.metavar = METAVARS.get(param.name, param.name.upper())
+
+
+def _no_type(ctx: Any) -> None:
+    return None
+
+
+class SubCommands(typer.Typer):
+    """A group of commands under one name (``crane-pin study ROPES|FORECAST|MODELS``) whose
+    commands have the help and value conversion of the others (:class:`_Command`)."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        kwargs.setdefault("cls", _Group)
+        super().__init__(**kwargs)
+
+    def command(self, *args: Any, **kwargs: Any) -> Callable[[F], F]:
+        kwargs.setdefault("cls", _Command)
+        return super().command(*args, **kwargs)
 
 
 class _LazyTyper(typer.Typer):

@@ -56,8 +56,9 @@ def compare(scenario, outdir: Path, controllers: tuple[str, ...] | None = None,
 
 @app.command("demo")
 @user_errors
-def demo(outdir: Path = typer.Option(Path("demo-output"), "-o", "--outdir",
-                                     help="Directory for trajectories, stats, plots, replay."),
+def demo(outdir: Path = typer.Option(Path("demo-output"), "-o", "--output", "--outdir",
+                                     help="Output directory for trajectories, stats, plots, "
+                                          "replay (--outdir: the same, its former name)."),
          quick: bool = typer.Option(False, "--quick",
                                     help="Only no control, the unshaped move and MPC.")) -> None:
     """MPC with wind preview vs no control, trapezoid, ZVD shaper, LQR and MPC without preview:

@@ -8,12 +8,12 @@ from pathlib import Path
 
 import typer
 
-from crane_pin.cli.app import app, echo, user_errors
+from crane_pin.cli.app import SubCommands, app, echo, user_errors
 from crane_pin.exceptions import SimulationError
 from crane_pin.io import atomic_write, write_text
 from crane_pin.studies.forecast import FORECASTS as FORECAST_STUDY_DEFAULT
 
-study_app = typer.Typer(help="Parameter studies.", no_args_is_help=True)
+study_app = SubCommands(help="Parameter studies.", no_args_is_help=True)
 app.add_typer(study_app, name="study")
 
 

@@ -80,8 +80,7 @@ def view(
             echo("waiting for a browser to connect ...")
             viewer.wait()
         played = play_live(scene, speed=speed, fps=fps)
-        echo(f"played {played.run_s:.1f} s of the run in {played.wall_s:.1f} s "
-             f"({played.frames} frames, {played.speed:.3g}x real time)")
+        echo(played.sentence())
         set_animation(scene, fps=fps, speed=speed)
         if keep:
             echo("looping animation in the viewer (Animations panel: time slider); Ctrl-C stops")
@@ -96,7 +95,8 @@ def view(
 @user_errors
 def plot(
     runs: list[Path] = typer.Argument(..., help="Trajectory files drawn on the same axes."),
-    outdir: Path = typer.Option(..., "-o", "--outdir", help="Output directory."),
+    outdir: Path = typer.Option(..., "-o", "--output", "--outdir",
+                                help="Output directory (--outdir: the same, its former name)."),
     label: list[str] = typer.Option(None, help="Legend label per run (repeat)."),
     target: str = typer.Option(None, help="Target hook position X,Y [m] on the path plot."),
     fmt: list[str] = typer.Option(["png", "svg"], "--format", help="File formats (repeat)."),

@@ -85,6 +85,12 @@ class PlaybackReport:
         return (f"PlaybackReport(frames={self.frames}, wall={self.wall_s:.3f} s, "
                 f"run={self.run_s:.3f} s, speed={self.speed:.3g}x)")
 
+    def sentence(self) -> str:
+        """What ``crane-pin view`` prints: ``played 2.0 s of the run in 0.1 s (4 frames, 13.7x
+        real time)`` (three significant digits: a slow playback reads 0.00417x, not 0x)."""
+        return (f"played {self.run_s:.3g} s of the run in {self.wall_s:.3g} s ({self.frames} "
+                f"frames, {self.speed:.3g}x real time)")
+
 
 def play_live(scene: CraneScene, speed: float = 1.0, fps: float = 30.0,
               clock: Callable[[], float] = time.monotonic,
