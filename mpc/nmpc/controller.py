@@ -24,6 +24,7 @@ counted in :attr:`NMPC.stats` and :attr:`NMPC.fallback_reasons`, and logged (log
 from __future__ import annotations
 
 import logging
+import math
 import time
 from collections.abc import Callable
 
@@ -194,6 +195,8 @@ class NMPC:
             self.backend = NlpsolBackend(self.tr, solver, opts, max_wall_ms, jit)
             self._cold = None
         self._fallback = fallback
+        # sizes as ints: the OCP's properties ask CasADi each time, in every step
+        self._dims = (problem.nx, problem.nu, problem.np, problem.ny, problem.N)
         self._P = np.zeros(self.tr.nP)
         self.ref = self._broadcast("ref", np.zeros(problem.ny) if ref is None else ref,
                                    problem.ny)
@@ -260,8 +263,10 @@ class NMPC:
 
     # -- solving -------------------------------------------------------------------------------
     def _broadcast(self, name: str, value, n: int) -> np.ndarray:
-        N = self.problem.N
+        N = self._dims[4]
         arr = np.asarray(value, dtype=float)
+        if arr.shape == (N + 1, n):  # the usual case: a full forecast
+            return arr
         if n == 0:
             return np.zeros((N + 1, 0))
         if arr.ndim <= 1 and arr.size == n:
@@ -302,12 +307,13 @@ class NMPC:
         """
         t0 = time.perf_counter()
         ocp, tr = self.problem, self.tr
+        nx, nu, np_, ny, N = self._dims
         x0 = np.asarray(x0, dtype=float).ravel()
-        if x0.size != ocp.nx or not np.all(np.isfinite(x0)):
-            raise ControllerError(f"NMPC x0 must be {ocp.nx} finite values, got {x0}")
-        ps = self._broadcast("p_stages", np.zeros(ocp.np) if p_stages is None else p_stages,
-                             ocp.np)
-        rf = self.ref if ref is None else self._broadcast("ref", ref, ocp.ny)
+        # a finite sum means finite entries (the full test only when it is not)
+        if x0.size != nx or not (math.isfinite(x0.sum()) or np.isfinite(x0).all()):
+            raise ControllerError(f"NMPC x0 must be {nx} finite values, got {x0}")
+        ps = self._broadcast("p_stages", np.zeros(np_) if p_stages is None else p_stages, np_)
+        rf = self.ref if ref is None else self._broadcast("ref", ref, ny)
         tr.pack_parameters(self._P, ps, rf, self._u_prev)
         x0a = tr.state0(x0, self._u_prev)
         cold = self._w is None
@@ -331,14 +337,14 @@ class NMPC:
             ok, status = False, "timeout"
         if ok:
             nz, nxa = tr.nz, tr.nxa
-            self._plan = w[: ocp.N * nz].reshape(ocp.N, nz)[:, nxa:nxa + ocp.nu]
+            self._plan = w[: N * nz].reshape(N, nz)[:, nxa:nxa + nu]
             self._age = 0
             # interior-point answers may sit a few 1e-9 outside the bounds: never command that
-            u = np.clip(self._plan[0], ocp.u_lb, ocp.u_ub)
+            u = np.minimum(np.maximum(self._plan[0], ocp.u_lb), ocp.u_ub)
             self._w, self._lam_x, self._lam_g = tr.shift(w), tr.shift(lam_x), tr.shift_g(lam_g)
         else:
             self._age += 1
-            if self._plan is not None and self._age < ocp.N:
+            if self._plan is not None and self._age < N:
                 u = self._plan[self._age].copy()
                 source = "plan"
             else:

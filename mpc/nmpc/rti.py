@@ -43,6 +43,7 @@ from __future__ import annotations
 
 import contextlib
 import copy
+import math
 import os
 import sys
 import time
@@ -518,8 +519,8 @@ class StructuredSQP:
             if not rt.iterate() or (inject == "qp_failure" and it == 1):
                 finite = False
             else:
-                kkt, dmax, prim = out[-3], out[-2], out[-1]
-                finite = np.isfinite(kkt) and np.isfinite(dmax) and np.isfinite(prim)
+                kkt, dmax, prim = out[-3:].tolist()
+                finite = math.isfinite(kkt) and math.isfinite(dmax) and math.isfinite(prim)
             if not finite or prim > FEAS_TOL:
                 if it == 1:
                     return w0, lam_x0, lam_g0, "qp_failed", False, it

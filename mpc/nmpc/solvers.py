@@ -17,6 +17,7 @@ from __future__ import annotations
 import tempfile
 import time
 import warnings
+from collections.abc import Callable
 
 import casadi as ca
 import numpy as np
@@ -127,11 +128,27 @@ class GaussNewtonSQP:
         if not self._used:  # nothing solved since the last build: the memory is still fresh
             return
         qp_data, H, Jg, qp_options, backup_qpsol = self._parts
-        self._step = self._build_step(qp_data, H, Jg, self.qpsol, qp_options)
+        self._step = self._buffered(self._build_step(qp_data, H, Jg, self.qpsol, qp_options))
         self._backup = (None if backup_qpsol in (None, self.qpsol) else
-                        self._build_step(qp_data, H, Jg, backup_qpsol, None))
+                        self._buffered(self._build_step(qp_data, H, Jg, backup_qpsol, None)))
         self.backup_calls = 0
         self._used = False
+
+    def _buffered(self, step: ca.Function) -> Callable[[], np.ndarray]:
+        """``step`` called on :attr:`_z` through a preallocated buffer (no argument conversion,
+        ~0.3 ms a call on the crane problems); returns its output array."""
+        buf, call = step.buffer()
+        out = np.zeros(step.nnz_out(0))
+        buf.set_arg(0, memoryview(self._z))
+        buf.set_res(0, memoryview(out))
+        name = step.name()
+
+        def run() -> np.ndarray:
+            call()
+            if buf.ret() != 0:  # as a plain call would: CasADi raises for a failed evaluation
+                raise RuntimeError(f"evaluation of '{name}' failed (flag {buf.ret()})")
+            return out
+        return run
 
     def _build_step(self, qp_data, H, Jg, qpsol, qp_options) -> ca.Function:
         """One SQP iteration as one MX Function.
@@ -188,10 +205,10 @@ class GaussNewtonSQP:
         status, it = "max_iter", 0
         self._used = True
         while it < self.max_iter:
-            out = self._step(z).full().ravel()
+            out = self._step()
             it += 1
             if not (np.isfinite(out[-2]) and out[-2] <= QP_KKT_TOL) and self._backup is not None:
-                out = self._backup(z).full().ravel()
+                out = self._backup()
                 self.backup_calls += 1
             if not (np.isfinite(out[-2]) and out[-2] <= QP_KKT_TOL and np.isfinite(out[-1])):
                 return w0, lam_x0, lam_g0, "qp_failed", False, it

@@ -129,6 +129,9 @@ class Transcription:
         self.f = ca.dot(self.res, self.res) + ca.dot(ca.DM(c), w)
         self._g_parts, self._gaps = g, gaps
         self._stage_lin: ca.Function | None = None
+        self._shift_w: np.ndarray | None = None
+        self._P_views: tuple | None = None
+        self._shift_c: np.ndarray | None = None
 
     def stage_linearisation(self) -> ca.Function:
         """``L(x, u, p) -> [F(x, u, p); nonzeros of ∂F/∂(x, u)]``: one interval's RK4 map and its
@@ -206,11 +209,17 @@ class Transcription:
     def pack_parameters(self, out: np.ndarray, p_stages: np.ndarray, ref: np.ndarray,
                         u_prev: np.ndarray) -> None:
         """Write ``P`` into the preallocated ``out`` (shapes already broadcast to (N+1, .))."""
-        N, np_, ny = self.ocp.N, self.ocp.np, self.ocp.ny
-        off = (N + 1) * np_
-        out[:off] = p_stages.ravel()
-        out[off:off + (N + 1) * ny] = ref.ravel()
-        out[off + (N + 1) * ny:] = u_prev
+        if self._P_views is None or self._P_views[0].base is not out:
+            N, np_, ny = self.ocp.N, self.ocp.np, self.ocp.ny
+            off = (N + 1) * np_
+            # views that take the (N+1, .) blocks as they are (no copy of a broadcast reference)
+            self._P_views = (out[:off].reshape(N + 1, np_),
+                             out[off:off + (N + 1) * ny].reshape(N + 1, ny),
+                             out[off + (N + 1) * ny:])
+        ps, rf, up = self._P_views
+        ps[...] = p_stages
+        rf[...] = ref
+        up[...] = u_prev
 
     def shift(self, v: np.ndarray) -> np.ndarray:
         """Shift the primal vector (or its bound multipliers) one interval forward.
@@ -218,21 +227,24 @@ class Transcription:
         Stage k takes stage k+1's values; the last interval keeps its control block and starts
         from the old terminal state, which also stays the terminal guess (the usual RTI warm start).
         """
-        nz, N, nx = self.nz, self.ocp.N, self.nxa
-        out = np.empty_like(v)
-        out[:(N - 1) * nz] = v[nz:N * nz]
-        out[(N - 1) * nz:N * nz] = v[(N - 1) * nz:N * nz]
-        out[(N - 1) * nz:(N - 1) * nz + nx] = v[N * nz:]
-        out[N * nz:] = v[N * nz:]
-        return out
+        if self._shift_w is None:
+            nz, N, nx = self.nz, self.ocp.N, self.nxa
+            idx = np.arange(self.nw)
+            out = np.empty_like(idx)
+            out[:(N - 1) * nz] = idx[nz:N * nz]
+            out[(N - 1) * nz:N * nz] = idx[(N - 1) * nz:N * nz]
+            out[(N - 1) * nz:(N - 1) * nz + nx] = idx[N * nz:]
+            out[N * nz:] = idx[N * nz:]
+            self._shift_w = out  # one gather per shift: it runs three times in every step
+        return v[self._shift_w]
 
     def shift_g(self, v: np.ndarray) -> np.ndarray:
         """Shift the constraint multipliers one interval forward (equal rows per stage)."""
-        m = self.ng // self.ocp.N
-        out = np.empty_like(v)
-        out[:-m] = v[m:]
-        out[-m:] = v[-m:]
-        return out
+        if self._shift_c is None:
+            m = self.ng // self.ocp.N
+            idx = np.arange(self.ng)
+            self._shift_c = np.concatenate([idx[m:], idx[-m:]])
+        return v[self._shift_c]
 
     def __repr__(self) -> str:
         return f"Transcription(nw={self.nw}, ng={self.ng}, nP={self.nP}, N={self.ocp.N})"
