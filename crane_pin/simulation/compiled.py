@@ -130,11 +130,11 @@ class CompiledStepper:
         nb = len(crane.drag_bodies)
         self.nx, self.nu, self.nb = crane.nq + crane.nv, len(crane.actuator_v_indices), nb
         self._uniform = is_height_independent(wind)
-        # the driver's parameters [u; w (2 n_b); t_stop; rtol; atol; max_step], its state
-        # [x; k1; t; h; err_prev; last_rejected], the rows of accepted steps, the counts
+        # the driver's parameters [u; w (2 n_b); t_stop; rtol; atol; max_step], the state array
+        # it was last given (and its address), the rows of accepted steps, the counts
         self._p = np.zeros(self.nu + 2 * nb + 4)
         self._p[self.nu + 2 * nb + 1: self.nu + 2 * nb + 3] = rtol, atol
-        self._s = np.zeros(2 * self.nx + 4)
+        self._bound, self._bound_at = None, 0
         # rows are written into a buffer after the ones already handed out, and a full buffer is
         # replaced by a fresh one, so the views :meth:`segment` returns stay valid (no copies)
         self._rows = np.empty((0, 2 + 5 * self.nx))
@@ -158,8 +158,8 @@ class CompiledStepper:
             self._callback = _WIND_CALLBACK(self._stage_winds)
         callback = None if self._callback is None else ctypes.cast(self._callback,
                                                                    ctypes.c_void_p).value
-        self._pointers = (self._s.ctypes.data, self._p.ctypes.data, self._exchange.ctypes.data,
-                          callback, self._counts.ctypes.data)
+        self._pointers = (self._p.ctypes.data, self._exchange.ctypes.data, callback,
+                          self._counts.ctypes.data)
         # positions of the drag points at the current state (for the wind of k1)
         self._points = np.zeros((nb, 3))
 
@@ -208,27 +208,34 @@ class CompiledStepper:
             return 1
 
     def segment(self, state: np.ndarray, u: np.ndarray, t_stop: float, max_step: float,
-                max_trials: int, one_step: bool) -> tuple[np.ndarray, int, int]:
-        """Trial steps from ``state`` (``[x; k1; t; h; err_prev; last_rejected]``, updated in
-        place) up to ``t_stop`` [s]: the accepted steps' rows ``[t, h, r_1 … r_5]`` (a view of
-        the engine's buffer, never written again), the number of trials made and the
-        driver's status (:data:`~crane_pin.simulation.dopri.LANDED` and the others)."""
+                max_trials: int, one_step: bool,
+                fresh: bool = False) -> tuple[np.ndarray, int, int]:
+        """Trial steps from ``state`` (``[x; k1; t; h; err_prev; last_rejected]``, a contiguous
+        float array updated in place) up to ``t_stop`` [s], ``k1`` first computed at ``x`` and
+        ``u`` if ``fresh`` (a new controller instant): the accepted steps' rows
+        ``[t, h, r_1 … r_5]`` (a view of the engine's buffer, never written again), the number
+        of trials made and the driver's status (:data:`~crane_pin.simulation.dopri.LANDED` …).
+        """
+        nx, nu, nb = self.nx, self.nu, self.nb
+        if state is not self._bound:
+            self._bound, self._bound_at = state, state.ctypes.data
+        if fresh and not self._steady:  # the wind at the bodies' own positions, from Python
+            state[nx:2 * nx] = self.derivative(float(state[2 * nx]), state[:nx], u)
         if self._used == len(self._rows):
-            self._rows, self._used = np.empty((ROWS_PER_BUFFER, 2 + 5 * self.nx)), 0
+            self._rows, self._used = np.empty((ROWS_PER_BUFFER, 2 + 5 * nx)), 0
             self._rows_at = self._rows.ctypes.data
         used = self._used
-        s, p, nu, nb = self._s, self._p, self.nu, self.nb
-        s[:] = state
+        p = self._p
         p[:nu] = u
         p[nu + 2 * nb], p[nu + 2 * nb + 3] = t_stop, max_step
-        status = self._drive(*self._pointers[:2], self._rows_at + used * self._rows.strides[0],
-                             ROWS_PER_BUFFER - used, max_trials, int(one_step),
-                             *self._pointers[2:])
+        status = self._drive(self._bound_at, self._pointers[0],
+                             self._rows_at + used * self._rows.strides[0], ROWS_PER_BUFFER - used,
+                             max_trials, int(one_step), int(fresh and self._steady),
+                             *self._pointers[1:])
         if status == dopri.CALLBACK_FAILED:
             error, self._callback_error = self._callback_error, None
-            raise SimulationError(f"the wind could not be evaluated at t = {s[2 * self.nx]:.6g} "
-                                  f"s: {error}") from error
-        state[:] = s
+            raise SimulationError(f"the wind could not be evaluated at t = "
+                                  f"{state[2 * nx]:.6g} s: {error}") from error
         accepted, trials = int(self._counts[0]), int(self._counts[1])
         self._used = used + accepted
         return self._rows[used:used + accepted], trials, status
@@ -270,9 +277,10 @@ def _driver_source(nx: int, nu: int, nb: int, functions: list[ca.Function]) -> s
     ``crane_dynamics``, ``crane_probe`` and ``crane_outputs`` (``functions``, for their work
     sizes).
 
-    ``int crane_dopri_drive(s, p, rows, capacity, max_trials, one_step, exchange, wind, counts)``
-    does what the trial loop of :func:`crane_pin.simulation.dopri.integrate` does (land on
-    ``t_stop``, the error test, :func:`~crane_pin.simulation.dopri.next_steps`) until it lands,
+    ``int crane_dopri_drive(s, p, rows, capacity, max_trials, one_step, fresh, exchange, wind,
+    counts)`` (``fresh``: first ``k1 = f(x, u, w)`` in the steady wind) does what the trial loop
+    of :func:`crane_pin.simulation.dopri.integrate` does (land on ``t_stop``, the error test,
+    :func:`~crane_pin.simulation.dopri.next_steps`) until it lands,
     until one step is accepted (``one_step``), or until ``capacity`` rows or ``max_trials``
     trials; it returns the status (:data:`crane_pin.simulation.dopri.LANDED` …). The arithmetic
     is in the order of the numpy code, so the two loops agree to rounding.
@@ -320,8 +328,8 @@ CASADI_SYMBOL_EXPORT int crane_outputs_many(const casadi_real* xs, casadi_int n,
 CASADI_SYMBOL_EXPORT int crane_dopri_drive(casadi_real* s, const casadi_real* p,
                                            casadi_real* rows, casadi_int capacity,
                                            casadi_int max_trials, casadi_int one_step,
-                                           casadi_real* exchange, int (*wind)(void),
-                                           casadi_int* counts) {{
+                                           casadi_int fresh, casadi_real* exchange,
+                                           int (*wind)(void), casadi_int* counts) {{
   typedef struct {{ cp_work wk; casadi_real k[7][CP_NX], xn[CP_NX], look[3 + 6 * CP_NB]; }} mem_t;
   mem_t* m = (mem_t*) malloc(sizeof(mem_t));
   casadi_real *x = s, *k1 = s + CP_NX;
@@ -333,6 +341,7 @@ CASADI_SYMBOL_EXPORT int crane_dopri_drive(casadi_real* s, const casadi_real* p,
   casadi_real *points = exchange + 2, *winds = exchange + 2 + 18 * CP_NB;
   casadi_int accepted = 0, trials = 0;
   if (!m) return {dopri.NO_MEMORY};
+  if (fresh) cp_eval(crane_dynamics, &m->wk, x, u, w_steady, k1);  /* k1 after new forces */
   if (wind) cp_eval(crane_probe, &m->wk, x, 0, 0, m->look);
   while (status < 0) {{
     casadi_real h_try, h_free, err, sum, grow, h_accept, h_reject, *row;
@@ -431,8 +440,8 @@ def _build_kernels(crane: Crane, rho: float, coulomb_velocity: float,
                               extra_source=_driver_source(nx, nu, nb, functions))
     lib = ctypes.CDLL(str(library))
     pointer, size = ctypes.c_void_p, ctypes.c_longlong
-    lib.crane_dopri_drive.argtypes = [pointer, pointer, pointer, size, size, size, pointer,
-                                      pointer, pointer]
+    lib.crane_dopri_drive.argtypes = [pointer, pointer, pointer, size, size, size, size,
+                                      pointer, pointer, pointer]
     lib.crane_dopri_drive.restype = ctypes.c_int
     lib.crane_outputs_many.argtypes = [pointer, size, pointer]
     lib.crane_outputs_many.restype = ctypes.c_int

@@ -144,8 +144,9 @@ class IntervalStepper(Protocol):
     """An engine that runs the trial loop itself, up to the next controller instant.
 
     ``derivative`` as in :class:`Stepper`; ``segment(state, u, t_stop, max_step, max_trials,
-    one_step)`` makes trial steps from ``state = [x; k1; t; h; err_prev; last_rejected]``
-    (updated in place) exactly as the loop of :func:`integrate` does and returns the accepted
+    one_step, fresh)`` makes trial steps from ``state = [x; k1; t; h; err_prev; last_rejected]``
+    (updated in place; ``k1`` computed first if ``fresh``, at a new controller instant) exactly
+    as the loop of :func:`integrate` does and returns the accepted
     steps' rows ``[t, h, r_1 … r_5]`` (kept by the caller, so never overwritten), the number of
     trials and a status (:data:`LANDED` …).
     """
@@ -153,7 +154,8 @@ class IntervalStepper(Protocol):
     def derivative(self, t: float, x: np.ndarray, u: np.ndarray) -> np.ndarray: ...
 
     def segment(self, state: np.ndarray, u: np.ndarray, t_stop: float, max_step: float,
-                max_trials: int, one_step: bool) -> tuple[np.ndarray, int, int]: ...
+                max_trials: int, one_step: bool,
+                fresh: bool = False) -> tuple[np.ndarray, int, int]: ...
 
 
 class NumpyStepper:
@@ -278,6 +280,7 @@ def integrate(stepper: Stepper | IntervalStepper, x0: np.ndarray, duration: floa
     h = None
     err_prev, last_rejected = 1e-4, False
     segment = getattr(stepper, "segment", None)
+    state = None  # the interval engine's [x; k1; t; h; err_prev; last_rejected], kept throughout
 
     def too_many() -> SimulationError:
         return SimulationError(f"more than {MAX_STEPS} steps by t = {t:.6g} s: loosen rtol/atol "
@@ -295,8 +298,10 @@ def integrate(stepper: Stepper | IntervalStepper, x0: np.ndarray, duration: floa
         u = np.array(policy(t, x), dtype=float)
         u_times.append(t)
         u_values.append(u)
-        k1 = stepper.derivative(t, x, u)
         evaluations += 1
+        fresh = state is not None  # the interval engine computes k1 itself after the start
+        if not fresh:
+            k1 = stepper.derivative(t, x, u)
         j += 1
         t_stop = duration if control_dt is None or j >= len(instants) else float(instants[j])
         if h is None:
@@ -304,10 +309,12 @@ def integrate(stepper: Stepper | IntervalStepper, x0: np.ndarray, duration: floa
             evaluations += 1
         if segment is not None:
             # the engine runs the trial loop of the interval (in C for the compiled twin)
-            state = np.concatenate([x, k1, [t, h, err_prev, float(last_rejected)]])
+            if state is None:
+                state = np.concatenate([x, k1, [t, h, err_prev, float(last_rejected)]])
             while True:
                 rows, tried, status = segment(state, u, t_stop, max_step,
-                                              MAX_STEPS - accepted - rejected, every_step)
+                                              MAX_STEPS - accepted - rejected, every_step, fresh)
+                fresh = False
                 if len(rows):
                     blocks.append(rows)
                 accepted += len(rows)
@@ -323,9 +330,7 @@ def integrate(stepper: Stepper | IntervalStepper, x0: np.ndarray, duration: floa
                 if status != ROWS_FULL:
                     raise SimulationError(f"the compiled engine failed at t = {t:.6g} s "
                                           f"(status {status})")
-            x, k1 = state[:nx].copy(), state[nx:2 * nx].copy()
-            h, err_prev = float(state[2 * nx + 1]), float(state[2 * nx + 2])
-            last_rejected = bool(state[2 * nx + 3] > 0.5)
+            x = state[:nx].copy()
         else:
             landed = False
             while not landed:
