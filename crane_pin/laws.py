@@ -15,7 +15,8 @@ Laws (docs/physics.md §2):
 - joint friction ``τ_f = −d v − c tanh(v / v_s)`` [N or N·m] (:func:`friction_torque`,
   derivative :func:`friction_slope`);
 - the classic RK4 step (:func:`rk4_step`);
-- the sway angles from vertical ``(atan2(Δx, −Δz), atan2(Δy, −Δz))`` [rad] (:func:`sway_angles`).
+- the sway angles from vertical ``(atan2(Δx, −Δz), atan2(Δy, −Δz))`` [rad] (:func:`sway_angles`,
+  derivative :func:`sway_angles_jacobian`).
 
 Derivatives for CasADi come by its automatic differentiation of the same expressions; the
 analytic ones for numpy are written beside their law. This module imports neither Pinocchio nor
@@ -228,3 +229,22 @@ def sway_angles(offset: Any, xp: Namespace | None = None) -> Any:
     d = offset if xp is not NUMPY else np.asarray(offset, dtype=float)
     dx, dy, dz = (d[..., 0], d[..., 1], d[..., 2]) if xp is NUMPY else (d[0], d[1], d[2])
     return xp.stack([xp.atan2(dx, -dz), xp.atan2(dy, -dz)])
+
+
+def sway_angles_jacobian(offset: np.ndarray) -> np.ndarray:
+    """``∂(sway_x, sway_y)/∂Δ`` [rad/m] of :func:`sway_angles` (numpy, one offset ``(3,)``).
+
+    ``∂ atan2(a, b) = (b δa − a δb) / (a² + b²)`` with ``a = Δx`` or ``Δy`` and ``b = −Δz``.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(2, 3)``.
+    """
+    d = np.asarray(offset, dtype=float)
+    out = np.zeros((2, 3))
+    for k in (0, 1):
+        a, b = d[k], -d[2]
+        s = a * a + b * b
+        out[k, k], out[k, 2] = b / s, a / s
+    return out

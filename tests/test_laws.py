@@ -285,7 +285,20 @@ def test_sway_angles_closed_form_numpy_and_casadi():
         np.testing.assert_allclose(f(r).full().ravel(), laws.sway_angles(r), rtol=1e-15)
 
 
+def test_sway_jacobian_against_differences_and_casadi_ad():
+    x = ca.SX.sym("d", 3)
+    ad = ca.Function("j", [x], [ca.jacobian(laws.sway_angles(x), x)])
+    h = 1e-7
+    for d in RNG.standard_normal((6, 3)) - [0, 0, 3]:
+        fd = np.column_stack([(laws.sway_angles(d + h * e) - laws.sway_angles(d - h * e)) / (2 * h)
+                              for e in np.eye(3)])
+        np.testing.assert_allclose(laws.sway_angles_jacobian(d), fd, rtol=1e-6, atol=1e-9)
+        np.testing.assert_allclose(laws.sway_angles_jacobian(d), ad(d).full(), rtol=1e-14,
+                                   atol=1e-15)
+
+
 def test_every_sway_use_calls_the_law(gantry, monkeypatch):
+    from crane_pin.analysis.outputs import output_jacobian
     from crane_pin.simulation.compiled import crane_outputs_sx
     from crane_pin.studies import models as ms
     from mpc.crane.model import pendulum_model, twin_model
@@ -307,11 +320,14 @@ def test_every_sway_use_calls_the_law(gantry, monkeypatch):
                 "study_aksjonov8": ms.run_inteco("aksjonov8", d, gantry, start, swing).sway[-1]}
 
     base = uses()
+    base["output_jacobian"] = output_jacobian(gantry, q, ["sway_x", "sway_y"])
     _doubled(monkeypatch, "sway_angles")
+    _doubled(monkeypatch, "sway_angles_jacobian")
     twice = uses()
+    twice["output_jacobian"] = output_jacobian(gantry, q, ["sway_x", "sway_y"])
     for name in base:
         np.testing.assert_allclose(twice[name], 2 * base[name], rtol=1e-12, err_msg=name)
-        assert np.all(np.abs(base[name]) > 1e-6), name
+        assert np.any(np.abs(base[name]) > 1e-6), name
 
 
 # --- registries -------------------------------------------------------------------------------

@@ -4,7 +4,7 @@ Outputs by name:
 
 - ``sway_x``, ``sway_y``: rope angles ``atan2(Δx, −Δz)``, ``atan2(Δy, −Δz)`` [rad] of the hook
   seen from the suspension point (``Δ`` = hook − suspension point, :meth:`Crane.sway_angles`);
-  ``∂ atan2(a, b) = (b δa − a δb)/(a² + b²)`` with ``b = −Δz``.
+  ``J = ∂sway/∂Δ · ∂Δ/∂q`` (:func:`crane_pin.laws.sway_angles_jacobian`).
 - ``hook_x``, ``hook_y``, ``hook_z``: world hook position [m], ``J = J_lin − [R p]_× J_ω``
   (LOCAL_WORLD_ALIGNED joint Jacobian of the hook joint, ``p`` the hook point).
 - a joint name (``trolley_travel``, ``rope_1_sway_x``, …) or an actuator role (``gantry``,
@@ -16,6 +16,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+from crane_pin import laws
 from crane_pin.analysis.jacobians import skew
 from crane_pin.exceptions import AnalysisError
 from crane_pin.model.crane import Crane
@@ -58,9 +59,7 @@ def output_jacobian(crane: Crane, q: np.ndarray,
     delta = data.oMi[crane.hook_joint].act(crane.hook_point) - data.oMi[joint].act(point)
     d_delta = hook_jac - susp_jac
     rows = {}
-    for name, k in (("sway_x", 0), ("sway_y", 1)):
-        a, b = delta[k], -delta[2]
-        rows[name] = (b * d_delta[k] + a * d_delta[2]) / (a * a + b * b)
+    rows["sway_x"], rows["sway_y"] = laws.sway_angles_jacobian(delta) @ d_delta
     for k, name in enumerate(("hook_x", "hook_y", "hook_z")):
         rows[name] = hook_jac[k]
     out = np.zeros((len(names), model.nq))
