@@ -344,3 +344,11 @@ def test_cli_choices_come_from_the_registries():
     assert sorted(demo_controllers()) == sorted(CONTROLLERS)
     assert demo_controllers()[-1] == "mpc"
     assert cli_simulate.FORECASTS is FORECASTER_NAMES
+
+
+def test_forecast_study_specs_name_registered_forecasters():
+    from crane_pin.studies.forecast import FORECASTS
+    from crane_pin.wind.forecast import parse_forecast_spec
+
+    for spec in FORECASTS:
+        parse_forecast_spec(spec)  # raises for a name outside FORECASTER_NAMES
