@@ -124,9 +124,9 @@ class _HoldPosition:
 
 @needs_gcc
 @pytest.mark.parametrize("wind, tol, bar", [
-    ("const:6@60", 1e-10, 1e-9),               # measured 2e-13 m: the same arithmetic
+    ("const:6@60", 1e-10, 1e-9),               # measured 5e-15 m: the same arithmetic
     ("gust:6:8:t0=1:rise=2@60", 1e-10, 1e-6),  # measured 1.4e-7 m
-    ("gust:6:8:t0=1:rise=2@60", None, 1e-5),   # the defaults
+    ("gust:6:8:t0=1:rise=2@60", None, 1e-5),   # the defaults: measured 1.8e-6 m
 ])
 def test_compiled_closed_loop_equals_the_pinocchio_path(wind, tol, bar):
     """The same controller, wind and start in the compiled twin and in ``CraneDynamics.rhs``.
