@@ -138,7 +138,8 @@ class TurbulentWind(DirectionalWind):
     Attributes
     ----------
     u, v : numpy.ndarray
-        Along-wind (with the mean) and cross-wind series [m/s] at the reference point.
+        Along-wind (with the mean) and cross-wind series [m/s] at the reference point; read
+        only (the compiled lookup reads these arrays in place).
     mean_speed : float
         ``U`` [m/s], the advection speed; the mean direction is ``direction_deg``.
     lattice : CoherentLattice or None
