@@ -163,6 +163,9 @@ def test_external_linearisation_equals_the_casadi_jacobian():
     for condensing in ("full", "sparse"):
         calls.clear()
         ext = NMPC(ocp, "sqp-rti", condensing=condensing, linearize=linearize)
+        # the callback replaces the symbolic stage Jacobian: it is never built (for the chain
+        # twin it took most of a 20-minute build)
+        assert ext.tr._stage_lin is None
         ref = NMPC(ocp, "sqp-rti", condensing=condensing)
         np.testing.assert_allclose(_closed_loop(ext, 10), _closed_loop(ref, 10), atol=1e-9)
         assert calls and set(calls) == {((4,), (1,), (1,))}  # original state, never augmented
@@ -171,3 +174,20 @@ def test_external_linearisation_equals_the_casadi_jacobian():
     bad = NMPC(ocp, "sqp-rti", linearize=lambda x, u, p: (x, np.eye(4), np.zeros(4)))
     with pytest.raises(ControllerError, match=r"B \(4, 1\)"):
         bad.solve(np.zeros(4), [8.0], ref=crane2d.REFERENCE)
+
+
+@pytest.mark.parametrize("qpsol", [None, "osqp"])
+def test_a_reset_controller_repeats_a_fresh_one(qpsol):
+    # reset() must clear every state a run leaves behind, the QP solvers' own memory included
+    # (qpOASES' hot-start working set on the structured path; on the general-sparse path the
+    # steps are rebuilt, which also clears the osqp backup's adapted rho)
+    ocp = _crane_ocp(10)
+    used = NMPC(ocp, "sqp-rti", qpsol=qpsol)
+    _closed_loop(used, 12, x0=(3.0, 0.1, 0.5, 0.0))
+    used.reset()
+    first_qp = used.backend._rt._qp if used.structured else used.backend._step
+    again = _closed_loop(used, 12)
+    fresh = _closed_loop(NMPC(ocp, "sqp-rti", qpsol=qpsol), 12)
+    np.testing.assert_array_equal(again, fresh)
+    used.reset()
+    assert (used.backend._rt._qp if used.structured else used.backend._step) is not first_qp
