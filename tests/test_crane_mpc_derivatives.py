@@ -62,6 +62,39 @@ def test_rk4_linearisation_equals_finite_differences_of_the_twin(name, substeps)
     np.testing.assert_allclose(B, B_fd, rtol=0, atol=1e-7 * (1 + np.abs(B_fd).max()))
 
 
+def test_frozen_jacobian_linearisation_of_the_chain():
+    """``jacobian="frozen"``: one ABA derivative per interval; the state map stays the exact RK4
+    map; the Jacobian is exact where it does not change over the interval (at rest under the
+    holding force, still air) and near it in the chain's swinging working range."""
+    from mpc.crane.task import holding_force
+
+    crane = load("shipyard_gantry_chain")
+    scale = crane.force_limits.astype(float)
+    dyn = CraneDynamics(crane, coulomb_velocity=V_S)
+    exact = RK4Linearisation(dyn, dt=0.1, substeps=4, u_scale=scale)
+    frozen = RK4Linearisation(dyn, dt=0.1, substeps=4, u_scale=scale, jacobian="frozen")
+    u = holding_force(crane) / scale
+    rest = np.concatenate([crane.q0, np.zeros(crane.nv)])
+    for a, b in zip(exact(rest, u, np.zeros(2)), frozen(rest, u, np.zeros(2)), strict=True):
+        np.testing.assert_allclose(b, a, rtol=0, atol=1e-12)
+    assert frozen.evaluations == 1
+    rng = np.random.default_rng(1)
+    x = np.concatenate([crane.q0 + 0.002 * rng.standard_normal(crane.nq),
+                        0.002 * rng.standard_normal(crane.nv)])
+    w = np.array([12.0, 2.0])
+    (xe, Ae, Be), (xf, Af, Bf) = exact(x, u, w), frozen(x, u, w)
+    np.testing.assert_allclose(xf, xe, rtol=0, atol=1e-12)
+    # measured: 0.94 % and 0.03 % of the largest entry
+    assert np.abs(Af - Ae).max() <= 0.02 * np.abs(Ae).max()
+    assert np.abs(Bf - Be).max() <= 0.002 * np.abs(Be).max()
+    # the state map may come from elsewhere (the compiled twin in CraneMPC): it is used as given
+    shifted = RK4Linearisation(dyn, dt=0.1, substeps=4, u_scale=scale, jacobian="frozen",
+                               step=lambda x, u, w: x + 1.0)
+    np.testing.assert_array_equal(shifted(x, u, w)[0], x + 1.0)
+    with pytest.raises(SimulationError, match="jacobian must be one of"):
+        RK4Linearisation(dyn, dt=0.1, jacobian="exact")
+
+
 def test_acceleration_derivatives_in_still_air_at_rest():
     """No wind, no motion: the drag guard (|r| = 0) must give the slope 0, not NaN."""
     crane = load("shipyard_gantry")

@@ -25,10 +25,18 @@ is never formed: ``K_i = [Σ_i,v; ∂v̇/∂q Σ_i,q + ∂v̇/∂v Σ_i,v + [0 M
 derivative of the same RK4 map the CasADi twin gives (:mod:`crane_pin.symbolic.twin`), at the cost
 of four ABA-derivative calls per substep instead of a dense symbolic Jacobian of ABA whose size
 grows with the square of the number of joints.
+
+``jacobian="frozen"`` trades that exactness for one ABA-derivative call per interval: the Jacobian
+``J̃ = ∂(f, 0)/∂(x, u)`` at the interval's start is held over the interval and ``Φ = P(hJ̃)^M``
+with ``P(hJ̃) = I + hJ̃ + (hJ̃)²/2 + (hJ̃)³/6 + (hJ̃)⁴/24`` (the RK4 step of the linearised ODE,
+``M`` substeps); ``x⁺`` is still the RK4 step of the nonlinear model. In a real-time iteration
+this is an inexact Jacobian with exact gaps: a converged iterate still satisfies the model's
+dynamics, the QP's sensitivities carry an error of order ``h ‖∂J/∂x‖ ‖Δx‖`` over the interval.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -37,6 +45,9 @@ import pinocchio as pin
 from crane_pin import laws
 from crane_pin.dynamics.forward import CraneDynamics
 from crane_pin.exceptions import SimulationError
+
+#: Jacobian modes of :class:`RK4Linearisation`.
+JACOBIANS = ("stages", "frozen")
 
 
 @dataclass(frozen=True)
@@ -168,6 +179,14 @@ class RK4Linearisation:
     u_scale : array_like, optional
         Force per unit input [N]: ``F`` takes ``u / u_scale`` (e.g. inputs scaled by the force
         limits, as the NMPC uses them); default 1 (inputs in newtons).
+    jacobian : {"stages", "frozen"}
+        ``"stages"``: the exact Jacobian, the chain rule through every RK4 stage (four ABA
+        derivatives per substep). ``"frozen"``: the Jacobian at the interval's start held over
+        the interval (one ABA derivative per interval; see the module docstring).
+    step : callable, optional
+        ``step(x, u, w) -> x⁺`` with the scaled input ``u``: the state map of the ``"frozen"``
+        mode (e.g. the compiled CasADi RK4 of the twin, the same model); default the RK4 of
+        ``dyn``'s acceleration.
 
     Examples
     --------
@@ -178,12 +197,18 @@ class RK4Linearisation:
     """
 
     def __init__(self, dyn: CraneDynamics, dt: float, substeps: int = 1,
-                 u_scale: np.ndarray | float = 1.0) -> None:
+                 u_scale: np.ndarray | float = 1.0, jacobian: str = "stages",
+                 step: Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray] | None = None
+                 ) -> None:
         if not (np.isfinite(dt) and dt > 0):
             raise SimulationError(f"RK4 linearisation: dt must be > 0 [s], got {dt!r}")
         if int(substeps) != substeps or substeps < 1:
             raise SimulationError(f"RK4 linearisation: substeps must be an integer >= 1, "
                                   f"got {substeps!r}")
+        if jacobian not in JACOBIANS:
+            raise SimulationError(f"RK4 linearisation: jacobian must be one of {JACOBIANS}, "
+                                  f"got {jacobian!r}")
+        self.jacobian, self.step = jacobian, step
         self.deriv = DynamicsDerivatives(dyn)
         self.dt, self.substeps = float(dt), int(substeps)
         self.nq, self.nu = dyn.nq, dyn.nu
@@ -211,6 +236,8 @@ class RK4Linearisation:
         force = np.asarray(u, dtype=float).ravel() * self.u_scale
         w = np.asarray(w, dtype=float).ravel()[:2]
         h = self.dt / self.substeps
+        if self.jacobian == "frozen":
+            return self._frozen(x, np.asarray(u, dtype=float).ravel(), force, w, h)
         # x and Σ advance together through the one RK4 step, as columns [x | Σ]
         z = np.zeros((nx, 1 + nx + self.nu))
         z[:, 0], z[:, 1:1 + nx] = x, np.eye(nx)
@@ -223,6 +250,29 @@ class RK4Linearisation:
             z = laws.rk4_step(stage, z, h)
         return z[:, 0], z[:, 1:1 + nx], z[:, 1 + nx:]
 
+    def _frozen(self, x: np.ndarray, u: np.ndarray, force: np.ndarray, w: np.ndarray,
+                h: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(x⁺, A, B)`` with the Jacobian at ``x`` held over the interval."""
+        nq, nu = self.nq, self.nu
+        nx = 2 * nq
+        d = self.deriv(x[:nq], x[nq:], force, w)
+        self.evaluations += 1
+        jac = np.zeros((nx + nu, nx + nu))  # ∂(ẋ, u̇)/∂(x, u), u held: its rows are zero
+        jac[:nq, nq:nx] = np.eye(nq)
+        jac[nq:nx, :nq], jac[nq:nx, nq:nx] = d.dq, d.dv
+        jac[nq:nx, nx:] = d.du * self.u_scale[None, :]
+        # the RK4 step of the linear ODE ż = J̃ z is the matrix polynomial P(hJ̃)
+        phi = np.linalg.matrix_power(
+            laws.rk4_step(lambda c, y: jac @ y, np.eye(nx + nu), h), self.substeps)
+        if self.step is not None:
+            x_next = np.asarray(self.step(x, u, w), dtype=float).ravel()
+        else:
+            dyn = self.deriv.dyn
+            x_next = x
+            for _ in range(self.substeps):
+                x_next = laws.rk4_step(lambda c, y: dyn.rhs(0.0, y, force, w), x_next, h)
+        return x_next, phi[:nx, :nx], phi[:nx, nx:]
+
     def __repr__(self) -> str:
         return (f"RK4Linearisation({self.deriv.dyn.crane.name!r}, dt={self.dt}, "
-                f"substeps={self.substeps})")
+                f"substeps={self.substeps}, jacobian={self.jacobian!r})")
