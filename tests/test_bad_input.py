@@ -315,3 +315,13 @@ def test_an_atomic_file_gets_the_permissions_of_a_new_file(tmp_path):
     for name in ("a.txt", "b.npz"):
         assert (tmp_path / name).stat().st_mode & 0o777 == 0o640, name
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a.txt", "b.npz"]
+
+
+@pytest.mark.parametrize("command", [["view", "{f}", "--html", "{d}/x.html"],
+                                     ["plot", "{f}", "-o", "{d}/p"],
+                                     ["identify", "shipyard_gantry", "{f}"]])
+def test_a_binary_file_given_as_a_run_is_refused(tmp_path, command):
+    path = tmp_path / "run.csv"
+    path.write_bytes(b"t,q_a\n\xff\xfe\x00garbage\n")
+    args = [a.replace("{f}", str(path)).replace("{d}", str(tmp_path)) for a in command]
+    fails_cleanly(args, r"run\.csv: not a crane-pin trajectory CSV \(UnicodeDecodeError")

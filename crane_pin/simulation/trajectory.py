@@ -236,7 +236,11 @@ class Trajectory:
             raise TrajectoryError(f"{path}: no such trajectory file")
         if path.suffix == ".npz":
             return cls._from_npz(path)
-        return cls._from_csv(path)
+        try:
+            return cls._from_csv(path)
+        except (UnicodeDecodeError, csv.Error) as exc:  # not text, or NUL bytes
+            raise TrajectoryError(f"{path}: not a crane-pin trajectory CSV ("
+                                  f"{type(exc).__name__}: {str(exc)[:80]})") from None
 
     @classmethod
     def _from_npz(cls, path: Path) -> Trajectory:
@@ -254,7 +258,7 @@ class Trajectory:
 
     @classmethod
     def _from_csv(cls, path: Path) -> Trajectory:
-        with path.open(newline="") as fh:
+        with path.open(newline="", encoding="utf-8") as fh:
             reader = csv.reader(fh)
             try:
                 header = next(reader)
