@@ -16,7 +16,8 @@ Laws (docs/physics.md §2):
   derivative :func:`friction_slope`);
 - the classic RK4 step (:func:`rk4_step`);
 - the sway angles from vertical ``(atan2(Δx, −Δz), atan2(Δy, −Δz))`` [rad] (:func:`sway_angles`,
-  derivative :func:`sway_angles_jacobian`).
+  derivative :func:`sway_angles_jacobian`), and the joint angles of a single rope along the
+  chord with their rates (:func:`chord_angles`).
 
 Derivatives for CasADi come by its automatic differentiation of the same expressions; the
 analytic ones for numpy are written beside their law. This module imports neither Pinocchio nor
@@ -229,6 +230,25 @@ def sway_angles(offset: Any, xp: Namespace | None = None) -> Any:
     d = offset if xp is not NUMPY else np.asarray(offset, dtype=float)
     dx, dy, dz = (d[..., 0], d[..., 1], d[..., 2]) if xp is NUMPY else (d[0], d[1], d[2])
     return xp.stack([xp.atan2(dx, -dz), xp.atan2(dy, -dz)])
+
+
+def chord_angles(offset: np.ndarray, rate: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Joint angles ``(a, c)`` [rad] of a single rigid rope along the offset ``d`` [m] and their
+    rates [rad/s] for the offset's rate ``ḋ`` [m/s] (numpy), in the single-link URDF convention
+    ``d/|d| = (sin a cos c, sin c, −cos a cos c)``::
+
+        a = atan2(d_x, −d_z),   ȧ = (d_x ḋ_z − d_z ḋ_x) / ρ²,   ρ = √(d_x² + d_z²)
+        c = atan2(d_y, ρ),      ċ = (ρ ḋ_y − d_y ρ̇) / |d|²,    ρ̇ = (d_x ḋ_x + d_z ḋ_z) / ρ
+
+    ``a`` is :func:`sway_angles`'s first angle; ``tan c = tan(sway_y) cos a``.
+    """
+    d, dd = offset, rate
+    rho2 = d[0] ** 2 + d[2] ** 2
+    rho = np.sqrt(rho2)
+    rho_dot = (d[0] * dd[0] + d[2] * dd[2]) / rho
+    return (np.array([np.arctan2(d[0], -d[2]), np.arctan2(d[1], rho)]),
+            np.array([(d[0] * dd[2] - d[2] * dd[0]) / rho2,
+                      (rho * dd[1] - d[1] * rho_dot) / (rho2 + d[1] ** 2)]))
 
 
 def sway_angles_jacobian(offset: np.ndarray) -> np.ndarray:

@@ -297,6 +297,36 @@ def test_sway_jacobian_against_differences_and_casadi_ad():
                                    atol=1e-15)
 
 
+def test_chord_angles_closed_form_rates_and_uses(gantry, monkeypatch):
+    from mpc.crane.model import _block_joints, pendulum_model
+
+    d, dd = np.array([0.3, -0.4, -2.0]), np.array([0.05, 0.02, -0.01])
+    (a, c), rates = laws.chord_angles(d, dd)
+    n = d / np.linalg.norm(d)
+    np.testing.assert_allclose([np.sin(a) * np.cos(c), np.sin(c), -np.cos(a) * np.cos(c)], n,
+                               rtol=1e-15)
+    assert a == laws.sway_angles(d)[0]
+    assert np.tan(c) == pytest.approx(np.tan(laws.sway_angles(d)[1]) * np.cos(a), rel=1e-14)
+    h = 1e-6
+    fd = (laws.chord_angles(d + h * dd, dd)[0] - laws.chord_angles(d - h * dd, dd)[0]) / (2 * h)
+    np.testing.assert_allclose(rates, fd, rtol=1e-8)
+
+    q, v = _state(gantry)
+    four = load("shipyard_gantry_4rope")
+    pend = pendulum_model(four)
+    q4 = four.q0.copy()
+    v4 = np.zeros(four.nv)
+    block = _block_joints(four)["PX"]  # the block swung out and moving
+    q4[four.q_index(block)] += 0.1
+    v4[four.v_index(block)] = 0.2
+    base = [np.concatenate(gantry.chord_angles(q, v)), pend.state(q4, v4)]
+    law = laws.chord_angles
+    monkeypatch.setattr(laws, "chord_angles", lambda *x: tuple(2.0 * r for r in law(*x)))
+    twice = [np.concatenate(gantry.chord_angles(q, v)), pend.state(q4, v4)]
+    np.testing.assert_allclose(twice[0], 2 * base[0], rtol=1e-15)
+    assert not np.allclose(twice[1], base[1]), "multi-rope state"
+
+
 def test_every_sway_use_calls_the_law(gantry, monkeypatch):
     from crane_pin.analysis.outputs import output_jacobian
     from crane_pin.simulation.compiled import crane_outputs_sx

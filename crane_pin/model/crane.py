@@ -265,7 +265,8 @@ class Crane:
             c = atan2(d_y, ρ),      ċ = (ρ ḋ_y − d_y ρ̇) / |d|²,    ρ̇ = (d_x ḋ_x + d_z ḋ_z) / ρ
 
         ``ḋ`` is the difference of the two points' world velocities from Pinocchio's joint
-        velocities. ``a`` equals ``sway_angles(q)[0]``; ``tan c = tan(sway_y) cos a``.
+        velocities (:func:`crane_pin.laws.chord_angles`). ``a`` equals ``sway_angles(q)[0]``;
+        ``tan c = tan(sway_y) cos a``.
 
         Returns
         -------
@@ -281,14 +282,7 @@ class Crane:
              - self._data.oMi[joint].act(np.asarray(point, dtype=float)))
         dd = self._point_velocity(self.hook_joint, self.hook_point) - self._point_velocity(
             joint, point)
-        rho2 = d[0] ** 2 + d[2] ** 2
-        rho = np.sqrt(rho2)
-        r2 = rho2 + d[1] ** 2
-        rho_dot = (d[0] * dd[0] + d[2] * dd[2]) / rho
-        angles = np.array([np.arctan2(d[0], -d[2]), np.arctan2(d[1], rho)])
-        rates = np.array([(d[0] * dd[2] - d[2] * dd[0]) / rho2,
-                          (rho * dd[1] - d[1] * rho_dot) / r2])
-        return angles, rates
+        return laws.chord_angles(d, dd)
 
     def _point_velocity(self, joint: int, point: np.ndarray) -> np.ndarray:
         """World velocity [m/s] of ``point`` (joint frame) after ``forwardKinematics(q, v)``:

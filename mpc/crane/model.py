@@ -381,17 +381,6 @@ def _direction(a: ca.SX, c: ca.SX) -> ca.SX:
     return ca.vertcat(ca.sin(a) * ca.cos(c), ca.sin(c), -ca.cos(a) * ca.cos(c))
 
 
-def _angles_and_rates(d: np.ndarray, dd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``(a, c)`` with ``d/|d| = (sin a cos c, sin c, −cos a cos c)`` and their rates for the
-    offset ``d`` [m] and its rate ``ḋ`` [m/s] (:meth:`crane_pin.model.Crane.chord_angles`)."""
-    rho2 = d[0] ** 2 + d[2] ** 2
-    rho = np.sqrt(rho2)
-    rho_dot = (d[0] * dd[0] + d[2] * dd[2]) / rho
-    return (np.array([np.arctan2(d[0], -d[2]), np.arctan2(d[1], rho)]),
-            np.array([(d[0] * dd[2] - d[2] * dd[0]) / rho2,
-                      (rho * dd[1] - d[1] * rho_dot) / (rho2 + d[1] ** 2)]))
-
-
 def _multirope_state(crane: Crane, par: PendulumParameters, axes: list[int]):
     """Plant ``(q, v)`` → ``[x_g, y_t, a, c, ψ; rates]`` of the multi-rope reduced model: the
     pendulum angles of the hook about the pivot ``pivot_drop`` below the trolley centre, and
@@ -412,7 +401,7 @@ def _multirope_state(crane: Crane, par: PendulumParameters, axes: list[int]):
         s, sd = world_point(joint, point)
         d = h - s
         d[2] += par.pivot_drop
-        ang, rate = _angles_and_rates(d, hd - sd)
+        ang, rate = laws.chord_angles(d, hd - sd)
         rot = data.oMi[hook_j].rotation
         psi = np.arctan2(rot[1, 0], rot[0, 0])
         psi_dot = (rot @ data.v[hook_j].angular)[2]
