@@ -21,9 +21,11 @@ Modes, per actuated travel axis:
 
 In every mode, free included (a real rail has its end stops whatever holds the carriage), each
 travel axis has **rail-end buffers** at its URDF travel limits (:func:`rail_buffers`): a
-compression-only spring–damper ``F_s = −k_s (x − x_lim) − c_s ẋ`` past the limit (pushing back
-only), with ``k_s = m ω_s²`` at :data:`BUFFER_BANDWIDTH` and damping ratio
-:data:`BUFFER_DAMPING` (a hydraulic buffer absorbs the run-in energy). A carriage that reaches
+compression-only spring–damper ``F_s = −k_s δ − c_s min(δ/δ_e, 1) ẋ`` at the compression
+``δ = x − x_lim > 0`` past the limit (pushing back only), with ``k_s = m ω_s²`` at
+:data:`BUFFER_BANDWIDTH`, damping ratio :data:`BUFFER_DAMPING` (a hydraulic buffer absorbs the
+run-in energy) and the damper engaging over ``δ_e`` = :data:`BUFFER_ENGAGE`, so that the force
+has no jump at contact. A carriage that reaches
 1.9 m/s stops within about ``v/ω_s`` ≈ 0.2 m of the rail end. The CasADi twin has the same
 buffers (:func:`crane_pin.symbolic.twin.crane_acceleration_sx`), so the compiled engine and the
 identification rollout see them too. :func:`carriage_events` tells a run that reached a buffer,
@@ -50,6 +52,10 @@ DRIVE_BANDWIDTH = 1.0
 #: Buffer bandwidth ``ω_s`` [rad/s] and damping ratio.
 BUFFER_BANDWIDTH = 10.0
 BUFFER_DAMPING = 0.5
+#: Compression [m] over which a buffer's damper builds up its force: no force jump at contact,
+#: which a fixed-step integrator crosses with an O(h) error (the RK4 replay of ``identify``:
+#: 6 mm of trolley on the README's Kaimal run with an abrupt damper).
+BUFFER_ENGAGE = 0.02
 
 
 @dataclass(frozen=True)
@@ -79,20 +85,26 @@ class Buffer:
 
     def force(self, x: float, xd: float) -> float:
         """Buffer force [N] at position ``x`` [m] and speed ``xd`` [m/s]: zero inside the
-        travel, past a limit the spring–damper, pushing back only (it does not pull)."""
+        travel, past a limit the spring–damper (its damper engaging over the first
+        :data:`BUFFER_ENGAGE` of compression), pushing back only (it does not pull)."""
         if x > self.upper:
-            return min(0.0, -self.stiffness * (x - self.upper) - self.damping * xd)
+            d = x - self.upper
+            return min(0.0, -self.stiffness * d - self.damping * min(d / BUFFER_ENGAGE, 1.0) * xd)
         if x < self.lower:
-            return max(0.0, -self.stiffness * (x - self.lower) - self.damping * xd)
+            d = self.lower - x
+            return max(0.0, self.stiffness * d - self.damping * min(d / BUFFER_ENGAGE, 1.0) * xd)
         return 0.0
 
     def force_sx(self, x: Any, xd: Any) -> Any:
         """:meth:`force` as a CasADi expression of ``x``, ``xd`` (the twin's buffers)."""
         import casadi as ca  # the numeric core does not load CasADi
 
-        upper = ca.fmin(0.0, -self.stiffness * (x - self.upper) - self.damping * xd)
-        lower = ca.fmax(0.0, -self.stiffness * (x - self.lower) - self.damping * xd)
-        return ca.if_else(x > self.upper, upper, ca.if_else(x < self.lower, lower, 0.0))
+        du, dl = x - self.upper, self.lower - x
+        upper = ca.fmin(0.0, -self.stiffness * du
+                        - self.damping * ca.fmin(du / BUFFER_ENGAGE, 1.0) * xd)
+        lower = ca.fmax(0.0, self.stiffness * dl
+                        - self.damping * ca.fmin(dl / BUFFER_ENGAGE, 1.0) * xd)
+        return ca.if_else(du > 0, upper, ca.if_else(dl > 0, lower, 0.0))
 
 
 def rail_buffers(crane: Crane) -> tuple[Buffer, ...]:
