@@ -124,7 +124,7 @@ class CompiledStepper:
                  cache_dir: str | Path | None = None) -> None:
         self.crane, self.wind = crane, wind
         self.rtol, self.atol = rtol, atol
-        f, probe, outputs, lib = _kernels(crane, rho, coulomb_velocity, cache_dir)
+        f, probe, lib = _kernels(crane, rho, coulomb_velocity, cache_dir)
         self._f, self._probe = _Buffered(f), _Buffered(probe)
         self._drive, self._outputs_many = lib.crane_dopri_drive, lib.crane_outputs_many
         nb = len(crane.drag_bodies)
@@ -268,7 +268,7 @@ def _kernels(crane: Crane, rho: float, coulomb_velocity: float,
     return built[key]
 
 
-def _c_array(values) -> str:
+def _c_array(values: list[float] | tuple[float, ...]) -> str:
     return "{" + ", ".join(repr(float(v)) for v in values) + "}"
 
 
@@ -427,8 +427,8 @@ CASADI_SYMBOL_EXPORT int crane_dopri_drive(casadi_real* s, const casadi_real* p,
 
 def _build_kernels(crane: Crane, rho: float, coulomb_velocity: float,
                    cache_dir: str | Path | None) -> tuple:
-    """The compiled ``f(x, u, w)``, drag-point probe and outputs of a crane, and the library
-    (``ctypes``) with the driver."""
+    """The compiled ``f(x, u, w)`` and drag-point probe of a crane (CasADi), and its library
+    (``ctypes``) with the driver and the batched outputs."""
     f_sx = casadi_crane_dynamics(crane, rho, coulomb_velocity, wind_per_body=True)
     nx, nu, nb = crane.nq + crane.nv, len(crane.actuator_v_indices), len(crane.drag_bodies)
     xs = ca.SX.sym("x", nx)
@@ -445,8 +445,8 @@ def _build_kernels(crane: Crane, rho: float, coulomb_velocity: float,
     lib.crane_dopri_drive.restype = ctypes.c_int
     lib.crane_outputs_many.argtypes = [pointer, size, pointer]
     lib.crane_outputs_many.restype = ctypes.c_int
-    f, probe, outputs = (ca.external(g.name(), str(library)) for g in functions)
-    return f, probe, outputs, lib
+    f, probe = (ca.external(g.name(), str(library)) for g in functions[:2])
+    return f, probe, lib
 
 
 #: Compiler flags of the engine's library: the twin is small enough for -O2.
