@@ -25,7 +25,14 @@ reported as not excited and held at its URDF value while the others are refitted
 The wind is replayed as every drag body felt it when the run's wind field is known
 (``wind=``, or the ``wind_spec`` a ``.npz`` run keeps): a rope link 12 m above the hook meets
 other turbulence (up to 4.5 m/s apart on the README's Kaimal run), and replaying the hook's wind
-for it biased the README example's estimates (trolley viscous 946 for 1000 N·s/m).
+for it biased the README example's estimates (trolley viscous 946 for 1000 N·s/m). It is
+replayed first at the recorded body positions, then, for the final fit, along the fitted
+re-simulation: the measured positions carry the sensor noise, which turbulence turns into wind
+noise the rollout would take as forcing.
+
+The intervals cover the noise, not the model's or the record's own error: a simulated record
+whose integration error approaches the noise (``simulate``'s default tolerances over a long
+drift) biases the estimates by that error (README, *Friction identification*).
 """
 
 from __future__ import annotations
@@ -130,17 +137,19 @@ def noise_level(measured: np.ndarray) -> np.ndarray:
     return np.maximum(sigma, NOISE_FLOOR)
 
 
-def body_winds(crane: Crane, record: Trajectory, wind: WindField) -> np.ndarray:
+def body_winds(crane: Crane, record: Trajectory, wind: WindField,
+               path: np.ndarray | None = None) -> np.ndarray:
     """The wind of ``wind`` at each drag body at every RK4 stage time of the rollout
     (:func:`~crane_pin.identify.rollout.stage_times`), ``(n − 1, stages, n_bodies, 2)`` [m/s],
-    at the body positions of the record interpolated linearly between its samples: the run's
-    wind replayed as every body felt it."""
+    at the body positions of the configurations ``path`` ``(n, nq)`` (default the record's
+    ``q``) interpolated linearly between the samples: the run's wind replayed as every body
+    felt it."""
     model, data = crane.model, crane.model.createData()
     dt = float(record.t[1] - record.t[0])
     offsets = stage_times(dt)
     out = np.empty((len(record.t) - 1, len(offsets), len(crane.drag_bodies), 2))
     points = np.empty((len(record.t), len(crane.drag_bodies), 3))
-    for k, q in enumerate(record.q):
+    for k, q in enumerate(record.q if path is None else path):
         pin.forwardKinematics(model, data, q)
         pin.updateFramePlacements(model, data)
         points[k] = [data.oMf[b.frame].translation for b in crane.drag_bodies]
@@ -174,10 +183,17 @@ class OutputError:
     fit_initial : bool
         Also fit the initial state (ignored for cranes with loop closures, whose initial state
         must satisfy the closures).
+    wind : WindField, optional
+        The run's wind field, replayed at the drag bodies (default the record's hook wind for
+        every body).
+    path : numpy.ndarray, optional
+        Configurations ``(n, nq)`` along which ``wind`` is replayed (:func:`body_winds`;
+        default the record's).
     """
 
     def __init__(self, crane: Crane, record: Trajectory, parameters: FrictionParameters,
-                 fit_initial: bool = True, wind: WindField | None = None) -> None:
+                 fit_initial: bool = True, wind: WindField | None = None,
+                 path: np.ndarray | None = None) -> None:
         check_record(crane, record)
         steps = np.diff(record.t)
         if len(record) < 20 or not np.allclose(steps, steps[0], rtol=1e-6, atol=1e-9):
@@ -198,10 +214,11 @@ class OutputError:
         self.nx = self.measured.shape[1]
         # Tree cranes get the compiled rollout with an exact Jacobian; closures need pin's
         # constraint dynamics (numeric, finite differences).
-        self.rollout = (None if crane.closures else
-                        Rollout(crane, parameters, record.u[:-1],
-                                record.wind if wind is None else body_winds(crane, record, wind),
-                                self.dt, self.dyn.friction.coulomb_velocity))
+        self.rollout = None
+        if not crane.closures:
+            replayed = record.wind if wind is None else body_winds(crane, record, wind, path)
+            self.rollout = Rollout(crane, parameters, record.u[:-1], replayed, self.dt,
+                                   self.dyn.friction.coulomb_velocity)
 
     def simulate(self, theta: np.ndarray, x0: np.ndarray) -> np.ndarray:
         """States ``(n, nq + nv)`` of the re-simulation with parameters ``theta``."""
@@ -259,8 +276,25 @@ def _fit(crane: Crane, record: Trajectory, names: tuple[str, ...], start: np.nda
     n_state = problem.measured.shape[1] if problem.fit_initial else 0
     z0 = np.concatenate([np.log(start), np.zeros(n_state)])
     jac = problem.jacobian if problem.rollout is not None else "2-point"
+    replay = problem.field is not None and problem.rollout is not None
+    # a first pass that only finds the path to replay the wind along stops early
+    tol = 1e-5 if replay else 1e-8
     sol = least_squares(problem, z0, jac=jac, method="trf", x_scale=1.0, max_nfev=max_nfev,
-                        diff_step=1e-4)
+                        diff_step=1e-4, ftol=tol, xtol=tol)
+    nfev = sol.nfev
+    if replay:
+        # Replay the wind once more along the fitted re-simulation instead of the measured
+        # positions: their noise (1 mrad of rope angle is 25 mm at the hook) is wind noise in
+        # turbulence (0.01 m/s rms at the block on the README's Kaimal run), which the rollout
+        # takes as forcing; it biased the trolley by 0.6 of its standard error and widened the
+        # scatter beyond the intervals (trolley 44 of 51 seeds covered). Closures replay the
+        # field at the simulated positions already.
+        theta, x0 = problem.unpack(sol.x)
+        problem = OutputError(crane, record, params, fit_initial, wind,
+                              path=problem.simulate(theta, x0)[:, : crane.nq])
+        sol = least_squares(problem, sol.x, jac=problem.jacobian, method="trf", x_scale=1.0,
+                            max_nfev=max_nfev)
+        nfev += sol.nfev
     m, p = sol.fun.size, sol.x.size
     # residuals are in units of the noise level: a fit closer than the noise (a noise-free
     # record) does not make the estimates surer than that noise would allow
@@ -274,7 +308,7 @@ def _fit(crane: Crane, record: Trajectory, names: tuple[str, ...], start: np.nda
     # a direction of JᵀJ below 1e-12 of its largest is no information at all
     weak = np.diag(info)[: len(names)] <= 1e-12 * max(float(np.max(np.diag(info))), 1e-300)
     sd_log[weak] = np.inf
-    return theta, sd_log, x0, float(np.sqrt(2.0 * sol.cost / m)), int(sol.nfev)
+    return theta, sd_log, x0, float(np.sqrt(2.0 * sol.cost / m)), int(nfev)
 
 
 def identify_friction(crane: Crane, record: Trajectory,
