@@ -1,8 +1,9 @@
 """The classic Runge–Kutta step every CasADi discretisation of the project uses.
 
 The step is the project's one (:func:`crane_pin.laws.rk4_step`, docs/physics.md §2), here with
-a stage parameter picked per node. For ``ẋ = f(x, u, w)`` with ``u`` held over the step and the wind ``w`` either held or sampled
-at the start, middle and end of the step (``w(t)``, ``w(t + h/2)``, ``w(t + h)``)::
+a stage parameter picked per node. For ``ẋ = f(x, u, w)`` with ``u`` held over the step and the
+wind ``w`` either held or sampled at the start, middle and end of the step (``w(t)``,
+``w(t + h/2)``, ``w(t + h)``)::
 
     k1 = f(x, u, w(t)),                  k2 = f(x + h/2 k1, u, w(t + h/2)),
     k3 = f(x + h/2 k2, u, w(t + h/2)),   k4 = f(x + h k3, u, w(t + h)),
