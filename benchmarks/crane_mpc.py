@@ -36,6 +36,7 @@ from crane_pin.dynamics.derivatives import RK4Linearisation
 from crane_pin.model import load
 from crane_pin.simulation import simulate
 from crane_pin.simulation.metrics import closed_loop_stats, format_table
+from crane_pin.symbolic.codegen import compile_function
 from crane_pin.symbolic.integrators import rk4_step
 from crane_pin.symbolic.twin import casadi_crane_dynamics
 from crane_pin.wind import ConstantWind, TurbulentWind
@@ -43,6 +44,8 @@ from crane_pin.wind.forecast import FORECASTER_NAMES
 from crane_pin.wind.spec import parse_wind_spec
 from mpc.crane import scenarios
 from mpc.crane.controller import CraneMPC
+from mpc.crane.model import twin_model
+from mpc.nmpc.integrators import rk4
 
 RESULTS = Path(__file__).parent / "results" / "crane_mpc.json"
 #: The forecasters of the fallback runs (``upwind`` needs its sensor distance [m]).
@@ -75,13 +78,18 @@ def solve_times(crane_name: str, model: str, duration: float, target=(10.0, 0.0)
 
 def chain_linearisation(passes: int = 5, N: int = 40, dt: float = 0.1,
                         substeps: int = 4) -> dict:
-    """The chain twin's stage linearisation, Pinocchio derivatives vs the CasADi SX Jacobian of
-    the same RK4 map (uncompiled: too large for gcc), per interval [ms]: medians over
-    ``passes`` passes of ``N`` intervals at the states of a swinging chain in wind."""
+    """The chain twin's stage linearisation, Pinocchio derivatives (exact through the RK4
+    stages, and the frozen Jacobian CraneMPC uses with the compiled RK4 map for the state) vs the
+    CasADi SX Jacobian of the same RK4 map (uncompiled: too large for gcc), per interval [ms]:
+    medians over ``passes`` passes of ``N`` intervals at the states of a swinging chain in
+    wind."""
     crane = load("shipyard_gantry_chain")
     vs = 0.05
     scale = crane.force_limits.astype(float)
     lin = RK4Linearisation(CraneDynamics(crane, coulomb_velocity=vs), dt, substeps, scale)
+    F = compile_function(rk4(twin_model(crane, coulomb_velocity=vs).f, dt, substeps))
+    frozen = RK4Linearisation(CraneDynamics(crane, coulomb_velocity=vs), dt, substeps, scale,
+                              jacobian="frozen", step=lambda x, u, w: F(x, u, w).full().ravel())
     f = casadi_crane_dynamics(crane, coulomb_velocity=vs)
     x, u, w = ca.SX.sym("x", 2 * crane.nq), ca.SX.sym("u", 2), ca.SX.sym("w", 2)
     xn = x
@@ -96,6 +104,7 @@ def chain_linearisation(passes: int = 5, N: int = 40, dt: float = 0.1,
     u0, w0 = np.array([0.2, -0.1]), np.array([12.0, 2.0])
     out = {}
     for label, call in (("pinocchio", lambda s: lin(s, u0, w0)),
+                        ("pinocchio_frozen", lambda s: frozen(s, u0, w0)),
                         ("casadi_sx", lambda s: sx(s, u0, w0))):
         wall, cpu = [], []
         for _ in range(passes):
@@ -112,6 +121,8 @@ def chain_linearisation(passes: int = 5, N: int = 40, dt: float = 0.1,
     out |= {"N": N, "substeps": substeps, "sx_instructions": int(sx.n_instructions()),
             "sx_build_s": build_sx,
             "max_abs_difference_A": float(np.abs(Aa - Js.full()[:, :2 * crane.nq]).max()),
+            "frozen_relative_difference_A": float(np.abs(frozen(states[0], u0, w0)[1] - Aa).max()
+                                                  / np.abs(Aa).max()),
             "speedup": out["casadi_sx"]["interval_wall_ms"] / out["pinocchio"]["interval_wall_ms"]}
     return out
 
@@ -191,11 +202,12 @@ def main() -> None:
     lin = chain_linearisation()
     print(f"\nchain twin stage linearisation (N = {lin['N']}, {lin['substeps']} RK4 substeps; "
           f"SX Jacobian {lin['sx_instructions']} instructions, built in {lin['sx_build_s']:.1f} s)")
-    for label in ("pinocchio", "casadi_sx"):
+    for label in ("pinocchio", "pinocchio_frozen", "casadi_sx"):
         r = lin[label]
-        print(f"  {label:<10} {r['interval_wall_ms']:8.2f} ms per interval (CPU "
+        print(f"  {label:<16} {r['interval_wall_ms']:8.2f} ms per interval (CPU "
               f"{r['interval_cpu_ms']:.2f}), {r['horizon_wall_ms']:8.1f} ms per horizon")
-    print(f"  speed-up {lin['speedup']:.1f}x, max |ΔA| {lin['max_abs_difference_A']:.2e}")
+    print(f"  speed-up {lin['speedup']:.1f}x, max |ΔA| {lin['max_abs_difference_A']:.2e}; "
+          f"frozen vs exact max |ΔA| / max |A| {lin['frozen_relative_difference_A']:.2e}")
     fdur = 30.0 if args.quick else 60.0
     fallbacks = forecast_fallbacks("gust", fdur) + forecast_fallbacks("turbulence", fdur)
     print(f"\n{'wind':<12}{'forecast':<14}{'median':>9}{'p99':>9}{'max':>9}{'cpu med':>9}"
@@ -208,12 +220,12 @@ def main() -> None:
     chain_twin = next((r for r in rows if r["crane"].endswith("chain")
                        and r["model"].startswith("twin")), None)
     four = next(r for r in rows if r["crane"].endswith("4rope"))
-    # without the closed loop: the Pinocchio linearisation of one horizon, a lower bound of the
-    # chain twin's RTI step (the QP comes on top)
+    # without the closed loop: the Pinocchio linearisation of one horizon as CraneMPC does it
+    # (frozen Jacobian), a lower bound of the chain twin's RTI step (the QP comes on top)
     measured = {"shipyard_median": ship["median"], "shipyard_p99": ship["p99"],
                 "shipyard_max": ship["max"],
                 "chain_twin_median": (chain_twin["median"] if chain_twin
-                                      else lin["pinocchio"]["horizon_wall_ms"]),
+                                      else lin["pinocchio_frozen"]["horizon_wall_ms"]),
                 "four_rope_median": four["median"]}
     met = {k: (v is not None and v <= TARGETS[k]) for k, v in measured.items()}
     met["zero_fallbacks_every_forecaster"] = all(r["fallbacks"] == 0 for r in fallbacks)

@@ -19,11 +19,21 @@ from mpc.crane.model import PendulumParameters, pendulum_model, pendulum_period,
 from mpc.crane.profiles import TrapezoidProfile, shaper
 from mpc.nmpc.integrators import rk4
 
+#: Length [s] of the transport runs: the trapezoid's hook never settles inside the arrival band
+#: (its swing stays ~0.5 m), so its residual window starts at the planned end of the move (39.3
+#: s); the MPC arrives at ~44 s. 70 s leaves both windows longer than one pendulum period (10 s):
+#: a window of a fraction of a swing (the trapezoid "arrived" at 54.45 s of a 55 s run) measures
+#: the swing's phase, not its amplitude.
+TRANSPORT_DURATION = 70.0
+
 
 @pytest.fixture(scope="module")
 def transport_runs():
-    sc = scenarios.transport(duration=55.0)
-    return sc, {name: sc.run(name) for name in ("trapezoid", "mpc")}
+    # the MPC without its deadline: these tests check what it does, and a loaded test machine
+    # must not turn them into fallback tests (the deadline has its own test, speed lives in
+    # benchmarks/crane_mpc.py)
+    sc = scenarios.transport(duration=TRANSPORT_DURATION)
+    return sc, {"trapezoid": sc.run("trapezoid"), "mpc": sc.run("mpc", max_wall_ms=np.inf)}
 
 
 def test_drag_gain_matches_hand_moment_balance():
@@ -160,16 +170,24 @@ def test_trapezoid_and_zvd_closed_forms():
     np.testing.assert_allclose(amp, [0.25, 0.5, 0.25])
 
 
-@pytest.mark.xfail(strict=False, reason="since the gust travels with the mean wind (frozen "
-                   "advection, 3f8cd12) the hook moving 20 m downwind meets it up to 1.7 s "
-                   "later: trapezoid residual 0.0143 rad (was 0.0243), MPC 0.0026 (was "
-                   "0.0018), a cut of 82 %, not 90 %; with a non-travelling gust the old "
-                   "numbers return bit for bit")
-def test_mpc_cuts_residual_sway_90_percent(transport_runs):
-    _, runs = transport_runs
+def test_mpc_cuts_residual_sway_85_percent(transport_runs):
+    """Residual sway about the drag equilibrium after arrival, MPC (perfect forecast, read along
+    the hook's path) against the trapezoid, each window at least one pendulum period long.
+
+    Measured (70 s): trapezoid 0.0218 rad, MPC 0.0028 rad, a cut of 87 %. The 90 % of the
+    earlier, non-travelling gust is not reached for a physical reason: the gust now travels with
+    the 12 m/s mean wind and falls at the hook (29.7-37.7 s) while the gantry brakes; through the
+    gust the MPC holds the hook on its reference with the gantry on its speed bound (98 % of the
+    URDF limit, 0.657 m/s), ends 0.4 m past the target and creeps back leaning 0.0028 rad behind
+    the equilibrium. With the bound at the URDF limit itself (``speed_margin=1``) the cut is 91 %.
+    """
+    sc, runs = transport_runs
     base, mpc = runs["trapezoid"][1], runs["mpc"][1]
+    period = pendulum_period(sc.crane)
     assert mpc["arrival_time_s"] is not None
-    assert mpc["residual_sway_rad"] <= 0.1 * base["residual_sway_rad"]
+    for stats in (base, mpc):
+        assert TRANSPORT_DURATION - stats["window_start_s"] >= period
+    assert mpc["residual_sway_rad"] <= 0.15 * base["residual_sway_rad"]
     assert mpc["constraint_violations"] == 0
 
 

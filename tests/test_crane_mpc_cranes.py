@@ -78,9 +78,10 @@ def test_multirope_reduced_model_state_and_hook_match_the_plant():
     assert x[4] == pytest.approx(crane.hook_twist(q), abs=1e-12)
 
 
-# The chain's arrival run took 460 s on a loaded machine, beyond the suite's budget: it is
-# covered by the no-crash test above and by benchmarks/crane_mpc.py, not here.
-@pytest.mark.parametrize("name", ["shipyard_gantry_2rope", "shipyard_gantry_4rope"])
+# The chain runs the model ``auto`` picks for it (measured: 10 s CPU for the 45 s run on the
+# reduced pendulum, the RK4 plant at 25 ms steps; the earlier 460 s was the full twin).
+@pytest.mark.parametrize("name", ["shipyard_gantry_chain", "shipyard_gantry_2rope",
+                                  "shipyard_gantry_4rope"])
 def test_chain_and_multirope_mpc_arrive_at_their_target(name):
     crane = load(name)
     target = (6.0, 1.0)

@@ -20,6 +20,7 @@ previous plan, then a braking law, is applied and the step is counted in ``summa
 from __future__ import annotations
 
 import inspect
+import logging
 import time
 from collections.abc import Callable
 
@@ -29,20 +30,25 @@ import numpy as np
 from crane_pin.dynamics import CraneDynamics
 from crane_pin.dynamics.derivatives import DynamicsDerivatives, RK4Linearisation
 from crane_pin.dynamics.drag import AIR_DENSITY
-from crane_pin.exceptions import ControllerError
+from crane_pin.exceptions import ControllerError, SymbolicError
 from crane_pin.model.crane import Crane
+from crane_pin.symbolic.codegen import compile_function
 from crane_pin.wind.base import WindField
 from crane_pin.wind.forecast import (
     FORECASTER_NAMES,
     Forecaster,
+    PerfectForecaster,
     make_forecaster,
     parse_forecast_spec,
 )
 from mpc.crane.model import PREDICTION_COULOMB_VELOCITY, PredictionModel, make_model
 from mpc.crane.task import CallTimer, MoveTask
 from mpc.nmpc.controller import NMPC
+from mpc.nmpc.integrators import rk4
 from mpc.nmpc.problem import OCP, SoftConstraint
 from mpc.nmpc.stats import Progress
+
+log = logging.getLogger("mpc.crane.controller")
 
 #: ``h ρ`` bound of the prediction's RK4 substeps (its stability limit is 2.78 on the real axis,
 #: 2.83 on the imaginary one).
@@ -64,6 +70,17 @@ WEIGHTS = {"hook": 1.0, "speed": 1.0, "sway": 8.0, "sway_rate": 8.0, "hoist": 1.
 #: ``auto`` keeps the full twin while its estimated RTI step stays under this share of the
 #: deadline (the QP and the packing need the rest).
 TWIN_BUDGET = 0.5
+#: Jacobian of a chain twin's Pinocchio linearisation
+#: (:class:`crane_pin.dynamics.derivatives.RK4Linearisation`): ``"frozen"``, one ABA derivative
+#: per interval instead of four per RK4 substep (measured on the 8-link chain, 4 substeps: 7x
+#: cheaper per interval with the compiled state map; the A matrix within 1 % of the exact one at
+#: a hanging chain in 12 m/s wind), the gaps still from the nonlinear RK4 map.
+CHAIN_JACOBIAN = "frozen"
+#: ``auto`` hands a chain to the full twin only up to this many states: the QP of a real-time
+#: iteration grows as ``N nx³`` (HPIPM's Riccati recursion). Measured on the 8-link chain (36
+#: states, N = 40, loaded 2-core machine): the QP step alone took ~110 ms CPU, twice the 50 ms
+#: deadline; a 2-link chain (12 states) scales that to ~5 ms.
+TWIN_MAX_STATES = 12
 
 
 def choose_model(crane: Crane, N: int, dt: float, deadline_ms: float,
@@ -74,8 +91,9 @@ def choose_model(crane: Crane, N: int, dt: float, deadline_ms: float,
       tree twin cannot hold the loop closures);
     * a hoist: ``twin`` (the reduced pendulum has no hoist);
     * one rope link: ``twin`` (8–10 states, compiled CasADi linearisation);
-    * a chain of links: ``twin`` if its RTI step, estimated from the measured time of one
-      Pinocchio derivative evaluation times ``4 × substeps × N``, fits in
+    * a chain of links: ``twin`` if it has at most :data:`TWIN_MAX_STATES` states and its
+      linearisation, estimated from the measured time of one Pinocchio derivative evaluation
+      times ``N`` (the :data:`CHAIN_JACOBIAN` mode: one per interval), fits in
       :data:`TWIN_BUDGET` × the deadline, else ``pendulum``.
     """
     if crane.closures:
@@ -88,23 +106,22 @@ def choose_model(crane: Crane, N: int, dt: float, deadline_ms: float,
         return "twin", "one rope link: the full twin is small"
     deriv = DynamicsDerivatives(CraneDynamics(crane, coulomb_velocity=coulomb_velocity))
     q, v, u = crane.q0, np.zeros(crane.nv), np.zeros(len(crane.actuators))
-    d = deriv(q, v, u, np.zeros(2))
-    nv = crane.nv
-    jac = np.block([[np.zeros((nv, nv)), np.eye(nv)], [d.dq, d.dv]])
-    substeps = max(1, int(np.ceil(dt * np.abs(np.linalg.eigvals(jac)).max() / RK4_STEP_RHO)))
     times = []
     for _ in range(5):
         t0 = time.perf_counter()
         deriv(q, v, u, np.array([10.0, 0.0]))
         times.append(time.perf_counter() - t0)
-    estimate = float(np.median(times)) * 4 * substeps * N * 1e3
-    if estimate <= TWIN_BUDGET * deadline_ms:
-        return "twin", (f"{links}-link chain: full twin, estimated {estimate:.0f} ms per RTI "
-                        f"step within the {deadline_ms:.0f} ms deadline")
-    return "pendulum", (f"{links}-link chain: the full twin ({2 * nv} states, {substeps} RK4 "
-                        f"substeps) would take ~{estimate:.0f} ms per RTI step, past "
-                        f"{TWIN_BUDGET:g} x the {deadline_ms:.0f} ms deadline; reduced "
-                        "pendulum (--mpc-model twin forces the twin)")
+    estimate = float(np.median(times)) * N * 1e3
+    nx = 2 * crane.nv
+    if nx <= TWIN_MAX_STATES and estimate <= TWIN_BUDGET * deadline_ms:
+        return "twin", (f"{links}-link chain: full twin, linearisation estimated {estimate:.0f} "
+                        f"ms per RTI step within the {deadline_ms:.0f} ms deadline")
+    why = (f"its {nx} states exceed {TWIN_MAX_STATES} (the RTI's QP grows as N nx^3)"
+           if nx > TWIN_MAX_STATES else
+           f"its linearisation alone, ~{estimate:.0f} ms per RTI step, is past "
+           f"{TWIN_BUDGET:g} x the {deadline_ms:.0f} ms deadline")
+    return "pendulum", (f"{links}-link chain: the full twin would miss the deadline, {why}; "
+                        "reduced pendulum (--mpc-model twin forces the twin)")
 
 
 #: Forecast names (the registry of :mod:`crane_pin.wind.forecast`; a spec may add options,
@@ -122,8 +139,9 @@ class CraneMPC:
         Hook target ``(x, y)`` [m].
     forecast : str or Forecaster
         A forecast spec of :func:`crane_pin.wind.forecast.make_forecaster` (``"perfect"`` and
-        ``"upwind:DIST"`` read the wind field given to :meth:`reset`; ``"none"`` holds the
-        measured wind), or a :class:`Forecaster`.
+        ``"upwind:DIST"`` read the wind field given to :meth:`reset`, ``"perfect"`` along the
+        hook's path over the horizon: its position now plus the reference's move; ``"none"``
+        holds the measured wind), or a :class:`Forecaster`.
     model : str
         Prediction model, ``"twin"`` (full), ``"pendulum"`` (reduced; rope-count aware with the
         twist mode on a multi-rope block) or ``"auto"`` (:func:`choose_model`; the choice and
@@ -213,8 +231,9 @@ class CraneMPC:
                 and "linearize" in params and "linearize" not in nmpc_options):
             opts["linearize"] = RK4Linearisation(
                 CraneDynamics(crane, rho, coulomb_velocity), dt, self.ocp.substeps,
-                self.model.u_scale)
-            self.linearisation = "pinocchio"
+                self.model.u_scale, jacobian=CHAIN_JACOBIAN,
+                step=self._state_map(nmpc_options.get("compile_stage") is not False))
+            self.linearisation = f"pinocchio ({CHAIN_JACOBIAN} Jacobian)"
         self.nmpc = NMPC(self.ocp, solver, max_wall_ms=max_wall_ms, fallback=self._brake,
                          **{**opts, **nmpc_options})
         self.forecaster: Forecaster | None = None
@@ -304,6 +323,19 @@ class CraneMPC:
         rho = np.abs(np.linalg.eigvals(jac(m.state(crane.q0, np.zeros(crane.nv))).full())).max()
         return max(1, int(np.ceil(dt * rho / RK4_STEP_RHO)))
 
+    def _state_map(self, compiled: bool) -> Callable[[np.ndarray, np.ndarray, np.ndarray],
+                                                     np.ndarray]:
+        """``x⁺ = F(x, u_s, w)``, the prediction's RK4 interval map (the OCP's), compiled with
+        gcc (cached on disk) unless ``compiled`` is false or no compiler is found: the state
+        part of the chain's frozen-Jacobian linearisation."""
+        F = rk4(self.model.f, self.ocp.dt, self.ocp.substeps)
+        if compiled:
+            try:
+                F = compile_function(F)
+            except SymbolicError as exc:
+                log.warning("prediction map of %s uncompiled: %s", self.model.name, exc)
+        return lambda x, u, w: F(x, u, w).full().ravel()
+
     def _brake(self, x: np.ndarray) -> np.ndarray:
         """Safe braking input: oppose each axis' motion, full force above a third of its limit."""
         m = self.model
@@ -333,15 +365,6 @@ class CraneMPC:
     def _stage_data(self, t: float, x: np.ndarray, wind: np.ndarray):
         N, dt = self.ocp.N, self.ocp.dt
         leads = dt * np.arange(N + 1)
-        if self.forecaster is None:
-            w = np.zeros((N + 1, 2))
-        else:
-            hook = np.asarray(self.model.hook(x), dtype=float).ravel()
-            self.forecaster.observe(t, np.asarray(wind, dtype=float)[:2], hook_position=hook)
-            w = self.forecaster.predict(t, leads)
-        # the one-step-ahead forecast, for the report plots
-        self._forecast_log[0].append(float(t + dt))
-        self._forecast_log[1].append(w[1].tolist())
         m = self.model
         if self.profile is None:
             self.profile = self.task.profile(t, x[m.axis_q[self.task.act]])
@@ -352,6 +375,24 @@ class CraneMPC:
         ref[:, 2 + self.task.act] = vel
         if self.hoist_q is not None:
             ref[:, 6 + m.nu] = self._x_start[self.hoist_q]
+        if self.forecaster is None:
+            w = np.zeros((N + 1, 2))
+        else:
+            hook = np.asarray(m.hook(x), dtype=float).ravel()
+            self.forecaster.observe(t, np.asarray(wind, dtype=float)[:2], hook_position=hook)
+            if isinstance(self.forecaster, PerfectForecaster) and self.forecaster.wind is not None:
+                # the oracle reads the field where the hook will be: a gust travelling with the
+                # mean wind meets a hook moving downwind later than it reaches its present
+                # position. The path is the hook now plus the reference's move from now on.
+                path = np.empty((N + 1, 3))
+                path[:, :2] = hook[:2] + (ref[:, :2] - ref[0, :2])
+                path[:, 2] = hook[2]
+                w = np.asarray(self.forecaster.wind.velocity_along(t + leads, path), float)
+            else:
+                w = self.forecaster.predict(t, leads)
+        # the one-step-ahead forecast, for the report plots
+        self._forecast_log[0].append(float(t + dt))
+        self._forecast_log[1].append(w[1].tolist())
         return w, ref
 
     def __call__(self, t: float, q: np.ndarray, v: np.ndarray, wind: np.ndarray) -> np.ndarray:
