@@ -73,8 +73,10 @@ TWIN_BUDGET = 0.5
 #: Jacobian of a chain twin's Pinocchio linearisation
 #: (:class:`crane_pin.dynamics.derivatives.RK4Linearisation`): ``"frozen"``, one ABA derivative
 #: per interval instead of four per RK4 substep (measured on the 8-link chain, 4 substeps: 7x
-#: cheaper per interval with the compiled state map; the A matrix within 1 % of the exact one at
-#: a hanging chain in 12 m/s wind), the gaps still from the nonlinear RK4 map.
+#: cheaper per interval with the compiled state map), the gaps still from the nonlinear RK4 map.
+#: An inexact Jacobian: within 1 % of the exact A at a hanging chain in 12 m/s wind, but of the
+#: order of A itself at random kinks of 0.03 rad per link (the 64 rad/s link modes turn by 6 rad
+#: over an interval); the chain twin's closed loop still arrives as the pendulum's does (36.2 s).
 CHAIN_JACOBIAN = "frozen"
 #: ``auto`` hands a chain to the full twin only up to this many states: the QP of a real-time
 #: iteration grows as ``N nx³`` (HPIPM's Riccati recursion). Measured on the 8-link chain (36
@@ -147,7 +149,8 @@ class CraneMPC:
         twist mode on a multi-rope block) or ``"auto"`` (:func:`choose_model`; the choice and
         its reason are ``model`` and ``model_reason`` in :meth:`summary`). A twin with more than
         one rope link is linearised with Pinocchio's derivatives
-        (:class:`crane_pin.dynamics.derivatives.RK4Linearisation`) when the NMPC takes a
+        (:class:`crane_pin.dynamics.derivatives.RK4Linearisation`, :data:`CHAIN_JACOBIAN`
+        Jacobian, the compiled RK4 map of the twin for the state) when the NMPC takes a
         ``linearize`` callback.
     N, dt : int, float
         Shooting intervals and interval = control period [s]; default ``dt`` is 0.1 s or a
