@@ -10,6 +10,7 @@ import pytest
 from scipy.signal import lfilter
 
 from crane_pin.exceptions import ControllerError
+from crane_pin.studies.forecast import gust_record
 from crane_pin.wind import (
     FORECASTER_NAMES,
     ARForecaster,
@@ -184,15 +185,38 @@ def test_upwind_without_noise_on_a_frozen_field_equals_perfect_over_its_lead():
 
 
 def test_upwind_noise_degrades_its_skill_by_the_noise():
-    # leads and issue times on the sensor's 10 Hz grid and a lead of 125 samples: each forecast
-    # inside the lead is one noisy sample, so RMSE(τ) = √(2 σ²) (two components)
+    # leads and issue times on the sensor's 10 Hz grid and the nominal lead D/U of 125 samples
+    # (window=0: no cross-correlation lag between the samples): each forecast inside the lead is
+    # one noisy sample, so RMSE(τ) = √(2 σ²) (two components)
     wind = _frozen_gust()
     sigma = 0.5
     leads = np.arange(0.5, 12.5 + 1e-9, 0.5)
-    up = make_forecaster(f"upwind:150:noise={sigma}:memory=1e9:adapt=0:seed=4", wind=wind)
+    up = make_forecaster(f"upwind:150:noise={sigma}:memory=1e9:adapt=0:window=0:seed=4",
+                         wind=wind)
     err = forecast_skill(up, wind, np.arange(0.0, 200.0, 0.1), leads, point=HOOK, every=2)
     assert np.sqrt(np.mean(err ** 2)) == pytest.approx(math.sqrt(2.0) * sigma, rel=0.05)
     assert np.all(err > 0.8 * math.sqrt(2.0) * sigma)
+
+
+def test_upwind_lead_from_the_cross_correlation_is_the_records_travel_time():
+    # a gusty record travels at its own mean speed (the gust included), which the running mean
+    # of the sensor misses: D/U is off by ~1 %, the cross-correlation lag is not
+    wind = gust_record(seed=3, duration=200.0, t0=70.0)
+    mean = wind.mean_velocity()
+    grid, leads = np.arange(0.0, 110.0, 0.1), np.array([2.0, 5.0, 10.0])
+    kw = {"point": HOOK, "warmup": 30.0, "every": 5}
+    nominal = make_forecaster("upwind:150:window=0", wind=wind)
+    err_nominal = forecast_skill(nominal, wind, grid, leads, **kw)
+    up = make_forecaster("upwind:150", wind=wind)
+    err = forecast_skill(up, wind, grid, leads, **kw)
+    # the travel time from where the sensor is (upwind along the running mean's direction)
+    travel = float((HOOK - up.sensor_position(HOOK))[:2] @ mean) / float(mean @ mean)
+    assert abs(nominal.lead - travel) > 0.005 * travel
+    assert up.lead == pytest.approx(travel, rel=2e-3)
+    assert up.correlation > 0.95
+    assert np.all(err < 0.5 * err_nominal)
+    with pytest.raises(ControllerError, match="window must be 0"):
+        make_forecaster("upwind:150:window=5")
 
 
 def test_upwind_on_decorrelated_turbulence_is_no_worse_than_persistence():

@@ -328,12 +328,57 @@ class ARForecaster(Forecaster):
         )
 
 
+class _Series:
+    """A time series of 2-vectors in preallocated arrays: appends and drops of old samples in
+    amortised O(1), the live part a view (no list-to-array conversion per observation)."""
+
+    def __init__(self, capacity: int = 256) -> None:
+        self._t = np.empty(capacity)
+        self._v = np.empty((capacity, 2))
+        self._lo = self._hi = 0
+
+    def __len__(self) -> int:
+        return self._hi - self._lo
+
+    @property
+    def times(self) -> np.ndarray:
+        """Sample times [s] (a view)."""
+        return self._t[self._lo:self._hi]
+
+    @property
+    def values(self) -> np.ndarray:
+        """Samples ``(n, 2)`` (a view)."""
+        return self._v[self._lo:self._hi]
+
+    def append(self, t: float, v: np.ndarray) -> None:
+        """Add one sample at the end."""
+        if self._hi == self._t.size:
+            n = len(self)
+            if 2 * n > self._t.size:  # more than half live: grow, else compact in place
+                self._t = np.concatenate([self._t, np.empty(self._t.size)])
+                self._v = np.concatenate([self._v, np.empty_like(self._v)])
+            self._t[:n] = self._t[self._lo:self._hi]
+            self._v[:n] = self._v[self._lo:self._hi]
+            self._lo, self._hi = 0, n
+        self._t[self._hi] = t
+        self._v[self._hi] = v
+        self._hi += 1
+
+    def drop_before(self, t: float) -> None:
+        """Forget the samples before ``t`` but the last of them (and never the last two)."""
+        before = int(np.searchsorted(self.times, t))
+        self._lo += max(0, min(before - 1, len(self) - 2))
+
+
 #: Lag search range of the upwind lead estimate, in units of ``D/U`` [-].
 XCORR_RANGE = (0.5, 1.5)
 #: Shortest span of hook measurements [s] the lag is estimated from.
 XCORR_MIN_SPAN = 15.0
-#: Peak correlation [-] below which the lag estimate is not trusted (``D/U`` is used).
-XCORR_MIN_CORR = 0.3
+#: Peak correlation [-] below which the lag estimate is not trusted (``D/U`` is used): 150 m
+#: apart in Kaimal turbulence (12 m/s, 15 %, coherence ``exp(−a f D/U)``) the peak is ~0.5 and
+#: broad, its lag scattering by ±2 s even over 10 min, while a record advected frozen (or with
+#: 0.5 m/s sensor noise) peaks at 0.76–1.0 within a few hundredths of a second of ``D/U``.
+XCORR_MIN_CORR = 0.6
 #: Period of the lag re-estimation [s].
 XCORR_EVERY = 1.0
 
@@ -399,7 +444,7 @@ class UpwindForecaster(Forecaster):
 
     def __init__(self, distance: float, noise: float = 0.0, rate: float = 10.0,
                  memory: float = 600.0, adapt: int = 1, horizon: float = 10.0,
-                 step: float = 0.5, min_speed: float = 1.0, window: float = 60.0,
+                 step: float = 0.5, min_speed: float = 1.0, window: float = 120.0,
                  seed: int = 0) -> None:
         for label, value in (("distance", distance), ("rate", rate), ("memory", memory),
                              ("horizon", horizon), ("step", step), ("min_speed", min_speed)):
@@ -427,13 +472,10 @@ class UpwindForecaster(Forecaster):
                 raise ControllerError(f"upwind forecaster needs a WindField, got {wind!r}")
             self.wind = wind
         self._rng = np.random.default_rng(self.seed)
-        self._times: list[float] = []
-        self._values: list[np.ndarray] = []
-        self._hook_t: list[float] = []
-        self._hook_w: list[np.ndarray] = []
+        self._record = _Series()  # the upwind sensor's samples
+        self._hook = _Series()  # the hook's measurements
         self._mean: np.ndarray | None = None
         self._next = -math.inf
-        self._cache: tuple[np.ndarray, ...] | None = None
         n = self.grid.size
         # weights per (component, lead): θ = [a, b], prior the frozen field
         self.theta = np.zeros((2, n, 2))
@@ -500,11 +542,11 @@ class UpwindForecaster(Forecaster):
             return float(np.sum(a * b) / math.sqrt(max(float(np.sum(b * b)), 1e-300) * a_norm))
 
         # between the grid neighbours of the peak the record is interpolated linearly, so the
-        # correlation is smooth there: a bounded scalar search finds the peak to 1 ms
+        # correlation is smooth there: a bounded scalar search finds the peak to 1 µs
         peak = (j_hi - m) / self.rate
         best = minimize_scalar(lambda lag: -corr(lag), method="bounded",
                                bounds=(peak - 1.0 / self.rate, peak + 1.0 / self.rate),
-                               options={"xatol": 1e-3})
+                               options={"xatol": 1e-6})
         self._lag = float(best.x)
         self.correlation = float(-best.fun)
 
@@ -523,10 +565,7 @@ class UpwindForecaster(Forecaster):
 
     def _arrays(self) -> tuple[np.ndarray, ...]:
         """The histories as arrays (converted once per observation)."""
-        if self._cache is None:
-            self._cache = (np.asarray(self._hook_t), np.asarray(self._hook_w),
-                           np.asarray(self._times), np.asarray(self._values))
-        return self._cache
+        return self._hook.times, self._hook.values, self._record.times, self._record.values
 
     def _features(self, t_issue: np.ndarray, leads: np.ndarray) -> np.ndarray:
         """Per issue time and component ``[w(t) − w̄, r(t + min(τ − L, 0)) − w̄]``, ``(n, 2, 2)``."""
@@ -541,11 +580,11 @@ class UpwindForecaster(Forecaster):
     def _fit(self, t: float) -> None:
         """One RLS update per (component, lead) on the pair that ends now: target ``w(t)``,
         features at the issue time ``t − τ``."""
-        ok = t - self.grid >= self._hook_t[0]
+        ok = t - self.grid >= self._hook.times[0]
         if not np.any(ok):
             return
         x = self._features(t - self.grid[ok], self.grid[ok])  # (m, 2 components, 2)
-        y = np.asarray(self._hook_w[-1]) - self._mean  # (2,)
+        y = self._hook.values[-1] - self._mean  # (2,)
         forget = math.exp(-max(t - self._t_fit, 0.0) / self.memory)
         for c in range(2):
             th, P, phi = self.theta[c, ok], self._P[c, ok], x[:, c, :]
@@ -577,36 +616,28 @@ class UpwindForecaster(Forecaster):
         while self._next <= t + 1e-9:
             ts = self._next
             w = self._sample(ts, self.sensor_position(hook_position))
-            self._times.append(ts)
-            self._values.append(w)
+            self._record.append(ts, w)
             self._mean += gain * (w - self._mean)
             self._next = round((ts + step) * self.rate) / self.rate
-        if self._hook_t and t <= self._hook_t[-1]:
-            self._hook_w[-1] = w_hook
+        if len(self._hook) and t <= self._hook.times[-1]:
+            self._hook.values[-1] = w_hook
         else:
-            self._hook_t.append(t)
-            self._hook_w.append(w_hook)
-        self._cache = None
+            self._hook.append(t, w_hook)
         if self.window > 0.0 and t >= self._t_lag + XCORR_EVERY - 1e-9:
             self._estimate_lag(t)
-        if self.adapt and len(self._hook_t) > 1:
+        if self.adapt and len(self._hook) > 1:
             self._fit(t)
         # keep the histories the lead, the lag search and the lead grid need
         keep = max(2.0 * max(self.lead, XCORR_RANGE[1] * self.nominal_lead) + self.window,
                    float(self.grid[-1])) + 2.0 * step + 1.0
-        for times, values in ((self._times, self._values), (self._hook_t, self._hook_w)):
-            drop = 0
-            while drop < len(times) - 2 and times[drop + 1] < t - keep:
-                drop += 1
-            if drop:
-                del times[:drop], values[:drop]
-        self._cache = None
+        self._record.drop_before(t - keep)
+        self._hook.drop_before(t - keep)
 
     def predict(self, t: float, times_ahead: np.ndarray) -> np.ndarray:
-        if not self._times:
+        if not len(self._record):
             raise ControllerError("upwind forecaster: predict() called before observe()")
         tau = np.asarray(times_ahead, dtype=float).reshape(-1)
-        t_issue = self._hook_t[-1]
+        t_issue = float(self._hook.times[-1])
         leads = float(t) + tau - t_issue  # from the last hook measurement
         x = self._features(np.full(tau.size, t_issue), leads)  # (n, 2, 2)
         out = np.empty((tau.size, 2))
@@ -812,7 +843,7 @@ FORECASTERS: dict[str, ForecasterKind] = {
     "ar": ForecasterKind(ARForecaster, (),
                          "AR(p) by recursive least squares [:order=4][:lag=0.5][:memory=600]"),
     "upwind": ForecasterKind(UpwindForecaster, ("distance",),
-                             "upwind:DIST[:noise=SIGMA][:rate=HZ][:adapt=1][:window=60] sensor "
+                             "upwind:DIST[:noise=SIGMA][:rate=HZ][:adapt=1][:window=120] sensor "
                              "DIST m upwind of the hook"),
     "kalman": ForecasterKind(KalmanForecaster, (),
                              "Kalman filter on a Kaimal shaping filter [:ti=0.15][:length=L]"
