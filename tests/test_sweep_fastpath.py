@@ -66,15 +66,19 @@ def test_constant_input_matches_open_loop_simulation(crane, tmp_path):
 
 def test_spatial_turbulence_stays_within_1cm_of_the_full_path(crane, fast):
     """Spatial turbulence is sampled along the drag bodies' path of a run before (module
-    docstring): over 60 s, while the free gantry drifts ~30 m downwind, the hook stays within
-    1 cm of ``simulate(integrator="rk4")``, which reads the field at every stage's own body
-    positions (measured 2 mm; with the bodies held at rest alone it is ~1 m)."""
+    docstring): over 60 s, while the free trolley drifts 25 m downwind onto its rail-end buffer
+    (t = 52 s), the hook stays within 1 cm of ``simulate(integrator="rk4")``, which reads the
+    field at every stage's own body positions. Measured: hook 0.24 mm, sway 1.2e-5 rad after 6
+    passes; a fixed 3 passes left 2.4 mm and 1.3e-4 rad once the buffer stops the trolley, the
+    bodies held at rest alone ~3 m."""
     spec = "kaimal:12:ti=0.15:seed=3:duration=600@30"
     q0 = {"rope_1_sway_x": 0.05}
     ref = simulate(crane, wind=parse_wind_spec(spec), duration=60.0, q0=q0, integrator="rk4")
     got = fast.simulate(parse_wind_spec(spec), 60.0, q0=q0)
     travel = np.linalg.norm(ref.hook[:, :2] - ref.hook[0, :2], axis=1)
     assert travel.max() > 10.0  # the case travels: rest positions alone would not do
+    assert ref.q[:, crane.q_index(crane.roles.joints["trolley"])].max() > 25.0  # onto the buffer
+    assert got.info["spatial_wind_change"] < 1e-3 and got.info["spatial_passes"] > 3
     assert np.max(np.linalg.norm(got.hook - ref.hook, axis=1)) < 1e-2
     np.testing.assert_allclose(got.sway, ref.sway, atol=1e-4)
     np.testing.assert_allclose(got.wind, ref.wind, atol=1e-2)  # at the hook, as simulate says

@@ -22,15 +22,19 @@ A wind that varies in space (spatial turbulence travelling with the mean wind, a
 cannot be read inside the compiled loop, so it is sampled before each run, at stage points
 guessed from a run before: the first run has every drag body at its nominal rest position (the
 initial configuration with the ropes hanging straight, :meth:`FastSimulator.rest_points`), each
-further one (:data:`SPATIAL_PASSES` in all) the bodies' path of the run before (at the steps and,
-for the midpoint stages, halfway between them). The wind depends only weakly on the position (a
-carriage drifting tens of metres changes it; sway of decimetres barely does, against turbulence
-length scales of tens to hundreds of metres and the 5 m lattice), so the passes converge fast;
-what is left is the difference between the interpolated path and the RK4 stage states.
-``tests/test_sweep_fastpath.py`` holds the result to the full ``simulate(integrator="rk4")``
-path on a turbulent case in which the gantry drifts ~30 m: hook within 1 cm over 60 s (measured
-2 mm), sway within 1e-4 rad. The cost is ``SPATIAL_PASSES`` runs of the loop and field
-evaluations at ``2 n + 1`` stage times per body.
+further one the bodies' path of the run before (at the steps and, for the midpoint stages,
+halfway between them), until the sampled wind changes by less than :data:`SPATIAL_WIND_TOL`
+from one run to the next (at most :data:`MAX_SPATIAL_PASSES` runs; ``info`` records the passes
+and the last change). The wind depends only weakly on the position (a carriage drifting tens of
+metres changes it; sway of decimetres barely does, against turbulence length scales of tens to
+hundreds of metres and the 5 m lattice), so the passes converge fast; what is left is the
+difference between the interpolated path and the RK4 stage states. A fixed count of passes is
+not enough: a run whose carriage meets its rail-end buffer is more sensitive to where the wind
+was read (the kaimal case below: three passes left 1.3e-4 rad of sway, the converged passes
+1.2e-5 rad). ``tests/test_sweep_fastpath.py`` holds the result to the full
+``simulate(integrator="rk4")`` path on a turbulent case in which the trolley drifts 25 m onto
+its buffer: hook within 1 cm over 60 s, sway within 1e-4 rad. The cost is one run of the loop
+and field evaluations at ``2 n + 1`` stage times per body per pass.
 (``crane_pin.simulate`` by default runs the same compiled twin with error control and a
 controller: :mod:`crane_pin.simulation.compiled`.)
 """
@@ -62,8 +66,10 @@ from crane_pin.wind.base import WindField
 #: Steps per call of the compiled loop; the last chunk of a run is padded and cut.
 DEFAULT_CHUNK = 200
 #: Runs in a wind that varies in space: the first with the drag bodies at rest, each further one
-#: with the wind sampled along the bodies' path of the run before (see the module docstring).
-SPATIAL_PASSES = 3
+#: with the wind sampled along the bodies' path of the run before (see the module docstring),
+#: until the sampled wind changes by less than SPATIAL_WIND_TOL [m/s] between two runs.
+SPATIAL_WIND_TOL = 1e-3
+MAX_SPATIAL_PASSES = 8
 
 
 class FastSimulator:
@@ -143,10 +149,7 @@ class FastSimulator:
         """
         if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0):
             raise SimulationError(f"duration must be finite and > 0, got {duration!r}")
-        if wind is not None and not is_height_independent(wind):
-            passes = SPATIAL_PASSES
-        else:
-            passes = 1
+        spatial = wind is not None and not is_height_independent(wind)
         q, v = initial_state(self.crane, q0, v0)
         x0 = np.concatenate([q, v])
         n = max(1, math.ceil(duration / self.step(x0) - 1e-9))  # the rule of crane_pin.simulate
@@ -161,19 +164,24 @@ class FastSimulator:
             return wind_along(wind, np.repeat(stage, self.nb), path.reshape(-1, 3)).reshape(
                 len(stage), self.nb, 2)
 
-        if wind is not None and passes == 1:
+        if wind is not None and not spatial:
             w[:] = np.asarray(wind.sample(stage), float)[:, None, :]
-        elif wind is not None:  # pass 1: every body at its rest position all along
+        elif spatial:  # pass 1: every body at its rest position all along
             w[:] = at(np.broadcast_to(self.rest_points(x0), (len(stage), self.nb, 3)))
         wall0 = time.perf_counter()
         X, Y = self._run(x0, self._params(us, w, dt))
-        for _ in range(passes - 1):  # the bodies' path of the pass before, midpoints between
+        passes, change = 1, math.inf
+        while spatial and change >= SPATIAL_WIND_TOL and passes < MAX_SPATIAL_PASSES:
+            # the bodies' path of the pass before, midpoints between
             p_steps = np.asarray(self._points_map(X.T), dtype=float).T.reshape(n + 1, self.nb, 3)
             path = np.empty((len(stage), self.nb, 3))
             path[0::2] = p_steps
             path[1::2] = 0.5 * (p_steps[:-1] + p_steps[1:])
-            w[:] = at(path)
+            w_new = at(path)
+            change = float(np.max(np.abs(w_new - w)))
+            w[:] = w_new
             X, Y = self._run(x0, self._params(us, w, dt))
+            passes += 1
         wall = time.perf_counter() - wall0
         if not np.all(np.isfinite(X)):
             k = int(np.argwhere(~np.isfinite(X))[0, 0])
@@ -189,6 +197,8 @@ class FastSimulator:
         traj.info.update({"crane": self.crane.name, "source": self.crane.source, "dt": dt,
                           "control_dt": dt, "wind": repr(wind), "controller": "open loop",
                           "engine": "fast" if self.compiled else "casadi-vm",
+                          "spatial_passes": passes,
+                          "spatial_wind_change": change if spatial else 0.0,
                           "wall_time_s": wall,
                           "real_time_factor": duration / wall if wall > 0 else math.inf})
         return traj
