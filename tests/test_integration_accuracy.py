@@ -66,6 +66,17 @@ def test_three_link_rope_with_three_different_link_angles(seed):
 
 
 @needs_gcc
+def test_one_link_swung_wide_in_both_planes():
+    """A ±0.5 rad swing in both planes with free carriages: the run is sensitive to its start
+    (the deviation grows about tenfold every 5 s after t = 5 s), so this is the start that sets
+    the default atol. Measured: hook 5.0e-3 mm, joints 4.3e-3 mrad at the defaults; atol 3e-8
+    gives 0.33 mm, 1e-7 0.18 mm (over the bar)."""
+    crane = load("shipyard_gantry")
+    hook, joints, _ = _errors(crane, {"rope_1_sway_x": 0.5, "rope_1_sway_y": -0.5})
+    assert hook < HOOK_BAR and joints < JOINT_BAR, (hook, joints)
+
+
+@needs_gcc
 def test_shipped_eight_link_chain_started_in_all_modes():
     """Measured: hook 1.4e-6 mm, joints 1.4e-5 mrad at the defaults (the old default RK4 step
     was 5 mm and 34 mrad off on such a start)."""
