@@ -84,6 +84,14 @@ def test_spatial_turbulence_stays_within_1cm_of_the_full_path(crane, fast):
     np.testing.assert_allclose(got.wind, ref.wind, atol=1e-2)  # at the hook, as simulate says
 
 
+def test_unsettled_spatial_wind_is_logged(fast, monkeypatch, caplog):
+    """Capped at two passes the sampled Kaimal wind still moves by metres per second: said."""
+    monkeypatch.setattr("crane_pin.sweep.fastpath.MAX_SPATIAL_PASSES", 2)
+    got = fast.simulate(parse_wind_spec("kaimal:12:ti=0.15:seed=3:duration=600@30"), 30.0)
+    assert got.info["spatial_passes"] == 2 and got.info["spatial_wind_change"] > 1e-3
+    assert "still changed by" in caplog.text
+
+
 def test_a_height_profile_runs_and_bad_inputs_are_rejected(crane, fast):
     wind = parse_wind_spec("const:10:profile=power")
     ref = simulate(crane, wind=wind, duration=5.0, integrator="rk4")

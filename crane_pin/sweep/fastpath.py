@@ -41,6 +41,7 @@ controller: :mod:`crane_pin.simulation.compiled`.)
 
 from __future__ import annotations
 
+import logging
 import math
 import time
 from pathlib import Path
@@ -62,6 +63,8 @@ from crane_pin.symbolic.codegen import compile_function
 from crane_pin.symbolic.integrators import rk4_step
 from crane_pin.symbolic.twin import casadi_crane_dynamics
 from crane_pin.wind.base import WindField
+
+log = logging.getLogger(__name__)
 
 #: Steps per call of the compiled loop; the last chunk of a run is padded and cut.
 DEFAULT_CHUNK = 200
@@ -182,6 +185,9 @@ class FastSimulator:
             w[:] = w_new
             X, Y = self._run(x0, self._params(us, w, dt))
             passes += 1
+        if spatial and change >= SPATIAL_WIND_TOL:
+            log.warning("fast path: the wind sampled along the path still changed by %.3g m/s "
+                        "after %d passes (tolerance %.3g m/s)", change, passes, SPATIAL_WIND_TOL)
         wall = time.perf_counter() - wall0
         if not np.all(np.isfinite(X)):
             k = int(np.argwhere(~np.isfinite(X))[0, 0])
