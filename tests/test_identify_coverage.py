@@ -77,3 +77,33 @@ def test_a_parameter_the_record_does_not_excite_is_said_so(crane, tmp_path):
         assert fit[name]["excited"] is False and fit[name]["value"] is None
     assert fit["trolley_viscous"]["excited"] is True
     assert fit["trolley_viscous"]["value"] == pytest.approx(1000.0, rel=0.01)
+
+
+#: Noise seeds of the coverage study.
+COVERAGE_SEEDS = range(20)
+#: Least number of the 20 intervals of each parameter that must hold the truth: the binomial
+#: lower 99 % bound for 95 % intervals (P(X ≤ 15 | n = 20, p = 0.95) = 0.3 %).
+COVERAGE_MIN = 16
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(1200)   # ~80 s CPU; up to 4x that in wall time on the loaded machine
+def test_intervals_cover_the_truth_under_measurement_noise(crane):
+    # One accurate record (rtol 1e-10: its own error, 5e-5 m, is far below the 1 mm noise;
+    # at simulate's default tolerances a 60 s record of this run is 0.9 mm off and its
+    # bias, not the estimator, decides the coverage), 20 noise seeds. The rope starts at 0.08
+    # rad so that 15 s excite the pivot damping too. Measured (seeds 0–19): 92/100 intervals
+    # hold the truth, per parameter 17, 17, 20, 20, 18 of 20 (78 s CPU); on a 20 s record
+    # 93/100, and 87/100 (the trolley 16 of 20) with the wind replayed at the measured
+    # positions only.
+    record = simulate(crane, controller=_excitation, wind=WIND, duration=15.0, control_dt=0.1,
+                      sample_dt=0.1, rtol=1e-10, atol=1e-11, q0={"rope_1_sway_x": 0.08})
+    hits = dict.fromkeys(TRUTH, 0)
+    for seed in COVERAGE_SEEDS:
+        fit = identify_friction(crane, _noisy(record, seed), wind=WIND)
+        assert fit.not_excited == {}, seed                   # every parameter is reported
+        for name, sd, low, high in zip(fit.names, fit.stderr, fit.low, fit.high):
+            hits[name] += bool(low <= TRUTH[name] <= high)
+            # informative, not just wide (measured: at most 4.4 % on the axes, 16 % on the pivot)
+            assert sd < (0.3 if name == "pivot_damping" else 0.1) * TRUTH[name], (seed, name)
+    assert all(k >= COVERAGE_MIN for k in hits.values()), hits
