@@ -46,8 +46,6 @@ def test_bad_input_exits_2_with_one_line(tmp_path, args, message):
     assert message in res.output and len(res.output.strip().splitlines()) == 1
 
 
-@pytest.mark.xfail(strict=False, reason="zero fallbacks at the 50 ms deadline is not met on a "
-                   "loaded 2-core machine (late solves); the ratio checks pass")
 def test_closed_loop_on_the_gusty_record():
     """Issue 11's closed-loop checks: the block moved 15 m along the bridge, an unforecast 9 m/s
     gust on 11 m/s after the move; hook error RMS over the last 25 s of a 55 s run."""

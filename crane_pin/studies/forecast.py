@@ -50,6 +50,14 @@ LEADS = tuple(float(x) for x in np.arange(0.0, 10.0 + 1e-9, 0.5))
 SKILL_SEEDS = (101, 102, 103)
 #: Wind direction of the study [deg]: along the bridge (+y), the direction of the move.
 DIRECTION_DEG = 90.0
+#: NMPC options of the study's MPC (``nmpc_options`` of :class:`mpc.crane.controller.CraneMPC`,
+#: unless the caller gives its own): the structured RTI path with sparse HPIPM. The default
+#: general-sparse path (qrqp) answers in ~6 ms CPU, but when the plan rides the hard speed
+#: bound qrqp reports success with that bound violated by ~1e-4 (a degenerate active set), the
+#: KKT check rejects it and the osqp backup takes 100–350 ms CPU: the late solves at the 50 ms
+#: deadline. HPIPM's interior point has no active set to degenerate: 8 ms median, 14–24 ms
+#: worst step on the gusty transport (measured CPU; same hook error).
+NMPC_OPTIONS = {"qpsol": "hpipm", "condensing": "sparse"}
 #: ``controller_factory(name, crane, target, forecast=..., sensors=...) -> controller``.
 ControllerFactory = Callable[..., object]
 
@@ -129,7 +137,9 @@ def scenarios(duration: float = 100.0, window: float = 50.0) -> list[Scenario]:
 
 def run_closed_loop(scenario: Scenario, forecast: str, sensors: str,
                     controller_factory: ControllerFactory, **kw) -> dict:
-    """One MPC run; the row of the closed-loop table (see the module docstring)."""
+    """One MPC run (:data:`NMPC_OPTIONS` unless ``kw`` gives ``nmpc_options``); the row of the
+    closed-loop table (see the module docstring)."""
+    kw.setdefault("nmpc_options", dict(NMPC_OPTIONS))
     ctrl = controller_factory("mpc", scenario.crane, scenario.target, forecast=forecast,
                               sensors=sensors, **kw)
     traj = scenario.simulate(ctrl)
