@@ -56,10 +56,6 @@ RK4_STEP_RHO = 2.0
 #: Default solve deadline as a fraction of the control period: a later answer would reach the
 #: drives after the step it was computed for, so it is rejected and counted as a fallback.
 DEADLINE_FRACTION = 0.5
-#: qrqp active-set iterations per RTI step. An unforecast gust (persistence or an AR forecast that
-#: falls back to persistence) moves ~20 constraints in one step: 22 iterations at ~0.6 ms each
-#: were measured; with a cap of 10 those steps ran the osqp backup instead, ~100 ms each.
-QRQP_MAX_ITER = 30
 #: Prediction models of ``CraneMPC(model=...)``; ``auto`` picks one per crane
 #: (:func:`choose_model`).
 MODEL_CHOICES = ("auto", "twin", "pendulum")
@@ -224,8 +220,6 @@ class CraneMPC:
             # the input-rate cost couples u_k and u_{k-1}: HPIPM's stage structure cannot take
             # that Hessian there, so the QP backup is osqp
             opts["backup_qpsol"] = "osqp"
-            if qpsol == "qrqp":
-                opts["solver_options"] = {"max_iter": QRQP_MAX_ITER}
         # large twins on the structured path: Pinocchio's analytical derivatives through the RK4
         # stages instead of a dense symbolic Jacobian of ABA (one physics source; the chain's has
         # 4·10^6 SX instructions per stage, too big to compile)

@@ -98,7 +98,7 @@ class NMPC:
         SQP iteration cap; default 1 for ``sqp-rti``, 50 for ``sqp``, solver default otherwise.
     qp_max_iter
         Structured path: QP iteration cap per SQP iteration (default
-        :data:`mpc.nmpc.rti.QP_MAX_ITER`); ``solver_options["max_iter"]`` means the same there.
+        :data:`mpc.nmpc.solvers.QP_MAX_ITER`); ``solver_options["max_iter"]`` means the same there.
     max_wall_ms
         Deadline [ms] (a closed loop uses half its control period): the structured path starts
         no SQP iteration predicted to end past it and gives qpOASES the rest as its CPU-time

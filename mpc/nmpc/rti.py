@@ -55,6 +55,7 @@ import numpy as np
 
 from crane_pin.exceptions import ControllerError, SymbolicError
 from crane_pin.symbolic.codegen import compile_function
+from mpc.nmpc.solvers import QP_MAX_ITER
 from mpc.nmpc.transcription import Transcription
 
 #: Full condensing pays while the dense QP stays small: at most this many condensed variables
@@ -67,8 +68,6 @@ CONDENSE_MAX_STATES = 6
 FEAS_TOL = 1e-6
 #: Relative KKT residual above which an "optimal" QP answer is still rejected.
 KKT_TOL = 1e-5
-#: Default QP iteration cap per SQP iteration (active-set working-set changes / IPM iterations).
-QP_MAX_ITER = {"qpoases": 200, "daqp": 200, "qrqp": 200, "hpipm": 50, "osqp": 4000}
 #: Compile the QP assembly when its SX is at least this large [instructions] ...
 COMPILE_MIN_INSTRUCTIONS = 500
 #: ... and at most this large (gcc time and memory grow quickly beyond it).
@@ -123,7 +122,7 @@ class StructuredSQP:
     max_iter, tol
         SQP iterations per solve and step tolerance ``max|Δw|`` of the converged variant.
     qp_max_iter
-        QP iteration cap (default :data:`QP_MAX_ITER`).
+        QP iteration cap (default :data:`mpc.nmpc.solvers.QP_MAX_ITER`).
     max_wall_ms
         Time budget [ms] of one solve: no SQP iteration is started that is predicted (from the
         previous one) to end past it; qpOASES also gets it as its CPU-time cap.

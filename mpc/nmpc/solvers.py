@@ -26,6 +26,13 @@ from crane_pin.exceptions import SymbolicError
 from crane_pin.symbolic.codegen import compile_function
 from mpc.nmpc.transcription import Transcription
 
+#: QP iteration cap per SQP iteration (active-set working-set changes / IPM iterations), the one
+#: default of both QP paths (:class:`GaussNewtonSQP` and :class:`mpc.nmpc.rti.StructuredSQP`).
+#: qrqp: an unforecast gust on a crane (persistence, or an AR forecast that falls back to it) moves
+#: ~20 constraints in one step; 22 iterations at ~0.6 ms each were measured, and with a cap of 10
+#: those steps ran the osqp backup instead at ~100 ms each, so 30 bounds the step and keeps them.
+QP_MAX_ITER = {"qpoases": 200, "daqp": 200, "qrqp": 30, "hpipm": 50, "osqp": 4000}
+
 #: Relative KKT residual above which a QP solution is rejected.
 QP_KKT_TOL = 1e-5
 #: Stage linearisations larger than this [SX instructions] are compiled by default ...
@@ -164,7 +171,7 @@ class GaussNewtonSQP:
         if qpsol == "qrqp":
             # bounded active-set work per step; beyond it the backup solver takes over
             opts.update({"print_iter": False, "print_header": False, "print_info": False,
-                         "max_iter": 50})
+                         "max_iter": QP_MAX_ITER["qrqp"]})
         elif qpsol == "osqp":
             opts["osqp"] = {"verbose": False, "eps_abs": 1e-7, "eps_rel": 1e-7, "polish": True}
         elif qpsol == "hpipm":
