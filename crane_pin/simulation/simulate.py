@@ -219,7 +219,7 @@ def compiled_engine_reason(crane: Crane, dynamics: CraneDynamics) -> str | None:
     carriages = getattr(dynamics, "carriages", None)
     if carriages is not None and getattr(carriages, "active", True):
         return (f"the carriages are not all free ({getattr(carriages, 'modes', carriages)}): "
-                "brakes, drives and rail-end buffers are not in the twin")
+                "brakes and drives are not in the twin (its rail-end buffers are)")
     if crane.nq != crane.nv:
         return f"crane '{crane.name}' has nq = {crane.nq} != nv = {crane.nv}"
     return None
