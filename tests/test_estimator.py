@@ -89,3 +89,14 @@ def test_trajectory_file_gains_the_estimated_columns(crane, tmp_path):
 def test_estimator_needs_a_sampled_controller(crane):
     with pytest.raises(ControllerError, match="control_dt"):
         EstimatingController(lambda t, q, v, w: np.zeros(2), crane, preset("realistic"))
+
+
+@pytest.mark.parametrize("name, what", [("shipyard_gantry_4rope", "hangs its block from 4 ropes"),
+                                        ("shipyard_gantry_chain", "8-link rope")])
+def test_the_estimator_refuses_cranes_off_the_one_link_twin_with_a_clear_message(name, what):
+    # the MPC of these cranes predicts with the reduced pendulum; the EKF's state maps to (q, v)
+    # on the one-link twin only, so realistic sensors are refused before anything is compiled
+    crane = crane_pin.load(name)
+    target = crane.hook_position(crane.q0)[:2] + np.array([0.0, 2.0])
+    with pytest.raises(ControllerError, match=f"{what}; the EKF runs on the one-link twin"):
+        make_controller("mpc", crane, target, forecast="persistence", sensors="realistic")

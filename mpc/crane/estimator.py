@@ -291,16 +291,25 @@ class EstimatingController:
         self.inner, self.crane, self.config = inner, crane, sensors
         self.task = getattr(inner, "task", None)  # the move, for the closed-loop statistics
         self.control_dt = float(inner.control_dt)
-        self.suite = SensorSuite(crane, sensors)
         model = getattr(inner, "model", None)
         twin = model if isinstance(model, PredictionModel) and model.name.startswith("twin") \
             else None
+        links = len(crane.roles.rope_joints) // 2
+        if crane.closures or links > 1 or (isinstance(model, PredictionModel) and twin is None):
+            # refused before anything is compiled: the filter's state maps to (q, v) only on the
+            # one-link twin; a chain's twin is too large to compile, a multi-rope block has none
+            what = (f"hangs its block from {len(crane.closures)} ropes" if crane.closures
+                    else f"has a {links}-link rope" if links > 1
+                    else f"is predicted with the {model.name} model")
+            raise ControllerError(
+                f"sensors {sensors.name!r}: crane {crane.name!r} {what}; the EKF runs on the "
+                "one-link twin only (its state maps to the joints' q, v). Use --sensors ideal "
+                "for this crane")
+        self.suite = SensorSuite(crane, sensors)
         self.ekf = CraneEKF(crane, self.control_dt, self.suite.noise_std,
                             latency=sensors.sway.latency, model=twin,
                             bias_std=max(float(np.max(np.abs(sensors.sway.bias))), 1e-4),
                             **(ekf_options or {}))
-        if not self.ekf.model.name.startswith("twin"):
-            raise ControllerError("the estimator maps its state to (q, v): it runs on the twin")
         self.name = f"{getattr(inner, 'name', type(inner).__name__)}+ekf[{sensors.name}]"
         self._start()
 
