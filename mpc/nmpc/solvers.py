@@ -33,8 +33,14 @@ from mpc.nmpc.transcription import Transcription
 #: those steps ran the osqp backup instead at ~100 ms each, so 30 bounds the step and keeps them.
 QP_MAX_ITER = {"qpoases": 200, "daqp": 200, "qrqp": 30, "hpipm": 50, "osqp": 4000}
 
-#: Relative KKT residual above which a QP solution is rejected.
+#: Relative stationarity residual above which a QP solution is rejected.
 QP_KKT_TOL = 1e-5
+#: Largest bound or constraint violation [units of the constraint row] of an accepted QP solution.
+#: qrqp now and then returns "success" with a hard state bound of a later stage broken by 1e-4
+#: to 3e-4 (a crane's speed bound, 0.98 × the drive's limit, ridden ~3 s ahead); rejecting that
+#: answer ran the osqp backup for 100-350 ms, a late solve, while the applied input equalled the
+#: exact QP solution to 8 digits. Only u_0 is applied and the next RTI step re-linearises.
+QP_PRIMAL_TOL = 1e-3
 #: Stage linearisations larger than this [SX instructions] are compiled by default ...
 COMPILE_MIN_INSTRUCTIONS = 2000
 #: ... and smaller than this one: gcc -O2 needs minutes and gigabytes beyond ~10^6 (the 8-link
@@ -160,10 +166,11 @@ class GaussNewtonSQP:
     def _build_step(self, qp_data, H, Jg, qpsol, qp_options) -> ca.Function:
         """One SQP iteration as one MX Function.
 
-        ``in = [w; lam_x; lam_g; P; x0]``, ``out = [w + dw; lam_x; lam_g; kkt; max|dw|]`` with
-        ``kkt`` the QP's relative KKT residual (stationarity and primal feasibility), computed
-        here because solver statistics are not available from inside a Function. Packing keeps
-        the Python->CasADi overhead to one conversion each way.
+        ``in = [w; lam_x; lam_g; P; x0]``, ``out = [w + dw; lam_x; lam_g; stat; prim; max|dw|]``
+        with ``stat`` the QP's relative stationarity residual and ``prim`` its largest
+        constraint violation (checked against :data:`QP_KKT_TOL` and :data:`QP_PRIMAL_TOL`),
+        computed here because solver statistics are not available from inside a Function.
+        Packing keeps the Python->CasADi overhead to one conversion each way.
         """
         tr = self.tr
         nx, nw, ng = tr.nxa, tr.nw, tr.ng
@@ -199,8 +206,9 @@ class GaussNewtonSQP:
         stat = ca.norm_inf(ca.mtimes(Hm, dw) + gm + ca.mtimes(Am.T, la) + lx)
         prim = ca.fmax(ca.norm_inf(ca.fmax(0, ca.fmax(lba - Adw, Adw - uba))),
                        ca.norm_inf(ca.fmax(0, ca.fmax(lbw - wm - dw, dw - ubw + wm))))
-        kkt = ca.fmax(stat / (1 + ca.norm_inf(gm)), prim)
-        return ca.Function("sqp_step", [z], [ca.vertcat(wm + dw, lx, la, kkt, ca.norm_inf(dw))])
+        return ca.Function("sqp_step", [z], [ca.vertcat(wm + dw, lx, la,
+                                                       stat / (1 + ca.norm_inf(gm)), prim,
+                                                       ca.norm_inf(dw))])
 
     def solve(self, w0, lam_x0, lam_g0, P, x0):
         """Iterate from the warm start; see the module docstring for the return tuple."""
@@ -214,10 +222,10 @@ class GaussNewtonSQP:
         while it < self.max_iter:
             out = self._step()
             it += 1
-            if not (np.isfinite(out[-2]) and out[-2] <= QP_KKT_TOL) and self._backup is not None:
+            if not _qp_accepted(out) and self._backup is not None:
                 out = self._backup()
                 self.backup_calls += 1
-            if not (np.isfinite(out[-2]) and out[-2] <= QP_KKT_TOL and np.isfinite(out[-1])):
+            if not (_qp_accepted(out) and np.isfinite(out[-1])):
                 return w0, lam_x0, lam_g0, "qp_failed", False, it
             z[:2 * nw + ng] = out[:2 * nw + ng]
             if self.max_iter > 1 and out[-1] <= self.tol:
@@ -233,6 +241,13 @@ class GaussNewtonSQP:
 
     def __repr__(self) -> str:
         return f"GaussNewtonSQP(qpsol={self.qpsol!r}, max_iter={self.max_iter}, tol={self.tol})"
+
+
+def _qp_accepted(out: np.ndarray) -> bool:
+    """Whether a step's QP answer (``out[-3:] = stat, prim, max|dw|``) passes the checks."""
+    stat, prim = out[-3], out[-2]
+    return bool(np.isfinite(stat) and np.isfinite(prim) and stat <= QP_KKT_TOL
+                and prim <= QP_PRIMAL_TOL)
 
 
 class NlpsolBackend:
