@@ -217,3 +217,20 @@ def test_wind_error_inside_the_compiled_loop_is_a_simulation_error():
     with pytest.raises(SimulationError, match=r"wind could not be evaluated at t = 0\.\d+ s: "
                                               r"lattice lookup out of range"):
         simulate(crane, wind=_BrokenAloft(), duration=2.0, engine="compiled")
+
+
+@needs_gcc
+def test_the_c_driver_refuses_a_state_or_batch_it_cannot_read_by_address():
+    """The driver reads and writes the interval state by address, and the batched outputs read
+    the states so: another dtype, a strided view or a wrong length is a SimulationError before
+    any C runs (not memory read out of bounds)."""
+    from crane_pin.simulation.compiled import CompiledStepper
+
+    stepper = CompiledStepper(load("inteco_3d_crane"), None, 1e-6, 1e-8, 1.2, 0.01)
+    size, u = 2 * stepper.nx + 4, np.zeros(stepper.nu)
+    for bad in (np.zeros(size, dtype=np.float32), np.zeros(2 * size)[::2], np.zeros(size - 1)):
+        with pytest.raises(SimulationError, match="writable contiguous float64"):
+            stepper.segment(bad, u, 0.1, 0.01, 100, False, True)
+    with pytest.raises(SimulationError, match="outputs need states"):
+        stepper.outputs(np.zeros((3, stepper.nx + 1)))
+    assert stepper.outputs(np.zeros((2, stepper.nx))).shape == (2, 6)

@@ -218,6 +218,14 @@ class CompiledStepper:
         """
         nx, nu, nb = self.nx, self.nu, self.nb
         if state is not self._bound:
+            # the driver reads and writes the array by address: refuse any other layout
+            if not (isinstance(state, np.ndarray) and state.dtype == np.float64
+                    and state.flags.c_contiguous and state.flags.writeable
+                    and state.shape == (2 * nx + 4,)):
+                raise SimulationError(f"compiled engine: the state must be a writable contiguous "
+                                      f"float64 array of {2 * nx + 4} values, got "
+                                      f"{getattr(state, 'dtype', type(state).__name__)} "
+                                      f"{getattr(state, 'shape', '')}")
             self._bound, self._bound_at = state, state.ctypes.data
         if fresh and not self._steady:  # the wind at the bodies' own positions, from Python
             state[nx:2 * nx] = self.derivative(float(state[2 * nx]), state[:nx], u)
@@ -243,8 +251,12 @@ class CompiledStepper:
     def outputs(self, xs: np.ndarray) -> np.ndarray:
         """``(len(xs), 6)``: hook (3) [m], sway_x, sway_y [rad], energy [J] of each state."""
         xs = np.ascontiguousarray(xs, dtype=float)
+        if xs.ndim != 2 or xs.shape[1] != self.nx:
+            raise SimulationError(f"compiled engine: outputs need states (n, {self.nx}), got "
+                                  f"{xs.shape}")
         out = np.empty((len(xs), 6))
-        self._outputs_many(xs.ctypes.data, len(xs), out.ctypes.data)
+        if self._outputs_many(xs.ctypes.data, len(xs), out.ctypes.data) != 0:
+            raise SimulationError("compiled engine: out of memory evaluating the outputs")
         return out
 
 
