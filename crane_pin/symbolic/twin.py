@@ -69,9 +69,9 @@ def crane_acceleration_sx(crane: Crane, q: ca.SX, v: ca.SX, u: ca.SX, w: ca.SX,
     for k, iv in enumerate(crane.actuator_v_indices):
         tau[int(iv)] = tau[int(iv)] + u[k]
     for iv in range(model.nv):
-        friction = laws.friction_torque(v[iv], d_all[iv], c_all[iv], coulomb_velocity, xp)
-        if not friction.is_zero():  # zero coefficients fold away: frictionless joints cost nothing
-            tau[iv] = tau[iv] + friction
+        torque = laws.friction_torque(v[iv], d_all[iv], c_all[iv], coulomb_velocity, xp)
+        if not torque.is_zero():  # zero coefficients fold away: frictionless joints cost nothing
+            tau[iv] = tau[iv] + torque
 
     if buffers:
         for b in rail_buffers(crane):
