@@ -242,6 +242,8 @@ class CompiledStepper:
                              *self._pointers[1:])
         if status == dopri.CALLBACK_FAILED:
             error, self._callback_error = self._callback_error, None
+            if not isinstance(error, Exception):  # Ctrl-C or an exit: not a wind error
+                raise error
             raise SimulationError(f"the wind could not be evaluated at t = "
                                   f"{state[2 * nx]:.6g} s: {error}") from error
         accepted, trials = int(self._counts[0]), int(self._counts[1])
