@@ -293,3 +293,23 @@ def test_a_travelling_point_keeps_series_only_along_its_path():
     assert lattice.nbytes < 0.5 * lattice.box_bytes(lattice._lo, lattice._hi, volume)
     fresh = TurbulentWind(12.0, 0.15, seed=4, duration=60.0)
     np.testing.assert_array_equal(fresh.velocity_along(times[15:16], path[15:16]), w[15:16])
+
+
+def test_an_unhashable_spatial_field_still_runs():
+    """The pre-run memory check caches its estimate per field; a field that cannot be a dict
+    key (a user's dataclass, which has no hash) is estimated without the cache, not refused."""
+    import dataclasses
+
+    from crane_pin.wind.base import WindField
+
+    @dataclasses.dataclass
+    class Shear(WindField):
+        k: float = 0.3
+
+        def velocity(self, t, z=10.0):
+            return np.array([self.k * float(z), 0.0])
+
+    crane = load("shipyard_gantry")
+    assert check_wind_memory(crane, Shear(), crane.q0, 0.2) == 0
+    traj = simulate(crane, None, Shear(), duration=0.2)
+    assert np.isfinite(traj.q).all()

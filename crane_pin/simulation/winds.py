@@ -89,7 +89,10 @@ def check_wind_memory(crane: Crane, wind: WindField, q0: np.ndarray, duration: f
     if not crane.drag_bodies or is_height_independent(wind):
         return 0
     # a few ms; a field driven through many runs (a study) is estimated once per start
-    known = _ESTIMATES.setdefault(wind, {})
+    try:
+        known = _ESTIMATES.setdefault(wind, {})
+    except TypeError:  # an unhashable field (e.g. a user's dataclass): estimated every time
+        known = {}
     key = (id(crane), np.asarray(q0, dtype=float).tobytes(), float(duration))
     if key not in known:
         spacing = min([LATTICE_SPACING,
