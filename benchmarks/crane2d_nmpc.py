@@ -1,4 +1,4 @@
-"""2-D gantry-crane NMPC benchmark (shared/benchmarks/crane2d-nmpc.md), ours against do-mpc.
+"""2-D gantry-crane NMPC benchmark (docs/benchmarks.md), ours against do-mpc.
 
 Runs the fixed problem through ``mpc.NMPC`` with each solver and QP path -- RTI and converged SQP
 on the structured path (full condensing + qpOASES hot start, the default; sparse HPIPM) and on
@@ -252,7 +252,7 @@ def main() -> None:
           + ("" if t_end >= 30 else "  [--quick: figures are over a shorter run]"))
     RESULTS.parent.mkdir(parents=True, exist_ok=True)
     RESULTS.write_text(json.dumps({
-        "problem": "shared/benchmarks/crane2d-nmpc.md", "t_end_s": t_end,
+        "problem": "docs/benchmarks.md", "t_end_s": t_end,
         "passes": args.passes, "casadi": ca.__version__, "python": platform.python_version(),
         "machine": platform.machine(), "cores": os.cpu_count(),
         "load_average_before_after": [load_before[0], load_after[0]],

@@ -2,7 +2,7 @@
 
 Reference values come from outside the code under test: the discrete algebraic Riccati equation
 (scipy) for the linear-quadratic case, and the closed-loop figures other NMPC stacks reach on the
-benchmark (shared/benchmarks/crane2d-nmpc.md: max|theta| after 15 s ~ 0.033 rad, final
+benchmark (docs/benchmarks.md: max|theta| after 15 s ~ 0.033 rad, final
 |p - 10| ~ 0.006 m).
 """
 

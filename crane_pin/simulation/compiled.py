@@ -12,8 +12,9 @@ and cached on disk (:func:`crane_pin.symbolic.codegen.compile_library`), the dri
 ordinary call of a CasADi Function from Python costs 40–200 µs).
 
 The wind enters as a parameter: for each stage, the horizontal wind at each drag body. A steady
-uniform wind is written once. Any other field is evaluated in numpy by
-:meth:`WindField.velocity_at` (through :func:`~crane_pin.simulation.winds.wind_along`) from a
+uniform wind is written once. Any other field is evaluated in Python (turbulence through its C
+lattice lookup, :mod:`crane_pin.wind.kernel`) by :meth:`WindField.velocity_at` (through
+:func:`~crane_pin.simulation.winds.wind_along`) from a
 callback the driver makes once per trial step, at the stages' times and at the bodies' positions
 extrapolated from the start of the step (``p + c_i h ṗ``; the Pinocchio path evaluates it at the
 stage's own position, the two differ by ``O(h²)`` in position, which only a spatially varying

@@ -235,7 +235,7 @@ def _compiled_stepper(crane: Crane, dyn: CraneDynamics, wind: WindField, rtol: f
 
             return CompiledStepper(crane, wind, rtol, atol, dyn.drag.rho,
                                    dyn.friction.coulomb_velocity), None
-        except SymbolicError as exc:
+        except (SymbolicError, OSError) as exc:  # no compiler, an unwritable cache, no library
             reason = str(exc).splitlines()[0]
     if required:
         raise SimulationError(f"engine 'compiled' is not available: {reason}")

@@ -1,4 +1,4 @@
-"""The fixed 2-D gantry-crane NMPC benchmark, exactly as in shared/benchmarks/crane2d-nmpc.md.
+"""The fixed 2-D gantry-crane NMPC benchmark of docs/benchmarks.md.
 
 States ``x = [p, theta, pdot, thetadot]`` (trolley position [m], rope angle from vertical [rad]),
 input ``u`` = trolley acceleration [m/s^2], stage parameter ``w`` = wind speed [m/s]::
