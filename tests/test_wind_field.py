@@ -313,3 +313,13 @@ def test_an_unhashable_spatial_field_still_runs():
     assert check_wind_memory(crane, Shear(), crane.q0, 0.2) == 0
     traj = simulate(crane, None, Shear(), duration=0.2)
     assert np.isfinite(traj.q).all()
+
+
+def test_a_point_too_far_for_the_lattice_index_is_refused_by_name():
+    """A finite coordinate beyond 1e12 m would overflow the C lookup's cell index: refused."""
+    from crane_pin.wind.spec import parse_wind_spec
+
+    field = parse_wind_spec("kaimal:12:ti=0.1:seed=1")
+    assert np.all(np.isfinite(field.velocity_at(1.0, np.array([[1.0, 2.0, 10.0]]))))
+    with pytest.raises(WindSpecError, match="below 1e12"):
+        field.velocity_at(1.0, np.array([[1e13, 2.0, 10.0]]))

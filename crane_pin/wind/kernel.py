@@ -48,8 +48,9 @@ SOURCE = r"""
 #define P_MOMENTS_U 26
 #define P_MOMENTS_V 34
 
-/* Returns 0 if every point was evaluated, -(i + 1) if point i is not finite, else the number of
-   points whose cell lacks a node (their lower cell corners are in cells, flagged in missing). */
+/* Returns 0 if every point was evaluated, -(i + 1) if point i is not finite (or beyond 1e12),
+   else the number of points whose cell lacks a node (their lower cell corners are in cells,
+   flagged in missing). */
 int64_t crane_pin_lattice_wind(int64_t m, const double *times, const double *points,
                                const double *prm, const double *series_u,
                                const double *series_v, const float *store,
@@ -65,7 +66,9 @@ int64_t crane_pin_lattice_wind(int64_t m, const double *times, const double *poi
     for (int64_t i = 0; i < m; ++i) {
         const double t = times[i];
         const double px = points[3 * i], py = points[3 * i + 1], pz = points[3 * i + 2];
-        if (!(isfinite(t) && isfinite(px) && isfinite(py) && isfinite(pz)))
+        /* finite and small enough that the cell indices fit an int64 (a cast of a larger
+           double is undefined behaviour) */
+        if (!(fabs(t) < 1e12 && fabs(px) < 1e12 && fabs(py) < 1e12 && fabs(pz) < 1e12))
             return -(i + 1);
         const double dx = px - prm[P_REFERENCE], dy = py - prm[P_REFERENCE + 1],
                      dz = pz - prm[P_REFERENCE + 2];

@@ -357,7 +357,9 @@ class TurbulentWind(DirectionalWind):
             status = lookup(*args, *lattice.addresses, *self._outputs)
         if status < 0:
             as_points(points)  # raises, naming the problem
-            raise WindSpecError(f"wind times must be finite, got {times[-status - 1]!r}")
+            i = -status - 1
+            raise WindSpecError(f"wind times and points must be finite and below 1e12 in "
+                                f"magnitude, got t = {float(times[i])!r} at {points[i].tolist()!r}")
         return self._out[:m].copy()
 
     def _evaluate_numpy(self, times: np.ndarray, points: np.ndarray, timed: bool) -> np.ndarray:
