@@ -57,6 +57,10 @@ class Namespace:
         a scalar it is ``fabs`` (same value, slope ``sign(u)``, 0 at 0).
     stack : callable
         Components ``[a, b, ...]`` into one vector: the last numpy axis, a CasADi column.
+    fmin, fmax : callable
+        Elementwise minimum and maximum of two operands.
+    where : callable
+        ``where(condition, a, b)``: ``a`` where ``condition`` holds, else ``b``.
     """
 
     name: str
@@ -64,13 +68,17 @@ class Namespace:
     atan2: Callable[[Any, Any], Any]
     norm: Callable[[Any], Any]
     stack: Callable[[list], Any]
+    fmin: Callable[[Any, Any], Any]
+    fmax: Callable[[Any, Any], Any]
+    where: Callable[[Any, Any, Any], Any]
 
 
 def _numpy_norm(u: np.ndarray) -> np.ndarray:
     return np.sqrt((u * u).sum(axis=-1, keepdims=True))
 
 
-NUMPY = Namespace("numpy", np.tanh, np.arctan2, _numpy_norm, lambda xs: np.stack(xs, axis=-1))
+NUMPY = Namespace("numpy", np.tanh, np.arctan2, _numpy_norm, lambda xs: np.stack(xs, axis=-1),
+                  np.minimum, np.maximum, np.where)
 
 
 @cache
@@ -84,7 +92,8 @@ def casadi_namespace() -> Namespace:
         s2 = ca.dot(u, u)
         return ca.if_else(s2 > 0, ca.sqrt(s2), 0)
 
-    return Namespace("casadi", ca.tanh, ca.atan2, norm, lambda xs: ca.vertcat(*xs))
+    return Namespace("casadi", ca.tanh, ca.atan2, norm, lambda xs: ca.vertcat(*xs), ca.fmin,
+                     ca.fmax, ca.if_else)
 
 
 def namespace(*values: Any) -> Namespace:
@@ -181,6 +190,35 @@ def friction_slope(v: np.ndarray, viscous: Any, coulomb: Any,
     Pass ``coulomb=0`` for the viscous slope alone, ``viscous=0`` for the Coulomb part alone.
     """
     return -viscous - coulomb / coulomb_velocity * (1.0 - np.tanh(v / coulomb_velocity) ** 2)
+
+
+def buffer_force(x: Any, xd: Any, lower: float, upper: float, stiffness: float, damping: float,
+                 engage: float, xp: Namespace | None = None) -> Any:
+    """Rail-end buffer force [N] on a travel axis at position ``x`` [m] and speed ``xd`` [m/s].
+
+    Zero inside the travel ``[lower, upper]``; past a limit, with compression ``d``, the
+    spring–damper ``k d + c min(d / d_e, 1) ḋ`` pushing back only (a buffer does not pull), its
+    damper building up over the first ``d_e = engage`` of compression so that the force has no
+    jump at contact (docs/physics.md §2).
+
+    Parameters
+    ----------
+    x, xd : float, array or CasADi expression
+        Axis position [m] and speed [m/s].
+    lower, upper : float
+        Travel limits [m] where the buffers start.
+    stiffness, damping : float
+        ``k`` [N/m] and ``c`` [N·s/m].
+    engage : float
+        ``d_e`` [m].
+    xp : Namespace, optional
+        Default :func:`namespace` of ``x`` and ``xd``.
+    """
+    xp = xp or namespace(x, xd)
+    du, dl = x - upper, lower - x
+    push_down = xp.fmin(0.0, -stiffness * du - damping * xp.fmin(du / engage, 1.0) * xd)
+    push_up = xp.fmax(0.0, stiffness * dl - damping * xp.fmin(dl / engage, 1.0) * xd)
+    return xp.where(du > 0, push_down, xp.where(dl > 0, push_up, 0.0))
 
 
 def rk4_step(stage: Callable[[float, Any], Any], x: Any, h: Any) -> Any:

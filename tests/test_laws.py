@@ -382,3 +382,49 @@ def test_forecast_study_specs_name_registered_forecasters():
 
     for spec in FORECASTS:
         parse_forecast_spec(spec)  # raises for a name outside FORECASTER_NAMES
+
+
+# --- rail-end buffers -------------------------------------------------------------------------
+
+def test_buffer_law_closed_form_and_numpy_equals_casadi():
+    k, c, de = 1e5, 2e3, 0.02
+    x = np.array([0.5, 1.005, 1.05, -1.01, -1.3, 1.0, 1.01])
+    xd = np.array([1.0, 0.3, -0.2, -0.5, 0.4, 5.0, -50.0])
+    expected = []
+    for xi, vi in zip(x, xd):  # the law written out case by case
+        if xi > 1.0:
+            d = xi - 1.0
+            expected.append(min(0.0, -k * d - c * min(d / de, 1.0) * vi))
+        elif xi < -1.0:
+            d = -1.0 - xi
+            expected.append(max(0.0, k * d - c * min(d / de, 1.0) * vi))
+        else:
+            expected.append(0.0)
+    got = laws.buffer_force(x, xd, -1.0, 1.0, k, c, de)
+    np.testing.assert_allclose(got, expected, rtol=1e-14, atol=1e-9)
+    assert got[-1] == 0.0  # a buffer does not pull: a fast rebound leaves it with zero force
+    s, sd = ca.SX.sym("x"), ca.SX.sym("xd")
+    f = ca.Function("f", [s, sd], [laws.buffer_force(s, sd, -1.0, 1.0, k, c, de)])
+    np.testing.assert_allclose([float(f(a, b)) for a, b in zip(x, xd)], got, rtol=1e-15,
+                               atol=0)
+
+
+def test_every_buffer_use_follows_a_doubled_law(monkeypatch):
+    """The numeric buffers (CraneDynamics' carriages) and the twin's follow the one law."""
+    from crane_pin.dynamics.carriages import rail_buffers
+
+    crane = load("shipyard_gantry")
+    b = rail_buffers(crane)[0]
+    x, xd = b.upper + 0.01, 0.2
+    s, sd = ca.SX.sym("x"), ca.SX.sym("xd")
+
+    def uses():
+        return {"force": b.force(x, xd),
+                "force_sx": float(ca.Function("f", [s, sd], [b.force_sx(s, sd)])(x, xd))}
+
+    base = uses()
+    assert base["force"] < 0 and base["force"] == pytest.approx(base["force_sx"], rel=1e-15)
+    _doubled(monkeypatch, "buffer_force")
+    twice = uses()
+    for name in base:
+        assert twice[name] == pytest.approx(2 * base[name], rel=1e-15), name

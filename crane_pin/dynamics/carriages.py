@@ -39,6 +39,7 @@ from typing import Any
 
 import numpy as np
 
+from crane_pin import laws
 from crane_pin.exceptions import SimulationError
 from crane_pin.model.crane import Crane
 
@@ -84,27 +85,17 @@ class Buffer:
     damping: float
 
     def force(self, x: float, xd: float) -> float:
-        """Buffer force [N] at position ``x`` [m] and speed ``xd`` [m/s]: zero inside the
-        travel, past a limit the spring–damper (its damper engaging over the first
-        :data:`BUFFER_ENGAGE` of compression), pushing back only (it does not pull)."""
-        if x > self.upper:
-            d = x - self.upper
-            return min(0.0, -self.stiffness * d - self.damping * min(d / BUFFER_ENGAGE, 1.0) * xd)
-        if x < self.lower:
-            d = self.lower - x
-            return max(0.0, self.stiffness * d - self.damping * min(d / BUFFER_ENGAGE, 1.0) * xd)
-        return 0.0
+        """Buffer force [N] at position ``x`` [m] and speed ``xd`` [m/s]
+        (:func:`crane_pin.laws.buffer_force` with this axis' limits and constants)."""
+        if self.lower <= x <= self.upper:  # the law's zero, without numpy's per-call cost
+            return 0.0
+        return float(laws.buffer_force(x, xd, self.lower, self.upper, self.stiffness,
+                                       self.damping, BUFFER_ENGAGE, laws.NUMPY))
 
     def force_sx(self, x: Any, xd: Any) -> Any:
         """:meth:`force` as a CasADi expression of ``x``, ``xd`` (the twin's buffers)."""
-        import casadi as ca  # the numeric core does not load CasADi
-
-        du, dl = x - self.upper, self.lower - x
-        upper = ca.fmin(0.0, -self.stiffness * du
-                        - self.damping * ca.fmin(du / BUFFER_ENGAGE, 1.0) * xd)
-        lower = ca.fmax(0.0, self.stiffness * dl
-                        - self.damping * ca.fmin(dl / BUFFER_ENGAGE, 1.0) * xd)
-        return ca.if_else(du > 0, upper, ca.if_else(dl > 0, lower, 0.0))
+        return laws.buffer_force(x, xd, self.lower, self.upper, self.stiffness, self.damping,
+                                 BUFFER_ENGAGE, laws.casadi_namespace())
 
 
 def rail_buffers(crane: Crane) -> tuple[Buffer, ...]:
