@@ -44,3 +44,42 @@ def test_compiler_failure_raises_symbolic_error(tmp_path):
     with pytest.raises(SymbolicError, match="crane_dynamics"):
         compile_function(f, tmp_path, compiler="false")
     assert not list(tmp_path.glob("*.so"))
+
+
+def test_known_library_round_trip_and_stale_records(tmp_path):
+    from crane_pin.symbolic.codegen import known_library, remember_library
+
+    assert known_library("a key", tmp_path) is None
+    library = tmp_path / "lib_x.so"
+    library.write_bytes(b"\x7fELF")
+    remember_library("a key", library, tmp_path)
+    assert known_library("a key", tmp_path) == library
+    assert known_library("another key", tmp_path) is None
+    library.unlink()  # a record whose library left the cache is no hit
+    assert known_library("a key", tmp_path) is None
+
+
+@pytest.mark.skipif(shutil.which("gcc") is None, reason="needs gcc")
+def test_engine_found_by_key_follows_the_model(tmp_path):
+    """The compiled engine is found by the crane's numbers without building its graph; a crane
+    whose model was changed in place gets its own library, with its own physics."""
+    from crane_pin.simulation import compiled
+
+    crane = load("shipyard_gantry")
+    x = np.concatenate([crane.q0, np.zeros(crane.nv)])
+    x[crane.nq + 2] = 0.05  # the rope swinging
+    u = np.zeros(len(crane.actuator_v_indices))
+    w = np.tile([[8.0], [0.0]], len(crane.drag_bodies))  # (x, y) per drag body
+    f1, _, _ = compiled._build_kernels(crane, 1.2, 0.01, tmp_path)
+    f1_again, _, _ = compiled._build_kernels(crane, 1.2, 0.01, tmp_path)
+    assert np.array_equal(np.asarray(f1(x, u, w)), np.asarray(f1_again(x, u, w)))
+    heavier = load("shipyard_gantry")
+    hook = heavier.model.njoints - 1  # the last joint carries the hook block
+    inertia = heavier.model.inertias[hook]
+    inertia.mass = 2.0 * inertia.mass
+    heavier.model.inertias[hook] = inertia
+    assert compiled._engine_key(heavier, 1.2, 0.01) != compiled._engine_key(crane, 1.2, 0.01)
+    f2, _, _ = compiled._build_kernels(heavier, 1.2, 0.01, tmp_path)
+    expected = CraneDynamics(heavier).rhs(0.0, x, u, np.array([8.0, 0.0]))
+    np.testing.assert_allclose(np.asarray(f2(x, u, w)).ravel(), expected, rtol=1e-9, atol=1e-12)
+    assert not np.allclose(np.asarray(f1(x, u, w)), np.asarray(f2(x, u, w)))

@@ -31,6 +31,27 @@ def _version() -> str:
     return f"crane-pin {__version__}"
 
 
+#: Thread-count variables of the BLAS builds numpy and scipy ship with (OpenBLAS, MKL) and of
+#: OpenMP, set to 1 for a command unless the user set them.
+BLAS_THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "OMP_NUM_THREADS")
+
+
+def _single_threaded_blas() -> None:
+    """Run BLAS in one thread unless the user chose otherwise.
+
+    Why: the crane's matrices are small (tens of states), so BLAS threads buy nothing, while
+    OpenBLAS spinning up its pool costs ~0.15 s CPU of every command's start-up and its spinning
+    threads compete with the simulation for the cores; the spatial-wind synthesis (462 nodes, 1 h
+    at 10 Hz) measured 1.0 s wall single-threaded against 1.6 s with two threads on a 2-core
+    machine (docs: README, *Start-up*). Has an effect only before numpy is imported, which the
+    lazy CLI guarantees; dask workers get one thread from their nanny anyway.
+    """
+    if "numpy" in sys.modules:
+        return
+    for name in BLAS_THREAD_VARIABLES:
+        os.environ.setdefault(name, "1")
+
+
 def main(argv: list[str] | None = None) -> None:
     """Entry point of the ``crane-pin`` script.
 
@@ -47,6 +68,7 @@ def main(argv: list[str] | None = None) -> None:
         return
     if args[0] in COMMANDS:
         app.only = {COMMANDS[args[0]][0]}
+    _single_threaded_blas()
     try:
         app(args=args, prog_name="crane-pin")
     except KeyboardInterrupt:

@@ -36,7 +36,12 @@ from crane_pin.model.crane import Crane
 from crane_pin.simulation import dopri
 from crane_pin.simulation.winds import is_height_independent, wind_along
 from crane_pin.symbolic.aba import kinematics_sx
-from crane_pin.symbolic.codegen import compile_library
+from crane_pin.symbolic.codegen import (
+    compile_library,
+    known_library,
+    remember_library,
+    source_digest,
+)
 from crane_pin.symbolic.twin import casadi_crane_dynamics
 from crane_pin.wind.base import WindField
 from crane_pin.wind.constant import ConstantWind
@@ -444,15 +449,19 @@ def _build_kernels(crane: Crane, rho: float, coulomb_velocity: float,
                    cache_dir: str | Path | None) -> tuple:
     """The compiled ``f(x, u, w)`` and drag-point probe of a crane (CasADi), and its library
     (``ctypes``) with the driver and the batched outputs."""
-    f_sx = casadi_crane_dynamics(crane, rho, coulomb_velocity, wind_per_body=True)
-    nx, nu, nb = crane.nq + crane.nv, len(crane.actuator_v_indices), len(crane.drag_bodies)
-    xs = ca.SX.sym("x", nx)
-    probe_sx = ca.Function("crane_probe", [xs], [drag_points_sx(crane, xs)])
-    outputs_sx = ca.Function("crane_outputs", [xs], [crane_outputs_sx(crane, xs)])
-    functions = [f_sx, probe_sx, outputs_sx]
-    # one library, one compiler run, named after the twin
-    library = compile_library(functions, cache_dir, flags=DRIVER_FLAGS,
-                              extra_source=_driver_source(nx, nu, nb, functions))
+    key = _engine_key(crane, rho, coulomb_velocity)
+    library = known_library(key, cache_dir)
+    if library is None:
+        f_sx = casadi_crane_dynamics(crane, rho, coulomb_velocity, wind_per_body=True)
+        nx, nu, nb = crane.nq + crane.nv, len(crane.actuator_v_indices), len(crane.drag_bodies)
+        xs = ca.SX.sym("x", nx)
+        probe_sx = ca.Function("crane_probe", [xs], [drag_points_sx(crane, xs)])
+        outputs_sx = ca.Function("crane_outputs", [xs], [crane_outputs_sx(crane, xs)])
+        functions = [f_sx, probe_sx, outputs_sx]
+        # one library, one compiler run, named after the twin
+        library = compile_library(functions, cache_dir, flags=DRIVER_FLAGS,
+                                  extra_source=_driver_source(nx, nu, nb, functions))
+        remember_library(key, library, cache_dir)
     lib = ctypes.CDLL(str(library))
     pointer, size = ctypes.c_void_p, ctypes.c_longlong
     lib.crane_dopri_drive.argtypes = [pointer, pointer, pointer, size, size, size, size,
@@ -460,8 +469,31 @@ def _build_kernels(crane: Crane, rho: float, coulomb_velocity: float,
     lib.crane_dopri_drive.restype = ctypes.c_int
     lib.crane_outputs_many.argtypes = [pointer, size, pointer]
     lib.crane_outputs_many.restype = ctypes.c_int
-    f, probe = (ca.external(g.name(), str(library)) for g in functions[:2])
+    f, probe = (ca.external(name, str(library)) for name in ("crane_dynamics", "crane_probe"))
     return f, probe, lib
+
+
+#: What the engine's generated C is built from besides the crane: the twin, its laws and the
+#: driver. A change to any of these files gives new keys (:func:`_engine_key`).
+ENGINE_SOURCES = ("crane_pin.laws", "crane_pin.symbolic", "crane_pin.dynamics", "crane_pin.model",
+                  "crane_pin.simulation.dopri", "crane_pin.simulation.compiled")
+
+
+def _engine_key(crane: Crane, rho: float, coulomb_velocity: float) -> str:
+    """The key of a crane's engine library in the compile cache: a digest of every number the
+    twin is built from (the pickled ``pin.Model`` with its inertias, placements, limits, friction
+    and damping, and the crane's drag bodies, hook, roles and loop closures), the physics
+    constants, the compiler flags and :data:`ENGINE_SOURCES`; a model changed in place gives a
+    new key."""
+    import hashlib
+    import os
+    import pickle
+
+    numbers = pickle.dumps((crane.model, crane.drag_bodies, crane.hook_point, crane.roles,
+                            crane.closures, crane.suspension_anchor))
+    return "|".join(("crane_engine", hashlib.sha256(numbers).hexdigest(), repr(float(rho)),
+                     repr(float(coulomb_velocity)), " ".join(DRIVER_FLAGS),
+                     os.environ.get("CC", ""), source_digest(ENGINE_SOURCES)))
 
 
 #: Compiler flags of the engine's library: the twin is small enough for -O2.

@@ -125,3 +125,51 @@ def _build(c_file: Path, name: str, what: str, cc: str, flags: tuple[str, ...],
         shutil.copyfile(built, partial)
         os.replace(partial, library)
     return library
+
+
+def source_digest(module_names: tuple[str, ...]) -> str:
+    """SHA-256 [hex] of the Python source of the named (imported) modules and of every ``.py``
+    file of the named packages, with the CasADi version: the code a generated library depends on,
+    for keys of :func:`known_library`."""
+    import sys
+
+    digest = hashlib.sha256(ca.__version__.encode())
+    for name in module_names:
+        path = Path(sys.modules[name].__file__)
+        files = sorted(path.parent.glob("*.py")) if path.name == "__init__.py" else [path]
+        for file in files:
+            digest.update(file.name.encode() + file.read_bytes())
+    return digest.hexdigest()
+
+
+def _index_path(key: str, cache_dir: str | Path | None) -> Path:
+    cache = Path(cache_dir) if cache_dir is not None else default_cache_dir()
+    return cache / f"index_{hashlib.sha256(key.encode()).hexdigest()[:24]}.txt"
+
+
+def known_library(key: str, cache_dir: str | Path | None = None) -> Path | None:
+    """The library [path] recorded under ``key`` by :func:`remember_library`, if it is still
+    in the cache; else ``None``.
+
+    Why: :func:`compile_library` keys a library on its generated source, so a cache hit still
+    costs building the CasADi graph and generating the C (0.12 s of a shipyard gantry's
+    ``crane-pin simulate`` start-up). A caller that can name everything the source depends on
+    (the model's numbers, the code that builds the graph: :func:`source_digest`) finds the
+    library by that key instead, without building the graph.
+    """
+    index = _index_path(key, cache_dir)
+    try:
+        recorded, name = index.read_text().split("\n")[:2]
+    except (OSError, ValueError):
+        return None
+    library = index.parent / name
+    return library if recorded == key and library.exists() else None
+
+
+def remember_library(key: str, library: Path, cache_dir: str | Path | None = None) -> None:
+    """Record ``library`` (a file in the cache) under ``key`` for :func:`known_library`,
+    atomically (a concurrent reader sees the old record or the new one)."""
+    index = _index_path(key, cache_dir)
+    partial = index.with_name(f".{index.name}.{os.getpid()}")
+    partial.write_text(f"{key}\n{Path(library).name}\n")
+    os.replace(partial, index)
