@@ -131,11 +131,11 @@ def source_digest(module_names: tuple[str, ...]) -> str:
     """SHA-256 [hex] of the Python source of the named (imported) modules and of every ``.py``
     file of the named packages, with the CasADi version: the code a generated library depends on,
     for keys of :func:`known_library`."""
-    import sys
+    import importlib
 
     digest = hashlib.sha256(ca.__version__.encode())
     for name in module_names:
-        path = Path(sys.modules[name].__file__)
+        path = Path(importlib.import_module(name).__file__)
         files = sorted(path.parent.glob("*.py")) if path.name == "__init__.py" else [path]
         for file in files:
             digest.update(file.name.encode() + file.read_bytes())
