@@ -67,7 +67,15 @@ def test_cli_identify_writes_json(record_csv, tmp_path):
     assert fit["gantry_viscous"]["unit"] == "N·s/m"
 
 
-def test_cli_identify_reports_bad_input(record_csv):
+@pytest.fixture(scope="module")
+def short_record_csv(tmp_path_factory):
+    """A 5-s record: enough for the checks made before a fit (the 100-s one costs 4 s)."""
+    traj = simulate(load("shipyard_gantry"), controller=_excitation, duration=5.0, dt=0.05)
+    return traj.to_csv(tmp_path_factory.mktemp("identify_short") / "run.csv")
+
+
+def test_cli_identify_reports_bad_input(short_record_csv):
+    record_csv = short_record_csv
     res = CliRunner().invoke(app, ["identify", "shipyard_gantry", str(record_csv), "--fit",
                                    "rail_grease"])
     assert res.exit_code == 2 and "rail_grease" in res.output
@@ -75,9 +83,9 @@ def test_cli_identify_reports_bad_input(record_csv):
     assert res.exit_code == 2 and "joints" in res.output
 
 
-def test_parameters_need_a_positive_start(record_csv):
+def test_parameters_need_a_positive_start(short_record_csv):
     with pytest.raises(IdentificationError, match="pivot_damping"):
-        identify_friction(load("shipyard_gantry"), Trajectory.load(record_csv),
+        identify_friction(load("shipyard_gantry"), Trajectory.load(short_record_csv),
                           ("pivot_damping",), initial={"pivot_damping": 0.0})
 
 
