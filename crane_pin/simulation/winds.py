@@ -93,12 +93,16 @@ def check_wind_memory(crane: Crane, wind: WindField, q0: np.ndarray, duration: f
         known = _ESTIMATES.setdefault(wind, {})
     except TypeError:  # an unhashable field (e.g. a user's dataclass): estimated every time
         known = {}
+    # keyed on the crane's identity, kept with a weak reference to the crane itself: an id alone
+    # could be reused by another crane once the first is collected
     key = (id(crane), np.asarray(q0, dtype=float).tobytes(), float(duration))
-    if key not in known:
+    entry = known.get(key)
+    if entry is None or entry[0]() is not crane:
         spacing = min([LATTICE_SPACING,
                        *(f.spacing for f in _terms(wind) if hasattr(f, "spacing"))])
-        known[key] = wind.lattice_bytes(reach_path(crane, q0, duration, spacing))
-    size = known[key]
+        entry = known[key] = (weakref.ref(crane),
+                              wind.lattice_bytes(reach_path(crane, q0, duration, spacing)))
+    size = entry[1]
     if size > MAX_LATTICE_BYTES:
         raise WindSpecError(
             f"wind {spec or repr(wind)!r}: the turbulence lattice for a {duration:g} s run of "
