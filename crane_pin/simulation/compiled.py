@@ -292,6 +292,52 @@ def _c_array(values: list[float] | tuple[float, ...]) -> str:
     return "{" + ", ".join(repr(float(v)) for v in values) + "}"
 
 
+def _c_sum(terms: list[tuple[str, int]], first: str | None = None) -> str:
+    """C of ``first + c_1 k_j1[n] + c_2 k_j2[n] + …`` summed left to right (the order of the
+    numpy code; C's ``+`` associates to the left), ``terms`` the ``(coefficient, j)`` pairs."""
+    parts = ([first] if first else []) + [f"{c} * k{j}[n]" for c, j in terms]
+    return " + ".join(parts)
+
+
+def _trial_source() -> str:
+    """C of one trial's six stages, error sum and dense-output row, unrolled from the tableau:
+    the zero coefficients of :data:`dopri.A`, :data:`dopri.E`, :data:`dopri.D` are left out at
+    generation time and the others are constants, so each stage is one loop over the state
+    (the compiler vectorises it) instead of a loop over a coefficient table per element."""
+    lines = []
+    for i in range(1, 7):
+        terms = [(f"ha{i}{j}", j) for j, a in enumerate(dopri.A[i]) if a != 0.0]
+        decl = ", ".join(f"ha{i}{j} = h_try * {a!r}" for j, a in enumerate(dopri.A[i])
+                         if a != 0.0)
+        target = "xn" if i == 6 else "xi"  # the argument of stage 7 is the 5th-order solution
+        wind = f"wind ? winds + {(i - 1) * 2} * CP_NB : w_steady"
+        lines += [f"    {{ const casadi_real {decl};",
+                  f"      for (n = 0; n < CP_NX; ++n) {target}[n] = {_c_sum(terms, 'x[n]')}; }}",
+                  f"    cp_eval(crane_dynamics, &m->wk, {target}, u, {wind}, k{i});"]
+    e_terms = [(f"he{j}", j) for j, c in enumerate(dopri.E) if c != 0.0]
+    e_decl = ", ".join(f"he{j} = h_try * {c!r}" for j, c in enumerate(dopri.E) if c != 0.0)
+    d_terms = [(repr(d), j) for j, d in enumerate(dopri.D) if d != 0.0]
+    lines += [f"    {{ const casadi_real {e_decl};",
+              "      sum = 0.0;",
+              "      for (n = 0; n < CP_NX; ++n) {",
+              f"        casadi_real e = {_c_sum(e_terms)};",
+              "        casadi_real q = e / (atol + rtol * fmax(fabs(x[n]), fabs(xn[n])));",
+              "        sum += q * q;",
+              "      } }"]
+    trial = "\n".join(lines)
+    dense = "\n".join([
+        "      for (n = 0; n < CP_NX; ++n) {",
+        "        casadi_real diff = xn[n] - x[n], spline = h_try * k0[n] - diff;",
+        f"        casadi_real r5 = {_c_sum(d_terms)};",
+        "        row[2 + n] = x[n];",
+        "        row[2 + CP_NX + n] = diff;",
+        "        row[2 + 2 * CP_NX + n] = spline;",
+        "        row[2 + 3 * CP_NX + n] = diff - h_try * k6[n] - spline;",
+        "        row[2 + 4 * CP_NX + n] = h_try * r5;",
+        "      }"])
+    return trial, dense
+
+
 def _driver_source(nx: int, nu: int, nb: int, functions: list[ca.Function]) -> str:
     """C of the Dormand–Prince driver and the batched outputs, calling the generated
     ``crane_dynamics``, ``crane_probe`` and ``crane_outputs`` (``functions``, for their work
@@ -303,11 +349,12 @@ def _driver_source(nx: int, nu: int, nb: int, functions: list[ca.Function]) -> s
     :func:`~crane_pin.simulation.dopri.next_steps`) until it lands,
     until one step is accepted (``one_step``), or until ``capacity`` rows or ``max_trials``
     trials; it returns the status (:data:`crane_pin.simulation.dopri.LANDED` …). The arithmetic
-    is in the order of the numpy code, so the two loops agree to rounding.
+    is in the order of the numpy code, so the two loops agree to rounding (the error's sum of
+    squares aside, which numpy's ``dot`` may add in another order).
     """
-    a = [list(row) + [0.0] * (7 - len(row)) for row in dopri.A]
     expo = 0.2 - 0.75 * dopri.BETA
     size = {k: max(getattr(f, f"sz_{k}")() for f in functions) for k in ("arg", "res", "iw", "w")}
+    trial, dense = _trial_source()
     return f"""
 /* ---- crane_pin.simulation.compiled: the Dormand-Prince driver ---- */
 #include <stdlib.h>
@@ -315,10 +362,7 @@ def _driver_source(nx: int, nu: int, nb: int, functions: list[ca.Function]) -> s
 #define CP_NX {nx}
 #define CP_NU {nu}
 #define CP_NB {nb}
-static const casadi_real cp_a[7][7] = {{{", ".join(_c_array(r) for r in a)}}};
 static const casadi_real cp_c[7] = {_c_array(dopri.C)};
-static const casadi_real cp_e[7] = {_c_array(dopri.E)};
-static const casadi_real cp_d[7] = {_c_array(dopri.D)};
 
 typedef struct {{
   const casadi_real* arg[{size["arg"] + 3}];
@@ -350,18 +394,25 @@ CASADI_SYMBOL_EXPORT int crane_dopri_drive(casadi_real* s, const casadi_real* p,
                                            casadi_int max_trials, casadi_int one_step,
                                            casadi_int fresh, casadi_real* exchange,
                                            int (*wind)(void), casadi_int* counts) {{
-  typedef struct {{ cp_work wk; casadi_real k[7][CP_NX], xn[CP_NX], look[3 + 6 * CP_NB]; }} mem_t;
+  typedef struct {{
+    cp_work wk; casadi_real k[6][CP_NX], xi[CP_NX], xn[CP_NX], look[3 + 6 * CP_NB];
+  }} mem_t;
   mem_t* m = (mem_t*) malloc(sizeof(mem_t));
-  casadi_real *x = s, *k1 = s + CP_NX;
+  /* x, k1 (k0 here: the stages count from 0) and the buffers never overlap */
+  casadi_real *restrict x = s, *restrict k0 = s + CP_NX;
+  casadi_real *restrict k1, *restrict k2, *restrict k3, *restrict k4, *restrict k5;
+  casadi_real *restrict k6, *restrict xi, *restrict xn;
   casadi_real t = s[2 * CP_NX], h = s[2 * CP_NX + 1], err_prev = s[2 * CP_NX + 2];
-  int last_rejected = s[2 * CP_NX + 3] > 0.5, status = -1, landed, i, j, b, c, n;
+  int last_rejected = s[2 * CP_NX + 3] > 0.5, status = -1, landed, i, b, c, n;
   const casadi_real *u = p, *w_steady = p + CP_NU;
   const casadi_real t_stop = p[CP_NU + 2 * CP_NB], rtol = p[CP_NU + 2 * CP_NB + 1];
   const casadi_real atol = p[CP_NU + 2 * CP_NB + 2], max_step = p[CP_NU + 2 * CP_NB + 3];
   casadi_real *points = exchange + 2, *winds = exchange + 2 + 18 * CP_NB;
   casadi_int accepted = 0, trials = 0;
   if (!m) return {dopri.NO_MEMORY};
-  if (fresh) cp_eval(crane_dynamics, &m->wk, x, u, w_steady, k1);  /* k1 after new forces */
+  k1 = m->k[0]; k2 = m->k[1]; k3 = m->k[2]; k4 = m->k[3]; k5 = m->k[4]; k6 = m->k[5];
+  xi = m->xi; xn = m->xn;
+  if (fresh) cp_eval(crane_dynamics, &m->wk, x, u, w_steady, k0);  /* k1 after new forces */
   if (wind) cp_eval(crane_probe, &m->wk, x, 0, 0, m->look);
   while (status < 0) {{
     casadi_real h_try, h_free, err, sum, grow, h_accept, h_reject, *row;
@@ -380,26 +431,7 @@ CASADI_SYMBOL_EXPORT int crane_dopri_drive(casadi_real* s, const casadi_real* p,
               + (cp_c[i + 1] * h_try) * m->look[3 + 3 * CP_NB + 3 * b + c];
       if (wind()) {{ status = {dopri.CALLBACK_FAILED}; break; }}
     }}
-    memcpy(m->k[0], k1, sizeof(m->k[0]));
-    for (i = 1; i < 7; ++i) {{
-      casadi_real* xi = m->xn;  /* the argument of stage 7 is the 5th-order solution */
-      for (n = 0; n < CP_NX; ++n) {{
-        casadi_real v = x[n];
-        for (j = 0; j < i; ++j)
-          if (cp_a[i][j] != 0.0) v = v + (h_try * cp_a[i][j]) * m->k[j][n];
-        xi[n] = v;
-      }}
-      cp_eval(crane_dynamics, &m->wk, xi, u, wind ? winds + (i - 1) * 2 * CP_NB : w_steady,
-              m->k[i]);
-    }}
-    sum = 0.0;
-    for (n = 0; n < CP_NX; ++n) {{
-      casadi_real e = 0.0, q;
-      for (j = 0; j < 7; ++j)
-        if (cp_e[j] != 0.0) e = e + (h_try * cp_e[j]) * m->k[j][n];
-      q = e / (atol + rtol * fmax(fabs(x[n]), fabs(m->xn[n])));
-      sum += q * q;
-    }}
+{trial}
     err = sqrt(sum / CP_NX);
     if (!isfinite(err)) err = 1e10;  /* non-finite trial: reject and shrink hard */
     grow = pow(fmax(err, 1e-10), {expo!r});
@@ -411,20 +443,11 @@ CASADI_SYMBOL_EXPORT int crane_dopri_drive(casadi_real* s, const casadi_real* p,
     if (err <= 1.0) {{
       row = rows + accepted * (2 + 5 * CP_NX);
       row[0] = t; row[1] = h_try;
-      for (n = 0; n < CP_NX; ++n) {{
-        casadi_real diff = m->xn[n] - x[n], spline = h_try * m->k[0][n] - diff, r5 = 0.0;
-        for (j = 0; j < 7; ++j)
-          if (cp_d[j] != 0.0) r5 = r5 + cp_d[j] * m->k[j][n];
-        row[2 + n] = x[n];
-        row[2 + CP_NX + n] = diff;
-        row[2 + 2 * CP_NX + n] = spline;
-        row[2 + 3 * CP_NX + n] = diff - h_try * m->k[6][n] - spline;
-        row[2 + 4 * CP_NX + n] = h_try * r5;
-      }}
+{dense}
       ++accepted;
       t = landed ? t_stop : t + h_try;
-      memcpy(x, m->xn, sizeof(m->xn));
-      memcpy(k1, m->k[6], sizeof(m->k[6]));
+      memcpy(x, xn, sizeof(m->xn));
+      memcpy(k0, k6, sizeof(m->k[5]));
       h = landed ? fmax(h_accept, h_free) : h_accept;  /* a cut step says nothing against h */
       err_prev = fmax(err, 1e-4);
       last_rejected = 0;
