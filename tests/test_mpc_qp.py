@@ -42,7 +42,7 @@ def _closed_loop(ctl: NMPC, steps: int, x0=(0.0, 0.0, 0.0, 0.0)) -> np.ndarray:
 def test_default_is_structured_and_condensing_follows_size():
     ctl = NMPC(_crane_ocp(10), "sqp-rti")
     assert ctl.structured and isinstance(ctl.backend, StructuredSQP)
-    assert ctl.backend.condensing == "full" and ctl.backend.qpsol == "qpoases"
+    assert ctl.backend.condensing == "full" and ctl.backend.qpsol == "daqp"
     legacy = NMPC(_crane_ocp(10), "sqp-rti", qpsol="qrqp")
     assert not legacy.structured
     x, u = ca.SX.sym("x", 2), ca.SX.sym("u")
@@ -71,6 +71,7 @@ def test_rate_augmentation_equals_the_coupled_rate_penalty(condensing):
 def test_full_and_sparse_agree_with_the_general_sparse_rti():
     ocp = _crane_ocp(20)
     runs = {c: _closed_loop(NMPC(ocp, "sqp-rti", condensing=c), 20) for c in ("full", "sparse")}
+    runs["full qpoases"] = _closed_loop(NMPC(ocp, "sqp-rti", qpsol="qpoases"), 20)
     ref = _closed_loop(NMPC(ocp, "sqp-rti", qpsol="qrqp"), 20)
     for c, u in runs.items():
         np.testing.assert_allclose(u, ref, atol=1e-6, err_msg=c)
@@ -127,9 +128,37 @@ def test_time_budget_stops_sqp_between_iterations():
     assert ctl.last.status == "timeout" and ctl.last.fallback  # still late: rejected, counted
 
 
-def test_warm_start_reduces_qp_iterations():
+def test_daqp_warm_start_from_the_shifted_working_set_reduces_qp_iterations():
+    # mid-move (input bound active on many stages): the same step from the shifted multipliers
+    # of the previous one and from none, each on a fresh DAQP workspace
+    ctl = NMPC(_crane_ocp(20), "sqp-rti")
+    _closed_loop(ctl, 8)
+    be = ctl.backend
+    x0a = ctl.tr.state0(np.array([0.4, -0.02, 0.9, 0.0]), ctl._u_prev)
+    iters = {}
+    for name, lx, lg in (("cold", np.zeros_like(ctl._lam_x), np.zeros_like(ctl._lam_g)),
+                         ("warm", ctl._lam_x, ctl._lam_g)):
+        be.reset()
+        out = be.solve(ctl._w, lx, lg, ctl._P.copy(), x0a)
+        assert out[4] and be._rt.exitflag == 1
+        iters[name] = be._rt.iterations
+    assert iters["cold"] >= 5 and iters["warm"] < 0.5 * iters["cold"], iters
+
+
+def test_missing_daqp_is_a_clear_error(monkeypatch):
+    import sys
+
+    monkeypatch.setitem(sys.modules, "daqp", None)  # import daqp now raises ImportError
+    with pytest.raises(ControllerError, match="pip install daqp"):
+        NMPC(_crane_ocp(10), "sqp-rti")
+    assert NMPC(_crane_ocp(10), "sqp-rti", qpsol="qpoases").backend.qpsol == "qpoases"
+    with pytest.raises(ControllerError, match="condensing='full'"):
+        NMPC(_crane_ocp(10), "sqp-rti", qpsol="daqp", condensing="sparse")
+
+
+def test_qpoases_warm_start_reduces_qp_iterations():
     ocp = _crane_ocp(20)
-    ctl = NMPC(ocp, "sqp-rti")
+    ctl = NMPC(ocp, "sqp-rti", qpsol="qpoases")
     _closed_loop(ctl, 8)
     be = ctl.backend
     x = np.array([0.4, -0.02, 0.9, 0.0])
@@ -176,18 +205,28 @@ def test_external_linearisation_equals_the_casadi_jacobian():
         bad.solve(np.zeros(4), [8.0], ref=crane2d.REFERENCE)
 
 
-@pytest.mark.parametrize("qpsol", [None, "osqp"])
+def _qp_memory(ctl: NMPC):
+    """The object holding the QP solver's memory: DAQP's workspace, qpOASES' solver, or the
+    general-sparse path's step."""
+    if not ctl.structured:
+        return ctl.backend._step
+    rt = ctl.backend._rt
+    return rt.model if ctl.backend.qpsol == "daqp" else rt._qp
+
+
+@pytest.mark.parametrize("qpsol", [None, "qpoases", "osqp"])
 def test_a_reset_controller_repeats_a_fresh_one(qpsol):
     # reset() must clear every state a run leaves behind, the QP solvers' own memory included
-    # (qpOASES' hot-start working set on the structured path; on the general-sparse path the
-    # steps are rebuilt, which also clears the osqp backup's adapted rho)
+    # (DAQP's workspace and qpOASES' hot-start working set on the structured path; on the
+    # general-sparse path the steps are rebuilt, which also clears the osqp backup's adapted rho)
     ocp = _crane_ocp(10)
     used = NMPC(ocp, "sqp-rti", qpsol=qpsol)
     _closed_loop(used, 12, x0=(3.0, 0.1, 0.5, 0.0))
     used.reset()
-    first_qp = used.backend._rt._qp if used.structured else used.backend._step
     again = _closed_loop(used, 12)
+    first_qp = _qp_memory(used)
+    assert first_qp is not None
     fresh = _closed_loop(NMPC(ocp, "sqp-rti", qpsol=qpsol), 12)
     np.testing.assert_array_equal(again, fresh)
     used.reset()
-    assert (used.backend._rt._qp if used.structured else used.backend._step) is not first_qp
+    assert _qp_memory(used) is not first_qp

@@ -8,11 +8,11 @@ plus a few microseconds of numpy packing.
 The SQP variants run the bounded-time structured path (:mod:`mpc.nmpc.rti`) by default when the
 problem is small enough for full condensing: the QP is kept in its stage structure (the previous
 input carried in the state when there is an input-rate weight), condensed and solved by the
-hot-started dense active-set solver qpOASES, linearisation and QP assembly in one compiled C
-function, one CasADi call per iteration. Its sparse form (HPIPM) is used for an external
-linearisation or on request (``condensing="sparse"``); larger problems otherwise keep the
-general-sparse path (:class:`mpc.nmpc.solvers.GaussNewtonSQP`, ``qrqp``), also selected by
-``qpsol="qrqp"`` or ``"osqp"``.
+dense dual active-set solver DAQP warm-started from the shifted previous working set (qpOASES hot
+start on request), linearisation and QP assembly in one compiled C function. Its sparse form
+(HPIPM) is used for an external linearisation or on request (``condensing="sparse"``); larger
+problems otherwise keep the general-sparse path (:class:`mpc.nmpc.solvers.GaussNewtonSQP`,
+``qrqp``), also selected by ``qpsol="qrqp"`` or ``"osqp"``.
 
 A failed or late solve never stops the loop. The controller then applies the previous accepted
 plan shifted by the number of steps since it was computed (``u_{age}``), or, once that plan is used
@@ -65,13 +65,16 @@ class NMPC:
         convergence), ``"ipopt"`` or ``"fatrop"`` (CasADi ``nlpsol``).
     qpsol
         QP solver of the SQP variants. ``None`` (default): the structured path with full
-        condensing and ``qpoases`` when the problem is small enough for it (``N (nu + ns)`` <=
+        condensing and ``daqp`` when the problem is small enough for it (``N (nu + ns)`` <=
         :data:`mpc.nmpc.rti.CONDENSE_MAX_VARIABLES`,
         ``nx`` <= :data:`mpc.nmpc.rti.CONDENSE_MAX_STATES`),
         or when ``linearize`` is given or ``condensing`` is not ``"auto"`` (then sparse ``hpipm``
         for a large problem); otherwise the general-sparse path with ``qrqp``.
-        ``"qpoases"``, ``"daqp"`` or ``"hpipm"`` force that solver on the structured path;
-        ``"qrqp"`` or ``"osqp"`` select the general-sparse path.
+        ``"qpoases"``, ``"daqp"`` or ``"hpipm"`` force that solver on the structured path
+        (``daqp`` and ``qpoases`` are dense: full condensing); ``"qrqp"`` or ``"osqp"`` select
+        the general-sparse path. DAQP is the default of full condensing because it was measured
+        faster than qpOASES on the 2-D benchmark (docs/benchmarks.md) in the median and, more so,
+        in the tail (``benchmarks/crane2d_nmpc.py``).
     backup_qpsol
         General-sparse path only: QP solver retried when the first one's answer fails the KKT
         check (default ``hpipm``, replaced by ``osqp`` when the problem has an input-rate weight;
@@ -101,8 +104,8 @@ class NMPC:
         :data:`mpc.nmpc.solvers.QP_MAX_ITER`); ``solver_options["max_iter"]`` means the same there.
     max_wall_ms
         Deadline [ms] (a closed loop uses half its control period): the structured path starts
-        no SQP iteration predicted to end past it and gives qpOASES the rest as its CPU-time
-        cap; a warm step still answering later is rejected (status ``timeout``) and the
+        no SQP iteration predicted to end past it and gives DAQP (qpOASES) it as its time
+        (CPU-time) cap; a warm step still answering later is rejected (status ``timeout``) and the
         fallback is applied. The cold first solve after :meth:`reset` is exempt: it is the
         start-up solve, made before the loop runs.
     tol
@@ -309,8 +312,8 @@ class NMPC:
         ocp, tr = self.problem, self.tr
         nx, nu, np_, ny, N = self._dims
         x0 = np.asarray(x0, dtype=float).ravel()
-        # a finite sum means finite entries (the full test only when it is not)
-        if x0.size != nx or not (math.isfinite(x0.sum()) or np.isfinite(x0).all()):
+        # per entry in Python: a numpy reduction costs more than the whole test for nx <= 40
+        if x0.size != nx or not all(map(math.isfinite, x0.tolist())):
             raise ControllerError(f"NMPC x0 must be {nx} finite values, got {x0}")
         ps = self._broadcast("p_stages", np.zeros(np_) if p_stages is None else p_stages, np_)
         rf = self.ref if ref is None else self._broadcast("ref", ref, ny)
@@ -337,10 +340,12 @@ class NMPC:
             ok, status = False, "timeout"
         if ok:
             nz, nxa = tr.nz, tr.nxa
-            self._plan = w[: N * nz].reshape(N, nz)[:, nxa:nxa + nu]
+            # interior-point answers may sit a few 1e-9 outside the bounds, DAQP's up to its
+            # primal tolerance (1e-6): never command that, neither now nor from the plan later
+            self._plan = np.minimum(np.maximum(w[: N * nz].reshape(N, nz)[:, nxa:nxa + nu],
+                                               ocp.u_lb), ocp.u_ub)
             self._age = 0
-            # interior-point answers may sit a few 1e-9 outside the bounds: never command that
-            u = np.minimum(np.maximum(self._plan[0], ocp.u_lb), ocp.u_ub)
+            u = self._plan[0].copy()
             self._w, self._lam_x, self._lam_g = tr.shift(w), tr.shift(lam_x), tr.shift_g(lam_g)
         else:
             self._age += 1

@@ -16,7 +16,9 @@ Two ways to solve it, chosen by the problem size (``condensing="auto"``):
 
 * ``"full"`` -- full condensing: the states are eliminated by the forward recursion, leaving a
   dense QP in the ``N (nu + ns)`` inputs and slacks, solved by a dense active-set solver warm
-  started from the previous active set (``qpoases`` hot start by default, ``daqp``, ``qrqp``).
+  started from the previous active set: ``daqp`` by default (its own workspace, see
+  :class:`_DaqpRuntime`; the working set is that of the shifted multipliers), or ``qpoases``
+  (hot start from its own last working set).
   The condensed Hessian is built in O(N² nx²) by the backward recursion
   ``Λ_{k,j} = Q_k G_{k,j} + A_k^T Λ_{k+1,j}`` (``G_{k,j} = ∂Δx̃_k/∂v_j``), never as the O(N³)
   product ``Gᵀ Q G``. Pays when ``nx·N`` is small (the 2-D benchmark: 40 inputs).
@@ -30,9 +32,10 @@ conversion): linearisation and QP assembly (one compiled function), the QP solve
 expansion with the KKT check (one compiled function). With an external ``linearize`` callback
 no symbolic Jacobian of the dynamics is built and the QP assembly is not compiled by default.
 
-Bounded time: the QP solver has an iteration cap (and qpOASES a CPU-time cap). A capped QP whose
-answer is primal feasible (within :data:`FEAS_TOL`) is accepted as the best feasible step (status
-``qp_capped``; HPIPM, qrqp); only an infeasible or non-finite answer fails (``qp_failed``), which
+Bounded time: the QP solver has an iteration cap (and DAQP a time cap, qpOASES a CPU-time cap).
+A capped QP whose answer is primal feasible (within :data:`FEAS_TOL`) is accepted as the best
+feasible step (status ``qp_capped``; HPIPM, DAQP, qrqp; DAQP's dual iterates are rarely primal
+feasible before the end); only an infeasible or non-finite answer fails (``qp_failed``), which
 the NMPC turns into its fallback. qpOASES returns no answer at its cap (the CasADi call fails):
 that step is ``qp_failed`` on the first SQP iteration, and on later ones the last accepted
 iterate is returned (``capped``). The SQP loop starts no iteration predicted to end past the time
@@ -75,6 +78,12 @@ COMPILE_MAX_INSTRUCTIONS = 150_000
 #: gcc flags of the compiled QP assembly: -O2, it is small and runs every step.
 FLAGS = ("-O2", "-fPIC", "-shared")
 CONDENSINGS = ("auto", "full", "sparse")
+#: DAQP's infinity: bounds beyond it are absent.
+DAQP_INF = 1e30
+#: DAQP exit flags: optimal (also with soft constraints), and the iteration and time caps, whose
+#: answer is kept when it is primal feasible (see :data:`FEAS_TOL`).
+DAQP_OPTIMAL = (1, 2)
+DAQP_CAPPED = (-4, -7)
 
 
 def _maybe_compiled(fn: ca.Function, compile_: bool | None) -> ca.Function:
@@ -87,6 +96,17 @@ def _maybe_compiled(fn: ca.Function, compile_: bool | None) -> ca.Function:
     except SymbolicError as exc:  # no compiler: run the SX virtual machine, slower but correct
         warnings.warn(f"evaluating '{fn.name()}' uncompiled: {exc}", stacklevel=3)
         return fn
+
+
+def _daqp():
+    """The ``daqp`` module, or a :class:`ControllerError` that says how to get it."""
+    try:
+        import daqp
+    except ImportError as exc:
+        raise ControllerError("qpsol 'daqp' (the default QP solver of full condensing) needs "
+                              "the daqp package: pip install daqp, or choose qpsol='qpoases'"
+                              ) from exc
+    return daqp
 
 
 @contextlib.contextmanager
@@ -118,14 +138,14 @@ class StructuredSQP:
         ``"full"``, ``"sparse"`` or ``"auto"`` (full while ``N (nu + ns)`` <=
         :data:`CONDENSE_MAX_VARIABLES` and ``nx`` <= :data:`CONDENSE_MAX_STATES`).
     qpsol
-        QP solver; default ``qpoases`` (full) or ``hpipm`` (sparse).
+        QP solver; default ``daqp`` (full) or ``hpipm`` (sparse); ``qpoases`` (full).
     max_iter, tol
         SQP iterations per solve and step tolerance ``max|Δw|`` of the converged variant.
     qp_max_iter
         QP iteration cap (default :data:`mpc.nmpc.solvers.QP_MAX_ITER`).
     max_wall_ms
         Time budget [ms] of one solve: no SQP iteration is started that is predicted (from the
-        previous one) to end past it; qpOASES also gets it as its CPU-time cap.
+        previous one) to end past it; DAQP (qpOASES) also gets it as its time (CPU-time) cap.
     linearize
         Optional external stage linearisation ``linearize(x_k, u_k, p_k) -> (x_next, A_k, B_k)``
         (see :class:`mpc.nmpc.controller.NMPC`); ``None`` uses the compiled CasADi RK4 Jacobian.
@@ -151,7 +171,12 @@ class StructuredSQP:
             small = ocp.N * nv <= CONDENSE_MAX_VARIABLES and ocp.nx <= CONDENSE_MAX_STATES
             condensing = "full" if small else "sparse"
         self.tr, self.condensing = tr, condensing
-        self.qpsol = qpsol or ("qpoases" if condensing == "full" else "hpipm")
+        self.qpsol = qpsol or ("daqp" if condensing == "full" else "hpipm")
+        if self.qpsol == "daqp":
+            if condensing != "full":
+                raise ControllerError("qpsol 'daqp' is a dense QP solver: it needs "
+                                      f"condensing='full', got {condensing!r}")
+            _daqp()  # a clear error now when the package is missing, not at the first step
         self.max_iter, self.tol = int(max_iter), float(tol)
         self.max_wall_ms = float(max_wall_ms)
         self.qp_max_iter = int(qp_max_iter if qp_max_iter is not None
@@ -179,7 +204,9 @@ class StructuredSQP:
         self._data, self._post = self._pipeline(qp_fn, expand_fn, stage,
                                                 False if linearize is not None and compile is None
                                                 else compile)
-        self._rt = _Runtime(self)
+        self._rt = _DaqpRuntime(self) if self.qpsol == "daqp" else _Runtime(self)
+        # where w, lam_x, lam_g, P and x̃0 start in the iteration's input z
+        self._z_offsets = (tr.nw, 2 * tr.nw, 2 * tr.nw + tr.ng, 2 * tr.nw + tr.ng + tr.nP)
 
     def reset(self) -> None:
         """Forget the QP solver's memory (its hot-start working set): a new solver instance, so
@@ -208,6 +235,7 @@ class StructuredSQP:
         P, x0 = z[2 * nw + ng:2 * nw + ng + nP], z[2 * nw + ng + nP:]
         sp_h, sp_a = qp_fn.sparsity_out(0), qp_fn.sparsity_out(2)
         nA = sp_a.size1()
+        daqp_ = self.qpsol == "daqp"
         if self.condensing == "full":
             iv, gpos, gidx, xpos, xidx = self._dual_map
             lam_v0 = lx[iv.tolist()]
@@ -219,18 +247,29 @@ class StructuredSQP:
         else:
             lam_v0, lam_a0 = lx, lg
         Ls = ca.SX.sym("L", self.nL, N)
+
+        def outputs(L):
+            qp = qp_fn(w, P, x0, L)
+            if not daqp_:
+                return [*qp, lam_v0, lam_a0]
+            # DAQP's layout: A row-major (the column-major A^T), bounds [simple; general] with
+            # DAQP's infinity, and the working set of the warm start as its constraint sense
+            # (1 = active at the upper bound, 3 = at the lower one) from the shifted multipliers
+            lam = ca.vertcat(lam_v0, lam_a0)
+            sense = (lam != 0) * (1 + 2 * (lam < 0))
+            return [qp[0], qp[1], qp[2].T, ca.fmin(ca.vertcat(qp[6], qp[4]), DAQP_INF),
+                    ca.fmax(ca.vertcat(qp[5], qp[3]), -DAQP_INF), sense]
+
         inline = stage is not None and (stage.n_instructions() * N + qp_fn.n_instructions()
                                         <= COMPILE_MAX_INSTRUCTIONS)
         if inline:
             # linearisation and QP assembly as one SX function: one compiled C call
             L = stage.map(N)(*tr.stage_arguments(w, P))
             data = _maybe_compiled(ca.Function(
-                f"{qp_fn.name()}_lin", [z], [*qp_fn(w, P, x0, L), lam_v0, lam_a0, L],
-                {"cse": True}), compile_)
+                f"{qp_fn.name()}_lin", [z], [*outputs(L), L], {"cse": True}), compile_)
         else:
             data = _maybe_compiled(ca.Function(
-                f"{qp_fn.name()}_data", [z, Ls], [*qp_fn(w, P, x0, Ls), lam_v0, lam_a0],
-                {"cse": True}), compile_)
+                f"{qp_fn.name()}_data", [z, Ls], outputs(Ls), {"cse": True}), compile_)
             if stage is not None:
                 if compile_ is not False and stage.n_instructions() >= COMPILE_MIN_INSTRUCTIONS:
                     stage = _maybe_compiled(stage, compile_)
@@ -241,6 +280,14 @@ class StructuredSQP:
         nV = sp_h.size1()
         gs, lbxs, ubxs, dv, lv = (ca.SX.sym(n, nV) for n in ("g", "lbx", "ubx", "x", "lam_x"))
         lbas, ubas, la = (ca.SX.sym(n, nA) for n in ("lba", "uba", "lam_a"))
+        if daqp_:
+            Ats = ca.SX.sym("at", sp_a.T)
+            bus, bls, lams = (ca.SX.sym(n, nV + nA) for n in ("bu", "bl", "lam"))
+            As, lv, la = Ats.T, lams[:nV], lams[nV:]
+            ubxs, ubas, lbxs, lbas = bus[:nV], bus[nV:], bls[:nV], bls[nV:]
+            post_in = [z, Ls, Hs, gs, Ats, bus, bls, dv, lams]
+        else:
+            post_in = [z, Ls, Hs, gs, As, lbas, ubas, lbxs, ubxs, dv, lv, la]
         Adv = ca.mtimes(As, dv)
         stat = ca.norm_inf(ca.mtimes(Hs, dv) + gs + ca.mtimes(As.T, la) + lv)
         prim = ca.fmax(ca.norm_inf(ca.fmax(0, ca.fmax(lbas - Adv, Adv - ubas))),
@@ -258,7 +305,7 @@ class StructuredSQP:
         else:
             lxn, lgn = lv, la
         post = _maybe_compiled(ca.Function(
-            "rti_post", [z, Ls, Hs, gs, As, lbas, ubas, lbxs, ubxs, dv, lv, la],
+            "rti_post_daqp" if daqp_ else "rti_post", post_in,
             [ca.vertcat(wn, lxn, lgn, kkt, ca.norm_inf(wn - w), prim)], {"cse": True}), compile_)
         return data, post
 
@@ -466,7 +513,11 @@ class StructuredSQP:
             out = self._data(z, self._linearisation(np.asarray(w, float), np.asarray(P, float),
                                                     np.zeros((self.nL, tr.ocp.N))))
         names = ("h", "g", "a", "lba", "uba", "lbx", "ubx")
-        return dict(zip(names, [o.full() for o in out[:7]], strict=True))
+        if self.qpsol != "daqp":
+            return dict(zip(names, [o.full() for o in out[:7]], strict=True))
+        h, g, at, bu, bl = (o.full() for o in out[:5])
+        nV = h.shape[0]
+        return dict(zip(names, (h, g, at.T, bl[nV:], bu[nV:], bl[:nV], bu[:nV]), strict=True))
 
     # -- solving -----------------------------------------------------------------------------------
     def _linearisation(self, w: np.ndarray, P: np.ndarray, L: np.ndarray) -> np.ndarray:
@@ -502,11 +553,10 @@ class StructuredSQP:
         """
         n_iter, budget = self.max_iter, self.max_wall_ms
         inject, self.inject = self.inject, None
-        tr, rt = self.tr, self._rt
-        nw, ng = tr.nw, tr.ng
+        rt = self._rt
+        nw, i_g, i_P, i_x = self._z_offsets
         z, out = rt.z, rt.out
-        z[:nw], z[nw:2 * nw], z[2 * nw:2 * nw + ng] = w0, lam_x0, lam_g0
-        z[2 * nw + ng:2 * nw + ng + P.size], z[2 * nw + ng + P.size:] = P, x0
+        z[:nw], z[nw:i_g], z[i_g:i_P], z[i_P:i_x], z[i_x:] = w0, lam_x0, lam_g0, P, x0
         t0 = time.perf_counter()
         status, it, capped = "max_iter", 0, False
         while it < n_iter:
@@ -526,7 +576,7 @@ class StructuredSQP:
                 status = "capped"  # keep the last accepted iterate: the best feasible step
                 break
             capped = capped or kkt > KKT_TOL
-            z[:2 * nw + ng] = out[:2 * nw + ng]
+            z[:i_P] = out[:i_P]
             now = time.perf_counter()
             self.last_iter_ms = (now - ti) * 1e3
             if n_iter > 1 and dmax <= self.tol:
@@ -541,7 +591,7 @@ class StructuredSQP:
         if capped and status in ("rti", "converged"):
             status = "qp_capped"
         ok = status in ("converged", "rti", "capped", "qp_capped", "max_iter")
-        return z[:nw].copy(), z[nw:2 * nw].copy(), z[2 * nw:2 * nw + ng].copy(), status, ok, it
+        return z[:nw].copy(), z[nw:i_g].copy(), z[i_g:i_P].copy(), status, ok, it
 
     def __repr__(self) -> str:
         return (f"StructuredSQP(condensing={self.condensing!r}, qpsol={self.qpsol!r}, "
@@ -620,5 +670,99 @@ class _Runtime:
         if self._qp_buf.ret() != 0:
             self.out[-3:] = np.nan
             return False
+        self._post()
+        return True
+
+
+class _DaqpRuntime:
+    """The buffers of one :class:`StructuredSQP`'s iteration with DAQP (Arnström, Bemporad and
+    Axehill, "A dual active-set solver for embedded quadratic programming using recursive LDL^T
+    updates", IEEE TAC 67(8), 2022) on the condensed QP, called through its own Python workspace
+    (``daqp.Model``: memory allocated once, no conversion of the buffers, which it reads in place).
+
+    ``data`` writes ``H``, ``g``, ``A`` (row-major), the stacked bounds and the working set of the
+    warm start (the shifted multipliers of the previous step as DAQP's constraint sense: the
+    active set moves with the stages, as the plan does), DAQP solves, ``post`` expands and checks
+    the answer. DAQP's iteration cap and time limit are set from the path's caps; a capped answer
+    goes to the primal feasibility check like any other.
+    """
+
+    def __init__(self, sqp: StructuredSQP) -> None:
+        self.sqp = sqp
+        self.daqp = _daqp()
+        data, post = sqp._data, sqp._post
+        tr = sqp.tr
+        nV, nA = sqp.qp_fn.sparsity_out(0).size1(), sqp.qp_fn.sparsity_out(2).size1()
+        self.nV, self.nA = nV, nA
+        self.z = np.zeros(data.nnz_in(0))
+        self.L = np.zeros((sqp.nL, tr.ocp.N), order="F")
+        self.args = [np.zeros(data.nnz_out(i)) for i in range(6)]  # h g at bu bl sense
+        h, g, at, bu, bl, sense = self.args
+        # views in DAQP's layout: H symmetric, the column-major A^T is the row-major A
+        self.H, self.g = h.reshape(nV, nV), g
+        self.A = at.reshape(nA, nV)
+        self.bu, self.bl, self.sense_f = bu, bl, sense
+        self.sense = np.zeros(nV + nA, dtype=np.intc)
+        self.x, self.lam = np.zeros(nV), np.zeros(nV + nA)
+        self._data_buf, self._data = data.buffer()
+        self._data_buf.set_arg(0, memoryview(self.z))
+        Lf = self.L.reshape(-1, order="F")
+        if data.n_in() == 2:
+            self._data_buf.set_arg(1, memoryview(Lf))
+        else:
+            self._data_buf.set_res(6, memoryview(Lf))
+        for i, a in enumerate(self.args):
+            self._data_buf.set_res(i, memoryview(a))
+        self.out = np.zeros(post.nnz_out(0))
+        self._post_buf, self._post = post.buffer()
+        for i, a in enumerate([self.z, Lf, *self.args[:5], self.x, self.lam]):
+            self._post_buf.set_arg(i, memoryview(a))
+        self._post_buf.set_res(0, memoryview(self.out))
+        self.model = None
+        self.used = False
+        self.iterations = 0
+        self.exitflag = 0
+
+    def new_qp(self) -> None:
+        """Forget the workspace (a new one is set up at the next solve)."""
+        self.model = None
+        self.used = False
+
+    def _setup(self) -> None:
+        sqp = self.sqp
+        model = self.daqp.Model()
+        flag, _ = model.setup(self.H, self.g, self.A, self.bu, self.bl, self.sense)
+        settings = {"iter_limit": int(sqp.qp_max_iter)}
+        if np.isfinite(sqp.max_wall_ms):
+            settings["time_limit"] = sqp.max_wall_ms / 1e3
+        settings.update(sqp._qp_options or {})
+        model.settings = settings
+        self.model = model if flag >= 0 else None
+
+    def iterate(self) -> bool:
+        """One iteration on the arrays (``z`` and, for an external linearisation, ``L`` set by
+        the caller): ``out`` holds its result; ``False`` when DAQP found no answer (infeasible,
+        cycling, a failed factorisation) or an uncapped failure."""
+        self._data()
+        self.used = True
+        np.copyto(self.sense, self.sense_f, casting="unsafe")
+        if self.model is None:
+            self._setup()
+            if self.model is None:  # the Hessian could not be factorised
+                self.out[-3:] = np.nan
+                return False
+        else:
+            kw = {"A": self.A} if self.nA else {}  # DAQP refuses an update of an empty A
+            if self.model.update(H=self.H, f=self.g, bupper=self.bu, blower=self.bl,
+                                 sense=self.sense, **kw) < 0:
+                self.out[-3:] = np.nan
+                return False
+        x, _, flag, info = self.model.solve()
+        self.iterations, self.exitflag = int(info["iterations"]), int(flag)
+        if flag not in DAQP_OPTIMAL and flag not in DAQP_CAPPED:
+            self.out[-3:] = np.nan
+            return False
+        self.x[:] = x
+        self.lam[:] = info["lam"]
         self._post()
         return True

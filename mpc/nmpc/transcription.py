@@ -122,6 +122,7 @@ class Transcription:
         self.w, self.P = w, P
         self.res = ca.vertcat(*res)
         self.g = ca.vertcat(*g)
+        self._ng = int(self.g.numel())  # asked in every step: CasADi's numel costs ~15 us
         self.lbg = np.concatenate([np.ravel(a) for a in lbg])
         self.ubg = np.concatenate([np.ravel(a) for a in ubg])
         self.equality = eq
@@ -204,7 +205,7 @@ class Transcription:
     @property
     def ng(self) -> int:
         """Number of constraint rows."""
-        return int(self.g.numel())
+        return self._ng
 
     def pack_parameters(self, out: np.ndarray, p_stages: np.ndarray, ref: np.ndarray,
                         u_prev: np.ndarray) -> None:
