@@ -24,6 +24,7 @@ field notices). A field that is the same everywhere is sampled at the stages' ti
 from __future__ import annotations
 
 import ctypes
+import platform
 import weakref
 from pathlib import Path
 
@@ -140,12 +141,16 @@ class CompiledStepper:
         # it was last given (and its address), the rows of accepted steps, the counts
         self._p = np.zeros(self.nu + 2 * nb + 4)
         self._p[self.nu + 2 * nb + 1: self.nu + 2 * nb + 3] = rtol, atol
-        self._bound, self._bound_at = None, 0
+        self._bound = None
         # rows are written into a buffer after the ones already handed out, and a full buffer is
         # replaced by a fresh one, so the views :meth:`segment` returns stay valid (no copies)
         self._rows = np.empty((0, 2 + 5 * self.nx))
         self._used = 0
-        self._counts = np.zeros(2, dtype=np.int64)
+        # the driver's one argument (a ctypes call costs ~0.3 µs an argument): the control block
+        # [s, p, rows, capacity, max_trials, one_step, fresh, exchange, wind, accepted, trials]
+        # of addresses and counts (the layout of ``crane_dopri_drive``)
+        self._ctl = (ctypes.c_longlong * 11)()
+        self._ctl_at = ctypes.addressof(self._ctl)
         # a steady uniform wind is written into the parameters once; any other is asked for by
         # the driver at every trial step (:meth:`_stage_winds`) through this exchange buffer:
         # [t; h; points (6, n_b, 3) [m]; winds (6, n_b, 2) [m/s]] of stages 2 … 7
@@ -164,8 +169,8 @@ class CompiledStepper:
             self._callback = _WIND_CALLBACK(self._stage_winds)
         callback = None if self._callback is None else ctypes.cast(self._callback,
                                                                    ctypes.c_void_p).value
-        self._pointers = (self._p.ctypes.data, self._exchange.ctypes.data, callback,
-                          self._counts.ctypes.data)
+        self._ctl[1], self._ctl[7], self._ctl[8] = (self._p.ctypes.data,
+                                                    self._exchange.ctypes.data, callback or 0)
         # positions of the drag points at the current state (for the wind of k1)
         self._points = np.zeros((nb, 3))
 
@@ -232,27 +237,26 @@ class CompiledStepper:
                                       f"float64 array of {2 * nx + 4} values, got "
                                       f"{getattr(state, 'dtype', type(state).__name__)} "
                                       f"{getattr(state, 'shape', '')}")
-            self._bound, self._bound_at = state, state.ctypes.data
+            self._bound, self._ctl[0] = state, state.ctypes.data
         if fresh and not self._steady:  # the wind at the bodies' own positions, from Python
             state[nx:2 * nx] = self.derivative(float(state[2 * nx]), state[:nx], u)
-        if self._used == len(self._rows):
-            self._rows, self._used = np.empty((ROWS_PER_BUFFER, 2 + 5 * nx)), 0
-            self._rows_at = self._rows.ctypes.data
         used = self._used
-        p = self._p
+        if used == len(self._rows):
+            self._rows, self._used, used = np.empty((ROWS_PER_BUFFER, 2 + 5 * nx)), 0, 0
+            self._rows_at, self._row_bytes = self._rows.ctypes.data, self._rows.strides[0]
+        p, ctl = self._p, self._ctl
         p[:nu] = u
         p[nu + 2 * nb], p[nu + 2 * nb + 3] = t_stop, max_step
-        status = self._drive(self._bound_at, self._pointers[0],
-                             self._rows_at + used * self._rows.strides[0], ROWS_PER_BUFFER - used,
-                             max_trials, int(one_step), int(fresh and self._steady),
-                             *self._pointers[1:])
+        ctl[2], ctl[3] = self._rows_at + used * self._row_bytes, ROWS_PER_BUFFER - used
+        ctl[4], ctl[5], ctl[6] = max_trials, one_step, fresh and self._steady
+        status = self._drive(self._ctl_at)
         if status == dopri.CALLBACK_FAILED:
             error, self._callback_error = self._callback_error, None
             if not isinstance(error, Exception):  # Ctrl-C or an exit: not a wind error
                 raise error
             raise SimulationError(f"the wind could not be evaluated at t = "
                                   f"{state[2 * nx]:.6g} s: {error}") from error
-        accepted, trials = int(self._counts[0]), int(self._counts[1])
+        accepted, trials = ctl[9], ctl[10]
         self._used = used + accepted
         return self._rows[used:used + accepted], trials, status
 
@@ -343,8 +347,10 @@ def _driver_source(nx: int, nu: int, nb: int, functions: list[ca.Function]) -> s
     ``crane_dynamics``, ``crane_probe`` and ``crane_outputs`` (``functions``, for their work
     sizes).
 
-    ``int crane_dopri_drive(s, p, rows, capacity, max_trials, one_step, fresh, exchange, wind,
-    counts)`` (``fresh``: first ``k1 = f(x, u, w)`` in the steady wind) does what the trial loop
+    ``int crane_dopri_drive(ctl)``, ``ctl`` the control block ``[s, p, rows, capacity,
+    max_trials, one_step, fresh, exchange, wind, accepted, trials]`` (addresses and counts as
+    64-bit integers; ``fresh``: first ``k1 = f(x, u, w)`` in the steady wind; the driver writes
+    the last two), does what the trial loop
     of :func:`crane_pin.simulation.dopri.integrate` does (land on ``t_stop``, the error test,
     :func:`~crane_pin.simulation.dopri.next_steps`) until it lands,
     until one step is accepted (``one_step``), or until ``capacity`` rows or ``max_trials``
@@ -357,8 +363,11 @@ def _driver_source(nx: int, nu: int, nb: int, functions: list[ca.Function]) -> s
     trial, dense = _trial_source()
     return f"""
 /* ---- crane_pin.simulation.compiled: the Dormand-Prince driver ---- */
+#include <stdint.h>
 #include <stdlib.h>
 #include <string.h>
+/* the twin above may fuse multiply-adds; the driver keeps the numpy loop's roundings */
+#pragma GCC optimize ("fp-contract=off")
 #define CP_NX {nx}
 #define CP_NU {nu}
 #define CP_NB {nb}
@@ -389,11 +398,13 @@ CASADI_SYMBOL_EXPORT int crane_outputs_many(const casadi_real* xs, casadi_int n,
   return 0;
 }}
 
-CASADI_SYMBOL_EXPORT int crane_dopri_drive(casadi_real* s, const casadi_real* p,
-                                           casadi_real* rows, casadi_int capacity,
-                                           casadi_int max_trials, casadi_int one_step,
-                                           casadi_int fresh, casadi_real* exchange,
-                                           int (*wind)(void), casadi_int* counts) {{
+CASADI_SYMBOL_EXPORT int crane_dopri_drive(casadi_int* ctl) {{
+  casadi_real* s = (casadi_real*) (intptr_t) ctl[0];
+  const casadi_real* p = (const casadi_real*) (intptr_t) ctl[1];
+  casadi_real* rows = (casadi_real*) (intptr_t) ctl[2];
+  const casadi_int capacity = ctl[3], max_trials = ctl[4], one_step = ctl[5], fresh = ctl[6];
+  casadi_real* exchange = (casadi_real*) (intptr_t) ctl[7];
+  int (*wind)(void) = (int (*)(void)) (intptr_t) ctl[8];
   typedef struct {{
     cp_work wk; casadi_real k[6][CP_NX], xi[CP_NX], xn[CP_NX], look[3 + 6 * CP_NB];
   }} mem_t;
@@ -409,6 +420,7 @@ CASADI_SYMBOL_EXPORT int crane_dopri_drive(casadi_real* s, const casadi_real* p,
   const casadi_real atol = p[CP_NU + 2 * CP_NB + 2], max_step = p[CP_NU + 2 * CP_NB + 3];
   casadi_real *points = exchange + 2, *winds = exchange + 2 + 18 * CP_NB;
   casadi_int accepted = 0, trials = 0;
+  ctl[9] = 0; ctl[10] = 0;
   if (!m) return {dopri.NO_MEMORY};
   k1 = m->k[0]; k2 = m->k[1]; k3 = m->k[2]; k4 = m->k[3]; k5 = m->k[4]; k6 = m->k[5];
   xi = m->xi; xn = m->xn;
@@ -461,7 +473,7 @@ CASADI_SYMBOL_EXPORT int crane_dopri_drive(casadi_real* s, const casadi_real* p,
   }}
   s[2 * CP_NX] = t; s[2 * CP_NX + 1] = h; s[2 * CP_NX + 2] = err_prev;
   s[2 * CP_NX + 3] = last_rejected;
-  counts[0] = accepted; counts[1] = trials;
+  ctl[9] = accepted; ctl[10] = trials;
   free(m);
   return status;
 }}
@@ -487,8 +499,7 @@ def _build_kernels(crane: Crane, rho: float, coulomb_velocity: float,
         remember_library(key, library, cache_dir)
     lib = ctypes.CDLL(str(library))
     pointer, size = ctypes.c_void_p, ctypes.c_longlong
-    lib.crane_dopri_drive.argtypes = [pointer, pointer, pointer, size, size, size, size,
-                                      pointer, pointer, pointer]
+    lib.crane_dopri_drive.argtypes = [pointer]
     lib.crane_dopri_drive.restype = ctypes.c_int
     lib.crane_outputs_many.argtypes = [pointer, size, pointer]
     lib.crane_outputs_many.restype = ctypes.c_int
@@ -519,5 +530,24 @@ def _engine_key(crane: Crane, rho: float, coulomb_velocity: float) -> str:
                      os.environ.get("CC", ""), source_digest(ENGINE_SOURCES)))
 
 
+def _cpu_flags(cpuinfo: str = "/proc/cpuinfo") -> tuple[str, ...]:
+    """``-mavx2 -mfma`` where this x86-64 CPU has both (read from ``cpuinfo``), else nothing.
+
+    Fused multiply-adds make the twin ~30 % faster. The flags are part of the library's cache
+    key, so a cache shared with a CPU without them holds a separate, baseline library for it;
+    the driver's own arithmetic is compiled without contraction (``fp-contract=off``) so that it
+    stays in the numpy loop's order.
+    """
+    if platform.machine().lower() not in ("x86_64", "amd64"):
+        return ()
+    try:
+        with open(cpuinfo) as file:
+            flags = next((line.split(":", 1)[1].split() for line in file
+                          if line.startswith("flags")), [])
+    except OSError:
+        return ()
+    return ("-mavx2", "-mfma") if {"avx2", "fma"} <= set(flags) else ()
+
+
 #: Compiler flags of the engine's library: the twin is small enough for -O2.
-DRIVER_FLAGS = ("-O2", "-fPIC", "-shared")
+DRIVER_FLAGS = ("-O2", "-fPIC", "-shared", *_cpu_flags())

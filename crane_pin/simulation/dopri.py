@@ -281,6 +281,7 @@ def integrate(stepper: Stepper | IntervalStepper, x0: np.ndarray, duration: floa
     err_prev, last_rejected = 1e-4, False
     segment = getattr(stepper, "segment", None)
     state = None  # the interval engine's [x; k1; t; h; err_prev; last_rejected], kept throughout
+    u_last = None  # the forces of the last interval, as a list
 
     def too_many() -> SimulationError:
         return SimulationError(f"more than {MAX_STEPS} steps by t = {t:.6g} s: loosen rtol/atol "
@@ -298,10 +299,17 @@ def integrate(stepper: Stepper | IntervalStepper, x0: np.ndarray, duration: floa
         u = np.array(policy(t, x), dtype=float)
         u_times.append(t)
         u_values.append(u)
-        evaluations += 1
-        fresh = state is not None  # the interval engine computes k1 itself after the start
-        if not fresh:
-            k1 = stepper.derivative(t, x, u)
+        # unchanged forces leave ẋ continuous: the last step's k7 is k1 ("first same as last"
+        # across the instant, as if there were none); else k1 is evaluated anew, by the interval
+        # engine itself after the start
+        u_list = u.tolist()
+        fresh = u_list != u_last
+        u_last = u_list
+        if fresh:
+            evaluations += 1
+            if state is None:  # the numpy loop, or the start of the interval engine's run
+                k1 = stepper.derivative(t, x, u)
+                fresh = False
         j += 1
         t_stop = duration if control_dt is None or j >= len(instants) else float(instants[j])
         if h is None:
@@ -315,12 +323,13 @@ def integrate(stepper: Stepper | IntervalStepper, x0: np.ndarray, duration: floa
                 rows, tried, status = segment(state, u, t_stop, max_step,
                                               MAX_STEPS - accepted - rejected, every_step, fresh)
                 fresh = False
-                if len(rows):
+                n_rows = len(rows)
+                if n_rows:
                     blocks.append(rows)
-                accepted += len(rows)
-                rejected += tried - len(rows)
+                accepted += n_rows
+                rejected += tried - n_rows
                 evaluations += 6 * tried
-                t = float(state[2 * nx])
+                t = state[2 * nx].item()
                 if status in (LANDED, ONE_STEP):
                     break
                 if status == TOO_MANY_STEPS:

@@ -262,16 +262,24 @@ def _simulate_dopri(crane: Crane, ctrl: CraneController, wind: WindField, durati
     steady = (np.asarray(wind.velocity_at(0.0, np.zeros((1, 3))), dtype=float)[0]
               if isinstance(wind, ConstantWind) and is_height_independent(wind) else None)
 
+    lower = -limits
+
+    def finite(a: np.ndarray) -> bool:
+        # a sum of floats is finite if every term is (an inf or a nan makes it inf or nan), and
+        # summing a short list in Python costs a fraction of a numpy reduction; only a sum that
+        # overflowed needs the entry-by-entry test
+        return math.isfinite(sum(a.tolist())) or bool(np.isfinite(a).all())
+
     def check(t: float, x: np.ndarray) -> None:
-        if not np.isfinite(x).all():
+        if not finite(x):
             raise SimulationError(f"the state became non-finite before t = {t} s")
 
     def policy(t: float, x: np.ndarray) -> np.ndarray:
         w_hook = (steady.copy() if steady is not None
                   else np.asarray(wind.velocity_at(t, hook(x)[None, :]), dtype=float)[0])
         u = np.minimum(np.maximum(np.asarray(ctrl(t, x[:nq], x[nq:], w_hook), dtype=float),
-                                  -limits), limits)
-        if not np.isfinite(u).all():
+                                  lower), limits)
+        if not finite(u):
             raise SimulationError(f"controller returned non-finite forces {u} at t = {t} s")
         return u
 
