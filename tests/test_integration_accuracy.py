@@ -234,3 +234,35 @@ def test_the_c_driver_refuses_a_state_or_batch_it_cannot_read_by_address():
     with pytest.raises(SimulationError, match="outputs need states"):
         stepper.outputs(np.zeros((3, stepper.nx + 1)))
     assert stepper.outputs(np.zeros((2, stepper.nx))).shape == (2, 6)
+
+
+@needs_gcc
+def test_the_c_driver_samples_the_run_as_the_kept_steps_would():
+    """With the sample times bound the C driver writes each sample from its step's continuous
+    extension as it goes and keeps only ``[t, h]`` of the steps; the samples are the very numbers
+    :meth:`AdaptiveRun.sample` gives from the kept dense coefficients (same rule at a step
+    boundary, same arithmetic), and the steps are the same."""
+    from crane_pin.dynamics import CraneDynamics
+    from crane_pin.simulation.compiled import CompiledStepper
+    from crane_pin.simulation.dopri import integrate
+    from crane_pin.simulation.simulate import ATOL, RTOL, initial_state
+    from crane_pin.wind.constant import ConstantWind
+
+    crane = _gantry_with_links(2)
+    q, v = initial_state(crane, _multimode_start(crane, 3, 0.1), None)
+    dyn, ctrl = CraneDynamics(crane), _HoldPosition(crane)
+    ts = np.linspace(0.0, 3.0, 151)  # every 20 ms: samples on the 0.1 s instants too
+
+    def run(sample_times):
+        stepper = CompiledStepper(crane, ConstantWind(6.0, 60.0), RTOL, ATOL, dyn.drag.rho,
+                                  dyn.friction.coulomb_velocity)
+        return integrate(stepper, np.concatenate([q, v]), 3.0,
+                         lambda t, x: ctrl(t, x[:crane.nq], x[crane.nq:], None), 0.1, False,
+                         RTOL, ATOL, 0.1, sample_times=sample_times)
+
+    sampled, kept = run(ts), run(None)
+    assert sampled.dense is None and kept.samples is None
+    np.testing.assert_array_equal(sampled.t, kept.t)
+    np.testing.assert_array_equal(sampled.samples, kept.sample(ts))
+    with pytest.raises(SimulationError, match="kept no continuous extension"):
+        sampled.sample(ts)

@@ -144,12 +144,15 @@ class CompiledStepper:
         self._bound = None
         # rows are written into a buffer after the ones already handed out, and a full buffer is
         # replaced by a fresh one, so the views :meth:`segment` returns stay valid (no copies)
-        self._rows = np.empty((0, 2 + 5 * self.nx))
+        self._width = 2 + 5 * self.nx  # [t, h, r_1 … r_5]; [t, h] once the driver samples
+        self._rows = np.empty((0, self._width))
         self._used = 0
+        self._sample_times = self._samples = None
         # the driver's one argument (a ctypes call costs ~0.3 µs an argument): the control block
-        # [s, p, rows, capacity, max_trials, one_step, fresh, exchange, wind, accepted, trials]
-        # of addresses and counts (the layout of ``crane_dopri_drive``)
-        self._ctl = (ctypes.c_longlong * 11)()
+        # [s, p, rows, capacity, max_trials, one_step, fresh, exchange, wind, accepted, trials,
+        # sample times, their number, the next one, samples] of addresses and counts (the
+        # layout of ``crane_dopri_drive``)
+        self._ctl = (ctypes.c_longlong * 15)()
         self._ctl_at = ctypes.addressof(self._ctl)
         # a steady uniform wind is written into the parameters once; any other is asked for by
         # the driver at every trial step (:meth:`_stage_winds`) through this exchange buffer:
@@ -224,8 +227,9 @@ class CompiledStepper:
         """Trial steps from ``state`` (``[x; k1; t; h; err_prev; last_rejected]``, a contiguous
         float array updated in place) up to ``t_stop`` [s], ``k1`` first computed at ``x`` and
         ``u`` if ``fresh`` (a new controller instant): the accepted steps' rows
-        ``[t, h, r_1 … r_5]`` (a view of the engine's buffer, never written again), the number
-        of trials made and the driver's status (:data:`~crane_pin.simulation.dopri.LANDED` …).
+        ``[t, h, r_1 … r_5]`` (``[t, h]`` after :meth:`bind_samples`; a view of the engine's
+        buffer, never written again), the number of trials made and the driver's status
+        (:data:`~crane_pin.simulation.dopri.LANDED` …).
         """
         nx, nu, nb = self.nx, self.nu, self.nb
         if state is not self._bound:
@@ -242,7 +246,7 @@ class CompiledStepper:
             state[nx:2 * nx] = self.derivative(float(state[2 * nx]), state[:nx], u)
         used = self._used
         if used == len(self._rows):
-            self._rows, self._used, used = np.empty((ROWS_PER_BUFFER, 2 + 5 * nx)), 0, 0
+            self._rows, self._used, used = np.empty((ROWS_PER_BUFFER, self._width)), 0, 0
             self._rows_at, self._row_bytes = self._rows.ctypes.data, self._rows.strides[0]
         p, ctl = self._p, self._ctl
         p[:nu] = u
@@ -259,6 +263,29 @@ class CompiledStepper:
         accepted, trials = ctl[9], ctl[10]
         self._used = used + accepted
         return self._rows[used:used + accepted], trials, status
+
+    def bind_samples(self, times: np.ndarray) -> np.ndarray:
+        """Have the driver write the states at ``times`` [s] (increasing) from each accepted
+        step's continuous extension as it goes, the rule of
+        :meth:`~crane_pin.simulation.dopri.AdaptiveRun.sample` in the same arithmetic, instead of
+        keeping every step's dense coefficients (``5 nx`` values a step: for the 8-link chain
+        5 MB per 20 s, written, copied and read back once); :meth:`segment`'s rows are then
+        ``[t, h]``. Returns the ``(len(times), nx)`` array it fills, :attr:`sampled` rows so
+        far."""
+        times = np.array(times, dtype=float)  # a contiguous copy, kept while the driver reads it
+        samples = np.full((len(times), self.nx), np.nan)
+        self._sample_times, self._samples = times, samples
+        ctl = self._ctl
+        ctl[11], ctl[12], ctl[13], ctl[14] = (times.ctypes.data, len(times), 0,
+                                              samples.ctypes.data)
+        self._width = 2
+        self._rows, self._used = np.empty((0, 2)), 0
+        return samples
+
+    @property
+    def sampled(self) -> int:
+        """Rows of the :meth:`bind_samples` array written so far."""
+        return self._ctl[13]
 
     def outputs(self, xs: np.ndarray) -> np.ndarray:
         """``(len(xs), 6)``: hook (3) [m], sway_x, sway_y [rad], energy [J] of each state."""
@@ -303,8 +330,9 @@ def _c_sum(terms: list[tuple[str, int]], first: str | None = None) -> str:
     return " + ".join(parts)
 
 
-def _trial_source() -> str:
-    """C of one trial's six stages, error sum and dense-output row, unrolled from the tableau:
+def _trial_source() -> tuple[str, str, str]:
+    """C of one trial's six stages and error sum, of its dense-output row and of one sample of
+    its continuous extension at ``th`` (``th1 = 1 − th``), unrolled from the tableau:
     the zero coefficients of :data:`dopri.A`, :data:`dopri.E`, :data:`dopri.D` are left out at
     generation time and the others are constants, so each stage is one loop over the state
     (the compiler vectorises it) instead of a loop over a coefficient table per element."""
@@ -339,7 +367,15 @@ def _trial_source() -> str:
         "        row[2 + 3 * CP_NX + n] = diff - h_try * k6[n] - spline;",
         "        row[2 + 4 * CP_NX + n] = h_try * r5;",
         "      }"])
-    return trial, dense
+    # dopri.dense_value of the same coefficients: r_1 + θ (r_2 + (1 − θ) (r_3 + θ (r_4 + …)))
+    sample = "\n".join([
+        "          for (n = 0; n < CP_NX; ++n) {",
+        "            casadi_real diff = xn[n] - x[n], spline = h_try * k0[n] - diff;",
+        f"            casadi_real r5 = h_try * ({_c_sum(d_terms)});",
+        "            casadi_real r4 = diff - h_try * k6[n] - spline;",
+        "            out[n] = x[n] + th * (diff + th1 * (spline + th * (r4 + th1 * r5)));",
+        "          }"])
+    return trial, dense, sample
 
 
 def _driver_source(nx: int, nu: int, nb: int, functions: list[ca.Function]) -> str:
@@ -360,7 +396,7 @@ def _driver_source(nx: int, nu: int, nb: int, functions: list[ca.Function]) -> s
     """
     expo = 0.2 - 0.75 * dopri.BETA
     size = {k: max(getattr(f, f"sz_{k}")() for f in functions) for k in ("arg", "res", "iw", "w")}
-    trial, dense = _trial_source()
+    trial, dense, sample = _trial_source()
     return f"""
 /* ---- crane_pin.simulation.compiled: the Dormand-Prince driver ---- */
 #include <stdint.h>
@@ -405,6 +441,10 @@ CASADI_SYMBOL_EXPORT int crane_dopri_drive(casadi_int* ctl) {{
   const casadi_int capacity = ctl[3], max_trials = ctl[4], one_step = ctl[5], fresh = ctl[6];
   casadi_real* exchange = (casadi_real*) (intptr_t) ctl[7];
   int (*wind)(void) = (int (*)(void)) (intptr_t) ctl[8];
+  const casadi_real* ts = (const casadi_real*) (intptr_t) ctl[11];
+  const casadi_int n_samples = ctl[12];
+  casadi_int cursor = ctl[13];
+  casadi_real* xs = (casadi_real*) (intptr_t) ctl[14];
   typedef struct {{
     cp_work wk; casadi_real k[6][CP_NX], xi[CP_NX], xn[CP_NX], look[3 + 6 * CP_NB];
   }} mem_t;
@@ -453,11 +493,24 @@ CASADI_SYMBOL_EXPORT int crane_dopri_drive(casadi_int* ctl) {{
     h_reject = h_try / fmin({1 / dopri.FAC_MIN!r}, grow / {dopri.SAFETY!r});
     ++trials;
     if (err <= 1.0) {{
-      row = rows + accepted * (2 + 5 * CP_NX);
-      row[0] = t; row[1] = h_try;
+      casadi_real t_new = landed ? t_stop : t + h_try;
+      if (!xs) {{
+        row = rows + accepted * (2 + 5 * CP_NX);
+        row[0] = t; row[1] = h_try;
 {dense}
+      }} else {{  /* the samples in [t, t_new) (the last one in [t, t_new]) */
+        row = rows + accepted * 2;
+        row[0] = t; row[1] = h_try;
+        while (cursor < n_samples
+               && (ts[cursor] < t_new || (cursor == n_samples - 1 && ts[cursor] <= t_new))) {{
+          const casadi_real th = fmin(fmax((ts[cursor] - t) / h_try, 0.0), 1.0), th1 = 1 - th;
+          casadi_real *restrict out = xs + cursor * CP_NX;
+{sample}
+          ++cursor;
+        }}
+      }}
       ++accepted;
-      t = landed ? t_stop : t + h_try;
+      t = t_new;
       memcpy(x, xn, sizeof(m->xn));
       memcpy(k0, k6, sizeof(m->k[5]));
       h = landed ? fmax(h_accept, h_free) : h_accept;  /* a cut step says nothing against h */
@@ -473,7 +526,7 @@ CASADI_SYMBOL_EXPORT int crane_dopri_drive(casadi_int* ctl) {{
   }}
   s[2 * CP_NX] = t; s[2 * CP_NX + 1] = h; s[2 * CP_NX + 2] = err_prev;
   s[2 * CP_NX + 3] = last_rejected;
-  ctl[9] = accepted; ctl[10] = trials;
+  ctl[9] = accepted; ctl[10] = trials; ctl[13] = cursor;
   free(m);
   return status;
 }}

@@ -192,21 +192,28 @@ class AdaptiveRun:
     """The accepted steps of one run and what the controller did.
 
     ``t[k]``, ``h[k]`` and ``dense[k]`` (``(5, nx)``) describe step ``k`` over
-    ``[t[k], t[k] + h[k]]``; the controller set ``u_values[j]`` at ``u_times[j]``.
+    ``[t[k], t[k] + h[k]]``; the controller set ``u_values[j]`` at ``u_times[j]``. ``samples``:
+    the states at the ``sample_times`` given to :func:`integrate`; an engine that sampled them
+    itself as it went keeps no ``dense`` (``None``).
     """
 
     t: np.ndarray
     h: np.ndarray
-    dense: np.ndarray
+    dense: np.ndarray | None
     x_end: np.ndarray
     u_times: np.ndarray
     u_values: np.ndarray
     rejected: int
     evaluations: int
+    samples: np.ndarray | None = None
     info: dict = field(default_factory=dict)
 
     def sample(self, times: np.ndarray) -> np.ndarray:
         """States ``(len(times), nx)`` at ``times`` [s] from the continuous extension."""
+        if self.dense is None:
+            raise SimulationError("this run was sampled by its engine at the integration's "
+                                  "sample_times (AdaptiveRun.samples); it kept no continuous "
+                                  "extension to sample elsewhere")
         times = np.asarray(times, dtype=float)
         k = np.clip(np.searchsorted(self.t, times, side="right") - 1, 0, len(self.t) - 1)
         theta = np.clip((times - self.t[k]) / self.h[k], 0.0, 1.0)
@@ -237,8 +244,8 @@ def initial_step(stepper: Stepper, t: float, x: np.ndarray, k1: np.ndarray, u: n
 def integrate(stepper: Stepper | IntervalStepper, x0: np.ndarray, duration: float,
               policy: Callable[[float, np.ndarray], np.ndarray],
               control_dt: float | None, every_step: bool, rtol: float, atol: float,
-              max_step: float, on_instant: Callable[[float, np.ndarray], None] | None = None
-              ) -> AdaptiveRun:
+              max_step: float, on_instant: Callable[[float, np.ndarray], None] | None = None,
+              sample_times: np.ndarray | None = None) -> AdaptiveRun:
     """Integrate from ``x0`` over ``[0, duration]`` with error control (module docstring).
 
     Parameters
@@ -262,6 +269,10 @@ def integrate(stepper: Stepper | IntervalStepper, x0: np.ndarray, duration: floa
         Longest step [s].
     on_instant : callable, optional
         ``on_instant(t, x)`` before ``policy`` at each instant (e.g. a finiteness check).
+    sample_times : numpy.ndarray, optional
+        Increasing times [s] in ``[0, duration]`` whose states the run returns in
+        ``samples``: written by an engine with ``bind_samples`` as it goes, else sampled from
+        the kept steps at the end (:meth:`AdaptiveRun.sample`; the same rule and arithmetic).
 
     Raises
     ------
@@ -282,6 +293,8 @@ def integrate(stepper: Stepper | IntervalStepper, x0: np.ndarray, duration: floa
     segment = getattr(stepper, "segment", None)
     state = None  # the interval engine's [x; k1; t; h; err_prev; last_rejected], kept throughout
     u_last = None  # the forces of the last interval, as a list
+    bind = getattr(stepper, "bind_samples", None) if segment is not None else None
+    samples = None if sample_times is None or bind is None else bind(sample_times)
 
     def too_many() -> SimulationError:
         return SimulationError(f"more than {MAX_STEPS} steps by t = {t:.6g} s: loosen rtol/atol "
@@ -373,6 +386,13 @@ def integrate(stepper: Stepper | IntervalStepper, x0: np.ndarray, duration: floa
         if t >= duration:
             break
     rows = blocks[0] if len(blocks) == 1 else np.concatenate(blocks)
-    return AdaptiveRun(t=rows[:, 0], h=rows[:, 1], dense=rows[:, 2:].reshape(-1, 5, nx), x_end=x,
-                       u_times=np.array(u_times), u_values=np.array(u_values),
-                       rejected=rejected, evaluations=evaluations)
+    if samples is not None and stepper.sampled != len(samples):
+        raise SimulationError(f"the compiled engine wrote {stepper.sampled} of "
+                              f"{len(samples)} samples (times beyond the run's {duration} s?)")
+    run = AdaptiveRun(t=rows[:, 0], h=rows[:, 1],
+                      dense=None if samples is not None else rows[:, 2:].reshape(-1, 5, nx),
+                      x_end=x, u_times=np.array(u_times), u_values=np.array(u_values),
+                      rejected=rejected, evaluations=evaluations, samples=samples)
+    if sample_times is not None and samples is None:
+        run.samples = run.sample(sample_times)
+    return run

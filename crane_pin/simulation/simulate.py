@@ -283,21 +283,21 @@ def _simulate_dopri(crane: Crane, ctrl: CraneController, wind: WindField, durati
             raise SimulationError(f"controller returned non-finite forces {u} at t = {t} s")
         return u
 
-    every_step = control_dt is None and not constant
-    wall0 = time.perf_counter()
-    run = integrate(stepper, np.concatenate([q, v]), duration, policy, control_dt, every_step,
-                    rtol, atol, max_step, on_instant=check)
-    wall = time.perf_counter() - wall0
-    if not np.all(np.isfinite(run.x_end)):
-        raise SimulationError(f"the state became non-finite by t = {duration} s")
-
     spacing = sample_dt or (SAMPLE_DT if control_dt is None else min(SAMPLE_DT, control_dt))
     if control_dt is not None and spacing <= control_dt:
         spacing = control_dt / math.ceil(control_dt / spacing - 1e-9)  # instants are rows
     n = max(1, math.ceil(duration / spacing - 1e-9))
     ts = np.arange(n + 1) * (duration / n)
     ts[-1] = duration
-    xs = run.sample(ts)
+
+    every_step = control_dt is None and not constant
+    wall0 = time.perf_counter()
+    run = integrate(stepper, np.concatenate([q, v]), duration, policy, control_dt, every_step,
+                    rtol, atol, max_step, on_instant=check, sample_times=ts)
+    wall = time.perf_counter() - wall0
+    if not np.all(np.isfinite(run.x_end)):
+        raise SimulationError(f"the state became non-finite by t = {duration} s")
+    xs = run.samples
     us = run.inputs(ts)
     if hasattr(stepper, "outputs"):
         out = stepper.outputs(xs)
