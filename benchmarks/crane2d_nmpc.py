@@ -1,14 +1,17 @@
 """2-D gantry-crane NMPC benchmark (docs/benchmarks.md), ours against do-mpc.
 
 Runs the fixed problem through ``mpc.NMPC`` with each solver and QP path -- RTI and converged SQP
-on the structured path (full condensing + qpOASES hot start, the default; sparse HPIPM) and on
-the general-sparse qrqp path, ipopt, fatrop -- and through do-mpc 5.1.2 (IPOPT + MUMPS, orthogonal
+on the structured path (full condensing + DAQP warm-started from the shifted working set, the
+default; full condensing + qpOASES hot start; sparse HPIPM) and on the general-sparse qrqp path,
+ipopt, fatrop -- and through do-mpc 5.1.2 (IPOPT + MUMPS, orthogonal
 collocation, its defaults) in the same process on the same plant. The stacks are run in
 interleaved passes (every stack once per pass, ``--passes`` passes) so that a change of machine
 load hits them alike; per-solve wall and CPU time [ms] of the whole controller call are measured
 around the call. The table prints the median over the passes of each pass's median (and p99 /
-max over all solves) and the closed-loop figures; ``benchmarks/results/crane2d_nmpc.json`` gets
-all of it, with the load average before and after.
+max over all solves) and the closed-loop figures, then the issue's targets (CPU time, like the
+machine's load makes fair: RTI median <= 0.2 ms and p99 <= 0.5 ms, converged SQP median <= 0.6
+ms); ``benchmarks/results/crane2d_nmpc.json`` gets all of it, with the load average before and
+after.
 
 Usage::
 
@@ -136,21 +139,28 @@ class Timed:
 #: Our stacks: row name -> NMPC keyword arguments. The first of each group is the default.
 OURS = {
     "crane-pin sqp-rti": {"solver": "sqp-rti"},
+    "crane-pin sqp-rti qpoases": {"solver": "sqp-rti", "qpsol": "qpoases"},
     "crane-pin sqp-rti sparse hpipm": {"solver": "sqp-rti", "condensing": "sparse"},
     "crane-pin sqp-rti qrqp (general sparse)": {"solver": "sqp-rti", "qpsol": "qrqp"},
     "crane-pin sqp": {"solver": "sqp"},
+    "crane-pin sqp qpoases": {"solver": "sqp", "qpsol": "qpoases"},
     "crane-pin sqp sparse hpipm": {"solver": "sqp", "condensing": "sparse"},
     "crane-pin sqp qrqp (general sparse)": {"solver": "sqp", "qpsol": "qrqp"},
     "crane-pin ipopt": {"solver": "ipopt"},
     "crane-pin fatrop": {"solver": "fatrop"},
 }
 #: Like-for-like groups for the ratios: RTI with RTI, converged with converged.
-GROUPS = {"rti": ["crane-pin sqp-rti", "crane-pin sqp-rti sparse hpipm",
+GROUPS = {"rti": ["crane-pin sqp-rti", "crane-pin sqp-rti qpoases",
+                  "crane-pin sqp-rti sparse hpipm",
                   "crane-pin sqp-rti qrqp (general sparse)", "crane-pin sqp-rti jit"],
-          "converged": ["crane-pin sqp", "crane-pin sqp sparse hpipm",
+          "converged": ["crane-pin sqp", "crane-pin sqp qpoases", "crane-pin sqp sparse hpipm",
                         "crane-pin sqp qrqp (general sparse)", "crane-pin ipopt",
                         "crane-pin fatrop", "do-mpc 5.1.2 defaults",
                         "do-mpc 5.1.2 ipopt warm"]}
+#: Issue 12's targets [ms, CPU time of the controller call]: (row, summary key, bound).
+TARGETS = {"rti_median": ("crane-pin sqp-rti", "cpu_median_ms", 0.2),
+           "rti_p99": ("crane-pin sqp-rti", "cpu_p99_ms", 0.5),
+           "sqp_median": ("crane-pin sqp", "cpu_median_ms", 0.6)}
 
 
 def _summary(passes: list[dict], build_s: float) -> dict:
@@ -245,6 +255,12 @@ def main() -> None:
         ratios[group] = {m: rows[m]["median_ms"] / rows[base]["median_ms"] for m in members[1:]}
         for m, r in ratios[group].items():
             print(f"{group}: {m} / {base} (median wall): {r:.2f}x")
+    targets = {k: {"row": row, "measured_ms": rows[row][key], "bound_ms": bound,
+                   "met": rows[row][key] <= bound}
+               for k, (row, key, bound) in TARGETS.items() if row in rows}
+    print("issue 12 targets (CPU time [ms]): " + ", ".join(
+        f"{k} {t['measured_ms']:.3f} (<= {t['bound_ms']:g}: {'met' if t['met'] else 'NOT met'})"
+        for k, t in targets.items()))
     load_after = os.getloadavg()
     print(f"load average before / after: {load_before[0]:.2f} / {load_after[0]:.2f} "
           f"on {os.cpu_count()} cores")
@@ -262,6 +278,7 @@ def main() -> None:
             m: rows[m]["median_ms"] / rows["crane-pin sqp-rti"]["median_ms"]
             for m in rows if m.startswith("do-mpc")}},
         "speed_ratio_vs_sqp": ratios.get("converged", {}),
+        "targets": targets,
     }, indent=2))
     print(f"wrote {RESULTS}")
 
