@@ -9,7 +9,8 @@ series at the hook read at every body (the like-with-like baseline: the hook mee
 so the integrator takes about as many steps) and the reference point series at every body (the
 pre-spatial behaviour, another realisation), medians of repeated alternating passes, CPU time
 (what to judge by on a shared machine) and wall time; "fresh field" includes synthesising the
-nodes the run meets.
+nodes the run meets. The accuracy rows are issue 13's bar in this wind: the hook's largest
+deviation over 20 s at the default tolerances from a run at rtol 1e-11 (<= 0.1 mm).
 Run ``python benchmarks/wind_synthesis.py [--quick]``; prints a table and writes
 ``benchmarks/results/wind_synthesis.json``.
 """
@@ -66,7 +67,7 @@ class UniformTurbulence(TurbulentWind):
     (one lookup per stage for all bodies): the baseline of the overhead rows.
 
     With ``spatial`` and ``hook`` it is that spatial field's own series at the hook's start
-    (sampled where the frozen field's kinks are, so it is exact there), so the hook meets the
+    (sampled at the frozen field's own sample instants, so it is exact there), so the hook meets the
     same wind in both runs and the step counts compare like with like; without, it is the
     reference point series (what the simulator did before the field was spatial)."""
 
@@ -80,6 +81,7 @@ class UniformTurbulence(TurbulentWind):
             t = spatial.times + self._lead
             w = spatial.velocity_along(t, np.tile(hook, (len(t), 1)))
             self.u, self.v = w @ self._e, w @ self._n
+            self._fit_spline()
 
     @property
     def spatially_uniform(self) -> bool:
@@ -97,22 +99,26 @@ class UniformTurbulence(TurbulentWind):
 
 def spatial_rows(quick: bool) -> list[dict]:
     rows = []
-    # 300 points: 10 along the wind (45 m upwind), 6 across, 5 heights at the 5 m spacing
-    grid = np.array([[-5.0 * i, 5.0 * j, 10.0 + 5.0 * k]
-                     for i in range(10) for j in range(6) for k in range(5)])
+    # 300 points: 10 along the wind (45 m upwind), 6 across, 5 heights at the 5 m spacing, on
+    # the lattice's nodes and (the general case) between them, where the tricubic
+    # interpolation reads 4 nodes per axis
+    on_nodes = np.array([[-5.0 * i, 5.0 * j, 10.0 + 5.0 * k]
+                         for i in range(10) for j in range(6) for k in range(5)])
+    for where, grid in (("on lattice nodes", on_nodes),
+                        ("between nodes", on_nodes + [-2.5, 2.5, 2.5])):
+        def build(grid=grid):
+            field = TurbulentWind(12.0, 0.15, seed=1)
+            field.velocity_at(0.0, grid)
+            return field
 
-    def build():
-        field = TurbulentWind(12.0, 0.15, seed=1)
-        field.velocity_at(0.0, grid)
-        return field
+        wall, cpu = median_times(build, 1 if quick else 5)
+        n_nodes = len(build().lattice)
+        rows.append({"case": f"spatial field 1 h @ 10 Hz, u+v, {len(grid)} points {where}: "
+                             f"{n_nodes} lattice nodes, median", "seconds": wall,
+                     "cpu_seconds": cpu, "points": len(grid), "nodes": n_nodes,
+                     "cpu_seconds_per_node": cpu / n_nodes, "target_seconds": 1.0})
 
-    wall, cpu = median_times(build, 1 if quick else 5)
-    n_nodes = len(build().lattice)
-    rows.append({"case": f"spatial field 1 h @ 10 Hz, u+v, {n_nodes} points (lattice nodes), "
-                         "median", "seconds": wall, "cpu_seconds": cpu, "points": n_nodes,
-                 "target_seconds": 1.0})
-
-    field = build()
+    field = build(on_nodes)
     hook = np.array([[1.3, 2.1, 37.5], [1.3, 2.1, 25.0]])  # two drag bodies of a rope
     stages = np.tile(hook, (6, 1))  # ... at the six stages of a dopri5 step
     for name, f in (("spatial", field), ("uniform", UniformTurbulence(12.0, 0.15, seed=1))):
@@ -142,7 +148,8 @@ def simulate_rows(quick: bool) -> list[dict]:
 
     # (the Pinocchio RK4 path costs ~100 times more per simulated second: shorter, fewer passes)
     for engine, kw, duration, passes in (
-        ("dopri5 compiled (default)", {}, 20.0 if quick else 60.0, 3 if quick else 7),
+        ("dopri5 compiled (default)", {}, 20.0, 3 if quick else 7),
+        *(() if quick else (("dopri5 compiled (default)", {}, 60.0, 7),)),
         ("rk4 Pinocchio dt=0.01", {"dt": 0.01}, 10.0 if quick else 20.0, 3),
     ):
         built = TurbulentWind(12.0, 0.15, seed=1, direction_deg=direction)
@@ -175,6 +182,28 @@ def simulate_rows(quick: bool) -> list[dict]:
                 rows.append({"case": f"  -> {name} / {base.split(':')[0]} ({engine}), {clock}",
                              "ratio": med[name][i] / med[base][i],
                              "target_ratio": 1.2 if "built" in name else None})
+    return rows + accuracy_rows(crane, q0, direction)
+
+
+def accuracy_rows(crane, q0: dict, direction: float) -> list[dict]:
+    """Issue 13's accuracy bar in spatial Kaimal wind: the default tolerances against rtol 1e-11
+    over 20 s, on the compiled and the Pinocchio dopri5 paths (one field, its nodes built once;
+    the nodes do not depend on the order they are asked for)."""
+    rows = []
+    field = TurbulentWind(12.0, 0.15, seed=1, direction_deg=direction)
+    for engine in ("compiled", "pinocchio"):
+        runs = {}
+        for name, tol in (("default", {}), ("tight", {"rtol": 1e-11, "atol": 1e-12})):
+            runs[name] = simulate(crane, None, field, duration=20.0, q0=q0, sample_dt=0.02,
+                                  engine=engine, **tol)
+        hook = np.linalg.norm(runs["default"].hook - runs["tight"].hook, axis=1).max()
+        joints = np.abs(runs["default"].q - runs["tight"].q).max()
+        rows.append({"case": f"accuracy 20 s shipyard_gantry kaimal spatial, dopri5 {engine} "
+                             "default tolerances vs rtol 1e-11: hook max deviation [m]",
+                     "deviation": float(hook), "joint_deviation": float(joints),
+                     "steps": runs["default"].info.get("steps"),
+                     "rejected_steps": runs["default"].info.get("rejected_steps"),
+                     "target_deviation": 1e-4})
     return rows
 
 
@@ -228,6 +257,11 @@ def main() -> None:
     width = max(len(r["case"]) for r in rows)
     print(f"{'case':<{width}}  time")
     for r in rows:
+        if "deviation" in r:
+            print(f"{r['case']:<{width}}  {r['deviation'] * 1e3:9.4f} mm  (joints "
+                  f"{r['joint_deviation']:.2g}; target <= 0.1 mm; {r['steps']} steps, "
+                  f"{r['rejected_steps']} rejected)")
+            continue
         if "ratio" in r:
             target = "" if r["target_ratio"] is None else f"  (target <= {r['target_ratio']})"
             print(f"{r['case']:<{width}}  {r['ratio']:9.3f} x{target}")
@@ -245,7 +279,8 @@ def main() -> None:
             {
                 "benchmark": "wind_synthesis",
                 "target": "1 h turbulent series at 10 Hz well under 1 s; the spatial field at a "
-                "few hundred points in <= 1 s; spatial evaluation slows simulate <= 20 %",
+                "few hundred points in <= 1 s; spatial evaluation slows simulate <= 20 %; "
+                "hook within 0.1 mm of a tight run at the default tolerances (issue 13)",
                 "quick": quick,
                 "python": platform.python_version(),
                 "numpy": np.__version__,

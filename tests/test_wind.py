@@ -139,14 +139,27 @@ def test_turbulence_seed_reproduces_bit_for_bit():
 
 
 def test_turbulence_interpolates_and_repeats():
+    """Between samples the series is the periodic interpolating cubic spline through them (C2:
+    no kink at a sample for an error-controlled integrator), as scipy's, repeated beyond the
+    period."""
+    from scipy.interpolate import CubicSpline
+
     w = TurbulentWind(8.0, 0.1, seed=1, duration=600.0, dt=0.5)
     assert w.period == 600.0
-    assert np.allclose(w.sample(w.times)[:, 0], w.u)
-    mid = w.velocity(0.25)  # halfway between samples 0 and 1
-    assert mid[0] == pytest.approx(0.5 * (w.u[0] + w.u[1]))
+    np.testing.assert_allclose(w.sample(w.times), np.column_stack([w.u, w.v]), rtol=0,
+                               atol=1e-12)
+    knots = np.append(w.times, w.period)
+    spline = CubicSpline(knots, np.append(w.u, w.u[0]), bc_type="periodic")
+    t = np.random.default_rng(0).uniform(0.0, 600.0, 500)
+    np.testing.assert_allclose(w.sample(t)[:, 0], spline(t), rtol=0, atol=1e-12)
     assert np.allclose(w.velocity(12.3), w.velocity(12.3 + 600.0))
-    # the last interval interpolates towards sample 0 (periodic series)
-    assert w.velocity(599.9)[0] == pytest.approx(w.u[-1] + 0.8 * (w.u[0] - w.u[-1]))
+    # the last interval runs into sample 0 (periodic series)
+    assert w.velocity(599.9)[0] == pytest.approx(float(spline(599.9)), abs=1e-12)
+    # the slopes just before and after sample 10 (t = 5 s) agree: no kink there
+    d = 1e-5
+    left, at, right = w.sample(np.array([5.0 - d, 5.0, 5.0 + d]))[:, 0]
+    kink = (w.u[11] - 2.0 * w.u[10] + w.u[9]) / w.dt  # the slope jump of linear interpolation
+    assert abs((right - at) - (at - left)) / d < 1e-3 * abs(kink)
 
 
 def test_turbulence_rejects_bad_values():

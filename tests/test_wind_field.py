@@ -134,6 +134,49 @@ def test_the_spatial_field_keeps_the_turbulence_level_between_nodes(z):
     assert between[:, 0].mean() == pytest.approx(12.0, abs=0.05)
 
 
+@pytest.mark.parametrize("axis", [0, 1, 2, 3])
+def test_the_field_is_c1_across_cell_faces_and_sample_times(axis):
+    """The field has no kink (the piecewise-linear one had one at every face and sample, where
+    the error-controlled integrator rejected steps): the slopes just either side of a cell face
+    along ξ, η, ζ (axes 0-2, at a time between samples) or of a sample time (axis 3, between
+    nodes) agree to far below the field's slope over the neighbouring cells or samples (the
+    size of the linear field's kinks); and the field at a node and sample is the node's spline
+    there."""
+    field = TurbulentWind(12.0, 0.15, seed=11, direction_deg=25.0, duration=600.0)
+    e, n = _axes(25.0)
+    frame = np.array([e, n, [0.0, 0.0, 1.0]])  # rows: ξ, η, ζ in the world
+    h, dt = field.spacing, field.dt
+    base = np.array([1.3, 2.0, 1.6]) * h  # [m] wind frame, inside a cell on every axis
+    t = 100.037 + base[0] / 12.0  # between samples at the probe's frozen time
+    d = 1e-4 if axis < 3 else 1e-5
+    span = 0.5 * (h if axis < 3 else dt)
+    steps = np.array([-span, -d, 0.0, d, span])
+    if axis < 3:
+        face = base.copy()
+        face[axis] = np.round(face[axis] / h) * h
+        offsets = face[None, :] + steps[:, None] * np.eye(3)[axis]
+        points = field.reference_point + offsets @ frame
+        times = t + (offsets[:, 0] - base[0]) / 12.0  # the same frozen time: space varies only
+    else:
+        points = np.tile(field.reference_point + base @ frame, (5, 1))
+        times = np.round(t / dt) * dt + (base[0] / 12.0) + steps
+    far_left, left, at, right, far_right = field.velocity_along(times, points)
+    jump = np.abs((right - at) - (at - left)) / d
+    slope = np.abs(far_right - far_left).max() / (2 * span)  # over the neighbouring cells
+    assert slope > 0.01
+    assert jump.max() < 1e-3 * slope, (jump, slope)
+    node = field.reference_point + (np.array([2.0, -1.0, 3.0]) * h) @ frame
+    lattice = field.lattice
+    k = 1234
+    w = field.velocity_at(k * dt + 2.0 * h / 12.0, node[None, :])[0]
+    row = lattice._index[(2, -1, 3)]
+    # column j holds spline coefficient j - 1; at sample k the spline is (c[k-1] + 4 c[k] +
+    # c[k+1]) / 6
+    c = lattice.series[row].astype(float)
+    uv = (c[:, k] + 4.0 * c[:, k + 1] + c[:, k + 2]) / 6.0
+    np.testing.assert_allclose(w, uv @ lattice.axes, rtol=0, atol=1e-9)
+
+
 @pytest.mark.parametrize(
     "spec", ["gust:10:+5:t0=20:rise=3@90", "const:10@90,gust:0:+5:t0=20:rise=3"]
 )

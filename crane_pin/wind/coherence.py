@@ -17,6 +17,16 @@ node and run outwards, is the recursion ``X_m = ρ X_{m∓1} + √(1 − ρ²) Z
 ``O(nodes × frequencies)`` (no per-frequency Cholesky of a dense matrix) plus one inverse FFT per
 node, and the reference node is ``X_0 = Z_0``: its series is the point series drawn from the seed.
 
+Between nodes and samples the field is C2, so the simulator's error-controlled integrator meets
+no kinks (a piecewise-linear field has one at every sample and every cell face, where the step
+control rejects steps and its error estimate fails): in time the interpolating cubic spline
+through the samples (periodic; a cubic B-spline whose coefficients are the series filtered by
+``3 / (2 + cos 2πk/n)``, applied to the spectrum before the inverse FFT, so it costs nothing;
+Unser, Aldroubi & Eden 1991), as the point series; in space the 8 corners of the cell weighted
+by the quintic fraction ``s(θ) = θ³(10 − 15θ + 6θ²)`` on each axis (C2 with the cell's own
+nodes only, so a point needs the nodes it did with linear weights; the slope across the wind
+vanishes on the node planes, a modelling choice below the spacing the lattice resolves).
+
 Each node's coefficients come from its own seeded generator, so a node's series depends only on the
 seed and its index, not on which nodes were asked for first: the lattice is infinite and is
 materialised on demand, as a box around the reference node grown one plane at a time, keeping
@@ -37,8 +47,8 @@ _CORNERS = np.array([[a, b, c] for a in (0, 1) for b in (0, 1) for c in (0, 1)],
 #: The 8 subsets of the 3 spatial axes (ξ, η, ζ), in the order the Python loop of
 #: :meth:`CoherentLattice.wind_few` builds them: subset s holds axis a if bit a of s is set.
 _SUBSETS = np.array([[(s >> a) & 1 for a in range(3)] for s in range(8)], dtype=bool)
-#: A sample and the next one, for linear interpolation in time.
-_NEXT = np.array([0, 1])
+#: Offsets of the four spline coefficients a cubic B-spline on ``[0, 1)`` weights.
+TAPS = np.array([-1, 0, 1, 2])
 #: Node index range of the keys of :func:`_unique_nodes`: |index| < 2**19.
 _KEY_BASE = 2**20
 _KEY_HALF = 2**19
@@ -50,6 +60,39 @@ NEIGHBOURHOOD = 2
 _AROUND = np.array([[a, b, c] for a in range(-NEIGHBOURHOOD, NEIGHBOURHOOD + 1)
                     for b in range(-NEIGHBOURHOOD, NEIGHBOURHOOD + 1)
                     for c in range(-NEIGHBOURHOOD, NEIGHBOURHOOD + 1)], dtype=np.int64)
+
+
+def bspline(theta: np.ndarray) -> np.ndarray:
+    """Cubic B-spline weights ``(..., 4)`` [-] of the coefficients at offsets :data:`TAPS` for
+    the fractions ``theta`` ``(...)`` in ``[0, 1)``: they sum to 1 and give a C2 curve, which
+    passes through the samples when the coefficients are :func:`spline_prefilter`-ed. The C
+    lookup (:mod:`crane_pin.wind.kernel`) evaluates the same expressions in the same order."""
+    t2 = theta * theta
+    t3 = t2 * theta
+    r = 1.0 - theta
+    return np.stack([r * r * r / 6.0, ((3.0 * t3 - 6.0 * t2) + 4.0) / 6.0,
+                     (((3.0 * t2 - 3.0 * t3) + 3.0 * theta) + 1.0) / 6.0, t3 / 6.0], axis=-1)
+
+
+def spline_prefilter(n: int) -> np.ndarray:
+    """``3 / (2 + cos(2π k / n))`` [-] on the ``n // 2 + 1`` real-FFT bins: the DFT of the
+    periodic cubic B-spline coefficients of a series is its DFT times this (the spline at the
+    samples is ``(c_{k−1} + 4 c_k + c_{k+1}) / 6``; Unser, Aldroubi & Eden 1991)."""
+    return 3.0 / (2.0 + np.cos(2.0 * np.pi * np.arange(n // 2 + 1) / n))
+
+
+def spline_coefficients(series: np.ndarray) -> np.ndarray:
+    """Periodic cubic B-spline coefficients of ``series`` ``(..., n)`` (float64): the curve
+    :func:`bspline` weights passes through its samples (to rounding)."""
+    n = series.shape[-1]
+    return np.fft.irfft(np.fft.rfft(series) * spline_prefilter(n), n)
+
+
+def smootherstep(theta: np.ndarray) -> np.ndarray:
+    """The C2 cell fraction ``s = θ³(10 − 15θ + 6θ²)`` [-] of fractions ``θ`` in ``[0, 1)``:
+    0 and 1 at the cell's faces with zero first and second derivatives there, so the weights
+    ``1 − s, s`` of a face's nodes join their neighbours' smoothly."""
+    return theta * theta * theta * (theta * (6.0 * theta - 15.0) + 10.0)
 
 
 def _keys(nodes: np.ndarray) -> np.ndarray:
@@ -103,10 +146,13 @@ class CoherentLattice:
         self.mean_speed = float(mean_speed)
         self.axes = np.asarray(axes, dtype=float)
         self.nodes: list[tuple[int, int, int]] = []
-        # (capacity, 2, n + 1): U + u' and v' [m/s] of each node, the first sample repeated at
-        # the end so that interpolation never wraps; float32 halves the memory of a big lattice.
-        # Grown by doubling, so adding nodes does not copy the old ones every time.
-        self._store = np.empty((0, 2, self.n + 1), dtype=np.float32)
+        # (capacity, 2, n + 3): the cubic B-spline coefficients in time of U + u' and v' [m/s]
+        # of each node, padded periodically (the last first, the first two at the end: column
+        # j holds coefficient (j − 1) mod n) so that the four of a cubic never wrap; float32
+        # halves the memory of a big lattice. Grown by doubling, so adding nodes does not copy
+        # the old ones every time.
+        self._stride = self.n + 3
+        self._store = np.empty((0, 2, self._stride), dtype=np.float32)
         self._flat = self._store.reshape(-1)
         # The recursion of axis a only mixes over the band where neighbours along it are
         # correlated (ρ >= 1e-4, far below the sampling error of any coherence estimate; above
@@ -119,8 +165,10 @@ class CoherentLattice:
         # same bits as the complex product at half its arithmetic
         self._rho32 = np.repeat(rho.astype(np.float32), 2, axis=1)
         self._sig32 = np.repeat(self.sigma_factor.astype(np.float32), 2, axis=1)
-        self._scale = np.repeat(((0.5 * self.n) * self.amplitudes).astype(np.float32), 2, axis=1)
-        self._series_bytes = 2 * (self.n + 1) * 4
+        # the irfft's scale, the amplitudes and the spline prefilter in one factor
+        self._scale = np.repeat(((0.5 * self.n) * self.amplitudes * spline_prefilter(self.n))
+                                .astype(np.float32), 2, axis=1)
+        self._series_bytes = 2 * self._stride * 4
         self._index: dict[tuple[int, int, int], int] = {}
         #: (2, 8) variance moments of u and v (see :meth:`_variance_moments`)
         self.variance_moments = self._variance_moments(rho)
@@ -133,8 +181,8 @@ class CoherentLattice:
         self._faces: list[list[np.ndarray] | None] = []
         self._rows = np.full((1, 1, 1), -1, dtype=np.int64)
         self._last_key = b""
-        self._last_base = np.empty((0, 32), dtype=np.int64)
-        self._component_offsets = np.array([0, self.n + 1])[:, None, None]
+        self._last_base = np.empty((0, 64), dtype=np.int64)
+        self._component_offsets = np.array([0, self._stride])[:, None, None]
         self._box = np.zeros(6, dtype=np.int64)
         self._address()
 
@@ -157,13 +205,15 @@ class CoherentLattice:
         self._address()
 
     def _variance_moments(self, rho: np.ndarray) -> np.ndarray:
-        """``M`` (2 components × 8 subsets of the axes ξ, η, ζ): linear interpolation at
-        fraction ``θ`` between two nodes of coherence ``ρ(f)`` keeps ``1 − 2θ(1 − θ)(1 − ρ(f))``
-        of the variance at ``f``; over the axes and the spectrum the kept fraction is
-        ``Σ_A Π_{a∈A} (−2 θ_a(1 − θ_a)) M_A`` with ``M_A = Σ S Π_{a∈A} (1 − ρ_a) / Σ S``,
-        exactly. It is divided out at evaluation, so σ is the point series' everywhere; between
-        nodes the highest resolved frequencies stay a little low and the lowest a little high.
-        (Time is interpolated linearly as the point series is, without correction.)"""
+        """``M`` (2 components × 8 subsets of the axes ξ, η, ζ): the weights ``1 − s, s`` of
+        two nodes of coherence ``ρ(f)`` (``s`` the C2 fraction :func:`smootherstep`) keep
+        ``1 − 2s(1 − s)(1 − ρ(f))`` of the variance at ``f``; over the axes and the spectrum the
+        kept fraction is ``Σ_A Π_{a∈A} (−2 s_a(1 − s_a)) M_A`` with
+        ``M_A = Σ S Π_{a∈A} (1 − ρ_a) / Σ S``, exactly. It is divided out at evaluation, so σ
+        is the point series' everywhere (and the correction is C2 too: its derivatives vanish
+        at the faces with those of ``s``); between nodes the highest resolved frequencies stay
+        a little low and the lowest a little high. (Time is interpolated by the same spline as
+        the point series, without correction.)"""
         power = self.amplitudes**2  # ∝ S(f) Δf
         total = np.maximum(power.sum(axis=1, keepdims=True), np.finfo(float).tiny)
         products = np.ones((8, rho.shape[1]))
@@ -176,14 +226,16 @@ class CoherentLattice:
 
     def _grow(self, capacity: int) -> None:
         """Reallocate the series store for ``capacity`` nodes, keeping the nodes so far."""
-        store = np.empty((capacity, 2, self.n + 1), dtype=np.float32)
+        store = np.empty((capacity, 2, self._stride), dtype=np.float32)
         store[: len(self.nodes)] = self._store[: len(self.nodes)]
         self._store, self._flat = store, store.reshape(-1)
         self._address()
 
     @property
     def series(self) -> np.ndarray:
-        """``(nodes, 2, n + 1)`` along-wind (with the mean) and cross-wind series [m/s]."""
+        """``(nodes, 2, n + 3)`` cubic B-spline coefficients (:func:`bspline`) of the along-wind
+        (with the mean) and cross-wind series [m/s], padded periodically: column ``j`` is
+        coefficient ``(j − 1) mod n``."""
         return self._store[: len(self.nodes)]
 
     @property
@@ -217,16 +269,21 @@ class CoherentLattice:
             reference.imag = np.sin(self.reference_phases)
 
     def _append(self, nodes: list[tuple[int, int, int]], stage: np.ndarray) -> None:
-        """Store the series of ``nodes`` from their final stages ``X`` ``(m, 2, n_f)``."""
+        """Store the series of ``nodes`` from their final stages ``X`` ``(m, 2, n_f)``
+        (contiguous; scaled in place, so no longer the stages)."""
         first = len(self.nodes)
         count = first + len(nodes)
         if count > len(self._store):
             self._grow(count)
-        scaled = (stage.view(np.float32) * self._scale).view(np.complex64)
+        scaled = stage.view(np.float32)
+        scaled *= self._scale
+        scaled = scaled.view(np.complex64)
         block = self._store[first:count]
-        np.fft.irfft(scaled, self.n, axis=2, out=block[:, :, : self.n])  # float32
-        block[:, 0, : self.n] += np.float32(self.mean_speed)
-        block[:, :, self.n] = block[:, :, 0]
+        n = self.n
+        np.fft.irfft(scaled, n, axis=2, out=block[:, :, 1 : n + 1])  # float32 coefficients
+        block[:, 0, 1 : n + 1] += np.float32(self.mean_speed)
+        block[:, :, 0] = block[:, :, n]
+        block[:, :, n + 1 : n + 3] = block[:, :, 1:3]
         for r, node in enumerate(nodes, start=first):
             self._index[node] = r
         self.nodes = self.nodes + nodes
@@ -271,8 +328,10 @@ class CoherentLattice:
             if a == axis:
                 part = real[..., : 2 * band]
                 part *= sig
-                part += self._faces[a][side].view(np.float32) * rho
-                self._faces[a][side] = stage[..., :band].copy()
+                face = self._faces[a][side].view(np.float32)  # the parents' stages ...
+                face *= rho
+                part += face
+                self._faces[a][side][...] = stage[..., :band]  # ... then the new plane's
                 continue
             d = others.index(a)
             along = np.moveaxis(real, d, 0)  # a view: the plane's lines along axis a
@@ -389,28 +448,26 @@ class CoherentLattice:
 
     def wind(self, grid: np.ndarray) -> np.ndarray:
         """World wind ``(m, 2)`` [m/s] at ``grid`` ``(m, 4)``: the wind-frame position in node
-        spacings (ξ/h, η/h, ζ/h) and the frozen time ``τ/dt`` of each point; trilinear in space,
-        linear in time, periodic. The numpy form of the compiled lookup
-        (:mod:`crane_pin.wind.kernel`), used without a C compiler: one gather of the 32 samples
-        per point (2 components × 8 corners × 2 times), the corner and variance weights as
-        products over the axes, two matmuls."""
+        spacings (ξ/h, η/h, ζ/h) and the frozen time ``τ/dt`` of each point; the cell's corners
+        weighted by the C2 fractions :func:`smootherstep` in space, the cubic spline in time,
+        periodic. The numpy form of the compiled lookup (:mod:`crane_pin.wind.kernel`), used
+        without a C compiler: one gather of the 64 samples per point (2 components × 8 corners
+        × 4 times), the corner and variance weights as products over the axes, matmuls."""
         cell = np.floor(grid)
         frac = grid - cell
         index = cell.astype(np.int64)
+        m = len(grid)
         key = index[:, :3].tobytes()
         if key != self._last_key:  # a point stays in its cell for many integration stages
-            base = self.cell_rows(index[:, :3]) * (2 * (self.n + 1))  # (m, 8)
+            base = self.cell_rows(index[:, :3]) * (2 * self._stride)  # (m, 8)
             self._last_base = (base[:, None, :, None] + self._component_offsets
-                               + _NEXT).reshape(len(grid), 32)  # (m, 2 × 8 × 2)
+                               + (TAPS + 1)).reshape(m, 64)  # (m, 2 × 8 × 4)
             self._last_key = key
-        m = len(grid)
         values = self._flat[self._last_base + (index[:, 3] % self.n)[:, None]].astype(float)
-        values = values.reshape(m, 2, 8, 2)
-        ft = frac[:, 3, None, None]
-        at_t = values[..., 0] + ft * (values[..., 1] - values[..., 0])  # (m, 2, 8)
-        fs = frac[:, None, :3]
-        weights = np.where(_CORNERS, fs, 1.0 - fs).prod(axis=2)  # (m, 8) trilinear
-        uv = np.matmul(at_t, weights[:, :, None])[:, :, 0]  # (m, 2): U + u', v'
+        at_t = np.matmul(values.reshape(m, 16, 4), bspline(frac[:, 3])[:, :, None])
+        fs = smootherstep(frac[:, None, :3])
+        weights = np.where(_CORNERS, fs, 1.0 - fs).prod(axis=2)  # (m, 8)
+        uv = np.matmul(at_t.reshape(m, 2, 8), weights[:, :, None])[:, :, 0]  # (m, 2): U + u', v'
         # restore the variance the interpolation took (see _variance_moments)
         terms = np.where(_SUBSETS, 2.0 * fs * (fs - 1.0), 1.0).prod(axis=2)  # (m, 8)
         uv -= self._mean_uv

@@ -10,9 +10,10 @@ series, kept as the fallback without a compiler) does, operation for operation:
 
 * the frozen-turbulence transform ``[Δx, Δy, Δz, t] → [ξ/h, η/h, ζ/h, τ/dt]``;
 * a point exactly at the reference point gets the point series bit for bit (the same periodic
-  linear interpolation as :meth:`TurbulentWind.components`, no fused multiply-adds);
-* elsewhere, trilinear interpolation of the 8 corner nodes, linear in time, with the variance
-  correction of :meth:`CoherentLattice._variance_moments`, rotated to the world frame.
+  cubic spline as :meth:`TurbulentWind.components`, no fused multiply-adds);
+* elsewhere, the 8 corner nodes weighted by the C2 fractions ``s = θ³(10 − 15θ + 6θ²)``, each
+  node's series by its cubic spline in time, with the variance correction of
+  :meth:`CoherentLattice._variance_moments`, rotated to the world frame.
 
 A point whose cell has a corner without a series is reported (its cell is written out) so that
 the caller materialises the nodes and calls again.
@@ -48,9 +49,22 @@ SOURCE = r"""
 #define P_MOMENTS_U 26
 #define P_MOMENTS_V 34
 
+/* Cubic B-spline weights of the coefficients at -1, 0, 1, 2 for the fraction th in [0, 1):
+   the expressions and their order are those of coherence.bspline (bit for bit). */
+static void bspline(double th, double *w)
+{
+    const double t2 = th * th, t3 = t2 * th, r = 1.0 - th;
+    w[0] = r * r * r / 6.0;
+    w[1] = ((3.0 * t3 - 6.0 * t2) + 4.0) / 6.0;
+    w[2] = (((3.0 * t2 - 3.0 * t3) + 3.0 * th) + 1.0) / 6.0;
+    w[3] = t3 / 6.0;
+}
+
 /* Returns 0 if every point was evaluated, -(i + 1) if point i is not finite (or beyond 1e12),
    else the number of points whose cell lacks a node (their lower cell corners are in cells,
-   flagged in missing). */
+   flagged in missing). series_u, series_v are the point series' spline coefficients; the
+   store's rows are the nodes' (u, v) coefficients, n + 3 each, column j holding coefficient
+   (j - 1) mod n. */
 int64_t crane_pin_lattice_wind(int64_t m, const double *times, const double *points,
                                const double *prm, const double *series_u,
                                const double *series_v, const float *store,
@@ -61,7 +75,7 @@ int64_t crane_pin_lattice_wind(int64_t m, const double *times, const double *poi
     const double dt = prm[P_DT], mean = prm[P_MEAN];
     const double *g = prm + P_GRID;
     const double ex = prm[P_E], ey = prm[P_E + 1], nx = prm[P_NORMAL], ny = prm[P_NORMAL + 1];
-    const int64_t stride = n + 1;
+    const int64_t stride = n + 3;
     int64_t absent = 0;
     for (int64_t i = 0; i < m; ++i) {
         const double t = times[i];
@@ -79,9 +93,13 @@ int64_t crane_pin_lattice_wind(int64_t m, const double *times, const double *poi
             int64_t i0 = (int64_t)s0 % n;
             if (i0 < 0)
                 i0 += n;
-            const int64_t i1 = (i0 + 1) % n;
-            const double u = series_u[i0] + frac * (series_u[i1] - series_u[i0]);
-            const double v = series_v[i0] + frac * (series_v[i1] - series_v[i0]);
+            const int64_t im = (i0 + n - 1) % n, i1 = (i0 + 1) % n, i2 = (i0 + 2) % n;
+            double w[4];
+            bspline(frac, w);
+            const double u = ((w[0] * series_u[im] + w[1] * series_u[i0]) + w[2] * series_u[i1])
+                             + w[3] * series_u[i2];
+            const double v = ((w[0] * series_v[im] + w[1] * series_v[i0]) + w[2] * series_v[i1])
+                             + w[3] * series_v[i2];
             const double ux = u * ex, uy = u * ey, vx = v * nx, vy = v * ny;
             out[2 * i] = ux + vx;
             out[2 * i + 1] = uy + vy;
@@ -94,14 +112,17 @@ int64_t crane_pin_lattice_wind(int64_t m, const double *times, const double *poi
         int64_t local[3];
         int outside = 0;
         for (int a = 0; a < 3; ++a) {
-            const double c = floor(grid[a]);
-            f[a] = grid[a] - c;
+            const double c = floor(grid[a]), th = grid[a] - c;
+            /* the C2 fraction, coherence.smootherstep */
+            f[a] = th * th * th * (th * (6.0 * th - 15.0) + 10.0);
             cells[3 * i + a] = (int64_t)c;
             local[a] = (int64_t)c - box[a];
             if (local[a] < 0 || local[a] + 1 >= box[3 + a])
                 outside = 1;
         }
-        const double tc = floor(grid[3]), ft = grid[3] - tc;
+        const double tc = floor(grid[3]);
+        double wt[4];
+        bspline(grid[3] - tc, wt);
         int64_t it = (int64_t)tc % n;
         if (it < 0)
             it += n;
@@ -114,12 +135,12 @@ int64_t crane_pin_lattice_wind(int64_t m, const double *times, const double *poi
                 outside = 1;
                 break;
             }
+            /* coefficients it - 1 .. it + 2 are columns it .. it + 3 */
             const float *su = store + row * 2 * stride + it, *sv = su + stride;
-            const double u0 = su[0], u1 = su[1], v0 = sv[0], v1 = sv[1];
             const double w = (a ? f[0] : 1.0 - f[0]) * (b ? f[1] : 1.0 - f[1])
                              * (c ? f[2] : 1.0 - f[2]);
-            u += (u0 + ft * (u1 - u0)) * w;
-            v += (v0 + ft * (v1 - v0)) * w;
+            u += (((wt[0] * su[0] + wt[1] * su[1]) + wt[2] * su[2]) + wt[3] * su[3]) * w;
+            v += (((wt[0] * sv[0] + wt[1] * sv[1]) + wt[2] * sv[2]) + wt[3] * sv[3]) * w;
         }
         if (outside) {
             missing[i] = 1;

@@ -22,9 +22,11 @@ In space (:meth:`TurbulentWind.velocity_at`) the series above is the one at the 
 
 with ``ξ, η`` the along-wind and cross-wind distances of ``p`` from the reference point and ``ζ``
 its height above it. A point ``D`` upwind sees the reference point's wind ``D/U`` earlier, decayed
-by the along-wind coherence (``cohx=0`` gives the pure frozen limit, coherence 1). Between nodes
-the field is interpolated linearly (which lowers the variance there at the frequencies whose
-coherence across one spacing is low).
+by the along-wind coherence (``cohx=0`` gives the pure frozen limit, coherence 1). The field
+and the point series are C2 (no kinks for an error-controlled integrator): in time the
+interpolating cubic spline through the samples, in space the corners of a cell weighted by a
+quintic fraction (:mod:`crane_pin.wind.coherence`), with the variance the spatial interpolation
+loses at the frequencies whose coherence across one spacing is low restored exactly.
 """
 
 from __future__ import annotations
@@ -42,7 +44,7 @@ from crane_pin.wind.base import (
     as_points,
     check_number,
 )
-from crane_pin.wind.coherence import CoherentLattice
+from crane_pin.wind.coherence import CoherentLattice, bspline, spline_coefficients
 from crane_pin.wind.spectra import make_spectrum
 
 #: Davenport decay constant ``a`` of the coherence ``exp(−a f Δ / U)`` across the wind
@@ -115,7 +117,8 @@ class TurbulentWind(DirectionalWind):
         Seed of ``numpy.random.default_rng``; the same seed gives the same series bit for bit.
     duration, dt : float
         Length [s] and sample spacing [s] of the synthesised series (repeated beyond ``duration``,
-        linearly interpolated between samples). Resolved band: ``1/duration`` to ``1/(2 dt)`` [Hz].
+        interpolated between samples by the periodic cubic spline through them, C2). Resolved
+        band: ``1/duration`` to ``1/(2 dt)`` [Hz].
     z : float
         Height [m] that sets the IEC length scale ``Λ = 0.7 min(z, 60 m)``.
     length_scale : float, optional
@@ -138,8 +141,9 @@ class TurbulentWind(DirectionalWind):
     Attributes
     ----------
     u, v : numpy.ndarray
-        Along-wind (with the mean) and cross-wind series [m/s] at the reference point; read
-        only (the compiled lookup reads these arrays in place).
+        Along-wind (with the mean) and cross-wind series [m/s] at the reference point, the
+        samples; read only (their spline coefficients are taken once, and the compiled lookup
+        reads those in place).
     mean_speed : float
         ``U`` [m/s], the advection speed; the mean direction is ``direction_deg``.
     lattice : CoherentLattice or None
@@ -208,6 +212,7 @@ class TurbulentWind(DirectionalWind):
             0.5 * self.n * amp_u * np.exp(1j * phases_u), self.n
         )
         self.v = np.fft.irfft(0.5 * self.n * amp_v * np.exp(1j * phases_v), self.n)
+        self._fit_spline()
         self._amplitudes = np.array([amp_u, amp_v])
         self._phases = np.array([phases_u, phases_v])
         self.coherence_decay = check_number("coherence decay coh", coherence_decay, minimum=0.0)
@@ -245,9 +250,15 @@ class TurbulentWind(DirectionalWind):
             prm[kernel.P_E:kernel.P_E + 2] = self._e
             prm[kernel.P_NORMAL:kernel.P_NORMAL + 2] = self._n
         self._parameters[:, :3] = self._reference
-        self._series = (self.u, self.v)  # held: the lookup reads them by address
         self._no_box = np.zeros(6, dtype=np.int64)  # an empty box: every cell lacks its nodes
         self._scratch(8)
+
+    def _fit_spline(self) -> None:
+        """Take the spline coefficients of the point series :attr:`u`, :attr:`v` (after they
+        were set); the compiled lookup reads them by address, so they are held here."""
+        self._series = tuple(spline_coefficients(np.array([self.u, self.v])))
+        if hasattr(self, "_inputs"):
+            self._address()
 
     def _address(self) -> None:
         """Take the addresses of the arrays the compiled lookup reads and writes (again after a
@@ -286,14 +297,18 @@ class TurbulentWind(DirectionalWind):
         return np.arange(self.n) * self.dt
 
     def components(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        # periodic linear interpolation by index arithmetic (no search): O(len(t))
+        # the periodic cubic spline through the samples by index arithmetic (no search),
+        # O(len(t)); C2, so an error-controlled integrator meets no kink at the samples; the C
+        # lookup (kernel.SOURCE) repeats this arithmetic in this order, bit for bit
         s = np.asarray(t, dtype=float) / self.dt
         i0 = np.floor(s)
-        frac = s - i0
+        w = bspline(s - i0)
         i0 = i0.astype(np.int64) % self.n
-        i1 = (i0 + 1) % self.n
-        u = self.u[i0] + frac * (self.u[i1] - self.u[i0])
-        v = self.v[i0] + frac * (self.v[i1] - self.v[i0])
+        im, i1, i2 = (i0 + self.n - 1) % self.n, (i0 + 1) % self.n, (i0 + 2) % self.n
+        w0, w1, w2, w3 = w[..., 0], w[..., 1], w[..., 2], w[..., 3]
+        cu, cv = self._series
+        u = ((w0 * cu[im] + w1 * cu[i0]) + w2 * cu[i1]) + w3 * cu[i2]
+        v = ((w0 * cv[im] + w1 * cv[i0]) + w2 * cv[i1]) + w3 * cv[i2]
         return u, v
 
     def coherence(self, separation: float, f: np.ndarray, axis: str = "lateral") -> np.ndarray:
@@ -308,7 +323,7 @@ class TurbulentWind(DirectionalWind):
     def coherence_between(self, p: np.ndarray, q: np.ndarray, f: np.ndarray) -> np.ndarray:
         """Model coherence [-] (magnitude) of the field at points ``p`` and ``q`` [m] at the
         frequencies ``f`` [Hz]: ``exp(−f (a_ξ |Δξ| + a |Δη| + a |Δζ|) / U)`` (the lattice's
-        separable form; the linear interpolation between nodes is not in it)."""
+        separable form; the interpolation between nodes is not in it)."""
         d = np.asarray(q, dtype=float) - np.asarray(p, dtype=float)
         d = d @ self._to_grid_untimed[:3, :3]
         reach = self.spacing * (
