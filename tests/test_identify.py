@@ -130,3 +130,30 @@ def test_rollout_at_the_true_parameters_is_the_simulation():
     np.testing.assert_allclose(got, xf, rtol=0, atol=1e-12)
     # and the two step sizes differ by RK4's error, which the comparison above must not hide
     assert 1e-8 < np.max(np.abs(xf - x)) < 1e-4
+
+
+def test_rollout_refines_its_substeps_where_a_carriage_meets_its_buffer():
+    """The free trolley runs into its rail-end buffer and bounces: fixed 0.0125-s substeps
+    across the buffer's kinks leave the rollout 54 µm off a converged record; with the
+    intervals in contact refined (:func:`buffer_contact_intervals`) it is within 10 µm, and
+    only those intervals pay."""
+    from crane_pin.dynamics.carriages import rail_buffers
+    from crane_pin.identify.parameters import PARAMETERS, FrictionParameters
+    from crane_pin.identify.rollout import Rollout, buffer_contact_intervals
+
+    crane = load("shipyard_gantry")
+    dt = 0.05
+    record = simulate(crane, duration=8.0, sample_dt=dt, rtol=1e-11, atol=1e-12,
+                      q0={"trolley_travel": 23.5, "rope_1_sway_x": 0.02},
+                      v0={"trolley_travel": 0.8})
+    trolley = crane.q_index("trolley_travel")
+    assert record.q[:, trolley].max() > 25.02  # 2 cm into the buffer (the limit is 25 m)
+    contact = buffer_contact_intervals(rail_buffers(crane), record.q, record.v, dt)
+    assert 0 < contact.sum() < 0.3 * len(contact)
+    assert not contact[:30].any()  # 1.5 s of free travel before the buffer
+    params = FrictionParameters(PARAMETERS, crane)
+    x = np.hstack([record.q, record.v])
+    errors = [np.max(np.abs(Rollout(crane, params, record.u[:-1], record.wind, dt,
+                                    refined=refined).states(x[0], params.values()) - x)[:, trolley])
+              for refined in (None, contact)]
+    assert errors[0] > 3e-5 and errors[1] < 1e-5, errors

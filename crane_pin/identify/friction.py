@@ -43,10 +43,11 @@ import numpy as np
 import pinocchio as pin
 from scipy.optimize import least_squares
 
+from crane_pin.dynamics.carriages import rail_buffers
 from crane_pin.dynamics.constrained import dynamics_for
 from crane_pin.exceptions import IdentificationError
 from crane_pin.identify.parameters import PARAMETERS, UNITS, FrictionParameters
-from crane_pin.identify.rollout import Rollout, stage_times
+from crane_pin.identify.rollout import Rollout, buffer_contact_intervals, stage_times
 from crane_pin.model.crane import Crane
 from crane_pin.simulation.integrators import rk4_step
 from crane_pin.simulation.trajectory import Trajectory
@@ -217,8 +218,10 @@ class OutputError:
         self.rollout = None
         if not crane.closures:
             replayed = record.wind if wind is None else body_winds(crane, record, wind, path)
+            # finer substeps where a carriage meets its rail-end buffer (a kink in the force)
+            refined = buffer_contact_intervals(rail_buffers(crane), record.q, record.v, self.dt)
             self.rollout = Rollout(crane, parameters, record.u[:-1], replayed, self.dt,
-                                   self.dyn.friction.coulomb_velocity)
+                                   self.dyn.friction.coulomb_velocity, refined=refined)
 
     def simulate(self, theta: np.ndarray, x0: np.ndarray) -> np.ndarray:
         """States ``(n, nq + nv)`` of the re-simulation with parameters ``theta``."""

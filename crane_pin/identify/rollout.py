@@ -35,6 +35,20 @@ from crane_pin.symbolic.twin import crane_acceleration_sx
 #: 4363 vs 5000 N·s/m on the README's Kaimal run); 0.0125 s substeps make it negligible.
 MAX_SUBSTEP = 0.0125
 
+#: Each RK4 substep of a refined interval (:func:`buffer_contact_intervals`) is split into this
+#: many. A rail-end buffer's force has kinks (contact, the damper's saturation, the clip to
+#: push only) that fixed steps cross with an error falling only as ~h^2.3: the free trolley
+#: bounced off its buffer (tests/test_identify.py) ends 54 µm off a converged record with
+#: 0.0125-s substeps, 17 µm at 8× finer, 0.7 µm at 32×. On the README's Kaimal run the plain
+#: substeps put the fitted trolley friction 0.3 % off the URDF's, outside its ±0.03 % interval;
+#: refined there, every interval holds the truth.
+REFINE = 16
+#: Margin [m] before a travel limit within which a recorded interval counts as in contact,
+#: beyond the distance the axis covers in one interval: five times a 1-mm encoder's noise. The
+#: force is zero inside the travel, so only intervals that cross a limit or lie past it (where
+#: the damper saturates at 2 cm, another kink) need the finer substeps.
+CONTACT_MARGIN = 0.005
+
 
 def substeps_for(dt: float) -> int:
     """RK4 substeps per sample interval of ``dt`` [s] (none longer than :data:`MAX_SUBSTEP`)."""
@@ -45,6 +59,44 @@ def stage_times(dt: float, substeps: int | None = None) -> np.ndarray:
     """Offsets [s] within a sample interval of the RK4 stage times of its ``substeps``
     (default :func:`substeps_for`), ``(2 S + 1,)``: ``0, h/2, h, …, S h``."""
     return np.linspace(0.0, dt, 2 * (substeps or substeps_for(dt)) + 1)
+
+
+def buffer_contact_intervals(buffers: tuple, q: np.ndarray, v: np.ndarray,
+                             dt: float) -> np.ndarray:
+    """Which sample intervals of a record touch a rail-end buffer, ``(n − 1,)`` bool.
+
+    An interval is in contact if at either of its samples an axis is within
+    :data:`CONTACT_MARGIN` plus one interval's travel (``|v| dt``) of a travel limit, or past
+    it; the mask is widened by one interval on each side.
+
+    Parameters
+    ----------
+    buffers : tuple of Buffer
+        :func:`crane_pin.dynamics.carriages.rail_buffers` of the crane.
+    q, v : numpy.ndarray
+        Recorded configurations and velocities ``(n, nq)``, ``(n, nv)``.
+    dt : float
+        Sample interval [s].
+    """
+    n = len(q)
+    near = np.zeros(n, dtype=bool)
+    for b in buffers:
+        x, reach = q[:, b.q_index], CONTACT_MARGIN + np.abs(v[:, b.v_index]) * dt
+        near |= (x > b.upper - reach) | (x < b.lower + reach)
+    touched = near[:-1] | near[1:]
+    widened = touched.copy()
+    widened[1:] |= touched[:-1]
+    widened[:-1] |= touched[1:]
+    return widened
+
+
+def _segments(refined: np.ndarray | None, n: int) -> tuple[tuple[int, int, bool], ...]:
+    """``refined`` as runs ``(start, stop, refined)`` covering ``0 … n``."""
+    if refined is None or not np.any(refined):
+        return ((0, n, False),)
+    flags = np.asarray(refined, dtype=bool)
+    edges = [0, *(np.flatnonzero(flags[1:] != flags[:-1]) + 1).tolist(), n]
+    return tuple((a, b, bool(flags[a])) for a, b in zip(edges[:-1], edges[1:]))
 
 
 class Rollout:
@@ -69,11 +121,15 @@ class Rollout:
     substeps : int, optional
         RK4 substeps per sample interval; default :func:`substeps_for` (``1`` replays
         ``simulate(..., integrator="rk4", dt=dt)`` step for step).
+    refined : numpy.ndarray, optional
+        ``(N,)`` bool: intervals whose substeps are each split into :data:`REFINE` (those that
+        cross a buffer contact, :func:`buffer_contact_intervals`), the wind at their stage times
+        linear between the given ones.
     """
 
     def __init__(self, crane: Crane, parameters: FrictionParameters, u: np.ndarray,
                  wind: np.ndarray, dt: float, coulomb_velocity: float = COULOMB_VELOCITY,
-                 substeps: int | None = None) -> None:
+                 substeps: int | None = None, refined: np.ndarray | None = None) -> None:
         wind = np.asarray(wind, dtype=float)
         nb = max(len(crane.drag_bodies), 1)
         n = len(u)
@@ -91,8 +147,13 @@ class Rollout:
             raise IdentificationError(f"rollout wind: expected ({n}, {stages}, {nb}, 2) (steps, "
                                       f"stage times of {substeps} substeps, drag bodies, x/y), "
                                       f"got {wind.shape}")
+        if refined is not None and np.shape(refined) != (n,):
+            raise IdentificationError(f"rollout refined: expected ({n},) (one flag per step), "
+                                      f"got {np.shape(refined)}")
+        self.segments = _segments(refined, n)
         self._f, self._jac = _rollout_functions(crane, parameters.names, n, float(dt),
-                                                float(coulomb_velocity), nb, substeps)
+                                                float(coulomb_velocity), nb, substeps,
+                                                self.segments, REFINE)
         # rows: stage s, body b at (s nb + b) 2 + (0, 1), as the twin's (2, n_bodies) input
         flat = wind.reshape(n, stages * nb * 2).T
         self._inputs = (ca.DM(np.asarray(u, dtype=float).T), ca.DM(flat))
@@ -112,10 +173,13 @@ class Rollout:
 
 @functools.lru_cache(maxsize=8)
 def _rollout_functions(crane: Crane, names: tuple[str, ...], n: int, dt: float,
-                       coulomb_velocity: float, nb: int,
-                       substeps: int) -> tuple[ca.Function, ca.Function]:
+                       coulomb_velocity: float, nb: int, substeps: int,
+                       segments: tuple[tuple[int, int, bool], ...] = (),
+                       refine: int = REFINE) -> tuple[ca.Function, ca.Function]:
     """The rollout and its Jacobian for ``n`` steps, with the inputs and winds as arguments,
-    so records of one length (a coverage study over seeds) share one build."""
+    so records of one length (a coverage study over seeds) share one build; ``segments`` are
+    the runs of plain and refined steps (:func:`_segments`), a refined substep split into
+    ``refine``."""
     parameters = FrictionParameters(names, crane)
     model = crane.model
     nx, nu, npar = model.nq + model.nv, len(crane.actuators), len(names)
@@ -136,15 +200,37 @@ def _rollout_functions(crane: Crane, names: tuple[str, ...], n: int, dt: float,
     f = ca.Function("f", [x, uu, w, theta], [ca.vertcat(v, vdot)])
     stages = 2 * substeps + 1
     ws = ca.SX.sym("ws", 2 * nb * stages)
-    x_next, h = x, dt / substeps
-    for j in range(substeps):  # RK4 substeps with the wind at each stage time
+    h = dt / substeps
+
+    def stage_wind(j: int, c: float) -> ca.SX:
+        """Wind at ``t_j + c h`` of substep ``j``: linear between its three stage winds."""
         at = [ws[2 * nb * (2 * j + k): 2 * nb * (2 * j + k + 1)] for k in range(3)]
-        x_next = rk4_step(lambda xs, us, ww: f(xs, us, ww, theta), x_next, uu, tuple(at), h)
-    step = ca.Function("step", [x, uu, ws, theta], [x_next])
-    roll = step.mapaccum("roll", n)
+        if c in (0.0, 0.5, 1.0):  # a given stage wind, as it is (plain steps unchanged)
+            return at[int(2 * c)]
+        return (at[0] + 2 * c * (at[1] - at[0]) if c < 0.5
+                else at[1] + (2 * c - 1) * (at[2] - at[1]))
+
+    def step_function(name: str, split: int) -> ca.Function:
+        x_next = x
+        for j in range(substeps):  # RK4 substeps with the wind at each stage time
+            for i in range(split):
+                at = tuple(stage_wind(j, (i + c) / split) for c in (0.0, 0.5, 1.0))
+                x_next = rk4_step(lambda xs, us, ww: f(xs, us, ww, theta), x_next, uu, at,
+                                  h / split)
+        return ca.Function(name, [x, uu, ws, theta], [x_next])
+
+    steps = {False: step_function("step", 1)}
+    if any(r for _, _, r in segments):
+        steps[True] = step_function("step_refined", refine)
     x0s, ths = ca.MX.sym("x0", nx), ca.MX.sym("theta", npar)
     us, wss = ca.MX.sym("u", nu, n), ca.MX.sym("ws", 2 * nb * stages, n)
-    traj = roll(x0s, us, wss, ca.repmat(ths, 1, n))
+    pieces, x_start = [], x0s
+    for a, b, refine in segments or ((0, n, False),):
+        roll = steps[refine].mapaccum(f"roll_{a}", b - a)
+        piece = roll(x_start, us[:, a:b], wss[:, a:b], ca.repmat(ths, 1, b - a))
+        pieces.append(piece)
+        x_start = piece[:, -1]
+    traj = ca.horzcat(*pieces)
     flat = ca.vec(traj)
     z = ca.vertcat(x0s, ths)
     args = [x0s, ths, us, wss]
