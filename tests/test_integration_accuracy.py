@@ -135,7 +135,7 @@ class _HoldPosition:
 
 @needs_gcc
 @pytest.mark.parametrize("wind, tol, bar", [
-    ("const:6@60", 1e-10, 1e-9),               # measured 5e-15 m: the same arithmetic
+    ("const:6@60", 1e-10, 1e-9),               # measured 1.2e-14 m: rounding (the twin's FMAs)
     ("gust:6:8:t0=1:rise=2@60", 1e-10, 1e-6),  # measured 1.4e-7 m
     ("gust:6:8:t0=1:rise=2@60", None, 1e-5),   # the defaults: measured 1.8e-6 m
 ])

@@ -5,8 +5,9 @@ probe and the outputs are generated as C by CasADi; a hand-written C driver
 (:func:`_driver_source`, generated from the tableau and the step control of
 :mod:`crane_pin.simulation.dopri`, so the numbers have one source) runs the trial steps of
 :func:`crane_pin.simulation.dopri.integrate` — the six stages, the scaled error, the accept/reject
-decision and the PI controller, the dense-output coefficients — up to the next controller instant
-in one call, with no Python in the step loop. All of a crane's code is one library, compiled once
+decision and the PI controller, the continuous extension (each row of the trajectory is written
+from it as the step that holds it is accepted) — up to the next controller instant in one call,
+with no Python in the step loop. All of a crane's code is one library, compiled once
 and cached on disk (:func:`crane_pin.symbolic.codegen.compile_library`), the driver loaded with
 ``ctypes``, the CasADi functions through their zero-copy buffers (a few µs a call, where an
 ordinary call of a CasADi Function from Python costs 40–200 µs).

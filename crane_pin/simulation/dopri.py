@@ -283,8 +283,8 @@ def integrate(stepper: Stepper | IntervalStepper, x0: np.ndarray, duration: floa
     x = np.array(x0, dtype=float)
     nx = len(x)
     n_instants = 1 if control_dt is None else max(1, math.ceil(duration / control_dt - 1e-9))
-    instants = (np.array([0.0]) if control_dt is None
-                else np.minimum(np.arange(n_instants + 1) * control_dt, duration))
+    instants = ([0.0] if control_dt is None
+                else np.minimum(np.arange(n_instants + 1) * control_dt, duration).tolist())
     blocks: list[np.ndarray] = []  # rows [t, h, r_1 … r_5] of the accepted steps
     u_times, u_values = [], []
     t, j, accepted, rejected, evaluations = 0.0, 0, 0, 0, 0
@@ -324,7 +324,7 @@ def integrate(stepper: Stepper | IntervalStepper, x0: np.ndarray, duration: floa
                 k1 = stepper.derivative(t, x, u)
                 fresh = False
         j += 1
-        t_stop = duration if control_dt is None or j >= len(instants) else float(instants[j])
+        t_stop = duration if control_dt is None or j >= len(instants) else instants[j]
         if h is None:
             h = initial_step(stepper, t, x, k1, u, rtol, atol, min(max_step, t_stop))
             evaluations += 1
