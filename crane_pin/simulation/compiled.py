@@ -515,7 +515,8 @@ CASADI_SYMBOL_EXPORT int crane_dopri_drive(casadi_int* ctl) {{
       memcpy(x, xn, sizeof(m->xn));
       memcpy(k0, k6, sizeof(m->k[5]));
       h = landed ? fmax(h_accept, h_free) : h_accept;  /* a cut step says nothing against h */
-      err_prev = fmax(err, 1e-4);
+      /* nor does its error: the PI memory keeps the last full step's */
+      if (!landed || h_try >= h_free) err_prev = fmax(err, 1e-4);
       last_rejected = 0;
       if (wind) cp_eval(crane_probe, &m->wk, x, 0, 0, m->look);
       if (landed) status = {dopri.LANDED};

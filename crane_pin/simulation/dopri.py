@@ -372,7 +372,9 @@ def integrate(stepper: Stepper | IntervalStepper, x0: np.ndarray, duration: floa
                 if err <= 1.0:
                     # a step cut short to land says nothing against the step it was cut from
                     h = max(h_accept, h_free) if landed else h_accept
-                    err_prev, last_rejected = err_accept, False
+                    if not landed or h_try >= h_free:  # nor does its error (PI memory)
+                        err_prev = err_accept
+                    last_rejected = False
                     stepper.accept()
                     blocks.append(np.concatenate([[t, h_try], np.ravel(r)])[None, :])
                     accepted += 1
