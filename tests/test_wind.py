@@ -146,8 +146,7 @@ def test_turbulence_interpolates_and_repeats():
 
     w = TurbulentWind(8.0, 0.1, seed=1, duration=600.0, dt=0.5)
     assert w.period == 600.0
-    np.testing.assert_allclose(w.sample(w.times), np.column_stack([w.u, w.v]), rtol=0,
-                               atol=1e-12)
+    assert np.array_equal(w.sample(w.times), np.column_stack([w.u, w.v]))  # the samples
     knots = np.append(w.times, w.period)
     spline = CubicSpline(knots, np.append(w.u, w.u[0]), bc_type="periodic")
     t = np.random.default_rng(0).uniform(0.0, 600.0, 500)

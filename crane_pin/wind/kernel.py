@@ -62,9 +62,11 @@ static void bspline(double th, double *w)
 
 /* Returns 0 if every point was evaluated, -(i + 1) if point i is not finite (or beyond 1e12),
    else the number of points whose cell lacks a node (their lower cell corners are in cells,
-   flagged in missing). series_u, series_v are the point series' spline coefficients; the
-   store's rows are the nodes' (u, v) coefficients, n + 3 each, column j holding coefficient
-   (j - 1) mod n. */
+   flagged in missing). series_u, series_v are the point series' spline as a polynomial per
+   sample interval, 4 numbers (the sample and the coefficients of th, th^2, th^3) every 8 (u's
+   and v's interleaved, TurbulentWind._fit_spline); the store's rows are the nodes' (u, v)
+   B-spline coefficients,
+   n + 3 each, column j holding coefficient (j - 1) mod n. */
 int64_t crane_pin_lattice_wind(int64_t m, const double *times, const double *points,
                                const double *prm, const double *series_u,
                                const double *series_v, const float *store,
@@ -93,13 +95,9 @@ int64_t crane_pin_lattice_wind(int64_t m, const double *times, const double *poi
             int64_t i0 = (int64_t)s0 % n;
             if (i0 < 0)
                 i0 += n;
-            const int64_t im = (i0 + n - 1) % n, i1 = (i0 + 1) % n, i2 = (i0 + 2) % n;
-            double w[4];
-            bspline(frac, w);
-            const double u = ((w[0] * series_u[im] + w[1] * series_u[i0]) + w[2] * series_u[i1])
-                             + w[3] * series_u[i2];
-            const double v = ((w[0] * series_v[im] + w[1] * series_v[i0]) + w[2] * series_v[i1])
-                             + w[3] * series_v[i2];
+            const double *a = series_u + 8 * i0, *b = series_v + 8 * i0;
+            const double u = ((a[3] * frac + a[2]) * frac + a[1]) * frac + a[0];
+            const double v = ((b[3] * frac + b[2]) * frac + b[1]) * frac + b[0];
             const double ux = u * ex, uy = u * ey, vx = v * nx, vy = v * ny;
             out[2 * i] = ux + vx;
             out[2 * i + 1] = uy + vy;

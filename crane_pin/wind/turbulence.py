@@ -44,7 +44,7 @@ from crane_pin.wind.base import (
     as_points,
     check_number,
 )
-from crane_pin.wind.coherence import CoherentLattice, bspline, spline_coefficients
+from crane_pin.wind.coherence import CoherentLattice, spline_coefficients
 from crane_pin.wind.spectra import make_spectrum
 
 #: Davenport decay constant ``a`` of the coherence ``exp(−a f Δ / U)`` across the wind
@@ -254,9 +254,22 @@ class TurbulentWind(DirectionalWind):
         self._scratch(8)
 
     def _fit_spline(self) -> None:
-        """Take the spline coefficients of the point series :attr:`u`, :attr:`v` (after they
-        were set); the compiled lookup reads them by address, so they are held here."""
-        self._series = tuple(spline_coefficients(np.array([self.u, self.v])))
+        """Take the periodic cubic spline through the point series :attr:`u`, :attr:`v` (after
+        they were set) as a polynomial per sample interval, ``(n, 2, 4)`` (u and v): the
+        sample, then the coefficients of ``θ``, ``θ²``, ``θ³`` (from the B-spline coefficients
+        ``c``: ``(c_{k+1} − c_{k−1})/2``, ``(c_{k−1} − 2c_k + c_{k+1})/2``,
+        ``(c_{k+2} − c_{k−1} + 3(c_k − c_{k+1}))/6``), so that a sample time gives the sample
+        itself and a time in between costs one gather and a Horner step. The compiled lookup
+        reads the table by address, so it is held here."""
+        samples = np.column_stack([self.u, self.v])  # (n, 2)
+        c = spline_coefficients(samples.T).T
+        before, after, second = (np.roll(c, k, axis=0) for k in (1, -1, -2))
+        poly = np.empty((self.n, 2, 4))
+        poly[..., 0] = samples
+        poly[..., 1] = 0.5 * (after - before)
+        poly[..., 2] = 0.5 * (before + after) - c
+        poly[..., 3] = (second - before + 3.0 * (c - after)) / 6.0
+        self._spline = poly
         if hasattr(self, "_inputs"):
             self._address()
 
@@ -264,7 +277,9 @@ class TurbulentWind(DirectionalWind):
         """Take the addresses of the arrays the compiled lookup reads and writes (again after a
         copy or unpickling, whose arrays live elsewhere)."""
         self._addresses = [self._parameters[0].ctypes.data, self._parameters[1].ctypes.data]
-        self._series_addresses = tuple(a.ctypes.data for a in self._series)
+        # u's table and v's, interleaved: (n, 2, 4), stride 8 (kernel.SOURCE)
+        base = self._spline.ctypes.data
+        self._series_addresses = (base, base + 4 * self._spline.itemsize)
         self._no_lattice = (None, None, self._no_box.ctypes.data)
         self._inputs = (self._times.ctypes.data, self._points.ctypes.data)
         self._outputs = (self._out.ctypes.data, self._cells.ctypes.data,
@@ -297,19 +312,15 @@ class TurbulentWind(DirectionalWind):
         return np.arange(self.n) * self.dt
 
     def components(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        # the periodic cubic spline through the samples by index arithmetic (no search),
-        # O(len(t)); C2, so an error-controlled integrator meets no kink at the samples; the C
-        # lookup (kernel.SOURCE) repeats this arithmetic in this order, bit for bit
+        # the periodic cubic spline through the samples (_fit_spline) by index arithmetic (no
+        # search), O(len(t)); C2, so an error-controlled integrator meets no kink at the
+        # samples; the C lookup (kernel.SOURCE) repeats this arithmetic in this order, bit for bit
         s = np.asarray(t, dtype=float) / self.dt
         i0 = np.floor(s)
-        w = bspline(s - i0)
-        i0 = i0.astype(np.int64) % self.n
-        im, i1, i2 = (i0 + self.n - 1) % self.n, (i0 + 1) % self.n, (i0 + 2) % self.n
-        w0, w1, w2, w3 = w[..., 0], w[..., 1], w[..., 2], w[..., 3]
-        cu, cv = self._series
-        u = ((w0 * cu[im] + w1 * cu[i0]) + w2 * cu[i1]) + w3 * cu[i2]
-        v = ((w0 * cv[im] + w1 * cv[i0]) + w2 * cv[i1]) + w3 * cv[i2]
-        return u, v
+        th = (s - i0)[..., None]
+        a = self._spline[i0.astype(np.int64) % self.n]  # (..., 2, 4)
+        uv = ((a[..., 3] * th + a[..., 2]) * th + a[..., 1]) * th + a[..., 0]
+        return uv[..., 0], uv[..., 1]
 
     def coherence(self, separation: float, f: np.ndarray, axis: str = "lateral") -> np.ndarray:
         """Model coherence ``exp(−a f Δ / U)`` [-] (magnitude, not squared) at frequencies ``f``
