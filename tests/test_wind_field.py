@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import copy
 import pickle
+import shutil
 
 import numpy as np
 import pytest
@@ -356,6 +357,44 @@ def test_an_unhashable_spatial_field_still_runs():
     assert check_wind_memory(crane, Shear(), crane.q0, 0.2) == 0
     traj = simulate(crane, None, Shear(), duration=0.2)
     assert np.isfinite(traj.q).all()
+
+
+_TIGHT = {"rtol": 1e-11, "atol": 1e-12}
+
+
+def _hook_error(engine: str, direction: float, q0: dict) -> float:
+    """Largest hook deviation [m] over 20 s of ``shipyard_gantry`` in spatial Kaimal wind at the
+    default tolerances from the run at rtol 1e-11 (one field: its nodes are built once)."""
+    crane = load("shipyard_gantry")
+    field = TurbulentWind(12.0, 0.15, seed=1, direction_deg=direction)
+    runs = [simulate(crane, None, field, duration=20.0, q0=q0, sample_dt=0.02, engine=engine,
+                     **tol) for tol in ({}, _TIGHT)]
+    assert runs[0].info["engine"] == engine
+    return float(np.max(np.linalg.norm(runs[0].hook - runs[1].hook, axis=1)))
+
+
+def test_default_tolerances_keep_the_hook_within_the_bar_in_spatial_turbulence():
+    """Issue 13's bar (hook within 0.1 mm of a converged run over 20 s at the defaults) in
+    spatial turbulence, on the Pinocchio path, which reads the wind at every stage's own body
+    positions; the wind along the drifting trolley, swung in both planes. Measured 0.040 mm
+    (0.019 mm with the wind at 60 deg and one small swing; the piecewise-linear field gave
+    0.32 / 0.52 mm, its kinks cost the step control 84 / 139 rejected steps)."""
+    assert _hook_error("pinocchio", 90.0, {"rope_1_sway_x": 0.2, "rope_1_sway_y": -0.1}) < 1e-4
+
+
+@pytest.mark.skipif(shutil.which("gcc") is None, reason="the compiled engine needs gcc")
+@pytest.mark.parametrize("direction, q0", [
+    (60.0, {"rope_1_sway_x": 0.05}),
+    pytest.param(90.0, {"rope_1_sway_x": 0.2, "rope_1_sway_y": -0.1}, marks=pytest.mark.xfail(
+        strict=True, reason="0.31 mm: the compiled driver reads a step's stage winds at "
+        "positions extrapolated from its start (p + c h dp/dt, O(h^2) off); the Pinocchio path, "
+        "which reads them at the stages' own positions, is 0.040 mm on this case")),
+])
+def test_compiled_engine_keeps_the_hook_within_the_bar_in_spatial_turbulence(direction, q0):
+    """The same bar on the compiled engine. Measured 0.043 mm with the wind at 60 deg and one
+    small swing (0.66 mm with the piecewise-linear field); along the drifting trolley, swung in
+    both planes, 0.31 mm (xfail, see the reason)."""
+    assert _hook_error("compiled", direction, q0) < 1e-4
 
 
 def test_a_point_too_far_for_the_lattice_index_is_refused_by_name():
