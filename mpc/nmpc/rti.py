@@ -86,8 +86,23 @@ DAQP_OPTIMAL = (1, 2)
 DAQP_CAPPED = (-4, -7)
 
 
-def _maybe_compiled(fn: ca.Function, compile_: bool | None) -> ca.Function:
-    size = fn.n_instructions()
+def _kkt_check(H, g, A, lba, uba, lbx, ubx, x, lam_x, lam_a):
+    """``(kkt, prim)`` of a QP answer ``x, lam_x, lam_a`` (SX or MX): the relative stationarity
+    residual and the largest bound or constraint violation."""
+    stat = ca.mtimes(H, x) + g + lam_x
+    prim = ca.norm_inf(ca.fmax(0, ca.fmax(lbx - x, x - ubx)))
+    if A.size1():
+        Ax = ca.mtimes(A, x)
+        stat += ca.mtimes(A.T, lam_a)
+        prim = ca.fmax(prim, ca.norm_inf(ca.fmax(0, ca.fmax(lba - Ax, Ax - uba))))
+    return ca.norm_inf(stat) / (1 + ca.norm_inf(g)), prim
+
+
+def _maybe_compiled(fn: ca.Function, compile_: bool | None, size: int | None = None
+                    ) -> ca.Function:
+    """``fn`` compiled (cached) when ``compile_``, or when ``None`` and its size [SX
+    instructions; ``size`` for an MX function] lies in the compile window."""
+    size = fn.n_instructions() if size is None else size
     if compile_ is False or (compile_ is None and not
                              COMPILE_MIN_INSTRUCTIONS <= size <= COMPILE_MAX_INSTRUCTIONS):
         return fn
@@ -288,11 +303,6 @@ class StructuredSQP:
             post_in = [z, Ls, Hs, gs, Ats, bus, bls, dv, lams]
         else:
             post_in = [z, Ls, Hs, gs, As, lbas, ubas, lbxs, ubxs, dv, lv, la]
-        Adv = ca.mtimes(As, dv)
-        stat = ca.norm_inf(ca.mtimes(Hs, dv) + gs + ca.mtimes(As.T, la) + lv)
-        prim = ca.fmax(ca.norm_inf(ca.fmax(0, ca.fmax(lbas - Adv, Adv - ubas))),
-                       ca.norm_inf(ca.fmax(0, ca.fmax(lbxs - dv, dv - ubxs))))
-        kkt = stat / (1 + ca.norm_inf(gs))
         wn = expand_fn(w, x0, Ls, dv)
         if self.condensing == "full":
             lxn = ca.SX.zeros(nw)
@@ -304,9 +314,29 @@ class StructuredSQP:
                 lgn[gidx] = la[gpos]
         else:
             lxn, lgn = lv, la
-        post = _maybe_compiled(ca.Function(
-            "rti_post_daqp" if daqp_ else "rti_post", post_in,
-            [ca.vertcat(wn, lxn, lgn, kkt, ca.norm_inf(wn - w), prim)], {"cse": True}), compile_)
+        name = "rti_post_daqp" if daqp_ else "rti_post"
+        if self.condensing != "full":  # sparse H and A: the SX products cost their nonzeros
+            kkt, prim = _kkt_check(Hs, gs, As, lbas, ubas, lbxs, ubxs, dv, lv, la)
+            post = _maybe_compiled(ca.Function(
+                name, post_in, [ca.vertcat(wn, lxn, lgn, kkt, ca.norm_inf(wn - w), prim)],
+                {"cse": True}), compile_)
+            return data, post
+        # dense H and A: the KKT check on MX, whose products are loops in the generated C (as SX
+        # they were straight-line code of every entry, most of this function's ~0.3 MB, read
+        # from memory again in every step); the expansion stays SX
+        expand = ca.Function(f"{name}_expand", post_in, [wn, lxn, lgn, ca.norm_inf(wn - w)],
+                             {"cse": True})
+        mx = [ca.MX.sym(f"i{i}", a.sparsity()) for i, a in enumerate(post_in)]
+        if daqp_:
+            H, g, At, bu, bl, x, lam = mx[2:]
+            A = At.T
+            args = (H, g, A, bl[nV:], bu[nV:], bl[:nV], bu[:nV], x, lam[:nV], lam[nV:])
+        else:
+            args = tuple(mx[2:])
+        kkt, prim = _kkt_check(*args)
+        wn_, lxn_, lgn_, dmax = expand(*mx)
+        post = ca.Function(name, mx, [ca.vertcat(wn_, lxn_, lgn_, kkt, dmax, prim)])
+        post = _maybe_compiled(post, compile_, expand.n_instructions() + 4 * nV * (nV + nA))
         return data, post
 
     # -- QP assembly -----------------------------------------------------------------------------
