@@ -708,7 +708,8 @@ class _DaqpRuntime:
     """The buffers of one :class:`StructuredSQP`'s iteration with DAQP (Arnström, Bemporad and
     Axehill, "A dual active-set solver for embedded quadratic programming using recursive LDL^T
     updates", IEEE TAC 67(8), 2022) on the condensed QP, called through its own Python workspace
-    (``daqp.Model``: memory allocated once, no conversion of the buffers, which it reads in place).
+    (``daqp.Model``: memory allocated once; the buffers go in as they are, float64 in its
+    layout, so nothing is converted).
 
     ``data`` writes ``H``, ``g``, ``A`` (row-major), the stacked bounds and the working set of the
     warm start (the shifted multipliers of the previous step as DAQP's constraint sense: the
@@ -785,6 +786,7 @@ class _DaqpRuntime:
             kw = {"A": self.A} if self.nA else {}  # DAQP refuses an update of an empty A
             if self.model.update(H=self.H, f=self.g, bupper=self.bu, blower=self.bl,
                                  sense=self.sense, **kw) < 0:
+                self.model = None  # a failed factorisation: a new workspace next time
                 self.out[-3:] = np.nan
                 return False
         x, _, flag, info = self.model.solve()
