@@ -20,28 +20,36 @@ def crane():
     return crane_pin.load("shipyard_gantry")
 
 
-def test_ekf_is_consistent_on_its_own_model(crane):
+@pytest.mark.parametrize("decay", [0.0, 12.0])
+def test_ekf_is_consistent_on_its_own_model(crane, decay):
     """Monte Carlo NEES (Bar-Shalom, Li & Kirubarajan 2001, §5.4): the truth follows the filter's
     model with its process and measurement noise; the run-averaged NEES at each step lies in the
     two-sided 95 % interval of χ²(M n)/M at (about) 95 % of the steps, and its mean over the run
     is n within 10 % (the steps are correlated, so the iid χ² band of the time average would be
-    too narrow)."""
+    too narrow). Both hook-wind models: the coherent one (decay 0: the hook's wind is the
+    anemometer's) and the Davenport lag with the hook wind's own walk."""
     std = np.array([1e-3, 1e-3, 5e-3, 5e-3, 0.3, 0.3])
-    ekf = CraneEKF(crane, 0.1, std, latency=0.05, wind_walk=0.2, bias_std=3e-3)
+    ekf = CraneEKF(crane, 0.1, std, latency=0.05, wind_walk=0.2, hook_wind_walk=0.3,
+                   bias_std=3e-3).variant(decay)
+    assert (ekf.lag_length > 0) == (decay > 0)
     nz = ekf.nz
-    chol_q = np.linalg.cholesky(ekf.Q + 1e-30 * np.eye(nz))
+    assert nz == 14
     chol_r = np.linalg.cholesky(ekf.R)
     runs, steps = 8, 150
     nees = np.zeros((runs, steps))
     for m in range(runs):
         rng = np.random.default_rng(m)
-        z = np.concatenate([crane.q0, np.zeros(crane.nv), [10.0, 0.0], [3e-3, -3e-3]])
-        ekf.initialize(z[:8], z[8:10])
+        z = np.concatenate([crane.q0, np.zeros(crane.nv), [10.0, 0.0], [10.5, 0.3],
+                            [3e-3, -3e-3]])
+        ekf.initialize(z[:8], z[10:12])
         ekf.x = z + np.linalg.cholesky(ekf.P) @ rng.standard_normal(nz)
         for k in range(steps):
             us = np.clip(-0.1 * np.array([0.5 * z[0] + 2.0 * z[4], 2.0 * z[1] + 4.0 * z[5]]),
                          -1, 1)
-            z = ekf.transition(z, us).full().ravel() + chol_q @ rng.standard_normal(nz)
+            # the transition's noise G Q Gᵀ (rank deficient: no noise on the positions)
+            lam, vec = np.linalg.eigh(ekf.process_noise(z, ekf.Q, ekf.lag_length).full())
+            noise = vec @ (np.sqrt(np.maximum(lam, 0.0)) * rng.standard_normal(nz))
+            z = ekf.transition(z, us, ekf.lag_length).full().ravel() + noise
             y = ekf.measure(z, 0.05)[0].full().ravel() + chol_r @ rng.standard_normal(6)
             ekf.step(us, y)
             e = z - ekf.x
@@ -67,7 +75,11 @@ def test_noise_free_sensors_reproduce_the_true_state(crane):
     assert np.max(np.abs(values[:, :nq] - q)) < 1e-4  # [m], [rad]
     assert np.max(np.abs(values[5:, nq:2 * nq] - v[5:])) < 2e-3  # [m/s], [rad/s] after 0.5 s
     assert np.sqrt(np.mean((values[:, 2 * nq:2 * nq + 2] - w) ** 2)) < 0.1  # [m/s]
-    assert np.max(np.abs(values[:, -2:])) < 1e-4  # no bias invented
+    cols = est["columns"]
+    bias = values[:, [cols.index("sway_bias_x"), cols.index("sway_bias_y")]]
+    assert np.max(np.abs(bias)) < 1e-4  # no bias invented
+    # a gust uniform in height: the anemometer's wind is the hook's, and the bank says so
+    assert values[-1, cols.index("wind_model_probability")] > 0.9
 
 
 def test_trajectory_file_gains_the_estimated_columns(crane, tmp_path):
@@ -100,3 +112,53 @@ def test_the_estimator_refuses_cranes_off_the_one_link_twin_with_a_clear_message
     target = crane.hook_position(crane.q0)[:2] + np.array([0.0, 2.0])
     with pytest.raises(ControllerError, match=f"{what}; the EKF runs on the one-link twin"):
         make_controller("mpc", crane, target, forecast="persistence", sensors="realistic")
+
+
+def test_in_turbulence_the_hook_wind_comes_from_the_sway_not_the_anemometer(crane):
+    """Kaimal turbulence (12 m/s, 15 %) with its Davenport coherence across the 25 m between the
+    trolley's anemometer and the hook: the two winds differ by ~2 m/s RMS, the bank's
+    decorrelated model wins, and the EKF's hook wind (from the sway dynamics) is closer to the
+    hook's wind than the anemometer is (the filter that took the anemometer for the hook's wind
+    was off by the whole difference)."""
+    from crane_pin.wind import TurbulentWind
+
+    hook = crane.hook_position(crane.q0)
+    wind = TurbulentWind(12.0, 0.15, seed=5, duration=120.0, z=float(hook[2]), direction_deg=90)
+    ctrl = make_controller("lqr", crane, hook[:2], sensors="realistic")
+    traj = crane_pin.simulate(crane, ctrl, wind, duration=60.0)
+    est = traj.info["controller_stats"]["estimate"]
+    values, t_est, cols = np.asarray(est["values"]), np.asarray(est["t"]), est["columns"]
+    late = t_est >= 20.0
+    w = np.array([np.interp(t_est, traj.t, traj.wind[:, i]) for i in range(2)]).T[late]
+    hook_est = values[late][:, [cols.index("wind_x"), cols.index("wind_y")]]
+    anemo = values[late][:, [cols.index("anemometer_wind_x"), cols.index("anemometer_wind_y")]]
+    err_hook = np.sqrt(np.mean(np.sum((hook_est - w) ** 2, axis=1)))
+    err_anemo = np.sqrt(np.mean(np.sum((anemo - w) ** 2, axis=1)))
+    assert err_anemo > 1.5  # [m/s] the anemometer does not read the hook's wind
+    assert err_hook < 0.85 * err_anemo, (err_hook, err_anemo)
+    assert np.mean(values[late, cols.index("wind_model_probability")]) < 0.2
+
+
+def test_profile_ratio_and_lag_of_the_hook_wind_model(crane):
+    """``r = (z_hook / z_anemometer)^α``; the Davenport lag τ = c a Δz / U (c = 0.40) and the
+    coherent model's hook wind is ``r s`` with none of its own walk."""
+    from mpc.crane.estimator import LAG_FACTOR
+
+    std = np.array([1e-3, 1e-3, 5e-3, 5e-3, 0.3, 0.3])
+    ekf = CraneEKF(crane, 0.1, std, profile_exponent=0.14, compiled=False)
+    dz = ekf.anemometer_height - crane.hook_position(crane.q0)[2]
+    assert dz == pytest.approx(25.0)
+    assert ekf.lag_length == pytest.approx(LAG_FACTOR * 12.0 * dz)
+    x0 = np.concatenate([crane.q0, np.zeros(crane.nv)])
+    ekf.initialize(x0, np.array([0.0, 12.0]))
+    r = (25.0 / 50.0) ** 0.14
+    np.testing.assert_allclose(ekf.wind, [0.0, 12.0 * r], rtol=1e-12)
+    ratio, a, own = (float(v) for v in ekf.wind_relation(ekf.x, ekf.lag_length))
+    tau = ekf.lag_length / np.hypot(12.0, 1.0)
+    assert ratio == pytest.approx(r) and a == pytest.approx(1 - np.exp(-0.1 / tau))
+    assert own == pytest.approx(tau * a * (2 - a) / 0.2)
+    coherent = ekf.variant(0.0)
+    ratio, a, own = (float(v) for v in coherent.wind_relation(ekf.x, 0.0))
+    assert a == pytest.approx(1.0) and own < 1e-9
+    with pytest.raises(ControllerError, match="profile_exponent"):
+        CraneEKF(crane, 0.1, std, profile_exponent=-1.0, compiled=False)

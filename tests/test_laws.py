@@ -90,7 +90,7 @@ def test_every_drag_use_calls_the_law(gantry, monkeypatch):
         model = pendulum_model(gantry)
         xm = model.state(q, v)
         ekf = CraneEKF(gantry, 0.1, np.full(6, 0.01), model=model, compiled=False)
-        z = np.concatenate([xm, w, np.zeros(2)])
+        z = np.concatenate([xm, w, np.zeros(ekf.nz - xm.size - 2)])
         hook = WindLoadedHook(m=10.0, r=2.0, k=0.0, cd_area=0.5, wind=7.0, vertical_drag=True)
         return {"WindDrag": dyn.drag_forces(q, v, w),
                 "twin": casadi_crane_dynamics(gantry)(x, u, w).full().ravel(),

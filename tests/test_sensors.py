@@ -53,6 +53,17 @@ def test_yaml_overrides_a_preset(tmp_path):
     assert cfg.sway.bias == (0.003, 0.003) and cfg.encoders.resolution == 1e-3
 
 
+def test_the_profile_exponent_is_the_estimators_assumption_not_a_measurement_error(tmp_path):
+    path = tmp_path / "s.yaml"
+    path.write_text("base: ideal\nanemometer: {profile_exponent: 0.14}\n")
+    cfg = load_sensor_config(path)
+    assert cfg.anemometer.profile_exponent == 0.14
+    assert cfg.ideal  # exact instruments: no estimator runs
+    path.write_text("anemometer: {profile_exponent: -0.1}\n")
+    with pytest.raises(SensorError, match=r"anemometer\.profile_exponent: must be >= 0"):
+        load_sensor_config(path)
+
+
 @pytest.mark.parametrize("text, where", [
     ("encoders: {resolution: -1}", r"encoders\.resolution: must be >= 0, got -1"),
     ("sway: {noise: fast}", r"sway\.noise: expected a number, got 'fast'"),

@@ -37,7 +37,7 @@ A YAML file gives any of these fields over a preset (``base: ideal`` or ``realis
     seed: 3
     encoders: {resolution: 0.001, noise: 0.0}
     sway: {noise: 0.005, bias: [0.003, -0.002], latency: 0.05}
-    anemometer: {noise: 0.3, distance_constant: 3.0}
+    anemometer: {noise: 0.3, distance_constant: 3.0, profile_exponent: 0.0}
 
 Errors name the file, the field and the value (:class:`~crane_pin.exceptions.SensorError`).
 """
@@ -78,10 +78,13 @@ class SwaySensorConfig:
 @dataclass(frozen=True)
 class AnemometerConfig:
     """Anemometer on the trolley: white ``noise`` [m/s] per component and the cup's
-    ``distance_constant`` [m] (first-order lag ``D_c / U``; 0 = no lag)."""
+    ``distance_constant`` [m] (first-order lag ``D_c / U``; 0 = no lag). ``profile_exponent``
+    is not the instrument's but what the estimator assumes of the site: the power-law exponent
+    ``α`` of the mean wind between the anemometer and the hook (0 = the same mean at both)."""
 
     noise: float = 0.0
     distance_constant: float = 0.0
+    profile_exponent: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -101,8 +104,10 @@ class SensorConfig:
     @property
     def ideal(self) -> bool:
         exact = SensorConfig()
-        return (self.encoders, self.sway, self.anemometer) == (exact.encoders, exact.sway,
-                                                               exact.anemometer)
+        # the profile exponent is the estimator's assumption, not a measurement error
+        anemometer = dataclasses.replace(self.anemometer, profile_exponent=0.0)
+        return (self.encoders, self.sway, anemometer) == (exact.encoders, exact.sway,
+                                                          exact.anemometer)
 
     def to_dict(self) -> dict[str, Any]:
         """Plain dict (for ``Trajectory.info`` and JSON)."""
