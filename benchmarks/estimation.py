@@ -1,13 +1,16 @@
 """Speed of the state estimator: one EKF step (target ≤ 0.2 ms) and the sensor model.
 
-On ``shipyard_gantry`` (8 model states + wind + bias = 12; the EKF of a many-link chain is a
-symbolic covariance algebra too large to compile in reasonable time, see the README's
-limitations), the per-call time of
+On ``shipyard_gantry`` (8 model states + hook wind + anemometer wind + bias = 14; the EKF of
+a many-link chain is a symbolic covariance algebra too large to compile in reasonable time, see
+the README's limitations), the per-call time of
 
 * ``ekf step compiled`` -- :meth:`mpc.crane.estimator.CraneEKF.step` (RK4 transition over 0.1 s, its
   Jacobian, covariance prediction, the update in Joseph form, the wind force), compiled with gcc;
 * ``ekf step vm`` -- the same Function run by the CasADi virtual machine (what runs without a
   compiler), side by side in the same process, so their ratio is fair;
+* ``bank step`` -- :meth:`mpc.crane.estimator.WindModelBank.step`: the two hook-wind models'
+  compiled filter steps and their weighing, what the closed loop runs per sample (the target
+  applies to it);
 * ``sensors`` -- :meth:`crane_pin.sensors.SensorSuite.measure` with the realistic set.
 
 Medians over ``REPEAT`` passes of ``NUMBER`` calls each, wall time and process CPU time (the
@@ -30,7 +33,7 @@ import numpy as np
 from crane_pin.model import load
 from crane_pin.sensors import SensorSuite, preset
 from crane_pin.wind import ConstantWind
-from mpc.crane.estimator import CraneEKF
+from mpc.crane.estimator import CraneEKF, WindModelBank
 
 RESULTS = Path(__file__).resolve().parent / "results" / "estimation.json"
 CRANES = ("shipyard_gantry",)
@@ -66,10 +69,18 @@ def measure(name: str, number: int, repeat: int) -> dict:
         out[f"ekf_step_{label}"] = _timed(lambda e=ekf, u=u, y=y: e.step(u, y), n, repeat)
         out["states"] = ekf.nz
         out["substeps"] = ekf.substeps
+        if compiled:
+            bank = WindModelBank(ekf)
+            bank.initialize(x0, np.array([10.0, 0.0]))
+            out["bank_models"] = len(bank.filters)
+            out["bank_step_compiled"] = _timed(lambda b=bank, u=u, y=y: b.step(u, y), n, repeat)
     out["vm_over_compiled_cpu"] = (out["ekf_step_vm"]["cpu_ms"]
                                    / out["ekf_step_compiled"]["cpu_ms"])
-    out["sensors"] = _timed(lambda: suite.measure(1.0, crane.q0, np.zeros(crane.nv)),
-                            number, repeat)
+    # the clock advances as in a run (at one repeated time the latency buffer is never trimmed
+    # and grows with every call)
+    clock = iter(np.arange(1.0, 1.0 + 0.1 * (number * repeat + 1), 0.1))
+    out["sensors"] = _timed(lambda: suite.measure(float(next(clock)), crane.q0,
+                                                  np.zeros(crane.nv)), number, repeat)
     return out
 
 
@@ -80,15 +91,18 @@ def main() -> None:
     number, repeat = (200, 5) if args.quick else (2000, 7)
     rows = [measure(name, number, repeat) for name in CRANES]
     print(f"{'crane':24s} {'states':>6s} {'ekf compiled wall/cpu [ms]':>28s} "
-          f"{'ekf vm cpu [ms]':>16s} {'vm/compiled':>12s} {'sensors cpu [ms]':>17s}")
+          f"{'bank wall/cpu [ms]':>20s} {'ekf vm cpu [ms]':>16s} {'vm/compiled':>12s} "
+          f"{'sensors cpu [ms]':>17s}")
     for r in rows:
-        c, v = r["ekf_step_compiled"], r["ekf_step_vm"]
+        c, v, b = r["ekf_step_compiled"], r["ekf_step_vm"], r["bank_step_compiled"]
         print(f"{r['crane']:24s} {r['states']:6d} {c['wall_ms']:13.4f} / {c['cpu_ms']:.4f}"
+              f"{b['wall_ms']:11.4f} / {b['cpu_ms']:.4f}"
               f"{v['cpu_ms']:17.4f} {r['vm_over_compiled_cpu']:12.1f} "
               f"{r['sensors']['cpu_ms']:17.4f}")
-    single = rows[0]["ekf_step_compiled"]["cpu_ms"]
-    print(f"target: EKF step <= {TARGET_MS} ms on shipyard_gantry: {single:.4f} ms CPU "
-          f"({'met' if single <= TARGET_MS else 'NOT met'})")
+    bank = rows[0]["bank_step_compiled"]["cpu_ms"]
+    print(f"target: estimator step (the {rows[0]['bank_models']}-model bank) <= {TARGET_MS} ms "
+          f"on shipyard_gantry: {bank:.4f} ms CPU ({'met' if bank <= TARGET_MS else 'NOT met'}; "
+          f"one filter {rows[0]['ekf_step_compiled']['cpu_ms']:.4f} ms)")
     RESULTS.parent.mkdir(exist_ok=True)
     RESULTS.write_text(json.dumps({"rows": rows, "target_ms": TARGET_MS,
                                    "number": number, "repeat": repeat,
