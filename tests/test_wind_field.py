@@ -288,6 +288,19 @@ def test_a_copied_or_unpickled_field_looks_up_its_own_arrays(monkeypatch):
     np.testing.assert_allclose(copies[0].velocity_at(12.3, points), expected, rtol=0, atol=1e-10)
 
 
+def test_the_compiled_recursion_gives_the_numpy_nodes_bit_for_bit(monkeypatch):
+    """The lattice recursion in C (kernel.lattice_mix, one pass) and in numpy (three) round
+    alike: the same nodes, bit for bit, on a box grown along, across and up the wind."""
+    points = np.array([[-12.0, 7.0, 18.0], [14.0, -9.0, 31.0], [3.0, 22.0, 4.0]])
+    built = TurbulentWind(12.0, 0.15, seed=13, duration=120.0)
+    built.velocity_at(1.0, points)
+    monkeypatch.setattr(kernel, "lattice_mix", lambda: None)
+    plain = TurbulentWind(12.0, 0.15, seed=13, duration=120.0)
+    plain.velocity_at(1.0, points)
+    assert built.lattice.nodes == plain.lattice.nodes and len(built.lattice) > 50
+    assert np.array_equal(built.lattice.series, plain.lattice.series)
+
+
 def test_moving_the_reference_point_drops_the_lattice_and_keeps_the_series_there():
     field = TurbulentWind(12.0, 0.15, seed=3, duration=600.0)
     field.velocity_at(10.0, [[20.0, 0.0, 10.0]])

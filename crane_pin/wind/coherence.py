@@ -39,6 +39,7 @@ from __future__ import annotations
 import numpy as np
 
 from crane_pin.exceptions import WindSpecError
+from crane_pin.wind import kernel
 
 #: Largest memory [bytes] the nodes of one lattice may take (series and recursion stages).
 MAX_LATTICE_BYTES = 2**30
@@ -93,6 +94,23 @@ def smootherstep(theta: np.ndarray) -> np.ndarray:
     0 and 1 at the cell's faces with zero first and second derivatives there, so the weights
     ``1 − s, s`` of a face's nodes join their neighbours' smoothly."""
     return theta * theta * theta * (theta * (6.0 * theta - 15.0) + 10.0)
+
+
+def _mix(part: np.ndarray, parent: np.ndarray, rho: np.ndarray, sig: np.ndarray) -> None:
+    """The recursion step ``part = part · sig + parent · rho`` in place (float32 views of equal
+    shape, at most 4-D, contiguous along the last axis, as ``rho`` and ``sig``): one pass of the
+    compiled routine (:func:`crane_pin.wind.kernel.lattice_mix`) or, without a compiler, three
+    numpy ones; the same roundings, so the same bits."""
+    mix = kernel.lattice_mix()
+    if mix is None:
+        part *= sig
+        part += parent * rho
+        return
+    shape = (1,) * (4 - part.ndim) + part.shape
+    strides = [np.array((0,) * (4 - a.ndim) + a.strides[:-1], dtype=np.int64) // 4
+               for a in (part, parent)]
+    mix(*shape, part.ctypes.data, strides[0].ctypes.data, parent.ctypes.data,
+        strides[1].ctypes.data, rho.ctypes.data, sig.ctypes.data)
 
 
 def _keys(nodes: np.ndarray) -> np.ndarray:
@@ -326,22 +344,16 @@ class CoherentLattice:
             band = self._bands[a]
             rho, sig = self._rho32[a][: 2 * band], self._sig32[a][: 2 * band]
             if a == axis:
-                part = real[..., : 2 * band]
-                part *= sig
-                face = self._faces[a][side].view(np.float32)  # the parents' stages ...
-                face *= rho
-                part += face
-                self._faces[a][side][...] = stage[..., :band]  # ... then the new plane's
+                # the parents' stages are the face's, which then takes the new plane's
+                _mix(real[..., : 2 * band], self._faces[a][side].view(np.float32), rho, sig)
+                self._faces[a][side][...] = stage[..., :band]
                 continue
             d = others.index(a)
             along = np.moveaxis(real, d, 0)  # a view: the plane's lines along axis a
             zero = int(-ranges[d][0])
-            scratch = np.empty(along.shape[1:-1] + (2 * band,), dtype=np.float32)
             for pos in (*range(zero + 1, len(ranges[d])), *range(zero - 1, -1, -1)):
                 parent = along[pos - 1 if pos > zero else pos + 1, ..., : 2 * band]
-                part = along[pos, ..., : 2 * band]
-                part *= sig
-                part += np.multiply(parent, rho, out=scratch)
+                _mix(along[pos, ..., : 2 * band], parent, rho, sig)
             if self._faces[a] is None:
                 continue
             e = [b for b in range(3) if b != a].index(axis)  # where `axis` is in a's faces

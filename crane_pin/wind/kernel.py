@@ -162,17 +162,38 @@ int64_t crane_pin_lattice_wind(int64_t m, const double *times, const double *poi
     }
     return absent;
 }
+
+/* The lattice recursion's step x = x * sig + parent * rho (CoherentLattice._extend) over an
+   (n0, n1, n2, width) block of float32, x and parent each with its own strides [floats] on the
+   three outer axes and contiguous along width, where rho and sig are: one pass instead of
+   numpy's three, with numpy's roundings (each product rounded to float, then the sum). */
+void crane_pin_lattice_mix(int64_t n0, int64_t n1, int64_t n2, int64_t width, float *x,
+                           const int64_t *xs, const float *parent, const int64_t *ps,
+                           const float *rho, const float *sig)
+{
+    for (int64_t i = 0; i < n0; ++i)
+        for (int64_t j = 0; j < n1; ++j)
+            for (int64_t k = 0; k < n2; ++k) {
+                float *row = x + i * xs[0] + j * xs[1] + k * xs[2];
+                const float *from = parent + i * ps[0] + j * ps[1] + k * ps[2];
+                for (int64_t m = 0; m < width; ++m) {
+                    const float kept = row[m] * sig[m], carried = from[m] * rho[m];
+                    row[m] = kept + carried;
+                }
+            }
+}
 """
 
-#: Flags: optimised, and no fused multiply-adds, so the reference point is bit for bit.
+#: Flags: optimised, and no fused multiply-adds, so the reference point and the recursion are
+#: bit for bit the numpy arithmetic.
 FLAGS = ("-O2", "-fPIC", "-shared", "-ffp-contract=off")
 
 _LOADED: list = []
 
 
-def lattice_kernel() -> ctypes._CFuncPtr | None:
-    """The compiled routine (built or loaded from the cache once per process), or ``None`` if no
-    C compiler works (then the numpy path is used; logged once)."""
+def _library() -> ctypes.CDLL | None:
+    """The compiled routines (built or loaded from the cache once per process), or ``None`` if
+    no C compiler works (then the numpy paths are used; logged once)."""
     if not _LOADED:
         from crane_pin.symbolic.codegen import compile_source  # loads CasADi on first use
 
@@ -187,5 +208,20 @@ def lattice_kernel() -> ctypes._CFuncPtr | None:
             fn = library.crane_pin_lattice_wind
             fn.restype = ctypes.c_int64
             fn.argtypes = [ctypes.c_int64] + [ctypes.c_void_p] * 11
-            _LOADED.append(fn)
+            mix = library.crane_pin_lattice_mix
+            mix.restype = None
+            mix.argtypes = [ctypes.c_int64] * 4 + [ctypes.c_void_p] * 6
+            _LOADED.append(library)
     return _LOADED[0]
+
+
+def lattice_kernel() -> ctypes._CFuncPtr | None:
+    """The compiled lookup, or ``None`` without a C compiler (the numpy path)."""
+    library = _library()
+    return None if library is None else library.crane_pin_lattice_wind
+
+
+def lattice_mix() -> ctypes._CFuncPtr | None:
+    """The compiled recursion step ``x = x·σ + parent·ρ``, or ``None`` without a C compiler."""
+    library = _library()
+    return None if library is None else library.crane_pin_lattice_mix
