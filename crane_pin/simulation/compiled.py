@@ -403,8 +403,10 @@ def _driver_source(nx: int, nu: int, nb: int, functions: list[ca.Function]) -> s
 #include <stdint.h>
 #include <stdlib.h>
 #include <string.h>
-/* the twin above may fuse multiply-adds; the driver keeps the numpy loop's roundings */
+/* the twin above may fuse multiply-adds; the driver keeps the numpy loop's roundings (the
+   first pragma for gcc, the second for compilers that follow C99's) */
 #pragma GCC optimize ("fp-contract=off")
+#pragma STDC FP_CONTRACT OFF
 #define CP_NX {nx}
 #define CP_NU {nu}
 #define CP_NB {nb}
