@@ -9,7 +9,11 @@ and runs 20 s in a 10 m/s wind at 30° (INTECO: still air). Columns, side by sid
   also the integration's own wall time), accepted steps, and the largest hook [mm] and joint
   [mrad or mm] deviation from the same run at rtol = 1e-11;
 - closed loop: the same with a PD law on the gantry and trolley at 10 Hz (every instant a step
-  boundary, the controller called from Python between compiled intervals), CPU median;
+  boundary, the controller called from Python between compiled intervals), CPU median, its
+  steps and trials, and its hook and joint deviation from the same closed loop at rtol = 1e-11
+  (on INTECO the law's gains, set for the shipyard cranes, saturate the lab crane's drives 98 % of
+  the time: a bang-bang loop in which any rounding flips a sign, so its deviation, ~50 mm and the
+  same between rtol 1e-9 and 1e-11, measures the loop's sensitivity, not the integrator);
 - pinocchio: the same integrator and tolerances on the Pinocchio path (``engine="pinocchio"``,
   ``CraneDynamics.rhs`` in Python), one run;
 - rk4@default: the old default, fixed-step RK4 at :func:`default_step`, its errors;
@@ -30,6 +34,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import os
 import platform
 import statistics
 import time
@@ -119,10 +124,12 @@ def measure_calls(crane) -> dict:
     stepper = CompiledStepper(crane, WIND, RTOL, ATOL, dyn.drag.rho,
                               dyn.friction.coulomb_velocity)
     k1 = stepper.derivative(0.0, x, u)
-    state = np.concatenate([x, k1, [0.0, 0.01, 1e-4, 0.0]])
+    start = np.concatenate([x, k1, [0.0, 0.01, 1e-4, 0.0]])
+    state = start.copy()  # one array, as in a run (the engine checks a new one's layout)
 
     def one_trial() -> None:  # one trial of h = 0.01 s, accepted or not
-        stepper.segment(state.copy(), u, 1.0, 0.01, 1, True)
+        state[:] = start
+        stepper.segment(state, u, 1.0, 0.01, 1, True)
 
     return {"crane": crane.name, "nv": crane.nv, "drag_bodies": len(dyn.drag),
             "pin_aba_us": _per_call_us(lambda: pin.aba(dyn.model, data, q, v, tau)),
@@ -154,6 +161,8 @@ def measure_case(name: str) -> dict:
     crane = factory()
     q0 = _start(crane, amplitude)
     ref = simulate(crane, wind=wind, duration=DURATION, q0=q0, sample_dt=0.01, **TIGHT)
+    loop_ref = simulate(crane, HoldPosition(crane), wind=wind, duration=DURATION, q0=q0,
+                        sample_dt=0.01, **TIGHT)
     simulate(crane, wind=wind, duration=1.0, q0=q0)  # builds or loads the compiled twin
 
     walls, cpus, inner, loop_cpus = [], [], [], []
@@ -167,6 +176,7 @@ def measure_case(name: str) -> dict:
         closed = simulate(crane, HoldPosition(crane), wind=wind, duration=DURATION, q0=q0)
         loop_cpus.append(time.process_time() - cpu)
     hook, joints = _errors(traj, ref)
+    loop_hook, loop_joints = _errors(closed, loop_ref)
     cpu = time.process_time()
     slow = simulate(crane, wind=wind, duration=DURATION, q0=q0, engine="pinocchio")
     slow_cpu = time.process_time() - cpu
@@ -208,7 +218,10 @@ def measure_case(name: str) -> dict:
                     "rtf_wall": DURATION / statistics.median(inner),
                     "rtf_wall_whole_call": rtf_wall, "rtf_cpu_whole_call": rtf_cpu,
                     "hook_error_mm": hook * 1e3, "joint_error_mrad_or_mm": joints * 1e3},
-        "closed_loop_10hz": {"steps": closed.info["steps"], "rtf_cpu_whole_call": rtf_loop},
+        "closed_loop_10hz": {"steps": closed.info["steps"],
+                             "trials": closed.info["steps"] + closed.info["rejected_steps"],
+                             "rtf_cpu_whole_call": rtf_loop, "hook_error_mm": loop_hook * 1e3,
+                             "joint_error_mrad_or_mm": loop_joints * 1e3},
         "pinocchio_path": {"rtf_wall": slow.info["real_time_factor"],
                            "rtf_cpu_whole_call": DURATION / slow_cpu,
                            "hook_error_mm": _errors(slow, ref)[0] * 1e3},
@@ -218,12 +231,14 @@ def measure_case(name: str) -> dict:
         "bare_rk4_pin_aba_at_the_bar": bare,
         "speedup_over_bare_rk4_cpu": None if bare is None else rtf_cpu / bare["rtf_cpu"],
         "target_rtf": target,
-        "meets_target": None if target is None else bool(rtf_cpu >= target and rtf_loop >= target
-                                                         and hook < BAR and joints < BAR),
+        "meets_target": None if target is None else bool(
+            rtf_cpu >= target and rtf_loop >= target and max(hook, joints, loop_hook,
+                                                              loop_joints) < BAR),
     }
 
 
 def main() -> None:
+    load_start = os.getloadavg()
     calls = [measure_calls(load("shipyard_gantry")), measure_calls(load("shipyard_gantry_chain"))]
     print(f"{'crane':<24} {'nv':>3} {'pin.aba':>8} {'rhs':>8} {'twin':>8} {'dopri step':>11}"
           "   [µs per call, CPU]")
@@ -234,14 +249,16 @@ def main() -> None:
     print()
     cases = [measure_case(name) for name in CASES]
     print(f"{'crane':<22} {'steps':>6} {'RTF cpu':>8} {'RTF wall':>9} {'loop cpu':>9} "
-          f"{'target':>7} "
+          f"{'loop steps':>10} {'loop mm':>8} {'target':>7} "
           f"{'hook mm':>9} {'joint':>9} {'pin cpu':>8} {'rk4 dt0':>8} {'hook mm':>8} "
           f"{'joint':>8} {'rk4 dt':>8} {'bare RTF':>9} {'speed-up':>9}")
     for r in cases:
         d, b = r["default"], r["bare_rk4_pin_aba_at_the_bar"] or {}
         print(f"{r['crane']:<22} {d['steps']:6d} {d['rtf_cpu_whole_call']:8.0f} "
               f"{d['rtf_wall_whole_call']:9.0f} "
-              f"{r['closed_loop_10hz']['rtf_cpu_whole_call']:9.0f} {r['target_rtf'] or 0:7.0f} "
+              f"{r['closed_loop_10hz']['rtf_cpu_whole_call']:9.0f} "
+              f"{r['closed_loop_10hz']['steps']:10d} {r['closed_loop_10hz']['hook_error_mm']:8.2g} "
+              f"{r['target_rtf'] or 0:7.0f} "
               f"{d['hook_error_mm']:9.2g} {d['joint_error_mrad_or_mm']:9.2g} "
               f"{r['pinocchio_path']['rtf_cpu_whole_call']:8.1f} "
               f"{r['rk4_default_step']['step_s']:8.4f} "
@@ -249,11 +266,14 @@ def main() -> None:
               f"{r['rk4_default_step']['joint_error_mrad_or_mm']:8.2g} "
               f"{b.get('step_s', float('nan')):8.5f} {b.get('rtf_cpu', float('nan')):9.0f} "
               f"{r['speedup_over_bare_rk4_cpu'] or float('nan'):9.1f}")
+    load_end = os.getloadavg()
+    print(f"\nload average (1, 5, 15 min): {load_start} at the start, {load_end} at the end")
     RESULTS.parent.mkdir(parents=True, exist_ok=True)
     RESULTS.write_text(json.dumps({
         "machine": f"{platform.processor() or platform.machine()}, {platform.python_version()}, "
                    f"pinocchio {pin.__version__}",
         "settings": {"duration_s": DURATION, "reference": TIGHT, "bar": BAR, "repeat": REPEAT},
+        "load_average": {"start": load_start, "end": load_end},
         "calls": calls, "simulation": cases}, indent=2) + "\n")
     print(f"\nwrote {RESULTS}")
 
