@@ -46,6 +46,7 @@ from mpc.crane.task import CallTimer, MoveTask
 from mpc.nmpc.controller import NMPC
 from mpc.nmpc.integrators import rk4
 from mpc.nmpc.problem import OCP, SoftConstraint
+from mpc.nmpc.rti import CONDENSE_MAX_STATES, CONDENSE_MAX_VARIABLES
 from mpc.nmpc.stats import Progress
 
 log = logging.getLogger("mpc.crane.controller")
@@ -220,6 +221,14 @@ class CraneMPC:
             # the input-rate cost couples u_k and u_{k-1}: HPIPM's stage structure cannot take
             # that Hessian there, so the QP backup is osqp
             opts["backup_qpsol"] = "osqp"
+        elif (sqp and qpsol is None and "condensing" not in nmpc_options
+              and (N * (self.ocp.nu + self.ocp.ns) > CONDENSE_MAX_VARIABLES
+                   or self.ocp.nx > CONDENSE_MAX_STATES)):
+            # too many inputs and slacks to condense (the shipyard gantry's 160): the structured
+            # sparse HPIPM path, no backup QP. On the 60 s gust and Kaimal runs at the 50 ms
+            # deadline it had no fallback where the general-sparse qrqp path had up to 336 (its
+            # osqp backup took ~300 ms), at a like CPU median (docs in README, Real time)
+            opts["condensing"] = "sparse"
         # large twins on the structured path: Pinocchio's analytical derivatives through the RK4
         # stages instead of a dense symbolic Jacobian of ABA (one physics source; the chain's has
         # 4·10^6 SX instructions per stage, too big to compile)
@@ -407,9 +416,10 @@ class CraneMPC:
     def describe(self) -> str:
         """One line for the console: prediction model and why, linearisation, solver, horizon,
         deadline."""
+        qp = f" (QP: {self.nmpc.qp_path})" if self.nmpc.qp_path else ""
         return (f"{self.name}: prediction model {self.model.name} ({self.model.nx} states; "
                 f"{self.model_reason}), {self.linearisation} linearisation, solver "
-                f"{self.nmpc.solver_name}, N = {self.ocp.N} x {self.ocp.dt:g} s "
+                f"{self.nmpc.solver_name}{qp}, N = {self.ocp.N} x {self.ocp.dt:g} s "
                 f"({self.ocp.substeps} RK4 substeps), deadline {self.nmpc.max_wall_ms:.0f} ms")
 
     def summary(self) -> dict:
@@ -428,7 +438,8 @@ class CraneMPC:
                                   max_wall_ms=self.nmpc.max_wall_ms, nmpc=s,
                                   model=self.model.name, model_reason=self.model_reason,
                                   linearisation=self.linearisation,
-                                  solver=self.nmpc.solver_name, N=self.ocp.N, dt=self.ocp.dt,
+                                  solver=self.nmpc.solver_name, qp=self.nmpc.qp_path,
+                                  N=self.ocp.N, dt=self.ocp.dt,
                                   forecast=getattr(self.forecaster, "name", "none"),
                                   records=self.nmpc.stats.to_list(),
                                   wind_forecast={"t": list(t), "wind": list(wind)})

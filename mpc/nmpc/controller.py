@@ -378,6 +378,17 @@ class NMPC:
         return None if self._plan is None else self._plan.copy()
 
     @property
+    def qp_path(self) -> str:
+        """The SQP variants' QP path as a phrase: ``"full condensing, daqp"``, ``"sparse,
+        hpipm"`` (structured) or ``"general sparse, qrqp"``; ``""`` for the nlpsol solvers."""
+        b = self.backend
+        if isinstance(b, StructuredSQP):
+            return f"{'full condensing' if b.condensing == 'full' else 'sparse'}, {b.qpsol}"
+        if isinstance(b, GaussNewtonSQP):
+            return f"general sparse, {b.qpsol}"
+        return ""
+
+    @property
     def plan_age(self) -> int:
         """Steps since the last accepted solution."""
         return self._age
