@@ -399,14 +399,14 @@ def test_default_tolerances_keep_the_hook_within_the_bar_in_spatial_turbulence()
 @pytest.mark.parametrize("direction, q0", [
     (60.0, {"rope_1_sway_x": 0.05}),
     pytest.param(90.0, {"rope_1_sway_x": 0.2, "rope_1_sway_y": -0.1}, marks=pytest.mark.xfail(
-        strict=True, reason="0.31 mm: the compiled driver reads a step's stage winds at "
+        strict=True, reason="0.61 mm: the compiled driver reads a step's stage winds at "
         "positions extrapolated from its start (p + c h dp/dt, O(h^2) off); the Pinocchio path, "
         "which reads them at the stages' own positions, is 0.040 mm on this case")),
 ])
 def test_compiled_engine_keeps_the_hook_within_the_bar_in_spatial_turbulence(direction, q0):
     """The same bar on the compiled engine. Measured 0.043 mm with the wind at 60 deg and one
     small swing (0.66 mm with the piecewise-linear field); along the drifting trolley, swung in
-    both planes, 0.31 mm (xfail, see the reason)."""
+    both planes, 0.61 mm (xfail, see the reason)."""
     assert _hook_error("compiled", direction, q0) < 1e-4
 
 
