@@ -110,8 +110,9 @@ class CraneEKF:
     hook_wind_walk : float
         Random-walk intensity of the hook wind's own part ``n_w`` [m/s per √s]. With the
         Davenport lag (τ ≈ 10 s at 12 m/s on the shipyard gantry) 1.0 gives the stationary
-        hook-anemometer difference of the study's Kaimal field (2 m/s RMS); 1.5 held the hook
-        slightly better there (0.184 against 0.203 m, perfect forecast, realistic sensors).
+        hook-anemometer difference of the forecast study's Kaimal field (2 m/s RMS); in its
+        hold (perfect forecast, realistic sensors, one Davenport filter) 0.5 / 1.0 / 1.5 / 2.0
+        held the hook at 0.27 / 0.19 / 0.19 / 0.20 m RMS; 1.5 with the bank: 0.186 m.
     bias_walk : float
         Random-walk intensity of the sway bias [rad per √s].
     bias_std : float
@@ -413,7 +414,9 @@ class WindModelBank:
         Davenport decays ``a`` of the hypotheses (0 = coherent, the anemometer reads the hook's
         wind).
     switch : float
-        Per-step switch probability ``p`` [-].
+        Per-step switch probability ``p`` [-]. At 1e-2 the coherent model kept 16 % of the
+        weight on average in the forecast study's Kaimal hold (0.203 m hook error RMS with a
+        hook-wind walk of 1.0); at 1e-3 0.184 m (walk 1.5).
     """
 
     def __init__(self, ekf: CraneEKF, coherence_decays=(0.0, COHERENCE_DECAY),
