@@ -136,15 +136,16 @@ class _HoldPosition:
 @needs_gcc
 @pytest.mark.parametrize("wind, tol, bar", [
     ("const:6@60", 1e-10, 1e-9),               # measured 1.2e-14 m: rounding (the twin's FMAs)
-    ("gust:6:8:t0=1:rise=2@60", 1e-10, 1e-6),  # measured 1.4e-7 m
-    ("gust:6:8:t0=1:rise=2@60", None, 1e-5),   # the defaults: measured 1.8e-6 m
+    ("gust:6:8:t0=1:rise=2@60", 1e-10, 1e-8),  # measured 1.2e-10 m (1.4e-7 first order)
+    ("gust:6:8:t0=1:rise=2@60", None, 1e-7),   # the defaults: measured 6.4e-9 m (1.8e-6)
 ])
 def test_compiled_closed_loop_equals_the_pinocchio_path(wind, tol, bar):
     """The same controller, wind and start in the compiled twin and in ``CraneDynamics.rhs``.
     In a steady wind they agree to rounding error. A gust travels with the mean wind, so it
     differs from point to point: the Pinocchio path evaluates it at each stage's own drag-body
-    positions, the compiled path at positions extrapolated over the step (``p + c h ṗ``), which
-    differ by O(h²): 1.4e-7 m at rtol = 1e-10, 2.6e-8 m at 1e-12, far below the 0.1 mm bar."""
+    positions, the compiled path at positions extrapolated over the step to second order
+    (``p + c h ṗ + ½ (c h)² p̈``), which differ by O(h³): 1.2e-10 m at rtol = 1e-10 (the first-
+    order extrapolation: 1.4e-7 m), far below the 0.1 mm bar."""
     crane = _gantry_with_links(2)
     q0 = _multimode_start(crane, 6, 0.1)
     kw = {"wind": wind, "duration": 4.0, "q0": q0}
@@ -266,3 +267,22 @@ def test_the_c_driver_samples_the_run_as_the_kept_steps_would():
     np.testing.assert_array_equal(sampled.samples, kept.sample(ts))
     with pytest.raises(SimulationError, match="kept no continuous extension"):
         sampled.sample(ts)
+
+
+@needs_gcc
+def test_a_library_recorded_by_other_code_is_rebuilt_not_loaded(tmp_path):
+    """The cache index maps a key to a library; a process running an older compiled.py could
+    record its library under the key of the file on disk. The library says which code wrote it
+    (``crane_driver_abi``): one that does not match is rebuilt, never driven with another
+    layout."""
+    from crane_pin.simulation import compiled
+    from crane_pin.symbolic.codegen import compile_source, known_library, remember_library
+
+    crane = load("shipyard_gantry")
+    stale = compile_source("stale_engine", "long long crane_driver_abi(void) { return 1; }",
+                           tmp_path)
+    key = compiled._library_key(crane, 1.2, 0.01)
+    remember_library(key, stale, tmp_path)
+    _, _, lib = compiled._build_kernels(crane, 1.2, 0.01, tmp_path)
+    assert compiled._library_abi(lib) == compiled.engine_abi() != 1
+    assert known_library(key, tmp_path) not in (None, stale)

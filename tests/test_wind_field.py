@@ -398,15 +398,15 @@ def test_default_tolerances_keep_the_hook_within_the_bar_in_spatial_turbulence()
 @pytest.mark.skipif(shutil.which("gcc") is None, reason="the compiled engine needs gcc")
 @pytest.mark.parametrize("direction, q0", [
     (60.0, {"rope_1_sway_x": 0.05}),
-    pytest.param(90.0, {"rope_1_sway_x": 0.2, "rope_1_sway_y": -0.1}, marks=pytest.mark.xfail(
-        strict=True, reason="0.61 mm: the compiled driver reads a step's stage winds at "
-        "positions extrapolated from its start (p + c h dp/dt, O(h^2) off); the Pinocchio path, "
-        "which reads them at the stages' own positions, is 0.040 mm on this case")),
+    (90.0, {"rope_1_sway_x": 0.2, "rope_1_sway_y": -0.1}),
 ])
 def test_compiled_engine_keeps_the_hook_within_the_bar_in_spatial_turbulence(direction, q0):
-    """The same bar on the compiled engine. Measured 0.043 mm with the wind at 60 deg and one
-    small swing (0.66 mm with the piecewise-linear field); along the drifting trolley, swung in
-    both planes, 0.61 mm (xfail, see the reason)."""
+    """The same bar on the compiled engine, which reads a step's stage winds at positions
+    extrapolated from its start to second order (p + c h dp/dt + (c h)^2/2 d2p/dt2, O(h^3) off).
+    Measured 0.026 mm with the wind at 60 deg and one small swing (0.66 mm with the
+    piecewise-linear field); along the drifting trolley, swung in both planes, 0.065 mm (0.61 mm
+    with the first-order extrapolation; the Pinocchio path, at the stages' own positions, 0.040
+    mm)."""
     assert _hook_error("compiled", direction, q0) < 1e-4
 
 

@@ -17,14 +17,16 @@ uniform wind is written once. Any other field is evaluated in Python (turbulence
 lattice lookup, :mod:`crane_pin.wind.kernel`) by :meth:`WindField.velocity_at` (through
 :func:`~crane_pin.simulation.winds.wind_along`) from a
 callback the driver makes once per trial step, at the stages' times and at the bodies' positions
-extrapolated from the start of the step (``p + c_i h ṗ``; the Pinocchio path evaluates it at the
-stage's own position, the two differ by ``O(h²)`` in position, which only a spatially varying
-field notices). A field that is the same everywhere is sampled at the stages' times only.
+extrapolated from the start of the step (``p + c_i h ṗ + ½ (c_i h)² p̈``,
+:func:`drag_accelerations_sx`; the Pinocchio path evaluates it at the stage's own position, the
+two differ by ``O(h³)`` in position, which only a spatially varying field notices). A field that
+is the same everywhere is sampled at the stages' times only.
 """
 
 from __future__ import annotations
 
 import ctypes
+import hashlib
 import platform
 import weakref
 from pathlib import Path
@@ -86,6 +88,14 @@ def drag_points_sx(crane: Crane, x: ca.SX) -> ca.SX:
         local = kin.velocity[k]
         vel.append(kin.world[k].rotation @ (local[:3] + ca.cross(local[3:], point)))
     return ca.vertcat(hook, *pos, *vel)
+
+
+def drag_accelerations_sx(crane: Crane, x: ca.SX, xdot: ca.SX) -> ca.SX:
+    """``p̈_b`` (3 n_b): the world accelerations [m/s²] of the drag points at ``x`` moving with
+    ``ẋ = xdot``, the directional derivative of :func:`drag_points_sx`'s velocities along it
+    (forward mode, ``casadi.jtimes``)."""
+    nb = len(crane.drag_bodies)
+    return ca.jtimes(drag_points_sx(crane, x)[3 + 3 * nb:], x, xdot)
 
 
 class _Buffered:
@@ -427,6 +437,8 @@ static int cp_eval(cp_fun fn, cp_work* wk, const casadi_real* a0, const casadi_r
   return fn(wk->arg, wk->res, wk->iw, wk->w, 0);
 }}
 
+CASADI_SYMBOL_EXPORT long long crane_driver_abi(void) {{ return {engine_abi()}LL; }}
+
 CASADI_SYMBOL_EXPORT int crane_outputs_many(const casadi_real* xs, casadi_int n,
                                             casadi_real* out) {{
   cp_work* wk = (cp_work*) malloc(sizeof(cp_work));
@@ -449,7 +461,7 @@ CASADI_SYMBOL_EXPORT int crane_dopri_drive(casadi_int* ctl) {{
   casadi_int cursor = ctl[13];
   casadi_real* xs = (casadi_real*) (intptr_t) ctl[14];
   typedef struct {{
-    cp_work wk; casadi_real k[6][CP_NX], xi[CP_NX], xn[CP_NX], look[3 + 6 * CP_NB];
+    cp_work wk; casadi_real k[6][CP_NX], xi[CP_NX], xn[CP_NX], look[3 + 9 * CP_NB];
   }} mem_t;
   mem_t* m = (mem_t*) malloc(sizeof(mem_t));
   /* x, k1 (k0 here: the stages count from 0) and the buffers never overlap */
@@ -468,7 +480,10 @@ CASADI_SYMBOL_EXPORT int crane_dopri_drive(casadi_int* ctl) {{
   k1 = m->k[0]; k2 = m->k[1]; k3 = m->k[2]; k4 = m->k[3]; k5 = m->k[4]; k6 = m->k[5];
   xi = m->xi; xn = m->xn;
   if (fresh) cp_eval(crane_dynamics, &m->wk, x, u, w_steady, k0);  /* k1 after new forces */
-  if (wind) cp_eval(crane_probe, &m->wk, x, 0, 0, m->look);
+  if (wind) {{  /* [hook; p; dp/dt] and d2p/dt2 of the drag points at the step's start */
+    cp_eval(crane_probe, &m->wk, x, 0, 0, m->look);
+    cp_eval(crane_probe_acc, &m->wk, x, k0, 0, m->look + 3 + 6 * CP_NB);
+  }}
   while (status < 0) {{
     casadi_real h_try, h_free, err, sum, grow, h_accept, h_reject, *row;
     if (accepted >= capacity) {{ status = {dopri.ROWS_FULL}; break; }}
@@ -483,7 +498,9 @@ CASADI_SYMBOL_EXPORT int crane_dopri_drive(casadi_int* ctl) {{
         for (b = 0; b < CP_NB; ++b)
           for (c = 0; c < 3; ++c)
             points[(i * CP_NB + b) * 3 + c] = m->look[3 + 3 * b + c]
-              + (cp_c[i + 1] * h_try) * m->look[3 + 3 * CP_NB + 3 * b + c];
+              + (cp_c[i + 1] * h_try) * m->look[3 + 3 * CP_NB + 3 * b + c]
+              + (0.5 * (cp_c[i + 1] * h_try) * (cp_c[i + 1] * h_try))
+                * m->look[3 + 6 * CP_NB + 3 * b + c];
       if (wind()) {{ status = {dopri.CALLBACK_FAILED}; break; }}
     }}
 {trial}
@@ -520,7 +537,10 @@ CASADI_SYMBOL_EXPORT int crane_dopri_drive(casadi_int* ctl) {{
       /* nor does its error: the PI memory keeps the last full step's */
       if (!landed || h_try >= h_free) err_prev = fmax(err, 1e-4);
       last_rejected = 0;
-      if (wind) cp_eval(crane_probe, &m->wk, x, 0, 0, m->look);
+      if (wind) {{
+        cp_eval(crane_probe, &m->wk, x, 0, 0, m->look);
+        cp_eval(crane_probe_acc, &m->wk, x, k0, 0, m->look + 3 + 6 * CP_NB);
+      }}
       if (landed) status = {dopri.LANDED};
       else if (one_step) status = {dopri.ONE_STEP};
     }} else {{
@@ -541,20 +561,30 @@ def _build_kernels(crane: Crane, rho: float, coulomb_velocity: float,
                    cache_dir: str | Path | None) -> tuple:
     """The compiled ``f(x, u, w)`` and drag-point probe of a crane (CasADi), and its library
     (``ctypes``) with the driver and the batched outputs."""
-    key = _engine_key(crane, rho, coulomb_velocity)
+    # the code that writes the C, as loaded in this process, is part of the key, and the library
+    # says which code wrote it: a process that imported an older compiled.py reads the newer file
+    # in source_digest, so it could record its own library under the newer key
+    abi = engine_abi()
+    key = _library_key(crane, rho, coulomb_velocity)
     library = known_library(key, cache_dir)
-    if library is None:
+    lib = None if library is None else ctypes.CDLL(str(library))
+    if lib is not None and _library_abi(lib) != abi:
+        lib = None  # written by other code: build (the source-keyed cache is right by content)
+    if lib is None:
         f_sx = casadi_crane_dynamics(crane, rho, coulomb_velocity, wind_per_body=True)
         nx, nu, nb = crane.nq + crane.nv, len(crane.actuator_v_indices), len(crane.drag_bodies)
         xs = ca.SX.sym("x", nx)
         probe_sx = ca.Function("crane_probe", [xs], [drag_points_sx(crane, xs)])
         outputs_sx = ca.Function("crane_outputs", [xs], [crane_outputs_sx(crane, xs)])
-        functions = [f_sx, probe_sx, outputs_sx]
+        xdot = ca.SX.sym("xdot", nx)
+        accelerations_sx = ca.Function("crane_probe_acc", [xs, xdot],
+                                       [drag_accelerations_sx(crane, xs, xdot)])
+        functions = [f_sx, probe_sx, outputs_sx, accelerations_sx]
         # one library, one compiler run, named after the twin
         library = compile_library(functions, cache_dir, flags=DRIVER_FLAGS,
                                   extra_source=_driver_source(nx, nu, nb, functions))
         remember_library(key, library, cache_dir)
-    lib = ctypes.CDLL(str(library))
+        lib = ctypes.CDLL(str(library))
     pointer, size = ctypes.c_void_p, ctypes.c_longlong
     lib.crane_dopri_drive.argtypes = [pointer]
     lib.crane_dopri_drive.restype = ctypes.c_int
@@ -562,6 +592,41 @@ def _build_kernels(crane: Crane, rho: float, coulomb_velocity: float,
     lib.crane_outputs_many.restype = ctypes.c_int
     f, probe = (ca.external(name, str(library)) for name in ("crane_dynamics", "crane_probe"))
     return f, probe, lib
+
+
+def engine_abi() -> int:
+    """A 60-bit digest of the byte code of the functions that write the engine's C (the driver,
+    the probes, the outputs) as loaded in this process; the library returns it from
+    ``crane_driver_abi()``."""
+    global _ABI
+    if _ABI is None:
+        import marshal
+
+        digest = hashlib.sha256()
+        for fn in (_c_array, _c_sum, _trial_source, _driver_source, drag_points_sx,
+                   drag_accelerations_sx, crane_outputs_sx, _build_kernels):
+            digest.update(marshal.dumps(fn.__code__))
+        _ABI = int(digest.hexdigest()[:15], 16)
+    return _ABI
+
+
+_ABI: int | None = None
+
+
+def _library_key(crane: Crane, rho: float, coulomb_velocity: float) -> str:
+    """:func:`_engine_key` and :func:`engine_abi`: the key the engine's library is recorded
+    under."""
+    return f"{_engine_key(crane, rho, coulomb_velocity)}|{engine_abi()}"
+
+
+def _library_abi(lib: ctypes.CDLL) -> int | None:
+    """What ``crane_driver_abi()`` of a loaded library returns (``None``: it has none)."""
+    try:
+        function = lib.crane_driver_abi
+    except AttributeError:
+        return None
+    function.restype = ctypes.c_longlong
+    return int(function())
 
 
 #: What the engine's generated C is built from besides the crane: the twin, its laws and the
