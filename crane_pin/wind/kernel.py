@@ -1,4 +1,5 @@
-"""The lookup of the spatial turbulence field in C: every point of a call in one pass.
+"""The lookup of the spatial turbulence field in C (every point of a call in one pass), and its
+synthesis' recursion step.
 
 :meth:`crane_pin.wind.turbulence.TurbulentWind.evaluate` is called at every integration step of a
 simulation for all drag bodies and stages; in numpy its dozens of small array operations cost
@@ -17,6 +18,11 @@ series, kept as the fallback without a compiler) does, operation for operation:
 
 A point whose cell has a corner without a series is reported (its cell is written out) so that
 the caller materialises the nodes and calls again.
+
+The same library holds the synthesis' recursion step ``x = x·σ + parent·ρ``
+(:func:`lattice_mix`, used by :class:`crane_pin.wind.coherence.CoherentLattice`): one pass over
+the float32 stages instead of numpy's three, with numpy's roundings, so the nodes are the same
+bit for bit with or without a compiler.
 """
 
 from __future__ import annotations
