@@ -46,7 +46,6 @@ from mpc.crane.task import CallTimer, MoveTask
 from mpc.nmpc.controller import NMPC
 from mpc.nmpc.integrators import rk4
 from mpc.nmpc.problem import OCP, SoftConstraint
-from mpc.nmpc.rti import CONDENSE_MAX_STATES, CONDENSE_MAX_VARIABLES
 from mpc.nmpc.stats import Progress
 
 log = logging.getLogger("mpc.crane.controller")
@@ -221,14 +220,6 @@ class CraneMPC:
             # the input-rate cost couples u_k and u_{k-1}: HPIPM's stage structure cannot take
             # that Hessian there, so the QP backup is osqp
             opts["backup_qpsol"] = "osqp"
-        elif (sqp and qpsol is None and "condensing" not in nmpc_options
-              and (N * (self.ocp.nu + self.ocp.ns) > CONDENSE_MAX_VARIABLES
-                   or self.ocp.nx > CONDENSE_MAX_STATES)):
-            # too many inputs and slacks to condense (the shipyard gantry's 160): the structured
-            # sparse HPIPM path, no backup QP. On the 60 s gust and Kaimal runs at the 50 ms
-            # deadline it had no fallback where the general-sparse qrqp path had up to 336 (its
-            # osqp backup took ~300 ms), at a like CPU median (docs in README, Real time)
-            opts["condensing"] = "sparse"
         # large twins on the structured path: Pinocchio's analytical derivatives through the RK4
         # stages instead of a dense symbolic Jacobian of ABA (one physics source; the chain's has
         # 4·10^6 SX instructions per stage, too big to compile)
@@ -408,8 +399,19 @@ class CraneMPC:
             self.progress(t, self.nmpc.stats)
         return u
 
+    def control_state(self, t: float, x: np.ndarray, wind: np.ndarray) -> np.ndarray:
+        """Motor forces [N] for a state ``x`` of the prediction model itself (an estimator's on
+        a reduced model, whose state has no map back to the joints) and the hook wind [m/s]."""
+        u = self.timer.time(self._solve_state, t, np.asarray(x, float), wind)
+        if self.progress is not None:
+            self.progress(t, self.nmpc.stats)
+        return u
+
     def _step(self, t, q, v, wind):
-        x = self.model.state(np.asarray(q, float), np.asarray(v, float))
+        return self._solve_state(t, self.model.state(np.asarray(q, float), np.asarray(v, float)),
+                                 wind)
+
+    def _solve_state(self, t, x, wind):
         w, ref = self._stage_data(t, x, wind)
         return self.nmpc.solve(x, w, ref) * self.model.u_scale
 
