@@ -562,8 +562,8 @@ def _build_kernels(crane: Crane, rho: float, coulomb_velocity: float,
     """The compiled ``f(x, u, w)`` and drag-point probe of a crane (CasADi), and its library
     (``ctypes``) with the driver and the batched outputs."""
     # the code that writes the C, as loaded in this process, is part of the key, and the library
-    # says which code wrote it: a process that imported an older compiled.py reads the newer file
-    # in source_digest, so it could record its own library under the newer key
+    # says which code wrote it: a process that imported an older twin or driver reads the newer
+    # files in source_digest, so it could record its own library under the newer key
     abi = engine_abi()
     key = _library_key(crane, rho, coulomb_velocity)
     library = known_library(key, cache_dir)
@@ -594,18 +594,43 @@ def _build_kernels(crane: Crane, rho: float, coulomb_velocity: float,
     return f, probe, lib
 
 
+#: The modules whose code writes the engine's C (all imported with this one).
+ABI_MODULES = ("crane_pin.laws", "crane_pin.symbolic.aba", "crane_pin.symbolic.joints",
+               "crane_pin.symbolic.spatial", "crane_pin.symbolic.twin",
+               "crane_pin.dynamics.carriages", "crane_pin.simulation.dopri",
+               "crane_pin.simulation.compiled")
+
+
 def engine_abi() -> int:
-    """A 60-bit digest of the byte code of the functions that write the engine's C (the driver,
-    the probes, the outputs) as loaded in this process; the library returns it from
-    ``crane_driver_abi()``."""
+    """A 60-bit digest of the byte code and constants of every function and method of
+    :data:`ABI_MODULES` as loaded in this process (the twin, its laws, the tableau, the driver);
+    the library returns it from ``crane_driver_abi()``."""
     global _ABI
     if _ABI is None:
+        import importlib
         import marshal
 
+        def codes(owner: object, module: str, prefix: str) -> list[tuple[str, bytes]]:
+            found = []
+            for name, obj in sorted(vars(owner).items()):
+                obj = getattr(obj, "__func__", obj)  # classmethods, staticmethods
+                if getattr(obj, "__module__", None) != module:
+                    continue
+                if hasattr(obj, "__code__"):
+                    found.append((prefix + name, marshal.dumps(obj.__code__)))
+                elif isinstance(obj, type):
+                    found += codes(obj, module, f"{prefix}{name}.")
+            return found
+
         digest = hashlib.sha256()
-        for fn in (_c_array, _c_sum, _trial_source, _driver_source, drag_points_sx,
-                   drag_accelerations_sx, crane_outputs_sx, _build_kernels):
-            digest.update(marshal.dumps(fn.__code__))
+        for module in ABI_MODULES:
+            loaded = importlib.import_module(module)
+            for name, code in codes(loaded, module, f"{module}."):
+                digest.update(name.encode() + code)
+            # the tables and constants the C is written from (the tableau, step control)
+            digest.update(repr(sorted((k, v) for k, v in vars(loaded).items()
+                                      if k.isupper() and isinstance(v, (int, float, tuple)))
+                               ).encode())
         _ABI = int(digest.hexdigest()[:15], 16)
     return _ABI
 
