@@ -315,15 +315,10 @@ class StructuredSQP:
         else:
             lxn, lgn = lv, la
         name = "rti_post_daqp" if daqp_ else "rti_post"
-        if self.condensing != "full":  # sparse H and A: the SX products cost their nonzeros
-            kkt, prim = _kkt_check(Hs, gs, As, lbas, ubas, lbxs, ubxs, dv, lv, la)
-            post = _maybe_compiled(ca.Function(
-                name, post_in, [ca.vertcat(wn, lxn, lgn, kkt, ca.norm_inf(wn - w), prim)],
-                {"cse": True}), compile_)
-            return data, post
-        # dense H and A: the KKT check on MX, whose products are loops in the generated C (as SX
-        # they were straight-line code of every entry, most of this function's ~0.3 MB, read
-        # from memory again in every step); the expansion stays SX
+        # the KKT check on MX, whose products are loops over the nonzeros in the generated C (as
+        # SX they were straight-line code of every entry: for the 2-D benchmark's dense H and A
+        # most of this function's ~0.3 MB, read from memory again in every step; for a 3-D
+        # crane's sparse QP minutes of gcc); the expansion stays SX
         expand = ca.Function(f"{name}_expand", post_in, [wn, lxn, lgn, ca.norm_inf(wn - w)],
                              {"cse": True})
         mx = [ca.MX.sym(f"i{i}", a.sparsity()) for i, a in enumerate(post_in)]
@@ -336,7 +331,8 @@ class StructuredSQP:
         kkt, prim = _kkt_check(*args)
         wn_, lxn_, lgn_, dmax = expand(*mx)
         post = ca.Function(name, mx, [ca.vertcat(wn_, lxn_, lgn_, kkt, dmax, prim)])
-        post = _maybe_compiled(post, compile_, expand.n_instructions() + 4 * nV * (nV + nA))
+        post = _maybe_compiled(post, compile_,
+                               expand.n_instructions() + 4 * (sp_h.nnz() + sp_a.nnz()))
         return data, post
 
     # -- QP assembly -----------------------------------------------------------------------------
