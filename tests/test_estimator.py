@@ -105,13 +105,43 @@ def test_estimator_needs_a_sampled_controller(crane):
 
 @pytest.mark.parametrize("name, what", [("shipyard_gantry_4rope", "hangs its block from 4 ropes"),
                                         ("shipyard_gantry_chain", "8-link rope")])
-def test_the_estimator_refuses_cranes_off_the_one_link_twin_with_a_clear_message(name, what):
-    # the MPC of these cranes predicts with the reduced pendulum; the EKF's state maps to (q, v)
-    # on the one-link twin only, so realistic sensors are refused before anything is compiled
+def test_off_the_one_link_twin_the_estimator_needs_the_mpcs_reduced_model(name, what):
+    # the LQR reads the joints' (q, v), which a reduced state does not give: refused before
+    # anything is compiled, naming the crane and why
     crane = crane_pin.load(name)
     target = crane.hook_position(crane.q0)[:2] + np.array([0.0, 2.0])
-    with pytest.raises(ControllerError, match=f"{what}; the EKF runs on the one-link twin"):
-        make_controller("mpc", crane, target, forecast="persistence", sensors="realistic")
+    with pytest.raises(ControllerError, match=f"{what}; the EKF runs on the one-link twin .* "
+                                              "or on the MPC's reduced model, not under LQR"):
+        make_controller("lqr", crane, target, sensors="realistic")
+
+
+def test_the_estimator_runs_on_the_mpcs_reduced_model_of_a_4rope_block(tmp_path):
+    """The MPC of a block on 4 ropes predicts with the reduced pendulum (axes, two pendulum
+    angles, the block's twist); the EKF runs on that model and hands the MPC its state
+    (``control_state``). A 2 m move in a steady 10 m/s wind across the bridge: the axes are
+    estimated to the encoders' millimetre, the wind to a few tenths of a m/s, the coherent model
+    (a uniform wind) carries the weight, no fallback."""
+    crane = crane_pin.load("shipyard_gantry_4rope")
+    target = crane.hook_position(crane.q0)[:2] + np.array([0.0, 2.0])
+    ctrl = make_controller("mpc", crane, target, forecast="persistence", sensors="realistic")
+    assert isinstance(ctrl, EstimatingController) and ctrl.reduced
+    traj = crane_pin.simulate(crane, ctrl, "const:10@90", duration=12.0)
+    stats = traj.info["controller_stats"]
+    assert stats["fallbacks"] == 0
+    assert stats["estimator"]["model"] == "pendulum:shipyard_gantry_4rope"
+    est = stats["estimate"]
+    values, t_est, cols = np.asarray(est["values"]), np.asarray(est["t"]), est["columns"]
+    assert {"q_axis_gantry", "q_pendulum_x", "q_twist", "v_twist"} <= set(cols)
+    for role in crane.actuators:
+        truth = np.interp(t_est, traj.t, traj.q[:, crane.q_index(crane.roles.joints[role])])
+        assert np.max(np.abs(values[:, cols.index(f"q_axis_{role}")] - truth)) < 2e-3  # [m]
+    late = t_est >= 6.0
+    wind = values[late][:, [cols.index("wind_x"), cols.index("wind_y")]]
+    rms = np.sqrt(np.mean(np.sum((wind - [0.0, 10.0]) ** 2, axis=1)))
+    assert rms < 0.5, rms  # [m/s] (the anemometer's noise is 0.3 m/s per component)
+    assert values[-1, cols.index("wind_model_probability")] > 0.9
+    header = traj.save(tmp_path / "run.csv").read_text().splitlines()[0].split(",")
+    assert {"est_q_axis_trolley", "est_q_pendulum_y", "est_v_twist"} <= set(header)
 
 
 def test_in_turbulence_the_hook_wind_comes_from_the_sway_not_the_anemometer(crane):

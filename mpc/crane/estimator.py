@@ -39,7 +39,9 @@ weighs them by the likelihood of their innovations.
 
 :class:`EstimatingController` wraps any controller of the simulator's protocol ``ctrl(t, q, v,
 wind)``: at each sample it measures the true plant with the sensors, runs one step of the bank
-and calls the inner controller with the estimated ``(q̂, v̂)`` and hook wind ``ŵ``. Its
+and calls the inner controller with the estimated ``(q̂, v̂)`` and hook wind ``ŵ`` (on a chain
+or a multi-rope block, whose MPC predicts with the reduced pendulum, the filter runs on that
+model and hands the MPC the model's state, which has no map back to the joints). Its
 ``summary()`` carries the estimates (``estimate``: the ``est_<state>`` columns of the
 trajectory file) and the estimator's step time.
 """
@@ -512,19 +514,26 @@ class EstimatingController:
         twin = model if isinstance(model, PredictionModel) and model.name.startswith("twin") \
             else None
         links = len(crane.roles.rope_joints) // 2
-        if crane.closures or links > 1 or (isinstance(model, PredictionModel) and twin is None):
-            # refused before anything is compiled: the filter's state maps to (q, v) only on the
-            # one-link twin; a chain's twin is too large to compile, a multi-rope block has none
+        #: the EKF runs on the inner MPC's reduced model and hands it that model's state
+        #: (``control_state``): a reduced state has no map back to the joints' (q, v)
+        self.reduced = (isinstance(model, PredictionModel) and twin is None
+                        and hasattr(inner, "control_state"))
+        if not self.reduced and (crane.closures or links > 1 or twin is None
+                                 and isinstance(model, PredictionModel)):
+            # refused before anything is compiled: without the MPC's reduced model the filter
+            # needs the one-link twin (a chain's twin is too large to compile, a multi-rope
+            # block has none)
             what = (f"hangs its block from {len(crane.closures)} ropes" if crane.closures
                     else f"has a {links}-link rope" if links > 1
                     else f"is predicted with the {model.name} model")
             raise ControllerError(
                 f"sensors {sensors.name!r}: crane {crane.name!r} {what}; the EKF runs on the "
-                "one-link twin only (its state maps to the joints' q, v). Use --sensors ideal "
-                "for this crane")
+                "one-link twin (its state maps to the joints' q, v) or on the MPC's reduced "
+                f"model, not under {type(inner).__name__}. Use --sensors ideal or the mpc "
+                "controller for this crane")
         self.suite = SensorSuite(crane, sensors)
         ekf = CraneEKF(crane, self.control_dt, self.suite.noise_std,
-                       latency=sensors.sway.latency, model=twin,
+                       latency=sensors.sway.latency, model=model if self.reduced else twin,
                        bias_std=max(float(np.max(np.abs(sensors.sway.bias))), 1e-4),
                        **{"profile_exponent": sensors.anemometer.profile_exponent,
                           **(ekf_options or {})})
@@ -548,10 +557,16 @@ class EstimatingController:
 
     def _initial_state(self, y: np.ndarray) -> np.ndarray:
         """Model state from the first measurement: axes from the encoders, every rope joint at
-        the measured sway angles shared out over the links, at rest."""
+        the measured sway angles shared out over the links (the reduced model: its pendulum
+        angles), at rest."""
         crane, m = self.crane, self.ekf.model
-        q = crane.q0.astype(float).copy()
         n_ax = len(m.axis_q)
+        if self.reduced:
+            x = m.state(crane.q0, np.zeros(crane.nv))
+            x[m.axis_q] = y[:n_ax]
+            x[n_ax:n_ax + 2] = y[n_ax:n_ax + 2]  # [gantry, trolley, θx, θy, (ψ)] + rates
+            return x
+        q = crane.q0.astype(float).copy()
         q[m.axis_q] = y[:n_ax]
         rope = crane.roles.rope_joints
         links = max(1, len(rope) // 2)
@@ -571,25 +586,37 @@ class EstimatingController:
         else:
             ekf.step(self._u, y)
         self._step_s.append(time.perf_counter() - t0)
-        nq = self.crane.nq
-        q_hat, v_hat = ekf.x[:nq].copy(), ekf.x[nq:2 * nq].copy()
-        u = np.clip(np.asarray(self.inner(t, q_hat, v_hat, ekf.wind), dtype=float),
-                    -self.crane.force_limits, self.crane.force_limits)
+        if self.reduced:
+            u = self.inner.control_state(t, ekf.x[:m.nx].copy(), ekf.wind)
+        else:
+            nq = self.crane.nq
+            u = self.inner(t, ekf.x[:nq].copy(), ekf.x[nq:2 * nq].copy(), ekf.wind)
+        u = np.clip(np.asarray(u, dtype=float), -self.crane.force_limits,
+                    self.crane.force_limits)
         self._u = u / m.u_scale
         self._log_t.append(float(t))
-        self._log.append(np.concatenate([ekf.x[:2 * nq], ekf.wind, ekf.force, ekf.bias,
+        self._log.append(np.concatenate([ekf.x[:m.nx], ekf.wind, ekf.force, ekf.bias,
                                          ekf.anemometer_wind, ekf.probabilities[:1]]))
         return u
 
     @property
     def estimate_columns(self) -> list[str]:
-        """Names of the logged estimates: ``q_<joint>``, ``v_<joint>``, ``wind_x``, ``wind_y``
+        """Names of the logged estimates: ``q_<joint>``, ``v_<joint>`` (on the MPC's reduced
+        model ``q_axis_<role>``, ``q_pendulum_x``/``_y`` [rad], ``q_twist`` [rad] and their
+        ``v_``), ``wind_x``, ``wind_y``
         (at the hook), ``wind_force_x``, ``wind_force_y`` [N], ``sway_bias_x``, ``sway_bias_y``
         [rad], ``anemometer_wind_x``, ``anemometer_wind_y`` [m/s], ``wind_model_probability``
         [-] (of the bank's first hook-wind model, by default the coherent one)."""
-        names = self.crane.joint_names
-        return ([f"q_{j}" for j in names] + [f"v_{j}" for j in names]
-                + ["wind_x", "wind_y", "wind_force_x", "wind_force_y", "sway_bias_x",
+        if self.reduced:
+            # the reduced model's state: the axes, the pendulum's angles (and the block's twist)
+            names = [f"axis_{r}" for r in self.crane.actuators] + ["pendulum_x", "pendulum_y",
+                                                                  "twist"]
+            names = names[:self.ekf.model.nx // 2]
+            states = [f"q_{j}" for j in names] + [f"v_{j}" for j in names]
+        else:
+            names = self.crane.joint_names
+            states = [f"q_{j}" for j in names] + [f"v_{j}" for j in names]
+        return (states + ["wind_x", "wind_y", "wind_force_x", "wind_force_y", "sway_bias_x",
                    "sway_bias_y", "anemometer_wind_x", "anemometer_wind_y",
                    "wind_model_probability"])
 
