@@ -72,9 +72,9 @@ class NMPC:
         for a large problem); otherwise the general-sparse path with ``qrqp``.
         ``"qpoases"``, ``"daqp"`` or ``"hpipm"`` force that solver on the structured path
         (``daqp`` and ``qpoases`` are dense: full condensing); ``"qrqp"`` or ``"osqp"`` select
-        the general-sparse path. DAQP is the default of full condensing because it was measured
-        faster than qpOASES on the 2-D benchmark (docs/benchmarks.md) in the median and, more so,
-        in the tail (``benchmarks/crane2d_nmpc.py``).
+        the general-sparse path. DAQP is the default of full condensing because its RTI step was
+        measured faster than qpOASES' on the 2-D benchmark (docs/benchmarks.md) in the median
+        and, more so, in the tail; converged SQP is level (``benchmarks/crane2d_nmpc.py``).
     backup_qpsol
         General-sparse path only: QP solver retried when the first one's answer fails the KKT
         check (default ``hpipm``, replaced by ``osqp`` when the problem has an input-rate weight;
