@@ -1,8 +1,8 @@
 """Speed of the state estimator: one EKF step (target ≤ 0.2 ms) and the sensor model.
 
-On ``shipyard_gantry`` (8 model states + hook wind + anemometer wind + bias = 14; the EKF of
-a many-link chain is a symbolic covariance algebra too large to compile in reasonable time, see
-the README's limitations), the per-call time of
+On ``shipyard_gantry`` (8 model states + hook wind + anemometer wind + bias = 14; on a chain's
+twin the EKF would be a symbolic covariance algebra too large to compile in reasonable time, so
+the chain and multi-rope cranes' filter runs on the MPC's reduced pendulum), the per-call time of
 
 * ``ekf step compiled`` -- :meth:`mpc.crane.estimator.CraneEKF.step` (RK4 transition over 0.1 s, its
   Jacobian, covariance prediction, the update in Joseph form, the wind force), compiled with gcc;
