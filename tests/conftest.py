@@ -63,8 +63,11 @@ SLOW_TESTS: dict[str, dict[str, float]] = {
         'test_help_and_version_import_no_command_and_a_command_only_its_module': 4.9,
     },
     'test_estimator.py': {
-        'test_ekf_is_consistent_on_its_own_model': 6.8,
+        'test_ekf_is_consistent_on_its_own_model[0.0]': 5.2,
+        'test_ekf_is_consistent_on_its_own_model[12.0]': 3.4,
+        'test_in_turbulence_the_hook_wind_comes_from_the_sway_not_the_anemometer': 2.8,
         'test_noise_free_sensors_reproduce_the_true_state': 39.8,
+        'test_the_estimator_runs_on_the_mpcs_reduced_model_of_a_4rope_block': 7.4,
         'test_trajectory_file_gains_the_estimated_columns': 2.3,
     },
     'test_foreign_crane.py': {
