@@ -150,7 +150,7 @@ def simulate_rows(quick: bool) -> list[dict]:
     for engine, kw, duration, passes in (
         ("dopri5 compiled (default)", {}, 20.0, 3 if quick else 7),
         *(() if quick else (("dopri5 compiled (default)", {}, 60.0, 7),)),
-        ("rk4 Pinocchio dt=0.01", {"dt": 0.01}, 10.0 if quick else 20.0, 3),
+        ("rk4 Pinocchio dt=0.01", {"dt": 0.01}, 10.0 if quick else 20.0, 3 if quick else 5),
     ):
         built = TurbulentWind(12.0, 0.15, seed=1, direction_deg=direction)
         uniform = {
