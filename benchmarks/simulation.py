@@ -1,8 +1,12 @@
 """Speed and accuracy of the default simulator (error-controlled, compiled) beside RK4 loops.
 
 Every crane starts with a random angle on every rope joint (seed 1; ±0.1 rad on one and three
-links, ±0.05 rad on the 8-link chain, ±0.3 rad on the INTECO lab crane), so every mode swings,
-and runs 20 s in a 10 m/s wind at 30° (INTECO: still air). Columns, side by side in one run:
+links, ±0.05 rad on the 8-link chains, ±0.3 rad on the INTECO lab crane), so every mode swings,
+and runs 20 s in a 10 m/s wind at 30° (INTECO: still air). Besides the shipped cranes, a user's
+crane: ``cad_crane`` and ``cad_crane_chain`` are the CAD-exporter-style URDFs of tests/cad_crane.py
+(foreign joint and link names, STL meshes by ``package://`` and relative path, loaded with their
+role map and ``--package-dir``) with the one-link and 8-link physics. Columns, side by side in
+one run:
 
 - default: ``crane_pin.simulate`` at its defaults (dopri5, rtol 1e-7, atol 1e-8, the compiled
   twin's C driver): real-time factor of the whole call (CPU and wall, medians of 7 runs; JSON
@@ -37,6 +41,8 @@ import json
 import os
 import platform
 import statistics
+import sys
+import tempfile
 import time
 import timeit
 from pathlib import Path
@@ -75,6 +81,16 @@ class HoldPosition:
         return -2e4 * q[self.iv] - 6e4 * v[self.iv]
 
 
+def _cad(crane: str):
+    """The CAD-exporter-style URDF of tests/cad_crane.py with ``crane``'s physics, loaded as a
+    user would (role map, package folder): the one place a user's crane is built for the tests."""
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+    from cad_crane import ROLES, write_cad_crane
+
+    folder = Path(tempfile.mkdtemp(prefix="crane_cad_"))
+    return load(write_cad_crane(folder, crane), roles=ROLES, package_dirs=[folder])
+
+
 def _links(n: int):
     base = shipped_spec("shipyard_gantry")
     spec = dataclasses.replace(base, name=f"gantry_{n}_links",
@@ -88,6 +104,8 @@ CASES = {
     "gantry_3_links": (lambda: _links(3), 0.1, WIND, None),
     "shipyard_gantry_chain": (lambda: load("shipyard_gantry_chain"), 0.05, WIND, 200.0),
     "inteco_3d_crane": (lambda: load("inteco_3d_crane"), 0.3, None, None),
+    "cad_crane": (lambda: _cad("shipyard_gantry"), 0.1, WIND, 1000.0),
+    "cad_crane_chain": (lambda: _cad("shipyard_gantry_chain"), 0.05, WIND, 200.0),
 }
 
 

@@ -46,6 +46,10 @@ def box_stl(path: Path, size: tuple[float, float, float]) -> Path:
 def write_cad_crane(folder: Path, crane: str = "shipyard_gantry") -> Path:
     """Write ``folder/crane_cad/urdf/crane.urdf`` with its meshes; returns the URDF path.
 
+    ``crane`` is the shipped crane whose physics it has; every joint and link is renamed (the
+    first rope link's names in :data:`JOINTS` and :data:`LINKS`, a chain's further links
+    ``Rev_Sway<k>_A/B``, ``Gimbal<k>_LINK``, ``Rope<k>_LINK``).
+
     The hook block's visual and collision are ``package://crane_cad/meshes/Block.STL``, the
     trolley's visual ``../meshes/crab.Stl`` (relative to the URDF). ``folder`` is the folder to
     pass as ``--package-dir`` (it holds the package ``crane_cad``).
@@ -53,6 +57,11 @@ def write_cad_crane(folder: Path, crane: str = "shipyard_gantry") -> Path:
     text = to_urdf(shipped_spec(crane))
     for old, new in {**JOINTS, **LINKS}.items():
         text = text.replace(f'"{old}"', f'"{new}"')
+    # a chain's further links: Rev_Sway<k>_A/B, Gimbal<k>_LINK, Rope<k>_LINK (no shipped name left)
+    text = re.sub(r'"rope_(\d+)_sway_([xy])"',
+                  lambda m: f'"Rev_Sway{m[1]}_{"A" if m[2] == "x" else "B"}"', text)
+    text = re.sub(r'"rope_(\d+)_gimbal"', r'"Gimbal\1_LINK"', text)
+    text = re.sub(r'"rope_(\d+)"', r'"Rope\1_LINK"', text)
     package = folder / PACKAGE
     box_stl(package / "meshes" / "Block.STL", (3.0, 3.0, 2.0))
     box_stl(package / "meshes" / "crab.Stl", (1.8, 1.8, 1.08))

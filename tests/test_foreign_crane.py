@@ -1,4 +1,6 @@
-"""Every command that takes a crane, on a CAD-exported URDF with foreign names and STL meshes.
+"""Every command that takes a crane, on a CAD-exported URDF with foreign names and STL meshes:
+simulate (open loop, under a controller, braked), analyze, urdf, view, identify, study models
+and sweep (a sweep file with ``role.*`` and ``package_dir``).
 
 The URDF (tests/cad_crane.py) is ``shipyard_gantry`` renamed (``Joint_RailTravel``,
 ``Block_LINK``, ...), its hook block an upper-case ``.STL`` behind a ``package://`` URI and its
@@ -101,6 +103,10 @@ def test_every_command_on_the_foreign_crane(cad, tmp_path):
     # a controller finds its joints through the roles
     _ok(["simulate", urdf, *options, "--duration", "2", "--controller", "lqr", "--target", "1,0",
          "-o", tmp_path / "lqr.csv"])
+    # braked carriages: the brakes are found by role, the brake force recorded per role
+    _ok(["simulate", urdf, *options, "--duration", "2", "--wind", "const:20", "--carriages",
+         "braked", "-o", tmp_path / "braked.csv"])
+    assert pd.read_csv(tmp_path / "braked.csv")["carriage_force_gantry"].min() < -1e4
     # analyze: equilibrium, modes, LQR margins (the closed loop finds the joints by role)
     foreign = json.loads(_ok(["analyze", urdf, *options, "--wind", "10@90", "--json"]))
     ref = json.loads(_ok(["analyze", "shipyard_gantry", "--wind", "10@90", "--json"]))
@@ -115,6 +121,16 @@ def test_every_command_on_the_foreign_crane(cad, tmp_path):
     assert html.stat().st_size > 0
     # identify: the record of the foreign crane, parameters by role
     _ok(["identify", urdf, run, *options, "--fit", "pivot_damping", "--fixed-start"])
+    # study models: every model of the hierarchy on the foreign crane, as on the shipped one
+    study = ["--duration", "4", "--max-links", "1", "--scenario", "free"]
+    _ok(["study", "models", urdf, *options, *study, "--q0", "Rev_Sway_A=0.1", "-o",
+         tmp_path / "study"])
+    _ok(["study", "models", "shipyard_gantry", *study, "--q0", "rope_1_sway_x=0.1", "-o",
+         tmp_path / "study_ref"])
+    mine, theirs = (pd.read_csv(tmp_path / d / "models.csv") for d in ("study", "study_ref"))
+    assert list(mine["model"]) == list(theirs["model"]) and len(mine) >= 6
+    np.testing.assert_allclose(mine["hook_error_peak_m"], theirs["hook_error_peak_m"],
+                               rtol=1e-6, atol=1e-12)
     # sweep: the crane, its roles and package folder as run parameters
     sweep = tmp_path / "s.yaml"
     roles = ", ".join(f"role.{r}: {n}" for r, n in ROLES.items())

@@ -14,6 +14,7 @@ import shutil
 
 import numpy as np
 import pytest
+from cad_crane import ROLES, write_cad_crane
 
 from crane_pin.description import shipped_spec, to_urdf
 from crane_pin.exceptions import SimulationError
@@ -104,6 +105,40 @@ def test_tolerance_is_a_convergence_knob():
     default, _, default_info = _errors(crane, q0)
     assert default < loose / 10
     assert default_info["steps"] > loose_info["steps"]
+
+
+@needs_gcc
+@pytest.mark.parametrize("physics, amplitude", [("shipyard_gantry", 0.1),
+                                                ("shipyard_gantry_chain", 0.05)])
+def test_foreign_named_cad_crane_started_in_all_modes(tmp_path, physics, amplitude):
+    """A user's crane: the CAD-exporter-style URDF (foreign names, STL meshes, role map) with the
+    one-link and the 8-link physics, every rope joint at its own angle, found through the roles.
+    Measured: hook 2.9e-4 / 2.7e-5 mm, joints 2.9e-4 / 5.8e-5 mrad at the defaults."""
+    crane = load(write_cad_crane(tmp_path, physics), roles=ROLES, package_dirs=[tmp_path])
+    q0 = _multimode_start(crane, 7, amplitude)
+    assert len(q0) == 2 * shipped_spec(physics).rope.n_links
+    assert not any(name.startswith("rope_") for name in q0)   # no shipped name left
+    hook, joints, info = _errors(crane, q0, wind="const:10@30")
+    assert info["engine"] == "compiled"
+    assert hook < HOOK_BAR and joints < JOINT_BAR, (hook, joints)
+
+
+@pytest.mark.slow  # 5 s CPU, 30 s wall on the loaded machine (the rtol 1e-11 reference)
+def test_four_rope_block_in_sway_and_twist_over_20_s():
+    """The 4-rope block displaced in x and y (both sway modes) and set twisting (the twist mode;
+    a finite yaw with a displaced block does not close the rigid parallel ropes, a yaw rate does),
+    20 s in wind on the Pinocchio path. Measured: hook 2.3e-6 mm, joints 2.3e-6 mrad."""
+    crane = load("shipyard_gantry_4rope")
+    q0, v0 = {"block_x": 0.3, "block_y": -0.2}, {"block_x": 0.05, "block_yaw": -0.02}
+    run = simulate(crane, wind="const:10@30", duration=20.0, q0=q0, v0=v0, sample_dt=0.02)
+    ref = simulate(crane, wind="const:10@30", duration=20.0, q0=q0, v0=v0, sample_dt=0.02,
+                   **TIGHT)
+    yaw = crane.q_index("block_yaw")
+    assert run.v[0, crane.v_index("block_yaw")] == pytest.approx(-0.02)  # kept by the assembly
+    assert np.ptp(run.q[:, yaw]) > 0.01 and np.ptp(run.q[:, crane.q_index("block_y")]) > 0.3
+    hook = float(np.max(np.linalg.norm(run.hook - ref.hook, axis=1)))
+    joints = float(np.max(np.abs(run.q - ref.q)))
+    assert hook < HOOK_BAR and joints < JOINT_BAR, (hook, joints)
 
 
 def test_multi_rope_block_runs_on_pinocchio_to_the_same_bar():
