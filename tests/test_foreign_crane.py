@@ -153,3 +153,52 @@ def test_mesh_formats_and_relative_paths(tmp_path):
         resolve_mesh("part.ply", tmp_path, [], "t")
     with pytest.raises(DescriptionError, match="relative to the URDF's folder"):
         resolve_mesh("meshes/none.stl", tmp_path, [], "t")
+
+
+_DAE = """<?xml version="1.0" encoding="utf-8"?>
+<COLLADA xmlns="http://www.collada.org/2005/11/COLLADASchema" version="1.4.1">
+<asset><unit name="meter" meter="1"/><up_axis>Z_UP</up_axis></asset>
+<library_geometries><geometry id="g"><mesh>
+<source id="p"><float_array id="pa" count="9">0 0 0 1 0 0 0 1 0</float_array>
+<technique_common><accessor source="#pa" count="3" stride="3"><param name="X" type="float"/>
+<param name="Y" type="float"/><param name="Z" type="float"/></accessor></technique_common></source>
+<vertices id="v"><input semantic="POSITION" source="#p"/></vertices>
+<triangles count="1"><input semantic="VERTEX" source="#v" offset="0"/><p>0 1 2</p></triangles>
+</mesh></geometry></library_geometries>
+<library_visual_scenes><visual_scene id="s"><node id="n"><instance_geometry url="#g"/></node>
+</visual_scene></library_visual_scenes><scene><instance_visual_scene url="#s"/></scene></COLLADA>
+"""
+
+
+def test_obj_and_dae_meshes_load_and_are_embedded(tmp_path):
+    # the trolley as an OBJ (relative path), the portal as a COLLADA file (package://): both
+    # load into the geometry model and are embedded whole in the scene the replay carries
+    import re
+
+    urdf = write_cad_crane(tmp_path)
+    meshes = tmp_path / "crane_cad" / "meshes"
+    corners = [(x, y, z) for x in (-0.9, 0.9) for y in (-0.9, 0.9) for z in (-0.5, 0.5)]
+    faces = [(1, 2, 4, 3), (5, 7, 8, 6), (1, 5, 6, 2), (3, 4, 8, 7), (1, 3, 7, 5), (2, 6, 8, 4)]
+    obj = "".join(f"v {x} {y} {z}\n" for x, y, z in corners)
+    obj += "".join("f " + " ".join(map(str, f)) + "\n" for f in faces)
+    (meshes / "crab.OBJ").write_text(obj)
+    (meshes / "portal.dae").write_text(_DAE)
+    text = urdf.read_text().replace("../meshes/crab.Stl", "../meshes/crab.OBJ")
+    portal = re.search(r'<link name="Portal_LINK">.*?</link>', text, re.S).group(0)
+    urdf.write_text(text.replace(portal, re.sub(
+        r"<box [^>]*/>", '<mesh filename="package://crane_cad/meshes/portal.dae"/>', portal,
+        count=1)))
+    crane = load(urdf, roles=ROLES, package_dirs=[tmp_path])
+    paths = {g.name: g.meshPath for g in crane.visual_model.geometryObjects}
+    assert paths["Crab_LINK_0"] == str((meshes / "crab.OBJ").resolve())
+    assert paths["Portal_LINK_0"] == str((meshes / "portal.dae").resolve())
+    window = RecordingWindow()
+    CraneScene(Visualizer(window=window), crane, simulate(crane, duration=0.2)).load()
+    sent = {o["path"].rsplit("/", 1)[1]: o["object"] for o in map(umsgpack.unpackb,
+                                                                   window.commands())
+            if o["type"] == "set_object" and "/visuals/" in o["path"]}
+    crab = sent["Crab_LINK_0"]["geometries"][0]
+    assert crab["format"] == "obj" and crab["data"] == obj      # text formats as text
+    portal = sent["Portal_LINK_0"]["object"]     # meshcat sends COLLADA as a mesh-file object
+    assert portal["type"] == "_meshfile_object" and portal["format"] == "dae"
+    assert portal["data"] == _DAE
