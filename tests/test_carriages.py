@@ -78,6 +78,19 @@ def test_cli_says_so_and_records_the_brake_force(tmp_path):
         assert result.exit_code == 2 and message in result.output
 
 
+@pytest.mark.parametrize("mode", ["braked", "driven"])
+def test_cli_says_so_with_brakes_and_drives_too(tmp_path, mode):
+    # the trolley thrown at its rail end at 1.9 m/s (limit 0.6 m/s) on the Pinocchio path
+    result = runner.invoke(app, ["simulate", "shipyard_gantry", "--duration", "3", "--q0",
+                                 "trolley_travel=24.5", "--v0", "trolley_travel=1.9",
+                                 "--carriages", mode, "-o", str(tmp_path / "run.csv")])
+    assert result.exit_code == 0, result.output
+    assert "warning: trolley reached its travel limit [-25, 25] m" in result.output
+    assert "on its rail-end buffer" in result.output
+    assert "warning: trolley exceeded its speed limit 0.6 m/s" in result.output
+    assert ("brake reached its holding force" in result.output) == (mode == "braked")
+
+
 def test_unknown_axis_is_an_error(crane):
     with pytest.raises(SimulationError, match="'hoist' is not a travel axis"):
         Carriages(crane, {"hoist": "braked"})
