@@ -418,3 +418,36 @@ def test_a_point_too_far_for_the_lattice_index_is_refused_by_name():
     assert np.all(np.isfinite(field.velocity_at(1.0, np.array([[1.0, 2.0, 10.0]]))))
     with pytest.raises(WindSpecError, match="below 1e12"):
         field.velocity_at(1.0, np.array([[1e13, 2.0, 10.0]]))
+
+
+def test_copies_and_threads_do_not_share_the_lookup_or_the_lattice():
+    """A shallow copy of a lattice is a whole copy (its node index and store grow in place), a
+    copied field has its own lookup buffers, and threads sharing one field get what one thread
+    gets: the lookup's buffers are per field and held under its lock."""
+    import threading
+
+    field = TurbulentWind(12.0, 0.15, seed=5, duration=120.0)
+    points = np.array([[0.0, 0.0, 25.0], [3.0, -7.0, 30.0], [-12.0, 4.0, 18.0]])
+    times = np.linspace(0.0, 60.0, 150)
+    expected = np.array([field.velocity_at(float(t), points) for t in times])
+    lattice = field.lattice
+    twin = copy.copy(lattice)
+    assert twin._index is not lattice._index and twin._store is not lattice._store
+    nodes = len(lattice.nodes)
+    twin.cell_rows(np.array([[40, 40, 4]]))  # grow the copy far away
+    assert len(lattice.nodes) == nodes and len(twin.nodes) > nodes
+    other = copy.copy(field)
+    assert other._out is not field._out
+    np.testing.assert_array_equal(other.velocity_at(7.5, points), field.velocity_at(7.5, points))
+    got = [None] * 4
+
+    def work(i: int) -> None:
+        got[i] = np.array([field.velocity_at(float(t), points) for t in times])
+
+    threads = [threading.Thread(target=work, args=(i,)) for i in range(4)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    for g in got:
+        np.testing.assert_array_equal(g, expected)

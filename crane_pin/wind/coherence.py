@@ -36,6 +36,8 @@ the recursion stages only on the box's faces and the series only near the points
 
 from __future__ import annotations
 
+import copy
+
 import numpy as np
 
 from crane_pin.exceptions import WindSpecError
@@ -221,6 +223,11 @@ class CoherentLattice:
     def __setstate__(self, state: dict) -> None:
         self.__dict__.update(state)
         self._address()
+
+    def __copy__(self) -> CoherentLattice:
+        # a shallow copy would share the node index, the store and the row table, which grow
+        # in place as nodes are built: the two would corrupt each other
+        return copy.deepcopy(self)
 
     def _variance_moments(self, rho: np.ndarray) -> np.ndarray:
         """``M`` (2 components × 8 subsets of the axes ξ, η, ζ): the weights ``1 − s, s`` of

@@ -31,6 +31,7 @@ loses at the frequencies whose coherence across one spacing is low restored exac
 
 from __future__ import annotations
 
+import threading
 from collections.abc import Callable
 
 import numpy as np
@@ -251,6 +252,9 @@ class TurbulentWind(DirectionalWind):
             prm[kernel.P_NORMAL:kernel.P_NORMAL + 2] = self._n
         self._parameters[:, :3] = self._reference
         self._no_box = np.zeros(6, dtype=np.int64)  # an empty box: every cell lacks its nodes
+        # the lookup's buffers are per field: one call at a time may use them (threads sharing
+        # a field wait; copies and unpickled fields get their own buffers and lock)
+        self._lock = threading.Lock()
         self._scratch(8)
 
     def _fit_spline(self) -> None:
@@ -287,13 +291,15 @@ class TurbulentWind(DirectionalWind):
 
     def __getstate__(self) -> dict:
         state = self.__dict__.copy()
-        for key in ("_addresses", "_series_addresses", "_no_lattice", "_inputs", "_outputs"):
+        for key in ("_addresses", "_series_addresses", "_no_lattice", "_inputs", "_outputs",
+                    "_lock", "_times", "_points", "_out", "_cells", "_missing"):
             del state[key]
         return state
 
     def __setstate__(self, state: dict) -> None:
         self.__dict__.update(state)
-        self._address()
+        self._lock = threading.Lock()
+        self._scratch(self._capacity)  # a copy's own buffers, not the original's
 
     def _scratch(self, capacity: int) -> None:
         """(Re)allocate the lookup's buffers for ``capacity`` points: inputs are copied in and
@@ -368,6 +374,13 @@ class TurbulentWind(DirectionalWind):
         lookup = kernel.lattice_kernel()
         if lookup is None:
             return self._evaluate_numpy(times, points, timed)
+        with self._lock:
+            return self._evaluate_compiled(lookup, times, points, timed)
+
+    def _evaluate_compiled(self, lookup: Callable, times: np.ndarray, points: np.ndarray,
+                           timed: bool) -> np.ndarray:
+        """:meth:`evaluate` through the compiled ``lookup``, in this field's buffers (held
+        under its lock)."""
         m = len(points)
         if m > self._capacity:
             self._scratch(max(m, 2 * self._capacity))
