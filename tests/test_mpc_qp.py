@@ -230,3 +230,39 @@ def test_a_reset_controller_repeats_a_fresh_one(qpsol):
     np.testing.assert_array_equal(again, fresh)
     used.reset()
     assert _qp_memory(used) is not first_qp
+
+
+def test_a_backup_qp_that_cannot_answer_in_time_is_not_tried():
+    """A rejected QP answer goes to the backup solver only if the backup's last duration fits
+    in what is left of the deadline: a backup slower than the deadline runs once, then the
+    step fails at once (a counted fallback, the reason said) instead of overrunning."""
+    import time
+
+    ctl = NMPC(_crane_ocp(10), "sqp-rti", qpsol="qrqp", max_wall_ms=20.0)
+    assert not ctl.structured
+    _closed_loop(ctl, 2)
+    sqp = ctl.backend
+    first = sqp._step
+
+    def rejected():  # the first solver's answer failing the KKT check
+        out = first().copy()
+        out[-3] = np.inf
+        return out
+
+    def slow_backup():  # a backup that answers well, but after 40 ms
+        time.sleep(0.04)
+        return first()
+
+    sqp._step, sqp._backup = rejected, slow_backup
+    plant, x = crane2d.plant(), np.zeros(4)
+    times, statuses = [], []
+    for k in range(4):
+        u = ctl.solve(x, crane2d.forecast(k * DT, 10), ref=crane2d.REFERENCE)
+        times.append(ctl.last.wall_ms)
+        statuses.append(ctl.last.status)
+        x = plant(x, u, k * DT).full().ravel()
+    assert sqp.backup_calls == 1 and sqp.backup_skips == 3
+    assert statuses[0] == "timeout"  # answered, but too late
+    assert all(s.startswith("qp_failed: backup QP skipped") for s in statuses[1:])
+    assert max(times[1:]) < 20.0 <= times[0]
+    assert ctl.fallback_reasons == {"timeout": 1, "qp_failed": 3}

@@ -31,7 +31,11 @@ from mpc.nmpc.transcription import Transcription
 #: qrqp: an unforecast gust on a crane (persistence, or an AR forecast that falls back to it) moves
 #: ~20 constraints in one step; 22 iterations at ~0.6 ms each were measured, and with a cap of 10
 #: those steps ran the osqp backup instead at ~100 ms each, so 30 bounds the step and keeps them.
-QP_MAX_ITER = {"qpoases": 200, "daqp": 200, "qrqp": 30, "hpipm": 50, "osqp": 4000}
+#: osqp (the general-sparse path's backup): at its default 4000 iterations a backup step on the
+#: shipyard gantry took up to 374 ms (the demo's transport in a gust, perfect forecast: one late
+#: step); 300 bound it to ~70 ms with the same fallbacks (1) and the in-time backup answer of
+#: the run without preview still accepted.
+QP_MAX_ITER = {"qpoases": 200, "daqp": 200, "qrqp": 30, "hpipm": 50, "osqp": 300}
 
 #: Relative stationarity residual above which a QP solution is rejected.
 QP_KKT_TOL = 1e-5
@@ -145,6 +149,9 @@ class GaussNewtonSQP:
         self._backup = (None if backup_qpsol in (None, self.qpsol) else
                         self._buffered(self._build_step(qp_data, H, Jg, backup_qpsol, None)))
         self.backup_calls = 0
+        # QP answers the backup was not tried for, because it would have answered too late
+        # (its last duration [ms] :attr:`backup_ms`, 0 until it has run once)
+        self.backup_skips, self.backup_ms = 0, 0.0
         self._used = False
 
     def _buffered(self, step: ca.Function) -> Callable[[], np.ndarray]:
@@ -180,7 +187,8 @@ class GaussNewtonSQP:
             opts.update({"print_iter": False, "print_header": False, "print_info": False,
                          "max_iter": QP_MAX_ITER["qrqp"]})
         elif qpsol == "osqp":
-            opts["osqp"] = {"verbose": False, "eps_abs": 1e-7, "eps_rel": 1e-7, "polish": True}
+            opts["osqp"] = {"verbose": False, "eps_abs": 1e-7, "eps_rel": 1e-7, "polish": True,
+                            "max_iter": QP_MAX_ITER["osqp"]}
         elif qpsol == "hpipm":
             N = tr.ocp.N
             opts.update({"N": N, "nx": [nx] * (N + 1), "nu": [tr.nz - nx] * N + [0],
@@ -222,11 +230,24 @@ class GaussNewtonSQP:
         while it < self.max_iter:
             out = self._step()
             it += 1
+            skipped = ""
             if not _qp_accepted(out) and self._backup is not None:
-                out = self._backup()
-                self.backup_calls += 1
+                # the backup only where it can answer in time: osqp on a 3-D crane takes
+                # 100-400 ms against a 50 ms deadline, a late answer the loop rejects anyway,
+                # so the step would have overrun for nothing (issue 12: no step past the
+                # deadline); its last duration is the estimate
+                elapsed = (time.perf_counter() - t0) * 1e3
+                if elapsed + self.backup_ms <= self.max_wall_ms:
+                    tb = time.perf_counter()
+                    out = self._backup()
+                    self.backup_ms = (time.perf_counter() - tb) * 1e3
+                    self.backup_calls += 1
+                else:
+                    self.backup_skips += 1
+                    skipped = (f": backup QP skipped, its last answer took {self.backup_ms:.0f} "
+                               f"ms ({elapsed:.1f} of {self.max_wall_ms:.0f} ms spent)")
             if not (_qp_accepted(out) and np.isfinite(out[-1])):
-                return w0, lam_x0, lam_g0, "qp_failed", False, it
+                return w0, lam_x0, lam_g0, "qp_failed" + skipped, False, it
             z[:2 * nw + ng] = out[:2 * nw + ng]
             if self.max_iter > 1 and out[-1] <= self.tol:
                 status = "converged"
