@@ -258,7 +258,8 @@ def carriage_events(crane: Crane, t: np.ndarray, q: np.ndarray, v: np.ndarray, u
             k = int(fast[0])
             out.append(f"{role} exceeded its speed limit {model.velocityLimit[i]:g} m/s from "
                        f"t = {t[k]:.2f} s (peak {np.max(np.abs(v[:, i])):.2f} m/s)")
-    if carriages is not None:
+    if carriages is not None and any(a.mode == "braked" for a in carriages.axes):
+        # the forces of every row, only where a brake can slip (4 ms of a 20-s chain run)
         forces = np.array([carriages.forces(qq, vv) for qq, vv in zip(q, v)])
         for k, a in enumerate(carriages.axes):
             if a.mode == "braked" and np.any(np.abs(forces[:, k]) >= a.force_limit * (1 - 1e-9)):
