@@ -91,6 +91,25 @@ def test_cli_says_so_with_brakes_and_drives_too(tmp_path, mode):
     assert ("brake reached its holding force" in result.output) == (mode == "braked")
 
 
+@pytest.mark.parametrize("integrator", ["dopri5", "rk4"])
+def test_the_checks_read_the_run_between_wide_rows(crane, integrator):
+    # rows 1 s apart step over the trolley's 0.36 s buffer contact at t = 0.3 s: the checks
+    # read the run itself (every step of rk4, every 0.05 s of dopri5), the rows stay the rows
+    kw = {"duration": 5.0, "q0": {"trolley_travel": 24.5}, "v0": {"trolley_travel": 1.9},
+          "integrator": integrator}
+    coarse = simulate(crane, sample_dt=1.0, **kw)
+    fine = simulate(crane, sample_dt=0.05 if integrator == "dopri5" else None, **kw)
+    buffer = [e for e in coarse.info["carriage_events"] if "rail-end buffer" in e]
+    assert buffer and buffer[0].startswith("trolley reached its travel limit [-25, 25] m at "
+                                           "t = 0.")
+    assert coarse.info["carriage_events"] == fine.info["carriage_events"]
+    in_rows = coarse.t[coarse.q[:, crane.q_index("trolley_travel")] > 25.0]
+    assert len(in_rows) == 0 or in_rows[0] > 1.0     # the rows miss the first contact
+    rows = np.searchsorted(fine.t, coarse.t - 1e-9)
+    np.testing.assert_allclose(fine.t[rows], coarse.t, atol=1e-12)
+    np.testing.assert_allclose(fine.q[rows], coarse.q, atol=1e-12)
+
+
 def test_unknown_axis_is_an_error(crane):
     with pytest.raises(SimulationError, match="'hoist' is not a travel axis"):
         Carriages(crane, {"hoist": "braked"})

@@ -214,7 +214,11 @@ def simulate(
         traj.info["carriage_force"] = {
             "roles": list(held.modes),
             "values": [held.forces(q, v).tolist() for q, v in zip(traj.q, traj.v)]}
-    for event in carriage_events(the_crane, traj.t, traj.q, traj.v, traj.u, held):
+    # the run's own check reads it between wide rows too; a loaded record has only its rows
+    events = traj.info.get("carriage_events")
+    if events is None:
+        events = carriage_events(the_crane, traj.t, traj.q, traj.v, traj.u, held)
+    for event in events:
         echo(f"warning: {event}")
     traj.save(output)
     from crane_pin.simulation.metrics import quasi_static_angles

@@ -10,6 +10,7 @@ from typing import Any
 import numpy as np
 
 from crane_pin import laws
+from crane_pin.dynamics.carriages import carriage_events
 from crane_pin.dynamics.constrained import Assembly, assemble_state, dynamics_for
 from crane_pin.dynamics.forward import CraneDynamics
 from crane_pin.exceptions import SimulationError, SymbolicError
@@ -35,6 +36,11 @@ RTOL, ATOL = 1e-7, 1e-8
 SAMPLE_DT = 0.05
 #: Longest dopri5 step [s].
 MAX_STEP = 0.1
+#: Widest spacing [s] at which the rail-end and speed-limit checks (``info["carriage_events"]``)
+#: read a dopri5 run, whatever its rows: a buffer contact lasts about π/ω_d ≈ 0.36 s
+#: (ω_s = 10 rad/s, ζ = 0.5, :mod:`crane_pin.dynamics.carriages`), which rows 1 s apart step
+#: over (measured: a 0.087 m run-in at t = 0.3 s reported as 0.012 m at t = 4 s).
+EVENT_DT = SAMPLE_DT
 
 log = logging.getLogger(__name__)
 
@@ -160,7 +166,9 @@ def simulate(crane: Crane, controller: CraneController | None = None,
     Trajectory
         ``info`` holds ``integrator``, ``engine``, ``dt`` (row spacing), ``steps``,
         ``rejected_steps``, ``rtol``/``atol``, ``wall_time_s`` and ``real_time_factor`` (of the
-        integration), ``setup_time_s`` (building or loading the compiled twin).
+        integration), ``setup_time_s`` (building or loading the compiled twin) and
+        ``carriage_events`` (rail-end buffers reached, speed limits exceeded, brakes slipping:
+        one sentence each, read at least every :data:`EVENT_DT` whatever the rows).
     """
     if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0):
         raise SimulationError(f"duration must be finite and > 0, got {duration!r}")
@@ -290,14 +298,20 @@ def _simulate_dopri(crane: Crane, ctrl: CraneController, wind: WindField, durati
     ts = np.arange(n + 1) * (duration / n)
     ts[-1] = duration
 
+    # the checks' times: every row and, between rows wider than EVENT_DT, evenly spaced ones
+    # (the rows are every k-th of them, exactly)
+    k = max(1, math.ceil((duration / n) / EVENT_DT - 1e-9))
+    probe = np.r_[(ts[:-1, None] + np.arange(k) * (duration / n / k)).ravel(), ts[-1]]
+
     every_step = control_dt is None and not constant
     wall0 = time.perf_counter()
     run = integrate(stepper, np.concatenate([q, v]), duration, policy, control_dt, every_step,
-                    rtol, atol, max_step, on_instant=check, sample_times=ts)
+                    rtol, atol, max_step, on_instant=check, sample_times=probe)
     wall = time.perf_counter() - wall0
     if not np.all(np.isfinite(run.x_end)):
         raise SimulationError(f"the state became non-finite by t = {duration} s")
-    xs = run.samples
+    events = _carriage_events(crane, dyn, probe, run.samples, run.inputs(probe))
+    xs = run.samples[::k]
     us = run.inputs(ts)
     if hasattr(stepper, "outputs"):
         out = stepper.outputs(xs)
@@ -314,10 +328,20 @@ def _simulate_dopri(crane: Crane, ctrl: CraneController, wind: WindField, durati
                       "control_dt": control_dt, "wind": repr(wind),
                       "controller": repr(ctrl), "wall_time_s": wall, "setup_time_s": setup,
                       "real_time_factor": duration / wall if wall > 0 else math.inf})
+    traj.info["carriage_events"] = events
     if note is not None:
         traj.info["engine_note"] = note
     _controller_info(traj, ctrl)
     return traj
+
+
+def _carriage_events(crane: Crane, dyn: CraneDynamics, ts: np.ndarray, xs: np.ndarray,
+                     us: np.ndarray) -> list[str]:
+    """:func:`~crane_pin.dynamics.carriages.carriage_events` of the run's states ``xs`` at
+    ``ts`` [s] (finer than the rows where they are wide), with the run's own carriages."""
+    nq = crane.nq
+    return carriage_events(crane, ts, xs[:, :nq], xs[:, nq:], us,
+                           getattr(dyn, "carriages", None))
 
 
 def _controller_info(traj: Trajectory, ctrl: CraneController) -> None:
@@ -394,7 +418,8 @@ def _simulate_rk4(crane: Crane, ctrl: CraneController, wind_field: WindField, du
                       "integrator": "rk4", "engine": "pinocchio", "step": dt, "steps": n,
                       "control_dt": every * dt, "wind": repr(wind_field),
                       "controller": repr(ctrl), "wall_time_s": wall,
-                      "real_time_factor": duration / wall if wall > 0 else math.inf})
+                      "real_time_factor": duration / wall if wall > 0 else math.inf,
+                      "carriage_events": _carriage_events(crane, dyn, ts, xs, us)})
     _controller_info(traj, ctrl)
     return traj
 
