@@ -90,6 +90,7 @@ SLOW_TESTS: dict[str, dict[str, float]] = {
         'test_compiled_closed_loop_equals_the_pinocchio_path['
         'gust:6:8:t0=1:rise=2@60-None-1e-05]': 2.7,
         'test_multi_rope_block_runs_on_pinocchio_to_the_same_bar': 4.8,
+        'test_foreign_named_cad_crane_started_in_all_modes[shipyard_gantry_chain-0.05]': 6.0,
         'test_shipped_eight_link_chain_started_in_all_modes': 3.1,
         'test_tolerance_is_a_convergence_knob': 1.5,
     },
