@@ -35,7 +35,7 @@ SLOW_MODULES = {
 
 
 #: Single tests marked ``slow`` by their measured time: every test of the quick subset that took
-#: 1 s or more (wall [s], in ``python -m pytest -m "not slow" --junitxml`` on the loaded 2-core
+#: ~0.9 s or more (wall [s], in ``python -m pytest -m "not slow" --junitxml`` on the loaded 2-core
 #: machine, load ~9, where wall was ~3x CPU; the first test of a module carries its imports).
 #: Keyed by module, then by test id (``name[params]`` for one parametrisation).
 SLOW_TESTS: dict[str, dict[str, float]] = {
@@ -48,9 +48,12 @@ SLOW_TESTS: dict[str, dict[str, float]] = {
         'test_margins_of_a_known_loop': 1.4,
     },
     'test_bad_input.py': {
+        'test_trajectory_files_are_written_whole_and_a_truncated_one_is_refused[.csv]': 0.85,
         'test_simulate_and_analyze_read_one_wind_grammar': 14.4,
     },
     'test_carriages.py': {
+        'test_cli_says_so_with_brakes_and_drives_too[braked]': 1.2,
+        'test_cli_says_so_with_brakes_and_drives_too[driven]': 1.2,
         'test_braked_carriages_hold_in_20_m_s_wind': 11.5,
         'test_buffers_stop_a_carriage_at_the_rail_end': 3.5,
         'test_cli_says_so_and_records_the_brake_force': 3.3,
@@ -84,6 +87,10 @@ SLOW_TESTS: dict[str, dict[str, float]] = {
         'test_hook_wind_for_every_body_is_biased': 52.1,
     },
     'test_integration_accuracy.py': {
+        'test_compiled_closed_loop_equals_the_pinocchio_path['
+        'gust:6:8:t0=1:rise=2@60-1e-10-1e-08]': 2.3,
+        'test_three_link_rope_with_three_different_link_angles[1]': 1.7,
+        'test_a_library_recorded_by_other_code_is_rebuilt_not_loaded': 0.9,
         'test_compiled_closed_loop_equals_the_pinocchio_path[const:6@60-1e-10-1e-09]': 5.1,
         'test_compiled_closed_loop_equals_the_pinocchio_path['
         'gust:6:8:t0=1:rise=2@60-1e-10-1e-06]': 7.2,
@@ -113,6 +120,8 @@ SLOW_TESTS: dict[str, dict[str, float]] = {
         'test_timeout_applies_shifted_previous_plan_and_is_counted': 19.0,
     },
     'test_mpc_qp.py': {
+        'test_daqp_warm_start_from_the_shifted_working_set_reduces_qp_iterations': 1.1,
+        'test_a_reset_controller_repeats_a_fresh_one[qpoases]': 0.9,
         'test_a_reset_controller_repeats_a_fresh_one[None]': 3.0,
         'test_a_reset_controller_repeats_a_fresh_one[osqp]': 3.8,
         'test_capped_qp_returns_a_feasible_input_or_falls_back[full]': 4.1,
@@ -152,6 +161,10 @@ SLOW_TESTS: dict[str, dict[str, float]] = {
         'test_noise_has_its_standard_deviation': 2.5,
     },
     'test_simulation.py': {
+        'test_two_link_chain_with_light_rope_tends_to_the_simple_pendulum': 1.3,
+        'test_static_sway_angle_in_steady_wind': 1.0,
+        'test_small_angle_period[25.0]': 0.9,
+        'test_energy_drift_60s_free_swing_lab_scale': 0.9,
         'test_rk4_default_step_hook_error_lab_pendulum': 17.4,
         'test_rk4_default_step_hook_error_shipyard_gantry': 11.8,
     },
@@ -201,6 +214,7 @@ SLOW_TESTS: dict[str, dict[str, float]] = {
         'test_wind_writes_the_field_at_each_point': 2.8,
     },
     'test_wind_field.py': {
+        'test_default_tolerances_keep_the_hook_within_the_bar_in_spatial_turbulence': 4.2,
         'test_a_run_whose_lattice_would_not_fit_is_refused_before_it_starts': 1.9,
         'test_a_travelling_point_keeps_series_only_along_its_path': 1.3,
         'test_the_compiled_lookup_equals_the_numpy_path': 4.2,

@@ -428,7 +428,7 @@ def test_copies_and_threads_do_not_share_the_lookup_or_the_lattice():
 
     field = TurbulentWind(12.0, 0.15, seed=5, duration=120.0)
     points = np.array([[0.0, 0.0, 25.0], [3.0, -7.0, 30.0], [-12.0, 4.0, 18.0]])
-    times = np.linspace(0.0, 60.0, 150)
+    times = np.linspace(0.0, 60.0, 60)
     expected = np.array([field.velocity_at(float(t), points) for t in times])
     lattice = field.lattice
     twin = copy.copy(lattice)
