@@ -14,6 +14,8 @@ Laws (docs/physics.md §2):
   :func:`drag_force_jacobian`);
 - joint friction ``τ_f = −d v − c tanh(v / v_s)`` [N or N·m] (:func:`friction_torque`,
   derivative :func:`friction_slope`);
+- the rail-end buffers (:func:`buffer_force`) and the brake or drive that holds a travel axis
+  (:func:`hold_force`);
 - the classic RK4 step (:func:`rk4_step`);
 - the sway angles from vertical ``(atan2(Δx, −Δz), atan2(Δy, −Δz))`` [rad] (:func:`sway_angles`,
   derivative :func:`sway_angles_jacobian`), and the joint angles of a single rope along the
@@ -220,6 +222,39 @@ def buffer_force(x: Any, xd: Any, lower: float, upper: float, stiffness: float, 
     push_up = xp.fmax(0.0, stiffness * dl - damping * xp.fmin(dl / engage, 1.0) * xd)
     return xp.where(du > 0, push_down, xp.where(dl > 0, push_up, 0.0))
 
+
+def hold_force(x: Any, xd: Any, hold: Any, mass: float, bandwidth: float, force_limit: float,
+               speed_limit: float | None = None, xp: Namespace | None = None) -> Any:
+    """Brake or drive force [N] holding a travel axis at ``hold`` [m] (docs/physics.md §2).
+
+    The critically damped position loop ``F = sat(k (x_h − x) − c ẋ, F_max)`` with
+    ``k = m ω²``, ``c = 2 m ω`` on the carried mass ``m`` at the bandwidth ``ω``, saturated at
+    ``±F_max``; with a speed limit ``v_max`` (a drive) it pushes no further in the direction of
+    travel once ``|ẋ| ≥ v_max`` (``F = 0`` there when ``F ẋ > 0``). A brake has no speed limit.
+
+    Parameters
+    ----------
+    x, xd : float, array or CasADi expression
+        Axis position [m] and speed [m/s].
+    hold : float, array or CasADi expression
+        Held position ``x_h`` [m].
+    mass : float
+        ``m`` [kg].
+    bandwidth : float
+        ``ω`` [rad/s].
+    force_limit : float
+        ``F_max`` [N].
+    speed_limit : float, optional
+        ``v_max`` [m/s]; ``None`` for none.
+    xp : Namespace, optional
+        Default :func:`namespace` of ``x``, ``xd`` and ``hold``.
+    """
+    xp = xp or namespace(x, xd, hold)
+    force = mass * bandwidth * bandwidth * (hold - x) - 2 * mass * bandwidth * xd
+    force = xp.fmin(xp.fmax(force, -force_limit), force_limit)
+    if speed_limit is None:
+        return force
+    return xp.where(abs(xd) >= speed_limit, xp.where(force * xd > 0, 0.0, force), force)
 
 def rk4_step(stage: Callable[[float, Any], Any], x: Any, h: Any) -> Any:
     """One classic Runge–Kutta step ``x(t) → x(t + h)`` (docs/physics.md §2, Hairer et al.)::

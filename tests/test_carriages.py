@@ -1,6 +1,7 @@
 """Carriages: brakes hold in a storm, drives hold position, buffers stop a carriage at the rail
-end in every mode (free included, on both engines and in the twin), and a run that reaches a rail
-end or a speed limit says so."""
+end in every mode (free included, on both engines and in the twin), the compiled engine brakes
+and drives as the Pinocchio path does, and a run that reaches a rail end or a speed limit says
+so."""
 
 from __future__ import annotations
 
@@ -80,7 +81,7 @@ def test_cli_says_so_and_records_the_brake_force(tmp_path):
 
 @pytest.mark.parametrize("mode", ["braked", "driven"])
 def test_cli_says_so_with_brakes_and_drives_too(tmp_path, mode):
-    # the trolley thrown at its rail end at 1.9 m/s (limit 0.6 m/s) on the Pinocchio path
+    # the trolley thrown at its rail end at 1.9 m/s (limit 0.6 m/s), on the compiled engine
     result = runner.invoke(app, ["simulate", "shipyard_gantry", "--duration", "3", "--q0",
                                  "trolley_travel=24.5", "--v0", "trolley_travel=1.9",
                                  "--carriages", mode, "-o", str(tmp_path / "run.csv")])
@@ -166,3 +167,59 @@ def test_free_buffers_act_only_past_the_travel_limits(crane):
                                    rtol=1e-9, atol=1e-9)
     # the third state leaves the gantry's buffer (at 1.5 m/s out of it): it does not pull
     assert free.carriages.torque(q, v)[g] == 0.0
+
+
+@pytest.mark.parametrize("mode, case", [("braked", "wind"), ("driven", "wind"),
+                                        ("driven", "move"), ("braked", "slip")])
+def test_the_compiled_engine_brakes_and_drives_as_the_pinocchio_path(crane, mode, case):
+    # The twin has the brakes and drives (the hold positions an input of its library): a braked
+    # or driven run is compiled by default and equals the Pinocchio path, in a 20 m/s storm,
+    # during a move the drive makes to a hold 3 m and 2 m away (at its speed limit), and with a
+    # brake slipping at its holding force under carriages thrown at 0.5 m/s
+    kw = {"wind": "const:20@45", "duration": 20.0, "rtol": 1e-10, "atol": 1e-12}
+    if case == "slip":
+        kw["v0"] = {"gantry_travel": 0.5, "trolley_travel": -0.4}
+    runs = {}
+    for engine in ("pinocchio", "auto"):
+        dyn = dynamics_for(crane, carriages=mode)
+        if case == "move":
+            dyn.carriages.hold["gantry"] += 3.0
+            dyn.carriages.hold["trolley"] -= 2.0
+        runs[engine] = simulate(crane, dynamics=dyn, engine=engine, **kw)
+    pin_run, compiled = runs["pinocchio"], runs["auto"]
+    assert compiled.info["engine"] == "compiled" and "engine_note" not in compiled.info
+    assert pin_run.info["engine"] == "pinocchio"
+    # measured: 2e-14 m (storm), 7e-9 m (move), 1.1e-8 m (slip): the kinks of the speed limit
+    # and of the saturation cost the error control a little on both engines
+    tol = 1e-8 if case == "wind" else 3e-8
+    assert np.max(np.abs(compiled.hook - pin_run.hook)) < tol
+    np.testing.assert_allclose(compiled.q, pin_run.q, rtol=0, atol=3 * tol)
+    assert compiled.info["carriage_events"] == pin_run.info["carriage_events"]
+    g = crane.q_index("gantry_travel")
+    if case == "move":    # it moved, at the drive's speed limit
+        assert abs(compiled.q[-1, g] - 3.0) < 0.1
+        assert any("gantry exceeded its speed limit" in e
+                   for e in compiled.info["carriage_events"])
+    if case == "slip":
+        assert any("brake reached its holding force" in e
+                   for e in compiled.info["carriage_events"])
+
+
+def test_the_compiled_twin_takes_the_hold_positions_as_inputs(crane):
+    # one library per carriage modes, whatever the hold; the free crane's has no extra inputs
+    from crane_pin.simulation import compiled
+
+    braked = Carriages(crane, "braked")
+    assert compiled._engine_key(crane, 1.2, 0.01) != compiled._engine_key(
+        crane, 1.2, 0.01, tuple((a.role, a.mode) for a in braked.held))
+    free = compiled.CompiledStepper(crane, None, 1e-7, 1e-8, 1.2, 0.01)
+    assert free._f.args[1].size == len(crane.actuators)
+    braked.hold["gantry"] = 4.0
+    stepper = compiled.CompiledStepper(crane, None, 1e-7, 1e-8, 1.2, 0.01, carriages=braked)
+    assert stepper._f.args[1].size == len(crane.actuators) + 2
+    x = np.concatenate([crane.q0, np.zeros(crane.nv)])
+    dyn = CraneDynamics(crane, carriages=braked)
+    u = np.array([1e3, -2e3])
+    np.testing.assert_allclose(stepper.derivative(0.0, x, u), dyn.rhs(0.0, x, u, None),
+                               rtol=1e-12, atol=1e-12)
+    assert dyn.rhs(0.0, x, u, None)[crane.nv + crane.q_index("gantry_travel")] > 0.1

@@ -428,3 +428,63 @@ def test_every_buffer_use_follows_a_doubled_law(monkeypatch):
     twice = uses()
     for name in base:
         assert twice[name] == pytest.approx(2 * base[name], rel=1e-15), name
+
+
+# --- brakes and drives ------------------------------------------------------------------------
+
+def test_hold_law_closed_form_and_numpy_equals_casadi():
+    m, w, f_max, v_max, hold = 2e3, 3.0, 5e3, 0.6, 0.25
+    x = np.array([0.25, 0.3, 0.1, -2.0, 2.0, 0.4, -2.0, -2.0, -2.0])
+    xd = np.array([0.0, 0.1, -0.2, 0.0, 0.0, -0.7, 0.7, 0.6, 0.59])
+    for speed_limit in (None, v_max):
+        expected = []
+        for xi, vi in zip(x, xd):  # the law written out case by case
+            f = m * w ** 2 * (hold - xi) - 2 * m * w * vi
+            f = min(max(f, -f_max), f_max)
+            if speed_limit is not None and abs(vi) >= speed_limit and f * vi > 0:
+                f = 0.0
+            expected.append(f)
+        got = laws.hold_force(x, xd, hold, m, w, f_max, speed_limit)
+        np.testing.assert_allclose(got, expected, rtol=1e-15, atol=0)
+        s, sd, sh = ca.SX.sym("x"), ca.SX.sym("xd"), ca.SX.sym("hold")
+        f = ca.Function("f", [s, sd, sh], [laws.hold_force(s, sd, sh, m, w, f_max, speed_limit)])
+        np.testing.assert_allclose([float(f(a, b, hold)) for a, b in zip(x, xd)], got,
+                                   rtol=1e-15, atol=0)
+    braked = laws.hold_force(x, xd, hold, m, w, f_max)
+    driven = laws.hold_force(x, xd, hold, m, w, f_max, v_max)
+    assert abs(braked[3]) == f_max and braked[6] != 0.0   # saturated; a brake has no speed limit
+    assert driven[6] == 0.0 and driven[5] == braked[5]    # no push beyond the speed limit, only
+    assert driven[7] == 0.0 and driven[8] == braked[8] > 0.0   # at the limit vs just below it
+
+
+@pytest.mark.parametrize("mode", ["braked", "driven"])
+def test_every_brake_and_drive_use_follows_a_doubled_law(monkeypatch, gantry, mode):
+    """The numeric carriages (CraneDynamics) and the twin's brakes and drives follow one law."""
+    from crane_pin.symbolic.twin import casadi_crane_dynamics
+
+    dyn = CraneDynamics(gantry, carriages=mode)
+    q, v = _state(gantry)
+    hold = dyn.carriages.hold_positions() + 0.01
+    axes = [a.index for a in dyn.carriages.held]
+    q[axes], v[axes] = hold - 1e-4, 1e-5               # off the hold, below the force limits
+    for a, h in zip(dyn.carriages.held, hold):
+        dyn.carriages.hold[a.role] = h
+    x, u, w = np.concatenate([q, v]), np.zeros(dyn.nu), np.zeros(2)
+
+    def uses():
+        twin = casadi_crane_dynamics(gantry, carriages=dyn.carriages)
+        free = CraneDynamics(gantry).rhs(0.0, x, u, w)   # the part that is not the hold law
+        return {"forces": dyn.carriages.forces(q, v),
+                "rhs": dyn.rhs(0.0, x, u, w) - free,
+                "twin": np.asarray(twin(x, np.r_[u, hold], w)).ravel() - free}
+
+    base = uses()
+    assert np.all(np.abs(base["forces"]) > 0)
+    assert np.all(np.abs(base["forces"]) < [a.force_limit for a in dyn.carriages.held])
+    np.testing.assert_allclose(base["twin"], base["rhs"], rtol=1e-9, atol=1e-12)
+    assert np.all(np.abs(base["rhs"][gantry.nv + np.array(axes)]) > 1e-6)
+    _doubled(monkeypatch, "hold_force")
+    twice = uses()
+    for name in base:
+        np.testing.assert_allclose(twice[name], 2 * base[name], rtol=1e-9, atol=1e-12,
+                                   err_msg=name)

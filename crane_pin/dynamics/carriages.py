@@ -28,7 +28,9 @@ run-in energy) and the damper engaging over ``δ_e`` = :data:`BUFFER_ENGAGE`, so
 has no jump at contact. A carriage that reaches
 1.9 m/s stops within about ``v/ω_s`` ≈ 0.2 m of the rail end. The CasADi twin has the same
 buffers (:func:`crane_pin.symbolic.twin.crane_acceleration_sx`), so the compiled engine and the
-identification rollout see them too. :func:`carriage_events` tells a run that reached a buffer,
+identification rollout see them too, and, given the carriages, the same brakes and drives
+(:func:`crane_pin.laws.hold_force` through :meth:`Axis.hold_force`, the hold positions an input
+of the twin). :func:`carriage_events` tells a run that reached a buffer,
 exceeded a speed limit or slipped a brake.
 """
 
@@ -127,6 +129,18 @@ class Axis:
     speed_limit: float
     mode: str
 
+    def hold_force(self, x: Any, xd: Any, hold: Any, xp: laws.Namespace | None = None) -> Any:
+        """Brake or drive force [N] at position ``x`` [m] and speed ``xd`` [m/s] holding
+        ``hold`` [m] (:func:`crane_pin.laws.hold_force` with this axis' mode, mass and limits;
+        0 for a free axis): numpy or CasADi (the twin's brakes and drives)."""
+        if self.mode == "braked":
+            return laws.hold_force(x, xd, hold, self.mass, BRAKE_BANDWIDTH, self.force_limit,
+                                   None, xp)
+        if self.mode == "driven":
+            return laws.hold_force(x, xd, hold, self.mass, DRIVE_BANDWIDTH, self.force_limit,
+                                   self.speed_limit, xp)
+        return 0.0
+
 
 class Carriages:
     """Brakes, drives and buffers of a crane's travel axes (module docstring); the buffers act
@@ -181,6 +195,16 @@ class Carriages:
         the travel limits)."""
         return any(a.mode != "free" for a in self.axes)
 
+    @property
+    def held(self) -> tuple[Axis, ...]:
+        """The braked or driven axes, in :attr:`axes` order (the compiled twin takes their
+        hold positions as inputs, :meth:`hold_positions`)."""
+        return tuple(a for a in self.axes if a.mode != "free")
+
+    def hold_positions(self) -> np.ndarray:
+        """The positions [m] the :attr:`held` axes hold, in their order."""
+        return np.array([self.hold[a.role] for a in self.held], dtype=float)
+
     def engage(self, q: np.ndarray) -> None:
         """Brakes and drives hold the axes where they are in ``q`` (the run's start)."""
         self.hold = {a.role: float(q[a.index]) for a in self.axes}
@@ -195,17 +219,7 @@ class Carriages:
             if a.mode == "free":
                 out[k] = f_buffer
                 continue
-            if a.mode == "braked":
-                w = BRAKE_BANDWIDTH
-                f = -a.mass * w * w * (x - self.hold[a.role]) - 2 * a.mass * w * xd
-                f = float(np.clip(f, -a.force_limit, a.force_limit))
-            else:
-                w = DRIVE_BANDWIDTH
-                f = a.mass * w * w * (self.hold[a.role] - x) - 2 * a.mass * w * xd
-                f = float(np.clip(f, -a.force_limit, a.force_limit))
-                if abs(xd) >= a.speed_limit and f * xd > 0:  # at its speed limit: no more push
-                    f = 0.0
-            out[k] = f + f_buffer
+            out[k] = float(a.hold_force(x, xd, self.hold[a.role], laws.NUMPY)) + f_buffer
         return out
 
     def add_torque(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> None:

@@ -35,6 +35,7 @@ import casadi as ca
 import numpy as np
 
 from crane_pin import laws
+from crane_pin.dynamics.carriages import Carriages
 from crane_pin.exceptions import SimulationError
 from crane_pin.model.crane import Crane
 from crane_pin.simulation import dopri
@@ -130,6 +131,11 @@ class CompiledStepper:
         Air density [kg/m³] and Coulomb smoothing velocity, as in :class:`CraneDynamics`.
     cache_dir : str or Path, optional
         Library cache (default :func:`crane_pin.symbolic.codegen.default_cache_dir`).
+    carriages : Carriages, optional
+        The run's brakes and drives (:class:`~crane_pin.dynamics.carriages.Carriages`): their
+        modes are part of the library (:func:`_engine_key`), the positions they hold
+        (:meth:`~crane_pin.dynamics.carriages.Carriages.hold_positions`, read now) an input
+        of it; without braked or driven axes it is the free crane's library.
 
     Raises
     ------
@@ -139,19 +145,26 @@ class CompiledStepper:
 
     def __init__(self, crane: Crane, wind: WindField | None, rtol: float, atol: float,
                  rho: float, coulomb_velocity: float,
-                 cache_dir: str | Path | None = None) -> None:
+                 cache_dir: str | Path | None = None, *,
+                 carriages: Carriages | None = None) -> None:
         self.crane, self.wind = crane, wind
         self.rtol, self.atol = rtol, atol
-        f, probe, lib = _kernels(crane, rho, coulomb_velocity, cache_dir)
+        held = carriages.held if carriages is not None else ()
+        modes = tuple((a.role, a.mode) for a in held)
+        f, probe, lib = _kernels(crane, rho, coulomb_velocity, cache_dir, modes)
         self._f, self._probe = _Buffered(f), _Buffered(probe)
         self._drive, self._outputs_many = lib.crane_dopri_drive, lib.crane_outputs_many
         nb = len(crane.drag_bodies)
         self.nx, self.nu, self.nb = crane.nq + crane.nv, len(crane.actuator_v_indices), nb
+        self._nf = self.nu + len(held)  # the twin's input [u; x_h], the hold positions after u
         self._uniform = is_height_independent(wind)
-        # the driver's parameters [u; w (2 n_b); t_stop; rtol; atol; max_step], the state array
-        # it was last given (and its address), the rows of accepted steps, the counts
-        self._p = np.zeros(self.nu + 2 * nb + 4)
-        self._p[self.nu + 2 * nb + 1: self.nu + 2 * nb + 3] = rtol, atol
+        # the driver's parameters [u; x_h; w (2 n_b); t_stop; rtol; atol; max_step], the state
+        # array it was last given (and its address), the rows of accepted steps, the counts
+        nf = self._nf
+        self._p = np.zeros(nf + 2 * nb + 4)
+        self._p[nf + 2 * nb + 1: nf + 2 * nb + 3] = rtol, atol
+        if held:  # held for the whole run, as the numeric carriages hold them
+            self._p[self.nu:nf] = self._f.args[1][self.nu:] = carriages.hold_positions()
         self._bound = None
         # rows are written into a buffer after the ones already handed out, and a full buffer is
         # replaced by a fresh one, so the views :meth:`segment` returns stay valid (no copies)
@@ -177,7 +190,7 @@ class CompiledStepper:
         self._callback_error: BaseException | None = None
         if self._steady:
             steady = np.zeros(2) if wind is None else np.asarray(wind.velocity(0.0, 10.0), float)
-            self._p[self.nu: self.nu + 2 * nb] = np.tile(steady, nb)
+            self._p[nf: nf + 2 * nb] = np.tile(steady, nb)
             self._f.args[2].reshape(nb, 2)[:] = steady
         else:
             self._callback = _WIND_CALLBACK(self._stage_winds)
@@ -203,7 +216,7 @@ class CompiledStepper:
     def derivative(self, t: float, x: np.ndarray, u: np.ndarray) -> np.ndarray:
         f = self._f
         f.args[0][:] = x
-        f.args[1][:] = u
+        f.args[1][:self.nu] = u
         if not self._steady:
             if self._uniform:
                 w = self.wind.sample(np.array([t]))[0]
@@ -242,7 +255,7 @@ class CompiledStepper:
         buffer, never written again), the number of trials made and the driver's status
         (:data:`~crane_pin.simulation.dopri.LANDED` …).
         """
-        nx, nu, nb = self.nx, self.nu, self.nb
+        nx, nu, nb = self.nx, self._nf, self.nb
         if state is not self._bound:
             # the driver reads and writes the array by address: refuse any other layout
             if not (isinstance(state, np.ndarray) and state.dtype == np.float64
@@ -260,7 +273,7 @@ class CompiledStepper:
             self._rows, self._used, used = np.empty((ROWS_PER_BUFFER, self._width)), 0, 0
             self._rows_at, self._row_bytes = self._rows.ctypes.data, self._rows.strides[0]
         p, ctl = self._p, self._ctl
-        p[:nu] = u
+        p[:self.nu] = u
         p[nu + 2 * nb], p[nu + 2 * nb + 3] = t_stop, max_step
         ctl[2], ctl[3] = self._rows_at + used * self._row_bytes, ROWS_PER_BUFFER - used
         ctl[4], ctl[5], ctl[6] = max_trials, one_step, fresh and self._steady
@@ -321,12 +334,14 @@ _BUILT: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
 def _kernels(crane: Crane, rho: float, coulomb_velocity: float,
-             cache_dir: str | Path | None) -> tuple:
-    """The compiled kernels of a crane, built or loaded from the disk cache once per process."""
-    key = (float(rho), float(coulomb_velocity), None if cache_dir is None else str(cache_dir))
+             cache_dir: str | Path | None, modes: tuple[tuple[str, str], ...] = ()) -> tuple:
+    """The compiled kernels of a crane, built or loaded from the disk cache once per process
+    (``modes``: :func:`_build_kernels`)."""
+    key = (float(rho), float(coulomb_velocity), None if cache_dir is None else str(cache_dir),
+           modes)
     built = _BUILT.setdefault(crane, {})
     if key not in built:
-        built[key] = _build_kernels(crane, rho, coulomb_velocity, cache_dir)
+        built[key] = _build_kernels(crane, rho, coulomb_velocity, cache_dir, modes)
     return built[key]
 
 
@@ -558,21 +573,27 @@ CASADI_SYMBOL_EXPORT int crane_dopri_drive(casadi_int* ctl) {{
 
 
 def _build_kernels(crane: Crane, rho: float, coulomb_velocity: float,
-                   cache_dir: str | Path | None) -> tuple:
+                   cache_dir: str | Path | None,
+                   modes: tuple[tuple[str, str], ...] = ()) -> tuple:
     """The compiled ``f(x, u, w)`` and drag-point probe of a crane (CasADi), and its library
-    (``ctypes``) with the driver and the batched outputs."""
+    (``ctypes``) with the driver and the batched outputs. ``modes``: ``(role, mode)`` of the
+    braked or driven axes, whose brakes and drives the twin then has, ``u`` extended by the
+    positions they hold (:func:`~crane_pin.symbolic.twin.casadi_crane_dynamics`); none: the
+    free crane's library."""
     # the code that writes the C, as loaded in this process, is part of the key, and the library
     # says which code wrote it: a process that imported an older twin or driver reads the newer
     # files in source_digest, so it could record its own library under the newer key
     abi = engine_abi()
-    key = _library_key(crane, rho, coulomb_velocity)
+    key = _library_key(crane, rho, coulomb_velocity, modes)
     library = known_library(key, cache_dir)
     lib = None if library is None else ctypes.CDLL(str(library))
     if lib is not None and _library_abi(lib) != abi:
         lib = None  # written by other code: build (the source-keyed cache is right by content)
     if lib is None:
-        f_sx = casadi_crane_dynamics(crane, rho, coulomb_velocity, wind_per_body=True)
-        nx, nu, nb = crane.nq + crane.nv, len(crane.actuator_v_indices), len(crane.drag_bodies)
+        carriages = Carriages(crane, dict(modes)) if modes else None
+        f_sx = casadi_crane_dynamics(crane, rho, coulomb_velocity, wind_per_body=True,
+                                     carriages=carriages)
+        nx, nu, nb = crane.nq + crane.nv, f_sx.nnz_in(1), len(crane.drag_bodies)
         xs = ca.SX.sym("x", nx)
         probe_sx = ca.Function("crane_probe", [xs], [drag_points_sx(crane, xs)])
         outputs_sx = ca.Function("crane_outputs", [xs], [crane_outputs_sx(crane, xs)])
@@ -638,10 +659,11 @@ def engine_abi() -> int:
 _ABI: int | None = None
 
 
-def _library_key(crane: Crane, rho: float, coulomb_velocity: float) -> str:
+def _library_key(crane: Crane, rho: float, coulomb_velocity: float,
+                 modes: tuple[tuple[str, str], ...] = ()) -> str:
     """:func:`_engine_key` and :func:`engine_abi`: the key the engine's library is recorded
     under."""
-    return f"{_engine_key(crane, rho, coulomb_velocity)}|{engine_abi()}"
+    return f"{_engine_key(crane, rho, coulomb_velocity, modes)}|{engine_abi()}"
 
 
 def _library_abi(lib: ctypes.CDLL) -> int | None:
@@ -660,21 +682,26 @@ ENGINE_SOURCES = ("crane_pin.laws", "crane_pin.symbolic", "crane_pin.dynamics", 
                   "crane_pin.simulation.dopri", "crane_pin.simulation.compiled")
 
 
-def _engine_key(crane: Crane, rho: float, coulomb_velocity: float) -> str:
+def _engine_key(crane: Crane, rho: float, coulomb_velocity: float,
+                modes: tuple[tuple[str, str], ...] = ()) -> str:
     """The key of a crane's engine library in the compile cache: a digest of every number the
     twin is built from (the pickled ``pin.Model`` with its inertias, placements, limits, friction
     and damping, and the crane's drag bodies, hook, roles and loop closures), the physics
     constants, the compiler flags and :data:`ENGINE_SOURCES`; a model changed in place gives a
-    new key."""
+    new key. The ``(role, mode)`` of braked or driven axes (:func:`_build_kernels`) are part of
+    it, their hold positions not (an input); without them the key is the free crane's."""
     import hashlib
     import os
     import pickle
 
     numbers = pickle.dumps((crane.model, crane.drag_bodies, crane.hook_point, crane.roles,
                             crane.closures, crane.suspension_anchor))
-    return "|".join(("crane_engine", hashlib.sha256(numbers).hexdigest(), repr(float(rho)),
-                     repr(float(coulomb_velocity)), " ".join(DRIVER_FLAGS),
-                     os.environ.get("CC", ""), source_digest(ENGINE_SOURCES)))
+    parts = ["crane_engine", hashlib.sha256(numbers).hexdigest(), repr(float(rho)),
+             repr(float(coulomb_velocity)), " ".join(DRIVER_FLAGS), os.environ.get("CC", ""),
+             source_digest(ENGINE_SOURCES)]
+    if modes:
+        parts.append("carriages " + " ".join(f"{role}={mode}" for role, mode in modes))
+    return "|".join(parts)
 
 
 def _cpu_flags(cpuinfo: str = "/proc/cpuinfo") -> tuple[str, ...]:

@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 
 from crane_pin import laws
-from crane_pin.dynamics.carriages import carriage_events
+from crane_pin.dynamics.carriages import Carriages, carriage_events
 from crane_pin.dynamics.constrained import Assembly, assemble_state, dynamics_for
 from crane_pin.dynamics.forward import CraneDynamics
 from crane_pin.exceptions import SimulationError, SymbolicError
@@ -141,8 +141,9 @@ def simulate(crane: Crane, controller: CraneController | None = None,
         Controller sample time [s]; default ``controller.control_dt``, else every step. Every
         controller instant is a step boundary; the forces are held in between.
     dynamics : CraneDynamics, optional
-        Reuse a dynamics object (e.g. with another air density). A subclass (constraint dynamics,
-        carriage modes) runs on the Pinocchio path.
+        Reuse a dynamics object (e.g. with another air density, or braked or driven carriages,
+        which the compiled twin has too, holding where ``dynamics.carriages`` holds when the run
+        starts). A subclass (constraint dynamics) runs on the Pinocchio path.
     integrator : {"dopri5", "rk4"}, optional
         Default ``"rk4"`` if ``dt`` is given, else ``"dopri5"``.
     rtol, atol : float, optional
@@ -216,18 +217,18 @@ def simulate(crane: Crane, controller: CraneController | None = None,
 def compiled_engine_reason(crane: Crane, dynamics: CraneDynamics) -> str | None:
     """Why the compiled twin cannot run ``dynamics`` (``None`` if it can).
 
-    The twin holds the physics of a plain :class:`CraneDynamics` on an open chain: loop closures
-    (constraint dynamics), subclasses (other physics, e.g. braked or driven carriages) and
-    carriage modes other than free stay on the Pinocchio path.
+    The twin holds the physics of a plain :class:`CraneDynamics` on an open chain, its
+    carriages in every mode included (free, braked, driven: the hold positions are an input of
+    the twin): loop closures (constraint dynamics) and subclasses (other physics) stay on the
+    Pinocchio path.
     """
     if crane.closures:
         return f"crane '{crane.name}' has loop closures (constraint dynamics)"
     if type(dynamics) is not CraneDynamics:
         return f"the dynamics are a {type(dynamics).__name__}, not a plain CraneDynamics"
-    carriages = getattr(dynamics, "carriages", None)
-    if carriages is not None and getattr(carriages, "active", True):
-        return (f"the carriages are not all free ({getattr(carriages, 'modes', carriages)}): "
-                "brakes and drives are not in the twin (its rail-end buffers are)")
+    if type(dynamics.carriages) is not Carriages:
+        return (f"the carriages are a {type(dynamics.carriages).__name__}, not the Carriages "
+                "the twin has")
     if crane.nq != crane.nv:
         return f"crane '{crane.name}' has nq = {crane.nq} != nv = {crane.nv}"
     return None
@@ -242,7 +243,8 @@ def _compiled_stepper(crane: Crane, dyn: CraneDynamics, wind: WindField, rtol: f
             from crane_pin.simulation.compiled import CompiledStepper  # loads CasADi on demand
 
             return CompiledStepper(crane, wind, rtol, atol, dyn.drag.rho,
-                                   dyn.friction.coulomb_velocity), None
+                                   dyn.friction.coulomb_velocity,
+                                   carriages=dyn.carriages), None
         except (SymbolicError, OSError) as exc:  # no compiler, an unwritable cache, no library
             reason = str(exc).splitlines()[0]
     if required:

@@ -5,6 +5,7 @@ laws (:mod:`crane_pin.laws`, docs/physics.md §2):
 
     tau   = S u - d v - c tanh(v / v_s)                      (motors, viscous + smoothed Coulomb)
           + F_s(x, xdot) on a travel axis past its URDF limit  (rail-end buffers)
+          + F_h(x, xdot, x_h) on a braked or driven travel axis (brake or drive, given carriages)
     F_b   = 1/2 rho (C_D A)_b |w_b - v_b| (w_b - v_b)         (drag on each drag body b)
     vdot  = ABA(q, v, tau, f_ext),  f_ext_b = (R_b^T F_b, p_b x R_b^T F_b)  in the joint frame
 
@@ -19,7 +20,7 @@ import casadi as ca
 import numpy as np
 
 from crane_pin import laws
-from crane_pin.dynamics.carriages import rail_buffers
+from crane_pin.dynamics.carriages import Carriages, rail_buffers
 from crane_pin.exceptions import SymbolicError
 from crane_pin.laws import AIR_DENSITY, COULOMB_VELOCITY
 from crane_pin.model.crane import Crane
@@ -30,7 +31,8 @@ def crane_acceleration_sx(crane: Crane, q: ca.SX, v: ca.SX, u: ca.SX, w: ca.SX,
                           rho: float = AIR_DENSITY,
                           coulomb_velocity: float = COULOMB_VELOCITY,
                           damping: ca.SX | None = None, friction: ca.SX | None = None,
-                          buffers: bool = True) -> ca.SX:
+                          buffers: bool = True, carriages: Carriages | None = None,
+                          hold: ca.SX | None = None) -> ca.SX:
     """Joint accelerations ``vdot`` (nv,) as an SX expression of ``q``, ``v``, ``u``, ``w``.
 
     Parameters
@@ -55,6 +57,13 @@ def crane_acceleration_sx(crane: Crane, q: ca.SX, v: ca.SX, u: ca.SX, w: ca.SX,
         Add the rail-end buffers of the travel axes at their URDF limits
         (:func:`crane_pin.dynamics.carriages.rail_buffers`), as :class:`CraneDynamics` has in
         every carriage mode; they act only past the limits.
+    carriages : Carriages, optional
+        Add the brake or drive force of each braked or driven axis
+        (:attr:`Carriages.held <crane_pin.dynamics.carriages.Carriages.held>`, through
+        :meth:`~crane_pin.dynamics.carriages.Axis.hold_force`), as its :class:`CraneDynamics`
+        has them.
+    hold : ca.SX, optional
+        The positions [m] those axes hold, one per held axis (needed with ``carriages``).
     """
     model = crane.model
     d_all = ca.SX(ca.DM(np.asarray(model.damping, float)) if damping is None else damping)
@@ -76,6 +85,13 @@ def crane_acceleration_sx(crane: Crane, q: ca.SX, v: ca.SX, u: ca.SX, w: ca.SX,
     if buffers:
         for b in rail_buffers(crane):
             tau[b.v_index] = tau[b.v_index] + b.force_sx(q[b.q_index], v[b.v_index])
+    held = carriages.held if carriages is not None else ()
+    if held and (hold is None or hold.numel() != len(held)):
+        raise SymbolicError(f"crane '{crane.name}': the carriages hold {len(held)} axes "
+                            f"({', '.join(a.role for a in held)}), got "
+                            f"{0 if hold is None else hold.numel()} hold positions")
+    for k, a in enumerate(held):
+        tau[a.index] = tau[a.index] + a.hold_force(q[a.index], v[a.index], hold[k], xp)
 
     columns = [ca.SX.zeros(6, 1) for _ in range(model.njoints - 1)]
     for b, body in enumerate(crane.drag_bodies):
@@ -93,14 +109,20 @@ def crane_acceleration_sx(crane: Crane, q: ca.SX, v: ca.SX, u: ca.SX, w: ca.SX,
 
 def casadi_crane_dynamics(crane: Crane, rho: float = AIR_DENSITY,
                           coulomb_velocity: float = COULOMB_VELOCITY,
-                          wind_per_body: bool = False) -> ca.Function:
+                          wind_per_body: bool = False,
+                          carriages: Carriages | None = None) -> ca.Function:
     """CasADi Function ``crane_dynamics(x[nq+nv], u[nu], w[2]) -> xdot[nq+nv]``.
 
     ``xdot = [v; vdot]`` with ``x = [q; v]``: the symbolic equal of
     ``CraneDynamics(crane, rho, coulomb_velocity).rhs(t, x, u, w)`` for a horizontal wind ``w``
     [m/s] (see :func:`crane_acceleration_sx` for the terms). With ``wind_per_body=True`` the wind
     input is ``w[2, n_bodies]``, column ``b`` at ``crane.drag_bodies[b]`` (e.g. a height profile
-    evaluated by the caller), matching ``rhs(t, x, u, w.T)``.
+    evaluated by the caller), matching ``rhs(t, x, u, w.T)``. With ``carriages`` that brake or
+    drive axes (:attr:`Carriages.held <crane_pin.dynamics.carriages.Carriages.held>`) the input
+    ``u`` is ``[u; x_h]``, the positions ``x_h`` [m] they hold appended
+    (:meth:`Carriages.hold_positions <crane_pin.dynamics.carriages.Carriages.hold_positions>`):
+    the hold is set at a run's start, so one library serves every start; the equal of
+    ``CraneDynamics(crane, rho, coulomb_velocity, carriages)``.
 
     Raises
     ------
@@ -114,9 +136,15 @@ def casadi_crane_dynamics(crane: Crane, rho: float = AIR_DENSITY,
             f"crane '{crane.name}': the twin's state x = [q; v] needs nq == nv, got nq={model.nq}, "
             f"nv={model.nv} (use revolute joints with limits instead of 'continuous' ones)")
     x = ca.SX.sym("x", model.nq + model.nv)
-    u = ca.SX.sym("u", len(crane.actuator_v_indices))
+    nu = len(crane.actuator_v_indices)
+    held = carriages.held if carriages is not None else ()
+    u = ca.SX.sym("u", nu + len(held))
     w = ca.SX.sym("w", 2, len(crane.drag_bodies) if wind_per_body else 1)
     q, v = x[: model.nq], x[model.nq:]
-    vdot = crane_acceleration_sx(crane, q, v, u, w, rho, coulomb_velocity)
+    if held:
+        vdot = crane_acceleration_sx(crane, q, v, u[:nu], w, rho, coulomb_velocity,
+                                     carriages=carriages, hold=u[nu:])
+    else:
+        vdot = crane_acceleration_sx(crane, q, v, u, w, rho, coulomb_velocity)
     return ca.Function("crane_dynamics", [x, u, w], [ca.vertcat(v, vdot)],
                        ["x", "u", "w"], ["xdot"])
