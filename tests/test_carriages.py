@@ -223,3 +223,19 @@ def test_the_compiled_twin_takes_the_hold_positions_as_inputs(crane):
     np.testing.assert_allclose(stepper.derivative(0.0, x, u), dyn.rhs(0.0, x, u, None),
                                rtol=1e-12, atol=1e-12)
     assert dyn.rhs(0.0, x, u, None)[crane.nv + crane.q_index("gantry_travel")] > 0.1
+
+
+@pytest.mark.parametrize("mode", ["free", "braked", {"gantry": "braked", "trolley": "driven"}])
+def test_the_forces_along_a_run_are_the_forces_of_each_state(crane, mode):
+    # the run's checks read every state at once: the same numbers as state by state, on and
+    # off the buffers, saturated or not, below and above the speed limits
+    carriages = Carriages(crane, mode)
+    rng = np.random.default_rng(7)
+    for a in carriages.axes:
+        carriages.hold[a.role] += rng.normal()
+    q, v = crane.q0 + np.zeros((300, 1)), 0.8 * rng.standard_normal((300, crane.nv))
+    q[:, crane.q_index("gantry_travel")] = rng.uniform(-101.0, 101.0, 300)
+    q[:, crane.q_index("trolley_travel")] = rng.uniform(-25.3, 25.3, 300)
+    rows = np.array([carriages.forces(x, xd) for x, xd in zip(q, v)])
+    np.testing.assert_array_equal(carriages.forces_along(q, v), rows)
+    assert np.any(rows != 0.0)

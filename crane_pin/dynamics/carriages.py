@@ -94,6 +94,11 @@ class Buffer:
         return float(laws.buffer_force(x, xd, self.lower, self.upper, self.stiffness,
                                        self.damping, BUFFER_ENGAGE, laws.NUMPY))
 
+    def forces(self, x: np.ndarray, xd: np.ndarray) -> np.ndarray:
+        """:meth:`force` of arrays of positions and speeds, elementwise [N]."""
+        return laws.buffer_force(x, xd, self.lower, self.upper, self.stiffness, self.damping,
+                                 BUFFER_ENGAGE, laws.NUMPY)
+
     def force_sx(self, x: Any, xd: Any) -> Any:
         """:meth:`force` as a CasADi expression of ``x``, ``xd`` (the twin's buffers)."""
         return laws.buffer_force(x, xd, self.lower, self.upper, self.stiffness, self.damping,
@@ -222,6 +227,19 @@ class Carriages:
             out[k] = float(a.hold_force(x, xd, self.hold[a.role], laws.NUMPY)) + f_buffer
         return out
 
+    def forces_along(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """:meth:`forces` of each row of ``q`` ``(n, nq)`` and ``v`` ``(n, nv)``, ``(n, n_axes)``
+        [N], evaluated along the rows at once (a run's every state)."""
+        out = np.zeros((len(q), len(self.axes)))
+        for k, a in enumerate(self.axes):
+            x, xd = q[:, a.index], v[:, a.index]
+            buffer = self._buffer_of.get(a.role)
+            if buffer is not None:
+                out[:, k] = buffer.forces(x, xd)
+            if a.mode != "free":
+                out[:, k] = a.hold_force(x, xd, self.hold[a.role], laws.NUMPY) + out[:, k]
+        return out
+
     def add_torque(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> None:
         """Add the brake, drive and buffer forces to the generalised force ``tau`` [N] in place
         (called at every evaluation of the dynamics: inside the travel of free carriages it
@@ -273,8 +291,7 @@ def carriage_events(crane: Crane, t: np.ndarray, q: np.ndarray, v: np.ndarray, u
             out.append(f"{role} exceeded its speed limit {model.velocityLimit[i]:g} m/s from "
                        f"t = {t[k]:.2f} s (peak {np.max(np.abs(v[:, i])):.2f} m/s)")
     if carriages is not None and any(a.mode == "braked" for a in carriages.axes):
-        # the forces of every row, only where a brake can slip (4 ms of a 20-s chain run)
-        forces = np.array([carriages.forces(qq, vv) for qq, vv in zip(q, v)])
+        forces = carriages.forces_along(q, v)  # every row at once, only where a brake can slip
         for k, a in enumerate(carriages.axes):
             if a.mode == "braked" and np.any(np.abs(forces[:, k]) >= a.force_limit * (1 - 1e-9)):
                 first = int(np.flatnonzero(np.abs(forces[:, k]) >= a.force_limit * (1 - 1e-9))[0])
