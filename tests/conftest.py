@@ -52,6 +52,10 @@ SLOW_TESTS: dict[str, dict[str, float]] = {
         'test_simulate_and_analyze_read_one_wind_grammar': 14.4,
     },
     'test_carriages.py': {
+        'test_the_compiled_engine_brakes_and_drives_as_the_pinocchio_path[braked-wind]': 2.0,
+        'test_the_compiled_engine_brakes_and_drives_as_the_pinocchio_path[driven-wind]': 2.0,
+        'test_the_compiled_engine_brakes_and_drives_as_the_pinocchio_path[driven-move]': 2.0,
+        'test_the_compiled_engine_brakes_and_drives_as_the_pinocchio_path[braked-slip]': 2.0,
         'test_cli_says_so_with_brakes_and_drives_too[braked]': 1.2,
         'test_cli_says_so_with_brakes_and_drives_too[driven]': 1.2,
         'test_braked_carriages_hold_in_20_m_s_wind': 11.5,
