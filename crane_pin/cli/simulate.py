@@ -213,7 +213,7 @@ def simulate(
     if held is not None:
         traj.info["carriage_force"] = {
             "roles": list(held.modes),
-            "values": [held.forces(q, v).tolist() for q, v in zip(traj.q, traj.v)]}
+            "values": held.forces_along(traj.q, traj.v).tolist()}
     # the run's own check reads it between wide rows too; a loaded record has only its rows
     events = traj.info.get("carriage_events")
     if events is None:
