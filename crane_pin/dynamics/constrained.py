@@ -333,6 +333,10 @@ def assemble_state(crane: Crane, q: np.ndarray, v: np.ndarray | None = None,
                                     f"{q[crane.q_index(n)] + diff[crane.v_index(n)]:.4g}"
                                     for n in given_q)
                 hint = f"; the nearest closed configuration has {changes}"
+            else:  # not even freed do they close within the iterations: a singular pose
+                hint = (f"; nor do they close within {tol:g} m with those freed too (smallest "
+                        f"gap {nearest_gap:.3g} m): give fewer of them, e.g. not the block's "
+                        "yaw together with both its horizontal offsets")
         raise AssemblyError(f"q0: the rope loops of '{crane.name}' do not close with the given "
                             f"coordinates ({given}) held: smallest gap {gap:.3g} m (needs "
                             f"< {tol:g} m){hint}")
