@@ -256,6 +256,7 @@ def hold_force(x: Any, xd: Any, hold: Any, mass: float, bandwidth: float, force_
         return force
     return xp.where(abs(xd) >= speed_limit, xp.where(force * xd > 0, 0.0, force), force)
 
+
 def rk4_step(stage: Callable[[float, Any], Any], x: Any, h: Any) -> Any:
     """One classic Runge–Kutta step ``x(t) → x(t + h)`` (docs/physics.md §2, Hairer et al.)::
 

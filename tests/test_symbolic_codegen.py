@@ -59,6 +59,18 @@ def test_known_library_round_trip_and_stale_records(tmp_path):
     assert known_library("a key", tmp_path) is None
 
 
+def test_a_cache_that_cannot_be_written_records_nothing_and_raises_nothing(tmp_path):
+    # the record is a shortcut: an unwritable cache (here a path under a file) must not cost
+    # the compiled engine its library (_compiled_stepper falls back on OSError)
+    from crane_pin.symbolic.codegen import known_library, remember_library
+
+    blocked = tmp_path / "a_file"
+    blocked.write_text("")
+    remember_library("a key", tmp_path / "lib_x.so", blocked)
+    assert known_library("a key", blocked) is None
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a_file"]
+
+
 @pytest.mark.skipif(shutil.which("gcc") is None, reason="needs gcc")
 def test_engine_found_by_key_follows_the_model(tmp_path):
     """The compiled engine is found by the crane's numbers without building its graph; a crane

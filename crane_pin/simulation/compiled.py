@@ -410,9 +410,10 @@ def _driver_source(nx: int, nu: int, nb: int, functions: list[ca.Function]) -> s
     sizes).
 
     ``int crane_dopri_drive(ctl)``, ``ctl`` the control block ``[s, p, rows, capacity,
-    max_trials, one_step, fresh, exchange, wind, accepted, trials]`` (addresses and counts as
-    64-bit integers; ``fresh``: first ``k1 = f(x, u, w)`` in the steady wind; the driver writes
-    the last two), does what the trial loop
+    max_trials, one_step, fresh, exchange, wind, accepted, trials, sample times, their number,
+    the next one, samples]`` (addresses and counts as 64-bit integers; ``fresh``: first
+    ``k1 = f(x, u, w)`` in the steady wind; the driver writes ``accepted``, ``trials`` and the
+    next sample; no samples address: rows of dense coefficients), does what the trial loop
     of :func:`crane_pin.simulation.dopri.integrate` does (land on ``t_stop``, the error test,
     :func:`~crane_pin.simulation.dopri.next_steps`) until it lands,
     until one step is accepted (``one_step``), or until ``capacity`` rows or ``max_trials``
@@ -690,7 +691,6 @@ def _engine_key(crane: Crane, rho: float, coulomb_velocity: float,
     constants, the compiler flags and :data:`ENGINE_SOURCES`; a model changed in place gives a
     new key. The ``(role, mode)`` of braked or driven axes (:func:`_build_kernels`) are part of
     it, their hold positions not (an input); without them the key is the free crane's."""
-    import hashlib
     import os
     import pickle
 

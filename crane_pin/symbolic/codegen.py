@@ -8,11 +8,13 @@ recompiling (``casadi.external``). The cache directory is ``$CRANE_PIN_CACHE`` i
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import os
 import shutil
 import subprocess
 import tempfile
+import threading
 from pathlib import Path
 
 import casadi as ca
@@ -168,8 +170,15 @@ def known_library(key: str, cache_dir: str | Path | None = None) -> Path | None:
 
 def remember_library(key: str, library: Path, cache_dir: str | Path | None = None) -> None:
     """Record ``library`` (a file in the cache) under ``key`` for :func:`known_library`,
-    atomically (a concurrent reader sees the old record or the new one)."""
+    atomically (a concurrent reader sees the old record or the new one). Best effort: the
+    record only saves the next start-up the graph, so a cache that can be read but not written
+    (a shared, prepared one) keeps its libraries usable; the partial file is per thread, as two
+    threads of a process may record at once."""
     index = _index_path(key, cache_dir)
-    partial = index.with_name(f".{index.name}.{os.getpid()}")
-    partial.write_text(f"{key}\n{Path(library).name}\n")
-    os.replace(partial, index)
+    partial = index.with_name(f".{index.name}.{os.getpid()}.{threading.get_ident()}")
+    try:
+        partial.write_text(f"{key}\n{Path(library).name}\n")
+        os.replace(partial, index)
+    except OSError:
+        with contextlib.suppress(OSError):
+            partial.unlink()
