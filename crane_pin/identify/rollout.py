@@ -225,8 +225,8 @@ def _rollout_functions(crane: Crane, names: tuple[str, ...], n: int, dt: float,
     x0s, ths = ca.MX.sym("x0", nx), ca.MX.sym("theta", npar)
     us, wss = ca.MX.sym("u", nu, n), ca.MX.sym("ws", 2 * nb * stages, n)
     pieces, x_start = [], x0s
-    for a, b, refine in segments or ((0, n, False),):
-        roll = steps[refine].mapaccum(f"roll_{a}", b - a)
+    for a, b, fine in segments or ((0, n, False),):  # (not `refine`: the split, used above)
+        roll = steps[fine].mapaccum(f"roll_{a}", b - a)
         piece = roll(x_start, us[:, a:b], wss[:, a:b], ca.repmat(ths, 1, b - a))
         pieces.append(piece)
         x_start = piece[:, -1]
