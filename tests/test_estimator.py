@@ -192,3 +192,32 @@ def test_profile_ratio_and_lag_of_the_hook_wind_model(crane):
     assert a == pytest.approx(1.0) and own < 1e-9
     with pytest.raises(ControllerError, match="profile_exponent"):
         CraneEKF(crane, 0.1, std, profile_exponent=-1.0, compiled=False)
+
+
+def test_the_bank_keeps_its_weights_when_no_likelihood_is_finite(crane):
+    """A singular innovation covariance gives a log-likelihood of ±inf or nan: that filter
+    gets no weight; if no filter has a finite one, the weights stay (counted) instead of nan."""
+    from mpc.crane.estimator import WindModelBank
+
+    std = np.array([1e-3, 1e-3, 5e-3, 5e-3, 0.3, 0.3])
+    bank = WindModelBank(CraneEKF(crane, 0.1, std))
+    bank.initialize(np.concatenate([crane.q0, np.zeros(crane.nv)]), np.array([10.0, 0.0]))
+    y = bank.filters[0].measure(bank.filters[0].x, 0.0)[0].full().ravel()
+    coherent, lagged = bank.filters
+    steps = {f: f.step for f in bank.filters}
+
+    def with_loglik(f, value):
+        def step(u, y):
+            steps[f](u, y)
+            f.loglik = value
+        return step
+
+    coherent.step, lagged.step = with_loglik(coherent, float("nan")), with_loglik(lagged, -3.0)
+    bank.step(np.zeros(2), y)
+    np.testing.assert_array_equal(bank.probabilities, [0.0, 1.0])
+    assert np.all(np.isfinite(bank.x)) and bank.degenerate_steps == 0
+    before = bank.probabilities.copy()
+    lagged.step = with_loglik(lagged, float("inf"))
+    bank.step(np.zeros(2), y)
+    np.testing.assert_array_equal(bank.probabilities, before)
+    assert bank.degenerate_steps == 1 and np.all(np.isfinite(bank.x))

@@ -233,9 +233,10 @@ def test_a_reset_controller_repeats_a_fresh_one(qpsol):
 
 
 def test_a_backup_qp_that_cannot_answer_in_time_is_not_tried():
-    """A rejected QP answer goes to the backup solver only if the backup's last duration fits
-    in what is left of the deadline: a backup slower than the deadline runs once, then the
-    step fails at once (a counted fallback, the reason said) instead of overrunning."""
+    """A rejected QP answer goes to the backup solver only if the backup's time estimate (its
+    last duration, decayed at each skip) fits in what is left of the deadline: a backup slower
+    than the deadline runs once, then the steps fail at once (counted fallbacks, the reason
+    said) instead of overrunning, until the estimate has decayed and it is tried again."""
     import time
 
     ctl = NMPC(_crane_ocp(10), "sqp-rti", qpsol="qrqp", max_wall_ms=20.0)
@@ -266,3 +267,9 @@ def test_a_backup_qp_that_cannot_answer_in_time_is_not_tried():
     assert all(s.startswith("qp_failed: backup QP skipped") for s in statuses[1:])
     assert max(times[1:]) < 20.0 <= times[0]
     assert ctl.fallback_reasons == {"timeout": 1, "qp_failed": 3}
+    # each skip forgets a little of the slow answer (BACKUP_ESTIMATE_DECAY): tried again later
+    for k in range(4, 10):
+        ctl.solve(x, crane2d.forecast(k * DT, 10), ref=crane2d.REFERENCE)
+        if sqp.backup_calls == 2:
+            break
+    assert sqp.backup_calls == 2 and 4 <= sqp.backup_skips <= 8

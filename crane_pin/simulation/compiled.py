@@ -619,8 +619,8 @@ def _build_kernels(crane: Crane, rho: float, coulomb_velocity: float,
 #: The modules whose code writes the engine's C (all imported with this one).
 ABI_MODULES = ("crane_pin.laws", "crane_pin.symbolic.aba", "crane_pin.symbolic.joints",
                "crane_pin.symbolic.spatial", "crane_pin.symbolic.twin",
-               "crane_pin.dynamics.carriages", "crane_pin.simulation.dopri",
-               "crane_pin.simulation.compiled")
+               "crane_pin.dynamics.carriages", "crane_pin.model.crane",
+               "crane_pin.simulation.dopri", "crane_pin.simulation.compiled")
 
 
 def engine_abi() -> int:
@@ -688,17 +688,19 @@ def _engine_key(crane: Crane, rho: float, coulomb_velocity: float,
     """The key of a crane's engine library in the compile cache: a digest of every number the
     twin is built from (the pickled ``pin.Model`` with its inertias, placements, limits, friction
     and damping, and the crane's drag bodies, hook, roles and loop closures), the physics
-    constants, the compiler flags and :data:`ENGINE_SOURCES`; a model changed in place gives a
-    new key. The ``(role, mode)`` of braked or driven axes (:func:`_build_kernels`) are part of
-    it, their hold positions not (an input); without them the key is the free crane's."""
+    constants, the machine, the compiler flags and :data:`ENGINE_SOURCES`; a model changed in
+    place gives a new key on disk (within one process the kernels are kept per crane object: load
+    the crane again after changing its model in place). The ``(role, mode)`` of braked or
+    driven axes (:func:`_build_kernels`) are part of it, their hold positions not (an input);
+    without them the key is the free crane's."""
     import os
     import pickle
 
     numbers = pickle.dumps((crane.model, crane.drag_bodies, crane.hook_point, crane.roles,
                             crane.closures, crane.suspension_anchor))
     parts = ["crane_engine", hashlib.sha256(numbers).hexdigest(), repr(float(rho)),
-             repr(float(coulomb_velocity)), " ".join(DRIVER_FLAGS), os.environ.get("CC", ""),
-             source_digest(ENGINE_SOURCES)]
+             repr(float(coulomb_velocity)), platform.machine(), " ".join(DRIVER_FLAGS),
+             os.environ.get("CC", ""), source_digest(ENGINE_SOURCES)]
     if modes:
         parts.append("carriages " + " ".join(f"{role}={mode}" for role, mode in modes))
     return "|".join(parts)

@@ -436,6 +436,8 @@ class WindModelBank:
         self.nx, self.nz = ekf.nx, ekf.nz
         self.x: np.ndarray | None = None
         self.probabilities = np.full(len(decays), 1.0 / len(decays))
+        #: steps at which no filter's likelihood was a finite number (the weights were kept)
+        self.degenerate_steps = 0
 
     def initialize(self, x0: np.ndarray, w0: np.ndarray) -> None:
         """Start every filter (:meth:`CraneEKF.initialize`) at equal probabilities."""
@@ -449,12 +451,22 @@ class WindModelBank:
         # plain floats: a handful of numpy calls on 2-vectors would cost more than a filter step
         for f in self.filters:
             f.step(u_scaled, y)
-        top = max(f.loglik for f in self.filters)
-        floor = self.switch / len(self.filters)
-        mu = [((1.0 - self.switch) * p + floor) * math.exp(f.loglik - top)
-              for p, f in zip(self.probabilities, self.filters)]
-        total = sum(mu)
-        self.probabilities = np.array(mu) / total
+        # a singular innovation covariance gives a log-likelihood of ±inf or nan: such a
+        # filter gets no weight this step; if none is finite the weights are kept (logged,
+        # counted) rather than turned into nan
+        usable = [f.loglik if math.isfinite(f.loglik) else None for f in self.filters]
+        if all(loglik is None for loglik in usable):
+            self.degenerate_steps += 1
+            log.warning("wind model bank: no filter has a finite likelihood (step %d of that "
+                        "kind); weights kept at %s", self.degenerate_steps,
+                        np.round(self.probabilities, 4).tolist())
+        else:
+            top = max(loglik for loglik in usable if loglik is not None)
+            floor = self.switch / len(self.filters)
+            mu = [((1.0 - self.switch) * p + floor) * (0.0 if loglik is None
+                                                       else math.exp(loglik - top))
+                  for p, loglik in zip(self.probabilities, usable)]
+            self.probabilities = np.array(mu) / sum(mu)
         self._mix()
         return self.x
 

@@ -37,6 +37,9 @@ from mpc.nmpc.transcription import Transcription
 #: the run without preview still accepted.
 QP_MAX_ITER = {"qpoases": 200, "daqp": 200, "qrqp": 30, "hpipm": 50, "osqp": 300}
 
+#: Factor on the backup QP's time estimate [ms] at each step it is skipped for (see
+#: :meth:`GaussNewtonSQP.solve`).
+BACKUP_ESTIMATE_DECAY = 0.8
 #: Relative stationarity residual above which a QP solution is rejected.
 QP_KKT_TOL = 1e-5
 #: Largest bound or constraint violation [units of the constraint row] of an accepted QP solution.
@@ -246,6 +249,9 @@ class GaussNewtonSQP:
                     self.backup_skips += 1
                     skipped = (f": backup QP skipped, its last answer took {self.backup_ms:.0f} "
                                f"ms ({elapsed:.1f} of {self.max_wall_ms:.0f} ms spent)")
+                    # forget a slow answer gradually, so that the backup is tried again after
+                    # a few skips (a 300-ms one after 8 at a 50-ms deadline)
+                    self.backup_ms *= BACKUP_ESTIMATE_DECAY
             if not (_qp_accepted(out) and np.isfinite(out[-1])):
                 return w0, lam_x0, lam_g0, "qp_failed" + skipped, False, it
             z[:2 * nw + ng] = out[:2 * nw + ng]
