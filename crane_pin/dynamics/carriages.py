@@ -216,6 +216,8 @@ class Carriages:
 
     def forces(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """Brake or drive force plus buffer force on each axis, ``(n_axes,)`` [N]."""
+        # :meth:`forces_along` on one state, in floats: this runs inside every evaluation of the
+        # Pinocchio dynamics, where numpy's per-call cost on 1-element arrays would show
         out = np.zeros(len(self.axes))
         for k, a in enumerate(self.axes):
             x, xd = float(q[a.index]), float(v[a.index])

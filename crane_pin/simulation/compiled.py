@@ -45,7 +45,6 @@ from crane_pin.symbolic.codegen import (
     compile_library,
     known_library,
     remember_library,
-    source_digest,
 )
 from crane_pin.symbolic.twin import casadi_crane_dynamics
 from crane_pin.wind.base import WindField
@@ -582,8 +581,8 @@ def _build_kernels(crane: Crane, rho: float, coulomb_velocity: float,
     positions they hold (:func:`~crane_pin.symbolic.twin.casadi_crane_dynamics`); none: the
     free crane's library."""
     # the code that writes the C, as loaded in this process, is part of the key, and the library
-    # says which code wrote it: a process that imported an older twin or driver reads the newer
-    # files in source_digest, so it could record its own library under the newer key
+    # says which code wrote it: a record written by other code (an older twin or driver, or a
+    # key collision) is rebuilt, never driven with another layout
     abi = engine_abi()
     key = _library_key(crane, rho, coulomb_velocity, modes)
     library = known_library(key, cache_dir)
@@ -616,17 +615,20 @@ def _build_kernels(crane: Crane, rho: float, coulomb_velocity: float,
     return f, probe, lib
 
 
-#: The modules whose code writes the engine's C (all imported with this one).
+#: The modules whose code writes the engine's C (all imported with this one): the twin, its
+#: laws, the carriages and buffers, the crane's joint lookups, the tableau, the code generation
+#: and the driver. A change to any of them gives new keys (:func:`engine_abi`).
 ABI_MODULES = ("crane_pin.laws", "crane_pin.symbolic.aba", "crane_pin.symbolic.joints",
                "crane_pin.symbolic.spatial", "crane_pin.symbolic.twin",
-               "crane_pin.dynamics.carriages", "crane_pin.model.crane",
-               "crane_pin.simulation.dopri", "crane_pin.simulation.compiled")
+               "crane_pin.symbolic.codegen", "crane_pin.dynamics.carriages",
+               "crane_pin.model.crane", "crane_pin.simulation.dopri",
+               "crane_pin.simulation.compiled")
 
 
 def engine_abi() -> int:
-    """A 60-bit digest of the byte code and constants of every function and method of
-    :data:`ABI_MODULES` as loaded in this process (the twin, its laws, the tableau, the driver);
-    the library returns it from ``crane_driver_abi()``."""
+    """A 60-bit digest of the CasADi version and of the byte code and constants of every
+    function and method of :data:`ABI_MODULES` as loaded in this process (the code that runs,
+    not the files on disk); the library returns it from ``crane_driver_abi()``."""
     global _ABI
     if _ABI is None:
         import importlib
@@ -644,7 +646,7 @@ def engine_abi() -> int:
                     found += codes(obj, module, f"{prefix}{name}.")
             return found
 
-        digest = hashlib.sha256()
+        digest = hashlib.sha256(ca.__version__.encode())
         for module in ABI_MODULES:
             loaded = importlib.import_module(module)
             for name, code in codes(loaded, module, f"{module}."):
@@ -677,18 +679,13 @@ def _library_abi(lib: ctypes.CDLL) -> int | None:
     return int(function())
 
 
-#: What the engine's generated C is built from besides the crane: the twin, its laws and the
-#: driver. A change to any of these files gives new keys (:func:`_engine_key`).
-ENGINE_SOURCES = ("crane_pin.laws", "crane_pin.symbolic", "crane_pin.dynamics", "crane_pin.model",
-                  "crane_pin.simulation.dopri", "crane_pin.simulation.compiled")
-
-
 def _engine_key(crane: Crane, rho: float, coulomb_velocity: float,
                 modes: tuple[tuple[str, str], ...] = ()) -> str:
     """The key of a crane's engine library in the compile cache: a digest of every number the
     twin is built from (the pickled ``pin.Model`` with its inertias, placements, limits, friction
     and damping, and the crane's drag bodies, hook, roles and loop closures), the physics
-    constants, the machine, the compiler flags and :data:`ENGINE_SOURCES`; a model changed in
+    constants, the machine and the compiler flags (the code is :func:`engine_abi`, which
+    :func:`_library_key` adds); a model changed in
     place gives a new key on disk (within one process the kernels are kept per crane object: load
     the crane again after changing its model in place). The ``(role, mode)`` of braked or
     driven axes (:func:`_build_kernels`) are part of it, their hold positions not (an input);
@@ -700,7 +697,7 @@ def _engine_key(crane: Crane, rho: float, coulomb_velocity: float,
                             crane.closures, crane.suspension_anchor))
     parts = ["crane_engine", hashlib.sha256(numbers).hexdigest(), repr(float(rho)),
              repr(float(coulomb_velocity)), platform.machine(), " ".join(DRIVER_FLAGS),
-             os.environ.get("CC", ""), source_digest(ENGINE_SOURCES)]
+             os.environ.get("CC", "")]
     if modes:
         parts.append("carriages " + " ".join(f"{role}={mode}" for role, mode in modes))
     return "|".join(parts)

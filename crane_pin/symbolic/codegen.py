@@ -129,21 +129,6 @@ def _build(c_file: Path, name: str, what: str, cc: str, flags: tuple[str, ...],
     return library
 
 
-def source_digest(module_names: tuple[str, ...]) -> str:
-    """SHA-256 [hex] of the Python source of the named (imported) modules and of every ``.py``
-    file of the named packages, with the CasADi version: the code a generated library depends on,
-    for keys of :func:`known_library`."""
-    import importlib
-
-    digest = hashlib.sha256(ca.__version__.encode())
-    for name in module_names:
-        path = Path(importlib.import_module(name).__file__)
-        files = sorted(path.parent.glob("*.py")) if path.name == "__init__.py" else [path]
-        for file in files:
-            digest.update(file.name.encode() + file.read_bytes())
-    return digest.hexdigest()
-
-
 def _index_path(key: str, cache_dir: str | Path | None) -> Path:
     cache = Path(cache_dir) if cache_dir is not None else default_cache_dir()
     return cache / f"index_{hashlib.sha256(key.encode()).hexdigest()[:24]}.txt"
@@ -156,7 +141,7 @@ def known_library(key: str, cache_dir: str | Path | None = None) -> Path | None:
     Why: :func:`compile_library` keys a library on its generated source, so a cache hit still
     costs building the CasADi graph and generating the C (0.12 s of a shipyard gantry's
     ``crane-pin simulate`` start-up). A caller that can name everything the source depends on
-    (the model's numbers, the code that builds the graph: :func:`source_digest`) finds the
+    (the model's numbers, the code that builds the graph) finds the
     library by that key instead, without building the graph.
     """
     index = _index_path(key, cache_dir)

@@ -87,7 +87,30 @@ def _wind_parameter(model: PredictionModel, w: ca.SX) -> ca.SX:
     return ca.reshape(ca.repmat(w, n // 2, 1), model.f.size_in(2))
 
 
-class CraneEKF:
+class _EstimateParts:
+    """The parts of an estimate ``x = [crane state (nx); hook wind (2); anemometer wind (2);
+    sway sensor bias]`` (one filter's, or a bank's mixture)."""
+
+    x: np.ndarray | None
+    nx: int
+
+    @property
+    def wind(self) -> np.ndarray:
+        """Estimated wind at the hook [m/s]."""
+        return self.x[self.nx:self.nx + 2].copy()
+
+    @property
+    def anemometer_wind(self) -> np.ndarray:
+        """Estimated wind at the anemometer [m/s]."""
+        return self.x[self.nx + 2:self.nx + 4].copy()
+
+    @property
+    def bias(self) -> np.ndarray:
+        """Estimated sway sensor bias [rad]."""
+        return self.x[self.nx + 4:].copy()
+
+
+class CraneEKF(_EstimateParts):
     """Extended Kalman filter on a :class:`~mpc.crane.model.PredictionModel` plus the hook's
     and the anemometer's wind and the sway bias (the module docstring gives the model).
 
@@ -372,24 +395,8 @@ class CraneEKF:
         self.force = force.copy()
         return self.x
 
-    # -- outputs ---------------------------------------------------------------------------------
-    @property
-    def wind(self) -> np.ndarray:
-        """Estimated wind at the hook [m/s]."""
-        return self.x[self.nx:self.nx + 2].copy()
 
-    @property
-    def anemometer_wind(self) -> np.ndarray:
-        """Estimated wind at the anemometer [m/s]."""
-        return self.x[self.nx + 2:self.nx + 4].copy()
-
-    @property
-    def bias(self) -> np.ndarray:
-        """Estimated sway sensor bias [rad]."""
-        return self.x[self.nx + 4:].copy()
-
-
-class WindModelBank:
+class WindModelBank(_EstimateParts):
     """Two (or more) :class:`CraneEKF` that differ in the hook wind's model only, weighed by how
     well each predicts the measurements: a multiple-model adaptive estimator (Magill 1965;
     Bar-Shalom, Li & Kirubarajan 2001, §11.6).
@@ -477,21 +484,6 @@ class WindModelBank:
             x += p * f.x
             force += p * f.force
         self.x, self.force = x, force
-
-    @property
-    def wind(self) -> np.ndarray:
-        """Estimated wind at the hook [m/s] (the mixture)."""
-        return self.x[self.nx:self.nx + 2].copy()
-
-    @property
-    def anemometer_wind(self) -> np.ndarray:
-        """Estimated wind at the anemometer [m/s] (the mixture)."""
-        return self.x[self.nx + 2:self.nx + 4].copy()
-
-    @property
-    def bias(self) -> np.ndarray:
-        """Estimated sway sensor bias [rad] (the mixture)."""
-        return self.x[self.nx + 4:].copy()
 
 
 class EstimatingController:
