@@ -289,16 +289,41 @@ def test_a_copied_or_unpickled_field_looks_up_its_own_arrays(monkeypatch):
 
 
 def test_the_compiled_recursion_gives_the_numpy_nodes_bit_for_bit(monkeypatch):
-    """The lattice recursion in C (kernel.lattice_mix, one pass) and in numpy (three) round
-    alike: the same nodes, bit for bit, on a box grown along, across and up the wind."""
+    """The lattice's phasors (kernel.lattice_phasors: SplitMix64, the quadrant-reduced
+    polynomials) and its recursion (kernel.lattice_mix, one pass) in C and in numpy round alike:
+    the same nodes, bit for bit, on a box grown along, across and up the wind."""
     points = np.array([[-12.0, 7.0, 18.0], [14.0, -9.0, 31.0], [3.0, 22.0, 4.0]])
     built = TurbulentWind(12.0, 0.15, seed=13, duration=120.0)
     built.velocity_at(1.0, points)
     monkeypatch.setattr(kernel, "lattice_mix", lambda: None)
+    monkeypatch.setattr(kernel, "lattice_phasors", lambda: None)
     plain = TurbulentWind(12.0, 0.15, seed=13, duration=120.0)
     plain.velocity_at(1.0, points)
     assert built.lattice.nodes == plain.lattice.nodes and len(built.lattice) > 50
     assert np.array_equal(built.lattice.series, plain.lattice.series)
+
+
+def test_the_phasors_are_uniform_unit_and_independent_across_nodes():
+    """The phasors a node's key gives are on the unit circle to float rounding, their angles
+    uniform (a Kolmogorov–Smirnov test at 1 %), and two neighbouring nodes' and two frequencies'
+    of one node are uncorrelated: |mean(a b*)| < 3.5/√n, which an independent pair exceeds with
+    probability exp(−3.5²) ≈ 5e-6."""
+    from scipy import stats
+
+    from crane_pin.wind.coherence import _phasors, node_key
+
+    width = 20000
+    keys = np.array([node_key(7, (0, 0, 1)), node_key(7, (0, 0, 2)), node_key(8, (0, 0, 1))],
+                    dtype=np.uint64)
+    z = np.empty((3, width), dtype=np.complex64)
+    _phasors(keys, np.ones(width, dtype=np.float32), z)
+    assert np.abs(np.abs(z) - 1.0).max() < 3e-7
+    angle = (np.angle(z.astype(np.complex128)) / (2 * np.pi)) % 1.0
+    for row in angle:
+        assert stats.kstest(row, "uniform").pvalue > 0.01
+    bound = 3.5 / np.sqrt(width)
+    for a, b in ((z[0], z[1]), (z[0], z[2]), (z[0, :-1], z[0, 1:])):
+        assert abs(np.mean(a * np.conj(b))) < bound
 
 
 def test_moving_the_reference_point_drops_the_lattice_and_keeps_the_series_there():

@@ -27,8 +27,9 @@ by the quintic fraction ``s(θ) = θ³(10 − 15θ + 6θ²)`` on each axis (C2 w
 nodes only, so a point needs the nodes it did with linear weights; the slope across the wind
 vanishes on the node planes, a modelling choice below the spacing the lattice resolves).
 
-Each node's coefficients come from its own seeded generator, so a node's series depends only on the
-seed and its index, not on which nodes were asked for first: the lattice is infinite and is
+Each node's phases come from its own generator (SplitMix64, Steele, Lea & Flood 2014, started at a
+hash of the seed and the node's index), so a node's series depends only on the seed and its
+index, not on which nodes were asked for first: the lattice is infinite and is
 materialised on demand, as a box around the reference node grown one plane at a time, keeping
 the recursion stages only on the box's faces and the series only near the points asked for
 (:meth:`CoherentLattice.materialise`).
@@ -55,7 +56,7 @@ TAPS = np.array([-1, 0, 1, 2])
 #: Node index range of the keys of :func:`_unique_nodes`: |index| < 2**19.
 _KEY_BASE = 2**20
 _KEY_HALF = 2**19
-#: Offset that keeps the lattice indices non-negative in the seed sequence.
+#: Offset that keeps the lattice indices non-negative in a node's key (:func:`node_key`).
 _INDEX_OFFSET = 2**31
 #: Nodes within this many spacings (on every axis) of a node asked for get their series too: a
 #: point that moves on meets them next, so a path rarely needs a node the box left without one.
@@ -113,6 +114,73 @@ def _mix(part: np.ndarray, parent: np.ndarray, rho: np.ndarray, sig: np.ndarray)
                for a in (part, parent)]
     mix(*shape, part.ctypes.data, strides[0].ctypes.data, parent.ctypes.data,
         strides[1].ctypes.data, rho.ctypes.data, sig.ctypes.data)
+
+
+#: SplitMix64's increment and multipliers (Steele, Lea & Flood 2014).
+_GOLDEN, _MIX1, _MIX2 = 0x9E3779B97F4A7C15, 0xBF58476D1CE4E5B9, 0x94D049BB133111EB
+_MASK64 = 2**64 - 1
+#: float(π/2) and the Taylor coefficients of sin (x³ … x⁹) and cos (x² … x¹⁰), as floats: the
+#: numbers of the compiled kernel's PHASOR_* (crane_pin.wind.kernel), written exactly.
+PHASOR_HALF_PI = np.float32(float.fromhex("0x1.921fb6p+0"))
+PHASOR_S = [np.float32(float.fromhex(h)) for h in
+            ("-0x1.555556p-3", "0x1.111112p-7", "-0x1.a01a02p-13", "0x1.71de3ap-19")]
+PHASOR_C = [np.float32(float.fromhex(h)) for h in
+            ("-0x1p-1", "0x1.555556p-5", "-0x1.6c16c2p-10", "0x1.a01a02p-16", "-0x1.27e4fcp-22")]
+
+
+def _mix64(z: int) -> int:
+    """SplitMix64's output function of ``z`` [0, 2⁶⁴), after its increment."""
+    z = (z + _GOLDEN) & _MASK64
+    z = ((z ^ (z >> 30)) * _MIX1) & _MASK64
+    z = ((z ^ (z >> 27)) * _MIX2) & _MASK64
+    return z ^ (z >> 31)
+
+
+def node_key(seed: int, node: tuple[int, int, int]) -> int:
+    """The 64-bit start of node ``(i, j, k)``'s generator under ``seed``: the seed and the three
+    indices chained through SplitMix64's output function, so each node's numbers depend on the
+    seed and its index only."""
+    key = _mix64(int(seed) & _MASK64)
+    for index in node:
+        key = _mix64(key ^ ((int(index) + _INDEX_OFFSET) & _MASK64))
+    return key
+
+
+def _phasors(keys: np.ndarray, scale: np.ndarray, out: np.ndarray) -> None:
+    """``out[g, e] = scale[e] e^{2πi u}`` (complex64, ``(len(keys), width)`` with ``width =
+    scale.size``), ``u = (x_e >> 40) 2⁻²⁴`` for ``x_e`` the ``e``-th SplitMix64 output from
+    ``keys[g]``: the compiled kernel (:func:`crane_pin.wind.kernel.lattice_phasors`), or without
+    a compiler the same float arithmetic in numpy (the same bits): the angle reduced exactly to
+    its quadrant ``k = round(4u)``, ``x = (4u − k) π/2`` in ``[−π/4, π/4]``, Taylor polynomials
+    of sin and cos there (their error is below float's rounding), turned by ``k`` quarters."""
+    compiled = kernel.lattice_phasors()
+    width = scale.size
+    if compiled is not None:
+        compiled(len(keys), width, keys.ctypes.data, scale.ctypes.data, out.ctypes.data)
+        return
+    step = np.arange(1, width + 1, dtype=np.uint64) * np.uint64(_GOLDEN)
+    z = keys[:, None] + step  # wraps modulo 2⁶⁴, as the C arithmetic
+    z = (z ^ (z >> np.uint64(30))) * np.uint64(_MIX1)
+    z = (z ^ (z >> np.uint64(27))) * np.uint64(_MIX2)
+    z ^= z >> np.uint64(31)
+    q = (z >> np.uint64(40)).astype(np.float32) * np.float32(2.0**-22)  # 4u
+    kf = (q + np.float32(0.5)).astype(np.int32).astype(np.float32)
+    k = kf.astype(np.int32)
+    x = (q - kf) * PHASOR_HALF_PI
+    x2 = x * x
+    S, C = PHASOR_S, PHASOR_C
+    sin = x + x * x2 * (S[0] + x2 * (S[1] + x2 * (S[2] + x2 * S[3])))
+    cos = np.float32(1.0) + x2 * (C[0] + x2 * (C[1] + x2 * (C[2] + x2 * (C[3] + x2 * C[4]))))
+    odd = (k & 1).astype(np.float32)
+    half = ((k >> 1) & 1).astype(np.float32)
+    one, two = np.float32(1.0), np.float32(2.0)
+    scale = scale.reshape(-1)
+    a = odd * sin + (one - odd) * cos
+    b = odd * cos + (one - odd) * sin
+    sign_a = one - two * ((k ^ (k >> 1)) & 1).astype(np.float32)
+    pairs = out.view(np.float32).reshape(len(keys), width, 2)
+    pairs[..., 0] = (sign_a * a) * scale
+    pairs[..., 1] = ((one - two * half) * b) * scale
 
 
 def _keys(nodes: np.ndarray) -> np.ndarray:
@@ -185,11 +253,12 @@ class CoherentLattice:
         # same bits as the complex product at half its arithmetic
         self._rho32 = np.repeat(rho.astype(np.float32), 2, axis=1)
         self._sig32 = np.repeat(self.sigma_factor.astype(np.float32), 2, axis=1)
-        # the irfft's scale, the amplitudes and the spline prefilter in one factor
-        self._scale = np.repeat(((0.5 * self.n) * self.amplitudes * spline_prefilter(self.n))
-                                .astype(np.float32), 2, axis=1)
+        # the irfft's scale, the amplitudes and the spline prefilter in one factor (2, n_f)
+        self._scale_uv = ((0.5 * self.n) * self.amplitudes * spline_prefilter(self.n)
+                          ).astype(np.float32)
         self._series_bytes = 2 * self._stride * 4
         self._index: dict[tuple[int, int, int], int] = {}
+        self._work = np.empty(0, dtype=np.complex64)  # see _scratch
         #: (2, 8) variance moments of u and v (see :meth:`_variance_moments`)
         self.variance_moments = self._variance_moments(rho)
         self._moments_t = self.variance_moments.T.copy()
@@ -218,10 +287,12 @@ class CoherentLattice:
     def __getstate__(self) -> dict:
         state = self.__dict__.copy()
         del state["addresses"]  # a copy's arrays live elsewhere
+        state["_work"] = None  # scratch: not worth its tens of MB in a pickle
         return state
 
     def __setstate__(self, state: dict) -> None:
         self.__dict__.update(state)
+        self._work = np.empty(0, dtype=np.complex64)
         self._address()
 
     def __copy__(self) -> CoherentLattice:
@@ -278,34 +349,37 @@ class CoherentLattice:
         return stored * self._series_bytes + faces
 
     def _coefficients(self, nodes: list[tuple[int, int, int]], out: np.ndarray) -> None:
-        """Write the independent unit phasors ``Z = e^{iφ}`` of ``nodes`` into ``out``
-        ``(len(nodes), 2, n_f)`` (complex64); each node's phases come from its own seeded
-        generator, the reference node's are the point series'."""
-        phases = np.empty(out.shape, dtype=np.float32)
-        for g, node in enumerate(nodes):
-            rng = np.random.default_rng([self.seed, *(int(i) + _INDEX_OFFSET for i in node)])
-            rng.random(dtype=np.float32, out=phases[g])
-        phases *= np.float32(2.0 * np.pi)
-        np.cos(phases, out=out.real)
-        np.sin(phases, out=out.imag)
+        """Write the independent phasors ``Z = e^{iφ}`` of ``nodes``, already multiplied by the
+        synthesis' scale (the recursion is linear and its factors real, so scaling the phasors
+        scales the nodes' series alike), into ``out`` ``(len(nodes), 2, n_f)`` (complex64); each
+        node's phases come from its own generator (:func:`node_key`), the reference node's are
+        the point series'."""
+        keys = np.array([node_key(self.seed, node) for node in nodes], dtype=np.uint64)
+        _phasors(keys, self._scale_uv, out.reshape(len(nodes), -1))
         if (0, 0, 0) in nodes:  # the point series' phasors, from its float64 phases
             reference = out[nodes.index((0, 0, 0))]
-            reference.real = np.cos(self.reference_phases)
-            reference.imag = np.sin(self.reference_phases)
+            reference.real = np.cos(self.reference_phases).astype(np.float32) * self._scale_uv
+            reference.imag = np.sin(self.reference_phases).astype(np.float32) * self._scale_uv
+
+    def _scratch(self, shape: tuple[int, ...]) -> np.ndarray:
+        """A complex64 work array of ``shape`` for one plane's stages, reused from plane to
+        plane: a fresh array of tens of MB would be page-faulted (zeroed by the kernel) at its
+        first write on every plane, ~15 % of the synthesis. Nothing keeps a view of it."""
+        size = int(np.prod(shape))
+        if self._work.size < size:
+            self._work = np.empty(size + size // 2, dtype=np.complex64)
+        return self._work[:size].reshape(shape)
 
     def _append(self, nodes: list[tuple[int, int, int]], stage: np.ndarray) -> None:
-        """Store the series of ``nodes`` from their final stages ``X`` ``(m, 2, n_f)``
-        (contiguous; scaled in place, so no longer the stages)."""
+        """Store the series of ``nodes`` from their final (scaled) stages ``X``
+        ``(m, 2, n_f)``."""
         first = len(self.nodes)
         count = first + len(nodes)
         if count > len(self._store):
             self._grow(count)
-        scaled = stage.view(np.float32)
-        scaled *= self._scale
-        scaled = scaled.view(np.complex64)
         block = self._store[first:count]
         n = self.n
-        np.fft.irfft(scaled, n, axis=2, out=block[:, :, 1 : n + 1])  # float32 coefficients
+        np.fft.irfft(stage, n, axis=2, out=block[:, :, 1 : n + 1])  # float32 coefficients
         block[:, 0, 1 : n + 1] += np.float32(self.mean_speed)
         block[:, :, 0] = block[:, :, n]
         block[:, :, n + 1 : n + 3] = block[:, :, 1:3]
@@ -343,7 +417,7 @@ class CoherentLattice:
         coords[..., others[0]] = ranges[0][:, None]
         coords[..., others[1]] = ranges[1][None, :]
         nodes = [tuple(node) for node in coords.reshape(-1, 3).tolist()]
-        stage = np.empty((*coords.shape[:2], 2, self.amplitudes.shape[1]), dtype=np.complex64)
+        stage = self._scratch((*coords.shape[:2], 2, self.amplitudes.shape[1]))
         flat = stage.reshape(-1, *stage.shape[2:])
         self._coefficients(nodes, flat)
         real = stage.view(np.float32)  # (re, im) interleaved: the factors are real

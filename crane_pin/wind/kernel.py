@@ -19,7 +19,8 @@ series, kept as the fallback without a compiler) does, operation for operation:
 A point whose cell has a corner without a series is reported (its cell is written out) so that
 the caller materialises the nodes and calls again.
 
-The same library holds the synthesis' recursion step ``x = x·σ + parent·ρ``
+The same library holds the synthesis' independent phasors (:func:`lattice_phasors`: SplitMix64
+numbers, their angle's cosine and sine, scaled) and its recursion step ``x = x·σ + parent·ρ``
 (:func:`lattice_mix`, used by :class:`crane_pin.wind.coherence.CoherentLattice`): one pass over
 the float32 stages instead of numpy's three, with numpy's roundings, so the nodes are the same
 bit for bit with or without a compiler.
@@ -169,6 +170,60 @@ int64_t crane_pin_lattice_wind(int64_t m, const double *times, const double *poi
     return absent;
 }
 
+/* SplitMix64 (Steele, Lea & Flood, "Fast splittable pseudorandom number generators", OOPSLA
+   2014): output e (0, 1, ...) of the generator whose state starts at key. */
+static inline uint64_t splitmix64(uint64_t key, uint64_t e)
+{
+    uint64_t z = key + (e + 1u) * 0x9E3779B97F4A7C15ull;
+    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
+    z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
+    return z ^ (z >> 31);
+}
+
+/* The lattice's independent phasors, scaled: for each of m nodes (generator key keys[g]) and
+   each of width entries e (component-major, then frequency), u = (output e >> 40) 2^-24 in
+   [0, 1) and out[g][e] = scale[e] (cos 2 pi u, sin 2 pi u) as two floats. The angle is reduced
+   exactly to its quadrant k = round(4u) and x = (4u - k) pi/2 in [-pi/4, pi/4], where the Taylor
+   polynomials of sin (to x^9) and cos (to x^10) are below float's rounding; everything is float
+   arithmetic in a fixed order, so CoherentLattice's numpy fallback (coherence._phasors) gives
+   the same bits. One pass instead of numpy's generator, product, cosine and sine, into the
+   interleaved complex layout. */
+/* float(pi / 2) and the Taylor coefficients (-1)^j / (2j + 1)!, (-1)^j / (2j)!, rounded to
+   float, written exactly (hex); coherence.PHASOR_* are the same numbers */
+#define PHASOR_HALF_PI 0x1.921fb6p+0f
+static const float PHASOR_S[4] = {-0x1.555556p-3f, 0x1.111112p-7f, -0x1.a01a02p-13f,
+                                  0x1.71de3ap-19f};
+static const float PHASOR_C[5] = {-0x1p-1f, 0x1.555556p-5f, -0x1.6c16c2p-10f, 0x1.a01a02p-16f,
+                                  -0x1.27e4fcp-22f};
+
+__attribute__((target_clones("avx2", "default")))
+void crane_pin_lattice_phasors(int64_t m, int64_t width, const uint64_t *keys,
+                               const float *scale, float *out)
+{
+    for (int64_t g = 0; g < m; ++g) {
+        const uint64_t key = keys[g];
+        float *row = out + 2 * g * width;
+        for (int64_t e = 0; e < width; ++e) {
+            const float q = (float)(uint32_t)(splitmix64(key, (uint64_t)e) >> 40)
+                            * 0x1p-22f;  /* 4 u */
+            const float kf = (float)(int32_t)(q + 0.5f);
+            const int32_t k = (int32_t)kf;
+            const float x = (q - kf) * PHASOR_HALF_PI, x2 = x * x;
+            const float s = x + x * x2 * (PHASOR_S[0] + x2 * (PHASOR_S[1] + x2 * (PHASOR_S[2]
+                            + x2 * PHASOR_S[3])));
+            const float c = 1.0f + x2 * (PHASOR_C[0] + x2 * (PHASOR_C[1] + x2 * (PHASOR_C[2]
+                            + x2 * (PHASOR_C[3] + x2 * PHASOR_C[4]))));
+            /* rotate by k quarter turns: (c, s), (-s, c), (-c, -s), (s, -c) */
+            const float odd = (float)(k & 1), half = (float)((k >> 1) & 1);
+            const float a = odd * s + (1.0f - odd) * c, b = odd * c + (1.0f - odd) * s;
+            const float sign_a = 1.0f - 2.0f * (float)((k ^ (k >> 1)) & 1);
+            const float sign_b = 1.0f - 2.0f * half;
+            row[2 * e] = (sign_a * a) * scale[e];
+            row[2 * e + 1] = (sign_b * b) * scale[e];
+        }
+    }
+}
+
 /* The lattice recursion's step x = x * sig + parent * rho (CoherentLattice._extend) over an
    (n0, n1, n2, width) block of float32, x and parent each with its own strides [floats] on the
    three outer axes and contiguous along width, where rho and sig are: one pass instead of
@@ -190,9 +245,10 @@ void crane_pin_lattice_mix(int64_t n0, int64_t n1, int64_t n2, int64_t width, fl
 }
 """
 
-#: Flags: optimised, and no fused multiply-adds, so the reference point and the recursion are
-#: bit for bit the numpy arithmetic.
-FLAGS = ("-O2", "-fPIC", "-shared", "-ffp-contract=off")
+#: Flags: optimised (-O3 vectorises the phasor loop; without -ffast-math it keeps IEEE
+#: arithmetic in the source's order), and no fused multiply-adds, so the reference point, the
+#: phasors and the recursion are bit for bit the numpy arithmetic.
+FLAGS = ("-O3", "-fPIC", "-shared", "-ffp-contract=off")
 
 _LOADED: list = []
 
@@ -217,6 +273,9 @@ def _library() -> ctypes.CDLL | None:
             mix = library.crane_pin_lattice_mix
             mix.restype = None
             mix.argtypes = [ctypes.c_int64] * 4 + [ctypes.c_void_p] * 6
+            phasors = library.crane_pin_lattice_phasors
+            phasors.restype = None
+            phasors.argtypes = [ctypes.c_int64] * 2 + [ctypes.c_void_p] * 3
             _LOADED.append(library)
     return _LOADED[0]
 
@@ -231,3 +290,9 @@ def lattice_mix() -> ctypes._CFuncPtr | None:
     """The compiled recursion step ``x = x·σ + parent·ρ``, or ``None`` without a C compiler."""
     library = _library()
     return None if library is None else library.crane_pin_lattice_mix
+
+
+def lattice_phasors() -> ctypes._CFuncPtr | None:
+    """The compiled scaled phasors of the lattice's nodes, or ``None`` without a C compiler."""
+    library = _library()
+    return None if library is None else library.crane_pin_lattice_phasors
