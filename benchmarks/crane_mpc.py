@@ -86,10 +86,13 @@ def chain_linearisation(passes: int = 5, N: int = 40, dt: float = 0.1,
     crane = load("shipyard_gantry_chain")
     vs = 0.05
     scale = crane.force_limits.astype(float)
-    lin = RK4Linearisation(CraneDynamics(crane, coulomb_velocity=vs), dt, substeps, scale)
+    # the drag and friction derivatives compiled, the RK4 map through zero-copy buffers: as
+    # CraneMPC builds the chain twin (benchmarks/chain_linearisation.py has the other variants)
+    lin = RK4Linearisation(CraneDynamics(crane, coulomb_velocity=vs), dt, substeps, scale,
+                           compiled=True)
     F = compile_function(rk4(twin_model(crane, coulomb_velocity=vs).f, dt, substeps))
     frozen = RK4Linearisation(CraneDynamics(crane, coulomb_velocity=vs), dt, substeps, scale,
-                              jacobian="frozen", step=lambda x, u, w: F(x, u, w).full().ravel())
+                              jacobian="frozen", step=F, compiled=True)
     f = casadi_crane_dynamics(crane, coulomb_velocity=vs)
     x, u, w = ca.SX.sym("x", 2 * crane.nq), ca.SX.sym("u", 2), ca.SX.sym("w", 2)
     xn = x

@@ -40,10 +40,13 @@ def _central_differences(F, x, u, w, eps=1e-6):
     return ev(x, u), A, B
 
 
-@pytest.mark.parametrize("name, substeps", [("shipyard_gantry", 1),
-                                            ("shipyard_gantry_chain", 4),
-                                            ("inteco_3d_crane", 2)])
-def test_rk4_linearisation_equals_finite_differences_of_the_twin(name, substeps):
+@pytest.mark.parametrize("name, substeps, compiled", [("shipyard_gantry", 1, False),
+                                                      ("shipyard_gantry_chain", 4, False),
+                                                      ("shipyard_gantry_chain", 4, True),
+                                                      ("inteco_3d_crane", 2, False)])
+def test_rk4_linearisation_equals_finite_differences_of_the_twin(name, substeps, compiled):
+    """Both paths of the drag and friction derivatives: numpy, and the compiled function the
+    chain twin's NMPC uses."""
     crane = load(name)
     rng = np.random.default_rng(3)
     # off equilibrium, moving, in a cross wind: every drag, friction and Coriolis term active
@@ -52,7 +55,7 @@ def test_rk4_linearisation_equals_finite_differences_of_the_twin(name, substeps)
     u = rng.uniform(-0.5, 0.5, len(crane.actuators))
     w = np.array([11.0, -4.0])
     lin = RK4Linearisation(CraneDynamics(crane, coulomb_velocity=V_S), dt=0.1,
-                           substeps=substeps, u_scale=crane.force_limits)
+                           substeps=substeps, u_scale=crane.force_limits, compiled=compiled)
     x_next, A, B = lin(x, u, w)
     assert lin.evaluations == 4 * substeps
     F = _twin_map(crane, 0.1, substeps)
@@ -87,10 +90,16 @@ def test_frozen_jacobian_linearisation_of_the_chain():
     # measured: 0.94 % and 0.03 % of the largest entry
     assert np.abs(Af - Ae).max() <= 0.02 * np.abs(Ae).max()
     assert np.abs(Bf - Be).max() <= 0.002 * np.abs(Be).max()
-    # the state map may come from elsewhere (the compiled twin in CraneMPC): it is used as given
+    # the state map may come from elsewhere (the compiled twin in CraneMPC): it is used as given,
+    # a CasADi Function through its buffers
     shifted = RK4Linearisation(dyn, dt=0.1, substeps=4, u_scale=scale, jacobian="frozen",
                                step=lambda x, u, w: x + 1.0)
     np.testing.assert_array_equal(shifted(x, u, w)[0], x + 1.0)
+    F = _twin_map(crane, 0.1, 4)
+    buffered = RK4Linearisation(dyn, dt=0.1, substeps=4, u_scale=scale, jacobian="frozen", step=F)
+    for _ in range(2):  # the buffers are reused: the second call must not see the first's
+        np.testing.assert_allclose(buffered(x, u, w)[0], xe, rtol=0, atol=1e-12)
+        x, xe = rest, exact(rest, u, w)[0]
     with pytest.raises(SimulationError, match="jacobian must be one of"):
         RK4Linearisation(dyn, dt=0.1, jacobian="exact")
 

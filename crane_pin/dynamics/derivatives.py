@@ -32,19 +32,30 @@ with ``P(hJ̃) = I + hJ̃ + (hJ̃)²/2 + (hJ̃)³/6 + (hJ̃)⁴/24`` (the RK4 st
 ``M`` substeps); ``x⁺`` is still the RK4 step of the nonlinear model. In a real-time iteration
 this is an inexact Jacobian with exact gaps: a converged iterate still satisfies the model's
 dynamics, the QP's sensitivities carry an error of order ``h ‖∂J/∂x‖ ‖Δx‖`` over the interval.
+
+Cost (8-link chain, 18 joints, 9 drag bodies, on a loaded 2-core machine): the ABA derivatives
+are ~60 µs a call; written in numpy the drag and friction terms above are ~80 small array
+operations, ~0.4 ms a call, so ``compiled=True`` takes them (the same laws on the twin's
+kinematics, differentiated by CasADi) from one compiled function called through zero-copy
+buffers, and leaves numpy the two products with ``M⁻¹``. ``benchmarks/chain_linearisation.py``
+measures every variant.
 """
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Callable
 from dataclasses import dataclass
 
+import casadi as ca
 import numpy as np
 import pinocchio as pin
 
 from crane_pin import laws
 from crane_pin.dynamics.forward import CraneDynamics
-from crane_pin.exceptions import SimulationError
+from crane_pin.exceptions import SimulationError, SymbolicError
+
+log = logging.getLogger("crane_pin.dynamics.derivatives")
 
 #: Jacobian modes of :class:`RK4Linearisation`.
 JACOBIANS = ("stages", "frozen")
@@ -73,16 +84,24 @@ class AccelerationDerivatives:
 class DynamicsDerivatives:
     """``v̇`` of a :class:`CraneDynamics` with its exact derivatives (see the module docstring).
 
-    Holds its own ``pin.Data`` (creating one costs more than a derivative evaluation), so one
-    instance must not be shared between threads.
+    Holds its own ``pin.Data`` and work arrays (creating a ``pin.Data`` costs more than a
+    derivative evaluation, and at the chain's size numpy's per-array overhead is most of the
+    cost), so one instance must not be shared between threads.
 
     Parameters
     ----------
     dyn : CraneDynamics
         The dynamics (its ``coulomb_velocity`` and air density are the ones differentiated).
+    compiled : bool
+        Compute the friction torque, the drag wrenches and their derivatives ``∂f_b/∂(q, v)``
+        in one compiled CasADi function of the kinematics (:func:`drag_friction_function`, the
+        same laws, differentiated by CasADi; gcc once per crane, cached on disk) instead of the
+        Pinocchio frame derivatives and numpy above: ~0.1 ms instead of ~0.5 ms per evaluation
+        on the 8-link chain, where the numpy version is ~80 small array operations. Pinocchio's
+        ABA derivatives are the same in both. Without a compiler the function runs uncompiled.
     """
 
-    def __init__(self, dyn: CraneDynamics) -> None:
+    def __init__(self, dyn: CraneDynamics, compiled: bool = False) -> None:
         crane, model = dyn.crane, dyn.model
         if dyn.nq != dyn.nv:
             raise SimulationError(f"crane '{crane.name}': derivatives of x = [q; v] need "
@@ -99,7 +118,7 @@ class DynamicsDerivatives:
         self.dyn, self.model = dyn, model
         self.data = model.createData()
         self.kin = model.createData()
-        drag = dyn.drag
+        drag, nv = dyn.drag, dyn.nv
         self._frames = list(drag.frames)
         self._joints = list(drag.joints)
         self._cda, self._rho = drag.cda, drag.rho
@@ -114,18 +133,63 @@ class DynamicsDerivatives:
         self._fext = pin.StdVec_Force()
         for _ in range(model.njoints):
             self._fext.append(pin.Force.Zero())
-        self._zeros = np.zeros(dyn.nv)
+        # writable views of the stored wrenches: no pin.Force is built per call
+        self._wrench = [self._fext[j].np for j in self._unique]
+        self._zeros = np.zeros(nv)
+        self._actuated = np.asarray(dyn.actuated)
+        friction = dyn.friction
+        self._viscous, self._coulomb = friction.viscous, friction.coulomb
+        self._v_s = friction.coulomb_velocity
+        n = len(self._frames)
+        self._jac = np.zeros((n, 6, nv))      # LOCAL frame Jacobians [J_p; J_ω] of the points
+        self._dvp = np.zeros((n, 3, nv))      # ∂v_p/∂q of their LOCAL velocities
+        self._rot = np.zeros((n, 2, 3))       # first two rows of each joint's rotation
+        self._dr = np.zeros((n, 3, 2 * nv))   # ∂r/∂(q, v) of each relative air velocity
+        #: ``[∂v̇/∂q  ∂v̇/∂v]`` (nv, 2 nv), ``v̇`` (nv,) and ``M⁻¹`` of the last :meth:`evaluate`
+        self.jx = np.zeros((nv, 2 * nv))
+        self.a = np.zeros(nv)
+        self.minv = np.zeros((nv, nv))
+        self._pre = _Buffered(drag_friction_function(dyn), compile=True) if compiled else None
         # pin 4.1 fills both triangles of Minv; older releases only the upper one
         pin.computeABADerivatives(model, self.data, crane.q0, self._zeros, self._zeros)
         self._mirror = not np.array_equal(self.data.Minv, self.data.Minv.T)
 
-    def __call__(self, q: np.ndarray, v: np.ndarray, u: np.ndarray,
-                 wind: np.ndarray) -> AccelerationDerivatives:
-        """Derivatives at ``(q, v)`` for motor forces ``u`` [N] and a uniform horizontal wind
-        ``wind = (w_x, w_y)`` [m/s] at every drag body."""
-        dyn, model, data, kin = self.dyn, self.model, self.data, self.kin
-        wind = np.asarray(wind, dtype=float)
-        tau = dyn.joint_torques(v, np.asarray(u, dtype=float))
+    def _evaluate_compiled(self, q: np.ndarray, v: np.ndarray, u: np.ndarray,
+                           wind: np.ndarray) -> None:
+        """:meth:`evaluate` through :func:`drag_friction_function`."""
+        model, data, nv, pre = self.model, self.data, self.dyn.nv, self._pre
+        x, uu, w = pre.args
+        x[:nv] = q
+        x[nv:] = v
+        uu[:] = u
+        w[:] = wind[:2]
+        pre()
+        tau, wrench, jp, df, slope = pre.res
+        for view, wr in zip(self._wrench, wrench.reshape(-1, 6), strict=True):
+            view[:] = wr
+        pin.computeABADerivatives(model, data, q, v, tau, self._fext)
+        minv = self.minv
+        minv[:] = data.Minv
+        if self._mirror:
+            minv[:] = np.triu(minv) + np.triu(minv, 1).T
+        jx = self.jx
+        jx[:, :nv] = data.ddq_dq
+        jx[:, nv:] = data.ddq_dv
+        jx[:, nv:] += minv * slope
+        if len(self._frames):  # column-major CasADi outputs: J_pᵀ (nv, 3n), (∂f/∂(q, v))ᵀ
+            jx += minv @ (jp.reshape(nv, -1) @ df.reshape(2 * nv, -1).T)
+        self.a[:] = data.ddq
+
+    def evaluate(self, q: np.ndarray, v: np.ndarray, u: np.ndarray, wind: np.ndarray) -> None:
+        """Fill :attr:`a`, :attr:`jx` and :attr:`minv` at ``(q, v)`` for motor forces ``u`` [N]
+        and a uniform horizontal wind ``wind = (w_x, w_y)`` [m/s] (the arrays are overwritten by
+        the next call; :meth:`__call__` returns copies)."""
+        if self._pre is not None:
+            self._evaluate_compiled(q, v, u, wind)
+            return
+        model, data, kin, nv = self.model, self.data, self.kin, self.dyn.nv
+        tau = laws.friction_torque(v, self._viscous, self._coulomb, self._v_s, laws.NUMPY)
+        tau[self._actuated] += u
         n = len(self._frames)
         if n:
             # placements, velocities and their derivatives in one pass; the drag points'
@@ -133,37 +197,126 @@ class DynamicsDerivatives:
             # reads one by one)
             pin.computeForwardKinematicsDerivatives(model, kin, q, v, self._zeros)
             local = pin.ReferenceFrame.LOCAL
-            pairs = [pin.getFrameVelocityDerivatives(model, kin, f, local) for f in self._frames]
-            dvp_dq = np.array([p[0][:3] for p in pairs])     # (n, 3, nv), joint axes
-            jac = np.array([p[1] for p in pairs])            # (n, 6, nv): [J_p; J_ω]
-            jp = jac[:, :3]
-            rots = np.array([kin.oMi[j].rotation for j in self._joints])
-            w_local = wind[0] * rots[:, 0, :] + wind[1] * rots[:, 1, :]  # Rᵀ (w_x, w_y, 0)
+            jac, dvp, rot, oMi = self._jac, self._dvp, self._rot, kin.oMi
+            for i, (f, j) in enumerate(zip(self._frames, self._joints, strict=True)):
+                dv_dq, jac[i] = pin.getFrameVelocityDerivatives(model, kin, f, local)
+                dvp[i] = dv_dq[:3]
+                rot[i] = oMi[j].rotation[:2]
+            jp, jw = jac[:, :3], jac[:, 3:]
+            w_local = wind[0] * rot[:, 0] + wind[1] * rot[:, 1]  # Rᵀ (w_x, w_y, 0)
             rel = w_local - jp @ v
             f_local = laws.drag_force(self._cda, rel, self._rho, laws.NUMPY)
             wrench = self._sum @ np.hstack([f_local, (self._lever @ f_local[:, :, None])[:, :, 0]])
-            fext = self._fext
-            for j, wr in zip(self._unique, wrench, strict=True):
-                fext[j] = pin.Force(wr)
-            pin.computeABADerivatives(model, data, q, v, tau, fext)
+            for view, wr in zip(self._wrench, wrench, strict=True):
+                view[:] = wr
+            pin.computeABADerivatives(model, data, q, v, tau, self._fext)
         else:
             pin.computeABADerivatives(model, data, q, v, tau)
-        minv = data.Minv
+        minv = self.minv
+        minv[:] = data.Minv
         if self._mirror:
-            minv = np.triu(minv) + np.triu(minv, 1).T
-        dtau_dv = dyn.friction.slope(v)
-        dq = data.ddq_dq.copy()
-        dv = data.ddq_dv + minv * dtau_dv[None, :]
+            minv[:] = np.triu(minv) + np.triu(minv, 1).T
+        jx = self.jx
+        jx[:, :nv] = data.ddq_dq
+        jx[:, nv:] = data.ddq_dv
+        jx[:, nv:] += minv * laws.friction_slope(v, self._viscous, self._coulomb, self._v_s)
         if n:
+            # ∂r/∂q = [Rᵀw]× J_ω − ∂v_p/∂q and ∂r/∂v = −J_p, all bodies at once; the generalised
+            # force Σ_b J_pᵀ ∂f/∂r ∂r as one (nv, 3n) @ (3n, 2nv) product
+            dr = self._dr
+            wx, wy, wz = w_local[:, 0, None], w_local[:, 1, None], w_local[:, 2, None]
+            dr[:, 0, :nv] = wy * jw[:, 2] - wz * jw[:, 1]
+            dr[:, 1, :nv] = wz * jw[:, 0] - wx * jw[:, 2]
+            dr[:, 2, :nv] = wx * jw[:, 1] - wy * jw[:, 0]
+            dr[:, :, :nv] -= dvp
+            dr[:, :, nv:] = -jp
             df = laws.drag_force_jacobian(self._cda, rel, self._rho)  # (n, 3, 3)
-            to_gen = np.transpose(jp, (0, 2, 1)) @ df            # (n, nv, 3) = J_pᵀ ∂f/∂r
-            wx = np.zeros((n, 3, 3))
-            wx[:, 0, 1], wx[:, 0, 2], wx[:, 1, 2] = -w_local[:, 2], w_local[:, 1], -w_local[:, 0]
-            wx[:, 1, 0], wx[:, 2, 0], wx[:, 2, 1] = w_local[:, 2], -w_local[:, 1], w_local[:, 0]
-            dq += minv @ (to_gen @ (wx @ jac[:, 3:] - dvp_dq)).sum(axis=0)
-            dv -= minv @ (to_gen @ jp).sum(axis=0)
-        return AccelerationDerivatives(a=data.ddq.copy(), dq=dq, dv=dv,
-                                       du=minv[:, dyn.actuated])
+            jp_df = (np.transpose(jp, (0, 2, 1)) @ df).transpose(1, 0, 2).reshape(nv, 3 * n)
+            jx += minv @ (jp_df @ dr.reshape(3 * n, 2 * nv))
+        self.a[:] = data.ddq
+
+    def __call__(self, q: np.ndarray, v: np.ndarray, u: np.ndarray,
+                 wind: np.ndarray) -> AccelerationDerivatives:
+        """Derivatives at ``(q, v)`` for motor forces ``u`` [N] and a uniform horizontal wind
+        ``wind = (w_x, w_y)`` [m/s] at every drag body."""
+        nv = self.dyn.nv
+        self.evaluate(np.asarray(q, dtype=float), np.asarray(v, dtype=float),
+                      np.asarray(u, dtype=float), np.asarray(wind, dtype=float))
+        return AccelerationDerivatives(a=self.a.copy(), dq=self.jx[:, :nv].copy(),
+                                       dv=self.jx[:, nv:].copy(),
+                                       du=self.minv[:, self._actuated])
+
+
+def drag_friction_function(dyn: CraneDynamics) -> ca.Function:
+    """``(x, u, w) -> (τ, wrenches, J_p, ∂f/∂(q, v), ∂τ_f/∂v)`` of
+    :class:`DynamicsDerivatives` as one CasADi Function, from the twin's kinematics
+    (:func:`crane_pin.symbolic.aba.kinematics_sx`) and the same laws as
+    :mod:`crane_pin.symbolic.twin`.
+
+    ``x = [q; v]``, ``u`` the motor forces [N], ``w`` the horizontal wind [m/s]; out: the joint
+    torques ``τ = S u + τ_f(v)`` (nv,), the drag wrench ``[f; p × f]`` of each joint carrying a
+    drag body in its LOCAL frame (6, n_joints), the stacked drag-point Jacobians ``J_p`` (3n, nv),
+    the Jacobian of the stacked drag forces ``f_b`` with respect to ``(q, v)`` (3n, 2nv) (their
+    column-major storage reads row-major as the transposes) and the friction slope (nv,). The
+    rail-end buffers are left out, as in the numpy path (they act only past the travel limits).
+    """
+    from crane_pin.symbolic.aba import kinematics_sx  # the symbolic core: only when compiled
+
+    crane, model, drag = dyn.crane, dyn.model, dyn.drag
+    nq, nv = dyn.nq, dyn.nv
+    x, u, w = ca.SX.sym("x", nq + nv), ca.SX.sym("u", dyn.nu), ca.SX.sym("w", 2)
+    q, v = x[:nq], x[nq:]
+    xp = laws.casadi_namespace()
+    friction = dyn.friction
+    tau_f = laws.friction_torque(v, ca.DM(friction.viscous), ca.DM(friction.coulomb),
+                                 friction.coulomb_velocity, xp)
+    tau = tau_f + ca.DM(np.eye(nv)[:, np.asarray(dyn.actuated)]) @ u
+    kin = kinematics_sx(model, q, v)
+    unique = sorted(set(drag.joints))
+    wrench = {j: ca.SX.zeros(6, 1) for j in unique}
+    cda = np.broadcast_to(np.asarray(drag.cda, dtype=float), (len(drag.joints),))
+    forces, points = [], []
+    for j, p, c in zip(drag.joints, drag.points, cda, strict=True):
+        vel, point = kin.velocity[j - 1], ca.DM(p)
+        vp = vel[:3] + ca.cross(vel[3:], point)
+        rel = kin.world[j - 1].rotation.T @ ca.vertcat(w, 0) - vp
+        f = laws.drag_force(float(c), rel, drag.rho, xp)
+        wrench[j] = wrench[j] + ca.vertcat(f, ca.cross(point, f))
+        forces.append(f)
+        points.append(vp)
+    f_all, vp_all = ca.vertcat(*forces), ca.vertcat(*points)
+    outs = [tau, ca.horzcat(*wrench.values()) if unique else ca.SX(6, 0),
+            ca.jacobian(vp_all, v), ca.jacobian(f_all, x),
+            ca.diag(ca.jacobian(tau_f, v))]
+    return ca.Function(f"drag_friction_{crane.name}", [x, u, w], [ca.densify(o) for o in outs])
+
+
+class _Buffered:
+    """A CasADi Function called through preallocated numpy arrays (zero-copy buffers: a call
+    from Python with array arguments costs 40–200 µs of conversion, this a few µs), compiled
+    with gcc (cached on disk) if ``compile`` and a compiler is found."""
+
+    def __init__(self, f: ca.Function, compile: bool = False) -> None:
+        if compile:
+            from crane_pin.symbolic.codegen import compile_function
+
+            try:
+                f = compile_function(f)
+            except SymbolicError as exc:
+                log.warning("%s uncompiled: %s", f.name(), exc)
+        self.f = f
+        self._buffer, self._call = f.buffer()
+        self.args = [np.zeros(f.nnz_in(i)) for i in range(f.n_in())]
+        self.res = [np.zeros(f.nnz_out(i)) for i in range(f.n_out())]
+        for i, a in enumerate(self.args):
+            self._buffer.set_arg(i, memoryview(a))
+        for i, r in enumerate(self.res):
+            self._buffer.set_res(i, memoryview(r))
+
+    def __call__(self) -> None:
+        self._call()
+        if self._buffer.ret() != 0:  # as a plain call would: CasADi raises on a failed one
+            raise SimulationError(f"evaluation of '{self.f.name()}' failed")
 
 
 class RK4Linearisation:
@@ -183,10 +336,13 @@ class RK4Linearisation:
         ``"stages"``: the exact Jacobian, the chain rule through every RK4 stage (four ABA
         derivatives per substep). ``"frozen"``: the Jacobian at the interval's start held over
         the interval (one ABA derivative per interval; see the module docstring).
-    step : callable, optional
+    step : casadi.Function or callable, optional
         ``step(x, u, w) -> x⁺`` with the scaled input ``u``: the state map of the ``"frozen"``
-        mode (e.g. the compiled CasADi RK4 of the twin, the same model); default the RK4 of
-        ``dyn``'s acceleration.
+        mode (e.g. the compiled CasADi RK4 of the twin, the same model; a Function is called
+        through zero-copy buffers); default the RK4 of ``dyn``'s acceleration.
+    compiled : bool
+        Drag and friction derivatives from the compiled function of
+        :class:`DynamicsDerivatives` (``compiled=True`` there).
 
     Examples
     --------
@@ -198,8 +354,8 @@ class RK4Linearisation:
 
     def __init__(self, dyn: CraneDynamics, dt: float, substeps: int = 1,
                  u_scale: np.ndarray | float = 1.0, jacobian: str = "stages",
-                 step: Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray] | None = None
-                 ) -> None:
+                 step: ca.Function | Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]
+                 | None = None, compiled: bool = False) -> None:
         if not (np.isfinite(dt) and dt > 0):
             raise SimulationError(f"RK4 linearisation: dt must be > 0 [s], got {dt!r}")
         if int(substeps) != substeps or substeps < 1:
@@ -209,23 +365,29 @@ class RK4Linearisation:
             raise SimulationError(f"RK4 linearisation: jacobian must be one of {JACOBIANS}, "
                                   f"got {jacobian!r}")
         self.jacobian, self.step = jacobian, step
-        self.deriv = DynamicsDerivatives(dyn)
+        self._step = _Buffered(step) if isinstance(step, ca.Function) else None
+        self.deriv = DynamicsDerivatives(dyn, compiled=compiled)
         self.dt, self.substeps = float(dt), int(substeps)
         self.nq, self.nu = dyn.nq, dyn.nu
         self.u_scale = np.broadcast_to(np.asarray(u_scale, dtype=float), (dyn.nu,)).copy()
         self.evaluations = 0
+        nx = 2 * self.nq
+        # ∂(ẋ, u̇)/∂(x, u) of the frozen mode, u held: its last rows stay zero, q̇ = v always
+        self._jac = np.zeros((nx + self.nu, nx + self.nu))
+        self._jac[:self.nq, self.nq:nx] = np.eye(self.nq)
 
-    def _stage(self, y: np.ndarray, sig: np.ndarray, u: np.ndarray, w: np.ndarray):
-        """``(f(y), K)`` of one RK4 stage with ``K = ∂f/∂x(y) Σ + [0 ∂f/∂u]``."""
-        nq = self.nq
-        d = self.deriv(y[:nq], y[nq:], u, w)
+    def _stage(self, y: np.ndarray, force: np.ndarray, w: np.ndarray) -> np.ndarray:
+        """``[f(y) | K]`` of one RK4 stage at the columns ``y = [y | Σ]``, with
+        ``K = ∂f/∂x(y) Σ + [0 ∂f/∂u]``."""
+        nq, d = self.nq, self.deriv
+        d.evaluate(y[:nq, 0], y[nq:, 0], force, w)
         self.evaluations += 1
-        k = np.concatenate([y[nq:], d.a])
-        K = np.empty_like(sig)
-        K[:nq] = sig[nq:]
-        K[nq:] = d.dq @ sig[:nq] + d.dv @ sig[nq:]
-        K[nq:, 2 * nq:] += d.du * self.u_scale[None, :]
-        return k, K
+        k = np.empty_like(y)
+        k[:nq] = y[nq:]
+        k[nq:, 0] = d.a
+        k[nq:, 1:] = d.jx @ y[:, 1:]
+        k[nq:, 1 + 2 * nq:] += d.minv[:, d._actuated] * self.u_scale
+        return k
 
     def __call__(self, x: np.ndarray, u: np.ndarray,
                  w: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -233,38 +395,38 @@ class RK4Linearisation:
         and wind ``w`` [m/s] held, ``A = ∂x⁺/∂x`` (nx, nx) and ``B = ∂x⁺/∂u`` (nx, nu)."""
         x = np.asarray(x, dtype=float).ravel()
         nx = 2 * self.nq
-        force = np.asarray(u, dtype=float).ravel() * self.u_scale
+        u = np.asarray(u, dtype=float).ravel()
+        force = u * self.u_scale
         w = np.asarray(w, dtype=float).ravel()[:2]
         h = self.dt / self.substeps
         if self.jacobian == "frozen":
-            return self._frozen(x, np.asarray(u, dtype=float).ravel(), force, w, h)
+            return self._frozen(x, u, force, w, h)
         # x and Σ advance together through the one RK4 step, as columns [x | Σ]
         z = np.zeros((nx, 1 + nx + self.nu))
         z[:, 0], z[:, 1:1 + nx] = x, np.eye(nx)
-
-        def stage(c: float, y: np.ndarray) -> np.ndarray:
-            k, K = self._stage(y[:, 0], y[:, 1:], force, w)
-            return np.column_stack([k, K])
-
         for _ in range(self.substeps):
-            z = laws.rk4_step(stage, z, h)
+            z = laws.rk4_step(lambda c, y: self._stage(y, force, w), z, h)
         return z[:, 0], z[:, 1:1 + nx], z[:, 1 + nx:]
 
     def _frozen(self, x: np.ndarray, u: np.ndarray, force: np.ndarray, w: np.ndarray,
                 h: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(x⁺, A, B)`` with the Jacobian at ``x`` held over the interval."""
-        nq, nu = self.nq, self.nu
+        nq, d = self.nq, self.deriv
         nx = 2 * nq
-        d = self.deriv(x[:nq], x[nq:], force, w)
+        d.evaluate(x[:nq], x[nq:], force, w)
         self.evaluations += 1
-        jac = np.zeros((nx + nu, nx + nu))  # ∂(ẋ, u̇)/∂(x, u), u held: its rows are zero
-        jac[:nq, nq:nx] = np.eye(nq)
-        jac[nq:nx, :nq], jac[nq:nx, nq:nx] = d.dq, d.dv
-        jac[nq:nx, nx:] = d.du * self.u_scale[None, :]
+        jac = self._jac
+        jac[nq:nx, :nx] = d.jx
+        jac[nq:nx, nx:] = d.minv[:, d._actuated] * self.u_scale
         # the RK4 step of the linear ODE ż = J̃ z is the matrix polynomial P(hJ̃)
         phi = np.linalg.matrix_power(
-            laws.rk4_step(lambda c, y: jac @ y, np.eye(nx + nu), h), self.substeps)
-        if self.step is not None:
+            laws.rk4_step(lambda c, y: jac @ y, np.eye(nx + self.nu), h), self.substeps)
+        if self._step is not None:
+            xs, us, ws = self._step.args
+            xs[:], us[:], ws[:] = x, u, w
+            self._step()
+            x_next = self._step.res[0].copy()
+        elif self.step is not None:
             x_next = np.asarray(self.step(x, u, w), dtype=float).ravel()
         else:
             dyn = self.deriv.dyn

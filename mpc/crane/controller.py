@@ -226,10 +226,11 @@ class CraneMPC:
         self.linearisation = "casadi"
         if (model == "twin" and len(crane.roles.rope_joints) > 2 and sqp and not sparse_general
                 and "linearize" in params and "linearize" not in nmpc_options):
+            compiled = nmpc_options.get("compile_stage") is not False
             opts["linearize"] = RK4Linearisation(
                 CraneDynamics(crane, rho, coulomb_velocity), dt, self.ocp.substeps,
-                self.model.u_scale, jacobian=CHAIN_JACOBIAN,
-                step=self._state_map(nmpc_options.get("compile_stage") is not False))
+                self.model.u_scale, jacobian=CHAIN_JACOBIAN, step=self._state_map(compiled),
+                compiled=compiled)
             self.linearisation = f"pinocchio ({CHAIN_JACOBIAN} Jacobian)"
         self.nmpc = NMPC(self.ocp, solver, max_wall_ms=max_wall_ms, fallback=self._brake,
                          **{**opts, **nmpc_options})
@@ -320,18 +321,18 @@ class CraneMPC:
         rho = np.abs(np.linalg.eigvals(jac(m.state(crane.q0, np.zeros(crane.nv))).full())).max()
         return max(1, int(np.ceil(dt * rho / RK4_STEP_RHO)))
 
-    def _state_map(self, compiled: bool) -> Callable[[np.ndarray, np.ndarray, np.ndarray],
-                                                     np.ndarray]:
+    def _state_map(self, compiled: bool) -> ca.Function:
         """``x⁺ = F(x, u_s, w)``, the prediction's RK4 interval map (the OCP's), compiled with
         gcc (cached on disk) unless ``compiled`` is false or no compiler is found: the state
-        part of the chain's frozen-Jacobian linearisation."""
+        part of the chain's frozen-Jacobian linearisation (called through zero-copy
+        buffers)."""
         F = rk4(self.model.f, self.ocp.dt, self.ocp.substeps)
         if compiled:
             try:
                 F = compile_function(F)
             except SymbolicError as exc:
                 log.warning("prediction map of %s uncompiled: %s", self.model.name, exc)
-        return lambda x, u, w: F(x, u, w).full().ravel()
+        return F
 
     def _brake(self, x: np.ndarray) -> np.ndarray:
         """Safe braking input: oppose each axis' motion, full force above a third of its limit."""

@@ -1,0 +1,120 @@
+"""The 8-link chain twin's stage linearisation ``(x⁺, A_k, B_k)``: CPU time per shooting interval
+and per horizon, and how far the frozen Jacobian is from the exact one.
+
+Variants of :class:`crane_pin.dynamics.derivatives.RK4Linearisation` (N = 40 intervals of 0.1 s,
+4 RK4 substeps, as ``CraneMPC`` builds the chain twin):
+
+* ``stages``: exact, Pinocchio's ABA derivatives at all 16 RK4 stages, drag and friction
+  derivatives in numpy (``compiled=False``);
+* ``stages_compiled``: the same with the drag and friction part compiled
+  (:func:`~crane_pin.dynamics.derivatives.drag_friction_function`);
+* ``frozen_numpy``: one ABA derivative per interval, numpy drag part, the compiled RK4 map called
+  as an ordinary CasADi call (``F(x, u, w).full()``): the configuration before the buffers;
+* ``frozen``: one ABA derivative per interval, compiled drag part, the compiled RK4 map through
+  zero-copy buffers (what ``CraneMPC`` uses for the chain twin).
+
+Each figure is the median over ``--passes`` passes of the N intervals at the states of a swinging
+chain in wind (``process_time``, CPU; wall beside it). Accuracy: ``max |A_frozen − A_exact| /
+max |A_exact|`` at those states and at a hanging chain (small kinks) in 12 m/s wind.
+
+Usage::
+
+    python benchmarks/chain_linearisation.py [--passes 7]
+
+Prints a table and writes benchmarks/results/chain_linearisation.json.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+
+from crane_pin.dynamics import CraneDynamics
+from crane_pin.dynamics.derivatives import RK4Linearisation
+from crane_pin.model import load
+from crane_pin.symbolic.codegen import compile_function
+from mpc.crane.model import PREDICTION_COULOMB_VELOCITY, twin_model
+from mpc.nmpc.integrators import rk4
+
+RESULTS = Path(__file__).parent / "results" / "chain_linearisation.json"
+
+
+def _states(crane, n: int, kink: float, rate: float, seed: int = 0) -> list[np.ndarray]:
+    rng = np.random.default_rng(seed)
+    return [np.concatenate([crane.q0 + kink * rng.standard_normal(crane.nq),
+                            rate * rng.standard_normal(crane.nv)]) for _ in range(n)]
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--passes", type=int, default=7)
+    ap.add_argument("--N", type=int, default=40)
+    args = ap.parse_args()
+    crane = load("shipyard_gantry_chain")
+    dt, substeps, vs = 0.1, 4, PREDICTION_COULOMB_VELOCITY
+    scale = crane.force_limits.astype(float)
+    F = compile_function(rk4(twin_model(crane, coulomb_velocity=vs).f, dt, substeps))
+
+    def make(jacobian: str, compiled: bool, step=None) -> RK4Linearisation:
+        return RK4Linearisation(CraneDynamics(crane, coulomb_velocity=vs), dt, substeps, scale,
+                                jacobian=jacobian, step=step, compiled=compiled)
+
+    variants = {"stages": make("stages", False), "stages_compiled": make("stages", True),
+                "frozen_numpy": make("frozen", False,
+                                     lambda x, u, w: F(x, u, w).full().ravel()),
+                "frozen": make("frozen", True, F)}
+    states = _states(crane, args.N, 0.03, 0.05)
+    u0, w0 = np.array([0.2, -0.1]), np.array([12.0, 2.0])
+    rows = {}
+    for label, lin in variants.items():
+        wall, cpu = [], []
+        for _ in range(args.passes):
+            t0, c0 = time.perf_counter(), time.process_time()
+            for s in states:
+                lin(s, u0, w0)
+            wall.append((time.perf_counter() - t0) * 1e3 / args.N)
+            cpu.append((time.process_time() - c0) * 1e3 / args.N)
+        rows[label] = {"interval_cpu_ms": float(np.median(cpu)),
+                       "interval_wall_ms": float(np.median(wall)),
+                       "horizon_cpu_ms": float(np.median(cpu)) * args.N,
+                       "horizon_wall_ms": float(np.median(wall)) * args.N}
+    exact, frozen = variants["stages_compiled"], variants["frozen"]
+    reference = variants["stages"]
+    accuracy = {}
+    for label, pts in (("swinging", states[:8]), ("hanging", _states(crane, 8, 0.002, 0.002))):
+        rel, same = [], []
+        for s in pts:
+            xe, Ae, Be = exact(s, u0, w0)
+            xf, Af, _ = frozen(s, u0, w0)
+            xr, Ar, Br = reference(s, u0, w0)
+            rel.append(np.abs(Af - Ae).max() / np.abs(Ae).max())
+            same.append(max(np.abs(Ae - Ar).max(), np.abs(Be - Br).max(), np.abs(xf - xe).max()))
+        accuracy[label] = {"frozen_relative_difference_A_median": float(np.median(rel)),
+                           "frozen_relative_difference_A_max": float(np.max(rel)),
+                           "compiled_vs_numpy_max_abs": float(np.max(same))}
+    load_avg = os.getloadavg()
+    out = {"N": args.N, "dt": dt, "substeps": substeps, "passes": args.passes,
+           "load_average_1min": load_avg[0], "variants": rows, "accuracy": accuracy}
+    print(f"8-link chain twin, N = {args.N}, {substeps} RK4 substeps, medians of {args.passes} "
+          f"passes, load {load_avg[0]:.2f}")
+    print(f"{'variant':<18}{'CPU/interval ms':>16}{'CPU/horizon ms':>16}{'wall/horizon ms':>17}")
+    for label, r in rows.items():
+        print(f"{label:<18}{r['interval_cpu_ms']:>16.3f}{r['horizon_cpu_ms']:>16.1f}"
+              f"{r['horizon_wall_ms']:>17.1f}")
+    for label, a in accuracy.items():
+        print(f"{label}: frozen vs exact max|ΔA|/max|A| median "
+              f"{a['frozen_relative_difference_A_median']:.2e}, max "
+              f"{a['frozen_relative_difference_A_max']:.2e}; compiled vs numpy exact "
+              f"{a['compiled_vs_numpy_max_abs']:.1e}")
+    RESULTS.parent.mkdir(parents=True, exist_ok=True)
+    RESULTS.write_text(json.dumps(out, indent=2))
+    print(f"wrote {RESULTS}")
+
+
+if __name__ == "__main__":
+    main()
