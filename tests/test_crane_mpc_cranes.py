@@ -112,6 +112,9 @@ def test_mpc_config_file_is_validated_naming_file_field_and_value(tmp_path):
                                      "weights": {"sway": 4.0, "input_rate": 2.0},
                                      "sway_limit": 0.05, "speed_margin": 0.9}
     assert mpc_options(good, model="twin", horizon=12)["model"] == "twin"
+    for text, value in (("none", "none"), ("auto", "auto"), ("[1, 1, 2, 4]", (1, 1, 2, 4))):
+        good.write_text(f"move_blocking: {text}\n")
+        assert load_mpc_config(good) == {"nmpc_options": {"move_blocking": value}}
     for text, needle in [("horizon: 0\n", "'horizon' must lie in [1, 1000], got 0"),
                          ("horizon: 2.5\n", "'horizon' must be an integer, got 2.5"),
                          ("model: full\n", "'model' must be one of auto, twin, pendulum, got "
@@ -120,6 +123,9 @@ def test_mpc_config_file_is_validated_naming_file_field_and_value(tmp_path):
                          ("weights: {swey: 1}\n", "unknown field(s) ['swey'] in 'weights'"),
                          ("constraints: {speed_margin: 1.5}\n", "'constraints.speed_margin'"),
                          ("horizn: 3\n", "unknown field(s) ['horizn']"),
+                         ("move_blocking: [2, 0]\n", "'move_blocking' must be auto, none or a "
+                                                     "list of positive integers"),
+                         ("move_blocking: some\n", "'move_blocking' must be one of auto, none"),
                          ("- 1\n", "'(top level)' must be a mapping")]:
         bad = tmp_path / "bad.yaml"
         bad.write_text(text)

@@ -16,7 +16,8 @@ from crane_pin.exceptions import ControllerError
 from mpc import NMPC, OCP
 from mpc.crane import planar as crane2d
 from mpc.nmpc.integrators import rk4
-from mpc.nmpc.rti import StructuredSQP
+from mpc.nmpc.problem import SoftConstraint
+from mpc.nmpc.rti import StructuredSQP, default_blocks
 
 DT = 0.1
 
@@ -48,7 +49,10 @@ def test_default_is_structured_and_condensing_follows_size():
     x, u = ca.SX.sym("x", 2), ca.SX.sym("u")
     di = ca.Function("di", [x, u], [ca.vertcat(x[1], u)])
     big = OCP(di, N=70, dt=DT, Q=[1.0, 0.1], R=0.1, u_lb=-1, u_ub=1)  # 70 inputs: too many
-    assert not NMPC(big, "sqp-rti").structured
+    blocked = NMPC(big, "sqp-rti")  # ... unblocked: held over 16 blocks
+    assert blocked.structured and blocked.backend.blocks == default_blocks(70)
+    assert "move blocking" in blocked.qp_path and "16 x 1" not in blocked.qp_reason
+    assert not NMPC(big, "sqp-rti", move_blocking=None).structured
     sparse = NMPC(big, "sqp-rti", condensing="sparse", compile_stage=False)
     assert sparse.structured and sparse.backend.qpsol == "hpipm"
 
@@ -104,11 +108,13 @@ def test_injected_qp_failures_and_timeouts_are_survived_and_counted():
     assert ctl.last.success and ctl.plan_age == 0
 
 
-@pytest.mark.parametrize("condensing", ["full", "sparse"])
-def test_capped_qp_returns_a_feasible_input_or_falls_back(condensing):
+@pytest.mark.parametrize("kw", [{"condensing": "full"}, {"condensing": "sparse"},
+                                {"move_blocking": (1, 1, 1, 1, 2, 2, 4, 8)}],
+                         ids=["full", "sparse", "blocked"])
+def test_capped_qp_returns_a_feasible_input_or_falls_back(kw):
     # a QP iteration cap far too small for the start of the move (many bounds become active)
     ocp = _crane_ocp(20)
-    ctl = NMPC(ocp, "sqp-rti", condensing=condensing, qp_max_iter=2)
+    ctl = NMPC(ocp, "sqp-rti", qp_max_iter=2, **kw)
     us = _closed_loop(ctl, 30)
     assert np.all(np.abs(us) <= 1.0 + 1e-12)
     statuses = {r.status for r in ctl.stats.records}
@@ -189,13 +195,14 @@ def test_external_linearisation_equals_the_casadi_jacobian():
         xn, A, B = (o.full() for o in ocp_map(xk, uk, pk))
         return xn.ravel(), A, B
 
-    for condensing in ("full", "sparse"):
+    for kw in ({"condensing": "full"}, {"condensing": "sparse"},
+               {"move_blocking": (1, 1, 2, 2, 4)}):
         calls.clear()
-        ext = NMPC(ocp, "sqp-rti", condensing=condensing, linearize=linearize)
+        ext = NMPC(ocp, "sqp-rti", linearize=linearize, **kw)
         # the callback replaces the symbolic stage Jacobian: it is never built (for the chain
         # twin it took most of a 20-minute build)
         assert ext.tr._stage_lin is None
-        ref = NMPC(ocp, "sqp-rti", condensing=condensing)
+        ref = NMPC(ocp, "sqp-rti", **kw)
         np.testing.assert_allclose(_closed_loop(ext, 10), _closed_loop(ref, 10), atol=1e-9)
         assert calls and set(calls) == {((4,), (1,), (1,))}  # original state, never augmented
     with pytest.raises(ControllerError, match="linearize"):
@@ -273,3 +280,60 @@ def test_a_backup_qp_that_cannot_answer_in_time_is_not_tried():
         if sqp.backup_calls == 2:
             break
     assert sqp.backup_calls == 2 and 4 <= sqp.backup_skips <= 8
+
+
+def test_move_blocking_condenses_to_the_blocked_projection_of_the_unblocked_qp():
+    # the C condensing (mpc.nmpc.condensing) against the SX one of the unblocked problem: with
+    # one interval per block the same QP, with blocks the unblocked QP with v_k = v_{b(k)}
+    # substituted (H -> T^T H T, g -> T^T g, A -> A T; rows and their bounds unchanged); a
+    # soft constraint (slacks in v) and the rate weight (augmented state) included
+    x, p = ca.SX.sym("x", 4), ca.SX.sym("p", 1)
+    base = _crane_ocp(12, R_du=5.0)
+    soft = SoftConstraint(ca.Function("sway", [x, p], [ca.vertcat(x[1], x[3])]), -0.05, 0.05,
+                          l1=100.0, l2=1.0)
+    ocp = OCP(base.dynamics, N=12, dt=DT, Q=base.Q, Q_N=base.Q_N, R=0.1, R_du=5.0,
+              x_lb=base.x_lb, x_ub=base.x_ub, u_lb=-1.0, u_ub=1.0, soft=[soft])
+    blocks = (1, 1, 2, 4, 4)
+    sx = NMPC(ocp, "sqp-rti", condensing="full", move_blocking=None)
+    ones = NMPC(ocp, "sqp-rti", move_blocking=(1,) * 12)
+    blocked = NMPC(ocp, "sqp-rti", move_blocking=blocks)
+    assert sx.backend._cspec is None and "move blocking 1,1,2,4,4" in blocked.qp_path
+    rng = np.random.default_rng(1)
+    tr = sx.tr
+    w, P = 0.1 * rng.standard_normal(tr.nw), 0.5 * rng.standard_normal(tr.nP)
+    x0 = 0.1 * rng.standard_normal(tr.nxa)
+    ref = {k: np.asarray(v) for k, v in sx.backend.qp_data(w, P, x0).items()}
+    one = ones.backend.qp_data(w, P, x0)
+    for k, v in ref.items():
+        np.testing.assert_allclose(np.reshape(one[k], v.shape), v, rtol=1e-12, atol=1e-12,
+                                   err_msg=k)
+    nv = ocp.nu + ocp.ns
+    T = np.kron(np.repeat(np.eye(len(blocks)), blocks, axis=0), np.eye(nv))
+    got = blocked.backend.qp_data(w, P, x0)
+    scale = np.abs(ref["h"]).max()
+    np.testing.assert_allclose(got["h"], T.T @ ref["h"] @ T, rtol=0, atol=1e-12 * scale)
+    np.testing.assert_allclose(got["g"], T.T @ ref["g"].ravel(), rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(got["a"], ref["a"] @ T, rtol=1e-12, atol=1e-12)
+    for k in ("lba", "uba"):
+        np.testing.assert_allclose(got[k], ref[k].ravel(), rtol=1e-12, atol=1e-12)
+    # a block's bounds: the tightest of its stages
+    lbx, ubx = ref["lbx"].ravel().reshape(12, nv), ref["ubx"].ravel().reshape(12, nv)
+    first = np.cumsum((0, *blocks))
+    np.testing.assert_array_equal(got["lbx"].reshape(-1, nv), np.array(
+        [lbx[a:b].max(axis=0) for a, b in zip(first[:-1], first[1:], strict=True)]))
+    np.testing.assert_array_equal(got["ubx"].reshape(-1, nv), np.array(
+        [ubx[a:b].min(axis=0) for a, b in zip(first[:-1], first[1:], strict=True)]))
+
+
+def test_move_blocking_options():
+    ocp = _crane_ocp(10)
+    assert NMPC(ocp, "sqp-rti").backend.blocks == (1,) * 10  # small: not blocked
+    assert "without blocking" in NMPC(ocp, "sqp-rti").qp_reason
+    for bad in ((1, 2), (0, 10), (2.5, 7.5), "sometimes"):
+        with pytest.raises(ControllerError, match="move.blocking"):
+            NMPC(ocp, "sqp-rti", move_blocking=bad)
+    with pytest.raises(ControllerError, match="full-condensing"):
+        NMPC(ocp, "sqp-rti", move_blocking=(5, 5), condensing="sparse")
+    assert default_blocks(40) == (1, 1, 1, 1, 2, 2, 4, 4, 8, 8, 8)
+    for n in (1, 7, 33, 100):
+        assert sum(default_blocks(n)) == n

@@ -7,6 +7,7 @@ Every key is optional; a missing key keeps the :class:`~mpc.crane.controller.Cra
     deadline_ms: 50              # solve deadline [ms] (default half the control period)
     model: auto                  # prediction model: auto | twin | pendulum
     solver: sqp-rti              # sqp-rti | sqp | ipopt | fatrop
+    move_blocking: auto          # auto | none | [1, 1, 2, 4, ...] intervals per held QP input
     weights:                     # factors on the default cost terms (mpc.crane.controller.WEIGHTS)
       hook: 1.0
       sway: 8.0
@@ -30,7 +31,8 @@ from mpc.crane.controller import MODEL_CHOICES, WEIGHTS
 from mpc.nmpc.controller import SOLVERS
 
 #: Top-level keys of the file.
-KEYS = ("horizon", "control_period", "deadline_ms", "model", "solver", "weights", "constraints")
+KEYS = ("horizon", "control_period", "deadline_ms", "model", "solver", "move_blocking", "weights",
+        "constraints")
 #: Keys of ``constraints``.
 CONSTRAINTS = ("sway_limit", "speed_margin")
 
@@ -74,7 +76,7 @@ def load_mpc_config(path: str | Path) -> dict:
     -------
     dict
         With any of ``N``, ``dt``, ``max_wall_ms``, ``model``, ``solver``, ``weights``,
-        ``sway_limit``, ``speed_margin``.
+        ``sway_limit``, ``speed_margin``, ``nmpc_options`` (``{"move_blocking": ...}``).
 
     Raises
     ------
@@ -98,6 +100,19 @@ def load_mpc_config(path: str | Path) -> dict:
         out["model"] = _choice(path, "model", raw["model"], MODEL_CHOICES)
     if "solver" in raw:
         out["solver"] = _choice(path, "solver", raw["solver"], SOLVERS)
+    if "move_blocking" in raw:
+        # NMPC(move_blocking=...): "none" gives the unblocked path (general-sparse qrqp for a
+        # 3-D crane); the block lengths must sum to the horizon (checked by the NMPC)
+        mb = raw["move_blocking"]
+        if isinstance(mb, list):
+            if not mb or not all(isinstance(b, int) and not isinstance(b, bool) and b >= 1
+                                 for b in mb):
+                raise ControllerError(f"{path}: field 'move_blocking' must be auto, none or a "
+                                      f"list of positive integers, got {mb!r}")
+            mb = tuple(mb)
+        else:
+            mb = _choice(path, "move_blocking", "none" if mb is None else mb, ("auto", "none"))
+        out["nmpc_options"] = {"move_blocking": mb}
     if "weights" in raw:
         weights = _mapping(path, "weights", raw["weights"], tuple(WEIGHTS))
         out["weights"] = {k: _number(path, f"weights.{k}", v, low=0.0, low_open=False)

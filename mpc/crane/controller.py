@@ -419,7 +419,8 @@ class CraneMPC:
     def describe(self) -> str:
         """One line for the console: prediction model and why, linearisation, solver, horizon,
         deadline."""
-        qp = f" (QP: {self.nmpc.qp_path})" if self.nmpc.qp_path else ""
+        qp = (f" (QP: {self.nmpc.qp_path}; {self.nmpc.qp_reason})" if self.nmpc.qp_path
+              else "")
         return (f"{self.name}: prediction model {self.model.name} ({self.model.nx} states; "
                 f"{self.model_reason}), {self.linearisation} linearisation, solver "
                 f"{self.nmpc.solver_name}{qp}, N = {self.ocp.N} x {self.ocp.dt:g} s "
@@ -442,6 +443,7 @@ class CraneMPC:
                                   model=self.model.name, model_reason=self.model_reason,
                                   linearisation=self.linearisation,
                                   solver=self.nmpc.solver_name, qp=self.nmpc.qp_path,
+                                  qp_reason=self.nmpc.qp_reason,
                                   N=self.ocp.N, dt=self.ocp.dt,
                                   forecast=getattr(self.forecaster, "name", "none"),
                                   records=self.nmpc.stats.to_list(),

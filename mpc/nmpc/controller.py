@@ -26,17 +26,20 @@ from __future__ import annotations
 import logging
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
 from crane_pin.exceptions import ControllerError
 from mpc.nmpc.problem import OCP
 from mpc.nmpc.rti import (
+    BLOCKED_MAX_STATES,
     CONDENSE_MAX_STATES,
     CONDENSE_MAX_VARIABLES,
     CONDENSINGS,
     StructuredSQP,
+    check_blocks,
+    default_blocks,
 )
 from mpc.nmpc.solvers import GaussNewtonSQP, NlpsolBackend
 from mpc.nmpc.stats import RunStats, SolveStats
@@ -99,6 +102,19 @@ class NMPC:
         wrong shapes raise :class:`ControllerError`.
     max_iter
         SQP iteration cap; default 1 for ``sqp-rti``, 50 for ``sqp``, solver default otherwise.
+    move_blocking
+        Structured full-condensing path (DAQP): hold each QP input (and slack) over blocks of
+        intervals, given as their lengths summing to ``N``, so that the dense QP has ``nb (nu +
+        ns)`` variables whatever ``N``; the prediction keeps every interval's linearisation and
+        the state bounds every stage (:mod:`mpc.nmpc.condensing`, condensed in C). ``"auto"``
+        (default): :func:`mpc.nmpc.rti.default_blocks` when the unblocked dense QP is too
+        large for full condensing (more than :data:`mpc.nmpc.rti.CONDENSE_MAX_VARIABLES`
+        inputs or :data:`mpc.nmpc.rti.CONDENSE_MAX_STATES` states) and the blocked one is not
+        (at most :data:`mpc.nmpc.rti.BLOCKED_MAX_STATES` states), e.g. the 3-D cranes (40 x 4
+        inputs and slacks -> 11 blocks, 44 variables); never on a problem small enough
+        unblocked (the 2-D benchmark keeps its problem). ``None`` or ``"none"``: no blocking
+        (the path is then chosen as before: the general-sparse qrqp one for a large problem).
+        The choice and its reason are :attr:`qp_path` and :attr:`qp_reason`.
     qp_max_iter
         Structured path: QP iteration cap per SQP iteration (default
         :data:`mpc.nmpc.solvers.QP_MAX_ITER`); ``solver_options["max_iter"]`` means the same there.
@@ -129,6 +145,8 @@ class NMPC:
     ----------
     stats : RunStats
         Per-solve records since :meth:`reset` (``stats.fallbacks``, ``stats.late``).
+    qp_reason : str
+        Why the QP path has (or has not) move blocking, one phrase for the console.
     fallback_reasons : dict
         Fallback steps since :meth:`reset` by reason (``qp_failed``, ``timeout``,
         ``exception``); :attr:`fallback_counts` splits them by what was applied.
@@ -141,7 +159,8 @@ class NMPC:
                  cold_iterations: int = 30, solver_options: dict | None = None,
                  jit: bool = False, compile_stage: bool | None = None,
                  condensing: str = "auto", linearize: Callable | None = None,
-                 qp_max_iter: int | None = None) -> None:
+                 qp_max_iter: int | None = None,
+                 move_blocking: str | Sequence[int] | None = "auto") -> None:
         if solver not in SOLVERS:
             raise ControllerError(f"NMPC solver must be one of {SOLVERS}, got {solver!r}")
         if qpsol not in STRUCTURED_QPSOLS + LEGACY_QPSOLS:
@@ -151,13 +170,16 @@ class NMPC:
             raise ControllerError(f"NMPC condensing must be one of {CONDENSINGS}, "
                                   f"got {condensing!r}")
         sqp = solver in ("sqp-rti", "sqp")
-        small = (problem.N * (problem.nu + problem.ns) <= CONDENSE_MAX_VARIABLES
+        nv = problem.nu + problem.ns
+        small = (problem.N * nv <= CONDENSE_MAX_VARIABLES
                  and problem.nx <= CONDENSE_MAX_STATES)
+        blocks, self.qp_reason = self._blocking(problem, sqp and qpsol in (None, "daqp")
+                                                and condensing != "sparse", small, move_blocking)
         # default: the structured path where full condensing applies (measured, tested on the
-        # 2-D benchmark) or for an external linearisation; the general-sparse qrqp path, the
-        # one the crane closed loops were validated on, for larger problems
+        # 2-D benchmark), with move blocking where the unblocked dense QP is too large (the
+        # 3-D cranes), or for an external linearisation; else the general-sparse qrqp path
         self.structured = sqp and (qpsol in STRUCTURED_QPSOLS[1:] or (qpsol is None and (
-            small or linearize is not None or condensing != "auto")))
+            small or blocks is not None or linearize is not None or condensing != "auto")))
         if sqp and not self.structured and qpsol is None:
             qpsol = "qrqp"
         if not self.structured and backup_qpsol == "hpipm" and problem.R_du.any():
@@ -180,7 +202,7 @@ class NMPC:
             self.backend = StructuredSQP(self.tr, condensing, qpsol, max_iter=n, tol=tol,
                                          qp_max_iter=qp_max_iter, max_wall_ms=max_wall_ms,
                                          linearize=linearize, qp_options=qp_opts or None,
-                                         compile=compile_stage)
+                                         compile=compile_stage, blocks=blocks)
             self._cold = self.backend.with_iterations(cold_iterations) if n < cold_iterations \
                 else None
         elif sqp:
@@ -207,6 +229,37 @@ class NMPC:
         self.stats = RunStats()
         self.last: SolveStats | None = None
         self.reset()
+
+    @staticmethod
+    def _blocking(problem: OCP, dense: bool, small: bool,
+                  move_blocking: str | Sequence[int] | None
+                  ) -> tuple[tuple[int, ...] | None, str]:
+        """The move blocking of the structured full-condensing path (``None``: none) and why,
+        one phrase for the console (:attr:`qp_reason`)."""
+        N, nv = problem.N, problem.nu + problem.ns
+        if move_blocking is None or move_blocking == "none":
+            return None, "move blocking off"
+        if not isinstance(move_blocking, str):
+            if not dense:
+                raise ControllerError("move blocking needs the structured full-condensing path "
+                                      "(solver 'sqp-rti' or 'sqp', qpsol None or 'daqp', "
+                                      "condensing not 'sparse')")
+            blocks = check_blocks(move_blocking, N)
+            return blocks, f"move blocking {','.join(map(str, blocks))} (given)"
+        if move_blocking != "auto":
+            raise ControllerError(f"NMPC move_blocking must be 'auto', 'none', None or block "
+                                  f"lengths summing to N, got {move_blocking!r}")
+        if small:
+            return None, f"{N} x {nv} QP inputs: full condensing without blocking"
+        blocks = default_blocks(N)
+        if not dense:
+            return None, "move blocking only on the full-condensing daqp path"
+        if len(blocks) * nv > CONDENSE_MAX_VARIABLES or problem.nx > BLOCKED_MAX_STATES:
+            return None, (f"too large for full condensing even with move blocking "
+                          f"({len(blocks)} x {nv} inputs, {problem.nx} states)")
+        return blocks, (f"{N} x {nv} QP inputs are too many for a dense QP: held over "
+                        f"{len(blocks)} blocks ({len(blocks) * nv} variables), every interval "
+                        "predicted")
 
     # -- Controller protocol -------------------------------------------------------------------
     def reset(self, u_prev=None) -> None:
@@ -383,7 +436,10 @@ class NMPC:
         hpipm"`` (structured) or ``"general sparse, qrqp"``; ``""`` for the nlpsol solvers."""
         b = self.backend
         if isinstance(b, StructuredSQP):
-            return f"{'full condensing' if b.condensing == 'full' else 'sparse'}, {b.qpsol}"
+            blocked = (f" with move blocking {','.join(map(str, b.blocks))}"
+                       if b._cspec is not None else "")
+            return (f"{'full condensing' if b.condensing == 'full' else 'sparse'}{blocked}, "
+                    f"{b.qpsol}")
         if isinstance(b, GaussNewtonSQP):
             return f"general sparse, {b.qpsol}"
         return ""

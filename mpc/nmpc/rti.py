@@ -51,13 +51,14 @@ import os
 import sys
 import time
 import warnings
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 
 import casadi as ca
 import numpy as np
 
 from crane_pin.exceptions import ControllerError, SymbolicError
 from crane_pin.symbolic.codegen import compile_function
+from mpc.nmpc.condensing import CondensedQP, stage_layout
 from mpc.nmpc.solvers import QP_MAX_ITER
 from mpc.nmpc.transcription import Transcription
 
@@ -67,6 +68,9 @@ from mpc.nmpc.transcription import Transcription
 #: instructions, a crane's 100 inputs and slacks with 8 states took gcc over ten minutes).
 CONDENSE_MAX_VARIABLES = 60
 CONDENSE_MAX_STATES = 6
+#: With move blocking (:func:`default_blocks`) full condensing is done in C
+#: (:mod:`mpc.nmpc.condensing`, O(N nx² nV)) and pays up to this many states.
+BLOCKED_MAX_STATES = 12
 #: Accept a capped QP answer whose constraint violation is below this (absolute, QP units).
 FEAS_TOL = 1e-6
 #: Relative KKT residual above which an "optimal" QP answer is still rejected.
@@ -78,12 +82,52 @@ COMPILE_MAX_INSTRUCTIONS = 150_000
 #: gcc flags of the compiled QP assembly: -O2, it is small and runs every step.
 FLAGS = ("-O2", "-fPIC", "-shared")
 CONDENSINGS = ("auto", "full", "sparse")
+#: :func:`default_blocks`: single intervals at the head of the horizon, and the longest block.
+BLOCK_HEAD = 4
+BLOCK_LONGEST = 8
 #: DAQP's infinity: bounds beyond it are absent.
 DAQP_INF = 1e30
 #: DAQP exit flags: optimal (also with soft constraints), and the iteration and time caps, whose
 #: answer is kept when it is primal feasible (see :data:`FEAS_TOL`).
 DAQP_OPTIMAL = (1, 2)
 DAQP_CAPPED = (-4, -7)
+
+
+def default_blocks(N: int, head: int = BLOCK_HEAD, longest: int = BLOCK_LONGEST
+                   ) -> tuple[int, ...]:
+    """Move blocking for ``N`` intervals: ``head`` single intervals, then blocks that double
+    in length every two blocks up to ``longest`` intervals, the last one cut to fill ``N``
+    (40 -> 1,1,1,1,2,2,4,4,8,8,8: 11 blocks).
+
+    Why this shape: the RTI applies ``u_0`` and re-plans at every step, so only the first
+    inputs need the control period's resolution (the first four, 0.4 s at 10 Hz, carry the
+    sway damping of the next step); the tail only has to shape where the hook goes and keep the
+    terminal stage reachable, for which a held input over 8 intervals (0.8 s, an eighth of the
+    shipyard gantry's 7-s sway period, a sixth of INTECO's 1.5 s at 30 ms) is fine enough.
+    The state is still predicted at every interval, so the bounds hold at every stage.
+    """
+    blocks, length = [1] * min(head, N), 1
+    while sum(blocks) < N:
+        if (len(blocks) - head) % 2 == 0:
+            length = min(2 * length, longest)
+        blocks.append(min(length, N - sum(blocks)))
+    return tuple(blocks)
+
+
+def check_blocks(blocks: Sequence[int] | None, N: int) -> tuple[int, ...]:
+    """``blocks`` as a tuple of positive ints summing to ``N`` (``None``: ``N`` ones), or a
+    :class:`ControllerError`."""
+    if blocks is None:
+        return (1,) * N
+    try:
+        out = tuple(int(b) for b in blocks)
+        ok = all(b == v and b >= 1 for b, v in zip(out, blocks, strict=True))
+    except (TypeError, ValueError):
+        ok = False
+    if not ok or sum(out) != N:
+        raise ControllerError(f"move blocking must be positive integers summing to N = {N} "
+                              f"(intervals per held input), got {blocks!r}")
+    return out
 
 
 def _kkt_check(H, g, A, lba, uba, lbx, ubx, x, lam_x, lam_a):
@@ -168,13 +212,17 @@ class StructuredSQP:
         Extra options of the QP solver plugin.
     compile
         Compile the QP assembly with gcc (cached); ``None``: when its size makes it pay.
+    blocks
+        Move blocking of full condensing: the number of intervals each QP input (and slack)
+        is held over, summing to ``N`` (e.g. :func:`default_blocks`); ``None``: one per
+        interval. Implies ``condensing="full"``.
     """
 
     def __init__(self, tr: Transcription, condensing: str = "auto", qpsol: str | None = None,
                  max_iter: int = 1, tol: float = 1e-6, qp_max_iter: int | None = None,
                  max_wall_ms: float = np.inf,
                  linearize: Callable | None = None, qp_options: dict | None = None,
-                 compile: bool | None = None) -> None:
+                 compile: bool | None = None, blocks: Sequence[int] | None = None) -> None:
         ocp = tr.ocp
         if ocp.R_du.any() and not tr.augment:
             raise ControllerError("StructuredSQP needs an augmented transcription when the "
@@ -182,9 +230,16 @@ class StructuredSQP:
         if condensing not in CONDENSINGS:
             raise ControllerError(f"condensing must be one of {CONDENSINGS}, got {condensing!r}")
         nv = ocp.nu + ocp.ns
+        self.blocks = check_blocks(blocks, ocp.N)
+        if blocks is not None:
+            if condensing == "sparse":
+                raise ControllerError("move blocking needs condensing='full' (or 'auto'), got "
+                                      "'sparse'")
+            condensing = "full"
         if condensing == "auto":
             small = ocp.N * nv <= CONDENSE_MAX_VARIABLES and ocp.nx <= CONDENSE_MAX_STATES
             condensing = "full" if small else "sparse"
+        self.block_of = np.repeat(np.arange(len(self.blocks)), self.blocks).tolist()
         self.tr, self.condensing = tr, condensing
         self.qpsol = qpsol or ("daqp" if condensing == "full" else "hpipm")
         if self.qpsol == "daqp":
@@ -211,14 +266,22 @@ class StructuredSQP:
             stage = None
             self._jsp = ca.Sparsity.dense(nx, nx + nu)
         self.nL = nx + self._jsp.nnz()
-        if condensing == "full":
-            qp_fn, expand_fn, self._dual_map = self._condensed()
+        compile_ = False if linearize is not None and compile is None else compile
+        self._cspec: dict | None = None
+        if blocks is not None:
+            if self.qpsol != "daqp":
+                raise ControllerError(f"move blocking is implemented for qpsol 'daqp', got "
+                                      f"{self.qpsol!r}")
+            self.qp_fn = None
+            self._data, self._post = self._blocked(stage, compile_)
         else:
-            qp_fn, expand_fn, self._dual_map = self._sparse()
-        self.qp_fn = qp_fn
-        self._data, self._post = self._pipeline(qp_fn, expand_fn, stage,
-                                                False if linearize is not None and compile is None
-                                                else compile)
+            if condensing == "full":
+                qp_fn, expand_fn, self._dual_map = self._condensed()
+            else:
+                qp_fn, expand_fn, self._dual_map = self._sparse()
+            self.qp_fn = qp_fn
+            self._sp = (qp_fn.sparsity_out(0), qp_fn.sparsity_out(2))
+            self._data, self._post = self._pipeline(qp_fn, expand_fn, stage, compile_)
         self._rt = _DaqpRuntime(self) if self.qpsol == "daqp" else _Runtime(self)
         # where w, lam_x, lam_g, P and x̃0 start in the iteration's input z
         self._z_offsets = (tr.nw, 2 * tr.nw, 2 * tr.nw + tr.ng, 2 * tr.nw + tr.ng + tr.nP)
@@ -252,7 +315,7 @@ class StructuredSQP:
         nA = sp_a.size1()
         daqp_ = self.qpsol == "daqp"
         if self.condensing == "full":
-            iv, gpos, gidx, xpos, xidx = self._dual_map
+            iv, gpos, gidx, xpos, xidx, iv_all, lam_src = self._dual_map
             lam_v0 = lx[iv.tolist()]
             lam_a0 = ca.SX.zeros(nA)
             if gpos:
@@ -291,6 +354,21 @@ class StructuredSQP:
                 zm = ca.MX.sym("z", z.numel())
                 Lm = stage.map(N)(*tr.stage_arguments(zm[:nw], zm[2 * nw + ng:2 * nw + ng + nP]))
                 data = ca.Function(f"{qp_fn.name()}_lin", [zm], [*data(zm, Lm), Lm])
+        return data, self._post_function(sp_h, sp_a, expand_fn, compile_)
+
+    def _post_function(self, sp_h: ca.Sparsity, sp_a: ca.Sparsity, expand_fn: ca.Function,
+                       compile_: bool | None) -> ca.Function:
+        """``post`` of :meth:`_pipeline`: expansion, multipliers and the KKT check."""
+        tr = self.tr
+        nw, ng, nP, nxa, N = tr.nw, tr.ng, tr.nP, tr.nxa, tr.ocp.N
+        z = ca.SX.sym("z", 2 * nw + ng + nP + nxa)
+        w = z[:nw]
+        x0 = z[2 * nw + ng + nP:]
+        Ls = ca.SX.sym("L", self.nL, N)
+        nA = sp_a.size1()
+        daqp_ = self.qpsol == "daqp"
+        if self.condensing == "full":
+            iv, gpos, gidx, xpos, xidx, iv_all, lam_src = self._dual_map
         Hs, As = ca.SX.sym("h", sp_h), ca.SX.sym("a", sp_a)
         nV = sp_h.size1()
         gs, lbxs, ubxs, dv, lv = (ca.SX.sym(n, nV) for n in ("g", "lbx", "ubx", "x", "lam_x"))
@@ -306,7 +384,7 @@ class StructuredSQP:
         wn = expand_fn(w, x0, Ls, dv)
         if self.condensing == "full":
             lxn = ca.SX.zeros(nw)
-            lxn[iv.tolist()] = lv
+            lxn[iv_all.tolist()] = lv[lam_src.tolist()]
             if xpos:
                 lxn[xidx] = la[xpos]
             lgn = ca.SX.zeros(ng)
@@ -331,18 +409,17 @@ class StructuredSQP:
         kkt, prim = _kkt_check(*args)
         wn_, lxn_, lgn_, dmax = expand(*mx)
         post = ca.Function(name, mx, [ca.vertcat(wn_, lxn_, lgn_, kkt, dmax, prim)])
-        post = _maybe_compiled(post, compile_,
+        return _maybe_compiled(post, compile_,
                                expand.n_instructions() + 4 * (sp_h.nnz() + sp_a.nnz()))
-        return data, post
 
     # -- QP assembly -----------------------------------------------------------------------------
-    def _stage_blocks(self):
+    def _stage_blocks(self, only: tuple[int, ...] | None = None):
         """Per-stage residual rows and constraint rows of the transcription, with their
         Jacobians w.r.t. the stage's state block and ``v_k`` at ``w`` (= the linearisation
-        point w̄), plus the A_k, B̃_k, b_k of the linearised gaps from the symbol ``L``."""
+        point w̄), plus the A_k, B̃_k, b_k of the linearised gaps from the symbol ``L``;
+        ``only``: just these stages (the others ``None``)."""
         tr, ocp = self.tr, self.tr.ocp
-        N, nx, nxa, nu = ocp.N, ocp.nx, tr.nxa, ocp.nu
-        nv = nu + ocp.ns
+        N, nxa = ocp.N, tr.nxa
         w = tr.w
         nr = (tr.res.numel() - ocp.ny) // N
         m = tr.ng // N
@@ -350,20 +427,13 @@ class StructuredSQP:
         stages = []
         for k in range(N + 1):
             xa = w[tr.ix(k)]
-            if k < N:
+            if only is not None and k not in only:
+                stages.append(None)
+            elif k < N:
                 v = ca.vertcat(w[tr.iu(k)], w[tr.is_(k)])
                 r = tr.res[k * nr:(k + 1) * nr]
                 c = tr.g[k * m + nxa:(k + 1) * m]
-                J = ca.SX(self._jsp, L[nx:, k])
-                A = ca.SX.zeros(nxa, nxa)
-                A[:nx, :nx] = J[:, :nx]
-                B = ca.SX.zeros(nxa, nv)
-                B[:nx, :nu] = J[:, nx:]
-                xnext = L[:nx, k]
-                if tr.augment:
-                    B[nx:, :nu] = ca.SX.eye(nu)
-                    xnext = ca.vertcat(xnext, w[tr.iu(k)])
-                b = xnext - w[tr.ix(k + 1)]
+                A, B, b = self._gap_blocks(L, k)
                 cl = np.concatenate([tr.c[tr.iu(k)], tr.c[tr.is_(k)]])
                 stages.append(dict(
                     xa=xa, v=v, r=r, Cx=ca.jacobian(r, xa), Cv=ca.jacobian(r, v),
@@ -375,10 +445,141 @@ class StructuredSQP:
                 stages.append(dict(xa=xa, r=r, Cx=ca.jacobian(r, xa)))
         return stages, L
 
+    def _gap_blocks(self, L: ca.SX, k: int) -> tuple[ca.SX, ca.SX, ca.SX]:
+        """``A_k, B_k, b_k`` of the linearised gap of interval ``k`` (augmented state, ``v_k``
+        with the slacks) from the stage linearisation ``L[:, k]`` and ``w``."""
+        tr, ocp = self.tr, self.tr.ocp
+        nx, nxa, nu = ocp.nx, tr.nxa, ocp.nu
+        w = tr.w
+        J = ca.SX(self._jsp, L[nx:, k])
+        A = ca.SX.zeros(nxa, nxa)
+        A[:nx, :nx] = J[:, :nx]
+        B = ca.SX.zeros(nxa, nu + ocp.ns)
+        B[:nx, :nu] = J[:, nx:]
+        xnext = L[:nx, k]
+        if tr.augment:
+            B[nx:, :nu] = ca.SX.eye(nu)
+            xnext = ca.vertcat(xnext, w[tr.iu(k)])
+        return A, B, xnext - w[tr.ix(k + 1)]
+
     def _bounded_states(self) -> np.ndarray:
         """Indices into the state block of the finite state bounds (stages 1..N)."""
         ocp = self.tr.ocp
         return np.flatnonzero(np.isfinite(ocp.x_lb) | np.isfinite(ocp.x_ub))
+
+    def _blocked(self, stage: ca.Function | None, compile_: bool | None):
+        """Full condensing with move blocking in C (:mod:`mpc.nmpc.condensing`): ``data(z[, L])
+        -> [(L,) stage columns, terminal]`` (one compiled CasADi call: the stage linearisation
+        and the stage's QP blocks mapped over the horizon), the C condensing's layout, and
+        ``post`` as on the SX path.
+
+        The stages ``k`` of block ``b`` share one QP variable, ``Δv_k = Δv_b``: a blocked
+        correction of the linearisation point's inputs (the shifted plan, whose inputs need not
+        be equal within a block). The state recursion keeps every interval's ``A_k, B_k``, so
+        the prediction is that of the unblocked problem and the state bounds hold at every
+        stage; a block's input and slack bounds are the tightest of its stages.
+        """
+        tr, ocp = self.tr, self.tr.ocp
+        N, nx, nxa, nu, ns, np_, ny = ocp.N, ocp.nx, tr.nxa, ocp.nu, ocp.ns, ocp.np, ocp.ny
+        nv, nz, nw, ng, nP = nu + ns, tr.nz, tr.nw, tr.ng, tr.nP
+        nb = len(self.blocks)
+        nV = nb * nv
+        fin = self._bounded_states()
+        m = ng // N
+        nc, nf = m - nxa, fin.size
+        st, L = self._stage_blocks(only=(0, N))
+        s0, sN = st[0], st[N]
+        w, P = tr.w, tr.P
+        vec = [lambda M: ca.vec(ca.densify(M))][0]
+        iv0 = np.r_[tr.iu(0), tr.is_(0)]
+        Q = 2 * ca.mtimes(s0["Cx"].T, s0["Cx"])
+        S = 2 * ca.mtimes(s0["Cv"].T, s0["Cx"])
+        R = 2 * ca.mtimes(s0["Cv"].T, s0["Cv"])
+        q = 2 * ca.mtimes(s0["Cx"].T, s0["r"])
+        rv = 2 * ca.mtimes(s0["Cv"].T, s0["r"]) + ca.DM(s0["cl"])
+        packed = ca.vertcat(vec(s0["A"]), vec(s0["B"]), vec(s0["b"]), vec(Q), vec(S), vec(R),
+                            vec(q), vec(rv), vec(s0["Dx"]), vec(s0["Dv"]), vec(s0["c"]),
+                            w[tr.ix(1)][fin.tolist()],
+                            ca.DM(tr.lbw[iv0]) - w[iv0.tolist()],
+                            ca.DM(tr.ubw[iv0]) - w[iv0.tolist()])
+        off = (N + 1) * np_
+        zk, xn, pk, rk = w[:nz], w[nz:nz + nxa], P[:np_], P[off:off + ny]
+        f_stage = ca.Function("rti_stage_qp", [zk, xn, pk, rk, L[:, 0]], [packed],
+                              {"cse": True})
+        QN = 2 * ca.mtimes(sN["Cx"].T, sN["Cx"])
+        qN = 2 * ca.mtimes(sN["Cx"].T, sN["r"])
+        f_term = ca.Function("rti_terminal_qp", [w[tr.ix(N)], P[N * np_:off],
+                                                 P[off + N * ny:off + (N + 1) * ny]],
+                             [ca.vertcat(vec(QN), vec(qN))], {"cse": True})
+        zm = ca.MX.sym("z", 2 * nw + ng + nP + nxa)
+        wm, Pm = zm[:nw], zm[2 * nw + ng:2 * nw + ng + nP]
+        Z = ca.reshape(wm[:N * nz], nz, N)
+        Xn = ca.horzcat(Z[:nxa, 1:], wm[N * nz:]) if N > 1 else wm[N * nz:]
+        Pk = ca.reshape(Pm[:N * np_], np_, N)
+        Rk = ca.reshape(Pm[off:off + N * ny], ny, N)
+        T = f_term(wm[N * nz:], Pm[N * np_:off], Pm[off + N * ny:off + (N + 1) * ny])
+        size = f_stage.n_instructions() + f_term.n_instructions()
+        if stage is not None:
+            # the stage linearisation inlined into the stage's QP blocks: one SX function
+            sym = [ca.SX.sym(n, a.sparsity()) for n, a in zip("zxpr", (zk, xn, pk, rk),
+                                                               strict=True)]
+            Lk = stage(sym[0][:nx], sym[0][nxa:nxa + nu], sym[2])
+            f_full = ca.Function("rti_stage_lin_qp", sym, [Lk, f_stage(*sym, Lk)],
+                                 {"cse": True})
+            Lm, Sm = f_full.map(N)(Z, Xn, Pk, Rk)
+            data = ca.Function("rti_blocked_lin", [zm], [Lm, Sm, T])
+            size = f_full.n_instructions() + f_term.n_instructions()
+        else:
+            Lm = ca.MX.sym("L", self.nL, N)
+            data = ca.Function("rti_blocked_data", [zm, Lm], [f_stage.map(N)(Z, Xn, Pk, Rk, Lm),
+                                                             T])
+        data = _maybe_compiled(data, compile_, size)
+        # expansion: Δx̃ by the forward recursion from the solved V, every interval's A_k, B_k
+        x0 = ca.SX.sym("x0", nxa)
+        dV = ca.SX.sym("dV", nV)
+        blk = self.block_of
+        dx = x0 - w[tr.ix(0)]
+        dw = []
+        for k in range(N):
+            vk = dV[blk[k] * nv:(blk[k] + 1) * nv]
+            dw += [dx, vk]
+            A, B, b = self._gap_blocks(L, k)
+            dx = ca.mtimes(A, dx) + ca.mtimes(B, vk) + b
+        dw.append(dx)
+        order = np.concatenate([np.r_[tr.ix(k), tr.iu(k), tr.is_(k)] for k in range(N)]
+                               + [np.r_[tr.ix(N)]])
+        wn = ca.SX(w)
+        wn[order.tolist()] = w[order.tolist()] + ca.vertcat(*dw)
+        expand_fn = ca.Function("rti_blocked_expand", [w, x0, L, dV], [wn], {"cse": True})
+        # rows: per stage its path and soft rows, then the bounded states of the next stage
+        first = np.cumsum((0, *self.blocks))[:-1]
+        stage_v = [np.r_[tr.iu(k), tr.is_(k)] for k in range(N)]
+        gpos, gidx, xpos, xidx = [], [], [], []
+        row = 0
+        for k in range(N):
+            gpos += range(row, row + nc)
+            gidx += range(k * m + nxa, (k + 1) * m)
+            row += nc
+            xpos += range(row, row + nf)
+            xidx += (tr.ix(k + 1).start + fin).tolist()
+            row += nf
+        # v_b's multipliers: read from the block's first stage (warm start), written back to
+        # all its stages, so that the shifted multipliers of the next step find them
+        iv = np.concatenate([stage_v[k] for k in first])
+        self._dual_map = (iv, gpos, gidx, xpos, xidx, np.concatenate(stage_v),
+                          np.concatenate([blk[k] * nv + np.arange(nv) for k in range(N)]))
+        lamidx = np.full(nV + row, -1, dtype=np.intc)
+        lamidx[:nV] = nw + iv
+        lamidx[nV + np.asarray(gpos, int)] = 2 * nw + np.asarray(gidx, int)
+        lamidx[nV + np.asarray(xpos, int)] = nw + np.asarray(xidx, int)
+        lbc, ubc = tr.lbg[nxa:m], tr.ubg[nxa:m]
+        self._cspec = dict(
+            dims=(N, nxa, nv, nb, nc, nf, nV, row), blocks_of=blk, fin=fin, lamidx=lamidx,
+            bounds=(lbc, ubc, ocp.x_lb[fin], ocp.x_ub[fin]), x0_offset=2 * nw + ng + nP,
+            w0_offset=0, n_stage=stage_layout(nxa, nv, nc, nf), n_term=nxa * nxa + nxa)
+        sp_h, sp_a = ca.Sparsity.dense(nV, nV), ca.Sparsity.dense(row, nV)
+        self._sp = (sp_h, sp_a)
+        return data, self._post_function(sp_h, sp_a, expand_fn, compile_)
 
     def _condensed(self):
         """Dense QP in ``V = (v_0 .. v_{N-1})``; see the module docstring."""
@@ -473,7 +674,8 @@ class StructuredSQP:
         wn = ca.SX(w)
         wn[order.tolist()] = w[order.tolist()] + dwv
         expand_fn = ca.Function("rti_condensed_expand", [w, x0, L, dV], [wn], {"cse": True})
-        return qp_fn, expand_fn, (iv, gpos, gidx, xpos, [int(i) for i in xidx])
+        lam_src = np.arange(iv.size)  # no blocking: v_k's multipliers are those of stage k
+        return qp_fn, expand_fn, (iv, gpos, gidx, xpos, [int(i) for i in xidx], iv, lam_src)
 
     def _sparse(self):
         """The banded QP in ``Δw`` (HPIPM layout: stage blocks, [gap_k; rows_k] per stage)."""
@@ -501,7 +703,7 @@ class StructuredSQP:
         """A new instance of the QP solver (``casadi.conic``) with this path's options and caps:
         the one inside the step, or a fresh one (no hot-start memory) for diagnostics."""
         tr, nxa, ng = self.tr, self.tr.nxa, self.tr.ng
-        sp_h, sp_a = self.qp_fn.sparsity_out(0), self.qp_fn.sparsity_out(2)
+        sp_h, sp_a = self._sp
         opts: dict = {"error_on_fail": False}
         cap = self.qp_max_iter
         if self.qpsol == "qpoases":
@@ -533,6 +735,17 @@ class StructuredSQP:
         buffers)."""
         tr = self.tr
         z = np.concatenate([w, np.zeros(tr.nw + tr.ng), P, x0])
+        if self._cspec is not None:  # the C condensing, on buffers of its own
+            rt = _DaqpRuntime(self)
+            rt.z[:] = z
+            if self.linearize is not None:
+                self._linearisation(np.asarray(w, float), np.asarray(P, float), rt.L)
+            rt._data()
+            if rt._condense() != 0:
+                raise ControllerError("condensing: row count mismatch")
+            nV = rt.nV
+            return {"h": rt.H.copy(), "g": rt.g.copy(), "a": rt.A.copy(), "lba": rt.bl[nV:].copy(),
+                    "uba": rt.bu[nV:].copy(), "lbx": rt.bl[:nV].copy(), "ubx": rt.bu[:nV].copy()}
         if self.linearize is None:
             out = self._data(z)
         else:
@@ -719,11 +932,15 @@ class _DaqpRuntime:
         self.daqp = _daqp()
         data, post = sqp._data, sqp._post
         tr = sqp.tr
-        nV, nA = sqp.qp_fn.sparsity_out(0).size1(), sqp.qp_fn.sparsity_out(2).size1()
+        nV, nA = sqp._sp[0].size1(), sqp._sp[1].size1()
         self.nV, self.nA = nV, nA
         self.z = np.zeros(data.nnz_in(0))
         self.L = np.zeros((sqp.nL, tr.ocp.N), order="F")
-        self.args = [np.zeros(data.nnz_out(i)) for i in range(6)]  # h g at bu bl sense
+        cspec = sqp._cspec
+        if cspec is None:
+            self.args = [np.zeros(data.nnz_out(i)) for i in range(6)]  # h g at bu bl sense
+        else:
+            self.args = [np.zeros(n) for n in (nV * nV, nV, nA * nV, nV + nA, nV + nA, 0)]
         h, g, at, bu, bl, sense = self.args
         # views in DAQP's layout: H symmetric, the column-major A^T is the row-major A
         self.H, self.g = h.reshape(nV, nV), g
@@ -734,12 +951,29 @@ class _DaqpRuntime:
         self._data_buf, self._data = data.buffer()
         self._data_buf.set_arg(0, memoryview(self.z))
         Lf = self.L.reshape(-1, order="F")
-        if data.n_in() == 2:
-            self._data_buf.set_arg(1, memoryview(Lf))
+        if cspec is None:
+            if data.n_in() == 2:
+                self._data_buf.set_arg(1, memoryview(Lf))
+            else:
+                self._data_buf.set_res(6, memoryview(Lf))
+            for i, a in enumerate(self.args):
+                self._data_buf.set_res(i, memoryview(a))
+            self._condense = None
         else:
-            self._data_buf.set_res(6, memoryview(Lf))
-        for i, a in enumerate(self.args):
-            self._data_buf.set_res(i, memoryview(a))
+            # the compiled stage data, then the C condensing on it (mpc.nmpc.condensing)
+            stages = np.zeros((cspec["n_stage"], tr.ocp.N), order="F")
+            term = np.zeros(cspec["n_term"])
+            outs = [stages.reshape(-1, order="F"), term]
+            if data.n_in() == 2:
+                self._data_buf.set_arg(1, memoryview(Lf))
+            else:
+                outs.insert(0, Lf)
+            for i, a in enumerate(outs):
+                self._data_buf.set_res(i, memoryview(a))
+            self._condense = CondensedQP(
+                cspec["dims"], cspec["blocks_of"], cspec["fin"], cspec["lamidx"], stages, term,
+                self.z, cspec["bounds"], cspec["x0_offset"], cspec["w0_offset"], h, g, at, bu,
+                bl, self.sense)
         self.out = np.zeros(post.nnz_out(0))
         self._post_buf, self._post = post.buffer()
         for i, a in enumerate([self.z, Lf, *self.args[:5], self.x, self.lam]):
@@ -772,7 +1006,11 @@ class _DaqpRuntime:
         cycling, a failed factorisation) or an uncapped failure."""
         self._data()
         self.used = True
-        np.copyto(self.sense, self.sense_f, casting="unsafe")
+        if self._condense is None:
+            np.copyto(self.sense, self.sense_f, casting="unsafe")
+        elif self._condense() != 0:
+            self.out[-3:] = np.nan
+            return False
         if self.model is None:
             self._setup()
             if self.model is None:  # the Hessian could not be factorised
