@@ -11,7 +11,10 @@ Variants of :class:`crane_pin.dynamics.derivatives.RK4Linearisation` (N = 40 int
 * ``frozen_numpy``: one ABA derivative per interval, numpy drag part, the compiled RK4 map called
   as an ordinary CasADi call (``F(x, u, w).full()``): the configuration before the buffers;
 * ``frozen``: one ABA derivative per interval, compiled drag part, the compiled RK4 map through
-  zero-copy buffers (what ``CraneMPC`` uses for the chain twin).
+  zero-copy buffers (what ``CraneMPC`` uses for the chain twin, one call per interval);
+* ``frozen_horizon``: the same, all N intervals in one call
+  (:meth:`~crane_pin.dynamics.derivatives.RK4Linearisation.horizon`: the matrix algebra as
+  stacked numpy operations).
 
 Each figure is the median over ``--passes`` passes of the N intervals at the states of a swinging
 chain in wind (``process_time``, CPU; wall beside it). Accuracy: ``max |A_frozen − A_exact| /
@@ -70,13 +73,16 @@ def main() -> None:
                 "frozen": make("frozen", True, F)}
     states = _states(crane, args.N, 0.03, 0.05)
     u0, w0 = np.array([0.2, -0.1]), np.array([12.0, 2.0])
+    us, ws = np.tile(u0, (args.N, 1)), np.tile(w0, (args.N, 1))
+    runs = {label: (lambda lin=lin: [lin(s, u0, w0) for s in states])
+            for label, lin in variants.items()}
+    runs["frozen_horizon"] = lambda: variants["frozen"].horizon(np.array(states), us, ws)
     rows = {}
-    for label, lin in variants.items():
+    for label, run in runs.items():
         wall, cpu = [], []
         for _ in range(args.passes):
             t0, c0 = time.perf_counter(), time.process_time()
-            for s in states:
-                lin(s, u0, w0)
+            run()
             wall.append((time.perf_counter() - t0) * 1e3 / args.N)
             cpu.append((time.process_time() - c0) * 1e3 / args.N)
         rows[label] = {"interval_cpu_ms": float(np.median(cpu)),

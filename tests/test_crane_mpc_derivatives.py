@@ -95,6 +95,15 @@ def test_frozen_jacobian_linearisation_of_the_chain():
     shifted = RK4Linearisation(dyn, dt=0.1, substeps=4, u_scale=scale, jacobian="frozen",
                                step=lambda x, u, w: x + 1.0)
     np.testing.assert_array_equal(shifted(x, u, w)[0], x + 1.0)
+    # a horizon at once (the compiled drag part, stacked matrix algebra): the same numbers as
+    # the numpy path interval by interval
+    batch = RK4Linearisation(dyn, dt=0.1, substeps=4, u_scale=scale, jacobian="frozen",
+                             compiled=True)
+    xs = np.stack([x, rest, 0.5 * (x + rest)])
+    us, ps = np.stack([u, -u, 0 * u]), np.array([[12.0, 2.0], [0.0, 0.0], [-5.0, 9.0]])
+    for k, part in enumerate(batch.horizon(xs, us, ps)):
+        one = np.stack([frozen(xk, uk, pk)[k] for xk, uk, pk in zip(xs, us, ps, strict=True)])
+        np.testing.assert_allclose(part, one, rtol=1e-12, atol=1e-12 * np.abs(one).max())
     F = _twin_map(crane, 0.1, 4)
     buffered = RK4Linearisation(dyn, dt=0.1, substeps=4, u_scale=scale, jacobian="frozen", step=F)
     for _ in range(2):  # the buffers are reused: the second call must not see the first's

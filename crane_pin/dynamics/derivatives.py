@@ -149,7 +149,11 @@ class DynamicsDerivatives:
         self.jx = np.zeros((nv, 2 * nv))
         self.a = np.zeros(nv)
         self.minv = np.zeros((nv, nv))
-        self._pre = _Buffered(drag_friction_function(dyn), compile=True) if compiled else None
+        self._pre = None
+        if compiled:
+            self._pre = _Buffered(drag_friction_function(dyn), compile=True)
+            for i, view in enumerate(self._wrench):  # written straight into the pin.Force
+                self._pre.bind_result(1 + i, view)
         # pin 4.1 fills both triangles of Minv; older releases only the upper one
         pin.computeABADerivatives(model, self.data, crane.q0, self._zeros, self._zeros)
         self._mirror = not np.array_equal(self.data.Minv, self.data.Minv.T)
@@ -164,9 +168,7 @@ class DynamicsDerivatives:
         uu[:] = u
         w[:] = wind[:2]
         pre()
-        tau, wrench, jp, df, slope = pre.res
-        for view, wr in zip(self._wrench, wrench.reshape(-1, 6), strict=True):
-            view[:] = wr
+        tau, jp, df, slope = pre.res[0], *pre.res[-3:]
         pin.computeABADerivatives(model, data, q, v, tau, self._fext)
         minv = self.minv
         minv[:] = data.Minv
@@ -235,6 +237,41 @@ class DynamicsDerivatives:
             jx += minv @ (jp_df @ dr.reshape(3 * n, 2 * nv))
         self.a[:] = data.ddq
 
+    def evaluate_many(self, x: np.ndarray, u: np.ndarray,
+                      wind: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`evaluate` at the rows of ``x = [q, v]`` (n, 2 nv), ``u`` (n, nu) [N] and
+        ``wind`` (n, 2) [m/s]: stacked ``(a, jx, minv)``, (n, nv), (n, nv, 2 nv), (n, nv, nv).
+
+        Only Pinocchio's ABA derivatives and the compiled function run per row; the products
+        with ``M⁻¹`` are one stacked numpy operation each (at the chain's size numpy's overhead
+        per operation, not its arithmetic, is the cost)."""
+        nv, n = self.dyn.nv, len(x)
+        a, jx, minv = np.empty((n, nv)), np.empty((n, nv, 2 * nv)), np.empty((n, nv, nv))
+        if self._pre is None:
+            for k in range(n):
+                self.evaluate(x[k, :nv], x[k, nv:], u[k], wind[k])
+                a[k], jx[k], minv[k] = self.a, self.jx, self.minv
+            return a, jx, minv
+        model, data, pre = self.model, self.data, self._pre
+        xa, ua, wa = pre.args
+        tau, jp, df, slope = pre.res[0], *pre.res[-3:]
+        jp_t, df_t = jp.reshape(nv, -1), df.reshape(2 * nv, -1)  # the column-major outputs
+        slopes, gen = np.empty((n, 1, nv)), np.empty((n, nv, 2 * nv))
+        for k in range(n):
+            xa[:] = x[k]
+            ua[:] = u[k]
+            wa[:] = wind[k]
+            pre()
+            pin.computeABADerivatives(model, data, x[k, :nv], x[k, nv:], tau, self._fext)
+            minv[k], a[k], slopes[k, 0] = data.Minv, data.ddq, slope
+            jx[k, :, :nv], jx[k, :, nv:] = data.ddq_dq, data.ddq_dv
+            gen[k] = jp_t @ df_t.T  # Σ_b J_pᵀ ∂f_b/∂(q, v)
+        if self._mirror:
+            minv = np.triu(minv) + np.swapaxes(np.triu(minv, 1), 1, 2)
+        jx[:, :, nv:] += minv * slopes
+        jx += minv @ gen
+        return a, jx, minv
+
     def __call__(self, q: np.ndarray, v: np.ndarray, u: np.ndarray,
                  wind: np.ndarray) -> AccelerationDerivatives:
         """Derivatives at ``(q, v)`` for motor forces ``u`` [N] and a uniform horizontal wind
@@ -248,17 +285,18 @@ class DynamicsDerivatives:
 
 
 def drag_friction_function(dyn: CraneDynamics) -> ca.Function:
-    """``(x, u, w) -> (τ, wrenches, J_p, ∂f/∂(q, v), ∂τ_f/∂v)`` of
+    """``(x, u, w) -> (τ, wrench_1 .. wrench_m, J_p, ∂f/∂(q, v), ∂τ_f/∂v)`` of
     :class:`DynamicsDerivatives` as one CasADi Function, from the twin's kinematics
     (:func:`crane_pin.symbolic.aba.kinematics_sx`) and the same laws as
     :mod:`crane_pin.symbolic.twin`.
 
     ``x = [q; v]``, ``u`` the motor forces [N], ``w`` the horizontal wind [m/s]; out: the joint
-    torques ``τ = S u + τ_f(v)`` (nv,), the drag wrench ``[f; p × f]`` of each joint carrying a
-    drag body in its LOCAL frame (6, n_joints), the stacked drag-point Jacobians ``J_p`` (3n, nv),
-    the Jacobian of the stacked drag forces ``f_b`` with respect to ``(q, v)`` (3n, 2nv) (their
-    column-major storage reads row-major as the transposes) and the friction slope (nv,). The
-    rail-end buffers are left out, as in the numpy path (they act only past the travel limits).
+    torques ``τ = S u + τ_f(v)`` (nv,), the drag wrench ``[f; p × f]`` (6,) of each joint
+    carrying a drag body, in its LOCAL frame (one output each, in joint order), the stacked
+    drag-point Jacobians ``J_p`` (3n, nv), the Jacobian of the stacked drag forces ``f_b`` with
+    respect to ``(q, v)`` (3n, 2nv) (their column-major storage reads row-major as the
+    transposes) and the friction slope (nv,). The rail-end buffers are left out, as in the
+    numpy path (they act only past the travel limits).
     """
     from crane_pin.symbolic.aba import kinematics_sx  # the symbolic core: only when compiled
 
@@ -285,8 +323,7 @@ def drag_friction_function(dyn: CraneDynamics) -> ca.Function:
         forces.append(f)
         points.append(vp)
     f_all, vp_all = ca.vertcat(*forces), ca.vertcat(*points)
-    outs = [tau, ca.horzcat(*wrench.values()) if unique else ca.SX(6, 0),
-            ca.jacobian(vp_all, v), ca.jacobian(f_all, x),
+    outs = [tau, *wrench.values(), ca.jacobian(vp_all, v), ca.jacobian(f_all, x),
             ca.diag(ca.jacobian(tau_f, v))]
     return ca.Function(f"drag_friction_{crane.name}", [x, u, w], [ca.densify(o) for o in outs])
 
@@ -312,6 +349,12 @@ class _Buffered:
             self._buffer.set_arg(i, memoryview(a))
         for i, r in enumerate(self.res):
             self._buffer.set_res(i, memoryview(r))
+
+    def bind_result(self, i: int, array: np.ndarray) -> None:
+        """Write output ``i`` into ``array`` (contiguous, of its size) instead of
+        :attr:`res` ``[i]``, which then becomes that array."""
+        self._buffer.set_res(i, memoryview(array))
+        self.res[i] = array
 
     def __call__(self) -> None:
         self._call()
@@ -371,10 +414,6 @@ class RK4Linearisation:
         self.nq, self.nu = dyn.nq, dyn.nu
         self.u_scale = np.broadcast_to(np.asarray(u_scale, dtype=float), (dyn.nu,)).copy()
         self.evaluations = 0
-        nx = 2 * self.nq
-        # ∂(ẋ, u̇)/∂(x, u) of the frozen mode, u held: its last rows stay zero, q̇ = v always
-        self._jac = np.zeros((nx + self.nu, nx + self.nu))
-        self._jac[:self.nq, self.nq:nx] = np.eye(self.nq)
 
     def _stage(self, y: np.ndarray, force: np.ndarray, w: np.ndarray) -> np.ndarray:
         """``[f(y) | K]`` of one RK4 stage at the columns ``y = [y | Σ]``, with
@@ -411,29 +450,54 @@ class RK4Linearisation:
     def _frozen(self, x: np.ndarray, u: np.ndarray, force: np.ndarray, w: np.ndarray,
                 h: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(x⁺, A, B)`` with the Jacobian at ``x`` held over the interval."""
-        nq, d = self.nq, self.deriv
+        x_next, A, B = self.horizon(x[None], u[None], w[None])
+        return x_next[0], A[0], B[0]
+
+    def horizon(self, x: np.ndarray, u: np.ndarray,
+                p: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(x⁺, A, B)`` of ``n`` independent intervals at once (a shooting horizon): the rows
+        of ``x`` (n, nx), ``u`` (n, nu) (scaled) and ``p`` (n, ≥ 2) (the wind [m/s] first)
+        give ``x⁺`` (n, nx), ``A`` (n, nx, nx) and ``B`` (n, nx, nu), the same numbers as
+        ``n`` calls; the ``"frozen"`` mode does the matrix algebra of all the intervals as
+        stacked numpy operations (about half the time of the calls on the 8-link chain)."""
+        x, u = np.atleast_2d(np.asarray(x, dtype=float)), np.atleast_2d(np.asarray(u, float))
+        w = np.atleast_2d(np.asarray(p, dtype=float))[:, :2]
+        if self.jacobian != "frozen":
+            rows = [self(xk, uk, wk) for xk, uk, wk in zip(x, u, w, strict=True)]
+            return tuple(np.array(part) for part in zip(*rows, strict=True))
+        nq, nu, n = self.nq, self.nu, len(x)
         nx = 2 * nq
-        d.evaluate(x[:nq], x[nq:], force, w)
-        self.evaluations += 1
-        jac = self._jac
-        jac[nq:nx, :nx] = d.jx
-        jac[nq:nx, nx:] = d.minv[:, d._actuated] * self.u_scale
+        force = u * self.u_scale
+        _, jx, minv = self.deriv.evaluate_many(x, force, w)
+        self.evaluations += n
+        jac = np.zeros((n, nx + nu, nx + nu))  # ∂(ẋ, u̇)/∂(x, u), u held: its rows are zero
+        jac[:, :nq, nq:nx] = np.eye(nq)
+        jac[:, nq:nx, :nx] = jx
+        jac[:, nq:nx, nx:] = minv[:, :, self.deriv._actuated] * self.u_scale
         # the RK4 step of the linear ODE ż = J̃ z is the matrix polynomial P(hJ̃)
+        h = self.dt / self.substeps
         phi = np.linalg.matrix_power(
-            laws.rk4_step(lambda c, y: jac @ y, np.eye(nx + self.nu), h), self.substeps)
+            laws.rk4_step(lambda c, y: jac @ y, np.eye(nx + nu), h), self.substeps)
+        x_next = np.empty((n, nx))
+        for k in range(n):
+            x_next[k] = self._next_state(x[k], u[k], force[k], w[k], h)
+        return x_next, phi[:, :nx, :nx], phi[:, :nx, nx:]
+
+    def _next_state(self, x: np.ndarray, u: np.ndarray, force: np.ndarray, w: np.ndarray,
+                    h: float) -> np.ndarray:
+        """``x⁺`` of the ``"frozen"`` mode: :attr:`step` (through its buffers if a CasADi
+        Function), else the RK4 of ``dyn``'s acceleration."""
         if self._step is not None:
             xs, us, ws = self._step.args
             xs[:], us[:], ws[:] = x, u, w
             self._step()
-            x_next = self._step.res[0].copy()
-        elif self.step is not None:
-            x_next = np.asarray(self.step(x, u, w), dtype=float).ravel()
-        else:
-            dyn = self.deriv.dyn
-            x_next = x
-            for _ in range(self.substeps):
-                x_next = laws.rk4_step(lambda c, y: dyn.rhs(0.0, y, force, w), x_next, h)
-        return x_next, phi[:nx, :nx], phi[:nx, nx:]
+            return self._step.res[0]
+        if self.step is not None:
+            return np.asarray(self.step(x, u, w), dtype=float).ravel()
+        dyn = self.deriv.dyn
+        for _ in range(self.substeps):
+            x = laws.rk4_step(lambda c, y: dyn.rhs(0.0, y, force, w), x, h)
+        return x
 
     def __repr__(self) -> str:
         return (f"RK4Linearisation({self.deriv.dyn.crane.name!r}, dt={self.dt}, "
