@@ -362,6 +362,13 @@ class _Buffered:
             raise SimulationError(f"evaluation of '{self.f.name()}' failed")
 
 
+def _compose(second: tuple[np.ndarray, np.ndarray],
+             first: tuple[np.ndarray, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """``(A₂ A₁, A₂ B₁ + B₂)``: the affine map ``z ↦ A z + B u`` (u held) of ``first`` then
+    ``second``, stacked."""
+    return second[0] @ first[0], second[0] @ first[1] + second[1]
+
+
 class RK4Linearisation:
     """The RK4 shooting map ``x⁺ = F(x, u, w)`` over one interval and its exact Jacobians.
 
@@ -470,18 +477,32 @@ class RK4Linearisation:
         force = u * self.u_scale
         _, jx, minv = self.deriv.evaluate_many(x, force, w)
         self.evaluations += n
-        jac = np.zeros((n, nx + nu, nx + nu))  # ∂(ẋ, u̇)/∂(x, u), u held: its rows are zero
-        jac[:, :nq, nq:nx] = np.eye(nq)
-        jac[:, nq:nx, :nx] = jx
-        jac[:, nq:nx, nx:] = minv[:, :, self.deriv._actuated] * self.u_scale
-        # the RK4 step of the linear ODE ż = J̃ z is the matrix polynomial P(hJ̃)
+        ju = minv[:, :, self.deriv._actuated] * self.u_scale
+
+        def rate(c: float, z: np.ndarray) -> np.ndarray:
+            # J̃ [Z; 0 I] for the top rows Z of the linear map, with J̃ = [[0, I, 0],
+            # [∂v̇/∂q, ∂v̇/∂v, ∂v̇/∂u]]: half the arithmetic of the square (nx+nu) product
+            k = np.empty_like(z)
+            k[:, :nq] = z[:, nq:]
+            k[:, nq:] = jx @ z
+            k[:, nq:, nx:] += ju
+            return k
+
+        # the RK4 step of the linear ODE ż = J̃ z is the matrix polynomial P(hJ̃) = [[A₁, B₁],
+        # [0, I]], the interval its M-th power: the affine maps (A, B) composed by squaring
         h = self.dt / self.substeps
-        phi = np.linalg.matrix_power(
-            laws.rk4_step(lambda c, y: jac @ y, np.eye(nx + nu), h), self.substeps)
+        top = laws.rk4_step(rate, np.broadcast_to(np.eye(nx, nx + nu), (n, nx, nx + nu)), h)
+        step, total, m = (top[:, :, :nx], top[:, :, nx:]), None, self.substeps
+        while m:
+            if m & 1:
+                total = step if total is None else _compose(step, total)
+            m >>= 1
+            if m:
+                step = _compose(step, step)
         x_next = np.empty((n, nx))
         for k in range(n):
             x_next[k] = self._next_state(x[k], u[k], force[k], w[k], h)
-        return x_next, phi[:, :nx, :nx], phi[:, :nx, nx:]
+        return x_next, total[0], total[1]
 
     def _next_state(self, x: np.ndarray, u: np.ndarray, force: np.ndarray, w: np.ndarray,
                     h: float) -> np.ndarray:
