@@ -91,6 +91,7 @@ SLOW_TESTS: dict[str, dict[str, float]] = {
         'test_hook_wind_for_every_body_is_biased': 52.1,
     },
     'test_integration_accuracy.py': {
+        'test_a_recorded_gusty_wind_keeps_the_bar_and_costs_no_rejected_steps': 3.6,
         'test_compiled_closed_loop_equals_the_pinocchio_path['
         'gust:6:8:t0=1:rise=2@60-1e-10-1e-08]': 2.3,
         'test_three_link_rope_with_three_different_link_angles[1]': 1.7,

@@ -97,6 +97,20 @@ def test_inteco_with_its_stiff_coulomb_friction():
 
 
 @needs_gcc
+@needs_gcc
+def test_a_recorded_gusty_wind_keeps_the_bar_and_costs_no_rejected_steps():
+    """The 10 Hz gust record (11 m/s, 5 % turbulence, a 9 m/s gust) is read as a C2 spline, so
+    the integrator meets no kink at its samples: over 20 s of a free gantry it takes no rejected
+    step and keeps the hook within the bar (over 30 s: 0.0025 mm; linear interpolation: 34
+    rejected steps, 0.15 mm)."""
+    from crane_pin.studies.forecast import gust_record
+
+    crane = load("shipyard_gantry")
+    hook, joints, info = _errors(crane, {"rope_1_sway_x": 0.05}, gust_record(), duration=20.0)
+    assert hook < HOOK_BAR and joints < JOINT_BAR
+    assert info["rejected_steps"] == 0
+
+
 def test_tolerance_is_a_convergence_knob():
     """Tighter tolerances give a smaller error (the error is controlled, not fixed by a step)."""
     crane = _gantry_with_links(3)

@@ -300,6 +300,35 @@ def test_velocity_shapes_and_sample_agree(wind):
 # ---------------------------------------------------------------- recorded CSV
 
 
+def test_a_record_is_a_c2_spline_through_its_samples_by_default():
+    """The default interpolation passes through every sample and is C2: at each inner sample
+    the value, slope and curvature from both sides agree (to rounding); with ``interp=linear``
+    the slope jumps there. Beyond the record it is held."""
+    rng = np.random.default_rng(4)
+    t = np.cumsum(rng.uniform(0.05, 0.2, 40))
+    w = np.column_stack([10.0 + rng.normal(0, 1, 40), rng.normal(0, 1, 40)])
+    cubic = RecordedWind(t, w)
+    np.testing.assert_allclose(cubic.sample(t), w, rtol=0, atol=1e-12)
+    h = 1e-4
+    inner = t[1:-1]
+
+    def one_sided(field, sign):
+        f = [field.sample(inner + sign * k * h) for k in (0.5, 1.5, 2.5)]
+        return (sign * (f[1] - f[0]) / h, (f[2] - 2 * f[1] + f[0]) / h**2)
+
+    for field, smooth in ((cubic, True), (RecordedWind(t, w, interp="linear"), False)):
+        (slope_l, curv_l), (slope_r, curv_r) = one_sided(field, -1), one_sided(field, 1)
+        jump = np.abs(slope_r - slope_l).max()
+        if smooth:  # O(h) from the one-sided stencils, orders below the slopes themselves
+            assert jump < 0.05 * np.abs(slope_r).max()
+            assert np.abs(curv_r - curv_l).max() < 0.05 * np.abs(curv_r).max()
+        else:
+            assert jump > 1.0
+    np.testing.assert_allclose(cubic.sample([t[0] - 5.0, t[-1] + 5.0]), w[[0, -1]])
+    assert "interp='cubic'" in repr(cubic)
+
+
+
 def _write(tmp_path, text, name="wind.csv"):
     path = tmp_path / name
     path.write_text(text)
@@ -312,7 +341,7 @@ def test_recorded_speed_direction_with_units(tmp_path):
         "# anemometer at 30 m\nt [s], speed [km/h], direction [deg], gust\n"
         "0, 36, 0, 1\n10, 72, 90, 2\n\n20, 36, 90, 3\n",
     )
-    w = RecordedWind.from_csv(path)
+    w = RecordedWind.from_csv(path, interp="linear")
     assert w.velocity(0.0) == pytest.approx([10.0, 0.0])
     assert w.velocity(10.0) == pytest.approx([0.0, 20.0], abs=1e-12)
     assert w.velocity(5.0) == pytest.approx([5.0, 10.0], abs=1e-12)  # components interpolated

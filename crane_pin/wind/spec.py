@@ -46,9 +46,11 @@ Wind SPEC: TERM[,TERM...]  (comma-separated terms are summed)
         exp(-a*f*d/U), a='coh' across the wind, 'cohx' along it (0 = frozen), on a
         lattice of spacing 'h' [m], carried downwind at the mean speed.
         e.g. kaimal:12:ti=0.15:seed=3
-  file:PATH[:extend=hold|repeat]    recorded CSV with header 't,speed,direction' or
-        't,wind_x,wind_y' (units optional, e.g. 'speed [km/h]'); @DIR rotates it;
-        held (or repeated) beyond the record. e.g. file:wind.csv
+  file:PATH[:extend=hold|repeat][:interp=cubic|linear]
+        recorded CSV with header 't,speed,direction' or 't,wind_x,wind_y' (units
+        optional, e.g. 'speed [km/h]'); @DIR rotates it; held (or repeated) beyond
+        the record; between samples a C2 cubic spline (default) or straight lines.
+        e.g. file:wind.csv
   PROFILE (must be the last option of its term; the term is read at zref and scaled):
     power[:ALPHA][:zref=10]    w(z) = w(zref)*(z/zref)^ALPHA, ALPHA default 0.14
     log[:z0=0.03][:zref=10]    w(z) = w(zref)*ln(z/z0)/ln(zref/z0)
@@ -211,7 +213,8 @@ _KINDS: dict[str, _Kind] = {
     "kaimal": _Kind(_turbulence("kaimal"), ("MEAN",), 1, _TURBULENCE_KEYS),
     "davenport": _Kind(_turbulence("davenport"), ("MEAN",), 1, _TURBULENCE_KEYS),
     "vonkarman": _Kind(_turbulence("vonkarman"), ("MEAN",), 1, _TURBULENCE_KEYS),
-    "file": _Kind(_file, ("PATH",), 1, {"extend": _word("hold", "repeat")}, str),
+    "file": _Kind(_file, ("PATH",), 1, {"extend": _word("hold", "repeat"),
+                                         "interp": _word("cubic", "linear")}, str),
 }
 _ALIASES = {
     "constant": "const",
