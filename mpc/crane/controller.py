@@ -68,8 +68,9 @@ WEIGHTS = {"hook": 1.0, "speed": 1.0, "sway": 8.0, "sway_rate": 8.0, "hoist": 1.
 TWIN_BUDGET = 0.5
 #: Jacobian of a chain twin's Pinocchio linearisation
 #: (:class:`crane_pin.dynamics.derivatives.RK4Linearisation`): ``"frozen"``, one ABA derivative
-#: per interval instead of four per RK4 substep (measured on the 8-link chain, 4 substeps: 7x
-#: cheaper per interval with the compiled state map), the gaps still from the nonlinear RK4 map.
+#: per interval instead of four per RK4 substep (8-link chain, 4 substeps, drag part compiled,
+#: load ~4.8 on 2 cores: 0.62 ms CPU per interval against 3.8 ms exact through the stages;
+#: benchmarks/chain_linearisation.py), the gaps still from the nonlinear RK4 map.
 #: An inexact Jacobian: within 1 % of the exact A at a hanging chain in 12 m/s wind, but of the
 #: order of A itself at random kinks of 0.03 rad per link (the 64 rad/s link modes turn by 6 rad
 #: over an interval); the chain twin's closed loop still arrives as the pendulum's does (36.2 s).
