@@ -73,6 +73,8 @@ SLOW_TESTS: dict[str, dict[str, float]] = {
         'test_ekf_is_consistent_on_its_own_model[0.0]': 5.2,
         'test_ekf_is_consistent_on_its_own_model[12.0]': 3.4,
         'test_in_turbulence_the_hook_wind_comes_from_the_sway_not_the_anemometer': 2.8,
+        'test_lqr_under_the_ekf_off_the_one_link_twin[shipyard_gantry_4rope]': 4.0,
+        'test_lqr_under_the_ekf_off_the_one_link_twin[shipyard_gantry_chain]': 2.6,
         'test_noise_free_sensors_reproduce_the_true_state': 39.8,
         'test_the_estimator_runs_on_the_mpcs_reduced_model_of_a_4rope_block': 7.4,
         'test_trajectory_file_gains_the_estimated_columns': 2.3,

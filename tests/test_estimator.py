@@ -105,14 +105,48 @@ def test_estimator_needs_a_sampled_controller(crane):
 
 @pytest.mark.parametrize("name, what", [("shipyard_gantry_4rope", "hangs its block from 4 ropes"),
                                         ("shipyard_gantry_chain", "8-link rope")])
-def test_off_the_one_link_twin_the_estimator_needs_the_mpcs_reduced_model(name, what):
-    # the LQR reads the joints' (q, v), which a reduced state does not give: refused before
+def test_off_the_one_link_twin_the_estimator_needs_a_reduced_model(name, what):
+    # the trapezoid reads the joints' (q, v), which a reduced state does not give: refused before
     # anything is compiled, naming the crane and why
     crane = crane_pin.load(name)
     target = crane.hook_position(crane.q0)[:2] + np.array([0.0, 2.0])
     with pytest.raises(ControllerError, match=f"{what}; the EKF runs on the one-link twin .* "
-                                              "or on the MPC's reduced model, not under LQR"):
-        make_controller("lqr", crane, target, sensors="realistic")
+                                              "reduced model, which TrapezoidalMove has none"):
+        make_controller("trapezoid", crane, target, sensors="realistic")
+    if crane.closures:  # the LQR of a multi-rope block has no design on the joints
+        with pytest.raises(ControllerError, match="close loops the tree linearisation"):
+            LQRController(crane, target, model="twin")
+
+
+@pytest.mark.parametrize("name", ["shipyard_gantry_chain", "shipyard_gantry_4rope"])
+def test_lqr_under_the_ekf_off_the_one_link_twin(name, tmp_path):
+    """With sensors the LQR of a chain or a multi-rope block is designed on the reduced model
+    the EKF runs on, and fed its state. A 2 m move along the bridge with a 4 m/s gust across
+    it: the hook error over the last 5 s is within the issue's 1.5× of the same LQR with ideal
+    sensors, the hook's path within 0.1 m of that run's (against ~1.7 m of drag deflection that
+    neither compensates), the axes estimated within 2 mm."""
+    crane = crane_pin.load(name)
+    target = crane.hook_position(crane.q0)[:2] + np.array([0.0, 2.0])
+    wind = GustWind(8.0, 4.0, t0=4.0, rise=4.0, direction_deg=90)
+    ctrl = make_controller("lqr", crane, target, sensors="realistic")
+    assert isinstance(ctrl, EstimatingController) and ctrl.reduced
+    assert ctrl.ekf.model is ctrl.inner.model and ctrl.ekf.model.name == f"pendulum:{name}"
+    ideal = make_controller("lqr", crane, target, sensors="ideal", model="pendulum")
+    runs = [crane_pin.simulate(crane, c, wind, duration=12.0) for c in (ideal, ctrl)]
+    late = runs[0].t >= 7.0
+    hooks = [traj.hook[late, :2] for traj in runs]
+    err = [np.sqrt(np.mean(np.sum((h - target) ** 2, axis=1))) for h in hooks]
+    assert err[1] < 1.5 * err[0], err
+    assert np.sqrt(np.mean(np.sum((hooks[1] - hooks[0]) ** 2, axis=1))) < 0.1  # [m]
+    traj = runs[1]
+    est = traj.info["controller_stats"]["estimate"]
+    values, t_est, cols = np.asarray(est["values"]), np.asarray(est["t"]), est["columns"]
+    for role in crane.actuators:
+        truth = np.interp(t_est, traj.t, traj.q[:, crane.q_index(crane.roles.joints[role])])
+        assert np.max(np.abs(values[:, cols.index(f"q_axis_{role}")] - truth)) < 2e-3  # [m]
+    header = traj.save(tmp_path / "run.csv").read_text().splitlines()[0].split(",")
+    assert {"est_q_axis_gantry", "est_q_pendulum_x", "est_v_pendulum_y", "est_wind_y"} \
+        <= set(header)
 
 
 def test_the_estimator_runs_on_the_mpcs_reduced_model_of_a_4rope_block(tmp_path):

@@ -13,13 +13,18 @@
   air (:func:`crane_pin.analysis.linearize`, Coulomb friction in its sliding regime), tracking
   the trapezoidal reference with zero sway, the axis forces bounded by a speed governor. A
   multi-rope block (loop closures, which the tree linearisation cannot hold) is designed on the
-  sway states of its rope-count-aware reduced model (:func:`mpc.crane.model.pendulum_model`).
+  sway states of its rope-count-aware reduced model (:func:`mpc.crane.model.pendulum_model`);
+  so is a chain under the estimator, whose EKF runs on that model (``model="pendulum"``, which
+  :func:`make_controller` picks with sensors other than ideal), fed its state by
+  :meth:`LQRController.control_state`.
 
 Every controller times its calls and reports ``summary()`` with the keys of
 :func:`crane_pin.simulation.metrics.closed_loop_stats`.
 """
 
 from __future__ import annotations
+
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -29,6 +34,9 @@ from crane_pin.model.crane import Crane
 from crane_pin.sensors import SensorConfig, load_sensor_config
 from mpc.crane.profiles import ShapedProfile, shaper
 from mpc.crane.task import CallTimer, MoveTask
+
+if TYPE_CHECKING:
+    from mpc.crane.model import PredictionModel
 
 
 class _Baseline:
@@ -152,6 +160,18 @@ class LQRController(_Baseline):
         Fraction of the speed limits the governor holds the axes under.
     governor_tau : float
         Time constant [s] of the speed governor.
+    model : {"auto", "twin", "pendulum"}
+        What the gain is designed on: ``"twin"`` the crane's joints (the tree linearisation),
+        ``"pendulum"`` the sway states of the reduced model
+        (:func:`mpc.crane.model.pendulum_model`; no hoist); ``"auto"`` the reduced model for a
+        multi-rope block (the tree cannot hold its loop closures), else the twin.
+
+    Attributes
+    ----------
+    model : PredictionModel or None
+        On the reduced design, the reduced model with the MPC's Coulomb smoothing
+        (:data:`mpc.crane.model.PREDICTION_COULOMB_VELOCITY`): the model an estimator runs on
+        and whose state :meth:`control_state` takes; ``None`` on the twin.
     """
 
     name = "lqr"
@@ -159,12 +179,20 @@ class LQRController(_Baseline):
     def __init__(self, crane: Crane, target, task: MoveTask | None = None,
                  q_pos: float = 1.0, q_ang: float = 1e3, q_vel: float = 1.0,
                  q_rate: float = 1e3, r: float = 1.0, speed_margin: float = 0.97,
-                 governor_tau: float = 0.2, control_dt: float | None = None) -> None:
+                 governor_tau: float = 0.2, control_dt: float | None = None,
+                 model: str = "auto") -> None:
         super().__init__(crane, target, task, control_dt)
         self.scale = crane.force_limits.astype(float)
         self.v_safe = speed_margin * self.task.v_limit
         self.governor_tau = float(governor_tau)
-        if crane.closures:
+        if model not in ("auto", "twin", "pendulum"):
+            raise ControllerError(f"LQR design model {model!r}: expected auto, twin or pendulum")
+        if model == "twin" and crane.closures:
+            raise ControllerError(f"LQR on crane '{crane.name}': its {len(crane.closures)} "
+                                  "ropes close loops the tree linearisation cannot hold; "
+                                  "design it on the reduced model (model='pendulum')")
+        self.model: PredictionModel | None = None
+        if model == "pendulum" or model == "auto" and crane.closures:
             self._reduced_design(q_pos, q_ang, q_vel, q_rate, r)
             return
         nq = crane.nq
@@ -193,16 +221,19 @@ class LQRController(_Baseline):
         self.K = self.design.K
 
     def _reduced_design(self, q_pos, q_ang, q_vel, q_rate, r) -> None:
-        """A multi-rope block: LQR on the sway states of the rope-count-aware reduced model
-        (:func:`mpc.crane.model.pendulum_model`) linearised at the goal in still air; the twist,
-        which no carriage force reaches at first order, is left out of the design."""
+        """LQR on the sway states of the rope-count-aware reduced model
+        (:func:`mpc.crane.model.pendulum_model`) linearised at the goal in still air; a
+        multi-rope block's twist, which no carriage force reaches at first order, is left out
+        of the design."""
         import casadi as ca
         from scipy.linalg import solve_continuous_are
 
-        from mpc.crane.model import pendulum_model
+        from mpc.crane.model import PREDICTION_COULOMB_VELOCITY, pendulum_model
 
-        # Coulomb friction in its sliding regime, as on the tree (no slope: v_s → ∞)
+        # Coulomb friction in its sliding regime, as on the tree (no slope: v_s → ∞); the
+        # estimator's model keeps the MPC's smoothing (its prediction meets the friction)
         pm = pendulum_model(self.crane, coulomb_velocity=1e9)
+        self.model = pendulum_model(self.crane, coulomb_velocity=PREDICTION_COULOMB_VELOCITY)
         ns = pm.nx // 2
         keep = np.r_[0:4, ns:ns + 4]
         x_goal = np.zeros(pm.nx)
@@ -222,22 +253,45 @@ class LQRController(_Baseline):
         self.K = np.linalg.solve(R, B.T @ P)
         self.design = None
         self.x_goal = x_goal[keep]
+        self._keep = keep
         self._state = lambda q, v: pm.state(q, v)[keep]
         self._ix_q, self._ix_v = np.array([0, 1]), np.array([4, 5])
 
+    def control_state(self, t: float, x: np.ndarray, wind: np.ndarray) -> np.ndarray:
+        """Motor forces [N] for a state ``x`` of :attr:`model` (an estimator's, on the reduced
+        model: its state has no map back to the joints); the wind [m/s] is not fed back."""
+        if self.model is None:
+            raise ControllerError(f"LQR on crane '{self.crane.name}' is designed on the joints; "
+                                  "it takes a reduced model's state only with model='pendulum'")
+        return self.timer.time(self._law_state, t, np.asarray(x, float))
+
+    def _law_state(self, t, x):
+        m = self.model
+        if self.profile is None:
+            self.profile = self.task.profile(t, x[m.axis_q])
+        p_ref, v_ref, a_ref = self.profile(t)
+        return self._feedback(x[self._keep], x[m.axis_v], p_ref, v_ref, a_ref)
+
     def _law(self, t, q, v):
-        task = self.task
         p_ref, v_ref, a_ref = self._reference(t, q)
+        hold = None
+        if "hoist" in self.crane.actuators:  # the rope length where it started
+            j = self.crane.q_index(self.crane.roles.joints["hoist"])
+            hold = {j: self._q_start[j]}
+        return self._feedback(self._state(q, v), v[self.task.iv], p_ref, v_ref, a_ref, hold)
+
+    def _feedback(self, x, va, p_ref, v_ref, a_ref, hold=None):
+        """``u`` for the design state ``x`` and axis speeds ``va`` [m/s] on the reference; ``hold``
+        maps state indices to the values they are held at (the hoist's rope length)."""
+        task = self.task
         x_ref = self.x_goal.copy()
         x_ref[self._ix_q] = p_ref
         x_ref[self._ix_v] = v_ref
-        if "hoist" in self.crane.actuators:
-            j = self.crane.q_index(self.crane.roles.joints["hoist"])
-            x_ref[j] = self._q_start[j]
-        u = task.u_hold - self.K @ (self._state(q, v) - x_ref)
+        for j, value in (hold or {}).items():
+            x_ref[j] = value
+        u = task.u_hold - self.K @ (x - x_ref)
         u[task.act] += task.axis_mass * a_ref + task.viscous * v_ref
         # speed governor: the force that brings the axis to ±v_safe within tau, as a bound
-        va = v[task.iv]
         base = task.u_hold[task.act] + task.viscous * va + task.coulomb * np.sign(va)
         gain = task.axis_mass / self.governor_tau
         u[task.act] = np.clip(u[task.act], base + gain * (-self.v_safe - va),
@@ -249,7 +303,9 @@ def make_controller(name: str, crane: Crane, target, forecast: str = "perfect",
                     sensors: SensorConfig | str | None = None, **kw):
     """Controller by name for ``crane_pin.simulate``, fed the true state or, with ``sensors``
     other than ideal (a :class:`~crane_pin.sensors.SensorConfig`, ``"realistic"`` or a sensor
-    YAML path), the estimate of :class:`mpc.crane.estimator.EstimatingController`.
+    YAML path), the estimate of :class:`mpc.crane.estimator.EstimatingController` (whose EKF,
+    off the one-link twin, runs on the controller's reduced model: the LQR is then designed on
+    it, ``model="pendulum"``).
 
     ``none`` | ``trapezoid`` | ``shaper`` (ZVD, ``kind="zv"`` for ZV) | ``lqr`` | ``mpc`` (wind
     preview from ``forecast``: a spec of :func:`crane_pin.wind.forecast.make_forecaster`, e.g.
@@ -257,14 +313,17 @@ def make_controller(name: str, crane: Crane, target, forecast: str = "perfect",
     (the MPC with the persistence forecast, whatever ``forecast`` says). ``target`` is the hook
     target ``(x, y)`` [m]; ``kw`` go to the controller class.
     """
-    ctrl = _controller(name, crane, target, forecast, **kw)
     config = sensors if isinstance(sensors, SensorConfig) or sensors is None \
         else load_sensor_config(sensors)
     if config is None or config.ideal:
-        return ctrl
-    from mpc.crane.estimator import EstimatingController  # deferred: compiles the filter step
+        return _controller(name, crane, target, forecast, **kw)
+    from mpc.crane.estimator import EstimatingController, twin_unfit  # deferred: casadi
 
-    return EstimatingController(ctrl, crane, config)
+    if name == "lqr" and twin_unfit(crane):
+        # the EKF cannot run on this crane's twin but on the reduced model: the LQR is designed
+        # on that model and fed its state
+        kw.setdefault("model", "pendulum")
+    return EstimatingController(_controller(name, crane, target, forecast, **kw), crane, config)
 
 
 def _mpc(crane: Crane, target, forecast: str, **kw):

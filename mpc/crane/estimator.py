@@ -40,8 +40,9 @@ weighs them by the likelihood of their innovations.
 :class:`EstimatingController` wraps any controller of the simulator's protocol ``ctrl(t, q, v,
 wind)``: at each sample it measures the true plant with the sensors, runs one step of the bank
 and calls the inner controller with the estimated ``(q̂, v̂)`` and hook wind ``ŵ`` (on a chain
-or a multi-rope block, whose MPC predicts with the reduced pendulum, the filter runs on that
-model and hands the MPC the model's state, which has no map back to the joints). Its
+or a multi-rope block, whose MPC predicts with the reduced pendulum and whose LQR is then
+designed on it, the filter runs on that model and hands the controller the model's state, which
+has no map back to the joints). Its
 ``summary()`` carries the estimates (``estimate``: the ``est_<state>`` columns of the
 trajectory file) and the estimator's step time.
 """
@@ -85,6 +86,18 @@ def _wind_parameter(model: PredictionModel, w: ca.SX) -> ca.SX:
     if n == 2:
         return w
     return ca.reshape(ca.repmat(w, n // 2, 1), model.f.size_in(2))
+
+
+def twin_unfit(crane: Crane) -> str | None:
+    """Why the EKF cannot run on ``crane``'s twin (then it needs the controller's reduced model,
+    :func:`mpc.crane.model.pendulum_model`), or ``None``: a multi-rope block has no tree twin
+    (its ropes close loops), a chain's twin is too large to compile."""
+    links = len(crane.roles.rope_joints) // 2
+    if crane.closures:
+        return f"hangs its block from {len(crane.closures)} ropes"
+    if links > 1:
+        return f"has a {links}-link rope"
+    return None
 
 
 class _EstimateParts:
@@ -491,7 +504,9 @@ class EstimatingController:
 
     Implements the simulator's protocol (``control_dt``, ``reset``, ``__call__``, ``summary``).
     The inner controller receives ``(q̂, v̂)`` mapped from the EKF's model state (the twin's state
-    is ``[q; v]`` itself) and the estimated hook wind ``ŵ`` in place of the measured one.
+    is ``[q; v]`` itself) and the estimated hook wind ``ŵ`` in place of the measured one; off
+    the one-link twin (:func:`twin_unfit`) the filter runs on the inner controller's reduced
+    ``model`` and hands it that model's state through ``inner.control_state(t, x̂, ŵ)``.
 
     Parameters
     ----------
@@ -517,24 +532,21 @@ class EstimatingController:
         model = getattr(inner, "model", None)
         twin = model if isinstance(model, PredictionModel) and model.name.startswith("twin") \
             else None
-        links = len(crane.roles.rope_joints) // 2
-        #: the EKF runs on the inner MPC's reduced model and hands it that model's state
-        #: (``control_state``): a reduced state has no map back to the joints' (q, v)
+        #: the EKF runs on the inner controller's reduced model (the MPC's, or the LQR's
+        #: designed on it) and hands it that model's state (``control_state``): a reduced state
+        #: has no map back to the joints' (q, v)
         self.reduced = (isinstance(model, PredictionModel) and twin is None
                         and hasattr(inner, "control_state"))
-        if not self.reduced and (crane.closures or links > 1 or twin is None
-                                 and isinstance(model, PredictionModel)):
-            # refused before anything is compiled: without the MPC's reduced model the filter
-            # needs the one-link twin (a chain's twin is too large to compile, a multi-rope
-            # block has none)
-            what = (f"hangs its block from {len(crane.closures)} ropes" if crane.closures
-                    else f"has a {links}-link rope" if links > 1
-                    else f"is predicted with the {model.name} model")
+        unfit = twin_unfit(crane)
+        if not self.reduced and (unfit or twin is None and isinstance(model, PredictionModel)):
+            # refused before anything is compiled: without the controller's reduced model the
+            # filter needs the one-link twin
+            what = unfit or f"is predicted with the {model.name} model"
             raise ControllerError(
                 f"sensors {sensors.name!r}: crane {crane.name!r} {what}; the EKF runs on the "
-                "one-link twin (its state maps to the joints' q, v) or on the MPC's reduced "
-                f"model, not under {type(inner).__name__}. Use --sensors ideal or the mpc "
-                "controller for this crane")
+                "one-link twin (its state maps to the joints' q, v) or on the controller's "
+                f"reduced model, which {type(inner).__name__} has none of. Use --sensors ideal "
+                "or the mpc or lqr controller for this crane")
         self.suite = SensorSuite(crane, sensors)
         ekf = CraneEKF(crane, self.control_dt, self.suite.noise_std,
                        latency=sensors.sway.latency, model=model if self.reduced else twin,
@@ -605,7 +617,7 @@ class EstimatingController:
 
     @property
     def estimate_columns(self) -> list[str]:
-        """Names of the logged estimates: ``q_<joint>``, ``v_<joint>`` (on the MPC's reduced
+        """Names of the logged estimates: ``q_<joint>``, ``v_<joint>`` (on the controller's reduced
         model ``q_axis_<role>``, ``q_pendulum_x``/``_y`` [rad], ``q_twist`` [rad] and their
         ``v_``), ``wind_x``, ``wind_y``
         (at the hook), ``wind_force_x``, ``wind_force_y`` [N], ``sway_bias_x``, ``sway_bias_y``
