@@ -41,12 +41,13 @@ def _central_differences(F, x, u, w, eps=1e-6):
 
 
 @pytest.mark.parametrize("name, substeps, compiled", [("shipyard_gantry", 1, False),
+                                                      ("shipyard_gantry", 1, True),
                                                       ("shipyard_gantry_chain", 4, False),
-                                                      ("shipyard_gantry_chain", 4, True),
                                                       ("inteco_3d_crane", 2, False)])
 def test_rk4_linearisation_equals_finite_differences_of_the_twin(name, substeps, compiled):
     """Both paths of the drag and friction derivatives: numpy, and the compiled function the
-    chain twin's NMPC uses."""
+    chain twin's NMPC uses (on the one-link gantry, whose rope and hook also share a joint: the
+    chain's would cost a 20 s compile; test_compiled_horizon... ties the two paths together)."""
     crane = load(name)
     rng = np.random.default_rng(3)
     # off equilibrium, moving, in a cross wind: every drag, friction and Coriolis term active
@@ -95,15 +96,12 @@ def test_frozen_jacobian_linearisation_of_the_chain():
     shifted = RK4Linearisation(dyn, dt=0.1, substeps=4, u_scale=scale, jacobian="frozen",
                                step=lambda x, u, w: x + 1.0)
     np.testing.assert_array_equal(shifted(x, u, w)[0], x + 1.0)
-    # a horizon at once (the compiled drag part, stacked matrix algebra): the same numbers as
-    # the numpy path interval by interval
-    batch = RK4Linearisation(dyn, dt=0.1, substeps=4, u_scale=scale, jacobian="frozen",
-                             compiled=True)
+    # a horizon at once (stacked matrix algebra): the same numbers as interval by interval
     xs = np.stack([x, rest, 0.5 * (x + rest)])
     us, ps = np.stack([u, -u, 0 * u]), np.array([[12.0, 2.0], [0.0, 0.0], [-5.0, 9.0]])
-    for k, part in enumerate(batch.horizon(xs, us, ps)):
+    for k, part in enumerate(frozen.horizon(xs, us, ps)):
         one = np.stack([frozen(xk, uk, pk)[k] for xk, uk, pk in zip(xs, us, ps, strict=True)])
-        np.testing.assert_allclose(part, one, rtol=1e-12, atol=1e-12 * np.abs(one).max())
+        np.testing.assert_allclose(part, one, rtol=0, atol=1e-13 * np.abs(one).max())
     F = _twin_map(crane, 0.1, 4)
     buffered = RK4Linearisation(dyn, dt=0.1, substeps=4, u_scale=scale, jacobian="frozen", step=F)
     for _ in range(2):  # the buffers are reused: the second call must not see the first's
@@ -111,6 +109,25 @@ def test_frozen_jacobian_linearisation_of_the_chain():
         x, xe = rest, exact(rest, u, w)[0]
     with pytest.raises(SimulationError, match="jacobian must be one of"):
         RK4Linearisation(dyn, dt=0.1, jacobian="exact")
+
+
+def test_compiled_horizon_equals_the_numpy_path_interval_by_interval():
+    """The compiled drag part through the stacked path of ``horizon`` (what the NMPC's horizon
+    call runs) against the numpy derivatives one interval at a time."""
+    crane = load("shipyard_gantry")
+    dyn = CraneDynamics(crane, coulomb_velocity=V_S)
+    scale = crane.force_limits.astype(float)
+    batch = RK4Linearisation(dyn, dt=0.1, substeps=2, u_scale=scale, jacobian="frozen",
+                             compiled=True)
+    single = RK4Linearisation(dyn, dt=0.1, substeps=2, u_scale=scale, jacobian="frozen")
+    rng = np.random.default_rng(5)
+    xs = np.array([np.concatenate([crane.q0 + 0.05 * rng.standard_normal(crane.nq),
+                                   0.1 * rng.standard_normal(crane.nv)]) for _ in range(4)])
+    us, ps = rng.uniform(-0.5, 0.5, (4, 2)), np.array([[11.0, -4.0], [0, 0], [3, 3], [-8, 1]])
+    for k, part in enumerate(batch.horizon(xs, us, ps)):
+        one = np.stack([single(xk, uk, pk)[k] for xk, uk, pk in zip(xs, us, ps, strict=True)])
+        np.testing.assert_allclose(part, one, rtol=0, atol=1e-11 * np.abs(one).max())
+    assert batch.evaluations == 4
 
 
 def test_acceleration_derivatives_in_still_air_at_rest():
