@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import time
 from pathlib import Path
 
@@ -53,24 +54,31 @@ FORECAST_SPECS = tuple("upwind:150" if f == "upwind" else f for f in FORECASTER_
 #: The issue's targets [ms]: 3-D shipyard RTI median / p99 / max, chain full twin median,
 #: 4-rope median.
 TARGETS = {"shipyard_median": 0.5, "shipyard_p99": 2.0, "shipyard_max": 10.0,
-           "chain_twin_median": 10.0, "four_rope_median": 2.0}
+           "chain_twin_median": 10.0, "four_rope_median": 2.0,
+           # the same, on CPU time (a loaded machine inflates wall time more)
+           "shipyard_cpu_median": 0.5, "shipyard_cpu_p99": 2.0, "shipyard_cpu_max": 10.0,
+           "four_rope_cpu_median": 2.0}
 
 
 def solve_times(crane_name: str, model: str, duration: float, target=(10.0, 0.0),
-                wind: float = 12.0) -> dict:
+                wind: float = 12.0, nmpc_options: dict | None = None, label: str = "") -> dict:
     """Per-step wall and CPU time [ms] of the MPC moving the hook to ``target`` in steady wind,
-    at the default deadline (half the control period)."""
+    at the default deadline (half the control period); ``nmpc_options`` e.g. the unblocked path
+    for a side-by-side row (``label`` names it)."""
     crane = load(crane_name)
     t0 = time.perf_counter()
-    ctrl = CraneMPC(crane, list(target), forecast="persistence", model=model)
+    ctrl = CraneMPC(crane, list(target), forecast="persistence", model=model,
+                    nmpc_options=nmpc_options)
     build = time.perf_counter() - t0
     traj = simulate(crane, ctrl, ConstantWind(wind), duration=duration)
     s = ctrl.summary()
-    return {"crane": crane_name, "model": ctrl.model.name, "reason": s["model_reason"],
+    return {"crane": crane_name, "label": label, "model": ctrl.model.name,
+            "reason": s["model_reason"], "qp": s["qp"], "qp_reason": s["qp_reason"],
             "linearisation": s["linearisation"], "nx": ctrl.model.nx, "nu": ctrl.model.nu,
             "N": ctrl.ocp.N, "dt": ctrl.ocp.dt, "substeps": ctrl.ocp.substeps,
             **s["solve_time_ms"], "cpu_median": s["solve_cpu_ms"]["median"],
-            "cpu_p99": s["solve_cpu_ms"]["p99"], "cold_ms": s["nmpc"]["cold_ms"],
+            "cpu_p99": s["solve_cpu_ms"]["p99"], "cpu_max": s["solve_cpu_ms"]["max"],
+            "cold_ms": s["nmpc"]["cold_ms"],
             "build_s": build, "solves": s["solves"], "fallbacks": s["fallbacks"],
             "late": s["late"],
             "violations": closed_loop_stats(traj, crane, list(target))["constraint_violations"]}
@@ -143,7 +151,9 @@ def forecast_fallbacks(kind: str, duration: float) -> list[dict]:
         traj = simulate(crane, ctrl, wind, duration=duration)
         s = ctrl.summary()
         rows.append({"wind": kind, "forecast": spec, **s["solve_time_ms"],
-                     "cpu_median": s["solve_cpu_ms"]["median"], "solves": s["solves"],
+                     "cpu_median": s["solve_cpu_ms"]["median"],
+                     "cpu_p99": s["solve_cpu_ms"]["p99"], "cpu_max": s["solve_cpu_ms"]["max"],
+                     "qp": s["qp"], "solves": s["solves"],
                      "fallbacks": s["fallbacks"], "late": s["late"],
                      "backup_qp_calls": s["backup_qp_calls"], "deadline_ms": s["max_wall_ms"],
                      "violations": closed_loop_stats(traj, crane, [20.0, 0.0])
@@ -178,7 +188,8 @@ def _print_solve_times(rows: list[dict]) -> None:
     print(f"{'crane':<24}{'model':<34}{'nx':>4}{'N':>4}{'M':>3}{'median':>9}{'p99':>9}"
           f"{'max':>9}{'cpu med':>9}{'build s':>8}{'fallb':>6}{'viol':>5}")
     for r in rows:
-        print(f"{r['crane']:<24}{r['model'] + ' ' + r['linearisation'][:3]:<34}{r['nx']:>4}"
+        name = r["model"] + " " + (r["label"] or r["linearisation"][:3])
+        print(f"{r['crane']:<24}{name:<34}{r['nx']:>4}"
               f"{r['N']:>4}{r['substeps']:>3}{r['median']:>9.2f}{r['p99']:>9.2f}{r['max']:>9.2f}"
               f"{r['cpu_median']:>9.2f}{r['build_s']:>8.1f}{r['fallbacks']:>6}"
               f"{r['violations']:>5}")
@@ -192,8 +203,12 @@ def main() -> None:
                          "QP assembly for 36 states, took 20 min on this 2-core machine)")
     args = ap.parse_args()
     start = time.perf_counter()
+    load_before = os.getloadavg()
     dur = 10.0 if args.quick else 20.0
     rows = [solve_times("shipyard_gantry", "twin", dur),
+            # side by side: the unblocked path (general-sparse qrqp), as before move blocking
+            solve_times("shipyard_gantry", "twin", dur, nmpc_options={"move_blocking": None},
+                        label="unblocked qrqp"),
             solve_times("shipyard_gantry", "pendulum", dur),
             solve_times("shipyard_gantry_2rope", "auto", dur),
             solve_times("shipyard_gantry_4rope", "auto", dur),
@@ -227,17 +242,23 @@ def main() -> None:
     # (frozen Jacobian), a lower bound of the chain twin's RTI step (the QP comes on top)
     measured = {"shipyard_median": ship["median"], "shipyard_p99": ship["p99"],
                 "shipyard_max": ship["max"],
+                "shipyard_cpu_median": ship["cpu_median"], "shipyard_cpu_p99": ship["cpu_p99"],
+                "shipyard_cpu_max": ship["cpu_max"], "four_rope_cpu_median": four["cpu_median"],
                 "chain_twin_median": (chain_twin["median"] if chain_twin
                                       else lin["pinocchio_frozen"]["horizon_wall_ms"]),
                 "four_rope_median": four["median"]}
     met = {k: (v is not None and v <= TARGETS[k]) for k, v in measured.items()}
+    load_after = os.getloadavg()
     met["zero_fallbacks_every_forecaster"] = all(r["fallbacks"] == 0 for r in fallbacks)
     print("\nissue targets [ms]: " + ", ".join(
         f"{k} {'-' if v is None else f'{v:.2f}'} (<= {TARGETS[k]:g}: "
         f"{'met' if met[k] else 'NOT met'})" for k, v in measured.items()))
     print(f"zero fallbacks on gusts and turbulence with every forecaster: "
           f"{'met' if met['zero_fallbacks_every_forecaster'] else 'NOT met'}")
-    result = {"quick": args.quick, "solve_times_ms": rows, "chain_linearisation": lin,
+    print(f"load average before / after the timing runs: {load_before[0]:.2f} / "
+          f"{load_after[0]:.2f} on {os.cpu_count()} cores")
+    result = {"quick": args.quick, "load_average_before_after": [load_before[0], load_after[0]],
+              "solve_times_ms": rows, "chain_linearisation": lin,
               "forecast_fallbacks": fallbacks, "targets_ms": TARGETS, "measured_ms": measured,
               "targets_met": met}
     if not args.quick:

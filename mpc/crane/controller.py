@@ -237,6 +237,7 @@ class CraneMPC:
                          **{**opts, **nmpc_options})
         self.forecaster: Forecaster | None = None
         self.profile = None
+        self._hook_call = None
         self.timer = CallTimer()
         self._forecast_log = ([], [])
         self.progress = (progress if isinstance(progress, Progress) or progress is None
@@ -361,6 +362,46 @@ class CraneMPC:
         self.timer = CallTimer()
         self._forecast_log: tuple[list, list] = ([], [])
 
+    def _reference(self, t: float) -> np.ndarray:
+        """Output references ``(N + 1, ny)`` of the stages from ``t``: rows of a table of the
+        whole move on the control grid (built at the first step, the profile evaluated once),
+        or the profile itself off the grid. The table saves ~0.1-0.3 ms of numpy per step."""
+        N, dt = self.ocp.N, self.ocp.dt
+        if self._ref_table is None:
+            # the move, then N + 1 rows of the rest it ends in
+            n = int(np.ceil(max(self.profile.end_time - self._t_start, 0.0) / dt)) + 2 * N + 2
+            self._ref_table = self._reference_rows(self._t_start + dt * np.arange(n))
+        k = round((t - self._t_start) / dt)
+        if abs(t - self._t_start - k * dt) > 1e-9 * max(1.0, abs(t)) or k < 0:
+            return self._reference_rows(t + dt * np.arange(N + 1))
+        table = self._ref_table
+        if k + N + 1 > len(table):  # past the move: at rest
+            k = len(table) - N - 1
+        return table[k:k + N + 1]
+
+    def _reference_rows(self, times: np.ndarray) -> np.ndarray:
+        m = self.model
+        pos, vel, _ = self.profile(times)
+        ref = np.zeros((len(times), self._ny))
+        ref[:, :2] = pos + self.task.hook_offset
+        ref[:, 2 + self.task.act] = vel
+        if self.hoist_q is not None:
+            ref[:, 6 + m.nu] = self._x_start[self.hoist_q]
+        return ref
+
+    def _hook(self, x: np.ndarray) -> np.ndarray:
+        """The prediction model's hook position (3,) [m] at ``x`` through a preallocated
+        buffer (a plain CasADi call converts its argument and result: ~0.1 ms)."""
+        if self._hook_call is None:
+            buf, call = self.model.hook.buffer()
+            self._hook_io = (np.zeros(self.model.nx), np.zeros(self.model.hook.nnz_out(0)))
+            buf.set_arg(0, memoryview(self._hook_io[0]))
+            buf.set_res(0, memoryview(self._hook_io[1]))
+            self._hook_call = (buf, call)
+        self._hook_io[0][:] = x
+        self._hook_call[1]()
+        return self._hook_io[1].copy()
+
     def _stage_data(self, t: float, x: np.ndarray, wind: np.ndarray):
         N, dt = self.ocp.N, self.ocp.dt
         leads = dt * np.arange(N + 1)
@@ -368,16 +409,12 @@ class CraneMPC:
         if self.profile is None:
             self.profile = self.task.profile(t, x[m.axis_q[self.task.act]])
             self._x_start = x.copy()
-        pos, vel, _ = self.profile(t + leads)
-        ref = np.zeros((N + 1, self._ny))
-        ref[:, :2] = pos + self.task.hook_offset
-        ref[:, 2 + self.task.act] = vel
-        if self.hoist_q is not None:
-            ref[:, 6 + m.nu] = self._x_start[self.hoist_q]
+            self._t_start, self._ref_table = float(t), None
+        ref = self._reference(t)
         if self.forecaster is None:
             w = np.zeros((N + 1, 2))
         else:
-            hook = np.asarray(m.hook(x), dtype=float).ravel()
+            hook = self._hook(x)
             self.forecaster.observe(t, np.asarray(wind, dtype=float)[:2], hook_position=hook)
             if isinstance(self.forecaster, PerfectForecaster) and self.forecaster.wind is not None:
                 # the oracle reads the field where the hook will be: a gust travelling with the

@@ -44,19 +44,21 @@ SOURCE = r"""
 #define INFB 1e30
 static double clipb(double v) { return v > INFB ? INFB : (v < -INFB ? -INFB : v); }
 
-/* O[:, j] += M X[:, j] for the first ncol columns; M (nx, nx), X and O nx rows, column-major;
-   zeros of X are skipped (the columns of G_k of later blocks, the augmented state's rows) */
-static void axpy_cols(int nx, int ncol, const double *M, const double *X, double *O)
+/* O[:, j] += M X[:, j], j < n: M (m, k) column-major, X (k, n) with leading dimension ldx,
+   O (m, n) with leading dimension ldo; zeros of X skipped; the inner loop runs down a column
+   of M (independent sums: vectorised, where dot products would chain their additions) */
+static void gemm_acc(int m, int n, int k, const double *M, const double *X, int ldx,
+                     double *O, int ldo)
 {
     int j, c, r;
-    for (j = 0; j < ncol; j++) {
-        const double *Xj = X + j * nx;
-        double *Oj = O + j * nx;
-        for (c = 0; c < nx; c++) {
+    for (j = 0; j < n; j++) {
+        const double *Xj = X + (size_t)j * ldx;
+        double *Oj = O + (size_t)j * ldo;
+        for (c = 0; c < k; c++) {
             const double xc = Xj[c];
             if (xc == 0.0) continue;
-            const double *Mc = M + c * nx;
-            for (r = 0; r < nx; r++) Oj[r] += Mc[r] * xc;
+            const double *Mc = M + (size_t)c * m;
+            for (r = 0; r < m; r++) Oj[r] += Mc[r] * xc;
         }
     }
 }
@@ -83,6 +85,7 @@ int mpc_condense(void **p)
     const int oDv = oDx + nc * nx, oc = oDv + nc * nv, oxf = oc + nc, olv = oxf + nf;
     const int ouv = olv + nv;
     const int gs = nx * nV; /* one G_k */
+    double *Ta = (double *)p[23], *Tb = Ta + nx * nx; /* A_kᵀ, B_kᵀ */
     int k, i, j, r, c, a;
     /* forward: e_k and G_k */
     for (r = 0; r < nx; r++) E[r] = z[ix0 + r] - z[iw0 + r];
@@ -95,8 +98,8 @@ int mpc_condense(void **p)
         const int ncn = (blk[k] + 1) * nv;
         memset(Gn, 0, sizeof(double) * (size_t)gs);
         for (r = 0; r < nx; r++) en[r] = bk[r];
-        axpy_cols(nx, ncol, Ak, Gk, Gn);
-        axpy_cols(nx, 1, Ak, ek, en);
+        gemm_acc(nx, ncol, nx, Ak, Gk, nx, Gn, nx);
+        gemm_acc(nx, 1, nx, Ak, ek, nx, en, nx);
         for (a = 0; a < nv; a++)
             for (r = 0; r < nx; r++) Gn[r + (blk[k] * nv + a) * nx] += Bk[r + a * nx];
         ncol = ncn;
@@ -106,8 +109,8 @@ int mpc_condense(void **p)
     const double *GN = G + (size_t)N * gs, *eN = E + (size_t)N * nx;
     memset(Lam, 0, sizeof(double) * (size_t)gs);
     for (r = 0; r < nx; r++) mu[r] = qN[r];
-    axpy_cols(nx, nV, QN, GN, Lam);
-    axpy_cols(nx, 1, QN, eN, mu);
+    gemm_acc(nx, nV, nx, QN, GN, nx, Lam, nx);
+    gemm_acc(nx, 1, nx, QN, eN, nx, mu, nx);
     memset(H, 0, sizeof(double) * (size_t)nV * nV);
     memset(g, 0, sizeof(double) * (size_t)nV);
     for (k = N - 1; k >= 0; k--) {
@@ -122,34 +125,23 @@ int mpc_condense(void **p)
             double ga = rk[a];
             for (r = 0; r < nx; r++) ga += Ba[r] * mu[r] + Sk[a + r * nv] * ek[r];
             g[off + a] += ga;
-            for (j = 0; j < nl; j++) {
-                const double *Lj = Lam + j * nx;
-                double s = 0.0;
-                for (r = 0; r < nx; r++) s += Ba[r] * Lj[r];
-                if (j < nck) {
-                    const double *Gj = Gk + j * nx;
-                    for (r = 0; r < nx; r++) s += Sk[a + r * nv] * Gj[r];
-                }
-                H[(off + a) + (size_t)j * nV] += s;
-            }
             for (c = 0; c < nv; c++) H[(off + a) + (size_t)(off + c) * nV] += Rk[a + c * nv];
         }
+        /* H rows of block b(k): += B_kᵀ Λ_{k+1} + S_k G_k (transposes made once a stage) */
+        for (a = 0; a < nv; a++)
+            for (r = 0; r < nx; r++) Tb[a + r * nv] = Bk[r + a * nx];
+        gemm_acc(nv, nl, nx, Tb, Lam, nx, H + off, nV);
+        gemm_acc(nv, nck, nx, Sk, Gk, nx, H + off, nV);
         /* Λ_k = A_kᵀ Λ_{k+1} + Q_k G_k + S_kᵀ E_k;  μ_k = A_kᵀ μ_{k+1} + Q_k e_k + q_k */
         for (r = 0; r < nx; r++) mu2[r] = qk[r];
-        /* A_kᵀ [Λ_{k+1}, μ_{k+1}]: dot products of A's columns with Λ's columns */
-        for (j = 0; j <= nl; j++) {
-            const double *Lj = j < nl ? Lam + j * nx : mu;
-            double *Oj = j < nl ? Lam2 + j * nx : mu2;
-            for (c = 0; c < nx; c++) {
-                const double *Ac = Ak + c * nx;
-                double s = 0.0;
-                for (r = 0; r < nx; r++) s += Ac[r] * Lj[r];
-                Oj[c] = j < nl ? s : Oj[c] + s;
-            }
-        }
+        for (c = 0; c < nx; c++)
+            for (r = 0; r < nx; r++) Ta[c + r * nx] = Ak[r + c * nx];
+        memset(Lam2, 0, sizeof(double) * (size_t)nx * nl);
+        gemm_acc(nx, nl, nx, Ta, Lam, nx, Lam2, nx);
+        gemm_acc(nx, 1, nx, Ta, mu, nx, mu2, nx);
         /* + Q_k [G_k, e_k] */
-        axpy_cols(nx, nck, Qk, Gk, Lam2);
-        axpy_cols(nx, 1, Qk, ek, mu2);
+        gemm_acc(nx, nck, nx, Qk, Gk, nx, Lam2, nx);
+        gemm_acc(nx, 1, nx, Qk, ek, nx, mu2, nx);
         for (a = 0; a < nv; a++)
             for (r = 0; r < nx; r++) Lam2[r + (off + a) * nx] += Sk[a + r * nv];
         double *t = Lam; Lam = Lam2; Lam2 = t;
@@ -282,7 +274,8 @@ class CondensedQP:
             stages, term, z, *(np.ascontiguousarray(b, float) if len(b) else np.zeros(1)
                                for b in bounds),
             np.zeros((N + 1) * nx * nV), np.zeros((N + 1) * nx), np.zeros(nx * nV),
-            np.zeros(nx * nV), np.zeros(nx), np.zeros(nx), H, g, A, bu, bl, sense]
+            np.zeros(nx * nV), np.zeros(nx), np.zeros(nx), H, g, A, bu, bl, sense,
+            np.zeros(nx * nx + nx * nv)]
         for a in self._keep:
             if not a.flags.c_contiguous and not a.flags.f_contiguous:
                 raise ControllerError("condensing: arrays must be contiguous")

@@ -79,6 +79,9 @@ KKT_TOL = 1e-5
 COMPILE_MIN_INSTRUCTIONS = 500
 #: ... and at most this large (gcc time and memory grow quickly beyond it).
 COMPILE_MAX_INSTRUCTIONS = 150_000
+#: ... and the stage linearisation mapped over the horizon (its loop holds one stage) at most
+#: this large (as :data:`mpc.nmpc.solvers.COMPILE_MAX_INSTRUCTIONS`).
+STAGE_COMPILE_MAX_INSTRUCTIONS = 300_000
 #: gcc flags of the compiled QP assembly: -O2, it is small and runs every step.
 FLAGS = ("-O2", "-fPIC", "-shared")
 CONDENSINGS = ("auto", "full", "sparse")
@@ -153,6 +156,23 @@ def _maybe_compiled(fn: ca.Function, compile_: bool | None, size: int | None = N
     try:
         return compile_function(fn, flags=FLAGS)
     except SymbolicError as exc:  # no compiler: run the SX virtual machine, slower but correct
+        warnings.warn(f"evaluating '{fn.name()}' uncompiled: {exc}", stacklevel=3)
+        return fn
+
+
+def _compiled_map(fn: ca.Function, compile_: bool | None, size: int, N: int,
+                  largest: int = COMPILE_MAX_INSTRUCTIONS) -> ca.Function:
+    """``fn``, a map over the ``N`` stages of a function of ``size`` SX instructions, compiled
+    (cached) when ``compile_``, or when ``None`` and its code (``size``: the loop holds the
+    stage once) is at most ``largest`` while its work (``N·size``) makes a C call pay: one
+    call instead of N evaluations of the stage, each through CasADi's virtual machine or an
+    external function's interface (for the 2-D benchmark's 40 stages 0.18 -> 0.0x ms)."""
+    if compile_ is False or (compile_ is None and not
+                             COMPILE_MIN_INSTRUCTIONS <= N * size and size <= largest):
+        return fn
+    try:
+        return compile_function(fn, flags=FLAGS)
+    except SymbolicError as exc:
         warnings.warn(f"evaluating '{fn.name()}' uncompiled: {exc}", stacklevel=3)
         return fn
 
@@ -480,7 +500,7 @@ class StructuredSQP:
         stage; a block's input and slack bounds are the tightest of its stages.
         """
         tr, ocp = self.tr, self.tr.ocp
-        N, nx, nxa, nu, ns, np_, ny = ocp.N, ocp.nx, tr.nxa, ocp.nu, ocp.ns, ocp.np, ocp.ny
+        N, nxa, nu, ns, np_, ny = ocp.N, tr.nxa, ocp.nu, ocp.ns, ocp.np, ocp.ny
         nv, nz, nw, ng, nP = nu + ns, tr.nz, tr.nw, tr.ng, tr.nP
         nb = len(self.blocks)
         nV = nb * nv
@@ -490,7 +510,10 @@ class StructuredSQP:
         st, L = self._stage_blocks(only=(0, N))
         s0, sN = st[0], st[N]
         w, P = tr.w, tr.P
-        vec = [lambda M: ca.vec(ca.densify(M))][0]
+
+        def vec(M):  # column-major, structural zeros included: the C side's layout
+            return ca.vec(ca.densify(M))
+
         iv0 = np.r_[tr.iu(0), tr.is_(0)]
         Q = 2 * ca.mtimes(s0["Cx"].T, s0["Cx"])
         S = 2 * ca.mtimes(s0["Cv"].T, s0["Cx"])
@@ -517,23 +540,30 @@ class StructuredSQP:
         Xn = ca.horzcat(Z[:nxa, 1:], wm[N * nz:]) if N > 1 else wm[N * nz:]
         Pk = ca.reshape(Pm[:N * np_], np_, N)
         Rk = ca.reshape(Pm[off:off + N * ny], ny, N)
-        T = f_term(wm[N * nz:], Pm[N * np_:off], Pm[off + N * ny:off + (N + 1) * ny])
-        size = f_stage.n_instructions() + f_term.n_instructions()
+        # the stage QP blocks of all stages and the terminal ones: one compiled function (it
+        # holds the weights); the stage linearisation apart, compiled and cached on its own (it
+        # depends on the dynamics only, so a change of weights does not build it again)
+        sym = [ca.MX.sym(n, a.sparsity()) for n, a in zip("ZXPRL", (Z, Xn, Pk, Rk, L),
+                                                           strict=True)]
+        tsym = [ca.MX.sym(n, a.size1()) for n, a in zip("xpr", (wm[N * nz:], Pm[N * np_:off],
+                                                               Pm[off:off + ny]), strict=True)]
+        blocks_fn = _compiled_map(ca.Function(
+            "rti_stage_qp_blocks", sym + tsym, [f_stage.map(N)(*sym), f_term(*tsym)]), compile_,
+            f_stage.n_instructions() + f_term.n_instructions(), N)
+        targs = (wm[N * nz:], Pm[N * np_:off], Pm[off + N * ny:off + (N + 1) * ny])
         if stage is not None:
-            # the stage linearisation inlined into the stage's QP blocks: one SX function
-            sym = [ca.SX.sym(n, a.sparsity()) for n, a in zip("zxpr", (zk, xn, pk, rk),
-                                                               strict=True)]
-            Lk = stage(sym[0][:nx], sym[0][nxa:nxa + nu], sym[2])
-            f_full = ca.Function("rti_stage_lin_qp", sym, [Lk, f_stage(*sym, Lk)],
-                                 {"cse": True})
-            Lm, Sm = f_full.map(N)(Z, Xn, Pk, Rk)
+            args = [ca.MX.sym(n, a.sparsity()) for n, a in
+                    zip("XUP", tr.stage_arguments(wm, Pm), strict=True)]
+            lin = _compiled_map(ca.Function("rti_stage_lin_map", args, [stage.map(N)(*args)]),
+                                compile_, stage.n_instructions(), N,
+                                STAGE_COMPILE_MAX_INSTRUCTIONS)
+            Lm = lin(*tr.stage_arguments(wm, Pm))
+            Sm, T = blocks_fn(Z, Xn, Pk, Rk, Lm, *targs)
             data = ca.Function("rti_blocked_lin", [zm], [Lm, Sm, T])
-            size = f_full.n_instructions() + f_term.n_instructions()
         else:
             Lm = ca.MX.sym("L", self.nL, N)
-            data = ca.Function("rti_blocked_data", [zm, Lm], [f_stage.map(N)(Z, Xn, Pk, Rk, Lm),
-                                                             T])
-        data = _maybe_compiled(data, compile_, size)
+            data = ca.Function("rti_blocked_data", [zm, Lm], list(blocks_fn(Z, Xn, Pk, Rk, Lm,
+                                                                            *targs)))
         # expansion: Δx̃ by the forward recursion from the solved V, every interval's A_k, B_k
         x0 = ca.SX.sym("x0", nxa)
         dV = ca.SX.sym("dV", nV)
@@ -821,8 +851,9 @@ class StructuredSQP:
             if n_iter > 1 and dmax <= self.tol:
                 status = "converged"
                 break
-            # do not start an iteration predicted to end past the budget
-            if (now - t0) * 1e3 + self.last_iter_ms > budget:
+            # do not start an iteration predicted to end past the budget (there is none to
+            # skip after the last: an RTI step that took long stays "rti")
+            if it < n_iter and (now - t0) * 1e3 + self.last_iter_ms > budget:
                 status = "capped"
                 break
         if n_iter == 1 and status == "max_iter":
