@@ -76,6 +76,8 @@ SLOW_TESTS: dict[str, dict[str, float]] = {
         'test_lqr_under_the_ekf_off_the_one_link_twin[shipyard_gantry_4rope]': 4.0,
         'test_lqr_under_the_ekf_off_the_one_link_twin[shipyard_gantry_chain]': 2.6,
         'test_noise_free_sensors_reproduce_the_true_state': 39.8,
+        'test_off_the_one_link_twin_the_estimator_needs_a_reduced_model'
+        '[shipyard_gantry_4rope-hangs its block from 4 ropes]': 1.6,
         'test_the_estimator_runs_on_the_mpcs_reduced_model_of_a_4rope_block': 7.4,
         'test_trajectory_file_gains_the_estimated_columns': 2.3,
     },

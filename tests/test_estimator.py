@@ -11,7 +11,7 @@ import crane_pin
 from crane_pin.exceptions import ControllerError
 from crane_pin.sensors import SensorConfig, preset
 from crane_pin.wind import GustWind
-from mpc.crane.baselines import LQRController, make_controller
+from mpc.crane.baselines import LQRController, TrapezoidalMove, make_controller
 from mpc.crane.estimator import CraneEKF, EstimatingController
 
 
@@ -106,16 +106,29 @@ def test_estimator_needs_a_sampled_controller(crane):
 @pytest.mark.parametrize("name, what", [("shipyard_gantry_4rope", "hangs its block from 4 ropes"),
                                         ("shipyard_gantry_chain", "8-link rope")])
 def test_off_the_one_link_twin_the_estimator_needs_a_reduced_model(name, what):
-    # the trapezoid reads the joints' (q, v), which a reduced state does not give: refused before
-    # anything is compiled, naming the crane and why
+    """A controller that reads the joints' (q, v), which a reduced state does not give, is
+    refused before anything is compiled, naming the crane and why; ``make_controller`` gives a
+    baseline the reduced model, and on the 4-rope block the trapezoid then tracks on the
+    estimated axes (the same code on the chain)."""
     crane = crane_pin.load(name)
     target = crane.hook_position(crane.q0)[:2] + np.array([0.0, 2.0])
     with pytest.raises(ControllerError, match=f"{what}; the EKF runs on the one-link twin .* "
                                               "reduced model, which TrapezoidalMove has none"):
-        make_controller("trapezoid", crane, target, sensors="realistic")
-    if crane.closures:  # the LQR of a multi-rope block has no design on the joints
-        with pytest.raises(ControllerError, match="close loops the tree linearisation"):
-            LQRController(crane, target, model="twin")
+        EstimatingController(TrapezoidalMove(crane, target), crane, preset("realistic"))
+    if not crane.closures:
+        return
+    # the LQR of a multi-rope block has no design on the joints
+    with pytest.raises(ControllerError, match="close loops the tree linearisation"):
+        LQRController(crane, target, model="twin")
+    ctrl = make_controller("trapezoid", crane, target, sensors="realistic")
+    assert ctrl.reduced and ctrl.ekf.model is ctrl.inner.model
+    traj = crane_pin.simulate(crane, ctrl, "const:8@90", duration=1.0)
+    est = traj.info["controller_stats"]["estimate"]
+    trolley = crane.q_index(crane.roles.joints["trolley"])
+    truth = np.interp(est["t"], traj.t, traj.q[:, trolley])
+    got = np.asarray(est["values"])[:, est["columns"].index("q_axis_trolley")]
+    assert np.max(np.abs(got - truth)) < 2e-3  # [m]
+    assert traj.q[-1, trolley] > traj.q[0, trolley] + 1e-3  # [m] on its way
 
 
 @pytest.mark.parametrize("name", ["shipyard_gantry_chain", "shipyard_gantry_4rope"])

@@ -15,8 +15,8 @@
   multi-rope block (loop closures, which the tree linearisation cannot hold) is designed on the
   sway states of its rope-count-aware reduced model (:func:`mpc.crane.model.pendulum_model`);
   so is a chain under the estimator, whose EKF runs on that model (``model="pendulum"``, which
-  :func:`make_controller` picks with sensors other than ideal), fed its state by
-  :meth:`LQRController.control_state`.
+  :func:`make_controller` picks for every baseline with sensors other than ideal), fed its state
+  by ``control_state``.
 
 Every controller times its calls and reports ``summary()`` with the keys of
 :func:`crane_pin.simulation.metrics.closed_loop_stats`.
@@ -39,35 +39,77 @@ if TYPE_CHECKING:
     from mpc.crane.model import PredictionModel
 
 
+#: Design models of the baselines: the joints (``twin``), the reduced model (``pendulum``), or
+#: ``auto`` (the class's choice).
+MODEL_CHOICES = ("auto", "twin", "pendulum")
+
+
 class _Baseline:
-    """Common plumbing: the task, the timer, the reference profile fixed at the first call."""
+    """Common plumbing: the task, the timer, the reference profile fixed at the first call.
+
+    With ``model="pendulum"`` the controller carries the reduced model
+    (:func:`mpc.crane.model.pendulum_model`, the MPC's Coulomb smoothing) as :attr:`model` and
+    takes that model's state through :meth:`control_state`: what an estimator needs on a crane
+    whose EKF cannot run on the twin (:func:`mpc.crane.estimator.twin_unfit`). Else
+    :attr:`model` is ``None``.
+    """
 
     name = "baseline"
 
     def __init__(self, crane: Crane, target, task: MoveTask | None = None,
-                 control_dt: float | None = None) -> None:
+                 control_dt: float | None = None, model: str = "auto") -> None:
+        if model not in MODEL_CHOICES:
+            raise ControllerError(f"{self.name}: design model {model!r}; expected one of "
+                                  f"{MODEL_CHOICES}")
         self.crane = crane
         self.task = task or MoveTask(crane, target)
         # a hundred samples per pendulum period at least
         self.control_dt = float(control_dt or min(0.05, self.task.period / 100))
         self.timer = CallTimer()
         self.profile = None
+        self.model: PredictionModel | None = None
+        if model == "pendulum":
+            self._use_reduced_model()
+
+    def _use_reduced_model(self) -> None:
+        from mpc.crane.model import PREDICTION_COULOMB_VELOCITY, pendulum_model
+
+        self.model = pendulum_model(self.crane, coulomb_velocity=PREDICTION_COULOMB_VELOCITY)
 
     def reset(self, crane: Crane | None = None, wind=None) -> None:
         self.timer = CallTimer()
         self.profile = None
 
-    def _make_profile(self, t: float, q: np.ndarray):
-        return self.task.profile(t, q[self.task.iq])
+    def _make_profile(self, t: float, start: np.ndarray):
+        return self.task.profile(t, start)
 
     def __call__(self, t: float, q: np.ndarray, v: np.ndarray, wind: np.ndarray) -> np.ndarray:
         return self.timer.time(self._law, t, np.asarray(q, float), np.asarray(v, float))
 
-    def _reference(self, t: float, q: np.ndarray):
+    def control_state(self, t: float, x: np.ndarray, wind: np.ndarray) -> np.ndarray:
+        """Motor forces [N] for a state ``x`` of :attr:`model` (an estimator's, on the reduced
+        model: its state has no map back to the joints); the wind [m/s] is not fed back."""
+        if self.model is None:
+            raise ControllerError(f"{self.name} on crane '{self.crane.name}' reads the joints; "
+                                  "it takes a reduced model's state only with model='pendulum'")
+        return self.timer.time(self._law_state, t, np.asarray(x, float))
+
+    def _law_state(self, t: float, x: np.ndarray) -> np.ndarray:
+        """The law on the reduced state: the axes' positions and speeds."""
+        m = self.model
+        return self._axes_law(t, x[m.axis_q], x[m.axis_v])
+
+    def _reference(self, t: float, start: np.ndarray):
+        """Reference axis positions, speeds and accelerations at ``t``; the profile starts from
+        the axis positions ``start`` at the first call."""
         if self.profile is None:
-            self.profile = self._make_profile(t, q)
-            self._q_start = q.copy()
+            self.profile = self._make_profile(t, start)
         return self.profile(t)
+
+    def _keep_start(self, q: np.ndarray) -> None:
+        """Keep the joints of the first call (``_q_start``: the hoist holds its rope length)."""
+        if self.profile is None:
+            self._q_start = q.copy()
 
     def summary(self) -> dict:
         return self.timer.summary(self.name)
@@ -84,6 +126,9 @@ class NoControl(_Baseline):
     def _law(self, t, q, v):
         return self.task.u_hold.copy()
 
+    def _axes_law(self, t, p, va):
+        return self.task.u_hold.copy()
+
 
 class TrapezoidalMove(_Baseline):
     """Unshaped trapezoidal move tracked by PD with feedforward (see the module docstring)."""
@@ -92,8 +137,8 @@ class TrapezoidalMove(_Baseline):
 
     def __init__(self, crane: Crane, target, task: MoveTask | None = None,
                  pd_ratio: float = 3.0, zeta: float = 0.9, hold_gain: float = 50.0,
-                 control_dt: float | None = None) -> None:
-        super().__init__(crane, target, task, control_dt)
+                 control_dt: float | None = None, model: str = "auto") -> None:
+        super().__init__(crane, target, task, control_dt, model)
         omega = pd_ratio * 2 * np.pi / self.task.period
         m = self.task.axis_mass
         self.kp, self.kd = m * omega ** 2, 2 * zeta * m * omega
@@ -101,19 +146,25 @@ class TrapezoidalMove(_Baseline):
         self.v_s = 0.01 * self.task.v_limit
 
     def _law(self, t, q, v):
-        task = self.task
-        p_ref, v_ref, a_ref = self._reference(t, q)
-        u = task.u_hold.copy()
-        # feedforward of the friction the reference motion meets: −τ_f(v_ref)
-        u[task.act] += (task.axis_mass * a_ref
-                        - laws.friction_torque(v_ref, task.viscous, task.coulomb, self.v_s)
-                        + self.kp * (p_ref - q[task.iq]) + self.kd * (v_ref - v[task.iq]))
+        self._keep_start(q)
+        u = self._axes_law(t, q[self.task.iq], v[self.task.iv])
         if "hoist" in self.crane.actuators:  # hold the rope length where it started
             k = list(self.crane.actuators).index("hoist")
             j = self.crane.roles.joints["hoist"]
             iq, iv = self.crane.q_index(j), self.crane.v_index(j)
             lim = self.crane.force_limits[k]
             u[k] += lim * (self.hold_gain * (self._q_start[iq] - q[iq]) - 5.0 * v[iv])
+        return u
+
+    def _axes_law(self, t, p, va):
+        """PD with feedforward for the axis positions ``p`` [m] and speeds ``va`` [m/s]."""
+        task = self.task
+        p_ref, v_ref, a_ref = self._reference(t, p)
+        u = task.u_hold.copy()
+        # feedforward of the friction the reference motion meets: −τ_f(v_ref)
+        u[task.act] += (task.axis_mass * a_ref
+                        - laws.friction_torque(v_ref, task.viscous, task.coulomb, self.v_s)
+                        + self.kp * (p_ref - p) + self.kd * (v_ref - va))
         return u
 
 
@@ -135,8 +186,8 @@ class ShapedMove(TrapezoidalMove):
         self.kind = kind
         self.impulses = shaper(kind, self.task.period, shaper_zeta)
 
-    def _make_profile(self, t, q):
-        return ShapedProfile(self.task.profile(t, q[self.task.iq]), *self.impulses)
+    def _make_profile(self, t, start):
+        return ShapedProfile(self.task.profile(t, start), *self.impulses)
 
 
 class LQRController(_Baseline):
@@ -181,18 +232,17 @@ class LQRController(_Baseline):
                  q_rate: float = 1e3, r: float = 1.0, speed_margin: float = 0.97,
                  governor_tau: float = 0.2, control_dt: float | None = None,
                  model: str = "auto") -> None:
-        super().__init__(crane, target, task, control_dt)
+        super().__init__(crane, target, task, control_dt, model)
         self.scale = crane.force_limits.astype(float)
         self.v_safe = speed_margin * self.task.v_limit
         self.governor_tau = float(governor_tau)
-        if model not in ("auto", "twin", "pendulum"):
-            raise ControllerError(f"LQR design model {model!r}: expected auto, twin or pendulum")
         if model == "twin" and crane.closures:
             raise ControllerError(f"LQR on crane '{crane.name}': its {len(crane.closures)} "
                                   "ropes close loops the tree linearisation cannot hold; "
                                   "design it on the reduced model (model='pendulum')")
-        self.model: PredictionModel | None = None
-        if model == "pendulum" or model == "auto" and crane.closures:
+        if model == "auto" and crane.closures:
+            self._use_reduced_model()
+        if self.model is not None:
             self._reduced_design(q_pos, q_ang, q_vel, q_rate, r)
             return
         nq = crane.nq
@@ -228,12 +278,11 @@ class LQRController(_Baseline):
         import casadi as ca
         from scipy.linalg import solve_continuous_are
 
-        from mpc.crane.model import PREDICTION_COULOMB_VELOCITY, pendulum_model
+        from mpc.crane.model import pendulum_model
 
         # Coulomb friction in its sliding regime, as on the tree (no slope: v_s → ∞); the
-        # estimator's model keeps the MPC's smoothing (its prediction meets the friction)
+        # estimator's model (:attr:`model`) keeps the MPC's smoothing: it predicts the friction
         pm = pendulum_model(self.crane, coulomb_velocity=1e9)
-        self.model = pendulum_model(self.crane, coulomb_velocity=PREDICTION_COULOMB_VELOCITY)
         ns = pm.nx // 2
         keep = np.r_[0:4, ns:ns + 4]
         x_goal = np.zeros(pm.nx)
@@ -257,23 +306,14 @@ class LQRController(_Baseline):
         self._state = lambda q, v: pm.state(q, v)[keep]
         self._ix_q, self._ix_v = np.array([0, 1]), np.array([4, 5])
 
-    def control_state(self, t: float, x: np.ndarray, wind: np.ndarray) -> np.ndarray:
-        """Motor forces [N] for a state ``x`` of :attr:`model` (an estimator's, on the reduced
-        model: its state has no map back to the joints); the wind [m/s] is not fed back."""
-        if self.model is None:
-            raise ControllerError(f"LQR on crane '{self.crane.name}' is designed on the joints; "
-                                  "it takes a reduced model's state only with model='pendulum'")
-        return self.timer.time(self._law_state, t, np.asarray(x, float))
-
     def _law_state(self, t, x):
         m = self.model
-        if self.profile is None:
-            self.profile = self.task.profile(t, x[m.axis_q])
-        p_ref, v_ref, a_ref = self.profile(t)
+        p_ref, v_ref, a_ref = self._reference(t, x[m.axis_q])
         return self._feedback(x[self._keep], x[m.axis_v], p_ref, v_ref, a_ref)
 
     def _law(self, t, q, v):
-        p_ref, v_ref, a_ref = self._reference(t, q)
+        self._keep_start(q)
+        p_ref, v_ref, a_ref = self._reference(t, q[self.task.iq])
         hold = None
         if "hoist" in self.crane.actuators:  # the rope length where it started
             j = self.crane.q_index(self.crane.roles.joints["hoist"])
@@ -304,8 +344,8 @@ def make_controller(name: str, crane: Crane, target, forecast: str = "perfect",
     """Controller by name for ``crane_pin.simulate``, fed the true state or, with ``sensors``
     other than ideal (a :class:`~crane_pin.sensors.SensorConfig`, ``"realistic"`` or a sensor
     YAML path), the estimate of :class:`mpc.crane.estimator.EstimatingController` (whose EKF,
-    off the one-link twin, runs on the controller's reduced model: the LQR is then designed on
-    it, ``model="pendulum"``).
+    off the one-link twin, runs on the controller's reduced model: a baseline then takes
+    ``model="pendulum"``, the LQR designed on that model).
 
     ``none`` | ``trapezoid`` | ``shaper`` (ZVD, ``kind="zv"`` for ZV) | ``lqr`` | ``mpc`` (wind
     preview from ``forecast``: a spec of :func:`crane_pin.wind.forecast.make_forecaster`, e.g.
@@ -319,9 +359,9 @@ def make_controller(name: str, crane: Crane, target, forecast: str = "perfect",
         return _controller(name, crane, target, forecast, **kw)
     from mpc.crane.estimator import EstimatingController, twin_unfit  # deferred: casadi
 
-    if name == "lqr" and twin_unfit(crane):
-        # the EKF cannot run on this crane's twin but on the reduced model: the LQR is designed
-        # on that model and fed its state
+    if name in BASELINES and twin_unfit(crane):
+        # the EKF cannot run on this crane's twin but on the reduced model: the baseline runs
+        # on that model's state (the LQR is designed on it); the MPC picks its model itself
         kw.setdefault("model", "pendulum")
     return EstimatingController(_controller(name, crane, target, forecast, **kw), crane, config)
 
@@ -351,6 +391,8 @@ REGISTRY = {
 }
 #: Names of :data:`REGISTRY`.
 CONTROLLERS = tuple(REGISTRY)
+#: The controllers of :data:`REGISTRY` built on :class:`_Baseline` (they take ``model``).
+BASELINES = ("none", "trapezoid", "shaper", "lqr")
 
 
 def _controller(name: str, crane: Crane, target, forecast: str, **kw):
