@@ -144,3 +144,47 @@ def test_multirope_block_is_refused_with_a_clear_error():
     crane = load("shipyard_gantry_2rope")
     with pytest.raises(SimulationError, match="loop closures"):
         DynamicsDerivatives(CraneDynamics(crane))
+
+
+def test_the_rti_takes_a_whole_horizon_in_one_call_when_the_callback_has_one():
+    """``linearize.horizon`` (all stages as rows, stacked results) fills the QP data in the
+    same layout as the stage-by-stage calls: the same closed loop, and only horizon calls."""
+    from mpc import NMPC, OCP
+    from mpc.crane import planar as crane2d
+    from mpc.nmpc.integrators import rk4
+
+    base = crane2d.problem()
+    ocp = OCP(base.dynamics, N=10, dt=0.1, Q=np.diag(base.Q), Q_N=np.diag(base.Q_N), R=0.1,
+              R_du=1.0, x_lb=base.x_lb, x_ub=base.x_ub, u_lb=-1.0, u_ub=1.0)
+    F = rk4(ocp.dynamics, ocp.dt, ocp.substeps)
+    x, u, p = ca.SX.sym("x", 4), ca.SX.sym("u", 1), ca.SX.sym("p", 1)
+    stage = ca.Function("lin", [x, u, p], [F(x, u, p), ca.jacobian(F(x, u, p), x),
+                                           ca.jacobian(F(x, u, p), u)])
+
+    def linearize(xk, uk, pk):
+        xn, A, B = (o.full() for o in stage(xk, uk, pk))
+        return xn.ravel(), A, B
+
+    class Horizon:
+        calls = 0
+
+        def __call__(self, xk, uk, pk):
+            raise AssertionError("the stage-by-stage path was taken")
+
+        def horizon(self, X, U, P):
+            self.calls += 1
+            return tuple(np.array(r) for r in zip(*map(linearize, X, U, P), strict=True))
+
+    def closed_loop(ctl):
+        plant, xk, us = crane2d.plant(), np.zeros(4), []
+        for k in range(8):
+            us.append(ctl.solve(xk, crane2d.forecast(k * 0.1, ocp.N), ref=crane2d.REFERENCE))
+            xk = plant(xk, us[-1], k * 0.1).full().ravel()
+        return np.array(us)
+
+    for kw in ({}, {"condensing": "sparse"}):
+        batch = Horizon()
+        got = closed_loop(NMPC(ocp, "sqp-rti", linearize=batch, **kw))
+        np.testing.assert_allclose(got, closed_loop(NMPC(ocp, "sqp-rti", linearize=linearize,
+                                                         **kw)), rtol=0, atol=1e-12)
+        assert batch.calls >= 8

@@ -228,6 +228,9 @@ class StructuredSQP:
     linearize
         Optional external stage linearisation ``linearize(x_k, u_k, p_k) -> (x_next, A_k, B_k)``
         (see :class:`mpc.nmpc.controller.NMPC`); ``None`` uses the compiled CasADi RK4 Jacobian.
+        If it also has ``horizon(X, U, P) -> (X⁺, A, B)`` (stages as rows, stacked results,
+        e.g. :meth:`crane_pin.dynamics.derivatives.RK4Linearisation.horizon`), every stage is
+        linearised in that one call.
     qp_options
         Extra options of the QP solver plugin.
     compile
@@ -792,8 +795,22 @@ class StructuredSQP:
     def _linearisation(self, w: np.ndarray, P: np.ndarray, L: np.ndarray) -> np.ndarray:
         """``L`` (nL, N) from the external callback at the stages of ``w``, written into ``L``."""
         tr, ocp = self.tr, self.tr.ocp
-        nx, nu, np_ = ocp.nx, ocp.nu, ocp.np
-        for k in range(ocp.N):
+        nx, nu, np_, N = ocp.nx, ocp.nu, ocp.np, ocp.N
+        horizon = getattr(self.linearize, "horizon", None)
+        if horizon is not None:  # one call: its per-stage matrix algebra runs stacked
+            X = np.stack([w[tr.ix(k)][:nx] for k in range(N)])
+            U = np.stack([w[tr.iu(k)] for k in range(N)])
+            x_next, A, B = (np.asarray(a, float)
+                            for a in horizon(X, U, P[:N * np_].reshape(N, np_)))
+            if x_next.shape != (N, nx) or A.shape != (N, nx, nx) or B.shape != (N, nx, nu):
+                raise ControllerError(
+                    f"linearize.horizon(X, U, P) must return X_next ({N}, {nx}), A ({N}, {nx}, "
+                    f"{nx}), B ({N}, {nx}, {nu}); got {x_next.shape}, {A.shape}, {B.shape}")
+            L[:nx] = x_next.T
+            L[nx:nx + nx * nx] = A.transpose(0, 2, 1).reshape(N, -1).T  # each A_k column-major
+            L[nx + nx * nx:] = B.transpose(0, 2, 1).reshape(N, -1).T
+            return L
+        for k in range(N):
             xk = w[tr.ix(k)][:nx]
             uk = w[tr.iu(k)]
             pk = P[k * np_:(k + 1) * np_]
