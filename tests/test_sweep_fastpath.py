@@ -67,10 +67,10 @@ def test_constant_input_matches_open_loop_simulation(crane, tmp_path):
 def test_spatial_turbulence_stays_within_1cm_of_the_full_path(crane, fast):
     """Spatial turbulence is sampled along the drag bodies' path of a run before (module
     docstring): over 60 s, while the free trolley drifts 25 m downwind onto its rail-end buffer
-    (t = 52 s), the hook stays within 1 cm of ``simulate(integrator="rk4")``, which reads the
-    field at every stage's own body positions. Measured: hook 0.24 mm, sway 1.2e-5 rad after 6
+    (t ≈ 56 s), the hook stays within 1 cm of ``simulate(integrator="rk4")``, which reads the
+    field at every stage's own body positions. Measured: hook 0.46 mm, sway 3.1e-5 rad after 7
     passes; a fixed 3 passes left 2.4 mm and 1.3e-4 rad once the buffer stops the trolley, the
-    bodies held at rest alone ~3 m."""
+    bodies held at rest alone ~3 m (those two on an earlier realisation of the field)."""
     spec = "kaimal:12:ti=0.15:seed=3:duration=600@30"
     q0 = {"rope_1_sway_x": 0.05}
     ref = simulate(crane, wind=parse_wind_spec(spec), duration=60.0, q0=q0, integrator="rk4")

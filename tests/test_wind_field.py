@@ -414,8 +414,8 @@ def _hook_error(engine: str, direction: float, q0: dict) -> float:
 def test_default_tolerances_keep_the_hook_within_the_bar_in_spatial_turbulence():
     """Issue 13's bar (hook within 0.1 mm of a converged run over 20 s at the defaults) in
     spatial turbulence, on the Pinocchio path, which reads the wind at every stage's own body
-    positions; the wind along the drifting trolley, swung in both planes. Measured 0.040 mm
-    (0.019 mm with the wind at 60 deg and one small swing; the piecewise-linear field gave
+    positions; the wind along the drifting trolley, swung in both planes. Measured 0.052 mm
+    (0.0088 mm with the wind at 60 deg and one small swing; the piecewise-linear field gave
     0.32 / 0.52 mm, its kinks cost the step control 84 / 139 rejected steps)."""
     assert _hook_error("pinocchio", 90.0, {"rope_1_sway_x": 0.2, "rope_1_sway_y": -0.1}) < 1e-4
 
@@ -428,10 +428,10 @@ def test_default_tolerances_keep_the_hook_within_the_bar_in_spatial_turbulence()
 def test_compiled_engine_keeps_the_hook_within_the_bar_in_spatial_turbulence(direction, q0):
     """The same bar on the compiled engine, which reads a step's stage winds at positions
     extrapolated from its start to second order (p + c h dp/dt + (c h)^2/2 d2p/dt2, O(h^3) off).
-    Measured 0.026 mm with the wind at 60 deg and one small swing (0.66 mm with the
-    piecewise-linear field); along the drifting trolley, swung in both planes, 0.065 mm (0.61 mm
-    with the first-order extrapolation; the Pinocchio path, at the stages' own positions, 0.040
-    mm)."""
+    Measured 0.0097 mm with the wind at 60 deg and one small swing (0.66 mm with the
+    piecewise-linear field); along the drifting trolley, swung in both planes, 0.043 mm (0.61 mm
+    with the first-order extrapolation, on an earlier realisation; the Pinocchio path, at the
+    stages' own positions, 0.052 mm)."""
     assert _hook_error("compiled", direction, q0) < 1e-4
 
 
