@@ -40,9 +40,9 @@ weighs them by the likelihood of their innovations.
 :class:`EstimatingController` wraps any controller of the simulator's protocol ``ctrl(t, q, v,
 wind)``: at each sample it measures the true plant with the sensors, runs one step of the bank
 and calls the inner controller with the estimated ``(q̂, v̂)`` and hook wind ``ŵ`` (on a chain
-or a multi-rope block, whose MPC predicts with the reduced pendulum and whose LQR is then
-designed on it, the filter runs on that model and hands the controller the model's state, which
-has no map back to the joints). Its
+or a multi-rope block, whose MPC predicts with the reduced pendulum and whose baselines then run
+on it (the LQR designed on it), the filter runs on that model and hands the controller the
+model's state, which has no map back to the joints). Its
 ``summary()`` carries the estimates (``estimate``: the ``est_<state>`` columns of the
 trajectory file) and the estimator's step time.
 """
@@ -532,9 +532,9 @@ class EstimatingController:
         model = getattr(inner, "model", None)
         twin = model if isinstance(model, PredictionModel) and model.name.startswith("twin") \
             else None
-        #: the EKF runs on the inner controller's reduced model (the MPC's, or the LQR's
-        #: designed on it) and hands it that model's state (``control_state``): a reduced state
-        #: has no map back to the joints' (q, v)
+        #: the EKF runs on the inner controller's reduced model (the MPC's, or a baseline's
+        #: with ``model="pendulum"``) and hands it that model's state (``control_state``): a
+        #: reduced state has no map back to the joints' (q, v)
         self.reduced = (isinstance(model, PredictionModel) and twin is None
                         and hasattr(inner, "control_state"))
         unfit = twin_unfit(crane)
