@@ -114,14 +114,16 @@ def chain_linearisation(passes: int = 5, N: int = 40, dt: float = 0.1,
                               0.05 * rng.standard_normal(crane.nv)]) for _ in range(N)]
     u0, w0 = np.array([0.2, -0.1]), np.array([12.0, 2.0])
     out = {}
-    for label, call in (("pinocchio", lambda s: lin(s, u0, w0)),
-                        ("pinocchio_frozen", lambda s: frozen(s, u0, w0)),
-                        ("casadi_sx", lambda s: sx(s, u0, w0))):
+    stacked = np.array(states), np.tile(u0, (N, 1)), np.tile(w0, (N, 1))
+    # pinocchio_frozen_horizon: all N intervals in one call, as the RTI calls it
+    for label, run in (("pinocchio", lambda: [lin(s, u0, w0) for s in states]),
+                       ("pinocchio_frozen", lambda: [frozen(s, u0, w0) for s in states]),
+                       ("pinocchio_frozen_horizon", lambda: frozen.horizon(*stacked)),
+                       ("casadi_sx", lambda: [sx(s, u0, w0) for s in states])):
         wall, cpu = [], []
         for _ in range(passes):
             t0, c0 = time.perf_counter(), time.process_time()
-            for s in states:
-                call(s)
+            run()
             wall.append((time.perf_counter() - t0) * 1e3 / N)
             cpu.append((time.process_time() - c0) * 1e3 / N)
         out[label] = {"interval_wall_ms": float(np.median(wall)),
@@ -220,9 +222,9 @@ def main() -> None:
     lin = chain_linearisation()
     print(f"\nchain twin stage linearisation (N = {lin['N']}, {lin['substeps']} RK4 substeps; "
           f"SX Jacobian {lin['sx_instructions']} instructions, built in {lin['sx_build_s']:.1f} s)")
-    for label in ("pinocchio", "pinocchio_frozen", "casadi_sx"):
+    for label in ("pinocchio", "pinocchio_frozen", "pinocchio_frozen_horizon", "casadi_sx"):
         r = lin[label]
-        print(f"  {label:<16} {r['interval_wall_ms']:8.2f} ms per interval (CPU "
+        print(f"  {label:<24} {r['interval_wall_ms']:8.2f} ms per interval (CPU "
               f"{r['interval_cpu_ms']:.2f}), {r['horizon_wall_ms']:8.1f} ms per horizon")
     print(f"  speed-up {lin['speedup']:.1f}x, max |ΔA| {lin['max_abs_difference_A']:.2e}; "
           f"frozen vs exact max |ΔA| / max |A| {lin['frozen_relative_difference_A']:.2e}")
@@ -245,7 +247,7 @@ def main() -> None:
                 "shipyard_cpu_median": ship["cpu_median"], "shipyard_cpu_p99": ship["cpu_p99"],
                 "shipyard_cpu_max": ship["cpu_max"], "four_rope_cpu_median": four["cpu_median"],
                 "chain_twin_median": (chain_twin["median"] if chain_twin
-                                      else lin["pinocchio_frozen"]["horizon_wall_ms"]),
+                                      else lin["pinocchio_frozen_horizon"]["horizon_wall_ms"]),
                 "four_rope_median": four["median"]}
     met = {k: (v is not None and v <= TARGETS[k]) for k, v in measured.items()}
     load_after = os.getloadavg()
