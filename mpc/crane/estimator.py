@@ -545,8 +545,9 @@ class EstimatingController:
             raise ControllerError(
                 f"sensors {sensors.name!r}: crane {crane.name!r} {what}; the EKF runs on the "
                 "one-link twin (its state maps to the joints' q, v) or on the controller's "
-                f"reduced model, which {type(inner).__name__} has none of. Use --sensors ideal "
-                "or the mpc or lqr controller for this crane")
+                f"reduced model, which {type(inner).__name__} has none of (a baseline has it "
+                "with model='pendulum', as make_controller builds it for sensors); or use "
+                "--sensors ideal for this crane")
         self.suite = SensorSuite(crane, sensors)
         ekf = CraneEKF(crane, self.control_dt, self.suite.noise_std,
                        latency=sensors.sway.latency, model=model if self.reduced else twin,
