@@ -388,8 +388,9 @@ class RK4Linearisation:
         the interval (one ABA derivative per interval; see the module docstring).
     step : casadi.Function or callable, optional
         ``step(x, u, w) -> x⁺`` with the scaled input ``u``: the state map of the ``"frozen"``
-        mode (e.g. the compiled CasADi RK4 of the twin, the same model; a Function is called
-        through zero-copy buffers); default the RK4 of ``dyn``'s acceleration.
+        mode (e.g. the compiled CasADi RK4 of the twin, the same model; a Function is mapped
+        over the intervals of a :meth:`horizon` and called once, through zero-copy buffers);
+        default the RK4 of ``dyn``'s acceleration.
     compiled : bool
         Drag and friction derivatives from the compiled function of
         :class:`DynamicsDerivatives` (``compiled=True`` there).
@@ -415,7 +416,7 @@ class RK4Linearisation:
             raise SimulationError(f"RK4 linearisation: jacobian must be one of {JACOBIANS}, "
                                   f"got {jacobian!r}")
         self.jacobian, self.step = jacobian, step
-        self._step = _Buffered(step) if isinstance(step, ca.Function) else None
+        self._maps: dict[int, _Buffered] = {}  # step mapped over n intervals, by n
         self.deriv = DynamicsDerivatives(dyn, compiled=compiled)
         self.dt, self.substeps = float(dt), int(substeps)
         self.nq, self.nu = dyn.nq, dyn.nu
@@ -499,20 +500,26 @@ class RK4Linearisation:
             m >>= 1
             if m:
                 step = _compose(step, step)
-        x_next = np.empty((n, nx))
-        for k in range(n):
-            x_next[k] = self._next_state(x[k], u[k], force[k], w[k], h)
+        if isinstance(self.step, ca.Function):
+            # all the intervals in one call of the mapped map: x, u, w as columns, and the
+            # rows of a C-order (n, k) array are the columns of CasADi's column-major (k, n)
+            if n not in self._maps:
+                self._maps[n] = _Buffered(self.step.map(n))
+            mapped = self._maps[n]
+            for arg, rows in zip(mapped.args, (x, u, w), strict=True):
+                arg[:] = rows.ravel()
+            mapped()
+            x_next = mapped.res[0].reshape(n, nx).copy()
+        else:
+            x_next = np.empty((n, nx))
+            for k in range(n):
+                x_next[k] = self._next_state(x[k], u[k], force[k], w[k], h)
         return x_next, total[0], total[1]
 
     def _next_state(self, x: np.ndarray, u: np.ndarray, force: np.ndarray, w: np.ndarray,
                     h: float) -> np.ndarray:
-        """``x⁺`` of the ``"frozen"`` mode: :attr:`step` (through its buffers if a CasADi
-        Function), else the RK4 of ``dyn``'s acceleration."""
-        if self._step is not None:
-            xs, us, ws = self._step.args
-            xs[:], us[:], ws[:] = x, u, w
-            self._step()
-            return self._step.res[0]
+        """``x⁺`` of the ``"frozen"`` mode without a CasADi :attr:`step`: the callable, else
+        the RK4 of ``dyn``'s acceleration."""
         if self.step is not None:
             return np.asarray(self.step(x, u, w), dtype=float).ravel()
         dyn = self.deriv.dyn
