@@ -59,6 +59,10 @@ log = logging.getLogger("crane_pin.dynamics.derivatives")
 
 #: Jacobian modes of :class:`RK4Linearisation`.
 JACOBIANS = ("stages", "frozen")
+#: gcc flags of :func:`drag_friction_function`: at -O2 it compiles as fast as at -O1 (16 s for
+#: the 8-link chain) and a horizon's derivatives take 10 % less time (measured 3.1 against
+#: 3.45 ms for 40 intervals, load 2.8).
+DRAG_FLAGS = ("-O2", "-fPIC", "-shared")
 
 
 @dataclass(frozen=True)
@@ -151,7 +155,7 @@ class DynamicsDerivatives:
         self.minv = np.zeros((nv, nv))
         self._pre = None
         if compiled:
-            self._pre = _Buffered(drag_friction_function(dyn), compile=True)
+            self._pre = _Buffered(drag_friction_function(dyn), compile=DRAG_FLAGS)
             for i, view in enumerate(self._wrench):  # written straight into the pin.Force
                 self._pre.bind_result(1 + i, view)
         # pin 4.1 fills both triangles of Minv; older releases only the upper one
@@ -331,14 +335,14 @@ def drag_friction_function(dyn: CraneDynamics) -> ca.Function:
 class _Buffered:
     """A CasADi Function called through preallocated numpy arrays (zero-copy buffers: a call
     from Python with array arguments costs 40–200 µs of conversion, this a few µs), compiled
-    with gcc (cached on disk) if ``compile`` and a compiler is found."""
+    with gcc (cached on disk) with the flags ``compile`` if given and a compiler is found."""
 
-    def __init__(self, f: ca.Function, compile: bool = False) -> None:
+    def __init__(self, f: ca.Function, compile: tuple[str, ...] | None = None) -> None:
         if compile:
             from crane_pin.symbolic.codegen import compile_function
 
             try:
-                f = compile_function(f)
+                f = compile_function(f, flags=compile)
             except SymbolicError as exc:
                 log.warning("%s uncompiled: %s", f.name(), exc)
         self.f = f
