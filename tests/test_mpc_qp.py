@@ -17,7 +17,7 @@ from mpc import NMPC, OCP
 from mpc.crane import planar as crane2d
 from mpc.nmpc.integrators import rk4
 from mpc.nmpc.problem import SoftConstraint
-from mpc.nmpc.rti import StructuredSQP, default_blocks
+from mpc.nmpc.rti import StructuredSQP, default_blocks, default_slack_blocks
 
 DT = 0.1
 
@@ -282,10 +282,26 @@ def test_a_backup_qp_that_cannot_answer_in_time_is_not_tried():
     assert sqp.backup_calls == 2 and 4 <= sqp.backup_skips <= 8
 
 
+def _blocking_map(N: int, nu: int, ns: int, blocks, slack_blocks) -> np.ndarray:
+    """``T`` with ``v = T V``: the stage-wise (u_k, s_k) of the unblocked QP from the blocked
+    QP's variables (the input blocks' first, then the slack blocks')."""
+    ub = np.repeat(np.arange(len(blocks)), blocks)
+    sb = np.repeat(np.arange(len(slack_blocks)), slack_blocks)
+    n_in = len(blocks) * nu
+    T = np.zeros((N * (nu + ns), n_in + len(slack_blocks) * ns))
+    for k in range(N):
+        for a in range(nu):
+            T[k * (nu + ns) + a, ub[k] * nu + a] = 1.0
+        for a in range(ns):
+            T[k * (nu + ns) + nu + a, n_in + sb[k] * ns + a] = 1.0
+    return T
+
+
 def test_move_blocking_condenses_to_the_blocked_projection_of_the_unblocked_qp():
-    # the C condensing (mpc.nmpc.condensing) against the SX one of the unblocked problem: with
-    # one interval per block the same QP, with blocks the unblocked QP with v_k = v_{b(k)}
-    # substituted (H -> T^T H T, g -> T^T g, A -> A T; rows and their bounds unchanged); a
+    # the C condensing (mpc.nmpc.condensing) against the SX one of the unblocked problem: the
+    # blocked QP is the unblocked one with v = T V substituted (H -> T^T H T, g -> T^T g,
+    # A -> A T; rows and their bounds unchanged, a variable's bounds the tightest of its
+    # stages), for one interval per block, for input blocks and for coarser slack blocks; a
     # soft constraint (slacks in v) and the rate weight (augmented state) included
     x, p = ca.SX.sym("x", 4), ca.SX.sym("p", 1)
     base = _crane_ocp(12, R_du=5.0)
@@ -293,36 +309,29 @@ def test_move_blocking_condenses_to_the_blocked_projection_of_the_unblocked_qp()
                           l1=100.0, l2=1.0)
     ocp = OCP(base.dynamics, N=12, dt=DT, Q=base.Q, Q_N=base.Q_N, R=0.1, R_du=5.0,
               x_lb=base.x_lb, x_ub=base.x_ub, u_lb=-1.0, u_ub=1.0, soft=[soft])
-    blocks = (1, 1, 2, 4, 4)
     sx = NMPC(ocp, "sqp-rti", condensing="full", move_blocking=None)
-    ones = NMPC(ocp, "sqp-rti", move_blocking=(1,) * 12)
-    blocked = NMPC(ocp, "sqp-rti", move_blocking=blocks)
-    assert sx.backend._cspec is None and "move blocking 1,1,2,4,4" in blocked.qp_path
+    assert sx.backend._cspec is None
     rng = np.random.default_rng(1)
     tr = sx.tr
     w, P = 0.1 * rng.standard_normal(tr.nw), 0.5 * rng.standard_normal(tr.nP)
     x0 = 0.1 * rng.standard_normal(tr.nxa)
     ref = {k: np.asarray(v) for k, v in sx.backend.qp_data(w, P, x0).items()}
-    one = ones.backend.qp_data(w, P, x0)
-    for k, v in ref.items():
-        np.testing.assert_allclose(np.reshape(one[k], v.shape), v, rtol=1e-12, atol=1e-12,
-                                   err_msg=k)
-    nv = ocp.nu + ocp.ns
-    T = np.kron(np.repeat(np.eye(len(blocks)), blocks, axis=0), np.eye(nv))
-    got = blocked.backend.qp_data(w, P, x0)
-    scale = np.abs(ref["h"]).max()
-    np.testing.assert_allclose(got["h"], T.T @ ref["h"] @ T, rtol=0, atol=1e-12 * scale)
-    np.testing.assert_allclose(got["g"], T.T @ ref["g"].ravel(), rtol=1e-12, atol=1e-12)
-    np.testing.assert_allclose(got["a"], ref["a"] @ T, rtol=1e-12, atol=1e-12)
-    for k in ("lba", "uba"):
-        np.testing.assert_allclose(got[k], ref[k].ravel(), rtol=1e-12, atol=1e-12)
-    # a block's bounds: the tightest of its stages
-    lbx, ubx = ref["lbx"].ravel().reshape(12, nv), ref["ubx"].ravel().reshape(12, nv)
-    first = np.cumsum((0, *blocks))
-    np.testing.assert_array_equal(got["lbx"].reshape(-1, nv), np.array(
-        [lbx[a:b].max(axis=0) for a, b in zip(first[:-1], first[1:], strict=True)]))
-    np.testing.assert_array_equal(got["ubx"].reshape(-1, nv), np.array(
-        [ubx[a:b].min(axis=0) for a, b in zip(first[:-1], first[1:], strict=True)]))
+    lbx, ubx = ref["lbx"].ravel(), ref["ubx"].ravel()
+    for blocks, slacks in (((1,) * 12, None), ((1, 1, 2, 4, 4), None),
+                           ((1, 1, 2, 4, 4), (4, 8))):
+        ctl = NMPC(ocp, "sqp-rti", move_blocking=blocks, slack_blocking=slacks)
+        assert f"move blocking {','.join(map(str, blocks))}" in ctl.qp_path
+        T = _blocking_map(12, ocp.nu, ocp.ns, blocks, slacks or blocks)
+        got = ctl.backend.qp_data(w, P, x0)
+        scale = np.abs(ref["h"]).max()
+        np.testing.assert_allclose(got["h"], T.T @ ref["h"] @ T, rtol=0, atol=1e-12 * scale)
+        np.testing.assert_allclose(got["g"], T.T @ ref["g"].ravel(), rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(got["a"], ref["a"] @ T, rtol=1e-12, atol=1e-12)
+        for k in ("lba", "uba"):
+            np.testing.assert_allclose(got[k], ref[k].ravel(), rtol=1e-12, atol=1e-12)
+        used = T.astype(bool)
+        np.testing.assert_array_equal(got["lbx"], [lbx[c].max() for c in used.T])
+        np.testing.assert_array_equal(got["ubx"], [ubx[c].min() for c in used.T])
 
 
 def test_move_blocking_options():
@@ -334,6 +343,9 @@ def test_move_blocking_options():
             NMPC(ocp, "sqp-rti", move_blocking=bad)
     with pytest.raises(ControllerError, match="full-condensing"):
         NMPC(ocp, "sqp-rti", move_blocking=(5, 5), condensing="sparse")
+    with pytest.raises(ControllerError, match="slack_blocking needs move blocking"):
+        NMPC(ocp, "sqp-rti", slack_blocking=(5, 5))
     assert default_blocks(40) == (1, 1, 1, 1, 2, 2, 4, 4, 8, 8, 8)
+    assert default_slack_blocks(40) == (4, 36) and default_slack_blocks(3) == (3,)
     for n in (1, 7, 33, 100):
         assert sum(default_blocks(n)) == n

@@ -19,8 +19,9 @@ Condensing (``G_k = ∂Δx̃_k/∂V``, block ``b(k)`` of stage ``k``, ``E_k`` it
     H  = Σ_k E_kᵀ (S_k G_k + R_k E_k + B_kᵀ Λ_{k+1}),
     g  = Σ_k E_kᵀ (S_k e_k + r_k + B_kᵀ μ_{k+1}),   μ_k = Q_k e_k + q_k + A_kᵀ μ_{k+1}
 
-in O(N nx² nV) with ``nV = nb (nu + ns)`` (``G_k`` has only the columns of the blocks up to
-``b(k−1)``; zeros of ``A_k`` are skipped, e.g. the augmented rows). The generated code of the
+in O(N nx² nV) with ``nV = nb nu + nbs ns`` (input blocks, then slack blocks; the slacks
+enter neither the dynamics nor ``S_k``, so ``G_k`` and ``Λ_k`` have input columns only, and
+``G_k`` only those of the blocks up to ``b(k−1)``; zeros are skipped). The generated code of the
 same recursion as SX is straight-line: ~3·10⁵ instructions for a 3-D crane's 11 blocks, past
 what gcc compiles in reasonable time, and new for every change of a weight; this source is
 ~150 lines and serves every problem.
@@ -68,8 +69,9 @@ int mpc_condense(void **p)
 {
     const int *d = (const int *)p[0];
     const int N = d[0], nx = d[1], nv = d[2], nc = d[4], nf = d[5], nV = d[6], ns = d[8];
-    const int nrow = d[7];
-    const int *blk = (const int *)p[1], *fin = (const int *)p[2], *lamidx = (const int *)p[3];
+    const int nrow = d[7], nu = d[11], nUc = d[12]; /* inputs of v_k, input columns of V */
+    const int *ublk = (const int *)p[1], *fin = (const int *)p[2], *lamidx = (const int *)p[3];
+    const int *scol = (const int *)p[24]; /* column of stage k's first slack */
     const double *st = (const double *)p[4], *term = (const double *)p[5];
     const double *z = (const double *)p[6];
     const double *lbc = (const double *)p[7], *ubc = (const double *)p[8];
@@ -84,9 +86,10 @@ int mpc_condense(void **p)
     const int oR = oS + nv * nx, oq = oR + nv * nv, orr = oq + nx, oDx = orr + nv;
     const int oDv = oDx + nc * nx, oc = oDv + nc * nv, oxf = oc + nc, olv = oxf + nf;
     const int ouv = olv + nv;
-    const int gs = nx * nV; /* one G_k */
-    double *Ta = (double *)p[23], *Tb = Ta + nx * nx; /* A_kᵀ, B_kᵀ */
+    const int gs = nx * nUc; /* one G_k: the slacks do not enter the dynamics */
+    double *Ta = (double *)p[23], *Tb = Ta + nx * nx, *Ts = Tb + nx * nu; /* A_kᵀ, B_kᵀ, S_k */
     int k, i, j, r, c, a;
+#define COL(k, a) ((a) < nu ? ublk[k] * nu + (a) : scol[k] + (a) - nu)
     /* forward: e_k and G_k */
     for (r = 0; r < nx; r++) E[r] = z[ix0 + r] - z[iw0 + r];
     memset(G, 0, sizeof(double) * (size_t)gs);
@@ -95,21 +98,20 @@ int mpc_condense(void **p)
         const double *Ak = st + (size_t)k * ns, *Bk = Ak + oB, *bk = Ak + ob;
         const double *Gk = G + (size_t)k * gs, *ek = E + (size_t)k * nx;
         double *Gn = G + (size_t)(k + 1) * gs, *en = E + (size_t)(k + 1) * nx;
-        const int ncn = (blk[k] + 1) * nv;
         memset(Gn, 0, sizeof(double) * (size_t)gs);
         for (r = 0; r < nx; r++) en[r] = bk[r];
         gemm_acc(nx, ncol, nx, Ak, Gk, nx, Gn, nx);
         gemm_acc(nx, 1, nx, Ak, ek, nx, en, nx);
-        for (a = 0; a < nv; a++)
-            for (r = 0; r < nx; r++) Gn[r + (blk[k] * nv + a) * nx] += Bk[r + a * nx];
-        ncol = ncn;
+        for (a = 0; a < nu; a++)
+            for (r = 0; r < nx; r++) Gn[r + (ublk[k] * nu + a) * nx] += Bk[r + a * nx];
+        ncol = (ublk[k] + 1) * nu;
     }
     /* backward: Λ, μ, H, g */
     const double *QN = term, *qN = term + nx * nx;
     const double *GN = G + (size_t)N * gs, *eN = E + (size_t)N * nx;
     memset(Lam, 0, sizeof(double) * (size_t)gs);
     for (r = 0; r < nx; r++) mu[r] = qN[r];
-    gemm_acc(nx, nV, nx, QN, GN, nx, Lam, nx);
+    gemm_acc(nx, nUc, nx, QN, GN, nx, Lam, nx);
     gemm_acc(nx, 1, nx, QN, eN, nx, mu, nx);
     memset(H, 0, sizeof(double) * (size_t)nV * nV);
     memset(g, 0, sizeof(double) * (size_t)nV);
@@ -117,21 +119,24 @@ int mpc_condense(void **p)
         const double *Ak = st + (size_t)k * ns, *Bk = Ak + oB, *Qk = Ak + oQ, *Sk = Ak + oS;
         const double *Rk = Ak + oR, *qk = Ak + oq, *rk = Ak + orr;
         const double *Gk = G + (size_t)k * gs, *ek = E + (size_t)k * nx;
-        /* only the columns of the blocks up to b(k) are needed from here on: H's lower
+        /* only the input columns of the blocks up to b(k) are needed from here on: H's lower
            triangle (its upper one is mirrored below), and Λ for the earlier stages */
-        const int off = blk[k] * nv, nck = k ? (blk[k - 1] + 1) * nv : 0, nl = off + nv;
+        const int off = ublk[k] * nu, nck = k ? (ublk[k - 1] + 1) * nu : 0, nl = off + nu;
         for (a = 0; a < nv; a++) {
             const double *Ba = Bk + a * nx;
             double ga = rk[a];
             for (r = 0; r < nx; r++) ga += Ba[r] * mu[r] + Sk[a + r * nv] * ek[r];
-            g[off + a] += ga;
-            for (c = 0; c < nv; c++) H[(off + a) + (size_t)(off + c) * nV] += Rk[a + c * nv];
+            g[COL(k, a)] += ga;
+            for (c = 0; c < nv; c++) H[COL(k, a) + (size_t)COL(k, c) * nV] += Rk[a + c * nv];
         }
-        /* H rows of block b(k): += B_kᵀ Λ_{k+1} + S_k G_k (transposes made once a stage) */
-        for (a = 0; a < nv; a++)
-            for (r = 0; r < nx; r++) Tb[a + r * nv] = Bk[r + a * nx];
-        gemm_acc(nv, nl, nx, Tb, Lam, nx, H + off, nV);
-        gemm_acc(nv, nck, nx, Sk, Gk, nx, H + off, nV);
+        /* H's input rows of b(k): += B_kᵀ Λ_{k+1} + S_k G_k (transposes made once a stage) */
+        for (a = 0; a < nu; a++)
+            for (r = 0; r < nx; r++) {
+                Tb[a + r * nu] = Bk[r + a * nx];
+                Ts[a + r * nu] = Sk[a + r * nv];
+            }
+        gemm_acc(nu, nl, nx, Tb, Lam, nx, H + off, nV);
+        gemm_acc(nu, nck, nx, Ts, Gk, nx, H + off, nV);
         /* Λ_k = A_kᵀ Λ_{k+1} + Q_k G_k + S_kᵀ E_k;  μ_k = A_kᵀ μ_{k+1} + Q_k e_k + q_k */
         for (r = 0; r < nx; r++) mu2[r] = qk[r];
         for (c = 0; c < nx; c++)
@@ -142,25 +147,26 @@ int mpc_condense(void **p)
         /* + Q_k [G_k, e_k] */
         gemm_acc(nx, nck, nx, Qk, Gk, nx, Lam2, nx);
         gemm_acc(nx, 1, nx, Qk, ek, nx, mu2, nx);
-        for (a = 0; a < nv; a++)
+        for (a = 0; a < nu; a++)
             for (r = 0; r < nx; r++) Lam2[r + (off + a) * nx] += Sk[a + r * nv];
         double *t = Lam; Lam = Lam2; Lam2 = t;
         t = mu; mu = mu2; mu2 = t;
     }
-    /* the upper triangle from the lower one; inside a diagonal block, the mean of both */
+    /* the input part's upper triangle from its lower one; inside a diagonal block, and where
+       slacks are involved (their entries are summed in both triangles), the mean of both */
     for (j = 0; j < nV; j++)
         for (i = j + 1; i < nV; i++) {
             double *lo = H + i + (size_t)j * nV, *up = H + j + (size_t)i * nV;
-            *up = i / nv == j / nv ? (*lo = 0.5 * (*lo + *up)) : *lo;
+            *up = i < nUc && i / nu != j / nu ? *lo : (*lo = 0.5 * (*lo + *up));
         }
-    /* simple bounds: per block the tightest of its stages */
+    /* simple bounds: per column the tightest of its stages */
     for (i = 0; i < nV; i++) { bl[i] = -INFB; bu[i] = INFB; }
     for (k = 0; k < N; k++) {
         const double *lv = st + (size_t)k * ns + olv, *uv = st + (size_t)k * ns + ouv;
-        const int off = blk[k] * nv;
         for (a = 0; a < nv; a++) {
-            if (lv[a] > bl[off + a]) bl[off + a] = lv[a];
-            if (uv[a] < bu[off + a]) bu[off + a] = uv[a];
+            const int col = COL(k, a);
+            if (lv[a] > bl[col]) bl[col] = lv[a];
+            if (uv[a] < bu[col]) bu[col] = uv[a];
         }
     }
     for (i = 0; i < nV; i++) { bl[i] = clipb(bl[i]); bu[i] = clipb(bu[i]); }
@@ -171,7 +177,7 @@ int mpc_condense(void **p)
         const double *xf = sk + oxf;
         const double *Gk = G + (size_t)k * gs, *ek = E + (size_t)k * nx;
         const double *Gn = G + (size_t)(k + 1) * gs, *en = E + (size_t)(k + 1) * nx;
-        const int nck = k ? (blk[k - 1] + 1) * nv : 0, ncn = (blk[k] + 1) * nv;
+        const int nck = k ? (ublk[k - 1] + 1) * nu : 0, ncn = (ublk[k] + 1) * nu;
         for (r = 0; r < nc; r++, row++) {
             double *Ar = A + (size_t)row * nV;
             double c0 = ck[r];
@@ -182,7 +188,7 @@ int mpc_condense(void **p)
                 c0 += dxc * ek[c];
                 for (j = 0; j < nck; j++) Ar[j] += dxc * Gk[c + j * nx];
             }
-            for (a = 0; a < nv; a++) Ar[blk[k] * nv + a] += Dv[r + a * nc];
+            for (a = 0; a < nv; a++) Ar[COL(k, a)] += Dv[r + a * nc];
             bl[nV + row] = clipb(lbc[r] - c0);
             bu[nV + row] = clipb(ubc[r] - c0);
         }
@@ -196,6 +202,7 @@ int mpc_condense(void **p)
             bu[nV + row] = clipb(xub[i] - c0);
         }
     }
+#undef COL
     /* DAQP's working set from the (shifted) multipliers: 1 upper, 3 lower, 0 inactive */
     for (i = 0; i < nV + nrow; i++) {
         const double l = lamidx[i] >= 0 ? z[lamidx[i]] : 0.0;
@@ -239,9 +246,11 @@ class CondensedQP:
     Parameters
     ----------
     dims
-        ``(N, nx, nv, nb, nc, nf, nV, nrow)`` (``nx`` the augmented state).
-    blocks_of
-        Block of each stage (N,).
+        ``(N, nx, nv, nu, nc, nf, nV, nrow)``: ``nx`` the augmented state, ``v = (u, s)`` of
+        ``nu`` inputs and ``nv - nu`` slacks, ``nV`` QP variables (the input blocks' first,
+        then the slack blocks'), ``nrow`` general rows.
+    input_block, slack_column
+        Per stage (N,): its input block, and the column of its first slack in ``V``.
     fin
         Bounded state indices (nf,).
     lamidx
@@ -255,27 +264,34 @@ class CondensedQP:
         Where ``x̃(t)`` and ``x̄_0`` start in ``z``.
     H, g, A, bu, bl, sense
         Outputs in DAQP's layout (``A`` row-major (nrow, nV), bounds ``[simple; general]``).
+
+    The slacks must not enter the dynamics nor couple with the state in the cost (``B_k``'s
+    slack columns, ``S_k``'s slack rows zero), as in :class:`mpc.nmpc.transcription.
+    Transcription`: ``G_k`` and ``Λ_k`` then have input columns only.
     """
 
-    def __init__(self, dims: tuple[int, ...], blocks_of, fin, lamidx, stages: np.ndarray,
-                 term: np.ndarray, z: np.ndarray, bounds: tuple, x0_offset: int, w0_offset: int,
-                 H: np.ndarray, g: np.ndarray, A: np.ndarray, bu: np.ndarray, bl: np.ndarray,
-                 sense: np.ndarray) -> None:
+    def __init__(self, dims: tuple[int, ...], input_block, slack_column, fin, lamidx,
+                 stages: np.ndarray, term: np.ndarray, z: np.ndarray, bounds: tuple,
+                 x0_offset: int, w0_offset: int, H: np.ndarray, g: np.ndarray, A: np.ndarray,
+                 bu: np.ndarray, bl: np.ndarray, sense: np.ndarray) -> None:
         self._lib = _library()
-        N, nx, nv, nb, nc, nf, nV, nrow = dims
+        N, nx, nv, nu, nc, nf, nV, nrow = dims
+        n_in = (int(np.max(input_block)) + 1) * nu
         ns = stage_layout(nx, nv, nc, nf)
         if stages.shape != (ns, N) or not stages.flags.f_contiguous:
             raise ControllerError(f"condensing: stage data must be ({ns}, {N}) column-major")
         self._keep = [
-            np.array([*dims, ns, x0_offset, w0_offset], dtype=np.intc),
-            np.ascontiguousarray(blocks_of, dtype=np.intc),
+            np.array([N, nx, nv, 0, nc, nf, nV, nrow, ns, x0_offset, w0_offset, nu, n_in],
+                     dtype=np.intc),
+            np.ascontiguousarray(input_block, dtype=np.intc),
             np.ascontiguousarray(fin if len(fin) else [0], dtype=np.intc),
             np.ascontiguousarray(lamidx, dtype=np.intc),
             stages, term, z, *(np.ascontiguousarray(b, float) if len(b) else np.zeros(1)
                                for b in bounds),
-            np.zeros((N + 1) * nx * nV), np.zeros((N + 1) * nx), np.zeros(nx * nV),
-            np.zeros(nx * nV), np.zeros(nx), np.zeros(nx), H, g, A, bu, bl, sense,
-            np.zeros(nx * nx + nx * nv)]
+            np.zeros((N + 1) * nx * n_in), np.zeros((N + 1) * nx), np.zeros(nx * n_in),
+            np.zeros(nx * n_in), np.zeros(nx), np.zeros(nx), H, g, A, bu, bl, sense,
+            np.zeros(nx * nx + 2 * nx * nu),
+            np.ascontiguousarray(slack_column, dtype=np.intc)]
         for a in self._keep:
             if not a.flags.c_contiguous and not a.flags.f_contiguous:
                 raise ControllerError("condensing: arrays must be contiguous")

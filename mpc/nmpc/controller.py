@@ -40,6 +40,7 @@ from mpc.nmpc.rti import (
     StructuredSQP,
     check_blocks,
     default_blocks,
+    default_slack_blocks,
 )
 from mpc.nmpc.solvers import GaussNewtonSQP, NlpsolBackend
 from mpc.nmpc.stats import RunStats, SolveStats
@@ -115,6 +116,10 @@ class NMPC:
         unblocked (the 2-D benchmark keeps its problem). ``None`` or ``"none"``: no blocking
         (the path is then chosen as before: the general-sparse qrqp one for a large problem).
         The choice and its reason are :attr:`qp_path` and :attr:`qp_reason`.
+    slack_blocking
+        With move blocking: the soft constraints' slacks held over these blocks (lengths
+        summing to ``N``); ``None``: :func:`mpc.nmpc.rti.default_slack_blocks` with ``"auto"``
+        blocking, else the inputs' blocks.
     qp_max_iter
         Structured path: QP iteration cap per SQP iteration (default
         :data:`mpc.nmpc.solvers.QP_MAX_ITER`); ``solver_options["max_iter"]`` means the same there.
@@ -160,7 +165,8 @@ class NMPC:
                  jit: bool = False, compile_stage: bool | None = None,
                  condensing: str = "auto", linearize: Callable | None = None,
                  qp_max_iter: int | None = None,
-                 move_blocking: str | Sequence[int] | None = "auto") -> None:
+                 move_blocking: str | Sequence[int] | None = "auto",
+                 slack_blocking: Sequence[int] | None = None) -> None:
         if solver not in SOLVERS:
             raise ControllerError(f"NMPC solver must be one of {SOLVERS}, got {solver!r}")
         if qpsol not in STRUCTURED_QPSOLS + LEGACY_QPSOLS:
@@ -175,6 +181,10 @@ class NMPC:
                  and problem.nx <= CONDENSE_MAX_STATES)
         blocks, self.qp_reason = self._blocking(problem, sqp and qpsol in (None, "daqp")
                                                 and condensing != "sparse", small, move_blocking)
+        if slack_blocking is None and blocks is not None and move_blocking == "auto":
+            slack_blocking = default_slack_blocks(problem.N)
+        if slack_blocking is not None and blocks is None:
+            raise ControllerError("NMPC slack_blocking needs move blocking")
         # default: the structured path where full condensing applies (measured, tested on the
         # 2-D benchmark), with move blocking where the unblocked dense QP is too large (the
         # 3-D cranes), or for an external linearisation; else the general-sparse qrqp path
@@ -202,7 +212,8 @@ class NMPC:
             self.backend = StructuredSQP(self.tr, condensing, qpsol, max_iter=n, tol=tol,
                                          qp_max_iter=qp_max_iter, max_wall_ms=max_wall_ms,
                                          linearize=linearize, qp_options=qp_opts or None,
-                                         compile=compile_stage, blocks=blocks)
+                                         compile=compile_stage, blocks=blocks,
+                                         slack_blocks=slack_blocking)
             self._cold = self.backend.with_iterations(cold_iterations) if n < cold_iterations \
                 else None
         elif sqp:
@@ -252,13 +263,15 @@ class NMPC:
         if small:
             return None, f"{N} x {nv} QP inputs: full condensing without blocking"
         blocks = default_blocks(N)
+        n_var = len(blocks) * problem.nu + len(default_slack_blocks(N)) * problem.ns
         if not dense:
             return None, "move blocking only on the full-condensing daqp path"
-        if len(blocks) * nv > CONDENSE_MAX_VARIABLES or problem.nx > BLOCKED_MAX_STATES:
+        if n_var > CONDENSE_MAX_VARIABLES or problem.nx > BLOCKED_MAX_STATES:
             return None, (f"too large for full condensing even with move blocking "
-                          f"({len(blocks)} x {nv} inputs, {problem.nx} states)")
-        return blocks, (f"{N} x {nv} QP inputs are too many for a dense QP: held over "
-                        f"{len(blocks)} blocks ({len(blocks) * nv} variables), every interval "
+                          f"({n_var} variables, {problem.nx} states)")
+        return blocks, (f"{N} x {nv} QP inputs and slacks are too many for a dense QP: inputs "
+                        f"held over {len(blocks)} blocks, slacks over "
+                        f"{len(default_slack_blocks(N))} ({n_var} variables), every interval "
                         "predicted")
 
     # -- Controller protocol -------------------------------------------------------------------
@@ -436,8 +449,10 @@ class NMPC:
         hpipm"`` (structured) or ``"general sparse, qrqp"``; ``""`` for the nlpsol solvers."""
         b = self.backend
         if isinstance(b, StructuredSQP):
-            blocked = (f" with move blocking {','.join(map(str, b.blocks))}"
-                       if b._cspec is not None else "")
+            blocked = "" if b._cspec is None else (
+                f" with move blocking {','.join(map(str, b.blocks))}"
+                + ("" if b.slack_blocks == b.blocks else
+                   f" (slacks {','.join(map(str, b.slack_blocks))})"))
             return (f"{'full condensing' if b.condensing == 'full' else 'sparse'}{blocked}, "
                     f"{b.qpsol}")
         if isinstance(b, GaussNewtonSQP):

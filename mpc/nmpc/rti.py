@@ -22,6 +22,13 @@ Two ways to solve it, chosen by the problem size (``condensing="auto"``):
   The condensed Hessian is built in O(N² nx²) by the backward recursion
   ``Λ_{k,j} = Q_k G_{k,j} + A_k^T Λ_{k+1,j}`` (``G_{k,j} = ∂Δx̃_k/∂v_j``), never as the O(N³)
   product ``Gᵀ Q G``. Pays when ``nx·N`` is small (the 2-D benchmark: 40 inputs).
+* ``"full"`` with move blocking (``blocks``, :func:`default_blocks`; the slacks over
+  ``slack_blocks``, :func:`default_slack_blocks`) -- the inputs held over blocks of intervals
+  that lengthen along the horizon, so the dense QP has ``nb nu + nbs ns`` variables whatever
+  ``N`` (a 3-D crane: 26), every interval's ``A_k, B_k`` still in the prediction and the state
+  bounds on every stage as general rows; condensed by hand-written C
+  (:mod:`mpc.nmpc.condensing`) on per-stage blocks from compiled CasADi functions, solved by
+  DAQP as above.
 * ``"sparse"`` -- the banded OCP QP as it stands, solved by HPIPM's Riccati interior point
   (``casadi.conic('hpipm')`` with the stage dimensions). Pays for many states (the chain twin).
 
@@ -115,6 +122,19 @@ def default_blocks(N: int, head: int = BLOCK_HEAD, longest: int = BLOCK_LONGEST
             length = min(2 * length, longest)
         blocks.append(min(length, N - sum(blocks)))
     return tuple(blocks)
+
+
+def default_slack_blocks(N: int, head: int = BLOCK_HEAD) -> tuple[int, ...]:
+    """Slack blocking for ``N`` intervals: one slack per soft constraint for the first
+    ``head`` intervals, one for the rest (``(N,)`` when ``N <= head``).
+
+    Why: the l1 penalty is exact, so a soft bound that can be met is met whatever the slacks'
+    blocking; a shared slack only sets how a violation that cannot be avoided is spread over
+    its intervals (up to the largest one, which it pays for on every interval). Two per soft
+    expression instead of one per input block halve a 3-D crane's dense QP (44 -> 26
+    variables), and DAQP's factorisation goes with its square.
+    """
+    return (head, N - head) if N > head else (N,)
 
 
 def check_blocks(blocks: Sequence[int] | None, N: int) -> tuple[int, ...]:
@@ -239,13 +259,17 @@ class StructuredSQP:
         Move blocking of full condensing: the number of intervals each QP input (and slack)
         is held over, summing to ``N`` (e.g. :func:`default_blocks`); ``None``: one per
         interval. Implies ``condensing="full"``.
+    slack_blocks
+        With ``blocks``: the slacks' own blocking (e.g. :func:`default_slack_blocks`);
+        ``None``: that of the inputs.
     """
 
     def __init__(self, tr: Transcription, condensing: str = "auto", qpsol: str | None = None,
                  max_iter: int = 1, tol: float = 1e-6, qp_max_iter: int | None = None,
                  max_wall_ms: float = np.inf,
                  linearize: Callable | None = None, qp_options: dict | None = None,
-                 compile: bool | None = None, blocks: Sequence[int] | None = None) -> None:
+                 compile: bool | None = None, blocks: Sequence[int] | None = None,
+                 slack_blocks: Sequence[int] | None = None) -> None:
         ocp = tr.ocp
         if ocp.R_du.any() and not tr.augment:
             raise ControllerError("StructuredSQP needs an augmented transcription when the "
@@ -254,6 +278,10 @@ class StructuredSQP:
             raise ControllerError(f"condensing must be one of {CONDENSINGS}, got {condensing!r}")
         nv = ocp.nu + ocp.ns
         self.blocks = check_blocks(blocks, ocp.N)
+        self.slack_blocks = self.blocks if slack_blocks is None else check_blocks(slack_blocks,
+                                                                                  ocp.N)
+        if slack_blocks is not None and blocks is None:
+            raise ControllerError("slack blocking needs move blocking (blocks)")
         if blocks is not None:
             if condensing == "sparse":
                 raise ControllerError("move blocking needs condensing='full' (or 'auto'), got "
@@ -506,7 +534,7 @@ class StructuredSQP:
         N, nxa, nu, ns, np_, ny = ocp.N, tr.nxa, ocp.nu, ocp.ns, ocp.np, ocp.ny
         nv, nz, nw, ng, nP = nu + ns, tr.nz, tr.nw, tr.ng, tr.nP
         nb = len(self.blocks)
-        nV = nb * nv
+        nV = nb * nu + len(self.slack_blocks) * ns
         fin = self._bounded_states()
         m = ng // N
         nc, nf = m - nxa, fin.size
@@ -520,6 +548,8 @@ class StructuredSQP:
         iv0 = np.r_[tr.iu(0), tr.is_(0)]
         Q = 2 * ca.mtimes(s0["Cx"].T, s0["Cx"])
         S = 2 * ca.mtimes(s0["Cv"].T, s0["Cx"])
+        if S[nu:, :].nnz():  # the transcription's slack residuals do not depend on the state
+            raise ControllerError("condensing: a slack couples with the state in the cost")
         R = 2 * ca.mtimes(s0["Cv"].T, s0["Cv"])
         q = 2 * ca.mtimes(s0["Cx"].T, s0["r"])
         rv = 2 * ca.mtimes(s0["Cv"].T, s0["r"]) + ca.DM(s0["cl"])
@@ -567,14 +597,20 @@ class StructuredSQP:
             Lm = ca.MX.sym("L", self.nL, N)
             data = ca.Function("rti_blocked_data", [zm, Lm], list(blocks_fn(Z, Xn, Pk, Rk, Lm,
                                                                             *targs)))
+        # V = [input blocks; slack blocks]: the columns of v_k = (u_k, s_k)
+        blk = self.block_of
+        sblk = np.repeat(np.arange(len(self.slack_blocks)), self.slack_blocks)
+        n_in = nb * nu
+        slack_col = n_in + sblk * ns
+        cols = [np.r_[blk[k] * nu + np.arange(nu), slack_col[k] + np.arange(ns)].astype(int)
+                for k in range(N)]
         # expansion: Δx̃ by the forward recursion from the solved V, every interval's A_k, B_k
         x0 = ca.SX.sym("x0", nxa)
         dV = ca.SX.sym("dV", nV)
-        blk = self.block_of
         dx = x0 - w[tr.ix(0)]
         dw = []
         for k in range(N):
-            vk = dV[blk[k] * nv:(blk[k] + 1) * nv]
+            vk = dV[cols[k].tolist()]
             dw += [dx, vk]
             A, B, b = self._gap_blocks(L, k)
             dx = ca.mtimes(A, dx) + ca.mtimes(B, vk) + b
@@ -596,18 +632,21 @@ class StructuredSQP:
             xpos += range(row, row + nf)
             xidx += (tr.ix(k + 1).start + fin).tolist()
             row += nf
-        # v_b's multipliers: read from the block's first stage (warm start), written back to
-        # all its stages, so that the shifted multipliers of the next step find them
-        iv = np.concatenate([stage_v[k] for k in first])
+        # a column's multipliers: read from the first stage of its block (warm start), written
+        # back to all its stages, so that the shifted multipliers of the next step find them
+        first_s = np.cumsum((0, *self.slack_blocks))[:-1]
+        iv = np.concatenate([np.r_[tr.iu(k)] for k in first]
+                            + [np.r_[tr.is_(k)] for k in first_s]).astype(int)
         self._dual_map = (iv, gpos, gidx, xpos, xidx, np.concatenate(stage_v),
-                          np.concatenate([blk[k] * nv + np.arange(nv) for k in range(N)]))
+                          np.concatenate(cols))
         lamidx = np.full(nV + row, -1, dtype=np.intc)
         lamidx[:nV] = nw + iv
         lamidx[nV + np.asarray(gpos, int)] = 2 * nw + np.asarray(gidx, int)
         lamidx[nV + np.asarray(xpos, int)] = nw + np.asarray(xidx, int)
         lbc, ubc = tr.lbg[nxa:m], tr.ubg[nxa:m]
         self._cspec = dict(
-            dims=(N, nxa, nv, nb, nc, nf, nV, row), blocks_of=blk, fin=fin, lamidx=lamidx,
+            dims=(N, nxa, nv, nu, nc, nf, nV, row), input_block=blk, slack_column=slack_col,
+            fin=fin, lamidx=lamidx,
             bounds=(lbc, ubc, ocp.x_lb[fin], ocp.x_ub[fin]), x0_offset=2 * nw + ng + nP,
             w0_offset=0, n_stage=stage_layout(nxa, nv, nc, nf), n_term=nxa * nxa + nxa)
         sp_h, sp_a = ca.Sparsity.dense(nV, nV), ca.Sparsity.dense(row, nV)
@@ -1019,7 +1058,8 @@ class _DaqpRuntime:
             for i, a in enumerate(outs):
                 self._data_buf.set_res(i, memoryview(a))
             self._condense = CondensedQP(
-                cspec["dims"], cspec["blocks_of"], cspec["fin"], cspec["lamidx"], stages, term,
+                cspec["dims"], cspec["input_block"], cspec["slack_column"], cspec["fin"],
+                cspec["lamidx"], stages, term,
                 self.z, cspec["bounds"], cspec["x0_offset"], cspec["w0_offset"], h, g, at, bu,
                 bl, self.sense)
         self.out = np.zeros(post.nnz_out(0))
