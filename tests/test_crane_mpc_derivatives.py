@@ -88,9 +88,10 @@ def test_frozen_jacobian_linearisation_of_the_chain():
     w = np.array([12.0, 2.0])
     (xe, Ae, Be), (xf, Af, Bf) = exact(x, u, w), frozen(x, u, w)
     np.testing.assert_allclose(xf, xe, rtol=0, atol=1e-12)
-    # measured: 0.94 % and 0.03 % of the largest entry
-    assert np.abs(Af - Ae).max() <= 0.02 * np.abs(Ae).max()
-    assert np.abs(Bf - Be).max() <= 0.002 * np.abs(Be).max()
+    # measured: 0.35 % and 0.02 % of the largest entry with the Jacobian at the step's midpoint
+    # (0.94 % and 0.03 % with the one at the interval's start)
+    assert np.abs(Af - Ae).max() <= 0.007 * np.abs(Ae).max()
+    assert np.abs(Bf - Be).max() <= 0.0005 * np.abs(Be).max()
     # the state map may come from elsewhere (the compiled twin in CraneMPC): it is used as given,
     # a CasADi Function through its buffers
     shifted = RK4Linearisation(dyn, dt=0.1, substeps=4, u_scale=scale, jacobian="frozen",

@@ -27,11 +27,15 @@ of four ABA-derivative calls per substep instead of a dense symbolic Jacobian of
 grows with the square of the number of joints.
 
 ``jacobian="frozen"`` trades that exactness for one ABA-derivative call per interval: the Jacobian
-``J̃ = ∂(f, 0)/∂(x, u)`` at the interval's start is held over the interval and ``Φ = P(hJ̃)^M``
-with ``P(hJ̃) = I + hJ̃ + (hJ̃)²/2 + (hJ̃)³/6 + (hJ̃)⁴/24`` (the RK4 step of the linearised ODE,
-``M`` substeps); ``x⁺`` is still the RK4 step of the nonlinear model. In a real-time iteration
-this is an inexact Jacobian with exact gaps: a converged iterate still satisfies the model's
-dynamics, the QP's sensitivities carry an error of order ``h ‖∂J/∂x‖ ‖Δx‖`` over the interval.
+``J̃ = ∂(f, 0)/∂(x, u)`` at the midpoint ``½(x + x⁺)`` of the interval's nonlinear step is held
+over the interval and ``Φ = P(hJ̃)^M`` with ``P(hJ̃) = I + hJ̃ + (hJ̃)²/2 + (hJ̃)³/6 + (hJ̃)⁴/24``
+(the RK4 step of the linearised ODE, ``M`` substeps); ``x⁺`` is still the RK4 step of the
+nonlinear model. In a real-time iteration this is an inexact Jacobian with exact gaps: a
+converged iterate still satisfies the model's dynamics, the QP's sensitivities carry an error
+that grows with the change of ``J`` over the interval (the midpoint's is second order in it, the
+start's first order: on the 8-link chain hanging in 12 m/s wind ``max |ΔA| / max |A|`` 1.0 %
+against 3.0 % at the start, 78 % against 116 % at random kinks of 0.03 rad whose 64 rad/s link
+modes turn by 6 rad over the interval; exact at rest).
 
 Cost (8-link chain, 18 joints, 9 drag bodies, on a loaded 2-core machine): the ABA derivatives
 are ~60 µs a call; written in numpy the drag and friction terms above are ~80 small array
@@ -388,8 +392,9 @@ class RK4Linearisation:
         limits, as the NMPC uses them); default 1 (inputs in newtons).
     jacobian : {"stages", "frozen"}
         ``"stages"``: the exact Jacobian, the chain rule through every RK4 stage (four ABA
-        derivatives per substep). ``"frozen"``: the Jacobian at the interval's start held over
-        the interval (one ABA derivative per interval; see the module docstring).
+        derivatives per substep). ``"frozen"``: the Jacobian at the midpoint of the interval's
+        nonlinear step held over the interval (one ABA derivative per interval; see the module
+        docstring).
     step : casadi.Function or callable, optional
         ``step(x, u, w) -> x⁺`` with the scaled input ``u``: the state map of the ``"frozen"``
         mode (e.g. the compiled CasADi RK4 of the twin, the same model; a Function is mapped
@@ -461,7 +466,7 @@ class RK4Linearisation:
 
     def _frozen(self, x: np.ndarray, u: np.ndarray, force: np.ndarray, w: np.ndarray,
                 h: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``(x⁺, A, B)`` with the Jacobian at ``x`` held over the interval."""
+        """``(x⁺, A, B)`` with the Jacobian at the step's midpoint held over the interval."""
         x_next, A, B = self.horizon(x[None], u[None], w[None])
         return x_next[0], A[0], B[0]
 
@@ -480,30 +485,7 @@ class RK4Linearisation:
         nq, nu, n = self.nq, self.nu, len(x)
         nx = 2 * nq
         force = u * self.u_scale
-        _, jx, minv = self.deriv.evaluate_many(x, force, w)
-        self.evaluations += n
-        ju = minv[:, :, self.deriv._actuated] * self.u_scale
-
-        def rate(c: float, z: np.ndarray) -> np.ndarray:
-            # J̃ [Z; 0 I] for the top rows Z of the linear map, with J̃ = [[0, I, 0],
-            # [∂v̇/∂q, ∂v̇/∂v, ∂v̇/∂u]]: half the arithmetic of the square (nx+nu) product
-            k = np.empty_like(z)
-            k[:, :nq] = z[:, nq:]
-            k[:, nq:] = jx @ z
-            k[:, nq:, nx:] += ju
-            return k
-
-        # the RK4 step of the linear ODE ż = J̃ z is the matrix polynomial P(hJ̃) = [[A₁, B₁],
-        # [0, I]], the interval its M-th power: the affine maps (A, B) composed by squaring
         h = self.dt / self.substeps
-        top = laws.rk4_step(rate, np.broadcast_to(np.eye(nx, nx + nu), (n, nx, nx + nu)), h)
-        step, total, m = (top[:, :, :nx], top[:, :, nx:]), None, self.substeps
-        while m:
-            if m & 1:
-                total = step if total is None else _compose(step, total)
-            m >>= 1
-            if m:
-                step = _compose(step, step)
         if isinstance(self.step, ca.Function):
             # all the intervals in one call of the mapped map: x, u, w as columns, and the
             # rows of a C-order (n, k) array are the columns of CasADi's column-major (k, n)
@@ -518,6 +500,31 @@ class RK4Linearisation:
             x_next = np.empty((n, nx))
             for k in range(n):
                 x_next[k] = self._next_state(x[k], u[k], force[k], w[k], h)
+        # the Jacobian at the midpoint of the nonlinear step: the mean of the Jacobians along
+        # the interval to second order (at the start it is right to first order only)
+        _, jx, minv = self.deriv.evaluate_many(0.5 * (x + x_next), force, w)
+        self.evaluations += n
+        ju = minv[:, :, self.deriv._actuated] * self.u_scale
+
+        def rate(c: float, z: np.ndarray) -> np.ndarray:
+            # J̃ [Z; 0 I] for the top rows Z of the linear map, with J̃ = [[0, I, 0],
+            # [∂v̇/∂q, ∂v̇/∂v, ∂v̇/∂u]]: half the arithmetic of the square (nx+nu) product
+            k = np.empty_like(z)
+            k[:, :nq] = z[:, nq:]
+            k[:, nq:] = jx @ z
+            k[:, nq:, nx:] += ju
+            return k
+
+        # the RK4 step of the linear ODE ż = J̃ z is the matrix polynomial P(hJ̃) = [[A₁, B₁],
+        # [0, I]], the interval its M-th power: the affine maps (A, B) composed by squaring
+        top = laws.rk4_step(rate, np.broadcast_to(np.eye(nx, nx + nu), (n, nx, nx + nu)), h)
+        step, total, m = (top[:, :, :nx], top[:, :, nx:]), None, self.substeps
+        while m:
+            if m & 1:
+                total = step if total is None else _compose(step, total)
+            m >>= 1
+            if m:
+                step = _compose(step, step)
         return x_next, total[0], total[1]
 
     def _next_state(self, x: np.ndarray, u: np.ndarray, force: np.ndarray, w: np.ndarray,
