@@ -95,7 +95,8 @@ def test_rollout_at_the_true_parameters_is_the_simulation():
     # same steps. The rollout's default substeps (0.0125 s, rollout.MAX_SUBSTEP) against one
     # 0.05 s RK4 step per sample differ by RK4's own error, 1.06e-6 m over this run: that, not
     # the wind, was the "1e-6 m since the rework". The wind is linear between knots on the step
-    # grid, so the rollout's stage winds interpolated from the record are the simulated ones.
+    # grid (interp="linear": a record's default spline is not), so the rollout's stage winds
+    # interpolated from the record are the simulated ones.
     from crane_pin.identify.parameters import PARAMETERS, FrictionParameters
     from crane_pin.identify.rollout import MAX_SUBSTEP, Rollout
     from crane_pin.wind.recorded import RecordedWind
@@ -109,7 +110,8 @@ def test_rollout_at_the_true_parameters_is_the_simulation():
 
     crane = load("shipyard_gantry")
     knots = np.arange(0.0, 20.5, 0.5)
-    wind = StandingRecord(knots, np.c_[9.0 + 3.0 * np.sin(knots), 2.0 * np.cos(0.7 * knots)])
+    wind = StandingRecord(knots, np.c_[9.0 + 3.0 * np.sin(knots), 2.0 * np.cos(0.7 * knots)],
+                          interp="linear")
     dt = 0.05
     start = {"q0": {"rope_1_sway_x": 0.03}, "v0": {"gantry_travel": 0.2}}
     params = FrictionParameters(PARAMETERS, crane)
