@@ -70,10 +70,12 @@ TWIN_BUDGET = 0.5
 #: (:class:`crane_pin.dynamics.derivatives.RK4Linearisation`): ``"frozen"``, one ABA derivative
 #: per interval instead of four per RK4 substep (8-link chain, 4 substeps, drag part compiled,
 #: load ~4.8 on 2 cores: 0.62 ms CPU per interval against 3.8 ms exact through the stages;
-#: benchmarks/chain_linearisation.py), the gaps still from the nonlinear RK4 map.
-#: An inexact Jacobian: within 1 % of the exact A at a hanging chain in 12 m/s wind, but of the
-#: order of A itself at random kinks of 0.03 rad per link (the 64 rad/s link modes turn by 6 rad
-#: over an interval); the chain twin's closed loop still arrives as the pendulum's does (36.2 s).
+#: benchmarks/chain_linearisation.py; 0.27 ms per interval when the RTI takes the horizon in
+#: one call), the gaps still from the nonlinear RK4 map. An inexact Jacobian (at the midpoint of
+#: each interval's step): within 0.4 % of the exact A at a hanging chain under the holding force
+#: in 12 m/s wind, 1 % off it, but of the order of A itself at random kinks of 0.03 rad per link
+#: (the 64 rad/s link modes turn by 6 rad over an interval); the chain twin's closed loop still
+#: arrives (10 m move in 12 m/s wind, no deadline: 41.7 s).
 CHAIN_JACOBIAN = "frozen"
 #: ``auto`` hands a chain to the full twin only up to this many states: the QP of a real-time
 #: iteration grows as ``N nx³`` (HPIPM's Riccati recursion). Measured on the 8-link chain (36
