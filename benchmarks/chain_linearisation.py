@@ -10,11 +10,12 @@ Variants of :class:`crane_pin.dynamics.derivatives.RK4Linearisation` (N = 40 int
   (:func:`~crane_pin.dynamics.derivatives.drag_friction_function`);
 * ``frozen_numpy``: one ABA derivative per interval, numpy drag part, the compiled RK4 map called
   as an ordinary CasADi call (``F(x, u, w).full()``): the configuration before the buffers;
-* ``frozen``: one ABA derivative per interval, compiled drag part, the compiled RK4 map through
-  zero-copy buffers (what ``CraneMPC`` uses for the chain twin, one call per interval);
+* ``frozen``: one ABA derivative per interval (at the midpoint of its step), compiled drag part,
+  the compiled RK4 map through zero-copy buffers, one call per interval;
 * ``frozen_horizon``: the same, all N intervals in one call
-  (:meth:`~crane_pin.dynamics.derivatives.RK4Linearisation.horizon`: the matrix algebra as
-  stacked numpy operations).
+  (:meth:`~crane_pin.dynamics.derivatives.RK4Linearisation.horizon`: the RK4 map mapped over
+  the intervals, the matrix algebra as stacked numpy operations): what ``CraneMPC``'s RTI runs
+  for the chain twin.
 
 Each figure is the median over ``--passes`` passes of the N intervals at the states of a swinging
 chain in wind (``process_time``, CPU; wall beside it). Accuracy: ``max |A_frozen − A_exact| /
