@@ -297,19 +297,23 @@ def _blocking_map(N: int, nu: int, ns: int, blocks, slack_blocks) -> np.ndarray:
     return T
 
 
-def test_move_blocking_condenses_to_the_blocked_projection_of_the_unblocked_qp():
+@pytest.mark.parametrize("substeps", [1, 3])
+def test_move_blocking_condenses_to_the_blocked_projection_of_the_unblocked_qp(substeps):
     # the C condensing (mpc.nmpc.condensing) against the SX one of the unblocked problem: the
     # blocked QP is the unblocked one with v = T V substituted (H -> T^T H T, g -> T^T g,
     # A -> A T; rows and their bounds unchanged, a variable's bounds the tightest of its
     # stages), for one interval per block, for input blocks and for coarser slack blocks; a
-    # soft constraint (slacks in v) and the rate weight (augmented state) included
+    # soft constraint (slacks in v) and the rate weight (augmented state) included; with RK4
+    # substeps the blocked path's stage Jacobian is the chain rule over them, the SX path's
+    # the Jacobian of the whole interval
     x, p = ca.SX.sym("x", 4), ca.SX.sym("p", 1)
     base = _crane_ocp(12, R_du=5.0)
     soft = SoftConstraint(ca.Function("sway", [x, p], [ca.vertcat(x[1], x[3])]), -0.05, 0.05,
                           l1=100.0, l2=1.0)
-    ocp = OCP(base.dynamics, N=12, dt=DT, Q=base.Q, Q_N=base.Q_N, R=0.1, R_du=5.0,
-              x_lb=base.x_lb, x_ub=base.x_ub, u_lb=-1.0, u_ub=1.0, soft=[soft])
-    sx = NMPC(ocp, "sqp-rti", condensing="full", move_blocking=None)
+    ocp = OCP(base.dynamics, N=12, dt=DT, substeps=substeps, Q=base.Q, Q_N=base.Q_N, R=0.1,
+              R_du=5.0, x_lb=base.x_lb, x_ub=base.x_ub, u_lb=-1.0, u_ub=1.0, soft=[soft])
+    # uncompiled (CasADi's virtual machine): the same values, no gcc in the test
+    sx = NMPC(ocp, "sqp-rti", condensing="full", move_blocking=None, compile_stage=False)
     assert sx.backend._cspec is None
     rng = np.random.default_rng(1)
     tr = sx.tr
@@ -319,7 +323,8 @@ def test_move_blocking_condenses_to_the_blocked_projection_of_the_unblocked_qp()
     lbx, ubx = ref["lbx"].ravel(), ref["ubx"].ravel()
     for blocks, slacks in (((1,) * 12, None), ((1, 1, 2, 4, 4), None),
                            ((1, 1, 2, 4, 4), (4, 8))):
-        ctl = NMPC(ocp, "sqp-rti", move_blocking=blocks, slack_blocking=slacks)
+        ctl = NMPC(ocp, "sqp-rti", move_blocking=blocks, slack_blocking=slacks,
+                   compile_stage=False)
         assert f"move blocking {','.join(map(str, blocks))}" in ctl.qp_path
         T = _blocking_map(12, ocp.nu, ocp.ns, blocks, slacks or blocks)
         got = ctl.backend.qp_data(w, P, x0)

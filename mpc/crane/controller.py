@@ -19,6 +19,7 @@ previous plan, then a braking law, is applied and the step is counted in ``summa
 
 from __future__ import annotations
 
+import gc
 import inspect
 import logging
 import time
@@ -360,6 +361,10 @@ class CraneMPC:
                                           "reset(crane, wind) (crane_pin.simulate does)")
                 self.forecaster.reset(wind)
         self.nmpc.reset(self.task.u_hold / self.model.u_scale)
+        # collect cyclic garbage now, not inside a control step: a controller dropped earlier
+        # in the process (a benchmark or a sweep builds one per run) frees its CasADi functions
+        # when the collector finds it, measured at 50-60 ms, a solve past the deadline
+        gc.collect()
         self.profile = None
         self.timer = CallTimer()
         self._forecast_log: tuple[list, list] = ([], [])
