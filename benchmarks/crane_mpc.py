@@ -1,7 +1,8 @@
 """Crane NMPC solve times and the issue's real-time targets, side by side in one run.
 
 * RTI solve time per step (wall and CPU time, medians over the run's warm steps, p99, max) of the
-  3-D shipyard gantry (1-link twin and reduced pendulum), the 2- and 4-rope blocks (rope-count-
+  3-D shipyard gantry (1-link twin, on the default move-blocked path and, side by side, on the
+  unblocked general-sparse qrqp path; reduced pendulum), the 2- and 4-rope blocks (rope-count-
   aware pendulum with twist), the 8-link chain (reduced pendulum, and the full twin) and the INTECO
   lab crane (twin with hoist);
 * the stage linearisation of the 8-link chain's full twin, like for like: Pinocchio's analytical

@@ -6,7 +6,8 @@ The NLP and its solver are built once, in the constructor; one step costs one so
 plus a few microseconds of numpy packing.
 
 The SQP variants run the bounded-time structured path (:mod:`mpc.nmpc.rti`) by default when the
-problem is small enough for full condensing: the QP is kept in its stage structure (the previous
+problem is small enough for full condensing, or becomes so with move blocking (the 3-D cranes:
+:mod:`mpc.nmpc.condensing`): the QP is kept in its stage structure (the previous
 input carried in the state when there is an input-rate weight), condensed and solved by the
 dense dual active-set solver DAQP warm-started from the shifted previous working set (qpOASES hot
 start on request), linearisation and QP assembly in one compiled C function. Its sparse form
@@ -71,9 +72,10 @@ class NMPC:
         QP solver of the SQP variants. ``None`` (default): the structured path with full
         condensing and ``daqp`` when the problem is small enough for it (``N (nu + ns)`` <=
         :data:`mpc.nmpc.rti.CONDENSE_MAX_VARIABLES`,
-        ``nx`` <= :data:`mpc.nmpc.rti.CONDENSE_MAX_STATES`),
-        or when ``linearize`` is given or ``condensing`` is not ``"auto"`` (then sparse ``hpipm``
-        for a large problem); otherwise the general-sparse path with ``qrqp``.
+        ``nx`` <= :data:`mpc.nmpc.rti.CONDENSE_MAX_STATES`) or becomes so with move blocking
+        (``move_blocking``), or when ``linearize`` is given or ``condensing`` is not ``"auto"``
+        (then sparse ``hpipm`` for a large problem); otherwise the general-sparse path with
+        ``qrqp``.
         ``"qpoases"``, ``"daqp"`` or ``"hpipm"`` force that solver on the structured path
         (``daqp`` and ``qpoases`` are dense: full condensing); ``"qrqp"`` or ``"osqp"`` select
         the general-sparse path. DAQP is the default of full condensing because its RTI step was
