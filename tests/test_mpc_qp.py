@@ -82,9 +82,11 @@ def test_full_and_sparse_agree_with_the_general_sparse_rti():
     assert np.abs(ref).max() == pytest.approx(1.0)  # the input bound is active
 
 
-def test_injected_qp_failures_and_timeouts_are_survived_and_counted():
+@pytest.mark.parametrize("kw", [{}, {"move_blocking": (1, 1, 2, 2, 4), "compile_stage": False}],
+                         ids=["unblocked", "blocked"])
+def test_injected_qp_failures_and_timeouts_are_survived_and_counted(kw):
     brake = lambda x: np.array([-0.5 * x[2]])  # noqa: E731
-    ctl = NMPC(_crane_ocp(10), "sqp-rti", fallback=brake)
+    ctl = NMPC(_crane_ocp(10), "sqp-rti", fallback=brake, **kw)
     x = np.array([0.0, 0.0, 0.3, 0.0])
     ctl.solve(x, [8.0], ref=crane2d.REFERENCE)
     plan = ctl.plan
