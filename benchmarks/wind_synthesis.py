@@ -100,8 +100,8 @@ class UniformTurbulence(TurbulentWind):
 def spatial_rows(quick: bool) -> list[dict]:
     rows = []
     # 300 points: 10 along the wind (45 m upwind), 6 across, 5 heights at the 5 m spacing, on
-    # the lattice's nodes and (the general case) between them, where the tricubic
-    # interpolation reads 4 nodes per axis
+    # the lattice's nodes and (the general case) between them, where the C2 spatial
+    # interpolation reads the cell's 8 corners
     on_nodes = np.array([[-5.0 * i, 5.0 * j, 10.0 + 5.0 * k]
                          for i in range(10) for j in range(6) for k in range(5)])
     for where, grid in (("on lattice nodes", on_nodes),

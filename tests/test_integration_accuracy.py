@@ -97,7 +97,6 @@ def test_inteco_with_its_stiff_coulomb_friction():
 
 
 @needs_gcc
-@needs_gcc
 def test_a_recorded_gusty_wind_keeps_the_bar_and_costs_no_rejected_steps():
     """The 10 Hz gust record (11 m/s, 5 % turbulence, a 9 m/s gust) is read as a C2 spline, so
     the integrator meets no kink at its samples: over 20 s of a free gantry it takes no rejected
@@ -111,6 +110,7 @@ def test_a_recorded_gusty_wind_keeps_the_bar_and_costs_no_rejected_steps():
     assert info["rejected_steps"] == 0
 
 
+@needs_gcc
 def test_tolerance_is_a_convergence_knob():
     """Tighter tolerances give a smaller error (the error is controlled, not fixed by a step)."""
     crane = _gantry_with_links(3)

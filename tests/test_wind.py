@@ -328,6 +328,30 @@ def test_a_record_is_a_c2_spline_through_its_samples_by_default():
     assert "interp='cubic'" in repr(cubic)
 
 
+def test_a_repeated_record_that_closes_is_periodic_and_the_spec_picks_the_interpolation(tmp_path):
+    """A repeated record whose ends agree is a periodic spline: its slope is continuous across
+    the wrap. ``file:…:interp=linear`` gives straight lines, a wrong value names itself."""
+    from crane_pin.wind import parse_wind_spec
+
+    t = np.linspace(0.0, 10.0, 21)
+    w = np.column_stack([5.0 + np.sin(2 * np.pi * t / 10.0), np.cos(2 * np.pi * t / 5.0)])
+    loop = RecordedWind(t, w, extend="repeat")
+    h = 1e-6
+    left = (loop.sample([10.0]) - loop.sample([10.0 - h])) / h
+    right = (loop.sample([10.0 + h]) - loop.sample([10.0])) / h
+    np.testing.assert_allclose(left, right, rtol=0, atol=1e-4)
+    np.testing.assert_allclose(right[0], [2 * np.pi / 10.0, 0.0], atol=0.02)
+    open_ends = RecordedWind(t, w + np.column_stack([0 * t, 0.1 * t]), extend="repeat")  # a jump
+    assert abs(open_ends.sample([10.0 + h])[0, 1] - open_ends.sample([10.0 - h])[0, 1]) > 0.9
+    path = tmp_path / "w.csv"
+    path.write_text("t,wind_x,wind_y\n" + "".join(f"{a},{b},{c}\n" for a, (b, c) in zip(t, w)))
+    linear = parse_wind_spec(f"file:{path}:interp=linear")
+    assert linear.interp == "linear" and parse_wind_spec(f"file:{path}").interp == "cubic"
+    np.testing.assert_allclose(linear.sample([0.25]), 0.5 * (w[0] + w[1])[None, :])
+    with pytest.raises(WindSpecError, match="interp"):
+        parse_wind_spec(f"file:{path}:interp=quadratic")
+
+
 
 def _write(tmp_path, text, name="wind.csv"):
     path = tmp_path / name

@@ -293,6 +293,8 @@ def test_the_compiled_recursion_gives_the_numpy_nodes_bit_for_bit(monkeypatch):
     polynomials) and its recursion (kernel.lattice_mix, one pass) in C and in numpy round alike:
     the same nodes, bit for bit, on a box grown along, across and up the wind."""
     points = np.array([[-12.0, 7.0, 18.0], [14.0, -9.0, 31.0], [3.0, 22.0, 4.0]])
+    if shutil.which("gcc") is not None:  # else both sides are numpy
+        assert kernel.lattice_phasors() is not None and kernel.lattice_mix() is not None
     built = TurbulentWind(12.0, 0.15, seed=13, duration=120.0)
     built.velocity_at(1.0, points)
     monkeypatch.setattr(kernel, "lattice_mix", lambda: None)

@@ -206,8 +206,9 @@ class OutputError:
         # The run's own wind field replays what every drag body felt; the wind measured at the
         # hook is all a measurement has (the rope meets other turbulence higher up).
         self.field = wind
+        # (linear between the samples, as the rollout of a tree crane replays them)
         self.wind = wind or RecordedWind(record.t - record.t[0], record.wind,
-                                         source="record wind")
+                                         source="record wind", interp="linear")
         self.measured = np.hstack([record.q, record.v])
         self.sigma = noise_level(self.measured)
         self.fit_initial = fit_initial and not crane.closures

@@ -48,8 +48,8 @@ from crane_pin.wind import kernel
 MAX_LATTICE_BYTES = 2**30
 #: Corner offsets of a lattice cell, (8, 3).
 _CORNERS = np.array([[a, b, c] for a in (0, 1) for b in (0, 1) for c in (0, 1)], dtype=bool)
-#: The 8 subsets of the 3 spatial axes (ξ, η, ζ), in the order the Python loop of
-#: :meth:`CoherentLattice.wind_few` builds them: subset s holds axis a if bit a of s is set.
+#: The 8 subsets of the 3 spatial axes (ξ, η, ζ), in the order the compiled lookup's variance
+#: correction walks them (crane_pin.wind.kernel): subset s holds axis a if bit a of s is set.
 _SUBSETS = np.array([[(s >> a) & 1 for a in range(3)] for s in range(8)], dtype=bool)
 #: Offsets of the four spline coefficients a cubic B-spline on ``[0, 1)`` weights.
 TAPS = np.array([-1, 0, 1, 2])
@@ -364,7 +364,8 @@ class CoherentLattice:
     def _scratch(self, shape: tuple[int, ...]) -> np.ndarray:
         """A complex64 work array of ``shape`` for one plane's stages, reused from plane to
         plane: a fresh array of tens of MB would be page-faulted (zeroed by the kernel) at its
-        first write on every plane, ~15 % of the synthesis. Nothing keeps a view of it."""
+        first write on every plane, ~15 % of the synthesis. Nothing keeps a view of it, and
+        :meth:`materialise` lets it go when its sweep is done."""
         size = int(np.prod(shape))
         if self._work.size < size:
             self._work = np.empty(size + size // 2, dtype=np.complex64)
@@ -507,6 +508,7 @@ class CoherentLattice:
         self._rows[local[:, 0], local[:, 1], local[:, 2]] = np.arange(len(arr))
         self._last_key = b""
         self._address()
+        self._work = np.empty(0, dtype=np.complex64)  # the sweep's scratch, not kept beyond it
 
     def _plan(self, wanted: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """What :meth:`materialise` of ``wanted`` ``(m, 3)`` needs: the box ``lo``, ``hi`` it

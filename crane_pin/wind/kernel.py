@@ -196,7 +196,15 @@ static const float PHASOR_S[4] = {-0x1.555556p-3f, 0x1.111112p-7f, -0x1.a01a02p-
 static const float PHASOR_C[5] = {-0x1p-1f, 0x1.555556p-5f, -0x1.6c16c2p-10f, 0x1.a01a02p-16f,
                                   -0x1.27e4fcp-22f};
 
-__attribute__((target_clones("avx2", "default")))
+/* an AVX2 clone beside the baseline one, picked at load time (ifunc): x86-64 with glibc only
+   (other targets have no "avx2", musl and MinGW no ifunc) */
+#if defined(__x86_64__) && defined(__GLIBC__)
+#define PHASOR_CLONES __attribute__((target_clones("avx2", "default")))
+#else
+#define PHASOR_CLONES
+#endif
+
+PHASOR_CLONES
 void crane_pin_lattice_phasors(int64_t m, int64_t width, const uint64_t *keys,
                                const float *scale, float *out)
 {

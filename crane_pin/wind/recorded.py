@@ -176,9 +176,10 @@ class RecordedWind(UniformWind):
         self.interp = interp
         self.direction_deg = float(direction_deg)
         self.source = source
-        #: (4, n − 1, 2) coefficients of the spline on each sample interval, highest power first
+        #: (n − 1, 4, 2) coefficients of the spline on each sample interval, highest power first
         #: (``None``: linear, or fewer than three samples, where the spline is the line)
         self._cubic = self._spline() if interp == "cubic" and times.size > 2 else None
+        self._inner = times[1:-1].copy()
 
     def _spline(self) -> np.ndarray:
         """The spline's piecewise coefficients (scipy's ``CubicSpline``, imported here: only a
@@ -190,7 +191,8 @@ class RecordedWind(UniformWind):
         values = self.wind_xy.copy()
         if closed:
             values[-1] = values[0]  # periodic: scipy wants the ends equal exactly
-        return CubicSpline(self.times, values, bc_type="periodic" if closed else "not-a-knot").c
+        spline = CubicSpline(self.times, values, bc_type="periodic" if closed else "not-a-knot")
+        return np.ascontiguousarray(spline.c.transpose(1, 0, 2))
 
     @classmethod
     def from_csv(
@@ -280,12 +282,13 @@ class RecordedWind(UniformWind):
             return np.column_stack(
                 [np.interp(t, self.times, self._wx), np.interp(t, self.times, self._wy)]
             )
-        # held beyond the record (a repeated one was wrapped into it above)
-        t = np.clip(np.atleast_1d(t), self.times[0], self.times[-1])
-        i = np.clip(np.searchsorted(self.times, t, side="right") - 1, 0, self.times.size - 2)
+        # held beyond the record (a repeated one was wrapped into it above); few numpy calls,
+        # as the simulator calls this at every step
+        t = np.minimum(np.maximum(np.atleast_1d(t), self.times[0]), self.times[-1])
+        i = np.searchsorted(self._inner, t, side="right")  # the sample interval, 0 … n − 2
         d = (t - self.times[i])[:, None]
-        c = self._cubic[:, i]
-        return ((c[0] * d + c[1]) * d + c[2]) * d + c[3]
+        c = self._cubic[i]
+        return ((c[:, 0] * d + c[:, 1]) * d + c[:, 2]) * d + c[:, 3]
 
     def __repr__(self) -> str:
         return (
