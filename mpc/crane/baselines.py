@@ -15,7 +15,8 @@
   multi-rope block (loop closures, which the tree linearisation cannot hold) is designed on the
   sway states of its rope-count-aware reduced model (:func:`mpc.crane.model.pendulum_model`);
   so is a chain under the estimator, whose EKF runs on that model (``model="pendulum"``, which
-  :func:`make_controller` picks for every baseline with sensors other than ideal), fed its state
+  :func:`make_controller` picks for a baseline with sensors other than ideal on a crane whose
+  twin the EKF cannot run on: :func:`mpc.crane.estimator.twin_unfit`), fed its state
   by ``control_state``.
 
 Every controller times its calls and reports ``summary()`` with the keys of

@@ -91,7 +91,8 @@ def _wind_parameter(model: PredictionModel, w: ca.SX) -> ca.SX:
 def twin_unfit(crane: Crane) -> str | None:
     """Why the EKF cannot run on ``crane``'s twin (then it needs the controller's reduced model,
     :func:`mpc.crane.model.pendulum_model`), or ``None``: a multi-rope block has no tree twin
-    (its ropes close loops), a chain's twin is too large to compile."""
+    (its ropes close loops), and a chain's twin is too large for the filter (its covariance
+    and Jacobian over all the links' states at every control step)."""
     links = len(crane.roles.rope_joints) // 2
     if crane.closures:
         return f"hangs its block from {len(crane.closures)} ropes"
@@ -545,9 +546,9 @@ class EstimatingController:
             raise ControllerError(
                 f"sensors {sensors.name!r}: crane {crane.name!r} {what}; the EKF runs on the "
                 "one-link twin (its state maps to the joints' q, v) or on the controller's "
-                f"reduced model, which {type(inner).__name__} has none of (a baseline has it "
-                "with model='pendulum', as make_controller builds it for sensors); or use "
-                "--sensors ideal for this crane")
+                f"reduced model, which {type(inner).__name__} has none of (pass "
+                "model='pendulum' to the baseline or the MPC, as make_controller does for "
+                "sensors); or use --sensors ideal for this crane")
         self.suite = SensorSuite(crane, sensors)
         ekf = CraneEKF(crane, self.control_dt, self.suite.noise_std,
                        latency=sensors.sway.latency, model=model if self.reduced else twin,
