@@ -8,6 +8,8 @@ References come from outside the code under test: the general-sparse Gauss-Newto
 
 from __future__ import annotations
 
+import shutil
+
 import casadi as ca
 import numpy as np
 import pytest
@@ -20,6 +22,9 @@ from mpc.nmpc.problem import SoftConstraint
 from mpc.nmpc.rti import StructuredSQP, default_blocks, default_slack_blocks
 
 DT = 0.1
+#: the move-blocked path condenses in compiled C (mpc.nmpc.condensing)
+needs_gcc = pytest.mark.skipif(shutil.which("gcc") is None,
+                               reason="the blocked condensing is compiled C")
 
 
 def _crane_ocp(N: int, R_du: float = 0.0) -> OCP:
@@ -40,6 +45,7 @@ def _closed_loop(ctl: NMPC, steps: int, x0=(0.0, 0.0, 0.0, 0.0)) -> np.ndarray:
     return np.array(us)
 
 
+@needs_gcc
 def test_default_is_structured_and_condensing_follows_size():
     ctl = NMPC(_crane_ocp(10), "sqp-rti")
     assert ctl.structured and isinstance(ctl.backend, StructuredSQP)
@@ -49,9 +55,10 @@ def test_default_is_structured_and_condensing_follows_size():
     x, u = ca.SX.sym("x", 2), ca.SX.sym("u")
     di = ca.Function("di", [x, u], [ca.vertcat(x[1], u)])
     big = OCP(di, N=70, dt=DT, Q=[1.0, 0.1], R=0.1, u_lb=-1, u_ub=1)  # 70 inputs: too many
-    blocked = NMPC(big, "sqp-rti")  # ... unblocked: held over 16 blocks
+    blocked = NMPC(big, "sqp-rti")  # ... unblocked: held over the default blocks
     assert blocked.structured and blocked.backend.blocks == default_blocks(70)
-    assert "move blocking" in blocked.qp_path and "16 x 1" not in blocked.qp_reason
+    assert "move blocking" in blocked.qp_path
+    assert f"held over {len(default_blocks(70))} blocks" in blocked.qp_reason
     assert not NMPC(big, "sqp-rti", move_blocking=None).structured
     sparse = NMPC(big, "sqp-rti", condensing="sparse", compile_stage=False)
     assert sparse.structured and sparse.backend.qpsol == "hpipm"
@@ -82,7 +89,8 @@ def test_full_and_sparse_agree_with_the_general_sparse_rti():
     assert np.abs(ref).max() == pytest.approx(1.0)  # the input bound is active
 
 
-@pytest.mark.parametrize("kw", [{}, {"move_blocking": (1, 1, 2, 2, 4), "compile_stage": False}],
+@pytest.mark.parametrize("kw", [{}, pytest.param({"move_blocking": (1, 1, 2, 2, 4),
+                                                  "compile_stage": False}, marks=needs_gcc)],
                          ids=["unblocked", "blocked"])
 def test_injected_qp_failures_and_timeouts_are_survived_and_counted(kw):
     brake = lambda x: np.array([-0.5 * x[2]])  # noqa: E731
@@ -111,7 +119,8 @@ def test_injected_qp_failures_and_timeouts_are_survived_and_counted(kw):
 
 
 @pytest.mark.parametrize("kw", [{"condensing": "full"}, {"condensing": "sparse"},
-                                {"move_blocking": (1, 1, 1, 1, 2, 2, 4, 8)}],
+                                pytest.param({"move_blocking": (1, 1, 1, 1, 2, 2, 4, 8)},
+                                             marks=needs_gcc)],
                          ids=["full", "sparse", "blocked"])
 def test_capped_qp_returns_a_feasible_input_or_falls_back(kw):
     # a QP iteration cap far too small for the start of the move (many bounds become active)
@@ -184,6 +193,7 @@ def test_qpoases_warm_start_reduces_qp_iterations():
     assert n_cold >= 5 and n_warm < 0.5 * n_cold
 
 
+@needs_gcc
 def test_external_linearisation_equals_the_casadi_jacobian():
     ocp = _crane_ocp(10, R_du=1.0)
     F = rk4(ocp.dynamics, ocp.dt, ocp.substeps)
@@ -299,6 +309,7 @@ def _blocking_map(N: int, nu: int, ns: int, blocks, slack_blocks) -> np.ndarray:
     return T
 
 
+@needs_gcc
 @pytest.mark.parametrize("substeps", [1, 3])
 def test_move_blocking_condenses_to_the_blocked_projection_of_the_unblocked_qp(substeps):
     # the C condensing (mpc.nmpc.condensing) against the SX one of the unblocked problem: the
@@ -341,6 +352,24 @@ def test_move_blocking_condenses_to_the_blocked_projection_of_the_unblocked_qp(s
         np.testing.assert_array_equal(got["ubx"], [ubx[c].min() for c in used.T])
 
 
+def test_without_a_compiler_auto_blocking_falls_back_to_the_general_sparse_path(monkeypatch):
+    """The blocked condensing is C: where it cannot be built, ``auto`` does not block (the
+    general-sparse qrqp path, which needs no compiler, as before move blocking) and says why."""
+    from mpc.nmpc import controller
+
+    def no_compiler():
+        raise ControllerError("the condensing C code could not be built: no C compiler")
+
+    monkeypatch.setattr(controller.blocked_condensing, "library", no_compiler)
+    x, u = ca.SX.sym("x", 2), ca.SX.sym("u")
+    di = ca.Function("di", [x, u], [ca.vertcat(x[1], u)])
+    big = OCP(di, N=70, dt=DT, Q=[1.0, 0.1], R=0.1, u_lb=-1, u_ub=1)
+    ctl = NMPC(big, "sqp-rti")
+    assert not ctl.structured
+    assert ctl.qp_reason == "move blocking off: no C compiler for its condensing"
+
+
+@needs_gcc
 def test_move_blocking_options():
     ocp = _crane_ocp(10)
     assert NMPC(ocp, "sqp-rti").backend.blocks == (1,) * 10  # small: not blocked

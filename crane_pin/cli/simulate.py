@@ -113,7 +113,7 @@ def simulate(
                                      "the state and the wind (est_* columns in the output)."),
     mpc_config: Path = typer.Option(None, "--mpc-config", help="MPC settings FILE.yaml: "
                                     "horizon, control_period, deadline_ms, model, solver, "
-                                    "weights, constraints (see the README)."),
+                                    "move_blocking, weights, constraints (see the README)."),
     mpc_model: str = typer.Option(None, "--mpc-model", help="MPC prediction model: auto "
                                   "(default: per crane, stated on the console)|twin|pendulum."),
     solver: str = typer.Option(None, "--solver", help="MPC solver: sqp-rti (default)|sqp|"

@@ -36,12 +36,8 @@ import numpy as np
 
 from crane_pin.exceptions import ControllerError, SymbolicError
 
-#: DAQP's infinity (the bounds are clipped to it, as on the SX path).
-INF = 1e30
-
 SOURCE = r"""
 #include <string.h>
-#include <math.h>
 #define INFB 1e30
 static double clipb(double v) { return v > INFB ? INFB : (v < -INFB ? -INFB : v); }
 
@@ -216,8 +212,9 @@ _LIB: ctypes.CDLL | None = None
 _LOCK = threading.Lock()
 
 
-def _library() -> ctypes.CDLL:
-    """The compiled :data:`SOURCE` (built once per machine, then loaded from the cache)."""
+def library() -> ctypes.CDLL:
+    """The compiled :data:`SOURCE` (built once per machine, then loaded from the cache); a
+    :class:`ControllerError` without a working C compiler."""
     global _LIB
     with _LOCK:
         if _LIB is None:
@@ -227,7 +224,9 @@ def _library() -> ctypes.CDLL:
                                                      flags=("-O3", "-fPIC", "-shared"))))
             except (SymbolicError, OSError) as exc:
                 raise ControllerError(f"the condensing C code could not be built: {exc}; "
-                                      "use condensing='sparse' or qpsol='qrqp'") from exc
+                                      "turn move blocking off (move_blocking: none in "
+                                      "--mpc-config, NMPC(move_blocking=None)) or use "
+                                      "condensing='sparse' or qpsol='qrqp'") from exc
             lib.mpc_condense.restype = ctypes.c_int
             lib.mpc_condense.argtypes = [ctypes.c_void_p]
             _LIB = lib
@@ -274,7 +273,7 @@ class CondensedQP:
                  stages: np.ndarray, term: np.ndarray, z: np.ndarray, bounds: tuple,
                  x0_offset: int, w0_offset: int, H: np.ndarray, g: np.ndarray, A: np.ndarray,
                  bu: np.ndarray, bl: np.ndarray, sense: np.ndarray) -> None:
-        self._lib = _library()
+        self._lib = library()
         N, nx, nv, nu, nc, nf, nV, nrow = dims
         n_in = (int(np.max(input_block)) + 1) * nu
         ns = stage_layout(nx, nv, nc, nf)

@@ -32,6 +32,7 @@ from collections.abc import Callable, Sequence
 import numpy as np
 
 from crane_pin.exceptions import ControllerError
+from mpc.nmpc import condensing as blocked_condensing
 from mpc.nmpc.problem import OCP
 from mpc.nmpc.rti import (
     BLOCKED_MAX_STATES,
@@ -114,8 +115,9 @@ class NMPC:
         large for full condensing (more than :data:`mpc.nmpc.rti.CONDENSE_MAX_VARIABLES`
         inputs or :data:`mpc.nmpc.rti.CONDENSE_MAX_STATES` states) and the blocked one is not
         (at most :data:`mpc.nmpc.rti.BLOCKED_MAX_STATES` states), e.g. the 3-D cranes (40 x 4
-        inputs and slacks -> 11 blocks, 44 variables); never on a problem small enough
-        unblocked (the 2-D benchmark keeps its problem). ``None`` or ``"none"``: no blocking
+        inputs and slacks -> inputs over 11 blocks, slacks over 2: 26 variables); never on a
+        problem small enough unblocked (the 2-D benchmark keeps its problem); nor without a C
+        compiler, which the blocked condensing needs. ``None`` or ``"none"``: no blocking
         (the path is then chosen as before: the general-sparse qrqp one for a large problem).
         The choice and its reason are :attr:`qp_path` and :attr:`qp_reason`.
     slack_blocking
@@ -271,6 +273,11 @@ class NMPC:
         if n_var > CONDENSE_MAX_VARIABLES or problem.nx > BLOCKED_MAX_STATES:
             return None, (f"too large for full condensing even with move blocking "
                           f"({n_var} variables, {problem.nx} states)")
+        try:  # the blocked condensing is C: without a compiler, the general-sparse path
+            blocked_condensing.library()
+        except ControllerError as exc:
+            log.warning("NMPC: %s", exc)
+            return None, "move blocking off: no C compiler for its condensing"
         return blocks, (f"{N} x {nv} QP inputs and slacks are too many for a dense QP: inputs "
                         f"held over {len(blocks)} blocks, slacks over "
                         f"{len(default_slack_blocks(N))} ({n_var} variables), every interval "

@@ -146,7 +146,7 @@ def check_blocks(blocks: Sequence[int] | None, N: int) -> tuple[int, ...]:
     try:
         out = tuple(int(b) for b in blocks)
         ok = all(b == v and b >= 1 for b, v in zip(out, blocks, strict=True))
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):  # OverflowError: int(inf)
         ok = False
     if not ok or sum(out) != N:
         raise ControllerError(f"move blocking must be positive integers summing to N = {N} "
