@@ -166,6 +166,20 @@ class DynamicsDerivatives:
         pin.computeABADerivatives(model, self.data, crane.q0, self._zeros, self._zeros)
         self._mirror = not np.array_equal(self.data.Minv, self.data.Minv.T)
 
+    def _aba_part(self, slope: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """:attr:`minv` and the ABA part of :attr:`jx` from the last ABA derivatives: ``[∂a/∂q,
+        ∂a/∂v + M⁻¹ diag(∂τ_friction/∂v)]`` (``slope``: the friction's slope per joint)."""
+        data, nv = self.data, self.dyn.nv
+        minv = self.minv
+        minv[:] = data.Minv
+        if self._mirror:
+            minv[:] = np.triu(minv) + np.triu(minv, 1).T
+        jx = self.jx
+        jx[:, :nv] = data.ddq_dq
+        jx[:, nv:] = data.ddq_dv
+        jx[:, nv:] += minv * slope
+        return minv, jx
+
     def _evaluate_compiled(self, q: np.ndarray, v: np.ndarray, u: np.ndarray,
                            wind: np.ndarray) -> None:
         """:meth:`evaluate` through :func:`drag_friction_function`."""
@@ -178,14 +192,7 @@ class DynamicsDerivatives:
         pre()
         tau, jp, df, slope = pre.res[0], *pre.res[-3:]
         pin.computeABADerivatives(model, data, q, v, tau, self._fext)
-        minv = self.minv
-        minv[:] = data.Minv
-        if self._mirror:
-            minv[:] = np.triu(minv) + np.triu(minv, 1).T
-        jx = self.jx
-        jx[:, :nv] = data.ddq_dq
-        jx[:, nv:] = data.ddq_dv
-        jx[:, nv:] += minv * slope
+        minv, jx = self._aba_part(slope)
         if len(self._frames):  # column-major CasADi outputs: J_pᵀ (nv, 3n), (∂f/∂(q, v))ᵀ
             jx += minv @ (jp.reshape(nv, -1) @ df.reshape(2 * nv, -1).T)
         self.a[:] = data.ddq
@@ -222,14 +229,7 @@ class DynamicsDerivatives:
             pin.computeABADerivatives(model, data, q, v, tau, self._fext)
         else:
             pin.computeABADerivatives(model, data, q, v, tau)
-        minv = self.minv
-        minv[:] = data.Minv
-        if self._mirror:
-            minv[:] = np.triu(minv) + np.triu(minv, 1).T
-        jx = self.jx
-        jx[:, :nv] = data.ddq_dq
-        jx[:, nv:] = data.ddq_dv
-        jx[:, nv:] += minv * laws.friction_slope(v, self._viscous, self._coulomb, self._v_s)
+        minv, jx = self._aba_part(laws.friction_slope(v, self._viscous, self._coulomb, self._v_s))
         if n:
             # ∂r/∂q = [Rᵀw]× J_ω − ∂v_p/∂q and ∂r/∂v = −J_p, all bodies at once; the generalised
             # force Σ_b J_pᵀ ∂f/∂r ∂r as one (nv, 3n) @ (3n, 2nv) product
