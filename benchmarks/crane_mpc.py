@@ -241,21 +241,26 @@ def main() -> None:
     chain_twin = next((r for r in rows if r["crane"].endswith("chain")
                        and r["model"].startswith("twin")), None)
     four = next(r for r in rows if r["crane"].endswith("4rope"))
-    # without the closed loop: the Pinocchio linearisation of one horizon as CraneMPC does it
-    # (frozen Jacobian), a lower bound of the chain twin's RTI step (the QP comes on top)
+    # the chain twin's RTI step only from its closed loop (--chain-twin); without it the
+    # target is not judged: the Pinocchio linearisation of one horizon as CraneMPC does it
+    # (frozen Jacobian) is a lower bound of that step (the QP comes on top), reported apart
     measured = {"shipyard_median": ship["median"], "shipyard_p99": ship["p99"],
                 "shipyard_max": ship["max"],
                 "shipyard_cpu_median": ship["cpu_median"], "shipyard_cpu_p99": ship["cpu_p99"],
                 "shipyard_cpu_max": ship["cpu_max"], "four_rope_cpu_median": four["cpu_median"],
-                "chain_twin_median": (chain_twin["median"] if chain_twin
-                                      else lin["pinocchio_frozen_horizon"]["horizon_wall_ms"]),
+                "chain_twin_median": chain_twin["median"] if chain_twin else None,
                 "four_rope_median": four["median"]}
     met = {k: (v is not None and v <= TARGETS[k]) for k, v in measured.items()}
+    measured["chain_twin_linearisation_lower_bound"] = (
+        lin["pinocchio_frozen_horizon"]["horizon_wall_ms"])
     load_after = os.getloadavg()
     met["zero_fallbacks_every_forecaster"] = all(r["fallbacks"] == 0 for r in fallbacks)
     print("\nissue targets [ms]: " + ", ".join(
-        f"{k} {'-' if v is None else f'{v:.2f}'} (<= {TARGETS[k]:g}: "
-        f"{'met' if met[k] else 'NOT met'})" for k, v in measured.items()))
+        f"{k} {'not run (--chain-twin)' if v is None else f'{v:.2f}'} (<= {TARGETS[k]:g}: "
+        f"{'met' if met[k] else 'NOT met'})" for k, v in measured.items() if k in TARGETS))
+    print(f"chain twin: linearisation of one horizon "
+          f"{measured['chain_twin_linearisation_lower_bound']:.2f} ms, a lower bound of its RTI "
+          "step")
     print(f"zero fallbacks on gusts and turbulence with every forecaster: "
           f"{'met' if met['zero_fallbacks_every_forecaster'] else 'NOT met'}")
     print(f"load average before / after the timing runs: {load_before[0]:.2f} / "
