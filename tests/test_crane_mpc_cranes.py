@@ -134,6 +134,16 @@ def test_mpc_config_file_is_validated_naming_file_field_and_value(tmp_path):
         assert str(bad) in str(err.value) and needle in str(err.value), str(err.value)
     with pytest.raises(ControllerError, match="--solver"):
         mpc_options(solver="osqp")
+    blocks = tmp_path / "blocks.yaml"
+    blocks.write_text("move_blocking: [1, 1, 2, 4, 8, 8, 16]\n")  # 40 intervals
+    assert mpc_options(blocks)["nmpc_options"]["move_blocking"] == (1, 1, 2, 4, 8, 8, 16)
+    for kw, needle in (({"horizon": 20}, "--horizon is N = 20"), ({}, "field 'horizon' is N = 30")):
+        if not kw:
+            blocks.write_text("horizon: 30\nmove_blocking: [1, 1, 2, 4, 8, 8, 16]\n")
+        with pytest.raises(ControllerError) as err:
+            mpc_options(blocks, **kw)
+        assert str(blocks) in str(err.value) and "'move_blocking'" in str(err.value)
+        assert needle in str(err.value), str(err.value)
 
 
 def test_cli_states_the_model_and_prints_solve_times_and_fallbacks(tmp_path):

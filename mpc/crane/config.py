@@ -141,4 +141,17 @@ def mpc_options(config: str | Path | None = None, model: str | None = None,
     if horizon is not None:
         out["N"] = _number("command line", "--horizon", horizon, low=1, high=1000, integer=True,
                            low_open=False)
+    blocks = out.get("nmpc_options", {}).get("move_blocking")
+    if isinstance(blocks, tuple):
+        import inspect
+
+        from mpc.crane.controller import CraneMPC  # here: the controller imports this module
+
+        N = out.get("N", inspect.signature(CraneMPC).parameters["N"].default)
+        if sum(blocks) != N:
+            where = ("--horizon" if horizon is not None else "field 'horizon'" if "N" in out
+                     else "the default horizon")
+            raise ControllerError(f"{config}: field 'move_blocking' {list(blocks)} holds "
+                                  f"{sum(blocks)} intervals, but {where} is N = {N}: the block "
+                                  "lengths must sum to N")
     return out
