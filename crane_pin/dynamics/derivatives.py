@@ -47,7 +47,6 @@ measures every variant.
 
 from __future__ import annotations
 
-import logging
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -57,9 +56,8 @@ import pinocchio as pin
 
 from crane_pin import laws
 from crane_pin.dynamics.forward import CraneDynamics
-from crane_pin.exceptions import SimulationError, SymbolicError
-
-log = logging.getLogger("crane_pin.dynamics.derivatives")
+from crane_pin.exceptions import SimulationError
+from crane_pin.symbolic.buffered import BufferedFunction
 
 #: Jacobian modes of :class:`RK4Linearisation`.
 JACOBIANS = ("stages", "frozen")
@@ -159,7 +157,7 @@ class DynamicsDerivatives:
         self.minv = np.zeros((nv, nv))
         self._pre = None
         if compiled:
-            self._pre = _Buffered(drag_friction_function(dyn), compile=DRAG_FLAGS)
+            self._pre = BufferedFunction(drag_friction_function(dyn), compile=DRAG_FLAGS)
             for i, view in enumerate(self._wrench):  # written straight into the pin.Force
                 self._pre.bind_result(1 + i, view)
         # pin 4.1 fills both triangles of Minv; older releases only the upper one
@@ -336,40 +334,6 @@ def drag_friction_function(dyn: CraneDynamics) -> ca.Function:
     return ca.Function(f"drag_friction_{crane.name}", [x, u, w], [ca.densify(o) for o in outs])
 
 
-class _Buffered:
-    """A CasADi Function called through preallocated numpy arrays (zero-copy buffers: a call
-    from Python with array arguments costs 40–200 µs of conversion, this a few µs), compiled
-    with gcc (cached on disk) with the flags ``compile`` if given and a compiler is found."""
-
-    def __init__(self, f: ca.Function, compile: tuple[str, ...] | None = None) -> None:
-        if compile:
-            from crane_pin.symbolic.codegen import compile_function
-
-            try:
-                f = compile_function(f, flags=compile)
-            except SymbolicError as exc:
-                log.warning("%s uncompiled: %s", f.name(), exc)
-        self.f = f
-        self._buffer, self._call = f.buffer()
-        self.args = [np.zeros(f.nnz_in(i)) for i in range(f.n_in())]
-        self.res = [np.zeros(f.nnz_out(i)) for i in range(f.n_out())]
-        for i, a in enumerate(self.args):
-            self._buffer.set_arg(i, memoryview(a))
-        for i, r in enumerate(self.res):
-            self._buffer.set_res(i, memoryview(r))
-
-    def bind_result(self, i: int, array: np.ndarray) -> None:
-        """Write output ``i`` into ``array`` (contiguous, of its size) instead of
-        :attr:`res` ``[i]``, which then becomes that array."""
-        self._buffer.set_res(i, memoryview(array))
-        self.res[i] = array
-
-    def __call__(self) -> None:
-        self._call()
-        if self._buffer.ret() != 0:  # as a plain call would: CasADi raises on a failed one
-            raise SimulationError(f"evaluation of '{self.f.name()}' failed")
-
-
 def _compose(second: tuple[np.ndarray, np.ndarray],
              first: tuple[np.ndarray, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
     """``(A₂ A₁, A₂ B₁ + B₂)``: the affine map ``z ↦ A z + B u`` (u held) of ``first`` then
@@ -425,7 +389,7 @@ class RK4Linearisation:
             raise SimulationError(f"RK4 linearisation: jacobian must be one of {JACOBIANS}, "
                                   f"got {jacobian!r}")
         self.jacobian, self.step = jacobian, step
-        self._maps: dict[int, _Buffered] = {}  # step mapped over n intervals, by n
+        self._maps: dict[int, BufferedFunction] = {}  # step mapped over n intervals, by n
         self.deriv = DynamicsDerivatives(dyn, compiled=compiled)
         self.dt, self.substeps = float(dt), int(substeps)
         self.nq, self.nu = dyn.nq, dyn.nu
@@ -490,7 +454,7 @@ class RK4Linearisation:
             # all the intervals in one call of the mapped map: x, u, w as columns, and the
             # rows of a C-order (n, k) array are the columns of CasADi's column-major (k, n)
             if n not in self._maps:
-                self._maps[n] = _Buffered(self.step.map(n))
+                self._maps[n] = BufferedFunction(self.step.map(n))
             mapped = self._maps[n]
             for arg, rows in zip(mapped.args, (x, u, w), strict=True):
                 arg[:] = rows.ravel()

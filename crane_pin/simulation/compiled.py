@@ -41,6 +41,7 @@ from crane_pin.model.crane import Crane
 from crane_pin.simulation import dopri
 from crane_pin.simulation.winds import is_height_independent, wind_along
 from crane_pin.symbolic.aba import kinematics_sx
+from crane_pin.symbolic.buffered import BufferedFunction
 from crane_pin.symbolic.codegen import (
     compile_library,
     known_library,
@@ -98,22 +99,6 @@ def drag_accelerations_sx(crane: Crane, x: ca.SX, xdot: ca.SX) -> ca.SX:
     return ca.jtimes(drag_points_sx(crane, x)[3 + 3 * nb:], x, xdot)
 
 
-class _Buffered:
-    """A CasADi Function called through preallocated numpy arrays (zero-copy buffers)."""
-
-    def __init__(self, f: ca.Function) -> None:
-        self._buffer, self._call = f.buffer()
-        self.args = [np.zeros(f.nnz_in(i)) for i in range(f.n_in())]
-        self.res = [np.zeros(f.nnz_out(i)) for i in range(f.n_out())]
-        for i, a in enumerate(self.args):
-            self._buffer.set_arg(i, memoryview(a))
-        for i, r in enumerate(self.res):
-            self._buffer.set_res(i, memoryview(r))
-
-    def __call__(self) -> None:
-        self._call()
-
-
 class CompiledStepper:
     """The Dormand–Prince loop of the compiled twin (an
     :class:`~crane_pin.simulation.dopri.IntervalStepper`), with the wind of a :class:`WindField`
@@ -151,7 +136,7 @@ class CompiledStepper:
         held = carriages.held if carriages is not None else ()
         modes = tuple((a.role, a.mode) for a in held)
         f, probe, lib = _kernels(crane, rho, coulomb_velocity, cache_dir, modes)
-        self._f, self._probe = _Buffered(f), _Buffered(probe)
+        self._f, self._probe = BufferedFunction(f), BufferedFunction(probe)
         self._drive, self._outputs_many = lib.crane_dopri_drive, lib.crane_outputs_many
         nb = len(crane.drag_bodies)
         self.nx, self.nu, self.nb = crane.nq + crane.nv, len(crane.actuator_v_indices), nb

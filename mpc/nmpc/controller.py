@@ -278,10 +278,10 @@ class NMPC:
         except ControllerError as exc:
             log.warning("NMPC: %s", exc)
             return None, "move blocking off: no C compiler for its condensing"
-        return blocks, (f"{N} x {nv} QP inputs and slacks are too many for a dense QP: inputs "
-                        f"held over {len(blocks)} blocks, slacks over "
-                        f"{len(default_slack_blocks(N))} ({n_var} variables), every interval "
-                        "predicted")
+        slacks = (f", slacks over {len(default_slack_blocks(N))}" if problem.ns else "")
+        return blocks, (f"{N} x {nv} QP inputs{' and slacks' if problem.ns else ''} are too "
+                        f"many for a dense QP: inputs held over {len(blocks)} blocks{slacks} "
+                        f"({n_var} variables), every interval predicted")
 
     # -- Controller protocol -------------------------------------------------------------------
     def reset(self, u_prev=None) -> None:
@@ -460,7 +460,7 @@ class NMPC:
         if isinstance(b, StructuredSQP):
             blocked = "" if b._cspec is None else (
                 f" with move blocking {','.join(map(str, b.blocks))}"
-                + ("" if b.slack_blocks == b.blocks else
+                + ("" if b.slack_blocks == b.blocks or not self.problem.ns else
                    f" (slacks {','.join(map(str, b.slack_blocks))})"))
             return (f"{'full condensing' if b.condensing == 'full' else 'sparse'}{blocked}, "
                     f"{b.qpsol}")

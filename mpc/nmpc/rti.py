@@ -174,10 +174,16 @@ def _maybe_compiled(fn: ca.Function, compile_: bool | None, size: int | None = N
     if compile_ is False or (compile_ is None and not
                              COMPILE_MIN_INSTRUCTIONS <= size <= COMPILE_MAX_INSTRUCTIONS):
         return fn
+    return _compiled(fn)
+
+
+def _compiled(fn: ca.Function) -> ca.Function:
+    """``fn`` compiled (cached), or itself with a warning without a C compiler (then CasADi's
+    virtual machine runs it, slower but correct)."""
     try:
         return compile_function(fn, flags=FLAGS)
-    except SymbolicError as exc:  # no compiler: run the SX virtual machine, slower but correct
-        warnings.warn(f"evaluating '{fn.name()}' uncompiled: {exc}", stacklevel=3)
+    except SymbolicError as exc:
+        warnings.warn(f"evaluating '{fn.name()}' uncompiled: {exc}", stacklevel=4)
         return fn
 
 
@@ -191,11 +197,7 @@ def _compiled_map(fn: ca.Function, compile_: bool | None, size: int, N: int,
     if compile_ is False or (compile_ is None and not
                              COMPILE_MIN_INSTRUCTIONS <= N * size and size <= largest):
         return fn
-    try:
-        return compile_function(fn, flags=FLAGS)
-    except SymbolicError as exc:
-        warnings.warn(f"evaluating '{fn.name()}' uncompiled: {exc}", stacklevel=3)
-        return fn
+    return _compiled(fn)
 
 
 def _chained_linearisation(tr: Transcription) -> tuple[ca.Function, int]:
@@ -203,7 +205,7 @@ def _chained_linearisation(tr: Transcription) -> tuple[ca.Function, int]:
     substeps as the chain rule over the substeps (MX: one substep's SX map and Jacobian,
     called ``M`` times, and the products of the ``nx x (nx + nu)`` Jacobians) instead of the
     SX Jacobian of the whole interval: the same values (to ~1e-15), a ``M`` times smaller
-    compiled function that stays in the instruction cache; INTECO's 5 substeps: 6.1 -> 3.7 ms
+    compiled function that stays in the instruction cache; INTECO's 5 substeps: 5.3 -> 2.9 ms
     CPU per horizon, 109k -> 17k SX instructions to compile. Returns the function and the SX
     instructions of one interval's work (for the compile rule)."""
     ocp = tr.ocp
