@@ -308,3 +308,38 @@ def test_none_is_no_preview():
     assert isinstance(f, NoPreviewForecaster) and isinstance(f, PersistenceForecaster)
     f.observe(0.0, [3.0, 1.0])
     assert f.predict(0.0, np.array([0.0, 5.0])) == pytest.approx(np.array([[3.0, 1.0]] * 2))
+
+
+def test_time_reading_the_true_field_is_counted_apart():
+    # the oracle's forecast and the simulated upwind sensor read the simulation's field: that
+    # time is the plant's, and field_seconds holds it for the controller's timer to leave out
+    import time
+
+    class Slow(WindField):
+        """A constant 10 m/s along x that takes 2 ms per reading."""
+
+        def velocity(self, t, z=10.0):
+            return np.array([10.0, 0.0])
+
+        def velocity_at(self, t, points):
+            time.sleep(0.002)
+            return np.tile([10.0, 0.0], (len(np.asarray(points).reshape(-1, 3)), 1))
+
+    wind = Slow()
+    up = UpwindForecaster(50.0, window=0.0)
+    up.reset(wind)
+    t0 = time.perf_counter()
+    up.observe(0.0, np.array([10.0, 0.0]), hook_position=HOOK)
+    spent = time.perf_counter() - t0
+    samples = len(up._record)  # back-filled over the lead: 5 s at 10 Hz
+    assert samples >= 50
+    assert 0.002 * samples <= up.field_seconds <= spent
+    persistence = PersistenceForecaster()
+    persistence.observe(0.0, np.array([10.0, 0.0]), hook_position=HOOK)
+    persistence.predict(0.0, np.arange(3) * 0.1)
+    assert persistence.field_seconds == 0.0  # it never reads the field
+    oracle = PerfectForecaster(wind)
+    oracle.observe(0.0, np.array([10.0, 0.0]), hook_position=HOOK)
+    t0 = time.perf_counter()
+    np.testing.assert_allclose(oracle.predict(0.0, np.arange(3) * 0.1), [[10.0, 0.0]] * 3)
+    assert 0.0 < oracle.field_seconds <= time.perf_counter() - t0

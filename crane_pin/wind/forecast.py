@@ -31,6 +31,8 @@ from __future__ import annotations
 import abc
 import functools
 import math
+import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -70,9 +72,24 @@ class Forecaster(abc.ABC):
     #: True for forecasters that read the wind field (the oracle, a sensor placed in the field):
     #: they must be given it with :meth:`reset`.
     needs_field: bool = False
+    #: Time [s] spent reading the simulation's true wind field so far (the oracle's forecast,
+    #: the simulated upwind sensor's samples; :meth:`read_field`). That is the plant's work -- a
+    #: real sensor hands over a number -- so a controller's timer leaves it out of its own call
+    #: time (e.g. :class:`mpc.crane.controller.CraneMPC`). It includes the lattice a spatial
+    #: field builds on demand (~0.1 s when a sensor enters new cells).
+    field_seconds: float = 0.0
 
     def __init__(self) -> None:
         self.reset()
+
+    def read_field(self, read: Callable[..., np.ndarray], *args) -> np.ndarray:
+        """``read(*args)`` -- a reading of the true field, e.g. ``wind.velocity_at``, as
+        ``float`` array -- with the time it takes added to :attr:`field_seconds`."""
+        t0 = time.perf_counter()
+        try:
+            return np.asarray(read(*args), dtype=float)
+        finally:
+            self.field_seconds += time.perf_counter() - t0
 
     @abc.abstractmethod
     def reset(self, wind: WindField | None = None) -> None:
@@ -129,7 +146,8 @@ class PerfectForecaster(Forecaster):
     def predict(self, t: float, times_ahead: np.ndarray) -> np.ndarray:
         if self.wind is None:
             raise ControllerError("the perfect forecaster needs the wind field: reset(wind)")
-        return wind_at(self.wind, t + np.asarray(times_ahead, dtype=float), self._point, self.z)
+        return self.read_field(wind_at, self.wind, t + np.asarray(times_ahead, dtype=float),
+                               self._point, self.z)
 
     def __repr__(self) -> str:
         return f"PerfectForecaster({self.wind!r}, z={self.z:g} m)"
@@ -558,7 +576,7 @@ class UpwindForecaster(Forecaster):
         return p
 
     def _sample(self, t: float, point: np.ndarray) -> np.ndarray:
-        w = np.asarray(self.wind.velocity_at(t, point.reshape(1, 3)), dtype=float).reshape(2)
+        w = self.read_field(self.wind.velocity_at, t, point.reshape(1, 3)).reshape(2)
         if self.noise > 0.0:
             w = w + self.noise * self._rng.standard_normal(2)
         return w
