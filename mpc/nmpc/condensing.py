@@ -30,8 +30,14 @@ what gcc compiles in reasonable time, and new for every change of a weight; this
 from __future__ import annotations
 
 import ctypes
+import functools
+import hashlib
+import math
 import threading
+import warnings
+from pathlib import Path
 
+import casadi as ca
 import numpy as np
 
 from crane_pin.exceptions import ControllerError, SymbolicError
@@ -208,6 +214,206 @@ int mpc_condense(void **p)
 }
 """
 
+#: DAQP through its C API, appended to :data:`SOURCE` in :func:`daqp_library`: one call
+#: condenses (when the problem is blocked) and updates and solves DAQP's workspace, so that the
+#: QP of an iteration never passes through Python. The library's functions are looked up with
+#: ``dlopen``/``dlsym`` in casadi's ``libdaqp.so`` itself (RTLD_LOCAL): the Python ``daqp``
+#: package, loaded in the same process, carries another DAQP version under the same symbol
+#: names, with another workspace layout.
+DAQP_SOURCE = r"""
+#include <dlfcn.h>
+#include <math.h>
+#include <stddef.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include "api.h"
+#include "utils.h"
+
+static struct {
+    int (*setup)(DAQPProblem *, DAQPWorkspace *, c_float *);
+    int (*update)(const int, DAQPWorkspace *);
+    void (*solve)(DAQPResult *, DAQPWorkspace *);
+    void (*ldp2qp)(DAQPWorkspace *);
+    void (*extract)(DAQPResult *, DAQPWorkspace *);
+    void (*reset)(DAQPWorkspace *);
+    int (*activate)(DAQPWorkspace *);
+    void (*free_work)(DAQPWorkspace *);
+    void (*free_ldp)(DAQPWorkspace *);
+} api;
+
+/* the functions of the DAQP library at path; 0, or -1 with the reason in err */
+int mpc_daqp_load(const char *path, char *err, int nerr)
+{
+    void *h = dlopen(path, RTLD_NOW | RTLD_LOCAL);
+    if (!h) { snprintf(err, (size_t)nerr, "%s", dlerror()); return -1; }
+#define SYM(f, name) if (!(*(void **)&api.f = dlsym(h, name))) { \
+        snprintf(err, (size_t)nerr, "%s: no symbol %s", path, name); return -1; }
+    SYM(setup, "setup_daqp") SYM(update, "update_ldp") SYM(solve, "daqp_solve")
+    SYM(ldp2qp, "ldp2qp_solution") SYM(extract, "daqp_extract_result")
+    SYM(reset, "reset_daqp_workspace") SYM(activate, "activate_constraints")
+    SYM(free_work, "free_daqp_workspace") SYM(free_ldp, "free_daqp_ldp")
+#undef SYM
+    return 0;
+}
+
+/* the header's exit flags and update masks, for the Python side to check against its own */
+void mpc_daqp_constants(int *out)
+{
+    out[0] = EXIT_OPTIMAL; out[1] = EXIT_SOFT_OPTIMAL; out[2] = EXIT_ITERLIMIT;
+    out[3] = UPDATE_Rinv; out[4] = UPDATE_M; out[5] = UPDATE_v; out[6] = UPDATE_d;
+    out[7] = UPDATE_sense;
+}
+
+/* DAQPSettings in the order of condensing.DAQP_SETTINGS; NaN keeps the library's default */
+static void apply_settings(DAQPSettings *s, const double *v)
+{
+    double *d[] = {&s->primal_tol, &s->dual_tol, &s->zero_tol, &s->pivot_tol,
+                   &s->progress_tol, NULL, NULL, &s->fval_bound, &s->eps_prox, &s->eta_prox,
+                   &s->rho_soft, &s->rel_subopt, &s->abs_subopt};
+    int i;
+    for (i = 0; i < 13; i++) {
+        if (isnan(v[i])) continue;
+        if (i == 5) s->cycle_tol = (int)v[i];
+        else if (i == 6) s->iter_limit = (int)v[i];
+        else *d[i] = v[i];
+    }
+}
+
+/* room after a workspace: should the library's struct be larger than the header's (a build
+   with SOFT_WEIGHTS), its setup writes there, and the layout check below catches it */
+#define WORK_PAD 512
+
+typedef struct {
+    DAQPProblem qp;
+    DAQPWorkspace work;
+    char pad[WORK_PAD];
+    DAQPResult res;
+    double settings[13];
+    const double *sense_f; /* the working set as doubles (a CasADi output), or NULL */
+    int *info;             /* exit flag, iterations, the part that failed (see below) */
+    void **condense;       /* mpc_condense's pointers, or NULL */
+    int ready;             /* the workspace is set up */
+} mpc_daqp;
+
+/* both guard against a second free; a failed setup_daqp leaves the LDP part allocated */
+static void release(mpc_daqp *d)
+{
+    api.free_work(&d->work);
+    api.free_ldp(&d->work);
+    memset(&d->work, 0, sizeof d->work);
+    d->ready = 0;
+}
+
+/* dims (n, m, ms); p: H, f, A, bupper, blower, sense (int), sense as double or NULL, x, lam,
+   info (int, 3), condensing pointers or NULL; settings: 13 doubles */
+void *mpc_daqp_new(const int *dims, void **p, const double *settings)
+{
+    mpc_daqp *d = calloc(1, sizeof *d);
+    if (!d) return NULL;
+    d->qp.n = dims[0]; d->qp.m = dims[1]; d->qp.ms = dims[2];
+    d->qp.H = p[0]; d->qp.f = p[1]; d->qp.A = dims[1] > dims[2] ? p[2] : NULL;
+    d->qp.bupper = p[3]; d->qp.blower = p[4]; d->qp.sense = p[5];
+    d->sense_f = p[6];
+    d->res.x = p[7]; d->res.lam = p[8];
+    d->info = p[9];
+    d->condense = p[10];
+    memcpy(d->settings, settings, sizeof d->settings);
+    return d;
+}
+
+void mpc_daqp_free(void *h)
+{
+    if (!h) return;
+    release(h);
+    free(h);
+}
+
+/* One QP: condense (blocked problems), then set up DAQP's workspace (the first time, or after a
+   failed factorisation) or update it with all of the QP's data, its working set from sense
+   (as the Python daqp's Model.update(sense=...)), and solve. 0 when x and lam hold an answer
+   (optimal, or the iteration cap's), else -1; info = (exit flag, iterations, failed part: 0
+   none, 1 condensing, 2 setup, 3 update, 4 solve) */
+int mpc_daqp_step(void *h)
+{
+    mpc_daqp *d = h;
+    DAQPWorkspace *w = &d->work;
+    int *info = d->info, i, flag;
+    info[0] = info[1] = info[2] = 0;
+    if (d->condense && mpc_condense(d->condense) != 0) { info[2] = 1; return -1; }
+    if (d->sense_f)
+        for (i = 0; i < d->qp.m; i++) d->qp.sense[i] = (int)d->sense_f[i];
+    if (!d->ready) {
+        c_float t = 0;
+        flag = api.setup(&d->qp, w, &t);
+        if (flag < 0) { info[0] = flag; info[2] = 2; release(d); return -1; }
+        d->ready = 1;
+        apply_settings(w->settings, d->settings);
+    } else {
+        flag = api.update(UPDATE_Rinv | UPDATE_M | UPDATE_v | UPDATE_d | UPDATE_sense, w);
+        if (flag < 0) { info[0] = flag; info[2] = 3; release(d); return -1; }
+        api.reset(w);
+        if (api.activate(w) < 0) {
+            /* more active constraints than DAQP can factorise: start from the equalities */
+            for (i = 0; i < d->qp.m; i++)
+                if (!(w->sense[i] & IMMUTABLE)) w->sense[i] &= ~ACTIVE;
+            api.reset(w);
+            api.activate(w);
+        }
+    }
+    api.solve(&d->res, w);
+    flag = d->res.exitflag;
+    if (flag == EXIT_ITERLIMIT) {
+        /* daqp_solve maps only an optimal dual iterate back to the QP's variables: the capped
+           one goes through the same map, then to the caller's feasibility check */
+        api.ldp2qp(w);
+        api.extract(&d->res, w);
+    }
+    info[0] = flag;
+    info[1] = d->res.iter;
+    if (flag != EXIT_OPTIMAL && flag != EXIT_SOFT_OPTIMAL && flag != EXIT_ITERLIMIT) {
+        info[2] = 4;
+        return -1;
+    }
+    return 0;
+}
+
+/* The layout check: a QP of known answer set up and solved through this file's view of
+   DAQP's structs. out: setup flag, iter_limit and primal_tol of the library's default
+   settings (NaN when the settings pointer is not where the header says), exit flag, x (2),
+   lam (3). min 1/2 x'[2 1; 1 2]x s.t. x1 <= 0.2, x1 + x2 >= 1: x = (0.2, 0.8), lam = (0.6, 0,
+   -1.8) (DAQP's sign: positive at an upper bound, negative at a lower one) */
+void mpc_daqp_selftest(double *out)
+{
+    double H[4] = {2, 1, 1, 2}, f[2] = {0, 0}, A[2] = {1, 1};
+    double bu[3] = {0.2, 1e30, 1e30}, bl[3] = {-1e30, -1e30, 1};
+    double x[2] = {NAN, NAN}, lam[3] = {NAN, NAN, NAN};
+    int sense[3] = {0, 0, 0}, i;
+    DAQPProblem qp = {2, 3, 2, H, f, A, bu, bl, sense};
+    struct { DAQPWorkspace w; char pad[WORK_PAD]; } ws;
+    DAQPWorkspace *w = &ws.w;
+    DAQPResult res;
+    c_float t = 0;
+    for (i = 0; i < 9; i++) out[i] = NAN;
+    memset(&ws, 0, sizeof ws);
+    memset(&res, 0, sizeof res);
+    res.x = x; res.lam = lam;
+    out[0] = api.setup(&qp, w, &t);
+    if (out[0] < 0) return;
+    if (w->settings) { out[1] = w->settings->iter_limit; out[2] = w->settings->primal_tol; }
+    api.solve(&res, w);
+    out[3] = res.exitflag;
+    out[4] = x[0]; out[5] = x[1];
+    out[6] = lam[0]; out[7] = lam[1]; out[8] = lam[2];
+    api.free_work(w);
+    api.free_ldp(w);
+}
+"""
+#: DAQPSettings' fields (casadi's DAQP), in the order of the settings array of
+#: :data:`DAQP_SOURCE`: the ``qp_options`` the C path accepts.
+DAQP_SETTINGS = ("primal_tol", "dual_tol", "zero_tol", "pivot_tol", "progress_tol", "cycle_tol",
+                 "iter_limit", "fval_bound", "eps_prox", "eta_prox", "rho_soft", "rel_subopt",
+                 "abs_subopt")
+
 _LIB: ctypes.CDLL | None = None
 _LOCK = threading.Lock()
 
@@ -231,6 +437,189 @@ def library() -> ctypes.CDLL:
             lib.mpc_condense.argtypes = [ctypes.c_void_p]
             _LIB = lib
     return _LIB
+
+
+#: What :data:`DAQP_SOURCE` was written for (casadi 3.8's DAQP, ``constants.h``): the exit flags
+#: EXIT_OPTIMAL, EXIT_SOFT_OPTIMAL, EXIT_ITERLIMIT and the masks UPDATE_Rinv, _M, _v, _d, _sense;
+#: checked against the headers when the library is loaded.
+DAQP_CONSTANTS = (1, 2, -4, 1, 2, 4, 8, 16)
+#: The layout check's answer (``mpc_daqp_selftest``): the default settings iter_limit and
+#: primal_tol, the exit flag, ``x`` and ``lam`` of its QP (closed form, see the source).
+DAQP_SELFTEST = (1000.0, 1e-6, 1.0, 0.2, 0.8, 0.6, 0.0, -1.8)
+_DAQP: dict = {}
+
+
+def daqp_dir() -> Path:
+    """casadi's package directory: ``libdaqp.so`` and ``include/daqp``."""
+    return Path(ca.__file__).resolve().parent
+
+
+def daqp_library() -> ctypes.CDLL | None:
+    """:data:`SOURCE` and :data:`DAQP_SOURCE` compiled against casadi's DAQP headers (cached;
+    the key holds casadi's version and the headers' hash) with the DAQP functions loaded, or
+    ``None`` with a warning (once per process) when it cannot be built or loaded, or when its
+    view of DAQP's structs or constants disagrees with the library (the workspace's layout
+    depends on how DAQP was built: the check solves a QP of known answer through that view);
+    the caller then solves with the Python ``daqp`` package."""
+    with _LOCK:
+        if "lib" not in _DAQP:
+            lib, why = _build_daqp()
+            _DAQP["lib"], _DAQP["why"] = lib, why
+            if lib is None:
+                warnings.warn(f"DAQP through its C API is not available ({why}); solving the "
+                              "condensed QP with the Python daqp package", stacklevel=2)
+    return _DAQP["lib"]
+
+
+def _build_daqp() -> tuple[ctypes.CDLL | None, str]:
+    """The library and ``""``, or ``None`` and why not."""
+    from crane_pin.symbolic.codegen import compile_source
+    base = daqp_dir()
+    inc, so = base / "include" / "daqp", base / "libdaqp.so"
+    if not (inc / "api.h").exists() or not so.exists():
+        return None, f"casadi {ca.__version__} ships no DAQP headers or libdaqp.so in {base}"
+    digest = hashlib.sha256(b"".join(h.read_bytes() for h in sorted(inc.glob("*.h"))))
+    head = f"/* casadi {ca.__version__}, DAQP headers sha256 {digest.hexdigest()} */\n"
+    try:
+        path = compile_source("mpc_daqp", head + SOURCE + DAQP_SOURCE,
+                              flags=("-O3", "-fPIC", "-shared", f"-I{inc}"))
+        lib = ctypes.CDLL(str(path))
+    except (SymbolicError, OSError) as exc:
+        return None, f"the C code could not be built: {exc}"
+    vp = ctypes.c_void_p
+    for name, res, args in (("mpc_daqp_load", ctypes.c_int, [ctypes.c_char_p, ctypes.c_char_p,
+                                                             ctypes.c_int]),
+                            ("mpc_daqp_constants", None, [vp]),
+                            ("mpc_daqp_selftest", None, [vp]),
+                            ("mpc_daqp_new", vp, [vp, vp, vp]),
+                            ("mpc_daqp_step", ctypes.c_int, [vp]),
+                            ("mpc_daqp_free", None, [vp])):
+        fn = getattr(lib, name)
+        fn.restype, fn.argtypes = res, args
+    err = ctypes.create_string_buffer(512)
+    if lib.mpc_daqp_load(str(so).encode(), err, len(err)) != 0:
+        return None, f"loading {so}: {err.value.decode(errors='replace')}"
+    const = np.zeros(len(DAQP_CONSTANTS), dtype=np.intc)
+    lib.mpc_daqp_constants(const.ctypes.data)
+    if tuple(const.tolist()) != DAQP_CONSTANTS:
+        return None, (f"DAQP's exit flags / update masks {tuple(const.tolist())} are not the "
+                      f"expected {DAQP_CONSTANTS} (constants.h of casadi {ca.__version__})")
+    out = np.zeros(9)
+    lib.mpc_daqp_selftest(out.ctypes.data)
+    if not out[0] >= 0 or not np.allclose(out[1:], DAQP_SELFTEST, rtol=1e-9, atol=1e-9):
+        return None, (f"the layout check failed (setup flag, iter_limit, primal_tol, exit flag, "
+                      f"x, lam = {out.tolist()}, expected a flag >= 0 and {DAQP_SELFTEST}): the "
+                      f"DAQPWorkspace of {so} is not that of its headers")
+    return lib, ""
+
+
+def daqp_settings(options: dict) -> np.ndarray:
+    """The settings array of :data:`DAQP_SOURCE` (``NaN``: DAQP's default) from ``options``
+    (names of :data:`DAQP_SETTINGS`); a :class:`ControllerError` names an unknown one."""
+    values = np.full(len(DAQP_SETTINGS), np.nan)
+    for key, value in options.items():
+        if key not in DAQP_SETTINGS:
+            hint = (" (casadi's DAQP has no time limit: its iteration cap bounds the time)"
+                    if key == "time_limit" else "")
+            raise ControllerError(f"qp_options {key!r} is not a setting of DAQP's C API"
+                                  f"{hint}; it has {', '.join(DAQP_SETTINGS)} (the Python daqp "
+                                  f"package's own settings: {DAQP_ENV}=python)")
+        integer = key in ("cycle_tol", "iter_limit")
+        try:
+            v = float(value)
+            ok = not math.isnan(v) and (not integer or (math.isfinite(v) and v == int(v)))
+        except (TypeError, ValueError):
+            ok = False
+        if not ok:
+            raise ControllerError(f"qp_options {key!r} must be "
+                                  f"{'an integer' if integer else 'a number'}, got {value!r}")
+        values[DAQP_SETTINGS.index(key)] = v
+    return values
+
+
+#: Environment variable selecting the DAQP path: ``c`` (default: :func:`daqp_library`) or
+#: ``python`` (the Python daqp package; also the fallback).
+DAQP_ENV = "CRANE_PIN_DAQP"
+
+
+class DaqpWorkspace:
+    """One DAQP workspace in C (:data:`DAQP_SOURCE`) on preallocated arrays, set up at the first
+    :meth:`step` and updated with all the QP's data at every later one (the working set from
+    ``sense``: the warm start); freed with the object.
+
+    Parameters
+    ----------
+    lib
+        :func:`daqp_library`.
+    H, f, A, bupper, blower
+        The QP in DAQP's layout: ``H`` (n, n), ``A`` row-major (m - n, n), bounds ``[simple (n);
+        general]``, float64, contiguous.
+    sense
+        Constraint states (m,), ``intc``: the warm start (1 active at the upper bound, 3 at the
+        lower one, 0 inactive), overwritten by DAQP.
+    x, lam
+        Outputs (n,), (m,).
+    settings
+        :func:`daqp_settings`.
+    sense_f
+        ``sense`` as float64 (a CasADi output), copied into ``sense`` at each step; or ``None``.
+    condensed
+        A :class:`CondensedQP` writing this QP: condensed in the same call; or ``None``.
+
+    The step returns 0 when ``x`` and ``lam`` hold an answer: optimal, or DAQP's iteration cap's
+    (:attr:`exitflag` -4; casadi's DAQP has no time limit, the cap bounds the time); the caller
+    checks that one for primal feasibility.
+    """
+
+    def __init__(self, lib: ctypes.CDLL, H: np.ndarray, f: np.ndarray, A: np.ndarray,
+                 bupper: np.ndarray, blower: np.ndarray, sense: np.ndarray, x: np.ndarray,
+                 lam: np.ndarray, settings: np.ndarray, sense_f: np.ndarray | None = None,
+                 condensed: CondensedQP | None = None) -> None:
+        n, m = f.size, bupper.size
+        want = {"H": (H, n * n, float), "f": (f, n, float), "A": (A, (m - n) * n, float),
+                "bupper": (bupper, m, float), "blower": (blower, m, float),
+                "sense": (sense, m, np.intc), "x": (x, n, float), "lam": (lam, m, float),
+                "settings": (settings, len(DAQP_SETTINGS), float)}
+        if sense_f is not None:
+            want["sense_f"] = (sense_f, m, float)
+        for name, (a, size, dtype) in want.items():
+            if a.size != size or a.dtype != dtype or not a.flags.c_contiguous:
+                raise ControllerError(f"DAQP workspace: {name} must be {size} contiguous "
+                                      f"{np.dtype(dtype).name}, got {a.size} {a.dtype}")
+        self._lib = lib
+        self.info = np.zeros(3, dtype=np.intc)
+        self._dims = np.array([n, m, n], dtype=np.intc)
+        ptr = [H, f, A, bupper, blower, sense, sense_f, x, lam, self.info]
+        self._keep = (ptr, settings, condensed)
+        ptrs = (ctypes.c_void_p * 11)(*[None if a is None else a.ctypes.data for a in ptr],
+                                      None if condensed is None
+                                      else ctypes.cast(condensed._ptrs, ctypes.c_void_p))
+        self._handle = lib.mpc_daqp_new(self._dims.ctypes.data, ptrs, settings.ctypes.data)
+        if not self._handle:
+            raise MemoryError("DAQP workspace")
+        self._free = lib.mpc_daqp_free
+        self.step = functools.partial(lib.mpc_daqp_step, self._handle)
+
+    @property
+    def exitflag(self) -> int:
+        """DAQP's exit flag of the last step (0 when it failed before the solve)."""
+        return int(self.info[0])
+
+    @property
+    def iterations(self) -> int:
+        """DAQP's iterations in the last step."""
+        return int(self.info[1])
+
+    @property
+    def failed_part(self) -> str:
+        """Where the last step failed: ``""``, ``"condensing"``, ``"setup"`` (e.g. a Hessian
+        that is not positive definite), ``"update"`` or ``"solve"``."""
+        return ("", "condensing", "setup", "update", "solve")[int(self.info[2])]
+
+    def __del__(self) -> None:
+        handle, self._handle = getattr(self, "_handle", None), None
+        if handle:
+            self._free(handle)
 
 
 def stage_layout(nx: int, nv: int, nc: int, nf: int) -> int:

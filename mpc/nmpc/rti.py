@@ -39,7 +39,9 @@ conversion): linearisation and QP assembly (one compiled function), the QP solve
 expansion with the KKT check (one compiled function). With an external ``linearize`` callback
 no symbolic Jacobian of the dynamics is built and the QP assembly is not compiled by default.
 
-Bounded time: the QP solver has an iteration cap (and DAQP a time cap, qpOASES a CPU-time cap).
+Bounded time: the QP solver has an iteration cap (qpOASES also a CPU-time cap; DAQP through its
+C API, the default, has none: its iteration cap bounds the time; the Python daqp fallback also
+gets the budget as its time limit).
 A capped QP whose answer is primal feasible (within :data:`FEAS_TOL`) is accepted as the best
 feasible step (status ``qp_capped``; HPIPM, DAQP, qrqp; DAQP's dual iterates are rarely primal
 feasible before the end); only an infeasible or non-finite answer fails (``qp_failed``), which
@@ -65,7 +67,14 @@ import numpy as np
 
 from crane_pin.exceptions import ControllerError, SymbolicError
 from crane_pin.symbolic.codegen import compile_function
-from mpc.nmpc.condensing import CondensedQP, stage_layout
+from mpc.nmpc.condensing import (
+    DAQP_ENV,
+    CondensedQP,
+    DaqpWorkspace,
+    daqp_library,
+    daqp_settings,
+    stage_layout,
+)
 from mpc.nmpc.integrators import rk4
 from mpc.nmpc.solvers import QP_MAX_ITER
 from mpc.nmpc.transcription import Transcription
@@ -99,7 +108,10 @@ BLOCK_LONGEST = 8
 #: DAQP's infinity: bounds beyond it are absent.
 DAQP_INF = 1e30
 #: DAQP exit flags: optimal (also with soft constraints), and the iteration and time caps, whose
-#: answer is kept when it is primal feasible (see :data:`FEAS_TOL`).
+#: answer is kept when it is primal feasible (see :data:`FEAS_TOL`). casadi's DAQP (the C path)
+#: has EXIT_OPTIMAL 1, EXIT_SOFT_OPTIMAL 2 and EXIT_ITERLIMIT -4 (checked against its
+#: ``constants.h`` when :func:`mpc.nmpc.condensing.daqp_library` loads); -7 is the Python daqp
+#: package's time limit.
 DAQP_OPTIMAL = (1, 2)
 DAQP_CAPPED = (-4, -7)
 
@@ -272,7 +284,8 @@ class StructuredSQP:
         QP iteration cap (default :data:`mpc.nmpc.solvers.QP_MAX_ITER`).
     max_wall_ms
         Time budget [ms] of one solve: no SQP iteration is started that is predicted (from the
-        previous one) to end past it; DAQP (qpOASES) also gets it as its time (CPU-time) cap.
+        previous one) to end past it; qpOASES (the Python daqp fallback) also gets it as its
+        CPU-time (time) cap.
     linearize
         Optional external stage linearisation ``linearize(x_k, u_k, p_k) -> (x_next, A_k, B_k)``
         (see :class:`mpc.nmpc.controller.NMPC`); ``None`` uses the compiled CasADi RK4 Jacobian.
@@ -1035,20 +1048,24 @@ class _Runtime:
 class _DaqpRuntime:
     """The buffers of one :class:`StructuredSQP`'s iteration with DAQP (Arnström, Bemporad and
     Axehill, "A dual active-set solver for embedded quadratic programming using recursive LDL^T
-    updates", IEEE TAC 67(8), 2022) on the condensed QP, called through its own Python workspace
-    (``daqp.Model``: memory allocated once; the buffers go in as they are, float64 in its
-    layout, so nothing is converted).
+    updates", IEEE TAC 67(8), 2022) on the condensed QP.
 
     ``data`` writes ``H``, ``g``, ``A`` (row-major), the stacked bounds and the working set of the
     warm start (the shifted multipliers of the previous step as DAQP's constraint sense: the
-    active set moves with the stages, as the plan does), DAQP solves, ``post`` expands and checks
-    the answer. DAQP's iteration cap and time limit are set from the path's caps; a capped answer
-    goes to the primal feasibility check like any other.
+    active set moves with the stages, as the plan does), or the per-stage blocks that the C
+    condensing turns into them; DAQP solves; ``post`` expands and checks the answer. A capped
+    answer goes to the primal feasibility check like any other.
+
+    DAQP is called through its C API (:class:`mpc.nmpc.condensing.DaqpWorkspace`): the
+    condensing and DAQP's update and solve are one C call on these buffers, so an iteration is
+    three calls (``data``, that one, ``post``) with no conversion. Its iteration cap is the
+    path's; casadi's DAQP has no time limit (the cap bounds the time). Where that library cannot
+    be built, or with ``CRANE_PIN_DAQP=python``, the Python ``daqp`` package's workspace
+    (``daqp.Model``) takes the same buffers, with the path's time budget as its time limit too.
     """
 
     def __init__(self, sqp: StructuredSQP) -> None:
         self.sqp = sqp
-        self.daqp = _daqp()
         data, post = sqp._data, sqp._post
         tr = sqp.tr
         nV, nA = sqp._sp[0].size1(), sqp._sp[1].size1()
@@ -1094,30 +1111,54 @@ class _DaqpRuntime:
                 cspec["lamidx"], stages, term,
                 self.z, cspec["bounds"], cspec["x0_offset"], cspec["w0_offset"], h, g, at, bu,
                 bl, self.sense)
+        self._cqp = self._condense  # the C step condenses on its pointers
         self.out = np.zeros(post.nnz_out(0))
         self._post_buf, self._post = post.buffer()
         for i, a in enumerate([self.z, Lf, *self.args[:5], self.x, self.lam]):
             self._post_buf.set_arg(i, memoryview(a))
         self._post_buf.set_res(0, memoryview(self.out))
+        self.c_lib = _daqp_c_library()
+        settings = {"iter_limit": int(sqp.qp_max_iter)}
+        if self.c_lib is None and np.isfinite(sqp.max_wall_ms):
+            settings["time_limit"] = sqp.max_wall_ms / 1e3
+        settings.update(sqp._qp_options or {})
+        if self.c_lib is not None:
+            self._c_settings = daqp_settings(settings)  # unknown names refused here
+        else:
+            known = self._python_settings()
+            unknown = sorted(set(settings) - set(known))
+            if unknown:
+                raise ControllerError(f"qp_options {unknown} are not settings of the Python "
+                                      f"daqp package; it has {', '.join(known)}")
+        self._settings = settings
         self.model = None
         self.used = False
         self.iterations = 0
         self.exitflag = 0
+
+    def _python_settings(self) -> dict:
+        return _daqp().Model().settings
+
+    @property
+    def path(self) -> str:
+        """``"c"`` (DAQP's C API) or ``"python"`` (the daqp package)."""
+        return "python" if self.c_lib is None else "c"
 
     def new_qp(self) -> None:
         """Forget the workspace (a new one is set up at the next solve)."""
         self.model = None
         self.used = False
 
-    def _setup(self) -> None:
-        sqp = self.sqp
-        model = self.daqp.Model()
+    def _new_model(self) -> None:
+        if self.c_lib is not None:
+            self.model = DaqpWorkspace(self.c_lib, self.H, self.g, self.A, self.bu, self.bl,
+                                       self.sense, self.x, self.lam, self._c_settings,
+                                       self.sense_f if self._cqp is None else None,
+                                       self._cqp)
+            return
+        model = _daqp().Model()
         flag, _ = model.setup(self.H, self.g, self.A, self.bu, self.bl, self.sense)
-        settings = {"iter_limit": int(sqp.qp_max_iter)}
-        if np.isfinite(sqp.max_wall_ms):
-            settings["time_limit"] = sqp.max_wall_ms / 1e3
-        settings.update(sqp._qp_options or {})
-        model.settings = settings
+        model.settings = self._settings
         self.model = model if flag >= 0 else None
 
     def iterate(self) -> bool:
@@ -1126,13 +1167,24 @@ class _DaqpRuntime:
         cycling, a failed factorisation) or an uncapped failure."""
         self._data()
         self.used = True
+        if self.c_lib is not None:
+            if self.model is None:
+                self._new_model()
+            # condensing (blocked), DAQP's setup or update, and its solve: one C call
+            ok = self.model.step() == 0
+            self.iterations, self.exitflag = self.model.iterations, self.model.exitflag
+            if not ok:
+                self.out[-3:] = np.nan
+                return False
+            self._post()
+            return True
         if self._condense is None:
             np.copyto(self.sense, self.sense_f, casting="unsafe")
         elif self._condense() != 0:
             self.out[-3:] = np.nan
             return False
         if self.model is None:
-            self._setup()
+            self._new_model()
             if self.model is None:  # the Hessian could not be factorised
                 self.out[-3:] = np.nan
                 return False
@@ -1152,3 +1204,12 @@ class _DaqpRuntime:
         self.lam[:] = info["lam"]
         self._post()
         return True
+
+
+def _daqp_c_library():
+    """:func:`mpc.nmpc.condensing.daqp_library`, or ``None`` with ``CRANE_PIN_DAQP=python``
+    (the A/B against the Python daqp package); another value is a :class:`ControllerError`."""
+    choice = os.environ.get(DAQP_ENV, "c")
+    if choice not in ("c", "python"):
+        raise ControllerError(f"{DAQP_ENV} must be 'c' or 'python', got {choice!r}")
+    return daqp_library() if choice == "c" else None
