@@ -8,13 +8,15 @@ benchmark (docs/benchmarks.md: max|theta| after 15 s ~ 0.033 rad, final
 
 from __future__ import annotations
 
+import dataclasses
+
 import casadi as ca
 import numpy as np
 import pytest
 import scipy.linalg
 
 from crane_pin.exceptions import ControllerError
-from mpc import NMPC, OCP, PathConstraint, SoftConstraint, StateFeedback
+from mpc import NMPC, OCP, PathConstraint, SoftConstraint, SolveStats, StateFeedback
 from mpc.crane import planar as crane2d
 
 DT = 0.1
@@ -168,6 +170,30 @@ def test_benchmark_closed_loop_matches_other_stacks():
     assert abs(hook[-1] - 10.0) < 0.5  # the hook hangs near the target, offset by drag only
     s = ctl.stats.summary()
     assert s["solves"] == 300 and s["fallbacks"] == 0
+
+
+def test_step_record_equals_the_dataclass_and_stays_frozen():
+    ocp, _ = _double_integrator_ocp(N=5)
+    ctl = NMPC(ocp, "sqp-rti")
+    for _ in range(3):
+        ctl.solve(np.array([1.0, 0.0]))
+    rec = ctl.last
+    fields = dataclasses.asdict(rec)
+    assert rec == SolveStats(**fields) and ctl.stats.records[-1] is rec
+    assert list(fields) == [f.name for f in dataclasses.fields(SolveStats)]
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        rec.status = "changed"
+
+
+def test_x0_as_list_column_or_strided_view_gives_the_same_input():
+    ocp, _ = _double_integrator_ocp(N=5, with_bounds=True)
+    x = np.array([1.0, -0.4])
+    strided = np.array([1.0, 9.0, -0.4])[::2]
+    got = [NMPC(ocp, "sqp-rti").solve(x0) for x0 in (x, x.tolist(), x[:, None], strided)]
+    for u in got[1:]:
+        np.testing.assert_array_equal(u, got[0])
+    with pytest.raises(ControllerError, match="x0"):
+        NMPC(ocp, "sqp-rti").solve(np.zeros(3))
 
 
 def test_bad_inputs_raise_controller_error():

@@ -143,7 +143,8 @@ class CraneMPC:
         A forecast spec of :func:`crane_pin.wind.forecast.make_forecaster` (``"perfect"`` and
         ``"upwind:DIST"`` read the wind field given to :meth:`reset`, ``"perfect"`` along the
         hook's path over the horizon: its position now plus the reference's move; ``"none"``
-        holds the measured wind), or a :class:`Forecaster`.
+        holds the measured wind), or a :class:`Forecaster` (its ``predict`` is given the
+        same read-only array of lead times [s] at every step).
     model : str
         Prediction model, ``"twin"`` (full), ``"pendulum"`` (reduced; rope-count aware with the
         twist mode on a multi-rope block) or ``"auto"`` (:func:`choose_model`; the choice and
@@ -214,6 +215,10 @@ class CraneMPC:
                                                  coulomb_velocity=coulomb_velocity)
         self.hoist_q = self._hoist_index()
         self.ocp = self._problem(N, dt, weights or {}, sway_limit, speed_margin)
+        # the forecast's lead times [s], built once (two numpy calls of every step); read-only,
+        # shared by every step's forecast
+        self._leads = self.ocp.dt * np.arange(self.ocp.N + 1)
+        self._leads.flags.writeable = False
         nmpc_options = dict(nmpc_options or {})
         params = inspect.signature(NMPC).parameters
         sqp = solver.startswith("sqp")
@@ -411,7 +416,7 @@ class CraneMPC:
 
     def _stage_data(self, t: float, x: np.ndarray, wind: np.ndarray):
         N, dt = self.ocp.N, self.ocp.dt
-        leads = dt * np.arange(N + 1)
+        leads = self._leads
         m = self.model
         if self.profile is None:
             self.profile = self.task.profile(t, x[m.axis_q[self.task.act]])

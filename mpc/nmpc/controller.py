@@ -238,6 +238,14 @@ class NMPC:
         # sizes as ints: the OCP's properties ask CasADi each time, in every step
         self._dims = (problem.nx, problem.nu, problem.np, problem.ny, problem.N)
         self._P = np.zeros(self.tr.nP)
+        # per-step constants: on arrays this small a numpy call costs more than its arithmetic
+        # (more so right after the solver's C code has evicted numpy from the caches), and a
+        # broadcasting one several times a plain one
+        nz, nxa, nu, N = self.tr.nz, self.tr.nxa, problem.nu, problem.N
+        self._iu = np.arange(N)[:, None] * nz + nxa + np.arange(nu)  # u_0 .. u_{N-1} in w
+        self._u_lb, self._u_ub = problem.u_lb.copy(), problem.u_ub.copy()
+        self._x0a = np.zeros(nxa)  # (x_0, u_{-1}) of the augmented state
+        self._no_p = np.zeros((N + 1, problem.np))
         self.ref = self._broadcast("ref", np.zeros(problem.ny) if ref is None else ref,
                                    problem.ny)
         self._faults: list[str] = []
@@ -291,7 +299,7 @@ class NMPC:
         self._w: np.ndarray | None = None
         self._lam_x = np.zeros(self.tr.nw)
         self._lam_g = np.zeros(self.tr.ng)
-        self._plan: np.ndarray | None = None
+        self._plan: np.ndarray | None = None  # the accepted inputs (N, nu), not yet clipped
         self._age = 0
         self.stats = RunStats()
         self.last = None
@@ -342,6 +350,8 @@ class NMPC:
     # -- solving -------------------------------------------------------------------------------
     def _broadcast(self, name: str, value, n: int) -> np.ndarray:
         N = self._dims[4]
+        if type(value) is np.ndarray and value.dtype == np.float64 and value.shape == (N + 1, n):
+            return value  # the usual case, a full forecast, without the conversion
         arr = np.asarray(value, dtype=float)
         if arr.shape == (N + 1, n):  # the usual case: a full forecast
             return arr
@@ -365,6 +375,12 @@ class NMPC:
                 w[tr.iu(k)] = u0
         return w
 
+    def _plan_input(self, k: int) -> np.ndarray:
+        """Input ``k`` (nu,) of the accepted plan, clipped to the bounds: interior-point answers
+        may sit a few 1e-9 outside them, DAQP's up to its primal tolerance (1e-6); never command
+        that, neither now nor from the plan later."""
+        return np.minimum(np.maximum(self._plan[k], self._u_lb), self._u_ub)
+
     def _brake(self, x0: np.ndarray) -> np.ndarray:
         if self._fallback is not None:
             return np.asarray(self._fallback(x0), float).ravel()
@@ -384,16 +400,22 @@ class NMPC:
             Output reference, ``(ny,)`` or ``(N + 1, ny)``; ``None`` uses :attr:`ref`.
         """
         t0 = time.perf_counter()
-        ocp, tr = self.problem, self.tr
+        tr = self.tr
         nx, nu, np_, ny, N = self._dims
-        x0 = np.asarray(x0, dtype=float).ravel()
+        if type(x0) is not np.ndarray or x0.ndim != 1 or x0.dtype != np.float64:
+            x0 = np.asarray(x0, dtype=float).ravel()
         # per entry in Python: a numpy reduction costs more than the whole test for nx <= 40
         if x0.size != nx or not all(map(math.isfinite, x0.tolist())):
             raise ControllerError(f"NMPC x0 must be {nx} finite values, got {x0}")
-        ps = self._broadcast("p_stages", np.zeros(np_) if p_stages is None else p_stages, np_)
+        ps = self._no_p if p_stages is None else self._broadcast("p_stages", p_stages, np_)
         rf = self.ref if ref is None else self._broadcast("ref", ref, ny)
         tr.pack_parameters(self._P, ps, rf, self._u_prev)
-        x0a = tr.state0(x0, self._u_prev)
+        if tr.augment:  # tr.state0 into a buffer: the solvers copy it
+            x0a = self._x0a
+            x0a[:nx] = x0
+            x0a[nx:] = self._u_prev
+        else:
+            x0a = x0
         cold = self._w is None
         w0 = self._initial_guess(x0a) if cold else self._w
         fault = self._faults.pop(0) if self._faults else None
@@ -414,18 +436,16 @@ class NMPC:
                    (not cold and (time.perf_counter() - t0) * 1e3 > self.max_wall_ms)):
             ok, status = False, "timeout"
         if ok:
-            nz, nxa = tr.nz, tr.nxa
-            # interior-point answers may sit a few 1e-9 outside the bounds, DAQP's up to its
-            # primal tolerance (1e-6): never command that, neither now nor from the plan later
-            self._plan = np.minimum(np.maximum(w[: N * nz].reshape(N, nz)[:, nxa:nxa + nu],
-                                               ocp.u_lb), ocp.u_ub)
+            # the plan's rows are clipped to the bounds when used (this one now, the others only
+            # for a fallback)
+            self._plan = w.take(self._iu)
             self._age = 0
-            u = self._plan[0].copy()
+            u = self._plan_input(0)
             self._w, self._lam_x, self._lam_g = tr.shift(w), tr.shift(lam_x), tr.shift_g(lam_g)
         else:
             self._age += 1
             if self._plan is not None and self._age < N:
-                u = self._plan[self._age].copy()
+                u = self._plan_input(self._age)
                 source = "plan"
             else:
                 u = self._brake(x0)
@@ -442,7 +462,7 @@ class NMPC:
             self._w = tr.shift(w0)
             self._lam_x, self._lam_g = tr.shift(self._lam_x), tr.shift_g(self._lam_g)
         self._u_prev = u
-        self.last = SolveStats(status, ok, iters, (time.perf_counter() - t0) * 1e3, not ok)
+        self.last = SolveStats.record(status, ok, iters, (time.perf_counter() - t0) * 1e3, not ok)
         self.stats.append(self.last)
         return u
 
@@ -450,7 +470,9 @@ class NMPC:
     @property
     def plan(self) -> np.ndarray | None:
         """Inputs ``(N, nu)`` of the last accepted solution (``None`` before the first)."""
-        return None if self._plan is None else self._plan.copy()
+        if self._plan is None:
+            return None
+        return np.minimum(np.maximum(self._plan, self._u_lb), self._u_ub)
 
     @property
     def qp_path(self) -> str:

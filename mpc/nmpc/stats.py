@@ -33,6 +33,17 @@ class SolveStats:
     wall_ms: float
     fallback: bool
 
+    @classmethod
+    def record(cls, status: str, success: bool, iterations: int, wall_ms: float,
+               fallback: bool) -> SolveStats:
+        """``SolveStats(status, success, iterations, wall_ms, fallback)``, built without the
+        frozen dataclass' ``object.__setattr__`` per field (every control step makes one: that
+        ``__init__`` costs several microseconds of it); an equal record, as frozen."""
+        rec = object.__new__(cls)
+        rec.__dict__.update(status=status, success=success, iterations=iterations,
+                            wall_ms=wall_ms, fallback=fallback)
+        return rec
+
 
 @dataclass
 class RunStats:
