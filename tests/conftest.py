@@ -69,6 +69,13 @@ SLOW_TESTS: dict[str, dict[str, float]] = {
         'test_arguments_show_their_name_not_a_python_type': 2.5,
         'test_help_and_version_import_no_command_and_a_command_only_its_module': 4.9,
     },
+    'test_daqp_c.py': {
+        'test_the_2d_benchmark_qp_and_closed_loop_equal_the_python_package': 4.3,
+        'test_qp_options_are_checked_against_daqps_settings': 2.4,
+        'test_the_shipyard_gantry_qp_equals_the_python_package': 1.8,
+        'test_caps_and_injected_failures_are_counted_on_either_path[c]': 1.3,
+        'test_caps_and_injected_failures_are_counted_on_either_path[python]': 1.3,
+    },
     'test_estimator.py': {
         'test_ekf_is_consistent_on_its_own_model[0.0]': 5.2,
         'test_ekf_is_consistent_on_its_own_model[12.0]': 3.4,
