@@ -75,6 +75,10 @@ SLOW_TESTS: dict[str, dict[str, float]] = {
         'test_the_shipyard_gantry_qp_equals_the_python_package': 1.8,
         'test_caps_and_injected_failures_are_counted_on_either_path[c]': 1.3,
         'test_caps_and_injected_failures_are_counted_on_either_path[python]': 1.3,
+        'test_the_own_ldp_update_gives_daqps_answers': 1.7,
+        'test_a_failed_layout_check_or_build_falls_back_to_the_python_package[build]': 1.3,
+        'test_a_failed_layout_check_or_build_falls_back_to_the_python_package[layout]': 1.3,
+        'test_a_failed_layout_check_or_build_falls_back_to_the_python_package[constants]': 1.2,
     },
     'test_estimator.py': {
         'test_ekf_is_consistent_on_its_own_model[0.0]': 5.2,

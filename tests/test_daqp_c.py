@@ -128,6 +128,36 @@ def test_caps_and_injected_failures_are_counted_on_either_path(monkeypatch, lib,
     assert [r.status for r in ctl.stats.records[-2:]] == ["qp_failed", "qp_failed"]
 
 
+def test_the_own_ldp_update_gives_daqps_answers(monkeypatch, lib):
+    # the M product of the LDP update done by the C path itself (gemm_upper) against DAQP's
+    # update_ldp, on a mid-move 2-D QP with its warm start
+    ctl = _path_controller(monkeypatch, "c", _crane_ocp(20), "sqp-rti")
+    _closed_loop(ctl, 12)
+    rt = ctl.backend._rt
+    rt._data()
+    answers = []
+    for fast in (1, 0):
+        lib.mpc_daqp_fast_update(fast)
+        try:
+            for _ in range(2):  # the setup, then an update of the same workspace
+                np.copyto(rt.sense, rt.sense_f, casting="unsafe")
+                assert rt.model.step() == 0 and rt.model.exitflag == 1
+        finally:
+            lib.mpc_daqp_fast_update(1)
+        answers.append((rt.x.copy(), rt.lam.copy()))
+        rt.new_qp()
+        rt._new_model()
+    assert lib.mpc_daqp_check_update() <= condensing.UPDATE_CHECK_TOL
+    for a, b in zip(*answers, strict=True):
+        np.testing.assert_allclose(a, b, rtol=0, atol=1e-9 * (1 + np.abs(b).max()))
+    # where the own update disagreed with DAQP's, DAQP's own is used, said
+    monkeypatch.setattr(condensing, "_DAQP", {})
+    monkeypatch.setattr(condensing, "UPDATE_CHECK_TOL", -1.0)
+    with pytest.warns(UserWarning, match="using DAQP's update"):
+        assert condensing.daqp_library() is not None
+    lib.mpc_daqp_fast_update(1)  # the same library: restore for the other tests
+
+
 def test_a_capped_c_answer_is_mapped_back_to_the_qp_and_feasibility_decides(lib):
     # DAQP maps only an optimal dual iterate back to x: the capped one goes through the same map
     rng = np.random.default_rng(3)

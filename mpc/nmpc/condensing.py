@@ -239,7 +239,14 @@ static struct {
     int (*activate)(DAQPWorkspace *);
     void (*free_work)(DAQPWorkspace *);
     void (*free_ldp)(DAQPWorkspace *);
+    int (*update_Rinv)(DAQPWorkspace *);
+    void (*update_M)(DAQPWorkspace *, const int);
+    void (*normalize_M)(DAQPWorkspace *);
+    void (*update_v)(c_float *, DAQPWorkspace *, const int);
+    void (*normalize_Rinv)(DAQPWorkspace *);
+    void (*update_d)(DAQPWorkspace *);
 } api;
+static int fast_update; /* update_all's own M product, once mpc_daqp_check_update agreed */
 
 /* the functions of the DAQP library at path; 0, or -1 with the reason in err */
 int mpc_daqp_load(const char *path, char *err, int nerr)
@@ -252,6 +259,8 @@ int mpc_daqp_load(const char *path, char *err, int nerr)
     SYM(ldp2qp, "ldp2qp_solution") SYM(extract, "daqp_extract_result")
     SYM(reset, "reset_daqp_workspace") SYM(activate, "activate_constraints")
     SYM(free_work, "free_daqp_workspace") SYM(free_ldp, "free_daqp_ldp")
+    SYM(update_Rinv, "update_Rinv") SYM(update_M, "update_M") SYM(normalize_M, "normalize_M")
+    SYM(update_v, "update_v") SYM(normalize_Rinv, "normalize_Rinv") SYM(update_d, "update_d")
 #undef SYM
     return 0;
 }
@@ -283,6 +292,110 @@ static void apply_settings(DAQPSettings *s, const double *v)
    with SOFT_WEIGHTS), its setup writes there, and the layout check below catches it */
 #define WORK_PAD 512
 
+/* an AVX2/FMA clone beside the baseline one, picked at load time (ifunc): x86-64 with glibc only
+   (as crane_pin/wind/kernel.py) */
+#if defined(__x86_64__) && defined(__GLIBC__)
+#define MPC_CLONES __attribute__((target_clones("arch=haswell", "default")))
+#else
+#define MPC_CLONES
+#endif
+#define UPDATE_ALL (UPDATE_Rinv | UPDATE_M | UPDATE_v | UPDATE_d | UPDATE_sense)
+
+/* M = A U for the general rows, U = Rinv as a dense row-major upper triangle (ldu >= n columns,
+   zeros below the diagonal): 2 rows x 4 columns of M summed in registers over r <= c. DAQP's
+   update_M forms each entry by a scalar loop that stores at every term (a 3-D crane's 320 x 26
+   rows: ~60 % of DAQP's time per step); an FMA clone where the CPU has it (ifunc) */
+MPC_CLONES
+static void gemm_upper(int mA, int n, const double *A, const double *U, int ldu, double *M)
+{
+    int k, c0, r, j;
+    for (k = 0; k < mA; k += 2) {
+        const double *a0 = A + (size_t)k * n, *a1 = k + 1 < mA ? a0 + n : a0;
+        double *m0 = M + (size_t)k * n, *m1 = k + 1 < mA ? m0 + n : m0;
+        for (c0 = 0; c0 < n; c0 += 4) {
+            double s0[4] = {0, 0, 0, 0}, s1[4] = {0, 0, 0, 0};
+            const int rend = c0 + 4 < n ? c0 + 4 : n;
+            for (r = 0; r < rend; r++) {
+                const double x0 = a0[r], x1 = a1[r], *u = U + (size_t)r * ldu + c0;
+                for (j = 0; j < 4; j++) { s0[j] += x0 * u[j]; s1[j] += x1 * u[j]; }
+            }
+            for (j = 0; j < rend - c0; j++) { m0[c0 + j] = s0[j]; m1[c0 + j] = s1[j]; }
+        }
+    }
+}
+
+/* update_ldp(UPDATE_ALL, w) of casadi's DAQP (utils.c) step by step with DAQP's own functions,
+   but M = A Rinv by gemm_upper (U: n x ldu scratch, ldu = n rounded up to 4; zero below the
+   diagonal); DAQP's update_M where Rinv is diagonal (RinvD) or absent */
+static int update_all(DAQPWorkspace *w, double *U)
+{
+    const int n = w->n, m = w->m, ldu = (n + 3) & ~3;
+    int i, r, c, flag;
+    const DAQPProblem *qp = w->qp;
+    for (i = 0; i < m; i++) w->sense[i] = qp->sense ? qp->sense[i] : 0;
+    flag = api.update_Rinv(w);
+    if (flag < 0) return flag;
+    if (w->Rinv && m > w->ms) {
+        const double *R = w->Rinv;
+        for (r = 0; r < n; r++, R += n - r + 1) /* packed by rows from the diagonal */
+            for (c = r; c < n; c++) U[(size_t)r * ldu + c] = R[c - r];
+        gemm_upper(m - w->ms, n, qp->A, U, ldu, w->M);
+        api.reset(w); /* as update_M: the factors of the working set are stale */
+    } else {
+        api.update_M(w, UPDATE_ALL);
+    }
+    api.normalize_M(w);
+    api.update_v(qp->f, w, UPDATE_ALL);
+    api.normalize_Rinv(w);
+    for (i = 0; i < m; i++) { /* trivially infeasible rows; equal bounds are equalities */
+        double gap;
+        if (w->sense[i] & IMMUTABLE) continue;
+        gap = qp->bupper[i] - qp->blower[i];
+        if (gap < -w->settings->primal_tol) return EXIT_INFEASIBLE;
+        if (gap < w->settings->zero_tol) w->sense[i] |= ACTIVE + IMMUTABLE;
+    }
+    api.update_d(w);
+    return 0;
+}
+
+/* update_all against DAQP's update_ldp on a QP with general rows and a dense Hessian, both from
+   the same setup: the largest relative difference of Rinv, M, v, d, scaling and sense */
+double mpc_daqp_check_update(void)
+{
+    enum { n = 7, mA = 9, m = n + mA };
+    double H[n * n], f[n], A[mA * n], bu[m], bl[m], U[n * 8], worst = 0;
+    int sense[m], i, j, k, s;
+    struct { DAQPWorkspace w; char pad[WORK_PAD]; } ws[2];
+    DAQPProblem qp[2];
+    c_float t = 0;
+    for (i = 0; i < n; i++)
+        for (j = 0; j < n; j++) H[i * n + j] = (i == j ? 3.0 : 0.0) + 1.0 / (1 + i + j);
+    for (i = 0; i < n; i++) f[i] = sin(1.0 + i);
+    for (k = 0; k < mA * n; k++) A[k] = cos(0.7 * k + 0.3);
+    for (i = 0; i < m; i++) { bu[i] = 1.0 + 0.1 * i; bl[i] = -1.0 - 0.05 * i; sense[i] = 0; }
+    bl[n + 2] = bu[n + 2]; /* an equality row */
+    memset(ws, 0, sizeof ws);
+    memset(U, 0, sizeof U);
+    for (s = 0; s < 2; s++) {
+        qp[s] = (DAQPProblem){n, m, n, H, f, A, bu, bl, sense};
+        if (api.setup(&qp[s], &ws[s].w, &t) < 0) return INFINITY;
+    }
+    for (k = 0; k < mA * n; k++) A[k] *= 1.0 + 0.01 * sin(k);
+    for (i = 0; i < n; i++) { H[i * n + i] += 0.5; f[i] += 0.2; }
+    if (api.update(UPDATE_ALL, &ws[0].w) != 0 || update_all(&ws[1].w, U) != 0)
+        return INFINITY;
+#define DIFF(field, len) for (i = 0; i < (len); i++) { \
+        double a_ = ws[0].w.field[i], b_ = ws[1].w.field[i]; \
+        double e_ = fabs(a_ - b_) / (1 + fabs(a_)); if (!(e_ <= worst)) worst = e_; }
+    DIFF(Rinv, n * (n + 1) / 2) DIFF(M, n * mA) DIFF(v, n) DIFF(dupper, m) DIFF(dlower, m)
+    DIFF(scaling, m) DIFF(sense, m)
+#undef DIFF
+    for (s = 0; s < 2; s++) { api.free_work(&ws[s].w); api.free_ldp(&ws[s].w); }
+    return worst;
+}
+
+void mpc_daqp_fast_update(int on) { fast_update = on; }
+
 typedef struct {
     DAQPProblem qp;
     DAQPWorkspace work;
@@ -293,6 +406,7 @@ typedef struct {
     int *info;             /* exit flag, iterations, the part that failed (see below) */
     void **condense;       /* mpc_condense's pointers, or NULL */
     int ready;             /* the workspace is set up */
+    double *U;             /* update_all's scratch */
 } mpc_daqp;
 
 /* both guard against a second free; a failed setup_daqp leaves the LDP part allocated */
@@ -318,6 +432,8 @@ void *mpc_daqp_new(const int *dims, void **p, const double *settings)
     d->info = p[9];
     d->condense = p[10];
     memcpy(d->settings, settings, sizeof d->settings);
+    d->U = calloc((size_t)dims[0] * (size_t)((dims[0] + 3) & ~3) + 1, sizeof(double));
+    if (!d->U) { free(d); return NULL; }
     return d;
 }
 
@@ -325,6 +441,7 @@ void mpc_daqp_free(void *h)
 {
     if (!h) return;
     release(h);
+    free(((mpc_daqp *)h)->U);
     free(h);
 }
 
@@ -349,7 +466,7 @@ int mpc_daqp_step(void *h)
         d->ready = 1;
         apply_settings(w->settings, d->settings);
     } else {
-        flag = api.update(UPDATE_Rinv | UPDATE_M | UPDATE_v | UPDATE_d | UPDATE_sense, w);
+        flag = fast_update ? update_all(w, d->U) : api.update(UPDATE_ALL, w);
         if (flag < 0) { info[0] = flag; info[2] = 3; release(d); return -1; }
         api.reset(w);
         if (api.activate(w) < 0) {
@@ -446,6 +563,9 @@ DAQP_CONSTANTS = (1, 2, -4, 1, 2, 4, 8, 16)
 #: The layout check's answer (``mpc_daqp_selftest``): the default settings iter_limit and
 #: primal_tol, the exit flag, ``x`` and ``lam`` of its QP (closed form, see the source).
 DAQP_SELFTEST = (1000.0, 1e-6, 1.0, 0.2, 0.8, 0.6, 0.0, -1.8)
+#: ``mpc_daqp_check_update``'s bound: the own LDP update against DAQP's ``update_ldp``, largest
+#: relative difference of its arrays (the sums of the M product run in another order).
+UPDATE_CHECK_TOL = 1e-13
 _DAQP: dict = {}
 
 
@@ -491,6 +611,8 @@ def _build_daqp() -> tuple[ctypes.CDLL | None, str]:
                                                              ctypes.c_int]),
                             ("mpc_daqp_constants", None, [vp]),
                             ("mpc_daqp_selftest", None, [vp]),
+                            ("mpc_daqp_check_update", ctypes.c_double, []),
+                            ("mpc_daqp_fast_update", None, [ctypes.c_int]),
                             ("mpc_daqp_new", vp, [vp, vp, vp]),
                             ("mpc_daqp_step", ctypes.c_int, [vp]),
                             ("mpc_daqp_free", None, [vp])):
@@ -510,6 +632,13 @@ def _build_daqp() -> tuple[ctypes.CDLL | None, str]:
         return None, (f"the layout check failed (setup flag, iter_limit, primal_tol, exit flag, "
                       f"x, lam = {out.tolist()}, expected a flag >= 0 and {DAQP_SELFTEST}): the "
                       f"DAQPWorkspace of {so} is not that of its headers")
+    # the LDP update with its own M product only where it gives DAQP's numbers
+    worst = lib.mpc_daqp_check_update()
+    lib.mpc_daqp_fast_update(int(worst <= UPDATE_CHECK_TOL))
+    if not worst <= UPDATE_CHECK_TOL:
+        warnings.warn(f"DAQP's C path: the LDP update's own M product differs from DAQP's by "
+                      f"{worst:.1e} (relative; casadi {ca.__version__}); using DAQP's update",
+                      stacklevel=3)
     return lib, ""
 
 
