@@ -202,7 +202,7 @@ def test_an_overdetermined_warm_start_starts_cold(lib):
     np.testing.assert_allclose(lam, info["lam"], atol=1e-10)
 
 
-def test_a_failed_setup_is_reported_and_the_next_step_sets_up_again(lib):
+def test_a_failed_setup_or_update_is_reported_and_the_next_step_sets_up_again(lib):
     n = 3
     H, f = -np.eye(n), np.ones(n)  # not positive definite
     A = np.zeros((0, n))
@@ -211,9 +211,15 @@ def test_a_failed_setup_is_reported_and_the_next_step_sets_up_again(lib):
     ws = condensing.DaqpWorkspace(lib, H, f, A, bu, bl, sense, x, lam,
                                   condensing.daqp_settings({}))
     assert ws.step() == -1 and ws.failed_part == "setup" and ws.exitflag < 0
-    H[:] = np.eye(n)
+    H[:] = np.eye(n) + 0.1  # dense: the C path's own factorisation on updates
     assert ws.step() == 0 and ws.failed_part == ""
-    np.testing.assert_allclose(x, -np.ones(n))  # min ½|x|² + Σx on the box: x = -1
+    x_ref = daqp.solve(H.copy(), f, A, bu, bl)[0]
+    np.testing.assert_allclose(x, x_ref, atol=1e-12)
+    H[0, 0] = -1.0  # an update with a Hessian that is not positive definite: a new setup next
+    assert ws.step() == -1 and ws.failed_part == "update" and ws.exitflag == -5
+    H[0, 0] = 1.1
+    assert ws.step() == 0 and ws.failed_part == ""
+    np.testing.assert_allclose(x, x_ref, atol=1e-12)
 
 
 def test_qp_options_are_checked_against_daqps_settings(monkeypatch, lib):

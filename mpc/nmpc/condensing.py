@@ -324,21 +324,80 @@ static void gemm_upper(int mA, int n, const double *A, const double *U, int ldu,
     }
 }
 
+/* DAQP's update_Rinv for a dense Hessian: R upper with R'R = H + eps_prox I (Cholesky by rows,
+   trailing updates as contiguous loops), X = R^-1 by rows from the last one, into U (dense, ldu
+   columns, n + 1 rows: the last one scratch) and w->Rinv (packed by rows from the diagonal, as
+   DAQP keeps it); EXIT_NONCONVEX at a pivot <= 0, as DAQP. -100: left to DAQP's update_Rinv,
+   where H is diagonal (its RinvD case) or Rinv is not allocated (a diagonal Hessian before) */
+MPC_CLONES
+static int own_rinv(DAQPWorkspace *w, double *U, int ldu)
+{
+    const int n = w->n;
+    const double *H = w->qp->H;
+    int i, j, k, diagonal = 1;
+    double *R;
+    for (i = 0; i < n && diagonal; i++)
+        for (j = i + 1; j < n; j++)
+            if (H[(size_t)i * n + j] > 1e-12 || H[(size_t)i * n + j] < -1e-12) {
+                diagonal = 0;
+                break;
+            }
+    if (diagonal || !w->Rinv) return -100;
+    for (i = 0; i < n; i++) {
+        double *Ui = U + (size_t)i * ldu;
+        for (j = i; j < n; j++) Ui[j] = H[(size_t)i * n + j];
+        Ui[i] += w->settings->eps_prox;
+    }
+    for (i = 0; i < n; i++) { /* R in U's upper triangle */
+        double *Ui = U + (size_t)i * ldu, d = Ui[i];
+        if (d <= 0) return EXIT_NONCONVEX;
+        d = sqrt(d);
+        Ui[i] = d;
+        for (j = i + 1; j < n; j++) Ui[j] /= d;
+        for (k = i + 1; k < n; k++) {
+            double *Uk = U + (size_t)k * ldu;
+            const double f = Ui[k];
+            for (j = k; j < n; j++) Uk[j] -= f * Ui[j];
+        }
+    }
+    for (i = n - 1; i >= 0; i--) { /* X row i = (e_i - sum_k>i R_ik X_k) / R_ii, rows below done */
+        double *Ui = U + (size_t)i * ldu, *t = U + (size_t)n * ldu; /* t: the scratch row */
+        const double inv = 1.0 / Ui[i];
+        for (j = i + 1; j < n; j++) t[j] = 0.0;
+        for (k = i + 1; k < n; k++) {
+            const double f = Ui[k], *Xk = U + (size_t)k * ldu;
+            for (j = k; j < n; j++) t[j] += f * Xk[j];
+        }
+        Ui[i] = inv;
+        for (j = i + 1; j < n; j++) Ui[j] = -inv * t[j];
+    }
+    R = w->Rinv;
+    for (i = 0; i < n; i++, R += n - i + 1)
+        for (j = i; j < n; j++) R[j - i] = U[(size_t)i * ldu + j];
+    return 1;
+}
+
 /* update_ldp(UPDATE_ALL, w) of casadi's DAQP (utils.c) step by step with DAQP's own functions,
-   but M = A Rinv by gemm_upper (U: n x ldu scratch, ldu = n rounded up to 4; zero below the
-   diagonal); DAQP's update_M where Rinv is diagonal (RinvD) or absent */
+   but Rinv by own_rinv and M = A Rinv by gemm_upper (U: (n + 1) x ldu scratch, ldu = n rounded
+   up to 4; zero below the diagonal and right of column n); DAQP's update_M where Rinv is
+   diagonal (RinvD) or absent */
 static int update_all(DAQPWorkspace *w, double *U)
 {
     const int n = w->n, m = w->m, ldu = (n + 3) & ~3;
     int i, r, c, flag;
     const DAQPProblem *qp = w->qp;
     for (i = 0; i < m; i++) w->sense[i] = qp->sense ? qp->sense[i] : 0;
-    flag = api.update_Rinv(w);
+    flag = own_rinv(w, U, ldu);
+    if (flag == -100) {
+        flag = api.update_Rinv(w);
+        if (flag >= 0 && w->Rinv) {
+            const double *R = w->Rinv;
+            for (r = 0; r < n; r++, R += n - r + 1) /* packed by rows from the diagonal */
+                for (c = r; c < n; c++) U[(size_t)r * ldu + c] = R[c - r];
+        }
+    }
     if (flag < 0) return flag;
     if (w->Rinv && m > w->ms) {
-        const double *R = w->Rinv;
-        for (r = 0; r < n; r++, R += n - r + 1) /* packed by rows from the diagonal */
-            for (c = r; c < n; c++) U[(size_t)r * ldu + c] = R[c - r];
         gemm_upper(m - w->ms, n, qp->A, U, ldu, w->M);
         api.reset(w); /* as update_M: the factors of the working set are stale */
     } else {
@@ -363,7 +422,7 @@ static int update_all(DAQPWorkspace *w, double *U)
 double mpc_daqp_check_update(void)
 {
     enum { n = 7, mA = 9, m = n + mA };
-    double H[n * n], f[n], A[mA * n], bu[m], bl[m], U[n * 8], worst = 0;
+    double H[n * n], f[n], A[mA * n], bu[m], bl[m], U[(n + 1) * 8], worst = 0;
     int sense[m], i, j, k, s;
     struct { DAQPWorkspace w; char pad[WORK_PAD]; } ws[2];
     DAQPProblem qp[2];
@@ -432,7 +491,7 @@ void *mpc_daqp_new(const int *dims, void **p, const double *settings)
     d->info = p[9];
     d->condense = p[10];
     memcpy(d->settings, settings, sizeof d->settings);
-    d->U = calloc((size_t)dims[0] * (size_t)((dims[0] + 3) & ~3) + 1, sizeof(double));
+    d->U = calloc((size_t)(dims[0] + 1) * (size_t)((dims[0] + 3) & ~3), sizeof(double));
     if (!d->U) { free(d); return NULL; }
     return d;
 }
