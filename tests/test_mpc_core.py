@@ -16,7 +16,7 @@ import pytest
 import scipy.linalg
 
 from crane_pin.exceptions import ControllerError
-from mpc import NMPC, OCP, PathConstraint, SoftConstraint, SolveStats, StateFeedback
+from mpc import NMPC, OCP, PathConstraint, RunStats, SoftConstraint, SolveStats, StateFeedback
 from mpc.crane import planar as crane2d
 
 DT = 0.1
@@ -183,6 +183,20 @@ def test_step_record_equals_the_dataclass_and_stays_frozen():
     assert list(fields) == [f.name for f in dataclasses.fields(SolveStats)]
     with pytest.raises(dataclasses.FrozenInstanceError):
         rec.status = "changed"
+
+
+def test_run_stats_keep_added_and_appended_solves_in_order():
+    stats = RunStats()
+    stats.add("rti", True, 1, 0.4, False)
+    stats.append(SolveStats("timeout", False, 1, 9.0, True))
+    stats.add("qp_failed", False, 1, 0.5, True)
+    assert stats.solves == 3 and stats.fallbacks == 2 and stats.late == 1
+    assert [r.status for r in stats.records] == ["rti", "timeout", "qp_failed"]
+    assert stats.last is stats.records[-1] and stats.last == SolveStats("qp_failed", False, 1,
+                                                                        0.5, True)
+    assert stats == RunStats(stats.records) and stats != RunStats()
+    assert stats.summary()["statuses"] == {"rti": 1, "timeout": 1, "qp_failed": 1}
+    assert RunStats().last is None
 
 
 def test_x0_as_list_column_or_strided_view_gives_the_same_input():

@@ -55,6 +55,7 @@ STRUCTURED_QPSOLS = (None, "qpoases", "daqp", "hpipm")
 LEGACY_QPSOLS = ("qrqp", "osqp")
 #: Faults :meth:`NMPC.inject_fault` can inject.
 FAULTS = ("qp_failure", "timeout")
+_F64 = np.dtype(np.float64)
 
 log = logging.getLogger("mpc.nmpc.controller")
 
@@ -238,19 +239,22 @@ class NMPC:
         # sizes as ints: the OCP's properties ask CasADi each time, in every step
         self._dims = (problem.nx, problem.nu, problem.np, problem.ny, problem.N)
         self._P = np.zeros(self.tr.nP)
+        self._P_blocks = self.tr.parameter_views(self._P)
         # per-step constants: on arrays this small a numpy call costs more than its arithmetic
         # (more so right after the solver's C code has evicted numpy from the caches), and a
         # broadcasting one several times a plain one
         nz, nxa, nu, N = self.tr.nz, self.tr.nxa, problem.nu, problem.N
-        self._iu = np.arange(N)[:, None] * nz + nxa + np.arange(nu)  # u_0 .. u_{N-1} in w
+        # one gather of an accepted w: the shifted warm start, then the inputs u_0 .. u_{N-1}
+        self._gather = np.concatenate([self.tr.shift_index,
+                                       (np.arange(N)[:, None] * nz + nxa + np.arange(nu)).ravel()])
         self._u_lb, self._u_ub = problem.u_lb.copy(), problem.u_ub.copy()
+        self._u_bounds = tuple(zip(problem.u_lb.tolist(), problem.u_ub.tolist()))
         self._x0a = np.zeros(nxa)  # (x_0, u_{-1}) of the augmented state
         self._no_p = np.zeros((N + 1, problem.np))
         self.ref = self._broadcast("ref", np.zeros(problem.ny) if ref is None else ref,
                                    problem.ny)
         self._faults: list[str] = []
         self.stats = RunStats()
-        self.last: SolveStats | None = None
         self.reset()
 
     @staticmethod
@@ -299,10 +303,9 @@ class NMPC:
         self._w: np.ndarray | None = None
         self._lam_x = np.zeros(self.tr.nw)
         self._lam_g = np.zeros(self.tr.ng)
-        self._plan: np.ndarray | None = None  # the accepted inputs (N, nu), not yet clipped
+        self._plan: np.ndarray | None = None  # the accepted inputs (N nu,), not yet clipped
         self._age = 0
         self.stats = RunStats()
-        self.last = None
         self.fallback_reasons: dict[str, int] = {}
         self.fallback_counts = {"plan": 0, "law": 0}
         self.injected_faults = 0
@@ -350,7 +353,7 @@ class NMPC:
     # -- solving -------------------------------------------------------------------------------
     def _broadcast(self, name: str, value, n: int) -> np.ndarray:
         N = self._dims[4]
-        if type(value) is np.ndarray and value.dtype == np.float64 and value.shape == (N + 1, n):
+        if type(value) is np.ndarray and value.dtype is _F64 and value.shape == (N + 1, n):
             return value  # the usual case, a full forecast, without the conversion
         arr = np.asarray(value, dtype=float)
         if arr.shape == (N + 1, n):  # the usual case: a full forecast
@@ -379,7 +382,15 @@ class NMPC:
         """Input ``k`` (nu,) of the accepted plan, clipped to the bounds: interior-point answers
         may sit a few 1e-9 outside them, DAQP's up to its primal tolerance (1e-6); never command
         that, neither now nor from the plan later."""
-        return np.minimum(np.maximum(self._plan[k], self._u_lb), self._u_ub)
+        nu = self._dims[1]
+        row = self._plan[k * nu:(k + 1) * nu]
+        # strictly inside the bounds (the usual case) the clip returns the row as it is: tested
+        # in Python, a copy instead of two numpy calls. On a bound (a signed zero there) or nan:
+        # numpy's own maximum and minimum
+        for v, (lo, hi) in zip(row.tolist(), self._u_bounds):
+            if not lo < v < hi:
+                return np.minimum(np.maximum(row, self._u_lb), self._u_ub)
+        return row.copy()
 
     def _brake(self, x0: np.ndarray) -> np.ndarray:
         if self._fallback is not None:
@@ -402,14 +413,20 @@ class NMPC:
         t0 = time.perf_counter()
         tr = self.tr
         nx, nu, np_, ny, N = self._dims
-        if type(x0) is not np.ndarray or x0.ndim != 1 or x0.dtype != np.float64:
+        if type(x0) is not np.ndarray or x0.ndim != 1 or x0.dtype is not _F64:
             x0 = np.asarray(x0, dtype=float).ravel()
-        # per entry in Python: a numpy reduction costs more than the whole test for nx <= 40
-        if x0.size != nx or not all(map(math.isfinite, x0.tolist())):
+        # in Python: a numpy reduction costs more than the whole test for nx <= 40. A sum of
+        # floats is finite if every term is (an inf or a nan makes it inf or nan); only a sum
+        # that overflowed needs the entry-by-entry test
+        if x0.size != nx or not (math.isfinite(sum(xs := x0.tolist()))
+                                 or all(map(math.isfinite, xs))):
             raise ControllerError(f"NMPC x0 must be {nx} finite values, got {x0}")
         ps = self._no_p if p_stages is None else self._broadcast("p_stages", p_stages, np_)
         rf = self.ref if ref is None else self._broadcast("ref", ref, ny)
-        tr.pack_parameters(self._P, ps, rf, self._u_prev)
+        P_p, P_r, P_u = self._P_blocks  # tr.pack_parameters
+        P_p[...] = ps
+        P_r[...] = rf
+        P_u[...] = self._u_prev
         if tr.augment:  # tr.state0 into a buffer: the solvers copy it
             x0a = self._x0a
             x0a[:nx] = x0
@@ -438,10 +455,11 @@ class NMPC:
         if ok:
             # the plan's rows are clipped to the bounds when used (this one now, the others only
             # for a fallback)
-            self._plan = w.take(self._iu)
+            gathered = w[self._gather]
+            self._w, self._plan = gathered[:tr.nw], gathered[tr.nw:]
             self._age = 0
             u = self._plan_input(0)
-            self._w, self._lam_x, self._lam_g = tr.shift(w), tr.shift(lam_x), tr.shift_g(lam_g)
+            self._lam_x, self._lam_g = tr.shift(lam_x), tr.shift_g(lam_g)
         else:
             self._age += 1
             if self._plan is not None and self._age < N:
@@ -462,17 +480,22 @@ class NMPC:
             self._w = tr.shift(w0)
             self._lam_x, self._lam_g = tr.shift(self._lam_x), tr.shift_g(self._lam_g)
         self._u_prev = u
-        self.last = SolveStats.record(status, ok, iters, (time.perf_counter() - t0) * 1e3, not ok)
-        self.stats.append(self.last)
+        self.stats.add(status, ok, iters, (time.perf_counter() - t0) * 1e3, not ok)
         return u
 
     # -- inspection ----------------------------------------------------------------------------
+    @property
+    def last(self) -> SolveStats | None:
+        """The record of the latest solve (``None`` before the first since :meth:`reset`)."""
+        return self.stats.last
+
     @property
     def plan(self) -> np.ndarray | None:
         """Inputs ``(N, nu)`` of the last accepted solution (``None`` before the first)."""
         if self._plan is None:
             return None
-        return np.minimum(np.maximum(self._plan, self._u_lb), self._u_ub)
+        return np.minimum(np.maximum(self._plan.reshape(-1, self._dims[1]), self._u_lb),
+                          self._u_ub)
 
     @property
     def qp_path(self) -> str:

@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
-from dataclasses import asdict, dataclass, field
+from collections.abc import Callable, Iterable
+from dataclasses import asdict, dataclass
 
 import numpy as np
 
@@ -33,32 +33,55 @@ class SolveStats:
     wall_ms: float
     fallback: bool
 
-    @classmethod
-    def record(cls, status: str, success: bool, iterations: int, wall_ms: float,
-               fallback: bool) -> SolveStats:
-        """``SolveStats(status, success, iterations, wall_ms, fallback)``, built without the
-        frozen dataclass' ``object.__setattr__`` per field (every control step makes one: that
-        ``__init__`` costs several microseconds of it); an equal record, as frozen."""
-        rec = object.__new__(cls)
-        rec.__dict__.update(status=status, success=success, iterations=iterations,
-                            wall_ms=wall_ms, fallback=fallback)
-        return rec
 
-
-@dataclass
 class RunStats:
-    """All solves of a run; the first solve after a reset is reported apart as the cold solve."""
+    """All solves of a run; the first solve after a reset is reported apart as the cold solve.
 
-    records: list[SolveStats] = field(default_factory=list)
+    A control step records its solve with :meth:`add`, as a plain tuple: the
+    :class:`SolveStats` of :attr:`records` are made when they are read (a frozen dataclass
+    costs several microseconds to build inside the step, right after the solver's C code).
+
+    Parameters
+    ----------
+    records
+        Solves to start with.
+    """
+
+    def __init__(self, records: Iterable[SolveStats] = ()) -> None:
+        self._records: list[SolveStats] = list(records)
+        self._new: list[tuple] = []  # added, not yet made SolveStats
+
+    def add(self, status: str, success: bool, iterations: int, wall_ms: float,
+            fallback: bool) -> None:
+        """Add one solve, given the fields of its :class:`SolveStats`."""
+        self._new.append((status, success, iterations, wall_ms, fallback))
 
     def append(self, rec: SolveStats) -> None:
         """Add one solve."""
         self.records.append(rec)
 
     @property
+    def records(self) -> list[SolveStats]:
+        """The solves in order (add to them with :meth:`add` or :meth:`append`)."""
+        if self._new:
+            self._records.extend([SolveStats(*row) for row in self._new])
+            self._new.clear()
+        return self._records
+
+    @property
+    def last(self) -> SolveStats | None:
+        """The latest solve (``None`` before the first)."""
+        return self.records[-1] if self._records or self._new else None
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, RunStats) and self.records == other.records
+
+    __hash__ = None  # mutable: compared by its records
+
+    @property
     def solves(self) -> int:
         """Number of solves."""
-        return len(self.records)
+        return len(self._records) + len(self._new)
 
     @property
     def fallbacks(self) -> int:

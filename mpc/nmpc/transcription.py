@@ -207,27 +207,28 @@ class Transcription:
         """Number of constraint rows."""
         return self._ng
 
+    def parameter_views(self, out: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Views of the blocks of a parameter vector ``out`` (nP,): stage parameters
+        (N+1, np), references (N+1, ny) and ``u_{-1}`` (nu,); assigning to them writes ``P``
+        (a broadcast reference is taken as it is, without a copy of its own)."""
+        N, np_, ny = self.ocp.N, self.ocp.np, self.ocp.ny
+        off = (N + 1) * np_
+        return (out[:off].reshape(N + 1, np_), out[off:off + (N + 1) * ny].reshape(N + 1, ny),
+                out[off + (N + 1) * ny:])
+
     def pack_parameters(self, out: np.ndarray, p_stages: np.ndarray, ref: np.ndarray,
                         u_prev: np.ndarray) -> None:
         """Write ``P`` into the preallocated ``out`` (shapes already broadcast to (N+1, .))."""
         if self._P_views is None or self._P_views[0].base is not out:
-            N, np_, ny = self.ocp.N, self.ocp.np, self.ocp.ny
-            off = (N + 1) * np_
-            # views that take the (N+1, .) blocks as they are (no copy of a broadcast reference)
-            self._P_views = (out[:off].reshape(N + 1, np_),
-                             out[off:off + (N + 1) * ny].reshape(N + 1, ny),
-                             out[off + (N + 1) * ny:])
+            self._P_views = self.parameter_views(out)
         ps, rf, up = self._P_views
         ps[...] = p_stages
         rf[...] = ref
         up[...] = u_prev
 
-    def shift(self, v: np.ndarray) -> np.ndarray:
-        """Shift the primal vector (or its bound multipliers) one interval forward.
-
-        Stage k takes stage k+1's values; the last interval keeps its control block and starts
-        from the old terminal state, which also stays the terminal guess (the usual RTI warm start).
-        """
+    @property
+    def shift_index(self) -> np.ndarray:
+        """Gather index (nw,) of :meth:`shift`: ``shift(v) == v[shift_index]``."""
         if self._shift_w is None:
             nz, N, nx = self.nz, self.ocp.N, self.nxa
             idx = np.arange(self.nw)
@@ -237,7 +238,15 @@ class Transcription:
             out[(N - 1) * nz:(N - 1) * nz + nx] = idx[N * nz:]
             out[N * nz:] = idx[N * nz:]
             self._shift_w = out  # one gather per shift: it runs three times in every step
-        return v[self._shift_w]
+        return self._shift_w
+
+    def shift(self, v: np.ndarray) -> np.ndarray:
+        """Shift the primal vector (or its bound multipliers) one interval forward.
+
+        Stage k takes stage k+1's values; the last interval keeps its control block and starts
+        from the old terminal state, which also stays the terminal guess (the usual RTI warm start).
+        """
+        return v[self.shift_index]
 
     def shift_g(self, v: np.ndarray) -> np.ndarray:
         """Shift the constraint multipliers one interval forward (equal rows per stage)."""
