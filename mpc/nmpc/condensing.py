@@ -292,10 +292,10 @@ static void apply_settings(DAQPSettings *s, const double *v)
    with SOFT_WEIGHTS), its setup writes there, and the layout check below catches it */
 #define WORK_PAD 512
 
-/* an AVX2/FMA clone beside the baseline one, picked at load time (ifunc): x86-64 with glibc only
-   (as crane_pin/wind/kernel.py) */
+/* an FMA (and AVX) clone beside the baseline one, picked at load time (ifunc): x86-64 with glibc
+   only (as crane_pin/wind/kernel.py; "arch=haswell" would demand that very CPU model) */
 #if defined(__x86_64__) && defined(__GLIBC__)
-#define MPC_CLONES __attribute__((target_clones("arch=haswell", "default")))
+#define MPC_CLONES __attribute__((target_clones("fma", "default")))
 #else
 #define MPC_CLONES
 #endif
