@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import shutil
+
 import casadi as ca
 import numpy as np
 import pytest
@@ -110,6 +112,102 @@ def test_frozen_jacobian_linearisation_of_the_chain():
         x, xe = rest, exact(rest, u, w)[0]
     with pytest.raises(SimulationError, match="jacobian must be one of"):
         RK4Linearisation(dyn, dt=0.1, jacobian="exact")
+
+
+def test_jacobian_blocks_share_the_jacobian_at_each_blocks_midpoint():
+    """``blocks``: one frozen Jacobian per block of consecutive intervals, at the block's
+    midpoint in time (an odd block: the midpoint of its middle interval's step; an even one:
+    the end of its first half), the states of every interval's step unchanged; on a rollout of
+    the swinging chain in wind it stays near the exact Jacobian of each interval."""
+    from mpc.crane.task import holding_force
+
+    crane = load("shipyard_gantry_chain")
+    scale = crane.force_limits.astype(float)
+    dyn = CraneDynamics(crane, coulomb_velocity=V_S)
+    frozen = RK4Linearisation(dyn, dt=0.1, substeps=4, u_scale=scale, jacobian="frozen")
+    blocks = (1, 3, 4)
+    blocked = RK4Linearisation(dyn, dt=0.1, substeps=4, u_scale=scale, jacobian="frozen",
+                               blocks=blocks)
+    # from rest, the carriages pushed for 1 s in a cross wind: the chain swings as it does in a
+    # move (random kinks would excite its 64 rad/s link modes, which no MPC horizon holds)
+    u = holding_force(crane) / scale + np.array([0.3, -0.1])
+    w = np.array([12.0, 2.0])
+    x = [np.concatenate([crane.q0, np.zeros(crane.nv)])]
+    for _ in range(10):
+        x[-1] = frozen(x[-1], u, w)[0]
+    for _ in range(7):  # a consistent horizon: each state the step of the one before
+        x.append(frozen(x[-1], u, w)[0])
+    X, U, P = np.array(x), np.tile(u, (8, 1)), np.tile(w, (8, 1))
+    (xf, Af, Bf), (xb, Ab, Bb) = frozen.horizon(X, U, P), blocked.horizon(X, U, P)
+    assert blocked.evaluations == 3
+    np.testing.assert_array_equal(xb, xf)
+    tight = {"rtol": 0, "atol": 1e-12 * np.abs(Af).max()}
+    np.testing.assert_allclose(Ab[0], Af[0], **tight)
+    np.testing.assert_allclose(Bb[0], Bf[0], rtol=0, atol=1e-12 * np.abs(Bf).max())
+    for k in (1, 2, 3):  # odd block: the middle interval's own midpoint
+        np.testing.assert_allclose(Ab[k], Af[2], **tight)
+        np.testing.assert_allclose(Bb[k], Bf[2], rtol=0, atol=1e-12 * np.abs(Bf).max())
+    # even block 4..7: the Jacobian at x⁺_5 (a state map whose step midpoint is that point)
+    at = xf[5]
+    point = RK4Linearisation(dyn, dt=0.1, substeps=4, u_scale=scale, jacobian="frozen",
+                             step=lambda xk, uk, wk: 2 * at - xk)
+    _, A5, B5 = point(at, u, w)
+    for k in (4, 5, 6, 7):
+        np.testing.assert_allclose(Ab[k], A5, **tight)
+        np.testing.assert_allclose(Bb[k], B5, rtol=0, atol=1e-12 * np.abs(B5).max())
+    # against the exact Jacobian through the RK4 stages, interval by interval: measured at most
+    # 0.015 % (A) and 0.060 % (B) of the largest entry per block, 0.0014 % and 0.011 % with one
+    # Jacobian per interval
+    exact = RK4Linearisation(dyn, dt=0.1, substeps=4, u_scale=scale)
+    for k in range(8):
+        _, Ae, Be = exact(X[k], u, w)
+        assert np.abs(Ab[k] - Ae).max() <= 1e-3 * np.abs(Ae).max(), k
+        assert np.abs(Bb[k] - Be).max() <= 5e-3 * np.abs(Be).max(), k
+    with pytest.raises(SimulationError, match=r"cover 8 intervals, the horizon has 7"):
+        blocked.horizon(X[:7], U[:7], P[:7])
+    with pytest.raises(SimulationError, match="need jacobian='frozen'"):
+        RK4Linearisation(dyn, dt=0.1, blocks=(2, 2))
+    for bad in ((2, 0), (1.5, 2), "ab"):
+        with pytest.raises(SimulationError, match="positive integers"):
+            RK4Linearisation(dyn, dt=0.1, jacobian="frozen", blocks=bad)
+    blocked.blocks = (1,) * 8  # one per interval: the unblocked horizon
+    assert blocked.blocks is None
+
+
+@pytest.mark.skipif(shutil.which("gcc") is None, reason="the blocked condensing is compiled C")
+def test_an_external_linearisation_takes_the_blocked_qp_past_its_state_limit():
+    """``move_blocking="auto"`` condenses in C at any state count when the stage linearisation
+    comes from a callback (the chain twin's Pinocchio derivatives; no symbolic Jacobian), and
+    says so; without one the limit :data:`mpc.nmpc.rti.BLOCKED_MAX_STATES` stands."""
+    from mpc import NMPC, OCP
+    from mpc.nmpc.integrators import rk4
+    from mpc.nmpc.rti import BLOCKED_MAX_STATES, default_blocks
+
+    n = BLOCKED_MAX_STATES // 2 + 1  # coupled oscillators: 2 n states, past the limit
+    x, u = ca.SX.sym("x", 2 * n), ca.SX.sym("u", 2)
+    push = ca.vertcat(u, ca.SX.zeros(n - 2))
+    spring = ca.vertcat(x[1:n], 0) - 2 * x[:n] + ca.vertcat(0, x[:n - 1])
+    f = ca.Function("springs", [x, u], [ca.vertcat(x[n:], spring - 0.1 * x[n:] + push)])
+    ocp = OCP(f, N=40, dt=0.1, Q=np.ones(2 * n), R=0.1, R_du=1.0, u_lb=-1.0, u_ub=1.0)
+    F = rk4(ocp.dynamics, ocp.dt, ocp.substeps)
+    xs, us, ps = ca.SX.sym("x", 2 * n), ca.SX.sym("u", 2), ca.SX.sym("p", ocp.np)
+    stage = ca.Function("lin", [xs, us, ps], [F(xs, us, ps), ca.jacobian(F(xs, us, ps), xs),
+                                              ca.jacobian(F(xs, us, ps), us)])
+
+    def linearize(xk, uk, pk):
+        xn, A, B = (o.full() for o in stage(xk, uk, pk))
+        return xn.ravel(), A, B
+
+    external = NMPC(ocp, "sqp-rti", linearize=linearize)
+    assert external.backend.blocks == default_blocks(40)
+    assert "move blocking" in external.qp_path and "daqp" in external.qp_path
+    assert f"at {2 * n} states condensed in C on the external linearisation" in \
+        external.qp_reason
+    x0 = np.r_[np.ones(n), np.zeros(n)]
+    for _ in range(3):
+        external.solve(x0)
+    assert external.stats.solves == 3 and external.stats.fallbacks == 0
+    assert "too large for full condensing even with move blocking" in NMPC(ocp, "sqp-rti").qp_reason
 
 
 def test_compiled_horizon_equals_the_numpy_path_interval_by_interval():

@@ -47,7 +47,7 @@ measures every variant.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import casadi as ca
@@ -341,6 +341,81 @@ def _compose(second: tuple[np.ndarray, np.ndarray],
     return second[0] @ first[0], second[0] @ first[1] + second[1]
 
 
+def _linear_rk4(jx: np.ndarray, ju: np.ndarray, h: float,
+                substeps: int) -> tuple[np.ndarray, np.ndarray]:
+    """``(A, B)`` (n, nx, nx), (n, nx, nu) of ``substeps`` RK4 steps ``h`` [s] of the linear
+    ODE ``ż = J̃ z``, ``J̃ = [[0, I, 0], [∂v̇/∂q, ∂v̇/∂v, ∂v̇/∂u]]`` from the stacked
+    ``jx = [∂v̇/∂q ∂v̇/∂v]`` (n, nq, nx) and ``ju = ∂v̇/∂u`` (n, nq, nu).
+
+    One step is the polynomial ``P(hJ̃) = I + hJ̃ + (hJ̃)²/2 + (hJ̃)³/6 + (hJ̃)⁴/24 = [[A₁, B₁],
+    [0, I]]``, evaluated by Horner's rule on its top rows ``Y`` (nx, nx + nu) only, ``Y ← I +
+    (h/k) J̃ Y`` for ``k = 4, 3, 2, 1``: the product ``J̃ Y`` is ``[Y_v; jx Y + [0 ju]]``, one
+    (nq, nx) × (nx, nx + nu) product (the first, on ``I + hJ̃/4``, half of one), three and a
+    half products where the RK4 stages took four full ones; the substeps then compose by
+    squaring (the binary powers of the step).
+    """
+    n, nq, nx = jx.shape
+    eye = np.eye(nx, nx + ju.shape[2])
+    y = np.empty((n, nx, nx + ju.shape[2]))
+    c = h / 4
+    y[:, :nq] = c * eye[nq:]  # I + (h/4) J̃: the v rows of the identity move up
+    y[:, nq:, :nx] = c * jx
+    y[:, nq:, nx:] = c * ju
+    y += eye
+    for k in (3, 2, 1):
+        c = h / k
+        prod = jx @ y if k < 3 else jx[:, :, nq:] @ y[:, nq:]
+        if k == 3:  # jq times the q rows [I, (h/4) I, 0] of I + (h/4) J̃
+            prod[:, :, :nq] += jx[:, :, :nq]
+            prod[:, :, nq:nx] += (h / 4) * jx[:, :, :nq]
+        prod[:, :, nx:] += ju
+        y[:, :nq] = c * y[:, nq:]
+        y[:, nq:] = c * prod
+        y += eye
+    step, total, m = (y[:, :, :nx], y[:, :, nx:]), None, substeps
+    while m:
+        if m & 1:
+            total = step if total is None else _compose(step, total)
+        m >>= 1
+        if m:
+            step = _compose(step, step)
+    return total
+
+
+def _jacobian_blocks(blocks: Sequence[int], jacobian: str) -> tuple[int, ...]:
+    """``blocks`` of :class:`RK4Linearisation` checked: positive ints, ``"frozen"`` mode."""
+    if jacobian != "frozen":
+        raise SimulationError(f"RK4 linearisation: Jacobian blocks need jacobian='frozen', "
+                              f"got {jacobian!r}")
+    try:
+        out = tuple(int(b) for b in blocks)
+        ok = len(out) > 0 and all(b == v and b >= 1 for b, v in zip(out, blocks, strict=True))
+    except (TypeError, ValueError, OverflowError):
+        ok = False
+    if not ok:
+        raise SimulationError(f"RK4 linearisation: Jacobian blocks must be positive integers "
+                              f"(intervals per Jacobian), got {blocks!r}")
+    return out
+
+
+def _block_midpoints(blocks: tuple[int, ...], x: np.ndarray, x_next: np.ndarray,
+                     force: np.ndarray, w: np.ndarray
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """State, force and wind (rows) at the midpoint in time of each block of intervals: for an
+    odd length the midpoint of its middle interval's step, ``½(x_j + x⁺_j)`` with that
+    interval's force and wind; for an even one the end ``x⁺_j`` of the first half, the force
+    and wind the mean of the two intervals that meet there. A block of one interval is the
+    per-interval point."""
+    first = np.cumsum((0, *blocks))[:-1]
+    size = np.asarray(blocks)
+    j = first + (size - 1) // 2
+    even = (size % 2 == 0)[:, None]
+    after = np.minimum(j + 1, len(x) - 1)  # inside the block where it is used (even: size >= 2)
+    point = np.where(even, x_next[j], 0.5 * (x[j] + x_next[j]))
+    return (point, np.where(even, 0.5 * (force[j] + force[after]), force[j]),
+            np.where(even, 0.5 * (w[j] + w[after]), w[j]))
+
+
 class RK4Linearisation:
     """The RK4 shooting map ``x⁺ = F(x, u, w)`` over one interval and its exact Jacobians.
 
@@ -367,6 +442,12 @@ class RK4Linearisation:
     compiled : bool
         Drag and friction derivatives from the compiled function of
         :class:`DynamicsDerivatives` (``compiled=True`` there).
+    blocks : sequence of int, optional
+        ``"frozen"`` mode, :meth:`horizon` only: consecutive intervals (their counts, summing to
+        the horizon's ``n``) that share one frozen Jacobian, taken at the block's midpoint in
+        time (see the module docstring); e.g. the NMPC's move blocks, 11 Jacobians instead of
+        40. ``None``: one per interval. The states ``x⁺`` stay those of every interval's
+        nonlinear step.
 
     Examples
     --------
@@ -379,7 +460,8 @@ class RK4Linearisation:
     def __init__(self, dyn: CraneDynamics, dt: float, substeps: int = 1,
                  u_scale: np.ndarray | float = 1.0, jacobian: str = "stages",
                  step: ca.Function | Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]
-                 | None = None, compiled: bool = False) -> None:
+                 | None = None, compiled: bool = False,
+                 blocks: Sequence[int] | None = None) -> None:
         if not (np.isfinite(dt) and dt > 0):
             raise SimulationError(f"RK4 linearisation: dt must be > 0 [s], got {dt!r}")
         if int(substeps) != substeps or substeps < 1:
@@ -389,12 +471,25 @@ class RK4Linearisation:
             raise SimulationError(f"RK4 linearisation: jacobian must be one of {JACOBIANS}, "
                                   f"got {jacobian!r}")
         self.jacobian, self.step = jacobian, step
+        self.blocks = blocks
         self._maps: dict[int, BufferedFunction] = {}  # step mapped over n intervals, by n
         self.deriv = DynamicsDerivatives(dyn, compiled=compiled)
         self.dt, self.substeps = float(dt), int(substeps)
         self.nq, self.nu = dyn.nq, dyn.nu
         self.u_scale = np.broadcast_to(np.asarray(u_scale, dtype=float), (dyn.nu,)).copy()
         self.evaluations = 0
+
+    @property
+    def blocks(self) -> tuple[int, ...] | None:
+        """Intervals per shared Jacobian of :meth:`horizon` (``None``: one per interval); set
+        it to the NMPC's move blocks once they are known (checked: positive integers, the
+        ``"frozen"`` mode; all ones is ``None``)."""
+        return self._blocks
+
+    @blocks.setter
+    def blocks(self, blocks: Sequence[int] | None) -> None:
+        out = None if blocks is None else _jacobian_blocks(blocks, self.jacobian)
+        self._blocks = None if out is None or max(out) == 1 else out
 
     def _stage(self, y: np.ndarray, force: np.ndarray, w: np.ndarray) -> np.ndarray:
         """``[f(y) | K]`` of one RK4 stage at the columns ``y = [y | Σ]``, with
@@ -431,22 +526,31 @@ class RK4Linearisation:
     def _frozen(self, x: np.ndarray, u: np.ndarray, force: np.ndarray, w: np.ndarray,
                 h: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(x⁺, A, B)`` with the Jacobian at the step's midpoint held over the interval."""
-        x_next, A, B = self.horizon(x[None], u[None], w[None])
+        x_next, A, B = self._horizon(x[None], u[None], w[None], None)
         return x_next[0], A[0], B[0]
 
     def horizon(self, x: np.ndarray, u: np.ndarray,
                 p: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``(x⁺, A, B)`` of ``n`` independent intervals at once (a shooting horizon): the rows
+        """``(x⁺, A, B)`` of ``n`` consecutive intervals at once (a shooting horizon): the rows
         of ``x`` (n, nx), ``u`` (n, nu) (scaled) and ``p`` (n, ≥ 2) (the wind [m/s] first)
-        give ``x⁺`` (n, nx), ``A`` (n, nx, nx) and ``B`` (n, nx, nu), the same numbers as
-        ``n`` calls; the ``"frozen"`` mode does the matrix algebra of all the intervals as
-        stacked numpy operations (about half the time of the calls on the 8-link chain)."""
+        give ``x⁺`` (n, nx), ``A`` (n, nx, nx) and ``B`` (n, nx, nu). Without :attr:`blocks`
+        the same numbers as ``n`` calls; the ``"frozen"`` mode does the matrix algebra of all
+        the intervals as stacked numpy operations, and with :attr:`blocks` one Jacobian per
+        block."""
         x, u = np.atleast_2d(np.asarray(x, dtype=float)), np.atleast_2d(np.asarray(u, float))
         w = np.atleast_2d(np.asarray(p, dtype=float))[:, :2]
         if self.jacobian != "frozen":
             rows = [self(xk, uk, wk) for xk, uk, wk in zip(x, u, w, strict=True)]
             return tuple(np.array(part) for part in zip(*rows, strict=True))
-        nq, nu, n = self.nq, self.nu, len(x)
+        if self.blocks is not None and sum(self.blocks) != len(x):
+            raise SimulationError(f"RK4 linearisation: the Jacobian blocks {self.blocks} cover "
+                                  f"{sum(self.blocks)} intervals, the horizon has {len(x)}")
+        return self._horizon(x, u, w, self.blocks)
+
+    def _horizon(self, x: np.ndarray, u: np.ndarray, w: np.ndarray,
+                 blocks: tuple[int, ...] | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`horizon` of the ``"frozen"`` mode with these Jacobian ``blocks``."""
+        nq, n = self.nq, len(x)
         nx = 2 * nq
         force = u * self.u_scale
         h = self.dt / self.substeps
@@ -466,30 +570,18 @@ class RK4Linearisation:
                 x_next[k] = self._next_state(x[k], u[k], force[k], w[k], h)
         # the Jacobian at the midpoint of the nonlinear step: the mean of the Jacobians along
         # the interval to second order (at the start it is right to first order only)
-        _, jx, minv = self.deriv.evaluate_many(0.5 * (x + x_next), force, w)
-        self.evaluations += n
-        ju = minv[:, :, self.deriv._actuated] * self.u_scale
-
-        def rate(c: float, z: np.ndarray) -> np.ndarray:
-            # J̃ [Z; 0 I] for the top rows Z of the linear map, with J̃ = [[0, I, 0],
-            # [∂v̇/∂q, ∂v̇/∂v, ∂v̇/∂u]]: half the arithmetic of the square (nx+nu) product
-            k = np.empty_like(z)
-            k[:, :nq] = z[:, nq:]
-            k[:, nq:] = jx @ z
-            k[:, nq:, nx:] += ju
-            return k
-
-        # the RK4 step of the linear ODE ż = J̃ z is the matrix polynomial P(hJ̃) = [[A₁, B₁],
-        # [0, I]], the interval its M-th power: the affine maps (A, B) composed by squaring
-        top = laws.rk4_step(rate, np.broadcast_to(np.eye(nx, nx + nu), (n, nx, nx + nu)), h)
-        step, total, m = (top[:, :, :nx], top[:, :, nx:]), None, self.substeps
-        while m:
-            if m & 1:
-                total = step if total is None else _compose(step, total)
-            m >>= 1
-            if m:
-                step = _compose(step, step)
-        return x_next, total[0], total[1]
+        if blocks is None:
+            points = 0.5 * (x + x_next), force, w
+        else:
+            points = _block_midpoints(blocks, x, x_next, force, w)
+        _, jx, minv = self.deriv.evaluate_many(*points)
+        self.evaluations += len(jx)
+        A, B = _linear_rk4(jx, minv[:, :, self.deriv._actuated] * self.u_scale, h,
+                           self.substeps)
+        if blocks is not None:  # each block's map for each of its intervals
+            held = np.repeat(np.arange(len(blocks)), blocks)
+            A, B = A[held], B[held]
+        return x_next, A, B
 
     def _next_state(self, x: np.ndarray, u: np.ndarray, force: np.ndarray, w: np.ndarray,
                     h: float) -> np.ndarray:

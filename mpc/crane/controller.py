@@ -78,6 +78,14 @@ TWIN_BUDGET = 0.5
 #: (the 64 rad/s link modes turn by 6 rad over an interval); the chain twin's closed loop still
 #: arrives (10 m move in 12 m/s wind, no deadline: 41.7 s).
 CHAIN_JACOBIAN = "frozen"
+#: Jacobians of the chain twin's linearisation over the horizon: ``"move"``, one frozen Jacobian
+#: per move block of the QP (at the block's midpoint in time; 11 for N = 40 instead of 40,
+#: :attr:`crane_pin.dynamics.derivatives.RK4Linearisation.blocks`), the states still from every
+#: interval's nonlinear RK4 step; ``None``: one per interval. An approximation on top of the
+#: frozen one, measured by ``benchmarks/chain_linearisation.py`` (its ``accuracy`` on the
+#: predicted horizons of a closed-loop move in wind) and in closed loop against one Jacobian
+#: per interval (``benchmarks/crane_mpc.py --chain-twin``).
+CHAIN_JACOBIAN_BLOCKS = "move"
 #: ``auto`` hands a chain to the full twin only up to this many states: the QP of a real-time
 #: iteration grows as ``N nx³`` (HPIPM's Riccati recursion). Measured on the 8-link chain (36
 #: states, N = 40, loaded 2-core machine): the QP step alone took ~110 ms CPU, twice the 50 ms
@@ -243,6 +251,12 @@ class CraneMPC:
             self.linearisation = f"pinocchio ({CHAIN_JACOBIAN} Jacobian)"
         self.nmpc = NMPC(self.ocp, solver, max_wall_ms=max_wall_ms, fallback=self._brake,
                          **{**opts, **nmpc_options})
+        lin = opts.get("linearize")
+        if lin is not None and CHAIN_JACOBIAN_BLOCKS == "move":
+            # the QP holds its inputs over the move blocks: one frozen Jacobian per block
+            lin.blocks = self.nmpc.backend.blocks
+            if lin.blocks is not None:
+                self.linearisation = f"pinocchio ({CHAIN_JACOBIAN} Jacobian per move block)"
         self.forecaster: Forecaster | None = None
         self.profile = None
         self._hook_call = None

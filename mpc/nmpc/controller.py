@@ -185,7 +185,8 @@ class NMPC:
         small = (problem.N * nv <= CONDENSE_MAX_VARIABLES
                  and problem.nx <= CONDENSE_MAX_STATES)
         blocks, self.qp_reason = self._blocking(problem, sqp and qpsol in (None, "daqp")
-                                                and condensing != "sparse", small, move_blocking)
+                                                and condensing != "sparse", small, move_blocking,
+                                                external=linearize is not None)
         if slack_blocking is None and blocks is not None and move_blocking == "auto":
             slack_blocking = default_slack_blocks(problem.N)
         if slack_blocking is not None and blocks is None:
@@ -259,10 +260,17 @@ class NMPC:
 
     @staticmethod
     def _blocking(problem: OCP, dense: bool, small: bool,
-                  move_blocking: str | Sequence[int] | None
+                  move_blocking: str | Sequence[int] | None, external: bool = False
                   ) -> tuple[tuple[int, ...] | None, str]:
         """The move blocking of the structured full-condensing path (``None``: none) and why,
-        one phrase for the console (:attr:`qp_reason`)."""
+        one phrase for the console (:attr:`qp_reason`).
+
+        ``auto`` blocks up to :data:`mpc.nmpc.rti.BLOCKED_MAX_STATES` states, and at any size
+        with an ``external`` linearisation: then no symbolic Jacobian of the stage is built and
+        the C condensing's O(N nx² nV) beats the sparse Riccati QP's O(N nx³) (8-link chain
+        twin, 38 states with the previous input, N = 40: the condensing 2.3 ms and the DAQP
+        solve ~1 ms of a 24 ms RTI step, against 45 ms for sparse HPIPM alone in a 62 ms one;
+        load 1.8, 2 cores)."""
         N, nv = problem.N, problem.nu + problem.ns
         if move_blocking is None or move_blocking == "none":
             return None, "move blocking off"
@@ -282,7 +290,7 @@ class NMPC:
         n_var = len(blocks) * problem.nu + len(default_slack_blocks(N)) * problem.ns
         if not dense:
             return None, "move blocking only on the full-condensing daqp path"
-        if n_var > CONDENSE_MAX_VARIABLES or problem.nx > BLOCKED_MAX_STATES:
+        if n_var > CONDENSE_MAX_VARIABLES or (problem.nx > BLOCKED_MAX_STATES and not external):
             return None, (f"too large for full condensing even with move blocking "
                           f"({n_var} variables, {problem.nx} states)")
         try:  # the blocked condensing is C: without a compiler, the general-sparse path
@@ -291,9 +299,11 @@ class NMPC:
             log.warning("NMPC: %s", exc)
             return None, "move blocking off: no C compiler for its condensing"
         slacks = (f", slacks over {len(default_slack_blocks(N))}" if problem.ns else "")
+        large = (f"; at {problem.nx} states condensed in C on the external linearisation, "
+                 "cheaper than the sparse Riccati QP" if problem.nx > BLOCKED_MAX_STATES else "")
         return blocks, (f"{N} x {nv} QP inputs{' and slacks' if problem.ns else ''} are too "
                         f"many for a dense QP: inputs held over {len(blocks)} blocks{slacks} "
-                        f"({n_var} variables), every interval predicted")
+                        f"({n_var} variables), every interval predicted{large}")
 
     # -- Controller protocol -------------------------------------------------------------------
     def reset(self, u_prev=None) -> None:
