@@ -82,14 +82,22 @@ CHAIN_JACOBIAN = "frozen"
 #: per move block of the QP (at the block's midpoint in time; 11 for N = 40 instead of 40,
 #: :attr:`crane_pin.dynamics.derivatives.RK4Linearisation.blocks`), the states still from every
 #: interval's nonlinear RK4 step; ``None``: one per interval. An approximation on top of the
-#: frozen one, measured by ``benchmarks/chain_linearisation.py`` (its ``accuracy`` on the
-#: predicted horizons of a closed-loop move in wind) and in closed loop against one Jacobian
-#: per interval (``benchmarks/crane_mpc.py --chain-twin``).
+#: frozen one. On the horizons the chain twin's MPC linearises moving the hook 10 m in 12 m/s
+#: wind (``benchmarks/chain_linearisation.py``, ``accuracy.horizons``), against the exact
+#: Jacobian through the RK4 stages: ``max|ΔA| / max|A|`` median 6.6e-5, max 6.4e-4 (one per
+#: interval: 1.0e-5, 6.3e-5), ``B`` 1.6e-5, 2.2e-3 (4.7e-6, 3.1e-4), the sensitivities of the
+#: horizon's states to the blocked QP inputs 1.9e-5, 1.6e-3 (9.8e-7, 8.2e-5); the horizon's
+#: linearisation 8.4 against 14.5 ms CPU (load 3.9). Closed loop on that move (50 s, no
+#: deadline, one process, load 3.4-3.7): the same arrival (41.65 s), hook error rms 0.11553
+#: against 0.11554 m and residual sway 1.2859e-3 against 1.2860e-3 rad; RTI step 18.2 against
+#: 23.0 ms CPU median.
 CHAIN_JACOBIAN_BLOCKS = "move"
-#: ``auto`` hands a chain to the full twin only up to this many states: the QP of a real-time
-#: iteration grows as ``N nx³`` (HPIPM's Riccati recursion). Measured on the 8-link chain (36
-#: states, N = 40, loaded 2-core machine): the QP step alone took ~110 ms CPU, twice the 50 ms
-#: deadline; a 2-link chain (12 states) scales that to ~5 ms.
+#: ``auto`` hands a chain to the full twin only up to this many states. Past it the twin costs
+#: more than it gains: on the 8-link chain (36 states, N = 40; move-blocked C condensing, one
+#: Jacobian per move block) its RTI step took 18.2 ms CPU median, p99 24 ms (wall p99 50 ms,
+#: the deadline, at load 3.6 on 2 cores) against the reduced pendulum's 2.2 ms, for the same
+#: closed loop (10 m move in 12 m/s wind: arrival 41.65 / 41.6 s, hook error rms 0.1155 / 0.1161
+#: m, residual sway 1.286e-3 / 1.286e-3 rad).
 TWIN_MAX_STATES = 12
 
 
@@ -101,10 +109,11 @@ def choose_model(crane: Crane, N: int, dt: float, deadline_ms: float,
       tree twin cannot hold the loop closures);
     * a hoist: ``twin`` (the reduced pendulum has no hoist);
     * one rope link: ``twin`` (8–10 states, compiled CasADi linearisation);
-    * a chain of links: ``twin`` if it has at most :data:`TWIN_MAX_STATES` states and its
-      linearisation, estimated from the measured time of one Pinocchio derivative evaluation
-      times ``N`` (the :data:`CHAIN_JACOBIAN` mode: one per interval), fits in
-      :data:`TWIN_BUDGET` × the deadline, else ``pendulum``.
+    * a chain of links: ``pendulum`` past :data:`TWIN_MAX_STATES` states (the twin's step
+      costs several times the reduced model's for the same measured closed loop); up to it
+      ``twin`` if its linearisation, estimated from the measured time of one Pinocchio
+      derivative evaluation times ``N`` (the :data:`CHAIN_JACOBIAN` mode: one per interval),
+      fits in :data:`TWIN_BUDGET` × the deadline, else ``pendulum``.
     """
     if crane.closures:
         return "pendulum", (f"{len(crane.closures)} ropes: rope-count-aware equivalent "
@@ -114,6 +123,11 @@ def choose_model(crane: Crane, N: int, dt: float, deadline_ms: float,
     links = len(crane.roles.rope_joints) // 2
     if links <= 1:
         return "twin", "one rope link: the full twin is small"
+    nx = 2 * crane.nv
+    if nx > TWIN_MAX_STATES:
+        return "pendulum", (f"{links}-link chain: reduced pendulum; the full twin's {nx} states "
+                            f"(> {TWIN_MAX_STATES}) cost ~8x its RTI step for the same measured "
+                            "closed loop (--mpc-model twin forces the twin)")
     deriv = DynamicsDerivatives(CraneDynamics(crane, coulomb_velocity=coulomb_velocity))
     q, v, u = crane.q0, np.zeros(crane.nv), np.zeros(len(crane.actuators))
     times = []
@@ -122,16 +136,13 @@ def choose_model(crane: Crane, N: int, dt: float, deadline_ms: float,
         deriv(q, v, u, np.array([10.0, 0.0]))
         times.append(time.perf_counter() - t0)
     estimate = float(np.median(times)) * N * 1e3
-    nx = 2 * crane.nv
-    if nx <= TWIN_MAX_STATES and estimate <= TWIN_BUDGET * deadline_ms:
+    if estimate <= TWIN_BUDGET * deadline_ms:
         return "twin", (f"{links}-link chain: full twin, linearisation estimated {estimate:.0f} "
                         f"ms per RTI step within the {deadline_ms:.0f} ms deadline")
-    why = (f"its {nx} states exceed {TWIN_MAX_STATES} (the RTI's QP grows as N nx^3)"
-           if nx > TWIN_MAX_STATES else
-           f"its linearisation alone, ~{estimate:.0f} ms per RTI step, is past "
-           f"{TWIN_BUDGET:g} x the {deadline_ms:.0f} ms deadline")
-    return "pendulum", (f"{links}-link chain: the full twin would miss the deadline, {why}; "
-                        "reduced pendulum (--mpc-model twin forces the twin)")
+    return "pendulum", (f"{links}-link chain: the full twin would miss the deadline, its "
+                        f"linearisation alone, ~{estimate:.0f} ms per RTI step, is past "
+                        f"{TWIN_BUDGET:g} x the {deadline_ms:.0f} ms deadline; reduced pendulum "
+                        "(--mpc-model twin forces the twin)")
 
 
 #: Forecast names (the registry of :mod:`crane_pin.wind.forecast`; a spec may add options,
@@ -159,8 +170,8 @@ class CraneMPC:
         its reason are ``model`` and ``model_reason`` in :meth:`summary`). A twin with more than
         one rope link is linearised with Pinocchio's derivatives
         (:class:`crane_pin.dynamics.derivatives.RK4Linearisation`, :data:`CHAIN_JACOBIAN`
-        Jacobian, the compiled RK4 map of the twin for the state) when the NMPC takes a
-        ``linearize`` callback.
+        Jacobian, one per move block of the QP by :data:`CHAIN_JACOBIAN_BLOCKS`, the compiled
+        RK4 map of the twin for the state) when the NMPC takes a ``linearize`` callback.
     N, dt : int, float
         Shooting intervals and interval = control period [s]; default ``dt`` is 0.1 s or a
         fiftieth of the pendulum period, whichever is shorter (rounded to 10 ms).
