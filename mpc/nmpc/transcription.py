@@ -27,7 +27,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from mpc.nmpc.integrators import rk4
+from mpc.nmpc.integrators import rk4, rk4_linearisation
 from mpc.nmpc.problem import OCP
 
 
@@ -136,12 +136,14 @@ class Transcription:
 
     def stage_linearisation(self) -> ca.Function:
         """``L(x, u, p) -> [F(x, u, p); nonzeros of ∂F/∂(x, u)]``: one interval's RK4 map and its
-        Jacobian, the costly part of the QP data (built once, shared by all solvers)."""
+        Jacobian, the costly part of the QP data (built once, shared by all solvers), by
+        :func:`~mpc.nmpc.integrators.rk4_linearisation` (half the instructions of the SX
+        Jacobian of ``F``, the same values to ~1e-16)."""
         if self._stage_lin is None:
-            F, nx, nu, np_ = self.F, self.ocp.nx, self.ocp.nu, self.ocp.np
+            ocp = self.ocp
+            nx, nu, np_ = ocp.nx, ocp.nu, ocp.np
             x, u, p = ca.SX.sym("x", nx), ca.SX.sym("u", nu), ca.SX.sym("p", np_)
-            xn = F(x, u, p)
-            J = ca.jacobian(xn, ca.vertcat(x, u))
+            xn, J = rk4_linearisation(ocp.dynamics, ocp.dt, ocp.substeps)(x, u, p)
             self._jac_sparsity = J.sparsity()
             self._stage_lin = ca.Function("stage_linearisation", [x, u, p],
                                           [ca.vertcat(xn, *J.nonzeros())])
