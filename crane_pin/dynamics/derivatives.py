@@ -37,6 +37,13 @@ start's first order: on the 8-link chain hanging in 12 m/s wind ``max |ΔA| / ma
 against 3.0 % at the start, 78 % against 116 % at random kinks of 0.03 rad whose 64 rad/s link
 modes turn by 6 rad over the interval; exact at rest).
 
+``blocks`` goes one step further for a horizon: consecutive intervals (e.g. the NMPC's move
+blocks) share the frozen Jacobian at the block's midpoint in time, so a horizon of 40 intervals
+takes 11 ABA derivatives and 11 polynomials; the states ``x⁺`` are still every interval's own
+nonlinear step. The error grows with the change of ``J`` over the block: on the horizons the
+chain twin's MPC linearises moving 10 m in 12 m/s wind, ``max |ΔA| / max |A|`` at most 6.4e-4
+against the exact Jacobian (6.3e-5 with one per interval; ``benchmarks/chain_linearisation.py``).
+
 Cost (8-link chain, 18 joints, 9 drag bodies, on a loaded 2-core machine): the ABA derivatives
 are ~60 µs a call; written in numpy the drag and friction terms above are ~80 small array
 operations, ~0.4 ms a call, so ``compiled=True`` takes them (the same laws on the twin's
