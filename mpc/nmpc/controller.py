@@ -248,6 +248,7 @@ class NMPC:
         # one gather of an accepted w: the shifted warm start, then the inputs u_0 .. u_{N-1}
         self._gather = np.concatenate([self.tr.shift_index,
                                        (np.arange(N)[:, None] * nz + nxa + np.arange(nu)).ravel()])
+        self._shift_x, self._shift_g = self.tr.shift_index, self.tr.shift_g_index
         self._u_lb, self._u_ub = problem.u_lb.copy(), problem.u_ub.copy()
         self._u_bounds = tuple(zip(problem.u_lb.tolist(), problem.u_ub.tolist()))
         self._x0a = np.zeros(nxa)  # (x_0, u_{-1}) of the augmented state
@@ -469,7 +470,7 @@ class NMPC:
             self._w, self._plan = gathered[:tr.nw], gathered[tr.nw:]
             self._age = 0
             u = self._plan_input(0)
-            self._lam_x, self._lam_g = tr.shift(lam_x), tr.shift_g(lam_g)
+            self._lam_x, self._lam_g = lam_x[self._shift_x], lam_g[self._shift_g]  # tr.shift(_g)
         else:
             self._age += 1
             if self._plan is not None and self._age < N:

@@ -250,13 +250,18 @@ class Transcription:
         """
         return v[self.shift_index]
 
-    def shift_g(self, v: np.ndarray) -> np.ndarray:
-        """Shift the constraint multipliers one interval forward (equal rows per stage)."""
+    @property
+    def shift_g_index(self) -> np.ndarray:
+        """Gather index (ng,) of :meth:`shift_g`: ``shift_g(v) == v[shift_g_index]``."""
         if self._shift_c is None:
             m = self.ng // self.ocp.N
             idx = np.arange(self.ng)
             self._shift_c = np.concatenate([idx[m:], idx[-m:]])
-        return v[self._shift_c]
+        return self._shift_c
+
+    def shift_g(self, v: np.ndarray) -> np.ndarray:
+        """Shift the constraint multipliers one interval forward (equal rows per stage)."""
+        return v[self.shift_g_index]
 
     def __repr__(self) -> str:
         return f"Transcription(nw={self.nw}, ng={self.ng}, nP={self.nP}, N={self.ocp.N})"
