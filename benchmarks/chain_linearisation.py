@@ -52,7 +52,7 @@ from crane_pin.model import load
 from crane_pin.simulation import simulate
 from crane_pin.symbolic.codegen import compile_function
 from crane_pin.wind import ConstantWind
-from mpc.crane.controller import CraneMPC
+from mpc.crane.controller import STATE_MAP_FLAGS, CraneMPC
 from mpc.crane.model import PREDICTION_COULOMB_VELOCITY, twin_model
 from mpc.nmpc.integrators import rk4
 from mpc.nmpc.rti import default_blocks
@@ -125,7 +125,8 @@ def main() -> None:
     crane = load("shipyard_gantry_chain")
     dt, substeps, vs = 0.1, 4, PREDICTION_COULOMB_VELOCITY
     scale = crane.force_limits.astype(float)
-    F = compile_function(rk4(twin_model(crane, coulomb_velocity=vs).f, dt, substeps))
+    F = compile_function(rk4(twin_model(crane, coulomb_velocity=vs).f, dt, substeps),
+                         flags=STATE_MAP_FLAGS)  # as CraneMPC compiles it
 
     def make(jacobian: str, compiled: bool, step=None, blocks=None) -> RK4Linearisation:
         return RK4Linearisation(CraneDynamics(crane, coulomb_velocity=vs), dt, substeps, scale,

@@ -33,6 +33,7 @@ from crane_pin.dynamics.derivatives import DynamicsDerivatives, RK4Linearisation
 from crane_pin.dynamics.drag import AIR_DENSITY
 from crane_pin.exceptions import ControllerError, SymbolicError
 from crane_pin.model.crane import Crane
+from crane_pin.simulation.compiled import DRIVER_FLAGS
 from crane_pin.symbolic.codegen import compile_function
 from crane_pin.wind.base import WindField
 from crane_pin.wind.forecast import (
@@ -92,6 +93,11 @@ CHAIN_JACOBIAN = "frozen"
 #: against 0.11554 m and residual sway 1.2859e-3 against 1.2860e-3 rad; RTI step 18.2 against
 #: 23.0 ms CPU median.
 CHAIN_JACOBIAN_BLOCKS = "move"
+#: gcc flags of the chain twin's compiled RK4 map (the state part of its linearisation): the
+#: simulation engine's, -O2 with AVX2 and FMA where the CPU has them
+#: (:data:`crane_pin.simulation.compiled.DRIVER_FLAGS`): 2.10 against 3.05 ms CPU for a horizon
+#: of 40 intervals at -O1 (interleaved in one process, load 3.3); gcc ~50 s once per crane.
+STATE_MAP_FLAGS = DRIVER_FLAGS
 #: ``auto`` hands a chain to the full twin only up to this many states. Past it the twin costs
 #: more than it gains: on the 8-link chain (36 states, N = 40; move-blocked C condensing, one
 #: Jacobian per move block) its RTI step took 18.2 ms CPU median, p99 24 ms (wall p99 50 ms,
@@ -364,7 +370,7 @@ class CraneMPC:
         F = rk4(self.model.f, self.ocp.dt, self.ocp.substeps)
         if compiled:
             try:
-                F = compile_function(F)
+                F = compile_function(F, flags=STATE_MAP_FLAGS)
             except SymbolicError as exc:
                 log.warning("prediction map of %s uncompiled: %s", self.model.name, exc)
         return F
