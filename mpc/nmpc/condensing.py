@@ -245,8 +245,9 @@ static struct {
     void (*update_v)(c_float *, DAQPWorkspace *, const int);
     void (*normalize_Rinv)(DAQPWorkspace *);
     void (*update_d)(DAQPWorkspace *);
+    void (*pivot_last)(DAQPWorkspace *);
 } api;
-static int fast_update; /* update_all's own M product, once mpc_daqp_check_update agreed */
+static int fast_update; /* update_all and activate, once mpc_daqp_check_update agreed */
 
 /* the functions of the DAQP library at path; 0, or -1 with the reason in err */
 int mpc_daqp_load(const char *path, char *err, int nerr)
@@ -261,6 +262,7 @@ int mpc_daqp_load(const char *path, char *err, int nerr)
     SYM(free_work, "free_daqp_workspace") SYM(free_ldp, "free_daqp_ldp")
     SYM(update_Rinv, "update_Rinv") SYM(update_M, "update_M") SYM(normalize_M, "normalize_M")
     SYM(update_v, "update_v") SYM(normalize_Rinv, "normalize_Rinv") SYM(update_d, "update_d")
+    SYM(pivot_last, "pivot_last")
 #undef SYM
     return 0;
 }
@@ -417,8 +419,83 @@ static int update_all(DAQPWorkspace *w, double *U)
     return 0;
 }
 
+/* sum of a[i] b[i] in four partial sums (DAQP's dot products are one dependent chain of adds) */
+static inline double dot4(const double *a, const double *b, int len)
+{
+    double s0 = 0, s1 = 0, s2 = 0, s3 = 0;
+    int i = 0;
+    for (; i + 4 <= len; i += 4) {
+        s0 += a[i] * b[i]; s1 += a[i + 1] * b[i + 1];
+        s2 += a[i + 2] * b[i + 2]; s3 += a[i + 3] * b[i + 3];
+    }
+    for (; i < len; i++) s0 += a[i] * b[i];
+    return (s0 + s1) + (s2 + s3);
+}
+
+/* DAQP's update_LDL_add (factorization.c) for a workspace without soft constraints and with a
+   dense Rinv: the new row of L (Mk Mi over the working set, forward substitution) and D by dot4 */
+MPC_CLONES
+static void ldl_add(DAQPWorkspace *w, const int add)
+{
+    const int n = w->n, na = w->n_active, ms = w->ms, new0 = ARSUM(na);
+    const double *Mi, *Mk;
+    double *L = w->L, *D = w->D, sum;
+    int i, j, start;
+    w->sing_ind = EMPTY_IND;
+    if (add < ms) { Mi = w->Rinv + R_OFFSET(add, n); start = add; }
+    else { Mi = w->M + (size_t)n * (add - ms); start = 0; }
+    D[na] = dot4(Mi + start, Mi + start, n - start);
+    if (na == 0) return;
+    for (i = 0; i < na; i++) {
+        const int id = w->WS[i];
+        if (id < ms) { Mk = w->Rinv + R_OFFSET(id, n); j = start > id ? start : id; }
+        else { Mk = w->M + (size_t)n * (id - ms); j = start; }
+        L[new0 + i] = dot4(Mk + j, Mi + j, n - j);
+    }
+    for (i = 0; i < na; i++) /* l <- L \ l, L unit lower triangular by rows */
+        L[new0 + i] -= dot4(L + ARSUM(i), L + new0, i);
+    sum = D[na];
+    for (i = 0; i < na; i++) {
+        const double t = L[new0 + i];
+        L[new0 + i] /= D[i];
+        sum -= t * L[new0 + i];
+    }
+    D[na] = sum;
+    if (D[na] < w->settings->zero_tol || na >= n) {
+        w->sing_ind = na;
+        D[na] = 0;
+    }
+}
+
+/* DAQP's activate_constraints (auxiliary.c, add_constraint inlined) with ldl_add; DAQP's own where
+   the workspace has soft constraints or no dense Rinv, or before mpc_daqp_check_update agreed */
+static int activate(DAQPWorkspace *w)
+{
+    const int m = w->m;
+    int i;
+    if (!fast_update || !w->Rinv) return api.activate(w);
+    for (i = 0; i < m; i++)
+        if (w->sense[i] & SOFT) return api.activate(w);
+    for (i = 0; i < m; i++) {
+        if (w->sense[i] & ACTIVE) {
+            ldl_add(w, i);
+            w->WS[w->n_active] = i;
+            w->lam[w->n_active] = (w->sense[i] & LOWER) ? -1.0 : 1.0;
+            w->n_active++;
+            api.pivot_last(w);
+        }
+        if (w->sing_ind != EMPTY_IND) {
+            for (; i < m; i++) w->sense[i] &= ~ACTIVE;
+            return EXIT_OVERDETERMINED_INITIAL;
+        }
+    }
+    return 1;
+}
+
 /* update_all against DAQP's update_ldp on a QP with general rows and a dense Hessian, both from
-   the same setup: the largest relative difference of Rinv, M, v, d, scaling and sense */
+   the same setup, then activate against DAQP's activate_constraints: the largest relative
+   difference of Rinv, M, v, d, scaling, sense, the working set, D, L and lam (INFINITY where a
+   call failed or the working sets differ in size) */
 double mpc_daqp_check_update(void)
 {
     enum { n = 7, mA = 9, m = n + mA };
@@ -448,7 +525,27 @@ double mpc_daqp_check_update(void)
         double e_ = fabs(a_ - b_) / (1 + fabs(a_)); if (!(e_ <= worst)) worst = e_; }
     DIFF(Rinv, n * (n + 1) / 2) DIFF(M, n * mA) DIFF(v, n) DIFF(dupper, m) DIFF(dlower, m)
     DIFF(scaling, m) DIFF(sense, m)
+    /* a working set of simple and general rows at either bound and the equality: DAQP's
+       activate_constraints against activate */
+    for (s = 0; s < 2; s++) {
+        int *sn = ws[s].w.sense, saved = fast_update, flag;
+        sn[1] |= ACTIVE; sn[4] |= ACTIVE + LOWER; sn[n] |= ACTIVE; sn[n + 5] |= ACTIVE + LOWER;
+        api.reset(&ws[s].w);
+        fast_update = s;
+        flag = activate(&ws[s].w);
+        fast_update = saved;
+        if (flag < 0) return INFINITY;
+    }
+    k = ws[0].w.n_active;
+    if (k != ws[1].w.n_active || k < 5 || ws[0].w.sing_ind != ws[1].w.sing_ind) return INFINITY;
+    DIFF(WS, k) DIFF(D, k) DIFF(lam, k) DIFF(sense, m)
 #undef DIFF
+    for (i = 1; i < k; i++) /* L's rows below the diagonal (DAQP never stores its ones) */
+        for (j = 0; j < i; j++) {
+            const double a_ = ws[0].w.L[ARSUM(i) + j], b_ = ws[1].w.L[ARSUM(i) + j];
+            const double e_ = fabs(a_ - b_) / (1 + fabs(a_));
+            if (!(e_ <= worst)) worst = e_;
+        }
     for (s = 0; s < 2; s++) { api.free_work(&ws[s].w); api.free_ldp(&ws[s].w); }
     return worst;
 }
@@ -528,12 +625,12 @@ int mpc_daqp_step(void *h)
         flag = fast_update ? update_all(w, d->U) : api.update(UPDATE_ALL, w);
         if (flag < 0) { info[0] = flag; info[2] = 3; release(d); return -1; }
         api.reset(w);
-        if (api.activate(w) < 0) {
+        if (activate(w) < 0) {
             /* more active constraints than DAQP can factorise: start from the equalities */
             for (i = 0; i < d->qp.m; i++)
                 if (!(w->sense[i] & IMMUTABLE)) w->sense[i] &= ~ACTIVE;
             api.reset(w);
-            api.activate(w);
+            activate(w);
         }
     }
     api.solve(&d->res, w);
@@ -622,8 +719,9 @@ DAQP_CONSTANTS = (1, 2, -4, 1, 2, 4, 8, 16)
 #: The layout check's answer (``mpc_daqp_selftest``): the default settings iter_limit and
 #: primal_tol, the exit flag, ``x`` and ``lam`` of its QP (closed form, see the source).
 DAQP_SELFTEST = (1000.0, 1e-6, 1.0, 0.2, 0.8, 0.6, 0.0, -1.8)
-#: ``mpc_daqp_check_update``'s bound: the own LDP update against DAQP's ``update_ldp``, largest
-#: relative difference of its arrays (the sums of the M product run in another order).
+#: ``mpc_daqp_check_update``'s bound: the own LDP update and working-set factorisation against
+#: DAQP's ``update_ldp`` and ``activate_constraints``, largest relative difference of their
+#: arrays (their sums run in another order: 1.9e-15 with casadi 3.8.2).
 UPDATE_CHECK_TOL = 1e-13
 _DAQP: dict = {}
 
@@ -691,12 +789,12 @@ def _build_daqp() -> tuple[ctypes.CDLL | None, str]:
         return None, (f"the layout check failed (setup flag, iter_limit, primal_tol, exit flag, "
                       f"x, lam = {out.tolist()}, expected a flag >= 0 and {DAQP_SELFTEST}): the "
                       f"DAQPWorkspace of {so} is not that of its headers")
-    # the LDP update with its own M product only where it gives DAQP's numbers
+    # the own LDP update and activation only where they give DAQP's numbers
     worst = lib.mpc_daqp_check_update()
     lib.mpc_daqp_fast_update(int(worst <= UPDATE_CHECK_TOL))
     if not worst <= UPDATE_CHECK_TOL:
-        warnings.warn(f"DAQP's C path: the LDP update's own M product differs from DAQP's by "
-                      f"{worst:.1e} (relative; casadi {ca.__version__}); using DAQP's update",
+        warnings.warn(f"DAQP's C path: its own LDP update and activation differ from DAQP's "
+                      f"by {worst:.1e} (relative; casadi {ca.__version__}); using DAQP's update",
                       stacklevel=3)
     return lib, ""
 
