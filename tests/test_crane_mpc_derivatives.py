@@ -210,6 +210,34 @@ def test_an_external_linearisation_takes_the_blocked_qp_past_its_state_limit():
     assert "too large for full condensing even with move blocking" in NMPC(ocp, "sqp-rti").qp_reason
 
 
+@pytest.mark.skipif(shutil.which("gcc") is None, reason="the blocked condensing is compiled C")
+def test_the_chain_twin_mpc_condenses_in_c_with_one_jacobian_per_move_block():
+    """The 8-link chain's full twin in ``CraneMPC``: the move-blocked C condensing (not sparse
+    HPIPM), said in the QP path and its reason, and the Pinocchio linearisation with one
+    frozen Jacobian per move block; a few closed-loop steps without a fallback."""
+    from crane_pin.simulation import simulate
+    from crane_pin.wind import ConstantWind
+    from mpc.crane.controller import CraneMPC
+    from mpc.nmpc.rti import default_blocks
+
+    crane = load("shipyard_gantry_chain")
+    # uncompiled (gcc builds of the chain's functions would cost more than the test), and a
+    # short cold start: the test is about the path, not the plan
+    ctrl = CraneMPC(crane, (3.0, 0.0), forecast="persistence", model="twin",
+                    max_wall_ms=np.inf,
+                    nmpc_options={"compile_stage": False, "cold_iterations": 2})
+    path, reason = ctrl.nmpc.qp_path, ctrl.nmpc.qp_reason
+    assert path.startswith("full condensing with move blocking 1,1,1,1,2,2,4,4,8,8,8"), path
+    assert path.endswith("daqp") and "at 36 states condensed in C on the external" in reason
+    lin = ctrl.nmpc.backend.linearize
+    assert lin.blocks == default_blocks(40)
+    assert ctrl.linearisation == "pinocchio (frozen Jacobian per move block)"
+    simulate(crane, ctrl, ConstantWind(12.0), duration=0.2, integrator="rk4")
+    summary = ctrl.summary()  # the cold start, then a real-time iteration
+    assert summary["solves"] == 2 and summary["fallbacks"] == 0
+    assert lin.evaluations > 0 and lin.evaluations % 11 == 0  # 11 Jacobians per horizon
+
+
 def test_compiled_horizon_equals_the_numpy_path_interval_by_interval():
     """The compiled drag part through the stacked path of ``horizon`` (what the NMPC's horizon
     call runs) against the numpy derivatives one interval at a time."""

@@ -88,7 +88,7 @@ CHAIN_JACOBIAN = "frozen"
 #: Jacobian through the RK4 stages: ``max|ΔA| / max|A|`` median 6.6e-5, max 6.4e-4 (one per
 #: interval: 1.0e-5, 6.3e-5), ``B`` 1.6e-5, 2.2e-3 (4.7e-6, 3.1e-4), the sensitivities of the
 #: horizon's states to the blocked QP inputs 1.9e-5, 1.6e-3 (9.8e-7, 8.2e-5); the horizon's
-#: linearisation 8.4 against 14.5 ms CPU (load 3.9). Closed loop on that move (50 s, no
+#: linearisation 6.1 against 11.5 ms CPU (load 3.3). Closed loop on that move (50 s, no
 #: deadline, one process, load 3.4-3.7): the same arrival (41.65 s), hook error rms 0.11553
 #: against 0.11554 m and residual sway 1.2859e-3 against 1.2860e-3 rad; RTI step 18.2 against
 #: 23.0 ms CPU median.
