@@ -25,7 +25,16 @@ enter neither the dynamics nor ``S_k``, so ``G_k`` and ``Λ_k`` have input colum
 same recursion as SX is straight-line: ~3·10⁵ instructions for a 3-D crane's 11 blocks, past
 what gcc compiles in reasonable time, and new for every change of a weight; this source is
 ~150 lines and serves every problem.
-"""
+
+DAQP (the dense QP's solver) is called through its C API from the same library
+(:data:`DAQP_SOURCE`, :class:`DaqpWorkspace`): one :mod:`ctypes` call condenses (blocked problems)
+and updates and solves DAQP's workspace on these arrays, ``x`` and ``lam`` written where the
+expansion reads them. casadi ships DAQP (``libdaqp.so`` and its headers); the library is
+compiled against those headers, its view of DAQP's structs checked at load time on a QP of known
+answer, and where that fails (or with ``CRANE_PIN_DAQP=python``) :mod:`mpc.nmpc.rti` solves with
+the Python ``daqp`` package instead. The LDP transform of each update (the Hessian's factor and
+inverse, ``M = A R⁻¹``) and the warm start's working-set factorisation are done by this file's
+own loops where DAQP's are scalar dependent chains, checked against DAQP's own at load time."""
 
 from __future__ import annotations
 
