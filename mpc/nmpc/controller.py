@@ -3,7 +3,9 @@
 Each step: fix ``x_0`` to the measured state, load the stage parameters (wind forecast), the
 references and the last applied input, solve from the shifted previous solution, apply ``u_0``.
 The NLP and its solver are built once, in the constructor; one step costs one solver call (RTI)
-plus a few microseconds of numpy packing.
+plus the Python around it: checking ``x0``, packing the parameters, shifting the warm start,
+clipping the applied input and recording the step: 35 us CPU (a fast process) to 70 us (a slow
+one) on the 2-D benchmark, 85-110 us on the 3-D cranes (2-core machine, load 1.8-3).
 
 The SQP variants run the bounded-time structured path (:mod:`mpc.nmpc.rti`) by default when the
 problem is small enough for full condensing, or becomes so with move blocking (the 3-D cranes:
