@@ -66,6 +66,7 @@ import casadi as ca
 import numpy as np
 
 from crane_pin.exceptions import ControllerError, SymbolicError
+from crane_pin.simulation.compiled import DRIVER_FLAGS
 from crane_pin.symbolic.codegen import compile_function
 from mpc.nmpc.condensing import (
     DAQP_ENV,
@@ -75,7 +76,7 @@ from mpc.nmpc.condensing import (
     daqp_settings,
     stage_layout,
 )
-from mpc.nmpc.integrators import rk4
+from mpc.nmpc.integrators import rk4_linearisation
 from mpc.nmpc.solvers import QP_MAX_ITER
 from mpc.nmpc.transcription import Transcription
 
@@ -99,8 +100,11 @@ COMPILE_MAX_INSTRUCTIONS = 150_000
 #: ... and the stage linearisation mapped over the horizon (its loop holds one stage) at most
 #: this large (as :data:`mpc.nmpc.solvers.COMPILE_MAX_INSTRUCTIONS`).
 STAGE_COMPILE_MAX_INSTRUCTIONS = 300_000
-#: gcc flags of the compiled QP assembly: -O2, it is small and runs every step.
-FLAGS = ("-O2", "-fPIC", "-shared")
+#: gcc flags of the compiled linearisation, QP assembly and expansion: the simulation engine's
+#: (-O2, with AVX2 and FMA where this CPU has them; the flags are in the cache key). Fused
+#: multiply-adds change the last bits (~1e-16 relative) and make the shipyard gantry's stage
+#: linearisation ~1.25x faster.
+FLAGS = DRIVER_FLAGS
 CONDENSINGS = ("auto", "full", "sparse")
 #: :func:`default_blocks`: single intervals at the head of the horizon, and the longest block.
 BLOCK_HEAD = 4
@@ -218,14 +222,16 @@ def _chained_linearisation(tr: Transcription) -> tuple[ca.Function, int]:
     called ``M`` times, and the products of the ``nx x (nx + nu)`` Jacobians) instead of the
     SX Jacobian of the whole interval: the same values (to ~1e-15), a ``M`` times smaller
     compiled function that stays in the instruction cache; INTECO's 5 substeps: 5.3 -> 2.9 ms
-    CPU per horizon, 109k -> 17k SX instructions to compile. Returns the function and the SX
-    instructions of one interval's work (for the compile rule)."""
+    CPU per horizon, 109k -> 17k SX instructions to compile; the substep by
+    :func:`~mpc.nmpc.integrators.rk4_linearisation`, 16.3k -> 9.5k instructions, 1.95 -> 1.36 ms
+    CPU per horizon. Returns the function and the SX instructions of one interval's work (for the
+    compile rule)."""
     ocp = tr.ocp
     nx, nu, np_, M = ocp.nx, ocp.nu, ocp.np, ocp.substeps
     x, u, p = ca.SX.sym("x", nx), ca.SX.sym("u", nu), ca.SX.sym("p", np_)
-    x1 = rk4(ocp.dynamics, ocp.dt / M, 1)(x, u, p)
-    sub = ca.Function("rk4_substep_linearisation", [x, u, p],
-                      [x1, ca.densify(ca.jacobian(x1, x)), ca.densify(ca.jacobian(x1, u))],
+    x1, J1 = rk4_linearisation(ocp.dynamics, ocp.dt / M, 1)(x, u, p)
+    J1 = ca.densify(J1)
+    sub = ca.Function("rk4_substep_linearisation", [x, u, p], [x1, J1[:, :nx], J1[:, nx:]],
                       {"cse": True})
     xm, um, pm = ca.MX.sym("x", nx), ca.MX.sym("u", nu), ca.MX.sym("p", np_)
     xk, Jx, Ju = xm, ca.MX.eye(nx), ca.MX.zeros(nx, nu)
