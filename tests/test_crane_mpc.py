@@ -235,3 +235,24 @@ def test_injected_solver_failure_is_survived_and_counted():
     assert np.all(np.isfinite(traj.q))
     # during the failure the shifted plan keeps the move going
     assert traj.v[-1, 0] > 0.05
+
+
+def test_reading_the_true_field_is_kept_out_of_the_controllers_time():
+    # the oracle reads the simulation's field along the hook's path: the plant's work, which a
+    # spatial field may make slow (its lattice grows on demand); the controller's time leaves
+    # it out and reports it apart
+    import time
+
+    class SlowField(ConstantWind):
+        def velocity_along(self, times, points):
+            time.sleep(0.02)
+            return super().velocity_along(times, points)
+
+    crane = load("shipyard_gantry")
+    ctrl = CraneMPC(crane, [5.0, 0.0], forecast="perfect", N=20)
+    simulate(crane, ctrl, SlowField(8.0), duration=1.0, dt=0.05)
+    s = ctrl.summary()
+    assert s["field_read_ms"]["median"] >= 20.0
+    assert s["solve_time_ms"]["median"] < s["field_read_ms"]["median"]
+    assert s["solve_cpu_ms"]["median"] < 20.0  # sleeping costs no CPU time anyway
+    assert ctrl.forecaster.field_seconds >= 0.02 * s["solves"]

@@ -78,18 +78,22 @@ class Forecaster(abc.ABC):
     #: time (e.g. :class:`mpc.crane.controller.CraneMPC`). It includes the lattice a spatial
     #: field builds on demand (~0.1 s when a sensor enters new cells).
     field_seconds: float = 0.0
+    #: The same as this process' CPU time [s].
+    field_cpu_seconds: float = 0.0
 
     def __init__(self) -> None:
         self.reset()
 
     def read_field(self, read: Callable[..., np.ndarray], *args) -> np.ndarray:
         """``read(*args)`` -- a reading of the true field, e.g. ``wind.velocity_at``, as
-        ``float`` array -- with the time it takes added to :attr:`field_seconds`."""
-        t0 = time.perf_counter()
+        ``float`` array -- with the time it takes added to :attr:`field_seconds` (wall) and
+        :attr:`field_cpu_seconds`."""
+        t0, c0 = time.perf_counter(), time.process_time()
         try:
             return np.asarray(read(*args), dtype=float)
         finally:
             self.field_seconds += time.perf_counter() - t0
+            self.field_cpu_seconds += time.process_time() - c0
 
     @abc.abstractmethod
     def reset(self, wind: WindField | None = None) -> None:
@@ -163,7 +167,9 @@ class _HeldForecaster(Forecaster):
     def predict(self, t: float, times_ahead: np.ndarray) -> np.ndarray:
         if self._level is None:
             raise ControllerError(f"{self.name} forecaster: predict() called before observe()")
-        return np.tile(self._level, (np.size(times_ahead), 1))
+        out = np.empty((np.size(times_ahead), 2))  # a fresh array (np.tile: 3x the time)
+        out[:] = self._level
+        return out
 
 
 class PersistenceForecaster(_HeldForecaster):

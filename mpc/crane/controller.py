@@ -466,7 +466,8 @@ class CraneMPC:
                 path = np.empty((N + 1, 3))
                 path[:, :2] = hook[:2] + (ref[:, :2] - ref[0, :2])
                 path[:, 2] = hook[2]
-                w = np.asarray(self.forecaster.wind.velocity_along(t + leads, path), float)
+                w = self.forecaster.read_field(self.forecaster.wind.velocity_along, t + leads,
+                                               path)
             else:
                 w = self.forecaster.predict(t, leads)
         # the one-step-ahead forecast, for the report plots
@@ -476,7 +477,7 @@ class CraneMPC:
 
     def __call__(self, t: float, q: np.ndarray, v: np.ndarray, wind: np.ndarray) -> np.ndarray:
         """Motor forces [N] for the measured state and the wind measured at the hook [m/s]."""
-        u = self.timer.time(self._step, t, q, v, wind)
+        u = self.timer.time(self._step, t, q, v, wind, plant=self.forecaster)
         if self.progress is not None:
             self.progress(t, self.nmpc.stats)
         return u
@@ -484,7 +485,8 @@ class CraneMPC:
     def control_state(self, t: float, x: np.ndarray, wind: np.ndarray) -> np.ndarray:
         """Motor forces [N] for a state ``x`` of the prediction model itself (an estimator's on
         a reduced model, whose state has no map back to the joints) and the hook wind [m/s]."""
-        u = self.timer.time(self._solve_state, t, np.asarray(x, float), wind)
+        u = self.timer.time(self._solve_state, t, np.asarray(x, float), wind,
+                            plant=self.forecaster)
         if self.progress is not None:
             self.progress(t, self.nmpc.stats)
         return u
@@ -510,7 +512,9 @@ class CraneMPC:
     def summary(self) -> dict:
         """Solve statistics: ``controller, solves, fallbacks, late`` (solves past the deadline,
         counted in ``fallbacks`` too), ``backup_qp_calls`` (steps whose QP went to the backup
-        solver), ``max_wall_ms`` (the deadline), ``solve_time_ms``, the NMPC's summary
+        solver), ``max_wall_ms`` (the deadline), ``solve_time_ms`` (without the time spent
+        reading the simulation's true field for the forecaster, which ``field_read_ms`` gives
+        when there was any: :class:`mpc.crane.task.CallTimer`), the NMPC's summary
         (``nmpc``), the per-solve ``records`` (:meth:`mpc.nmpc.stats.RunStats.to_list`,
         solve ``k`` at ``t0 + k dt``) and ``wind_forecast``
         ``{"t": [s], "wind": [[w_x, w_y], ...]}``, the one-step-ahead

@@ -94,17 +94,36 @@ def holding_force(crane: Crane) -> np.ndarray:
 class CallTimer:
     """Wall and CPU time of each control call [ms], and the ``summary()`` dict every controller
     gives (``solve_time_ms``: wall; ``solve_cpu_ms``: this process' CPU time, which a loaded
-    machine inflates less than the wall time)."""
+    machine inflates less than the wall time).
+
+    Time the call spends in the simulation's own work -- a forecaster reading the true wind
+    field: the oracle's forecast, the simulated upwind anemometer's samples and the lattice a
+    spatial field builds for them (:attr:`crane_pin.wind.forecast.Forecaster.field_seconds`) --
+    is left out of the call's time and kept apart (:attr:`field_times`, ``field_read_ms`` in
+    the summary): a real sensor hands the controller a number.
+    """
 
     def __init__(self) -> None:
         self.times: list[float] = []
         self.cpu_times: list[float] = []
+        #: Wall time [ms] of each call spent reading the true field (calls with a ``plant``).
+        self.field_times: list[float] = []
 
-    def time(self, fn, *args):
+    def time(self, fn, *args, plant=None):
+        """``fn(*args)``, timed; ``plant``: an object counting its reads of the true field in
+        ``field_seconds`` / ``field_cpu_seconds`` [s] (a forecaster), or ``None``."""
+        if plant is not None:
+            f0, fc0 = plant.field_seconds, plant.field_cpu_seconds
         t0, c0 = time.perf_counter(), time.process_time()
         out = fn(*args)
-        self.times.append((time.perf_counter() - t0) * 1e3)
-        self.cpu_times.append((time.process_time() - c0) * 1e3)
+        wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+        if plant is not None:
+            field = plant.field_seconds - f0
+            wall -= field
+            cpu -= plant.field_cpu_seconds - fc0
+            self.field_times.append(field * 1e3)
+        self.times.append(wall * 1e3)
+        self.cpu_times.append(cpu * 1e3)
         return out
 
     @staticmethod
@@ -124,4 +143,5 @@ class CallTimer:
             solve_cpu_ms=SolveTimes(**self._percentiles(self.cpu_times)),
             late=None if late is None else int(late),
             backup_qp_calls=None if backup_qp_calls is None else int(backup_qp_calls),
-            extra=extra).to_dict()
+            extra=extra | ({"field_read_ms": self._percentiles(self.field_times)}
+                           if self.field_times else {})).to_dict()
