@@ -159,6 +159,8 @@ def forecast_fallbacks(kind: str, duration: float) -> list[dict]:
                      "qp": s["qp"], "solves": s["solves"],
                      "fallbacks": s["fallbacks"], "late": s["late"],
                      "backup_qp_calls": s["backup_qp_calls"], "deadline_ms": s["max_wall_ms"],
+                     # the simulation's work inside the call, left out of its times
+                     "field_read_ms": s.get("field_read_ms"),
                      "violations": closed_loop_stats(traj, crane, [20.0, 0.0])
                      ["constraint_violations"]})
     return rows
@@ -232,11 +234,14 @@ def main() -> None:
     fdur = 30.0 if args.quick else 60.0
     fallbacks = forecast_fallbacks("gust", fdur) + forecast_fallbacks("turbulence", fdur)
     print(f"\n{'wind':<12}{'forecast':<14}{'median':>9}{'p99':>9}{'max':>9}{'cpu med':>9}"
-          f"{'late':>6}{'backup':>7}{'fallb':>6}{'viol':>5}")
+          f"{'late':>6}{'backup':>7}{'fallb':>6}{'viol':>5}{'field max':>10}")
     for r in fallbacks:
+        field = r["field_read_ms"]["max"] if r["field_read_ms"] else 0.0
         print(f"{r['wind']:<12}{r['forecast']:<14}{r['median']:>9.2f}{r['p99']:>9.2f}"
               f"{r['max']:>9.2f}{r['cpu_median']:>9.2f}{r['late']:>6}{r['backup_qp_calls']:>7}"
-              f"{r['fallbacks']:>6}{r['violations']:>5}")
+              f"{r['fallbacks']:>6}{r['violations']:>5}{field:>10.2f}")
+    print("(field max: the most one call spent reading the simulation's true field for the "
+          "forecaster, left out of its times)")
     ship = rows[0]
     chain_twin = next((r for r in rows if r["crane"].endswith("chain")
                        and r["model"].startswith("twin")), None)
@@ -255,12 +260,19 @@ def main() -> None:
         lin["pinocchio_frozen_horizon"]["horizon_wall_ms"])
     load_after = os.getloadavg()
     met["zero_fallbacks_every_forecaster"] = all(r["fallbacks"] == 0 for r in fallbacks)
+    # the max target also on every forecaster's gust and turbulence run
+    measured["shipyard_max_every_forecaster"] = max(r["max"] for r in fallbacks)
+    met["shipyard_max_every_forecaster"] = (measured["shipyard_max_every_forecaster"]
+                                            <= TARGETS["shipyard_max"])
     print("\nissue targets [ms]: " + ", ".join(
         f"{k} {'not run (--chain-twin)' if v is None else f'{v:.2f}'} (<= {TARGETS[k]:g}: "
         f"{'met' if met[k] else 'NOT met'})" for k, v in measured.items() if k in TARGETS))
     print(f"chain twin: linearisation of one horizon "
           f"{measured['chain_twin_linearisation_lower_bound']:.2f} ms, a lower bound of its RTI "
           "step")
+    print(f"max on gusts and turbulence with every forecaster: "
+          f"{measured['shipyard_max_every_forecaster']:.2f} ms (<= {TARGETS['shipyard_max']:g}: "
+          f"{'met' if met['shipyard_max_every_forecaster'] else 'NOT met'})")
     print(f"zero fallbacks on gusts and turbulence with every forecaster: "
           f"{'met' if met['zero_fallbacks_every_forecaster'] else 'NOT met'}")
     print(f"load average before / after the timing runs: {load_before[0]:.2f} / "
