@@ -181,6 +181,10 @@ SLOW_TESTS: dict[str, dict[str, float]] = {
     'test_reference_models.py': {
         'test_hanging_chain_bessel_values_and_convergence': 3.3,
     },
+    'test_rti_expansion.py': {
+        'test_the_c_expansion_equals_the_casadi_post_on_the_chain_twin': 11.7,
+        'test_the_c_expansion_equals_the_casadi_post_on_the_shipyard_gantry': 1.8,
+    },
     'test_sensors.py': {
         'test_noise_has_its_standard_deviation': 2.5,
     },

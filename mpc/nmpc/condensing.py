@@ -56,14 +56,70 @@ SOURCE = r"""
 #define INFB 1e30
 static double clipb(double v) { return v > INFB ? INFB : (v < -INFB ? -INFB : v); }
 
+/* an FMA (and AVX) clone beside the baseline one, picked at load time (ifunc): x86-64 with glibc
+   only (as crane_pin/wind/kernel.py; "arch=haswell" would demand that very CPU model) */
+#if defined(__x86_64__) && defined(__GLIBC__)
+#define MPC_CLONES __attribute__((target_clones("fma", "default")))
+#else
+#define MPC_CLONES
+#endif
+
 /* O[:, j] += M X[:, j], j < n: M (m, k) column-major, X (k, n) with leading dimension ldx,
-   O (m, n) with leading dimension ldo; zeros of X skipped; the inner loop runs down a column
-   of M (independent sums: vectorised, where dot products would chain their additions) */
+   O (m, n) with leading dimension ldo. Blocks of 8 rows x 4 columns of O summed in vector
+   registers over c (GCC's vector types; each load of M serves four columns, the sum over c in
+   the same order as one column at a time); the rest one column at a time down the columns of M,
+   zeros of X skipped (independent sums: vectorised, where dot products would chain their
+   additions). On the 8-link chain twin's 38 states the column-at-a-time loop alone, reloading and
+   storing O at every c, made the condensing 2.6 ms CPU per step (1.5 ms so, load 2) */
+typedef double mpc_v4d __attribute__((vector_size(32), aligned(8)));
+MPC_CLONES
 static void gemm_acc(int m, int n, int k, const double *M, const double *X, int ldx,
                      double *O, int ldo)
 {
-    int j, c, r;
-    for (j = 0; j < n; j++) {
+    int j = 0, c, r;
+    const int m8 = m - m % 8;
+    for (; m8 && j + 4 <= n; j += 4) {
+        const double *X0 = X + (size_t)j * ldx, *X1 = X0 + ldx, *X2 = X1 + ldx, *X3 = X2 + ldx;
+        double *O0 = O + (size_t)j * ldo, *O1 = O0 + ldo, *O2 = O1 + ldo, *O3 = O2 + ldo;
+        for (r = 0; r < m8; r += 8) {
+            mpc_v4d a0 = *(mpc_v4d *)(O0 + r), a1 = *(mpc_v4d *)(O0 + r + 4);
+            mpc_v4d b0 = *(mpc_v4d *)(O1 + r), b1 = *(mpc_v4d *)(O1 + r + 4);
+            mpc_v4d c0 = *(mpc_v4d *)(O2 + r), c1 = *(mpc_v4d *)(O2 + r + 4);
+            mpc_v4d d0 = *(mpc_v4d *)(O3 + r), d1 = *(mpc_v4d *)(O3 + r + 4);
+            for (c = 0; c < k; c++) {
+                const double *Mc = M + (size_t)c * m + r;
+                const mpc_v4d m0 = *(const mpc_v4d *)Mc, m1 = *(const mpc_v4d *)(Mc + 4);
+                const double x0 = X0[c], x1 = X1[c], x2 = X2[c], x3 = X3[c];
+                a0 += m0 * x0; a1 += m1 * x0; b0 += m0 * x1; b1 += m1 * x1;
+                c0 += m0 * x2; c1 += m1 * x2; d0 += m0 * x3; d1 += m1 * x3;
+            }
+            *(mpc_v4d *)(O0 + r) = a0; *(mpc_v4d *)(O0 + r + 4) = a1;
+            *(mpc_v4d *)(O1 + r) = b0; *(mpc_v4d *)(O1 + r + 4) = b1;
+            *(mpc_v4d *)(O2 + r) = c0; *(mpc_v4d *)(O2 + r + 4) = c1;
+            *(mpc_v4d *)(O3 + r) = d0; *(mpc_v4d *)(O3 + r + 4) = d1;
+        }
+        r = m8;
+        if (r + 4 <= m) { /* a block of 4 rows, then single rows */
+            mpc_v4d a0 = *(mpc_v4d *)(O0 + r), b0 = *(mpc_v4d *)(O1 + r);
+            mpc_v4d c0 = *(mpc_v4d *)(O2 + r), d0 = *(mpc_v4d *)(O3 + r);
+            for (c = 0; c < k; c++) {
+                const mpc_v4d m0 = *(const mpc_v4d *)(M + (size_t)c * m + r);
+                a0 += m0 * X0[c]; b0 += m0 * X1[c]; c0 += m0 * X2[c]; d0 += m0 * X3[c];
+            }
+            *(mpc_v4d *)(O0 + r) = a0; *(mpc_v4d *)(O1 + r) = b0;
+            *(mpc_v4d *)(O2 + r) = c0; *(mpc_v4d *)(O3 + r) = d0;
+            r += 4;
+        }
+        for (; r < m; r++) {
+            double a = O0[r], b = O1[r], e = O2[r], f = O3[r];
+            for (c = 0; c < k; c++) {
+                const double mc = M[(size_t)c * m + r];
+                a += mc * X0[c]; b += mc * X1[c]; e += mc * X2[c]; f += mc * X3[c];
+            }
+            O0[r] = a; O1[r] = b; O2[r] = e; O3[r] = f;
+        }
+    }
+    for (; j < n; j++) {
         const double *Xj = X + (size_t)j * ldx;
         double *Oj = O + (size_t)j * ldo;
         for (c = 0; c < k; c++) {
@@ -221,6 +277,82 @@ int mpc_condense(void **p)
     }
     return row == nrow ? 0 : -1;
 }
+
+/* the largest of m and |v|; a NaN v makes it NaN (a NaN answer must not pass as converged) */
+static double amax(double m, double v) { v = v < 0 ? -v : v; return v <= m ? m : v; }
+
+/* The expansion of a condensed answer (p: see ExpandedStep._pointers): w+ = w + Δw with Δx̃ by
+   the forward recursion Δx̃_{k+1} = A_k Δx̃_k + B_k v_k + b_k from the stage columns, the QP's
+   multipliers written to those of the NLP, max|Δw|, and the KKT check of the QP answer: out =
+   [w+; lam_x+; lam_g+; kkt; max|Δw|; prim] (as the CasADi post of mpc/nmpc/rti.py) */
+int mpc_expand(void **p)
+{
+    const int *d = (const int *)p[0];
+    const int N = d[0], nx = d[1], nv = d[2], nu = d[3], nV = d[4], nrow = d[5], ns = d[6];
+    const int nw = d[7], nlam = d[8], npair = d[9], ix0 = d[10];
+    const int *ublk = (const int *)p[1], *scol = (const int *)p[2], *order = (const int *)p[3];
+    const int *dst = (const int *)p[4], *src = (const int *)p[5];
+    const double *st = (const double *)p[6], *z = (const double *)p[7];
+    const double *H = (const double *)p[8], *g = (const double *)p[9];
+    const double *A = (const double *)p[10], *bu = (const double *)p[11];
+    const double *bl = (const double *)p[12], *x = (const double *)p[13];
+    const double *lam = (const double *)p[14];
+    double *out = (double *)p[15], *dx = (double *)p[16], *dn = dx + nx, *v = dn + nx;
+    double *stat = v + nv;
+    const int oB = nx * nx, ob = oB + nx * nv;
+    int k, r, c, a, i, j = 0;
+    double dmax = 0.0, kkt = 0.0, gmax = 0.0, prim = 0.0;
+    memcpy(out, z, sizeof(double) * (size_t)nw);
+    for (r = 0; r < nx; r++) dx[r] = z[ix0 + r] - z[order[r]];
+    for (k = 0; k < N; k++) {
+        const double *Ak = st + (size_t)k * ns, *Bk = Ak + oB, *bk = Ak + ob;
+        for (r = 0; r < nx; r++, j++) out[order[j]] = z[order[j]] + dx[r];
+        for (a = 0; a < nv; a++, j++) {
+            v[a] = x[a < nu ? ublk[k] * nu + a : scol[k] + a - nu];
+            out[order[j]] = z[order[j]] + v[a];
+        }
+        for (r = 0; r < nx; r++) dn[r] = bk[r];
+        for (c = 0; c < nx; c++) {
+            const double xc = dx[c], *Ac = Ak + (size_t)c * nx;
+            if (xc == 0.0) continue;
+            for (r = 0; r < nx; r++) dn[r] += Ac[r] * xc;
+        }
+        for (a = 0; a < nv; a++) {
+            const double va = v[a], *Ba = Bk + (size_t)a * nx;
+            if (va == 0.0) continue;
+            for (r = 0; r < nx; r++) dn[r] += Ba[r] * va;
+        }
+        double *t = dx; dx = dn; dn = t;
+    }
+    for (r = 0; r < nx; r++, j++) out[order[j]] = z[order[j]] + dx[r];
+    for (i = 0; i < nw; i++) dmax = amax(dmax, out[i] - z[i]);
+    memset(out + nw, 0, sizeof(double) * (size_t)nlam);
+    for (i = 0; i < npair; i++) out[dst[i]] = lam[src[i]];
+    /* KKT: H x + g + lam_x + Aᵀ lam_a (H symmetric, A row-major), bounds [simple; general] */
+    for (i = 0; i < nV; i++) {
+        double s = g[i] + lam[i];
+        const double *Hi = H + (size_t)i * nV;
+        for (c = 0; c < nV; c++) s += Hi[c] * x[c];
+        stat[i] = s;
+        gmax = amax(gmax, g[i]);
+        prim = amax(prim, bl[i] - x[i] > 0 ? bl[i] - x[i] : 0.0);
+        prim = amax(prim, x[i] - bu[i] > 0 ? x[i] - bu[i] : 0.0);
+    }
+    for (r = 0; r < nrow; r++) {
+        const double *Ar = A + (size_t)r * nV, l = lam[nV + r];
+        double ax = 0.0;
+        for (c = 0; c < nV; c++) ax += Ar[c] * x[c];
+        if (l != 0.0)
+            for (c = 0; c < nV; c++) stat[c] += Ar[c] * l;
+        prim = amax(prim, bl[nV + r] - ax > 0 ? bl[nV + r] - ax : 0.0);
+        prim = amax(prim, ax - bu[nV + r] > 0 ? ax - bu[nV + r] : 0.0);
+    }
+    for (i = 0; i < nV; i++) kkt = amax(kkt, stat[i]);
+    out[nw + nlam] = kkt / (1.0 + gmax);
+    out[nw + nlam + 1] = dmax;
+    out[nw + nlam + 2] = prim;
+    return 0;
+}
 """
 
 #: DAQP through its C API, appended to :data:`SOURCE` in :func:`daqp_library`: one call
@@ -303,13 +435,7 @@ static void apply_settings(DAQPSettings *s, const double *v)
    with SOFT_WEIGHTS), its setup writes there, and the layout check below catches it */
 #define WORK_PAD 512
 
-/* an FMA (and AVX) clone beside the baseline one, picked at load time (ifunc): x86-64 with glibc
-   only (as crane_pin/wind/kernel.py; "arch=haswell" would demand that very CPU model) */
-#if defined(__x86_64__) && defined(__GLIBC__)
-#define MPC_CLONES __attribute__((target_clones("fma", "default")))
-#else
-#define MPC_CLONES
-#endif
+/* MPC_CLONES: see SOURCE */
 #define UPDATE_ALL (UPDATE_Rinv | UPDATE_M | UPDATE_v | UPDATE_d | UPDATE_sense)
 
 /* M = A U for the general rows, U = Rinv as a dense row-major upper triangle (ldu >= n columns,
@@ -715,8 +841,8 @@ def library() -> ctypes.CDLL:
                                       "turn move blocking off (move_blocking: none in "
                                       "--mpc-config, NMPC(move_blocking=None)) or use "
                                       "condensing='sparse' or qpsol='qrqp'") from exc
-            lib.mpc_condense.restype = ctypes.c_int
-            lib.mpc_condense.argtypes = [ctypes.c_void_p]
+            for fn in (lib.mpc_condense, lib.mpc_expand):
+                fn.restype, fn.argtypes = ctypes.c_int, [ctypes.c_void_p]
             _LIB = lib
     return _LIB
 
@@ -983,4 +1109,73 @@ class CondensedQP:
 
     def __call__(self) -> int:
         """Condense; 0 on success."""
+        return self._call(self._ptrs)
+
+
+class ExpandedStep:
+    """One call of the C expansion (``mpc_expand`` of :data:`SOURCE`) on preallocated arrays:
+    the condensed QP's answer back to the full trajectory and multipliers, with its KKT check.
+
+    Writes ``out = [w+; lam_x+; lam_g+; kkt; max|Δw|; prim]`` (the layout of the CasADi ``post``
+    of :mod:`mpc.nmpc.rti`): ``w+ = w + Δw`` with ``Δx̃_0 = x̃(t) − x̄_0``, ``v_k`` the
+    columns of ``V`` of stage ``k`` and ``Δx̃_{k+1} = A_k Δx̃_k + B_k v_k + b_k`` from the same
+    stage columns the condensing reads; the multipliers by the pairs ``out[dst] = lam[src]``
+    (the rest zero); ``kkt`` the stationarity residual ``|H x + g + λ_x + Aᵀ λ_A|∞ / (1 +
+    |g|∞)``, ``prim`` the largest bound or row violation. A NaN answer gives a NaN ``kkt`` and
+    ``max|Δw|`` (CasADi's ``fmax`` would drop it).
+
+    Parameters
+    ----------
+    dims
+        ``(N, nx, nv, nu, nV, nrow)`` as :class:`CondensedQP`'s.
+    input_block, slack_column
+        Per stage (N,): its input block, and the column of its first slack in ``V``.
+    order
+        Indices into ``w`` of ``[Δx̃_0, v_0, Δx̃_1, v_1, .., Δx̃_N]`` (N (nx + nv) + nx,).
+    dst, src
+        The multipliers: index into ``out`` (``nw ..``) and into ``lam`` of each pair.
+    nw, nlam
+        Length of ``w`` and of the multipliers ``[lam_x; lam_g]`` in ``out``.
+    stages, z, x0_offset
+        The packed stage columns (ns, N) (see :data:`SOURCE`), the iteration input ``z`` (``w``
+        first) and where ``x̃(t)`` starts in it.
+    H, g, A, bu, bl, x, lam
+        The QP in DAQP's layout (``A`` row-major) and its answer.
+    out
+        ``(nw + nlam + 3,)``.
+    """
+
+    def __init__(self, dims: tuple[int, ...], input_block, slack_column, order, dst, src,
+                 nw: int, nlam: int, stages: np.ndarray, z: np.ndarray, x0_offset: int,
+                 H: np.ndarray, g: np.ndarray, A: np.ndarray, bu: np.ndarray, bl: np.ndarray,
+                 x: np.ndarray, lam: np.ndarray, out: np.ndarray) -> None:
+        N, nx, nv, nu, nV, nrow = dims
+        ns = stages.shape[0]
+        if len(order) != N * (nx + nv) + nx or len(dst) != len(src) or \
+                out.size != nw + nlam + 3 or stages.shape[1] != N:
+            raise ControllerError(f"expansion: order ({len(order)}), multiplier pairs "
+                                  f"({len(dst)}, {len(src)}), out ({out.size}) or stages "
+                                  f"{stages.shape} do not fit N = {N}, nx = {nx}, nv = {nv}")
+        want = {"stages": stages, "z": z, "H": H, "g": g, "A": A, "bu": bu, "bl": bl, "x": x,
+                "lam": lam, "out": out}
+        for name, a in want.items():
+            if a.dtype != float or not (a.flags.c_contiguous or a.flags.f_contiguous):
+                raise ControllerError(f"expansion: {name} must be contiguous float64")
+        if H.size != nV * nV or A.size != nrow * nV or lam.size != nV + nrow or x.size != nV:
+            raise ControllerError(f"expansion: the QP's arrays do not fit nV = {nV}, "
+                                  f"nrow = {nrow}")
+        idx = [np.ascontiguousarray(a, dtype=np.intc)
+               for a in (input_block, slack_column, order, dst, src)]
+        if idx[3].size and (idx[3].min() < nw or idx[3].max() >= nw + nlam):
+            raise ControllerError("expansion: a multiplier is written outside [lam_x; lam_g]")
+        self._lib = library()
+        self._keep = [np.array([N, nx, nv, nu, nV, nrow, ns, nw, nlam, len(dst), x0_offset],
+                               dtype=np.intc),
+                      *(a if a.size else np.zeros(1, np.intc) for a in idx),
+                      stages, z, H, g, A, bu, bl, x, lam, out, np.zeros(2 * nx + nv + nV)]
+        self._ptrs = (ctypes.c_void_p * len(self._keep))(*[a.ctypes.data for a in self._keep])
+        self._call = self._lib.mpc_expand
+
+    def __call__(self) -> int:
+        """Expand; 0 on success."""
         return self._call(self._ptrs)

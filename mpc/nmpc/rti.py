@@ -36,8 +36,11 @@ QP assembly and the expansion of the solution back to the full trajectory are SX
 through the project's compile cache (:func:`crane_pin.symbolic.compile_function`) when that pays.
 An iteration is three calls through preallocated buffers (``Function.buffer``, no argument
 conversion): linearisation and QP assembly (one compiled function), the QP solver, and the
-expansion with the KKT check (one compiled function). With an external ``linearize`` callback
-no symbolic Jacobian of the dynamics is built and the QP assembly is not compiled by default.
+expansion with the KKT check (one compiled function; on the move-blocked path hand-written C,
+:class:`mpc.nmpc.condensing.ExpandedStep`). With an external ``linearize`` callback no symbolic
+Jacobian of the dynamics is built and the QP assembly is not compiled by default, but for the
+move-blocked path's stage QP blocks (compiled by their size, at most
+:data:`STAGE_QP_COMPILE_MAX_INSTRUCTIONS` per stage: gcc's time stays bounded).
 
 Bounded time: the QP solver has an iteration cap (qpOASES also a CPU-time cap; DAQP through its
 C API, the default, has none: its iteration cap bounds the time; the Python daqp fallback also
@@ -72,6 +75,7 @@ from mpc.nmpc.condensing import (
     DAQP_ENV,
     CondensedQP,
     DaqpWorkspace,
+    ExpandedStep,
     daqp_library,
     daqp_settings,
     stage_layout,
@@ -100,6 +104,11 @@ COMPILE_MAX_INSTRUCTIONS = 150_000
 #: ... and the stage linearisation mapped over the horizon (its loop holds one stage) at most
 #: this large (as :data:`mpc.nmpc.solvers.COMPILE_MAX_INSTRUCTIONS`).
 STAGE_COMPILE_MAX_INSTRUCTIONS = 300_000
+#: The move-blocked path's stage QP blocks (one stage in the map's loop) are compiled up to this
+#: size [SX instructions per stage], also with an external linearisation: gcc -O2 takes ~0.7 ms
+#: per instruction (the 8-link chain twin's 30.6k: 22 s once, cached, at load 1.3), and the
+#: compiled map is ~3.5x faster than CasADi's virtual machine (5.1 -> 1.5 ms per horizon).
+STAGE_QP_COMPILE_MAX_INSTRUCTIONS = 50_000
 #: gcc flags of the compiled linearisation, QP assembly and expansion: the simulation engine's
 #: (-O2, with AVX2 and FMA where this CPU has them; the flags are in the cache key). Fused
 #: multiply-adds change the last bits (~1e-16 relative) and make the shipyard gantry's stage
@@ -309,6 +318,12 @@ class StructuredSQP:
     slack_blocks
         With ``blocks``: the slacks' own blocking (e.g. :func:`default_slack_blocks`);
         ``None``: that of the inputs.
+    expansion
+        With ``blocks``: the expansion of the QP's answer and its KKT check by ``"c"``
+        (:class:`mpc.nmpc.condensing.ExpandedStep`, the default: CPU per call 1.35 ms (CasADi,
+        uncompiled: too large for gcc) -> 0.12-0.15 ms on the 8-link chain twin, 91 -> 39 us
+        (CasADi compiled) on the shipyard gantry, load 2) or by the CasADi ``post`` function
+        (``"casadi"``, the reference); without blocking always CasADi's.
     """
 
     def __init__(self, tr: Transcription, condensing: str = "auto", qpsol: str | None = None,
@@ -316,7 +331,8 @@ class StructuredSQP:
                  max_wall_ms: float = np.inf,
                  linearize: Callable | None = None, qp_options: dict | None = None,
                  compile: bool | None = None, blocks: Sequence[int] | None = None,
-                 slack_blocks: Sequence[int] | None = None) -> None:
+                 slack_blocks: Sequence[int] | None = None, expansion: str | None = None
+                 ) -> None:
         ocp = tr.ocp
         if ocp.R_du.any() and not tr.augment:
             raise ControllerError("StructuredSQP needs an augmented transcription when the "
@@ -369,13 +385,21 @@ class StructuredSQP:
             self._jsp = ca.Sparsity.dense(nx, nx + nu)
         self.nL = nx + self._jsp.nnz()
         compile_ = False if linearize is not None and compile is None else compile
+        if expansion not in (None, "c", "casadi"):
+            raise ControllerError(f"expansion must be 'c' or 'casadi', got {expansion!r}")
+        if expansion == "c" and blocks is None:
+            raise ControllerError("expansion 'c' needs move blocking (blocks): the C expansion "
+                                  "reads the blocked condensing's stage columns")
+        self.expansion = "casadi" if blocks is None else expansion or "c"
         self._cspec: dict | None = None
         if blocks is not None:
             if self.qpsol != "daqp":
                 raise ControllerError(f"move blocking is implemented for qpsol 'daqp', got "
                                       f"{self.qpsol!r}")
             self.qp_fn = None
-            self._data, self._post = self._blocked(stage, compile_)
+            # the stage QP blocks under the size rule also with an external linearisation:
+            # one stage in the map's loop, so gcc's time is bounded by their size
+            self._data, self._post = self._blocked(stage, compile_, compile)
         else:
             if condensing == "full":
                 qp_fn, expand_fn, self._dual_map = self._condensed()
@@ -569,11 +593,13 @@ class StructuredSQP:
         ocp = self.tr.ocp
         return np.flatnonzero(np.isfinite(ocp.x_lb) | np.isfinite(ocp.x_ub))
 
-    def _blocked(self, stage: ca.Function | None, compile_: bool | None):
+    def _blocked(self, stage: ca.Function | None, compile_: bool | None,
+                 compile_blocks: bool | None):
         """Full condensing with move blocking in C (:mod:`mpc.nmpc.condensing`): ``data(z[, L])
         -> [(L,) stage columns, terminal]`` (one compiled CasADi call: the stage linearisation
         and the stage's QP blocks mapped over the horizon), the C condensing's layout, and
-        ``post`` as on the SX path.
+        ``post`` as on the SX path (``None`` with the C expansion: :meth:`_expansion_pairs`).
+        ``compile_blocks`` decides the stage QP blocks' compilation, ``compile_`` the rest.
 
         The stages ``k`` of block ``b`` share one QP variable, ``Δv_k = Δv_b``: a blocked
         correction of the linearisation point's inputs (the shifted plan, whose inputs need not
@@ -632,8 +658,9 @@ class StructuredSQP:
         tsym = [ca.MX.sym(n, a.size1()) for n, a in zip("xpr", (wm[N * nz:], Pm[N * np_:off],
                                                                Pm[off:off + ny]), strict=True)]
         blocks_fn = _compiled_map(ca.Function(
-            "rti_stage_qp_blocks", sym + tsym, [f_stage.map(N)(*sym), f_term(*tsym)]), compile_,
-            f_stage.n_instructions() + f_term.n_instructions(), N)
+            "rti_stage_qp_blocks", sym + tsym, [f_stage.map(N)(*sym), f_term(*tsym)]),
+            compile_blocks, f_stage.n_instructions() + f_term.n_instructions(), N,
+            STAGE_QP_COMPILE_MAX_INSTRUCTIONS)
         targs = (wm[N * nz:], Pm[N * np_:off], Pm[off + N * ny:off + (N + 1) * ny])
         if stage is not None:
             args = [ca.MX.sym(n, a.sparsity()) for n, a in
@@ -655,22 +682,8 @@ class StructuredSQP:
         slack_col = n_in + sblk * ns
         cols = [np.r_[blk[k] * nu + np.arange(nu), slack_col[k] + np.arange(ns)].astype(int)
                 for k in range(N)]
-        # expansion: Δx̃ by the forward recursion from the solved V, every interval's A_k, B_k
-        x0 = ca.SX.sym("x0", nxa)
-        dV = ca.SX.sym("dV", nV)
-        dx = x0 - w[tr.ix(0)]
-        dw = []
-        for k in range(N):
-            vk = dV[cols[k].tolist()]
-            dw += [dx, vk]
-            A, B, b = self._gap_blocks(L, k)
-            dx = ca.mtimes(A, dx) + ca.mtimes(B, vk) + b
-        dw.append(dx)
         order = np.concatenate([np.r_[tr.ix(k), tr.iu(k), tr.is_(k)] for k in range(N)]
                                + [np.r_[tr.ix(N)]])
-        wn = ca.SX(w)
-        wn[order.tolist()] = w[order.tolist()] + ca.vertcat(*dw)
-        expand_fn = ca.Function("rti_blocked_expand", [w, x0, L, dV], [wn], {"cse": True})
         # rows: per stage its path and soft rows, then the bounded states of the next stage
         first = np.cumsum((0, *self.blocks))[:-1]
         stage_v = [np.r_[tr.iu(k), tr.is_(k)] for k in range(N)]
@@ -699,10 +712,38 @@ class StructuredSQP:
             dims=(N, nxa, nv, nu, nc, nf, nV, row), input_block=blk, slack_column=slack_col,
             fin=fin, lamidx=lamidx,
             bounds=(lbc, ubc, ocp.x_lb[fin], ocp.x_ub[fin]), x0_offset=2 * nw + ng + nP,
-            w0_offset=0, n_stage=stage_layout(nxa, nv, nc, nf), n_term=nxa * nxa + nxa)
+            w0_offset=0, n_stage=stage_layout(nxa, nv, nc, nf), n_term=nxa * nxa + nxa,
+            order=order)
         sp_h, sp_a = ca.Sparsity.dense(nV, nV), ca.Sparsity.dense(row, nV)
         self._sp = (sp_h, sp_a)
+        if self.expansion == "c":  # ExpandedStep on the runtime's buffers: no CasADi post
+            return data, None
+        # expansion: Δx̃ by the forward recursion from the solved V, every interval's A_k, B_k
+        x0 = ca.SX.sym("x0", nxa)
+        dV = ca.SX.sym("dV", nV)
+        dx = x0 - w[tr.ix(0)]
+        dw = []
+        for k in range(N):
+            vk = dV[cols[k].tolist()]
+            dw += [dx, vk]
+            A, B, b = self._gap_blocks(L, k)
+            dx = ca.mtimes(A, dx) + ca.mtimes(B, vk) + b
+        dw.append(dx)
+        wn = ca.SX(w)
+        wn[order.tolist()] = w[order.tolist()] + ca.vertcat(*dw)
+        expand_fn = ca.Function("rti_blocked_expand", [w, x0, L, dV], [wn], {"cse": True})
         return data, self._post_function(sp_h, sp_a, expand_fn, compile_)
+
+    def _expansion_pairs(self) -> tuple[np.ndarray, np.ndarray]:
+        """The C expansion's multiplier map (as :meth:`_post_function`'s): indices into its
+        ``out`` (``lam_x`` at ``nw``, ``lam_g`` at ``2 nw``) and into DAQP's ``lam``."""
+        iv, gpos, gidx, xpos, xidx, iv_all, lam_src = self._dual_map
+        nw, nV = self.tr.nw, self._sp[0].size1()
+        dst = np.concatenate([nw + np.asarray(iv_all, int), nw + np.asarray(xidx, int),
+                              2 * nw + np.asarray(gidx, int)])
+        src = np.concatenate([np.asarray(lam_src, int), nV + np.asarray(xpos, int),
+                              nV + np.asarray(gpos, int)])
+        return dst, src
 
     def _condensed(self):
         """Dense QP in ``V = (v_0 .. v_{N-1})``; see the module docstring."""
@@ -888,17 +929,21 @@ class StructuredSQP:
         nx, nu, np_, N = ocp.nx, ocp.nu, ocp.np, ocp.N
         horizon = getattr(self.linearize, "horizon", None)
         if horizon is not None:  # one call: its per-stage matrix algebra runs stacked
-            X = np.stack([w[tr.ix(k)][:nx] for k in range(N)])
-            U = np.stack([w[tr.iu(k)] for k in range(N)])
+            # the stages' states and inputs as rows of views of w (w = [x̃_0, u_0, s_0, x̃_1,
+            # ..]); np.stack of 2N slices took ~0.6 ms on the chain twin
+            Z = w[:N * tr.nz].reshape(N, tr.nz)
+            X, U = Z[:, :nx], Z[:, tr.nxa:tr.nxa + nu]
             x_next, A, B = (np.asarray(a, float)
                             for a in horizon(X, U, P[:N * np_].reshape(N, np_)))
             if x_next.shape != (N, nx) or A.shape != (N, nx, nx) or B.shape != (N, nx, nu):
                 raise ControllerError(
                     f"linearize.horizon(X, U, P) must return X_next ({N}, {nx}), A ({N}, {nx}, "
                     f"{nx}), B ({N}, {nx}, {nu}); got {x_next.shape}, {A.shape}, {B.shape}")
-            L[:nx] = x_next.T
-            L[nx:nx + nx * nx] = A.transpose(0, 2, 1).reshape(N, -1).T  # each A_k column-major
-            L[nx + nx * nx:] = B.transpose(0, 2, 1).reshape(N, -1).T
+            # L's columns as (N, ..) views (splitting an axis is always a view), each A_k, B_k
+            # column-major: one strided copy each, no temporary (0.33 -> 0.1-0.17 ms)
+            np.copyto(L[:nx].T, x_next)
+            np.copyto(L[nx:nx + nx * nx].T.reshape(N, nx, nx), A.transpose(0, 2, 1))
+            np.copyto(L[nx + nx * nx:].T.reshape(N, nu, nx), B.transpose(0, 2, 1))
             return L
         for k in range(N):
             xk = w[tr.ix(k)][:nx]
@@ -1118,11 +1163,19 @@ class _DaqpRuntime:
                 self.z, cspec["bounds"], cspec["x0_offset"], cspec["w0_offset"], h, g, at, bu,
                 bl, self.sense)
         self._cqp = self._condense  # the C step condenses on its pointers
-        self.out = np.zeros(post.nnz_out(0))
-        self._post_buf, self._post = post.buffer()
-        for i, a in enumerate([self.z, Lf, *self.args[:5], self.x, self.lam]):
-            self._post_buf.set_arg(i, memoryview(a))
-        self._post_buf.set_res(0, memoryview(self.out))
+        if post is None:  # the C expansion on the condensing's stage columns
+            self.out = np.zeros(2 * tr.nw + tr.ng + 3)
+            N, nxa, nv, nu = cspec["dims"][:4]
+            self._post = ExpandedStep(
+                (N, nxa, nv, nu, nV, nA), cspec["input_block"], cspec["slack_column"],
+                cspec["order"], *sqp._expansion_pairs(), tr.nw, tr.nw + tr.ng, stages, self.z,
+                cspec["x0_offset"], h, g, at, bu, bl, self.x, self.lam, self.out)
+        else:
+            self.out = np.zeros(post.nnz_out(0))
+            self._post_buf, self._post = post.buffer()
+            for i, a in enumerate([self.z, Lf, *self.args[:5], self.x, self.lam]):
+                self._post_buf.set_arg(i, memoryview(a))
+            self._post_buf.set_res(0, memoryview(self.out))
         self.c_lib = _daqp_c_library()
         settings = {"iter_limit": int(sqp.qp_max_iter)}
         if self.c_lib is None and np.isfinite(sqp.max_wall_ms):
