@@ -42,3 +42,26 @@ def test_bad_steps_are_refused() -> None:
         rk4_linearisation(_pendulum_cart(), 0.1, 0)
     with pytest.raises(ControllerError, match="dt"):
         rk4_linearisation(_pendulum_cart(), 0.0)
+
+
+def test_chained_substeps_equal_the_jacobian_of_the_whole_interval() -> None:
+    # the RTI's linearisation of an interval of several RK4 substeps (INTECO: 5) is the chain
+    # rule over one substep's rk4_linearisation: the same Jacobian as the SX one of rk4
+    from mpc.nmpc.problem import OCP
+    from mpc.nmpc.rti import _chained_linearisation
+    from mpc.nmpc.transcription import Transcription
+
+    f = _pendulum_cart()
+    ocp = OCP(f, N=3, dt=0.1, substeps=5, Q=[1.0, 1.0, 1.0, 1.0], R=0.1)
+    lin, _ = _chained_linearisation(Transcription(ocp))
+    F = rk4(f, 0.1, 5)
+    x, u, p = ca.SX.sym("x", 4), ca.SX.sym("u", 2), ca.SX.sym("p", 1)
+    ref = ca.Function("ref", [x, u, p], [F(x, u, p),
+                                         ca.densify(ca.jacobian(F(x, u, p), ca.vertcat(x, u)))])
+    rng = np.random.default_rng(5)
+    for _ in range(20):
+        args = (rng.uniform(-2, 2, 4), rng.uniform(-1, 1, 2), rng.uniform(-1, 1, 1))
+        out = np.array(lin(*args)).ravel()
+        x1, J1 = (np.array(a) for a in ref(*args))
+        np.testing.assert_allclose(out[:4], x1.ravel(), rtol=0, atol=1e-14)
+        np.testing.assert_allclose(out[4:].reshape(6, 4).T, J1, rtol=0, atol=1e-12)
