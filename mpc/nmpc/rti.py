@@ -191,6 +191,14 @@ def _kkt_check(H, g, A, lba, uba, lbx, ubx, x, lam_x, lam_a):
     return ca.norm_inf(stat) / (1 + ca.norm_inf(g)), prim
 
 
+def _gram(C: ca.SX) -> ca.SX:
+    """``2 CᵀC`` with its strict upper triangle taken from the lower one: the same numbers (each
+    entry's products are the same, in the same order), but no second product for the mirrored
+    entries (8-link chain twin: 12.8k -> 9.7k SX instructions per stage)."""
+    low = ca.tril(2 * ca.mtimes(C.T, C))
+    return low + ca.tril(low, False).T
+
+
 def _maybe_compiled(fn: ca.Function, compile_: bool | None, size: int | None = None
                     ) -> ca.Function:
     """``fn`` compiled (cached) when ``compile_``, or when ``None`` and its size [SX
@@ -623,7 +631,7 @@ class StructuredSQP:
             return ca.vec(ca.densify(M))
 
         iv0 = np.r_[tr.iu(0), tr.is_(0)]
-        Q = 2 * ca.mtimes(s0["Cx"].T, s0["Cx"])
+        Q = _gram(s0["Cx"])
         S = 2 * ca.mtimes(s0["Cv"].T, s0["Cx"])
         if S[nu:, :].nnz():  # the transcription's slack residuals do not depend on the state
             raise ControllerError("condensing: a slack couples with the state in the cost")
@@ -639,7 +647,7 @@ class StructuredSQP:
         zk, xn, pk, rk = w[:nz], w[nz:nz + nxa], P[:np_], P[off:off + ny]
         f_stage = ca.Function("rti_stage_qp", [zk, xn, pk, rk, L[:, 0]], [packed],
                               {"cse": True})
-        QN = 2 * ca.mtimes(sN["Cx"].T, sN["Cx"])
+        QN = _gram(sN["Cx"])
         qN = 2 * ca.mtimes(sN["Cx"].T, sN["r"])
         f_term = ca.Function("rti_terminal_qp", [w[tr.ix(N)], P[N * np_:off],
                                                  P[off + N * ny:off + (N + 1) * ny]],
