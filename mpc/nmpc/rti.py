@@ -106,8 +106,9 @@ COMPILE_MAX_INSTRUCTIONS = 150_000
 STAGE_COMPILE_MAX_INSTRUCTIONS = 300_000
 #: The move-blocked path's stage QP blocks (one stage in the map's loop) are compiled up to this
 #: size [SX instructions per stage], also with an external linearisation: gcc -O2 takes ~0.7 ms
-#: per instruction (the 8-link chain twin's 30.6k: 22 s once, cached, at load 1.3), and the
-#: compiled map is ~3.5x faster than CasADi's virtual machine (5.1 -> 1.5 ms per horizon).
+#: per instruction (the 8-link chain twin's 24.5k: ~18 s once, cached, at load 2), and the
+#: compiled map is ~5x faster than CasADi's virtual machine (chain twin: the data call 6.0 ->
+#: 1.2 ms CPU per horizon).
 STAGE_QP_COMPILE_MAX_INSTRUCTIONS = 50_000
 #: gcc flags of the compiled linearisation, QP assembly and expansion: the simulation engine's
 #: (-O2, with AVX2 and FMA where this CPU has them; the flags are in the cache key). Fused
@@ -1112,8 +1113,10 @@ class _DaqpRuntime:
     ``data`` writes ``H``, ``g``, ``A`` (row-major), the stacked bounds and the working set of the
     warm start (the shifted multipliers of the previous step as DAQP's constraint sense: the
     active set moves with the stages, as the plan does), or the per-stage blocks that the C
-    condensing turns into them; DAQP solves; ``post`` expands and checks the answer. A capped
-    answer goes to the primal feasibility check like any other.
+    condensing turns into them; DAQP solves; ``post`` expands and checks the answer (on the
+    blocked path by C, :class:`mpc.nmpc.condensing.ExpandedStep`, unless
+    ``expansion="casadi"``). A capped answer goes to the primal feasibility check like any
+    other.
 
     DAQP is called through its C API (:class:`mpc.nmpc.condensing.DaqpWorkspace`): the
     condensing and DAQP's update and solve are one C call on these buffers, so an iteration is
