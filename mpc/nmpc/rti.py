@@ -609,6 +609,8 @@ class StructuredSQP:
         and the stage's QP blocks mapped over the horizon), the C condensing's layout, and
         ``post`` as on the SX path (``None`` with the C expansion: :meth:`_expansion_pairs`).
         ``compile_blocks`` decides the stage QP blocks' compilation, ``compile_`` the rest.
+        With an external linearisation ``data`` is ``None``: the runtime calls the stage QP
+        blocks directly (:attr:`_blocks_direct`: the function and its arguments' slices of z).
 
         The stages ``k`` of block ``b`` share one QP variable, ``Δv_k = Δv_b``: a blocked
         correction of the linearisation point's inputs (the shifted plan, whose inputs need not
@@ -681,9 +683,15 @@ class StructuredSQP:
             Sm, T = blocks_fn(Z, Xn, Pk, Rk, Lm, *targs)
             data = ca.Function("rti_blocked_lin", [zm], [Lm, Sm, T])
         else:
-            Lm = ca.MX.sym("L", self.nL, N)
-            data = ca.Function("rti_blocked_data", [zm, Lm], list(blocks_fn(Z, Xn, Pk, Rk, Lm,
-                                                                            *targs)))
+            # the runtime calls blocks_fn through its own buffer on views of z, L and the stage
+            # columns (an MX wrapper copied L in and the stage columns out: 0.24 of the chain
+            # twin's 0.84 ms CPU); x̃_{k+1} of every stage is gathered from z (_DaqpRuntime)
+            data = None
+            iP = 2 * nw + ng
+            self._blocks_direct = (blocks_fn, [
+                (0, N * nz), None, (iP, iP + N * np_), (iP + off, iP + off + N * ny), "L",
+                (N * nz, nw), (iP + N * np_, iP + off),
+                (iP + off + N * ny, iP + off + (N + 1) * ny)])
         # V = [input blocks; slack blocks]: the columns of v_k = (u_k, s_k)
         blk = self.block_of
         sblk = np.repeat(np.arange(len(self.slack_blocks)), self.slack_blocks)
@@ -1132,7 +1140,7 @@ class _DaqpRuntime:
         tr = sqp.tr
         nV, nA = sqp._sp[0].size1(), sqp._sp[1].size1()
         self.nV, self.nA = nV, nA
-        self.z = np.zeros(data.nnz_in(0))
+        self.z = np.zeros(2 * tr.nw + tr.ng + tr.nP + tr.nxa)
         self.L = np.zeros((sqp.nL, tr.ocp.N), order="F")
         cspec = sqp._cspec
         if cspec is None:
@@ -1146,9 +1154,10 @@ class _DaqpRuntime:
         self.bu, self.bl, self.sense_f = bu, bl, sense
         self.sense = np.zeros(nV + nA, dtype=np.intc)
         self.x, self.lam = np.zeros(nV), np.zeros(nV + nA)
-        self._data_buf, self._data = data.buffer()
-        self._data_buf.set_arg(0, memoryview(self.z))
         Lf = self.L.reshape(-1, order="F")
+        if data is not None:
+            self._data_buf, self._data = data.buffer()
+            self._data_buf.set_arg(0, memoryview(self.z))
         if cspec is None:
             if data.n_in() == 2:
                 self._data_buf.set_arg(1, memoryview(Lf))
@@ -1162,12 +1171,15 @@ class _DaqpRuntime:
             stages = np.zeros((cspec["n_stage"], tr.ocp.N), order="F")
             term = np.zeros(cspec["n_term"])
             outs = [stages.reshape(-1, order="F"), term]
-            if data.n_in() == 2:
-                self._data_buf.set_arg(1, memoryview(Lf))
+            if data is None:
+                self._direct_data(Lf, outs)
             else:
-                outs.insert(0, Lf)
-            for i, a in enumerate(outs):
-                self._data_buf.set_res(i, memoryview(a))
+                if data.n_in() == 2:
+                    self._data_buf.set_arg(1, memoryview(Lf))
+                else:
+                    outs.insert(0, Lf)
+                for i, a in enumerate(outs):
+                    self._data_buf.set_res(i, memoryview(a))
             self._condense = CondensedQP(
                 cspec["dims"], cspec["input_block"], cspec["slack_column"], cspec["fin"],
                 cspec["lamidx"], stages, term,
@@ -1205,6 +1217,31 @@ class _DaqpRuntime:
         self.used = False
         self.iterations = 0
         self.exitflag = 0
+
+    def _direct_data(self, Lf: np.ndarray, outs: list[np.ndarray]) -> None:
+        """``_data`` as the stage QP blocks' own buffer call on slices of ``z`` and ``L``, after
+        the gather of every stage's next state ``x̃_{k+1}`` (a strided view of ``z``: the rows of
+        a C-order (N, nxa) array are the columns of the function's (nxa, N) input)."""
+        tr = self.sqp.tr
+        N, nz, nxa = tr.ocp.N, tr.nz, tr.nxa
+        fn, slices = self.sqp._blocks_direct
+        xn = np.zeros((N, nxa))
+        src = self.z[nz:(N + 1) * nz].reshape(N, nz)[:, :nxa]  # ends at nw: inside w
+        self._data_buf, call = fn.buffer()
+        for i, sl in enumerate(slices):
+            arg = (xn if sl is None else Lf if sl == "L" else self.z[sl[0]:sl[1]]).reshape(-1)
+            if arg.size != fn.nnz_in(i):
+                raise ControllerError(f"condensing: argument {i} of {fn.name()} has "
+                                      f"{fn.nnz_in(i)} entries, its slice {arg.size}")
+            self._data_buf.set_arg(i, memoryview(arg))
+        for i, a in enumerate(outs):
+            self._data_buf.set_res(i, memoryview(a))
+
+        def data() -> None:
+            np.copyto(xn, src)
+            call()
+
+        self._data = data
 
     def _python_settings(self) -> dict:
         return _daqp().Model().settings
