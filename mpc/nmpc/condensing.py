@@ -10,7 +10,9 @@ The QP data of one Gauss-Newton iteration comes in two parts:
   bounded states of ``x̃_{k+1}``, packed in one column per stage;
 * :data:`SOURCE`, compiled once for every problem size (:func:`crane_pin.symbolic.codegen.
   compile_source`, cached by its hash) and called through :mod:`ctypes` with one array of
-  pointers, condenses them into DAQP's layout.
+  pointers, condenses them into DAQP's layout; after the solve its ``mpc_expand``
+  (:class:`ExpandedStep`) expands the answer to the full trajectory from the same stage columns,
+  writes the multipliers back and checks the answer's KKT residual and feasibility.
 
 Condensing (``G_k = ∂Δx̃_k/∂V``, block ``b(k)`` of stage ``k``, ``E_k`` its selection)::
 
