@@ -224,8 +224,14 @@ def test_a_failed_setup_or_update_is_reported_and_the_next_step_sets_up_again(li
 
 def test_qp_options_are_checked_against_daqps_settings(monkeypatch, lib):
     monkeypatch.setenv(condensing.DAQP_ENV, "c")
+    # a time limit is a setting of the Python daqp package only: it gets that path, and the
+    # limit holds there
+    timed = NMPC(_crane_ocp(10), "sqp-rti", solver_options={"time_limit": 0.01})
+    assert timed.backend._rt.path == "python"
+    _closed_loop(timed, 3)
+    assert timed.stats.fallbacks == 0 and timed.backend._rt._settings["time_limit"] == 0.01
     with pytest.raises(ControllerError, match="'time_limit' is not a setting.*no time limit"):
-        NMPC(_crane_ocp(10), "sqp-rti", solver_options={"time_limit": 0.01})
+        condensing.daqp_settings({"time_limit": 0.01})
     with pytest.raises(ControllerError, match="'bogus' is not a setting.*primal_tol"):
         NMPC(_crane_ocp(10), "sqp-rti", solver_options={"bogus": 1})
     with pytest.raises(ControllerError, match="'cycle_tol' must be an integer"):
@@ -288,3 +294,28 @@ def test_the_compile_key_follows_the_daqp_headers(monkeypatch, tmp_path):
     assert len(sources) == 2 and sources[0] != sources[1]
     assert sources[0].split("\n", 1)[1] == sources[1].split("\n", 1)[1]  # only the head differs
     assert sources[0].startswith(f"/* casadi {condensing.ca.__version__}, DAQP headers sha256")
+
+
+def test_settings_hold_from_the_setup_and_a_diagonal_hessian_is_updated(lib):
+    # eps_prox (and the tolerances) enter DAQP's LDP transform at setup: set before it, the
+    # first answer is the QP's; a diagonal Hessian (DAQP's RinvD: NMPC with N = 1) takes
+    # further steps (casadi's DAQP cannot update that workspace: set up anew)
+    n = 3
+    H = np.array([[2.0, 0.5, 0.0], [0.5, 1.0, 0.2], [0.0, 0.2, 1.5]])
+    f, A = np.array([1.0, -3.0, 0.5]), np.zeros((0, n))
+    bu, bl = np.full(n, 10.0), np.full(n, -10.0)
+    sense, x, lam = np.zeros(n, np.intc), np.zeros(n), np.zeros(n)
+    ws = condensing.DaqpWorkspace(lib, H, f, A, bu, bl, sense, x, lam,
+                                  condensing.daqp_settings({"eps_prox": 0.5}))
+    assert ws.step() == 0 and ws.exitflag == 1
+    np.testing.assert_allclose(x, np.linalg.solve(H, -f), atol=1e-6)
+    H[:] = np.diag([1.0, 2.0, 3.0])
+    diag = condensing.DaqpWorkspace(lib, H, f, A, bu, bl, np.zeros(n, np.intc), x, lam,
+                                    condensing.daqp_settings({}))
+    for scale in (1.0, 2.0):
+        H[:] = np.diag([1.0, 2.0, 3.0]) * scale
+        assert diag.step() == 0 and diag.exitflag == 1
+        np.testing.assert_allclose(x, -f / np.diag(H), atol=1e-12)
+    ctl = NMPC(_crane_ocp(1), "sqp-rti")  # one QP variable: a 1 x 1 Hessian
+    _closed_loop(ctl, 3)
+    assert ctl.stats.fallbacks == 0

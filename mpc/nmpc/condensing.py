@@ -389,6 +389,7 @@ static struct {
     void (*normalize_Rinv)(DAQPWorkspace *);
     void (*update_d)(DAQPWorkspace *);
     void (*pivot_last)(DAQPWorkspace *);
+    void (*default_settings)(DAQPSettings *);
 } api;
 static int fast_update; /* update_all and activate, once mpc_daqp_check_update agreed */
 
@@ -405,7 +406,7 @@ int mpc_daqp_load(const char *path, char *err, int nerr)
     SYM(free_work, "free_daqp_workspace") SYM(free_ldp, "free_daqp_ldp")
     SYM(update_Rinv, "update_Rinv") SYM(update_M, "update_M") SYM(normalize_M, "normalize_M")
     SYM(update_v, "update_v") SYM(normalize_Rinv, "normalize_Rinv") SYM(update_d, "update_d")
-    SYM(pivot_last, "pivot_last")
+    SYM(pivot_last, "pivot_last") SYM(default_settings, "daqp_default_settings")
 #undef SYM
     return 0;
 }
@@ -695,6 +696,10 @@ typedef struct {
     char pad[WORK_PAD];
     DAQPResult res;
     double settings[13];
+    /* the workspace's settings, given to setup_daqp (which then keeps, not allocates, them):
+       its LDP transform and activation read eps_prox, zero_tol, primal_tol, pivot_tol */
+    DAQPSettings daqp_settings;
+    char settings_pad[64];
     const double *sense_f; /* the working set as doubles (a CasADi output), or NULL */
     int *info;             /* exit flag, iterations, the part that failed (see below) */
     void **condense;       /* mpc_condense's pointers, or NULL */
@@ -705,6 +710,7 @@ typedef struct {
 /* both guard against a second free; a failed setup_daqp leaves the LDP part allocated */
 static void release(mpc_daqp *d)
 {
+    d->work.settings = NULL; /* ours, not DAQP's: free_daqp_workspace would free them */
     api.free_work(&d->work);
     api.free_ldp(&d->work);
     memset(&d->work, 0, sizeof d->work);
@@ -752,12 +758,17 @@ int mpc_daqp_step(void *h)
     if (d->condense && mpc_condense(d->condense) != 0) { info[2] = 1; return -1; }
     if (d->sense_f)
         for (i = 0; i < d->qp.m; i++) d->qp.sense[i] = (int)d->sense_f[i];
+    /* a workspace set up on a diagonal Hessian (DAQP's RinvD, no Rinv): casadi's update_Rinv
+       crashes on it (NMPC with N = 1: a 1 x 1 H), so it is set up anew, which is cheap there */
+    if (d->ready && !w->Rinv) release(d);
     if (!d->ready) {
         c_float t = 0;
+        api.default_settings(&d->daqp_settings);
+        apply_settings(&d->daqp_settings, d->settings);
+        w->settings = &d->daqp_settings;
         flag = api.setup(&d->qp, w, &t);
         if (flag < 0) { info[0] = flag; info[2] = 2; release(d); return -1; }
         d->ready = 1;
-        apply_settings(w->settings, d->settings);
     } else {
         flag = fast_update ? update_all(w, d->U) : api.update(UPDATE_ALL, w);
         if (flag < 0) { info[0] = flag; info[2] = 3; release(d); return -1; }
@@ -942,7 +953,8 @@ def daqp_settings(options: dict) -> np.ndarray:
     values = np.full(len(DAQP_SETTINGS), np.nan)
     for key, value in options.items():
         if key not in DAQP_SETTINGS:
-            hint = (" (casadi's DAQP has no time limit: its iteration cap bounds the time)"
+            hint = (" (casadi's DAQP has no time limit: its iteration cap bounds the time; "
+                    "StructuredSQP gives a time_limit the Python daqp package)"
                     if key == "time_limit" else "")
             raise ControllerError(f"qp_options {key!r} is not a setting of DAQP's C API"
                                   f"{hint}; it has {', '.join(DAQP_SETTINGS)} (the Python daqp "
@@ -1161,8 +1173,13 @@ class ExpandedStep:
         want = {"stages": stages, "z": z, "H": H, "g": g, "A": A, "bu": bu, "bl": bl, "x": x,
                 "lam": lam, "out": out}
         for name, a in want.items():
-            if a.dtype != float or not (a.flags.c_contiguous or a.flags.f_contiguous):
-                raise ControllerError(f"expansion: {name} must be contiguous float64")
+            # the C side reads the stage columns column-major and everything else (A: rows)
+            # in C order
+            layout = a.flags.f_contiguous if name == "stages" else a.flags.c_contiguous
+            if a.dtype != float or not layout:
+                raise ControllerError(f"expansion: {name} must be "
+                                      f"{'column-major' if name == 'stages' else 'C-contiguous'}"
+                                      " float64")
         if H.size != nV * nV or A.size != nrow * nV or lam.size != nV + nrow or x.size != nV:
             raise ControllerError(f"expansion: the QP's arrays do not fit nV = {nV}, "
                                   f"nrow = {nrow}")

@@ -1199,7 +1199,10 @@ class _DaqpRuntime:
             for i, a in enumerate([self.z, Lf, *self.args[:5], self.x, self.lam]):
                 self._post_buf.set_arg(i, memoryview(a))
             self._post_buf.set_res(0, memoryview(self.out))
-        self.c_lib = _daqp_c_library()
+        # a time limit asked for in qp_options is one only the Python daqp package has:
+        # it gets that path (casadi's DAQP is bounded by its iteration cap alone)
+        wants_time_limit = "time_limit" in (sqp._qp_options or {})
+        self.c_lib = None if wants_time_limit else _daqp_c_library()
         settings = {"iter_limit": int(sqp.qp_max_iter)}
         if self.c_lib is None and np.isfinite(sqp.max_wall_ms):
             settings["time_limit"] = sqp.max_wall_ms / 1e3
