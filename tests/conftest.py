@@ -94,6 +94,9 @@ SLOW_TESTS: dict[str, dict[str, float]] = {
     },
     'test_foreign_crane.py': {
         'test_every_command_on_the_foreign_crane': 12.9,
+        'test_mpc_on_the_foreign_crane_equals_the_shipped_one[shipyard_gantry-auto-2.0]': 1.5,
+        'test_mpc_on_the_foreign_crane_equals_the_shipped_one[shipyard_gantry_chain-twin-0.3]':
+            9.7,
     },
     'test_identify.py': {
         'test_cli_identify_writes_json': 55.5,

@@ -202,3 +202,27 @@ def test_obj_and_dae_meshes_load_and_are_embedded(tmp_path):
     portal = sent["Portal_LINK_0"]["object"]     # meshcat sends COLLADA as a mesh-file object
     assert portal["type"] == "_meshfile_object" and portal["format"] == "dae"
     assert portal["data"] == _DAE
+
+
+@pytest.mark.parametrize("physics, model, duration", [("shipyard_gantry", "auto", 2.0),
+                                                      ("shipyard_gantry_chain", "twin", 0.3)])
+def test_mpc_on_the_foreign_crane_equals_the_shipped_one(tmp_path, physics, model, duration):
+    """The NMPC on a user's crane (foreign names, meshes, role map) builds the same path as on
+    the shipped crane and commands the same forces: the one-link twin on the move-blocked C
+    condensing with DAQP's C API, the 8-link chain's full twin on the same QP path with the
+    Pinocchio linearisation (one Jacobian per move block)."""
+    from mpc.crane.controller import CraneMPC
+
+    foreign = load(write_cad_crane(tmp_path, physics), roles=ROLES, package_dirs=[tmp_path])
+    shipped = load(physics)
+    runs = []
+    for crane in (foreign, shipped):
+        ctrl = CraneMPC(crane, [5.0, 0.0], forecast="persistence", model=model,
+                        max_wall_ms=np.inf)
+        traj = simulate(crane, ctrl, wind="const:10@30", duration=duration)
+        runs.append((ctrl, traj))
+    (c_f, t_f), (c_s, t_s) = runs
+    assert c_f.nmpc.qp_path == c_s.nmpc.qp_path
+    assert "move blocking" in c_f.nmpc.qp_path and c_f.model.name.startswith("twin")
+    assert c_f.summary()["fallbacks"] == 0
+    np.testing.assert_allclose(t_f.u, t_s.u, rtol=1e-9, atol=1e-6)  # [N]

@@ -117,7 +117,9 @@ class NMPC:
         (default): :func:`mpc.nmpc.rti.default_blocks` when the unblocked dense QP is too
         large for full condensing (more than :data:`mpc.nmpc.rti.CONDENSE_MAX_VARIABLES`
         inputs or :data:`mpc.nmpc.rti.CONDENSE_MAX_STATES` states) and the blocked one is not
-        (at most :data:`mpc.nmpc.rti.BLOCKED_MAX_STATES` states), e.g. the 3-D cranes (40 x 4
+        (at most :data:`mpc.nmpc.rti.BLOCKED_MAX_STATES` states, or any number with an
+        external ``linearize``: no symbolic stage Jacobian is built then), e.g. the 3-D cranes
+        and the 8-link chain's full twin (40 x 4
         inputs and slacks -> inputs over 11 blocks, slacks over 2: 26 variables); never on a
         problem small enough unblocked (the 2-D benchmark keeps its problem); nor without a C
         compiler, which the blocked condensing needs. ``None`` or ``"none"``: no blocking
@@ -132,8 +134,10 @@ class NMPC:
         :data:`mpc.nmpc.solvers.QP_MAX_ITER`); ``solver_options["max_iter"]`` means the same there.
     max_wall_ms
         Deadline [ms] (a closed loop uses half its control period): the structured path starts
-        no SQP iteration predicted to end past it and gives DAQP (qpOASES) it as its time
-        (CPU-time) cap; a warm step still answering later is rejected (status ``timeout``) and the
+        no SQP iteration predicted to end past it and gives qpOASES it as its CPU-time cap (and
+        the Python daqp package, when that path runs, its time limit; DAQP's C API has none: its
+        iteration cap bounds the time); a warm step still answering later is rejected (status
+        ``timeout``) and the
         fallback is applied. The cold first solve after :meth:`reset` is exempt: it is the
         start-up solve, made before the loop runs.
     tol
