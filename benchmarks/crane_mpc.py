@@ -19,7 +19,7 @@ Usage::
     python benchmarks/crane_mpc.py            # 20 s runs, 60 s gust / turbulence runs
     python benchmarks/crane_mpc.py --quick    # 10 s runs, 30 s gust / turbulence, no quality
                                               # runs
-    python benchmarks/crane_mpc.py --chain-twin   # also the chain's full twin in closed loop
+    python benchmarks/crane_mpc.py --chain-twin   # the same (the chain's full twin always runs)
 """
 
 from __future__ import annotations
@@ -48,6 +48,7 @@ from mpc.crane import scenarios
 from mpc.crane.controller import CraneMPC
 from mpc.crane.model import twin_model
 from mpc.nmpc.integrators import rk4
+from mpc.nmpc.rti import default_blocks
 
 RESULTS = Path(__file__).parent / "results" / "crane_mpc.json"
 #: The forecasters of the fallback runs (``upwind`` needs its sensor distance [m]).
@@ -58,7 +59,7 @@ TARGETS = {"shipyard_median": 0.5, "shipyard_p99": 2.0, "shipyard_max": 10.0,
            "chain_twin_median": 10.0, "four_rope_median": 2.0,
            # the same, on CPU time (a loaded machine inflates wall time more)
            "shipyard_cpu_median": 0.5, "shipyard_cpu_p99": 2.0, "shipyard_cpu_max": 10.0,
-           "four_rope_cpu_median": 2.0}
+           "four_rope_cpu_median": 2.0, "chain_twin_cpu_median": 10.0}
 
 
 def solve_times(crane_name: str, model: str, duration: float, target=(10.0, 0.0),
@@ -102,6 +103,10 @@ def chain_linearisation(passes: int = 5, N: int = 40, dt: float = 0.1,
     F = compile_function(rk4(twin_model(crane, coulomb_velocity=vs).f, dt, substeps))
     frozen = RK4Linearisation(CraneDynamics(crane, coulomb_velocity=vs), dt, substeps, scale,
                               jacobian="frozen", step=F, compiled=True)
+    # one frozen Jacobian per move block of the QP: what CraneMPC's chain twin uses
+    by_block = RK4Linearisation(CraneDynamics(crane, coulomb_velocity=vs), dt, substeps, scale,
+                                jacobian="frozen", step=F, compiled=True,
+                                blocks=default_blocks(N))
     f = casadi_crane_dynamics(crane, coulomb_velocity=vs)
     x, u, w = ca.SX.sym("x", 2 * crane.nq), ca.SX.sym("u", 2), ca.SX.sym("w", 2)
     xn = x
@@ -116,10 +121,12 @@ def chain_linearisation(passes: int = 5, N: int = 40, dt: float = 0.1,
     u0, w0 = np.array([0.2, -0.1]), np.array([12.0, 2.0])
     out = {}
     stacked = np.array(states), np.tile(u0, (N, 1)), np.tile(w0, (N, 1))
-    # pinocchio_frozen_horizon: all N intervals in one call, as the RTI calls it
+    # pinocchio_frozen_horizon: all N intervals in one call; _blocks_horizon: with one Jacobian
+    # per move block, as CraneMPC's chain twin calls it
     for label, run in (("pinocchio", lambda: [lin(s, u0, w0) for s in states]),
                        ("pinocchio_frozen", lambda: [frozen(s, u0, w0) for s in states]),
                        ("pinocchio_frozen_horizon", lambda: frozen.horizon(*stacked)),
+                       ("pinocchio_frozen_blocks_horizon", lambda: by_block.horizon(*stacked)),
                        ("casadi_sx", lambda: [sx(s, u0, w0) for s in states])):
         wall, cpu = [], []
         for _ in range(passes):
@@ -204,8 +211,8 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="shorter runs, no quality runs")
     ap.add_argument("--chain-twin", action="store_true",
-                    help="also run the chain's full twin in closed loop (its build, the NMPC's "
-                         "QP assembly for 36 states, took 20 min on this 2-core machine)")
+                    help="kept for scripts: the chain's full twin now always runs in closed loop "
+                         "(its step is a few ms on the move-blocked path)")
     args = ap.parse_args()
     start = time.perf_counter()
     load_before = os.getloadavg()
@@ -219,13 +226,15 @@ def main() -> None:
             solve_times("shipyard_gantry_4rope", "auto", dur),
             solve_times("shipyard_gantry_chain", "auto", dur),
             solve_times("inteco_3d_crane", "twin", 4.0, target=(0.2, 0.15), wind=0.0)]
-    if args.chain_twin:  # a few steps (each one is N·4·M Pinocchio derivative evaluations)
-        rows.append(solve_times("shipyard_gantry_chain", "twin", 0.5 if args.quick else 1.0))
+    # the chain's full twin: Pinocchio linearisation (one Jacobian per move block), the
+    # move-blocked C condensing of its 36 states
+    rows.append(solve_times("shipyard_gantry_chain", "twin", dur))
     _print_solve_times(rows)
     lin = chain_linearisation()
     print(f"\nchain twin stage linearisation (N = {lin['N']}, {lin['substeps']} RK4 substeps; "
           f"SX Jacobian {lin['sx_instructions']} instructions, built in {lin['sx_build_s']:.1f} s)")
-    for label in ("pinocchio", "pinocchio_frozen", "pinocchio_frozen_horizon", "casadi_sx"):
+    for label in ("pinocchio", "pinocchio_frozen", "pinocchio_frozen_horizon",
+                  "pinocchio_frozen_blocks_horizon", "casadi_sx"):
         r = lin[label]
         print(f"  {label:<24} {r['interval_wall_ms']:8.2f} ms per interval (CPU "
               f"{r['interval_cpu_ms']:.2f}), {r['horizon_wall_ms']:8.1f} ms per horizon")
@@ -246,18 +255,19 @@ def main() -> None:
     chain_twin = next((r for r in rows if r["crane"].endswith("chain")
                        and r["model"].startswith("twin")), None)
     four = next(r for r in rows if r["crane"].endswith("4rope"))
-    # the chain twin's RTI step only from its closed loop (--chain-twin); without it the
-    # target is not judged: the Pinocchio linearisation of one horizon as CraneMPC does it
-    # (frozen Jacobian) is a lower bound of that step (the QP comes on top), reported apart
+    # the chain twin's RTI step only from its closed loop; the Pinocchio linearisation of one
+    # horizon as CraneMPC does it is a lower bound of that step (the QP comes on top), reported
+    # apart
     measured = {"shipyard_median": ship["median"], "shipyard_p99": ship["p99"],
                 "shipyard_max": ship["max"],
                 "shipyard_cpu_median": ship["cpu_median"], "shipyard_cpu_p99": ship["cpu_p99"],
                 "shipyard_cpu_max": ship["cpu_max"], "four_rope_cpu_median": four["cpu_median"],
                 "chain_twin_median": chain_twin["median"] if chain_twin else None,
+                "chain_twin_cpu_median": chain_twin["cpu_median"] if chain_twin else None,
                 "four_rope_median": four["median"]}
     met = {k: (v is not None and v <= TARGETS[k]) for k, v in measured.items()}
     measured["chain_twin_linearisation_lower_bound"] = (
-        lin["pinocchio_frozen_horizon"]["horizon_wall_ms"])
+        lin["pinocchio_frozen_blocks_horizon"]["horizon_wall_ms"])
     load_after = os.getloadavg()
     met["zero_fallbacks_every_forecaster"] = all(r["fallbacks"] == 0 for r in fallbacks)
     # the max target also on every forecaster's gust and turbulence run
