@@ -141,6 +141,7 @@ SLOW_TESTS: dict[str, dict[str, float]] = {
         'test_lq_receding_horizon_follows_lqr_closed_loop': 4.0,
         'test_soft_sway_limit_holds_when_it_can': 39.0,
         'test_timeout_applies_shifted_previous_plan_and_is_counted': 19.0,
+        'test_warm_start_outlives_the_solver_buffer_and_a_late_answer_is_dropped': 4.4,
     },
     'test_mpc_qp.py': {
         'test_daqp_warm_start_from_the_shifted_working_set_reduces_qp_iterations': 1.1,

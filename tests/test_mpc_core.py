@@ -80,6 +80,39 @@ def test_timeout_applies_shifted_previous_plan_and_is_counted():
     assert ctl.last.success and ctl.plan_age == 0 and ctl.stats.solves == 8
 
 
+def test_warm_start_outlives_the_solver_buffer_and_a_late_answer_is_dropped():
+    # the structured solver hands back a view of its buffer, which the next solve overwrites:
+    # the controller keeps its own copies, and after a late answer (timeout) warm-starts from
+    # its previous warm start shifted, not from the answer left in the buffer
+    ctl, ref = (NMPC(crane2d.problem(), "sqp-rti", ref=crane2d.REFERENCE) for _ in range(2))
+    assert ctl.structured
+    x = np.zeros(4)
+    for k in range(3):
+        ctl.solve(x, crane2d.forecast(k * DT))
+        ref.solve(x, crane2d.forecast(k * DT))
+    tr, z = ctl.tr, ctl.backend._rt.z
+    # the packed hand-over gives the unpacked one's answer (same history), as a view
+    x0a = np.concatenate([x, ctl._u_prev]) if tr.augment else x
+    out = ref.backend.solve(ref._w, ref._lam_x, ref._lam_g, ref._P, x0a)
+    wl, none_x, none_g, *rest = ctl.backend.solve(ctl._wl, None, None, ctl._P, x0a)
+    assert none_x is none_g is None and rest == list(out[3:])
+    assert np.shares_memory(wl, z)
+    assert not any(np.shares_memory(a, ref.backend._rt.z) for a in out[:3])
+    np.testing.assert_array_equal(wl, np.concatenate(out[:3]))
+    kept = (ctl._w, ctl._lam_x, ctl._lam_g, ctl._plan)
+    assert not any(np.shares_memory(a, z) for a in kept)
+    w, lx, lg, plan = (a.copy() for a in kept)
+    ctl.inject_fault("timeout")
+    ctl.solve(x, crane2d.forecast(3 * DT))
+    assert ctl.last.status == "timeout"
+    for a, b in zip(kept, (w, lx, lg, plan), strict=True):  # untouched by the late solve
+        np.testing.assert_array_equal(a, b)
+    np.testing.assert_array_equal(ctl._w, tr.shift(w))
+    np.testing.assert_array_equal(ctl._lam_x, tr.shift(lx))
+    np.testing.assert_array_equal(ctl._lam_g, tr.shift_g(lg))
+    assert not np.array_equal(ctl._w, tr.shift(z[:tr.nw]))  # the late answer was there
+
+
 def test_solver_failure_then_braking_law_after_plan_runs_out():
     ocp, _ = _double_integrator_ocp(N=5)
     brake = lambda x: np.array([-x[1]])  # noqa: E731

@@ -251,10 +251,15 @@ class NMPC:
         # (more so right after the solver's C code has evicted numpy from the caches), and a
         # broadcasting one several times a plain one
         nz, nxa, nu, N = self.tr.nz, self.tr.nxa, problem.nu, problem.N
-        # one gather of an accepted w: the shifted warm start, then the inputs u_0 .. u_{N-1}
-        self._gather = np.concatenate([self.tr.shift_index,
+        # the warm start is one packed vector [w, lam_x, lam_g] (the structured solvers copy it
+        # in with one call); one gather of it shifts all three (tr.shift, tr.shift_g), and of an
+        # accepted answer also takes the inputs u_0 .. u_{N-1} behind them
+        nw = self.tr.nw
+        self._shift_wl = np.concatenate([self.tr.shift_index, nw + self.tr.shift_index,
+                                         2 * nw + self.tr.shift_g_index])
+        self._gather = np.concatenate([self._shift_wl,
                                        (np.arange(N)[:, None] * nz + nxa + np.arange(nu)).ravel()])
-        self._shift_x, self._shift_g = self.tr.shift_index, self.tr.shift_g_index
+        self._nwl = 2 * nw + self.tr.ng
         self._u_lb, self._u_ub = problem.u_lb.copy(), problem.u_ub.copy()
         self._u_bounds = tuple(zip(problem.u_lb.tolist(), problem.u_ub.tolist()))
         self._x0a = np.zeros(nxa)  # (x_0, u_{-1}) of the augmented state
@@ -317,6 +322,8 @@ class NMPC:
         """Forget the warm start, the plan and the statistics; ``u_prev`` is ``u_{-1}``."""
         nu = self.problem.nu
         self._u_prev = np.zeros(nu) if u_prev is None else np.asarray(u_prev, float).ravel()
+        # _w, _lam_x, _lam_g: views of the packed warm start _wl (None before the first solve)
+        self._wl: np.ndarray | None = None
         self._w: np.ndarray | None = None
         self._lam_x = np.zeros(self.tr.nw)
         self._lam_g = np.zeros(self.tr.ng)
@@ -450,8 +457,12 @@ class NMPC:
             x0a[nx:] = self._u_prev
         else:
             x0a = x0
-        cold = self._w is None
-        w0 = self._initial_guess(x0a) if cold else self._w
+        cold = self._wl is None
+        if cold:
+            w0 = self._initial_guess(x0a)
+            wl0 = np.concatenate((w0, self._lam_x, self._lam_g))
+        else:
+            w0, wl0 = self._w, self._wl
         fault = self._faults.pop(0) if self._faults else None
         backend = self._cold if (cold and self._cold is not None) else self.backend
         if self.structured:
@@ -459,12 +470,16 @@ class NMPC:
             if backend is self.backend:
                 backend.max_wall_ms = self.max_wall_ms
         try:
-            w, lam_x, lam_g, status, ok, iters = backend.solve(w0, self._lam_x, self._lam_g,
-                                                               self._P, x0a)
-            if fault == "qp_failure" and not self.structured:
-                ok, status = False, "qp_failed"
+            if self.structured:  # packed in and out: wl is a view of the solver's buffer
+                wl, _, _, status, ok, iters = backend.solve(wl0, None, None, self._P, x0a)
+            else:
+                w, lam_x, lam_g, status, ok, iters = backend.solve(w0, self._lam_x, self._lam_g,
+                                                                   self._P, x0a)
+                wl = None  # packed below if accepted
+                if fault == "qp_failure":
+                    ok, status = False, "qp_failed"
         except RuntimeError as err:  # CasADi raises for errors inside a solver: still go on
-            w, lam_x, lam_g, ok, iters = w0, self._lam_x, self._lam_g, False, 0
+            wl, ok, iters = wl0, False, 0
             status = f"exception: {str(err).strip().splitlines()[-1][:120]}"
         if ok and (fault == "timeout" or
                    (not cold and (time.perf_counter() - t0) * 1e3 > self.max_wall_ms)):
@@ -472,11 +487,16 @@ class NMPC:
         if ok:
             # the plan's rows are clipped to the bounds when used (this one now, the others only
             # for a fallback)
-            gathered = w[self._gather]
-            self._w, self._plan = gathered[:tr.nw], gathered[tr.nw:]
+            if wl is None:
+                wl = np.concatenate((w, lam_x, lam_g))
+            # a new array: the solver's buffer behind wl is overwritten by the next solve, while
+            # the warm start (and the plan, for a fallback) must outlive it
+            gathered = wl[self._gather]
+            nwl = self._nwl
+            self._wl, self._plan = gathered[:nwl], gathered[nwl:]
+            self._set_warm_views()
             self._age = 0
             u = self._plan_input(0)
-            self._lam_x, self._lam_g = lam_x[self._shift_x], lam_g[self._shift_g]  # tr.shift(_g)
         else:
             self._age += 1
             if self._plan is not None and self._age < N:
@@ -494,11 +514,17 @@ class NMPC:
                         f"previous plan shifted by {self._age}" if source == "plan"
                         else "backup law")
             # keep warm-starting from the last good plan, moved along with time
-            self._w = tr.shift(w0)
-            self._lam_x, self._lam_g = tr.shift(self._lam_x), tr.shift_g(self._lam_g)
+            # (wl0 is ours, never the solver's buffer: a late answer has overwritten that)
+            self._wl = wl0[self._shift_wl]
+            self._set_warm_views()
         self._u_prev = u
         self.stats.add(status, ok, iters, (time.perf_counter() - t0) * 1e3, not ok)
         return u
+
+    def _set_warm_views(self) -> None:
+        """Point ``_w``, ``_lam_x``, ``_lam_g`` into the packed warm start ``_wl``."""
+        wl, nw = self._wl, self.tr.nw
+        self._w, self._lam_x, self._lam_g = wl[:nw], wl[nw:2 * nw], wl[2 * nw:]
 
     # -- inspection ----------------------------------------------------------------------------
     @property

@@ -988,13 +988,24 @@ class StructuredSQP:
 
         Setting :attr:`inject` to ``"qp_failure"`` makes the next solve's first QP answer count
         as failed (fault injection for tests of the fallback path; reset after use).
+
+        With ``lam_x0 = lam_g0 = None``, ``w0`` is the packed primal-dual warm start
+        ``[w, lam_x, lam_g]`` (nw + nw + ng,), copied in with one call, and the answer is packed
+        the same way: ``(wl, None, None, status, success, iterations)``. That ``wl`` is a view
+        of this solver's buffer (shared with its :meth:`with_iterations` views), overwritten by
+        the next solve: a caller that keeps it copies it (:class:`NMPC` gathers its shifted warm
+        start from it, the one copy it needs). The unpacked answer is a copy.
         """
         n_iter, budget = self.max_iter, self.max_wall_ms
         inject, self.inject = self.inject, None
         rt = self._rt
         nw, i_g, i_P, i_x = self._z_offsets
         z, out = rt.z, rt.out
-        z[:nw], z[nw:i_g], z[i_g:i_P], z[i_P:i_x], z[i_x:] = w0, lam_x0, lam_g0, P, x0
+        packed = lam_x0 is None
+        if packed:
+            z[:i_P], z[i_P:i_x], z[i_x:] = w0, P, x0
+        else:
+            z[:nw], z[nw:i_g], z[i_g:i_P], z[i_P:i_x], z[i_x:] = w0, lam_x0, lam_g0, P, x0
         t0 = time.perf_counter()
         status, it, capped = "max_iter", 0, False
         while it < n_iter:
@@ -1030,6 +1041,8 @@ class StructuredSQP:
         if capped and status in ("rti", "converged"):
             status = "qp_capped"
         ok = status in ("converged", "rti", "capped", "qp_capped", "max_iter")
+        if packed:
+            return z[:i_P], None, None, status, ok, it
         return z[:nw].copy(), z[nw:i_g].copy(), z[i_g:i_P].copy(), status, ok, it
 
     def __repr__(self) -> str:
