@@ -100,10 +100,11 @@ CHAIN_JACOBIAN_BLOCKS = "move"
 STATE_MAP_FLAGS = DRIVER_FLAGS
 #: ``auto`` hands a chain to the full twin only up to this many states. Past it the twin costs
 #: more than it gains: on the 8-link chain (36 states, N = 40; move-blocked C condensing, one
-#: Jacobian per move block) its RTI step took 18.2 ms CPU median, p99 24 ms (wall p99 50 ms,
-#: the deadline, at load 3.6 on 2 cores) against the reduced pendulum's 2.2 ms, for the same
-#: closed loop (10 m move in 12 m/s wind: arrival 41.65 / 41.6 s, hook error rms 0.1155 / 0.1161
-#: m, residual sway 1.286e-3 / 1.286e-3 rad).
+#: Jacobian per move block, DAQP's C API, the expansion in C) its RTI step takes 6.5 ms CPU
+#: median, p99 10.7-11.9 ms, against the reduced pendulum's 1.1-1.6 ms in the same runs
+#: (``benchmarks/crane_mpc.py``, 20 s 10 m moves in 12 m/s wind, load 0.6-0.8), for the same
+#: closed loop (10 m move in 12 m/s wind, 50 s: arrival 41.65 / 41.6 s, hook error rms 0.1155 /
+#: 0.1161 m, residual sway 1.286e-3 / 1.286e-3 rad).
 TWIN_MAX_STATES = 12
 
 
@@ -132,7 +133,7 @@ def choose_model(crane: Crane, N: int, dt: float, deadline_ms: float,
     nx = 2 * crane.nv
     if nx > TWIN_MAX_STATES:
         return "pendulum", (f"{links}-link chain: reduced pendulum; the full twin's {nx} states "
-                            f"(> {TWIN_MAX_STATES}) cost ~8x its RTI step for the same measured "
+                            f"(> {TWIN_MAX_STATES}) cost ~4-6x its RTI step for the same measured "
                             "closed loop (--mpc-model twin forces the twin)")
     deriv = DynamicsDerivatives(CraneDynamics(crane, coulomb_velocity=coulomb_velocity))
     q, v, u = crane.q0, np.zeros(crane.nv), np.zeros(len(crane.actuators))
