@@ -80,6 +80,9 @@ SLOW_TESTS: dict[str, dict[str, float]] = {
         'test_a_failed_layout_check_or_build_falls_back_to_the_python_package[layout]': 1.3,
         'test_a_failed_layout_check_or_build_falls_back_to_the_python_package[constants]': 1.2,
     },
+    'test_daqp_screen.py': {
+        'test_the_2d_closed_loop_is_the_same_with_and_without_screening': 2.7,
+    },
     'test_estimator.py': {
         'test_ekf_is_consistent_on_its_own_model[0.0]': 5.2,
         'test_ekf_is_consistent_on_its_own_model[12.0]': 3.4,

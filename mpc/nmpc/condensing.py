@@ -705,6 +705,15 @@ typedef struct {
     void **condense;       /* mpc_condense's pointers, or NULL */
     int ready;             /* the workspace is set up */
     double *U;             /* update_all's scratch */
+    /* row screening (see screened_solve): the full QP's arrays, the compact QP's, the kept
+       rows' indices among the general rows, rows marked violated in this step */
+    int m_full;
+    double *A_full, *bu_full, *bl_full, *lam_full;
+    int *sense_full;
+    double *Ac, *buc, *blc, *lamc;
+    int *sensec, *keep, *mark;
+    double reach;          /* the step length factor (<= 0: no screening) */
+    double last_step;      /* |x|_2 of the last answer */
 } mpc_daqp;
 
 /* both guard against a second free; a failed setup_daqp leaves the LDP part allocated */
@@ -717,8 +726,10 @@ static void release(mpc_daqp *d)
     d->ready = 0;
 }
 
+void mpc_daqp_free(void *h);
+
 /* dims (n, m, ms); p: H, f, A, bupper, blower, sense (int), sense as double or NULL, x, lam,
-   info (int, 3), condensing pointers or NULL; settings: 13 doubles */
+   info (int, 5), condensing pointers or NULL; settings: 13 doubles */
 void *mpc_daqp_new(const int *dims, void **p, const double *settings)
 {
     mpc_daqp *d = calloc(1, sizeof *d);
@@ -731,36 +742,55 @@ void *mpc_daqp_new(const int *dims, void **p, const double *settings)
     d->info = p[9];
     d->condense = p[10];
     memcpy(d->settings, settings, sizeof d->settings);
-    d->U = calloc((size_t)(dims[0] + 1) * (size_t)((dims[0] + 3) & ~3), sizeof(double));
-    if (!d->U) { free(d); return NULL; }
+    const size_t n = (size_t)dims[0], m = (size_t)dims[1], mA = m - (size_t)dims[2];
+    d->m_full = dims[1];
+    d->A_full = d->qp.A; d->bu_full = p[3]; d->bl_full = p[4]; d->sense_full = p[5];
+    d->lam_full = p[8];
+    d->reach = 0.0;
+    d->U = calloc((n + 1) * (size_t)((n + 3) & ~3), sizeof(double));
+    d->Ac = calloc(mA * n + 1, sizeof(double));
+    d->buc = calloc(m, sizeof(double)); d->blc = calloc(m, sizeof(double));
+    d->lamc = calloc(m, sizeof(double));
+    d->sensec = calloc(m, sizeof(int));
+    d->keep = calloc(mA + 1, sizeof(int)); d->mark = calloc(mA + 1, sizeof(int));
+    if (!d->U || !d->Ac || !d->buc || !d->blc || !d->lamc || !d->sensec || !d->keep
+        || !d->mark) {
+        mpc_daqp_free(d);
+        return NULL;
+    }
     return d;
 }
 
 void mpc_daqp_free(void *h)
 {
-    if (!h) return;
-    release(h);
-    free(((mpc_daqp *)h)->U);
-    free(h);
+    mpc_daqp *d = h;
+    if (!d) return;
+    release(d);
+    free(d->U); free(d->Ac); free(d->buc); free(d->blc); free(d->lamc); free(d->sensec);
+    free(d->keep); free(d->mark);
+    free(d);
 }
 
-/* One QP: condense (blocked problems), then set up DAQP's workspace (the first time, or after a
-   failed factorisation) or update it with all of the QP's data, its working set from sense
-   (as the Python daqp's Model.update(sense=...)), and solve. 0 when x and lam hold an answer
-   (optimal, or the iteration cap's), else -1; info = (exit flag, iterations, failed part: 0
-   none, 1 condensing, 2 setup, 3 update, 4 solve) */
-int mpc_daqp_step(void *h)
+/* the step length factor of row screening; <= 0 gives DAQP every row */
+void mpc_daqp_screen(void *h, double reach) { ((mpc_daqp *)h)->reach = reach; }
+
+/* the full QP in d->qp (DAQP's setup always sees it: it sizes the workspace) */
+static void use_full(mpc_daqp *d)
 {
-    mpc_daqp *d = h;
+    d->qp.m = d->m_full;
+    d->qp.A = d->A_full;
+    d->qp.bupper = d->bu_full; d->qp.blower = d->bl_full; d->qp.sense = d->sense_full;
+    d->res.lam = d->lam_full;
+}
+
+/* DAQP on d->qp as it stands: set up (the first time, or after a failed factorisation) or
+   updated with all of its data, its working set from qp.sense (as the Python daqp's
+   Model.update(sense=...)), and solved; 0 with an answer in res, else -1; info as in
+   mpc_daqp_step, info[1] this solve's iterations */
+static int solve_qp(mpc_daqp *d)
+{
     DAQPWorkspace *w = &d->work;
     int *info = d->info, i, flag;
-    info[0] = info[1] = info[2] = 0;
-    if (d->condense && mpc_condense(d->condense) != 0) { info[2] = 1; return -1; }
-    if (d->sense_f)
-        for (i = 0; i < d->qp.m; i++) d->qp.sense[i] = (int)d->sense_f[i];
-    /* a workspace set up on a diagonal Hessian (DAQP's RinvD, no Rinv): casadi's update_Rinv
-       crashes on it (NMPC with N = 1: a 1 x 1 H), so it is set up anew, which is cheap there */
-    if (d->ready && !w->Rinv) release(d);
     if (!d->ready) {
         c_float t = 0;
         api.default_settings(&d->daqp_settings);
@@ -770,6 +800,7 @@ int mpc_daqp_step(void *h)
         if (flag < 0) { info[0] = flag; info[2] = 2; release(d); return -1; }
         d->ready = 1;
     } else {
+        w->m = d->qp.m; /* a compact QP: the workspace was sized for the full one */
         flag = fast_update ? update_all(w, d->U) : api.update(UPDATE_ALL, w);
         if (flag < 0) { info[0] = flag; info[2] = 3; release(d); return -1; }
         api.reset(w);
@@ -796,6 +827,111 @@ int mpc_daqp_step(void *h)
         return -1;
     }
     return 0;
+}
+
+/* rounds of a screened solve before the last one, which takes every row */
+#define SCREEN_ROUNDS 4
+
+/* Row screening: DAQP's update forms M = A R^-1 for every general row and its iterations test
+   each of them, yet most rows of a crane's horizon (travel, speed and sway limits of 40
+   stages) lie far from their bounds. The QP is solved on the rows that (a) are in the warm
+   start's working set, (b) are equalities, or (c) could reach a bound within a step of
+   reach * |x_prev|_2 (|A_r V| <= |A_r|_2 |V|_2: the slack at V = 0 below |A_r|_2 times that
+   length); then every other row is evaluated at the answer, the violated ones (beyond
+   primal_tol) join, and the QP is solved again from the answer's working set. An answer that
+   violates no screened row is the full QP's answer (the dropped rows inactive, their
+   multipliers 0: the KKT conditions of the full QP hold), so screening changes the time,
+   not the answer. The last round (SCREEN_ROUNDS) takes every row. */
+static int screened_solve(mpc_daqp *d)
+{
+    DAQPWorkspace *w = &d->work;
+    const int n = d->qp.n, ms = d->qp.ms, mA = d->m_full - ms;
+    const double *A = d->A_full, *bu = d->bu_full + ms, *bl = d->bl_full + ms;
+    const double *x = d->res.x, tol = d->daqp_settings.primal_tol;
+    const double zero_tol = d->daqp_settings.zero_tol, reach = d->reach * d->last_step;
+    int *sense = d->sense_full + ms, *keep = d->keep, *mark = d->mark, *info = d->info;
+    int r, j, nk = 0, round, iters = 0, flag = 0;
+    for (r = 0; r < mA; r++) {
+        int k = (sense[r] & (ACTIVE | IMMUTABLE)) || bu[r] - bl[r] < zero_tol;
+        if (!k) {
+            const double t = reach * sqrt(dot4(A + (size_t)r * n, A + (size_t)r * n, n));
+            k = bu[r] < t || bl[r] > -t;
+        }
+        mark[r] = k;
+    }
+    for (round = 0; ; round++) {
+        const int all = round >= SCREEN_ROUNDS;
+        memcpy(d->buc, d->bu_full, sizeof(double) * (size_t)ms);
+        memcpy(d->blc, d->bl_full, sizeof(double) * (size_t)ms);
+        memcpy(d->sensec, d->sense_full, sizeof(int) * (size_t)ms);
+        for (nk = 0, r = 0; r < mA; r++) {
+            if (!mark[r] && !all) continue;
+            memcpy(d->Ac + (size_t)nk * n, A + (size_t)r * n, sizeof(double) * (size_t)n);
+            d->buc[ms + nk] = bu[r]; d->blc[ms + nk] = bl[r]; d->sensec[ms + nk] = sense[r];
+            keep[nk++] = r;
+        }
+        d->qp.m = ms + nk;
+        d->qp.A = d->Ac;
+        d->qp.bupper = d->buc; d->qp.blower = d->blc; d->qp.sense = d->sensec;
+        d->res.lam = d->lamc;
+        flag = solve_qp(d);
+        iters += info[1];
+        if (flag != 0) break;
+        /* the answer's working set, for the next round's warm start */
+        memcpy(d->sense_full, w->sense, sizeof(int) * (size_t)ms);
+        for (j = 0; j < nk; j++) sense[keep[j]] = w->sense[ms + j];
+        if (all) break;
+        int violated = 0;
+        for (r = 0; r < mA; r++) {
+            if (mark[r]) continue;
+            const double ax = dot4(A + (size_t)r * n, x, n);
+            if (ax > bu[r] + tol || ax < bl[r] - tol) { mark[r] = 1; violated++; }
+        }
+        if (!violated) break;
+    }
+    info[1] = iters;
+    info[3] = nk;
+    info[4] = round + 1;
+    if (flag == 0) {
+        memcpy(d->lam_full, d->lamc, sizeof(double) * (size_t)ms);
+        memset(d->lam_full + ms, 0, sizeof(double) * (size_t)mA);
+        for (j = 0; j < nk; j++) d->lam_full[ms + keep[j]] = d->lamc[ms + j];
+    }
+    use_full(d);
+    return flag;
+}
+
+/* One QP: condense (blocked problems), then DAQP on it (solve_qp), its general rows screened
+   (screened_solve) once the workspace is set up and where d->reach > 0. 0 when x and lam hold
+   an answer (optimal, or the iteration cap's), else -1; info = (exit flag, iterations, failed
+   part: 0 none, 1 condensing, 2 setup, 3 update, 4 solve; general rows DAQP solved with,
+   rounds) */
+int mpc_daqp_step(void *h)
+{
+    mpc_daqp *d = h;
+    DAQPWorkspace *w = &d->work;
+    int *info = d->info, i, flag;
+    info[0] = info[1] = info[2] = info[3] = info[4] = 0;
+    if (d->condense && mpc_condense(d->condense) != 0) { info[2] = 1; return -1; }
+    if (d->sense_f)
+        for (i = 0; i < d->m_full; i++) d->sense_full[i] = (int)d->sense_f[i];
+    /* a workspace set up on a diagonal Hessian (DAQP's RinvD, no Rinv): casadi's update_Rinv
+       crashes on it (NMPC with N = 1: a 1 x 1 H), so it is set up anew, which is cheap there */
+    if (d->ready && !w->Rinv) release(d);
+    if (d->ready && d->reach > 0 && d->m_full > d->qp.ms) {
+        flag = screened_solve(d);
+    } else {
+        use_full(d);
+        flag = solve_qp(d);
+        info[3] = d->m_full - d->qp.ms;
+        info[4] = 1;
+    }
+    if (flag == 0) {
+        double s = 0;
+        for (i = 0; i < d->qp.n; i++) s += d->res.x[i] * d->res.x[i];
+        d->last_step = sqrt(s);
+    }
+    return flag;
 }
 
 /* The layout check: a QP of known answer set up and solved through this file's view of
@@ -920,6 +1056,7 @@ def _build_daqp() -> tuple[ctypes.CDLL | None, str]:
                             ("mpc_daqp_fast_update", None, [ctypes.c_int]),
                             ("mpc_daqp_new", vp, [vp, vp, vp]),
                             ("mpc_daqp_step", ctypes.c_int, [vp]),
+                            ("mpc_daqp_screen", None, [vp, ctypes.c_double]),
                             ("mpc_daqp_free", None, [vp])):
         fn = getattr(lib, name)
         fn.restype, fn.argtypes = res, args
@@ -972,6 +1109,14 @@ def daqp_settings(options: dict) -> np.ndarray:
     return values
 
 
+#: Row screening's default step length factor (:attr:`DaqpWorkspace.screen_reach`): rows that
+#: a step twice as long as the last one could not take to a bound are left out of DAQP's
+#: first solve.
+SCREEN_REACH = 2.0
+#: Solves of a screened step before the last, which has every row (``SCREEN_ROUNDS`` in
+#: :data:`DAQP_SOURCE`).
+SCREEN_ROUNDS = 4
+
 #: Environment variable selecting the DAQP path: ``c`` (default: :func:`daqp_library`) or
 #: ``python`` (the Python daqp package; also the fallback).
 DAQP_ENV = "CRANE_PIN_DAQP"
@@ -1000,6 +1145,8 @@ class DaqpWorkspace:
         ``sense`` as float64 (a CasADi output), copied into ``sense`` at each step; or ``None``.
     condensed
         A :class:`CondensedQP` writing this QP: condensed in the same call; or ``None``.
+    screen_reach
+        Row screening's step length factor (:attr:`screen_reach`; ``0``: none).
 
     The step returns 0 when ``x`` and ``lam`` hold an answer: optimal, or DAQP's iteration cap's
     (:attr:`exitflag` -4; casadi's DAQP has no time limit, the cap bounds the time); the caller
@@ -1009,7 +1156,8 @@ class DaqpWorkspace:
     def __init__(self, lib: ctypes.CDLL, H: np.ndarray, f: np.ndarray, A: np.ndarray,
                  bupper: np.ndarray, blower: np.ndarray, sense: np.ndarray, x: np.ndarray,
                  lam: np.ndarray, settings: np.ndarray, sense_f: np.ndarray | None = None,
-                 condensed: CondensedQP | None = None) -> None:
+                 condensed: CondensedQP | None = None,
+                 screen_reach: float = SCREEN_REACH) -> None:
         n, m = f.size, bupper.size
         want = {"H": (H, n * n, float), "f": (f, n, float), "A": (A, (m - n) * n, float),
                 "bupper": (bupper, m, float), "blower": (blower, m, float),
@@ -1022,7 +1170,7 @@ class DaqpWorkspace:
                 raise ControllerError(f"DAQP workspace: {name} must be {size} contiguous "
                                       f"{np.dtype(dtype).name}, got {a.size} {a.dtype}")
         self._lib = lib
-        self.info = np.zeros(3, dtype=np.intc)
+        self.info = np.zeros(5, dtype=np.intc)
         self._dims = np.array([n, m, n], dtype=np.intc)
         ptr = [H, f, A, bupper, blower, sense, sense_f, x, lam, self.info]
         self._keep = (ptr, settings, condensed)
@@ -1034,6 +1182,38 @@ class DaqpWorkspace:
             raise MemoryError("DAQP workspace")
         self._free = lib.mpc_daqp_free
         self.step = functools.partial(lib.mpc_daqp_step, self._handle)
+        self.screen_reach = screen_reach
+
+    @property
+    def screen_reach(self) -> float:
+        """Row screening's step length factor (``0``: DAQP gets every general row).
+
+        After the first step, DAQP solves on the general rows in the warm start's working set,
+        the equalities and the rows whose slack at ``V = 0`` is below ``|A_r|₂ · reach ·
+        |V_prev|₂`` (``V_prev`` the last answer); every other row is then evaluated at the
+        answer and the violated ones join for another solve (at most
+        :data:`SCREEN_ROUNDS`, the last with every row). An answer that violates no dropped
+        row is the full QP's answer (the dropped rows inactive with zero multipliers), so
+        the factor moves the time, not the answer."""
+        return self._screen_reach
+
+    @screen_reach.setter
+    def screen_reach(self, value: float) -> None:
+        value = float(value)
+        if not value >= 0:
+            raise ControllerError(f"DAQP workspace: screen_reach must be >= 0, got {value}")
+        self._screen_reach = value
+        self._lib.mpc_daqp_screen(self._handle, value)
+
+    @property
+    def kept_rows(self) -> int:
+        """General rows DAQP solved the last step's QP with (after screening)."""
+        return int(self.info[3])
+
+    @property
+    def rounds(self) -> int:
+        """Solves of the last step (``1`` unless a screened row was violated)."""
+        return int(self.info[4])
 
     @property
     def exitflag(self) -> int:

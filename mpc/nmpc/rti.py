@@ -73,6 +73,7 @@ from crane_pin.simulation.compiled import DRIVER_FLAGS
 from crane_pin.symbolic.codegen import compile_function
 from mpc.nmpc.condensing import (
     DAQP_ENV,
+    SCREEN_REACH,
     CondensedQP,
     DaqpWorkspace,
     ExpandedStep,
@@ -1220,6 +1221,8 @@ class _DaqpRuntime:
         if self.c_lib is None and np.isfinite(sqp.max_wall_ms):
             settings["time_limit"] = sqp.max_wall_ms / 1e3
         settings.update(sqp._qp_options or {})
+        # row screening is the C path's (the Python daqp package gets every row)
+        self.screen_reach = _screen_reach(settings.pop("screen_reach", SCREEN_REACH))
         if self.c_lib is not None:
             self._c_settings = daqp_settings(settings)  # unknown names refused here
         else:
@@ -1277,7 +1280,7 @@ class _DaqpRuntime:
             self.model = DaqpWorkspace(self.c_lib, self.H, self.g, self.A, self.bu, self.bl,
                                        self.sense, self.x, self.lam, self._c_settings,
                                        self.sense_f if self._cqp is None else None,
-                                       self._cqp)
+                                       self._cqp, self.screen_reach)
             return
         model = _daqp().Model()
         flag, _ = model.setup(self.H, self.g, self.A, self.bu, self.bl, self.sense)
@@ -1327,6 +1330,18 @@ class _DaqpRuntime:
         self.lam[:] = info["lam"]
         self._post()
         return True
+
+
+def _screen_reach(value) -> float:
+    """``qp_options["screen_reach"]`` checked: a number >= 0."""
+    try:
+        reach = float(value)
+    except (TypeError, ValueError):
+        reach = math.nan
+    if not reach >= 0 or not math.isfinite(reach):
+        raise ControllerError(f"qp_options 'screen_reach' (DAQP's row screening) must be a "
+                              f"finite number >= 0 (0: no screening), got {value!r}")
+    return reach
 
 
 def _daqp_c_library():
