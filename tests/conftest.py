@@ -79,6 +79,7 @@ SLOW_TESTS: dict[str, dict[str, float]] = {
         'test_a_failed_layout_check_or_build_falls_back_to_the_python_package[build]': 1.3,
         'test_a_failed_layout_check_or_build_falls_back_to_the_python_package[layout]': 1.3,
         'test_a_failed_layout_check_or_build_falls_back_to_the_python_package[constants]': 1.2,
+        'test_the_layout_check_runs_in_a_child_and_its_answer_is_cached': 3.9,
     },
     'test_daqp_screen.py': {
         'test_the_2d_closed_loop_is_the_same_with_and_without_screening': 2.7,

@@ -319,3 +319,36 @@ def test_settings_hold_from_the_setup_and_a_diagonal_hessian_is_updated(lib):
     ctl = NMPC(_crane_ocp(1), "sqp-rti")  # one QP variable: a 1 x 1 Hessian
     _closed_loop(ctl, 3)
     assert ctl.stats.fallbacks == 0
+
+
+def test_the_layout_check_runs_in_a_child_and_its_answer_is_cached(monkeypatch, tmp_path, lib):
+    import subprocess
+    import sys
+
+    import crane_pin.symbolic.codegen as codegen
+
+    # a fresh cache: the library is built there and checked by a child process
+    monkeypatch.setattr(codegen, "default_cache_dir", lambda: tmp_path)
+    monkeypatch.setattr(condensing, "_DAQP", {})
+    runs = []
+    real_run = subprocess.run
+
+    def counted(*args, **kw):  # the child's runs (gcc's go through subprocess.run too)
+        if args[0][:2] == [sys.executable, "-c"]:
+            runs.append(args[0])
+        return real_run(*args, **kw)
+
+    monkeypatch.setattr(condensing.subprocess, "run", counted)
+    assert condensing.daqp_library() is not None
+    assert len(runs) == 1
+    cached = list(tmp_path.glob("mpc_daqp_*.check_*.json"))
+    assert len(cached) == 1
+    monkeypatch.setattr(condensing, "_DAQP", {})  # a new process: the answer from the cache
+    assert condensing.daqp_library() is not None and len(runs) == 1
+    # a library whose structs crash the check: the child dies, the caller falls back and lives
+    cached[0].unlink()
+    monkeypatch.setattr(condensing, "_CHECK_CHILD", "import os; os.abort()")
+    monkeypatch.setattr(condensing, "_DAQP", {})
+    with pytest.warns(UserWarning, match="crashed its child process .signal 6"):
+        assert condensing.daqp_library() is None
+    assert not list(tmp_path.glob("mpc_daqp_*.check_*.json"))  # a failure is not cached

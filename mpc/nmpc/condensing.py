@@ -32,8 +32,8 @@ DAQP (the dense QP's solver) is called through its C API from the same library
 (:data:`DAQP_SOURCE`, :class:`DaqpWorkspace`): one :mod:`ctypes` call condenses (blocked problems)
 and updates and solves DAQP's workspace on these arrays, ``x`` and ``lam`` written where the
 expansion reads them. casadi ships DAQP (``libdaqp.so`` and its headers); the library is
-compiled against those headers, its view of DAQP's structs checked at load time on a QP of known
-answer, and where that fails (or with ``CRANE_PIN_DAQP=python``) :mod:`mpc.nmpc.rti` solves with
+compiled against those headers, its view of DAQP's structs checked once (in a child process,
+cached) on a QP of known answer, and where that fails (or with ``CRANE_PIN_DAQP=python``) :mod:`mpc.nmpc.rti` solves with
 the Python ``daqp`` package instead. The LDP transform of each update (the Hessian's factor and
 inverse, ``M = A R⁻¹``) and the warm start's working-set factorisation are done by this file's
 own loops where DAQP's are scalar dependent chains, checked against DAQP's own at load time."""
@@ -43,7 +43,11 @@ from __future__ import annotations
 import ctypes
 import functools
 import hashlib
+import json
 import math
+import os
+import subprocess
+import sys
 import threading
 import warnings
 from pathlib import Path
@@ -1020,8 +1024,10 @@ def daqp_library() -> ctypes.CDLL | None:
     the key holds casadi's version and the headers' hash) with the DAQP functions loaded, or
     ``None`` with a warning (once per process) when it cannot be built or loaded, or when its
     view of DAQP's structs or constants disagrees with the library (the workspace's layout
-    depends on how DAQP was built: the check solves a QP of known answer through that view);
-    the caller then solves with the Python ``daqp`` package."""
+    depends on how DAQP was built: the check solves a QP of known answer through that view, in
+    a child process, so that a mismatch that crashes it does not crash the caller; its answer
+    is cached beside the library, keyed by ``libdaqp.so``'s digest); the caller then solves
+    with the Python ``daqp`` package."""
     with _LOCK:
         if "lib" not in _DAQP:
             lib, why = _build_daqp()
@@ -1047,12 +1053,12 @@ def _build_daqp() -> tuple[ctypes.CDLL | None, str]:
         lib = ctypes.CDLL(str(path))
     except (SymbolicError, OSError) as exc:
         return None, f"the C code could not be built: {exc}"
+    checks = _layout_checks(path, so)
+    if "error" in checks:
+        return None, checks["error"]
     vp = ctypes.c_void_p
     for name, res, args in (("mpc_daqp_load", ctypes.c_int, [ctypes.c_char_p, ctypes.c_char_p,
                                                              ctypes.c_int]),
-                            ("mpc_daqp_constants", None, [vp]),
-                            ("mpc_daqp_selftest", None, [vp]),
-                            ("mpc_daqp_check_update", ctypes.c_double, []),
                             ("mpc_daqp_fast_update", None, [ctypes.c_int]),
                             ("mpc_daqp_new", vp, [vp, vp, vp]),
                             ("mpc_daqp_step", ctypes.c_int, [vp]),
@@ -1063,25 +1069,82 @@ def _build_daqp() -> tuple[ctypes.CDLL | None, str]:
     err = ctypes.create_string_buffer(512)
     if lib.mpc_daqp_load(str(so).encode(), err, len(err)) != 0:
         return None, f"loading {so}: {err.value.decode(errors='replace')}"
-    const = np.zeros(len(DAQP_CONSTANTS), dtype=np.intc)
-    lib.mpc_daqp_constants(const.ctypes.data)
-    if tuple(const.tolist()) != DAQP_CONSTANTS:
-        return None, (f"DAQP's exit flags / update masks {tuple(const.tolist())} are not the "
+    const = tuple(int(c) for c in checks["constants"])
+    if const != DAQP_CONSTANTS:
+        return None, (f"DAQP's exit flags / update masks {const} are not the "
                       f"expected {DAQP_CONSTANTS} (constants.h of casadi {ca.__version__})")
-    out = np.zeros(9)
-    lib.mpc_daqp_selftest(out.ctypes.data)
+    out = np.array(checks["selftest"], dtype=float)
     if not out[0] >= 0 or not np.allclose(out[1:], DAQP_SELFTEST, rtol=1e-9, atol=1e-9):
         return None, (f"the layout check failed (setup flag, iter_limit, primal_tol, exit flag, "
                       f"x, lam = {out.tolist()}, expected a flag >= 0 and {DAQP_SELFTEST}): the "
                       f"DAQPWorkspace of {so} is not that of its headers")
     # the own LDP update and activation only where they give DAQP's numbers
-    worst = lib.mpc_daqp_check_update()
+    worst = float(checks["update"])
     lib.mpc_daqp_fast_update(int(worst <= UPDATE_CHECK_TOL))
     if not worst <= UPDATE_CHECK_TOL:
         warnings.warn(f"DAQP's C path: its own LDP update and activation differ from DAQP's "
                       f"by {worst:.1e} (relative; casadi {ca.__version__}); using DAQP's update",
                       stacklevel=3)
     return lib, ""
+
+
+#: The layout check's child process (argv: our library, libdaqp.so): DAQP's constants, the QP
+#: of known answer solved through our view of DAQP's structs, and the own update against
+#: DAQP's, printed as JSON. A library whose structs differ from its headers could crash the
+#: process that reads them: this one, not the controller's.
+_CHECK_CHILD = r"""
+import ctypes, json, sys
+lib = ctypes.CDLL(sys.argv[1])
+lib.mpc_daqp_load.argtypes = [ctypes.c_char_p, ctypes.c_char_p, ctypes.c_int]
+lib.mpc_daqp_check_update.restype = ctypes.c_double
+err = ctypes.create_string_buffer(512)
+if lib.mpc_daqp_load(sys.argv[2].encode(), err, 512) != 0:
+    print(json.dumps({"error": "loading " + sys.argv[2] + ": "
+                      + err.value.decode(errors="replace")}))
+    sys.exit(0)
+const, out = (ctypes.c_int * 8)(), (ctypes.c_double * 9)()
+lib.mpc_daqp_constants(const)
+lib.mpc_daqp_selftest(out)
+print(json.dumps({"constants": list(const), "selftest": list(out),
+                  "update": lib.mpc_daqp_check_update()}))
+"""
+#: Seconds the layout check's child may take.
+CHECK_TIMEOUT = 60.0
+
+
+def _layout_checks(path: Path, so: Path) -> dict:
+    """The layout check's answers for our library ``path`` on casadi's ``so``, from the cache
+    beside ``path`` (keyed by the digest of ``so``) or a child process (:data:`_CHECK_CHILD`);
+    ``{"error": why}`` when the child crashed, hung or printed no answer."""
+    digest = hashlib.sha256(so.read_bytes()).hexdigest()[:20]
+    cache = path.with_name(f"{path.stem}.check_{digest}.json")
+    try:
+        return json.loads(cache.read_text())
+    except (OSError, ValueError):
+        pass
+    try:
+        run = subprocess.run([sys.executable, "-c", _CHECK_CHILD, str(path), str(so)],
+                             capture_output=True, text=True, timeout=CHECK_TIMEOUT)
+    except (OSError, subprocess.TimeoutExpired) as exc:
+        return {"error": f"the layout check's child process failed: {exc}"}
+    if run.returncode != 0:
+        how = (f"signal {-run.returncode}" if run.returncode < 0
+               else f"exit status {run.returncode}")
+        tail = run.stderr.strip().splitlines()[-1:] or [""]
+        return {"error": f"the layout check crashed its child process ({how}; {tail[0]}): "
+                         f"DAQP's structs in {so} are not those of its headers"}
+    try:
+        checks = json.loads(run.stdout.strip().splitlines()[-1])
+    except (ValueError, IndexError):
+        return {"error": f"the layout check's child printed no answer: {run.stdout[-200:]!r}"}
+    if "error" not in checks:  # a verdict of this library on this libdaqp.so: kept
+        partial = cache.with_name(f".{cache.name}.{os.getpid()}")
+        try:
+            partial.write_text(json.dumps(checks))
+            os.replace(partial, cache)
+        except OSError:
+            pass  # a read-only cache: checked again in the next process
+    return checks
 
 
 def daqp_settings(options: dict) -> np.ndarray:
