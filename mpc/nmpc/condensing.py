@@ -33,10 +33,12 @@ DAQP (the dense QP's solver) is called through its C API from the same library
 and updates and solves DAQP's workspace on these arrays, ``x`` and ``lam`` written where the
 expansion reads them. casadi ships DAQP (``libdaqp.so`` and its headers); the library is
 compiled against those headers, its view of DAQP's structs checked once (in a child process,
-cached) on a QP of known answer, and where that fails (or with ``CRANE_PIN_DAQP=python``) :mod:`mpc.nmpc.rti` solves with
-the Python ``daqp`` package instead. The LDP transform of each update (the Hessian's factor and
-inverse, ``M = A R⁻¹``) and the warm start's working-set factorisation are done by this file's
-own loops where DAQP's are scalar dependent chains, checked against DAQP's own at load time."""
+cached) on a QP of known answer, and where that fails (or with ``CRANE_PIN_DAQP=python``)
+:mod:`mpc.nmpc.rti` solves with the Python ``daqp`` package instead. The LDP transform of
+each update (the Hessian's factor and inverse, ``M = A R⁻¹``) and the warm start's working-set
+factorisation are done by this file's own loops where DAQP's are scalar dependent chains,
+checked against DAQP's own at load time. After the first step DAQP solves on the general rows
+that could be active (:attr:`DaqpWorkspace.screen_reach`), the others checked at the answer."""
 
 from __future__ import annotations
 
@@ -143,6 +145,11 @@ int mpc_condense(void **p)
     const int *d = (const int *)p[0];
     const int N = d[0], nx = d[1], nv = d[2], nc = d[4], nf = d[5], nV = d[6], ns = d[8];
     const int nrow = d[7], nu = d[11], nUc = d[12]; /* inputs of v_k, input columns of V */
+    /* the states A_k acts on: A_k's other rows and columns are zero (the augmented previous
+       input u_{k-1} enters no dynamics and follows from B_k alone), rounded up to whole blocks
+       of 4 rows of gemm_acc (its leftover rows run one at a time: 10 of the 4-rope block's 12
+       states were slower than 12) */
+    const int nxd = d[3] > 0 && ((d[3] + 3) & ~3) < nx ? (d[3] + 3) & ~3 : nx;
     const int *ublk = (const int *)p[1], *fin = (const int *)p[2], *lamidx = (const int *)p[3];
     const int *scol = (const int *)p[24]; /* column of stage k's first slack */
     const double *st = (const double *)p[4], *term = (const double *)p[5];
@@ -172,9 +179,15 @@ int mpc_condense(void **p)
         const double *Gk = G + (size_t)k * gs, *ek = E + (size_t)k * nx;
         double *Gn = G + (size_t)(k + 1) * gs, *en = E + (size_t)(k + 1) * nx;
         memset(Gn, 0, sizeof(double) * (size_t)gs);
+        const double *Ad = Ak; /* A_k's leading nxd x nxd block, contiguous */
+        if (nxd < nx) {
+            for (c = 0; c < nxd; c++)
+                for (r = 0; r < nxd; r++) Ta[r + c * nxd] = Ak[r + c * nx];
+            Ad = Ta;
+        }
         for (r = 0; r < nx; r++) en[r] = bk[r];
-        gemm_acc(nx, ncol, nx, Ak, Gk, nx, Gn, nx);
-        gemm_acc(nx, 1, nx, Ak, ek, nx, en, nx);
+        gemm_acc(nxd, ncol, nxd, Ad, Gk, nx, Gn, nx);
+        gemm_acc(nxd, 1, nxd, Ad, ek, nx, en, nx);
         for (a = 0; a < nu; a++)
             for (r = 0; r < nx; r++) Gn[r + (ublk[k] * nu + a) * nx] += Bk[r + a * nx];
         ncol = (ublk[k] + 1) * nu;
@@ -212,11 +225,11 @@ int mpc_condense(void **p)
         gemm_acc(nu, nck, nx, Ts, Gk, nx, H + off, nV);
         /* Λ_k = A_kᵀ Λ_{k+1} + Q_k G_k + S_kᵀ E_k;  μ_k = A_kᵀ μ_{k+1} + Q_k e_k + q_k */
         for (r = 0; r < nx; r++) mu2[r] = qk[r];
-        for (c = 0; c < nx; c++)
-            for (r = 0; r < nx; r++) Ta[c + r * nx] = Ak[r + c * nx];
+        for (c = 0; c < nxd; c++)
+            for (r = 0; r < nxd; r++) Ta[c + r * nxd] = Ak[r + c * nx];
         memset(Lam2, 0, sizeof(double) * (size_t)nx * nl);
-        gemm_acc(nx, nl, nx, Ta, Lam, nx, Lam2, nx);
-        gemm_acc(nx, 1, nx, Ta, mu, nx, mu2, nx);
+        gemm_acc(nxd, nl, nxd, Ta, Lam, nx, Lam2, nx);
+        gemm_acc(nxd, 1, nxd, Ta, mu, nx, mu2, nx);
         /* + Q_k [G_k, e_k] */
         gemm_acc(nx, nck, nx, Qk, Gk, nx, Lam2, nx);
         gemm_acc(nx, 1, nx, Qk, ek, nx, mu2, nx);
@@ -1330,6 +1343,9 @@ class CondensedQP:
         Where ``x̃(t)`` and ``x̄_0`` start in ``z``.
     H, g, A, bu, bl, sense
         Outputs in DAQP's layout (``A`` row-major (nrow, nV), bounds ``[simple; general]``).
+    nx_dynamic
+        The leading states ``A_k`` acts on (the model's, before the augmented previous input),
+        ``None``: all; ``A_k``'s other rows and columns must be zero (they are skipped).
 
     The slacks must not enter the dynamics nor couple with the state in the cost (``B_k``'s
     slack columns, ``S_k``'s slack rows zero), as in :class:`mpc.nmpc.transcription.
@@ -1339,7 +1355,8 @@ class CondensedQP:
     def __init__(self, dims: tuple[int, ...], input_block, slack_column, fin, lamidx,
                  stages: np.ndarray, term: np.ndarray, z: np.ndarray, bounds: tuple,
                  x0_offset: int, w0_offset: int, H: np.ndarray, g: np.ndarray, A: np.ndarray,
-                 bu: np.ndarray, bl: np.ndarray, sense: np.ndarray) -> None:
+                 bu: np.ndarray, bl: np.ndarray, sense: np.ndarray,
+                 nx_dynamic: int | None = None) -> None:
         self._lib = library()
         N, nx, nv, nu, nc, nf, nV, nrow = dims
         n_in = (int(np.max(input_block)) + 1) * nu
@@ -1347,8 +1364,8 @@ class CondensedQP:
         if stages.shape != (ns, N) or not stages.flags.f_contiguous:
             raise ControllerError(f"condensing: stage data must be ({ns}, {N}) column-major")
         self._keep = [
-            np.array([N, nx, nv, 0, nc, nf, nV, nrow, ns, x0_offset, w0_offset, nu, n_in],
-                     dtype=np.intc),
+            np.array([N, nx, nv, nx if nx_dynamic is None else nx_dynamic, nc, nf, nV, nrow,
+                      ns, x0_offset, w0_offset, nu, n_in], dtype=np.intc),
             np.ascontiguousarray(input_block, dtype=np.intc),
             np.ascontiguousarray(fin if len(fin) else [0], dtype=np.intc),
             np.ascontiguousarray(lamidx, dtype=np.intc),

@@ -1198,7 +1198,7 @@ class _DaqpRuntime:
                 cspec["dims"], cspec["input_block"], cspec["slack_column"], cspec["fin"],
                 cspec["lamidx"], stages, term,
                 self.z, cspec["bounds"], cspec["x0_offset"], cspec["w0_offset"], h, g, at, bu,
-                bl, self.sense)
+                bl, self.sense, nx_dynamic=tr.ocp.nx)
         self._cqp = self._condense  # the C step condenses on its pointers
         if post is None:  # the C expansion on the condensing's stage columns
             self.out = np.zeros(2 * tr.nw + tr.ng + 3)
