@@ -10,6 +10,8 @@
   against the CasADi SX Jacobian of the same RK4 map, per shooting interval and per horizon;
 * fallbacks (late solves, backup QPs) of the shipyard gantry on the README gust run and on Kaimal
   turbulence under every forecaster;
+* the hard cases on the realistic forecaster: the 2- and 4-rope blocks and the 8-link chain (and
+  the one-rope gantry) in a gust, in turbulence and from a start that swings every mode;
 * the closed-loop quality targets (residual sway cut, hold error cut, INTECO move).
 
 Prints tables and writes benchmarks/results/crane_mpc.json.
@@ -173,6 +175,58 @@ def forecast_fallbacks(kind: str, duration: float) -> list[dict]:
     return rows
 
 
+#: The hard cases' gust: the README gust's step, early enough for a 30 s run.
+HARD_GUST = "const:12,gust:0:+6:t0=5:rise=4"
+
+
+def _all_modes_start(crane) -> tuple[dict[str, float], dict[str, float]]:
+    """A start that swings every mode: a multi-rope block displaced in x and y and set
+    twisting (a yaw rate: a finite yaw with a displaced block does not close rigid parallel
+    ropes), every other rope joint at its own angle (both planes; the chain's link modes)."""
+    names = [crane.joint_names[crane.q_index(j)] for j in crane.roles.rope_joints]
+    if "block_yaw" in crane.joint_names:
+        return {"block_x": 0.3, "block_y": -0.2}, {"block_x": 0.05, "block_yaw": -0.02}
+    rng = np.random.default_rng(7)
+    return {n: float(rng.uniform(-0.1, 0.1)) for n in names}, {}
+
+
+def hard_cases(duration: float) -> list[dict]:
+    """The cranes beyond the one-rope gantry on the realistic forecaster (persistence): the 2-
+    and 4-rope blocks and the 8-link chain (its automatic model; the chain's full twin on the
+    gust too) moving 10 m in a gust (:data:`HARD_GUST`), in Kaimal turbulence (12 m/s, I = 15 %,
+    seed 3) and from a start that swings every mode (:func:`_all_modes_start`, steady 12 m/s):
+    solve times, fallbacks, violations, the hook's distance from the target at the end."""
+    rows = []
+    cases = [(name, "auto", case) for name in ("shipyard_gantry", "shipyard_gantry_2rope",
+                                               "shipyard_gantry_4rope", "shipyard_gantry_chain")
+             for case in ("gust", "turbulence", "all-modes start")]
+    cases.append(("shipyard_gantry_chain", "twin", "gust"))
+    target = [10.0, 0.0]
+    for name, model, case in cases:
+        crane = load(name)
+        q0 = v0 = None
+        if case == "gust":
+            wind = parse_wind_spec(HARD_GUST)
+        elif case == "turbulence":
+            wind = TurbulentWind(12.0, 0.15, seed=3, duration=duration + 30.0)
+        else:
+            wind = ConstantWind(12.0)
+            q0, v0 = _all_modes_start(crane)
+        ctrl = CraneMPC(crane, target, forecast="persistence", model=model)
+        traj = simulate(crane, ctrl, wind, duration=duration, q0=q0, v0=v0)
+        s = ctrl.summary()
+        stats = closed_loop_stats(traj, crane, target)
+        rows.append({"crane": name, "model": ctrl.model.name, "case": case,
+                     **s["solve_time_ms"], "cpu_median": s["solve_cpu_ms"]["median"],
+                     "cpu_p99": s["solve_cpu_ms"]["p99"], "cpu_max": s["solve_cpu_ms"]["max"],
+                     "solves": s["solves"], "fallbacks": s["fallbacks"], "late": s["late"],
+                     "violations": stats["constraint_violations"],
+                     "arrival_time_s": stats["arrival_time_s"],
+                     "final_hook_error_m": float(np.linalg.norm(traj.hook[-1, :2]
+                                                                - np.asarray(target)))})
+    return rows
+
+
 def quality() -> tuple[dict, list[dict]]:
     """The closed-loop quality targets: residual sway cut vs the trapezoid on the transport,
     hold error cut vs LQR at resonance, and the INTECO point-to-point move."""
@@ -251,6 +305,17 @@ def main() -> None:
               f"{r['fallbacks']:>6}{r['violations']:>5}{field:>10.2f}")
     print("(field max: the most one call spent reading the simulation's true field for the "
           "forecaster, left out of its times)")
+    hard = hard_cases(30.0 if args.quick else 60.0)
+    print(f"\n{'crane':<24}{'model':<32}{'case':<17}{'median':>8}{'p99':>8}{'max':>8}"
+          f"{'cpu med':>8}{'late':>5}{'fallb':>6}{'viol':>5}{'arrive':>7}{'hook err':>9}")
+    for r in hard:
+        arrive = "never" if r["arrival_time_s"] is None else f"{r['arrival_time_s']:.1f}"
+        print(f"{r['crane']:<24}{r['model']:<32}{r['case']:<17}{r['median']:>8.2f}"
+              f"{r['p99']:>8.2f}{r['max']:>8.2f}{r['cpu_median']:>8.2f}{r['late']:>5}"
+              f"{r['fallbacks']:>6}{r['violations']:>5}{arrive:>7}"
+              f"{r['final_hook_error_m']:>9.3f}")
+    print("(persistence forecast; arrive [s]; hook err: the hook's horizontal distance from the "
+          "target at the end [m])")
     ship = rows[0]
     chain_twin = next((r for r in rows if r["crane"].endswith("chain")
                        and r["model"].startswith("twin")), None)
@@ -289,7 +354,8 @@ def main() -> None:
           f"{load_after[0]:.2f} on {os.cpu_count()} cores")
     result = {"quick": args.quick, "load_average_before_after": [load_before[0], load_after[0]],
               "solve_times_ms": rows, "chain_linearisation": lin,
-              "forecast_fallbacks": fallbacks, "targets_ms": TARGETS, "measured_ms": measured,
+              "forecast_fallbacks": fallbacks, "hard_cases": hard, "targets_ms": TARGETS,
+              "measured_ms": measured,
               "targets_met": met}
     if not args.quick:
         targets, qrows = quality()

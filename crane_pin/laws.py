@@ -28,6 +28,7 @@ CasADi (CasADi is loaded when a CasADi argument first arrives).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from functools import cache
@@ -317,6 +318,16 @@ def chord_angles(offset: np.ndarray, rate: np.ndarray) -> tuple[np.ndarray, np.n
     ``a`` is :func:`sway_angles`'s first angle; ``tan c = tan(sway_y) cos a``.
     """
     d, dd = offset, rate
+    if np.ndim(d) == 1 and np.ndim(dd) == 1:
+        # one offset (a controller's state map, every step): the same formulas on floats, a
+        # tenth of the time of numpy's scalar operations
+        (x, y, z), (xd, yd, zd) = np.asarray(d, float).tolist(), np.asarray(dd, float).tolist()
+        r2 = x * x + z * z
+        if r2 > 0.0:  # else numpy's inf / nan (a horizontal rope along y), not an exception
+            r = math.sqrt(r2)
+            r_dot = (x * xd + z * zd) / r
+            return (np.array([math.atan2(x, -z), math.atan2(y, r)]),
+                    np.array([(x * zd - z * xd) / r2, (r * yd - y * r_dot) / (r2 + y * y)]))
     rho2 = d[0] ** 2 + d[2] ** 2
     rho = np.sqrt(rho2)
     rho_dot = (d[0] * dd[0] + d[2] * dd[2]) / rho

@@ -327,6 +327,22 @@ def test_chord_angles_closed_form_rates_and_uses(gantry, monkeypatch):
     assert not np.allclose(twice[1], base[1]), "multi-rope state"
 
 
+def test_chord_angles_of_one_offset_equal_the_vectorised_law():
+    # one offset takes a float path (a controller's state map calls it every step)
+    rng = np.random.default_rng(4)
+    d, dd = rng.standard_normal((3, 50)), rng.standard_normal((3, 50))
+    d[2] = -np.abs(d[2]) - 0.1
+    angles, rates = laws.chord_angles(d, dd)
+    for k in range(50):
+        a1, r1 = laws.chord_angles(d[:, k], dd[:, k])
+        np.testing.assert_allclose(a1, angles[:, k], rtol=0, atol=1e-15)
+        np.testing.assert_allclose(r1, rates[:, k], rtol=1e-14, atol=1e-15)
+    # a rope along y (no x-z extent): numpy's inf / nan as before, not a ZeroDivisionError
+    with np.errstate(divide="ignore", invalid="ignore"):
+        a0, r0 = laws.chord_angles(np.array([0.0, 1.0, 0.0]), np.array([0.1, 0.0, 0.1]))
+    assert a0[1] == pytest.approx(np.pi / 2) and not np.all(np.isfinite(r0))
+
+
 def test_every_sway_use_calls_the_law(gantry, monkeypatch):
     from crane_pin.analysis.outputs import output_jacobian
     from crane_pin.simulation.compiled import crane_outputs_sx

@@ -80,6 +80,18 @@ class PendulumMoments:
         return self.inertia / self.first
 
 
+
+def point_velocity(data: pin.Data, joint: int, point: np.ndarray) -> np.ndarray:
+    """World velocity [m/s] of ``point`` [m] (in ``joint``'s frame) after
+    ``pin.forwardKinematics(model, data, q, v)``: the joint's LOCAL twist moved to the point, in
+    world axes, ``R (v + ω × p)``. The cross product written out: ``np.cross`` on one 3-vector
+    costs ~85 µs (numpy 2), Pinocchio's ``SE3.actInv`` of the twist ~20 µs, and controllers
+    call this at every step."""
+    twist = data.v[joint]
+    (wx, wy, wz), (px, py, pz) = twist.angular.tolist(), np.asarray(point, float).tolist()
+    arm = np.array([wy * pz - wz * py, wz * px - wx * pz, wx * py - wy * px])
+    return data.oMi[joint].rotation @ (twist.linear + arm)
+
 class Crane:
     """A crane loaded into Pinocchio (see :func:`crane_pin.load`).
 
@@ -285,10 +297,7 @@ class Crane:
         return laws.chord_angles(d, dd)
 
     def _point_velocity(self, joint: int, point: np.ndarray) -> np.ndarray:
-        """World velocity [m/s] of ``point`` (joint frame) after ``forwardKinematics(q, v)``:
-        the joint's LOCAL twist moved to the point, in world axes, ``R (v + ω × p)``."""
-        twist = pin.SE3(np.eye(3), np.asarray(point, dtype=float)).actInv(self._data.v[joint])
-        return self._data.oMi[joint].rotation @ twist.linear
+        return point_velocity(self._data, joint, point)
 
     def rope_length(self, q: np.ndarray) -> float:
         """Straight-line distance from the suspension point to the hook [m]."""

@@ -41,6 +41,7 @@ definition) as CasADi Functions of ``x``, and maps the plant state ``(q, v)`` to
 
 from __future__ import annotations
 
+import math
 import weakref
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -53,7 +54,7 @@ from crane_pin import laws
 from crane_pin.dynamics.constrained import ConstrainedCraneDynamics, assemble
 from crane_pin.dynamics.drag import AIR_DENSITY
 from crane_pin.exceptions import ControllerError
-from crane_pin.model.crane import Crane
+from crane_pin.model.crane import Crane, point_velocity
 from crane_pin.simulation.metrics import drag_equilibrium_gain
 from crane_pin.symbolic.aba import kinematics_sx
 from crane_pin.symbolic.twin import crane_acceleration_sx
@@ -388,24 +389,25 @@ def _multirope_state(crane: Crane, par: PendulumParameters, axes: list[int]):
     model, data = crane.model, crane.model.createData()
     joint, point = crane.suspension_anchor or (crane.suspension_joint, np.zeros(3))
     point = np.asarray(point, dtype=float)
-    hook_j, hook_p = crane.hook_joint, crane.hook_point
-
-    def world_point(j, p):
-        place = data.oMi[j]
-        twist = data.v[j]
-        return place.act(p), place.rotation @ (twist.linear + np.cross(twist.angular, p))
+    hook_j, hook_p = crane.hook_joint, np.asarray(crane.hook_point, dtype=float)
+    ns = len(axes) + 3  # [axes, a, c, ψ] and their rates
+    out = np.empty(2 * ns)
+    ia = np.asarray(axes)
 
     def state(q: np.ndarray, v: np.ndarray) -> np.ndarray:
         pin.forwardKinematics(model, data, q, v)
-        h, hd = world_point(hook_j, hook_p)
-        s, sd = world_point(joint, point)
-        d = h - s
+        rot = data.oMi[hook_j].rotation
+        d = data.oMi[hook_j].act(hook_p) - data.oMi[joint].act(point)
+        hd = point_velocity(data, hook_j, hook_p)
+        sd = point_velocity(data, joint, point)
         d[2] += par.pivot_drop
         ang, rate = laws.chord_angles(d, hd - sd)
-        rot = data.oMi[hook_j].rotation
-        psi = np.arctan2(rot[1, 0], rot[0, 0])
-        psi_dot = (rot @ data.v[hook_j].angular)[2]
-        return np.concatenate([q[axes], ang, [psi], v[axes], rate, [psi_dot]])
+        x = out.copy()
+        x[:len(axes)], x[len(axes):ns - 1] = q[ia], ang
+        x[ns - 1] = math.atan2(rot[1, 0], rot[0, 0])
+        x[ns:ns + len(axes)], x[ns + len(axes):2 * ns - 1] = v[ia], rate
+        x[2 * ns - 1] = rot[2] @ data.v[hook_j].angular
+        return x
 
     return state
 
