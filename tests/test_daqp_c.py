@@ -334,7 +334,7 @@ def test_the_layout_check_runs_in_a_child_and_its_answer_is_cached(monkeypatch, 
     real_run = subprocess.run
 
     def counted(*args, **kw):  # the child's runs (gcc's go through subprocess.run too)
-        if args[0][:2] == [sys.executable, "-c"]:
+        if args[0][0] == sys.executable and "-c" in args[0]:
             runs.append(args[0])
         return real_run(*args, **kw)
 
@@ -345,6 +345,11 @@ def test_the_layout_check_runs_in_a_child_and_its_answer_is_cached(monkeypatch, 
     assert len(cached) == 1
     monkeypatch.setattr(condensing, "_DAQP", {})  # a new process: the answer from the cache
     assert condensing.daqp_library() is not None and len(runs) == 1
+    good = cached[0].read_text()
+    cached[0].write_text("[]")  # a damaged cache is checked again, not trusted
+    monkeypatch.setattr(condensing, "_DAQP", {})
+    assert condensing.daqp_library() is not None and len(runs) == 2
+    assert cached[0].read_text() == good
     # a library whose structs crash the check: the child dies, the caller falls back and lives
     cached[0].unlink()
     monkeypatch.setattr(condensing, "_CHECK_CHILD", "import os; os.abort()")

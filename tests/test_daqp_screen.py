@@ -34,7 +34,7 @@ class _Sequence:
     from the last answer (the bounds shifted, infinite ones kept), warm started from the last
     answer's multipliers (as the condensing's shifted ones)."""
 
-    def __init__(self, lib, H, A, bu, bl, reach: float) -> None:
+    def __init__(self, lib, H, A, bu, bl, reach: float, settings: dict | None = None) -> None:
         n, m = H.shape[0], bu.size
         self.H, self.A, self.bu0, self.bl0 = H, A, bu, bl
         self.f, self.bu, self.bl = np.zeros(n), bu.copy(), bl.copy()
@@ -42,15 +42,16 @@ class _Sequence:
         self.v, self.lam, self.x = np.zeros(n), np.zeros(m), np.zeros(n)
         self.ws = condensing.DaqpWorkspace(lib, H.copy(), self.f, A.copy(), self.bu, self.bl,
                                            self.sense, self.v, self.lam,
-                                           condensing.daqp_settings({}), screen_reach=reach)
+                                           condensing.daqp_settings(settings or {}),
+                                           screen_reach=reach)
 
-    def step(self, f: np.ndarray) -> None:
+    def step(self, f: np.ndarray, optimal: bool = True) -> None:
         self.sense[:] = np.where(self.lam > 0, 1, np.where(self.lam < 0, 3, 0))
         at = np.r_[self.x, self.A @ self.x]
         self.f[:] = f + self.H @ self.x
         self.bu[:] = np.where(self.bu0 < 1e20, self.bu0 - at, self.bu0)
         self.bl[:] = np.where(self.bl0 > -1e20, self.bl0 - at, self.bl0)
-        assert self.ws.step() == 0 and self.ws.exitflag == 1
+        assert self.ws.step() == 0 and (self.ws.exitflag == 1 or not optimal)
         self.x = self.x + self.v
 
 
@@ -113,11 +114,51 @@ def test_after_a_zero_step_only_violated_rows_join(lib):
     assert run.ws.rounds >= 2 and 0 < run.ws.kept_rows < A.shape[0]
 
 
+def test_the_rounds_share_daqps_iteration_cap(lib):
+    # a screened step stops where an unscreened one would: at iter_limit iterations in all
+    rng, H, A, bu, bl = _random_qp(5)
+    n = H.shape[0]
+    for cap in (3, 6):
+        run = _Sequence(lib, H, A, bu, bl, condensing.SCREEN_REACH, {"iter_limit": cap})
+        f, capped = np.zeros(n), 0
+        for k in range(60):
+            f = 0.8 * f + (25.0 if k % 10 == 0 else 2.0) * rng.standard_normal(n)
+            run.step(f, optimal=False)
+            assert run.ws.iterations <= cap
+            capped += run.ws.exitflag == -4
+        assert capped >= 1  # the cap was reached, and said so
+
+
+def test_screening_reads_the_callers_working_set_and_leaves_it(lib):
+    # DAQP's own flags (an equality's IMMUTABLE) must not come back into the caller's sense:
+    # a caller that keeps its sense for the next step would pin a row that has opened up
+    rng = np.random.default_rng(1)
+    n, mA = 4, 6
+    Mh = rng.standard_normal((n, n))
+    H, A = Mh @ Mh.T + n * np.eye(n), rng.standard_normal((mA, n))
+    f = np.zeros(n)
+    bu = np.r_[np.full(n, 5.0), np.full(mA, 3.0)]
+    bl = -bu.copy()
+    bu[n + 2] = bl[n + 2] = 0.4  # row 2 an equality, at first
+    sense, x, lam = np.zeros(n + mA, np.intc), np.zeros(n), np.zeros(n + mA)
+    ws = condensing.DaqpWorkspace(lib, H.copy(), f, A.copy(), bu, bl, sense, x, lam,
+                                  condensing.daqp_settings({}))
+    f[:] = rng.standard_normal(n)
+    assert ws.step() == 0 and ws.step() == 0  # the setup, then a screened update
+    assert not sense.any()
+    bu[n + 2], bl[n + 2] = 3.0, -3.0  # the row opens up; the caller leaves its sense
+    f[:] = [0.3, -0.2, 0.1, 0.0]
+    assert ws.step() == 0
+    x_ref = daqp.solve(H.copy(), f.copy(), A.copy(), bu.copy(), bl.copy())[0]
+    np.testing.assert_allclose(x, x_ref, rtol=0, atol=1e-12)
+
+
 def test_reach_is_checked(lib, monkeypatch):
     rng, H, A, bu, bl = _random_qp(2, n=4, mA=8)
     run = _Sequence(lib, H, A, bu, bl, 1.0)
-    with pytest.raises(ControllerError, match="screen_reach"):
-        run.ws.screen_reach = -1.0
+    for bad in (-1.0, np.inf, np.nan):
+        with pytest.raises(ControllerError, match="screen_reach"):
+            run.ws.screen_reach = bad
     base = crane2d.problem()
     ocp = OCP(base.dynamics, N=10, dt=0.1, Q=np.diag(base.Q), Q_N=np.diag(base.Q_N), R=0.1,
               x_lb=base.x_lb, x_ub=base.x_ub, u_lb=-1.0, u_ub=1.0)

@@ -80,7 +80,6 @@ class PendulumMoments:
         return self.inertia / self.first
 
 
-
 def point_velocity(data: pin.Data, joint: int, point: np.ndarray) -> np.ndarray:
     """World velocity [m/s] of ``point`` [m] (in ``joint``'s frame) after
     ``pin.forwardKinematics(model, data, q, v)``: the joint's LOCAL twist moved to the point, in
@@ -91,6 +90,7 @@ def point_velocity(data: pin.Data, joint: int, point: np.ndarray) -> np.ndarray:
     (wx, wy, wz), (px, py, pz) = twist.angular.tolist(), np.asarray(point, float).tolist()
     arm = np.array([wy * pz - wz * py, wz * px - wx * pz, wx * py - wy * px])
     return data.oMi[joint].rotation @ (twist.linear + arm)
+
 
 class Crane:
     """A crane loaded into Pinocchio (see :func:`crane_pin.load`).

@@ -42,6 +42,7 @@ that could be active (:attr:`DaqpWorkspace.screen_reach`), the others checked at
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import functools
 import hashlib
@@ -729,6 +730,8 @@ typedef struct {
     int *sense_full;
     double *Ac, *buc, *blc, *lamc;
     int *sensec, *keep, *mark;
+    int *ws;               /* the working set between rounds (the caller's sense is input) */
+    int rounds;            /* screened rounds before the last, which takes every row */
     double reach;          /* the step length factor (<= 0: no screening) */
     double last_step;      /* |x|_2 of the last answer */
 } mpc_daqp;
@@ -770,8 +773,9 @@ void *mpc_daqp_new(const int *dims, void **p, const double *settings)
     d->lamc = calloc(m, sizeof(double));
     d->sensec = calloc(m, sizeof(int));
     d->keep = calloc(mA + 1, sizeof(int)); d->mark = calloc(mA + 1, sizeof(int));
+    d->ws = calloc(m, sizeof(int));
     if (!d->U || !d->Ac || !d->buc || !d->blc || !d->lamc || !d->sensec || !d->keep
-        || !d->mark) {
+        || !d->mark || !d->ws) {
         mpc_daqp_free(d);
         return NULL;
     }
@@ -784,12 +788,17 @@ void mpc_daqp_free(void *h)
     if (!d) return;
     release(d);
     free(d->U); free(d->Ac); free(d->buc); free(d->blc); free(d->lamc); free(d->sensec);
-    free(d->keep); free(d->mark);
+    free(d->keep); free(d->mark); free(d->ws);
     free(d);
 }
 
-/* the step length factor of row screening; <= 0 gives DAQP every row */
-void mpc_daqp_screen(void *h, double reach) { ((mpc_daqp *)h)->reach = reach; }
+/* row screening: the step length factor (<= 0 gives DAQP every row) and the screened rounds
+   before the last, which takes every row */
+void mpc_daqp_screen(void *h, double reach, int rounds)
+{
+    ((mpc_daqp *)h)->reach = reach;
+    ((mpc_daqp *)h)->rounds = rounds;
+}
 
 /* the full QP in d->qp (DAQP's setup always sees it: it sizes the workspace) */
 static void use_full(mpc_daqp *d)
@@ -808,6 +817,7 @@ static int solve_qp(mpc_daqp *d)
 {
     DAQPWorkspace *w = &d->work;
     int *info = d->info, i, flag;
+    info[1] = 0;
     if (!d->ready) {
         c_float t = 0;
         api.default_settings(&d->daqp_settings);
@@ -846,9 +856,6 @@ static int solve_qp(mpc_daqp *d)
     return 0;
 }
 
-/* rounds of a screened solve before the last one, which takes every row */
-#define SCREEN_ROUNDS 4
-
 /* Row screening: DAQP's update forms M = A R^-1 for every general row and its iterations test
    each of them, yet most rows of a crane's horizon (travel, speed and sway limits of 40
    stages) lie far from their bounds. The QP is solved on the rows that (a) are in the warm
@@ -858,7 +865,11 @@ static int solve_qp(mpc_daqp *d)
    primal_tol) join, and the QP is solved again from the answer's working set. An answer that
    violates no screened row is the full QP's answer (the dropped rows inactive, their
    multipliers 0: the KKT conditions of the full QP hold), so screening changes the time,
-   not the answer. The last round (SCREEN_ROUNDS) takes every row. */
+   not the answer. After d->rounds rounds the last takes every row. The rounds share one
+   iteration cap (DAQP's iter_limit): a capped round, or one that leaves no iterations for the
+   next, ends the step with the answer it has (exit flag EXIT_ITERLIMIT; the caller's
+   feasibility check over every row decides on it). The working set between rounds is kept in
+   d->ws: the caller's sense is only read. */
 static int screened_solve(mpc_daqp *d)
 {
     DAQPWorkspace *w = &d->work;
@@ -866,8 +877,10 @@ static int screened_solve(mpc_daqp *d)
     const double *A = d->A_full, *bu = d->bu_full + ms, *bl = d->bl_full + ms;
     const double *x = d->res.x, tol = d->daqp_settings.primal_tol;
     const double zero_tol = d->daqp_settings.zero_tol, reach = d->reach * d->last_step;
-    int *sense = d->sense_full + ms, *keep = d->keep, *mark = d->mark, *info = d->info;
-    int r, j, nk = 0, round, iters = 0, flag = 0;
+    const int cap = d->daqp_settings.iter_limit;
+    int *ws = d->ws, *sense = d->ws + ms, *keep = d->keep, *mark = d->mark, *info = d->info;
+    int r, j, nk = 0, round, iters = 0, flag = 0, capped = 0;
+    memcpy(ws, d->sense_full, sizeof(int) * (size_t)d->m_full);
     for (r = 0; r < mA; r++) {
         int k = (sense[r] & (ACTIVE | IMMUTABLE)) || bu[r] - bl[r] < zero_tol;
         if (!k) {
@@ -877,10 +890,10 @@ static int screened_solve(mpc_daqp *d)
         mark[r] = k;
     }
     for (round = 0; ; round++) {
-        const int all = round >= SCREEN_ROUNDS;
+        const int all = round >= d->rounds;
         memcpy(d->buc, d->bu_full, sizeof(double) * (size_t)ms);
         memcpy(d->blc, d->bl_full, sizeof(double) * (size_t)ms);
-        memcpy(d->sensec, d->sense_full, sizeof(int) * (size_t)ms);
+        memcpy(d->sensec, ws, sizeof(int) * (size_t)ms);
         for (nk = 0, r = 0; r < mA; r++) {
             if (!mark[r] && !all) continue;
             memcpy(d->Ac + (size_t)nk * n, A + (size_t)r * n, sizeof(double) * (size_t)n);
@@ -891,12 +904,15 @@ static int screened_solve(mpc_daqp *d)
         d->qp.A = d->Ac;
         d->qp.bupper = d->buc; d->qp.blower = d->blc; d->qp.sense = d->sensec;
         d->res.lam = d->lamc;
+        d->daqp_settings.iter_limit = cap - iters; /* what the earlier rounds left */
         flag = solve_qp(d);
         iters += info[1];
         if (flag != 0) break;
-        /* the answer's working set, for the next round's warm start */
-        memcpy(d->sense_full, w->sense, sizeof(int) * (size_t)ms);
-        for (j = 0; j < nk; j++) sense[keep[j]] = w->sense[ms + j];
+        /* the answer's working set (its ACTIVE and LOWER bits: DAQP's other flags it derives
+           from the bounds at each update), for the next round's warm start */
+        for (j = 0; j < ms; j++) ws[j] = (ws[j] & ~(ACTIVE | LOWER)) | (w->sense[j] & 3);
+        for (j = 0; j < nk; j++)
+            sense[keep[j]] = (sense[keep[j]] & ~(ACTIVE | LOWER)) | (w->sense[ms + j] & 3);
         if (all) break;
         int violated = 0;
         for (r = 0; r < mA; r++) {
@@ -905,11 +921,14 @@ static int screened_solve(mpc_daqp *d)
             if (ax > bu[r] + tol || ax < bl[r] - tol) { mark[r] = 1; violated++; }
         }
         if (!violated) break;
+        if (info[0] == EXIT_ITERLIMIT || iters >= cap) { capped = 1; break; }
     }
+    d->daqp_settings.iter_limit = cap;
     info[1] = iters;
     info[3] = nk;
     info[4] = round + 1;
     if (flag == 0) {
+        if (capped) info[0] = EXIT_ITERLIMIT; /* an answer of fewer rows than the QP's */
         memcpy(d->lam_full, d->lamc, sizeof(double) * (size_t)ms);
         memset(d->lam_full + ms, 0, sizeof(double) * (size_t)mA);
         for (j = 0; j < nk; j++) d->lam_full[ms + keep[j]] = d->lamc[ms + j];
@@ -1075,7 +1094,7 @@ def _build_daqp() -> tuple[ctypes.CDLL | None, str]:
                             ("mpc_daqp_fast_update", None, [ctypes.c_int]),
                             ("mpc_daqp_new", vp, [vp, vp, vp]),
                             ("mpc_daqp_step", ctypes.c_int, [vp]),
-                            ("mpc_daqp_screen", None, [vp, ctypes.c_double]),
+                            ("mpc_daqp_screen", None, [vp, ctypes.c_double, ctypes.c_int]),
                             ("mpc_daqp_free", None, [vp])):
         fn = getattr(lib, name)
         fn.restype, fn.argtypes = res, args
@@ -1132,14 +1151,19 @@ def _layout_checks(path: Path, so: Path) -> dict:
     digest = hashlib.sha256(so.read_bytes()).hexdigest()[:20]
     cache = path.with_name(f"{path.stem}.check_{digest}.json")
     try:
-        return json.loads(cache.read_text())
+        checks = json.loads(cache.read_text())
+        if _valid_checks(checks):
+            return checks
     except (OSError, ValueError):
-        pass
-    try:
-        run = subprocess.run([sys.executable, "-c", _CHECK_CHILD, str(path), str(so)],
+        pass  # no cache, or a damaged one: checked again
+    try:  # -I: the child imports nothing from the caller's directory or PYTHON* variables
+        run = subprocess.run([sys.executable, "-I", "-c", _CHECK_CHILD, str(path), str(so)],
                              capture_output=True, text=True, timeout=CHECK_TIMEOUT)
-    except (OSError, subprocess.TimeoutExpired) as exc:
-        return {"error": f"the layout check's child process failed: {exc}"}
+    except subprocess.TimeoutExpired:
+        return {"error": f"the layout check's child process did not answer within "
+                         f"{CHECK_TIMEOUT:g} s"}
+    except OSError as exc:
+        return {"error": f"the layout check's child process could not start: {exc}"}
     if run.returncode != 0:
         how = (f"signal {-run.returncode}" if run.returncode < 0
                else f"exit status {run.returncode}")
@@ -1149,15 +1173,28 @@ def _layout_checks(path: Path, so: Path) -> dict:
     try:
         checks = json.loads(run.stdout.strip().splitlines()[-1])
     except (ValueError, IndexError):
+        checks = None
+    if not isinstance(checks, dict) or not (_valid_checks(checks) or "error" in checks):
         return {"error": f"the layout check's child printed no answer: {run.stdout[-200:]!r}"}
     if "error" not in checks:  # a verdict of this library on this libdaqp.so: kept
         partial = cache.with_name(f".{cache.name}.{os.getpid()}")
         try:
             partial.write_text(json.dumps(checks))
             os.replace(partial, cache)
-        except OSError:
-            pass  # a read-only cache: checked again in the next process
+        except OSError:  # a read-only cache: checked again in the next process
+            with contextlib.suppress(OSError):
+                partial.unlink(missing_ok=True)
     return checks
+
+
+def _valid_checks(checks) -> bool:
+    """The layout check's answer has its fields: 8 constants, 9 self-test values, a number."""
+    try:
+        return (len(checks["constants"]) == len(DAQP_CONSTANTS)
+                and len(checks["selftest"]) == 9
+                and isinstance(checks["update"], (int, float)))
+    except (TypeError, KeyError):
+        return False
 
 
 def daqp_settings(options: dict) -> np.ndarray:
@@ -1189,8 +1226,7 @@ def daqp_settings(options: dict) -> np.ndarray:
 #: a step twice as long as the last one could not take to a bound are left out of DAQP's
 #: first solve.
 SCREEN_REACH = 2.0
-#: Solves of a screened step before the last, which has every row (``SCREEN_ROUNDS`` in
-#: :data:`DAQP_SOURCE`).
+#: Solves of a screened step before the last, which has every row.
 SCREEN_ROUNDS = 4
 
 #: Environment variable selecting the DAQP path: ``c`` (default: :func:`daqp_library`) or
@@ -1268,18 +1304,19 @@ class DaqpWorkspace:
         the equalities and the rows whose slack at ``V = 0`` is below ``|A_r|₂ · reach ·
         |V_prev|₂`` (``V_prev`` the last answer); every other row is then evaluated at the
         answer and the violated ones join for another solve (at most
-        :data:`SCREEN_ROUNDS`, the last with every row). An answer that violates no dropped
-        row is the full QP's answer (the dropped rows inactive with zero multipliers), so
-        the factor moves the time, not the answer."""
+        :data:`SCREEN_ROUNDS`, then one with every row; the rounds share DAQP's iteration
+        cap). An answer that violates no dropped row is the full QP's answer (the dropped rows
+        inactive with zero multipliers), so the factor moves the time, not the answer."""
         return self._screen_reach
 
     @screen_reach.setter
     def screen_reach(self, value: float) -> None:
         value = float(value)
-        if not value >= 0:
-            raise ControllerError(f"DAQP workspace: screen_reach must be >= 0, got {value}")
+        if not (value >= 0 and math.isfinite(value)):
+            raise ControllerError(f"DAQP workspace: screen_reach must be a finite number >= 0, "
+                                  f"got {value}")
         self._screen_reach = value
-        self._lib.mpc_daqp_screen(self._handle, value)
+        self._lib.mpc_daqp_screen(self._handle, value, SCREEN_ROUNDS)
 
     @property
     def kept_rows(self) -> int:
@@ -1359,6 +1396,8 @@ class CondensedQP:
                  nx_dynamic: int | None = None) -> None:
         self._lib = library()
         N, nx, nv, nu, nc, nf, nV, nrow = dims
+        if nx_dynamic is not None and not 0 < nx_dynamic <= nx:
+            raise ControllerError(f"condensing: nx_dynamic must be in 1..{nx}, got {nx_dynamic}")
         n_in = (int(np.max(input_block)) + 1) * nu
         ns = stage_layout(nx, nv, nc, nf)
         if stages.shape != (ns, N) or not stages.flags.f_contiguous:

@@ -605,13 +605,14 @@ class StructuredSQP:
 
     def _blocked(self, stage: ca.Function | None, compile_: bool | None,
                  compile_blocks: bool | None):
-        """Full condensing with move blocking in C (:mod:`mpc.nmpc.condensing`): ``data(z[, L])
-        -> [(L,) stage columns, terminal]`` (one compiled CasADi call: the stage linearisation
-        and the stage's QP blocks mapped over the horizon), the C condensing's layout, and
-        ``post`` as on the SX path (``None`` with the C expansion: :meth:`_expansion_pairs`).
-        ``compile_blocks`` decides the stage QP blocks' compilation, ``compile_`` the rest.
-        With an external linearisation ``data`` is ``None``: the runtime calls the stage QP
-        blocks directly (:attr:`_blocks_direct`: the function and its arguments' slices of z).
+        """Full condensing with move blocking in C (:mod:`mpc.nmpc.condensing`): ``(None,
+        post)`` with ``post`` as on the SX path (``None`` with the C expansion:
+        :meth:`_expansion_pairs`); the runtime calls the compiled stage linearisation
+        (:attr:`_lin_direct`, ``None`` with an external linearisation, which writes ``L``
+        itself) and the stage QP blocks (:attr:`_blocks_direct`) through their own buffers on
+        slices of ``z`` and ``L`` (each: the function and its arguments' slices), into the C
+        condensing's layout (:attr:`_cspec`). ``compile_blocks`` decides the stage QP blocks'
+        compilation, ``compile_`` the linearisation's.
 
         The stages ``k`` of block ``b`` share one QP variable, ``Δv_k = Δv_b``: a blocked
         correction of the linearisation point's inputs (the shifted plan, whose inputs need not
@@ -673,26 +674,26 @@ class StructuredSQP:
             "rti_stage_qp_blocks", sym + tsym, [f_stage.map(N)(*sym), f_term(*tsym)]),
             compile_blocks, f_stage.n_instructions() + f_term.n_instructions(), N,
             STAGE_QP_COMPILE_MAX_INSTRUCTIONS)
-        targs = (wm[N * nz:], Pm[N * np_:off], Pm[off + N * ny:off + (N + 1) * ny])
+        # the runtime calls blocks_fn through its own buffer on views of z, L and the stage
+        # columns (an MX wrapper copied L in and the stage columns out: 0.24 of the chain
+        # twin's 0.84 ms CPU, ~30 of the shipyard gantry's 220 us); x̃_{k+1} of every stage is
+        # gathered from z (_DaqpRuntime)
+        data = None
+        iP = 2 * nw + ng
+        self._blocks_direct = (blocks_fn, [
+            (0, N * nz), None, (iP, iP + N * np_), (iP + off, iP + off + N * ny), "L",
+            (N * nz, nw), (iP + N * np_, iP + off),
+            (iP + off + N * ny, iP + off + (N + 1) * ny)])
+        self._lin_direct = None
         if stage is not None:
-            args = [ca.MX.sym(n, a.sparsity()) for n, a in
-                    zip("XUP", tr.stage_arguments(wm, Pm), strict=True)]
-            lin = _compiled_map(ca.Function("rti_stage_lin_map", args, [stage.map(N)(*args)]),
-                                compile_, self._stage_size, N,
-                                STAGE_COMPILE_MAX_INSTRUCTIONS)
-            Lm = lin(*tr.stage_arguments(wm, Pm))
-            Sm, T = blocks_fn(Z, Xn, Pk, Rk, Lm, *targs)
-            data = ca.Function("rti_blocked_lin", [zm], [Lm, Sm, T])
-        else:
-            # the runtime calls blocks_fn through its own buffer on views of z, L and the stage
-            # columns (an MX wrapper copied L in and the stage columns out: 0.24 of the chain
-            # twin's 0.84 ms CPU); x̃_{k+1} of every stage is gathered from z (_DaqpRuntime)
-            data = None
-            iP = 2 * nw + ng
-            self._blocks_direct = (blocks_fn, [
-                (0, N * nz), None, (iP, iP + N * np_), (iP + off, iP + off + N * ny), "L",
-                (N * nz, nw), (iP + N * np_, iP + off),
-                (iP + off + N * ny, iP + off + (N + 1) * ny)])
+            # the compiled linearisation likewise, on the stages' columns of w (x_k and u_k
+            # sliced inside) and their parameters, into the runtime's L
+            Zs, Ps = ca.MX.sym("Z", nz, N), ca.MX.sym("P", np_, N)
+            lin = _compiled_map(
+                ca.Function("rti_stage_lin_z", [Zs, Ps],
+                            [stage.map(N)(Zs[:ocp.nx, :], Zs[nxa:nxa + nu, :], Ps)]),
+                compile_, self._stage_size, N, STAGE_COMPILE_MAX_INSTRUCTIONS)
+            self._lin_direct = (lin, [(0, N * nz), (iP, iP + N * np_)])
         # V = [input blocks; slack blocks]: the columns of v_k = (u_k, s_k)
         blk = self.block_of
         sblk = np.repeat(np.arange(len(self.slack_blocks)), self.slack_blocks)
@@ -1185,15 +1186,7 @@ class _DaqpRuntime:
             stages = np.zeros((cspec["n_stage"], tr.ocp.N), order="F")
             term = np.zeros(cspec["n_term"])
             outs = [stages.reshape(-1, order="F"), term]
-            if data is None:
-                self._direct_data(Lf, outs)
-            else:
-                if data.n_in() == 2:
-                    self._data_buf.set_arg(1, memoryview(Lf))
-                else:
-                    outs.insert(0, Lf)
-                for i, a in enumerate(outs):
-                    self._data_buf.set_res(i, memoryview(a))
+            self._direct_data(Lf, outs)
             self._condense = CondensedQP(
                 cspec["dims"], cspec["input_block"], cspec["slack_column"], cspec["fin"],
                 cspec["lamidx"], stages, term,
@@ -1246,19 +1239,32 @@ class _DaqpRuntime:
         fn, slices = self.sqp._blocks_direct
         xn = np.zeros((N, nxa))
         src = self.z[nz:(N + 1) * nz].reshape(N, nz)[:, :nxa]  # ends at nw: inside w
-        self._data_buf, call = fn.buffer()
-        for i, sl in enumerate(slices):
-            arg = (xn if sl is None else Lf if sl == "L" else self.z[sl[0]:sl[1]]).reshape(-1)
-            if arg.size != fn.nnz_in(i):
-                raise ControllerError(f"condensing: argument {i} of {fn.name()} has "
-                                      f"{fn.nnz_in(i)} entries, its slice {arg.size}")
-            self._data_buf.set_arg(i, memoryview(arg))
+
+        def bind(f: ca.Function, slices: list) -> tuple:
+            buf, call = f.buffer()
+            for i, sl in enumerate(slices):
+                arg = (xn if sl is None else Lf if sl == "L" else self.z[sl[0]:sl[1]]).reshape(-1)
+                if arg.size != f.nnz_in(i):
+                    raise ControllerError(f"condensing: argument {i} of {f.name()} has "
+                                          f"{f.nnz_in(i)} entries, its slice {arg.size}")
+                buf.set_arg(i, memoryview(arg))
+            return buf, call
+
+        self._data_buf, call = bind(fn, slices)
         for i, a in enumerate(outs):
             self._data_buf.set_res(i, memoryview(a))
+        if self.sqp._lin_direct is None:  # an external linearisation wrote L
+            def data() -> None:
+                np.copyto(xn, src)
+                call()
+        else:
+            self._lin_buf, lin = bind(*self.sqp._lin_direct)
+            self._lin_buf.set_res(0, memoryview(Lf))
 
-        def data() -> None:
-            np.copyto(xn, src)
-            call()
+            def data() -> None:
+                lin()
+                np.copyto(xn, src)
+                call()
 
         self._data = data
 
