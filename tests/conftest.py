@@ -276,6 +276,17 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
             item.add_marker(pytest.mark.slow)
 
 
+@pytest.fixture(scope="session")
+def daqp_lib():
+    """casadi's DAQP through its C API (:func:`mpc.nmpc.condensing.daqp_library`), built once;
+    the DAQP tests fail, not skip, if it does not load (they skip without gcc)."""
+    from mpc.nmpc import condensing
+
+    out = condensing.daqp_library()
+    assert out is not None, condensing._DAQP.get("why")
+    return out
+
+
 def pytest_runtest_logreport(report: pytest.TestReport) -> None:
     if report.skipped and not hasattr(report, "wasxfail"):
         reason = report.longrepr[2] if isinstance(report.longrepr, tuple) else report.longrepr

@@ -25,13 +25,6 @@ pytestmark = pytest.mark.skipif(shutil.which("gcc") is None,
                                 reason="DAQP's C path is compiled C")
 
 
-@pytest.fixture(scope="module")
-def lib():
-    out = condensing.daqp_library()
-    assert out is not None, condensing._DAQP.get("why")
-    return out
-
-
 def _crane_ocp(N: int) -> OCP:
     base = crane2d.problem()
     return OCP(base.dynamics, N=N, dt=0.1, Q=np.diag(base.Q), Q_N=np.diag(base.Q_N), R=0.1,
@@ -83,7 +76,7 @@ def _compare_step(rt) -> None:
     np.testing.assert_allclose(rt.lam, lam_py, rtol=0, atol=1e-9 * (1 + np.abs(lam_py).max()))
 
 
-def test_the_2d_benchmark_qp_and_closed_loop_equal_the_python_package(monkeypatch, lib):
+def test_the_2d_benchmark_qp_and_closed_loop_equal_the_python_package(monkeypatch, daqp_lib):
     runs = {}
     for path in ("c", "python"):
         ctl = _path_controller(monkeypatch, path, _crane_ocp(20), "sqp-rti")
@@ -97,7 +90,7 @@ def test_the_2d_benchmark_qp_and_closed_loop_equal_the_python_package(monkeypatc
     _compare_step(c_rt)
 
 
-def test_the_shipyard_gantry_qp_equals_the_python_package(monkeypatch, lib):
+def test_the_shipyard_gantry_qp_equals_the_python_package(monkeypatch, daqp_lib):
     from crane_pin.model import load
     from crane_pin.simulation import simulate
     from crane_pin.wind import ConstantWind
@@ -114,7 +107,7 @@ def test_the_shipyard_gantry_qp_equals_the_python_package(monkeypatch, lib):
 
 
 @pytest.mark.parametrize("path", ["c", "python"])
-def test_caps_and_injected_failures_are_counted_on_either_path(monkeypatch, lib, path):
+def test_caps_and_injected_failures_are_counted_on_either_path(monkeypatch, daqp_lib, path):
     ctl = _path_controller(monkeypatch, path, _crane_ocp(20), "sqp-rti", qp_max_iter=2)
     us = _closed_loop(ctl, 20)
     assert np.all(np.abs(us) <= 1.0 + 1e-12)
@@ -128,7 +121,7 @@ def test_caps_and_injected_failures_are_counted_on_either_path(monkeypatch, lib,
     assert [r.status for r in ctl.stats.records[-2:]] == ["qp_failed", "qp_failed"]
 
 
-def test_the_own_ldp_update_gives_daqps_answers(monkeypatch, lib):
+def test_the_own_ldp_update_gives_daqps_answers(monkeypatch, daqp_lib):
     # the C path's own LDP update (factor, inverse, M product) and working-set factorisation
     # against DAQP's update_ldp and activate_constraints, on a mid-move 2-D QP with its warm start
     ctl = _path_controller(monkeypatch, "c", _crane_ocp(20), "sqp-rti")
@@ -137,17 +130,17 @@ def test_the_own_ldp_update_gives_daqps_answers(monkeypatch, lib):
     rt._data()
     answers = []
     for fast in (1, 0):
-        lib.mpc_daqp_fast_update(fast)
+        daqp_lib.mpc_daqp_fast_update(fast)
         try:
             for _ in range(2):  # the setup, then an update of the same workspace
                 np.copyto(rt.sense, rt.sense_f, casting="unsafe")
                 assert rt.model.step() == 0 and rt.model.exitflag == 1
         finally:
-            lib.mpc_daqp_fast_update(1)
+            daqp_lib.mpc_daqp_fast_update(1)
         answers.append((rt.x.copy(), rt.lam.copy()))
         rt.new_qp()
         rt._new_model()
-    assert lib.mpc_daqp_check_update() <= condensing.UPDATE_CHECK_TOL
+    assert daqp_lib.mpc_daqp_check_update() <= condensing.UPDATE_CHECK_TOL
     for a, b in zip(*answers, strict=True):
         np.testing.assert_allclose(a, b, rtol=0, atol=1e-9 * (1 + np.abs(b).max()))
     # where the own update disagreed with DAQP's, DAQP's own is used, said
@@ -155,10 +148,10 @@ def test_the_own_ldp_update_gives_daqps_answers(monkeypatch, lib):
     monkeypatch.setattr(condensing, "UPDATE_CHECK_TOL", -1.0)
     with pytest.warns(UserWarning, match="using DAQP's update"):
         assert condensing.daqp_library() is not None
-    lib.mpc_daqp_fast_update(1)  # the same library: restore for the other tests
+    daqp_lib.mpc_daqp_fast_update(1)  # the same library: restore for the other tests
 
 
-def test_a_capped_c_answer_is_mapped_back_to_the_qp_and_feasibility_decides(lib):
+def test_a_capped_c_answer_is_mapped_back_to_the_qp_and_feasibility_decides(daqp_lib):
     # DAQP maps only an optimal dual iterate back to x: the capped one goes through the same map
     rng = np.random.default_rng(3)
     n, mA = 6, 10
@@ -167,7 +160,7 @@ def test_a_capped_c_answer_is_mapped_back_to_the_qp_and_feasibility_decides(lib)
     A = rng.standard_normal((mA, n))
     bu, bl = np.r_[np.full(n, 0.3), np.full(mA, 0.2)], np.r_[np.full(n, -0.3), np.full(mA, -1e30)]
     sense, x, lam = np.zeros(n + mA, np.intc), np.zeros(n), np.zeros(n + mA)
-    capped = condensing.DaqpWorkspace(lib, H, f, A, bu, bl, sense, x, lam,
+    capped = condensing.DaqpWorkspace(daqp_lib, H, f, A, bu, bl, sense, x, lam,
                                       condensing.daqp_settings({"iter_limit": 2}))
     assert capped.step() == 0 and capped.exitflag == -4 and capped.iterations == 2
     # the mapped iterate is the QP's x of the working set DAQP stopped at (stationary with its
@@ -175,7 +168,7 @@ def test_a_capped_c_answer_is_mapped_back_to_the_qp_and_feasibility_decides(lib)
     assert np.count_nonzero(lam) >= 1
     stat = H @ x + f + lam[:n] + A.T @ lam[n:]
     assert np.abs(stat).max() < 1e-9 * (1 + np.abs(f).max())
-    ws = condensing.DaqpWorkspace(lib, H, f, A, bu, bl, np.zeros(n + mA, np.intc), x, lam,
+    ws = condensing.DaqpWorkspace(daqp_lib, H, f, A, bu, bl, np.zeros(n + mA, np.intc), x, lam,
                                   condensing.daqp_settings({}))
     assert ws.step() == 0 and ws.exitflag == 1
     x_ref, _, flag, _ = daqp.solve(H, f, A, bu, bl)
@@ -185,14 +178,14 @@ def test_a_capped_c_answer_is_mapped_back_to_the_qp_and_feasibility_decides(lib)
     assert set(condensing.DAQP_CONSTANTS[:2]) == set(rti.DAQP_OPTIMAL)
 
 
-def test_an_overdetermined_warm_start_starts_cold(lib):
+def test_an_overdetermined_warm_start_starts_cold(daqp_lib):
     rng = np.random.default_rng(1)
     n, mA = 4, 8
     H, f = np.eye(n) + 0.1 * np.ones((n, n)), rng.standard_normal(n)
     A = rng.standard_normal((mA, n))
     bu, bl = np.r_[np.ones(n), np.ones(mA)], np.r_[-np.ones(n), np.full(mA, -1e30)]
     sense, x, lam = np.zeros(n + mA, np.intc), np.zeros(n), np.zeros(n + mA)
-    ws = condensing.DaqpWorkspace(lib, H, f, A, bu, bl, sense, x, lam,
+    ws = condensing.DaqpWorkspace(daqp_lib, H, f, A, bu, bl, sense, x, lam,
                                   condensing.daqp_settings({}))
     assert ws.step() == 0
     sense[:] = 1  # 12 constraints "active" on 4 variables: DAQP cannot factorise that set
@@ -202,13 +195,13 @@ def test_an_overdetermined_warm_start_starts_cold(lib):
     np.testing.assert_allclose(lam, info["lam"], atol=1e-10)
 
 
-def test_a_failed_setup_or_update_is_reported_and_the_next_step_sets_up_again(lib):
+def test_a_failed_setup_or_update_is_reported_and_the_next_step_sets_up_again(daqp_lib):
     n = 3
     H, f = -np.eye(n), np.ones(n)  # not positive definite
     A = np.zeros((0, n))
     bu, bl = np.ones(n), -np.ones(n)
     sense, x, lam = np.zeros(n, np.intc), np.zeros(n), np.zeros(n)
-    ws = condensing.DaqpWorkspace(lib, H, f, A, bu, bl, sense, x, lam,
+    ws = condensing.DaqpWorkspace(daqp_lib, H, f, A, bu, bl, sense, x, lam,
                                   condensing.daqp_settings({}))
     assert ws.step() == -1 and ws.failed_part == "setup" and ws.exitflag < 0
     H[:] = np.eye(n) + 0.1  # dense: the C path's own factorisation on updates
@@ -222,7 +215,7 @@ def test_a_failed_setup_or_update_is_reported_and_the_next_step_sets_up_again(li
     np.testing.assert_allclose(x, x_ref, atol=1e-12)
 
 
-def test_qp_options_are_checked_against_daqps_settings(monkeypatch, lib):
+def test_qp_options_are_checked_against_daqps_settings(monkeypatch, daqp_lib):
     monkeypatch.setenv(condensing.DAQP_ENV, "c")
     # a time limit is a setting of the Python daqp package only: it gets that path, and the
     # limit holds there
@@ -296,7 +289,7 @@ def test_the_compile_key_follows_the_daqp_headers(monkeypatch, tmp_path):
     assert sources[0].startswith(f"/* casadi {condensing.ca.__version__}, DAQP headers sha256")
 
 
-def test_settings_hold_from_the_setup_and_a_diagonal_hessian_is_updated(lib):
+def test_settings_hold_from_the_setup_and_a_diagonal_hessian_is_updated(daqp_lib):
     # eps_prox (and the tolerances) enter DAQP's LDP transform at setup: set before it, the
     # first answer is the QP's; a diagonal Hessian (DAQP's RinvD: NMPC with N = 1) takes
     # further steps (casadi's DAQP cannot update that workspace: set up anew)
@@ -305,12 +298,12 @@ def test_settings_hold_from_the_setup_and_a_diagonal_hessian_is_updated(lib):
     f, A = np.array([1.0, -3.0, 0.5]), np.zeros((0, n))
     bu, bl = np.full(n, 10.0), np.full(n, -10.0)
     sense, x, lam = np.zeros(n, np.intc), np.zeros(n), np.zeros(n)
-    ws = condensing.DaqpWorkspace(lib, H, f, A, bu, bl, sense, x, lam,
+    ws = condensing.DaqpWorkspace(daqp_lib, H, f, A, bu, bl, sense, x, lam,
                                   condensing.daqp_settings({"eps_prox": 0.5}))
     assert ws.step() == 0 and ws.exitflag == 1
     np.testing.assert_allclose(x, np.linalg.solve(H, -f), atol=1e-6)
     H[:] = np.diag([1.0, 2.0, 3.0])
-    diag = condensing.DaqpWorkspace(lib, H, f, A, bu, bl, np.zeros(n, np.intc), x, lam,
+    diag = condensing.DaqpWorkspace(daqp_lib, H, f, A, bu, bl, np.zeros(n, np.intc), x, lam,
                                     condensing.daqp_settings({}))
     for scale in (1.0, 2.0):
         H[:] = np.diag([1.0, 2.0, 3.0]) * scale
@@ -321,7 +314,7 @@ def test_settings_hold_from_the_setup_and_a_diagonal_hessian_is_updated(lib):
     assert ctl.stats.fallbacks == 0
 
 
-def test_the_layout_check_runs_in_a_child_and_its_answer_is_cached(monkeypatch, tmp_path, lib):
+def test_the_layout_check_runs_in_a_child_and_its_answer_is_cached(monkeypatch, tmp_path, daqp_lib):
     import subprocess
     import sys
 

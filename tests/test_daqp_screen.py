@@ -21,26 +21,19 @@ pytestmark = pytest.mark.skipif(shutil.which("gcc") is None,
                                 reason="DAQP's C path is compiled C")
 
 
-@pytest.fixture(scope="module")
-def lib():
-    out = condensing.daqp_library()
-    assert out is not None, condensing._DAQP.get("why")
-    return out
-
-
 class _Sequence:
     """A workspace on its own copies of a QP ``min 1/2 x'Hx + f'x, bl <= [x; Ax] <= bu`` whose
     gradient drifts from step to step, posed as the RTI poses it: in the step ``V = x - x_lin``
     from the last answer (the bounds shifted, infinite ones kept), warm started from the last
     answer's multipliers (as the condensing's shifted ones)."""
 
-    def __init__(self, lib, H, A, bu, bl, reach: float, settings: dict | None = None) -> None:
+    def __init__(self, daqp_lib, H, A, bu, bl, reach: float, settings: dict | None = None) -> None:
         n, m = H.shape[0], bu.size
         self.H, self.A, self.bu0, self.bl0 = H, A, bu, bl
         self.f, self.bu, self.bl = np.zeros(n), bu.copy(), bl.copy()
         self.sense = np.zeros(m, np.intc)
         self.v, self.lam, self.x = np.zeros(n), np.zeros(m), np.zeros(n)
-        self.ws = condensing.DaqpWorkspace(lib, H.copy(), self.f, A.copy(), self.bu, self.bl,
+        self.ws = condensing.DaqpWorkspace(daqp_lib, H.copy(), self.f, A.copy(), self.bu, self.bl,
                                            self.sense, self.v, self.lam,
                                            condensing.daqp_settings(settings or {}),
                                            screen_reach=reach)
@@ -69,11 +62,11 @@ def _random_qp(seed: int, n: int = 10, mA: int = 60, equality: bool = True):
     return rng, H, A, bu, bl
 
 
-def test_screened_answers_are_the_full_qps_and_violated_rows_join(lib):
+def test_screened_answers_are_the_full_qps_and_violated_rows_join(daqp_lib):
     rng, H, A, bu, bl = _random_qp(5)
     n, m = H.shape[0], bu.size
-    screened = _Sequence(lib, H, A, bu, bl, condensing.SCREEN_REACH)
-    full = _Sequence(lib, H, A, bu, bl, 0.0)
+    screened = _Sequence(daqp_lib, H, A, bu, bl, condensing.SCREEN_REACH)
+    full = _Sequence(daqp_lib, H, A, bu, bl, 0.0)
     f = np.zeros(n)
     kept, rounds, active = [], [], []
     for k in range(60):
@@ -99,12 +92,12 @@ def test_screened_answers_are_the_full_qps_and_violated_rows_join(lib):
     assert max(rounds) <= condensing.SCREEN_ROUNDS + 1
 
 
-def test_after_a_zero_step_only_violated_rows_join(lib):
+def test_after_a_zero_step_only_violated_rows_join(daqp_lib):
     # a zero step (V = 0 with every bound slack) screens out every row without a warm start:
     # the next, large step's first solve has none, the violated ones join in later rounds
     rng, H, A, bu, bl = _random_qp(11, n=6, mA=40, equality=False)
     n = H.shape[0]
-    run = _Sequence(lib, H, A, bu, bl, condensing.SCREEN_REACH)
+    run = _Sequence(daqp_lib, H, A, bu, bl, condensing.SCREEN_REACH)
     run.step(np.zeros(n))  # the setup, answer x = 0 (all bounds slack): |V_prev| = 0
     assert np.abs(run.x).max() < 1e-12
     f = 40.0 * rng.standard_normal(n)
@@ -114,12 +107,12 @@ def test_after_a_zero_step_only_violated_rows_join(lib):
     assert run.ws.rounds >= 2 and 0 < run.ws.kept_rows < A.shape[0]
 
 
-def test_the_rounds_share_daqps_iteration_cap(lib):
+def test_the_rounds_share_daqps_iteration_cap(daqp_lib):
     # a screened step stops where an unscreened one would: at iter_limit iterations in all
     rng, H, A, bu, bl = _random_qp(5)
     n = H.shape[0]
     for cap in (3, 6):
-        run = _Sequence(lib, H, A, bu, bl, condensing.SCREEN_REACH, {"iter_limit": cap})
+        run = _Sequence(daqp_lib, H, A, bu, bl, condensing.SCREEN_REACH, {"iter_limit": cap})
         f, capped = np.zeros(n), 0
         for k in range(60):
             f = 0.8 * f + (25.0 if k % 10 == 0 else 2.0) * rng.standard_normal(n)
@@ -129,7 +122,7 @@ def test_the_rounds_share_daqps_iteration_cap(lib):
         assert capped >= 1  # the cap was reached, and said so
 
 
-def test_screening_reads_the_callers_working_set_and_leaves_it(lib):
+def test_screening_reads_the_callers_working_set_and_leaves_it(daqp_lib):
     # DAQP's own flags (an equality's IMMUTABLE) must not come back into the caller's sense:
     # a caller that keeps its sense for the next step would pin a row that has opened up
     rng = np.random.default_rng(1)
@@ -141,7 +134,7 @@ def test_screening_reads_the_callers_working_set_and_leaves_it(lib):
     bl = -bu.copy()
     bu[n + 2] = bl[n + 2] = 0.4  # row 2 an equality, at first
     sense, x, lam = np.zeros(n + mA, np.intc), np.zeros(n), np.zeros(n + mA)
-    ws = condensing.DaqpWorkspace(lib, H.copy(), f, A.copy(), bu, bl, sense, x, lam,
+    ws = condensing.DaqpWorkspace(daqp_lib, H.copy(), f, A.copy(), bu, bl, sense, x, lam,
                                   condensing.daqp_settings({}))
     f[:] = rng.standard_normal(n)
     assert ws.step() == 0 and ws.step() == 0  # the setup, then a screened update
@@ -153,9 +146,9 @@ def test_screening_reads_the_callers_working_set_and_leaves_it(lib):
     np.testing.assert_allclose(x, x_ref, rtol=0, atol=1e-12)
 
 
-def test_reach_is_checked(lib, monkeypatch):
+def test_reach_is_checked(daqp_lib, monkeypatch):
     rng, H, A, bu, bl = _random_qp(2, n=4, mA=8)
-    run = _Sequence(lib, H, A, bu, bl, 1.0)
+    run = _Sequence(daqp_lib, H, A, bu, bl, 1.0)
     for bad in (-1.0, np.inf, np.nan):
         with pytest.raises(ControllerError, match="screen_reach"):
             run.ws.screen_reach = bad
@@ -170,7 +163,7 @@ def test_reach_is_checked(lib, monkeypatch):
     NMPC(ocp, "sqp-rti", solver_options={"screen_reach": 0.0})
 
 
-def test_the_2d_closed_loop_is_the_same_with_and_without_screening(monkeypatch, lib):
+def test_the_2d_closed_loop_is_the_same_with_and_without_screening(monkeypatch, daqp_lib):
     base = crane2d.problem()
     ocp = OCP(base.dynamics, N=20, dt=0.1, Q=np.diag(base.Q), Q_N=np.diag(base.Q_N), R=0.1,
               x_lb=base.x_lb, x_ub=base.x_ub, u_lb=-1.0, u_ub=1.0)
