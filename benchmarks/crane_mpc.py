@@ -83,6 +83,9 @@ def solve_times(crane_name: str, model: str, duration: float, target=(10.0, 0.0)
             **s["solve_time_ms"], "cpu_median": s["solve_cpu_ms"]["median"],
             "cpu_p99": s["solve_cpu_ms"]["p99"], "cpu_max": s["solve_cpu_ms"]["max"],
             "cold_ms": s["nmpc"]["cold_ms"],
+            # the NMPC's own step (NMPC.solve, wall) inside the controller call: without the
+            # forecast, the reference rows and the map of the measured state
+            "nmpc_median": s["nmpc"]["median_ms"], "nmpc_p99": s["nmpc"]["p99_ms"],
             "build_s": build, "solves": s["solves"], "fallbacks": s["fallbacks"],
             "late": s["late"],
             "violations": closed_loop_stats(traj, crane, list(target))["constraint_violations"]}
@@ -252,13 +255,14 @@ def quality() -> tuple[dict, list[dict]]:
 
 def _print_solve_times(rows: list[dict]) -> None:
     print(f"{'crane':<24}{'model':<34}{'nx':>4}{'N':>4}{'M':>3}{'median':>9}{'p99':>9}"
-          f"{'max':>9}{'cpu med':>9}{'build s':>8}{'fallb':>6}{'viol':>5}")
+          f"{'max':>9}{'cpu med':>9}{'nmpc med':>9}{'build s':>8}{'fallb':>6}{'viol':>5}")
     for r in rows:
         name = r["model"] + " " + (r["label"] or r["linearisation"][:3])
         print(f"{r['crane']:<24}{name:<34}{r['nx']:>4}"
               f"{r['N']:>4}{r['substeps']:>3}{r['median']:>9.2f}{r['p99']:>9.2f}{r['max']:>9.2f}"
-              f"{r['cpu_median']:>9.2f}{r['build_s']:>8.1f}{r['fallbacks']:>6}"
-              f"{r['violations']:>5}")
+              f"{r['cpu_median']:>9.2f}{r['nmpc_median']:>9.2f}{r['build_s']:>8.1f}"
+              f"{r['fallbacks']:>6}{r['violations']:>5}")
+    print("(median ... cpu med: the whole controller call; nmpc med: NMPC.solve inside it, wall)")
 
 
 def main() -> None:
