@@ -391,7 +391,6 @@ def _multirope_state(crane: Crane, par: PendulumParameters, axes: list[int]):
     point = np.asarray(point, dtype=float)
     hook_j, hook_p = crane.hook_joint, np.asarray(crane.hook_point, dtype=float)
     ns = len(axes) + 3  # [axes, a, c, ψ] and their rates
-    out = np.empty(2 * ns)
     ia = np.asarray(axes)
 
     def state(q: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -402,7 +401,7 @@ def _multirope_state(crane: Crane, par: PendulumParameters, axes: list[int]):
         sd = point_velocity(data, joint, point)
         d[2] += par.pivot_drop
         ang, rate = laws.chord_angles(d, hd - sd)
-        x = out.copy()
+        x = np.empty(2 * ns)
         x[:len(axes)], x[len(axes):ns - 1] = q[ia], ang
         x[ns - 1] = math.atan2(rot[1, 0], rot[0, 0])
         x[ns:ns + len(axes)], x[ns + len(axes):2 * ns - 1] = v[ia], rate

@@ -1229,6 +1229,20 @@ SCREEN_REACH = 2.0
 #: Solves of a screened step before the last, which has every row.
 SCREEN_ROUNDS = 4
 
+def checked_screen_reach(value) -> float:
+    """Row screening's step length factor (:attr:`DaqpWorkspace.screen_reach`, the
+    ``qp_options`` key ``screen_reach``) as a float, or a :class:`ControllerError`: it must be
+    a finite number >= 0 (0: no screening)."""
+    try:
+        reach = float(value)
+    except (TypeError, ValueError):
+        reach = math.nan
+    if not (reach >= 0 and math.isfinite(reach)):
+        raise ControllerError(f"screen_reach (DAQP's row screening) must be a finite number "
+                              f">= 0 (0: no screening), got {value!r}")
+    return reach
+
+
 #: Environment variable selecting the DAQP path: ``c`` (default: :func:`daqp_library`) or
 #: ``python`` (the Python daqp package; also the fallback).
 DAQP_ENV = "CRANE_PIN_DAQP"
@@ -1311,10 +1325,7 @@ class DaqpWorkspace:
 
     @screen_reach.setter
     def screen_reach(self, value: float) -> None:
-        value = float(value)
-        if not (value >= 0 and math.isfinite(value)):
-            raise ControllerError(f"DAQP workspace: screen_reach must be a finite number >= 0, "
-                                  f"got {value}")
+        value = checked_screen_reach(value)
         self._screen_reach = value
         self._lib.mpc_daqp_screen(self._handle, value, SCREEN_ROUNDS)
 

@@ -77,6 +77,7 @@ from mpc.nmpc.condensing import (
     CondensedQP,
     DaqpWorkspace,
     ExpandedStep,
+    checked_screen_reach,
     daqp_library,
     daqp_settings,
     stage_layout,
@@ -678,7 +679,6 @@ class StructuredSQP:
         # columns (an MX wrapper copied L in and the stage columns out: 0.24 of the chain
         # twin's 0.84 ms CPU, ~30 of the shipyard gantry's 220 us); x̃_{k+1} of every stage is
         # gathered from z (_DaqpRuntime)
-        data = None
         iP = 2 * nw + ng
         self._blocks_direct = (blocks_fn, [
             (0, N * nz), None, (iP, iP + N * np_), (iP + off, iP + off + N * ny), "L",
@@ -736,7 +736,7 @@ class StructuredSQP:
         sp_h, sp_a = ca.Sparsity.dense(nV, nV), ca.Sparsity.dense(row, nV)
         self._sp = (sp_h, sp_a)
         if self.expansion == "c":  # ExpandedStep on the runtime's buffers: no CasADi post
-            return data, None
+            return None, None
         # expansion: Δx̃ by the forward recursion from the solved V, every interval's A_k, B_k
         x0 = ca.SX.sym("x0", nxa)
         dV = ca.SX.sym("dV", nV)
@@ -751,7 +751,7 @@ class StructuredSQP:
         wn = ca.SX(w)
         wn[order.tolist()] = w[order.tolist()] + ca.vertcat(*dw)
         expand_fn = ca.Function("rti_blocked_expand", [w, x0, L, dV], [wn], {"cse": True})
-        return data, self._post_function(sp_h, sp_a, expand_fn, compile_)
+        return None, self._post_function(sp_h, sp_a, expand_fn, compile_)
 
     def _expansion_pairs(self) -> tuple[np.ndarray, np.ndarray]:
         """The C expansion's multiplier map (as :meth:`_post_function`'s): indices into its
@@ -1215,7 +1215,7 @@ class _DaqpRuntime:
             settings["time_limit"] = sqp.max_wall_ms / 1e3
         settings.update(sqp._qp_options or {})
         # row screening is the C path's (the Python daqp package gets every row)
-        self.screen_reach = _screen_reach(settings.pop("screen_reach", SCREEN_REACH))
+        self.screen_reach = checked_screen_reach(settings.pop("screen_reach", SCREEN_REACH))
         if self.c_lib is not None:
             self._c_settings = daqp_settings(settings)  # unknown names refused here
         else:
@@ -1231,9 +1231,10 @@ class _DaqpRuntime:
         self.exitflag = 0
 
     def _direct_data(self, Lf: np.ndarray, outs: list[np.ndarray]) -> None:
-        """``_data`` as the stage QP blocks' own buffer call on slices of ``z`` and ``L``, after
-        the gather of every stage's next state ``x̃_{k+1}`` (a strided view of ``z``: the rows of
-        a C-order (N, nxa) array are the columns of the function's (nxa, N) input)."""
+        """``_data`` as buffer calls on slices of ``z`` and ``L``: the compiled stage
+        linearisation into ``L`` (unless an external one wrote it), the gather of every stage's
+        next state ``x̃_{k+1}`` (a strided view of ``z``: the rows of a C-order (N, nxa) array are
+        the columns of the function's (nxa, N) input), the stage QP blocks."""
         tr = self.sqp.tr
         N, nz, nxa = tr.ocp.N, tr.nz, tr.nxa
         fn, slices = self.sqp._blocks_direct
@@ -1336,18 +1337,6 @@ class _DaqpRuntime:
         self.lam[:] = info["lam"]
         self._post()
         return True
-
-
-def _screen_reach(value) -> float:
-    """``qp_options["screen_reach"]`` checked: a number >= 0."""
-    try:
-        reach = float(value)
-    except (TypeError, ValueError):
-        reach = math.nan
-    if not reach >= 0 or not math.isfinite(reach):
-        raise ControllerError(f"qp_options 'screen_reach' (DAQP's row screening) must be a "
-                              f"finite number >= 0 (0: no screening), got {value!r}")
-    return reach
 
 
 def _daqp_c_library():
