@@ -176,6 +176,11 @@ SLOW_TESTS: dict[str, dict[str, float]] = {
         'test_assembled_start_conserves_energy[shipyard_gantry_4rope-q00]': 3.9,
         'test_stats_and_sweeps_on_a_displaced_multi_rope_start': 1.5,
     },
+    'test_multirope_equilibrium.py': {  # load ~5: every test solves the plant's equilibria
+        'test_reduced_model_drag_equilibrium_is_the_plants[shipyard_gantry_2rope]': 0.7,
+        'test_reduced_model_drag_equilibrium_is_the_plants[shipyard_gantry_4rope]': 1.1,
+        'test_parallel_ropes_drag_equilibrium_in_closed_form': 0.6,
+    },
     'test_multirope_modes.py': {
         'test_four_parallel_ropes_sway_like_one_rope_of_that_length': 10.0,
         'test_inclined_reeving_raises_sway_and_twist_as_predicted[2-2.0]': 9.9,

@@ -207,7 +207,8 @@ class CraneEKF(_EstimateParts):
         self._lag_per_decay = LAG_FACTOR * dz
         self.lag_length = self._lag_per_decay * float(coherence_decay)
         # drag area whose law force is the equilibrium's m g tan θ_qs = m g k |w| w: the gain
-        # over the law's force per m² at 1 m/s (½ ρ), so the area does not depend on the law
+        # over the law's force per m² at 1 m/s (½ ρ), so the area does not depend on the law;
+        # per plane (k_x, k_y) on a multi-rope block's reduced model
         per_area = float(laws.drag_force(1.0, np.ones(1), rho, laws.NUMPY)[0])
         self._cda = m.drag_gain * crane.suspended_mass * crane.gravity / per_area
         nq = m.nx // 2

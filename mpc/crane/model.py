@@ -33,6 +33,24 @@ Two models, same interface (:class:`PredictionModel`):
   with ``e`` the horizontal offset of the block's wind-pressure centre from its centre of mass
   (the URDF drag point), so eccentric wind twists the block and the air damps the twist.
 
+  The drag of a multi-rope block is not lumped by its moments about that pivot: the block and
+  the ropes do not turn about it (the block translates on the rope drop, a rope's drag point
+  moves half as far as the block, two ropes in one plane let the block roll as well), so a
+  moment-equivalent area at ``l_eq`` misplaces the equilibrium (by 3 mm of the 0.66 m offset of
+  the 2-rope block in 12 m/s, 12 mm of the 4-rope's). The plant's own drag equilibrium sets it
+  instead (:func:`multirope_compliance`): the hook's offset ``C_i`` per unit drag pressure of a
+  small uniform wind along ``i = x, y``, solved on the constrained Pinocchio model with the
+  carriages held. The pendulum point gets the drag area ``A_i = C_i m_eq g / l_eq`` in plane
+  ``i`` (its equilibrium offset ``l_eq sin θ_i ≈ C_i ½ ρ |w| w_i`` is the plant's; ``A_z`` their
+  mean, the point's vertical speed being second order in the sway), and the carriages get the
+  rest of the hung bodies' drag directly, ``(Σ_b (C_D A)_b − A_i) ½ ρ |w − v_c| (w − v_c)_i``,
+  so that holding the hook against the wind takes the plant's drive force. The drag gain is per
+  plane, ``k_i = ½ ρ A_i l_eq / (m_eq g · hook_length)``: the model's own equilibrium seen from
+  the suspension point, which the MPC's sway reference ``θ_qs`` must match (a ``θ_qs`` off the
+  model's equilibrium pulls the hook off its target in steady wind; the rigid-pendulum gain
+  :func:`~crane_pin.simulation.metrics.drag_equilibrium_gain` of the whole block about the trolley
+  is up to 4 % above it).
+
 Both models take **scaled inputs** ``u_s = u / u_scale`` (``u_scale = crane.force_limits``, so the
 box is ``|u_s| <= 1``) and the horizontal wind ``w`` [m/s] as the stage parameter. Each gives the
 hook position and the sway angles ``(atan2(Δx, −Δz), atan2(Δy, −Δz))`` (the simulator's
@@ -51,6 +69,7 @@ import numpy as np
 import pinocchio as pin
 
 from crane_pin import laws
+from crane_pin.analysis.equilibrium import equilibrium
 from crane_pin.dynamics.constrained import ConstrainedCraneDynamics, assemble
 from crane_pin.dynamics.drag import AIR_DENSITY
 from crane_pin.exceptions import ControllerError
@@ -81,8 +100,9 @@ class PredictionModel:
         Indices in ``x`` of the actuated axes' positions and velocities (actuator order).
     x_lb, x_ub : numpy.ndarray
         Travel and speed limits of the axes, ``±inf`` elsewhere.
-    drag_gain : float
-        ``k`` of ``tan θ_qs = k |w_rel| w_rel`` [s²/m²] (the crane's drag equilibrium).
+    drag_gain : float or numpy.ndarray
+        ``k`` of ``tan θ_qs = k |w_rel| w_rel`` [s²/m²] (the crane's drag equilibrium); per plane
+        ``(k_x, k_y)`` for a multi-rope block, whose equilibrium differs between the planes.
     twist_v : int or None
         Index in ``x`` of the block's twist rate (multi-rope reduced model), else ``None``.
     """
@@ -97,7 +117,7 @@ class PredictionModel:
     axis_v: np.ndarray
     x_lb: np.ndarray
     x_ub: np.ndarray
-    drag_gain: float
+    drag_gain: float | np.ndarray
     twist_v: int | None = None
 
     @property
@@ -258,6 +278,53 @@ def multirope_modes(crane: Crane) -> MultiRopeModes:
     return modes
 
 
+#: Wind speed [m/s] of the drag equilibrium :func:`multirope_compliance` solves: the hook's offset
+#: is linear in the drag pressure there to ~1e-6 (the geometric terms grow with the offset
+#: squared: on the shipyard blocks 1e-5 at 5 m/s, 3e-3 at 20 m/s, which the reduced pendulum's
+#: own geometry reproduces), and its 5 mm on those blocks are far above the solver's accuracy
+#: (accelerations to 1e-10, positions to ~1e-10 m).
+COMPLIANCE_WIND = 1.0
+
+_COMPLIANCE: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def multirope_compliance(crane: Crane) -> np.ndarray:
+    """Hook offset per unit drag pressure of a multi-rope block in a steady uniform wind.
+
+    The plant's static drag equilibrium (:func:`crane_pin.analysis.equilibrium.equilibrium`, the
+    constrained Pinocchio model with the carriages held at ``crane.q0`` by their drives) in a
+    wind of :data:`COMPLIANCE_WIND` along x, then along y; the hook's offset along the wind over
+    the drag law's force per unit area at that speed (:func:`crane_pin.laws.drag_force`, the
+    ``½ ρ |w| w`` of every drag body). Cached per crane.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(C_x, C_y)`` [m per N/m²].
+
+    Raises
+    ------
+    ControllerError
+        If the crane has no loop closures.
+    """
+    if crane in _COMPLIANCE:
+        return _COMPLIANCE[crane]
+    if not crane.closures:
+        raise ControllerError(f"crane '{crane.name}' has no loop closures (one rope)")
+    rho = AIR_DENSITY  # the offset over the pressure does not depend on it
+    dyn = ConstrainedCraneDynamics(crane, rho)
+    rest = crane.hook_position(crane.q0)
+    pressure = float(laws.drag_force(1.0, np.array([COMPLIANCE_WIND]), rho, laws.NUMPY)[0])
+    out = np.empty(2)
+    for i in range(2):
+        wind = np.zeros(2)
+        wind[i] = COMPLIANCE_WIND
+        hook = equilibrium(crane, wind, dynamics=dyn).hook
+        out[i] = (hook[i] - rest[i]) / pressure
+    _COMPLIANCE[crane] = out
+    return out
+
+
 @dataclass(frozen=True)
 class PendulumParameters:
     """Lumped parameters of the reduced model, taken from a crane (see the module docstring).
@@ -270,16 +337,19 @@ class PendulumParameters:
     hook_length : [m] suspension point to hook
     height : [m] suspension point height
     gravity : [m/s²] the crane model's ``g``
-    cda_eq : [m²] equivalent drag area at ``l_eq``
+    cda_eq : [m²] equivalent drag area at ``l_eq``; a multi-rope block's per axis ``(A_x, A_y,
+        A_z)`` (3,), from its drag equilibrium (module docstring)
     damping, coulomb : (2,) axis viscous [N·s/m] and Coulomb [N] friction
     pivot_damping : [N·m·s/rad] per sway angle
     pivot_drop : [m] depth of the pendulum pivot below the suspension point (0 for one rope)
     drag_gain : [s²/m²] ``k`` of the drag equilibrium ``tan θ_qs = k |w_rel| w_rel`` of the
-        hook seen from the suspension point
+        hook seen from the suspension point; per plane ``(k_x, k_y)`` for a multi-rope block
     twist : [rad/s] twist frequency ``ω_ψ`` of a multi-rope block (``None``: no twist state)
     twist_inertia : [kg·m²] block inertia about the vertical through its centre of mass
     eccentricity : (2,) [m] horizontal offset of the block's wind-pressure centre, block frame
     cda_block : [m²] the block's own drag area (the one that twists it)
+    cda_carriage : (2,) [m²] drag area whose force acts on the gantry (x) and the trolley (y)
+        directly: the hung bodies' drag the pendulum point does not carry (multi-rope block)
     """
 
     carriage_mass: np.ndarray
@@ -288,16 +358,17 @@ class PendulumParameters:
     hook_length: float
     height: float
     gravity: float
-    cda_eq: float
+    cda_eq: float | np.ndarray
     damping: np.ndarray
     coulomb: np.ndarray
     pivot_damping: float
     pivot_drop: float = 0.0
-    drag_gain: float | None = None
+    drag_gain: float | np.ndarray | None = None
     twist: float | None = None
     twist_inertia: float = 0.0
     eccentricity: np.ndarray | None = None
     cda_block: float = 0.0
+    cda_carriage: np.ndarray | None = None
 
     @classmethod
     def from_crane(cls, crane: Crane, rho: float = AIR_DENSITY) -> PendulumParameters:
@@ -341,14 +412,19 @@ class PendulumParameters:
         anchor = crane.suspension_point(crane.q0)
         hook = crane.hook_position(crane.q0)
         hook_length = float(np.linalg.norm(hook - anchor))
-        z_pivot = anchor[2] - (hook_length - l_eq)
-        # drag moments about the pivot: the force the pendulum point feels
-        drag_p, ecc, cda_block = 0.0, np.zeros(2), 0.0
+        ecc, cda_block = np.zeros(2), 0.0
         for b in crane.drag_bodies:
-            drag_p += b.cda * (z_pivot - data.oMi[b.joint].act(np.asarray(b.point))[2])
             if b.joint == hook_j:
                 ecc = (np.asarray(b.point, float) - crane.hook_point)[:2]
                 cda_block += b.cda
+        # the pendulum point's drag areas give the plant's equilibrium offsets C_i ½ρ|w|w_i
+        # (module docstring); the rest of the drag of the bodies each axis carries acts on it
+        cda_sway = multirope_compliance(crane) * m_eq * g / l_eq
+        carried = [sum(b.cda for b in crane.drag_bodies
+                       if b.joint in model.subtrees[crane.roles.joints[r]])
+                   for r in ("gantry", "trolley")]
+        per_area = float(laws.drag_force(1.0, np.ones(1), rho, laws.NUMPY)[0])
+        gain = per_area * cda_sway * l_eq / (m_eq * g * hook_length)
         rot = data.oMi[hook_j].rotation
         i_z = float((rot @ model.inertias[hook_j].inertia @ rot.T)[2, 2])
         iv = crane.actuator_v_indices
@@ -357,11 +433,11 @@ class PendulumParameters:
         return cls(carriage_mass=np.array([crane.mass_below(crane.roles.joints[r]) - m_eq
                                            for r in ("gantry", "trolley")]),
                    m_eq=m_eq, l_eq=l_eq, hook_length=hook_length, height=float(anchor[2]),
-                   gravity=g, cda_eq=drag_p / l_eq, damping=model.damping[iv].copy(),
-                   coulomb=model.friction[iv].copy(), pivot_damping=rope_damping,
-                   pivot_drop=hook_length - l_eq,
-                   drag_gain=drag_equilibrium_gain(crane, rho), twist=modes.twist,
-                   twist_inertia=i_z, eccentricity=ecc, cda_block=cda_block)
+                   gravity=g, cda_eq=np.append(cda_sway, cda_sway.mean()),
+                   damping=model.damping[iv].copy(), coulomb=model.friction[iv].copy(),
+                   pivot_damping=rope_damping, pivot_drop=hook_length - l_eq,
+                   drag_gain=gain, twist=modes.twist, twist_inertia=i_z, eccentricity=ecc,
+                   cda_block=cda_block, cda_carriage=np.asarray(carried) - cda_sway)
 
 
 def pendulum_period(crane: Crane) -> float:
@@ -431,7 +507,9 @@ def pendulum_model(crane: Crane, rho: float = AIR_DENSITY,
     vel = J @ sd
     w3 = ca.vertcat(w[0], w[1], 0)
     rel = w3 - vel
-    drag = laws.drag_force(par.cda_eq, rel, rho)
+    # a multi-rope block's drag areas per axis (module docstring)
+    cda = par.cda_eq if par.cda_carriage is None else ca.DM(par.cda_eq)
+    drag = laws.drag_force(cda, rel, rho)
     M = ca.diag(ca.vertcat(par.carriage_mass[0], par.carriage_mass[1], 0, 0)) + par.m_eq * J.T @ J
     # axes: drive, viscous and Coulomb friction; sway angles: the pivot damping alone
     drive = [u[0], u[1], 0, 0]
@@ -439,6 +517,8 @@ def pendulum_model(crane: Crane, rho: float = AIR_DENSITY,
     coulomb = [par.coulomb[0], par.coulomb[1], 0.0, 0.0]
     tau = ca.vertcat(*[drive[k] + laws.friction_torque(sd[k], viscous[k], coulomb[k],
                                                         coulomb_velocity) for k in range(4)])
+    if par.cda_carriage is not None:  # the hung drag the pendulum point does not carry
+        tau += ca.vertcat(laws.drag_force(ca.DM(par.cda_carriage), w - sd[:2], rho), 0, 0)
     rhs = tau + J.T @ (drag - ca.vertcat(0, 0, par.m_eq * par.gravity)) - par.m_eq * J.T @ Jd_sd
     acc = [ca.solve(M, rhs)]
     if par.twist is not None:

@@ -1,0 +1,99 @@
+"""The multi-rope reduced model's drag equilibrium is the plant's.
+
+The plant's is solved on the constrained Pinocchio model (:func:`equilibrium`: the block, the
+ropes and the loop closures, the carriages held by their drives); the reduced model's by
+setting its own ``ẋ = f(x, u, w)`` to zero over the sway angles, the twist and the drive forces.
+The two are computed independently, at wind speeds other than the one the model takes its drag
+areas from (:data:`mpc.crane.model.COMPLIANCE_WIND`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.optimize import root
+
+from crane_pin import laws
+from crane_pin.analysis.equilibrium import equilibrium
+from crane_pin.description.shipped import shipped_spec
+from crane_pin.model import load
+from mpc.crane.model import PendulumParameters, pendulum_model
+
+BLOCKS = ("shipyard_gantry_2rope", "shipyard_gantry_4rope")
+
+
+def _model_equilibrium(pm, wind: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Rest state of the reduced model in a steady wind with the carriages at 0: ``(hook [m],
+    sway angles [rad], drive forces [N])``."""
+    ns = pm.nx // 2
+
+    def state(z: np.ndarray) -> np.ndarray:
+        x = np.zeros(pm.nx)
+        x[2:ns] = z[:ns - 2]
+        return x
+
+    def residual(z: np.ndarray) -> np.ndarray:
+        return pm.f(state(z), z[ns - 2:], wind).full().ravel()[ns:]
+
+    sol = root(residual, np.zeros(ns), method="hybr", tol=1e-14)
+    assert np.max(np.abs(residual(sol.x))) < 1e-10, sol.message
+    x = state(sol.x)
+    return (pm.hook(x).full().ravel(), pm.sway(x).full().ravel()[:2],
+            sol.x[ns - 2:] * pm.u_scale)
+
+
+@pytest.mark.parametrize("name", BLOCKS)
+def test_reduced_model_drag_equilibrium_is_the_plants(name):
+    """Hook offset within 1.5 mm of the plant's (0.2-1.2 m) in 7 and 16 m/s along x and y, the
+    sway there on the MPC's reference ``atan(k |w| w)`` of the model's drag gain, and the drives
+    holding it with the plant's force."""
+    crane = load(name)
+    pm = pendulum_model(crane)
+    rest = crane.hook_position(crane.q0)
+    for speed in (7.0, 16.0):
+        for axis in (0, 1):
+            wind = np.zeros(2)
+            wind[axis] = speed
+            plant = equilibrium(crane, wind)
+            hook, sway, u = _model_equilibrium(pm, wind)
+            offset = plant.hook[:2] - rest[:2]
+            assert offset[axis] > 0.2
+            # the plant's eccentric block twists in a cross wind and shifts the hook by
+            # 0.6 mm across it at 16 m/s (the model's twist does not move its hook)
+            np.testing.assert_allclose(hook[:2] - rest[:2], offset, atol=1.5e-3,
+                                       err_msg=f"{name} wind {wind}")
+            # k is the small-sway gain: the pivot's drop d below the trolley leaves a relative
+            # d / (2 ℓ) tan² θ (6e-5 at 16 m/s, 3 µrad)
+            np.testing.assert_allclose(sway, np.arctan(pm.drag_gain * speed * wind), atol=1e-5)
+            # the drives hold the whole drag, the ropes' as well as the block's (1 N: the
+            # idle axis, 0 in both up to round-off)
+            np.testing.assert_allclose(u, plant.u, rtol=1e-3, atol=1.0,
+                                       err_msg=f"{name} wind {wind}")
+
+
+def test_parallel_ropes_drag_equilibrium_in_closed_form():
+    """Four parallel ropes of drop ℓ make a parallelogram: the block translates on a circle of
+    radius ℓ and each rope's drag point (its middle) moves half as far, so virtual work gives
+    ``tan θ = (F_b + F_r / 2) / ((m_b + m_r / 2) g)`` and the hook offset ``ℓ sin θ``. The old
+    lumping (a moment-equivalent area about the reduced pendulum's pivot) put the 4-rope block
+    12 mm short of it in 12 m/s."""
+    name = "shipyard_gantry_4rope"
+    spec = shipped_spec(name)
+    crane = load(name)
+    drop = spec.rope.length - spec.hook.size[2] / 2  # ropes attach to the block's top face
+    count = spec.ropes.count
+    rope_cda = count * spec.rope.drag_coefficient * spec.rope.diameter * drop
+    rope_mass = count * spec.rope.mass_per_length * drop
+    wind = np.array([12.0, 0.0])
+    pressure = float(laws.drag_force(1.0, wind[:1], laws.AIR_DENSITY, laws.NUMPY)[0])
+    theta = np.arctan(pressure * (spec.hook.cda + rope_cda / 2)
+                      / ((spec.hook.mass + rope_mass / 2) * crane.gravity))
+    expected = drop * np.sin(theta)
+    rest = crane.hook_position(crane.q0)
+    plant = equilibrium(crane, wind).hook - rest
+    assert plant[0] == pytest.approx(expected, abs=1e-5)
+    hook, _, _ = _model_equilibrium(pendulum_model(crane), wind)
+    assert hook[0] - rest[0] == pytest.approx(expected, abs=2e-5)
+    par = PendulumParameters.from_crane(crane)
+    # the carriages carry the rest of the hung drag (half the ropes')
+    np.testing.assert_allclose(par.cda_carriage + par.cda_eq[:2], spec.hook.cda + rope_cda)
