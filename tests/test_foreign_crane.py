@@ -215,10 +215,13 @@ def test_mpc_on_the_foreign_crane_equals_the_shipped_one(tmp_path, physics, mode
 
     foreign = load(write_cad_crane(tmp_path, physics), roles=ROLES, package_dirs=[tmp_path])
     shipped = load(physics)
+    # the chain twin uncompiled, as in its other tests: gcc would build its RK4 map for this
+    # test alone (1.3 MB of C, ~50 s), and the C it generates is the same on both cranes
+    options = {"compile_stage": False} if model == "twin" else None
     runs = []
     for crane in (foreign, shipped):
         ctrl = CraneMPC(crane, [5.0, 0.0], forecast="persistence", model=model,
-                        max_wall_ms=np.inf)
+                        max_wall_ms=np.inf, nmpc_options=options)
         traj = simulate(crane, ctrl, wind="const:10@30", duration=duration)
         runs.append((ctrl, traj))
     (c_f, t_f), (c_s, t_s) = runs
