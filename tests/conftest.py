@@ -292,6 +292,23 @@ def daqp_lib():
     return out
 
 
+#: gcc flags of :func:`unoptimised_nmpc_builds`.
+UNOPTIMISED_FLAGS = ("-O0", "-fPIC", "-shared")
+
+
+@pytest.fixture
+def unoptimised_nmpc_builds(monkeypatch):
+    """The NMPC's compiled functions (``mpc.nmpc.rti.FLAGS``: linearisation, QP data, post
+    step) built at gcc -O0, for a test that checks what they compute, not how fast, on a
+    configuration no other test builds (the flags are in the cache key, so a configuration
+    another test compiles at the default flags would be built twice). gcc's time drops 5-10x
+    (the forecast study's sparse QP data, 1.2 MB of C: 77 -> 7-11 s CPU) for calls ~2x slower
+    (0.11 -> 0.23 ms CPU there)."""
+    from mpc.nmpc import rti
+
+    monkeypatch.setattr(rti, "FLAGS", UNOPTIMISED_FLAGS)
+
+
 def pytest_runtest_logreport(report: pytest.TestReport) -> None:
     if report.skipped and not hasattr(report, "wasxfail"):
         reason = report.longrepr[2] if isinstance(report.longrepr, tuple) else report.longrepr

@@ -20,6 +20,10 @@ from mpc import NMPC, OCP, PathConstraint, RunStats, SoftConstraint, SolveStats,
 from mpc.crane import planar as crane2d
 
 DT = 0.1
+#: the NMPC's C built at -O0: these tests check what the compiled functions compute, not their
+#: speed, and their configurations (the 2-D benchmark's, 1.2 MB of C: gcc -O2 25 s CPU) are
+#: this module's own
+pytestmark = pytest.mark.usefixtures("unoptimised_nmpc_builds")
 
 
 def _double_integrator_ocp(N: int, with_bounds: bool = False) -> tuple[OCP, np.ndarray]:

@@ -79,7 +79,9 @@ def test_rate_augmentation_equals_the_coupled_rate_penalty(condensing):
     assert new.stats.fallbacks == old.stats.fallbacks == 0
 
 
-def test_full_and_sparse_agree_with_the_general_sparse_rti():
+def test_full_and_sparse_agree_with_the_general_sparse_rti(unoptimised_nmpc_builds):
+    # built at -O0: the sparse and the qpOASES paths at N = 20 are this test's own (gcc -O2
+    # 12.6 s CPU), and the test compares inputs, not speed
     ocp = _crane_ocp(20)
     runs = {c: _closed_loop(NMPC(ocp, "sqp-rti", condensing=c), 20) for c in ("full", "sparse")}
     runs["full qpoases"] = _closed_loop(NMPC(ocp, "sqp-rti", qpsol="qpoases"), 20)

@@ -46,17 +46,15 @@ def test_bad_input_exits_2_with_one_line(tmp_path, args, message):
     assert message in res.output and len(res.output.strip().splitlines()) == 1
 
 
-def test_closed_loop_on_the_gusty_record(monkeypatch):
+def test_closed_loop_on_the_gusty_record(unoptimised_nmpc_builds):
     """Issue 11's closed-loop checks: the block moved 15 m along the bridge, an unforecast 9 m/s
-    gust on 11 m/s after the move; hook error RMS over the last 25 s of a 55 s run."""
-    from mpc import make_controller
-    from mpc.nmpc import rti
+    gust on 11 m/s after the move; hook error RMS over the last 25 s of a 55 s run.
 
-    # the study's sparse HPIPM path compiles QP data no other test uses (1.2 MB of C: gcc -O2
-    # 77 s CPU, -O0 7-11 s); at -O0 it and the post step cost 0.23 + 0.36 ms CPU per call
-    # against 0.11 ms at -O2 and 0.22 ms at -O1 (measured on the built libraries), nothing
-    # beside the 50 ms deadline, and the test checks the hook error and the fallbacks, not speed
-    monkeypatch.setattr(rti, "FLAGS", ("-O0", "-fPIC", "-shared"))
+    The study's sparse HPIPM path compiles QP data no other test uses, at -O0 here (gcc 77 ->
+    7-11 s CPU): it and the post step cost 0.23 + 0.36 ms CPU per call against 0.11 ms at -O2
+    and 0.22 ms at -O1 (measured on the built libraries), nothing beside the 50 ms deadline,
+    and the test checks the hook error and the fallbacks, not the speed."""
+    from mpc import make_controller
 
     crane = load(study.CRANE)
     hook = crane.hook_position(crane.q0)
