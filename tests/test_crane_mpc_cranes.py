@@ -104,23 +104,26 @@ def test_chain_and_multirope_mpc_arrive_at_their_target(name):
     assert traj.info["controller_stats"]["model_reason"] == summary_reason
 
 
-@pytest.mark.parametrize("name", ["shipyard_gantry_2rope", "shipyard_gantry_4rope"])
-def test_multirope_mpc_holds_the_hook_on_target_in_steady_wind(name):
+@pytest.mark.parametrize("name, direction", [("shipyard_gantry_2rope", 0.0),
+                                             ("shipyard_gantry_4rope", 0.0),
+                                             ("shipyard_gantry_4rope", 90.0)])
+def test_multirope_mpc_holds_the_hook_on_target_in_steady_wind(name, direction):
     """Started at rest in the plant's 12 m/s drag equilibrium and told to keep the hook where it
-    hangs, the MPC (persistence forecast) keeps it within 2 cm: the reduced model's drag
-    equilibrium and the sway reference ``θ_qs`` are the plant's (measured: 2-6 mm over the last
-    5 s of 30; with the drag lumped by moments about the pivot and the rigid-pendulum ``θ_qs``
-    the hook drifted 0.10 m short of the target within 20 s)."""
+    hangs, the MPC (persistence forecast) keeps it within 1 cm: the reduced model's drag
+    equilibrium, its twist in the cross wind (90°, 0.15 rad) and the sway reference ``θ_qs`` are
+    the plant's (measured: 1-4 mm over the last 5 s of 40; with the drag lumped by moments
+    about the pivot and the rigid-pendulum ``θ_qs`` the hook drifted 0.10 m short of the target
+    along the wind within 20 s, with the twist's inertia the block's own 2.1 cm across it)."""
     crane = load(name)
-    plant = equilibrium(crane, (12.0, 0.0))
+    wind = ConstantWind(12.0, direction_deg=direction)
+    plant = equilibrium(crane, wind)
     target = plant.hook[:2]
     ctrl = CraneMPC(crane, target, forecast="persistence", max_wall_ms=np.inf,
                     nmpc_options=UNCOMPILED)
-    traj = simulate(crane, ctrl, ConstantWind(12.0), duration=30.0, q0=plant.q,
-                    integrator="rk4")
+    traj = simulate(crane, ctrl, wind, duration=40.0, q0=plant.q, integrator="rk4")
     late = traj.t >= traj.t[-1] - 5.0
     error = np.linalg.norm(traj.hook[late, :2] - target, axis=1)
-    assert error.max() < 0.02, f"{name}: hook {error.max():.4f} m off its target"
+    assert error.max() < 0.01, f"{name}: hook {error.max():.4f} m off its target"
 
 
 def test_mpc_config_file_is_validated_naming_file_field_and_value(tmp_path):

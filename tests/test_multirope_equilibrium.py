@@ -22,9 +22,10 @@ from mpc.crane.model import PendulumParameters, pendulum_model
 BLOCKS = ("shipyard_gantry_2rope", "shipyard_gantry_4rope")
 
 
-def _model_equilibrium(pm, wind: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _model_equilibrium(pm, wind: np.ndarray) -> tuple[np.ndarray, np.ndarray, float,
+                                                      np.ndarray]:
     """Rest state of the reduced model in a steady wind with the carriages at 0: ``(hook [m],
-    sway angles [rad], drive forces [N])``."""
+    sway angles [rad], twist [rad], drive forces [N])``."""
     ns = pm.nx // 2
 
     def state(z: np.ndarray) -> np.ndarray:
@@ -38,15 +39,16 @@ def _model_equilibrium(pm, wind: np.ndarray) -> tuple[np.ndarray, np.ndarray, np
     sol = root(residual, np.zeros(ns), method="hybr", tol=1e-14)
     assert np.max(np.abs(residual(sol.x))) < 1e-10, sol.message
     x = state(sol.x)
-    return (pm.hook(x).full().ravel(), pm.sway(x).full().ravel()[:2],
+    return (pm.hook(x).full().ravel(), pm.sway(x).full().ravel()[:2], float(x[ns - 1]),
             sol.x[ns - 2:] * pm.u_scale)
 
 
 @pytest.mark.parametrize("name", BLOCKS)
 def test_reduced_model_drag_equilibrium_is_the_plants(name):
     """Hook offset within 1.5 mm of the plant's (0.2-1.2 m) in 7 and 16 m/s along x and y, the
-    sway there on the MPC's reference ``atan(k |w| w)`` of the model's drag gain, and the drives
-    holding it with the plant's force."""
+    sway there on the MPC's reference ``atan(k |w| w)`` of the model's drag gain, the drives
+    holding it with the plant's force, and the block's twist in the cross wind within 1 % of the
+    plant's (0.05-0.5 rad; the block's own inertia with the sway's frequency put it 1-3 % off)."""
     crane = load(name)
     pm = pendulum_model(crane)
     rest = crane.hook_position(crane.q0)
@@ -55,7 +57,7 @@ def test_reduced_model_drag_equilibrium_is_the_plants(name):
             wind = np.zeros(2)
             wind[axis] = speed
             plant = equilibrium(crane, wind)
-            hook, sway, u = _model_equilibrium(pm, wind)
+            hook, sway, twist, u = _model_equilibrium(pm, wind)
             offset = plant.hook[:2] - rest[:2]
             assert offset[axis] > 0.2
             # the plant's eccentric block twists in a cross wind and shifts the hook by
@@ -69,6 +71,7 @@ def test_reduced_model_drag_equilibrium_is_the_plants(name):
             # idle axis, 0 in both up to round-off)
             np.testing.assert_allclose(u, plant.u, rtol=1e-3, atol=1.0,
                                        err_msg=f"{name} wind {wind}")
+            assert twist == pytest.approx(crane.hook_twist(plant.q), rel=1e-2, abs=1e-6)
 
 
 def test_parallel_ropes_drag_equilibrium_in_closed_form():
@@ -92,7 +95,7 @@ def test_parallel_ropes_drag_equilibrium_in_closed_form():
     rest = crane.hook_position(crane.q0)
     plant = equilibrium(crane, wind).hook - rest
     assert plant[0] == pytest.approx(expected, abs=1e-5)
-    hook, _, _ = _model_equilibrium(pendulum_model(crane), wind)
+    hook, _, _, _ = _model_equilibrium(pendulum_model(crane), wind)
     assert hook[0] - rest[0] == pytest.approx(expected, abs=2e-5)
     par = PendulumParameters.from_crane(crane)
     # the carriages carry the rest of the hung drag (half the ropes')

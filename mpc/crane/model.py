@@ -27,29 +27,37 @@ Two models, same interface (:class:`PredictionModel`):
   the block translates on a circle of the rope drop, so this is exact), ``m_eq`` the block plus
   half the ropes (rods hinged at the sheaves), and a **twist** state ``ψ`` (block yaw)::
 
-      ψ̈ = −ω_ψ² ψ + M_z / I_z,   M_z = (R_z(ψ) e × F_b)_z,
+      ψ̈ = −ω_ψ² sin ψ + M_z / I_ψ,   M_z = (R_z(ψ) e × F_b)_z,
       F_b = ½ ρ (C_D A)_b |r| r,   r = w − ṗ − ψ̇ e_z × R_z(ψ) e
 
   with ``e`` the horizontal offset of the block's wind-pressure centre from its centre of mass
-  (the URDF drag point), so eccentric wind twists the block and the air damps the twist.
+  (the URDF drag point), so eccentric wind twists the block and the air damps the twist. Ropes
+  of drop ``h`` hung at a radius ``r`` lift the turned block by ``r² (1 − cos ψ) / h``: the
+  restoring moment goes as ``sin ψ`` (the plant's twist in a steady wind follows ``tan ψ ∝ |w|²``
+  to 0.3 % up to 0.5 rad). The twist inertia ``I_ψ = K_ψ / ω_ψ²`` is not the block's own
+  ``I_z``: the ropes swing with a turning block (``I_z`` plus ``m_rope r² / 3`` per rope, 1.3 %
+  on the 2-rope block, 2.7 % on the 4-rope), so ``ω_ψ`` with ``I_z`` would put the twist that
+  much off the plant's. ``K_ψ`` is the plant's static twist stiffness: the wind's moment per
+  unit pressure over the twist it makes in the drag equilibrium below.
 
   The drag of a multi-rope block is not lumped by its moments about that pivot: the block and
   the ropes do not turn about it (the block translates on the rope drop, a rope's drag point
   moves half as far as the block, two ropes in one plane let the block roll as well), so a
   moment-equivalent area at ``l_eq`` misplaces the equilibrium (by 3 mm of the 0.66 m offset of
   the 2-rope block in 12 m/s, 12 mm of the 4-rope's). The plant's own drag equilibrium sets it
-  instead (:func:`multirope_compliance`): the hook's offset ``C_i`` per unit drag pressure of a
-  small uniform wind along ``i = x, y``, solved on the constrained Pinocchio model with the
-  carriages held. The pendulum point gets the drag area ``A_i = C_i m_eq g / l_eq`` in plane
-  ``i`` (its equilibrium offset ``l_eq sin θ_i ≈ C_i ½ ρ |w| w_i`` is the plant's; ``A_z`` their
-  mean, the point's vertical speed being second order in the sway), and the carriages get the
-  rest of the hung bodies' drag directly, ``(Σ_b (C_D A)_b − A_i) ½ ρ |w − v_c| (w − v_c)_i``,
-  so that holding the hook against the wind takes the plant's drive force. The drag gain is per
-  plane, ``k_i = ½ ρ A_i l_eq / (m_eq g · hook_length)``: the model's own equilibrium seen from
-  the suspension point, which the MPC's sway reference ``θ_qs`` must match (a ``θ_qs`` off the
+  instead (:func:`multirope_compliance`): the hook's offset ``C_i`` (and the block's twist) per
+  unit drag pressure of a small uniform wind along ``i = x, y``, solved on the constrained
+  Pinocchio model with the carriages held. The pendulum point gets the drag area
+  ``A_i = C_i m_eq g / l_eq`` in plane ``i`` (its equilibrium offset
+  ``l_eq sin θ_i ≈ C_i ½ ρ |w| w_i`` is the plant's; ``A_z`` their mean, the point's vertical
+  speed being second order in the sway), and the carriages get the rest of the hung bodies' drag
+  directly, ``(Σ_b (C_D A)_b − A_i) ½ ρ |w − v_c| (w − v_c)_i``, so that holding the hook against
+  the wind takes the plant's drive force. The drag gain is per plane,
+  ``k_i = ½ ρ A_i l_eq / (m_eq g · hook_length)``: the model's own equilibrium seen from the
+  suspension point, which the MPC's sway reference ``θ_qs`` must match (a ``θ_qs`` off the
   model's equilibrium pulls the hook off its target in steady wind; the rigid-pendulum gain
-  :func:`~crane_pin.simulation.metrics.drag_equilibrium_gain` of the whole block about the trolley
-  is up to 4 % above it).
+  :func:`~crane_pin.simulation.metrics.drag_equilibrium_gain` of the whole block about the
+  trolley is up to 4 % above it).
 
 Both models take **scaled inputs** ``u_s = u / u_scale`` (``u_scale = crane.force_limits``, so the
 box is ``|u_s| <= 1``) and the horizontal wind ``w`` [m/s] as the stage parameter. Each gives the
@@ -285,22 +293,41 @@ def multirope_modes(crane: Crane) -> MultiRopeModes:
 #: (accelerations to 1e-10, positions to ~1e-10 m).
 COMPLIANCE_WIND = 1.0
 
+#: Smallest twist [rad] of the block in the drag equilibrium at :data:`COMPLIANCE_WIND` that sets
+#: the twist stiffness (:class:`MultiRopeCompliance`), 10³ times the solver's accuracy. Below it
+#: the wind hardly twists the block (its pressure centre on its centre of mass) and the twist
+#: inertia is the block's own.
+MIN_COMPLIANCE_TWIST = 1e-6
+
+
+@dataclass(frozen=True)
+class MultiRopeCompliance:
+    """Static response of a multi-rope block to a steady uniform wind, per unit drag pressure.
+
+    Attributes
+    ----------
+    hook : numpy.ndarray
+        ``(C_x, C_y)`` [m per N/m²]: the hook's offset along a wind along x, along y.
+    twist : numpy.ndarray
+        ``(T_x, T_y)`` [rad per N/m²]: the block's yaw in those winds.
+    """
+
+    hook: np.ndarray
+    twist: np.ndarray
+
+
 _COMPLIANCE: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
-def multirope_compliance(crane: Crane) -> np.ndarray:
-    """Hook offset per unit drag pressure of a multi-rope block in a steady uniform wind.
+def multirope_compliance(crane: Crane) -> MultiRopeCompliance:
+    """Hook offset and block twist per unit drag pressure of a multi-rope block in steady wind.
 
     The plant's static drag equilibrium (:func:`crane_pin.analysis.equilibrium.equilibrium`, the
     constrained Pinocchio model with the carriages held at ``crane.q0`` by their drives) in a
-    wind of :data:`COMPLIANCE_WIND` along x, then along y; the hook's offset along the wind over
-    the drag law's force per unit area at that speed (:func:`crane_pin.laws.drag_force`, the
-    ``½ ρ |w| w`` of every drag body). Cached per crane.
-
-    Returns
-    -------
-    numpy.ndarray
-        ``(C_x, C_y)`` [m per N/m²].
+    wind of :data:`COMPLIANCE_WIND` along x, then along y: the hook's offset along the wind and
+    the block's yaw (:meth:`~crane_pin.model.Crane.hook_twist`) over the drag law's force per
+    unit area at that speed (:func:`crane_pin.laws.drag_force`, the ``½ ρ |w| w`` of every drag
+    body). Cached per crane.
 
     Raises
     ------
@@ -311,18 +338,40 @@ def multirope_compliance(crane: Crane) -> np.ndarray:
         return _COMPLIANCE[crane]
     if not crane.closures:
         raise ControllerError(f"crane '{crane.name}' has no loop closures (one rope)")
-    rho = AIR_DENSITY  # the offset over the pressure does not depend on it
+    rho = AIR_DENSITY  # the response over the pressure does not depend on it
     dyn = ConstrainedCraneDynamics(crane, rho)
     rest = crane.hook_position(crane.q0)
     pressure = float(laws.drag_force(1.0, np.array([COMPLIANCE_WIND]), rho, laws.NUMPY)[0])
-    out = np.empty(2)
+    hook, twist = np.empty(2), np.empty(2)
     for i in range(2):
         wind = np.zeros(2)
         wind[i] = COMPLIANCE_WIND
-        hook = equilibrium(crane, wind, dynamics=dyn).hook
-        out[i] = (hook[i] - rest[i]) / pressure
+        q = equilibrium(crane, wind, dynamics=dyn).q
+        hook[i] = (crane.hook_position(q)[i] - rest[i]) / pressure
+        twist[i] = (crane.hook_twist(q) - crane.hook_twist(crane.q0)) / pressure
+    out = MultiRopeCompliance(hook=hook, twist=twist)
     _COMPLIANCE[crane] = out
     return out
+
+
+def _twist_inertia(crane: Crane, compliance: MultiRopeCompliance, pressure_centre: np.ndarray,
+                   cda_block: float, omega: float, i_z: float) -> float:
+    """Twist inertia ``I_ψ = K_ψ / ω_ψ²`` [kg·m²] of the reduced model from the plant's static
+    twist stiffness ``K_ψ`` (module docstring): the wind's moment ``(e × F_b)_z`` per unit
+    pressure over the twist it makes, least squares over the two winds; ``i_z`` (the block's
+    own inertia) if the wind hardly twists the block."""
+    ex, ey = pressure_centre
+    tx, ty = compliance.twist
+    pressure = float(laws.drag_force(1.0, np.array([COMPLIANCE_WIND]), AIR_DENSITY,
+                                     laws.NUMPY)[0])
+    if max(abs(tx), abs(ty)) * pressure < MIN_COMPLIANCE_TWIST:
+        return i_z
+    stiffness = cda_block * (ex * ty - ey * tx) / (tx * tx + ty * ty)
+    if stiffness <= 0:
+        raise ControllerError(f"crane '{crane.name}': the block twists against the wind's moment "
+                              f"(twist per pressure {compliance.twist.tolist()} rad/(N/m²), "
+                              f"pressure centre {pressure_centre.tolist()} m)")
+    return stiffness / omega ** 2
 
 
 @dataclass(frozen=True)
@@ -345,7 +394,8 @@ class PendulumParameters:
     drag_gain : [s²/m²] ``k`` of the drag equilibrium ``tan θ_qs = k |w_rel| w_rel`` of the
         hook seen from the suspension point; per plane ``(k_x, k_y)`` for a multi-rope block
     twist : [rad/s] twist frequency ``ω_ψ`` of a multi-rope block (``None``: no twist state)
-    twist_inertia : [kg·m²] block inertia about the vertical through its centre of mass
+    twist_inertia : [kg·m²] ``I_ψ = K_ψ / ω_ψ²`` of the block's twist (module docstring): the
+        block's inertia about the vertical plus the ropes' turning with it
     eccentricity : (2,) [m] horizontal offset of the block's wind-pressure centre, block frame
     cda_block : [m²] the block's own drag area (the one that twists it)
     cda_carriage : (2,) [m²] drag area whose force acts on the gantry (x) and the trolley (y)
@@ -419,7 +469,8 @@ class PendulumParameters:
                 cda_block += b.cda
         # the pendulum point's drag areas give the plant's equilibrium offsets C_i ½ρ|w|w_i
         # (module docstring); the rest of the drag of the bodies each axis carries acts on it
-        cda_sway = multirope_compliance(crane) * m_eq * g / l_eq
+        compliance = multirope_compliance(crane)
+        cda_sway = compliance.hook * m_eq * g / l_eq
         carried = [sum(b.cda for b in crane.drag_bodies
                        if b.joint in model.subtrees[crane.roles.joints[r]])
                    for r in ("gantry", "trolley")]
@@ -427,6 +478,7 @@ class PendulumParameters:
         gain = per_area * cda_sway * l_eq / (m_eq * g * hook_length)
         rot = data.oMi[hook_j].rotation
         i_z = float((rot @ model.inertias[hook_j].inertia @ rot.T)[2, 2])
+        i_twist = _twist_inertia(crane, compliance, ecc, cda_block, modes.twist, i_z)
         iv = crane.actuator_v_indices
         rope_damping = sum(float(model.damping[crane.v_index(c.parent_joint)])
                            for c in crane.closures)
@@ -436,7 +488,7 @@ class PendulumParameters:
                    gravity=g, cda_eq=np.append(cda_sway, cda_sway.mean()),
                    damping=model.damping[iv].copy(), coulomb=model.friction[iv].copy(),
                    pivot_damping=rope_damping, pivot_drop=hook_length - l_eq,
-                   drag_gain=gain, twist=modes.twist, twist_inertia=i_z, eccentricity=ecc,
+                   drag_gain=gain, twist=modes.twist, twist_inertia=i_twist, eccentricity=ecc,
                    cda_block=cda_block, cda_carriage=np.asarray(carried) - cda_sway)
 
 
@@ -529,7 +581,7 @@ def pendulum_model(crane: Crane, rho: float = AIR_DENSITY,
         r_b = w3 - vel - ca.vertcat(-psi_dot * e_w[1], psi_dot * e_w[0], 0)
         f_b = laws.drag_force(par.cda_block, r_b, rho)
         moment = e_w[0] * f_b[1] - e_w[1] * f_b[0]
-        acc.append(-par.twist ** 2 * psi + moment / par.twist_inertia)
+        acc.append(-par.twist ** 2 * ca.sin(psi) + moment / par.twist_inertia)
     f = ca.Function("crane_pendulum", [x, us, w], [ca.vertcat(sd, x[2 * ns - 1] if ns == 5
                                                              else ca.SX(0, 1), *acc)],
                     ["x", "u", "p"], ["xdot"])
