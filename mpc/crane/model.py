@@ -43,8 +43,9 @@ Two models, same interface (:class:`PredictionModel`):
   The drag of a multi-rope block is not lumped by its moments about that pivot: the block and
   the ropes do not turn about it (the block translates on the rope drop, a rope's drag point
   moves half as far as the block, two ropes in one plane let the block roll as well), so a
-  moment-equivalent area at ``l_eq`` misplaces the equilibrium (by 3 mm of the 0.66 m offset of
-  the 2-rope block in 12 m/s, 12 mm of the 4-rope's). The plant's own drag equilibrium sets it
+  moment-equivalent area at ``l_eq`` misplaces the equilibrium (in 12 m/s by 3 mm of the 2-rope
+  block's 0.66 m along its rope plane and 30 mm of 0.68 m across it, by 12 mm of the 4-rope's
+  0.67 m; docs/physics.md §5). The plant's own drag equilibrium sets it
   instead (:func:`multirope_compliance`): the hook's offset ``C_i`` (and the block's twist) per
   unit drag pressure of a small uniform wind along ``i = x, y``, solved on the constrained
   Pinocchio model with the carriages held. The pendulum point gets the drag area
