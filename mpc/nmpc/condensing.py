@@ -140,6 +140,60 @@ static void gemm_acc(int m, int n, int k, const double *M, const double *X, int 
     }
 }
 
+/* the tail of a dot product of length len past its whole blocks of 4 (i = len & ~3, at most 3
+   terms, in order), written out: as a loop gcc vectorised it again, ~20 instructions for 2 terms */
+#define MPC_TAIL(s, a, b, i, len) do { \
+        if ((i) < (len)) { s += (a)[i] * (b)[i]; \
+            if ((i) + 1 < (len)) { s += (a)[(i) + 1] * (b)[(i) + 1]; \
+                if ((i) + 2 < (len)) s += (a)[(i) + 2] * (b)[(i) + 2]; } } } while (0)
+
+/* sum of a[i] b[i] in four partial sums, lane l of a vector register summing the i = l mod 4,
+   the tail into lane 0, then (s0 + s1) + (s2 + s3) (DAQP's dot products are one dependent chain
+   of adds; written as four scalar sums, gcc kept them scalar) */
+static inline double dot4(const double *a, const double *b, int len)
+{
+    const int l4 = len & ~3;
+    mpc_v4d s = {0, 0, 0, 0};
+    int i;
+    for (i = 0; i < l4; i += 4) s += *(const mpc_v4d *)(a + i) * *(const mpc_v4d *)(b + i);
+    double s0 = s[0];
+    MPC_TAIL(s0, a, b, l4, len);
+    return (s0 + s[1]) + (s[2] + s[3]);
+}
+
+/* O[a, j] += sum_c P[c, a] X[c, j] for a < m, j < n: P (k, m) and X (k, n) column-major with
+   leading dimensions ldp and ldx, O (m, n) with ldo; each entry a dot product of two contiguous
+   columns (dot4's sums), two rows of O at a time sharing the loads of X. For the few rows of an
+   input block (B_kᵀ Λ_{k+1}, S_k G_k): gemm_acc's column-at-a-time loop over 2 rows ran scalar
+   there, ~0.28M of the shipyard gantry's 1.9M instructions per step (callgrind) */
+MPC_CLONES
+static void gemm_tn_acc(int m, int n, int k, const double *P, int ldp, const double *X,
+                        int ldx, double *O, int ldo)
+{
+    const int k4 = k & ~3;
+    int j, a = 0, c;
+    for (; a + 2 <= m; a += 2) {
+        const double *P0 = P + (size_t)a * ldp, *P1 = P0 + ldp;
+        for (j = 0; j < n; j++) {
+            const double *Xj = X + (size_t)j * ldx;
+            mpc_v4d s0 = {0, 0, 0, 0}, s1 = {0, 0, 0, 0};
+            for (c = 0; c < k4; c += 4) {
+                const mpc_v4d x = *(const mpc_v4d *)(Xj + c);
+                s0 += *(const mpc_v4d *)(P0 + c) * x;
+                s1 += *(const mpc_v4d *)(P1 + c) * x;
+            }
+            double t0 = s0[0], t1 = s1[0];
+            MPC_TAIL(t0, P0, Xj, k4, k);
+            MPC_TAIL(t1, P1, Xj, k4, k);
+            O[a + (size_t)j * ldo] += (t0 + s0[1]) + (s0[2] + s0[3]);
+            O[a + 1 + (size_t)j * ldo] += (t1 + s1[1]) + (s1[2] + s1[3]);
+        }
+    }
+    for (; a < m; a++)
+        for (j = 0; j < n; j++)
+            O[a + (size_t)j * ldo] += dot4(P + (size_t)a * ldp, X + (size_t)j * ldx, k);
+}
+
 /* p: pointers, see mpc/nmpc/condensing.py (CondensedQP._pointers) */
 int mpc_condense(void **p)
 {
@@ -168,7 +222,7 @@ int mpc_condense(void **p)
     const int oDv = oDx + nc * nx, oc = oDv + nc * nv, oxf = oc + nc, olv = oxf + nf;
     const int ouv = olv + nv;
     const int gs = nx * nUc; /* one G_k: the slacks do not enter the dynamics */
-    double *Ta = (double *)p[23], *Tb = Ta + nx * nx, *Ts = Tb + nx * nu; /* A_kᵀ, B_kᵀ, S_k */
+    double *Ta = (double *)p[23], *Ts = Ta + nx * nx; /* A_kᵀ, S_kᵀ */
     int k, i, j, r, c, a;
 #define COL(k, a) ((a) < nu ? ublk[k] * nu + (a) : scol[k] + (a) - nu)
     /* forward: e_k and G_k */
@@ -209,21 +263,18 @@ int mpc_condense(void **p)
         /* only the input columns of the blocks up to b(k) are needed from here on: H's lower
            triangle (its upper one is mirrored below), and Λ for the earlier stages */
         const int off = ublk[k] * nu, nck = k ? (ublk[k - 1] + 1) * nu : 0, nl = off + nu;
+        /* S_k's rows as columns (its slack rows are zero: B_kᵀ μ alone for a slack) */
+        for (a = 0; a < nu; a++)
+            for (r = 0; r < nx; r++) Ts[r + a * nx] = Sk[a + r * nv];
         for (a = 0; a < nv; a++) {
-            const double *Ba = Bk + a * nx;
-            double ga = rk[a];
-            for (r = 0; r < nx; r++) ga += Ba[r] * mu[r] + Sk[a + r * nv] * ek[r];
+            double ga = rk[a] + dot4(Bk + a * nx, mu, nx);
+            if (a < nu) ga += dot4(Ts + a * nx, ek, nx);
             g[COL(k, a)] += ga;
             for (c = 0; c < nv; c++) H[COL(k, a) + (size_t)COL(k, c) * nV] += Rk[a + c * nv];
         }
-        /* H's input rows of b(k): += B_kᵀ Λ_{k+1} + S_k G_k (transposes made once a stage) */
-        for (a = 0; a < nu; a++)
-            for (r = 0; r < nx; r++) {
-                Tb[a + r * nu] = Bk[r + a * nx];
-                Ts[a + r * nu] = Sk[a + r * nv];
-            }
-        gemm_acc(nu, nl, nx, Tb, Lam, nx, H + off, nV);
-        gemm_acc(nu, nck, nx, Ts, Gk, nx, H + off, nV);
+        /* H's input rows of b(k): += B_kᵀ Λ_{k+1} + S_k G_k */
+        gemm_tn_acc(nu, nl, nx, Bk, nx, Lam, nx, H + off, nV);
+        gemm_tn_acc(nu, nck, nx, Ts, nx, Gk, nx, H + off, nV);
         /* Λ_k = A_kᵀ Λ_{k+1} + Q_k G_k + S_kᵀ E_k;  μ_k = A_kᵀ μ_{k+1} + Q_k e_k + q_k */
         for (r = 0; r < nx; r++) mu2[r] = qk[r];
         for (c = 0; c < nxd; c++)
@@ -305,6 +356,7 @@ static double amax(double m, double v) { v = v < 0 ? -v : v; return v <= m ? m :
    the forward recursion Δx̃_{k+1} = A_k Δx̃_k + B_k v_k + b_k from the stage columns, the QP's
    multipliers written to those of the NLP, max|Δw|, and the KKT check of the QP answer: out =
    [w+; lam_x+; lam_g+; kkt; max|Δw|; prim] (as the CasADi post of mpc/nmpc/rti.py) */
+MPC_CLONES /* its dot4 in vector registers (the baseline clone emulates them) */
 int mpc_expand(void **p)
 {
     const int *d = (const int *)p[0];
@@ -350,18 +402,13 @@ int mpc_expand(void **p)
     for (i = 0; i < npair; i++) out[dst[i]] = lam[src[i]];
     /* KKT: H x + g + lam_x + Aᵀ lam_a (H symmetric, A row-major), bounds [simple; general] */
     for (i = 0; i < nV; i++) {
-        double s = g[i] + lam[i];
-        const double *Hi = H + (size_t)i * nV;
-        for (c = 0; c < nV; c++) s += Hi[c] * x[c];
-        stat[i] = s;
+        stat[i] = g[i] + lam[i] + dot4(H + (size_t)i * nV, x, nV);
         gmax = amax(gmax, g[i]);
         prim = amax(prim, bl[i] - x[i] > 0 ? bl[i] - x[i] : 0.0);
         prim = amax(prim, x[i] - bu[i] > 0 ? x[i] - bu[i] : 0.0);
     }
     for (r = 0; r < nrow; r++) {
-        const double *Ar = A + (size_t)r * nV, l = lam[nV + r];
-        double ax = 0.0;
-        for (c = 0; c < nV; c++) ax += Ar[c] * x[c];
+        const double *Ar = A + (size_t)r * nV, l = lam[nV + r], ax = dot4(Ar, x, nV);
         if (l != 0.0)
             for (c = 0; c < nV; c++) stat[c] += Ar[c] * l;
         prim = amax(prim, bl[nV + r] - ax > 0 ? bl[nV + r] - ax : 0.0);
@@ -575,18 +622,6 @@ static int update_all(DAQPWorkspace *w, double *U)
     return 0;
 }
 
-/* sum of a[i] b[i] in four partial sums (DAQP's dot products are one dependent chain of adds) */
-static inline double dot4(const double *a, const double *b, int len)
-{
-    double s0 = 0, s1 = 0, s2 = 0, s3 = 0;
-    int i = 0;
-    for (; i + 4 <= len; i += 4) {
-        s0 += a[i] * b[i]; s1 += a[i + 1] * b[i + 1];
-        s2 += a[i + 2] * b[i + 2]; s3 += a[i + 3] * b[i + 3];
-    }
-    for (; i < len; i++) s0 += a[i] * b[i];
-    return (s0 + s1) + (s2 + s3);
-}
 
 /* DAQP's update_LDL_add (factorization.c) for a workspace without soft constraints and with a
    dense Rinv: the new row of L (Mk Mi over the working set, forward substitution) and D by dot4 */
@@ -870,6 +905,7 @@ static int solve_qp(mpc_daqp *d)
    next, ends the step with the answer it has (exit flag EXIT_ITERLIMIT; the caller's
    feasibility check over every row decides on it). The working set between rounds is kept in
    d->ws: the caller's sense is only read. */
+MPC_CLONES /* as mpc_expand */
 static int screened_solve(mpc_daqp *d)
 {
     DAQPWorkspace *w = &d->work;
@@ -1423,7 +1459,7 @@ class CondensedQP:
                                for b in bounds),
             np.zeros((N + 1) * nx * n_in), np.zeros((N + 1) * nx), np.zeros(nx * n_in),
             np.zeros(nx * n_in), np.zeros(nx), np.zeros(nx), H, g, A, bu, bl, sense,
-            np.zeros(nx * nx + 2 * nx * nu),
+            np.zeros(nx * nx + nx * nu),
             np.ascontiguousarray(slack_column, dtype=np.intc)]
         for a in self._keep:
             if not a.flags.c_contiguous and not a.flags.f_contiguous:
