@@ -297,11 +297,11 @@ UNOPTIMISED_FLAGS = ("-O0", "-fPIC", "-shared")
 
 
 @pytest.fixture
-def unoptimised_nmpc_builds(monkeypatch):
+def unoptimised_nmpc_builds(monkeypatch: pytest.MonkeyPatch) -> None:
     """The NMPC's compiled functions (``mpc.nmpc.rti.FLAGS``: linearisation, QP data, post
-    step) built at gcc -O0, for a test that checks what they compute, not how fast, on a
-    configuration no other test builds (the flags are in the cache key, so a configuration
-    another test compiles at the default flags would be built twice). gcc's time drops 5-10x
+    step) built at gcc -O0, for a test that checks what they compute, not how fast, on
+    configurations few other tests build (the flags are in the cache key, so a configuration
+    another test compiles at the default flags is built twice). gcc's time drops 3-10x
     (the forecast study's sparse QP data, 1.2 MB of C: 77 -> 7-11 s CPU) for calls ~2x slower
     (0.11 -> 0.23 ms CPU there)."""
     from mpc.nmpc import rti

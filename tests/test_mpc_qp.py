@@ -22,6 +22,11 @@ from mpc.nmpc.problem import SoftConstraint
 from mpc.nmpc.rti import StructuredSQP, default_blocks, default_slack_blocks
 
 DT = 0.1
+#: the NMPC's C built at -O0: these tests check what the compiled functions compute, not their
+#: speed (a deadline here is one no step meets, or the general-sparse path's, which these flags
+#: do not build), and their configurations are this module's own or test_daqp_c's (gcc -O2
+#: ~30 s CPU of this module's own builds, 12.6 s of them the RTI agreement's N = 20 paths)
+pytestmark = pytest.mark.usefixtures("unoptimised_nmpc_builds")
 #: the move-blocked path condenses in compiled C (mpc.nmpc.condensing)
 needs_gcc = pytest.mark.skipif(shutil.which("gcc") is None,
                                reason="the blocked condensing is compiled C")
@@ -79,9 +84,7 @@ def test_rate_augmentation_equals_the_coupled_rate_penalty(condensing):
     assert new.stats.fallbacks == old.stats.fallbacks == 0
 
 
-def test_full_and_sparse_agree_with_the_general_sparse_rti(unoptimised_nmpc_builds):
-    # built at -O0: the sparse and the qpOASES paths at N = 20 are this test's own (gcc -O2
-    # 12.6 s CPU), and the test compares inputs, not speed
+def test_full_and_sparse_agree_with_the_general_sparse_rti():
     ocp = _crane_ocp(20)
     runs = {c: _closed_loop(NMPC(ocp, "sqp-rti", condensing=c), 20) for c in ("full", "sparse")}
     runs["full qpoases"] = _closed_loop(NMPC(ocp, "sqp-rti", qpsol="qpoases"), 20)
