@@ -10,6 +10,7 @@ broken set-up and must not pass silently.
 from __future__ import annotations
 
 import os
+from collections.abc import Iterator
 
 import pytest
 
@@ -296,17 +297,20 @@ def daqp_lib():
 UNOPTIMISED_FLAGS = ("-O0", "-fPIC", "-shared")
 
 
-@pytest.fixture
-def unoptimised_nmpc_builds(monkeypatch: pytest.MonkeyPatch) -> None:
+@pytest.fixture(scope="module")
+def unoptimised_nmpc_builds() -> Iterator[None]:
     """The NMPC's compiled functions (``mpc.nmpc.rti.FLAGS``: linearisation, QP data, post
     step) built at gcc -O0, for a test that checks what they compute, not how fast, on
     configurations few other tests build (the flags are in the cache key, so a configuration
     another test compiles at the default flags is built twice). gcc's time drops 3-10x
     (the forecast study's sparse QP data, 1.2 MB of C: 77 -> 7-11 s CPU) for calls ~2x slower
-    (0.11 -> 0.23 ms CPU there)."""
+    (0.11 -> 0.23 ms CPU there). Module-scoped, so that a module's shared controllers are
+    built under it too."""
     from mpc.nmpc import rti
 
-    monkeypatch.setattr(rti, "FLAGS", UNOPTIMISED_FLAGS)
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(rti, "FLAGS", UNOPTIMISED_FLAGS)
+        yield
 
 
 def pytest_runtest_logreport(report: pytest.TestReport) -> None:

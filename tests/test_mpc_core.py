@@ -40,6 +40,23 @@ def _double_integrator_ocp(N: int, with_bounds: bool = False) -> tuple[OCP, np.n
     return ocp, K
 
 
+@pytest.fixture(scope="module")
+def _benchmark_nmpcs(unoptimised_nmpc_builds) -> list[NMPC]:
+    """Two NMPCs of the 2-D benchmark, built once for the module: a build costs ~2 s CPU even
+    with its C in the compile cache (the CasADi graph, and the generated C that keys it)."""
+    return [NMPC(crane2d.problem(), "sqp-rti", ref=crane2d.REFERENCE) for _ in range(2)]
+
+
+@pytest.fixture
+def benchmark_nmpcs(_benchmark_nmpcs: list[NMPC]) -> list[NMPC]:
+    """The module's two benchmark NMPCs as new: reset (a reset controller repeats a fresh one,
+    test_mpc_qp.py::test_a_reset_controller_repeats_a_fresh_one) and without a deadline."""
+    for ctl in _benchmark_nmpcs:
+        ctl.reset()
+        ctl.max_wall_ms = np.inf
+    return _benchmark_nmpcs
+
+
 @pytest.mark.parametrize("solver", ["sqp-rti", "sqp", "ipopt", "fatrop"])
 def test_lq_case_matches_riccati(solver):
     # with the DARE solution as terminal weight the finite-horizon optimum is u0 = -K x0 exactly
@@ -66,8 +83,8 @@ def test_lq_receding_horizon_follows_lqr_closed_loop():
     assert ctl.stats.fallbacks == 0
 
 
-def test_timeout_applies_shifted_previous_plan_and_is_counted():
-    ctl = NMPC(crane2d.problem(), "sqp-rti", ref=crane2d.REFERENCE)
+def test_timeout_applies_shifted_previous_plan_and_is_counted(benchmark_nmpcs):
+    ctl = benchmark_nmpcs[0]
     x = np.zeros(4)
     for k in range(5):
         ctl.solve(x, crane2d.forecast(k * DT))
@@ -84,11 +101,11 @@ def test_timeout_applies_shifted_previous_plan_and_is_counted():
     assert ctl.last.success and ctl.plan_age == 0 and ctl.stats.solves == 8
 
 
-def test_warm_start_outlives_the_solver_buffer_and_a_late_answer_is_dropped():
+def test_warm_start_outlives_the_solver_buffer_and_a_late_answer_is_dropped(benchmark_nmpcs):
     # the structured solver hands back a view of its buffer, which the next solve overwrites:
     # the controller keeps its own copies, and after a late answer (timeout) warm-starts from
     # its previous warm start shifted, not from the answer left in the buffer
-    ctl, ref = (NMPC(crane2d.problem(), "sqp-rti", ref=crane2d.REFERENCE) for _ in range(2))
+    ctl, ref = benchmark_nmpcs
     assert ctl.structured
     x = np.zeros(4)
     for k in range(3):
@@ -142,8 +159,8 @@ def test_failure_mid_run_uses_plan_then_brake():
     assert ctl.stats.fallbacks == 4
 
 
-def test_constraints_hold_along_closed_loop():
-    ctl = NMPC(crane2d.problem(), "sqp-rti", ref=crane2d.REFERENCE)
+def test_constraints_hold_along_closed_loop(benchmark_nmpcs):
+    ctl = benchmark_nmpcs[0]
     cl = crane2d.run(ctl, t_end=8.0)
     assert np.abs(cl.u).max() <= 1.0 + 1e-9
     assert np.abs(cl.x[:, 2]).max() <= 1.5 + 1e-6
@@ -151,9 +168,9 @@ def test_constraints_hold_along_closed_loop():
     assert ctl.stats.fallbacks == 0
 
 
-def test_soft_sway_limit_holds_when_it_can():
+def test_soft_sway_limit_holds_when_it_can(benchmark_nmpcs):
     base = crane2d.problem()
-    free = crane2d.run(NMPC(base, "sqp-rti", ref=crane2d.REFERENCE), t_end=6.0)
+    free = crane2d.run(benchmark_nmpcs[0], t_end=6.0)
     limit = 0.6 * np.abs(free.x[:, 1]).max()
     th = ca.SX.sym("x", 4)
     sway = ca.Function("sway", [th, ca.SX.sym("w")], [th[1]])
@@ -197,8 +214,8 @@ def test_unavailable_linear_solver_is_survived():
     np.testing.assert_array_equal(u, [0.0])  # default braking law: input nearest zero
 
 
-def test_benchmark_closed_loop_matches_other_stacks():
-    ctl = NMPC(crane2d.problem(), "sqp-rti", ref=crane2d.REFERENCE)
+def test_benchmark_closed_loop_matches_other_stacks(benchmark_nmpcs):
+    ctl = benchmark_nmpcs[0]
     assert isinstance(ctl, StateFeedback)
     cl = crane2d.run(ctl)
     assert cl.max_sway_late == pytest.approx(0.033, abs=0.0015)
