@@ -73,16 +73,17 @@ static double clipb(double v) { return v > INFB ? INFB : (v < -INFB ? -INFB : v)
 #define MPC_CLONES
 #endif
 
-/* O[:, j] += M X[:, j], j < n: M (m, k) column-major, X (k, n) with leading dimension ldx,
-   O (m, n) with leading dimension ldo. Blocks of 8 rows x 4 columns of O summed in vector
-   registers over c (GCC's vector types; each load of M serves four columns, the sum over c in
-   the same order as one column at a time); the rest one column at a time down the columns of M,
-   zeros of X skipped (independent sums: vectorised, where dot products would chain their
-   additions). On the 8-link chain twin's 38 states the column-at-a-time loop alone, reloading and
-   storing O at every c, made the condensing 2.6 ms CPU per step (1.5 ms so, load 2) */
+/* O[:, j] += M X[:, j], j < n: M (m, k) column-major with leading dimension ldm, X (k, n) with
+   leading dimension ldx, O (m, n) with leading dimension ldo. Blocks of 8 rows x 4 columns of O
+   summed in vector registers over c (GCC's vector types; each load of M serves four columns, the
+   sum over c in the same order as one column at a time); the columns left one at a time, in
+   blocks of 8 and 4 rows summed in registers likewise (independent sums: vectorised, where dot
+   products would chain their additions). On the 8-link chain twin's 38 states a
+   column-at-a-time loop alone, reloading and storing O at every c, made the condensing 2.6 ms
+   CPU per step (1.5 ms so, load 2) */
 typedef double mpc_v4d __attribute__((vector_size(32), aligned(8)));
 MPC_CLONES
-static void gemm_acc(int m, int n, int k, const double *M, const double *X, int ldx,
+static void gemm_acc(int m, int n, int k, const double *M, int ldm, const double *X, int ldx,
                      double *O, int ldo)
 {
     int j = 0, c, r;
@@ -96,7 +97,7 @@ static void gemm_acc(int m, int n, int k, const double *M, const double *X, int 
             mpc_v4d c0 = *(mpc_v4d *)(O2 + r), c1 = *(mpc_v4d *)(O2 + r + 4);
             mpc_v4d d0 = *(mpc_v4d *)(O3 + r), d1 = *(mpc_v4d *)(O3 + r + 4);
             for (c = 0; c < k; c++) {
-                const double *Mc = M + (size_t)c * m + r;
+                const double *Mc = M + (size_t)c * ldm + r;
                 const mpc_v4d m0 = *(const mpc_v4d *)Mc, m1 = *(const mpc_v4d *)(Mc + 4);
                 const double x0 = X0[c], x1 = X1[c], x2 = X2[c], x3 = X3[c];
                 a0 += m0 * x0; a1 += m1 * x0; b0 += m0 * x1; b1 += m1 * x1;
@@ -112,7 +113,7 @@ static void gemm_acc(int m, int n, int k, const double *M, const double *X, int 
             mpc_v4d a0 = *(mpc_v4d *)(O0 + r), b0 = *(mpc_v4d *)(O1 + r);
             mpc_v4d c0 = *(mpc_v4d *)(O2 + r), d0 = *(mpc_v4d *)(O3 + r);
             for (c = 0; c < k; c++) {
-                const mpc_v4d m0 = *(const mpc_v4d *)(M + (size_t)c * m + r);
+                const mpc_v4d m0 = *(const mpc_v4d *)(M + (size_t)c * ldm + r);
                 a0 += m0 * X0[c]; b0 += m0 * X1[c]; c0 += m0 * X2[c]; d0 += m0 * X3[c];
             }
             *(mpc_v4d *)(O0 + r) = a0; *(mpc_v4d *)(O1 + r) = b0;
@@ -122,20 +123,38 @@ static void gemm_acc(int m, int n, int k, const double *M, const double *X, int 
         for (; r < m; r++) {
             double a = O0[r], b = O1[r], e = O2[r], f = O3[r];
             for (c = 0; c < k; c++) {
-                const double mc = M[(size_t)c * m + r];
+                const double mc = M[(size_t)c * ldm + r];
                 a += mc * X0[c]; b += mc * X1[c]; e += mc * X2[c]; f += mc * X3[c];
             }
             O0[r] = a; O1[r] = b; O2[r] = e; O3[r] = f;
         }
     }
+    /* the columns left (a vector, or the last of a column count not a multiple of 4): blocks of
+       8 and 4 rows summed in registers over c, then single rows (the same sum per entry as
+       above; a loop down each column of M, storing O at every c, took ~0.06M instructions of
+       the shipyard gantry's step for its e_k, mu_k products) */
     for (; j < n; j++) {
         const double *Xj = X + (size_t)j * ldx;
         double *Oj = O + (size_t)j * ldo;
-        for (c = 0; c < k; c++) {
-            const double xc = Xj[c];
-            if (xc == 0.0) continue;
-            const double *Mc = M + (size_t)c * m;
-            for (r = 0; r < m; r++) Oj[r] += Mc[r] * xc;
+        for (r = 0; r + 8 <= m; r += 8) {
+            mpc_v4d a0 = *(mpc_v4d *)(Oj + r), a1 = *(mpc_v4d *)(Oj + r + 4);
+            for (c = 0; c < k; c++) {
+                const double *Mc = M + (size_t)c * ldm + r, xc = Xj[c];
+                a0 += *(const mpc_v4d *)Mc * xc;
+                a1 += *(const mpc_v4d *)(Mc + 4) * xc;
+            }
+            *(mpc_v4d *)(Oj + r) = a0; *(mpc_v4d *)(Oj + r + 4) = a1;
+        }
+        if (r + 4 <= m) {
+            mpc_v4d a0 = *(mpc_v4d *)(Oj + r);
+            for (c = 0; c < k; c++) a0 += *(const mpc_v4d *)(M + (size_t)c * ldm + r) * Xj[c];
+            *(mpc_v4d *)(Oj + r) = a0;
+            r += 4;
+        }
+        for (; r < m; r++) {
+            double a = Oj[r];
+            for (c = 0; c < k; c++) a += M[(size_t)c * ldm + r] * Xj[c];
+            Oj[r] = a;
         }
     }
 }
@@ -234,15 +253,10 @@ int mpc_condense(void **p)
         const double *Gk = G + (size_t)k * gs, *ek = E + (size_t)k * nx;
         double *Gn = G + (size_t)(k + 1) * gs, *en = E + (size_t)(k + 1) * nx;
         memset(Gn, 0, sizeof(double) * (size_t)gs);
-        const double *Ad = Ak; /* A_k's leading nxd x nxd block, contiguous */
-        if (nxd < nx) {
-            for (c = 0; c < nxd; c++)
-                for (r = 0; r < nxd; r++) Ta[r + c * nxd] = Ak[r + c * nx];
-            Ad = Ta;
-        }
         for (r = 0; r < nx; r++) en[r] = bk[r];
-        gemm_acc(nxd, ncol, nxd, Ad, Gk, nx, Gn, nx);
-        gemm_acc(nxd, 1, nxd, Ad, ek, nx, en, nx);
+        /* A_k's leading nxd x nxd block */
+        gemm_acc(nxd, ncol, nxd, Ak, nx, Gk, nx, Gn, nx);
+        gemm_acc(nxd, 1, nxd, Ak, nx, ek, nx, en, nx);
         for (a = 0; a < nu; a++)
             for (r = 0; r < nx; r++) Gn[r + (ublk[k] * nu + a) * nx] += Bk[r + a * nx];
         ncol = (ublk[k] + 1) * nu;
@@ -252,8 +266,8 @@ int mpc_condense(void **p)
     const double *GN = G + (size_t)N * gs, *eN = E + (size_t)N * nx;
     memset(Lam, 0, sizeof(double) * (size_t)gs);
     for (r = 0; r < nx; r++) mu[r] = qN[r];
-    gemm_acc(nx, nUc, nx, QN, GN, nx, Lam, nx);
-    gemm_acc(nx, 1, nx, QN, eN, nx, mu, nx);
+    gemm_acc(nx, nUc, nx, QN, nx, GN, nx, Lam, nx);
+    gemm_acc(nx, 1, nx, QN, nx, eN, nx, mu, nx);
     memset(H, 0, sizeof(double) * (size_t)nV * nV);
     memset(g, 0, sizeof(double) * (size_t)nV);
     for (k = N - 1; k >= 0; k--) {
@@ -280,11 +294,11 @@ int mpc_condense(void **p)
         for (c = 0; c < nxd; c++)
             for (r = 0; r < nxd; r++) Ta[c + r * nxd] = Ak[r + c * nx];
         memset(Lam2, 0, sizeof(double) * (size_t)nx * nl);
-        gemm_acc(nxd, nl, nxd, Ta, Lam, nx, Lam2, nx);
-        gemm_acc(nxd, 1, nxd, Ta, mu, nx, mu2, nx);
+        gemm_acc(nxd, nl, nxd, Ta, nxd, Lam, nx, Lam2, nx);
+        gemm_acc(nxd, 1, nxd, Ta, nxd, mu, nx, mu2, nx);
         /* + Q_k [G_k, e_k] */
-        gemm_acc(nx, nck, nx, Qk, Gk, nx, Lam2, nx);
-        gemm_acc(nx, 1, nx, Qk, ek, nx, mu2, nx);
+        gemm_acc(nx, nck, nx, Qk, nx, Gk, nx, Lam2, nx);
+        gemm_acc(nx, 1, nx, Qk, nx, ek, nx, mu2, nx);
         for (a = 0; a < nu; a++)
             for (r = 0; r < nx; r++) Lam2[r + (off + a) * nx] += Sk[a + r * nv];
         double *t = Lam; Lam = Lam2; Lam2 = t;
