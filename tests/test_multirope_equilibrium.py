@@ -9,15 +9,22 @@ areas from (:data:`mpc.crane.model.COMPLIANCE_WIND`).
 
 from __future__ import annotations
 
+import dataclasses
+import warnings
+
 import numpy as np
 import pytest
 from scipy.optimize import root
 
 from crane_pin import laws
 from crane_pin.analysis.equilibrium import equilibrium
+from crane_pin.description import to_urdf
 from crane_pin.description.shipped import shipped_spec
-from crane_pin.model import load
-from mpc.crane.model import PendulumParameters, pendulum_model
+from crane_pin.exceptions import AnalysisError, ControllerError
+from crane_pin.model import load, load_urdf_string
+from mpc.crane import model as crane_model
+from mpc.crane.controller import CraneMPC
+from mpc.crane.model import PendulumParameters, ReducedModelWarning, pendulum_model
 
 BLOCKS = ("shipyard_gantry_2rope", "shipyard_gantry_4rope")
 
@@ -100,3 +107,60 @@ def test_parallel_ropes_drag_equilibrium_in_closed_form():
     par = PendulumParameters.from_crane(crane)
     # the carriages carry the rest of the hung drag (half the ropes')
     np.testing.assert_allclose(par.cda_carriage + par.cda_eq[:2], spec.hook.cda + rope_cda)
+
+
+def _variant(base: str, source: str, **ropes) -> object:
+    """A shipped block with other rope geometry (:class:`crane_pin.description.reeving.Reeving`
+    fields), loaded from its URDF text under the file name ``source``."""
+    spec = shipped_spec(base)
+    spec = dataclasses.replace(spec, name=source.removesuffix(".urdf"),
+                               ropes=dataclasses.replace(spec.ropes, **ropes))
+    return load_urdf_string(to_urdf(spec), source)
+
+
+@pytest.mark.parametrize("name", BLOCKS)
+def test_shipped_blocks_have_no_caveat(name):
+    """The shipped blocks' rope planes are x and y and their loops close: no warning."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", ReducedModelWarning)
+        assert PendulumParameters.from_crane(load(name)).caveats == ()
+
+
+def test_diagonal_rope_plane_warns_of_the_cross_wind_offset():
+    """Two ropes in the diagonal plane: the wind along x also pushes the hook along y (by 2 %
+    of its offset: the plant's 11 mm of 0.56 m at 11 m/s), which the reduced model's x and y
+    sway planes leave out. The caveat names the crane's file and states that ratio."""
+    crane = _variant("shipyard_gantry_2rope", "diagonal_2rope.urdf", top_spread=(2.0, 2.0),
+                     block_spread=(2.0, 2.0))
+    with pytest.warns(ReducedModelWarning, match=r"diagonal_2rope\.urdf.*across the wind"):
+        par = PendulumParameters.from_crane(crane)
+    assert len(par.caveats) == 1
+    stated = float(par.caveats[0].split("across the wind by ")[1].split("%")[0]) / 100
+    plant = equilibrium(crane, (11.0, 0.0)).hook - crane.hook_position(crane.q0)
+    assert abs(plant[1] / plant[0]) == pytest.approx(stated, rel=0.05)
+
+
+def test_inclined_two_rope_block_warns_of_negative_carriage_drag():
+    """An inclined 2-rope block is stiffer along its rope plane (C_x 0.0054 vs C_y 0.0079
+    m/(N/m²)): one l_eq for both planes gives the y carriage a negative drag area."""
+    crane = _variant("shipyard_gantry_2rope", "inclined_2rope.urdf", top_spread=(6.0, 0.0),
+                     block_spread=(2.0, 0.0))
+    with pytest.warns(ReducedModelWarning, match=r"negative carriage drag area \(y -"):
+        par = PendulumParameters.from_crane(crane)
+    assert par.cda_carriage[1] < 0 < par.cda_carriage[0]
+    assert par.caveats and all("across the wind" not in c for c in par.caveats)
+
+
+def test_failed_compliance_equilibrium_says_it_was_building_the_reduced_model(monkeypatch):
+    """An equilibrium that fails inside the MPC's construction names the reduced model, the
+    crane's file, the wind and the solver's reason."""
+    crane = load_urdf_string(to_urdf(shipped_spec("shipyard_gantry_4rope")), "four_rope.urdf")
+
+    def fail(*args, **kwargs):
+        raise AnalysisError("did not converge: largest acceleration 0.1 > tol 1e-10")
+
+    monkeypatch.setattr(crane_model, "equilibrium", fail)
+    with pytest.raises(ControllerError, match=r"building the reduced model of crane "
+                       r"'shipyard_gantry_4rope' \(four_rope\.urdf\): the static equilibrium "
+                       r"at 1 m/s along x failed: did not converge"):
+        CraneMPC(crane, (5.0, 0.0), model="pendulum")

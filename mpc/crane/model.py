@@ -69,6 +69,7 @@ definition) as CasADi Functions of ``x``, and maps the plant state ``(q, v)`` to
 from __future__ import annotations
 
 import math
+import warnings
 import weakref
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -81,7 +82,7 @@ from crane_pin import laws
 from crane_pin.analysis.equilibrium import equilibrium
 from crane_pin.dynamics.constrained import ConstrainedCraneDynamics, assemble
 from crane_pin.dynamics.drag import AIR_DENSITY
-from crane_pin.exceptions import ControllerError
+from crane_pin.exceptions import AnalysisError, ControllerError
 from crane_pin.model.crane import Crane, point_velocity
 from crane_pin.simulation.metrics import drag_equilibrium_gain
 from crane_pin.symbolic.aba import kinematics_sx
@@ -114,6 +115,9 @@ class PredictionModel:
         ``(k_x, k_y)`` for a multi-rope block, whose equilibrium differs between the planes.
     twist_v : int or None
         Index in ``x`` of the block's twist rate (multi-rope reduced model), else ``None``.
+    caveats : tuple of str
+        What the model is known to leave out of the plant's response
+        (:class:`PendulumParameters`); empty when nothing is.
     """
 
     name: str
@@ -128,6 +132,7 @@ class PredictionModel:
     x_ub: np.ndarray
     drag_gain: float | np.ndarray
     twist_v: int | None = None
+    caveats: tuple[str, ...] = ()
 
     @property
     def nx(self) -> int:
@@ -140,6 +145,11 @@ class PredictionModel:
     def __repr__(self) -> str:
         return (f"PredictionModel({self.name!r}, nx={self.nx}, nu={self.nu}, "
                 f"instructions={self.f.n_instructions()})")
+
+
+def _where(crane: Crane) -> str:
+    """``crane 'NAME' (SOURCE)`` for messages: the URDF file or ``shipped:NAME`` it came from."""
+    return f"crane '{crane.name}' ({crane.source})"
 
 
 def _angles(d: ca.SX) -> ca.SX:
@@ -238,7 +248,7 @@ def _block_joints(crane: Crane) -> dict[str, int]:
         j = model.parents[j]
     missing = [k for k in ("PX", "PY", "RZ") if k not in found]
     if missing:
-        raise ControllerError(f"crane '{crane.name}': the multi-rope block has no {missing} "
+        raise ControllerError(f"{_where(crane)}: the multi-rope block has no {missing} "
                               "joint between trolley and hook")
     return found
 
@@ -253,7 +263,7 @@ def multirope_modes(crane: Crane) -> MultiRopeModes:
     if crane in _MODES:
         return _MODES[crane]
     if not crane.closures:
-        raise ControllerError(f"crane '{crane.name}' has no loop closures (one rope)")
+        raise ControllerError(f"{_where(crane)} has no loop closures (one rope)")
     model = pin.Model(crane.model)
     for role in ("gantry", "trolley"):
         j = crane.roles.joints[role]
@@ -279,7 +289,7 @@ def multirope_modes(crane: Crane) -> MultiRopeModes:
             acc.append(dyn.acceleration(q, zero_v, zero_u)[crane.v_index(j)])
         omega2[kind] = -(acc[0] - acc[1]) / (2 * delta)
     if min(omega2.values()) <= 0:
-        raise ControllerError(f"crane '{crane.name}': the multi-rope block is not stable at "
+        raise ControllerError(f"{_where(crane)}: the multi-rope block is not stable at "
                               f"rest (ω² = {omega2})")
     modes = MultiRopeModes(sway=np.sqrt([omega2["PX"], omega2["PY"]]),
                            twist=float(np.sqrt(omega2["RZ"])))
@@ -300,6 +310,23 @@ COMPLIANCE_WIND = 1.0
 #: inertia is the block's own.
 MIN_COMPLIANCE_TWIST = 1e-6
 
+#: Largest cross compliance ``|C_yx|, |C_xy|`` the reduced model takes without a caveat, as a
+#: fraction of the smaller ``C_xx, C_yy``: its sway planes are x and y, so a hook the wind also
+#: pushes across it sits that fraction of its offset off the plant's (1 %: 7 mm of a 0.67 m
+#: offset in 12 m/s; the shipyard blocks' is below 1e-5).
+MAX_CROSS_COMPLIANCE = 0.01
+
+#: Largest loop-closure gap [m] of the plant's drag equilibria at :data:`COMPLIANCE_WIND` the
+#: reduced model takes its drag areas from without a caveat: 10× the accuracy the loops are
+#: assembled to (:func:`~crane_pin.dynamics.constrained.assemble`); a larger gap means the
+#: constrained model did not hold the rope loops there.
+MAX_COMPLIANCE_GAP = 1e-9
+
+
+class ReducedModelWarning(UserWarning):
+    """The reduced model of a multi-rope block leaves out part of the plant's static response
+    (:class:`PendulumParameters`'s ``caveats``)."""
+
 
 @dataclass(frozen=True)
 class MultiRopeCompliance:
@@ -308,13 +335,22 @@ class MultiRopeCompliance:
     Attributes
     ----------
     hook : numpy.ndarray
-        ``(C_x, C_y)`` [m per N/m²]: the hook's offset along a wind along x, along y.
+        ``(C_x, C_y)`` [m per N/m²]: the hook's offset along a wind along x, along y (the
+        diagonal of ``matrix``).
     twist : numpy.ndarray
         ``(T_x, T_y)`` [rad per N/m²]: the block's yaw in those winds.
+    matrix : numpy.ndarray
+        ``C[j, i]`` (2, 2) [m per N/m²]: the hook's offset along ``j`` in a wind along ``i``; the
+        off-diagonal terms are the hook's motion across the wind, which the reduced model (sway
+        planes x and y) leaves out.
+    gap : float
+        Largest loop-closure gap [m] of the two equilibria.
     """
 
     hook: np.ndarray
     twist: np.ndarray
+    matrix: np.ndarray
+    gap: float
 
 
 _COMPLIANCE: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
@@ -328,29 +364,36 @@ def multirope_compliance(crane: Crane) -> MultiRopeCompliance:
     wind of :data:`COMPLIANCE_WIND` along x, then along y: the hook's offset along the wind and
     the block's yaw (:meth:`~crane_pin.model.Crane.hook_twist`) over the drag law's force per
     unit area at that speed (:func:`crane_pin.laws.drag_force`, the ``½ ρ |w| w`` of every drag
-    body). Cached per crane.
+    body), and the hook's offset across the wind and the loops' closure gap in those equilibria
+    (which :class:`PendulumParameters` checks). Cached per crane.
 
     Raises
     ------
     ControllerError
-        If the crane has no loop closures.
+        If the crane has no loop closures, or an equilibrium fails (its reason quoted).
     """
     if crane in _COMPLIANCE:
         return _COMPLIANCE[crane]
     if not crane.closures:
-        raise ControllerError(f"crane '{crane.name}' has no loop closures (one rope)")
+        raise ControllerError(f"{_where(crane)} has no loop closures (one rope)")
     rho = AIR_DENSITY  # the response over the pressure does not depend on it
     dyn = ConstrainedCraneDynamics(crane, rho)
     rest = crane.hook_position(crane.q0)
     pressure = float(laws.drag_force(1.0, np.array([COMPLIANCE_WIND]), rho, laws.NUMPY)[0])
-    hook, twist = np.empty(2), np.empty(2)
+    matrix, twist, gap = np.empty((2, 2)), np.empty(2), 0.0
     for i in range(2):
         wind = np.zeros(2)
         wind[i] = COMPLIANCE_WIND
-        q = equilibrium(crane, wind, dynamics=dyn).q
-        hook[i] = (crane.hook_position(q)[i] - rest[i]) / pressure
+        try:
+            q = equilibrium(crane, wind, dynamics=dyn).q
+        except AnalysisError as exc:
+            raise ControllerError(
+                f"building the reduced model of {_where(crane)}: the static equilibrium at "
+                f"{COMPLIANCE_WIND:g} m/s along {'xy'[i]} failed: {exc}") from exc
+        matrix[:, i] = (crane.hook_position(q)[:2] - rest[:2]) / pressure
         twist[i] = (crane.hook_twist(q) - crane.hook_twist(crane.q0)) / pressure
-    out = MultiRopeCompliance(hook=hook, twist=twist)
+        gap = max(gap, float(np.max(dyn.constraint_gaps(q))))
+    out = MultiRopeCompliance(hook=np.diag(matrix).copy(), twist=twist, matrix=matrix, gap=gap)
     _COMPLIANCE[crane] = out
     return out
 
@@ -369,10 +412,47 @@ def _twist_inertia(crane: Crane, compliance: MultiRopeCompliance, pressure_centr
         return i_z
     stiffness = cda_block * (ex * ty - ey * tx) / (tx * tx + ty * ty)
     if stiffness <= 0:
-        raise ControllerError(f"crane '{crane.name}': the block twists against the wind's moment "
+        links = [b.name for b in crane.drag_bodies if b.joint == crane.hook_joint]
+        raise ControllerError(f"{_where(crane)}: the block twists against the wind's moment "
                               f"(twist per pressure {compliance.twist.tolist()} rad/(N/m²), "
-                              f"pressure centre {pressure_centre.tolist()} m)")
+                              f"pressure centre {pressure_centre.tolist()} m of drag link(s) "
+                              f"{links})")
     return stiffness / omega ** 2
+
+
+def _multirope_caveats(crane: Crane, compliance: MultiRopeCompliance, cda_carriage: np.ndarray,
+                       stiffness: float) -> tuple[str, ...]:
+    """What the multi-rope reduced model leaves out of the plant's static response (see
+    :class:`PendulumParameters`), each also warned (:class:`ReducedModelWarning`).
+
+    ``stiffness = m_eq g / l_eq`` [N/m] is the pendulum point's restoring force per unit offset.
+    """
+    found = []
+    cross = compliance.matrix[[1, 0], [0, 1]]  # (C_yx, C_xy): across a wind along x, along y
+    ratio = float(np.max(np.abs(cross))) / float(np.min(np.abs(compliance.hook)))
+    if ratio > MAX_CROSS_COMPLIANCE:
+        found.append(
+            f"the plant's hook moves across the wind by {ratio:.1%} of its offset along it "
+            f"(C_yx, C_xy = {cross[0]:.3g}, {cross[1]:.3g} m/(N/m²) beside C_xx, C_yy = "
+            f"{compliance.hook[0]:.3g}, {compliance.hook[1]:.3g}): the reduced model's sway "
+            f"planes are x and y, expect hook errors of O({ratio:.1%} x the wind offset)")
+    negative = [f"{'xy'[k]} {a:.3g} m²" for k, a in enumerate(cda_carriage) if a < 0]
+    if negative:
+        found.append(
+            f"negative carriage drag area ({', '.join(negative)}): one l_eq for both planes puts "
+            "the pendulum point's drag area C_i m_eq g / l_eq above the hung bodies' whole drag "
+            "in that plane, so the predicted drive force grows as the carriage runs with the "
+            f"wind (sway planes x and y, C_x, C_y = {compliance.hook[0]:.3g}, "
+            f"{compliance.hook[1]:.3g} m/(N/m²), m_eq g / l_eq = {stiffness:.4g} N/m)")
+    if compliance.gap > MAX_COMPLIANCE_GAP:
+        found.append(
+            f"the plant's equilibrium at {COMPLIANCE_WIND:g} m/s leaves the rope loops "
+            f"{compliance.gap:.2g} m open (> {MAX_COMPLIANCE_GAP:g} m): the drag areas and "
+            "twist inertia come from a configuration the ropes do not hold")
+    for text in found:
+        warnings.warn(f"reduced model of {_where(crane)}: {text}", ReducedModelWarning,
+                      stacklevel=4)
+    return tuple(found)
 
 
 @dataclass(frozen=True)
@@ -401,6 +481,12 @@ class PendulumParameters:
     cda_block : [m²] the block's own drag area (the one that twists it)
     cda_carriage : (2,) [m²] drag area whose force acts on the gantry (x) and the trolley (y)
         directly: the hung bodies' drag the pendulum point does not carry (multi-rope block)
+    caveats : tuple of str, what a multi-rope block's reduced model leaves out of the plant's
+        static response (its sway planes are x and y, one ``l_eq`` for both): a hook the wind
+        also pushes across it (cross compliance above :data:`MAX_CROSS_COMPLIANCE`), a negative
+        ``cda_carriage`` (the carriage's own drag then grows as it runs with the wind), loops the
+        equilibrium did not close (gap above :data:`MAX_COMPLIANCE_GAP`); each also issued as a
+        :class:`ReducedModelWarning`
     """
 
     carriage_mass: np.ndarray
@@ -420,6 +506,7 @@ class PendulumParameters:
     eccentricity: np.ndarray | None = None
     cda_block: float = 0.0
     cda_carriage: np.ndarray | None = None
+    caveats: tuple[str, ...] = ()
 
     @classmethod
     def from_crane(cls, crane: Crane, rho: float = AIR_DENSITY) -> PendulumParameters:
@@ -483,6 +570,8 @@ class PendulumParameters:
         iv = crane.actuator_v_indices
         rope_damping = sum(float(model.damping[crane.v_index(c.parent_joint)])
                            for c in crane.closures)
+        cda_carriage = np.asarray(carried) - cda_sway
+        caveats = _multirope_caveats(crane, compliance, cda_carriage, m_eq * g / l_eq)
         return cls(carriage_mass=np.array([crane.mass_below(crane.roles.joints[r]) - m_eq
                                            for r in ("gantry", "trolley")]),
                    m_eq=m_eq, l_eq=l_eq, hook_length=hook_length, height=float(anchor[2]),
@@ -490,7 +579,7 @@ class PendulumParameters:
                    damping=model.damping[iv].copy(), coulomb=model.friction[iv].copy(),
                    pivot_damping=rope_damping, pivot_drop=hook_length - l_eq,
                    drag_gain=gain, twist=modes.twist, twist_inertia=i_twist, eccentricity=ecc,
-                   cda_block=cda_block, cda_carriage=np.asarray(carried) - cda_sway)
+                   cda_block=cda_block, cda_carriage=cda_carriage, caveats=caveats)
 
 
 def pendulum_period(crane: Crane) -> float:
@@ -609,7 +698,8 @@ def pendulum_model(crane: Crane, rho: float = AIR_DENSITY,
         name=f"pendulum:{crane.name}", f=f, hook=hook,
         sway=_sway_function(x, hook_pos - susp, ns), state=state, u_scale=scale,
         axis_q=np.array([0, 1]), axis_v=np.array([ns, ns + 1]), x_lb=lb, x_ub=ub,
-        drag_gain=par.drag_gain, twist_v=None if par.twist is None else nx - 1)
+        drag_gain=par.drag_gain, twist_v=None if par.twist is None else nx - 1,
+        caveats=par.caveats)
 
 
 MODELS = {"twin": twin_model, "pendulum": pendulum_model}
