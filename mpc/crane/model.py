@@ -60,6 +60,20 @@ Two models, same interface (:class:`PredictionModel`):
   :func:`~crane_pin.simulation.metrics.drag_equilibrium_gain` of the whole block about the
   trolley is up to 4 % above it).
 
+  What this assumes: the block's sway planes are x and y, and one ``l_eq`` serves both. The
+  plant's whole 2×2 compliance is solved (:class:`MultiRopeCompliance`) and checked; the model
+  is built anyway (it holds the plant's equilibrium along x and y), but with a
+  :class:`ReducedModelWarning` and a caveat on its parameters (``caveats``) when the wind also
+  pushes the hook across it (``|C_yx|, |C_xy|`` above :data:`MAX_CROSS_COMPLIANCE` of the
+  smaller ``C_ii``: two ropes in the diagonal plane, 2.0 %, 13 mm across the wind of 0.67 m
+  along it in 12 m/s), when a carriage drag area comes out negative (ropes inclined in one
+  plane only: the 2-rope block spread 6 m at the trolley, 2 m at the block has ``C_x, C_y =
+  0.0054, 0.0079`` m/(N/m²), and the common ``l_eq`` gives ``A_y`` above the hung bodies' whole
+  drag, the y carriage −11.6 m²), or when the equilibrium leaves the loops open by more than
+  :data:`MAX_COMPLIANCE_GAP`. Not caught, being second order at :data:`COMPLIANCE_WIND`: cross
+  motion that grows with the twist (an inclined 4-rope block with an eccentric pressure centre,
+  1e-6 of the offset at 1 m/s, 3-5 % at 12 m/s).
+
 Both models take **scaled inputs** ``u_s = u / u_scale`` (``u_scale = crane.force_limits``, so the
 box is ``|u_s| <= 1``) and the horizontal wind ``w`` [m/s] as the stage parameter. Each gives the
 hook position and the sway angles ``(atan2(Δx, −Δz), atan2(Δy, −Δz))`` (the simulator's
