@@ -164,3 +164,14 @@ def test_failed_compliance_equilibrium_says_it_was_building_the_reduced_model(mo
                        r"'shipyard_gantry_4rope' \(four_rope\.urdf\): the static equilibrium "
                        r"at 1 m/s along x failed: did not converge"):
         CraneMPC(crane, (5.0, 0.0), model="pendulum")
+
+
+def test_open_loops_in_the_compliance_equilibrium_are_a_caveat(monkeypatch):
+    """A 1 m/s equilibrium whose rope loops stay 1e-6 m open (the constrained model's gaps
+    stubbed: the shipped blocks close to 1e-15 m) gives the drag areas a caveat."""
+    crane = load_urdf_string(to_urdf(shipped_spec("shipyard_gantry_4rope")), "four_rope.urdf")
+    monkeypatch.setattr(crane_model.ConstrainedCraneDynamics, "constraint_gaps",
+                        lambda self, q: np.full(len(crane.closures), 1e-6))
+    with pytest.warns(ReducedModelWarning, match=r"four_rope\.urdf.*loops 1e-06 m open"):
+        par = PendulumParameters.from_crane(crane)
+    assert len(par.caveats) == 1
