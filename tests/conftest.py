@@ -181,6 +181,7 @@ SLOW_TESTS: dict[str, dict[str, float]] = {
         'test_reduced_model_drag_equilibrium_is_the_plants[shipyard_gantry_2rope]': 0.7,
         'test_reduced_model_drag_equilibrium_is_the_plants[shipyard_gantry_4rope]': 1.1,
         'test_parallel_ropes_drag_equilibrium_in_closed_form': 0.6,
+        'test_open_loops_in_the_compliance_equilibrium_are_a_caveat': 6.2,
     },
     'test_multirope_modes.py': {
         'test_four_parallel_ropes_sway_like_one_rope_of_that_length': 10.0,

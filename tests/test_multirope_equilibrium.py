@@ -175,3 +175,8 @@ def test_open_loops_in_the_compliance_equilibrium_are_a_caveat(monkeypatch):
     with pytest.warns(ReducedModelWarning, match=r"four_rope\.urdf.*loops 1e-06 m open"):
         par = PendulumParameters.from_crane(crane)
     assert len(par.caveats) == 1
+    # the controller says so on its console line and in its summary
+    with pytest.warns(ReducedModelWarning):
+        ctrl = CraneMPC(crane, (5.0, 0.0), model="pendulum")
+    assert ctrl.describe().endswith(f"; caveat: {par.caveats[0]}")
+    assert ctrl.summary()["caveats"] == list(par.caveats)

@@ -8,7 +8,9 @@ The OCP (see :mod:`mpc.nmpc.problem`) on a :mod:`mpc.crane.model` prediction mod
                (q_hoist at the start)]
 
 ``θ_qs = atan(k |w_rel| w_rel)`` is the drag equilibrium the forecast wind holds the hook at
-(:func:`crane_pin.simulation.metrics.drag_equilibrium_gain`), so the controller damps the sway
+(the prediction model's ``drag_gain``: :func:`crane_pin.simulation.metrics.drag_equilibrium_gain`
+for a single rope, per plane from the reduced model's own equilibrium for a multi-rope block:
+:class:`mpc.crane.model.PendulumParameters`), so the controller damps the sway
 about it and keeps the hook, not the trolley, on the reference: with a wind preview it leans the
 trolley upwind before a gust arrives. Hard bounds: axis travel and ``speed_margin`` × the URDF
 speed limits; soft bound ``|θ − θ_qs| <= sway_limit`` (exact l1 penalty); an input-rate weight.
@@ -502,13 +504,14 @@ class CraneMPC:
 
     def describe(self) -> str:
         """One line for the console: prediction model and why, linearisation, solver, horizon,
-        deadline."""
+        deadline, and what the prediction model is known to leave out (its ``caveats``)."""
         qp = (f" (QP: {self.nmpc.qp_path}; {self.nmpc.qp_reason})" if self.nmpc.qp_path
               else "")
         return (f"{self.name}: prediction model {self.model.name} ({self.model.nx} states; "
                 f"{self.model_reason}), {self.linearisation} linearisation, solver "
                 f"{self.nmpc.solver_name}{qp}, N = {self.ocp.N} x {self.ocp.dt:g} s "
-                f"({self.ocp.substeps} RK4 substeps), deadline {self.nmpc.max_wall_ms:.0f} ms")
+                f"({self.ocp.substeps} RK4 substeps), deadline {self.nmpc.max_wall_ms:.0f} ms"
+                + "".join(f"; caveat: {c}" for c in self.model.caveats))
 
     def summary(self) -> dict:
         """Solve statistics: ``controller, solves, fallbacks, late`` (solves past the deadline,
@@ -527,6 +530,7 @@ class CraneMPC:
                                   backup_qp_calls=self.nmpc.backup_qp_calls,
                                   max_wall_ms=self.nmpc.max_wall_ms, nmpc=s,
                                   model=self.model.name, model_reason=self.model_reason,
+                                  caveats=list(self.model.caveats),
                                   linearisation=self.linearisation,
                                   solver=self.nmpc.solver_name, qp=self.nmpc.qp_path,
                                   qp_reason=self.nmpc.qp_reason,
