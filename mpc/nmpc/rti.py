@@ -658,41 +658,44 @@ class StructuredSQP:
         f_term = ca.Function("rti_terminal_qp", [w[tr.ix(N)], P[N * np_:off],
                                                  P[off + N * ny:off + (N + 1) * ny]],
                              [ca.vertcat(vec(QN), vec(qN))], {"cse": True})
-        zm = ca.MX.sym("z", 2 * nw + ng + nP + nxa)
-        wm, Pm = zm[:nw], zm[2 * nw + ng:2 * nw + ng + nP]
-        Z = ca.reshape(wm[:N * nz], nz, N)
-        Xn = ca.horzcat(Z[:nxa, 1:], wm[N * nz:]) if N > 1 else wm[N * nz:]
-        Pk = ca.reshape(Pm[:N * np_], np_, N)
-        Rk = ca.reshape(Pm[off:off + N * ny], ny, N)
-        # the stage QP blocks of all stages and the terminal ones: one compiled function (it
-        # holds the weights); the stage linearisation apart, compiled and cached on its own (it
-        # depends on the dynamics only, so a change of weights does not build it again)
-        sym = [ca.MX.sym(n, a.sparsity()) for n, a in zip("ZXPRL", (Z, Xn, Pk, Rk, L),
-                                                           strict=True)]
-        tsym = [ca.MX.sym(n, a.size1()) for n, a in zip("xpr", (wm[N * nz:], Pm[N * np_:off],
-                                                               Pm[off:off + ny]), strict=True)]
-        blocks_fn = _compiled_map(ca.Function(
-            "rti_stage_qp_blocks", sym + tsym, [f_stage.map(N)(*sym), f_term(*tsym)]),
-            compile_blocks, f_stage.n_instructions() + f_term.n_instructions(), N,
-            STAGE_QP_COMPILE_MAX_INSTRUCTIONS)
-        # the runtime calls blocks_fn through its own buffer on views of z, L and the stage
+        # the stage QP blocks of all stages (a map: its columns are the stages' arguments, its
+        # output the stage columns) and the terminal ones, compiled apart (they hold the
+        # weights) and from the stage linearisation (cached on its own: it depends on the
+        # dynamics only, so a change of weights does not build it again). Two functions, not an
+        # MX function of both: that one's code copies the map's output (the shipyard gantry's
+        # 15.7k numbers, ~0.08M of its 1.6M instructions per step) from a work vector
+        size = f_stage.n_instructions() + f_term.n_instructions()
+        stage_map = _compiled_map(f_stage.map(N), compile_blocks, size, N,
+                                  STAGE_QP_COMPILE_MAX_INSTRUCTIONS)
+        term_fn = f_term if stage_map is f_stage else _compiled_map(
+            f_term, compile_blocks, size, N, STAGE_QP_COMPILE_MAX_INSTRUCTIONS)
+        # the runtime calls both through their own buffers on views of z, L and the stage
         # columns (an MX wrapper copied L in and the stage columns out: 0.24 of the chain
         # twin's 0.84 ms CPU, ~30 of the shipyard gantry's 220 us); x̃_{k+1} of every stage is
         # gathered from z (_DaqpRuntime)
         iP = 2 * nw + ng
-        self._blocks_direct = (blocks_fn, [
-            (0, N * nz), None, (iP, iP + N * np_), (iP + off, iP + off + N * ny), "L",
-            (N * nz, nw), (iP + N * np_, iP + off),
-            (iP + off + N * ny, iP + off + (N + 1) * ny)])
+        self._blocks_direct = (
+            (stage_map, [(0, N * nz), None, (iP, iP + N * np_), (iP + off, iP + off + N * ny),
+                         "L"]),
+            (term_fn, [(N * nz, nw), (iP + N * np_, iP + off),
+                       (iP + off + N * ny, iP + off + (N + 1) * ny)]))
         self._lin_direct = None
         if stage is not None:
             # the compiled linearisation likewise, on the stages' columns of w (x_k and u_k
-            # sliced inside) and their parameters, into the runtime's L
-            Zs, Ps = ca.MX.sym("Z", nz, N), ca.MX.sym("P", np_, N)
-            lin = _compiled_map(
-                ca.Function("rti_stage_lin_z", [Zs, Ps],
-                            [stage.map(N)(Zs[:ocp.nx, :], Zs[nxa:nxa + nu, :], Ps)]),
-                compile_, self._stage_size, N, STAGE_COMPILE_MAX_INSTRUCTIONS)
+            # sliced inside) and their parameters, into the runtime's L: an SX stage sliced in
+            # its own graph and mapped (an MX function of the map copied the slices in and the
+            # map's output out, ~0.02M instructions per shipyard step); the chained (MX) one so
+            if stage.is_a("SXFunction"):
+                zk, pk = ca.SX.sym("z", nz), ca.SX.sym("p", np_)
+                out = stage(zk[:ocp.nx], zk[nxa:nxa + nu], pk)
+                lin_fn = ca.Function("rti_stage_lin_z", [zk, pk],
+                                     list(out) if isinstance(out, tuple) else [out]).map(N)
+            else:
+                Zs, Ps = ca.MX.sym("Z", nz, N), ca.MX.sym("P", np_, N)
+                lin_fn = ca.Function("rti_stage_lin_z", [Zs, Ps],
+                                     [stage.map(N)(Zs[:ocp.nx, :], Zs[nxa:nxa + nu, :], Ps)])
+            lin = _compiled_map(lin_fn, compile_, self._stage_size, N,
+                                STAGE_COMPILE_MAX_INSTRUCTIONS)
             self._lin_direct = (lin, [(0, N * nz), (iP, iP + N * np_)])
         # V = [input blocks; slack blocks]: the columns of v_k = (u_k, s_k)
         blk = self.block_of
@@ -1237,7 +1240,7 @@ class _DaqpRuntime:
         the columns of the function's (nxa, N) input), the stage QP blocks."""
         tr = self.sqp.tr
         N, nz, nxa = tr.ocp.N, tr.nz, tr.nxa
-        fn, slices = self.sqp._blocks_direct
+        (fn, slices), (term_fn, term_slices) = self.sqp._blocks_direct
         xn = np.zeros((N, nxa))
         src = self.z[nz:(N + 1) * nz].reshape(N, nz)[:, :nxa]  # ends at nw: inside w
 
@@ -1252,12 +1255,14 @@ class _DaqpRuntime:
             return buf, call
 
         self._data_buf, call = bind(fn, slices)
-        for i, a in enumerate(outs):
-            self._data_buf.set_res(i, memoryview(a))
+        self._data_buf.set_res(0, memoryview(outs[0]))
+        self._term_buf, term = bind(term_fn, term_slices)
+        self._term_buf.set_res(0, memoryview(outs[1]))
         if self.sqp._lin_direct is None:  # an external linearisation wrote L
             def data() -> None:
                 np.copyto(xn, src)
                 call()
+                term()
         else:
             self._lin_buf, lin = bind(*self.sqp._lin_direct)
             self._lin_buf.set_res(0, memoryview(Lf))
@@ -1266,6 +1271,7 @@ class _DaqpRuntime:
                 lin()
                 np.copyto(xn, src)
                 call()
+                term()
 
         self._data = data
 
