@@ -29,6 +29,8 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -61,7 +63,9 @@ TARGETS = {"shipyard_median": 0.5, "shipyard_p99": 2.0, "shipyard_max": 10.0,
            "chain_twin_median": 10.0, "four_rope_median": 2.0,
            # the same, on CPU time (a loaded machine inflates wall time more)
            "shipyard_cpu_median": 0.5, "shipyard_cpu_p99": 2.0, "shipyard_cpu_max": 10.0,
-           "four_rope_cpu_median": 2.0, "chain_twin_cpu_median": 10.0}
+           "four_rope_cpu_median": 2.0, "chain_twin_cpu_median": 10.0,
+           # the shipyard's CPU median over fresh processes (process_repeats)
+           "shipyard_cpu_median_over_processes": 0.5}
 
 
 def solve_times(crane_name: str, model: str, duration: float, target=(10.0, 0.0),
@@ -89,6 +93,31 @@ def solve_times(crane_name: str, model: str, duration: float, target=(10.0, 0.0)
             "build_s": build, "solves": s["solves"], "fallbacks": s["fallbacks"],
             "late": s["late"],
             "violations": closed_loop_stats(traj, crane, list(target))["constraint_violations"]}
+
+
+#: Fresh processes of the shipyard row (:func:`process_repeats`).
+PROCESS_REPEATS = 5
+
+
+def process_repeats(runs: int = PROCESS_REPEATS, duration: float = 20.0) -> dict:
+    """The shipyard twin's row (:func:`solve_times`) in ``runs`` fresh interpreters, one after
+    the other: their CPU medians [ms], and the median of them. Why: this machine runs a process
+    at one of two speeds (the same code 1.0x or ~1.6x, steady through the process, with or
+    without load on the other core), so one process's median is a draw of that; the median over
+    processes says what a run usually gets, the list how far it goes either way (not the best
+    of them)."""
+    code = ("import json, sys; sys.path.insert(0, sys.argv[1]); from crane_mpc import "
+            "solve_times; r = solve_times('shipyard_gantry', 'twin', float(sys.argv[2])); "
+            "print(json.dumps({k: r[k] for k in ('cpu_median', 'cpu_p99', 'median', "
+            "'fallbacks')}))")
+    out = []
+    for _ in range(runs):
+        done = subprocess.run([sys.executable, "-c", code, str(Path(__file__).parent),
+                               str(duration)], capture_output=True, text=True, check=True)
+        out.append(json.loads(done.stdout.strip().splitlines()[-1]))
+    cpu = [r["cpu_median"] for r in out]
+    return {"runs": out, "cpu_medians": cpu, "cpu_median_of_processes": float(np.median(cpu)),
+            "fallbacks": sum(r["fallbacks"] for r in out)}
 
 
 def chain_linearisation(passes: int = 5, N: int = 40, dt: float = 0.1,
@@ -288,6 +317,10 @@ def main() -> None:
     # move-blocked C condensing of its 36 states
     rows.append(solve_times("shipyard_gantry_chain", "twin", dur))
     _print_solve_times(rows)
+    procs = process_repeats(3 if args.quick else PROCESS_REPEATS, dur)
+    print(f"\nshipyard twin in {len(procs['cpu_medians'])} fresh processes: CPU medians "
+          + ", ".join(f"{v:.3f}" for v in procs["cpu_medians"])
+          + f" ms; median of them {procs['cpu_median_of_processes']:.3f} ms")
     lin = chain_linearisation()
     print(f"\nchain twin stage linearisation (N = {lin['N']}, {lin['substeps']} RK4 substeps; "
           f"SX Jacobian {lin['sx_instructions']} instructions, built in {lin['sx_build_s']:.1f} s)")
@@ -333,7 +366,8 @@ def main() -> None:
                 "shipyard_cpu_max": ship["cpu_max"], "four_rope_cpu_median": four["cpu_median"],
                 "chain_twin_median": chain_twin["median"] if chain_twin else None,
                 "chain_twin_cpu_median": chain_twin["cpu_median"] if chain_twin else None,
-                "four_rope_median": four["median"]}
+                "four_rope_median": four["median"],
+                "shipyard_cpu_median_over_processes": procs["cpu_median_of_processes"]}
     met = {k: (v is not None and v <= TARGETS[k]) for k, v in measured.items()}
     measured["chain_twin_linearisation_lower_bound"] = (
         lin["pinocchio_frozen_blocks_horizon"]["horizon_wall_ms"])
@@ -359,6 +393,7 @@ def main() -> None:
     result = {"quick": args.quick, "load_average_before_after": [load_before[0], load_after[0]],
               "solve_times_ms": rows, "chain_linearisation": lin,
               "forecast_fallbacks": fallbacks, "hard_cases": hard, "targets_ms": TARGETS,
+              "shipyard_processes": procs,
               "measured_ms": measured,
               "targets_met": met}
     if not args.quick:
