@@ -10,6 +10,7 @@ areas from (:data:`mpc.crane.model.COMPLIANCE_WIND`).
 from __future__ import annotations
 
 import dataclasses
+import importlib
 import warnings
 
 import numpy as np
@@ -27,6 +28,8 @@ from mpc.crane.controller import CraneMPC
 from mpc.crane.model import PendulumParameters, ReducedModelWarning, pendulum_model
 
 BLOCKS = ("shipyard_gantry_2rope", "shipyard_gantry_4rope")
+#: The module (the package's name ``equilibrium`` is the function)
+equilibrium_module = importlib.import_module("crane_pin.analysis.equilibrium")
 
 
 def _model_equilibrium(pm, wind: np.ndarray) -> tuple[np.ndarray, np.ndarray, float,
@@ -159,7 +162,7 @@ def test_failed_compliance_equilibrium_says_it_was_building_the_reduced_model(mo
     def fail(*args, **kwargs):
         raise AnalysisError("did not converge: largest acceleration 0.1 > tol 1e-10")
 
-    monkeypatch.setattr(crane_model, "equilibrium", fail)
+    monkeypatch.setattr(equilibrium_module, "equilibrium", fail)
     with pytest.raises(ControllerError, match=r"building the reduced model of crane "
                        r"'shipyard_gantry_4rope' \(four_rope\.urdf\): the static equilibrium "
                        r"at 1 m/s along x failed: did not converge"):

@@ -93,7 +93,6 @@ import numpy as np
 import pinocchio as pin
 
 from crane_pin import laws
-from crane_pin.analysis.equilibrium import equilibrium
 from crane_pin.dynamics.constrained import ConstrainedCraneDynamics, assemble
 from crane_pin.dynamics.drag import AIR_DENSITY
 from crane_pin.exceptions import AnalysisError, ControllerError
@@ -390,6 +389,10 @@ def multirope_compliance(crane: Crane) -> MultiRopeCompliance:
         return _COMPLIANCE[crane]
     if not crane.closures:
         raise ControllerError(f"{_where(crane)} has no loop closures (one rope)")
+    # imported here: the analysis package imports python-control, which `import mpc` leaves out
+    # (tests/test_import_direction.py)
+    from crane_pin.analysis.equilibrium import equilibrium
+
     rho = AIR_DENSITY  # the response over the pressure does not depend on it
     dyn = ConstrainedCraneDynamics(crane, rho)
     rest = crane.hook_position(crane.q0)
