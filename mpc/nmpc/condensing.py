@@ -76,12 +76,14 @@ static double clipb(double v) { return v > INFB ? INFB : (v < -INFB ? -INFB : v)
 /* O[:, j] += M X[:, j], j < n: M (m, k) column-major with leading dimension ldm, X (k, n) with
    leading dimension ldx, O (m, n) with leading dimension ldo. Blocks of 8 rows x 4 columns of O
    summed in vector registers over c (GCC's vector types; each load of M serves four columns, the
-   sum over c in the same order as one column at a time); the columns left one at a time, in
+   sum over c in the same order as one column at a time; the rows left in blocks of 4 and 2 rows,
+   then single ones: Q_k G_k's 10 rows); the columns left one at a time, in
    blocks of 8 and 4 rows summed in registers likewise (independent sums: vectorised, where dot
    products would chain their additions). On the 8-link chain twin's 38 states a
    column-at-a-time loop alone, reloading and storing O at every c, made the condensing 2.6 ms
    CPU per step (1.5 ms so, load 2) */
 typedef double mpc_v4d __attribute__((vector_size(32), aligned(8)));
+typedef double mpc_v2d __attribute__((vector_size(16), aligned(8)));
 MPC_CLONES
 static void gemm_acc(int m, int n, int k, const double *M, int ldm, const double *X, int ldx,
                      double *O, int ldo)
@@ -119,6 +121,17 @@ static void gemm_acc(int m, int n, int k, const double *M, int ldm, const double
             *(mpc_v4d *)(O0 + r) = a0; *(mpc_v4d *)(O1 + r) = b0;
             *(mpc_v4d *)(O2 + r) = c0; *(mpc_v4d *)(O3 + r) = d0;
             r += 4;
+        }
+        if (r + 2 <= m) { /* a pair of rows (the augmented previous input of Q_k G_k) */
+            mpc_v2d a0 = *(mpc_v2d *)(O0 + r), b0 = *(mpc_v2d *)(O1 + r);
+            mpc_v2d c0 = *(mpc_v2d *)(O2 + r), d0 = *(mpc_v2d *)(O3 + r);
+            for (c = 0; c < k; c++) {
+                const mpc_v2d m0 = *(const mpc_v2d *)(M + (size_t)c * ldm + r);
+                a0 += m0 * X0[c]; b0 += m0 * X1[c]; c0 += m0 * X2[c]; d0 += m0 * X3[c];
+            }
+            *(mpc_v2d *)(O0 + r) = a0; *(mpc_v2d *)(O1 + r) = b0;
+            *(mpc_v2d *)(O2 + r) = c0; *(mpc_v2d *)(O3 + r) = d0;
+            r += 2;
         }
         for (; r < m; r++) {
             double a = O0[r], b = O1[r], e = O2[r], f = O3[r];
