@@ -358,12 +358,16 @@ class MultiRopeCompliance:
         planes x and y) leaves out.
     gap : float
         Largest loop-closure gap [m] of the two equilibria.
+    pressure : float
+        The drag law's force per unit area [N/m²] at :data:`COMPLIANCE_WIND`, which the
+        compliances are per.
     """
 
     hook: np.ndarray
     twist: np.ndarray
     matrix: np.ndarray
     gap: float
+    pressure: float
 
 
 _COMPLIANCE: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
@@ -410,7 +414,8 @@ def multirope_compliance(crane: Crane) -> MultiRopeCompliance:
         matrix[:, i] = (crane.hook_position(q)[:2] - rest[:2]) / pressure
         twist[i] = (crane.hook_twist(q) - crane.hook_twist(crane.q0)) / pressure
         gap = max(gap, float(np.max(dyn.constraint_gaps(q))))
-    out = MultiRopeCompliance(hook=np.diag(matrix).copy(), twist=twist, matrix=matrix, gap=gap)
+    out = MultiRopeCompliance(hook=np.diag(matrix).copy(), twist=twist, matrix=matrix, gap=gap,
+                              pressure=pressure)
     _COMPLIANCE[crane] = out
     return out
 
@@ -423,9 +428,7 @@ def _twist_inertia(crane: Crane, compliance: MultiRopeCompliance, pressure_centr
     own inertia) if the wind hardly twists the block."""
     ex, ey = pressure_centre
     tx, ty = compliance.twist
-    pressure = float(laws.drag_force(1.0, np.array([COMPLIANCE_WIND]), AIR_DENSITY,
-                                     laws.NUMPY)[0])
-    if max(abs(tx), abs(ty)) * pressure < MIN_COMPLIANCE_TWIST:
+    if max(abs(tx), abs(ty)) * compliance.pressure < MIN_COMPLIANCE_TWIST:
         return i_z
     stiffness = cda_block * (ex * ty - ey * tx) / (tx * tx + ty * ty)
     if stiffness <= 0:

@@ -664,11 +664,11 @@ class StructuredSQP:
         # dynamics only, so a change of weights does not build it again). Two functions, not an
         # MX function of both: that one's code copies the map's output (the shipyard gantry's
         # 15.7k numbers, ~0.08M of its 1.6M instructions per step) from a work vector
-        size = f_stage.n_instructions() + f_term.n_instructions()
-        stage_map = _compiled_map(f_stage.map(N), compile_blocks, size, N,
-                                  STAGE_QP_COMPILE_MAX_INSTRUCTIONS)
-        term_fn = f_term if stage_map is f_stage else _compiled_map(
-            f_term, compile_blocks, size, N, STAGE_QP_COMPILE_MAX_INSTRUCTIONS)
+        # one rule for both (the stage's and the terminal's size, N): compiled together or not
+        stage_map, term_fn = (_compiled_map(fn, compile_blocks, f_stage.n_instructions()
+                                            + f_term.n_instructions(), N,
+                                            STAGE_QP_COMPILE_MAX_INSTRUCTIONS)
+                              for fn in (f_stage.map(N), f_term))
         # the runtime calls both through their own buffers on views of z, L and the stage
         # columns (an MX wrapper copied L in and the stage columns out: 0.24 of the chain
         # twin's 0.84 ms CPU, ~30 of the shipyard gantry's 220 us); x̃_{k+1} of every stage is
