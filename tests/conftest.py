@@ -108,6 +108,7 @@ SLOW_TESTS: dict[str, dict[str, float]] = {
         'test_recovers_friction_within_five_percent': 124.3,
         'test_rollout_at_the_true_parameters_is_the_simulation': 14.1,
         'test_rollout_refines_its_substeps_where_a_carriage_meets_its_buffer': 7.6,
+        'test_rollout_jacobian_is_the_derivative_of_its_states_compiled_or_not': 2.7,
     },
     'test_identify_coverage.py': {
         'test_a_parameter_the_record_does_not_excite_is_said_so': 39.8,

@@ -159,3 +159,55 @@ def test_rollout_refines_its_substeps_where_a_carriage_meets_its_buffer():
                                     refined=refined).states(x[0], params.values()) - x)[:, trolley])
               for refined in (None, contact)]
     assert errors[0] > 3e-5 and errors[1] < 1e-5, errors
+
+
+def test_rollout_jacobian_is_the_derivative_of_its_states_compiled_or_not():
+    # The compiled substep (C through the compile cache) must be CasADi's virtual machine's
+    # arithmetic to rounding, and the sensitivities it carries, mapped onto θ by the shares
+    # (pivot_damping: 1/2 on each sway joint), the derivative of the states: central
+    # differences agree to their own error (at most 3e-6 of a column, the pivot damping's, whose
+    # derivative is ~1e-9 m per N·m·s/rad: rounding).
+    from crane_pin.identify.parameters import PARAMETERS, FrictionParameters
+    from crane_pin.identify.rollout import Rollout
+
+    crane = load("shipyard_gantry")
+    dt = 0.05
+    record = simulate(crane, controller=_excitation, wind="gust:6:8:t0=0.5:rise=1@60",
+                      duration=2.0, dt=dt, q0={"rope_1_sway_x": 0.05},
+                      v0={"gantry_travel": 0.3, "trolley_travel": -0.2})
+    params = FrictionParameters(PARAMETERS, crane)
+    x0 = np.hstack([record.q[0], record.v[0]])
+    theta = params.values() * np.array([0.8, 1.3, 1.1, 0.7, 1.2])
+    rollouts = [Rollout(crane, params, record.u[:-1], record.wind, dt, compiled=compiled)
+                for compiled in (True, False)]
+    (xs, jac), (xs_vm, jac_vm) = (r.jacobian(x0, theta) for r in rollouts)
+    scale = np.max(np.abs(jac_vm), axis=0)
+    assert np.all(scale > 0)
+    np.testing.assert_allclose(xs, xs_vm, rtol=1e-13, atol=0)
+    np.testing.assert_allclose(xs, rollouts[0].states(x0, theta), rtol=1e-13, atol=0)
+    np.testing.assert_allclose(jac / scale, jac_vm / scale, rtol=0, atol=1e-12)
+    z = np.concatenate([x0, theta])
+    step = 1e-6 * np.maximum(np.abs(z), 1.0)
+    for j in range(z.size):
+        up, down = z.copy(), z.copy()
+        up[j] += step[j]
+        down[j] -= step[j]
+        states = [rollouts[0].states(v[: len(x0)], v[len(x0):])[1:].ravel() for v in (up, down)]
+        central = (states[0] - states[1]) / (2 * step[j])
+        assert np.max(np.abs(central - jac[:, j])) < 1e-5 * scale[j], j
+
+
+def test_rollout_without_a_compiler_runs_in_the_virtual_machine(monkeypatch, caplog):
+    import logging
+
+    import crane_pin.identify.rollout as rollout
+    from crane_pin.exceptions import SymbolicError
+
+    def no_compiler(functions):
+        raise SymbolicError("no C compiler found (tried None, gcc, cc)")
+
+    monkeypatch.setattr(rollout, "compile_functions", no_compiler)
+    with caplog.at_level(logging.INFO, logger=rollout.__name__):
+        kernels = rollout.substep_kernels(load("shipyard_gantry"), 0.01)
+    assert [k.class_name() for k in kernels] == ["SXFunction", "SXFunction"]
+    assert "not compiled: no C compiler found" in caplog.text

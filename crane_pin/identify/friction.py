@@ -148,18 +148,18 @@ def body_winds(crane: Crane, record: Trajectory, wind: WindField,
     model, data = crane.model, crane.model.createData()
     dt = float(record.t[1] - record.t[0])
     offsets = stage_times(dt)
-    out = np.empty((len(record.t) - 1, len(offsets), len(crane.drag_bodies), 2))
     points = np.empty((len(record.t), len(crane.drag_bodies), 3))
     for k, q in enumerate(record.q if path is None else path):
         pin.forwardKinematics(model, data, q)
         pin.updateFramePlacements(model, data)
         points[k] = [data.oMf[b.frame].translation for b in crane.drag_bodies]
-    for k in range(len(record.t) - 1):
-        for s, off in enumerate(offsets):
-            frac = off / dt
-            at = (1 - frac) * points[k] + frac * points[k + 1]
-            out[k, s] = wind.velocity_at(float(record.t[k] + off), at)
-    return out
+    # every stage time of every interval at once (one lookup instead of one per stage: the
+    # per-call overhead was half of an identification with a replayed field)
+    frac = (offsets / dt)[None, :, None, None]
+    at = (1 - frac) * points[:-1, None] + frac * points[1:, None]
+    times = np.broadcast_to((record.t[:-1, None] + offsets[None, :])[:, :, None], at.shape[:3])
+    winds = wind.velocity_along(times.reshape(-1), at.reshape(-1, 3))
+    return winds.reshape(*at.shape[:3], 2)
 
 
 def check_record(crane: Crane, record: Trajectory) -> None:

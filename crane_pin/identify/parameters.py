@@ -51,6 +51,14 @@ def pivot_v_indices(crane: Crane) -> np.ndarray:
     return np.array(sorted(crane.v_index(j) for j in tops + below), dtype=int)
 
 
+def available_parameters(crane: Crane) -> tuple[str, ...]:
+    """The names of :data:`PARAMETERS` ``crane`` has: an axis parameter where its role joint
+    exists, ``pivot_damping`` where there are sheave sway joints (:func:`pivot_v_indices`)."""
+    return tuple(n for n in PARAMETERS
+                 if (n == "pivot_damping" and len(pivot_v_indices(crane)) > 0)
+                 or (n in _AXIS_PARAMETERS and _AXIS_PARAMETERS[n][0] in crane.roles.joints))
+
+
 @dataclass(frozen=True)
 class FrictionParameters:
     """Maps a vector of named friction parameters onto a :class:`JointFriction`.
