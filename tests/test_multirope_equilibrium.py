@@ -21,8 +21,11 @@ from crane_pin import laws
 from crane_pin.analysis.equilibrium import equilibrium
 from crane_pin.description import to_urdf
 from crane_pin.description.shipped import shipped_spec
+from crane_pin.dynamics.constrained import ASSEMBLY_TOLERANCE, ConstrainedCraneDynamics
 from crane_pin.exceptions import AnalysisError, ControllerError
 from crane_pin.model import load, load_urdf_string
+from crane_pin.simulation.simulate import assembled_start
+from crane_pin.wind.constant import ConstantWind
 from mpc.crane import model as crane_model
 from mpc.crane.controller import CraneMPC
 from mpc.crane.model import PendulumParameters, ReducedModelWarning, pendulum_model
@@ -183,3 +186,31 @@ def test_open_loops_in_the_compliance_equilibrium_are_a_caveat(monkeypatch):
         ctrl = CraneMPC(crane, (5.0, 0.0), model="pendulum")
     assert ctrl.describe().endswith(f"; caveat: {par.caveats[0]}")
     assert ctrl.summary()["caveats"] == list(par.caveats)
+
+
+@pytest.mark.parametrize("name, speed, direction", [("shipyard_gantry_2rope", 12.0, 45.0),
+                                                    ("shipyard_gantry_2rope", 20.0, -60.0),
+                                                    ("shipyard_gantry_4rope", 20.0, 0.0),
+                                                    ("shipyard_gantry_4rope", 5.0, 30.0)])
+def test_an_equilibrium_is_a_start_the_simulator_takes(name, speed, direction):
+    """The loops of a returned equilibrium pass the simulator's start check (the same
+    :data:`ASSEMBLY_TOLERANCE`): closed to round-off where the closure Jacobian is regular,
+    and the 4-rope block at 5 m/s and 30° just under it (7e-11 m)."""
+    crane = load(name)
+    eq = equilibrium(crane, ConstantWind(speed, direction))
+    assert np.max(ConstrainedCraneDynamics(crane).constraint_gaps(eq.q)) < ASSEMBLY_TOLERANCE
+    q, _, start = assembled_start(crane, eq.q, None)
+    np.testing.assert_array_equal(q, eq.q)
+    assert start.iterations == 0
+
+
+def test_oblique_wind_on_four_parallel_ropes_is_refused_with_the_gap():
+    """Four parallel ropes of a square block swung along a diagonal cannot twist with their
+    loops closed, so the ``v̇ = 0`` state in 12 m/s at 45° (twisted 0.1 rad) leaves them
+    1.6e-7 m open, which the simulator's start check refuses: so does the equilibrium, naming
+    the file, the wind, the gap and the singular closure Jacobian."""
+    crane = load_urdf_string(to_urdf(shipped_spec("shipyard_gantry_4rope")), "four_rope.urdf")
+    with pytest.raises(AnalysisError, match=r"'shipyard_gantry_4rope' \(four_rope\.urdf\) in "
+                       r"wind \[8\.48.*\(12 m/s towards 45 deg\).*loops 1\.[56]\d*e-07 m open.*"
+                       r"needs < 1e-10 m.*smallest singular value there is \d\.\de-06 m/rad"):
+        equilibrium(crane, ConstantWind(12.0, 45.0))

@@ -12,6 +12,19 @@ axes against the drag and the hoist against the weight: ``n_rope + n_u = n_v`` u
 ``v̇(q, 0, u, w) = 0`` (:meth:`CraneDynamics.acceleration`), from the guess of a single pendulum at
 the drag angle ``tan θ = F/(m g)``. The result is what the model says, not an assumption: a
 multi-link rope bends, rope drag shifts the angle, the hoist force comes out as the rope tension.
+
+A multi-rope block (loop closures ``φ(q) = 0``, :mod:`crane_pin.dynamics.constrained`) is
+solved the same way, on its constraint dynamics. Their Baumgarte terms pull a gap back only
+along the range of the closure Jacobian ``J``; a gap along a direction where ``J`` is (near)
+singular leaves ``v̇ = 0``, so a ``v̇ = 0`` state can have open loops. Four parallel ropes of a
+square block do this: the four rope lengths fix ``R₀₁ + R₁₀ = 0`` of the block's rotation and,
+with the swing, its axis, so a block swung along a diagonal cannot twist with its loops closed.
+In an oblique wind that twists it the ``v̇ = 0`` state leaves them open (1.7e-10 m at 5 m/s,
+1.6e-7 m at 12 m/s, 5.9e-6 m at 20 m/s, at 45°; ``J``'s smallest singular value 1e-8 to 1e-4
+m/rad), and Gauss–Newton on the static equations with the closure forces does not close them
+(no solution near). So the result is put through the simulator's start check
+(:func:`~crane_pin.dynamics.constrained.assemble_state` at :data:`ASSEMBLY_TOLERANCE`), and an
+equilibrium the simulator would refuse is refused here, with the gap and the singular value.
 """
 
 from __future__ import annotations
@@ -23,9 +36,15 @@ import numpy as np
 from numpy.typing import ArrayLike
 from scipy.optimize import least_squares, root
 
-from crane_pin.dynamics.constrained import dynamics_for
+from crane_pin.dynamics.constrained import (
+    ASSEMBLY_TOLERANCE,
+    ConstrainedCraneDynamics,
+    assemble_state,
+    closure_jacobian,
+    dynamics_for,
+)
 from crane_pin.dynamics.forward import CraneDynamics
-from crane_pin.exceptions import AnalysisError
+from crane_pin.exceptions import AnalysisError, AssemblyError
 from crane_pin.model.crane import Crane
 from crane_pin.wind.base import WindField
 from crane_pin.wind.constant import ConstantWind
@@ -138,8 +157,19 @@ def equilibrium(crane: Crane, wind: ArrayLike | ConstantWind | None = None,
     Raises
     ------
     AnalysisError
-        If the solver does not reach ``tol`` within ``max_evaluations``, or the solution leaves
-        a joint's limits (a wind too strong for the rope's swing limit).
+        If the solver does not reach ``tol`` within ``max_evaluations``, the solution leaves
+        a joint's limits (a wind too strong for the rope's swing limit), or a multi-rope block's
+        loops are open where the simulator's start check cannot close them to
+        :data:`ASSEMBLY_TOLERANCE` (the message names the crane's file, the wind, the gap and
+        the closure Jacobian's smallest singular value).
+
+    Notes
+    -----
+    A multi-rope block's ``q`` closes its loops to round-off where ``J`` is regular. Where it
+    is near singular but the start check can still close the loops (the shipped 4-rope block
+    twisted by a wind along y: 4.4e-9 m open at 12 m/s), ``q`` is returned as ``v̇ = 0`` puts
+    it, and ``simulate(crane, q0=q)`` starts from the closed configuration next to it, which is
+    not at rest (3.8 mm away there, accelerations of 1.6e-3 rad/s²).
     """
     dyn = dynamics or dynamics_for(crane)
     w = wind_vector(wind)
@@ -176,12 +206,15 @@ def equilibrium(crane: Crane, wind: ArrayLike | ConstantWind | None = None,
                              _force_guess(crane, dyn, q_ref, w, weight) / force_scale])
         sol = root(residual, z0, method="hybr", tol=1e-14, options={"maxfev": max_evaluations})
     worst = float(np.max(np.abs(residual(sol.x))))
+    where = f"equilibrium of crane '{crane.name}' ({crane.source}) in wind {w.tolist()} m/s"
     if not (np.all(np.isfinite(sol.x)) and worst <= tol):
         raise AnalysisError(
-            f"equilibrium of crane '{crane.name}' in wind {w.tolist()} m/s did not converge: "
-            f"largest acceleration {worst:.3g} > tol {tol:g} after {sol.nfev} evaluations "
-            f"(max_evaluations={max_evaluations}; {sol.message.strip()})")
+            f"{where} did not converge: largest acceleration {worst:.3g} > tol {tol:g} after "
+            f"{sol.nfev} evaluations (max_evaluations={max_evaluations}; "
+            f"{sol.message.strip()})")
     qs, u = unpack(sol.x)
+    if crane.closures:
+        _check_loops(crane, dyn, qs, free, w, worst, where)
     lo, hi = model.lowerPositionLimit, model.upperPositionLimit
     for i in free:
         if not lo[i] <= qs[i] <= hi[i]:
@@ -220,6 +253,39 @@ def equilibrium_start(crane: Crane, wind: WindField | ArrayLike | None = None,
     q_eq = equilibrium(crane, wind=wind, q=q_ref).q
     return {crane.model.names[j]: float(q_eq[crane.q_index(j)])
             for j in crane.roles.rope_joints}
+
+
+def _check_loops(crane: Crane, dyn: CraneDynamics, q: np.ndarray, free: np.ndarray,
+                 w: np.ndarray, worst: float, where: str) -> None:
+    """Refuse an equilibrium whose rope loops the simulator's start would not close.
+
+    :func:`~crane_pin.dynamics.constrained.assemble_state` with the actuated joints held is the
+    check ``simulate(crane, q0=q)`` makes; it raises if the gaps cannot be brought below
+    :data:`ASSEMBLY_TOLERANCE`.
+
+    Raises
+    ------
+    AnalysisError
+        Naming the crane's file, the wind, the gap, the acceleration left and the closure
+        Jacobian's smallest singular value.
+    """
+    try:
+        assemble_state(crane, q, tol=ASSEMBLY_TOLERANCE)
+    except AssemblyError as exc:
+        gaps = (dyn if isinstance(dyn, ConstrainedCraneDynamics)
+                else ConstrainedCraneDynamics(crane)).constraint_gaps(q)
+        sigma = np.linalg.svd(closure_jacobian(crane, q)[:, free], compute_uv=False)[-1]
+        refused = str(exc).split(": ", 1)[-1]
+        raise AnalysisError(
+            f"{where} ({np.hypot(*w):.4g} m/s towards "
+            f"{math.degrees(math.atan2(w[1], w[0])):.4g} deg): v̇ = 0 (largest acceleration "
+            f"{worst:.2g}) leaves the rope loops {np.max(gaps):.3g} m open, and the "
+            f"simulator's start check cannot close them ({refused}); the closure Jacobian's "
+            f"smallest singular value there is {sigma:.2g} m/rad: the loops are (near) "
+            "singular, and the static equations with the closure forces have no solution "
+            "near. An exactly parallel reeving swung across its rope planes cannot twist "
+            "with its loops closed: start a run from the hanging rest, or take a wind along a "
+            "rope plane") from None
 
 
 def _angle_guess(crane: Crane, free: np.ndarray, dyn: CraneDynamics, q: np.ndarray,
