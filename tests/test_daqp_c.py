@@ -350,3 +350,37 @@ def test_the_layout_check_runs_in_a_child_and_its_answer_is_cached(monkeypatch, 
     with pytest.warns(UserWarning, match="crashed its child process .signal 6"):
         assert condensing.daqp_library() is None
     assert not list(tmp_path.glob("mpc_daqp_*.check_*.json"))  # a failure is not cached
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, 4, 5, 7, 8, 9, 13, 40])
+def test_the_own_factorisation_solves_dense_hessians_of_every_size(daqp_lib, n):
+    # own_rinv's vector updates spill left of the diagonal and clean up after themselves, also
+    # when a pivot fails half-way: each factorisation is checked against numpy's solve, with
+    # bounds that leave the answer unconstrained (x = -H^-1 f) and with a box that binds. The own
+    # update on, whatever the library's load check said (that check would hide a broken one)
+    daqp_lib.mpc_daqp_fast_update(1)
+    rng = np.random.default_rng(n)
+    J = rng.standard_normal((n, n))
+    H = J @ J.T + n * np.eye(n)
+    f = rng.standard_normal(n)
+    A = np.zeros((0, n))
+    bu, bl = np.full(n, 1e3), np.full(n, -1e3)
+    sense, x, lam = np.zeros(n, np.intc), np.zeros(n), np.zeros(n)
+    ws = condensing.DaqpWorkspace(daqp_lib, H, f, A, bu, bl, sense, x, lam,
+                                  condensing.daqp_settings({}))
+    for scale in (1.0, 3.0):
+        H[:] = scale * (J @ J.T + n * np.eye(n))
+        assert ws.step() == 0
+        np.testing.assert_allclose(x, -np.linalg.solve(H, f), rtol=0, atol=1e-10)
+    if n > 1:  # a pivot that fails at the last row: the rows above it were factorised
+        H[-1, -1] = -1.0
+        assert ws.step() == -1 and ws.exitflag == -5
+        H[:] = J @ J.T + n * np.eye(n)
+        assert ws.step() == 0  # a new setup
+        H *= 2.0
+        assert ws.step() == 0  # an update: the own factorisation on the scratch left behind
+        np.testing.assert_allclose(x, -np.linalg.solve(H, f), rtol=0, atol=1e-10)
+    bu[:], bl[:] = 0.01, -0.01  # a binding box: the Python package's answer
+    assert ws.step() == 0
+    ref = daqp.solve(H.copy(), f, A, bu, bl)[0]
+    np.testing.assert_allclose(x, ref, rtol=0, atol=1e-10)

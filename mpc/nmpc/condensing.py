@@ -556,8 +556,16 @@ static void gemm_upper(int mA, int n, const double *A, const double *U, int ldu,
     }
 }
 
+/* U's entries left of the diagonal in its 4-column block (the vector updates' spill) to 0 */
+static void zero_left_of_diagonal(double *U, int n, int ldu)
+{
+    int i, j;
+    for (i = 0; i < n; i++)
+        for (j = i & ~3; j < i; j++) U[(size_t)i * ldu + j] = 0.0;
+}
+
 /* DAQP's update_Rinv for a dense Hessian: R upper with R'R = H + eps_prox I (Cholesky by rows,
-   trailing updates as contiguous loops), X = R^-1 by rows from the last one, into U (dense, ldu
+   each row's vectors summed in registers), X = R^-1 by rows from the last one, into U (dense, ldu
    columns, n + 1 rows: the last one scratch) and w->Rinv (packed by rows from the diagonal, as
    DAQP keeps it); EXIT_NONCONVEX at a pivot <= 0, as DAQP. -100: left to DAQP's update_Rinv,
    where H is diagonal (its RinvD case) or Rinv is not allocated (a diagonal Hessian before) */
@@ -575,33 +583,61 @@ static int own_rinv(DAQPWorkspace *w, double *U, int ldu)
                 break;
             }
     if (diagonal || !w->Rinv) return -100;
+    /* Both by rows in 4-wide vectors of U's row, summed in registers over the rows before
+       (after) it, each entry's terms in the same order as the trailing updates of the textbook
+       loops: R_ij = (H_ij - sum_k<i R_ki R_kj) / R_ii, X_ij = -X_ii sum_k>i R_ik X_kj. A row's
+       vectors start at its column rounded down to 4 (ldu is a multiple of 4, the columns
+       n..ldu-1 zero): the up to 3 entries left of its diagonal that they also write (from the
+       rows' spill there, never into an entry right of a diagonal) are zeroed before the
+       inverse, which sums over them as zeros, as gemm_upper does, and on the way out */
     for (i = 0; i < n; i++) {
         double *Ui = U + (size_t)i * ldu;
         for (j = i; j < n; j++) Ui[j] = H[(size_t)i * n + j];
         Ui[i] += w->settings->eps_prox;
     }
     for (i = 0; i < n; i++) { /* R in U's upper triangle */
-        double *Ui = U + (size_t)i * ldu, d = Ui[i];
-        if (d <= 0) return EXIT_NONCONVEX;
-        d = sqrt(d);
-        Ui[i] = d;
-        for (j = i + 1; j < n; j++) Ui[j] /= d;
-        for (k = i + 1; k < n; k++) {
-            double *Uk = U + (size_t)k * ldu;
-            const double f = Ui[k];
-            for (j = k; j < n; j++) Uk[j] -= f * Ui[j];
+        double *Ui = U + (size_t)i * ldu, d;
+        int jb = i & ~3;
+        for (; jb + 8 <= ldu; jb += 8) {
+            mpc_v4d a0 = *(mpc_v4d *)(Ui + jb), a1 = *(mpc_v4d *)(Ui + jb + 4);
+            for (k = 0; k < i; k++) {
+                const double *Uk = U + (size_t)k * ldu, f = Uk[i];
+                a0 -= f * *(const mpc_v4d *)(Uk + jb);
+                a1 -= f * *(const mpc_v4d *)(Uk + jb + 4);
+            }
+            *(mpc_v4d *)(Ui + jb) = a0;
+            *(mpc_v4d *)(Ui + jb + 4) = a1;
         }
+        if (jb < ldu) {
+            mpc_v4d a0 = *(mpc_v4d *)(Ui + jb);
+            for (k = 0; k < i; k++) {
+                const double *Uk = U + (size_t)k * ldu;
+                a0 -= Uk[i] * *(const mpc_v4d *)(Uk + jb);
+            }
+            *(mpc_v4d *)(Ui + jb) = a0;
+        }
+        d = Ui[i];
+        if (d <= 0) { zero_left_of_diagonal(U, n, ldu); return EXIT_NONCONVEX; }
+        d = sqrt(d);
+        for (jb = i & ~3; jb < ldu; jb += 4) *(mpc_v4d *)(Ui + jb) /= d;
+        Ui[i] = d;
     }
-    for (i = n - 1; i >= 0; i--) { /* X row i = (e_i - sum_k>i R_ik X_k) / R_ii, rows below done */
+    zero_left_of_diagonal(U, n, ldu);
+    for (i = n - 1; i >= 0; i--) { /* X row i from the rows below it, done */
         double *Ui = U + (size_t)i * ldu, *t = U + (size_t)n * ldu; /* t: the scratch row */
         const double inv = 1.0 / Ui[i];
-        for (j = i + 1; j < n; j++) t[j] = 0.0;
-        for (k = i + 1; k < n; k++) {
-            const double f = Ui[k], *Xk = U + (size_t)k * ldu;
-            for (j = k; j < n; j++) t[j] += f * Xk[j];
+        const int j0 = (i + 1) & ~3;
+        int jb;
+        for (jb = j0; jb < ldu; jb += 4) { /* X_kj = 0 for k > j: the rows to jb + 3 */
+            const int kend = jb + 4 < n ? jb + 4 : n;
+            mpc_v4d a0 = {0.0, 0.0, 0.0, 0.0};
+            for (k = i + 1; k < kend; k++)
+                a0 += Ui[k] * *(const mpc_v4d *)(U + (size_t)k * ldu + jb);
+            *(mpc_v4d *)(t + jb) = a0;
         }
+        for (jb = j0; jb < ldu; jb += 4) *(mpc_v4d *)(Ui + jb) = -inv * *(mpc_v4d *)(t + jb);
+        for (j = j0; j < i; j++) Ui[j] = 0.0;
         Ui[i] = inv;
-        for (j = i + 1; j < n; j++) Ui[j] = -inv * t[j];
     }
     R = w->Rinv;
     for (i = 0; i < n; i++, R += n - i + 1)
