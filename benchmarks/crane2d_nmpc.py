@@ -28,6 +28,7 @@ import argparse
 import json
 import os
 import platform
+import sys
 import time
 import warnings
 from pathlib import Path
@@ -37,6 +38,9 @@ import numpy as np
 
 from mpc import NMPC
 from mpc.crane import planar as bench
+
+sys.path.insert(0, str(Path(__file__).parent))
+from machine_speed import fast_mode, format_speed_split, probe_ms, speed_split  # noqa: E402
 
 RESULTS = Path(__file__).resolve().parent / "results" / "crane2d_nmpc.json"
 
@@ -117,18 +121,21 @@ class DoMPC:
 
 
 class Timed:
-    """Wall and CPU time [ms] of every call of a controller, measured around the call."""
+    """Wall and CPU time [ms] of every call of a controller, measured around the call, and the
+    machine-speed probe before it (machine_speed.py; outside the call's time)."""
 
     def __init__(self, ctl) -> None:
         self.ctl = ctl
         self.wall_ms: list[float] = []
         self.cpu_ms: list[float] = []
+        self.probe_ms: list[float] = []
 
     def reset(self) -> None:
         self.ctl.reset()
-        self.wall_ms, self.cpu_ms = [], []
+        self.wall_ms, self.cpu_ms, self.probe_ms = [], [], []
 
     def __call__(self, t, x, forecast=None):
+        self.probe_ms.append(probe_ms())
         c0, w0 = time.process_time(), time.perf_counter()
         u = self.ctl(t, x, forecast)
         self.wall_ms.append((time.perf_counter() - w0) * 1e3)
@@ -203,7 +210,8 @@ def _one_pass(ctl, t_end: float, plant) -> dict:
         statuses = {}
         for s in ctl.statuses:
             statuses[s] = statuses.get(s, 0) + 1
-    return {"wall_ms": timed.wall_ms, "cpu_ms": timed.cpu_ms, "iterations": iters,
+    return {"wall_ms": timed.wall_ms, "cpu_ms": timed.cpu_ms, "probe_ms": timed.probe_ms,
+            "iterations": iters,
             "fallbacks": fallbacks, "statuses": statuses, "cl": cl}
 
 
@@ -237,6 +245,13 @@ def main() -> None:
         for name, ctl in ctls.items():
             runs[name].append(_one_pass(ctl, t_end, plant))
     rows = {name: _summary(runs[name], build[name]) for name in ctls}
+    # each warm step sorted by the machine-speed probe before it, against the fast mode of
+    # every probe of the run (all stacks, all passes)
+    fast = fast_mode([p for name in runs for r in runs[name] for p in r["probe_ms"]])
+    for name, r in rows.items():
+        r["cpu_speed_split"] = speed_split(
+            [c for p in runs[name] for c in p["cpu_ms"][1:]],
+            [q for p in runs[name] for q in p["probe_ms"][1:]], skip_first=False, fast_ms=fast)
     head = (f"{'stack':<40}{'median':>8}{'cpu':>8}{'p99':>8}{'cpu p99':>8}{'max':>8}"
             f"{'cold':>8}{'iter':>6}{'fallb':>6}{'max|th| late':>13}{'|p-10|':>9}")
     print(f"2-D crane NMPC benchmark, {t_end:.0f} s closed loop, {args.passes} interleaved passes, "
@@ -261,6 +276,15 @@ def main() -> None:
     print("issue 12 targets (CPU time [ms]): " + ", ".join(
         f"{k} {t['measured_ms']:.3f} (<= {t['bound_ms']:g}: {'met' if t['met'] else 'NOT met'})"
         for k, t in targets.items()))
+    # the same medians over the steps at the machine's normal speed (machine_speed.py)
+    for k, (row, key, bound) in TARGETS.items():
+        if row in rows and key == "cpu_median_ms":
+            sp = rows[row]["cpu_speed_split"]
+            v = sp["normal_median"]
+            targets[f"{k}_at_normal_speed"] = {"row": row, "measured_ms": v, "bound_ms": bound,
+                                               "met": v is not None and v <= bound}
+            print(f"  {k}: {format_speed_split(sp)}")
+    print(f"machine-speed probe: fast mode {fast:.3f} ms")
     load_after = os.getloadavg()
     print(f"load average before / after: {load_before[0]:.2f} / {load_after[0]:.2f} "
           f"on {os.cpu_count()} cores")

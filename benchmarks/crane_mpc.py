@@ -54,6 +54,9 @@ from mpc.crane.model import twin_model
 from mpc.nmpc.integrators import rk4
 from mpc.nmpc.rti import default_blocks
 
+sys.path.insert(0, str(Path(__file__).parent))
+from machine_speed import Probed, fast_mode, format_speed_split, speed_split  # noqa: E402
+
 RESULTS = Path(__file__).parent / "results" / "crane_mpc.json"
 #: The forecasters of the fallback runs (``upwind`` needs its sensor distance [m]).
 FORECAST_SPECS = tuple("upwind:150" if f == "upwind" else f for f in FORECASTER_NAMES)
@@ -65,7 +68,9 @@ TARGETS = {"shipyard_median": 0.5, "shipyard_p99": 2.0, "shipyard_max": 10.0,
            "shipyard_cpu_median": 0.5, "shipyard_cpu_p99": 2.0, "shipyard_cpu_max": 10.0,
            "four_rope_cpu_median": 2.0, "chain_twin_cpu_median": 10.0,
            # the shipyard's CPU median over fresh processes (process_repeats)
-           "shipyard_cpu_median_over_processes": 0.5}
+           "shipyard_cpu_median_over_processes": 0.5,
+           # the same over the steps at the machine's normal speed (machine_speed.py)
+           "shipyard_cpu_median_at_normal_speed": 0.5}
 
 
 def solve_times(crane_name: str, model: str, duration: float, target=(10.0, 0.0),
@@ -78,7 +83,8 @@ def solve_times(crane_name: str, model: str, duration: float, target=(10.0, 0.0)
     ctrl = CraneMPC(crane, list(target), forecast="persistence", model=model,
                     nmpc_options=nmpc_options)
     build = time.perf_counter() - t0
-    traj = simulate(crane, ctrl, ConstantWind(wind), duration=duration)
+    probed = Probed(ctrl)
+    traj = simulate(crane, probed, ConstantWind(wind), duration=duration)
     s = ctrl.summary()
     return {"crane": crane_name, "label": label, "model": ctrl.model.name,
             "reason": s["model_reason"], "qp": s["qp"], "qp_reason": s["qp_reason"],
@@ -92,7 +98,10 @@ def solve_times(crane_name: str, model: str, duration: float, target=(10.0, 0.0)
             "nmpc_median": s["nmpc"]["median_ms"], "nmpc_p99": s["nmpc"]["p99_ms"],
             "build_s": build, "solves": s["solves"], "fallbacks": s["fallbacks"],
             "late": s["late"],
-            "violations": closed_loop_stats(traj, crane, list(target))["constraint_violations"]}
+            "violations": closed_loop_stats(traj, crane, list(target))["constraint_violations"],
+            # each step's CPU time and the machine-speed probe before it (machine_speed.py)
+            "step_cpu_ms": list(ctrl.timer.cpu_times), "probe_ms": probed.probes,
+            "cpu_speed_split": speed_split(ctrl.timer.cpu_times, probed.probes)}
 
 
 #: Fresh processes of the shipyard row (:func:`process_repeats`).
@@ -109,15 +118,21 @@ def process_repeats(runs: int = PROCESS_REPEATS, duration: float = 20.0) -> dict
     code = ("import json, sys; sys.path.insert(0, sys.argv[1]); from crane_mpc import "
             "solve_times; r = solve_times('shipyard_gantry', 'twin', float(sys.argv[2])); "
             "print(json.dumps({k: r[k] for k in ('cpu_median', 'cpu_p99', 'median', "
-            "'fallbacks')}))")
+            "'fallbacks', 'step_cpu_ms', 'probe_ms')}))")
     out = []
     for _ in range(runs):
         done = subprocess.run([sys.executable, "-c", code, str(Path(__file__).parent),
                                str(duration)], capture_output=True, text=True, check=True)
         out.append(json.loads(done.stdout.strip().splitlines()[-1]))
     cpu = [r["cpu_median"] for r in out]
+    # the machine-speed split over the processes' warm steps, pooled (each one's cold first
+    # solve left out)
+    steps = [c for r in out for c in r["step_cpu_ms"][1:]]
+    probes = [p for r in out for p in r["probe_ms"][1:]]
     return {"runs": out, "cpu_medians": cpu, "cpu_median_of_processes": float(np.median(cpu)),
-            "fallbacks": sum(r["fallbacks"] for r in out)}
+            "fallbacks": sum(r["fallbacks"] for r in out),
+            # against these processes' own probes; main() splits again on the whole run's
+            "cpu_speed_split": speed_split(steps, probes, skip_first=False)}
 
 
 def chain_linearisation(passes: int = 5, N: int = 40, dt: float = 0.1,
@@ -294,6 +309,10 @@ def _print_solve_times(rows: list[dict]) -> None:
     print("(median ... cpu med: the whole controller call; nmpc med: NMPC.solve inside it, wall)")
 
 
+def _print_speed_split(label: str, split: dict) -> None:
+    print(f"  {label}: {format_speed_split(split)}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="shorter runs, no quality runs")
@@ -321,6 +340,18 @@ def main() -> None:
     print(f"\nshipyard twin in {len(procs['cpu_medians'])} fresh processes: CPU medians "
           + ", ".join(f"{v:.3f}" for v in procs["cpu_medians"])
           + f" ms; median of them {procs['cpu_median_of_processes']:.3f} ms")
+    # the machine's speed judged by every probe of the timing rows and processes (minutes: both
+    # speeds), each shipyard step sorted by the probe before it
+    fast = fast_mode([p for r in rows for p in r["probe_ms"]]
+                     + [p for r in procs["runs"] for p in r["probe_ms"]])
+    rows[0]["cpu_speed_split"] = speed_split(rows[0]["step_cpu_ms"], rows[0]["probe_ms"],
+                                             fast_ms=fast)
+    procs["cpu_speed_split"] = speed_split(
+        [c for r in procs["runs"] for c in r["step_cpu_ms"][1:]],
+        [p for r in procs["runs"] for p in r["probe_ms"][1:]], skip_first=False, fast_ms=fast)
+    print(f"machine-speed probe: fast mode {fast:.3f} ms over the rows and processes")
+    _print_speed_split("shipyard twin, its row", rows[0]["cpu_speed_split"])
+    _print_speed_split("shipyard twin, the fresh processes", procs["cpu_speed_split"])
     lin = chain_linearisation()
     print(f"\nchain twin stage linearisation (N = {lin['N']}, {lin['substeps']} RK4 substeps; "
           f"SX Jacobian {lin['sx_instructions']} instructions, built in {lin['sx_build_s']:.1f} s)")
@@ -367,7 +398,9 @@ def main() -> None:
                 "chain_twin_median": chain_twin["median"] if chain_twin else None,
                 "chain_twin_cpu_median": chain_twin["cpu_median"] if chain_twin else None,
                 "four_rope_median": four["median"],
-                "shipyard_cpu_median_over_processes": procs["cpu_median_of_processes"]}
+                "shipyard_cpu_median_over_processes": procs["cpu_median_of_processes"],
+                # the steps of the fresh processes that ran at the machine's normal speed
+                "shipyard_cpu_median_at_normal_speed": procs["cpu_speed_split"]["normal_median"]}
     met = {k: (v is not None and v <= TARGETS[k]) for k, v in measured.items()}
     measured["chain_twin_linearisation_lower_bound"] = (
         lin["pinocchio_frozen_blocks_horizon"]["horizon_wall_ms"])
