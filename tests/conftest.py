@@ -96,6 +96,8 @@ SLOW_TESTS: dict[str, dict[str, float]] = {
         '[shipyard_gantry_4rope-hangs its block from 4 ropes]': 1.6,
         'test_the_estimator_runs_on_the_mpcs_reduced_model_of_a_4rope_block': 7.4,
         'test_trajectory_file_gains_the_estimated_columns': 2.3,
+        'test_in_steady_wind_the_hook_estimate_has_no_bias[shipyard_gantry]': 1.6,
+        'test_in_steady_wind_the_hook_estimate_has_no_bias[shipyard_gantry_4rope]': 1.7,
     },
     'test_foreign_crane.py': {
         'test_every_command_on_the_foreign_crane': 12.9,

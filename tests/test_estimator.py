@@ -1,18 +1,23 @@
-"""The EKF of mpc.crane.estimator: consistent on its own model (NEES within χ² bounds), and with
-noise-free sensors it reproduces the true state of the Pinocchio plant in closed loop."""
+"""The EKF of mpc.crane.estimator: consistent on its own model (NEES within χ² bounds), with
+noise-free sensors it reproduces the true state of the Pinocchio plant in closed loop, and in a
+steady wind its hook estimate has no bias."""
 
 from __future__ import annotations
+
+import dataclasses
 
 import numpy as np
 import pytest
 from scipy.stats import chi2
 
 import crane_pin
+from crane_pin.analysis.equilibrium import equilibrium
 from crane_pin.exceptions import ControllerError
 from crane_pin.sensors import SensorConfig, preset
-from crane_pin.wind import GustWind
+from crane_pin.wind import ConstantWind, GustWind
 from mpc.crane.baselines import LQRController, TrapezoidalMove, make_controller
 from mpc.crane.estimator import CraneEKF, EstimatingController
+from mpc.crane.model import PREDICTION_COULOMB_VELOCITY, make_model
 
 
 @pytest.fixture(scope="module")
@@ -268,3 +273,66 @@ def test_the_bank_keeps_its_weights_when_no_likelihood_is_finite(crane):
     bank.step(np.zeros(2), y)
     np.testing.assert_array_equal(bank.probabilities, before)
     assert bank.degenerate_steps == 1 and np.all(np.isfinite(bank.x))
+
+
+class _Hold:
+    """A sampled controller that applies one force, the drag equilibrium's holding force: the
+    plant then stays at rest, and what the estimate differs from it by is the estimator's own
+    error (``control_state``: on a multi-rope block it is handed the reduced model's state)."""
+
+    control_dt = 0.1
+
+    def __init__(self, u: np.ndarray, model=None) -> None:
+        self.u, self.model = u, model
+
+    def __call__(self, t, q, v, wind):
+        return self.u
+
+    def control_state(self, t, x, wind):
+        return self.u
+
+
+def _held_in_steady_wind(crane, sensors, direction_deg, model=None, duration=30.0):
+    """The estimator on ``crane`` held at rest in its drag equilibrium in a steady 12 m/s wind
+    blowing towards ``direction_deg``: the hook estimate's error (estimate − plant) [m] in x, y
+    averaged over the last 10 s, and the controller."""
+    speed = 12.0
+    wind = speed * np.array([np.cos(np.radians(direction_deg)), np.sin(np.radians(direction_deg))])
+    eq = equilibrium(crane, wind=wind)
+    hook = crane.hook_position(eq.q)[:2]
+    ctrl = EstimatingController(_Hold(eq.u, model), crane, sensors)
+    ctrl.reset(crane, ConstantWind(speed, direction_deg=direction_deg))
+    m = ctrl.ekf.model
+    steps, last = round(duration / 0.1), round(10.0 / 0.1)
+    errors = []
+    for k in range(steps):
+        ctrl(0.1 * k, eq.q, np.zeros(crane.nv), wind)
+        if k >= steps - last:
+            errors.append(m.hook(ctrl.ekf.x[:m.nx]).full().ravel()[:2] - hook)
+    return np.mean(errors, axis=0), ctrl
+
+
+@pytest.mark.parametrize("name", ["shipyard_gantry", "shipyard_gantry_4rope"])
+def test_in_steady_wind_the_hook_estimate_has_no_bias(name):
+    """Held at rest in its drag equilibrium in a steady 12 m/s wind across the bridge (the
+    gantry also along the rails: no axis is favoured), measured by the realistic set's biased
+    (0.2°), late (50 ms) sway sensor, 1 mm encoders and lagging anemometer, without their white
+    noise: after 30 s the hook estimate is within 1 mm of the plant's hook in x and in y and the
+    sway bias is learnt to 0.05 mrad (1.25 mm at the hook 25 m down). 1 mm is the encoders'
+    resolution, below which the axes and so the hook are not known; the bound matters because
+    the MPC holds the *estimated* hook on its target, so a bias of the estimate is an offset of
+    the closed loop one for one (with the sway bias left unestimated the gantry's hook estimate
+    is 87 mm off; assuming a wind profile of exponent 0.14 the uniform wind does not have,
+    81 mm). On the one-link twin and on the 4-rope block's reduced model, whose sway sensor sees
+    the plant's hook from the plant's suspension point."""
+    crane = crane_pin.load(name)
+    model = (make_model("pendulum", crane, coulomb_velocity=PREDICTION_COULOMB_VELOCITY)
+             if crane.closures else None)
+    base = preset("realistic")
+    sensors = dataclasses.replace(base, sway=dataclasses.replace(base.sway, noise=0.0),
+                                  anemometer=dataclasses.replace(base.anemometer, noise=0.0))
+    for direction in (90.0,) if crane.closures else (90.0, 0.0):
+        error, ctrl = _held_in_steady_wind(crane, sensors, direction, model)
+        assert ctrl.reduced == bool(crane.closures)
+        assert np.all(np.abs(error) < 1e-3), (direction, error)  # [m]
+        assert np.all(np.abs(ctrl.ekf.bias - np.asarray(base.sway.bias)) < 5e-5)  # [rad]
