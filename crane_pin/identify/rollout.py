@@ -7,8 +7,8 @@ symbolic twin (:func:`crane_pin.symbolic.crane_acceleration_sx`, verified agains
 with the friction coefficients ``dc = (d, c)`` of the twin's ``τ = S u − d v − c tanh(v / v_s)``
 as inputs: joint ``i`` of parameter ``p`` gets ``d_i = s_i θ_p`` (viscous) or ``c_i = s_i θ_p``
 (Coulomb), ``s_i`` its share (:meth:`FrictionParameters.slot`), the others the URDF's. The
-Jacobian with respect to ``(x_0, θ)`` comes from forward-mode AD instead of finite differences:
-each RK4 substep carries the sensitivities ``∂x/∂(x_0, dc)`` forward, and
+Jacobian with respect to ``(x_0, θ)`` comes from AD instead of finite differences: each RK4
+substep carries the sensitivities ``∂x/∂(x_0, dc)`` forward through its own Jacobian, and
 ``∂dc/∂θ`` (the shares) maps them onto ``θ``. The substep, with and without the sensitivities,
 is compiled to C once per crane (:func:`substep_kernels`).
 
@@ -217,8 +217,8 @@ def substep_kernels(crane: Crane, coulomb_velocity: float,
     coefficients ``dc = (d, c)`` ``(2 nv,)`` and the substep ``h`` [s] as inputs, so one library
     serves every parameter set, record length and step; ``rk4_sens(x, S, u, w0, wm, w1, dc, h)
     -> (x⁺, S⁺)`` also maps the sensitivities ``S = ∂x/∂(x_0, dc_F)`` ``(nx, nx + |F|)`` of the
-    state to those of ``x⁺`` by forward-mode AD, ``F`` the entries of ``dc`` any parameter of
-    the crane can set (:func:`fitted_entries`).
+    state to those of ``x⁺`` by the chain rule through the substep's AD Jacobian, ``F`` the
+    entries of ``dc`` any parameter of the crane can set (:func:`fitted_entries`).
 
     Why compiled: CasADi's virtual machine spent ~0.3 s per Jacobian of a 150-sample shipyard
     record (4800 twin evaluations with 13 directions each, 85 % of an identification); the C
@@ -239,10 +239,12 @@ def substep_kernels(crane: Crane, coulomb_velocity: float,
     x_next = rk4_step(lambda xs, us, ww: f(xs, us, ww, dc), x, uu, at, h)
     entries = fitted_entries(crane)
     sens = ca.SX.sym("S", nx, nx + len(entries))
-    # the seeds of dc: a unit direction for each entry a parameter can set, zero elsewhere
-    seed_dc = np.zeros((2 * nv, nx + len(entries)))
-    seed_dc[entries, nx + np.arange(len(entries))] = 1.0
-    s_next = ca.jtimes(x_next, ca.vertcat(x, dc), ca.vertcat(sens, ca.SX(ca.DM(seed_dc))))
+    # S⁺ = ∂x⁺/∂x S + [0, ∂x⁺/∂dc_F]: the substep's Jacobian (nx × (nx + |F|), CasADi picks
+    # the AD mode) and one product take 22 % fewer operations than carrying all nx + |F|
+    # directions of S through the substep by forward AD (0.025 against 0.033 s per Jacobian
+    # of the 150-sample coverage record)
+    jac = ca.jacobian(x_next, ca.vertcat(x, dc[entries.tolist()]))
+    s_next = ca.mtimes(jac[:, :nx], sens) + ca.horzcat(ca.SX(nx, nx), jac[:, nx:])
     kernels = [ca.Function("crane_identify_rk4", [x, uu, *at, dc, h], [x_next]),
                ca.Function("crane_identify_rk4_sens", [x, sens, uu, *at, dc, h],
                            [x_next, s_next])]
