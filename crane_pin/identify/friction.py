@@ -37,6 +37,7 @@ drift) biases the estimates by that error (README, *Friction identification*).
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -160,6 +161,16 @@ def body_winds(crane: Crane, record: Trajectory, wind: WindField,
     times = np.broadcast_to((record.t[:-1, None] + offsets[None, :])[:, :, None], at.shape[:3])
     winds = wind.velocity_along(times.reshape(-1), at.reshape(-1, 3))
     return winds.reshape(*at.shape[:3], 2)
+
+
+@functools.lru_cache(maxsize=1)
+def _replay_field(spec: str) -> WindField:
+    """The field of a wind SPEC, parsed once per process and only ever read here (never handed
+    out), so its turbulence lattice, built lazily where the lookups go, serves every fit of
+    records of that run: a coverage study refits one run's record over noise seeds, and a
+    fresh field rebuilt the lattice each time (0.16 s of the 0.5 s CPU of a 150-sample fit).
+    The last SPEC's field stays alive (the README's 60 s Kaimal run: a 30 MB lattice)."""
+    return parse_wind_spec(spec)
 
 
 def check_record(crane: Crane, record: Trajectory) -> None:
@@ -352,7 +363,7 @@ def identify_friction(crane: Crane, record: Trajectory,
     if wind is None and record.info.get("wind_spec"):
         wind = str(record.info["wind_spec"])
     if isinstance(wind, str):
-        wind = parse_wind_spec(wind)
+        wind = _replay_field(wind)
     names = tuple(parameters)
     params = FrictionParameters(names, crane)
     start = params.values()
