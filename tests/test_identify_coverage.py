@@ -86,14 +86,13 @@ COVERAGE_SEEDS = range(20)
 COVERAGE_MIN = 16
 
 
-@pytest.mark.slow
-@pytest.mark.timeout(1200)   # ~80 s CPU; up to 4x that in wall time on the loaded machine
+@pytest.mark.slow   # 14-20 s CPU (the compiled rollout; 73 s before it), twice that in wall time
 def test_intervals_cover_the_truth_under_measurement_noise(crane):
     # One accurate record (rtol 1e-10: its own error, 5e-5 m, is far below the 1 mm noise;
     # at simulate's default tolerances a 60 s record of this run is 0.9 mm off and its
     # bias, not the estimator, decides the coverage), 20 noise seeds. The rope starts at 0.08
     # rad so that 15 s excite the pivot damping too. Measured (seeds 0–19): 92/100 intervals
-    # hold the truth, per parameter 17, 17, 20, 20, 18 of 20 (78 s CPU); on a 20 s record
+    # hold the truth, per parameter 17, 17, 20, 20, 18 of 20; on a 20 s record
     # 93/100, and 87/100 (the trolley 16 of 20) with the wind replayed at the measured
     # positions only.
     record = simulate(crane, controller=_excitation, wind=WIND, duration=15.0, control_dt=0.1,
