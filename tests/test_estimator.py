@@ -19,6 +19,11 @@ from mpc.crane.baselines import LQRController, TrapezoidalMove, make_controller
 from mpc.crane.estimator import CraneEKF, EstimatingController
 from mpc.crane.model import PREDICTION_COULOMB_VELOCITY, make_model
 
+#: Control period [s] of every estimating loop here, the MPC's: the filter step's C has the
+#: period's RK4 substeps in it, so one period per model shares one compiled library (gcc takes
+#: ~10 s CPU per 14-state step) among these tests, the MPC's loops and the NEES check.
+CONTROL_DT = 0.1
+
 
 @pytest.fixture(scope="module")
 def crane():
@@ -34,7 +39,7 @@ def test_ekf_is_consistent_on_its_own_model(crane, decay):
     too narrow). Both hook-wind models: the coherent one (decay 0: the hook's wind is the
     anemometer's) and the Davenport lag with the hook wind's own walk."""
     std = np.array([1e-3, 1e-3, 5e-3, 5e-3, 0.3, 0.3])
-    ekf = CraneEKF(crane, 0.1, std, latency=0.05, wind_walk=0.2, hook_wind_walk=0.3,
+    ekf = CraneEKF(crane, CONTROL_DT, std, latency=0.05, wind_walk=0.2, hook_wind_walk=0.3,
                    bias_std=3e-3).variant(decay)
     assert (ekf.lag_length > 0) == (decay > 0)
     nz = ekf.nz
@@ -68,7 +73,7 @@ def test_ekf_is_consistent_on_its_own_model(crane, decay):
 
 def test_noise_free_sensors_reproduce_the_true_state(crane):
     wind = GustWind(10.0, 4.0, t0=5.0, rise=4.0)
-    inner = LQRController(crane, [5.0, 0.0])
+    inner = LQRController(crane, [5.0, 0.0], control_dt=CONTROL_DT)
     ctrl = EstimatingController(inner, crane, SensorConfig(name="exact"))
     traj = crane_pin.simulate(crane, ctrl, wind, duration=20.0)
     est = traj.info["controller_stats"]["estimate"]
@@ -88,7 +93,7 @@ def test_noise_free_sensors_reproduce_the_true_state(crane):
 
 
 def test_trajectory_file_gains_the_estimated_columns(crane, tmp_path):
-    ctrl = make_controller("lqr", crane, [2.0, 0.0], sensors="realistic")
+    ctrl = make_controller("lqr", crane, [2.0, 0.0], sensors="realistic", control_dt=CONTROL_DT)
     assert isinstance(ctrl, EstimatingController)
     traj = crane_pin.simulate(crane, ctrl, "const:8", duration=3.0)
     path = traj.save(tmp_path / "run.csv")
@@ -125,7 +130,7 @@ def test_off_the_one_link_twin_the_estimator_needs_a_reduced_model(name, what):
     # the LQR of a multi-rope block has no design on the joints
     with pytest.raises(ControllerError, match="close loops the tree linearisation"):
         LQRController(crane, target, model="twin")
-    ctrl = make_controller("trapezoid", crane, target, sensors="realistic")
+    ctrl = make_controller("trapezoid", crane, target, sensors="realistic", control_dt=CONTROL_DT)
     assert ctrl.reduced and ctrl.ekf.model is ctrl.inner.model
     traj = crane_pin.simulate(crane, ctrl, "const:8@90", duration=1.0)
     est = traj.info["controller_stats"]["estimate"]
@@ -146,10 +151,11 @@ def test_lqr_under_the_ekf_off_the_one_link_twin(name, tmp_path):
     crane = crane_pin.load(name)
     target = crane.hook_position(crane.q0)[:2] + np.array([0.0, 2.0])
     wind = GustWind(8.0, 4.0, t0=4.0, rise=4.0, direction_deg=90)
-    ctrl = make_controller("lqr", crane, target, sensors="realistic")
+    ctrl = make_controller("lqr", crane, target, sensors="realistic", control_dt=CONTROL_DT)
     assert isinstance(ctrl, EstimatingController) and ctrl.reduced
     assert ctrl.ekf.model is ctrl.inner.model and ctrl.ekf.model.name == f"pendulum:{name}"
-    ideal = make_controller("lqr", crane, target, sensors="ideal", model="pendulum")
+    ideal = make_controller("lqr", crane, target, sensors="ideal", model="pendulum",
+                            control_dt=CONTROL_DT)
     runs = [crane_pin.simulate(crane, c, wind, duration=12.0) for c in (ideal, ctrl)]
     late = runs[0].t >= 7.0
     hooks = [traj.hook[late, :2] for traj in runs]
@@ -206,7 +212,7 @@ def test_in_turbulence_the_hook_wind_comes_from_the_sway_not_the_anemometer(cran
 
     hook = crane.hook_position(crane.q0)
     wind = TurbulentWind(12.0, 0.15, seed=5, duration=120.0, z=float(hook[2]), direction_deg=90)
-    ctrl = make_controller("lqr", crane, hook[:2], sensors="realistic")
+    ctrl = make_controller("lqr", crane, hook[:2], sensors="realistic", control_dt=CONTROL_DT)
     traj = crane_pin.simulate(crane, ctrl, wind, duration=60.0)
     est = traj.info["controller_stats"]["estimate"]
     values, t_est, cols = np.asarray(est["values"]), np.asarray(est["t"]), est["columns"]
@@ -280,7 +286,7 @@ class _Hold:
     plant then stays at rest, and what the estimate differs from it by is the estimator's own
     error (``control_state``: on a multi-rope block it is handed the reduced model's state)."""
 
-    control_dt = 0.1
+    control_dt = CONTROL_DT
 
     def __init__(self, u: np.ndarray, model=None) -> None:
         self.u, self.model = u, model
@@ -303,10 +309,10 @@ def _held_in_steady_wind(crane, sensors, direction_deg, model=None, duration=30.
     ctrl = EstimatingController(_Hold(eq.u, model), crane, sensors)
     ctrl.reset(crane, ConstantWind(speed, direction_deg=direction_deg))
     m = ctrl.ekf.model
-    steps, last = round(duration / 0.1), round(10.0 / 0.1)
+    steps, last = round(duration / CONTROL_DT), round(10.0 / CONTROL_DT)
     errors = []
     for k in range(steps):
-        ctrl(0.1 * k, eq.q, np.zeros(crane.nv), wind)
+        ctrl(CONTROL_DT * k, eq.q, np.zeros(crane.nv), wind)
         if k >= steps - last:
             errors.append(m.hook(ctrl.ekf.x[:m.nx]).full().ravel()[:2] - hook)
     return np.mean(errors, axis=0), ctrl
