@@ -384,3 +384,30 @@ def test_the_own_factorisation_solves_dense_hessians_of_every_size(daqp_lib, n):
     assert ws.step() == 0
     ref = daqp.solve(H.copy(), f, A, bu, bl)[0]
     np.testing.assert_allclose(x, ref, rtol=0, atol=1e-10)
+
+
+def test_the_c_kkt_check_of_a_casadi_condensed_qp_equals_the_casadi_one(monkeypatch, daqp_lib):
+    # the unblocked path on DAQP's C path checks the answer in C (KKTCheck), the Python package's
+    # path in CasADi's post: the same numbers, also for an answer that is off (kkt, prim > 0)
+    import casadi as ca
+
+    ctl = _path_controller(monkeypatch, "c", _crane_ocp(20), "sqp-rti", move_blocking=None)
+    assert ctl.backend._c_kkt and ctl.backend._cspec is None
+    _closed_loop(ctl, 8)
+    rt = ctl.backend._rt
+    nV = rt.nV
+    rng = np.random.default_rng(3)
+    for scale in (0.0, 1e-3, 0.3):
+        rt.x += scale * rng.standard_normal(nV)
+        rt.lam += scale * rng.standard_normal(rt.lam.size)
+        rt._post()
+        kkt, prim = rti._kkt_check(
+            ca.DM(rt.H), ca.DM(rt.g), ca.DM(rt.A), ca.DM(rt.bl[nV:]), ca.DM(rt.bu[nV:]),
+            ca.DM(rt.bl[:nV]), ca.DM(rt.bu[:nV]), ca.DM(rt.x), ca.DM(rt.lam[:nV]),
+            ca.DM(rt.lam[nV:]))
+        np.testing.assert_allclose(rt.out[[-3, -1]], [float(kkt), float(prim)], rtol=1e-12,
+                                   atol=1e-15)
+        if scale == 0.3:
+            assert rt.out[-3] > 1e-3 and rt.out[-1] > 1e-3
+    monkeypatch.setenv(condensing.DAQP_ENV, "python")
+    assert not NMPC(_crane_ocp(20), solver="sqp-rti", move_blocking=None).backend._c_kkt

@@ -379,6 +379,34 @@ int mpc_condense(void **p)
 /* the largest of m and |v|; a NaN v makes it NaN (a NaN answer must not pass as converged) */
 static double amax(double m, double v) { v = v < 0 ? -v : v; return v <= m ? m : v; }
 
+/* The KKT check of a dense QP's answer in DAQP's layout (H symmetric, A row-major (nrow, nV),
+   bounds and multipliers [simple; general]): out[0] = |H x + g + lam_x + Aᵀ lam_a|∞ / (1 +
+   |g|∞), out[2] = the largest bound or row violation (stat: nV scratch); inlined into its
+   callers, so that dot4 runs in their clone */
+static inline __attribute__((always_inline)) void kkt_check(
+    int nV, int nrow, const double *H, const double *g, const double *A, const double *bu,
+    const double *bl, const double *x, const double *lam, double *stat, double *out)
+{
+    double kkt = 0.0, gmax = 0.0, prim = 0.0;
+    int i, r, c;
+    for (i = 0; i < nV; i++) {
+        stat[i] = g[i] + lam[i] + dot4(H + (size_t)i * nV, x, nV);
+        gmax = amax(gmax, g[i]);
+        prim = amax(prim, bl[i] - x[i] > 0 ? bl[i] - x[i] : 0.0);
+        prim = amax(prim, x[i] - bu[i] > 0 ? x[i] - bu[i] : 0.0);
+    }
+    for (r = 0; r < nrow; r++) {
+        const double *Ar = A + (size_t)r * nV, l = lam[nV + r], ax = dot4(Ar, x, nV);
+        if (l != 0.0)
+            for (c = 0; c < nV; c++) stat[c] += Ar[c] * l;
+        prim = amax(prim, bl[nV + r] - ax > 0 ? bl[nV + r] - ax : 0.0);
+        prim = amax(prim, ax - bu[nV + r] > 0 ? ax - bu[nV + r] : 0.0);
+    }
+    for (i = 0; i < nV; i++) kkt = amax(kkt, stat[i]);
+    out[0] = kkt / (1.0 + gmax);
+    out[2] = prim;
+}
+
 /* The expansion of a condensed answer (p: see ExpandedStep._pointers): w+ = w + Δw with Δx̃ by
    the forward recursion Δx̃_{k+1} = A_k Δx̃_k + B_k v_k + b_k from the stage columns, the QP's
    multipliers written to those of the NLP, max|Δw|, and the KKT check of the QP answer: out =
@@ -400,7 +428,7 @@ int mpc_expand(void **p)
     double *stat = v + nv;
     const int oB = nx * nx, ob = oB + nx * nv;
     int k, r, c, a, i, j = 0;
-    double dmax = 0.0, kkt = 0.0, gmax = 0.0, prim = 0.0;
+    double dmax = 0.0;
     memcpy(out, z, sizeof(double) * (size_t)nw);
     for (r = 0; r < nx; r++) dx[r] = z[ix0 + r] - z[order[r]];
     for (k = 0; k < N; k++) {
@@ -427,24 +455,20 @@ int mpc_expand(void **p)
     for (i = 0; i < nw; i++) dmax = amax(dmax, out[i] - z[i]);
     memset(out + nw, 0, sizeof(double) * (size_t)nlam);
     for (i = 0; i < npair; i++) out[dst[i]] = lam[src[i]];
-    /* KKT: H x + g + lam_x + Aᵀ lam_a (H symmetric, A row-major), bounds [simple; general] */
-    for (i = 0; i < nV; i++) {
-        stat[i] = g[i] + lam[i] + dot4(H + (size_t)i * nV, x, nV);
-        gmax = amax(gmax, g[i]);
-        prim = amax(prim, bl[i] - x[i] > 0 ? bl[i] - x[i] : 0.0);
-        prim = amax(prim, x[i] - bu[i] > 0 ? x[i] - bu[i] : 0.0);
-    }
-    for (r = 0; r < nrow; r++) {
-        const double *Ar = A + (size_t)r * nV, l = lam[nV + r], ax = dot4(Ar, x, nV);
-        if (l != 0.0)
-            for (c = 0; c < nV; c++) stat[c] += Ar[c] * l;
-        prim = amax(prim, bl[nV + r] - ax > 0 ? bl[nV + r] - ax : 0.0);
-        prim = amax(prim, ax - bu[nV + r] > 0 ? ax - bu[nV + r] : 0.0);
-    }
-    for (i = 0; i < nV; i++) kkt = amax(kkt, stat[i]);
-    out[nw + nlam] = kkt / (1.0 + gmax);
+    kkt_check(nV, nrow, H, g, A, bu, bl, x, lam, stat, out + nw + nlam);
     out[nw + nlam + 1] = dmax;
-    out[nw + nlam + 2] = prim;
+    return 0;
+}
+
+/* kkt_check for a QP condensed by CasADi (mpc/nmpc/rti.py, DAQP's C path), after its answer:
+   p = [dims (nV, nrow), H, g, A, bu, bl, x, lam, out (kkt, -, prim), stat (nV scratch)] */
+MPC_CLONES
+int mpc_kkt(void **p)
+{
+    const int *d = (const int *)p[0];
+    kkt_check(d[0], d[1], (const double *)p[1], (const double *)p[2], (const double *)p[3],
+              (const double *)p[4], (const double *)p[5], (const double *)p[6],
+              (const double *)p[7], (double *)p[9], (double *)p[8]);
     return 0;
 }
 """
@@ -1194,7 +1218,8 @@ def _build_daqp() -> tuple[ctypes.CDLL | None, str]:
                             ("mpc_daqp_new", vp, [vp, vp, vp]),
                             ("mpc_daqp_step", ctypes.c_int, [vp]),
                             ("mpc_daqp_screen", None, [vp, ctypes.c_double, ctypes.c_int]),
-                            ("mpc_daqp_free", None, [vp])):
+                            ("mpc_daqp_free", None, [vp]),
+                            ("mpc_kkt", ctypes.c_int, [vp])):
         fn = getattr(lib, name)
         fn.restype, fn.argtypes = res, args
     err = ctypes.create_string_buffer(512)
@@ -1606,4 +1631,47 @@ class ExpandedStep:
 
     def __call__(self) -> int:
         """Expand; 0 on success."""
+        return self._call(self._ptrs)
+
+
+class KKTCheck:
+    """One call of the C KKT check (``mpc_kkt`` of :data:`SOURCE`) of a dense QP's answer in
+    DAQP's layout, for a QP that CasADi condensed (whose ``post`` then expands without it):
+    ``out[0]`` the stationarity residual ``|H x + g + λ_x + Aᵀ λ_A|∞ / (1 + |g|∞)``, ``out[2]``
+    the largest bound or row violation, ``out[1]`` left alone (the caller's ``max|Δw|``). The
+    same check as :class:`ExpandedStep`'s, and as ``mpc.nmpc.rti._kkt_check`` on CasADi
+    expressions, with the products in vector registers (the 2-D benchmark's dense 40 x 40 ``H``
+    and ``A``: 35k instructions per step as CasADi's sparse loops).
+
+    Parameters
+    ----------
+    lib
+        :func:`daqp_library` (which holds :data:`SOURCE`): the check goes with DAQP's C path.
+    H, g, A, bu, bl, x, lam
+        The QP in DAQP's layout (``H`` (nV, nV), ``A`` (nrow, nV) row-major, bounds and ``lam``
+        ``[simple; general]``) and its answer: C-contiguous float64 arrays, read at each call.
+    out
+        (3,) float64 view the results go to.
+    """
+
+    def __init__(self, lib: ctypes.CDLL, H: np.ndarray, g: np.ndarray, A: np.ndarray,
+                 bu: np.ndarray, bl: np.ndarray, x: np.ndarray, lam: np.ndarray,
+                 out: np.ndarray) -> None:
+        nV = x.size
+        nrow = A.size // nV if nV else 0
+        arrays = {"H": H, "g": g, "A": A, "bu": bu, "bl": bl, "x": x, "lam": lam, "out": out}
+        for name, a in arrays.items():
+            if a.dtype != float or not a.flags.c_contiguous:
+                raise ControllerError(f"KKT check: {name} must be C-contiguous float64")
+        if (H.size != nV * nV or A.size != nrow * nV or g.size != nV or lam.size != nV + nrow
+                or bu.size != nV + nrow or bl.size != nV + nrow or out.size != 3):
+            raise ControllerError(f"KKT check: the QP's arrays do not fit nV = {nV}, "
+                                  f"nrow = {nrow} (out: 3 entries, got {out.size})")
+        self._keep = [np.array([nV, nrow], dtype=np.intc), H, g, A, bu, bl, x, lam, out,
+                      np.zeros(max(nV, 1))]
+        self._ptrs = (ctypes.c_void_p * len(self._keep))(*[a.ctypes.data for a in self._keep])
+        self._call = lib.mpc_kkt
+
+    def __call__(self) -> int:
+        """Check; 0 on success."""
         return self._call(self._ptrs)

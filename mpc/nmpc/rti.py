@@ -77,6 +77,7 @@ from mpc.nmpc.condensing import (
     CondensedQP,
     DaqpWorkspace,
     ExpandedStep,
+    KKTCheck,
     checked_screen_reach,
     daqp_library,
     daqp_settings,
@@ -403,6 +404,7 @@ class StructuredSQP:
                                   "reads the blocked condensing's stage columns")
         self.expansion = "casadi" if blocks is None else expansion or "c"
         self._cspec: dict | None = None
+        self._c_kkt = False
         if blocks is not None:
             if self.qpsol != "daqp":
                 raise ControllerError(f"move blocking is implemented for qpsol 'daqp', got "
@@ -412,6 +414,12 @@ class StructuredSQP:
             # one stage in the map's loop, so gcc's time is bounded by their size
             self._data, self._post = self._blocked(stage, compile_, compile)
         else:
+            # DAQP's C path checks the answer's KKT conditions in C (mpc.nmpc.condensing.KKTCheck)
+            # and the post only expands; the Python daqp package (asked for, by a time limit in
+            # qp_options, or where the library cannot be built) and the other solvers get the
+            # check in the post
+            self._c_kkt = (self.qpsol == "daqp" and "time_limit" not in (qp_options or {})
+                           and _daqp_c_library() is not None)
             if condensing == "full":
                 qp_fn, expand_fn, self._dual_map = self._condensed()
             else:
@@ -543,9 +551,12 @@ class StructuredSQP:
             args = (H, g, A, bl[nV:], bu[nV:], bl[:nV], bu[:nV], x, lam[:nV], lam[nV:])
         else:
             args = tuple(mx[2:])
-        kkt, prim = _kkt_check(*args)
         wn_, lxn_, lgn_, dmax = expand(*mx)
-        post = ca.Function(name, mx, [ca.vertcat(wn_, lxn_, lgn_, kkt, dmax, prim)])
+        if self._c_kkt:  # [w+; lam_x+; lam_g+] and max|Δw|: the runtime places them
+            post = ca.Function(name, mx, [ca.vertcat(wn_, lxn_, lgn_), dmax])
+        else:
+            kkt, prim = _kkt_check(*args)
+            post = ca.Function(name, mx, [ca.vertcat(wn_, lxn_, lgn_, kkt, dmax, prim)])
         return _maybe_compiled(post, compile_,
                                expand.n_instructions() + 4 * (sp_h.nnz() + sp_a.nnz()))
 
@@ -1203,16 +1214,35 @@ class _DaqpRuntime:
                 (N, nxa, nv, nu, nV, nA), cspec["input_block"], cspec["slack_column"],
                 cspec["order"], *sqp._expansion_pairs(), tr.nw, tr.nw + tr.ng, stages, self.z,
                 cspec["x0_offset"], h, g, at, bu, bl, self.x, self.lam, self.out)
-        else:
-            self.out = np.zeros(post.nnz_out(0))
-            self._post_buf, self._post = post.buffer()
-            for i, a in enumerate([self.z, Lf, *self.args[:5], self.x, self.lam]):
-                self._post_buf.set_arg(i, memoryview(a))
-            self._post_buf.set_res(0, memoryview(self.out))
         # a time limit asked for in qp_options is one only the Python daqp package has:
         # it gets that path (casadi's DAQP is bounded by its iteration cap alone)
         wants_time_limit = "time_limit" in (sqp._qp_options or {})
         self.c_lib = None if wants_time_limit else _daqp_c_library()
+        if post is not None:
+            n_post = post.nnz_out(0)
+            self.out = np.zeros(n_post + (3 if sqp._c_kkt else 0))
+            self._post_buf, post_call = post.buffer()
+            for i, a in enumerate([self.z, Lf, *self.args[:5], self.x, self.lam]):
+                self._post_buf.set_arg(i, memoryview(a))
+            if sqp._c_kkt:
+                if self.c_lib is None:
+                    raise ControllerError("DAQP's C library is gone since the solver was set "
+                                          f"up ({DAQP_ENV} changed?): build the solver again")
+                # out = [w+; lam_x+; lam_g+ | kkt, max|Δw|, prim]: the post writes the first
+                # part and max|Δw|, the C check kkt and prim
+                self._post_buf.set_res(0, memoryview(self.out[:n_post]))
+                self._post_buf.set_res(1, memoryview(self.out[n_post + 1:n_post + 2]))
+                kkt = KKTCheck(self.c_lib, self.H.reshape(-1), self.g, self.A.reshape(-1),
+                               self.bu, self.bl, self.x, self.lam, self.out[n_post:])
+
+                def post_and_check() -> None:
+                    post_call()
+                    kkt()
+
+                self._post = post_and_check
+            else:
+                self._post_buf.set_res(0, memoryview(self.out))
+                self._post = post_call
         settings = {"iter_limit": int(sqp.qp_max_iter)}
         if self.c_lib is None and np.isfinite(sqp.max_wall_ms):
             settings["time_limit"] = sqp.max_wall_ms / 1e3
