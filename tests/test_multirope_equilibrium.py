@@ -11,9 +11,12 @@ from __future__ import annotations
 
 import dataclasses
 import importlib
+import logging
+import re
 import warnings
 
 import numpy as np
+import pinocchio as pin
 import pytest
 from scipy.optimize import root
 
@@ -21,9 +24,16 @@ from crane_pin import laws
 from crane_pin.analysis.equilibrium import equilibrium
 from crane_pin.description import to_urdf
 from crane_pin.description.shipped import shipped_spec
-from crane_pin.dynamics.constrained import ASSEMBLY_TOLERANCE, ConstrainedCraneDynamics
-from crane_pin.exceptions import AnalysisError, ControllerError
+from crane_pin.dynamics.constrained import (
+    ASSEMBLY_TOLERANCE,
+    SINGULAR_GAP_TOLERANCE,
+    ConstrainedCraneDynamics,
+    assemble_state,
+)
+from crane_pin.exceptions import AnalysisError, AssemblyError, ControllerError
 from crane_pin.model import load, load_urdf_string
+from crane_pin.simulation import simulate
+from crane_pin.simulation.controller import ConstantForce
 from crane_pin.simulation.simulate import assembled_start
 from crane_pin.wind.constant import ConstantWind
 from mpc.crane import model as crane_model
@@ -204,13 +214,56 @@ def test_an_equilibrium_is_a_start_the_simulator_takes(name, speed, direction):
     assert start.iterations == 0
 
 
-def test_oblique_wind_on_four_parallel_ropes_is_refused_with_the_gap():
+@pytest.mark.parametrize("speed, direction", [(12.0, 45.0), (12.0, 90.0), (20.0, -60.0)])
+def test_four_parallel_ropes_in_oblique_wind_start_at_rest_in_their_equilibrium(
+        speed, direction, caplog):
     """Four parallel ropes of a square block swung along a diagonal cannot twist with their
-    loops closed, so the ``v̇ = 0`` state in 12 m/s at 45° (twisted 0.1 rad) leaves them
-    1.6e-7 m open, which the simulator's start check refuses: so does the equilibrium, naming
-    the file, the wind, the gap and the singular closure Jacobian."""
+    loops closed, so the ``v̇ = 0`` state in an oblique wind (twisted 0.1 rad at 12 m/s 45°)
+    leaves them open, 1.6e-7 m at 12 m/s 45° and 8.2e-6 m at 20 m/s −60° (4.4e-9 m at 12 m/s
+    along y), all of it along the closure Jacobian's near-singular direction. The plant holds
+    that state: the start check takes it as given (it used to refuse the first and move the
+    block 3.8 mm off rest in the wind along y), says so in the log, and a 5 s run from it at rest
+    with the equilibrium's drive forces stays put."""
     crane = load_urdf_string(to_urdf(shipped_spec("shipyard_gantry_4rope")), "four_rope.urdf")
-    with pytest.raises(AnalysisError, match=r"'shipyard_gantry_4rope' \(four_rope\.urdf\) in "
-                       r"wind \[8\.48.*\(12 m/s towards 45 deg\).*loops 1\.[56]\d*e-07 m open.*"
-                       r"needs < 1e-10 m.*smallest singular value there is \d\.\de-06 m/rad"):
-        equilibrium(crane, ConstantWind(12.0, 45.0))
+    wind = ConstantWind(speed, direction)
+    eq = equilibrium(crane, wind)
+    dyn = ConstrainedCraneDynamics(crane)
+    gap = np.max(dyn.constraint_gaps(eq.q))
+    assert ASSEMBLY_TOLERANCE < gap < SINGULAR_GAP_TOLERANCE  # open, where the plant holds it
+    assert np.max(np.abs(dyn.acceleration(eq.q, eq.v, eq.u, wind.velocity(0.0)))) < 1e-12
+    with caplog.at_level(logging.INFO, logger="crane_pin.dynamics.constrained"):
+        q, v, start = assembled_start(crane, eq.q, np.zeros(crane.nv))
+    np.testing.assert_array_equal(q, eq.q)
+    assert start.iterations == 0 and start.kept_gap > ASSEMBLY_TOLERANCE
+    assert re.search(r"'shipyard_gantry_4rope' \(four_rope\.urdf\) are \S+ m open, .* along 1 "
+                     r"near-singular direction.*taken as given, not moved", caplog.text)
+    traj = simulate(crane, ConstantForce(eq.u), wind, duration=5.0, q0=eq.q, v0=v, dynamics=dyn)
+    drift = max(np.max(np.abs(pin.difference(crane.model, eq.q, qt))) for qt in traj.q)
+    assert drift < 1e-9  # 2.4e-13 m / rad at 12 m/s 45°; the moved start drifted 3.8 mm
+    assert np.max(np.abs(traj.v)) < 1e-9
+
+
+def test_a_start_open_along_a_regular_direction_is_refused():
+    """The 12 m/s 45° equilibrium with its block raised 1 mm and all six block coordinates
+    given: the ropes cannot reach, the gap lies along the closure Jacobian's regular
+    directions, so the start check refuses it, naming the crane's file and the split."""
+    crane = load_urdf_string(to_urdf(shipped_spec("shipyard_gantry_4rope")), "four_rope.urdf")
+    eq = equilibrium(crane, ConstantWind(12.0, 45.0))
+    block = ("block_x", "block_y", "block_z", "block_yaw", "block_pitch", "block_roll")
+    q0 = {j: float(eq.q[crane.q_index(j)]) for j in block}
+    q0["block_z"] += 1e-3
+    rest = {j: float(eq.q[crane.q_index(j)]) for j in crane.joint_names if j not in block}
+    start = crane.q0.copy()
+    for j, value in rest.items():
+        start[crane.q_index(j)] = value
+    for j, value in q0.items():
+        start[crane.q_index(j)] = value
+    with pytest.raises(AssemblyError, match=r"the rope loops of 'shipyard_gantry_4rope' "
+                       r"\(four_rope\.urdf\) do not close with the given coordinates "
+                       r"\(block_x, .*, block_roll\) held: smallest gap 0\.000999 m .*"
+                       r"nearest configuration closed but along the closure Jacobian's "
+                       r"near-singular directions has .*block_z 0\.01088 -> 0\.009855.*"
+                       r"of the start's own gap, "
+                       r"0\.001 m lies along the regular directions of the closure Jacobian and "
+                       r"1\.[56]\de-07 m along its near-singular ones"):
+        assemble_state(crane, start, given_q=tuple(q0))

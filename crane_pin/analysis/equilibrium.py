@@ -21,9 +21,13 @@ square block do this: the four rope lengths fix ``R₀₁ + R₁₀ = 0`` of the
 with the swing, its axis, so a block swung along a diagonal cannot twist with its loops closed.
 In an oblique wind that twists it the ``v̇ = 0`` state leaves them open (1.7e-10 m at 5 m/s,
 1.6e-7 m at 12 m/s, 5.9e-6 m at 20 m/s, at 45°; ``J``'s smallest singular value 1e-8 to 1e-4
-m/rad), and Gauss–Newton on the static equations with the closure forces does not close them
-(no solution near). So the result is put through the simulator's start check
-(:func:`~crane_pin.dynamics.constrained.assemble_state` at :data:`ASSEMBLY_TOLERANCE`), and an
+m/rad, all of the gap along it), and Gauss–Newton on the static equations with the closure
+forces does not close them (no solution near). The plant keeps that state: the constraint
+dynamics cannot pull a gap back along a near-singular direction, and a run started there stays
+within 1e-11 m of it. The result is put through the simulator's start check
+(:func:`~crane_pin.dynamics.constrained.assemble_state`), which takes such a start as given
+(below :data:`ASSEMBLY_TOLERANCE` along the regular directions of ``J`` and
+:data:`~crane_pin.dynamics.constrained.SINGULAR_GAP_TOLERANCE` along the near-singular ones), and an
 equilibrium the simulator would refuse is refused here, with the gap and the singular value.
 """
 
@@ -159,17 +163,19 @@ def equilibrium(crane: Crane, wind: ArrayLike | ConstantWind | None = None,
     AnalysisError
         If the solver does not reach ``tol`` within ``max_evaluations``, the solution leaves
         a joint's limits (a wind too strong for the rope's swing limit), or a multi-rope block's
-        loops are open where the simulator's start check cannot close them to
-        :data:`ASSEMBLY_TOLERANCE` (the message names the crane's file, the wind, the gap and
-        the closure Jacobian's smallest singular value).
+        loops are open where the simulator's start check would refuse them (more than
+        :data:`ASSEMBLY_TOLERANCE` along the closure Jacobian's regular directions, or
+        :data:`~crane_pin.dynamics.constrained.SINGULAR_GAP_TOLERANCE` along its near-singular ones;
+        the message names the crane's file, the wind, the gap and the closure Jacobian's
+        smallest singular value).
 
     Notes
     -----
     A multi-rope block's ``q`` closes its loops to round-off where ``J`` is regular. Where it
-    is near singular but the start check can still close the loops (the shipped 4-rope block
-    twisted by a wind along y: 4.4e-9 m open at 12 m/s), ``q`` is returned as ``v̇ = 0`` puts
-    it, and ``simulate(crane, q0=q)`` starts from the closed configuration next to it, which is
-    not at rest (3.8 mm away there, accelerations of 1.6e-3 rad/s²).
+    is near singular (the shipped 4-rope block twisted by an oblique wind or one along y:
+    4.4e-9 m open at 12 m/s along y, 1.6e-7 m at 45°, 8.2e-6 m at 20 m/s and −60°), the gap lies
+    along ``J``'s near-singular direction, where the plant holds it, and
+    ``simulate(crane, q0=q, v0=0)`` starts from ``q`` itself and stays at rest.
     """
     dyn = dynamics or dynamics_for(crane)
     w = wind_vector(wind)
@@ -257,11 +263,13 @@ def equilibrium_start(crane: Crane, wind: WindField | ArrayLike | None = None,
 
 def _check_loops(crane: Crane, dyn: CraneDynamics, q: np.ndarray, free: np.ndarray,
                  w: np.ndarray, worst: float, where: str) -> None:
-    """Refuse an equilibrium whose rope loops the simulator's start would not close.
+    """Refuse an equilibrium whose rope loops the simulator's start would refuse.
 
     :func:`~crane_pin.dynamics.constrained.assemble_state` with the actuated joints held is the
     check ``simulate(crane, q0=q)`` makes; it raises if the gaps cannot be brought below
-    :data:`ASSEMBLY_TOLERANCE`.
+    :data:`ASSEMBLY_TOLERANCE`, unless the start's gap lies along the closure Jacobian's
+    near-singular directions, below
+    :data:`~crane_pin.dynamics.constrained.SINGULAR_GAP_TOLERANCE` (taken as given).
 
     Raises
     ------
@@ -280,7 +288,7 @@ def _check_loops(crane: Crane, dyn: CraneDynamics, q: np.ndarray, free: np.ndarr
             f"{where} ({np.hypot(*w):.4g} m/s towards "
             f"{math.degrees(math.atan2(w[1], w[0])):.4g} deg): v̇ = 0 (largest acceleration "
             f"{worst:.2g}) leaves the rope loops {np.max(gaps):.3g} m open, and the "
-            f"simulator's start check cannot close them ({refused}); the closure Jacobian's "
+            f"simulator's start check refuses them ({refused}); the closure Jacobian's "
             f"smallest singular value there is {sigma:.2g} m/rad: the loops are (near) "
             "singular, and the static equations with the closure forces have no solution "
             "near. An exactly parallel reeving swung across its rope planes cannot twist "

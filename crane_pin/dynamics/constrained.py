@@ -28,6 +28,7 @@ stayed positive.
 
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass
 from typing import Any
 
@@ -43,12 +44,20 @@ from crane_pin.model.closures import constraint_models
 from crane_pin.model.crane import Crane
 from crane_pin.wind.base import WindField
 
+log = logging.getLogger(__name__)
+
 #: Default Baumgarte bandwidth ``ω_c`` [rad/s]: ``k_p = ω_c²``, ``k_d = 2 ω_c`` (critical).
 BAUMGARTE_BANDWIDTH = 10.0
 #: Default proximal damping ``μ`` (must be > 0 for redundant closures).
 PROXIMAL_MU = 1e-8
-#: Singular values of ``Jᵀ`` below this fraction of the largest count as redundant when the rope
-#: forces are reduced to least norm (near-parallel ropes are redundant to ~1e-5).
+#: Singular values of the closure Jacobian ``J`` below this fraction of the largest count as
+#: redundant (near-parallel ropes are redundant to ~1e-5): the rope forces are reduced to least
+#: norm over the others (:meth:`ConstrainedCraneDynamics.rope_forces`), and a loop gap along their
+#: left singular vectors ``u`` (``uᵀJ ≈ 0``: no motion changes it to first order, and no closure
+#: force along ``u`` does work) is not closed by the start check (:func:`assemble_state`). On the
+#: shipped blocks the spectrum splits far from it: the regular directions lie at ≥ 0.06 of the
+#: largest, the 4-rope block's one singular direction (a square block swung along a diagonal
+#: cannot twist with its loops closed) at ≤ 5e-6 up to 20 m/s of oblique wind.
 REDUNDANCY_CUTOFF = 1e-3
 
 
@@ -183,8 +192,18 @@ def dynamics_for(crane: Crane, **kwargs: Any) -> CraneDynamics:
     return CraneDynamics(crane, **kwargs)
 
 
-#: Largest closure gap [m] of an assembled configuration.
+#: Largest closure gap [m] of an assembled configuration (along the regular directions of the
+#: closure Jacobian).
 ASSEMBLY_TOLERANCE = 1e-10
+#: Largest closure gap [m] a start keeps, unclosed, along the near-singular directions of the
+#: closure Jacobian (:data:`REDUNDANCY_CUTOFF`). The constraint dynamics hold such a gap rather
+#: than close it (their Baumgarte pull ``J v̇ = −k_p φ`` has no reach along ``u`` with
+#: ``uᵀJ ≈ 0``): a rest start of the shipped 4-rope block in 20 m/s of wind at 45° or −60°
+#: carries up to 5.1e-5 m over its first minute (its drag equilibrium 8.2e-6 m), all along that
+#: direction. 1e-4 m covers that twice and lies two orders below the rope stretch the rigid ropes
+#: neglect (``EA/L`` of order MN/m, docs/physics.md: millimetres under the 49 kN each rope of that
+#: block carries).
+SINGULAR_GAP_TOLERANCE = 1e-4
 #: A given coordinate the closest closed configuration moves by less than this [m or rad] counts
 #: as kept (the loop closes with it held, to round-off).
 KEPT_TOLERANCE = 1e-7
@@ -197,7 +216,8 @@ class Assembly:
     Attributes
     ----------
     q, v : numpy.ndarray
-        Assembled configuration and velocity (``φ(q) = 0``, ``J(q) v = 0`` to the tolerance).
+        Assembled configuration and velocity (``φ(q) = 0``, ``J(q) v = 0`` to the tolerance;
+        ``φ(q)`` up to :attr:`kept_gap` along near-singular directions).
     gap : float
         Largest closure gap ``max |φ_i(q)|`` after assembly [m].
     velocity_residual : float
@@ -208,6 +228,10 @@ class Assembly:
         Joint → change [m or rad] of the coordinates the assembly set (those not given).
     iterations : int
         Gauss–Newton iterations used.
+    kept_gap : float
+        Largest gap component [m] left open along the closure Jacobian's near-singular
+        directions of a start taken as given (``q`` is the given configuration; 0 when the
+        loops were closed to the tolerance).
     """
 
     q: np.ndarray
@@ -217,9 +241,15 @@ class Assembly:
     initial_gap: float
     moved: dict[str, float]
     iterations: int
+    kept_gap: float = 0.0
 
     def summary(self) -> str:
         """One line for the console: gaps before and after, and what moved most."""
+        if self.kept_gap > 0:
+            return (f"took the start as given: its rope loops are {self.initial_gap:.3g} m open, "
+                    f"{self.kept_gap:.3g} m along the closure Jacobian's near-singular "
+                    f"direction(s), which the constraint dynamics hold (kept up to "
+                    f"{SINGULAR_GAP_TOLERANCE:g} m); |J v| {self.velocity_residual:.2g} m/s")
         top = sorted(self.moved.items(), key=lambda kv: -abs(kv[1]))[:3]
         moved = ", ".join(f"{k} {v:+.4g}" for k, v in top if abs(v) > 0) or "nothing"
         return (f"assembled the start onto the rope loops: gap {self.initial_gap:.3g} m -> "
@@ -241,6 +271,62 @@ def _gaps_and_jacobian(crane: Crane, data: pin.Data, q: np.ndarray,
                      - _point_jacobian(model, data, c.child_joint, c.child_point)
                      for c in crane.closures])
     return gaps, jac
+
+
+def gap_split(jac: np.ndarray, gaps: np.ndarray) -> tuple[float, float, int, float]:
+    """Split stacked loop gaps along the left singular vectors of the closure Jacobian.
+
+    Parameters
+    ----------
+    jac : numpy.ndarray
+        ``J = ∂φ/∂q``, ``(3 n_closures, n)`` [m/rad or m/m].
+    gaps : numpy.ndarray
+        Stacked gaps ``φ`` [m].
+
+    Returns
+    -------
+    regular, singular : float
+        Largest component [m] of the part of ``φ`` along the directions whose singular value is
+        at least :data:`REDUNDANCY_CUTOFF` of the largest (those motion closes), and of the rest
+        (near-singular directions, and those ``J`` has no singular value for).
+    count : int
+        Number of near-singular directions.
+    ratio : float
+        Smallest singular value over the largest (0 for fewer columns than rows).
+    """
+    u, s, _ = np.linalg.svd(jac)
+    sigma = np.zeros(len(gaps))
+    sigma[:len(s)] = s
+    largest = sigma[0] if len(sigma) else 0.0
+    near = sigma <= REDUNDANCY_CUTOFF * largest
+    coef = u.T @ gaps
+    regular = u[:, ~near] @ coef[~near]
+    singular = u[:, near] @ coef[near]
+    ratio = float(sigma[-1] / largest) if largest > 0 else 0.0
+    return (float(np.max(np.abs(regular), initial=0.0)),
+            float(np.max(np.abs(singular), initial=0.0)), int(np.count_nonzero(near)), ratio)
+
+
+def _held_open(regular: float, singular: float, tol: float) -> bool:
+    """Whether loops open by ``regular`` / ``singular`` [m] (:func:`gap_split`) are a start the
+    constraint dynamics hold as it is (:func:`assemble_state`)."""
+    return regular < tol and singular < SINGULAR_GAP_TOLERANCE
+
+
+def _close_regular(crane: Crane, data: pin.Data, q: np.ndarray, free: np.ndarray, tol: float,
+                   max_iter: int) -> np.ndarray:
+    """Gauss–Newton over the ``free`` coordinates on the part of the gaps along the regular
+    directions of ``J`` (the pseudo-inverse truncated at :data:`REDUNDANCY_CUTOFF`), leaving the
+    near-singular part, which :func:`_close` chases with ever longer steps where ``J`` is near
+    singular, as it is."""
+    for _ in range(max_iter):
+        gaps, jac = _gaps_and_jacobian(crane, data, q)
+        if gap_split(jac, gaps)[0] < tol:
+            break
+        step = np.zeros(crane.model.nv)
+        step[free] = -np.linalg.lstsq(jac[:, free], gaps, rcond=REDUNDANCY_CUTOFF)[0]
+        q = pin.integrate(crane.model, q, step)
+    return q
 
 
 def closure_jacobian(crane: Crane, q: np.ndarray) -> np.ndarray:
@@ -291,6 +377,18 @@ def assemble_state(crane: Crane, q: np.ndarray, v: np.ndarray | None = None,
     least-norm change of the others). A start whose loops do not close with the given
     coordinates held is refused, naming how far the closest closed configuration is.
 
+    A start whose gap lies, to within ``tol``, along near-singular directions of the closure
+    Jacobian ``J`` over all coordinates (singular value below :data:`REDUNDANCY_CUTOFF` of the
+    largest) and is smaller than :data:`SINGULAR_GAP_TOLERANCE` there is taken as given, not
+    moved, and logged. The constraint dynamics hold such a gap (their Baumgarte pull
+    ``J v̇ = −k_p φ − k_d J v`` cannot act along a ``u`` with ``uᵀJ ≈ 0``), so closing it would
+    move the start off the state the plant keeps: the shipped 4-rope block's drag equilibrium in
+    an oblique wind, which no closed configuration is near (a square block swung along a diagonal
+    cannot twist with its loops closed), or in a wind along y, 4.4e-9 m open at 12 m/s, which
+    Gauss–Newton closed by moving the block 3.8 mm off rest. ``J`` is taken over every
+    coordinate, the held ones too, since the plant moves them all: a gap only the held
+    coordinates could close is left to Gauss–Newton and refused as before.
+
     Parameters
     ----------
     crane : Crane
@@ -311,40 +409,68 @@ def assemble_state(crane: Crane, q: np.ndarray, v: np.ndarray | None = None,
     """
     model = crane.model
     data = model.createData()
+    who = f"'{crane.name}' ({crane.source})"
     q = np.array(q, dtype=float)
     v = np.zeros(model.nv) if v is None else np.array(v, dtype=float)
     held = np.zeros(model.nv, dtype=bool)
     for name in given_q:
         held[crane.v_index(name)] = True
     held[crane.actuator_v_indices] = True
-    gaps0, _ = _gaps_and_jacobian(crane, data, q, jacobian=False)
+    gaps0, jac0 = _gaps_and_jacobian(crane, data, q)
     initial_gap = float(np.max(np.abs(gaps0)))
-    closed, gap, iterations = _close(crane, data, q, ~held, tol, max_iter)
-    if gap >= tol:
+    regular = singular = 0.0
+    if initial_gap >= tol:  # open: is it all where the constraint dynamics hold it?
+        regular, singular, count, ratio = gap_split(jac0, gaps0)
+    kept = initial_gap >= tol and _held_open(regular, singular, tol)
+    if kept:
+        log.info("q0: the rope loops of %s are %.3g m open, %.3g m along %d near-singular "
+                 "direction(s) of the closure Jacobian (smallest singular value %.2g of the "
+                 "largest, below %g), which the constraint dynamics hold (< %g m), and %.2g m "
+                 "(< %g m) along the regular ones: the start is taken as given, not moved",
+                 who, initial_gap, singular, count, ratio, REDUNDANCY_CUTOFF,
+                 SINGULAR_GAP_TOLERANCE, regular, tol)
+        closed, gap, iterations, kept_gap = q, initial_gap, 0, singular
+    else:
+        closed, gap, iterations = _close(crane, data, q, ~held, tol, max_iter)
+        kept_gap = 0.0
+    if gap >= tol and not kept:
         given = ", ".join(given_q) or "none"
         hint = ""
         if given_q:  # how far the given coordinates are from any closed configuration
             free = np.ones(model.nv, dtype=bool)
             free[crane.actuator_v_indices] = False
             nearest, nearest_gap, _ = _close(crane, data, q, free, tol, max_iter)
-            if nearest_gap < tol:
+            held_open = False
+            if nearest_gap >= tol:  # a near-singular J: is it closed but where the plant holds?
+                nearest = _close_regular(crane, data, nearest, free, tol, max_iter)
+                near_gaps, near_jac = _gaps_and_jacobian(crane, data, nearest)
+                held_open = _held_open(*gap_split(near_jac, near_gaps)[:2], tol)
+            if nearest_gap < tol or held_open:
                 diff = pin.difference(model, q, nearest)
                 changes = ", ".join(f"{n} {q[crane.q_index(n)]:.4g} -> "
                                     f"{q[crane.q_index(n)] + diff[crane.v_index(n)]:.4g}"
                                     for n in given_q)
-                hint = f"; the nearest closed configuration has {changes}"
+                which = ("closed configuration" if not held_open else "configuration closed "
+                         "but along the closure Jacobian's near-singular directions")
+                hint = f"; the nearest {which} has {changes}"
             else:  # not even freed do they close within the iterations: a singular pose
                 hint = (f"; nor do they close within {tol:g} m with those freed too (smallest "
                         f"gap {nearest_gap:.3g} m): give fewer of them, e.g. not the block's "
                         "yaw together with both its horizontal offsets")
-        raise AssemblyError(f"q0: the rope loops of '{crane.name}' do not close with the given "
+        if singular >= tol:  # part of it lay where the plant holds a gap, too much of it
+            hint += (f"; of the start's own gap, {regular:.3g} m lies along the regular "
+                     f"directions of the closure Jacobian and {singular:.3g} m along its "
+                     f"near-singular ones (a start is kept unclosed only with less than "
+                     f"{tol:g} m along the former and {SINGULAR_GAP_TOLERANCE:g} m along the "
+                     "latter)")
+        raise AssemblyError(f"q0: the rope loops of {who} do not close with the given "
                             f"coordinates ({given}) held: smallest gap {gap:.3g} m (needs "
                             f"< {tol:g} m){hint}")
     lo, hi = model.lowerPositionLimit, model.upperPositionLimit
     outside = np.flatnonzero((closed < lo - 1e-12) | (closed > hi + 1e-12))
     if len(outside):
         i = int(outside[0])
-        raise AssemblyError(f"q0: closing the rope loops of '{crane.name}' puts joint "
+        raise AssemblyError(f"q0: closing the rope loops of {who} puts joint "
                             f"'{crane.joint_names[i]}' at {closed[i]:.4g}, outside its limits "
                             f"[{lo[i]:g}, {hi[i]:g}]")
     _, jac = _gaps_and_jacobian(crane, data, closed)
@@ -360,12 +486,13 @@ def assemble_state(crane: Crane, q: np.ndarray, v: np.ndarray | None = None,
     scale = max(1.0, float(np.max(np.abs(v))))
     if velocity_residual > 1e-9 * scale:
         raise AssemblyError(f"v0: the given velocities ({', '.join(given_v) or 'none'}) open the "
-                            f"rope loops of '{crane.name}' at rate {velocity_residual:.3g} m/s "
+                            f"rope loops of {who} at rate {velocity_residual:.3g} m/s "
                             "with the given ones held; give fewer velocities")
     diff = pin.difference(model, q, closed)
     moved = {crane.joint_names[i]: float(diff[i]) for i in np.flatnonzero(~held)}
     return Assembly(q=closed, v=v, gap=gap, velocity_residual=velocity_residual,
-                    initial_gap=initial_gap, moved=moved, iterations=iterations)
+                    initial_gap=initial_gap, moved=moved, iterations=iterations,
+                    kept_gap=kept_gap)
 
 
 def assemble(dynamics: ConstrainedCraneDynamics, q: np.ndarray,
