@@ -622,6 +622,21 @@ static int own_rinv(DAQPWorkspace *w, double *U, int ldu)
     for (i = 0; i < n; i++) { /* R in U's upper triangle */
         double *Ui = U + (size_t)i * ldu, d;
         int jb = i & ~3;
+        for (; jb + 16 <= ldu; jb += 16) { /* four vectors share each load of R_ki */
+            mpc_v4d a0 = *(mpc_v4d *)(Ui + jb), a1 = *(mpc_v4d *)(Ui + jb + 4);
+            mpc_v4d a2 = *(mpc_v4d *)(Ui + jb + 8), a3 = *(mpc_v4d *)(Ui + jb + 12);
+            for (k = 0; k < i; k++) {
+                const double *Uk = U + (size_t)k * ldu + jb, f = Uk[i - jb];
+                a0 -= f * *(const mpc_v4d *)Uk;
+                a1 -= f * *(const mpc_v4d *)(Uk + 4);
+                a2 -= f * *(const mpc_v4d *)(Uk + 8);
+                a3 -= f * *(const mpc_v4d *)(Uk + 12);
+            }
+            *(mpc_v4d *)(Ui + jb) = a0;
+            *(mpc_v4d *)(Ui + jb + 4) = a1;
+            *(mpc_v4d *)(Ui + jb + 8) = a2;
+            *(mpc_v4d *)(Ui + jb + 12) = a3;
+        }
         for (; jb + 8 <= ldu; jb += 8) {
             mpc_v4d a0 = *(mpc_v4d *)(Ui + jb), a1 = *(mpc_v4d *)(Ui + jb + 4);
             for (k = 0; k < i; k++) {
@@ -652,7 +667,20 @@ static int own_rinv(DAQPWorkspace *w, double *U, int ldu)
         const double inv = 1.0 / Ui[i];
         const int j0 = (i + 1) & ~3;
         int jb;
-        for (jb = j0; jb < ldu; jb += 4) { /* X_kj = 0 for k > j: the rows to jb + 3 */
+        for (jb = j0; jb + 8 <= ldu; jb += 8) { /* X_kj = 0 for k > j: the rows to jb + 3 */
+            const int kend0 = jb + 4 < n ? jb + 4 : n, kend1 = jb + 8 < n ? jb + 8 : n;
+            mpc_v4d a0 = {0.0, 0.0, 0.0, 0.0}, a1 = {0.0, 0.0, 0.0, 0.0};
+            for (k = i + 1; k < kend0; k++) { /* two vectors share each load of R_ik */
+                const double f = Ui[k], *Xk = U + (size_t)k * ldu + jb;
+                a0 += f * *(const mpc_v4d *)Xk;
+                a1 += f * *(const mpc_v4d *)(Xk + 4);
+            }
+            for (k = kend0 > i + 1 ? kend0 : i + 1; k < kend1; k++)
+                a1 += Ui[k] * *(const mpc_v4d *)(U + (size_t)k * ldu + jb + 4);
+            *(mpc_v4d *)(t + jb) = a0;
+            *(mpc_v4d *)(t + jb + 4) = a1;
+        }
+        for (; jb < ldu; jb += 4) {
             const int kend = jb + 4 < n ? jb + 4 : n;
             mpc_v4d a0 = {0.0, 0.0, 0.0, 0.0};
             for (k = i + 1; k < kend; k++)
