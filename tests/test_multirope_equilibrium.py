@@ -214,16 +214,17 @@ def test_an_equilibrium_is_a_start_the_simulator_takes(name, speed, direction):
     assert start.iterations == 0
 
 
-@pytest.mark.parametrize("speed, direction", [(12.0, 45.0), (12.0, 90.0), (20.0, -60.0)])
+@pytest.mark.parametrize("speed, direction", [(12.0, 45.0), (12.0, 90.0), (25.0, 45.0)])
 def test_four_parallel_ropes_in_oblique_wind_start_at_rest_in_their_equilibrium(
         speed, direction, caplog):
     """Four parallel ropes of a square block swung along a diagonal cannot twist with their
     loops closed, so the ``v̇ = 0`` state in an oblique wind (twisted 0.1 rad at 12 m/s 45°)
-    leaves them open, 1.6e-7 m at 12 m/s 45° and 8.2e-6 m at 20 m/s −60° (4.4e-9 m at 12 m/s
-    along y), all of it along the closure Jacobian's near-singular direction. The plant holds
-    that state: the start check takes it as given (it used to refuse the first and move the
-    block 3.8 mm off rest in the wind along y), says so in the log, and a 5 s run from it at rest
-    with the equilibrium's drive forces stays put."""
+    leaves them open, 1.6e-7 m at 12 m/s 45° and 1.7e-5 m at 25 m/s 45° (4.4e-9 m at 12 m/s
+    along y), all of it along the closure Jacobian's near-singular direction (at 25 m/s the
+    Euclidean split shows 1.6e-10 m of it along the regular directions, within its leak of
+    5e-9 m). The plant holds that state: the start check takes it as given (it used
+    to refuse the oblique ones and move the block 3.8 mm off rest in the wind along y), says so
+    in the log, and a 5 s run from it at rest with the equilibrium's drive forces stays put."""
     crane = load_urdf_string(to_urdf(shipped_spec("shipyard_gantry_4rope")), "four_rope.urdf")
     wind = ConstantWind(speed, direction)
     eq = equilibrium(crane, wind)
@@ -235,11 +236,13 @@ def test_four_parallel_ropes_in_oblique_wind_start_at_rest_in_their_equilibrium(
         q, v, start = assembled_start(crane, eq.q, np.zeros(crane.nv))
     np.testing.assert_array_equal(q, eq.q)
     assert start.iterations == 0 and start.kept_gap > ASSEMBLY_TOLERANCE
+    assert start.summary().startswith("took the start as given: its rope loops are ")
     assert re.search(r"'shipyard_gantry_4rope' \(four_rope\.urdf\) are \S+ m open, .* along 1 "
                      r"near-singular direction.*taken as given, not moved", caplog.text)
     traj = simulate(crane, ConstantForce(eq.u), wind, duration=5.0, q0=eq.q, v0=v, dynamics=dyn)
     drift = max(np.max(np.abs(pin.difference(crane.model, eq.q, qt))) for qt in traj.q)
-    assert drift < 1e-9  # 2.4e-13 m / rad at 12 m/s 45°; the moved start drifted 3.8 mm
+    # 2.4e-13 m or rad at 12 m/s 45°; the 12 m/s 90° start the check moved 3.8 mm drifted as far
+    assert drift < 1e-9
     assert np.max(np.abs(traj.v)) < 1e-9
 
 
@@ -250,14 +253,8 @@ def test_a_start_open_along_a_regular_direction_is_refused():
     crane = load_urdf_string(to_urdf(shipped_spec("shipyard_gantry_4rope")), "four_rope.urdf")
     eq = equilibrium(crane, ConstantWind(12.0, 45.0))
     block = ("block_x", "block_y", "block_z", "block_yaw", "block_pitch", "block_roll")
-    q0 = {j: float(eq.q[crane.q_index(j)]) for j in block}
-    q0["block_z"] += 1e-3
-    rest = {j: float(eq.q[crane.q_index(j)]) for j in crane.joint_names if j not in block}
-    start = crane.q0.copy()
-    for j, value in rest.items():
-        start[crane.q_index(j)] = value
-    for j, value in q0.items():
-        start[crane.q_index(j)] = value
+    start = eq.q.copy()
+    start[crane.q_index("block_z")] += 1e-3
     with pytest.raises(AssemblyError, match=r"the rope loops of 'shipyard_gantry_4rope' "
                        r"\(four_rope\.urdf\) do not close with the given coordinates "
                        r"\(block_x, .*, block_roll\) held: smallest gap 0\.000999 m .*"
@@ -266,4 +263,4 @@ def test_a_start_open_along_a_regular_direction_is_refused():
                        r"of the start's own gap, "
                        r"0\.001 m lies along the regular directions of the closure Jacobian and "
                        r"1\.[56]\de-07 m along its near-singular ones"):
-        assemble_state(crane, start, given_q=tuple(q0))
+        assemble_state(crane, start, given_q=block)

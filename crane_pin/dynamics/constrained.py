@@ -30,7 +30,7 @@ from __future__ import annotations
 
 import logging
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 import pinocchio as pin
@@ -199,10 +199,11 @@ ASSEMBLY_TOLERANCE = 1e-10
 #: closure Jacobian (:data:`REDUNDANCY_CUTOFF`). The constraint dynamics hold such a gap rather
 #: than close it (their Baumgarte pull ``J v̇ = −k_p φ`` has no reach along ``u`` with
 #: ``uᵀJ ≈ 0``): a rest start of the shipped 4-rope block in 20 m/s of wind at 45° or −60°
-#: carries up to 5.1e-5 m over its first minute (its drag equilibrium 8.2e-6 m), all along that
-#: direction. 1e-4 m covers that twice and lies two orders below the rope stretch the rigid ropes
-#: neglect (``EA/L`` of order MN/m, docs/physics.md: millimetres under the 49 kN each rope of that
-#: block carries).
+#: carries up to 5.1e-5 m over its first minute and still 2.1e-5 m after 40 s; its drag
+#: equilibria there are 8.2e-6 m open (2.2e-5 m at 25 m/s), all along that direction. 1e-4 m
+#: covers these twice and lies an order or more below the rope stretch the rigid ropes neglect
+#: (``EA/L`` of order MN/m, docs/physics.md: millimetres to centimetres under the 49 kN each
+#: rope of that block carries).
 SINGULAR_GAP_TOLERANCE = 1e-4
 #: A given coordinate the closest closed configuration moves by less than this [m or rad] counts
 #: as kept (the loop closes with it held, to round-off).
@@ -273,7 +274,45 @@ def _gaps_and_jacobian(crane: Crane, data: pin.Data, q: np.ndarray,
     return gaps, jac
 
 
-def gap_split(jac: np.ndarray, gaps: np.ndarray) -> tuple[float, float, int, float]:
+class GapSplit(NamedTuple):
+    """Loop gaps split along the closure Jacobian's regular and near-singular directions
+    (:func:`gap_split`).
+
+    Attributes
+    ----------
+    regular, singular : float
+        Largest component [m] of the part of the gaps along the directions whose singular
+        value is above :data:`REDUNDANCY_CUTOFF` of the largest (those motion closes), and of
+        the rest (near-singular directions, and those ``J`` has no singular value for).
+    count : int
+        Number of near-singular directions.
+    ratio : float
+        Smallest singular value over the largest (0 for fewer columns than rows).
+    leak : float
+        How much of the near-singular part may show along the regular directions [m]:
+        ``σ_s / σ_r · |φ_s|``, the largest near-singular over the smallest regular singular
+        value times the near-singular part's length. The near-singular directions are fixed
+        by ``J`` only to within that angle (Wedin's sin θ theorem: a change of ``J``'s
+        column weights, such as the constraint dynamics' ``M⁻¹``, turns them by up to that
+        much times the weights' condition number). The shipped 4-rope block's drag equilibria,
+        which the plant holds, show 30-130 times less than this along the regular directions
+        (1.6e-10 m of 5e-9 m at 25 m/s 45°).
+    """
+
+    regular: float
+    singular: float
+    count: int
+    ratio: float
+    leak: float
+
+    def held_open(self, tol: float) -> bool:
+        """Whether these are the gaps of a start the constraint dynamics hold as it is
+        (:func:`assemble_state`): below ``tol`` [m] (plus the :attr:`leak`) along the regular
+        directions and :data:`SINGULAR_GAP_TOLERANCE` along the near-singular ones."""
+        return self.regular < tol + self.leak and self.singular < SINGULAR_GAP_TOLERANCE
+
+
+def gap_split(jac: np.ndarray, gaps: np.ndarray) -> GapSplit:
     """Split stacked loop gaps along the left singular vectors of the closure Jacobian.
 
     Parameters
@@ -282,17 +321,6 @@ def gap_split(jac: np.ndarray, gaps: np.ndarray) -> tuple[float, float, int, flo
         ``J = ∂φ/∂q``, ``(3 n_closures, n)`` [m/rad or m/m].
     gaps : numpy.ndarray
         Stacked gaps ``φ`` [m].
-
-    Returns
-    -------
-    regular, singular : float
-        Largest component [m] of the part of ``φ`` along the directions whose singular value is
-        at least :data:`REDUNDANCY_CUTOFF` of the largest (those motion closes), and of the rest
-        (near-singular directions, and those ``J`` has no singular value for).
-    count : int
-        Number of near-singular directions.
-    ratio : float
-        Smallest singular value over the largest (0 for fewer columns than rows).
     """
     u, s, _ = np.linalg.svd(jac)
     sigma = np.zeros(len(gaps))
@@ -302,15 +330,12 @@ def gap_split(jac: np.ndarray, gaps: np.ndarray) -> tuple[float, float, int, flo
     coef = u.T @ gaps
     regular = u[:, ~near] @ coef[~near]
     singular = u[:, near] @ coef[near]
-    ratio = float(sigma[-1] / largest) if largest > 0 else 0.0
-    return (float(np.max(np.abs(regular), initial=0.0)),
-            float(np.max(np.abs(singular), initial=0.0)), int(np.count_nonzero(near)), ratio)
-
-
-def _held_open(regular: float, singular: float, tol: float) -> bool:
-    """Whether loops open by ``regular`` / ``singular`` [m] (:func:`gap_split`) are a start the
-    constraint dynamics hold as it is (:func:`assemble_state`)."""
-    return regular < tol and singular < SINGULAR_GAP_TOLERANCE
+    leak = (float(np.max(sigma[near]) / np.min(sigma[~near]) * np.linalg.norm(singular))
+            if near.any() and (~near).any() else 0.0)
+    return GapSplit(regular=float(np.max(np.abs(regular), initial=0.0)),
+                    singular=float(np.max(np.abs(singular), initial=0.0)),
+                    count=int(np.count_nonzero(near)),
+                    ratio=float(sigma[-1] / largest) if largest > 0 else 0.0, leak=leak)
 
 
 def _close_regular(crane: Crane, data: pin.Data, q: np.ndarray, free: np.ndarray, tol: float,
@@ -321,7 +346,8 @@ def _close_regular(crane: Crane, data: pin.Data, q: np.ndarray, free: np.ndarray
     singular, as it is."""
     for _ in range(max_iter):
         gaps, jac = _gaps_and_jacobian(crane, data, q)
-        if gap_split(jac, gaps)[0] < tol:
+        split = gap_split(jac, gaps)
+        if split.regular < tol + split.leak:
             break
         step = np.zeros(crane.model.nv)
         step[free] = -np.linalg.lstsq(jac[:, free], gaps, rcond=REDUNDANCY_CUTOFF)[0]
@@ -377,17 +403,18 @@ def assemble_state(crane: Crane, q: np.ndarray, v: np.ndarray | None = None,
     least-norm change of the others). A start whose loops do not close with the given
     coordinates held is refused, naming how far the closest closed configuration is.
 
-    A start whose gap lies, to within ``tol``, along near-singular directions of the closure
-    Jacobian ``J`` over all coordinates (singular value below :data:`REDUNDANCY_CUTOFF` of the
-    largest) and is smaller than :data:`SINGULAR_GAP_TOLERANCE` there is taken as given, not
-    moved, and logged. The constraint dynamics hold such a gap (their Baumgarte pull
-    ``J v̇ = −k_p φ − k_d J v`` cannot act along a ``u`` with ``uᵀJ ≈ 0``), so closing it would
-    move the start off the state the plant keeps: the shipped 4-rope block's drag equilibrium in
-    an oblique wind, which no closed configuration is near (a square block swung along a diagonal
-    cannot twist with its loops closed), or in a wind along y, 4.4e-9 m open at 12 m/s, which
-    Gauss–Newton closed by moving the block 3.8 mm off rest. ``J`` is taken over every
-    coordinate, the held ones too, since the plant moves them all: a gap only the held
-    coordinates could close is left to Gauss–Newton and refused as before.
+    A start whose gap lies, to within ``tol`` (and the :attr:`GapSplit.leak` of the split),
+    along near-singular directions of the closure Jacobian ``J`` over all coordinates
+    (singular value below :data:`REDUNDANCY_CUTOFF` of the largest) and is smaller than
+    :data:`SINGULAR_GAP_TOLERANCE` there is taken as given, not moved, and logged. The
+    constraint dynamics hold such a gap (their Baumgarte pull ``J v̇ = −k_p φ − k_d J v``
+    cannot act along a ``u`` with ``uᵀJ ≈ 0``), so closing it would move the start off the
+    state the plant keeps: the shipped 4-rope block's drag equilibrium in an oblique wind, which
+    no closed configuration is near (a square block swung along a diagonal cannot twist with its
+    loops closed), or in a wind along y, 4.4e-9 m open at 12 m/s, which Gauss–Newton closed by
+    moving the block 3.8 mm off rest. ``J`` is taken over every coordinate, the held ones too,
+    since the plant moves them all: a gap only the held coordinates could close is left to
+    Gauss–Newton as before.
 
     Parameters
     ----------
@@ -418,18 +445,17 @@ def assemble_state(crane: Crane, q: np.ndarray, v: np.ndarray | None = None,
     held[crane.actuator_v_indices] = True
     gaps0, jac0 = _gaps_and_jacobian(crane, data, q)
     initial_gap = float(np.max(np.abs(gaps0)))
-    regular = singular = 0.0
-    if initial_gap >= tol:  # open: is it all where the constraint dynamics hold it?
-        regular, singular, count, ratio = gap_split(jac0, gaps0)
-    kept = initial_gap >= tol and _held_open(regular, singular, tol)
+    split = gap_split(jac0, gaps0) if initial_gap >= tol else None  # open: where?
+    kept = split is not None and split.held_open(tol)
     if kept:
         log.info("q0: the rope loops of %s are %.3g m open, %.3g m along %d near-singular "
                  "direction(s) of the closure Jacobian (smallest singular value %.2g of the "
                  "largest, below %g), which the constraint dynamics hold (< %g m), and %.2g m "
-                 "(< %g m) along the regular ones: the start is taken as given, not moved",
-                 who, initial_gap, singular, count, ratio, REDUNDANCY_CUTOFF,
-                 SINGULAR_GAP_TOLERANCE, regular, tol)
-        closed, gap, iterations, kept_gap = q, initial_gap, 0, singular
+                 "(< %g m + %.2g m the near-singular part may show there) along the regular "
+                 "ones: the start is taken as given, not moved",
+                 who, initial_gap, split.singular, split.count, split.ratio, REDUNDANCY_CUTOFF,
+                 SINGULAR_GAP_TOLERANCE, split.regular, tol, split.leak)
+        closed, gap, iterations, kept_gap = q, initial_gap, 0, split.singular
     else:
         closed, gap, iterations = _close(crane, data, q, ~held, tol, max_iter)
         kept_gap = 0.0
@@ -444,7 +470,7 @@ def assemble_state(crane: Crane, q: np.ndarray, v: np.ndarray | None = None,
             if nearest_gap >= tol:  # a near-singular J: is it closed but where the plant holds?
                 nearest = _close_regular(crane, data, nearest, free, tol, max_iter)
                 near_gaps, near_jac = _gaps_and_jacobian(crane, data, nearest)
-                held_open = _held_open(*gap_split(near_jac, near_gaps)[:2], tol)
+                held_open = gap_split(near_jac, near_gaps).held_open(tol)
             if nearest_gap < tol or held_open:
                 diff = pin.difference(model, q, nearest)
                 changes = ", ".join(f"{n} {q[crane.q_index(n)]:.4g} -> "
@@ -457,12 +483,12 @@ def assemble_state(crane: Crane, q: np.ndarray, v: np.ndarray | None = None,
                 hint = (f"; nor do they close within {tol:g} m with those freed too (smallest "
                         f"gap {nearest_gap:.3g} m): give fewer of them, e.g. not the block's "
                         "yaw together with both its horizontal offsets")
-        if singular >= tol:  # part of it lay where the plant holds a gap, too much of it
-            hint += (f"; of the start's own gap, {regular:.3g} m lies along the regular "
-                     f"directions of the closure Jacobian and {singular:.3g} m along its "
+        if split is not None and split.singular >= tol:  # too much where the plant holds
+            hint += (f"; of the start's own gap, {split.regular:.3g} m lies along the regular "
+                     f"directions of the closure Jacobian and {split.singular:.3g} m along its "
                      f"near-singular ones (a start is kept unclosed only with less than "
-                     f"{tol:g} m along the former and {SINGULAR_GAP_TOLERANCE:g} m along the "
-                     "latter)")
+                     f"{tol:g} m + {split.leak:.2g} m along the former and "
+                     f"{SINGULAR_GAP_TOLERANCE:g} m along the latter)")
         raise AssemblyError(f"q0: the rope loops of {who} do not close with the given "
                             f"coordinates ({given}) held: smallest gap {gap:.3g} m (needs "
                             f"< {tol:g} m){hint}")
