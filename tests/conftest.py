@@ -72,6 +72,7 @@ SLOW_TESTS: dict[str, dict[str, float]] = {
     },
     'test_daqp_c.py': {
         'test_the_2d_benchmark_qp_and_closed_loop_equal_the_python_package': 4.3,
+        'test_the_c_kkt_check_of_a_casadi_condensed_qp_equals_the_casadi_one': 3.0,
         'test_qp_options_are_checked_against_daqps_settings': 2.4,
         'test_the_shipyard_gantry_qp_equals_the_python_package': 1.8,
         'test_caps_and_injected_failures_are_counted_on_either_path[c]': 1.3,

@@ -352,38 +352,41 @@ def test_the_layout_check_runs_in_a_child_and_its_answer_is_cached(monkeypatch, 
     assert not list(tmp_path.glob("mpc_daqp_*.check_*.json"))  # a failure is not cached
 
 
-@pytest.mark.parametrize("n", [1, 2, 3, 4, 5, 7, 8, 9, 13, 40])
-def test_the_own_factorisation_solves_dense_hessians_of_every_size(daqp_lib, n):
+@pytest.mark.parametrize("n", [1, 2, 3, 4, 5, 7, 8, 9, 13, 17, 40])
+@pytest.mark.parametrize("rows", [0, 6])
+def test_the_own_factorisation_solves_dense_hessians_of_every_size(daqp_lib, n, rows):
     # own_rinv's vector updates spill left of the diagonal and clean up after themselves, also
-    # when a pivot fails half-way: each factorisation is checked against numpy's solve, with
-    # bounds that leave the answer unconstrained (x = -H^-1 f) and with a box that binds. The own
-    # update on, whatever the library's load check said (that check would hide a broken one)
+    # when a pivot fails half-way or at the last row (gemm_upper, for the general rows, reads
+    # those entries as zeros): each factorisation is checked against numpy's solve, with bounds
+    # that leave the answer unconstrained (x = -H^-1 f) and with a box that binds. The own update
+    # on, whatever the library's load check said (that check would hide a broken one)
     daqp_lib.mpc_daqp_fast_update(1)
-    rng = np.random.default_rng(n)
+    rng = np.random.default_rng(n + 100 * rows)
     J = rng.standard_normal((n, n))
     H = J @ J.T + n * np.eye(n)
     f = rng.standard_normal(n)
-    A = np.zeros((0, n))
-    bu, bl = np.full(n, 1e3), np.full(n, -1e3)
-    sense, x, lam = np.zeros(n, np.intc), np.zeros(n), np.zeros(n)
+    A = rng.standard_normal((rows, n))
+    bu, bl = np.full(n + rows, 1e3), np.full(n + rows, -1e3)
+    sense, x, lam = np.zeros(n + rows, np.intc), np.zeros(n), np.zeros(n + rows)
     ws = condensing.DaqpWorkspace(daqp_lib, H, f, A, bu, bl, sense, x, lam,
                                   condensing.daqp_settings({}))
     for scale in (1.0, 3.0):
         H[:] = scale * (J @ J.T + n * np.eye(n))
         assert ws.step() == 0
         np.testing.assert_allclose(x, -np.linalg.solve(H, f), rtol=0, atol=1e-10)
-    if n > 1:  # a pivot that fails at the last row: the rows above it were factorised
-        H[-1, -1] = -1.0
+    for bad in sorted({n // 2, n - 1}) if n > 1 else []:
+        H[bad, bad] = -1e3  # the pivot of row `bad` fails, the rows above it were factorised
         assert ws.step() == -1 and ws.exitflag == -5
         H[:] = J @ J.T + n * np.eye(n)
         assert ws.step() == 0  # a new setup
         H *= 2.0
         assert ws.step() == 0  # an update: the own factorisation on the scratch left behind
         np.testing.assert_allclose(x, -np.linalg.solve(H, f), rtol=0, atol=1e-10)
-    bu[:], bl[:] = 0.01, -0.01  # a binding box: the Python package's answer
+    bu[:], bl[:] = 0.01, -0.01  # a binding box (and binding rows): the Python package's answer
     assert ws.step() == 0
     ref = daqp.solve(H.copy(), f, A, bu, bl)[0]
     np.testing.assert_allclose(x, ref, rtol=0, atol=1e-10)
+    daqp_lib.mpc_daqp_fast_update(1)
 
 
 def test_the_c_kkt_check_of_a_casadi_condensed_qp_equals_the_casadi_one(monkeypatch, daqp_lib):
@@ -409,5 +412,13 @@ def test_the_c_kkt_check_of_a_casadi_condensed_qp_equals_the_casadi_one(monkeypa
                                    atol=1e-15)
         if scale == 0.3:
             assert rt.out[-3] > 1e-3 and rt.out[-1] > 1e-3
+    # a NaN anywhere in the answer, followed by finite entries, leaves the residual NaN: the
+    # step rejects it (CasADi's norm_inf would skip it)
+    rt.lam[1] = np.nan
+    rt._post()
+    assert np.isnan(rt.out[-3])
+    rt.lam[1], rt.x[0] = 0.0, np.nan
+    rt._post()
+    assert np.isnan(rt.out[-3])
     monkeypatch.setenv(condensing.DAQP_ENV, "python")
     assert not NMPC(_crane_ocp(20), solver="sqp-rti", move_blocking=None).backend._c_kkt

@@ -376,8 +376,13 @@ int mpc_condense(void **p)
     return row == nrow ? 0 : -1;
 }
 
-/* the largest of m and |v|; a NaN v makes it NaN (a NaN answer must not pass as converged) */
-static double amax(double m, double v) { v = v < 0 ? -v : v; return v <= m ? m : v; }
+/* the largest of m and |v|; NaN once either is NaN, whatever comes after (a NaN answer must not
+   pass as converged: the caller's isfinite test rejects it) */
+static double amax(double m, double v)
+{
+    v = v < 0 ? -v : v;
+    return (v <= m || m != m) ? m : v;
+}
 
 /* The KKT check of a dense QP's answer in DAQP's layout (H symmetric, A row-major (nrow, nV),
    bounds and multipliers [simple; general]): out[0] = |H x + g + lam_x + Aᵀ lam_a|∞ / (1 +
@@ -656,7 +661,7 @@ static int own_rinv(DAQPWorkspace *w, double *U, int ldu)
             *(mpc_v4d *)(Ui + jb) = a0;
         }
         d = Ui[i];
-        if (d <= 0) { zero_left_of_diagonal(U, n, ldu); return EXIT_NONCONVEX; }
+        if (!(d > 0)) { zero_left_of_diagonal(U, n, ldu); return EXIT_NONCONVEX; } /* or NaN */
         d = sqrt(d);
         for (jb = i & ~3; jb < ldu; jb += 4) *(mpc_v4d *)(Ui + jb) /= d;
         Ui[i] = d;
@@ -1667,9 +1672,12 @@ class KKTCheck:
     DAQP's layout, for a QP that CasADi condensed (whose ``post`` then expands without it):
     ``out[0]`` the stationarity residual ``|H x + g + λ_x + Aᵀ λ_A|∞ / (1 + |g|∞)``, ``out[2]``
     the largest bound or row violation, ``out[1]`` left alone (the caller's ``max|Δw|``). The
-    same check as :class:`ExpandedStep`'s, and as ``mpc.nmpc.rti._kkt_check`` on CasADi
-    expressions, with the products in vector registers (the 2-D benchmark's dense 40 x 40 ``H``
-    and ``A``: 35k instructions per step as CasADi's sparse loops).
+    same check as :class:`ExpandedStep`'s, and on finite answers as ``mpc.nmpc.rti._kkt_check``
+    on CasADi expressions, with the products in vector registers (the 2-D benchmark's dense
+    40 x 40 ``H`` and ``A``: 35k instructions per step as CasADi's sparse loops). A NaN in the
+    answer makes ``out[0]`` or ``out[2]`` NaN, so the step rejects it (CasADi's ``fmax`` and
+    ``norm_inf`` skip NaN; on the Python daqp package's path DAQP's own exit flag rejects such
+    an answer first).
 
     Parameters
     ----------

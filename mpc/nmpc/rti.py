@@ -448,7 +448,9 @@ class StructuredSQP:
         ``post(z, L, h, g, a, lba, uba, lbx, ubx, x, lam_x, lam_a) -> [w+; lam_x+; lam_g+; kkt;
         max|Δw|; prim]``: the expansion to the full trajectory and multipliers, ``kkt`` the
         relative KKT residual of the QP answer and ``prim`` its largest constraint violation
-        (solver statistics do not leave a Function). Both are called through preallocated
+        (solver statistics do not leave a Function); on DAQP's C path (``_c_kkt``) ``post``
+        gives ``[w+; lam_x+; lam_g+]`` and ``max|Δw|`` only, and the runtime checks the answer in
+        C (:class:`mpc.nmpc.condensing.KKTCheck`). Both are called through preallocated
         buffers, so the Python side of a step is a few array copies (:class:`_Runtime`).
         """
         tr = self.tr
@@ -503,7 +505,8 @@ class StructuredSQP:
 
     def _post_function(self, sp_h: ca.Sparsity, sp_a: ca.Sparsity, expand_fn: ca.Function,
                        compile_: bool | None) -> ca.Function:
-        """``post`` of :meth:`_pipeline`: expansion, multipliers and the KKT check."""
+        """``post`` of :meth:`_pipeline`: expansion, multipliers and (unless ``_c_kkt``) the KKT
+        check."""
         tr = self.tr
         nw, ng, nP, nxa, N = tr.nw, tr.ng, tr.nP, tr.nxa, tr.ocp.N
         z = ca.SX.sym("z", 2 * nw + ng + nP + nxa)
@@ -545,20 +548,20 @@ class StructuredSQP:
         expand = ca.Function(f"{name}_expand", post_in, [wn, lxn, lgn, ca.norm_inf(wn - w)],
                              {"cse": True})
         mx = [ca.MX.sym(f"i{i}", a.sparsity()) for i, a in enumerate(post_in)]
-        if daqp_:
-            H, g, At, bu, bl, x, lam = mx[2:]
-            A = At.T
-            args = (H, g, A, bl[nV:], bu[nV:], bl[:nV], bu[:nV], x, lam[:nV], lam[nV:])
-        else:
-            args = tuple(mx[2:])
         wn_, lxn_, lgn_, dmax = expand(*mx)
         if self._c_kkt:  # [w+; lam_x+; lam_g+] and max|Δw|: the runtime places them
             post = ca.Function(name, mx, [ca.vertcat(wn_, lxn_, lgn_), dmax])
         else:
+            if daqp_:
+                H, g, At, bu, bl, x, lam = mx[2:]
+                args = (H, g, At.T, bl[nV:], bu[nV:], bl[:nV], bu[:nV], x, lam[:nV], lam[nV:])
+            else:
+                args = tuple(mx[2:])
             kkt, prim = _kkt_check(*args)
             post = ca.Function(name, mx, [ca.vertcat(wn_, lxn_, lgn_, kkt, dmax, prim)])
         return _maybe_compiled(post, compile_,
-                               expand.n_instructions() + 4 * (sp_h.nnz() + sp_a.nnz()))
+                               expand.n_instructions()
+                               + (0 if self._c_kkt else 4 * (sp_h.nnz() + sp_a.nnz())))
 
     # -- QP assembly -----------------------------------------------------------------------------
     def _stage_blocks(self, only: tuple[int, ...] | None = None):
