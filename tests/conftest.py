@@ -186,6 +186,8 @@ SLOW_TESTS: dict[str, dict[str, float]] = {
         'test_reduced_model_drag_equilibrium_is_the_plants[shipyard_gantry_4rope]': 1.1,
         'test_parallel_ropes_drag_equilibrium_in_closed_form': 0.6,
         'test_open_loops_in_the_compliance_equilibrium_are_a_caveat': 6.2,
+        'test_four_parallel_ropes_in_oblique_wind_start_at_rest_in_their_equilibrium[25.0-45.0]':
+            0.9,
     },
     'test_multirope_modes.py': {
         'test_four_parallel_ropes_sway_like_one_rope_of_that_length': 10.0,
