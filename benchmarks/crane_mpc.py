@@ -99,9 +99,9 @@ def solve_times(crane_name: str, model: str, duration: float, target=(10.0, 0.0)
             "build_s": build, "solves": s["solves"], "fallbacks": s["fallbacks"],
             "late": s["late"],
             "violations": closed_loop_stats(traj, crane, list(target))["constraint_violations"],
-            # each step's CPU time and the machine-speed probe before it (machine_speed.py)
-            "step_cpu_ms": list(ctrl.timer.cpu_times), "probe_ms": probed.probes,
-            "cpu_speed_split": speed_split(ctrl.timer.cpu_times, probed.probes)}
+            # each step's CPU time and the machine-speed probe before it (machine_speed.py;
+            # main() sorts them by the whole benchmark's speed: "cpu_speed_split")
+            "step_cpu_ms": list(ctrl.timer.cpu_times), "probe_ms": probed.probes}
 
 
 #: Fresh processes of the shipyard row (:func:`process_repeats`).
@@ -125,14 +125,10 @@ def process_repeats(runs: int = PROCESS_REPEATS, duration: float = 20.0) -> dict
                                str(duration)], capture_output=True, text=True, check=True)
         out.append(json.loads(done.stdout.strip().splitlines()[-1]))
     cpu = [r["cpu_median"] for r in out]
-    # the machine-speed split over the processes' warm steps, pooled (each one's cold first
-    # solve left out)
-    steps = [c for r in out for c in r["step_cpu_ms"][1:]]
-    probes = [p for r in out for p in r["probe_ms"][1:]]
+    # each run's steps and probes ("step_cpu_ms", "probe_ms"): main() sorts them by the speed
+    # of the whole benchmark (machine_speed.py)
     return {"runs": out, "cpu_medians": cpu, "cpu_median_of_processes": float(np.median(cpu)),
-            "fallbacks": sum(r["fallbacks"] for r in out),
-            # against these processes' own probes; main() splits again on the whole run's
-            "cpu_speed_split": speed_split(steps, probes, skip_first=False)}
+            "fallbacks": sum(r["fallbacks"] for r in out)}
 
 
 def chain_linearisation(passes: int = 5, N: int = 40, dt: float = 0.1,
@@ -341,11 +337,11 @@ def main() -> None:
           + ", ".join(f"{v:.3f}" for v in procs["cpu_medians"])
           + f" ms; median of them {procs['cpu_median_of_processes']:.3f} ms")
     # the machine's speed judged by every probe of the timing rows and processes (minutes: both
-    # speeds), each shipyard step sorted by the probe before it
+    # speeds), each row's steps sorted by the probe before them
     fast = fast_mode([p for r in rows for p in r["probe_ms"]]
                      + [p for r in procs["runs"] for p in r["probe_ms"]])
-    rows[0]["cpu_speed_split"] = speed_split(rows[0]["step_cpu_ms"], rows[0]["probe_ms"],
-                                             fast_ms=fast)
+    for r in rows:
+        r["cpu_speed_split"] = speed_split(r["step_cpu_ms"], r["probe_ms"], fast_ms=fast)
     procs["cpu_speed_split"] = speed_split(
         [c for r in procs["runs"] for c in r["step_cpu_ms"][1:]],
         [p for r in procs["runs"] for p in r["probe_ms"][1:]], skip_first=False, fast_ms=fast)

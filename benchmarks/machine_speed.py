@@ -31,7 +31,7 @@ _A = np.linspace(0.1, 1.0, 100).reshape(10, 10)
 
 
 def probe_ms() -> float:
-    """CPU time [ms] of a fixed reference workload (~0.2 ms at this machine's normal speed):
+    """CPU time [ms] of a fixed reference workload (~0.3 ms at this machine's normal speed):
     an interpreted loop and 10x10 matrix products."""
     c0 = time.process_time_ns()
     s = 0
@@ -59,6 +59,9 @@ class Probed:
 
     def __getattr__(self, name):
         return getattr(self.controller, name)
+
+    def __repr__(self) -> str:
+        return f"Probed({self.controller!r}, probes={len(self.probes)})"
 
 
 def fast_mode(probes_ms) -> float:
