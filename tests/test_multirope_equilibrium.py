@@ -21,7 +21,7 @@ import pytest
 from scipy.optimize import root
 
 from crane_pin import laws
-from crane_pin.analysis.equilibrium import equilibrium
+from crane_pin.analysis.equilibrium import equilibrium, equilibrium_start
 from crane_pin.description import to_urdf
 from crane_pin.description.shipped import shipped_spec
 from crane_pin.dynamics.constrained import (
@@ -264,3 +264,25 @@ def test_a_start_open_along_a_regular_direction_is_refused():
                        r"0\.001 m lies along the regular directions of the closure Jacobian and "
                        r"1\.[56]\de-07 m along its near-singular ones"):
         assemble_state(crane, start, given_q=block)
+
+
+@pytest.mark.parametrize("name, direction", [("shipyard_gantry_2rope", 0.0),
+                                             ("shipyard_gantry_4rope", 45.0)])
+def test_a_multi_rope_block_starts_in_its_drag_equilibrium(name, direction):
+    # --start equilibrium and the closed-loop scenarios: the block's joints at the plant's
+    # equilibrium (it used to start hanging at rest and swing): under the holding forces the
+    # run stays where it starts
+    crane = load(name)
+    wind = ConstantWind(12.0, direction)
+    start = equilibrium_start(crane, wind)
+    driven = set(crane.roles.joints.values())
+    assert set(start) == {crane.model.names[j] for j in range(1, crane.model.njoints)
+                          if j not in driven}
+    u = equilibrium(crane, wind=wind.velocity(0.0, float(crane.hook_position(crane.q0)[2]))[:2]).u
+    tr = simulate(crane, ConstantForce(u), wind, duration=2.0, q0=start)
+    q = np.asarray(tr.q)
+    hook = crane.model.names[crane.hook_joint]
+    assert q[0, crane.q_index(crane.hook_joint)] == start[hook]  # taken as given
+    assert np.abs(q - q[0]).max() < 1e-9
+    hanging = simulate(crane, ConstantForce(u), wind, duration=2.0)
+    assert np.abs(np.asarray(hanging.q) - np.asarray(hanging.q)[0]).max() > 1e-3  # it swings

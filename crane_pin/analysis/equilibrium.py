@@ -235,13 +235,23 @@ def equilibrium(crane: Crane, wind: ArrayLike | ConstantWind | None = None,
 
 def equilibrium_start(crane: Crane, wind: WindField | ArrayLike | None = None,
                       q: ArrayLike | None = None) -> dict[str, float]:
-    """Rope angles [rad] that start a run at rest in its drag equilibrium, ``{joint: angle}``.
+    """Joint values [rad, m] that start a run at rest in its drag equilibrium, ``{joint: value}``:
+    the rope angles, and for a multi-rope block every joint the roles do not drive (the block's
+    position and attitude and its ropes' angles).
 
     The wind is the field's velocity at ``t = 0`` at the hook (the wind has been blowing before
-    the run starts), solved on the nonlinear model (:func:`equilibrium`) with the travel axes and
-    the hoist where ``q`` puts them (default ``crane.q0``). A multi-rope block, whose loops the
-    tree equilibrium cannot close, starts hanging at rest: ``{}``. This is the start of
-    ``crane-pin simulate --start equilibrium`` and of the closed-loop scenarios.
+    the run starts), solved on the nonlinear model (:func:`equilibrium`, a multi-rope block's on
+    the constrained model, its loops closed or open only where the plant holds them so) with the
+    travel axes and the hoist where ``q`` puts them (default ``crane.q0``). This is the start of
+    ``crane-pin simulate --start equilibrium`` and of the closed-loop scenarios; the carriages
+    stay at rest only under the holding forces (``equilibrium(...).u``), which a closed loop's
+    controller supplies.
+
+    Raises
+    ------
+    AnalysisError
+        From :func:`equilibrium`; or a multi-rope block with an undriven joint of more than one
+        coordinate, which a ``{joint: value}`` start cannot hold.
 
     Parameters
     ----------
@@ -251,14 +261,22 @@ def equilibrium_start(crane: Crane, wind: WindField | ArrayLike | None = None,
     q : array, optional
         Configuration whose actuated joints are kept [m]; default ``crane.q0``.
     """
+    model = crane.model
     if crane.closures:
-        return {}
+        driven = set(crane.roles.joints.values())
+        joints = [j for j in range(1, model.njoints) if j not in driven]
+        wide = [j for j in joints if model.joints[j].nq != 1]
+        if wide:
+            raise AnalysisError(f"equilibrium start of '{crane.name}' ({crane.source}): joint "
+                                f"'{model.names[wide[0]]}' has {model.joints[wide[0]].nq} "
+                                "coordinates, a {joint: value} start holds one per joint")
+    else:
+        joints = list(crane.roles.rope_joints)
     q_ref = crane.q0 if q is None else np.asarray(q, dtype=float)
     if isinstance(wind, WindField):
         wind = wind.velocity(0.0, float(crane.hook_position(q_ref)[2]))
     q_eq = equilibrium(crane, wind=wind, q=q_ref).q
-    return {crane.model.names[j]: float(q_eq[crane.q_index(j)])
-            for j in crane.roles.rope_joints}
+    return {model.names[j]: float(q_eq[crane.q_index(j)]) for j in joints}
 
 
 def _check_loops(crane: Crane, dyn: CraneDynamics, q: np.ndarray, free: np.ndarray,

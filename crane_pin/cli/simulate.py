@@ -149,13 +149,11 @@ def simulate(
 
         ropes = equilibrium_start(the_crane, wind_field,
                                   q=initial_state(the_crane, given_q, None)[0])
-        if the_crane.closures:
-            echo("--start equilibrium: a multi-rope block starts hanging at rest (the drag "
-                 "equilibrium is solved for single-rope cranes only)")
         clash = sorted(set(ropes) & set(given_q))
         if clash:
             raise SimulationError(f"--q0 {clash[0]}: --start equilibrium solves the rope "
-                                  "angles; give only travel axes with --q0")
+                                  f"angles{' and the block' if the_crane.closures else ''}; "
+                                  "give only travel axes with --q0")
         given_q.update(ropes)
     # A multi-rope start is put on the rope loops first (or refused, exit 2), and said so.
     start_q, start_v, assembly = assembled_start(the_crane, given_q,

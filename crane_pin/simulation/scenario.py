@@ -59,8 +59,8 @@ class Scenario:
                                                                repr=False)
 
     def initial_state(self) -> dict[str, float]:
-        """Rope angles [rad] of the drag equilibrium in the wind at ``t = 0``, solved on the
-        nonlinear model; a multi-rope block starts hanging at rest, ``{}``
+        """Rope angles [rad] (and a multi-rope block's joints) of the drag equilibrium in the
+        wind at ``t = 0``, solved on the nonlinear model
         (:func:`crane_pin.analysis.equilibrium_start`)."""
         from crane_pin.analysis import equilibrium_start  # the package loads python-control
 
