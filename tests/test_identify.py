@@ -211,3 +211,15 @@ def test_rollout_without_a_compiler_runs_in_the_virtual_machine(monkeypatch, cap
         kernels = rollout.substep_kernels(load("shipyard_gantry"), 0.01)
     assert [k.class_name() for k in kernels] == ["SXFunction", "SXFunction"]
     assert "not compiled: no C compiler found" in caplog.text
+
+
+def test_a_rollout_too_large_to_compile_runs_in_the_virtual_machine(monkeypatch, caplog):
+    import logging
+
+    import crane_pin.identify.rollout as rollout
+
+    monkeypatch.setattr(rollout, "MAX_COMPILED_INSTRUCTIONS", 1000)
+    with caplog.at_level(logging.INFO, logger=rollout.__name__):
+        kernels = rollout.substep_kernels(load("shipyard_gantry"), 0.01)
+    assert [k.class_name() for k in kernels] == ["SXFunction", "SXFunction"]
+    assert "instructions (compiled up to 1000)" in caplog.text

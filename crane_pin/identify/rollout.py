@@ -55,6 +55,12 @@ REFINE = 16
 #: force is zero inside the travel, so only intervals that cross a limit or lie past it (where
 #: the damper saturates at 2 cm, another kink) need the finer substeps.
 CONTACT_MARGIN = 0.005
+#: Largest sensitivity substep (:func:`substep_kernels`) [CasADi instructions] compiled to C:
+#: gcc -O1 takes 7-12 s for the shipyard gantry's 23k and ~25 s per 90k
+#: (:data:`crane_pin.symbolic.codegen.DEFAULT_FLAGS`), while the 36-state chain crane's 1.06M
+#: had not compiled after 14 minutes; a larger one runs in CasADi's virtual machine, as the
+#: whole rollout did before.
+MAX_COMPILED_INSTRUCTIONS = 150_000
 
 
 def substeps_for(dt: float) -> int:
@@ -248,7 +254,12 @@ def substep_kernels(crane: Crane, coulomb_velocity: float,
     kernels = [ca.Function("crane_identify_rk4", [x, uu, *at, dc, h], [x_next]),
                ca.Function("crane_identify_rk4_sens", [x, sens, uu, *at, dc, h],
                            [x_next, s_next])]
-    if compiled:
+    size = kernels[1].n_instructions()
+    if compiled and size > MAX_COMPILED_INSTRUCTIONS:
+        log.info("identify: the rollout runs in CasADi's virtual machine, not compiled: its "
+                 "sensitivity substep has %d instructions (compiled up to %d)", size,
+                 MAX_COMPILED_INSTRUCTIONS)
+    elif compiled:
         try:
             return tuple(compile_functions(kernels))
         except (SymbolicError, OSError) as exc:  # no compiler, an unwritable cache
