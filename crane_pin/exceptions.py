@@ -67,3 +67,8 @@ class MissingExtraError(CranePinError, ImportError):
 
 class OutputError(CranePinError, OSError):
     """An output file cannot be written (full disk, no permission, file too large, ...)."""
+
+
+class DriveLimitWarning(UserWarning):
+    """A computed operating point needs more motor force than an axis's drive limit (URDF
+    ``<limit effort>``): the crane cannot hold it, a closed loop there saturates and drifts."""

@@ -30,7 +30,12 @@ from crane_pin.dynamics.constrained import (
     ConstrainedCraneDynamics,
     assemble_state,
 )
-from crane_pin.exceptions import AnalysisError, AssemblyError, ControllerError
+from crane_pin.exceptions import (
+    AnalysisError,
+    AssemblyError,
+    ControllerError,
+    DriveLimitWarning,
+)
 from crane_pin.model import load, load_urdf_string
 from crane_pin.simulation import simulate
 from crane_pin.simulation.controller import ConstantForce
@@ -286,3 +291,15 @@ def test_a_multi_rope_block_starts_in_its_drag_equilibrium(name, direction):
     assert np.abs(q - q[0]).max() < 1e-9
     hanging = simulate(crane, ConstantForce(u), wind, duration=2.0)
     assert np.abs(np.asarray(hanging.q) - np.asarray(hanging.q)[0]).max() > 1e-3  # it swings
+
+
+def test_an_equilibrium_beyond_a_drive_limit_is_said():
+    # 25 m/s across the bridge needs 26.8 kN on the 25 kN trolley drive: the state is the
+    # plant's equilibrium, which the motors cannot hold (a closed loop there saturates)
+    crane = load("shipyard_gantry_4rope")
+    with pytest.warns(DriveLimitWarning, match=r"2\.682e\+04 N on the trolley axis.*2\.5e\+04 N"):
+        eq = equilibrium(crane, wind=(0.0, 25.0))
+    assert abs(eq.u[1]) > crane.force_limits[1]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", DriveLimitWarning)
+        equilibrium(crane, wind=(0.0, 12.0))

@@ -34,6 +34,7 @@ equilibrium the simulator would refuse is refused here, with the gap and the sin
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -48,7 +49,7 @@ from crane_pin.dynamics.constrained import (
     dynamics_for,
 )
 from crane_pin.dynamics.forward import CraneDynamics
-from crane_pin.exceptions import AnalysisError, AssemblyError
+from crane_pin.exceptions import AnalysisError, AssemblyError, DriveLimitWarning
 from crane_pin.model.crane import Crane
 from crane_pin.wind.base import WindField
 from crane_pin.wind.constant import ConstantWind
@@ -158,6 +159,13 @@ def equilibrium(crane: Crane, wind: ArrayLike | ConstantWind | None = None,
         ``v = 0``; ``u`` holds the axes in place (it balances the drag on the travel axes and the
         rope tension on the hoist, negative = hauling in).
 
+    Warns
+    -----
+    DriveLimitWarning
+        If holding the equilibrium needs more force on an axis than its drive limit
+        (:attr:`Crane.force_limits`): the state is the plant's equilibrium, which the crane's
+        motors cannot hold.
+
     Raises
     ------
     AnalysisError
@@ -225,9 +233,15 @@ def equilibrium(crane: Crane, wind: ArrayLike | ConstantWind | None = None,
     for i in free:
         if not lo[i] <= qs[i] <= hi[i]:
             raise AnalysisError(
-                f"equilibrium of crane '{crane.name}' in wind {w.tolist()} m/s puts joint "
-                f"'{crane.joint_names[i]}' at {qs[i]:.4g} rad, outside its limits "
-                f"[{lo[i]:.4g}, {hi[i]:.4g}]: the wind is too strong for this rope")
+                f"{where} puts joint '{crane.joint_names[i]}' at {qs[i]:.4g} rad, outside its "
+                f"limits [{lo[i]:.4g}, {hi[i]:.4g}]: the wind is too strong for this rope")
+    limits = crane.force_limits
+    for name, f, limit in zip(crane.actuators, u, limits):
+        if math.isfinite(limit) and limit > 0 and abs(f) > limit:
+            warnings.warn(f"{where}: holding it needs {abs(f):.4g} N on the {name} axis, beyond "
+                          f"its drive limit of {limit:.4g} N (<limit effort>): the crane cannot "
+                          "hold the hook there, a closed loop saturates and drifts",
+                          DriveLimitWarning, stacklevel=2)
     return Equilibrium(q=qs, v=zero_v.copy(), u=u, wind=w, sway=crane.sway_angles(qs),
                        hook=crane.hook_position(qs), residual=worst, evaluations=int(sol.nfev),
                        actuators=tuple(crane.actuators))
