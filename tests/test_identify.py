@@ -223,3 +223,17 @@ def test_a_rollout_too_large_to_compile_runs_in_the_virtual_machine(monkeypatch,
         kernels = rollout.substep_kernels(load("shipyard_gantry"), 0.01)
     assert [k.class_name() for k in kernels] == ["SXFunction", "SXFunction"]
     assert "instructions (compiled up to 1000)" in caplog.text
+
+
+def test_a_replayed_wind_file_is_read_again_when_it_changes(tmp_path):
+    # the parsed field of a SPEC is kept for the fits of one run's record, but the text of a
+    # file: SPEC does not say whether the file changed: it is parsed every time
+    from crane_pin.identify.friction import _replay_field
+
+    path = tmp_path / "wind.csv"
+    path.write_text("t,speed,direction\n0,5,0\n100,5,0\n")
+    spec = f"file:{path}"
+    assert _replay_field(spec).velocity(10.0, 10.0)[0] == pytest.approx(5.0)
+    path.write_text("t,speed,direction\n0,15,0\n100,15,0\n")
+    assert _replay_field(spec).velocity(10.0, 10.0)[0] == pytest.approx(15.0)
+    assert _replay_field("const:8") is _replay_field("const:8")  # the cached kind

@@ -38,6 +38,7 @@ drift) biases the estimates by that error (README, *Friction identification*).
 from __future__ import annotations
 
 import functools
+import re
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -163,13 +164,21 @@ def body_winds(crane: Crane, record: Trajectory, wind: WindField,
     return winds.reshape(*at.shape[:3], 2)
 
 
-@functools.lru_cache(maxsize=1)
 def _replay_field(spec: str) -> WindField:
     """The field of a wind SPEC, parsed once per process and only ever read here (never handed
     out), so its turbulence lattice, built lazily where the lookups go, serves every fit of
     records of that run: a coverage study refits one run's record over noise seeds, and a
     fresh field rebuilt the lattice each time (0.16 s of the 0.5 s CPU of a 150-sample fit).
-    The last SPEC's field stays alive (the README's 60 s Kaimal run: a 30 MB lattice)."""
+    The last SPEC's field stays alive (the README's 60 s Kaimal run: a 30 MB lattice). A SPEC
+    that reads a file (``file:`` / ``csv:``) is parsed every time: its text does not say
+    whether the file has changed since."""
+    if re.search(r"(^|[\s,+])(file|csv):", spec):
+        return parse_wind_spec(spec)
+    return _parsed_field(spec)
+
+
+@functools.lru_cache(maxsize=1)
+def _parsed_field(spec: str) -> WindField:
     return parse_wind_spec(spec)
 
 
