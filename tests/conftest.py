@@ -14,6 +14,13 @@ from collections.abc import Iterator
 
 import pytest
 
+from crane_pin.cli import _single_threaded_blas
+
+# BLAS in one thread, as the CLI runs it (crane_pin.cli._single_threaded_blas: the matrices are
+# small, two threads on two cores thrash): measured on the identification coverage test, 22.6
+# -> 11.2 s CPU. Before any test module imports numpy (crane_pin.cli imports it lazily).
+_single_threaded_blas()
+
 _skipped: list[str] = []
 
 #: Test modules marked ``slow`` as a whole, and why: each starts a dask cluster, a browser, a C
