@@ -161,6 +161,7 @@ SLOW_TESTS: dict[str, dict[str, float]] = {
     },
     'test_mpc_qp.py': {
         'test_daqp_warm_start_from_the_shifted_working_set_reduces_qp_iterations': 1.1,
+        'test_qpoases_warm_start_reduces_qp_iterations': 1.1,
         'test_a_reset_controller_repeats_a_fresh_one[qpoases]': 0.9,
         'test_a_reset_controller_repeats_a_fresh_one[None]': 3.0,
         'test_a_reset_controller_repeats_a_fresh_one[osqp]': 3.8,
@@ -195,6 +196,7 @@ SLOW_TESTS: dict[str, dict[str, float]] = {
         'test_open_loops_in_the_compliance_equilibrium_are_a_caveat': 6.2,
         'test_four_parallel_ropes_in_oblique_wind_start_at_rest_in_their_equilibrium[25.0-45.0]':
             0.9,
+        'test_an_equilibrium_beyond_a_drive_limit_is_said': 1.0,
     },
     'test_multirope_modes.py': {
         'test_four_parallel_ropes_sway_like_one_rope_of_that_length': 10.0,
