@@ -180,6 +180,12 @@ def test_rollout_jacobian_is_the_derivative_of_its_states_compiled_or_not():
     theta = params.values() * np.array([0.8, 1.3, 1.1, 0.7, 1.2])
     rollouts = [Rollout(crane, params, record.u[:-1], record.wind, dt, compiled=compiled)
                 for compiled in (True, False)]
+    # the first one is the C (a missing compiler would fall back to the virtual machine and
+    # compare it with itself)
+    from crane_pin.identify.rollout import COULOMB_VELOCITY, substep_kernels
+
+    assert [k.class_name() for k in substep_kernels(crane, COULOMB_VELOCITY)] != [
+        "SXFunction", "SXFunction"]
     (xs, jac), (xs_vm, jac_vm) = (r.jacobian(x0, theta) for r in rollouts)
     scale = np.max(np.abs(jac_vm), axis=0)
     assert np.all(scale > 0)
@@ -236,4 +242,7 @@ def test_a_replayed_wind_file_is_read_again_when_it_changes(tmp_path):
     assert _replay_field(spec).velocity(10.0, 10.0)[0] == pytest.approx(5.0)
     path.write_text("t,speed,direction\n0,15,0\n100,15,0\n")
     assert _replay_field(spec).velocity(10.0, 10.0)[0] == pytest.approx(15.0)
+    assert _replay_field(f"FILE:{path}").velocity(10.0, 10.0)[0] == pytest.approx(15.0)
+    path.write_text("t,speed,direction\n0,7,0\n100,7,0\n")
+    assert _replay_field(f"FILE:{path}").velocity(10.0, 10.0)[0] == pytest.approx(7.0)
     assert _replay_field("const:8") is _replay_field("const:8")  # the cached kind

@@ -260,7 +260,7 @@ def test_a_start_open_along_a_regular_direction_is_refused():
     block = ("block_x", "block_y", "block_z", "block_yaw", "block_pitch", "block_roll")
     start = eq.q.copy()
     start[crane.q_index("block_z")] += 1e-3
-    with pytest.raises(AssemblyError, match=r"the rope loops of 'shipyard_gantry_4rope' "
+    with pytest.raises(AssemblyError, match=r"the rope loops of crane 'shipyard_gantry_4rope' "
                        r"\(four_rope\.urdf\) do not close with the given coordinates "
                        r"\(block_x, .*, block_roll\) held: smallest gap 0\.000999 m .*"
                        r"nearest configuration closed but along the closure Jacobian's "

@@ -220,7 +220,7 @@ def equilibrium(crane: Crane, wind: ArrayLike | ConstantWind | None = None,
                              _force_guess(crane, dyn, q_ref, w, weight) / force_scale])
         sol = root(residual, z0, method="hybr", tol=1e-14, options={"maxfev": max_evaluations})
     worst = float(np.max(np.abs(residual(sol.x))))
-    where = f"equilibrium of crane '{crane.name}' ({crane.source}) in wind {w.tolist()} m/s"
+    where = f"equilibrium of {crane.label} in wind {w.tolist()} m/s"
     if not (np.all(np.isfinite(sol.x)) and worst <= tol):
         raise AnalysisError(
             f"{where} did not converge: largest acceleration {worst:.3g} > tol {tol:g} after "
@@ -281,7 +281,7 @@ def equilibrium_start(crane: Crane, wind: WindField | ArrayLike | None = None,
         joints = [j for j in range(1, model.njoints) if j not in driven]
         wide = [j for j in joints if model.joints[j].nq != 1]
         if wide:
-            raise AnalysisError(f"equilibrium start of '{crane.name}' ({crane.source}): joint "
+            raise AnalysisError(f"equilibrium start of {crane.label}: joint "
                                 f"'{model.names[wide[0]]}' has {model.joints[wide[0]].nq} "
                                 "coordinates, a {joint: value} start holds one per joint")
     else:

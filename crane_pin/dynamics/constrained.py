@@ -436,7 +436,7 @@ def assemble_state(crane: Crane, q: np.ndarray, v: np.ndarray | None = None,
     """
     model = crane.model
     data = model.createData()
-    who = f"'{crane.name}' ({crane.source})"
+    who = crane.label
     q = np.array(q, dtype=float)
     v = np.zeros(model.nv) if v is None else np.array(v, dtype=float)
     held = np.zeros(model.nv, dtype=bool)

@@ -172,7 +172,8 @@ def _replay_field(spec: str) -> WindField:
     The last SPEC's field stays alive (the README's 60 s Kaimal run: a 30 MB lattice). A SPEC
     that reads a file (``file:`` / ``csv:``) is parsed every time: its text does not say
     whether the file has changed since."""
-    if re.search(r"(^|[\s,+])(file|csv):", spec):
+    # the parser reads a term's kind case-blind (FILE:, Csv:)
+    if re.search(r"(^|[\s,+])(file|csv):", spec, re.IGNORECASE):
         return parse_wind_spec(spec)
     return _parsed_field(spec)
 

@@ -142,6 +142,12 @@ class Crane:
 
     # -- structure --------------------------------------------------------------------------------
     @property
+    def label(self) -> str:
+        """``crane 'NAME' (SOURCE)``, the crane as messages name it: its name and the URDF file
+        (or ``shipped:NAME``) it came from."""
+        return f"crane '{self.name}' ({self.source})"
+
+    @property
     def nq(self) -> int:
         return self.model.nq
 

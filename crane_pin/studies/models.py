@@ -1076,7 +1076,7 @@ def model_study(crane: Crane, scenario: Scenario | None = None,
     # moments of the rope hanging straight
     d = derive(crane) if crane.closures else derive(crane, _hang(crane, q))
     wind_z = float(crane.hook_position(q)[2])
-    derivation = [f"crane '{crane.name}' ({crane.source}), roles "
+    derivation = [f"{crane.label}, roles "
                   + ", ".join(f"{k}={n}" for k, n in crane.roles.names.items()), *d.lines()]
     runs: list[ModelRun] = []
 

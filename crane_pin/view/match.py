@@ -22,8 +22,7 @@ def check_joints(traj: Trajectory, crane: Crane, where: str = "trajectory") -> N
             detail.append(f"joints {extra} are not in the crane")
         if not detail:
             detail.append(f"joint order {traj.joint_names} differs from {crane.joint_names}")
-        raise TrajectoryError(f"{where}: not a run of crane '{crane.name}' "
-                              f"({crane.source}): {'; '.join(detail)}")
+        raise TrajectoryError(f"{where}: not a run of {crane.label}: {'; '.join(detail)}")
 
 
 def crane_for(traj: Trajectory, crane: str | Path | Crane | None = None) -> Crane:

@@ -160,11 +160,6 @@ class PredictionModel:
                 f"instructions={self.f.n_instructions()})")
 
 
-def _where(crane: Crane) -> str:
-    """``crane 'NAME' (SOURCE)`` for messages: the URDF file or ``shipped:NAME`` it came from."""
-    return f"crane '{crane.name}' ({crane.source})"
-
-
 def _angles(d: ca.SX) -> ca.SX:
     """Sway angles ``(atan2(dx, −dz), atan2(dy, −dz))`` of the hook-minus-suspension vector
     (:func:`crane_pin.laws.sway_angles`)."""
@@ -261,7 +256,7 @@ def _block_joints(crane: Crane) -> dict[str, int]:
         j = model.parents[j]
     missing = [k for k in ("PX", "PY", "RZ") if k not in found]
     if missing:
-        raise ControllerError(f"{_where(crane)}: the multi-rope block has no {missing} "
+        raise ControllerError(f"{crane.label}: the multi-rope block has no {missing} "
                               "joint between trolley and hook")
     return found
 
@@ -276,7 +271,7 @@ def multirope_modes(crane: Crane) -> MultiRopeModes:
     if crane in _MODES:
         return _MODES[crane]
     if not crane.closures:
-        raise ControllerError(f"{_where(crane)} has no loop closures (one rope)")
+        raise ControllerError(f"{crane.label} has no loop closures (one rope)")
     model = pin.Model(crane.model)
     for role in ("gantry", "trolley"):
         j = crane.roles.joints[role]
@@ -302,7 +297,7 @@ def multirope_modes(crane: Crane) -> MultiRopeModes:
             acc.append(dyn.acceleration(q, zero_v, zero_u)[crane.v_index(j)])
         omega2[kind] = -(acc[0] - acc[1]) / (2 * delta)
     if min(omega2.values()) <= 0:
-        raise ControllerError(f"{_where(crane)}: the multi-rope block is not stable at "
+        raise ControllerError(f"{crane.label}: the multi-rope block is not stable at "
                               f"rest (ω² = {omega2})")
     modes = MultiRopeModes(sway=np.sqrt([omega2["PX"], omega2["PY"]]),
                            twist=float(np.sqrt(omega2["RZ"])))
@@ -392,7 +387,7 @@ def multirope_compliance(crane: Crane) -> MultiRopeCompliance:
     if crane in _COMPLIANCE:
         return _COMPLIANCE[crane]
     if not crane.closures:
-        raise ControllerError(f"{_where(crane)} has no loop closures (one rope)")
+        raise ControllerError(f"{crane.label} has no loop closures (one rope)")
     # imported here: the analysis package imports python-control, which `import mpc` leaves out
     # (tests/test_import_direction.py)
     from crane_pin.analysis.equilibrium import equilibrium
@@ -409,7 +404,7 @@ def multirope_compliance(crane: Crane) -> MultiRopeCompliance:
             q = equilibrium(crane, wind, dynamics=dyn).q
         except AnalysisError as exc:
             raise ControllerError(
-                f"building the reduced model of {_where(crane)}: the static equilibrium at "
+                f"building the reduced model of {crane.label}: the static equilibrium at "
                 f"{COMPLIANCE_WIND:g} m/s along {'xy'[i]} failed: {exc}") from exc
         matrix[:, i] = (crane.hook_position(q)[:2] - rest[:2]) / pressure
         twist[i] = (crane.hook_twist(q) - crane.hook_twist(crane.q0)) / pressure
@@ -433,7 +428,7 @@ def _twist_inertia(crane: Crane, compliance: MultiRopeCompliance, pressure_centr
     stiffness = cda_block * (ex * ty - ey * tx) / (tx * tx + ty * ty)
     if stiffness <= 0:
         links = [b.name for b in crane.drag_bodies if b.joint == crane.hook_joint]
-        raise ControllerError(f"{_where(crane)}: the block twists against the wind's moment "
+        raise ControllerError(f"{crane.label}: the block twists against the wind's moment "
                               f"(twist per pressure {compliance.twist.tolist()} rad/(N/m²), "
                               f"pressure centre {pressure_centre.tolist()} m of drag link(s) "
                               f"{links})")
@@ -470,7 +465,7 @@ def _multirope_caveats(crane: Crane, compliance: MultiRopeCompliance, cda_carria
             f"{compliance.gap:.2g} m open (> {MAX_COMPLIANCE_GAP:g} m): the drag areas and "
             "twist inertia come from a configuration the ropes do not hold")
     for text in found:
-        warnings.warn(f"reduced model of {_where(crane)}: {text}", ReducedModelWarning,
+        warnings.warn(f"reduced model of {crane.label}: {text}", ReducedModelWarning,
                       stacklevel=4)
     return tuple(found)
 
