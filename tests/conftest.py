@@ -30,6 +30,7 @@ SLOW_MODULES = {
     "test_sweep_runner.py": "dask LocalCluster",
     "test_sweep_fastpath.py": "compiles the CasADi twin with gcc",
     "test_symbolic_codegen.py": "compiles generated C code with gcc",
+    "test_symbolic_lanes.py": "compiles generated C code with gcc, builds an NMPC",
     "test_view_browser.py": "headless Chromium",
     "test_processes.py": "server processes killed by signals",
     "test_import_direction.py": "one fresh interpreter per package",

@@ -58,6 +58,7 @@ from __future__ import annotations
 
 import contextlib
 import copy
+import logging
 import math
 import os
 import sys
@@ -71,6 +72,7 @@ import numpy as np
 from crane_pin.exceptions import ControllerError, SymbolicError
 from crane_pin.simulation.compiled import DRIVER_FLAGS
 from crane_pin.symbolic.codegen import compile_function
+from crane_pin.symbolic.lanes import compile_lane_map, lanes_pay
 from mpc.nmpc.condensing import (
     DAQP_ENV,
     SCREEN_REACH,
@@ -86,6 +88,8 @@ from mpc.nmpc.condensing import (
 from mpc.nmpc.integrators import rk4_linearisation
 from mpc.nmpc.solvers import QP_MAX_ITER
 from mpc.nmpc.transcription import Transcription
+
+log = logging.getLogger("mpc.nmpc.rti")
 
 #: Full condensing pays while the dense QP stays small: at most this many condensed variables
 #: N·(nu + ns) and states nx (the dense Hessian costs O(N² nx²) to build, O((N nu)³) to factor,
@@ -118,6 +122,13 @@ STAGE_QP_COMPILE_MAX_INSTRUCTIONS = 50_000
 #: multiply-adds change the last bits (~1e-16 relative) and make the shipyard gantry's stage
 #: linearisation ~1.25x faster.
 FLAGS = DRIVER_FLAGS
+#: Compile stage maps four stages per pass (:func:`_compiled_map`) where the CPU has the 256-bit
+#: vector registers (AVX2; without them GCC splits the vectors and nothing is gained). The
+#: shipyard gantry's stage linearisation (40 stages of 8282 SX instructions): 0.41M -> 0.16M
+#: instructions per call beside the C library's sin, cos and tanh (called lane by lane, the
+#: same values); results within 2.2e-16 of CasADi's compiled map (the shipyard gantry) and
+#: 1.6e-14 (the 4-rope block, random states): fused multiply-adds taken elsewhere.
+LANE_MAP = "-mavx2" in FLAGS
 CONDENSINGS = ("auto", "full", "sparse")
 #: :func:`default_blocks`: single intervals at the head of the horizon, and the longest block.
 BLOCK_HEAD = 4
@@ -225,15 +236,27 @@ def _compiled(fn: ca.Function) -> ca.Function:
 
 
 def _compiled_map(fn: ca.Function, compile_: bool | None, size: int, N: int,
-                  largest: int = COMPILE_MAX_INSTRUCTIONS) -> ca.Function:
+                  largest: int = COMPILE_MAX_INSTRUCTIONS, stage: ca.Function | None = None
+                  ) -> ca.Function:
     """``fn``, a map over the ``N`` stages of a function of ``size`` SX instructions, compiled
     (cached) when ``compile_``, or when ``None`` and its code (``size``: the loop holds the
     stage once) is at most ``largest`` while its work (``N·size``) makes a C call pay: one
     call instead of N evaluations of the stage, each through CasADi's virtual machine or an
-    external function's interface (for the 2-D benchmark's 40 stages 0.18 -> 0.0x ms)."""
+    external function's interface (for the 2-D benchmark's 40 stages 0.18 -> 0.0x ms).
+
+    With ``stage`` (the SX function ``fn`` maps) and :data:`LANE_MAP`, the compiled map
+    evaluates four stages at once in the lanes of the vector registers
+    (:func:`crane_pin.symbolic.lanes.compile_lane_map`) where that pays
+    (:func:`~crane_pin.symbolic.lanes.lanes_pay`: much work per number in and out); a stage
+    with an operation that has no lane form is compiled as CasADi writes it."""
     if compile_ is False or (compile_ is None and not
                              COMPILE_MIN_INSTRUCTIONS <= N * size and size <= largest):
         return fn
+    if stage is not None and LANE_MAP and stage.is_a("SXFunction") and lanes_pay(stage):
+        try:
+            return compile_lane_map(stage, N, FLAGS)
+        except SymbolicError as exc:
+            log.info("%s compiled one stage at a time: %s", fn.name(), exc)
     return _compiled(fn)
 
 
@@ -681,8 +704,8 @@ class StructuredSQP:
         # one rule for both (the stage's and the terminal's size, N): compiled together or not
         stage_map, term_fn = (_compiled_map(fn, compile_blocks, f_stage.n_instructions()
                                             + f_term.n_instructions(), N,
-                                            STAGE_QP_COMPILE_MAX_INSTRUCTIONS)
-                              for fn in (f_stage.map(N), f_term))
+                                            STAGE_QP_COMPILE_MAX_INSTRUCTIONS, stage=one)
+                              for fn, one in ((f_stage.map(N), f_stage), (f_term, None)))
         # the runtime calls both through their own buffers on views of z, L and the stage
         # columns (an MX wrapper copied L in and the stage columns out: 0.24 of the chain
         # twin's 0.84 ms CPU, ~30 of the shipyard gantry's 220 us); x̃_{k+1} of every stage is
@@ -699,17 +722,19 @@ class StructuredSQP:
             # sliced inside) and their parameters, into the runtime's L: an SX stage sliced in
             # its own graph and mapped (an MX function of the map copied the slices in and the
             # map's output out, ~0.02M instructions per shipyard step); the chained (MX) one so
+            lin_stage = None
             if stage.is_a("SXFunction"):
                 zk, pk = ca.SX.sym("z", nz), ca.SX.sym("p", np_)
                 out = stage(zk[:ocp.nx], zk[nxa:nxa + nu], pk)
-                lin_fn = ca.Function("rti_stage_lin_z", [zk, pk],
-                                     list(out) if isinstance(out, tuple) else [out]).map(N)
+                lin_stage = ca.Function("rti_stage_lin_z", [zk, pk],
+                                        list(out) if isinstance(out, tuple) else [out])
+                lin_fn = lin_stage.map(N)
             else:
                 Zs, Ps = ca.MX.sym("Z", nz, N), ca.MX.sym("P", np_, N)
                 lin_fn = ca.Function("rti_stage_lin_z", [Zs, Ps],
                                      [stage.map(N)(Zs[:ocp.nx, :], Zs[nxa:nxa + nu, :], Ps)])
             lin = _compiled_map(lin_fn, compile_, self._stage_size, N,
-                                STAGE_COMPILE_MAX_INSTRUCTIONS)
+                                STAGE_COMPILE_MAX_INSTRUCTIONS, stage=lin_stage)
             self._lin_direct = (lin, [(0, N * nz), (iP, iP + N * np_)])
         # V = [input blocks; slack blocks]: the columns of v_k = (u_k, s_k)
         blk = self.block_of
