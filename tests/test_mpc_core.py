@@ -102,16 +102,17 @@ def test_timeout_applies_shifted_previous_plan_and_is_counted(benchmark_nmpcs):
 
 
 def test_warm_start_outlives_the_solver_buffer_and_a_late_answer_is_dropped(benchmark_nmpcs):
-    # the structured solver hands back a view of its buffer, which the next solve overwrites:
-    # the controller keeps its own copies, and after a late answer (timeout) warm-starts from
-    # its previous warm start shifted, not from the answer left in the buffer
+    # the structured solver hands back a view of its answer buffer, which the next solve
+    # overwrites: the controller keeps its warm start apart (in the solver's input, which the
+    # solver leaves as it was), and after a late answer (timeout) warm-starts from its previous
+    # warm start shifted, not from the answer left in the buffer
     ctl, ref = benchmark_nmpcs
     assert ctl.structured
     x = np.zeros(4)
     for k in range(3):
         ctl.solve(x, crane2d.forecast(k * DT))
         ref.solve(x, crane2d.forecast(k * DT))
-    tr, z = ctl.tr, ctl.backend._rt.z
+    tr, z = ctl.tr, ctl.backend._rt.out
     # the packed hand-over gives the unpacked one's answer (same history), as a view
     x0a = np.concatenate([x, ctl._u_prev]) if tr.augment else x
     out = ref.backend.solve(ref._w, ref._lam_x, ref._lam_g, ref._P, x0a)
@@ -126,8 +127,9 @@ def test_warm_start_outlives_the_solver_buffer_and_a_late_answer_is_dropped(benc
     ctl.inject_fault("timeout")
     ctl.solve(x, crane2d.forecast(3 * DT))
     assert ctl.last.status == "timeout"
-    for a, b in zip(kept, (w, lx, lg, plan), strict=True):  # untouched by the late solve
-        np.testing.assert_array_equal(a, b)
+    # the plan untouched by the late solve, the warm start (kept in place) that before it,
+    # shifted
+    np.testing.assert_array_equal(ctl._plan, plan)
     np.testing.assert_array_equal(ctl._w, tr.shift(w))
     np.testing.assert_array_equal(ctl._lam_x, tr.shift(lx))
     np.testing.assert_array_equal(ctl._lam_g, tr.shift_g(lg))

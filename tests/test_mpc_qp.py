@@ -158,10 +158,12 @@ def test_daqp_warm_start_from_the_shifted_working_set_reduces_qp_iterations():
     be = ctl.backend
     x0a = ctl.tr.state0(np.array([0.4, -0.02, 0.9, 0.0]), ctl._u_prev)
     iters = {}
+    # copies: the controller keeps its warm start in the solver's input, which these solves fill
+    w, P = ctl._w.copy(), ctl._P.copy()
     for name, lx, lg in (("cold", np.zeros_like(ctl._lam_x), np.zeros_like(ctl._lam_g)),
-                         ("warm", ctl._lam_x, ctl._lam_g)):
+                         ("warm", ctl._lam_x.copy(), ctl._lam_g.copy())):
         be.reset()
-        out = be.solve(ctl._w, lx, lg, ctl._P.copy(), x0a)
+        out = be.solve(w, lx, lg, P, x0a)
         assert out[4] and be._rt.exitflag == 1
         iters[name] = be._rt.iterations
     assert iters["cold"] >= 5 and iters["warm"] < 0.5 * iters["cold"], iters

@@ -245,8 +245,13 @@ class NMPC:
         self._fallback = fallback
         # sizes as ints: the OCP's properties ask CasADi each time, in every step
         self._dims = (problem.nx, problem.nu, problem.np, problem.ny, problem.N)
-        self._P = np.zeros(self.tr.nP)
+        # the structured path's iteration input, filled in place: the parameters, x̃0 and the
+        # warm start are written where the solver reads them, one copy of each less per step
+        # (the solver leaves them as they were: StructuredSQP.solve)
+        inputs = self.backend._rt.inputs if self.structured else None
+        self._P = np.zeros(self.tr.nP) if inputs is None else inputs[1]
         self._P_blocks = self.tr.parameter_views(self._P)
+        self._wl_in = None if inputs is None else inputs[0]
         # per-step constants: on arrays this small a numpy call costs more than its arithmetic
         # (more so right after the solver's C code has evicted numpy from the caches), and a
         # broadcasting one several times a plain one
@@ -257,12 +262,13 @@ class NMPC:
         nw = self.tr.nw
         self._shift_wl = np.concatenate([self.tr.shift_index, nw + self.tr.shift_index,
                                          2 * nw + self.tr.shift_g_index])
-        self._gather = np.concatenate([self._shift_wl,
-                                       (np.arange(N)[:, None] * nz + nxa + np.arange(nu)).ravel()])
+        self._plan_index = (np.arange(N)[:, None] * nz + nxa + np.arange(nu)).ravel()
+        self._gather = np.concatenate([self._shift_wl, self._plan_index])
         self._nwl = 2 * nw + self.tr.ng
         self._u_lb, self._u_ub = problem.u_lb.copy(), problem.u_ub.copy()
         self._u_bounds = tuple(zip(problem.u_lb.tolist(), problem.u_ub.tolist()))
-        self._x0a = np.zeros(nxa)  # (x_0, u_{-1}) of the augmented state
+        # (x_0, u_{-1}) of the augmented state
+        self._x0a = np.zeros(nxa) if inputs is None else inputs[2]
         self._no_p = np.zeros((N + 1, problem.np))
         self.ref = self._broadcast("ref", np.zeros(problem.ny) if ref is None else ref,
                                    problem.ny)
@@ -489,12 +495,19 @@ class NMPC:
             # for a fallback)
             if wl is None:
                 wl = np.concatenate((w, lam_x, lam_g))
-            # a new array: the solver's buffer behind wl is overwritten by the next solve, while
-            # the warm start (and the plan, for a fallback) must outlive it
-            gathered = wl[self._gather]
-            nwl = self._nwl
-            self._wl, self._plan = gathered[:nwl], gathered[nwl:]
-            self._set_warm_views()
+            # the solver's buffer behind wl is overwritten by the next solve, while the warm
+            # start (and the plan, for a fallback) must outlive it
+            if self._wl_in is not None:  # the warm start into the solver's input, the plan new
+                wl.take(self._shift_wl, out=self._wl_in, mode="clip")  # indices in range
+                self._plan = wl[self._plan_index]
+                if self._wl is not self._wl_in:
+                    self._wl = self._wl_in
+                    self._set_warm_views()
+            else:  # new arrays
+                gathered = wl[self._gather]
+                nwl = self._nwl
+                self._wl, self._plan = gathered[:nwl], gathered[nwl:]
+                self._set_warm_views()
             self._age = 0
             u = self._plan_input(0)
         else:
@@ -514,9 +527,16 @@ class NMPC:
                         f"previous plan shifted by {self._age}" if source == "plan"
                         else "backup law")
             # keep warm-starting from the last good plan, moved along with time
-            # (wl0 is ours, never the solver's buffer: a late answer has overwritten that)
-            self._wl = wl0[self._shift_wl]
-            self._set_warm_views()
+            # (wl0 is ours or the solver's input, which it left as it was; never the answer
+            # buffer: a late answer has overwritten that)
+            if self._wl_in is not None:
+                self._wl_in[:] = wl0[self._shift_wl]
+                if self._wl is not self._wl_in:
+                    self._wl = self._wl_in
+                    self._set_warm_views()
+            else:
+                self._wl = wl0[self._shift_wl]
+                self._set_warm_views()
         self._u_prev = u
         self.stats.add(status, ok, iters, (time.perf_counter() - t0) * 1e3, not ok)
         return u

@@ -1036,58 +1036,89 @@ class StructuredSQP:
         With ``lam_x0 = lam_g0 = None``, ``w0`` is the packed primal-dual warm start
         ``[w, lam_x, lam_g]`` (nw + nw + ng,), copied in with one call, and the answer is packed
         the same way: ``(wl, None, None, status, success, iterations)``. That ``wl`` is a view
-        of this solver's buffer (shared with its :meth:`with_iterations` views), overwritten by
-        the next solve: a caller that keeps it copies it (:class:`NMPC` gathers its shifted warm
-        start from it, the one copy it needs). The unpacked answer is a copy.
+        of this solver's answer buffer ``_rt.out`` (shared with its :meth:`with_iterations`
+        views), overwritten by the next solve: a caller that keeps it copies it (:class:`NMPC`
+        gathers its shifted warm start from it into the input's own view, the one copy it
+        needs). The unpacked answer is a copy.
+
+        The packed ``w0``, ``P`` and ``x0`` may be the iteration input's own views
+        (``_rt.inputs``), filled in place by the caller: they are not copied then, and the solve
+        leaves them as they were (an iteration that starts from an accepted iterate saves the
+        warm start first and puts it back at the end).
         """
         n_iter, budget = self.max_iter, self.max_wall_ms
         inject, self.inject = self.inject, None
         rt = self._rt
         nw, i_g, i_P, i_x = self._z_offsets
         z, out = rt.z, rt.out
+        z_wl, z_P, z_x0 = rt.inputs
         packed = lam_x0 is None
+        in_place = packed and w0 is z_wl
         if packed:
-            z[:i_P], z[i_P:i_x], z[i_x:] = w0, P, x0
+            # an input given as the input's own view is there already (one call less each)
+            if not in_place:
+                z_wl[...] = w0
+            if P is not z_P:
+                z_P[...] = P
+            if x0 is not z_x0:
+                z_x0[...] = x0
         else:
             z[:nw], z[nw:i_g], z[i_g:i_P], z[i_P:i_x], z[i_x:] = w0, lam_x0, lam_g0, P, x0
         t0 = time.perf_counter()
         status, it, capped = "max_iter", 0, False
-        while it < n_iter:
-            ti = time.perf_counter()
-            if self.linearize is not None:
-                self._linearisation(z[:nw], P, rt.L)
-            it += 1
-            # qpOASES reports its iteration / CPU-time cap as a failed evaluation
-            if not rt.iterate() or (inject == "qp_failure" and it == 1):
-                finite = False
-            else:
-                kkt, dmax, prim = out[-3:].tolist()
-                finite = math.isfinite(kkt) and math.isfinite(dmax) and math.isfinite(prim)
-            if not finite or prim > FEAS_TOL:
-                if it == 1:
-                    return w0, lam_x0, lam_g0, "qp_failed", False, it
-                status = "capped"  # keep the last accepted iterate: the best feasible step
-                break
-            capped = capped or kkt > KKT_TOL
-            z[:i_P] = out[:i_P]
-            now = time.perf_counter()
-            self.last_iter_ms = (now - ti) * 1e3
-            if n_iter > 1 and dmax <= self.tol:
-                status = "converged"
-                break
-            # do not start an iteration predicted to end past the budget (there is none to
-            # skip after the last: an RTI step that took long stays "rti")
-            if it < n_iter and (now - t0) * 1e3 + self.last_iter_ms > budget:
-                status = "capped"
-                break
+        # the accepted iterate: `out` (the last iteration's answer), or `z` when the next
+        # iteration was started from it (only then is out copied to z) and then rejected
+        res, saved = None, None
+        try:
+            while it < n_iter:
+                ti = time.perf_counter()
+                if self.linearize is not None:
+                    self._linearisation(z[:nw], P, rt.L)
+                it += 1
+                # qpOASES reports its iteration / CPU-time cap as a failed evaluation
+                if not rt.iterate() or (inject == "qp_failure" and it == 1):
+                    finite = False
+                else:
+                    kkt, dmax, prim = out[-3:].tolist()
+                    finite = math.isfinite(kkt) and math.isfinite(dmax) and math.isfinite(prim)
+                if not finite or prim > FEAS_TOL:
+                    if it == 1:
+                        return w0, lam_x0, lam_g0, "qp_failed", False, it
+                    status = "capped"  # keep the last accepted iterate: the best feasible step
+                    break
+                capped = capped or kkt > KKT_TOL
+                res = out
+                now = time.perf_counter()
+                self.last_iter_ms = (now - ti) * 1e3
+                if n_iter > 1 and dmax <= self.tol:
+                    status = "converged"
+                    break
+                # do not start an iteration predicted to end past the budget (there is none to
+                # skip after the last: an RTI step that took long stays "rti")
+                if it < n_iter and (now - t0) * 1e3 + self.last_iter_ms > budget:
+                    status = "capped"
+                    break
+                if it < n_iter:  # the next iteration starts from this one
+                    if in_place and saved is None:
+                        saved = z[:i_P].copy()
+                    z[:i_P] = out[:i_P]
+                    res = z
+        finally:
+            if res is z:  # the answer is handed over in out
+                out[:i_P] = z[:i_P]
+                res = out
+            if saved is not None:  # and the caller's warm start is back in place
+                z[:i_P] = saved
+        if res is None:  # no iteration (max_iter 0): the input as it is
+            res = z
         if n_iter == 1 and status == "max_iter":
             status = "rti"
         if capped and status in ("rti", "converged"):
             status = "qp_capped"
         ok = status in ("converged", "rti", "capped", "qp_capped", "max_iter")
         if packed:
-            return z[:i_P], None, None, status, ok, it
-        return z[:nw].copy(), z[nw:i_g].copy(), z[i_g:i_P].copy(), status, ok, it
+            return res[:i_P], None, None, status, ok, it
+        return res[:nw].copy(), res[nw:i_g].copy(), res[i_g:i_P].copy(), status, ok, it
 
     def __repr__(self) -> str:
         return (f"StructuredSQP(condensing={self.condensing!r}, qpsol={self.qpsol!r}, "
@@ -1100,6 +1131,10 @@ class _Runtime:
     of one being the inputs of the next, so a step crosses from Python to C three times with no
     conversion (a plain ``Function`` call converts every argument: ~0.3 ms of the 2-D RTI step).
     Shared by the views of :meth:`StructuredSQP.with_iterations`.
+
+    :attr:`inputs` are the views ``(wl, P, x̃0)`` of the iteration input ``z``
+    (``[w, lam_x, lam_g]``, the parameters, the initial state) that a caller may fill in place
+    (see :meth:`StructuredSQP.solve`).
     """
 
     def __init__(self, sqp: StructuredSQP) -> None:
@@ -1107,6 +1142,7 @@ class _Runtime:
         data, post = sqp._data, sqp._post
         tr = sqp.tr
         self.z = np.zeros(data.nnz_in(0))
+        self.inputs = self.input_views(self.z, tr)
         self.L = np.zeros((sqp.nL, tr.ocp.N), order="F")  # column-major, as CasADi stores it
         self.qp_args = [np.zeros(data.nnz_out(i)) for i in range(9)]  # h g a lba uba lbx ubx ..
         self._data_buf, self._data = data.buffer()
@@ -1125,6 +1161,12 @@ class _Runtime:
                                *self.qp_res]):
             self._post_buf.set_arg(i, memoryview(a))
         self._post_buf.set_res(0, memoryview(self.out))
+
+    @staticmethod
+    def input_views(z: np.ndarray, tr: Transcription) -> tuple[np.ndarray, ...]:
+        """The views ``(wl, P, x̃0)`` of the iteration input ``z``."""
+        i_P = 2 * tr.nw + tr.ng
+        return z[:i_P], z[i_P:i_P + tr.nP], z[i_P + tr.nP:]
 
     def new_qp(self) -> None:
         """A fresh QP solver instance (no hot-start memory) on the same buffers; nothing to do
@@ -1198,6 +1240,7 @@ class _DaqpRuntime:
         nV, nA = sqp._sp[0].size1(), sqp._sp[1].size1()
         self.nV, self.nA = nV, nA
         self.z = np.zeros(2 * tr.nw + tr.ng + tr.nP + tr.nxa)
+        self.inputs = _Runtime.input_views(self.z, tr)
         self.L = np.zeros((sqp.nL, tr.ocp.N), order="F")
         cspec = sqp._cspec
         if cspec is None:
