@@ -23,10 +23,16 @@ Condensing (``G_k = ∂Δx̃_k/∂V``, block ``b(k)`` of stage ``k``, ``E_k`` it
 
 in O(N nx² nV) with ``nV = nb nu + nbs ns`` (input blocks, then slack blocks; the slacks
 enter neither the dynamics nor ``S_k``, so ``G_k`` and ``Λ_k`` have input columns only, and
-``G_k`` only those of the blocks up to ``b(k−1)``; zeros are skipped). The generated code of the
+``G_k`` only those of the blocks up to ``b(k−1)``; zeros are skipped). ``G_k`` and ``Λ_k`` are
+stored transposed, one row per column of ``V``: every product is then one of a single kernel
+with the many columns of ``V`` down its vector registers and a stage matrix (or its transpose,
+by strides) on the other side, no transposed copy of ``A_k``; the state bounds' rows are
+columns of ``G_kᵀ``. Zero blocks found in the stage data (``Q_k``'s coupling of the augmented
+previous input with the model's states, ``S_k``'s on the model's states, ``D_x``'s edge
+columns) are left out of the sums: those terms are exact zeros. The generated code of the
 same recursion as SX is straight-line: ~3·10⁵ instructions for a 3-D crane's 11 blocks, past
 what gcc compiles in reasonable time, and new for every change of a weight; this source is
-~150 lines and serves every problem.
+~350 lines and serves every problem.
 
 DAQP (the dense QP's solver) is called through its C API from the same library
 (:data:`DAQP_SOURCE`, :class:`DaqpWorkspace`): one :mod:`ctypes` call condenses (blocked problems)
@@ -73,35 +79,40 @@ static double clipb(double v) { return v > INFB ? INFB : (v < -INFB ? -INFB : v)
 #define MPC_CLONES
 #endif
 
-/* O[:, j] += M X[:, j], j < n: M (m, k) column-major with leading dimension ldm, X (k, n) with
-   leading dimension ldx, O (m, n) with leading dimension ldo. Blocks of 8 rows x 4 columns of O
-   summed in vector registers over c (GCC's vector types; each load of M serves four columns, the
-   sum over c in the same order as one column at a time; the rows left in blocks of 4 and 2 rows,
-   then single ones: Q_k G_k's 10 rows); the columns left one at a time, in
-   blocks of 8 and 4 rows summed in registers likewise (independent sums: vectorised, where dot
-   products would chain their additions). On the 8-link chain twin's 38 states a
-   column-at-a-time loop alone, reloading and storing O at every c, made the condensing 2.6 ms
-   CPU per step (1.5 ms so, load 2) */
+/* O[:, j] (+)= M X[:, j], j < n: M (m, k) column-major with leading dimension ldm, X (k, n) with
+   X[c, j] at X[c xs + j xj] (xs = 1, xj its leading dimension for a column-major X; xs its
+   leading dimension, xj = 1 for the transpose of one), O (m, n) with leading dimension ldo;
+   acc = 0 writes O = M X (O not read). Blocks of 4 columns of O, then a pair, then a single one,
+   each down the rows in blocks of 8 rows summed in vector registers over c (GCC's vector types;
+   each load of M serves every column of the block), then 4, 2 and a single one (its columns'
+   sums as one vector: as scalars gcc vectorised their products alone, without the multiply-add
+   of the other paths). Every entry is one chain of multiply-adds in the order of c whichever
+   block it falls in, from O (or from 0 with acc = 0): the same numbers as a column-at-a-time
+   loop. The condensing calls it with the rows running over the QP's variables (see
+   mpc_condense) and a stage matrix, or its transpose, as X. On the 8-link chain twin's 38
+   states a column-at-a-time loop alone, reloading and storing O at every c, made the
+   condensing 2.6 ms CPU per step (1.5 ms so, load 2) */
 typedef double mpc_v4d __attribute__((vector_size(32), aligned(8)));
 typedef double mpc_v2d __attribute__((vector_size(16), aligned(8)));
+#define MPC_LD(T, p) (acc ? *(T *)(p) : (T){0})
 MPC_CLONES
-static void gemm_acc(int m, int n, int k, const double *M, int ldm, const double *X, int ldx,
-                     double *O, int ldo)
+static void gemm_acc(int m, int n, int k, const double *M, int ldm, const double *X, int xs,
+                     int xj, double *O, int ldo, int acc)
 {
+    const size_t s1 = (size_t)xj, s2 = 2 * s1, s3 = 3 * s1;
     int j = 0, c, r;
-    const int m8 = m - m % 8;
-    for (; m8 && j + 4 <= n; j += 4) {
-        const double *X0 = X + (size_t)j * ldx, *X1 = X0 + ldx, *X2 = X1 + ldx, *X3 = X2 + ldx;
+    for (; j + 4 <= n; j += 4) {
+        const double *Xj = X + (size_t)j * xj, *px;
         double *O0 = O + (size_t)j * ldo, *O1 = O0 + ldo, *O2 = O1 + ldo, *O3 = O2 + ldo;
-        for (r = 0; r < m8; r += 8) {
-            mpc_v4d a0 = *(mpc_v4d *)(O0 + r), a1 = *(mpc_v4d *)(O0 + r + 4);
-            mpc_v4d b0 = *(mpc_v4d *)(O1 + r), b1 = *(mpc_v4d *)(O1 + r + 4);
-            mpc_v4d c0 = *(mpc_v4d *)(O2 + r), c1 = *(mpc_v4d *)(O2 + r + 4);
-            mpc_v4d d0 = *(mpc_v4d *)(O3 + r), d1 = *(mpc_v4d *)(O3 + r + 4);
-            for (c = 0; c < k; c++) {
+        for (r = 0; r + 8 <= m; r += 8) {
+            mpc_v4d a0 = MPC_LD(mpc_v4d, O0 + r), a1 = MPC_LD(mpc_v4d, O0 + r + 4);
+            mpc_v4d b0 = MPC_LD(mpc_v4d, O1 + r), b1 = MPC_LD(mpc_v4d, O1 + r + 4);
+            mpc_v4d c0 = MPC_LD(mpc_v4d, O2 + r), c1 = MPC_LD(mpc_v4d, O2 + r + 4);
+            mpc_v4d d0 = MPC_LD(mpc_v4d, O3 + r), d1 = MPC_LD(mpc_v4d, O3 + r + 4);
+            for (c = 0, px = Xj; c < k; c++, px += xs) {
                 const double *Mc = M + (size_t)c * ldm + r;
                 const mpc_v4d m0 = *(const mpc_v4d *)Mc, m1 = *(const mpc_v4d *)(Mc + 4);
-                const double x0 = X0[c], x1 = X1[c], x2 = X2[c], x3 = X3[c];
+                const double x0 = px[0], x1 = px[s1], x2 = px[s2], x3 = px[s3];
                 a0 += m0 * x0; a1 += m1 * x0; b0 += m0 * x1; b1 += m1 * x1;
                 c0 += m0 * x2; c1 += m1 * x2; d0 += m0 * x3; d1 += m1 * x3;
             }
@@ -110,67 +121,112 @@ static void gemm_acc(int m, int n, int k, const double *M, int ldm, const double
             *(mpc_v4d *)(O2 + r) = c0; *(mpc_v4d *)(O2 + r + 4) = c1;
             *(mpc_v4d *)(O3 + r) = d0; *(mpc_v4d *)(O3 + r + 4) = d1;
         }
-        r = m8;
-        if (r + 4 <= m) { /* a block of 4 rows, then single rows */
-            mpc_v4d a0 = *(mpc_v4d *)(O0 + r), b0 = *(mpc_v4d *)(O1 + r);
-            mpc_v4d c0 = *(mpc_v4d *)(O2 + r), d0 = *(mpc_v4d *)(O3 + r);
-            for (c = 0; c < k; c++) {
+        if (r + 4 <= m) {
+            mpc_v4d a0 = MPC_LD(mpc_v4d, O0 + r), b0 = MPC_LD(mpc_v4d, O1 + r);
+            mpc_v4d c0 = MPC_LD(mpc_v4d, O2 + r), d0 = MPC_LD(mpc_v4d, O3 + r);
+            for (c = 0, px = Xj; c < k; c++, px += xs) {
                 const mpc_v4d m0 = *(const mpc_v4d *)(M + (size_t)c * ldm + r);
-                a0 += m0 * X0[c]; b0 += m0 * X1[c]; c0 += m0 * X2[c]; d0 += m0 * X3[c];
+                a0 += m0 * px[0]; b0 += m0 * px[s1]; c0 += m0 * px[s2]; d0 += m0 * px[s3];
             }
             *(mpc_v4d *)(O0 + r) = a0; *(mpc_v4d *)(O1 + r) = b0;
             *(mpc_v4d *)(O2 + r) = c0; *(mpc_v4d *)(O3 + r) = d0;
             r += 4;
         }
-        if (r + 2 <= m) { /* a pair of rows (the augmented previous input of Q_k G_k) */
-            mpc_v2d a0 = *(mpc_v2d *)(O0 + r), b0 = *(mpc_v2d *)(O1 + r);
-            mpc_v2d c0 = *(mpc_v2d *)(O2 + r), d0 = *(mpc_v2d *)(O3 + r);
-            for (c = 0; c < k; c++) {
+        if (r + 2 <= m) {
+            mpc_v2d a0 = MPC_LD(mpc_v2d, O0 + r), b0 = MPC_LD(mpc_v2d, O1 + r);
+            mpc_v2d c0 = MPC_LD(mpc_v2d, O2 + r), d0 = MPC_LD(mpc_v2d, O3 + r);
+            for (c = 0, px = Xj; c < k; c++, px += xs) {
                 const mpc_v2d m0 = *(const mpc_v2d *)(M + (size_t)c * ldm + r);
-                a0 += m0 * X0[c]; b0 += m0 * X1[c]; c0 += m0 * X2[c]; d0 += m0 * X3[c];
+                a0 += m0 * px[0]; b0 += m0 * px[s1]; c0 += m0 * px[s2]; d0 += m0 * px[s3];
             }
             *(mpc_v2d *)(O0 + r) = a0; *(mpc_v2d *)(O1 + r) = b0;
             *(mpc_v2d *)(O2 + r) = c0; *(mpc_v2d *)(O3 + r) = d0;
             r += 2;
         }
-        for (; r < m; r++) {
-            double a = O0[r], b = O1[r], e = O2[r], f = O3[r];
-            for (c = 0; c < k; c++) {
-                const double mc = M[(size_t)c * ldm + r];
-                a += mc * X0[c]; b += mc * X1[c]; e += mc * X2[c]; f += mc * X3[c];
-            }
-            O0[r] = a; O1[r] = b; O2[r] = e; O3[r] = f;
+        if (r < m) {
+            mpc_v4d a0 = {0, 0, 0, 0};
+            if (acc) a0 = (mpc_v4d){O0[r], O1[r], O2[r], O3[r]};
+            for (c = 0, px = Xj; c < k; c++, px += xs)
+                a0 += M[(size_t)c * ldm + r] * (mpc_v4d){px[0], px[s1], px[s2], px[s3]};
+            O0[r] = a0[0]; O1[r] = a0[1]; O2[r] = a0[2]; O3[r] = a0[3];
         }
     }
-    /* the columns left (a vector, or the last of a column count not a multiple of 4): blocks of
-       8 and 4 rows summed in registers over c, then single rows (the same sum per entry as
-       above; a loop down each column of M, storing O at every c, took ~0.06M instructions of
-       the shipyard gantry's step for its e_k, mu_k products) */
-    for (; j < n; j++) {
-        const double *Xj = X + (size_t)j * ldx;
-        double *Oj = O + (size_t)j * ldo;
+    if (j + 2 <= n) { /* a pair of columns (B_k's inputs, S_k's) */
+        const double *Xj = X + (size_t)j * xj, *px;
+        double *O0 = O + (size_t)j * ldo, *O1 = O0 + ldo;
         for (r = 0; r + 8 <= m; r += 8) {
-            mpc_v4d a0 = *(mpc_v4d *)(Oj + r), a1 = *(mpc_v4d *)(Oj + r + 4);
-            for (c = 0; c < k; c++) {
-                const double *Mc = M + (size_t)c * ldm + r, xc = Xj[c];
-                a0 += *(const mpc_v4d *)Mc * xc;
-                a1 += *(const mpc_v4d *)(Mc + 4) * xc;
+            mpc_v4d a0 = MPC_LD(mpc_v4d, O0 + r), a1 = MPC_LD(mpc_v4d, O0 + r + 4);
+            mpc_v4d b0 = MPC_LD(mpc_v4d, O1 + r), b1 = MPC_LD(mpc_v4d, O1 + r + 4);
+            for (c = 0, px = Xj; c < k; c++, px += xs) {
+                const double *Mc = M + (size_t)c * ldm + r;
+                const mpc_v4d m0 = *(const mpc_v4d *)Mc, m1 = *(const mpc_v4d *)(Mc + 4);
+                const double x0 = px[0], x1 = px[s1];
+                a0 += m0 * x0; a1 += m1 * x0; b0 += m0 * x1; b1 += m1 * x1;
             }
-            *(mpc_v4d *)(Oj + r) = a0; *(mpc_v4d *)(Oj + r + 4) = a1;
+            *(mpc_v4d *)(O0 + r) = a0; *(mpc_v4d *)(O0 + r + 4) = a1;
+            *(mpc_v4d *)(O1 + r) = b0; *(mpc_v4d *)(O1 + r + 4) = b1;
         }
         if (r + 4 <= m) {
-            mpc_v4d a0 = *(mpc_v4d *)(Oj + r);
-            for (c = 0; c < k; c++) a0 += *(const mpc_v4d *)(M + (size_t)c * ldm + r) * Xj[c];
-            *(mpc_v4d *)(Oj + r) = a0;
+            mpc_v4d a0 = MPC_LD(mpc_v4d, O0 + r), b0 = MPC_LD(mpc_v4d, O1 + r);
+            for (c = 0, px = Xj; c < k; c++, px += xs) {
+                const mpc_v4d m0 = *(const mpc_v4d *)(M + (size_t)c * ldm + r);
+                a0 += m0 * px[0]; b0 += m0 * px[s1];
+            }
+            *(mpc_v4d *)(O0 + r) = a0; *(mpc_v4d *)(O1 + r) = b0;
             r += 4;
         }
-        for (; r < m; r++) {
-            double a = Oj[r];
-            for (c = 0; c < k; c++) a += M[(size_t)c * ldm + r] * Xj[c];
-            Oj[r] = a;
+        if (r + 2 <= m) {
+            mpc_v2d a0 = MPC_LD(mpc_v2d, O0 + r), b0 = MPC_LD(mpc_v2d, O1 + r);
+            for (c = 0, px = Xj; c < k; c++, px += xs) {
+                const mpc_v2d m0 = *(const mpc_v2d *)(M + (size_t)c * ldm + r);
+                a0 += m0 * px[0]; b0 += m0 * px[s1];
+            }
+            *(mpc_v2d *)(O0 + r) = a0; *(mpc_v2d *)(O1 + r) = b0;
+            r += 2;
+        }
+        if (r < m) {
+            mpc_v2d a0 = {0, 0};
+            if (acc) a0 = (mpc_v2d){O0[r], O1[r]};
+            for (c = 0, px = Xj; c < k; c++, px += xs)
+                a0 += M[(size_t)c * ldm + r] * (mpc_v2d){px[0], px[s1]};
+            O0[r] = a0[0]; O1[r] = a0[1];
+        }
+        j += 2;
+    }
+    if (j < n) { /* the last column: a vector, or an odd column count */
+        const double *Xj = X + (size_t)j * xj, *px;
+        double *O0 = O + (size_t)j * ldo;
+        for (r = 0; r + 8 <= m; r += 8) {
+            mpc_v4d a0 = MPC_LD(mpc_v4d, O0 + r), a1 = MPC_LD(mpc_v4d, O0 + r + 4);
+            for (c = 0, px = Xj; c < k; c++, px += xs) {
+                const double *Mc = M + (size_t)c * ldm + r, x0 = *px;
+                a0 += *(const mpc_v4d *)Mc * x0;
+                a1 += *(const mpc_v4d *)(Mc + 4) * x0;
+            }
+            *(mpc_v4d *)(O0 + r) = a0; *(mpc_v4d *)(O0 + r + 4) = a1;
+        }
+        if (r + 4 <= m) {
+            mpc_v4d a0 = MPC_LD(mpc_v4d, O0 + r);
+            for (c = 0, px = Xj; c < k; c++, px += xs)
+                a0 += *(const mpc_v4d *)(M + (size_t)c * ldm + r) * *px;
+            *(mpc_v4d *)(O0 + r) = a0;
+            r += 4;
+        }
+        if (r + 2 <= m) {
+            mpc_v2d a0 = MPC_LD(mpc_v2d, O0 + r);
+            for (c = 0, px = Xj; c < k; c++, px += xs)
+                a0 += *(const mpc_v2d *)(M + (size_t)c * ldm + r) * *px;
+            *(mpc_v2d *)(O0 + r) = a0;
+            r += 2;
+        }
+        if (r < m) {
+            double a = acc ? O0[r] : 0;
+            for (c = 0, px = Xj; c < k; c++, px += xs) a += M[(size_t)c * ldm + r] * *px;
+            O0[r] = a;
         }
     }
 }
+#undef MPC_LD
 
 /* the tail of a dot product of length len past its whole blocks of 4 (i = len & ~3, at most 3
    terms, in order), written out: as a loop gcc vectorised it again, ~20 instructions for 2 terms */
@@ -193,37 +249,71 @@ static inline double dot4(const double *a, const double *b, int len)
     return (s0 + s[1]) + (s[2] + s[3]);
 }
 
-/* O[a, j] += sum_c P[c, a] X[c, j] for a < m, j < n: P (k, m) and X (k, n) column-major with
-   leading dimensions ldp and ldx, O (m, n) with ldo; each entry a dot product of two contiguous
-   columns (dot4's sums), two rows of O at a time sharing the loads of X. For the few rows of an
-   input block (B_kᵀ Λ_{k+1}, S_k G_k): gemm_acc's column-at-a-time loop over 2 rows ran scalar
-   there, ~0.28M of the shipyard gantry's 1.9M instructions per step (callgrind) */
-MPC_CLONES
-static void gemm_tn_acc(int m, int n, int k, const double *P, int ldp, const double *X,
-                        int ldx, double *O, int ldo)
+/* o[r s] += v[r], r < n: a column added to a row of a matrix of leading dimension s */
+static void add_column(int n, const double *v, double *o, int s)
 {
-    const int k4 = k & ~3;
-    int j, a = 0, c;
-    for (; a + 2 <= m; a += 2) {
-        const double *P0 = P + (size_t)a * ldp, *P1 = P0 + ldp;
-        for (j = 0; j < n; j++) {
-            const double *Xj = X + (size_t)j * ldx;
-            mpc_v4d s0 = {0, 0, 0, 0}, s1 = {0, 0, 0, 0};
-            for (c = 0; c < k4; c += 4) {
-                const mpc_v4d x = *(const mpc_v4d *)(Xj + c);
-                s0 += *(const mpc_v4d *)(P0 + c) * x;
-                s1 += *(const mpc_v4d *)(P1 + c) * x;
-            }
-            double t0 = s0[0], t1 = s1[0];
-            MPC_TAIL(t0, P0, Xj, k4, k);
-            MPC_TAIL(t1, P1, Xj, k4, k);
-            O[a + (size_t)j * ldo] += (t0 + s0[1]) + (s0[2] + s0[3]);
-            O[a + 1 + (size_t)j * ldo] += (t1 + s1[1]) + (s1[2] + s1[3]);
+    for (int r = 0; r < n; r++, o += s) *o += v[r];
+}
+
+/* o[c] += sum_r A[r, c] v[r] for r, c < n (A column-major, leading dimension lda): each a chain
+   of multiply-adds in the order of r, as gemm_acc's (not vectorised: gcc's in-order vector
+   reduction multiplies and adds apart); 0.16M instructions of the shipyard gantry's step as
+   gemm_acc's single-row path, which packs four entries of X per term */
+MPC_CLONES __attribute__((optimize("no-tree-vectorize")))
+static void gemv_t(int n, const double *A, int lda, const double *v, double *o)
+{
+    int c = 0, r;
+    for (; c + 4 <= n; c += 4) { /* four chains sharing the loads of v */
+        const double *A0 = A + (size_t)c * lda, *A1 = A0 + lda, *A2 = A1 + lda, *A3 = A2 + lda;
+        double s0 = o[c], s1 = o[c + 1], s2 = o[c + 2], s3 = o[c + 3];
+        for (r = 0; r < n; r++) {
+            const double vr = v[r];
+            s0 += A0[r] * vr; s1 += A1[r] * vr; s2 += A2[r] * vr; s3 += A3[r] * vr;
         }
+        o[c] = s0; o[c + 1] = s1; o[c + 2] = s2; o[c + 3] = s3;
     }
-    for (; a < m; a++)
-        for (j = 0; j < n; j++)
-            O[a + (size_t)j * ldo] += dot4(P + (size_t)a * ldp, X + (size_t)j * ldx, k);
+    for (; c < n; c++) {
+        const double *Ac = A + (size_t)c * lda;
+        double s = o[c];
+        for (r = 0; r < n; r++) s += Ac[r] * v[r];
+        o[c] = s;
+    }
+}
+
+/* 1 when Q (nx x nx, column-major, symmetric) couples none of the states below nxd with one
+   from nxd on (the shipped cranes' Q_k: the augmented previous input is weighted on its own) */
+static int splits(const double *Q, int nx, int nxd)
+{
+    int r, c, nz = 0;
+    for (c = nxd; c < nx; c++)
+        for (r = 0; r < nxd; r++) nz |= Q[r + (size_t)c * nx] != 0.0;
+    return !nz;
+}
+
+/* O[j, :] (+)= G[j, :] Q for j < ng (G and O with leading dimension ldg, Q nx x nx symmetric)
+   and o (+)= Q e (e, o of nx): G's columns from nxd on (the augmented states) are zero outside
+   its rows pb..pb+nu-1 (the last input block they follow), so a Q that splits (qs, splits())
+   is two products, the second on those nu rows alone; the terms left out are zeros: the same
+   numbers */
+static void gq(int ng, int nx, int nxd, int nu, int pb, int qs, const double *Q,
+               const double *G, int ldg, double *O, int acc, const double *e, double *o)
+{
+    int c;
+    if (!qs) {
+        if (ng) gemm_acc(ng, nx, nx, G, ldg, Q, 1, nx, O, ldg, acc);
+        gemm_acc(nx, 1, nx, Q, nx, e, 1, nx, o, nx, 1);
+        return;
+    }
+    if (ng) gemm_acc(ng, nxd, nxd, G, ldg, Q, 1, nx, O, ldg, acc);
+    gemm_acc(nxd, 1, nxd, Q, nx, e, 1, nx, o, nx, 1);
+    if (nxd == nx) return;
+    const double *Q2 = Q + nxd + (size_t)nxd * nx;
+    if (!acc)
+        for (c = nxd; c < nx; c++) memset(O + (size_t)c * ldg, 0, sizeof(double) * (size_t)ng);
+    if (ng)
+        gemm_acc(nu, nx - nxd, nx - nxd, G + pb + (size_t)nxd * ldg, ldg, Q2, 1, nx,
+                 O + pb + (size_t)nxd * ldg, ldg, 1);
+    gemm_acc(nx - nxd, 1, nx - nxd, Q2, nx, e + nxd, 1, nx, o + nxd, nx, 1);
 }
 
 /* p: pointers, see mpc/nmpc/condensing.py (CondensedQP._pointers) */
@@ -233,10 +323,8 @@ int mpc_condense(void **p)
     const int N = d[0], nx = d[1], nv = d[2], nc = d[4], nf = d[5], nV = d[6], ns = d[8];
     const int nrow = d[7], nu = d[11], nUc = d[12]; /* inputs of v_k, input columns of V */
     /* the states A_k acts on: A_k's other rows and columns are zero (the augmented previous
-       input u_{k-1} enters no dynamics and follows from B_k alone), rounded up to whole blocks
-       of 4 rows of gemm_acc (its leftover rows run one at a time: 10 of the 4-rope block's 12
-       states were slower than 12) */
-    const int nxd = d[3] > 0 && ((d[3] + 3) & ~3) < nx ? (d[3] + 3) & ~3 : nx;
+       input u_{k-1} enters no dynamics and follows from B_k alone) */
+    const int nxd = d[3] > 0 && d[3] < nx ? d[3] : nx;
     const int *ublk = (const int *)p[1], *fin = (const int *)p[2], *lamidx = (const int *)p[3];
     const int *scol = (const int *)p[24]; /* column of stage k's first slack */
     const double *st = (const double *)p[4], *term = (const double *)p[5];
@@ -248,94 +336,104 @@ int mpc_condense(void **p)
     double *H = (double *)p[17], *g = (double *)p[18], *A = (double *)p[19];
     double *bu = (double *)p[20], *bl = (double *)p[21];
     int *sense = (int *)p[22];
+    double *Ts = (double *)p[23], *cv = (double *)p[25]; /* S_kᵀ's input columns, row constants */
     const int ix0 = d[9], iw0 = d[10];
     const int oB = nx * nx, ob = oB + nx * nv, oQ = ob + nx, oS = oQ + nx * nx;
     const int oR = oS + nv * nx, oq = oR + nv * nv, orr = oq + nx, oDx = orr + nv;
     const int oDv = oDx + nc * nx, oc = oDv + nc * nv, oxf = oc + nc, olv = oxf + nf;
     const int ouv = olv + nv;
-    const int gs = nx * nUc; /* one G_k: the slacks do not enter the dynamics */
-    double *Ta = (double *)p[23], *Ts = Ta + nx * nx; /* A_kᵀ, S_kᵀ */
-    int k, i, j, r, c, a;
-#define COL(k, a) ((a) < nu ? ublk[k] * nu + (a) : scol[k] + (a) - nu)
-    /* forward: e_k and G_k */
+    const int gs = nx * nUc; /* one G_kᵀ: the slacks do not enter the dynamics */
+    int k, i, j, r, c, a, col[nv];
+    /* G_k and Λ_k are kept transposed (nUc x nx, column-major): every product below is one of
+       gemm_acc with the QP's columns as its rows and a stage matrix, or its transpose, as X;
+       the state bounds' rows are columns of G_kᵀ, and H gets its input blocks' columns */
+    /* forward: e_k and G_{k+1}ᵀ = G_kᵀ A_kᵀ + E_kᵀ B_kᵀ (only the rows of the blocks up to
+       b(k) are written, the only ones read) */
     for (r = 0; r < nx; r++) E[r] = z[ix0 + r] - z[iw0 + r];
-    memset(G, 0, sizeof(double) * (size_t)gs);
-    int ncol = 0; /* nonzero columns of G_k */
+    int ncol = 0; /* rows of G_kᵀ (columns of V) written */
     for (k = 0; k < N; k++) {
         const double *Ak = st + (size_t)k * ns, *Bk = Ak + oB, *bk = Ak + ob;
         const double *Gk = G + (size_t)k * gs, *ek = E + (size_t)k * nx;
         double *Gn = G + (size_t)(k + 1) * gs, *en = E + (size_t)(k + 1) * nx;
-        memset(Gn, 0, sizeof(double) * (size_t)gs);
+        const int off = ublk[k] * nu, ncn = off + nu;
         for (r = 0; r < nx; r++) en[r] = bk[r];
         /* A_k's leading nxd x nxd block */
-        gemm_acc(nxd, ncol, nxd, Ak, nx, Gk, nx, Gn, nx);
-        gemm_acc(nxd, 1, nxd, Ak, nx, ek, nx, en, nx);
-        for (a = 0; a < nu; a++)
-            for (r = 0; r < nx; r++) Gn[r + (ublk[k] * nu + a) * nx] += Bk[r + a * nx];
-        ncol = (ublk[k] + 1) * nu;
+        gemm_acc(nxd, 1, nxd, Ak, nx, ek, 1, nx, en, nx, 1);
+        if (ncol) gemm_acc(ncol, nxd, nxd, Gk, nUc, Ak, nx, 1, Gn, nUc, 0);
+        for (r = 0; r < nx; r++)
+            for (j = r < nxd ? ncol : 0; j < ncn; j++) Gn[j + (size_t)r * nUc] = 0.0;
+        for (a = 0; a < nu; a++) add_column(nx, Bk + a * nx, Gn + off + a, nUc);
+        ncol = ncn;
     }
-    /* backward: Λ, μ, H, g */
+    /* backward: Λ, μ, H, g (H's input columns of block b(k) from stage k; the lower triangle is
+       mirrored below) */
     const double *QN = term, *qN = term + nx * nx;
-    const double *GN = G + (size_t)N * gs, *eN = E + (size_t)N * nx;
-    memset(Lam, 0, sizeof(double) * (size_t)gs);
     for (r = 0; r < nx; r++) mu[r] = qN[r];
-    gemm_acc(nx, nUc, nx, QN, nx, GN, nx, Lam, nx);
-    gemm_acc(nx, 1, nx, QN, nx, eN, nx, mu, nx);
+    gq(nUc, nx, nxd, nu, ublk[N - 1] * nu, splits(QN, nx, nxd), QN, G + (size_t)N * gs, nUc,
+       Lam, 0, E + (size_t)N * nx, mu);
     memset(H, 0, sizeof(double) * (size_t)nV * nV);
     memset(g, 0, sizeof(double) * (size_t)nV);
     for (k = N - 1; k >= 0; k--) {
         const double *Ak = st + (size_t)k * ns, *Bk = Ak + oB, *Qk = Ak + oQ, *Sk = Ak + oS;
         const double *Rk = Ak + oR, *qk = Ak + oq, *rk = Ak + orr;
         const double *Gk = G + (size_t)k * gs, *ek = E + (size_t)k * nx;
-        /* only the input columns of the blocks up to b(k) are needed from here on: H's lower
-           triangle (its upper one is mirrored below), and Λ for the earlier stages */
+        /* only the input columns of the blocks up to b(k) are needed from here on */
         const int off = ublk[k] * nu, nck = k ? (ublk[k - 1] + 1) * nu : 0, nl = off + nu;
-        /* S_k's rows as columns (its slack rows are zero: B_kᵀ μ alone for a slack) */
+        const int pb = k ? ublk[k - 1] * nu : 0;
+        for (a = 0; a < nv; a++) col[a] = a < nu ? off + a : scol[k] + a - nu;
+        /* S_k's rows as columns (its slack rows are zero), and whether they reach the
+           dynamic states */
+        int sdyn = 0;
         for (a = 0; a < nu; a++)
-            for (r = 0; r < nx; r++) Ts[r + a * nx] = Sk[a + r * nv];
+            for (r = 0; r < nx; r++) {
+                const double s = Sk[a + r * nv];
+                Ts[r + a * nx] = s;
+                sdyn |= r < nxd && s != 0.0;
+            }
+        /* B_k's slack columns are zero: r_k alone for a slack */
         for (a = 0; a < nv; a++) {
-            double ga = rk[a] + dot4(Bk + a * nx, mu, nx);
-            if (a < nu) ga += dot4(Ts + a * nx, ek, nx);
-            g[COL(k, a)] += ga;
-            for (c = 0; c < nv; c++) H[COL(k, a) + (size_t)COL(k, c) * nV] += Rk[a + c * nv];
+            g[col[a]] += a < nu ? rk[a] + dot4(Bk + a * nx, mu, nx) + dot4(Ts + a * nx, ek, nx)
+                                : rk[a];
+            for (c = 0; c < nv; c++) H[col[a] + (size_t)col[c] * nV] += Rk[a + c * nv];
         }
-        /* H's input rows of b(k): += B_kᵀ Λ_{k+1} + S_k G_k */
-        gemm_tn_acc(nu, nl, nx, Bk, nx, Lam, nx, H + off, nV);
-        gemm_tn_acc(nu, nck, nx, Ts, nx, Gk, nx, H + off, nV);
-        /* Λ_k = A_kᵀ Λ_{k+1} + Q_k G_k + S_kᵀ E_k;  μ_k = A_kᵀ μ_{k+1} + Q_k e_k + q_k */
+        /* H's input columns of b(k), rows j < nl: += Λ_{k+1}ᵀ B_k + G_kᵀ S_kᵀ (G_kᵀ's augmented
+           columns only on the rows of b(k-1), see gq) */
+        gemm_acc(nl, nu, nx, Lam, nUc, Bk, 1, nx, H + (size_t)off * nV, nV, 1);
+        if (nck && sdyn)
+            gemm_acc(nck, nu, nx, Gk, nUc, Ts, 1, nx, H + (size_t)off * nV, nV, 1);
+        else if (nck && nxd < nx)
+            gemm_acc(nu, nu, nx - nxd, Gk + pb + (size_t)nxd * nUc, nUc, Ts + nxd, 1, nx,
+                     H + pb + (size_t)off * nV, nV, 1);
+        /* Λ_kᵀ = Λ_{k+1}ᵀ A_k + G_kᵀ Q_k + E_kᵀ S_k;  μ_k = A_kᵀ μ_{k+1} + Q_k e_k + q_k */
+        gemm_acc(nl, nxd, nxd, Lam, nUc, Ak, 1, nx, Lam2, nUc, 0);
+        for (c = nxd; c < nx; c++) memset(Lam2 + (size_t)c * nUc, 0, sizeof(double) * (size_t)nl);
         for (r = 0; r < nx; r++) mu2[r] = qk[r];
-        for (c = 0; c < nxd; c++)
-            for (r = 0; r < nxd; r++) Ta[c + r * nxd] = Ak[r + c * nx];
-        memset(Lam2, 0, sizeof(double) * (size_t)nx * nl);
-        gemm_acc(nxd, nl, nxd, Ta, nxd, Lam, nx, Lam2, nx);
-        gemm_acc(nxd, 1, nxd, Ta, nxd, mu, nx, mu2, nx);
-        /* + Q_k [G_k, e_k] */
-        gemm_acc(nx, nck, nx, Qk, nx, Gk, nx, Lam2, nx);
-        gemm_acc(nx, 1, nx, Qk, nx, ek, nx, mu2, nx);
-        for (a = 0; a < nu; a++)
-            for (r = 0; r < nx; r++) Lam2[r + (off + a) * nx] += Sk[a + r * nv];
+        gemv_t(nxd, Ak, nx, mu, mu2);
+        gq(nck, nx, nxd, nu, pb, splits(Qk, nx, nxd), Qk, Gk, nUc, Lam2, 1, ek, mu2);
+        for (a = 0; a < nu; a++) add_column(nx, Ts + a * nx, Lam2 + off + a, nUc);
         double *t = Lam; Lam = Lam2; Lam2 = t;
         t = mu; mu = mu2; mu2 = t;
     }
-    /* the input part's upper triangle from its lower one; inside a diagonal block, and where
+    /* the input part's lower triangle from its upper one; inside a diagonal block, and where
        slacks are involved (their entries are summed in both triangles), the mean of both */
     for (j = 0; j < nV; j++)
         for (i = j + 1; i < nV; i++) {
             double *lo = H + i + (size_t)j * nV, *up = H + j + (size_t)i * nV;
-            *up = i < nUc && i / nu != j / nu ? *lo : (*lo = 0.5 * (*lo + *up));
+            *lo = i < nUc && i / nu != j / nu ? *up : (*up = 0.5 * (*lo + *up));
         }
     /* simple bounds: per column the tightest of its stages */
     for (i = 0; i < nV; i++) { bl[i] = -INFB; bu[i] = INFB; }
     for (k = 0; k < N; k++) {
         const double *lv = st + (size_t)k * ns + olv, *uv = st + (size_t)k * ns + ouv;
         for (a = 0; a < nv; a++) {
-            const int col = COL(k, a);
-            if (lv[a] > bl[col]) bl[col] = lv[a];
-            if (uv[a] < bu[col]) bu[col] = uv[a];
+            const int cl = a < nu ? ublk[k] * nu + a : scol[k] + a - nu;
+            if (lv[a] > bl[cl]) bl[cl] = lv[a];
+            if (uv[a] < bu[cl]) bu[cl] = uv[a];
         }
     }
     for (i = 0; i < nV; i++) { bl[i] = clipb(bl[i]); bu[i] = clipb(bu[i]); }
-    /* general rows, row-major: [path and soft rows of k, bounded states of k+1] */
+    /* general rows, row-major (the columns of a column-major (nV, nrow) matrix): [path and soft
+       rows of k, bounded states of k+1] */
     int row = 0;
     for (k = 0; k < N; k++) {
         const double *sk = st + (size_t)k * ns, *Dx = sk + oDx, *Dv = sk + oDv, *ck = sk + oc;
@@ -343,31 +441,46 @@ int mpc_condense(void **p)
         const double *Gk = G + (size_t)k * gs, *ek = E + (size_t)k * nx;
         const double *Gn = G + (size_t)(k + 1) * gs, *en = E + (size_t)(k + 1) * nx;
         const int nck = k ? (ublk[k - 1] + 1) * nu : 0, ncn = (ublk[k] + 1) * nu;
-        for (r = 0; r < nc; r++, row++) {
-            double *Ar = A + (size_t)row * nV;
-            double c0 = ck[r];
-            memset(Ar, 0, sizeof(double) * (size_t)nV);
-            for (c = 0; c < nx; c++) {
-                const double dxc = Dx[r + c * nc];
-                if (dxc == 0.0) continue;
-                c0 += dxc * ek[c];
-                for (j = 0; j < nck; j++) Ar[j] += dxc * Gk[c + j * nx];
+        double *Ar = A + (size_t)row * nV;
+        if (nc) {
+            /* D_x,k's nonzero columns c0..c1-1 (the terms left out are zeros) */
+            int c0 = 0, c1 = nx;
+            for (; c0 < nx; c0++) {
+                for (r = 0; r < nc && Dx[r + c0 * nc] == 0.0; r++) {}
+                if (r < nc) break;
             }
-            for (a = 0; a < nv; a++) Ar[COL(k, a)] += Dv[r + a * nc];
-            bl[nV + row] = clipb(lbc[r] - c0);
-            bu[nV + row] = clipb(ubc[r] - c0);
+            for (; c1 > c0; c1--) {
+                for (r = 0; r < nc && Dx[r + (c1 - 1) * nc] == 0.0; r++) {}
+                if (r < nc) break;
+            }
+            for (a = 0; a < nv; a++) col[a] = a < nu ? ublk[k] * nu + a : scol[k] + a - nu;
+            for (r = 0; r < nc; r++) cv[r] = ck[r];
+            const int nk = c1 - c0, j0 = nk ? nck : 0;
+            if (nk) {
+                gemm_acc(nc, 1, nk, Dx + c0 * nc, nc, ek + c0, 1, nx, cv, nc, 1);
+                if (nck) gemm_acc(nck, nc, nk, Gk + (size_t)c0 * nUc, nUc, Dx + c0 * nc, nc, 1, Ar,
+                                  nV, 0);
+            }
+            for (r = 0; r < nc; r++) {
+                double *Arr = Ar + (size_t)r * nV;
+                for (j = j0; j < nV; j++) Arr[j] = 0.0;
+                for (a = 0; a < nv; a++) Arr[col[a]] += Dv[r + a * nc];
+                bl[nV + row + r] = clipb(lbc[r] - cv[r]);
+                bu[nV + row + r] = clipb(ubc[r] - cv[r]);
+            }
+            row += nc;
         }
         for (i = 0; i < nf; i++, row++) {
-            double *Ar = A + (size_t)row * nV;
             const int s = fin[i];
-            for (j = 0; j < ncn; j++) Ar[j] = Gn[s + j * nx];
+            const double *Gs = Gn + (size_t)s * nUc;
+            Ar = A + (size_t)row * nV;
+            for (j = 0; j < ncn; j++) Ar[j] = Gs[j];
             for (; j < nV; j++) Ar[j] = 0.0;
             const double c0 = xf[i] + en[s];
             bl[nV + row] = clipb(xlb[i] - c0);
             bu[nV + row] = clipb(xub[i] - c0);
         }
     }
-#undef COL
     /* DAQP's working set from the (shifted) multipliers: 1 upper, 3 lower, 0 inactive */
     for (i = 0; i < nV + nrow; i++) {
         const double l = lamidx[i] >= 0 ? z[lamidx[i]] : 0.0;
@@ -1554,7 +1667,9 @@ class CondensedQP:
 
     The slacks must not enter the dynamics nor couple with the state in the cost (``B_k``'s
     slack columns, ``S_k``'s slack rows zero), as in :class:`mpc.nmpc.transcription.
-    Transcription`: ``G_k`` and ``Λ_k`` then have input columns only.
+    Transcription`: ``G_k`` and ``Λ_k`` then have input columns only. ``Q_k`` and ``Q_N`` must be
+    symmetric (``2 C_xᵀC_x``): the condensing reads their columns for their rows. The input
+    blocks must not decrease over the stages.
     """
 
     def __init__(self, dims: tuple[int, ...], input_block, slack_column, fin, lamidx,
@@ -1567,6 +1682,9 @@ class CondensedQP:
         if nx_dynamic is not None and not 0 < nx_dynamic <= nx:
             raise ControllerError(f"condensing: nx_dynamic must be in 1..{nx}, got {nx_dynamic}")
         n_in = (int(np.max(input_block)) + 1) * nu
+        if np.any(np.diff(np.asarray(input_block)) < 0):
+            raise ControllerError("condensing: input_block must not decrease over the stages, "
+                                  f"got {np.asarray(input_block).tolist()}")
         ns = stage_layout(nx, nv, nc, nf)
         if stages.shape != (ns, N) or not stages.flags.f_contiguous:
             raise ControllerError(f"condensing: stage data must be ({ns}, {N}) column-major")
@@ -1580,8 +1698,8 @@ class CondensedQP:
                                for b in bounds),
             np.zeros((N + 1) * nx * n_in), np.zeros((N + 1) * nx), np.zeros(nx * n_in),
             np.zeros(nx * n_in), np.zeros(nx), np.zeros(nx), H, g, A, bu, bl, sense,
-            np.zeros(nx * nx + nx * nu),
-            np.ascontiguousarray(slack_column, dtype=np.intc)]
+            np.zeros(nx * nu),
+            np.ascontiguousarray(slack_column, dtype=np.intc), np.zeros(nc + 1)]
         for a in self._keep:
             if not a.flags.c_contiguous and not a.flags.f_contiguous:
                 raise ControllerError("condensing: arrays must be contiguous")
