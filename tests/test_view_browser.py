@@ -9,6 +9,7 @@ import re
 import shutil
 import subprocess
 import tempfile
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -42,6 +43,14 @@ def screenshot(url: str, name: str, budget_ms: int) -> np.ndarray:
     return np.asarray(Image.open(png).convert("RGB")).astype(int)
 
 
+def screenshots(url: str, shots: dict[str, int]) -> list[np.ndarray]:
+    """:func:`screenshot` of ``url`` for each ``name: budget_ms``, all at once: Chromium spends
+    its time waiting on the virtual-time budget, not on a core (1.8 s CPU in 6.6 s and 10.8 s
+    for 0.5 s and 2.5 s budgets, load ~3; both together 12.2 s)."""
+    with ThreadPoolExecutor(len(shots)) as pool:
+        return list(pool.map(lambda shot: screenshot(url, *shot), shots.items()))
+
+
 def gantry_pixels(img: np.ndarray) -> int:
     """Pixels of the gantry's orange (URDF rgba 0.85 0.55 0.1, shaded): red ≫ blue, r > g > b.
     meshcat's background is a blue-grey gradient, so a blank or error page has none."""
@@ -69,8 +78,7 @@ def test_static_replay_plays_offline(runs, tmp_path):
     # self-contained: the only URL in the page is the XHTML namespace string inside three.js
     assert set(re.findall(r"https?://[^\s\"'<>)]+", text)) <= {"http://www.w3.org/1999/xhtml"}
     assert not re.search(r"<(script|link|img)[^>]+(src|href)=", text)
-    first = screenshot(page.as_uri(), "static_t0.5", 500)
-    later = screenshot(page.as_uri(), "static_t2.5", 2500)
+    first, later = screenshots(page.as_uri(), {"static_t0.5": 500, "static_t2.5": 2500})
     assert gantry_pixels(first) > 500 and gantry_pixels(later) > 500
     assert changed_pixels(first, later) > 200  # the rope and hook moved
 
@@ -80,7 +88,6 @@ def test_live_viewer_draws_and_animates(runs):
     with MeshcatServer() as server:
         scene = CraneScene(server.visualizer(), crane, traj).load()
         set_animation(scene)
-        first = screenshot(server.web_url, "live_t1", 1000)
-        later = screenshot(server.web_url, "live_t3", 3000)
+        first, later = screenshots(server.web_url, {"live_t1": 1000, "live_t3": 3000})
     assert gantry_pixels(first) > 500 and gantry_pixels(later) > 500
     assert changed_pixels(first, later) > 200
