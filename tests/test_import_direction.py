@@ -7,6 +7,7 @@ import json
 import re
 import subprocess
 import sys
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import pytest
@@ -33,20 +34,30 @@ def _loaded(module: str) -> list[str]:
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
+@pytest.fixture(scope="module")
+def loaded() -> dict[str, list[str]]:
+    """:func:`_loaded` of every module the tests ask about, each in its own fresh interpreter,
+    two interpreters at a time (the 2-core machine's cores; the tests used to start them one
+    by one, ``mpc``'s twice); the slowest, the viewer's, first."""
+    modules = ["crane_pin.view", "mpc", *CORE]
+    with ThreadPoolExecutor(2) as pool:
+        return dict(zip(modules, pool.map(_loaded, modules)))
+
+
 @pytest.mark.parametrize("module", CORE)
-def test_core_never_imports_mpc_view_or_cli(module):
-    bad = [m for m in _loaded(module) if m.split(".")[0] == "mpc"
+def test_core_never_imports_mpc_view_or_cli(module, loaded):
+    bad = [m for m in loaded[module] if m.split(".")[0] == "mpc"
            or m.startswith(("crane_pin.view", "crane_pin.cli"))]
     assert not bad, f"{module} pulls in {bad}"
 
 
-def test_mpc_does_not_pull_python_control_or_matplotlib():
-    heavy = [m for m in _loaded("mpc") if m.split(".")[0] in ("control", "matplotlib")]
+def test_mpc_does_not_pull_python_control_or_matplotlib(loaded):
+    heavy = [m for m in loaded["mpc"] if m.split(".")[0] in ("control", "matplotlib")]
     assert not heavy, f"import mpc pulls in {heavy[:5]}"
 
 
-def test_mpc_never_imports_view_or_cli():
-    bad = [m for m in _loaded("mpc") if m.startswith(("crane_pin.view", "crane_pin.cli"))]
+def test_mpc_never_imports_view_or_cli(loaded):
+    bad = [m for m in loaded["mpc"] if m.startswith(("crane_pin.view", "crane_pin.cli"))]
     assert not bad, f"mpc pulls in {bad}"
 
 
@@ -80,8 +91,8 @@ def test_the_pattern_sees_import_module():
     assert [p.findall(text) != [] for p in _PATTERNS] == [True, True]
 
 
-def test_view_never_imports_mpc():
-    offenders = [m for m in _loaded("crane_pin.view") if m.split(".")[0] == "mpc"]
+def test_view_never_imports_mpc(loaded):
+    offenders = [m for m in loaded["crane_pin.view"] if m.split(".")[0] == "mpc"]
     assert not offenders, f"crane_pin.view pulls in {offenders}"
     pattern = re.compile(r"mpc\b")
     for path in sorted((REPO / "crane_pin" / "view").rglob("*.py")):
