@@ -96,7 +96,9 @@ def test_study_builds_each_controller_once_and_resets_it_per_run():
         built.append((name, crane.name, target, _Hold(crane, target)))
         return built[-1][-1]
 
-    rows = rope_study(speeds=(12.0, 16.0), duration=4.0, controllers=("none", "hold"),
+    # what is counted happens as a run starts (the build, simulate's reset, the row): 1 s, two
+    # control periods of _Hold, decides it as 4 s did (7.2 -> 2.9 s CPU)
+    rows = rope_study(speeds=(12.0, 16.0), duration=1.0, controllers=("none", "hold"),
                       controller_factory=factory)
     assert len(rows) == 5 * 2 * 2
     # Every case hangs its hook under the trolley at the origin: one target, one controller.
