@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from forked import fork_map, outcome
 from typer.testing import CliRunner
 
 from crane_pin.analysis.equilibrium import equilibrium
@@ -81,9 +82,7 @@ def test_multirope_reduced_model_state_and_hook_match_the_plant():
 
 # The chain runs the model ``auto`` picks for it (measured: 10 s CPU for the 45 s run on the
 # reduced pendulum, the RK4 plant at 25 ms steps; the earlier 460 s was the full twin).
-@pytest.mark.parametrize("name", ["shipyard_gantry_chain", "shipyard_gantry_2rope",
-                                  "shipyard_gantry_4rope"])
-def test_chain_and_multirope_mpc_arrive_at_their_target(name):
+def _arrives(name: str) -> None:
     crane = load(name)
     target = (6.0, 1.0)
     ctrl = CraneMPC(crane, target, forecast="persistence", max_wall_ms=np.inf,
@@ -104,10 +103,7 @@ def test_chain_and_multirope_mpc_arrive_at_their_target(name):
     assert traj.info["controller_stats"]["model_reason"] == summary_reason
 
 
-@pytest.mark.parametrize("name, direction", [("shipyard_gantry_2rope", 0.0),
-                                             ("shipyard_gantry_4rope", 0.0),
-                                             ("shipyard_gantry_4rope", 90.0)])
-def test_multirope_mpc_holds_the_hook_on_target_in_steady_wind(name, direction):
+def _holds(name: str, direction: float) -> None:
     """Started at rest in the plant's 12 m/s drag equilibrium and told to keep the hook where it
     hangs, the MPC (persistence forecast) keeps it within 1 cm: the reduced model's drag
     equilibrium, its twist in the cross wind (90°, 0.15 rad) and the sway reference ``θ_qs`` are
@@ -124,6 +120,38 @@ def test_multirope_mpc_holds_the_hook_on_target_in_steady_wind(name, direction):
     late = traj.t >= traj.t[-1] - 5.0
     error = np.linalg.norm(traj.hook[late, :2] - target, axis=1)
     assert error.max() < 0.01, f"{name}: hook {error.max():.4f} m off its target"
+
+
+_CLOSED_LOOPS = {"test_chain_and_multirope_mpc_arrive_at_their_target": _arrives,
+                 "test_multirope_mpc_holds_the_hook_on_target_in_steady_wind": _holds}
+
+
+@pytest.fixture(scope="module")
+def closed_loops(request: pytest.FixtureRequest) -> dict:
+    """The outcome of each deadline-free closed loop of the two tests below that pytest
+    selected, by ``(test name, params)``: run two at a time in forked children
+    (:func:`forked.fork_map`, the second core; 31 s of runs one by one), each with its
+    assertions, so that each test raises its own run's failure."""
+    cases = [(item.originalname, tuple(item.callspec.params.values()))
+             for item in request.session.items
+             if item.path == request.path and item.originalname in _CLOSED_LOOPS]
+    runs = fork_map(lambda case: _CLOSED_LOOPS[case[0]](*case[1]), cases,
+                    return_exceptions=True)
+    return dict(zip(cases, runs))
+
+
+@pytest.mark.parametrize("name", ["shipyard_gantry_chain", "shipyard_gantry_2rope",
+                                  "shipyard_gantry_4rope"])
+def test_chain_and_multirope_mpc_arrive_at_their_target(name, closed_loops):
+    outcome(closed_loops["test_chain_and_multirope_mpc_arrive_at_their_target", (name,)])
+
+
+@pytest.mark.parametrize("name, direction", [("shipyard_gantry_2rope", 0.0),
+                                             ("shipyard_gantry_4rope", 0.0),
+                                             ("shipyard_gantry_4rope", 90.0)])
+def test_multirope_mpc_holds_the_hook_on_target_in_steady_wind(name, direction, closed_loops):
+    outcome(closed_loops["test_multirope_mpc_holds_the_hook_on_target_in_steady_wind",
+                         (name, direction)])
 
 
 def test_mpc_config_file_is_validated_naming_file_field_and_value(tmp_path):
