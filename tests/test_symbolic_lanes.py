@@ -84,6 +84,21 @@ def test_with_fused_multiply_adds_within_rounding():
         assert np.allclose(g[finite], w[finite], rtol=1e-14, atol=1e-300)
 
 
+@pytest.mark.parametrize("N", [3, 8])
+def test_with_the_vector_math_library_within_rounding(N):
+    f = _every_operation()
+    X, Y = _columns(N, seed=2)
+    got = compile_lane_map(f, N, PLAIN, vector_math=True)(X, Y)
+    for w, g in zip(f.map(N)(X, Y), got):
+        w, g = np.array(w), np.array(g)
+        assert np.array_equal(np.isnan(w), np.isnan(g))
+        finite = np.isfinite(w)
+        assert np.array_equal(g[~finite & ~np.isnan(w)], w[~finite & ~np.isnan(w)])
+        # a few units in the last place per function; atanh(tanh(d)) at |d| ~ 1.7 magnifies
+        # tanh's ~8x
+        assert np.allclose(g[finite], w[finite], rtol=1e-14, atol=1e-300)
+
+
 def test_absent_arguments_are_zero_and_absent_results_are_not_written():
     f = _every_operation()
     N = 6

@@ -93,10 +93,12 @@ def compile_library(fs: list[ca.Function], cache_dir: str | Path | None = None,
 
 def compile_source(name: str, source: str, cache_dir: str | Path | None = None,
                    compiler: str | None = None,
-                   flags: tuple[str, ...] = DEFAULT_FLAGS) -> Path:
+                   flags: tuple[str, ...] = DEFAULT_FLAGS,
+                   libraries: tuple[str, ...] = ()) -> Path:
     """The shared library [path] of hand-written C ``source`` (no CasADi; e.g. the wind lattice
     lookup of :mod:`crane_pin.wind.kernel`), cached like :func:`compile_library` by the hash of
-    the source and the compiler command."""
+    the source and the compiler command; ``libraries`` (e.g. ``("mvec",)``) are linked after
+    the source, beside ``-lm``."""
     cc = compiler or os.environ.get("CC") or shutil.which("gcc") or shutil.which("cc")
     if not cc or not shutil.which(cc):
         raise SymbolicError(f"no C compiler found (tried {compiler or os.environ.get('CC')!r}, "
@@ -106,19 +108,20 @@ def compile_source(name: str, source: str, cache_dir: str | Path | None = None,
     with tempfile.TemporaryDirectory() as tmp:
         c_file = Path(tmp) / f"{name}.c"
         c_file.write_text(source)
-        return _build(c_file, name, f"'{name}'", cc, flags, cache)
+        return _build(c_file, name, f"'{name}'", cc, flags, cache, libraries)
 
 
 def _build(c_file: Path, name: str, what: str, cc: str, flags: tuple[str, ...],
-           cache: Path) -> Path:
+           cache: Path, libraries: tuple[str, ...] = ()) -> Path:
     """Compile ``c_file`` into ``cache`` unless a library of the same source and command is
     there already; its path."""
     source = c_file.read_bytes()
-    key = hashlib.sha256(source + " ".join((cc, *flags)).encode()).hexdigest()[:20]
+    links = tuple(f"-l{lib}" for lib in libraries)
+    key = hashlib.sha256(source + " ".join((cc, *flags, *links)).encode()).hexdigest()[:20]
     library = cache / f"{name}_{key}.so"
     if not library.exists():
         built = c_file.parent / library.name
-        result = subprocess.run([cc, *flags, str(c_file), "-o", str(built), "-lm"],
+        result = subprocess.run([cc, *flags, str(c_file), "-o", str(built), *links, "-lm"],
                                 capture_output=True, text=True)
         if result.returncode != 0:
             raise SymbolicError(f"compiling {what} with {cc} failed:\n{result.stderr.strip()}")

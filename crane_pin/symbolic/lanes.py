@@ -16,17 +16,22 @@ in every lane, as in the scalar code, and the instruction order and operands are
 the compiler's contraction of products and sums into fused multiply-adds (``-mfma``) takes the
 same choices on the same expressions. Every other operation (``sin``, ``cos``, ``tanh``,
 ``fmin``, ``pow``, ...) calls the C library's scalar function lane by lane, so its value is the
-scalar code's bit for bit. The test (``tests/test_symbolic_lanes.py``) compares the result with
-CasADi's compiled map and its virtual machine.
+scalar code's bit for bit; or, with ``vector_math=True``, glibc's vector math library (libmvec)
+does ``sin``, ``cos``, ``tanh``, ``exp``, ``pow`` and the like four lanes per call, within a few
+units in the last place (its documented accuracy) and several times faster. The test
+(``tests/test_symbolic_lanes.py``) compares the result with CasADi's compiled map and its
+virtual machine.
 
-Measured (callgrind) on the shipyard gantry NMPC's stage linearisation, 40 stages of 8282 SX
-instructions: 0.41M instructions per call in CasADi's compiled map, 0.16M in lanes, beside the
-same ~0.05M in the C library's ``sin``, ``cos`` and ``tanh``; gcc takes ~3x as long to compile it
-(36 s against 11 s at load 4, once: the library is cached).
+Measured on the shipyard gantry NMPC's stage linearisation, 40 stages of 8282 SX instructions
+(random states, load 5.6): 0.41M instructions per call in CasADi's compiled map, 0.16M in lanes
+(callgrind), beside ~0.05M in the C library's ``sin``, ``cos`` and ``tanh``; 241 us CPU per call,
+134 us in lanes, 81 us with the vector math library. gcc takes ~3x as long to compile it (36 s
+against 11 s at load 4, once: the library is cached).
 """
 
 from __future__ import annotations
 
+import functools
 import math
 import os
 
@@ -60,6 +65,15 @@ _LIBM_UNARY = {"SIN": "sin", "COS": "cos", "TAN": "tan", "ASIN": "asin", "ACOS":
 _LIBM_BINARY = {"POW": "pow", "CONSTPOW": "pow", "ATAN2": "atan2", "FMIN": "fmin",
                 "FMAX": "fmax", "FMOD": "fmod", "HYPOT": "hypot", "COPYSIGN": "copysign"}
 
+#: glibc's vector math library (libmvec, AVX2 variants: four lanes per call), for
+#: ``vector_math=True``: within a few units in the last place of the scalar functions.
+_VECTOR_MATH = {"SIN": "_ZGVdN4v_sin", "COS": "_ZGVdN4v_cos", "TAN": "_ZGVdN4v_tan",
+                "ASIN": "_ZGVdN4v_asin", "ACOS": "_ZGVdN4v_acos", "ATAN": "_ZGVdN4v_atan",
+                "SINH": "_ZGVdN4v_sinh", "COSH": "_ZGVdN4v_cosh", "TANH": "_ZGVdN4v_tanh",
+                "EXP": "_ZGVdN4v_exp", "LOG": "_ZGVdN4v_log", "EXPM1": "_ZGVdN4v_expm1",
+                "LOG1P": "_ZGVdN4v_log1p", "ERF": "_ZGVdN4v_erf", "ATAN2": "_ZGVdN4vv_atan2",
+                "POW": "_ZGVdN4vv_pow", "CONSTPOW": "_ZGVdN4vv_pow", "HYPOT": "_ZGVdN4vv_hypot"}
+
 _PRELUDE = r"""#include <math.h>
 #ifndef casadi_int
 #define casadi_int long long int
@@ -75,6 +89,22 @@ typedef long long v4l __attribute__((vector_size(32)));
 static const v4d ONE = {1.0, 1.0, 1.0, 1.0}, ZERO = {0.0, 0.0, 0.0, 0.0};
 static __attribute__((unused)) double sign_(double x) { return x < 0 ? -1.0 : (x > 0 ? 1.0 : x); }
 """
+
+
+@functools.cache
+def vector_math_available(flags: tuple[str, ...]) -> bool:
+    """Whether a library compiled with ``flags`` links glibc's vector math library (a tiny
+    source, compiled once and cached: on a system without libmvec the first call costs one
+    failed compile of it, not one of a whole stage)."""
+    source = ("typedef double v4d __attribute__((vector_size(32)));\n"
+              "extern v4d _ZGVdN4v_sin(v4d);\n"
+              "v4d lanes_probe(v4d x) { return _ZGVdN4v_sin(x); }\n")
+    try:
+        compile_source("lanes_probe", source, flags=(*flags, "-fno-math-errno"),
+                       libraries=("mvec",))
+    except SymbolicError:
+        return False
+    return True
 
 
 def lanes_pay(f: ca.Function) -> bool:
@@ -95,8 +125,10 @@ def _constant(value: float) -> str:
     return float(value).hex()
 
 
-def _expression(op: str, a: list[str], f: ca.Function, k: int) -> str:
+def _expression(op: str, a: list[str], f: ca.Function, k: int, vector_math: bool) -> str:
     """The C expression of instruction ``k`` (operation ``op``) on the vectors ``a``."""
+    if vector_math and op in _VECTOR_MATH:
+        return f"{_VECTOR_MATH[op]}({', '.join(a)})"
     if op in _ARITHMETIC:
         return f"{a[0]} {_ARITHMETIC[op]} {a[1]}"
     if op in _COMPARE:
@@ -133,7 +165,7 @@ def _check_mappable(f: ca.Function) -> None:
                                     f"{sp.nnz()} nonzeros")
 
 
-def lane_map_source(f: ca.Function, N: int, name: str) -> str:
+def lane_map_source(f: ca.Function, N: int, name: str, vector_math: bool = False) -> str:
     """C source of ``name``, a CasADi external function equal to ``f.map(N)`` that evaluates four
     columns per pass (module docstring).
 
@@ -172,7 +204,8 @@ def lane_map_source(f: ca.Function, N: int, name: str) -> str:
             c = _constant(f.instruction_constant(k))
             body.append(f"a{out[0]} = (v4d){{{c}, {c}, {c}, {c}}};")
         else:
-            body.append(f"a{out[0]} = {_expression(op, [f'a{j}' for j in inp], f, k)};")
+            body.append(f"a{out[0]} = "
+                        f"{_expression(op, [f'a{j}' for j in inp], f, k, vector_math)};")
     width = max(n_in + [1])
     locals_ = ", ".join(f"a{j}" for j in range(max(f.sz_w(), 1)))
 
@@ -194,6 +227,8 @@ def lane_map_source(f: ca.Function, N: int, name: str) -> str:
     return "\n".join([
         f"/* {name}: {f.name()} mapped over {N} columns, four columns per pass */",
         _PRELUDE,
+        *(f"extern v4d {fn}({', '.join(['v4d'] * (2 if 'vv_' in fn else 1))});"
+          for fn in sorted(set(_VECTOR_MATH.values())) if vector_math),
         f"static const int N_IN[] = {{{table(n_in)}}}, N_OUT[] = {{{table(n_out)}}};",
         f"static const double NOTHING[{width}];",
         "/* lane l of the vectors holds column c[l] */",
@@ -240,7 +275,7 @@ def lane_map_source(f: ca.Function, N: int, name: str) -> str:
 
 def compile_lane_map(f: ca.Function, N: int, flags: tuple[str, ...],
                      cache_dir: str | os.PathLike | None = None,
-                     compiler: str | None = None) -> ca.Function:
+                     compiler: str | None = None, vector_math: bool = False) -> ca.Function:
     """``f.map(N)`` as a compiled external function of :func:`lane_map_source`, built once and
     then loaded from the cache (:func:`crane_pin.symbolic.codegen.compile_source`).
 
@@ -263,6 +298,7 @@ def compile_lane_map(f: ca.Function, N: int, flags: tuple[str, ...],
         As :func:`lane_map_source`, or if no compiler is found or compiling fails.
     """
     name = f"lanes{N}_{f.name()}"
-    source = lane_map_source(f, N, name)
-    library = compile_source(name, source, cache_dir, compiler, (*flags, "-fno-math-errno"))
+    source = lane_map_source(f, N, name, vector_math)
+    library = compile_source(name, source, cache_dir, compiler, (*flags, "-fno-math-errno"),
+                             ("mvec",) if vector_math else ())
     return ca.external(name, str(library))

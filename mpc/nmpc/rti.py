@@ -72,7 +72,7 @@ import numpy as np
 from crane_pin.exceptions import ControllerError, SymbolicError
 from crane_pin.simulation.compiled import DRIVER_FLAGS
 from crane_pin.symbolic.codegen import compile_function
-from crane_pin.symbolic.lanes import compile_lane_map, lanes_pay
+from crane_pin.symbolic.lanes import compile_lane_map, lanes_pay, vector_math_available
 from mpc.nmpc.condensing import (
     DAQP_ENV,
     SCREEN_REACH,
@@ -123,11 +123,13 @@ STAGE_QP_COMPILE_MAX_INSTRUCTIONS = 50_000
 #: linearisation ~1.25x faster.
 FLAGS = DRIVER_FLAGS
 #: Compile stage maps four stages per pass (:func:`_compiled_map`) where the CPU has the 256-bit
-#: vector registers (AVX2; without them GCC splits the vectors and nothing is gained). The
-#: shipyard gantry's stage linearisation (40 stages of 8282 SX instructions): 0.41M -> 0.16M
-#: instructions per call beside the C library's sin, cos and tanh (called lane by lane, the
-#: same values); results within 2.2e-16 of CasADi's compiled map (the shipyard gantry) and
-#: 1.6e-14 (the 4-rope block, random states): fused multiply-adds taken elsewhere.
+#: vector registers (AVX2; without them GCC splits the vectors and nothing is gained), with
+#: glibc's vector sin, cos, tanh where it links. The shipyard gantry's stage linearisation (40
+#: stages of 8282 SX instructions): 0.41M -> 0.16M instructions per call beside the math
+#: library; 241 -> 134 us CPU per call with the scalar sin, cos, tanh lane by lane, 81 us with
+#: the vector ones (random states, load 5.6); results within 2.8e-16 of CasADi's virtual
+#: machine (its compiled map: 1.1e-16), 1.6e-14 on the 4-rope block (random states, its
+#: compiled map 8e-15): fused multiply-adds taken elsewhere, a few ulp in the vector functions.
 LANE_MAP = "-mavx2" in FLAGS
 CONDENSINGS = ("auto", "full", "sparse")
 #: :func:`default_blocks`: single intervals at the head of the horizon, and the longest block.
@@ -254,7 +256,8 @@ def _compiled_map(fn: ca.Function, compile_: bool | None, size: int, N: int,
         return fn
     if stage is not None and LANE_MAP and stage.is_a("SXFunction") and lanes_pay(stage):
         try:
-            return compile_lane_map(stage, N, FLAGS)
+            return compile_lane_map(stage, N, FLAGS,
+                                    vector_math=vector_math_available(FLAGS))
         except SymbolicError as exc:
             log.info("%s compiled one stage at a time: %s", fn.name(), exc)
     return _compiled(fn)
