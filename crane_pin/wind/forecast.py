@@ -80,6 +80,10 @@ class Forecaster(abc.ABC):
     field_seconds: float = 0.0
     #: The same as this process' CPU time [s].
     field_cpu_seconds: float = 0.0
+    #: False for forecasters whose :meth:`observe` ignores ``hook_position``: a caller may pass
+    #: ``None`` instead of working it out (:class:`mpc.crane.controller.CraneMPC` then skips its
+    #: hook position, a compiled call and two copies per step).
+    reads_hook: bool = True
 
     def __init__(self) -> None:
         self.reset()
@@ -160,6 +164,8 @@ class PerfectForecaster(Forecaster):
 class _HeldForecaster(Forecaster):
     """Forecasters that hold one level ``self._level`` over the whole horizon."""
 
+    reads_hook = False
+
     def reset(self, wind: WindField | None = None) -> None:
         self._level: np.ndarray | None = None
         self._t_last = -math.inf
@@ -167,9 +173,10 @@ class _HeldForecaster(Forecaster):
     def predict(self, t: float, times_ahead: np.ndarray) -> np.ndarray:
         if self._level is None:
             raise ControllerError(f"{self.name} forecaster: predict() called before observe()")
-        out = np.empty((np.size(times_ahead), 2))  # a fresh array (np.tile: 3x the time)
-        out[:] = self._level
-        return out
+        n = times_ahead.size if type(times_ahead) is np.ndarray else np.size(times_ahead)
+        # a fresh array, the level's row repeated (np.tile: 6x the time, a broadcast assignment
+        # into np.empty: 2x)
+        return self._level[None].repeat(n, 0)
 
 
 class PersistenceForecaster(_HeldForecaster):
@@ -247,6 +254,7 @@ class ARForecaster(Forecaster):
     """
 
     name = "ar"
+    reads_hook = False
 
     def __init__(
         self, order: int = 4, lag: float = 0.5, memory: float = 600.0, warmup: float = 30.0

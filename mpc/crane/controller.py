@@ -457,12 +457,15 @@ class CraneMPC:
             self._x_start = x.copy()
             self._t_start, self._ref_table = float(t), None
         ref = self._reference(t)
-        if self.forecaster is None:
+        fc = self.forecaster
+        if fc is None:
             w = np.zeros((N + 1, 2))
         else:
-            hook = self._hook(x)
-            self.forecaster.observe(t, np.asarray(wind, dtype=float)[:2], hook_position=hook)
-            if isinstance(self.forecaster, PerfectForecaster) and self.forecaster.wind is not None:
+            perfect = isinstance(fc, PerfectForecaster) and fc.wind is not None
+            # the hook position only for a forecaster that reads it
+            hook = self._hook(x) if perfect or fc.reads_hook else None
+            fc.observe(t, np.asarray(wind, dtype=float)[:2], hook_position=hook)
+            if perfect:
                 # the oracle reads the field where the hook will be: a gust travelling with the
                 # mean wind meets a hook moving downwind later than it reaches its present
                 # position. The path is the hook now plus the reference's move from now on.
@@ -495,8 +498,10 @@ class CraneMPC:
         return u
 
     def _step(self, t, q, v, wind):
-        return self._solve_state(t, self.model.state(np.asarray(q, float), np.asarray(v, float)),
-                                 wind)
+        # _solve_state on the model's state, without the call
+        x = self.model.state(np.asarray(q, float), np.asarray(v, float))
+        w, ref = self._stage_data(t, x, wind)
+        return self.nmpc.solve(x, w, ref) * self.model.u_scale
 
     def _solve_state(self, t, x, wind):
         w, ref = self._stage_data(t, x, wind)

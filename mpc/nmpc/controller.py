@@ -267,8 +267,10 @@ class NMPC:
         self._nwl = 2 * nw + self.tr.ng
         self._u_lb, self._u_ub = problem.u_lb.copy(), problem.u_ub.copy()
         self._u_bounds = tuple(zip(problem.u_lb.tolist(), problem.u_ub.tolist()))
-        # (x_0, u_{-1}) of the augmented state
+        # (x_0, u_{-1}) of the augmented state, and its two parts
         self._x0a = np.zeros(nxa) if inputs is None else inputs[2]
+        self._x0a_parts = (self._x0a[:problem.nx], self._x0a[problem.nx:])
+        self._p_shape, self._ref_shape = (N + 1, problem.np), (N + 1, problem.ny)
         self._no_p = np.zeros((N + 1, problem.np))
         self.ref = self._broadcast("ref", np.zeros(problem.ny) if ref is None else ref,
                                    problem.ny)
@@ -451,16 +453,31 @@ class NMPC:
         if x0.size != nx or not (math.isfinite(sum(xs := x0.tolist()))
                                  or all(map(math.isfinite, xs))):
             raise ControllerError(f"NMPC x0 must be {nx} finite values, got {x0}")
-        ps = self._no_p if p_stages is None else self._broadcast("p_stages", p_stages, np_)
-        rf = self.ref if ref is None else self._broadcast("ref", ref, ny)
+        # a full (N + 1, .) float array, the usual case, is taken as it is (_broadcast's first
+        # test, without the call)
+        if p_stages is None:
+            ps = self._no_p
+        elif (type(p_stages) is np.ndarray and p_stages.dtype is _F64
+              and p_stages.shape == self._p_shape):
+            ps = p_stages
+        else:
+            ps = self._broadcast("p_stages", p_stages, np_)
+        if ref is None:
+            rf = self.ref
+        elif type(ref) is np.ndarray and ref.dtype is _F64 and ref.shape == self._ref_shape:
+            rf = ref
+        else:
+            rf = self._broadcast("ref", ref, ny)
         P_p, P_r, P_u = self._P_blocks  # tr.pack_parameters
         P_p[...] = ps
         P_r[...] = rf
-        P_u[...] = self._u_prev
-        if tr.augment:  # tr.state0 into a buffer: the solvers copy it
+        u_prev = self._u_prev
+        P_u[...] = u_prev
+        if tr.augment:  # tr.state0 into a buffer (the structured solver's own input)
             x0a = self._x0a
-            x0a[:nx] = x0
-            x0a[nx:] = self._u_prev
+            x0a_x, x0a_u = self._x0a_parts
+            x0a_x[...] = x0
+            x0a_u[...] = u_prev
         else:
             x0a = x0
         cold = self._wl is None
@@ -499,17 +516,25 @@ class NMPC:
             # start (and the plan, for a fallback) must outlive it
             if self._wl_in is not None:  # the warm start into the solver's input, the plan new
                 wl.take(self._shift_wl, out=self._wl_in, mode="clip")  # indices in range
-                self._plan = wl[self._plan_index]
+                plan = self._plan = wl[self._plan_index]
                 if self._wl is not self._wl_in:
                     self._wl = self._wl_in
                     self._set_warm_views()
             else:  # new arrays
                 gathered = wl[self._gather]
                 nwl = self._nwl
-                self._wl, self._plan = gathered[:nwl], gathered[nwl:]
+                self._wl, plan = gathered[:nwl], gathered[nwl:]
+                self._plan = plan
                 self._set_warm_views()
             self._age = 0
-            u = self._plan_input(0)
+            # _plan_input(0), without the call
+            u = plan[:nu]
+            for v, (lo, hi) in zip(u.tolist(), self._u_bounds):
+                if not lo < v < hi:
+                    u = np.minimum(np.maximum(u, self._u_lb), self._u_ub)
+                    break
+            else:
+                u = u.copy()
         else:
             self._age += 1
             if self._plan is not None and self._age < N:

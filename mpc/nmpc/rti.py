@@ -1072,9 +1072,9 @@ class StructuredSQP:
         # the accepted iterate: `out` (the last iteration's answer), or `z` when the next
         # iteration was started from it (only then is out copied to z) and then rejected
         res, saved = None, None
+        ti = t0  # the first iteration starts now
         try:
             while it < n_iter:
-                ti = time.perf_counter()
                 if self.linearize is not None:
                     self._linearisation(z[:nw], P, rt.L)
                 it += 1
@@ -1106,6 +1106,7 @@ class StructuredSQP:
                         saved = z[:i_P].copy()
                     z[:i_P] = out[:i_P]
                     res = z
+                    ti = time.perf_counter()
         finally:
             if res is z:  # the answer is handed over in out
                 out[:i_P] = z[:i_P]
@@ -1334,8 +1335,10 @@ class _DaqpRuntime:
         self._settings = settings
         self.model = None
         self.used = False
-        self.iterations = 0
-        self.exitflag = 0
+        # the last step's DAQP iterations and exit flag: the C workspace that made it (read
+        # when asked, two conversions less per step), or the Python package's numbers
+        self._stepped: DaqpWorkspace | None = None
+        self._iterations = self._exitflag = 0
 
     def _direct_data(self, Lf: np.ndarray, outs: list[np.ndarray]) -> None:
         """``_data`` as buffer calls on slices of ``z`` and ``L``: the compiled stage
@@ -1387,6 +1390,18 @@ class _DaqpRuntime:
         """``"c"`` (DAQP's C API) or ``"python"`` (the daqp package)."""
         return "python" if self.c_lib is None else "c"
 
+    @property
+    def iterations(self) -> int:
+        """DAQP's iterations in the last step (0 before the first)."""
+        ws = self._stepped
+        return self._iterations if ws is None else ws.iterations
+
+    @property
+    def exitflag(self) -> int:
+        """DAQP's exit flag of the last step (0 before the first)."""
+        ws = self._stepped
+        return self._exitflag if ws is None else ws.exitflag
+
     def new_qp(self) -> None:
         """Forget the workspace (a new one is set up at the next solve)."""
         self.model = None
@@ -1415,7 +1430,7 @@ class _DaqpRuntime:
                 self._new_model()
             # condensing (blocked), DAQP's setup or update, and its solve: one C call
             ok = self.model.step() == 0
-            self.iterations, self.exitflag = self.model.iterations, self.model.exitflag
+            self._stepped = self.model
             if not ok:
                 self.out[-3:] = np.nan
                 return False
@@ -1439,7 +1454,8 @@ class _DaqpRuntime:
                 self.out[-3:] = np.nan
                 return False
         x, _, flag, info = self.model.solve()
-        self.iterations, self.exitflag = int(info["iterations"]), int(flag)
+        self._stepped = None
+        self._iterations, self._exitflag = int(info["iterations"]), int(flag)
         if flag not in DAQP_OPTIMAL and flag not in DAQP_CAPPED:
             self.out[-3:] = np.nan
             return False
