@@ -343,3 +343,19 @@ def test_time_reading_the_true_field_is_counted_apart():
     t0 = time.perf_counter()
     np.testing.assert_allclose(oracle.predict(0.0, np.arange(3) * 0.1), [[10.0, 0.0]] * 3)
     assert 0.0 < oracle.field_seconds <= time.perf_counter() - t0
+
+
+@pytest.mark.parametrize("name", ["persistence", "none", "smoothing", "ar", "kalman"])
+def test_reads_hook_is_false_only_where_the_hook_position_changes_nothing(name):
+    # CraneMPC hands a forecaster with reads_hook False None for the hook position (it skips
+    # working it out): observed with and without it, such a forecaster forecasts the same. The
+    # Kalman filter takes the hook height for its length scale: it reads it
+    with_hook, without = make_forecaster(name), make_forecaster(name)
+    times = np.arange(0.0, 40.0, 0.5)
+    for k, t in enumerate(times):
+        w = np.array([10.0 + math.sin(0.7 * t), 2.0 * math.cos(0.3 * t)])
+        with_hook.observe(t, w, hook_position=np.array([0.1 * k, -0.2 * k, 5.0 + 0.01 * k]))
+        without.observe(t, w, hook_position=None)
+    leads = np.arange(6) * 0.5
+    same = np.array_equal(with_hook.predict(times[-1], leads), without.predict(times[-1], leads))
+    assert same == (not with_hook.reads_hook)
