@@ -48,6 +48,14 @@ def _child(fn: Callable[[Any], Any], item: Any, fd: int) -> None:
         os._exit(code)
 
 
+def idle_cores(most: int = 2) -> int:
+    """Cores [-] this test can have beside itself, from the 1-minute load average less this
+    process: at least 1, at most ``most``. For cases with a wall-clock deadline (an NMPC
+    rejecting late solves), which must not run side by side on a machine already busy."""
+    busy = os.getloadavg()[0] - 1.0
+    return max(1, min(most, (os.cpu_count() or 1) - round(max(busy, 0.0))))
+
+
 def fork_map(fn: Callable[[T], R], items: Iterable[T], workers: int = 2,
              return_exceptions: bool = False) -> list[R | BaseException]:
     """``[fn(item) for item in items]``, computed in forked children, ``workers`` at a time.

@@ -8,6 +8,7 @@ import csv
 
 import numpy as np
 import pytest
+from forked import fork_map, idle_cores
 from typer.testing import CliRunner
 
 from crane_pin.cli.app import app
@@ -61,9 +62,16 @@ def test_closed_loop_on_the_gusty_record(unoptimised_nmpc_builds):
     scenario = study.Scenario("transport-in-gust", crane, study.gust_record(t0=30.0,
                               duration=90.0), hook[:2] + np.array([0.0, 15.0]), 55.0, dt=None,
                               window=25.0)
-    runs = {(f, s): study.run_closed_loop(scenario, f, s, make_controller)
-            for f, s in (("perfect", "ideal"), ("upwind:150", "ideal"),
-                         ("persistence", "ideal"), ("upwind:150", "realistic"))}
+    cases = [("perfect", "ideal"), ("upwind:150", "ideal"), ("persistence", "ideal"),
+             ("upwind:150", "realistic")]
+    # the four runs are independent: two at a time in forked children where a core is idle
+    # (with the 50 ms deadline on, never on a busy machine: idle_cores), after one build here
+    # so that the children load its compiled functions, not build them twice on a cold cache
+    make_controller("mpc", scenario.crane, scenario.target, forecast="perfect", sensors="ideal",
+                    nmpc_options=dict(study.NMPC_OPTIONS))
+    runs = dict(zip(cases, fork_map(lambda case: study.run_closed_loop(scenario, *case,
+                                                                      make_controller),
+                                    cases, workers=idle_cores())))
     err = {k: r["hook_error_rms_m"] for k, r in runs.items()}
     summary = {f"{f}/{s}": (round(e, 3), runs[f, s]["fallbacks"]) for (f, s), e in err.items()}
     assert err["upwind:150", "ideal"] <= 2.0 * err["perfect", "ideal"], summary
