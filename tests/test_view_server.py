@@ -1,6 +1,8 @@
 """The meshcat server binds only where it is told (loopback by default) and reports bad ports."""
 
 import socket
+from collections.abc import Iterator
+from concurrent.futures import Future, ThreadPoolExecutor
 
 import psutil
 import pytest
@@ -14,8 +16,34 @@ def _listening(pid: int) -> list[tuple[str, int]]:
             if c.status == psutil.CONN_LISTEN]
 
 
-def test_server_listens_on_loopback_only():
-    with MeshcatServer() as server:
+def _port_in_use_is_refused() -> None:
+    blocker = socket.socket()
+    blocker.bind(("127.0.0.1", 0))
+    blocker.listen()
+    port = blocker.getsockname()[1]
+    try:
+        with pytest.raises(ViewerError, match="already in use"):
+            MeshcatServer(port=port)
+    finally:
+        blocker.close()
+
+
+@pytest.fixture(scope="module")
+def starts() -> Iterator[dict[str, Future]]:
+    """The two server starts of the tests below, side by side in threads: each waits 3-4 s on
+    its child's imports (another interpreter, so the second core)."""
+    with ThreadPoolExecutor(2) as pool:
+        futures = {"loopback": pool.submit(MeshcatServer),
+                   "port in use": pool.submit(_port_in_use_is_refused)}
+        try:
+            yield futures
+        finally:
+            if not futures["loopback"].exception():
+                futures["loopback"].result().close()
+
+
+def test_server_listens_on_loopback_only(starts):
+    with starts["loopback"].result() as server:
         sockets = _listening(server.pid)
         # the web/websocket port and the ZeroMQ port, nothing else, both on 127.0.0.1
         assert len(sockets) == 2, sockets
@@ -26,16 +54,8 @@ def test_server_listens_on_loopback_only():
     assert server.process.poll() is not None
 
 
-def test_port_in_use_is_a_clear_error():
-    blocker = socket.socket()
-    blocker.bind(("127.0.0.1", 0))
-    blocker.listen()
-    port = blocker.getsockname()[1]
-    try:
-        with pytest.raises(ViewerError, match="already in use"):
-            MeshcatServer(port=port)
-    finally:
-        blocker.close()
+def test_port_in_use_is_a_clear_error(starts):
+    starts["port in use"].result()
 
 
 @pytest.mark.parametrize("port", [0, 70000, -1])
