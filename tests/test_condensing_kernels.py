@@ -4,8 +4,9 @@ against a plain numpy condensing of random stage data, for many shapes: state co
 slacks or none, path rows and bounded states or none, move blocks of several lengths. The random
 data switches the structure the C code takes fast paths on (a Q_k that couples the augmented
 states with the dynamic ones or not, an S_k that reaches the dynamic states or not, D_x with zero
-columns at its ends or none), so both paths are compared; the work buffers are filled with NaN
-before the call, so a read of an entry the condensing did not write shows.
+columns at its ends or none, A_k and Q_k checkerboards or not), so both paths are compared; the
+work buffers are filled with NaN before the call, so a read of an entry the condensing did not
+write shows.
 
 The reference builds the prediction matrices G_k = dx_k/dV explicitly and sums the stage costs'
 Hessians and gradients over them (no recursion, no blocking of the C code), so it shares nothing
@@ -27,9 +28,13 @@ pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="the condens
 INFB = 1e30
 
 
-def _problem(rng, N, nx, nxd, nu, ns, nc, nf, blocks, couple_q, s_dyn, dx_edges):
+def _problem(rng, N, nx, nxd, nu, ns, nc, nf, blocks, couple_q, s_dyn, dx_edges, checker):
     """Random stage data in the packed layout, with the structure the condensing requires:
-    A_k zero outside its leading nxd x nxd block, the slacks in neither B_k nor S_k."""
+    A_k zero outside its leading nxd x nxd block, the slacks in neither B_k nor S_k; with
+    ``checker`` A_k's and Q_k's leading blocks zero where row + column is odd (two decoupled
+    axes, their states interleaved)."""
+    odd = np.add.outer(np.arange(nx), np.arange(nx)) % 2 == 1
+    odd[nxd:] = odd[:, nxd:] = False
     nv = nu + ns
     stages = np.zeros((stage_layout(nx, nv, nc, nf), N), order="F")
     parts = []
@@ -43,6 +48,8 @@ def _problem(rng, N, nx, nxd, nu, ns, nc, nf, blocks, couple_q, s_dyn, dx_edges)
         Q = C.T @ C
         if not couple_q:
             Q[:nxd, nxd:] = Q[nxd:, :nxd] = 0.0
+        if checker:
+            A[odd], Q[odd] = 0.0, 0.0
         S = np.zeros((nv, nx))
         S[:nu, nxd:] = rng.standard_normal((nu, nx - nxd))
         if s_dyn or nxd == nx:
@@ -67,6 +74,8 @@ def _problem(rng, N, nx, nxd, nu, ns, nc, nf, blocks, couple_q, s_dyn, dx_edges)
     QN = CN.T @ CN
     if not couple_q:
         QN[:nxd, nxd:] = QN[nxd:, :nxd] = 0.0
+    if checker:
+        QN[odd] = 0.0
     qN = rng.standard_normal(nx)
     return stages, parts, QN, qN
 
@@ -135,10 +144,11 @@ def test_the_c_condensing_equals_a_dense_numpy_condensing(shape):
     bounds = (rng.standard_normal(nc) - 2.0, rng.standard_normal(nc) + 2.0,
               -3.0 - rng.random(nf), 3.0 + rng.random(nf))
     bounds[1][:1] = np.inf  # an unbounded row: clipped to 1e30
-    for couple_q, s_dyn, dx_edges in ((False, False, True), (True, True, False),
-                                      (False, True, False), (True, False, True)):
+    for couple_q, s_dyn, dx_edges, checker in (
+            (False, False, True, False), (True, True, False, False), (False, True, False, True),
+            (True, False, True, True), (False, False, False, True)):
         stages, parts, QN, qN = _problem(rng, N, nx, nxd, nu, ns, nc, nf, blocks, couple_q,
-                                         s_dyn, dx_edges)
+                                         s_dyn, dx_edges, checker)
         term = np.concatenate([QN.ravel(order="F"), qN])
         z = rng.standard_normal(2 * nx + 5)
         z[rng.random(z.size) < 0.3] = 0.0
@@ -153,7 +163,7 @@ def test_the_c_condensing_equals_a_dense_numpy_condensing(shape):
         assert cq() == 0
         ref = _reference(parts, QN, qN, z[nx + 5:2 * nx + 5] - z[:nx], ublk, scol, nu, ns, nV,
                          fin, bounds)
-        what = f"couple_q={couple_q} s_dyn={s_dyn} dx_edges={dx_edges}"
+        what = f"couple_q={couple_q} s_dyn={s_dyn} dx_edges={dx_edges} checker={checker}"
         Hm = H.reshape(nV, nV)
         np.testing.assert_array_equal(Hm, Hm.T, err_msg=what)
         for name, got, want in (("H", Hm, ref[0]), ("g", g, ref[1]),

@@ -29,7 +29,8 @@ with the many columns of ``V`` down its vector registers and a stage matrix (or 
 by strides) on the other side, no transposed copy of ``A_k``; the state bounds' rows are
 columns of ``G_kᵀ``. Zero blocks found in the stage data (``Q_k``'s coupling of the augmented
 previous input with the model's states, ``S_k``'s on the model's states, ``D_x``'s edge
-columns) are left out of the sums: those terms are exact zeros. The generated code of the
+columns; ``A_k`` and ``Q_k`` checkerboards, where the two travel axes of a 3-D crane are
+decoupled) are left out of the sums: those terms are exact zeros. The generated code of the
 same recursion as SX is straight-line: ~3·10⁵ instructions for a 3-D crane's 11 blocks, past
 what gcc compiles in reasonable time, and new for every change of a weight; this source is
 ~350 lines and serves every problem.
@@ -280,6 +281,45 @@ static void gemv_t(int n, const double *A, int lda, const double *v, double *o)
     }
 }
 
+/* 1 when M's leading n x n block (leading dimension ld) is a checkerboard, M[r, c] = 0 where
+   r + c is odd (the shipped 3-D cranes' A_k and Q_k: their two travel axes decoupled, their
+   states interleaved); compared four at a time under a mask (as a scalar loop, strided or
+   masked, it cost more than the products it saves) */
+typedef long long mpc_v4l __attribute__((vector_size(32), aligned(8)));
+MPC_CLONES
+static int checkered(const double *M, int ld, int n)
+{
+    const mpc_v4l odd = {0, -1, 0, -1}, even = {-1, 0, -1, 0};
+    mpc_v4l nz = {0, 0, 0, 0};
+    int r, c;
+    if (n < 2) return 0;
+    for (c = 0; c < n; c++) {
+        const double *Mc = M + (size_t)c * ld;
+        const mpc_v4l mask = c & 1 ? even : odd;
+        for (r = 0; r + 4 <= n; r += 4) nz |= (*(const mpc_v4d *)(Mc + r) != 0.0) & mask;
+        for (; r < n; r++)
+            if ((r ^ c) & 1 && Mc[r] != 0.0) return 0;
+    }
+    return !(nz[0] | nz[1] | nz[2] | nz[3]);
+}
+
+/* O (+)= M X for an n x n X (leading dimension ldx; X's transpose with tr), m rows of O: a
+   checkered X (chk) in two products, over the even and over the odd indices, a quarter of the
+   terms each (those left out are zeros: the same numbers) */
+static inline __attribute__((always_inline)) void gemm_sq(
+    int m, int n, const double *M, int ldm, const double *X, int ldx, int tr, int chk,
+    double *O, int ldo, int acc)
+{
+    const int xs = tr ? ldx : 1, xj = tr ? 1 : ldx;
+    if (!chk) {
+        gemm_acc(m, n, n, M, ldm, X, xs, xj, O, ldo, acc);
+        return;
+    }
+    gemm_acc(m, (n + 1) / 2, (n + 1) / 2, M, 2 * ldm, X, 2 * xs, 2 * xj, O, 2 * ldo, acc);
+    gemm_acc(m, n / 2, n / 2, M + ldm, 2 * ldm, X + 1 + ldx, 2 * xs, 2 * xj, O + ldo, 2 * ldo,
+             acc);
+}
+
 /* 1 when Q (nx x nx, column-major, symmetric) couples none of the states below nxd with one
    from nxd on (the shipped cranes' Q_k: the augmented previous input is weighted on its own) */
 static int splits(const double *Q, int nx, int nxd)
@@ -304,7 +344,7 @@ static void gq(int ng, int nx, int nxd, int nu, int pb, int qs, const double *Q,
         gemm_acc(nx, 1, nx, Q, nx, e, 1, nx, o, nx, 1);
         return;
     }
-    if (ng) gemm_acc(ng, nxd, nxd, G, ldg, Q, 1, nx, O, ldg, acc);
+    if (ng) gemm_sq(ng, nxd, G, ldg, Q, nx, 0, checkered(Q, nx, nxd), O, ldg, acc);
     gemm_acc(nxd, 1, nxd, Q, nx, e, 1, nx, o, nx, 1);
     if (nxd == nx) return;
     const double *Q2 = Q + nxd + (size_t)nxd * nx;
@@ -344,6 +384,7 @@ int mpc_condense(void **p)
     const int ouv = olv + nv;
     const int gs = nx * nUc; /* one G_kᵀ: the slacks do not enter the dynamics */
     int k, i, j, r, c, a, col[nv];
+    char chk[N]; /* A_k checkered */
     /* G_k and Λ_k are kept transposed (nUc x nx, column-major): every product below is one of
        gemm_acc with the QP's columns as its rows and a stage matrix, or its transpose, as X;
        the state bounds' rows are columns of G_kᵀ, and H gets its input blocks' columns */
@@ -359,7 +400,8 @@ int mpc_condense(void **p)
         for (r = 0; r < nx; r++) en[r] = bk[r];
         /* A_k's leading nxd x nxd block */
         gemm_acc(nxd, 1, nxd, Ak, nx, ek, 1, nx, en, nx, 1);
-        if (ncol) gemm_acc(ncol, nxd, nxd, Gk, nUc, Ak, nx, 1, Gn, nUc, 0);
+        chk[k] = (char)checkered(Ak, nx, nxd);
+        if (ncol) gemm_sq(ncol, nxd, Gk, nUc, Ak, nx, 1, chk[k], Gn, nUc, 0);
         for (r = 0; r < nx; r++)
             for (j = r < nxd ? ncol : 0; j < ncn; j++) Gn[j + (size_t)r * nUc] = 0.0;
         for (a = 0; a < nu; a++) add_column(nx, Bk + a * nx, Gn + off + a, nUc);
@@ -405,7 +447,7 @@ int mpc_condense(void **p)
             gemm_acc(nu, nu, nx - nxd, Gk + pb + (size_t)nxd * nUc, nUc, Ts + nxd, 1, nx,
                      H + pb + (size_t)off * nV, nV, 1);
         /* Λ_kᵀ = Λ_{k+1}ᵀ A_k + G_kᵀ Q_k + E_kᵀ S_k;  μ_k = A_kᵀ μ_{k+1} + Q_k e_k + q_k */
-        gemm_acc(nl, nxd, nxd, Lam, nUc, Ak, 1, nx, Lam2, nUc, 0);
+        gemm_sq(nl, nxd, Lam, nUc, Ak, nx, 0, chk[k], Lam2, nUc, 0);
         for (c = nxd; c < nx; c++) memset(Lam2 + (size_t)c * nUc, 0, sizeof(double) * (size_t)nl);
         for (r = 0; r < nx; r++) mu2[r] = qk[r];
         gemv_t(nxd, Ak, nx, mu, mu2);
@@ -474,8 +516,8 @@ int mpc_condense(void **p)
             const int s = fin[i];
             const double *Gs = Gn + (size_t)s * nUc;
             Ar = A + (size_t)row * nV;
-            for (j = 0; j < ncn; j++) Ar[j] = Gs[j];
-            for (; j < nV; j++) Ar[j] = 0.0;
+            memcpy(Ar, Gs, sizeof(double) * (size_t)ncn);
+            for (j = ncn; j < nV; j++) Ar[j] = 0.0;
             const double c0 = xf[i] + en[s];
             bl[nV + row] = clipb(xlb[i] - c0);
             bu[nV + row] = clipb(xub[i] - c0);
