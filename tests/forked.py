@@ -146,3 +146,25 @@ def outcome(value: R | BaseException) -> R:
     if isinstance(value, BaseException):
         raise value
     return value
+
+
+def case_key(item: Any) -> tuple[str, tuple]:
+    """``(test function name, parameter values)`` of a collected test (``request.node``)."""
+    callspec = getattr(item, "callspec", None)
+    return item.originalname, tuple(callspec.params.values()) if callspec else ()
+
+
+def fork_tests(request: Any, bodies: dict[str, Callable[..., None]],
+               workers: int = 2) -> dict[tuple[str, tuple], Any]:
+    """Outcomes of the tests of ``request``'s module named in ``bodies`` that pytest selected,
+    by :func:`case_key`: each test's body (``bodies[name](*params)``, assertions included) run
+    through :func:`fork_map` with ``return_exceptions``, in the order of ``bodies`` (the longest
+    first packs two workers best). For a module-scoped fixture; each test then calls
+    ``outcome(fixture[case_key(request.node)])`` and fails with its own body's exception."""
+    keys = [case_key(item) for item in request.session.items
+            if item.path == request.path and item.originalname in bodies]
+    order = list(bodies)
+    keys.sort(key=lambda key: order.index(key[0]))
+    runs = fork_map(lambda key: bodies[key[0]](*key[1]), keys, workers,
+                    return_exceptions=True)
+    return dict(zip(keys, runs))

@@ -15,6 +15,7 @@ import shutil
 import numpy as np
 import pytest
 from cad_crane import ROLES, write_cad_crane
+from forked import case_key, fork_tests, outcome
 
 from crane_pin.description import shipped_spec, to_urdf
 from crane_pin.exceptions import SimulationError
@@ -54,9 +55,7 @@ def _errors(crane, q0, wind=None, duration=20.0, **kw) -> tuple[float, float, di
     return hook, joints, run.info
 
 
-@needs_gcc
-@pytest.mark.parametrize("seed", [1, 2])
-def test_three_link_rope_with_three_different_link_angles(seed):
+def _three_link_rope_with_three_different_link_angles(seed: int) -> None:
     """Measured: hook 3.5e-4 / 3.2e-5 mm, joints 3.5e-4 / 3.6e-5 mrad at the defaults."""
     crane = _gantry_with_links(3)
     q0 = _multimode_start(crane, seed, 0.1)
@@ -66,8 +65,7 @@ def test_three_link_rope_with_three_different_link_angles(seed):
     assert hook < HOOK_BAR and joints < JOINT_BAR, (hook, joints)
 
 
-@needs_gcc
-def test_one_link_swung_wide_in_both_planes():
+def _one_link_swung_wide_in_both_planes() -> None:
     """A ±0.5 rad swing in both planes with free carriages: the run is sensitive to its start
     (the deviation grows about tenfold every 5 s after t = 5 s), so this is the start that sets
     the default atol. Measured: hook 5.0e-3 mm, joints 4.3e-3 mrad at the defaults; atol 3e-8
@@ -77,8 +75,7 @@ def test_one_link_swung_wide_in_both_planes():
     assert hook < HOOK_BAR and joints < JOINT_BAR, (hook, joints)
 
 
-@needs_gcc
-def test_shipped_eight_link_chain_started_in_all_modes():
+def _shipped_eight_link_chain_started_in_all_modes() -> None:
     """Measured: hook 1.4e-6 mm, joints 1.4e-5 mrad at the defaults (the old default RK4 step
     was 5 mm and 34 mrad off on such a start)."""
     crane = load("shipyard_gantry_chain")
@@ -86,8 +83,7 @@ def test_shipped_eight_link_chain_started_in_all_modes():
     assert hook < HOOK_BAR and joints < JOINT_BAR, (hook, joints)
 
 
-@needs_gcc
-def test_inteco_with_its_stiff_coulomb_friction():
+def _inteco_with_its_stiff_coulomb_friction() -> None:
     """The lab crane's smoothed Coulomb friction (v_s = 0.01) makes the cart dynamics stiff near
     rest: the step control follows it. Measured: hook 3e-7 mm, joints 4e-7 mrad."""
     crane = load("inteco_3d_crane")
@@ -96,8 +92,7 @@ def test_inteco_with_its_stiff_coulomb_friction():
     assert hook < HOOK_BAR and joints < JOINT_BAR, (hook, joints)
 
 
-@needs_gcc
-def test_a_recorded_gusty_wind_keeps_the_bar_and_costs_no_rejected_steps():
+def _a_recorded_gusty_wind_keeps_the_bar_and_costs_no_rejected_steps() -> None:
     """The 10 Hz gust record (11 m/s, 5 % turbulence, a 9 m/s gust) is read as a C2 spline, so
     the integrator meets no kink at its samples: over 20 s of a free gantry it takes no rejected
     step and keeps the hook within the bar (over 30 s: 0.0025 mm; linear interpolation: 34
@@ -137,8 +132,7 @@ def test_foreign_named_cad_crane_started_in_all_modes(tmp_path, physics, amplitu
     assert hook < HOOK_BAR and joints < JOINT_BAR, (hook, joints)
 
 
-@pytest.mark.slow  # 5 s CPU, 30 s wall on the loaded machine (the rtol 1e-11 reference)
-def test_four_rope_block_in_sway_and_twist_over_20_s():
+def _four_rope_block_in_sway_and_twist_over_20_s() -> None:
     """The 4-rope block displaced in x and y (both sway modes) and set twisting (the twist mode;
     a finite yaw with a displaced block does not close the rigid parallel ropes, a yaw rate does),
     20 s in wind on the Pinocchio path. Measured: hook 2.3e-6 mm, joints 2.3e-6 mrad."""
@@ -153,6 +147,59 @@ def test_four_rope_block_in_sway_and_twist_over_20_s():
     hook = float(np.max(np.linalg.norm(run.hook - ref.hook, axis=1)))
     joints = float(np.max(np.abs(run.q - ref.q)))
     assert hook < HOOK_BAR and joints < JOINT_BAR, (hook, joints)
+
+
+#: The bodies of the module's longest runs, longest first, by test name (each test below
+#: raises its own body's outcome).
+_HEAVY = {"test_shipped_eight_link_chain_started_in_all_modes":
+          _shipped_eight_link_chain_started_in_all_modes,
+          "test_four_rope_block_in_sway_and_twist_over_20_s":
+          _four_rope_block_in_sway_and_twist_over_20_s,
+          "test_three_link_rope_with_three_different_link_angles":
+          _three_link_rope_with_three_different_link_angles,
+          "test_inteco_with_its_stiff_coulomb_friction": _inteco_with_its_stiff_coulomb_friction,
+          "test_one_link_swung_wide_in_both_planes": _one_link_swung_wide_in_both_planes,
+          "test_a_recorded_gusty_wind_keeps_the_bar_and_costs_no_rejected_steps":
+          _a_recorded_gusty_wind_keeps_the_bar_and_costs_no_rejected_steps}
+
+
+@pytest.fixture(scope="module")
+def heavy(request: pytest.FixtureRequest) -> dict:
+    """The selected tests of :data:`_HEAVY` run two at a time in forked children
+    (:func:`forked.fork_tests`: independent CPU-bound runs, no deadline; 56 s one by one at
+    load ~4)."""
+    return fork_tests(request, _HEAVY)
+
+
+@needs_gcc
+@pytest.mark.parametrize("seed", [1, 2])
+def test_three_link_rope_with_three_different_link_angles(seed, heavy, request):
+    outcome(heavy[case_key(request.node)])
+
+
+@needs_gcc
+def test_one_link_swung_wide_in_both_planes(heavy, request):
+    outcome(heavy[case_key(request.node)])
+
+
+@needs_gcc
+def test_shipped_eight_link_chain_started_in_all_modes(heavy, request):
+    outcome(heavy[case_key(request.node)])
+
+
+@needs_gcc
+def test_inteco_with_its_stiff_coulomb_friction(heavy, request):
+    outcome(heavy[case_key(request.node)])
+
+
+@needs_gcc
+def test_a_recorded_gusty_wind_keeps_the_bar_and_costs_no_rejected_steps(heavy, request):
+    outcome(heavy[case_key(request.node)])
+
+
+@pytest.mark.slow  # 5 s CPU, 30 s wall on the loaded machine (the rtol 1e-11 reference)
+def test_four_rope_block_in_sway_and_twist_over_20_s(heavy, request):
+    outcome(heavy[case_key(request.node)])
 
 
 def test_multi_rope_block_runs_on_pinocchio_to_the_same_bar():
