@@ -12,6 +12,7 @@ import math
 
 import numpy as np
 import pytest
+from forked import case_key, fork_tests, outcome
 
 from crane_pin.description import CraneSpec, to_urdf
 from crane_pin.dynamics.constrained import assemble, dynamics_for
@@ -64,7 +65,7 @@ def _twist(crane, q):
     return crane.hook_twist(q)
 
 
-def test_four_parallel_ropes_sway_like_one_rope_of_that_length():
+def _four_parallel_ropes_sway_like_one_rope_of_that_length() -> None:
     four = _free(_crane(4, (2.0, 2.0), (2.0, 2.0)), "block_x", 0.2, 50.0, _hook_x)
     # One rope of the same length (24 m, point-mass hook at its end).
     one = _free(_crane(1, (0, 0), (0, 0), rope=H), "rope_1_sway_x", 0.2 / H, 50.0, _hook_x)
@@ -72,13 +73,12 @@ def test_four_parallel_ropes_sway_like_one_rope_of_that_length():
     assert four == pytest.approx(one, rel=3e-3)
 
 
-def test_parallel_ropes_at_the_corners_twist_at_root_three_times_sway():
+def _parallel_ropes_at_the_corners_twist_at_root_three_times_sway() -> None:
     twist = _free(_crane(4, (3.0, 3.0), (3.0, 3.0)), "block_yaw", 0.05, 30.0, _twist)
     assert twist == pytest.approx(math.sqrt(3 * G / H), rel=3e-3)
 
 
-@pytest.mark.parametrize("count, spread", [(4, 2.0), (2, 2.0)])
-def test_inclined_reeving_raises_sway_and_twist_as_predicted(count, spread):
+def _inclined_reeving_raises_sway_and_twist_as_predicted(count: int, spread: float) -> None:
     k = 3.0
     top = (k * spread, k * spread if count == 4 else 0.0)
     block = (spread, spread if count == 4 else 0.0)
@@ -93,6 +93,35 @@ def test_inclined_reeving_raises_sway_and_twist_as_predicted(count, spread):
     assert parallel == pytest.approx(twist_frequency(H, 1.0, rb2, M, IZ), rel=5e-3)
     assert twist == pytest.approx(twist_frequency(H, k, rb2, M, IZ), rel=5e-3)
     assert twist / parallel == pytest.approx(math.sqrt(k), rel=5e-3)  # stiffness × k
+
+
+#: The free-oscillation tests' bodies, longest first, by test name.
+_RUNS = {"test_inclined_reeving_raises_sway_and_twist_as_predicted":
+         _inclined_reeving_raises_sway_and_twist_as_predicted,
+         "test_four_parallel_ropes_sway_like_one_rope_of_that_length":
+         _four_parallel_ropes_sway_like_one_rope_of_that_length,
+         "test_parallel_ropes_at_the_corners_twist_at_root_three_times_sway":
+         _parallel_ropes_at_the_corners_twist_at_root_three_times_sway}
+
+
+@pytest.fixture(scope="module")
+def runs(request: pytest.FixtureRequest) -> dict:
+    """The selected tests of :data:`_RUNS`, two at a time in forked children
+    (:func:`forked.fork_tests`; 16 s one by one at load ~4)."""
+    return fork_tests(request, _RUNS)
+
+
+def test_four_parallel_ropes_sway_like_one_rope_of_that_length(runs, request):
+    outcome(runs[case_key(request.node)])
+
+
+def test_parallel_ropes_at_the_corners_twist_at_root_three_times_sway(runs, request):
+    outcome(runs[case_key(request.node)])
+
+
+@pytest.mark.parametrize("count, spread", [(4, 2.0), (2, 2.0)])
+def test_inclined_reeving_raises_sway_and_twist_as_predicted(count, spread, runs, request):
+    outcome(runs[case_key(request.node)])
 
 
 def test_closed_form_reproduces_the_planar_table_of_physics_md():
