@@ -8,6 +8,7 @@ import dataclasses
 
 import numpy as np
 import pytest
+from forked import case_key, fork_tests, outcome
 from scipy.stats import chi2
 
 import crane_pin
@@ -30,8 +31,7 @@ def crane():
     return crane_pin.load("shipyard_gantry")
 
 
-@pytest.mark.parametrize("decay", [0.0, 12.0])
-def test_ekf_is_consistent_on_its_own_model(crane, decay):
+def _ekf_is_consistent_on_its_own_model(crane, decay: float) -> None:
     """Monte Carlo NEES (Bar-Shalom, Li & Kirubarajan 2001, §5.4): the truth follows the filter's
     model with its process and measurement noise; the run-averaged NEES at each step lies in the
     two-sided 95 % interval of χ²(M n)/M at (about) 95 % of the steps, and its mean over the run
@@ -113,9 +113,7 @@ def test_estimator_needs_a_sampled_controller(crane):
         EstimatingController(lambda t, q, v, w: np.zeros(2), crane, preset("realistic"))
 
 
-@pytest.mark.parametrize("name, what", [("shipyard_gantry_4rope", "hangs its block from 4 ropes"),
-                                        ("shipyard_gantry_chain", "8-link rope")])
-def test_off_the_one_link_twin_the_estimator_needs_a_reduced_model(name, what):
+def _off_the_one_link_twin_the_estimator_needs_a_reduced_model(name: str, what: str) -> None:
     """A controller that reads the joints' (q, v), which a reduced state does not give, is
     refused before anything is compiled, naming the crane and why; ``make_controller`` gives a
     baseline the reduced model, and on the 4-rope block the trapezoid then tracks on the
@@ -202,7 +200,7 @@ def test_the_estimator_runs_on_the_mpcs_reduced_model_of_a_4rope_block(tmp_path)
     assert {"est_q_axis_trolley", "est_q_pendulum_y", "est_v_twist"} <= set(header)
 
 
-def test_in_turbulence_the_hook_wind_comes_from_the_sway_not_the_anemometer(crane):
+def _in_turbulence_the_hook_wind_comes_from_the_sway_not_the_anemometer(crane) -> None:
     """Kaimal turbulence (12 m/s, 15 %) with its Davenport coherence across the 25 m between the
     trolley's anemometer and the hook: the two winds differ by ~2 m/s RMS, the bank's
     decorrelated model wins, and the EKF's hook wind (from the sway dynamics) is closer to the
@@ -318,8 +316,7 @@ def _held_in_steady_wind(crane, sensors, direction_deg, model=None, duration=30.
     return np.mean(errors, axis=0), ctrl
 
 
-@pytest.mark.parametrize("name", ["shipyard_gantry", "shipyard_gantry_4rope"])
-def test_in_steady_wind_the_hook_estimate_has_no_bias(name):
+def _in_steady_wind_the_hook_estimate_has_no_bias(name: str) -> None:
     """Held at rest in its drag equilibrium in a steady 12 m/s wind across the bridge (the
     gantry also along the rails: no axis is favoured), measured by the realistic set's biased
     (0.2°), late (50 ms) sway sensor, 1 mm encoders and lagging anemometer, without their white
@@ -342,3 +339,39 @@ def test_in_steady_wind_the_hook_estimate_has_no_bias(name):
         assert ctrl.reduced == bool(crane.closures)
         assert np.all(np.abs(error) < 1e-3), (direction, error)  # [m]
         assert np.all(np.abs(ctrl.ekf.bias - np.asarray(base.sway.bias)) < 5e-5)  # [rad]
+
+
+@pytest.fixture(scope="module")
+def runs(request: pytest.FixtureRequest, crane) -> dict:
+    """The selected tests below, two at a time in forked children (:func:`forked.fork_tests`:
+    closed loops without a deadline and Monte Carlo runs, CPU-bound and independent), longest
+    first (at load ~4: 5.7, 4.8, 4.0, 3.3, 2.9, 1.5 s)."""
+    return fork_tests(request, {
+        "test_in_turbulence_the_hook_wind_comes_from_the_sway_not_the_anemometer":
+        lambda: _in_turbulence_the_hook_wind_comes_from_the_sway_not_the_anemometer(crane),
+        "test_in_steady_wind_the_hook_estimate_has_no_bias":
+        _in_steady_wind_the_hook_estimate_has_no_bias,
+        "test_ekf_is_consistent_on_its_own_model":
+        lambda decay: _ekf_is_consistent_on_its_own_model(crane, decay),
+        "test_off_the_one_link_twin_the_estimator_needs_a_reduced_model":
+        _off_the_one_link_twin_the_estimator_needs_a_reduced_model})
+
+
+@pytest.mark.parametrize("decay", [0.0, 12.0])
+def test_ekf_is_consistent_on_its_own_model(decay, runs, request):
+    outcome(runs[case_key(request.node)])
+
+
+@pytest.mark.parametrize("name, what", [("shipyard_gantry_4rope", "hangs its block from 4 ropes"),
+                                        ("shipyard_gantry_chain", "8-link rope")])
+def test_off_the_one_link_twin_the_estimator_needs_a_reduced_model(name, what, runs, request):
+    outcome(runs[case_key(request.node)])
+
+
+def test_in_turbulence_the_hook_wind_comes_from_the_sway_not_the_anemometer(runs, request):
+    outcome(runs[case_key(request.node)])
+
+
+@pytest.mark.parametrize("name", ["shipyard_gantry", "shipyard_gantry_4rope"])
+def test_in_steady_wind_the_hook_estimate_has_no_bias(name, runs, request):
+    outcome(runs[case_key(request.node)])
