@@ -7,6 +7,7 @@ import math
 
 import numpy as np
 import pytest
+from forked import case_key, fork_tests, outcome
 from scipy.signal import lfilter
 
 from crane_pin.exceptions import ControllerError
@@ -69,7 +70,7 @@ def test_smoothing_step_response_uses_time_constant():
     assert level == pytest.approx(np.array([[1.0, -2.0]] * 2) * (1.0 - math.exp(-1.0)))
 
 
-def test_ar_fits_gauss_markov_and_reaches_optimal_error():
+def _ar_fits_gauss_markov_and_reaches_optimal_error() -> None:
     # AR(1) with a = e^{-Δ/T}, Δ = 0.5 s, T = 5 s. Optimal m-step error variance σ²(1 − a^{2m});
     # persistence's is 2σ²(1 − a^m) (docs/physics.md §3.5). σ_x = 1, σ_y = 0.5.
     a, n, dt = math.exp(-0.5 / 5.0), 20000, 0.5
@@ -89,7 +90,7 @@ def test_ar_fits_gauss_markov_and_reaches_optimal_error():
     assert err_p == pytest.approx(persistence, rel=0.05)
 
 
-def test_ar2_predicts_a_sinusoid():
+def _ar2_predicts_a_sinusoid() -> None:
     # a pure tone obeys x_{k+1} = 2 cos(ωΔ) x_k − x_{k−1} (plus an intercept for the mean)
     wind = HarmonicWind(6.0, 2.0, 0.1)
     ar = ARForecaster(order=2, lag=0.5, warmup=20.0)
@@ -99,8 +100,7 @@ def test_ar2_predicts_a_sinusoid():
     assert err < 0.01 * 2.0
 
 
-@pytest.mark.parametrize("seed", [1, 5])
-def test_ar_beats_persistence_on_turbulence_over_2_to_5_s(seed):
+def _ar_beats_persistence_on_turbulence_over_2_to_5_s(seed: int) -> None:
     wind = TurbulentWind(12.0, 0.15, seed=seed, duration=900.0)
     grid = np.arange(0.0, 900.0, 0.1)
     leads = np.arange(2.0, 5.01, 0.5)
@@ -164,7 +164,7 @@ def _frozen_gust():
     return _Frozen(GustWind(12.0, 6.0, t0=25.0, rise=6.0, hold=4.0), 12.0)
 
 
-def test_upwind_without_noise_on_a_frozen_field_equals_perfect_over_its_lead():
+def _upwind_without_noise_on_a_frozen_field_equals_perfect_over_its_lead() -> None:
     # D = 150 m at U = 12 m/s: 12.5 s of preview; the advection speed is the long-run mean
     # (memory long against the gust), so the lead is exact
     wind = _frozen_gust()
@@ -198,7 +198,7 @@ def test_upwind_noise_degrades_its_skill_by_the_noise():
     assert np.all(err > 0.8 * math.sqrt(2.0) * sigma)
 
 
-def test_upwind_lead_from_the_cross_correlation_is_the_records_travel_time():
+def _upwind_lead_from_the_cross_correlation_is_the_records_travel_time() -> None:
     # a gusty record travels at its own mean speed (the gust included), which the running mean
     # of the sensor misses: D/U is off by ~1 %, the cross-correlation lag is not
     wind = gust_record(seed=3, duration=200.0, t0=70.0)
@@ -219,7 +219,7 @@ def test_upwind_lead_from_the_cross_correlation_is_the_records_travel_time():
         make_forecaster("upwind:150:window=5")
 
 
-def test_upwind_on_decorrelated_turbulence_is_no_worse_than_persistence():
+def _upwind_on_decorrelated_turbulence_is_no_worse_than_persistence() -> None:
     # an upwind record that shares nothing with the hook's wind (another seed): the weights
     # learn to trust the hook's own measurement
     hook_wind = TurbulentWind(12.0, 0.15, seed=31, duration=600.0, z=25.0)
@@ -272,8 +272,7 @@ def test_kaimal_shaping_filter_fits_the_spectrum_shape():
     assert fit.rms_log_error < 0.2  # |H|² within ~20 % of (1 + 6n)^(-5/3) over 4 decades
 
 
-@pytest.mark.parametrize("seed", [21, 22])
-def test_kalman_is_never_worse_than_persistence_on_held_out_turbulence(seed):
+def _kalman_is_never_worse_than_persistence_on_held_out_turbulence(seed: int) -> None:
     wind = TurbulentWind(12.0, 0.15, seed=seed, duration=600.0, z=25.0)
     grid = np.arange(0.0, 600.0, 0.1)
     leads = np.array([0.1, 0.5, 1.0, 2.0, 5.0, 10.0])
@@ -359,3 +358,55 @@ def test_reads_hook_is_false_only_where_the_hook_position_changes_nothing(name):
     leads = np.arange(6) * 0.5
     same = np.array_equal(with_hook.predict(times[-1], leads), without.predict(times[-1], leads))
     assert same == (not with_hook.reads_hook)
+
+
+@pytest.fixture(scope="module")
+def skills(request: pytest.FixtureRequest) -> dict:
+    """The selected tests below, two at a time in forked children (:func:`forked.fork_tests`:
+    CPU-bound replays of long records, independent), longest first (at load ~4.5: 7.1, 5.2,
+    3.4, 3.2, 2.2, 1.6, 1.3, 1.1, 1.1 s)."""
+    return fork_tests(request, {
+        "test_upwind_on_decorrelated_turbulence_is_no_worse_than_persistence":
+        _upwind_on_decorrelated_turbulence_is_no_worse_than_persistence,
+        "test_ar_fits_gauss_markov_and_reaches_optimal_error":
+        _ar_fits_gauss_markov_and_reaches_optimal_error,
+        "test_ar_beats_persistence_on_turbulence_over_2_to_5_s":
+        _ar_beats_persistence_on_turbulence_over_2_to_5_s,
+        "test_upwind_lead_from_the_cross_correlation_is_the_records_travel_time":
+        _upwind_lead_from_the_cross_correlation_is_the_records_travel_time,
+        "test_upwind_without_noise_on_a_frozen_field_equals_perfect_over_its_lead":
+        _upwind_without_noise_on_a_frozen_field_equals_perfect_over_its_lead,
+        "test_ar2_predicts_a_sinusoid": _ar2_predicts_a_sinusoid,
+        "test_kalman_is_never_worse_than_persistence_on_held_out_turbulence":
+        _kalman_is_never_worse_than_persistence_on_held_out_turbulence,
+    })
+
+
+def test_upwind_on_decorrelated_turbulence_is_no_worse_than_persistence(skills, request):
+    outcome(skills[case_key(request.node)])
+
+
+def test_ar_fits_gauss_markov_and_reaches_optimal_error(skills, request):
+    outcome(skills[case_key(request.node)])
+
+
+@pytest.mark.parametrize("seed", [1, 5])
+def test_ar_beats_persistence_on_turbulence_over_2_to_5_s(seed, skills, request):
+    outcome(skills[case_key(request.node)])
+
+
+def test_upwind_lead_from_the_cross_correlation_is_the_records_travel_time(skills, request):
+    outcome(skills[case_key(request.node)])
+
+
+def test_upwind_without_noise_on_a_frozen_field_equals_perfect_over_its_lead(skills, request):
+    outcome(skills[case_key(request.node)])
+
+
+def test_ar2_predicts_a_sinusoid(skills, request):
+    outcome(skills[case_key(request.node)])
+
+
+@pytest.mark.parametrize("seed", [21, 22])
+def test_kalman_is_never_worse_than_persistence_on_held_out_turbulence(seed, skills, request):
+    outcome(skills[case_key(request.node)])
