@@ -32,7 +32,7 @@ def _problem(rng, N, nx, nxd, nu, ns, nc, nf, blocks, couple_q, s_dyn, dx_edges,
     """Random stage data in the packed layout, with the structure the condensing requires:
     A_k zero outside its leading nxd x nxd block, the slacks in neither B_k nor S_k; with
     ``checker`` A_k's and Q_k's leading blocks zero where row + column is odd (two decoupled
-    axes, their states interleaved)."""
+    axes, their states interleaved), with ``"almost"`` but for one entry (and its mirror)."""
     odd = np.add.outer(np.arange(nx), np.arange(nx)) % 2 == 1
     odd[nxd:] = odd[:, nxd:] = False
     nv = nu + ns
@@ -50,6 +50,10 @@ def _problem(rng, N, nx, nxd, nu, ns, nc, nf, blocks, couple_q, s_dyn, dx_edges,
             Q[:nxd, nxd:] = Q[nxd:, :nxd] = 0.0
         if checker:
             A[odd], Q[odd] = 0.0, 0.0
+            if checker == "almost" and odd.any():  # one coupling left: no checkerboard
+                r, c = np.argwhere(odd)[rng.integers(odd.sum())]
+                A[r, c], Q[r, c] = 0.1, 0.1
+                Q[c, r] = 0.1
         S = np.zeros((nv, nx))
         S[:nu, nxd:] = rng.standard_normal((nu, nx - nxd))
         if s_dyn or nxd == nx:
@@ -146,7 +150,8 @@ def test_the_c_condensing_equals_a_dense_numpy_condensing(shape):
     bounds[1][:1] = np.inf  # an unbounded row: clipped to 1e30
     for couple_q, s_dyn, dx_edges, checker in (
             (False, False, True, False), (True, True, False, False), (False, True, False, True),
-            (True, False, True, True), (False, False, False, True)):
+            (True, False, True, True), (False, False, False, True),
+            (False, False, True, "almost")):
         stages, parts, QN, qN = _problem(rng, N, nx, nxd, nu, ns, nc, nf, blocks, couple_q,
                                          s_dyn, dx_edges, checker)
         term = np.concatenate([QN.ravel(order="F"), qN])

@@ -293,6 +293,14 @@ static int checkered(const double *M, int ld, int n)
     mpc_v4l nz = {0, 0, 0, 0};
     int r, c;
     if (n < 2) return 0;
+    if (n == 8) { /* the 3-D cranes' eight states: unrolled */
+        for (c = 0; c < 8; c++) {
+            const double *Mc = M + (size_t)c * ld;
+            const mpc_v4l mask = c & 1 ? even : odd;
+            nz |= ((*(const mpc_v4d *)Mc != 0.0) | (*(const mpc_v4d *)(Mc + 4) != 0.0)) & mask;
+        }
+        return !(nz[0] | nz[1] | nz[2] | nz[3]);
+    }
     for (c = 0; c < n; c++) {
         const double *Mc = M + (size_t)c * ld;
         const mpc_v4l mask = c & 1 ? even : odd;
