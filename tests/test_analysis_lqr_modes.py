@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
+from forked import case_key, fork_tests, outcome
 from typer.testing import CliRunner
 
 import crane_pin.cli.analyze  # noqa: F401  (registers the command)
@@ -64,7 +66,7 @@ def test_lqr_needs_crane_or_weights_and_checks_shapes():
         design_lqr(sys, Q=np.eye(3), R=np.eye(2))
 
 
-def test_chain_mode_frequencies_match_free_simulation():
+def _chain_mode_frequencies_match_free_simulation() -> None:
     """Three-link rope with mass: the linear x-plane modes are the FFT peaks of the hook motion."""
     spec = CraneSpec(name="chain3", height=8.0, gantry=_axis(200.0), trolley=_axis(100.0),
                      rope=RopeSpec(length=3.0, n_links=3, mass_per_length=10.0,
@@ -112,7 +114,7 @@ def test_cli_json_has_the_required_keys():
                                                    rel=0.05)
 
 
-def test_cli_writes_plots_and_summary(tmp_path):
+def _cli_writes_plots_and_summary(tmp_path: Path) -> None:
     result = CliRunner().invoke(app, ["analyze", "inteco_3d_crane", "--input", "acceleration",
                                       "--plots", str(tmp_path)])
     assert result.exit_code == 0, result.output
@@ -120,6 +122,26 @@ def test_cli_writes_plots_and_summary(tmp_path):
     for name in ("bode", "nichols", "pole_zero", "step"):
         png = tmp_path / f"{name}.png"
         assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.fixture(scope="module")
+def runs(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory) -> dict:
+    """The two longest tests below side by side in forked children
+    (:func:`forked.fork_tests`; 3.9 and 3.6 s at load ~4: the 60 s chain run, the CLI's
+    plots)."""
+    return fork_tests(request, {
+        "test_cli_writes_plots_and_summary":
+        lambda: _cli_writes_plots_and_summary(tmp_path_factory.mktemp("plots")),
+        "test_chain_mode_frequencies_match_free_simulation":
+        _chain_mode_frequencies_match_free_simulation})
+
+
+def test_chain_mode_frequencies_match_free_simulation(runs, request):
+    outcome(runs[case_key(request.node)])
+
+
+def test_cli_writes_plots_and_summary(runs, request):
+    outcome(runs[case_key(request.node)])
 
 
 @pytest.mark.parametrize("args, message", [
