@@ -24,9 +24,11 @@ virtual machine.
 
 Measured on the shipyard gantry NMPC's stage linearisation, 40 stages of 8282 SX instructions
 (random states, load 5.6): 0.41M instructions per call in CasADi's compiled map, 0.16M in lanes
-(callgrind), beside ~0.05M in the C library's ``sin``, ``cos`` and ``tanh``; 241 us CPU per call,
-134 us in lanes, 81 us with the vector math library. gcc takes ~3x as long to compile it (36 s
-against 11 s at load 4, once: the library is cached).
+moving one number at a time, 0.12M moving four (callgrind), beside ~0.05M in the C library's
+``sin``, ``cos`` and ``tanh`` lane by lane or 0.02M in the vector math library; 241 us CPU per
+call in CasADi's map, 134 us in lanes with the scalar functions, 81 us with the vector ones.
+gcc compiles it in about the time it takes for CasADi's map (5.0-5.6 s against 5.3-6.1 s user
+time).
 """
 
 from __future__ import annotations
@@ -88,6 +90,46 @@ typedef long long v4l __attribute__((vector_size(32)));
     ({ v4d r_; int l_; for (l_ = 0; l_ < 4; l_++) r_[l_] = fn((a)[l_], (b)[l_]); r_; })
 static const v4d ONE = {1.0, 1.0, 1.0, 1.0}, ZERO = {0.0, 0.0, 0.0, 0.0};
 static __attribute__((unused)) double sign_(double x) { return x < 0 ? -1.0 : (x > 0 ? 1.0 : x); }
+"""
+
+#: Moving numbers between the columns and the lanes four at a time: four loads of four
+#: consecutive numbers of a column each, transposed in registers (a lane's four numbers become
+#: four vectors' lane), and back the same way: 4 loads, 8 shuffles and 4 stores where one
+#: number at a time took 16 inserts or extracts and 16 scalar loads or stores.
+_MOVES = r"""#include <string.h>
+static inline v4d load4(const double *p) { v4d v; memcpy(&v, p, sizeof v); return v; }
+static inline void store4(double *p, v4d v) { memcpy(p, &v, sizeof v); }
+static inline void transpose4(v4d *o, v4d r0, v4d r1, v4d r2, v4d r3)
+{
+    const v4l lo = {0, 4, 2, 6}, hi = {1, 5, 3, 7}, first = {0, 1, 4, 5}, last = {2, 3, 6, 7};
+    const v4d t0 = __builtin_shuffle(r0, r1, lo), t1 = __builtin_shuffle(r0, r1, hi);
+    const v4d t2 = __builtin_shuffle(r2, r3, lo), t3 = __builtin_shuffle(r2, r3, hi);
+    o[0] = __builtin_shuffle(t0, t2, first); o[1] = __builtin_shuffle(t1, t3, first);
+    o[2] = __builtin_shuffle(t0, t2, last); o[3] = __builtin_shuffle(t1, t3, last);
+}
+/* x[j] lane l = p[j + c[l] s], j < n */
+static inline void gather(v4d *x, const double *p, casadi_int s, const casadi_int *c, int n)
+{
+    int j = 0;
+    for (; j + 4 <= n; j += 4)
+        transpose4(x + j, load4(p + j + c[0] * s), load4(p + j + c[1] * s),
+                   load4(p + j + c[2] * s), load4(p + j + c[3] * s));
+    for (; j < n; j++) x[j] = (v4d){p[j + c[0] * s], p[j + c[1] * s], p[j + c[2] * s],
+                                    p[j + c[3] * s]};
+}
+/* p[j + c[l] s] = x[j] lane l, j < n, l < used */
+static inline void scatter(double *p, casadi_int s, const casadi_int *c, int used, const v4d *x,
+                           int n)
+{
+    int j = 0, l;
+    for (; j + 4 <= n; j += 4) {
+        v4d o[4];
+        transpose4(o, x[j], x[j + 1], x[j + 2], x[j + 3]);
+        for (l = 0; l < used; l++) store4(p + j + c[l] * s, o[l]);
+    }
+    for (; j < n; j++)
+        for (l = 0; l < used; l++) p[j + c[l] * s] = x[j][l];
+}
 """
 
 
@@ -190,16 +232,18 @@ def lane_map_source(f: ca.Function, N: int, name: str, vector_math: bool = False
                             f"got {N!r}")
     n_in = [f.nnz_in(i) for i in range(f.n_in())]
     n_out = [f.nnz_out(i) for i in range(f.n_out())]
-    body = []
+    body: list[str] = []
+    written = [set(range(n)) for n in n_out]  # left: the outputs no instruction writes
     for k in range(f.n_instructions()):
         op = _OP.get(f.instruction_id(k), str(f.instruction_id(k)))
         inp, out = f.instruction_input(k), f.instruction_output(k)
         if op == "INPUT":
             i, nz = inp
-            body.append(f"a{out[0]} = GATHER({i}, {nz});")
+            body.append(f"a{out[0]} = x{i}[{nz}];")
         elif op == "OUTPUT":
             o, nz = out
-            body.append(f"SCATTER({o}, {nz}, a{inp[0]});")
+            written[o].discard(nz)
+            body.append(f"y{o}[{nz}] = a{inp[0]};")
         elif op == "CONST":
             c = _constant(f.instruction_constant(k))
             body.append(f"a{out[0]} = (v4d){{{c}, {c}, {c}, {c}}};")
@@ -208,6 +252,14 @@ def lane_map_source(f: ca.Function, N: int, name: str, vector_math: bool = False
                         f"{_expression(op, [f'a{j}' for j in inp], f, k, vector_math)};")
     width = max(n_in + [1])
     locals_ = ", ".join(f"a{j}" for j in range(max(f.sz_w(), 1)))
+    # the pass's numbers as vectors over the lanes: x (inputs), y (outputs), zeros where no
+    # instruction writes an output
+    arrays = [f"v4d x{i}[{max(n, 1)}];" for i, n in enumerate(n_in)] + [
+        f"v4d y{o}[{max(n, 1)}];" for o, n in enumerate(n_out)]
+    loads = [f"gather(x{i}, in[{i}], si[{i}], c, {n});" for i, n in enumerate(n_in) if n]
+    zeros = [f"y{o}[{nz}] = ZERO;" for o, left in enumerate(written) for nz in sorted(left)]
+    stores = [f"if (res[{o}]) scatter(res[{o}], {n}, c, used, y{o}, {n});"
+              for o, n in enumerate(n_out) if n]
 
     def table(values: list[int]) -> str:
         return ", ".join(str(v) for v in values) or "0"
@@ -229,18 +281,15 @@ def lane_map_source(f: ca.Function, N: int, name: str, vector_math: bool = False
         _PRELUDE,
         *(f"extern v4d {fn}({', '.join(['v4d'] * (2 if 'vv_' in fn else 1))});"
           for fn in sorted(set(_VECTOR_MATH.values())) if vector_math),
-        f"static const int N_IN[] = {{{table(n_in)}}}, N_OUT[] = {{{table(n_out)}}};",
+        f"static const int N_IN[] = {{{table(n_in)}}};",
         f"static const double NOTHING[{width}];",
-        "/* lane l of the vectors holds column c[l] */",
-        "#define GATHER(i, nz) ((v4d){in[i][(nz) + c[0] * si[i]], in[i][(nz) + c[1] * si[i]], "
-        "in[i][(nz) + c[2] * si[i]], in[i][(nz) + c[3] * si[i]]})",
-        "#define SCATTER(o, nz, v) do { if (res[o]) { int l_; for (l_ = 0; l_ < used; l_++) "
-        "res[o][(nz) + c[l_] * N_OUT[o]] = (v)[l_]; } } while (0)",
+        _MOVES,
+        "/* lane l of the vectors holds column c[l]; the first `used` lanes are written back */",
         "static void pass(const double **in, const casadi_int *si, double **res,",
         "                 const casadi_int *c, int used)",
         "{",
         f"    v4d {locals_};",
-        *("    " + line for line in body),
+        *("    " + line for line in arrays + loads + zeros + body + stores),
         "}",
         f"EXPORT int {name}(const double **arg, double **res, casadi_int *iw, double *w, int mem)",
         "{",

@@ -125,7 +125,7 @@ FLAGS = DRIVER_FLAGS
 #: Compile stage maps four stages per pass (:func:`_compiled_map`) where the CPU has the 256-bit
 #: vector registers (AVX2; without them GCC splits the vectors and nothing is gained), with
 #: glibc's vector sin, cos, tanh where it links. The shipyard gantry's stage linearisation (40
-#: stages of 8282 SX instructions): 0.41M -> 0.16M instructions per call beside the math
+#: stages of 8282 SX instructions): 0.41M -> 0.12M instructions per call beside the math
 #: library; 241 -> 134 us CPU per call with the scalar sin, cos, tanh lane by lane, 81 us with
 #: the vector ones (random states, load 5.6); results within 2.8e-16 of CasADi's virtual
 #: machine (its compiled map: 1.1e-16), 1.6e-14 on the 4-rope block (random states, its
