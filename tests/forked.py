@@ -1,12 +1,16 @@
 """Independent slow sub-cases of one test run side by side in forked children.
 
 The suite runs in one pytest process, which leaves the second core of a 2-core machine idle; a
-test made of independent CPU-bound cases (closed loops, browser screenshots) hands them to
+test made of independent CPU-bound cases (closed loops, long replays) hands them to
 :func:`fork_map`, which runs ``workers`` of them at once in ``os.fork`` children of the test
 process. A fork inherits the interpreter with everything the test has built (models, compiled
 functions), so a case starts at once, unlike a fresh interpreter (3-5 s of imports), and the
 results are the ones the same calls give in the test process. Exceptions (failed assertions
-included) come back to the test and are raised there, with the child's traceback in the message.
+included) come back to the test and are raised there, chained to a :class:`ForkedCaseError`
+that holds the child's traceback. :func:`fork_tests` does this for whole tests of a module.
+
+The gain needs an idle core: on a machine whose cores are already taken the cases cost the same
+CPU and wall as one after the other.
 """
 
 from __future__ import annotations
@@ -37,9 +41,10 @@ def _child(fn: Callable[[Any], Any], item: Any, fd: int) -> None:
         except BaseException as exc:  # noqa: BLE001 - every failure goes back to the test
             text = "".join(traceback.format_exception(exc))
             try:
-                payload = pickle.dumps((False, (exc, text)))
+                raised = pickle.dumps(exc)
             except Exception:  # noqa: BLE001 - an exception that does not pickle
-                payload = pickle.dumps((False, (None, text)))
+                raised = None
+            payload = pickle.dumps((False, (raised, text)))
         with os.fdopen(fd, "wb") as out:
             out.write(payload)
     except BaseException:  # noqa: BLE001 - the parent reports the missing answer
@@ -129,11 +134,13 @@ def fork_map(fn: Callable[[T], R], items: Iterable[T], workers: int = 2,
         if ok:
             out.append(value)
             continue
-        exc, text = value
+        raised, text = value
         where = ForkedCaseError(f"forked case {index}:\n{text}")
-        if exc is None:
+        try:
+            exc = pickle.loads(raised) if raised is not None else where
+        except Exception:  # noqa: BLE001 - pickled, but its class cannot be rebuilt from args
             exc = where
-        else:
+        if exc is not where:
             exc.__cause__ = where
         if not return_exceptions:
             raise exc
