@@ -22,6 +22,8 @@ from mpc.crane.model import pendulum_period
 from mpc.crane.profiles import TrapezoidProfile
 
 TRAVEL = ("gantry", "trolley")
+# the clocks of CallTimer, looked up once (it runs around every control call)
+_wall, _cpu = time.perf_counter, time.process_time
 
 
 class MoveTask:
@@ -114,9 +116,9 @@ class CallTimer:
         ``field_seconds`` / ``field_cpu_seconds`` [s] (a forecaster), or ``None``."""
         if plant is not None:
             f0, fc0 = plant.field_seconds, plant.field_cpu_seconds
-        t0, c0 = time.perf_counter(), time.process_time()
+        t0, c0 = _wall(), _cpu()
         out = fn(*args)
-        wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+        wall, cpu = _wall() - t0, _cpu() - c0
         if plant is not None:
             field = plant.field_seconds - f0
             wall -= field

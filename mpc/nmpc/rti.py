@@ -1082,7 +1082,7 @@ class StructuredSQP:
                 if not rt.iterate() or (inject == "qp_failure" and it == 1):
                     finite = False
                 else:
-                    kkt, dmax, prim = out[-3:].tolist()
+                    kkt, dmax, prim = rt.checks.tolist()
                     finite = math.isfinite(kkt) and math.isfinite(dmax) and math.isfinite(prim)
                 if not finite or prim > FEAS_TOL:
                     if it == 1:
@@ -1159,6 +1159,7 @@ class _Runtime:
             self._data_buf.set_res(i, memoryview(a))
         self.qp_res = None
         self.out = np.zeros(post.nnz_out(0))
+        self.checks = self.out[-3:]  # kkt, max|Δw|, prim: the view each iteration reads
         self.new_qp()
         self._post_buf, self._post = post.buffer()
         for i, a in enumerate([self.z, self.L.reshape(-1, order="F"), *self.qp_args[:7],
@@ -1318,6 +1319,7 @@ class _DaqpRuntime:
             else:
                 self._post_buf.set_res(0, memoryview(self.out))
                 self._post = post_call
+        self.checks = self.out[-3:]  # kkt, max|Δw|, prim: the view each iteration reads
         settings = {"iter_limit": int(sqp.qp_max_iter)}
         if self.c_lib is None and np.isfinite(sqp.max_wall_ms):
             settings["time_limit"] = sqp.max_wall_ms / 1e3
