@@ -4,6 +4,7 @@ only its own module, and no traceback reaches a user."""
 import re
 import subprocess
 import sys
+from concurrent.futures import ThreadPoolExecutor
 
 import click
 import typer.core
@@ -26,21 +27,25 @@ def test_static_help_lists_every_command_with_its_summary():
 
 
 def test_help_and_version_import_no_command_and_a_command_only_its_module():
-    code = ("import sys; from crane_pin.cli import main\n"
-            "for args in (['--help'], ['--version']):\n"
-            "    main(args)\n"
-            "print(sorted(m for m in sys.modules if m.startswith('crane_pin.cli.')))\n"
-            "print('pinocchio' in sys.modules)")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         check=True).stdout.splitlines()
+    help_version = ("import sys; from crane_pin.cli import main\n"
+                    "for args in (['--help'], ['--version']):\n"
+                    "    main(args)\n"
+                    "print(sorted(m for m in sys.modules if m.startswith('crane_pin.cli.')))\n"
+                    "print('pinocchio' in sys.modules)")
+    command = ("import sys; from crane_pin.cli import main\n"
+               "try:\n    main(['cranes'])\nexcept SystemExit:\n    pass\n"
+               "print(sorted(m for m in sys.modules if m.startswith('crane_pin.cli.')))")
+
+    def lines(code: str) -> list[str]:
+        return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                              check=True).stdout.splitlines()
+
+    # two fresh interpreters, independent: side by side (each waits on its own imports)
+    with ThreadPoolExecutor(2) as pool:
+        out, out_command = pool.map(lines, (help_version, command))
     assert "crane-pin 0.1.0" in out and out[-1] == "False"
     assert out[-2] == "['crane_pin.cli.app']"
-    code = ("import sys; from crane_pin.cli import main\n"
-            "try:\n    main(['cranes'])\nexcept SystemExit:\n    pass\n"
-            "print(sorted(m for m in sys.modules if m.startswith('crane_pin.cli.')))")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         check=True).stdout.splitlines()
-    assert out[-1] == "['crane_pin.cli.app', 'crane_pin.cli.catalog']"
+    assert out_command[-1] == "['crane_pin.cli.app', 'crane_pin.cli.catalog']"
 
 
 def test_an_unexpected_error_is_one_line_not_a_traceback(monkeypatch, capsys):
