@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from crane_pin.exceptions import SymbolicError
+from crane_pin.symbolic.codegen import compile_function
 from crane_pin.symbolic.lanes import compile_lane_map, lane_map_source
 from mpc.nmpc.rti import FLAGS
 
@@ -35,37 +36,41 @@ def _every_operation() -> ca.Function:
         ca.erf(a), ca.floor(3 * a), ca.ceil(3 * b), ca.fabs(c), ca.sqrt(ca.fabs(a)),
         ca.power(ca.fabs(a) + 1, b), ca.constpow(ca.fabs(b) + 1, 2.5), ca.atan2(a, b),
         ca.fmin(a, d), ca.fmax(b, e), ca.fmod(a, d), ca.hypot(a, b), ca.copysign(a, e),
-        a + np.inf, b * np.nan, a * 0.1 + 1e-300,
+        a + np.inf, b * np.nan, a * 0.1 + 1e-300, ca.fmin(a, -a), ca.fmax(-a, a),
+        ca.fmin(a, b), ca.fmax(b, a),
     ]
     return ca.Function("every_op", [x, y], [ca.vertcat(*out[:25]), ca.vertcat(*out[25:])],
                        ["x", "y"], ["first", "rest"])
 
 
 def _columns(N: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """Random columns, the first ones with signed zeros, NaN, infinities and equal arguments
+    (x = (a, b, c)): where fmin / fmax, comparisons and the functions' edges differ."""
     rng = np.random.default_rng(seed)
     X, Y = rng.normal(size=(3, N)), rng.normal(size=(2, N))
-    special = [0.0, -0.0, np.nan, np.inf, -np.inf, 1.0, -1.0]
-    for k in range(N):  # special values in some columns, and equal arguments
-        if k % 3 == 1:
-            X[k % 3, k] = special[k % len(special)]
-        if k % 4 == 2:
-            X[1, k] = X[0, k]
+    edges = [{0: -0.0, 1: 0.0}, {0: np.nan}, {1: np.nan}, {0: np.inf, 1: np.inf},
+             {0: 0.0, 1: -0.0, 2: np.nan}, {1: "a"}, {2: -np.inf}, {0: -np.inf, 1: -0.0}]
+    for k, edge in zip(range(N), edges):
+        for row, value in edge.items():
+            X[row, k] = X[0, k] if value == "a" else value
     return X, Y
 
 
 def _same(a: np.ndarray, b: np.ndarray) -> bool:
-    """Equal bit for bit (NaN where NaN)."""
-    return np.array_equal(np.asarray(a).view(np.int64), np.asarray(b).view(np.int64)) or (
-        np.array_equal(np.isnan(a), np.isnan(b)) and np.array_equal(a[~np.isnan(a)],
-                                                                    b[~np.isnan(b)]))
+    """Equal bit for bit (the sign of a zero included), NaN where NaN (of any payload)."""
+    nan = np.isnan(a)
+    return np.array_equal(nan, np.isnan(b)) and np.array_equal(
+        a[~nan].view(np.int64), b[~nan].view(np.int64))
 
 
 @pytest.mark.parametrize("N", [1, 3, 4, 5, 9])
-def test_every_operation_equals_casadi_bit_for_bit(N):
+def test_every_operation_equals_casadis_compiled_map_bit_for_bit(N):
+    # the code the lanes replace: CasADi's map compiled with the same flags (its virtual machine
+    # differs in the sign of fmin(-0, +0), which C leaves open; glibc's fmin gives +0)
     f = _every_operation()
     X, Y = _columns(N)
     lanes = compile_lane_map(f, N, PLAIN)
-    want = f.map(N)(X, Y)
+    want = compile_function(f.map(N), flags=PLAIN)(X, Y)
     got = lanes(X, Y)
     for w, g in zip(want, got):
         w, g = np.array(w), np.array(g)
@@ -104,7 +109,7 @@ def test_absent_arguments_are_zero_and_absent_results_are_not_written():
     N = 6
     lanes = compile_lane_map(f, N, PLAIN)
     X, _ = _columns(N)
-    want = [np.array(v) for v in f.map(N)(X, np.zeros((2, N)))]
+    want = [np.array(v) for v in compile_function(f.map(N), flags=PLAIN)(X, np.zeros((2, N)))]
     from crane_pin.symbolic.codegen import compile_source
 
     name = f"lanes{N}_{f.name()}"

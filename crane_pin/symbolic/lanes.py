@@ -64,8 +64,8 @@ _LIBM_UNARY = {"SIN": "sin", "COS": "cos", "TAN": "tan", "ASIN": "asin", "ACOS":
                "LOG": "log", "EXPM1": "expm1", "LOG1P": "log1p", "ERF": "erf",
                "FLOOR": "floor", "CEIL": "ceil", "FABS": "fabs", "SQRT": "sqrt"}
 #: Two-argument ones, likewise (CasADi's ``pow`` is C's for both of its power operations).
-_LIBM_BINARY = {"POW": "pow", "CONSTPOW": "pow", "ATAN2": "atan2", "FMIN": "fmin",
-                "FMAX": "fmax", "FMOD": "fmod", "HYPOT": "hypot", "COPYSIGN": "copysign"}
+_LIBM_BINARY = {"POW": "pow", "CONSTPOW": "pow", "ATAN2": "atan2", "FMOD": "fmod",
+                "HYPOT": "hypot", "COPYSIGN": "copysign"}
 
 #: glibc's vector math library (libmvec, AVX2 variants: four lanes per call), for
 #: ``vector_math=True``: within a few units in the last place of the scalar functions.
@@ -89,6 +89,19 @@ typedef long long v4l __attribute__((vector_size(32)));
 #define LANE2(fn, a, b) \
     ({ v4d r_; int l_; for (l_ = 0; l_ < 4; l_++) r_[l_] = fn((a)[l_], (b)[l_]); r_; })
 static const v4d ONE = {1.0, 1.0, 1.0, 1.0}, ZERO = {0.0, 0.0, 0.0, 0.0};
+#define PICK(m, a, b) ((v4d)(((v4l)(m) & (v4l)(a)) | (~(v4l)(m) & (v4l)(b))))
+/* glibc's x86-64 fmin and fmax (minsd / maxsd: a < b ? a : b, so fmin(-0, +0) is +0; a NaN
+   argument gives the other one): the same values in every lane, without a call per lane */
+static inline __attribute__((unused)) v4d fmin4(v4d a, v4d b)
+{
+    const v4d r = PICK(a < b, a, b);
+    return PICK(b != b, a, PICK(a != a, b, r));
+}
+static inline __attribute__((unused)) v4d fmax4(v4d a, v4d b)
+{
+    const v4d r = PICK(a > b, a, b);
+    return PICK(b != b, a, PICK(a != a, b, r));
+}
 static __attribute__((unused)) double sign_(double x) { return x < 0 ? -1.0 : (x > 0 ? 1.0 : x); }
 """
 
@@ -182,6 +195,7 @@ def _expression(op: str, a: list[str], f: ca.Function, k: int, vector_math: bool
     simple = {
         "ASSIGN": "{0}", "NEG": "-{0}", "TWICE": "{0} + {0}", "SQ": "{0} * {0}",
         "INV": "ONE / {0}", "NOT": "TRUTH({0} == ZERO)", "SIGN": "LANE1(sign_, {0})",
+        "FMIN": "fmin4({0}, {1})", "FMAX": "fmax4({0}, {1})",
         # CasADi's if_else_zero(c, x) is c ? x : 0 (c is true where it is not 0, NaN too)
         "IF_ELSE_ZERO": "(v4d)((v4l){1} & (v4l)({0} != ZERO))",
         "AND": "TRUTH(({0} != ZERO) & ({1} != ZERO))",
