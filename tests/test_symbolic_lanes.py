@@ -4,6 +4,8 @@ every count of columns and absent arguments; refused where there is no lane form
 from __future__ import annotations
 
 import ctypes
+import logging
+import mmap
 import shutil
 
 import casadi as ca
@@ -11,8 +13,8 @@ import numpy as np
 import pytest
 
 from crane_pin.exceptions import SymbolicError
-from crane_pin.symbolic.codegen import compile_function
-from crane_pin.symbolic.lanes import compile_lane_map, lane_map_source
+from crane_pin.symbolic.codegen import compile_function, compile_source
+from crane_pin.symbolic.lanes import compile_lane_map, lane_map_source, vector_math_available
 from mpc.nmpc.rti import FLAGS
 
 pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="needs gcc")
@@ -23,10 +25,11 @@ PLAIN = tuple(f for f in FLAGS if f != "-mfma")
 
 
 def _every_operation() -> ca.Function:
-    x, y = ca.SX.sym("x", 3), ca.SX.sym("y", 2)
+    # inputs of 6 and 5 numbers: moved four at a time and one by one
+    x, y = ca.SX.sym("x", 6), ca.SX.sym("y", 5)
     a, b, c = x[0], x[1], x[2]
     d, e = y[0], y[1]
-    out = [
+    out = [x[3] * y[2] + x[4] - y[3] / x[5] + y[4],
         a + b, a - d, a * b, a / d, -c, 2 * a, a ** 2, 1 / b, ca.logic_not(c), ca.sign(c),
         ca.if_else(a < b, c, 0), ca.logic_and(a, d), ca.logic_or(c, e),
         a < b, a <= d, a == c, a != e,
@@ -47,7 +50,7 @@ def _columns(N: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
     """Random columns, the first ones with signed zeros, NaN, infinities and equal arguments
     (x = (a, b, c)): where fmin / fmax, comparisons and the functions' edges differ."""
     rng = np.random.default_rng(seed)
-    X, Y = rng.normal(size=(3, N)), rng.normal(size=(2, N))
+    X, Y = rng.normal(size=(6, N)), rng.normal(size=(5, N))
     edges = [{0: -0.0, 1: 0.0}, {0: np.nan}, {1: np.nan}, {0: np.inf, 1: np.inf},
              {0: 0.0, 1: -0.0, 2: np.nan}, {1: "a"}, {2: -np.inf}, {0: -np.inf, 1: -0.0}]
     for k, edge in zip(range(N), edges):
@@ -89,6 +92,8 @@ def test_with_fused_multiply_adds_within_rounding():
         assert np.allclose(g[finite], w[finite], rtol=1e-14, atol=1e-300)
 
 
+@pytest.mark.skipif(not vector_math_available(PLAIN),
+                    reason="needs AVX2 and glibc's vector math library (glibc >= 2.35)")
 @pytest.mark.parametrize("N", [3, 8])
 def test_with_the_vector_math_library_within_rounding(N):
     f = _every_operation()
@@ -109,8 +114,7 @@ def test_absent_arguments_are_zero_and_absent_results_are_not_written():
     N = 6
     lanes = compile_lane_map(f, N, PLAIN)
     X, _ = _columns(N)
-    want = [np.array(v) for v in compile_function(f.map(N), flags=PLAIN)(X, np.zeros((2, N)))]
-    from crane_pin.symbolic.codegen import compile_source
+    want = [np.array(v) for v in compile_function(f.map(N), flags=PLAIN)(X, np.zeros((5, N)))]
 
     name = f"lanes{N}_{f.name()}"
     lib = ctypes.CDLL(str(compile_source(name, lane_map_source(f, N, name),
@@ -124,6 +128,76 @@ def test_absent_arguments_are_zero_and_absent_results_are_not_written():
     assert call(arg, res, None, None, 0) == 0
     assert _same(rest.reshape(want[1].shape, order="F"), want[1])
     assert lanes.size_out(0) == (25, N) and lanes.name_in(1) == "y"
+
+
+def test_the_last_columns_are_read_and_written_within_their_arrays():
+    """The arrays end right before a page that must not be touched: a read or write past the
+    last column (the unused lanes of the last group of N = 5, a four-wide move at a column's
+    end) kills the forked child, and the test fails."""
+    from forked import fork_map
+
+    f, N = _every_operation(), 5
+    X, Y = _columns(N, seed=4)
+    name = f"lanes{N}_{f.name()}"
+    source = lane_map_source(f, N, name)
+
+    def case(_: int) -> list[np.ndarray]:
+        libc, page = ctypes.CDLL(None), mmap.PAGESIZE
+        keep = []
+
+        def guarded(n: int) -> np.ndarray:  # n doubles ending where a PROT_NONE page starts
+            total = (n * 8 // page + 2) * page
+            buf = mmap.mmap(-1, total)
+            base = ctypes.addressof(ctypes.c_char.from_buffer(buf))
+            assert libc.mprotect(ctypes.c_void_p(base + total - page), page, 0) == 0
+            keep.append(buf)
+            return np.ctypeslib.as_array(
+                (ctypes.c_double * n).from_address(base + total - page - 8 * n))
+
+        lib = ctypes.CDLL(str(compile_source(name, source, flags=(*PLAIN, "-fno-math-errno"))))
+        args = [guarded(M.size) for M in (X, Y)]
+        for a, M in zip(args, (X, Y)):
+            a[:] = M.ravel(order="F")
+        res = [guarded(f.nnz_out(i) * N) for i in range(f.n_out())]
+        dp = ctypes.POINTER(ctypes.c_double)
+        assert getattr(lib, name)((dp * 2)(*(a.ctypes.data_as(dp) for a in args)),
+                                  (dp * 2)(*(r.ctypes.data_as(dp) for r in res)),
+                                  None, None, 0) == 0
+        return [r.copy() for r in res]
+
+    [got] = fork_map(case, [0], workers=1)
+    want = compile_function(f.map(N), flags=PLAIN)(X, Y)
+    for w, g in zip(want, got):
+        w = np.array(w)
+        assert _same(g.reshape(w.shape, order="F"), w)
+
+
+def test_a_stage_without_a_lane_form_falls_back_to_casadis_map(caplog):
+    from mpc.nmpc import rti
+
+    x = ca.SX.sym("x", 2)
+    y = ca.remainder(x, 0.3)
+    for _ in range(20):  # enough work per number for lanes to pay (lanes_pay)
+        y = ca.sin(y) * y + x
+    stage = ca.Function("odd_stage", [x], [y])
+    with caplog.at_level(logging.INFO, logger="mpc.nmpc.rti"):
+        fn = rti._compiled_map(stage.map(8), True, stage.n_instructions(), 8, stage=stage)
+    assert not fn.name().startswith("lanes")
+    assert "REMAINDER" in caplog.text and "one stage at a time" in caplog.text
+    X = np.linspace(-1, 1, 16).reshape(2, 8)
+    assert np.allclose(np.array(fn(X)), np.array(stage.map(8)(X)), rtol=1e-15, atol=0)
+
+
+def test_lanes_pay_for_much_work_per_number_only():
+    from crane_pin.symbolic.lanes import LANE_MIN_INSTRUCTIONS_PER_NUMBER, lanes_pay
+
+    x = ca.SX.sym("x", 4)
+    copy = ca.Function("copy", [x], [2 * x])
+    y = x
+    for _ in range(LANE_MIN_INSTRUCTIONS_PER_NUMBER * 8):
+        y = ca.sin(y) * y + 1
+    work = ca.Function("work", [x], [y])
+    assert not lanes_pay(copy) and lanes_pay(work)
 
 
 def test_a_cranes_stage_maps_equal_casadis_map():

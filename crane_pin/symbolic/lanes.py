@@ -15,7 +15,8 @@ Values: addition, subtraction, multiplication, division and the square root are 
 in every lane, as in the scalar code, and the instruction order and operands are the same, so
 the compiler's contraction of products and sums into fused multiply-adds (``-mfma``) takes the
 same choices on the same expressions. Every other operation (``sin``, ``cos``, ``tanh``,
-``fmin``, ``pow``, ...) calls the C library's scalar function lane by lane, so its value is the
+``pow``, ...; ``fmin`` and ``fmax`` are done in registers as glibc's x86-64 ones do them) calls
+the C library's scalar function lane by lane, so its value is the
 scalar code's bit for bit; or, with ``vector_math=True``, glibc's vector math library (libmvec)
 does ``sin``, ``cos``, ``tanh``, ``exp``, ``pow`` and the like four lanes per call, within a few
 units in the last place (its documented accuracy) and several times faster. The test
@@ -44,6 +45,11 @@ from crane_pin.symbolic.codegen import compile_source
 
 #: Columns evaluated together: a 256-bit register holds four doubles.
 LANES = 4
+#: Added to the caller's flags: the square root stays one instruction per lane
+#: (``-fno-math-errno``: the C library's functions return the same values either way), and
+#: every symbol must resolve when the library is linked (``-z defs``), so a missing function
+#: is a compile error, not a crash at the first call of a lazily loaded library.
+_LINK = ("-fno-math-errno", "-Wl,-z,defs")
 
 #: Lanes pay where a column's work outweighs moving its numbers in and out: each input and output
 #: number costs a gather or scatter of four scalars, an operation a quarter of one. The shipyard
@@ -148,18 +154,32 @@ static inline void scatter(double *p, casadi_int s, const casadi_int *c, int use
 
 @functools.cache
 def vector_math_available(flags: tuple[str, ...]) -> bool:
-    """Whether a library compiled with ``flags`` links glibc's vector math library (a tiny
-    source, compiled once and cached: on a system without libmvec the first call costs one
-    failed compile of it, not one of a whole stage)."""
-    source = ("typedef double v4d __attribute__((vector_size(32)));\n"
-              "extern v4d _ZGVdN4v_sin(v4d);\n"
-              "v4d lanes_probe(v4d x) { return _ZGVdN4v_sin(x); }\n")
+    """Whether a library compiled with ``flags`` links every function of glibc's vector math
+    library that a lane map may call (a tiny source naming them all, linked with every symbol
+    resolved, compiled once and cached: on a system without libmvec, or with an older one
+    that lacks some of them, e.g. ``tanh`` before glibc 2.35, the first call costs one failed
+    compile of it, not one of a whole stage). False without ``-mavx2`` in ``flags``: the
+    AVX2 variants take their arguments in 256-bit registers."""
+    if "-mavx2" not in flags:
+        return False
+    names = sorted(set(_VECTOR_MATH.values()))
+    source = "\n".join(
+        ["typedef double v4d __attribute__((vector_size(32)));",
+         *(f"extern v4d {fn}({_vector_args(fn)});" for fn in names),
+         "v4d lanes_probe(v4d x)", "{", "    v4d s = x;",
+         *(f"    s += {fn}({', '.join(['x'] * _vector_args(fn).count('v4d'))});"
+           for fn in names),
+         "    return s;", "}", ""])
     try:
-        compile_source("lanes_probe", source, flags=(*flags, "-fno-math-errno"),
-                       libraries=("mvec",))
+        compile_source("lanes_probe", source, flags=(*flags, *_LINK), libraries=("mvec",))
     except SymbolicError:
         return False
     return True
+
+
+def _vector_args(fn: str) -> str:
+    """The C parameter list of a libmvec function (``_ZGVdN4vv_`` takes two vectors)."""
+    return "v4d, v4d" if "N4vv_" in fn else "v4d"
 
 
 def lanes_pay(f: ca.Function) -> bool:
@@ -215,7 +235,7 @@ def _check_mappable(f: ca.Function) -> None:
                               ("output", f.n_out(), f.sparsity_out)):
         for i in range(n):
             sp = sparsity(i)
-            if not (sp.is_dense() and sp.size2() == 1) and sp.nnz():
+            if not (sp.is_dense() and sp.size2() == 1):
                 raise SymbolicError(f"lane-parallel code of '{f.name()}': {kind} {i} must be a "
                                     f"dense column, is {sp.size1()}x{sp.size2()} with "
                                     f"{sp.nnz()} nonzeros")
@@ -293,7 +313,7 @@ def lane_map_source(f: ca.Function, N: int, name: str, vector_math: bool = False
     return "\n".join([
         f"/* {name}: {f.name()} mapped over {N} columns, four columns per pass */",
         _PRELUDE,
-        *(f"extern v4d {fn}({', '.join(['v4d'] * (2 if 'vv_' in fn else 1))});"
+        *(f"extern v4d {fn}({_vector_args(fn)});"
           for fn in sorted(set(_VECTOR_MATH.values())) if vector_math),
         f"static const int N_IN[] = {{{table(n_in)}}};",
         f"static const double NOTHING[{width}];",
@@ -349,19 +369,24 @@ def compile_lane_map(f: ca.Function, N: int, flags: tuple[str, ...],
     N
         Number of columns [-].
     flags
-        Compiler flags (a shared library; ``-mavx2`` for the vector registers).
-        ``-fno-math-errno`` is added: the square root then stays one instruction per lane
-        (the C library's functions return the same values either way).
+        Compiler flags (a shared library; ``-mavx2`` for the vector registers); ``_LINK``'s
+        are added.
     cache_dir, compiler
         As :func:`crane_pin.symbolic.codegen.compile_source`.
+    vector_math
+        glibc's vector ``sin``, ``cos``, ``tanh``, ... instead of the scalar ones lane by lane
+        (needs ``-mavx2``; :func:`vector_math_available` tells whether they link).
 
     Raises
     ------
     SymbolicError
         As :func:`lane_map_source`, or if no compiler is found or compiling fails.
     """
+    if vector_math and "-mavx2" not in flags:
+        raise SymbolicError(f"lane map of '{f.name()}': vector_math needs -mavx2 in the flags "
+                            f"(libmvec's AVX2 functions take 256-bit registers), got {flags}")
     name = f"lanes{N}_{f.name()}"
     source = lane_map_source(f, N, name, vector_math)
-    library = compile_source(name, source, cache_dir, compiler, (*flags, "-fno-math-errno"),
+    library = compile_source(name, source, cache_dir, compiler, (*flags, *_LINK),
                              ("mvec",) if vector_math else ())
     return ca.external(name, str(library))

@@ -258,7 +258,7 @@ def _compiled_map(fn: ca.Function, compile_: bool | None, size: int, N: int,
         try:
             return compile_lane_map(stage, N, FLAGS,
                                     vector_math=vector_math_available(FLAGS))
-        except SymbolicError as exc:
+        except (SymbolicError, RuntimeError) as exc:  # RuntimeError: casadi.external's load
             log.info("%s compiled one stage at a time: %s", fn.name(), exc)
     return _compiled(fn)
 
