@@ -547,32 +547,169 @@ static double amax(double m, double v)
     return (v <= m || m != m) ? m : v;
 }
 
+/* the dot products of rows r0..r0+3 of A (leading dimension ld) with x (x = NULL: each row with
+   itself), each the very sum dot4 forms (lane l of row r's partial sums in lane r of vector t_l,
+   the tail into t_0, then (t_0 + t_1) + (t_2 + t_3)): one load of x serves four rows */
+static inline __attribute__((always_inline)) void dot4_rows4(const double *A, int ld,
+                                                            const double *x, int len, mpc_v4d *o)
+{
+    const int l4 = len & ~3;
+    const double *a0 = A, *a1 = a0 + ld, *a2 = a1 + ld, *a3 = a2 + ld;
+    mpc_v4d s0 = {0, 0, 0, 0}, s1 = s0, s2 = s0, s3 = s0;
+    int i;
+    for (i = 0; i < l4; i += 4) {
+        const mpc_v4d b0 = *(const mpc_v4d *)(a0 + i), b1 = *(const mpc_v4d *)(a1 + i);
+        const mpc_v4d b2 = *(const mpc_v4d *)(a2 + i), b3 = *(const mpc_v4d *)(a3 + i);
+        if (x) {
+            const mpc_v4d xv = *(const mpc_v4d *)(x + i);
+            s0 += b0 * xv; s1 += b1 * xv; s2 += b2 * xv; s3 += b3 * xv;
+        } else {
+            s0 += b0 * b0; s1 += b1 * b1; s2 += b2 * b2; s3 += b3 * b3;
+        }
+    }
+    mpc_v4d t0 = {s0[0], s1[0], s2[0], s3[0]}, t1 = {s0[1], s1[1], s2[1], s3[1]};
+    mpc_v4d t2 = {s0[2], s1[2], s2[2], s3[2]}, t3 = {s0[3], s1[3], s2[3], s3[3]};
+    for (; i < len; i++) {
+        const mpc_v4d c = {a0[i], a1[i], a2[i], a3[i]};
+        if (x) t0 += c * x[i];
+        else t0 += c * c;
+    }
+    *o = (t0 + t1) + (t2 + t3);
+}
+
+/* lanewise max(v, 0), 0 for a NaN lane (as the scalar v > 0 ? v : 0.0) */
+#define MPC_POS4(v) ((mpc_v4d)((mpc_v4l)(v) & ((v) > 0.0)))
+
+/* lanewise max of m and v for lanes without NaN (the bound violations: never NaN) */
+#define MPC_MAX4(m, v) ((mpc_v4d)(((mpc_v4l)(m) & ~((v) > (m))) | ((mpc_v4l)(v) & ((v) > (m)))))
+
+/* amax(m, v[i] - w[i]) over i < n (w = NULL: amax(m, v[i])), amax's result, NaN-sticky: four
+   lanes at a time while no NaN comes (a max of non-negative numbers does not depend on their
+   order), the scalar loop from the start once one did (its NaN, whichever comes first) */
+static inline __attribute__((always_inline)) double amax_all(double m, const double *v,
+                                                             const double *w, int n)
+{
+    const mpc_v4l abs = {0x7fffffffffffffffLL, 0x7fffffffffffffffLL, 0x7fffffffffffffffLL,
+                         0x7fffffffffffffffLL};
+    mpc_v4d mv = {0, 0, 0, 0};
+    mpc_v4l nan = {0, 0, 0, 0};
+    int i;
+    for (i = 0; i + 4 <= n; i += 4) {
+        mpc_v4d a = *(const mpc_v4d *)(v + i);
+        if (w) a -= *(const mpc_v4d *)(w + i);
+        nan |= a != a;
+        const mpc_v4d b = (mpc_v4d)((mpc_v4l)a & abs);
+        mv = MPC_MAX4(mv, b);
+    }
+    if ((nan[0] | nan[1] | nan[2] | nan[3]) || m != m) {
+        for (i = 0; i < n; i++) m = amax(m, w ? v[i] - w[i] : v[i]);
+        return m;
+    }
+    m = amax(amax(amax(amax(m, mv[0]), mv[1]), mv[2]), mv[3]);
+    for (; i < n; i++) m = amax(m, w ? v[i] - w[i] : v[i]);
+    return m;
+}
+
 /* The KKT check of a dense QP's answer in DAQP's layout (H symmetric, A row-major (nrow, nV),
    bounds and multipliers [simple; general]): out[0] = |H x + g + lam_x + Aᵀ lam_a|∞ / (1 +
    |g|∞), out[2] = the largest bound or row violation (stat: nV scratch); inlined into its
-   callers, so that dot4 runs in their clone */
+   callers, so that dot4 runs in their clone. The general rows four at a time (dot4_rows4, their
+   violations in vector lanes), the Aᵀ lam_a terms row after row as before: the same numbers as
+   row-at-a-time dot4 */
 static inline __attribute__((always_inline)) void kkt_check(
     int nV, int nrow, const double *H, const double *g, const double *A, const double *bu,
     const double *bl, const double *x, const double *lam, double *stat, double *out)
 {
     double kkt = 0.0, gmax = 0.0, prim = 0.0;
-    int i, r, c;
+    mpc_v4d pv = {0, 0, 0, 0};
+    int i, r, c, q;
     for (i = 0; i < nV; i++) {
         stat[i] = g[i] + lam[i] + dot4(H + (size_t)i * nV, x, nV);
         gmax = amax(gmax, g[i]);
         prim = amax(prim, bl[i] - x[i] > 0 ? bl[i] - x[i] : 0.0);
         prim = amax(prim, x[i] - bu[i] > 0 ? x[i] - bu[i] : 0.0);
     }
-    for (r = 0; r < nrow; r++) {
+    for (r = 0; r + 4 <= nrow; r += 4) {
+        const double *Ar = A + (size_t)r * nV;
+        mpc_v4d ax;
+        dot4_rows4(Ar, nV, x, nV, &ax);
+        const mpc_v4d l = *(const mpc_v4d *)(lam + nV + r);
+        const mpc_v4l act = l != 0.0;
+        if (act[0] | act[1] | act[2] | act[3])
+            for (q = 0; q < 4; q++)
+                if (l[q] != 0.0)
+                    for (c = 0; c < nV; c++) stat[c] += Ar[(size_t)q * nV + c] * l[q];
+        const mpc_v4d lo = *(const mpc_v4d *)(bl + nV + r) - ax;
+        const mpc_v4d hi = ax - *(const mpc_v4d *)(bu + nV + r);
+        const mpc_v4d plo = MPC_POS4(lo), phi = MPC_POS4(hi);
+        pv = MPC_MAX4(pv, plo);
+        pv = MPC_MAX4(pv, phi);
+    }
+    for (q = 0; q < 4; q++) prim = amax(prim, pv[q]);
+    for (; r < nrow; r++) {
         const double *Ar = A + (size_t)r * nV, l = lam[nV + r], ax = dot4(Ar, x, nV);
         if (l != 0.0)
             for (c = 0; c < nV; c++) stat[c] += Ar[c] * l;
         prim = amax(prim, bl[nV + r] - ax > 0 ? bl[nV + r] - ax : 0.0);
         prim = amax(prim, ax - bu[nV + r] > 0 ? ax - bu[nV + r] : 0.0);
     }
-    for (i = 0; i < nV; i++) kkt = amax(kkt, stat[i]);
+    kkt = amax_all(kkt, stat, NULL, nV);
     out[0] = kkt / (1.0 + gmax);
     out[2] = prim;
+}
+
+/* dn = b + A dx + B v (A (n, n), B (n, nv) column-major): each entry the chain b + A[:, 0] dx_0 +
+   .. + B[:, nv-1] v_{nv-1} in the order of the columns, rows in blocks of 8 and 4 in vector
+   registers, the rest one by one. The old loop skipped the columns of a zero dx_c or v_a: a
+   term A[r, c] 0 changes none of the sums (bar a -0 sum becoming +0, or an infinite A[r, c]) */
+static inline void stage_step(int n, int nv, const double *A, const double *B, const double *b,
+                              const double *dx, const double *v, double *dn)
+{
+    int r = 0, c;
+    for (; r + 8 <= n; r += 8) {
+        mpc_v4d s0 = *(const mpc_v4d *)(b + r), s1 = *(const mpc_v4d *)(b + r + 4);
+        for (c = 0; c < n; c++) {
+            const double *Ac = A + (size_t)c * n + r;
+            s0 += *(const mpc_v4d *)Ac * dx[c]; s1 += *(const mpc_v4d *)(Ac + 4) * dx[c];
+        }
+        for (c = 0; c < nv; c++) {
+            const double *Bc = B + (size_t)c * n + r;
+            s0 += *(const mpc_v4d *)Bc * v[c]; s1 += *(const mpc_v4d *)(Bc + 4) * v[c];
+        }
+        *(mpc_v4d *)(dn + r) = s0; *(mpc_v4d *)(dn + r + 4) = s1;
+    }
+    for (; r + 4 <= n; r += 4) {
+        mpc_v4d s0 = *(const mpc_v4d *)(b + r);
+        for (c = 0; c < n; c++) s0 += *(const mpc_v4d *)(A + (size_t)c * n + r) * dx[c];
+        for (c = 0; c < nv; c++) s0 += *(const mpc_v4d *)(B + (size_t)c * n + r) * v[c];
+        *(mpc_v4d *)(dn + r) = s0;
+    }
+    for (; r + 2 <= n; r += 2) {
+        mpc_v2d s0 = *(const mpc_v2d *)(b + r);
+        for (c = 0; c < n; c++) s0 += *(const mpc_v2d *)(A + (size_t)c * n + r) * dx[c];
+        for (c = 0; c < nv; c++) s0 += *(const mpc_v2d *)(B + (size_t)c * n + r) * v[c];
+        *(mpc_v2d *)(dn + r) = s0;
+    }
+    for (; r < n; r++) {
+        double s = b[r];
+        for (c = 0; c < n; c++) s += A[(size_t)c * n + r] * dx[c];
+        for (c = 0; c < nv; c++) s += B[(size_t)c * n + r] * v[c];
+        dn[r] = s;
+    }
+}
+
+/* o[i] = 0, i < n, as a loop of stores: memset's rep stosb, in valgrind one instruction per
+   byte, was 9k of the shipyard gantry's 68k instructions of expansion and check per step */
+__attribute__((noinline, optimize("no-tree-loop-distribute-patterns")))
+static void zero(double *o, int n)
+{
+    const mpc_v2d z0 = {0, 0};
+    int i = 0;
+    for (; i + 8 <= n; i += 8) {
+        *(mpc_v2d *)(o + i) = z0; *(mpc_v2d *)(o + i + 2) = z0;
+        *(mpc_v2d *)(o + i + 4) = z0; *(mpc_v2d *)(o + i + 6) = z0;
+    }
+    for (; i < n; i++) o[i] = 0.0;
 }
 
 /* The expansion of a condensed answer (p: see ExpandedStep._pointers): w+ = w + Δw with Δx̃ by
@@ -595,33 +732,23 @@ int mpc_expand(void **p)
     double *out = (double *)p[15], *dx = (double *)p[16], *dn = dx + nx, *v = dn + nx;
     double *stat = v + nv;
     const int oB = nx * nx, ob = oB + nx * nv;
-    int k, r, c, a, i, j = 0;
+    int k, r, a, i, j = 0;
     double dmax = 0.0;
     memcpy(out, z, sizeof(double) * (size_t)nw);
     for (r = 0; r < nx; r++) dx[r] = z[ix0 + r] - z[order[r]];
     for (k = 0; k < N; k++) {
         const double *Ak = st + (size_t)k * ns, *Bk = Ak + oB, *bk = Ak + ob;
+        const double *xu = x + (size_t)ublk[k] * nu, *xs = x + scol[k] - nu;
         for (r = 0; r < nx; r++, j++) out[order[j]] = z[order[j]] + dx[r];
-        for (a = 0; a < nv; a++, j++) {
-            v[a] = x[a < nu ? ublk[k] * nu + a : scol[k] + a - nu];
-            out[order[j]] = z[order[j]] + v[a];
-        }
-        for (r = 0; r < nx; r++) dn[r] = bk[r];
-        for (c = 0; c < nx; c++) {
-            const double xc = dx[c], *Ac = Ak + (size_t)c * nx;
-            if (xc == 0.0) continue;
-            for (r = 0; r < nx; r++) dn[r] += Ac[r] * xc;
-        }
-        for (a = 0; a < nv; a++) {
-            const double va = v[a], *Ba = Bk + (size_t)a * nx;
-            if (va == 0.0) continue;
-            for (r = 0; r < nx; r++) dn[r] += Ba[r] * va;
-        }
+        for (a = 0; a < nu; a++) v[a] = xu[a];
+        for (; a < nv; a++) v[a] = xs[a];
+        for (a = 0; a < nv; a++, j++) out[order[j]] = z[order[j]] + v[a];
+        stage_step(nx, nv, Ak, Bk, bk, dx, v, dn);
         double *t = dx; dx = dn; dn = t;
     }
     for (r = 0; r < nx; r++, j++) out[order[j]] = z[order[j]] + dx[r];
-    for (i = 0; i < nw; i++) dmax = amax(dmax, out[i] - z[i]);
-    memset(out + nw, 0, sizeof(double) * (size_t)nlam);
+    dmax = amax_all(dmax, out, z, nw);
+    zero(out + nw, nlam);
     for (i = 0; i < npair; i++) out[dst[i]] = lam[src[i]];
     kkt_check(nV, nrow, H, g, A, bu, bl, x, lam, stat, out + nw + nlam);
     out[nw + nlam + 1] = dmax;
@@ -1200,14 +1327,24 @@ static int screened_solve(mpc_daqp *d)
     int *ws = d->ws, *sense = d->ws + ms, *keep = d->keep, *mark = d->mark, *info = d->info;
     int r, j, nk = 0, round, iters = 0, flag = 0, capped = 0;
     memcpy(ws, d->sense_full, sizeof(int) * (size_t)d->m_full);
-    for (r = 0; r < mA; r++) {
-        int k = (sense[r] & (ACTIVE | IMMUTABLE)) || bu[r] - bl[r] < zero_tol;
-        if (!k) {
-            const double t = reach * sqrt(dot4(A + (size_t)r * n, A + (size_t)r * n, n));
-            k = bu[r] < t || bl[r] > -t;
-        }
-        mark[r] = k;
+    for (r = 0; r < mA; r++)
+        mark[r] = (sense[r] & (ACTIVE | IMMUTABLE)) || bu[r] - bl[r] < zero_tol;
+    /* |A_r|_2 four rows at a time (dot4_rows4: dot4's sums) where one of them needs it */
+    for (r = 0; r + 4 <= mA; r += 4) {
+        if (mark[r] & mark[r + 1] & mark[r + 2] & mark[r + 3]) continue;
+        mpc_v4d n2;
+        dot4_rows4(A + (size_t)r * n, n, NULL, n, &n2);
+        for (j = 0; j < 4; j++)
+            if (!mark[r + j]) {
+                const double t = reach * sqrt(n2[j]);
+                mark[r + j] = bu[r + j] < t || bl[r + j] > -t;
+            }
     }
+    for (; r < mA; r++)
+        if (!mark[r]) {
+            const double t = reach * sqrt(dot4(A + (size_t)r * n, A + (size_t)r * n, n));
+            mark[r] = bu[r] < t || bl[r] > -t;
+        }
     for (round = 0; ; round++) {
         const int all = round >= d->rounds;
         memcpy(d->buc, d->bu_full, sizeof(double) * (size_t)ms);
@@ -1234,7 +1371,17 @@ static int screened_solve(mpc_daqp *d)
             sense[keep[j]] = (sense[keep[j]] & ~(ACTIVE | LOWER)) | (w->sense[ms + j] & 3);
         if (all) break;
         int violated = 0;
-        for (r = 0; r < mA; r++) {
+        for (r = 0; r + 4 <= mA; r += 4) { /* four rows at a time, as for |A_r|_2 */
+            if (mark[r] & mark[r + 1] & mark[r + 2] & mark[r + 3]) continue;
+            mpc_v4d ax;
+            dot4_rows4(A + (size_t)r * n, n, x, n, &ax);
+            for (j = 0; j < 4; j++)
+                if (!mark[r + j] && (ax[j] > bu[r + j] + tol || ax[j] < bl[r + j] - tol)) {
+                    mark[r + j] = 1;
+                    violated++;
+                }
+        }
+        for (; r < mA; r++) {
             if (mark[r]) continue;
             const double ax = dot4(A + (size_t)r * n, x, n);
             if (ax > bu[r] + tol || ax < bl[r] - tol) { mark[r] = 1; violated++; }
@@ -1249,7 +1396,7 @@ static int screened_solve(mpc_daqp *d)
     if (flag == 0) {
         if (capped) info[0] = EXIT_ITERLIMIT; /* an answer of fewer rows than the QP's */
         memcpy(d->lam_full, d->lamc, sizeof(double) * (size_t)ms);
-        memset(d->lam_full + ms, 0, sizeof(double) * (size_t)mA);
+        zero(d->lam_full + ms, mA);
         for (j = 0; j < nk; j++) d->lam_full[ms + keep[j]] = d->lamc[ms + j];
     }
     use_full(d);
