@@ -658,25 +658,46 @@ static inline __attribute__((always_inline)) void kkt_check(
     out[2] = prim;
 }
 
-/* dn = b + A dx + B v (A (n, n), B (n, nv) column-major): each entry the chain b + A[:, 0] dx_0 +
-   .. + B[:, nv-1] v_{nv-1} in the order of the columns, rows in blocks of 8 and 4 in vector
-   registers, the rest one by one. The old loop skipped the columns of a zero dx_c or v_a: a
-   term A[r, c] 0 changes none of the sums (bar a -0 sum becoming +0, or an infinite A[r, c]) */
-static inline void stage_step(int n, int nv, const double *A, const double *B, const double *b,
-                              const double *dx, const double *v, double *dn)
+/* rows r .. r + 7 of dn = b + A dx + B v, and with w = 2 or 4 the w rows after them in the same
+   pass over the columns (w = 0: none); see stage_step */
+static inline __attribute__((always_inline)) void stage_rows8(
+    int n, int nv, const double *A, const double *B, const double *b, const double *dx,
+    const double *v, double *dn, int r, int w)
 {
+    mpc_v4d s0 = *(const mpc_v4d *)(b + r), s1 = *(const mpc_v4d *)(b + r + 4), s2 = {0, 0, 0, 0};
+    mpc_v2d h2 = {0, 0};
+    int c;
+    if (w == 4) s2 = *(const mpc_v4d *)(b + r + 8);
+    if (w == 2) h2 = *(const mpc_v2d *)(b + r + 8);
+    for (c = 0; c < n + nv; c++) {
+        const double *Mc = c < n ? A + (size_t)c * n + r : B + (size_t)(c - n) * n + r;
+        const double xc = c < n ? dx[c] : v[c - n];
+        s0 += *(const mpc_v4d *)Mc * xc; s1 += *(const mpc_v4d *)(Mc + 4) * xc;
+        if (w == 4) s2 += *(const mpc_v4d *)(Mc + 8) * xc;
+        if (w == 2) h2 += *(const mpc_v2d *)(Mc + 8) * xc;
+    }
+    *(mpc_v4d *)(dn + r) = s0; *(mpc_v4d *)(dn + r + 4) = s1;
+    if (w == 4) *(mpc_v4d *)(dn + r + 8) = s2;
+    if (w == 2) *(mpc_v2d *)(dn + r + 8) = h2;
+}
+
+/* dn = b + A dx + B v (A (n, n), B (n, nv) column-major): each entry the chain b + A[:, 0] dx_0 +
+   .. + B[:, nv-1] v_{nv-1} in the order of the columns, rows in blocks of 8 in vector registers
+   (the last with the 2 or 4 rows after it, as the shipyard gantry's 10 and 12 states), then 4,
+   2 and 1. The old loop skipped the columns of a zero dx_c or v_a: a term A[r, c] 0 changes
+   none of the sums (bar a -0 sum becoming +0, or an infinite A[r, c]) */
+static inline __attribute__((always_inline)) void stage_step(
+    int n, int nv, const double *A, const double *B, const double *b, const double *dx,
+    const double *v, double *dn)
+{
+    const int w = n % 8 == 2 || n % 8 == 4 ? n % 8 : 0, n8 = n - n % 8;
     int r = 0, c;
-    for (; r + 8 <= n; r += 8) {
-        mpc_v4d s0 = *(const mpc_v4d *)(b + r), s1 = *(const mpc_v4d *)(b + r + 4);
-        for (c = 0; c < n; c++) {
-            const double *Ac = A + (size_t)c * n + r;
-            s0 += *(const mpc_v4d *)Ac * dx[c]; s1 += *(const mpc_v4d *)(Ac + 4) * dx[c];
-        }
-        for (c = 0; c < nv; c++) {
-            const double *Bc = B + (size_t)c * n + r;
-            s0 += *(const mpc_v4d *)Bc * v[c]; s1 += *(const mpc_v4d *)(Bc + 4) * v[c];
-        }
-        *(mpc_v4d *)(dn + r) = s0; *(mpc_v4d *)(dn + r + 4) = s1;
+    for (; r + 8 < n8; r += 8) stage_rows8(n, nv, A, B, b, dx, v, dn, r, 0);
+    if (r + 8 == n8) {
+        if (w == 4) stage_rows8(n, nv, A, B, b, dx, v, dn, r, 4);
+        else if (w == 2) stage_rows8(n, nv, A, B, b, dx, v, dn, r, 2);
+        else stage_rows8(n, nv, A, B, b, dx, v, dn, r, 0);
+        r = n8 + w;
     }
     for (; r + 4 <= n; r += 4) {
         mpc_v4d s0 = *(const mpc_v4d *)(b + r);
@@ -739,6 +760,7 @@ int mpc_expand(void **p)
     for (k = 0; k < N; k++) {
         const double *Ak = st + (size_t)k * ns, *Bk = Ak + oB, *bk = Ak + ob;
         const double *xu = x + (size_t)ublk[k] * nu, *xs = x + scol[k] - nu;
+#pragma GCC unroll 4 /* as the multipliers' copy below */
         for (r = 0; r < nx; r++, j++) out[order[j]] = z[order[j]] + dx[r];
         for (a = 0; a < nu; a++) v[a] = xu[a];
         for (; a < nv; a++) v[a] = xs[a];
@@ -749,6 +771,8 @@ int mpc_expand(void **p)
     for (r = 0; r < nx; r++, j++) out[order[j]] = z[order[j]] + dx[r];
     dmax = amax_all(dmax, out, z, nw);
     zero(out + nw, nlam);
+    /* unrolled: the loop's counter and branch were 2 of its 7 instructions per entry */
+#pragma GCC unroll 4
     for (i = 0; i < npair; i++) out[dst[i]] = lam[src[i]];
     kkt_check(nV, nrow, H, g, A, bu, bl, x, lam, stat, out + nw + nlam);
     out[nw + nlam + 1] = dmax;
