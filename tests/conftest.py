@@ -140,6 +140,10 @@ SLOW_TESTS: dict[str, dict[str, float]] = {
         'test_foreign_named_cad_crane_started_in_all_modes[shipyard_gantry_chain-0.05]': 6.0,
         'test_shipped_eight_link_chain_started_in_all_modes': 3.1,
         'test_tolerance_is_a_convergence_knob': 1.5,
+        # measured at load ~4 (the forked fixture's cases, one by one)
+        'test_three_link_rope_with_three_different_link_angles[2]': 1.7,
+        'test_one_link_swung_wide_in_both_planes': 3.5,
+        'test_inteco_with_its_stiff_coulomb_friction': 5.3,
     },
     'test_laws.py': {
         'test_every_drag_use_calls_the_law': 1.1,
