@@ -43,8 +43,6 @@ import casadi as ca
 from crane_pin.exceptions import SymbolicError
 from crane_pin.symbolic.codegen import compile_source
 
-#: Columns evaluated together: a 256-bit register holds four doubles.
-LANES = 4
 #: Added to the caller's flags: the square root stays one instruction per lane
 #: (``-fno-math-errno``: the C library's functions return the same values either way), and
 #: every symbol must resolve when the library is linked (``-z defs``), so a missing function

@@ -472,10 +472,9 @@ class CraneMPC:
                 path = np.empty((N + 1, 3))
                 path[:, :2] = hook[:2] + (ref[:, :2] - ref[0, :2])
                 path[:, 2] = hook[2]
-                w = self.forecaster.read_field(self.forecaster.wind.velocity_along, t + leads,
-                                               path)
+                w = fc.read_field(fc.wind.velocity_along, t + leads, path)
             else:
-                w = self.forecaster.predict(t, leads)
+                w = fc.predict(t, leads)
         # the one-step-ahead forecast, for the report plots
         self._forecast_log[0].append(float(t + dt))
         self._forecast_log[1].append(w[1].tolist())
@@ -498,10 +497,8 @@ class CraneMPC:
         return u
 
     def _step(self, t, q, v, wind):
-        # _solve_state on the model's state, without the call
-        x = self.model.state(np.asarray(q, float), np.asarray(v, float))
-        w, ref = self._stage_data(t, x, wind)
-        return self.nmpc.solve(x, w, ref) * self.model.u_scale
+        return self._solve_state(t, self.model.state(np.asarray(q, float), np.asarray(v, float)),
+                                 wind)
 
     def _solve_state(self, t, x, wind):
         w, ref = self._stage_data(t, x, wind)

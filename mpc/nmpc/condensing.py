@@ -719,8 +719,9 @@ static inline __attribute__((always_inline)) void stage_step(
     }
 }
 
-/* o[i] = 0, i < n, as a loop of stores: memset's rep stosb, in valgrind one instruction per
-   byte, was 9k of the shipyard gantry's 68k instructions of expansion and check per step */
+/* o[i] = 0, i < n, as a loop of stores instead of memset's rep stosb (in valgrind one
+   instruction per byte: 9k of the shipyard gantry's expansion and check per step; not checked
+   as CPU time) */
 __attribute__((noinline, optimize("no-tree-loop-distribute-patterns")))
 static void zero(double *o, int n)
 {

@@ -385,8 +385,6 @@ class NMPC:
     # -- solving -------------------------------------------------------------------------------
     def _broadcast(self, name: str, value, n: int) -> np.ndarray:
         N = self._dims[4]
-        if type(value) is np.ndarray and value.dtype is _F64 and value.shape == (N + 1, n):
-            return value  # the usual case, a full forecast, without the conversion
         arr = np.asarray(value, dtype=float)
         if arr.shape == (N + 1, n):  # the usual case: a full forecast
             return arr
@@ -516,25 +514,17 @@ class NMPC:
             # start (and the plan, for a fallback) must outlive it
             if self._wl_in is not None:  # the warm start into the solver's input, the plan new
                 wl.take(self._shift_wl, out=self._wl_in, mode="clip")  # indices in range
-                plan = self._plan = wl[self._plan_index]
+                self._plan = wl[self._plan_index]
                 if self._wl is not self._wl_in:
                     self._wl = self._wl_in
                     self._set_warm_views()
             else:  # new arrays
                 gathered = wl[self._gather]
                 nwl = self._nwl
-                self._wl, plan = gathered[:nwl], gathered[nwl:]
-                self._plan = plan
+                self._wl, self._plan = gathered[:nwl], gathered[nwl:]
                 self._set_warm_views()
             self._age = 0
-            # _plan_input(0), without the call
-            u = plan[:nu]
-            for v, (lo, hi) in zip(u.tolist(), self._u_bounds):
-                if not lo < v < hi:
-                    u = np.minimum(np.maximum(u, self._u_lb), self._u_ub)
-                    break
-            else:
-                u = u.copy()
+            u = self._plan_input(0)
         else:
             self._age += 1
             if self._plan is not None and self._age < N:
