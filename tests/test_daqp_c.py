@@ -124,7 +124,7 @@ def test_caps_and_injected_failures_are_counted_on_either_path(monkeypatch, daqp
 def test_the_own_ldp_update_gives_daqps_answers(monkeypatch, daqp_lib):
     # the C path's own LDP update (factor, inverse, M product) and working-set factorisation
     # against DAQP's update_ldp and activate_constraints, on a mid-move 2-D QP with its warm start
-    ctl = _path_controller(monkeypatch, "c", _crane_ocp(20), "sqp-rti")
+    ctl = _path_controller(monkeypatch, "c", _crane_ocp(20), "sqp-rti", move_blocking=None)
     _closed_loop(ctl, 12)
     rt = ctl.backend._rt
     rt._data()

@@ -380,7 +380,10 @@ def test_without_a_compiler_auto_blocking_falls_back_to_the_general_sparse_path(
 def test_move_blocking_options():
     ocp = _crane_ocp(10)
     assert NMPC(ocp, "sqp-rti").backend.blocks == (1,) * 10  # small: not blocked
-    assert "without blocking" in NMPC(ocp, "sqp-rti").qp_reason
+    small = NMPC(ocp, "sqp-rti")
+    assert "without blocking, in C" in small.qp_reason  # the unblocked QP, the C condensing
+    assert small.qp_path == "full condensing in C, daqp" and small.backend._cspec is not None
+    assert NMPC(ocp, "sqp-rti", move_blocking=None).backend._cspec is None  # CasADi's SX
     for bad in ((1, 2), (0, 10), (2.5, 7.5), "sometimes"):
         with pytest.raises(ControllerError, match="move.blocking"):
             NMPC(ocp, "sqp-rti", move_blocking=bad)

@@ -121,9 +121,12 @@ class NMPC:
         external ``linearize``: no symbolic stage Jacobian is built then), e.g. the 3-D cranes
         and the 8-link chain's full twin (40 x 4
         inputs and slacks -> inputs over 11 blocks, slacks over 2: 26 variables); never on a
-        problem small enough unblocked (the 2-D benchmark keeps its problem); nor without a C
-        compiler, which the blocked condensing needs. ``None`` or ``"none"``: no blocking
-        (the path is then chosen as before: the general-sparse qrqp one for a large problem).
+        problem small enough unblocked (the 2-D benchmark keeps its problem), which ``"auto"``
+        gives one block per interval (inputs and slacks): the unblocked QP, condensed by the
+        same C; nor without a C compiler, which the C condensing needs (a small problem is
+        then condensed by CasADi). ``None`` or ``"none"``: no blocking, the small problem's
+        QP condensed by CasADi's SX recursion (the path is then chosen as before: the
+        general-sparse qrqp one for a large problem).
         The choice and its reason are :attr:`qp_path` and :attr:`qp_reason`.
     slack_blocking
         With move blocking: the soft constraints' slacks held over these blocks (lengths
@@ -193,9 +196,10 @@ class NMPC:
         blocks, self.qp_reason = self._blocking(problem, sqp and qpsol in (None, "daqp")
                                                 and condensing != "sparse", small, move_blocking,
                                                 external=linearize is not None)
-        if slack_blocking is None and blocks is not None and move_blocking == "auto":
+        if (slack_blocking is None and blocks is not None and move_blocking == "auto"
+                and len(blocks) < problem.N):  # blocked inputs, blocked slacks
             slack_blocking = default_slack_blocks(problem.N)
-        if slack_blocking is not None and blocks is None:
+        if slack_blocking is not None and (blocks is None or (small and move_blocking == "auto")):
             raise ControllerError("NMPC slack_blocking needs move blocking")
         # default: the structured path where full condensing applies (measured, tested on the
         # 2-D benchmark), with move blocking where the unblocked dense QP is too large (the
@@ -305,7 +309,18 @@ class NMPC:
             raise ControllerError(f"NMPC move_blocking must be 'auto', 'none', None or block "
                                   f"lengths summing to N, got {move_blocking!r}")
         if small:
-            return None, f"{N} x {nv} QP inputs: full condensing without blocking"
+            # the same QP, condensed by the C loops instead of the SX recursion's straight-line
+            # code, whose ~57k instructions for the 2-D benchmark's 40 stages run from beyond
+            # the instruction cache: per RTI step 0.239 -> 0.228 ms CPU in the machine's slow
+            # phase, level at its normal speed (0.142 / 0.143; paired passes, load 0.6)
+            if not dense:
+                return None, f"{N} x {nv} QP inputs: full condensing without blocking"
+            try:
+                blocked_condensing.library()
+            except ControllerError as exc:
+                log.info("NMPC: %s; the condensing is CasADi's", exc)
+                return None, f"{N} x {nv} QP inputs: full condensing without blocking (SX)"
+            return (1,) * N, f"{N} x {nv} QP inputs: full condensing without blocking, in C"
         blocks = default_blocks(N)
         n_var = len(blocks) * problem.nu + len(default_slack_blocks(N)) * problem.ns
         if not dense:
@@ -581,7 +596,9 @@ class NMPC:
         hpipm"`` (structured) or ``"general sparse, qrqp"``; ``""`` for the nlpsol solvers."""
         b = self.backend
         if isinstance(b, StructuredSQP):
-            blocked = "" if b._cspec is None else (
+            unblocked = (len(b.blocks) == len(b.slack_blocks) == self.problem.N
+                         and "(given)" not in self.qp_reason)  # auto: one block per interval
+            blocked = "" if b._cspec is None else " in C" if unblocked else (
                 f" with move blocking {','.join(map(str, b.blocks))}"
                 + ("" if b.slack_blocks == b.blocks or not self.problem.ns else
                    f" (slacks {','.join(map(str, b.slack_blocks))})"))
