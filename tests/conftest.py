@@ -78,6 +78,9 @@ SLOW_TESTS: dict[str, dict[str, float]] = {
         'test_arguments_show_their_name_not_a_python_type': 2.5,
         'test_help_and_version_import_no_command_and_a_command_only_its_module': 4.9,
     },
+    'test_fused_iteration.py': {
+        'test_the_shipyard_gantry_fused_iteration_equals_the_calls_one_by_one': 2.4,
+    },
     'test_daqp_c.py': {
         'test_the_2d_benchmark_qp_and_closed_loop_equal_the_python_package': 4.3,
         'test_the_c_kkt_check_of_a_casadi_condensed_qp_equals_the_casadi_one': 3.0,

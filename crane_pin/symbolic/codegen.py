@@ -15,6 +15,7 @@ import shutil
 import subprocess
 import tempfile
 import threading
+import weakref
 from pathlib import Path
 
 import casadi as ca
@@ -24,6 +25,25 @@ from crane_pin.exceptions import SymbolicError
 #: Compiler flags: -O1 compiles large generated functions much faster than -O2 (a 90k-instruction
 #: Jacobian takes ~25 s at -O1 and several minutes at -O2) for a small loss of speed.
 DEFAULT_FLAGS = ("-O1", "-fPIC", "-shared")
+
+#: The library behind each external function built here (see :func:`library_of`).
+_LIBRARY_OF: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def external(name: str, library: Path) -> ca.Function:
+    """``casadi.external(name, library)``, remembered for :func:`library_of`."""
+    f = ca.external(name, str(library))
+    _LIBRARY_OF[f] = Path(library)
+    return f
+
+
+def library_of(f: ca.Function) -> Path | None:
+    """The shared library of ``f`` when it is an external function built by this module (or
+    :func:`crane_pin.symbolic.lanes.compile_lane_map`): its C entry ``f.name()`` there takes
+    CasADi's calling convention ``(arg, res, iw, w, mem)`` with ``sz_arg``/``sz_res`` pointers
+    and ``sz_iw``/``sz_w`` work entries, so C code may call it directly; ``None`` for any other
+    function."""
+    return _LIBRARY_OF.get(f)
 
 
 def default_cache_dir() -> Path:
@@ -62,7 +82,7 @@ def compile_functions(fs: list[ca.Function], cache_dir: str | Path | None = None
     """:func:`compile_function` for several Functions in one library (one compiler run; a
     Function the others call is generated once). The library is named after the first."""
     library = compile_library(fs, cache_dir, compiler, flags)
-    return [ca.external(g.name(), str(library)) for g in fs]
+    return [external(g.name(), library) for g in fs]
 
 
 def compile_library(fs: list[ca.Function], cache_dir: str | Path | None = None,

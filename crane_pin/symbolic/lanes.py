@@ -41,7 +41,7 @@ import os
 import casadi as ca
 
 from crane_pin.exceptions import SymbolicError
-from crane_pin.symbolic.codegen import compile_source
+from crane_pin.symbolic.codegen import compile_source, external
 
 #: Added to the caller's flags: the square root stays one instruction per lane
 #: (``-fno-math-errno``: the C library's functions return the same values either way), and
@@ -387,4 +387,4 @@ def compile_lane_map(f: ca.Function, N: int, flags: tuple[str, ...],
     source = lane_map_source(f, N, name, vector_math)
     library = compile_source(name, source, cache_dir, compiler, (*flags, *_LINK),
                              ("mvec",) if vector_math else ())
-    return ca.external(name, str(library))
+    return external(name, library)

@@ -1461,6 +1461,40 @@ int mpc_daqp_step(void *h)
     return flag;
 }
 
+/* A compiled CasADi function's C entry (CasADi's code generator, and the lane maps of
+   crane_pin/symbolic/lanes.py; casadi_int is long long in both) and one call of it on fixed
+   buffers: arg and res hold sz_arg and sz_res pointers (the code uses those past its inputs and
+   outputs for the functions it calls), iw and w its work vectors */
+typedef int (*mpc_casadi_fn)(const double **arg, double **res, long long *iw, double *w,
+                             int mem);
+typedef struct { void *f; const double **arg; double **res; long long *iw; double *w; } mpc_call;
+
+/* One RTI iteration of the blocked path (mpc/nmpc/rti.py, _DaqpRuntime) in one call from Python
+   instead of five: the compiled CasADi functions before the gather (the stage linearisation
+   into L), the gather of every stage's next state x̃_{k+1} (rows of a strided source), the ones
+   after it (the stage QP blocks, the terminal ones), then the condensing and DAQP
+   (mpc_daqp_step) and the expansion with its KKT check (mpc_expand), all on the runtime's
+   buffers. p: [int spec (calls before, calls after, rows, row length, source stride),
+   mpc_call calls[], source, destination, the DAQP handle, the expansion's pointers].
+   0: expanded; 1: a CasADi function returned an error; 2: the QP step failed (its info says
+   where); 3: the expansion failed */
+int mpc_rti_iterate(void **p)
+{
+    const int *s = (const int *)p[0];
+    const mpc_call *c = (const mpc_call *)p[1];
+    const double *src = (const double *)p[2];
+    double *dst = (double *)p[3];
+    int i;
+    for (i = 0; i < s[0]; i++, c++)
+        if (((mpc_casadi_fn)c->f)(c->arg, c->res, c->iw, c->w, 0)) return 1;
+    for (i = 0; i < s[2]; i++)
+        memcpy(dst + (size_t)i * s[3], src + (size_t)i * s[4], sizeof(double) * (size_t)s[3]);
+    for (i = 0; i < s[1]; i++, c++)
+        if (((mpc_casadi_fn)c->f)(c->arg, c->res, c->iw, c->w, 0)) return 1;
+    if (mpc_daqp_step(p[4]) != 0) return 2;
+    return mpc_expand((void **)p[5]) ? 3 : 0;
+}
+
 /* The layout check: a QP of known answer set up and solved through this file's view of
    DAQP's structs. out: setup flag, iter_limit and primal_tol of the library's default
    settings (NaN when the settings pointer is not where the header says), exit flag, x (2),
@@ -1587,7 +1621,8 @@ def _build_daqp() -> tuple[ctypes.CDLL | None, str]:
                             ("mpc_daqp_step", ctypes.c_int, [vp]),
                             ("mpc_daqp_screen", None, [vp, ctypes.c_double, ctypes.c_int]),
                             ("mpc_daqp_free", None, [vp]),
-                            ("mpc_kkt", ctypes.c_int, [vp])):
+                            ("mpc_kkt", ctypes.c_int, [vp]),
+                            ("mpc_rti_iterate", ctypes.c_int, [vp])):
         fn = getattr(lib, name)
         fn.restype, fn.argtypes = res, args
     err = ctypes.create_string_buffer(512)
@@ -2050,4 +2085,107 @@ class KKTCheck:
 
     def __call__(self) -> int:
         """Check; 0 on success."""
+        return self._call(self._ptrs)
+
+
+class _Call(ctypes.Structure):
+    """``mpc_call`` of :data:`DAQP_SOURCE`: one compiled CasADi function on fixed buffers."""
+    _fields_ = [("f", ctypes.c_void_p), ("arg", ctypes.c_void_p), ("res", ctypes.c_void_p),
+                ("iw", ctypes.c_void_p), ("w", ctypes.c_void_p)]
+
+
+class CompiledCall:
+    """A compiled CasADi function bound to numpy arrays, for C code to call directly.
+
+    Parameters
+    ----------
+    f
+        An external function of :func:`crane_pin.symbolic.codegen.library_of` (its library
+        known).
+    args, res
+        Its inputs and outputs: contiguous float64 arrays of ``f.nnz_in(i)`` and
+        ``f.nnz_out(i)`` entries (``None`` for an output nobody reads: the code skips it).
+
+    Raises
+    ------
+    ControllerError
+        When ``f``'s library is unknown or an array does not fit.
+    """
+
+    def __init__(self, f: ca.Function, args: list[np.ndarray],
+                 res: list[np.ndarray | None]) -> None:
+        from crane_pin.symbolic.codegen import library_of
+        library = library_of(f)
+        if library is None:
+            raise ControllerError(f"'{f.name()}' is not a compiled function of known library")
+        if len(args) != f.n_in() or len(res) != f.n_out():
+            raise ControllerError(f"'{f.name()}' takes {f.n_in()} inputs and {f.n_out()} "
+                                  f"outputs, got {len(args)} and {len(res)}")
+        for kind, arrays, sizes in (("input", args, f.nnz_in), ("output", res, f.nnz_out)):
+            for i, a in enumerate(arrays):
+                if a is not None and (a.dtype != float or not a.flags.c_contiguous
+                                      or a.size != sizes(i)):
+                    raise ControllerError(f"'{f.name()}' {kind} {i}: {sizes(i)} contiguous "
+                                          f"float64 expected, got {a.size} {a.dtype}")
+        self.name = f.name()
+        self._lib = ctypes.CDLL(str(library))  # held: the entry must outlive this object
+        entry = ctypes.cast(getattr(self._lib, self.name), ctypes.c_void_p).value
+        # the generated code uses the pointers past its inputs and outputs (up to sz_arg,
+        # sz_res) for the functions it calls
+        self._arg = (ctypes.c_void_p * max(f.sz_arg(), 1))(*[a.ctypes.data for a in args])
+        self._res = (ctypes.c_void_p * max(f.sz_res(), 1))(
+            *[None if a is None else a.ctypes.data for a in res])
+        self._iw = np.zeros(max(f.sz_iw(), 1), dtype=np.int64)
+        self._w = np.zeros(max(f.sz_w(), 1))
+        self._keep = (args, res)
+        self.call = _Call(entry, ctypes.addressof(self._arg), ctypes.addressof(self._res),
+                          self._iw.ctypes.data, self._w.ctypes.data)
+
+
+class FusedIteration:
+    """One RTI iteration of the blocked path in one C call (``mpc_rti_iterate``): ``before``
+    (the stage linearisation), the gather ``dst[i, :] = src[i, :]`` of every stage's next state,
+    ``after`` (the stage QP blocks and the terminal ones), the condensing and DAQP step of
+    ``workspace``, the ``expansion``; the same work as those calls from Python one by one (five
+    calls through ctypes and CasADi's function buffers, ~0.02 ms of the 2-D benchmark's step).
+
+    Parameters
+    ----------
+    lib
+        :func:`daqp_library`.
+    before, after
+        :class:`CompiledCall` lists.
+    src, dst
+        The gather: a (rows, n) view with unit column stride (rows strided), and a contiguous
+        (rows, n) array.
+    workspace, expansion
+        :class:`DaqpWorkspace` (with its condensing) and :class:`ExpandedStep`.
+
+    Calling returns 0 when the answer is expanded, 1 when a CasADi function returned an
+    error, 2 when the QP step failed (``workspace.failed_part`` says where), 3 when the
+    expansion did.
+    """
+
+    def __init__(self, lib: ctypes.CDLL, before: list[CompiledCall], after: list[CompiledCall],
+                 src: np.ndarray, dst: np.ndarray, workspace: DaqpWorkspace,
+                 expansion: ExpandedStep) -> None:
+        rows, n = dst.shape
+        if (src.shape != dst.shape or src.dtype != float or dst.dtype != float
+                or not dst.flags.c_contiguous or (n and src.strides[1] != 8)):
+            raise ControllerError(f"fused iteration: the gather needs a contiguous (rows, n) "
+                                  f"float64 destination and a source of that shape with unit "
+                                  f"column stride, got {src.shape} {src.strides} -> "
+                                  f"{dst.shape}")
+        calls = [*before, *after]
+        self._calls = (_Call * max(len(calls), 1))(*[c.call for c in calls])
+        spec = np.array([len(before), len(after), rows, n, src.strides[0] // 8], dtype=np.intc)
+        self._keep = (spec, calls, src, dst, workspace, expansion)
+        self._ptrs = (ctypes.c_void_p * 6)(spec.ctypes.data, ctypes.addressof(self._calls),
+                                           src.ctypes.data, dst.ctypes.data,
+                                           workspace._handle,
+                                           ctypes.addressof(expansion._ptrs))
+        self._call = lib.mpc_rti_iterate
+
+    def __call__(self) -> int:
+        """One iteration; see the class."""
         return self._call(self._ptrs)

@@ -71,14 +71,16 @@ import numpy as np
 
 from crane_pin.exceptions import ControllerError, SymbolicError
 from crane_pin.simulation.compiled import DRIVER_FLAGS
-from crane_pin.symbolic.codegen import compile_function
+from crane_pin.symbolic.codegen import compile_function, library_of
 from crane_pin.symbolic.lanes import compile_lane_map, lanes_pay, vector_math_available
 from mpc.nmpc.condensing import (
     DAQP_ENV,
     SCREEN_REACH,
+    CompiledCall,
     CondensedQP,
     DaqpWorkspace,
     ExpandedStep,
+    FusedIteration,
     KKTCheck,
     checked_screen_reach,
     daqp_library,
@@ -1232,7 +1234,10 @@ class _DaqpRuntime:
 
     DAQP is called through its C API (:class:`mpc.nmpc.condensing.DaqpWorkspace`): the
     condensing and DAQP's update and solve are one C call on these buffers, so an iteration is
-    three calls (``data``, that one, ``post``) with no conversion. Its iteration cap is the
+    three calls (``data``, that one, ``post``) with no conversion; on the blocked path with
+    every function compiled it is one (:class:`mpc.nmpc.condensing.FusedIteration`: the 2-D
+    benchmark's RTI step 0.147 -> 0.136 ms CPU at the machine's normal speed, paired passes,
+    load 0.9). Its iteration cap is the
     path's; casadi's DAQP has no time limit (the cap bounds the time). Where that library cannot
     be built, or with ``CRANE_PIN_DAQP=python``, the Python ``daqp`` package's workspace
     (``daqp.Model``) takes the same buffers, with the path's time budget as its time limit too.
@@ -1335,6 +1340,12 @@ class _DaqpRuntime:
                 raise ControllerError(f"qp_options {unknown} are not settings of the Python "
                                       f"daqp package; it has {', '.join(known)}")
         self._settings = settings
+        # the blocked path's iteration as one C call (FusedIteration) where every function in it
+        # is compiled: built with each workspace
+        self._fused_calls = (self._compiled_calls()
+                             if post is None and cspec is not None and self.c_lib is not None
+                             else None)
+        self._fused: FusedIteration | None = None
         self.model = None
         self.used = False
         # the last step's DAQP iterations and exit flag: the C workspace that made it (read
@@ -1353,28 +1364,34 @@ class _DaqpRuntime:
         xn = np.zeros((N, nxa))
         src = self.z[nz:(N + 1) * nz].reshape(N, nz)[:, :nxa]  # ends at nw: inside w
 
-        def bind(f: ca.Function, slices: list) -> tuple:
+        bound: list[tuple[ca.Function, list[np.ndarray], np.ndarray]] = []
+
+        def bind(f: ca.Function, slices: list, res: np.ndarray) -> tuple:
             buf, call = f.buffer()
+            args = []
             for i, sl in enumerate(slices):
                 arg = (xn if sl is None else Lf if sl == "L" else self.z[sl[0]:sl[1]]).reshape(-1)
                 if arg.size != f.nnz_in(i):
                     raise ControllerError(f"condensing: argument {i} of {f.name()} has "
                                           f"{f.nnz_in(i)} entries, its slice {arg.size}")
                 buf.set_arg(i, memoryview(arg))
+                args.append(arg)
+            buf.set_res(0, memoryview(res))
+            bound.append((f, args, res))
             return buf, call
 
-        self._data_buf, call = bind(fn, slices)
-        self._data_buf.set_res(0, memoryview(outs[0]))
-        self._term_buf, term = bind(term_fn, term_slices)
-        self._term_buf.set_res(0, memoryview(outs[1]))
+        self._data_buf, call = bind(fn, slices, outs[0])
+        self._term_buf, term = bind(term_fn, term_slices, outs[1])
+        # the same calls for FusedIteration: (linearisation,) (stage blocks, terminal), gather
+        self._bound = ([], bound, (src, xn))
         if self.sqp._lin_direct is None:  # an external linearisation wrote L
             def data() -> None:
                 np.copyto(xn, src)
                 call()
                 term()
         else:
-            self._lin_buf, lin = bind(*self.sqp._lin_direct)
-            self._lin_buf.set_res(0, memoryview(Lf))
+            self._lin_buf, lin = bind(*self.sqp._lin_direct, Lf)
+            self._bound = ([bound.pop()], bound, (src, xn))
 
             def data() -> None:
                 lin()
@@ -1383,6 +1400,19 @@ class _DaqpRuntime:
                 term()
 
         self._data = data
+
+    def _compiled_calls(self) -> tuple[list[CompiledCall], list[CompiledCall]] | None:
+        """The calls of :meth:`_direct_data` for :class:`~mpc.nmpc.condensing.FusedIteration`,
+        or ``None`` when one of the functions is not compiled here (CasADi's virtual machine,
+        without a compiler or by the size rules): then the runtime calls them one by one."""
+        before, after, _ = self._bound
+        calls: tuple[list[CompiledCall], list[CompiledCall]] = ([], [])
+        for out, group in zip(calls, (before, after)):
+            for f, args, res in group:
+                if library_of(f) is None:
+                    return None
+                out.append(CompiledCall(f, args, [res] + [None] * (f.n_out() - 1)))
+        return calls
 
     def _python_settings(self) -> dict:
         return _daqp().Model().settings
@@ -1406,7 +1436,7 @@ class _DaqpRuntime:
 
     def new_qp(self) -> None:
         """Forget the workspace (a new one is set up at the next solve)."""
-        self.model = None
+        self.model = self._fused = None
         self.used = False
 
     def _new_model(self) -> None:
@@ -1415,6 +1445,9 @@ class _DaqpRuntime:
                                        self.sense, self.x, self.lam, self._c_settings,
                                        self.sense_f if self._cqp is None else None,
                                        self._cqp, self.screen_reach)
+            if self._fused_calls is not None:
+                self._fused = FusedIteration(self.c_lib, *self._fused_calls, *self._bound[2],
+                                             self.model, self._post)
             return
         model = _daqp().Model()
         flag, _ = model.setup(self.H, self.g, self.A, self.bu, self.bl, self.sense)
@@ -1425,6 +1458,15 @@ class _DaqpRuntime:
         """One iteration on the arrays (``z`` and, for an external linearisation, ``L`` set by
         the caller): ``out`` holds its result; ``False`` when DAQP found no answer (infeasible,
         cycling, a failed factorisation) or an uncapped failure."""
+        if self._fused_calls is not None:  # all of it in one C call
+            if self.model is None:
+                self._new_model()
+            self.used = True
+            self._stepped = self.model
+            if self._fused() != 0:
+                self.out[-3:] = np.nan
+                return False
+            return True
         self._data()
         self.used = True
         if self.c_lib is not None:
