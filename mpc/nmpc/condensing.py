@@ -1017,6 +1017,55 @@ static int own_rinv(DAQPWorkspace *w, double *U, int ldu)
     return 1;
 }
 
+/* DAQP's normalize_M, update_v, normalize_Rinv and update_d (utils.c) for a dense Rinv, in
+   vector registers where DAQP runs a scalar chain per entry (~25k of the 2-D benchmark's
+   instructions per step): the general rows of M scaled to unit length (a row of length below
+   zero_tol made IMMUTABLE, as DAQP), v = Rinv' f as a sum of U's rows (U: Rinv before its rows
+   are scaled, dense row-major with ldu columns, zero below the diagonal and right of column
+   n), the simple rows' scaling 1/|Rinv_i|_2 and the packed Rinv's rows scaled by it, d = b
+   scaling + [Rinv; M] v. The same numbers up to the order of the sums
+   (mpc_daqp_check_update compares the whole update with DAQP's) */
+MPC_CLONES
+static void ldp_vectors(DAQPWorkspace *w, const double *U, int ldu)
+{
+    const int n = w->n, ms = w->ms, m = w->m;
+    const double *f = w->qp->f, *bu = w->qp->bupper, *bl = w->qp->blower;
+    double *M = w->M, *R = w->Rinv, *sc = w->scaling, t[ldu];
+    int i, j, jb;
+    for (i = ms; i < m; i++) {
+        double *Mi = M + (size_t)(i - ms) * n;
+        const double ss = dot4(Mi, Mi, n);
+        if (ss < w->settings->zero_tol) { w->sense[i] = IMMUTABLE; continue; }
+        const double si = 1 / sqrt(ss);
+        sc[i] = si;
+        for (j = 0; j < n; j++) Mi[j] *= si;
+    }
+    for (jb = 0; jb < ldu; jb += 4) *(mpc_v4d *)(t + jb) = (mpc_v4d){0, 0, 0, 0};
+    for (i = 0; i < n; i++) {
+        const double fi = f[i], *Ui = U + (size_t)i * ldu;
+        for (jb = i & ~3; jb < ldu; jb += 4)
+            *(mpc_v4d *)(t + jb) += fi * *(const mpc_v4d *)(Ui + jb);
+    }
+    for (j = 0; j < n; j++) w->v[j] = t[j];
+    for (i = 0; i < ms; i++, R += n - i + 1) {
+        const double si = 1 / sqrt(dot4(R, R, n - i));
+        sc[i] = si;
+        for (j = 0; j < n - i; j++) R[j] *= si;
+    }
+    w->reuse_ind = 0; /* the right-hand side changed: no intermediate result to reuse */
+    for (i = 0; i < m; i++) { w->dupper[i] = bu[i] * sc[i]; w->dlower[i] = bl[i] * sc[i]; }
+    for (i = 0, R = w->Rinv; i < ms; i++, R += n - i + 1) {
+        const double d = dot4(R, w->v + i, n - i);
+        w->dupper[i] += d;
+        w->dlower[i] += d;
+    }
+    for (i = ms; i < m; i++) {
+        const double d = dot4(M + (size_t)(i - ms) * n, w->v, n);
+        w->dupper[i] += d;
+        w->dlower[i] += d;
+    }
+}
+
 /* update_ldp(UPDATE_ALL, w) of casadi's DAQP (utils.c) step by step with DAQP's own functions,
    but Rinv by own_rinv and M = A Rinv by gemm_upper (U: (n + 1) x ldu scratch, ldu = n rounded
    up to 4; zero below the diagonal and right of column n); DAQP's update_M where Rinv is
@@ -1037,15 +1086,20 @@ static int update_all(DAQPWorkspace *w, double *U)
         }
     }
     if (flag < 0) return flag;
+    const int vectors = w->Rinv && w->v && w->scaling && qp->f;
     if (w->Rinv && m > w->ms) {
         gemm_upper(m - w->ms, n, qp->A, U, ldu, w->M);
         api.reset(w); /* as update_M: the factors of the working set are stale */
     } else {
         api.update_M(w, UPDATE_ALL);
     }
-    api.normalize_M(w);
-    api.update_v(qp->f, w, UPDATE_ALL);
-    api.normalize_Rinv(w);
+    if (vectors) {
+        ldp_vectors(w, U, ldu);
+    } else { /* a diagonal Hessian (RinvD), or a workspace without v or scaling */
+        api.normalize_M(w);
+        api.update_v(qp->f, w, UPDATE_ALL);
+        api.normalize_Rinv(w);
+    }
     for (i = 0; i < m; i++) { /* trivially infeasible rows; equal bounds are equalities */
         double gap;
         if (w->sense[i] & IMMUTABLE) continue;
@@ -1053,7 +1107,7 @@ static int update_all(DAQPWorkspace *w, double *U)
         if (gap < -w->settings->primal_tol) return EXIT_INFEASIBLE;
         if (gap < w->settings->zero_tol) w->sense[i] |= ACTIVE + IMMUTABLE;
     }
-    api.update_d(w);
+    if (!vectors) api.update_d(w);
     return 0;
 }
 
