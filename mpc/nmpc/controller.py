@@ -252,7 +252,7 @@ class NMPC:
         # the structured path's iteration input, filled in place: the parameters, x̃0 and the
         # warm start are written where the solver reads them, one copy of each less per step
         # (the solver leaves them as they were: StructuredSQP.solve)
-        inputs = self.backend._rt.inputs if self.structured else None
+        inputs = self.backend.inputs if self.structured else None
         self._P = np.zeros(self.tr.nP) if inputs is None else inputs[1]
         self._P_blocks = self.tr.parameter_views(self._P)
         self._wl_in = None if inputs is None else inputs[0]

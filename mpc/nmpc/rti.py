@@ -1025,6 +1025,13 @@ class StructuredSQP:
             L[nx + nx * nx:, k] = B.ravel(order="F")
         return L
 
+    @property
+    def inputs(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Views of the iteration input that :meth:`solve` reads: the packed warm start ``[w,
+        lam_x, lam_g]``, the parameters ``P`` and ``x̃0``. A caller that fills them in place and
+        passes them back saves the copies (:class:`~mpc.nmpc.controller.NMPC` does)."""
+        return self._rt.inputs
+
     def with_iterations(self, max_iter: int) -> StructuredSQP:
         """A view of this solver with another SQP iteration cap and no time budget (the NMPC's
         cold start); it shares the compiled functions and the QP solver's memory."""
