@@ -128,7 +128,12 @@ SHAPES = [(3, 1, 1, 1, 0, 1, 1, (1, 2)), (4, 2, 1, 1, 1, 2, 1, (1, 1, 2)),
           (9, 9, 7, 2, 1, 3, 2, (1, 2, 2, 4)), (10, 10, 8, 2, 2, 4, 4, (1, 1, 1, 1, 2, 4)),
           (6, 11, 9, 2, 0, 2, 3, (1, 1, 1, 1, 1, 1)), (7, 12, 10, 2, 1, 4, 4, (1, 2, 4)),
           (12, 13, 10, 3, 1, 5, 3, (1, 1, 1, 1, 2, 2, 4)), (5, 13, 13, 3, 0, 0, 0, (2, 3)),
-          (6, 36, 34, 2, 1, 2, 4, (1, 1, 2, 2))]
+          (6, 36, 34, 2, 1, 2, 4, (1, 1, 2, 2)),
+          # the small-state path (nx <= 4, nu <= 4): several inputs, with and without the
+          # augmented state, slacks and path rows, and the 2-D benchmark's layout (N = 40 unit
+          # blocks, one bounded state)
+          (6, 4, 3, 2, 1, 2, 2, (1, 2, 3)), (5, 3, 3, 3, 0, 1, 1, (1, 1, 1, 2)),
+          (4, 2, 2, 4, 1, 0, 1, (1, 1, 2)), (40, 4, 4, 1, 0, 0, 1, (1,) * 40)]
 
 
 @pytest.mark.parametrize("shape", SHAPES, ids=lambda s: "N{}-nx{}-nxd{}-nu{}-ns{}-nc{}-nf{}".format(

@@ -364,6 +364,185 @@ static void gq(int ng, int nx, int nxd, int nu, int pb, int qs, const double *Q,
     gemm_acc(nx - nxd, 1, nx - nxd, Q2, nx, e + nxd, 1, nx, o + nxd, nx, 1);
 }
 
+/* o[i] = 0, i < n, as a loop of stores instead of memset's rep stosb (in valgrind one
+   instruction per byte: 9k of the shipyard gantry's expansion and check per step; not checked
+   as CPU time) */
+__attribute__((noinline, optimize("no-tree-loop-distribute-patterns")))
+static void zero(double *o, int n)
+{
+    const mpc_v2d z0 = {0, 0};
+    int i = 0;
+    for (; i + 8 <= n; i += 8) {
+        *(mpc_v2d *)(o + i) = z0; *(mpc_v2d *)(o + i + 2) = z0;
+        *(mpc_v2d *)(o + i + 4) = z0; *(mpc_v2d *)(o + i + 6) = z0;
+    }
+    for (; i < n; i++) o[i] = 0.0;
+}
+
+/* The small-state path (nx <= 4 states, augmented ones included, and nu <= 4 inputs; the 2-D
+   crane's 4 states): G_kᵀ and Λ_kᵀ row-major, each column j of V one 4-vector of states
+   (padding lanes 0), so that a whole row of every stage product is one vector register and
+   all of a stage's products on row j share its broadcasts. On the general path at nx = 4 the
+   ~40 short gemm_acc calls per stage (k = 4 terms, 1..40 rows, their 8/4/2/1-row leftovers)
+   cost ~2.5x the multiply-adds they do (~155k instructions per step for ~42k multiply-adds on
+   the 2-D benchmark with unit blocks). The stage matrices are taken dense over all nx states
+   (their structural zeros, which the general path skips, give exact zero terms): every entry
+   is the same chain of multiply-adds in the same order as on the general path, so the same
+   numbers (bar the sign of a zero). */
+
+/* lanes l < n of p[l s] (the others 0), n <= 4: four lanes written out (as a loop over them
+   gcc built the vector in memory, ~40 instructions), fewer through a zeroed array (their
+   register form, vmovq from a register, is one valgrind 3.19 cannot run) */
+static inline __attribute__((always_inline)) mpc_v4d ld4(const double *p, int n, int s)
+{
+    if (n == 4) return s == 1 ? *(const mpc_v4d *)p : (mpc_v4d){p[0], p[s], p[2 * s], p[3 * s]};
+    double t[4] = {0, 0, 0, 0};
+    for (int l = 0; l < n; l++) t[l] = p[(size_t)l * s];
+    return *(const mpc_v4d *)t;
+}
+
+/* forward: e_{k+1} = b_k + A_k e_k and G_{k+1}ᵀ's rows j < ncn (G[4 j + r] = G_{k+1}[r, j]):
+   Σ_c G_k[c, j] A_k[:, c] for the rows of G_kᵀ written, 0 for the new block's, then B_kᵀ */
+static inline __attribute__((always_inline)) void small_forward_n(
+    int N, int nx, int nu, int ns, int oB, int ob, const int *ublk, const double *st, double *G,
+    double *E, int gs)
+{
+    int k, j, c, a, ncol = 0;
+    for (k = 0; k < N; k++) {
+        const double *Ak = st + (size_t)k * ns, *Bk = Ak + oB, *bk = Ak + ob;
+        const double *Gk = G + (size_t)k * gs, *ek = E + (size_t)k * 4;
+        double *Gn = G + (size_t)(k + 1) * gs, *en = E + (size_t)(k + 1) * 4;
+        const int off = ublk[k] * nu, ncn = off + nu;
+        mpc_v4d ac[4], s = ld4(bk, nx, 1);
+        for (c = 0; c < 4; c++) ac[c] = c < nx ? ld4(Ak + (size_t)c * nx, nx, 1)
+                                               : (mpc_v4d){0, 0, 0, 0};
+        for (c = 0; c < 4; c++) s += ac[c] * ek[c];
+        *(mpc_v4d *)en = s;
+#pragma GCC unroll 2 /* the loop's counter and pointers: ~6 instructions a row */
+        for (j = 0; j < ncol; j++) {
+            const double *gj = Gk + 4 * j;
+            mpc_v4d o = {0, 0, 0, 0};
+            for (c = 0; c < 4; c++) o += ac[c] * gj[c];
+            *(mpc_v4d *)(Gn + 4 * j) = o;
+        }
+        for (; j < ncn; j++) *(mpc_v4d *)(Gn + 4 * j) = (mpc_v4d){0, 0, 0, 0};
+        for (a = 0; a < nu; a++) *(mpc_v4d *)(Gn + 4 * (off + a)) += ld4(Bk + a * nx, nx, 1);
+        ncol = ncn;
+    }
+}
+
+MPC_CLONES
+static void small_forward(int N, int nx, int nu, int ns, int oB, int ob, const int *ublk,
+                          const double *st, double *G, double *E, int gs)
+{
+    /* nx = 4 (the 2-D crane) with its loops over the states unrolled */
+    if (nx == 4) small_forward_n(N, 4, nu, ns, oB, ob, ublk, st, G, E, gs);
+    else small_forward_n(N, nx, nu, ns, oB, ob, ublk, st, G, E, gs);
+}
+
+/* backward, stage k: Λ_kᵀ's rows j < nl (Lam2) from Λ_{k+1}ᵀ's (Lam) and G_kᵀ's (rows j < nck),
+   H's input columns of b(k) on those rows, then S_kᵀ into Λ_kᵀ's rows of b(k) and μ_k: the
+   sums of the general path (mpc_condense) in its order, per entry Λ_{k+1}ᵀ A_k then G_kᵀ Q_k
+   then S_kᵀ, H's entries from their value through Λ_{k+1}ᵀ B_k then G_kᵀ S_kᵀ */
+static inline __attribute__((always_inline)) void small_stage_n(
+    int nx, int nu, int nv, int nl, int nck, int off, int nV, const double *Ak, const double *Bk,
+    const double *Qk, const double *Sk, const double *qk, const double *Lam, const double *Gk,
+    const double *ek, const double *mu, double *Lam2, double *mu2, double *H)
+{
+    mpc_v4d ar[4], qr[4], m;
+    double bt[16] = {0}, sq[16] = {0}; /* B_k[c, a], S_k[a, c] at 4 a + c, padded with 0 */
+    int j, c, a;
+    for (c = 0; c < 4; c++) {
+        const int in = c < nx;
+        ar[c] = in ? ld4(Ak + c, nx, nx) : (mpc_v4d){0, 0, 0, 0}; /* row c of A_k */
+        qr[c] = in ? ld4(Qk + c, nx, nx) : (mpc_v4d){0, 0, 0, 0}; /* row c of Q_k */
+    }
+    for (a = 0; a < nu; a++)
+        for (c = 0; c < nx; c++) {
+            bt[4 * a + c] = Bk[c + a * nx];
+            sq[4 * a + c] = Sk[a + c * nv];
+        }
+    double *Hc = H + (size_t)off * nV;
+    /* H's entries as scalar chains (one vector over the inputs cost a vector built from
+       scalars per row, for nu = 1 no fewer multiply-adds); the rows of G_kᵀ (j < nck) apart
+       from the others (that test in the loop, with a loop over a variable nu, cost ~14 of a
+       row's ~60 instructions) */
+#pragma GCC unroll 2 /* the loop's counter and pointers: ~6 instructions a row */
+    for (j = 0; j < nck; j++) {
+        const double *lj = Lam + 4 * j, *gj = Gk + 4 * j;
+        mpc_v4d o = {0, 0, 0, 0};
+        for (c = 0; c < 4; c++) o += ar[c] * lj[c];
+        for (c = 0; c < 4; c++) o += qr[c] * gj[c];
+        *(mpc_v4d *)(Lam2 + 4 * j) = o;
+        for (a = 0; a < nu; a++) {
+            double h = Hc[j + (size_t)a * nV];
+            for (c = 0; c < 4; c++) h += bt[4 * a + c] * lj[c];
+            for (c = 0; c < 4; c++) h += sq[4 * a + c] * gj[c];
+            Hc[j + (size_t)a * nV] = h;
+        }
+    }
+    for (; j < nl; j++) {
+        const double *lj = Lam + 4 * j;
+        mpc_v4d o = {0, 0, 0, 0};
+        for (c = 0; c < 4; c++) o += ar[c] * lj[c];
+        *(mpc_v4d *)(Lam2 + 4 * j) = o;
+        for (a = 0; a < nu; a++) {
+            double h = Hc[j + (size_t)a * nV];
+            for (c = 0; c < 4; c++) h += bt[4 * a + c] * lj[c];
+            Hc[j + (size_t)a * nV] = h;
+        }
+    }
+    for (a = 0; a < nu; a++) *(mpc_v4d *)(Lam2 + 4 * (off + a)) += ld4(Sk + a, nx, nv);
+    /* μ_k = q_k + A_kᵀ μ_{k+1} + Q_k e_k (gemv_t's chains, then gq's) */
+    m = ld4(qk, nx, 1);
+    for (c = 0; c < 4; c++) m += ar[c] * mu[c];
+    for (c = 0; c < nx; c++) m += ld4(Qk + (size_t)c * nx, nx, 1) * ek[c];
+    *(mpc_v4d *)mu2 = m;
+}
+
+MPC_CLONES
+static void small_stage(int nx, int nu, int nv, int nl, int nck, int off, int nV,
+                        const double *Ak, const double *Bk, const double *Qk, const double *Sk,
+                        const double *qk, const double *Lam, const double *Gk, const double *ek,
+                        const double *mu, double *Lam2, double *mu2, double *H)
+{
+    /* nx = 4, nu = 1 (the 2-D crane) with its loops over the states and inputs unrolled */
+    if (nx == 4 && nu == 1)
+        small_stage_n(4, 1, nv, nl, nck, off, nV, Ak, Bk, Qk, Sk, qk, Lam, Gk, ek, mu, Lam2, mu2,
+                      H);
+    else
+        small_stage_n(nx, nu, nv, nl, nck, off, nV, Ak, Bk, Qk, Sk, qk, Lam, Gk, ek, mu, Lam2,
+                      mu2, H);
+}
+
+/* backward start: Λ_Nᵀ = G_Nᵀ Q_N (its n rows) and μ_N = q_N + Q_N e_N */
+static inline __attribute__((always_inline)) void small_term_n(
+    int nx, int n, const double *QN, const double *qN, const double *GN, const double *eN,
+    double *Lam, double *mu)
+{
+    mpc_v4d qr[4], m = ld4(qN, nx, 1);
+    int j, c;
+    for (c = 0; c < 4; c++) qr[c] = c < nx ? ld4(QN + c, nx, nx) : (mpc_v4d){0, 0, 0, 0};
+#pragma GCC unroll 2 /* the loop's counter and pointers: ~6 instructions a row */
+    for (j = 0; j < n; j++) {
+        const double *gj = GN + 4 * j;
+        mpc_v4d o = {0, 0, 0, 0};
+        for (c = 0; c < 4; c++) o += qr[c] * gj[c];
+        *(mpc_v4d *)(Lam + 4 * j) = o;
+    }
+    for (c = 0; c < nx; c++) m += ld4(QN + (size_t)c * nx, nx, 1) * eN[c];
+    *(mpc_v4d *)mu = m;
+}
+
+MPC_CLONES
+static void small_term(int nx, int n, const double *QN, const double *qN, const double *GN,
+                       const double *eN, double *Lam, double *mu)
+{
+    /* nx = 4 (the 2-D crane) with its loops over the states unrolled */
+    if (nx == 4) small_term_n(4, n, QN, qN, GN, eN, Lam, mu);
+    else small_term_n(nx, n, QN, qN, GN, eN, Lam, mu);
+}
+
 /* p: pointers, see mpc/nmpc/condensing.py (CondensedQP._pointers) */
 int mpc_condense(void **p)
 {
@@ -390,7 +569,9 @@ int mpc_condense(void **p)
     const int oR = oS + nv * nx, oq = oR + nv * nv, orr = oq + nx, oDx = orr + nv;
     const int oDv = oDx + nc * nx, oc = oDv + nc * nv, oxf = oc + nc, olv = oxf + nf;
     const int ouv = olv + nv;
-    const int gs = nx * nUc; /* one G_kᵀ: the slacks do not enter the dynamics */
+    /* the small-state path (see small_forward): G_kᵀ, Λ_kᵀ, e_k and μ_k in 4-vectors */
+    const int small = nx <= 4 && nu <= 4, ex = small ? 4 : nx;
+    const int gs = ex * nUc; /* one G_kᵀ: the slacks do not enter the dynamics */
     int k, i, j, r, c, a, col[nv];
     char chk[N]; /* A_k checkered */
     /* G_k and Λ_k are kept transposed (nUc x nx, column-major): every product below is one of
@@ -399,8 +580,10 @@ int mpc_condense(void **p)
     /* forward: e_k and G_{k+1}ᵀ = G_kᵀ A_kᵀ + E_kᵀ B_kᵀ (only the rows of the blocks up to
        b(k) are written, the only ones read) */
     for (r = 0; r < nx; r++) E[r] = z[ix0 + r] - z[iw0 + r];
+    for (; r < ex; r++) E[r] = 0.0; /* e_0's padding lanes: their terms must be 0 */
     int ncol = 0; /* rows of G_kᵀ (columns of V) written */
-    for (k = 0; k < N; k++) {
+    if (small) small_forward(N, nx, nu, ns, oB, ob, ublk, st, G, E, gs);
+    for (k = 0; k < N && !small; k++) {
         const double *Ak = st + (size_t)k * ns, *Bk = Ak + oB, *bk = Ak + ob;
         const double *Gk = G + (size_t)k * gs, *ek = E + (size_t)k * nx;
         double *Gn = G + (size_t)(k + 1) * gs, *en = E + (size_t)(k + 1) * nx;
@@ -418,15 +601,19 @@ int mpc_condense(void **p)
     /* backward: Λ, μ, H, g (H's input columns of block b(k) from stage k; the lower triangle is
        mirrored below) */
     const double *QN = term, *qN = term + nx * nx;
-    for (r = 0; r < nx; r++) mu[r] = qN[r];
-    gq(nUc, nx, nxd, nu, ublk[N - 1] * nu, splits(QN, nx, nxd), QN, G + (size_t)N * gs, nUc,
-       Lam, 0, E + (size_t)N * nx, mu);
-    memset(H, 0, sizeof(double) * (size_t)nV * nV);
-    memset(g, 0, sizeof(double) * (size_t)nV);
+    if (small) {
+        small_term(nx, nUc, QN, qN, G + (size_t)N * gs, E + (size_t)N * ex, Lam, mu);
+    } else {
+        for (r = 0; r < nx; r++) mu[r] = qN[r];
+        gq(nUc, nx, nxd, nu, ublk[N - 1] * nu, splits(QN, nx, nxd), QN, G + (size_t)N * gs,
+           nUc, Lam, 0, E + (size_t)N * nx, mu);
+    }
+    zero(H, nV * nV); /* memset's rep stosb: 13k instructions in valgrind at nV = 40 */
+    zero(g, nV);
     for (k = N - 1; k >= 0; k--) {
         const double *Ak = st + (size_t)k * ns, *Bk = Ak + oB, *Qk = Ak + oQ, *Sk = Ak + oS;
         const double *Rk = Ak + oR, *qk = Ak + oq, *rk = Ak + orr;
-        const double *Gk = G + (size_t)k * gs, *ek = E + (size_t)k * nx;
+        const double *Gk = G + (size_t)k * gs, *ek = E + (size_t)k * ex;
         /* only the input columns of the blocks up to b(k) are needed from here on */
         const int off = ublk[k] * nu, nck = k ? (ublk[k - 1] + 1) * nu : 0, nl = off + nu;
         const int pb = k ? ublk[k - 1] * nu : 0;
@@ -435,16 +622,21 @@ int mpc_condense(void **p)
            dynamic states */
         int sdyn = 0;
         for (a = 0; a < nu; a++)
-            for (r = 0; r < nx; r++) {
-                const double s = Sk[a + r * nv];
-                Ts[r + a * nx] = s;
-                sdyn |= r < nxd && s != 0.0;
-            }
+            for (r = 0; r < nx; r++) Ts[r + a * nx] = Sk[a + r * nv];
+        for (a = 0; a < nu && !small; a++)
+            for (r = 0; r < nxd; r++) sdyn |= Ts[r + a * nx] != 0.0;
         /* B_k's slack columns are zero: r_k alone for a slack */
         for (a = 0; a < nv; a++) {
             g[col[a]] += a < nu ? rk[a] + dot4(Bk + a * nx, mu, nx) + dot4(Ts + a * nx, ek, nx)
                                 : rk[a];
             for (c = 0; c < nv; c++) H[col[a] + (size_t)col[c] * nV] += Rk[a + c * nv];
+        }
+        if (small) {
+            small_stage(nx, nu, nv, nl, nck, off, nV, Ak, Bk, Qk, Sk, qk, Lam, Gk, ek, mu, Lam2,
+                        mu2, H);
+            double *t = Lam; Lam = Lam2; Lam2 = t;
+            t = mu; mu = mu2; mu2 = t;
+            continue;
         }
         /* H's input columns of b(k), rows j < nl: += Λ_{k+1}ᵀ B_k + G_kᵀ S_kᵀ (G_kᵀ's augmented
            columns only on the rows of b(k-1), see gq) */
@@ -466,11 +658,18 @@ int mpc_condense(void **p)
     }
     /* the input part's lower triangle from its upper one; inside a diagonal block, and where
        slacks are involved (their entries are summed in both triangles), the mean of both */
-    for (j = 0; j < nV; j++)
-        for (i = j + 1; i < nV; i++) {
-            double *lo = H + i + (size_t)j * nV, *up = H + j + (size_t)i * nV;
-            *lo = i < nUc && i / nu != j / nu ? *up : (*up = 0.5 * (*lo + *up));
-        }
+    for (j = 0; j < nV; j++) {
+        /* rows i > j of column j: the mean up to the end of j's block (be), copies up to the
+           slacks (ce), the mean from there (a slack column: the mean throughout); split so that
+           the loop needs no division (10k of the 2-D benchmark's condensing) */
+        const int be = j < nUc ? (j / nu + 1) * nu : j + 1, ce = j < nUc ? nUc : j + 1;
+        double *Hj = H + (size_t)j * nV;
+        for (i = j + 1; i < be; i++)
+            Hj[i] = H[j + (size_t)i * nV] = 0.5 * (Hj[i] + H[j + (size_t)i * nV]);
+#pragma GCC unroll 4
+        for (; i < ce; i++) Hj[i] = H[j + (size_t)i * nV];
+        for (; i < nV; i++) Hj[i] = H[j + (size_t)i * nV] = 0.5 * (Hj[i] + H[j + (size_t)i * nV]);
+    }
     /* simple bounds: per column the tightest of its stages */
     for (i = 0; i < nV; i++) { bl[i] = -INFB; bu[i] = INFB; }
     for (k = 0; k < N; k++) {
@@ -488,8 +687,8 @@ int mpc_condense(void **p)
     for (k = 0; k < N; k++) {
         const double *sk = st + (size_t)k * ns, *Dx = sk + oDx, *Dv = sk + oDv, *ck = sk + oc;
         const double *xf = sk + oxf;
-        const double *Gk = G + (size_t)k * gs, *ek = E + (size_t)k * nx;
-        const double *Gn = G + (size_t)(k + 1) * gs, *en = E + (size_t)(k + 1) * nx;
+        const double *Gk = G + (size_t)k * gs, *ek = E + (size_t)k * ex;
+        const double *Gn = G + (size_t)(k + 1) * gs, *en = E + (size_t)(k + 1) * ex;
         const int nck = k ? (ublk[k - 1] + 1) * nu : 0, ncn = (ublk[k] + 1) * nu;
         double *Ar = A + (size_t)row * nV;
         if (nc) {
@@ -508,12 +707,20 @@ int mpc_condense(void **p)
             const int nk = c1 - c0, j0 = nk ? nck : 0;
             if (nk) {
                 gemm_acc(nc, 1, nk, Dx + c0 * nc, nc, ek + c0, 1, nx, cv, nc, 1);
-                if (nck) gemm_acc(nck, nc, nk, Gk + (size_t)c0 * nUc, nUc, Dx + c0 * nc, nc, 1, Ar,
-                                  nV, 0);
+                if (nck && !small)
+                    gemm_acc(nck, nc, nk, Gk + (size_t)c0 * nUc, nUc, Dx + c0 * nc, nc, 1, Ar, nV,
+                             0);
+                /* small path: G_kᵀ row-major, gemm_acc's chains entry by entry */
+                for (r = 0; r < nc && small; r++)
+                    for (j = 0; j < nck; j++) {
+                        double s = 0.0;
+                        for (c = c0; c < c1; c++) s += Gk[4 * j + c] * Dx[r + c * nc];
+                        Ar[(size_t)r * nV + j] = s;
+                    }
             }
             for (r = 0; r < nc; r++) {
                 double *Arr = Ar + (size_t)r * nV;
-                for (j = j0; j < nV; j++) Arr[j] = 0.0;
+                zero(Arr + j0, nV - j0);
                 for (a = 0; a < nv; a++) Arr[col[a]] += Dv[r + a * nc];
                 bl[nV + row + r] = clipb(lbc[r] - cv[r]);
                 bu[nV + row + r] = clipb(ubc[r] - cv[r]);
@@ -522,10 +729,14 @@ int mpc_condense(void **p)
         }
         for (i = 0; i < nf; i++, row++) {
             const int s = fin[i];
-            const double *Gs = Gn + (size_t)s * nUc;
             Ar = A + (size_t)row * nV;
-            memcpy(Ar, Gs, sizeof(double) * (size_t)ncn);
-            for (j = ncn; j < nV; j++) Ar[j] = 0.0;
+            if (small) {
+#pragma GCC unroll 4
+                for (j = 0; j < ncn; j++) Ar[j] = Gn[4 * j + s];
+            } else {
+                memcpy(Ar, Gn + (size_t)s * nUc, sizeof(double) * (size_t)ncn);
+            }
+            zero(Ar + ncn, nV - ncn);
             const double c0 = xf[i] + en[s];
             bl[nV + row] = clipb(xlb[i] - c0);
             bu[nV + row] = clipb(xub[i] - c0);
@@ -717,21 +928,6 @@ static inline __attribute__((always_inline)) void stage_step(
         for (c = 0; c < nv; c++) s += B[(size_t)c * n + r] * v[c];
         dn[r] = s;
     }
-}
-
-/* o[i] = 0, i < n, as a loop of stores instead of memset's rep stosb (in valgrind one
-   instruction per byte: 9k of the shipyard gantry's expansion and check per step; not checked
-   as CPU time) */
-__attribute__((noinline, optimize("no-tree-loop-distribute-patterns")))
-static void zero(double *o, int n)
-{
-    const mpc_v2d z0 = {0, 0};
-    int i = 0;
-    for (; i + 8 <= n; i += 8) {
-        *(mpc_v2d *)(o + i) = z0; *(mpc_v2d *)(o + i + 2) = z0;
-        *(mpc_v2d *)(o + i + 4) = z0; *(mpc_v2d *)(o + i + 6) = z0;
-    }
-    for (; i < n; i++) o[i] = 0.0;
 }
 
 /* The expansion of a condensed answer (p: see ExpandedStep._pointers): w+ = w + Δw with Δx̃ by
@@ -1948,6 +2144,11 @@ def stage_layout(nx: int, nv: int, nc: int, nf: int) -> int:
         + nf + 2 * nv
 
 
+#: States (and inputs) up to which :data:`SOURCE` condenses on its small-state path
+#: (``small_forward``), each column of ``G_kᵀ`` and ``Λ_kᵀ`` one 4-vector.
+SMALL_NX = 4
+
+
 class CondensedQP:
     """One call of the C condensing on preallocated arrays.
 
@@ -1997,6 +2198,7 @@ class CondensedQP:
             raise ControllerError("condensing: input_block must not decrease over the stages, "
                                   f"got {np.asarray(input_block).tolist()}")
         ns = stage_layout(nx, nv, nc, nf)
+        nxp = max(nx, SMALL_NX) if nx <= SMALL_NX and nu <= SMALL_NX else nx
         if stages.shape != (ns, N) or not stages.flags.f_contiguous:
             raise ControllerError(f"condensing: stage data must be ({ns}, {N}) column-major")
         self._keep = [
@@ -2007,8 +2209,9 @@ class CondensedQP:
             np.ascontiguousarray(lamidx, dtype=np.intc),
             stages, term, z, *(np.ascontiguousarray(b, float) if len(b) else np.zeros(1)
                                for b in bounds),
-            np.zeros((N + 1) * nx * n_in), np.zeros((N + 1) * nx), np.zeros(nx * n_in),
-            np.zeros(nx * n_in), np.zeros(nx), np.zeros(nx), H, g, A, bu, bl, sense,
+            # G, E, Λ (two), μ (two): 4-vectors per column on the small-state path
+            np.zeros((N + 1) * nxp * n_in), np.zeros((N + 1) * nxp), np.zeros(nxp * n_in),
+            np.zeros(nxp * n_in), np.zeros(nxp), np.zeros(nxp), H, g, A, bu, bl, sense,
             np.zeros(nx * nu),
             np.ascontiguousarray(slack_column, dtype=np.intc), np.zeros(nc + 1)]
         for a in self._keep:
