@@ -440,18 +440,51 @@ static void small_forward(int N, int nx, int nu, int ns, int oB, int ob, const i
     else small_forward_n(N, nx, nu, ns, oB, ob, ublk, st, G, E, gs);
 }
 
+/* rows j0 <= j < j1 of stage k's backward products (see small_stage): Λ_kᵀ's row j, and H's
+   entries of row j in the input columns of b(k), from Λ_{k+1}ᵀ's row and, with wg, G_kᵀ's; with
+   lo also H's mirror entries (j's block before b(k): copies of these) */
+static inline __attribute__((always_inline)) void small_rows(
+    int j0, int j1, int wg, int lo, int nu, int off, int nV, const mpc_v4d *ar, const mpc_v4d *qr,
+    const double *bt, const double *sq, const double *Lam, const double *Gk, double *Lam2,
+    double *H)
+{
+    double *Hc = H + (size_t)off * nV;
+    int j, c, a;
+#pragma GCC unroll 2 /* the loop's counter and pointers: ~6 instructions a row */
+    for (j = j0; j < j1; j++) {
+        const double *lj = Lam + 4 * j, *gj = Gk + 4 * j;
+        mpc_v4d o = {0, 0, 0, 0};
+        for (c = 0; c < 4; c++) o += ar[c] * lj[c];
+        if (wg)
+            for (c = 0; c < 4; c++) o += qr[c] * gj[c];
+        *(mpc_v4d *)(Lam2 + 4 * j) = o;
+        for (a = 0; a < nu; a++) {
+            double h = Hc[j + (size_t)a * nV];
+            for (c = 0; c < 4; c++) h += bt[4 * a + c] * lj[c];
+            if (wg)
+                for (c = 0; c < 4; c++) h += sq[4 * a + c] * gj[c];
+            Hc[j + (size_t)a * nV] = h;
+            if (lo) H[off + a + (size_t)j * nV] = h;
+        }
+    }
+}
+
 /* backward, stage k: Λ_kᵀ's rows j < nl (Lam2) from Λ_{k+1}ᵀ's (Lam) and G_kᵀ's (rows j < nck),
-   H's input columns of b(k) on those rows, then S_kᵀ into Λ_kᵀ's rows of b(k) and μ_k: the
-   sums of the general path (mpc_condense) in its order, per entry Λ_{k+1}ᵀ A_k then G_kᵀ Q_k
-   then S_kᵀ, H's entries from their value through Λ_{k+1}ᵀ B_k then G_kᵀ S_kᵀ */
+   H's input columns of b(k) on those rows, then S_kᵀ into Λ_kᵀ's rows of b(k), μ_k and g's
+   input entries: the sums of the general path (mpc_condense) in its order, per entry
+   Λ_{k+1}ᵀ A_k then G_kᵀ Q_k then S_kᵀ, H's entries from their value through Λ_{k+1}ᵀ B_k then
+   G_kᵀ S_kᵀ. H's entries in b(k)'s rows left of its block are written with them (where
+   mpc_condense's mirror loop copied them, 5 instructions an entry): those of b(k)'s columns
+   are final after its last stage (its R_k entries are in the diagonal block) */
 static inline __attribute__((always_inline)) void small_stage_n(
     int nx, int nu, int nv, int nl, int nck, int off, int nV, const double *Ak, const double *Bk,
-    const double *Qk, const double *Sk, const double *qk, const double *Lam, const double *Gk,
-    const double *ek, const double *mu, double *Lam2, double *mu2, double *H)
+    const double *Qk, const double *Sk, const double *qk, const double *rk, const double *Lam,
+    const double *Gk, const double *ek, const double *mu, double *Lam2, double *mu2, double *H,
+    double *g)
 {
     mpc_v4d ar[4], qr[4], m;
     double bt[16] = {0}, sq[16] = {0}; /* B_k[c, a], S_k[a, c] at 4 a + c, padded with 0 */
-    int j, c, a;
+    int c, a;
     for (c = 0; c < 4; c++) {
         const int in = c < nx;
         ar[c] = in ? ld4(Ak + c, nx, nx) : (mpc_v4d){0, 0, 0, 0}; /* row c of A_k */
@@ -462,36 +495,18 @@ static inline __attribute__((always_inline)) void small_stage_n(
             bt[4 * a + c] = Bk[c + a * nx];
             sq[4 * a + c] = Sk[a + c * nv];
         }
-    double *Hc = H + (size_t)off * nV;
+    /* g's inputs: dot4 of the same numbers as the general path's (S_k's row a is sq's) */
+    for (a = 0; a < nu; a++)
+        g[off + a] += rk[a] + dot4(Bk + a * nx, mu, nx) + dot4(sq + 4 * a, ek, nx);
     /* H's entries as scalar chains (one vector over the inputs cost a vector built from
-       scalars per row, for nu = 1 no fewer multiply-adds); the rows of G_kᵀ (j < nck) apart
-       from the others (that test in the loop, with a loop over a variable nu, cost ~14 of a
-       row's ~60 instructions) */
-#pragma GCC unroll 2 /* the loop's counter and pointers: ~6 instructions a row */
-    for (j = 0; j < nck; j++) {
-        const double *lj = Lam + 4 * j, *gj = Gk + 4 * j;
-        mpc_v4d o = {0, 0, 0, 0};
-        for (c = 0; c < 4; c++) o += ar[c] * lj[c];
-        for (c = 0; c < 4; c++) o += qr[c] * gj[c];
-        *(mpc_v4d *)(Lam2 + 4 * j) = o;
-        for (a = 0; a < nu; a++) {
-            double h = Hc[j + (size_t)a * nV];
-            for (c = 0; c < 4; c++) h += bt[4 * a + c] * lj[c];
-            for (c = 0; c < 4; c++) h += sq[4 * a + c] * gj[c];
-            Hc[j + (size_t)a * nV] = h;
-        }
-    }
-    for (; j < nl; j++) {
-        const double *lj = Lam + 4 * j;
-        mpc_v4d o = {0, 0, 0, 0};
-        for (c = 0; c < 4; c++) o += ar[c] * lj[c];
-        *(mpc_v4d *)(Lam2 + 4 * j) = o;
-        for (a = 0; a < nu; a++) {
-            double h = Hc[j + (size_t)a * nV];
-            for (c = 0; c < 4; c++) h += bt[4 * a + c] * lj[c];
-            Hc[j + (size_t)a * nV] = h;
-        }
-    }
+       scalars per row, for nu = 1 no fewer multiply-adds); the rows in four runs, with G_kᵀ
+       (j < nck) or not, left of b(k) (j < off) or not (tests in the loop, with a loop over a
+       variable nu, cost ~14 of a row's ~60 instructions) */
+    const int s1 = nck < off ? nck : off, s2 = off < nl ? (off > nck ? off : nck) : nl;
+    small_rows(0, s1, 1, 1, nu, off, nV, ar, qr, bt, sq, Lam, Gk, Lam2, H);
+    small_rows(s1, nck, 1, 0, nu, off, nV, ar, qr, bt, sq, Lam, Gk, Lam2, H);
+    small_rows(nck, s2, 0, 1, nu, off, nV, ar, qr, bt, sq, Lam, Gk, Lam2, H);
+    small_rows(s2 > nck ? s2 : nck, nl, 0, 0, nu, off, nV, ar, qr, bt, sq, Lam, Gk, Lam2, H);
     for (a = 0; a < nu; a++) *(mpc_v4d *)(Lam2 + 4 * (off + a)) += ld4(Sk + a, nx, nv);
     /* μ_k = q_k + A_kᵀ μ_{k+1} + Q_k e_k (gemv_t's chains, then gq's) */
     m = ld4(qk, nx, 1);
@@ -503,16 +518,17 @@ static inline __attribute__((always_inline)) void small_stage_n(
 MPC_CLONES
 static void small_stage(int nx, int nu, int nv, int nl, int nck, int off, int nV,
                         const double *Ak, const double *Bk, const double *Qk, const double *Sk,
-                        const double *qk, const double *Lam, const double *Gk, const double *ek,
-                        const double *mu, double *Lam2, double *mu2, double *H)
+                        const double *qk, const double *rk, const double *Lam, const double *Gk,
+                        const double *ek, const double *mu, double *Lam2, double *mu2, double *H,
+                        double *g)
 {
     /* nx = 4, nu = 1 (the 2-D crane) with its loops over the states and inputs unrolled */
     if (nx == 4 && nu == 1)
-        small_stage_n(4, 1, nv, nl, nck, off, nV, Ak, Bk, Qk, Sk, qk, Lam, Gk, ek, mu, Lam2, mu2,
-                      H);
+        small_stage_n(4, 1, nv, nl, nck, off, nV, Ak, Bk, Qk, Sk, qk, rk, Lam, Gk, ek, mu, Lam2,
+                      mu2, H, g);
     else
-        small_stage_n(nx, nu, nv, nl, nck, off, nV, Ak, Bk, Qk, Sk, qk, Lam, Gk, ek, mu, Lam2,
-                      mu2, H);
+        small_stage_n(nx, nu, nv, nl, nck, off, nV, Ak, Bk, Qk, Sk, qk, rk, Lam, Gk, ek, mu,
+                      Lam2, mu2, H, g);
 }
 
 /* backward start: Λ_Nᵀ = G_Nᵀ Q_N (its n rows) and μ_N = q_N + Q_N e_N */
@@ -621,19 +637,22 @@ int mpc_condense(void **p)
         /* S_k's rows as columns (its slack rows are zero), and whether they reach the
            dynamic states */
         int sdyn = 0;
-        for (a = 0; a < nu; a++)
-            for (r = 0; r < nx; r++) Ts[r + a * nx] = Sk[a + r * nv];
         for (a = 0; a < nu && !small; a++)
-            for (r = 0; r < nxd; r++) sdyn |= Ts[r + a * nx] != 0.0;
-        /* B_k's slack columns are zero: r_k alone for a slack */
+            for (r = 0; r < nx; r++) {
+                Ts[r + a * nx] = Sk[a + r * nv];
+                sdyn |= r < nxd && Ts[r + a * nx] != 0.0;
+            }
+        /* B_k's slack columns are zero: r_k alone for a slack (the inputs' entries of g on the
+           small path in small_stage) */
         for (a = 0; a < nv; a++) {
-            g[col[a]] += a < nu ? rk[a] + dot4(Bk + a * nx, mu, nx) + dot4(Ts + a * nx, ek, nx)
-                                : rk[a];
+            if (a >= nu) g[col[a]] += rk[a];
+            else if (!small)
+                g[col[a]] += rk[a] + dot4(Bk + a * nx, mu, nx) + dot4(Ts + a * nx, ek, nx);
             for (c = 0; c < nv; c++) H[col[a] + (size_t)col[c] * nV] += Rk[a + c * nv];
         }
         if (small) {
-            small_stage(nx, nu, nv, nl, nck, off, nV, Ak, Bk, Qk, Sk, qk, Lam, Gk, ek, mu, Lam2,
-                        mu2, H);
+            small_stage(nx, nu, nv, nl, nck, off, nV, Ak, Bk, Qk, Sk, qk, rk, Lam, Gk, ek, mu,
+                        Lam2, mu2, H, g);
             double *t = Lam; Lam = Lam2; Lam2 = t;
             t = mu; mu = mu2; mu2 = t;
             continue;
@@ -666,6 +685,7 @@ int mpc_condense(void **p)
         double *Hj = H + (size_t)j * nV;
         for (i = j + 1; i < be; i++)
             Hj[i] = H[j + (size_t)i * nV] = 0.5 * (Hj[i] + H[j + (size_t)i * nV]);
+        if (small) i = ce; /* written by small_stage */
 #pragma GCC unroll 4
         for (; i < ce; i++) Hj[i] = H[j + (size_t)i * nV];
         for (; i < nV; i++) Hj[i] = H[j + (size_t)i * nV] = 0.5 * (Hj[i] + H[j + (size_t)i * nV]);
