@@ -425,13 +425,16 @@ static inline __attribute__((always_inline)) void small_forward_n(
             for (c = 0; c < 4; c++) o += ac[c] * gj[c];
             *(mpc_v4d *)(Gn + 4 * j) = o;
         }
-        for (; j < ncn; j++) *(mpc_v4d *)(Gn + 4 * j) = (mpc_v4d){0, 0, 0, 0};
+        for (; j < ncn; j++) { /* not a memset (gcc made these one or two stores a call) */
+            double *gn = Gn + 4 * j;
+            gn[0] = gn[1] = gn[2] = gn[3] = 0.0;
+        }
         for (a = 0; a < nu; a++) *(mpc_v4d *)(Gn + 4 * (off + a)) += ld4(Bk + a * nx, nx, 1);
         ncol = ncn;
     }
 }
 
-MPC_CLONES
+__attribute__((optimize("no-tree-loop-distribute-patterns"))) MPC_CLONES
 static void small_forward(int N, int nx, int nu, int ns, int oB, int ob, const int *ublk,
                           const double *st, double *G, double *E, int gs)
 {
