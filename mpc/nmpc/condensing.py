@@ -27,13 +27,16 @@ enter neither the dynamics nor ``S_k``, so ``G_k`` and ``Λ_k`` have input colum
 stored transposed, one row per column of ``V``: every product is then one of a single kernel
 with the many columns of ``V`` down its vector registers and a stage matrix (or its transpose,
 by strides) on the other side, no transposed copy of ``A_k``; the state bounds' rows are
-columns of ``G_kᵀ``. Zero blocks found in the stage data (``Q_k``'s coupling of the augmented
-previous input with the model's states, ``S_k``'s on the model's states, ``D_x``'s edge
-columns; ``A_k`` and ``Q_k`` checkerboards, where the two travel axes of a 3-D crane are
-decoupled) are left out of the sums: those terms are exact zeros. The generated code of the
-same recursion as SX is straight-line: ~3·10⁵ instructions for a 3-D crane's 11 blocks, past
-what gcc compiles in reasonable time, and new for every change of a weight; this source is
-~350 lines and serves every problem.
+columns of ``G_kᵀ``. Up to four states and inputs (the 2-D crane) a path of its own keeps each
+column of ``V`` one 4-vector of states instead (``small_forward`` in :data:`SOURCE`), all of a
+stage's products on it sharing its broadcasts: half the instructions there. Zero blocks
+found in the stage data (``Q_k``'s coupling of the augmented previous input with the model's
+states, ``S_k``'s on the model's states, ``D_x``'s edge columns; ``A_k`` and ``Q_k``
+checkerboards, where the two travel axes of a 3-D crane are decoupled) are left out of the
+sums: those terms are exact zeros. The generated code of the same recursion as SX is
+straight-line: ~3·10⁵ instructions for a 3-D crane's 11 blocks, past what gcc compiles in
+reasonable time, and new for every change of a weight; this source is ~700 lines and serves
+every problem.
 
 DAQP (the dense QP's solver) is called through its C API from the same library
 (:data:`DAQP_SOURCE`, :class:`DaqpWorkspace`): one :mod:`ctypes` call condenses (blocked problems)
