@@ -2170,11 +2170,6 @@ def stage_layout(nx: int, nv: int, nc: int, nf: int) -> int:
         + nf + 2 * nv
 
 
-#: States (and inputs) up to which :data:`SOURCE` condenses on its small-state path
-#: (``small_forward``), each column of ``G_kᵀ`` and ``Λ_kᵀ`` one 4-vector.
-SMALL_NX = 4
-
-
 class CondensedQP:
     """One call of the C condensing on preallocated arrays.
 
@@ -2224,7 +2219,8 @@ class CondensedQP:
             raise ControllerError("condensing: input_block must not decrease over the stages, "
                                   f"got {np.asarray(input_block).tolist()}")
         ns = stage_layout(nx, nv, nc, nf)
-        nxp = max(nx, SMALL_NX) if nx <= SMALL_NX and nu <= SMALL_NX else nx
+        # G, E, Λ and μ hold 4-vectors on the C's small-state path (nx, nu <= 4): at least 4
+        nxp = max(nx, 4)
         if stages.shape != (ns, N) or not stages.flags.f_contiguous:
             raise ControllerError(f"condensing: stage data must be ({ns}, {N}) column-major")
         self._keep = [
@@ -2235,7 +2231,7 @@ class CondensedQP:
             np.ascontiguousarray(lamidx, dtype=np.intc),
             stages, term, z, *(np.ascontiguousarray(b, float) if len(b) else np.zeros(1)
                                for b in bounds),
-            # G, E, Λ (two), μ (two): 4-vectors per column on the small-state path
+            # G, E, Λ (two), μ (two)
             np.zeros((N + 1) * nxp * n_in), np.zeros((N + 1) * nxp), np.zeros(nxp * n_in),
             np.zeros(nxp * n_in), np.zeros(nxp), np.zeros(nxp), H, g, A, bu, bl, sense,
             np.zeros(nx * nu),
