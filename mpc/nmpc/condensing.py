@@ -1099,26 +1099,56 @@ static void apply_settings(DAQPSettings *s, const double *v)
 /* MPC_CLONES: see SOURCE */
 #define UPDATE_ALL (UPDATE_Rinv | UPDATE_M | UPDATE_v | UPDATE_d | UPDATE_sense)
 
-/* M = A U for the general rows, U = Rinv as a dense row-major upper triangle (ldu >= n columns,
-   zeros below the diagonal): 2 rows x 4 columns of M summed in registers over r <= c. DAQP's
-   update_M forms each entry by a scalar loop that stores at every term (a 3-D crane's 320 x 26
-   rows: ~60 % of DAQP's time per step); an FMA clone where the CPU has it (ifunc) */
+/* columns c0..c0 + 4 nv - 1 (nv = 1, 2) of 4 rows of M = A U (gemm_upper), summed in vector
+   registers over r < the block's last column: each broadcast of A_kr serves nv FMAs, each load of
+   U four; the block's columns at and beyond n stored one by one (M's rows are n apart) */
+static inline __attribute__((always_inline)) void gemm_upper_block(
+    const int nv, const double *const *a, double *const *o, int n, const double *U, int ldu,
+    int c0)
+{
+    const int rend = c0 + 4 * nv < n ? c0 + 4 * nv : n, ncol = rend - c0;
+    mpc_v4d s[4][2] = {{{0}}};
+    int r, q, v, j;
+    for (r = 0; r < rend; r++) {
+        const mpc_v4d *u = (const mpc_v4d *)(U + (size_t)r * ldu + c0);
+#pragma GCC unroll 4
+        for (q = 0; q < 4; q++)
+#pragma GCC unroll 2
+            for (v = 0; v < nv; v++) s[q][v] += a[q][r] * u[v];
+    }
+#pragma GCC unroll 4
+    for (q = 0; q < 4; q++) {
+        if (ncol == 4 * nv) {
+#pragma GCC unroll 2
+            for (v = 0; v < nv; v++) *(mpc_v4d *)(o[q] + c0 + 4 * v) = s[q][v];
+        } else {
+            for (j = 0; j < ncol; j++) o[q][c0 + j] = s[q][j >> 2][j & 3];
+        }
+    }
+}
+
+/* M = A U for the general rows, U = Rinv as a dense row-major upper triangle (ldu >= n columns, a
+   multiple of 4, zeros below the diagonal and right of column n): blocks of 4 rows x 8 columns,
+   then 4 columns where ldu - c0 = 4 (gemm_upper_block); each entry one chain of multiply-adds in
+   the order of r. A short last row block repeats its last row (the same values to the same
+   place). DAQP's update_M forms each entry by a scalar loop that stores at every term (a 3-D
+   crane's 320 x 26 rows: ~60 % of DAQP's time per step); the 2 x 4 blocks of scalar sums this
+   replaces gcc vectorised across r (shuffles, no FMA): 60k instructions a call on the 2-D
+   crane's 22 x 40 rows, 12 per vector multiply-add. An FMA clone where the CPU has it (ifunc) */
 MPC_CLONES
 static void gemm_upper(int mA, int n, const double *A, const double *U, int ldu, double *M)
 {
-    int k, c0, r, j;
-    for (k = 0; k < mA; k += 2) {
-        const double *a0 = A + (size_t)k * n, *a1 = k + 1 < mA ? a0 + n : a0;
-        double *m0 = M + (size_t)k * n, *m1 = k + 1 < mA ? m0 + n : m0;
-        for (c0 = 0; c0 < n; c0 += 4) {
-            double s0[4] = {0, 0, 0, 0}, s1[4] = {0, 0, 0, 0};
-            const int rend = c0 + 4 < n ? c0 + 4 : n;
-            for (r = 0; r < rend; r++) {
-                const double x0 = a0[r], x1 = a1[r], *u = U + (size_t)r * ldu + c0;
-                for (j = 0; j < 4; j++) { s0[j] += x0 * u[j]; s1[j] += x1 * u[j]; }
-            }
-            for (j = 0; j < rend - c0; j++) { m0[c0 + j] = s0[j]; m1[c0 + j] = s1[j]; }
+    int k, c0, q;
+    for (k = 0; k < mA; k += 4) {
+        const double *a[4];
+        double *o[4];
+        for (q = 0; q < 4; q++) {
+            const int row = k + q < mA ? k + q : mA - 1;
+            a[q] = A + (size_t)row * n;
+            o[q] = M + (size_t)row * n;
         }
+        for (c0 = 0; c0 + 8 <= ldu; c0 += 8) gemm_upper_block(2, a, o, n, U, ldu, c0);
+        if (c0 < n) gemm_upper_block(1, a, o, n, U, ldu, c0);
     }
 }
 
