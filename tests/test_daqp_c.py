@@ -151,6 +151,42 @@ def test_the_own_ldp_update_gives_daqps_answers(monkeypatch, daqp_lib):
     daqp_lib.mpc_daqp_fast_update(1)  # the same library: restore for the other tests
 
 
+@pytest.mark.parametrize("n", [1, 2, 3, 4, 5, 6, 7, 8, 9, 13, 37])
+def test_the_own_ldp_update_with_general_rows_and_warm_starts_solves_as_daqps(daqp_lib, n):
+    # own_rinv's blocks of 1..8 vectors and partial last vector (n not a multiple of 4) and its
+    # packed Rinv written in the inverse, gemm_upper's edges (n + 3 general rows: every row count
+    # mod 4; 8- and 4-column blocks, a partial one), activate on the last answer's working set:
+    # each update's answer, working set included, against DAQP's update_ldp on a twin workspace
+    rng = np.random.default_rng(n)
+    mA = n + 3
+    m = n + mA
+    H, f, A = np.zeros((n, n)), np.zeros(n), np.zeros((mA, n))
+    bu, bl = np.r_[np.full(n, 0.4), np.full(mA, 0.5)], np.r_[np.full(n, -0.4), np.full(mA, -0.5)]
+    work = []
+    for _ in range(2):
+        arrays = np.zeros(m, np.intc), np.zeros(n), np.zeros(m)
+        work.append((condensing.DaqpWorkspace(daqp_lib, H, f, A, bu, bl, *arrays,
+                                              condensing.daqp_settings({}), screen_reach=0.0),
+                     *arrays))
+    try:
+        for _ in range(3):  # the setup, then two updates
+            Mh = rng.standard_normal((n, n))
+            np.copyto(H, Mh @ Mh.T + 0.5 * np.eye(n))
+            np.copyto(f, 3 * rng.standard_normal(n))
+            np.copyto(A, rng.standard_normal((mA, n)))
+            out = []
+            for fast, (ws, sense, x, lam) in zip((1, 0), work, strict=True):
+                daqp_lib.mpc_daqp_fast_update(fast)
+                out.append((ws.step(), ws.exitflag, x.copy(), lam.copy(), sense.copy()))
+            (flag, exit_, x, lam, sense), (flag0, exit0, x0, lam0, sense0) = out
+            assert (flag, exit_) == (flag0, exit0) == (0, 1)
+            np.testing.assert_array_equal(sense, sense0)
+            np.testing.assert_allclose(x, x0, rtol=0, atol=1e-10 * (1 + np.abs(x0).max()))
+            np.testing.assert_allclose(lam, lam0, rtol=0, atol=1e-9 * (1 + np.abs(lam0).max()))
+    finally:
+        daqp_lib.mpc_daqp_fast_update(1)
+
+
 def test_a_capped_c_answer_is_mapped_back_to_the_qp_and_feasibility_decides(daqp_lib):
     # DAQP maps only an optimal dual iterate back to x: the capped one goes through the same map
     rng = np.random.default_rng(3)

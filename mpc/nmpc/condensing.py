@@ -1152,26 +1152,134 @@ static void gemm_upper(int mA, int n, const double *A, const double *U, int ldu,
     }
 }
 
-/* U's entries left of the diagonal in its 4-column block (the vector updates' spill) to 0 */
-static void zero_left_of_diagonal(double *U, int n, int ldu)
+/* columns c..c + 3 of a row h of n entries, those at and beyond n 0 (never read past the row) */
+static inline __attribute__((always_inline)) mpc_v4d load_row4(const double *h, int c, int n)
 {
-    int i, j;
-    for (i = 0; i < n; i++)
-        for (j = i & ~3; j < i; j++) U[(size_t)i * ldu + j] = 0.0;
+    mpc_v4d x = {0, 0, 0, 0};
+    int j;
+    if (c + 4 <= n) return *(const mpc_v4d *)(h + c);
+    for (j = 0; c + j < n; j++) x[j] = h[c + j];
+    return x;
+}
+
+/* row i of R (own_rinv) in the columns jb..jb + 4 nv - 1, nv <= 8: H_ij (+ eps on the diagonal)
+   - sum_k<i R_ki R_kj summed in registers in the order of k, each broadcast of R_ki serving nv
+   FMAs, then over R_ii. The block that holds the diagonal (first) comes first and gives R_ii =
+   *d, its entries left of the diagonal (vector spill, summed from H's lower triangle) stored as
+   0, which the inverse and gemm_upper sum over. -1 at a pivot <= 0 or NaN, the row not stored */
+static inline __attribute__((always_inline)) int chol_block(const int nv, double *U, int ldu,
+                                                           const double *Hi, int n, int i,
+                                                           int jb, int first, double eps,
+                                                           double *d)
+{
+    double *Ui = U + (size_t)i * ldu;
+    mpc_v4d a[8];
+    int k, v;
+    if (jb + 4 * nv <= n) {
+#pragma GCC unroll 8
+        for (v = 0; v < nv; v++) a[v] = *(const mpc_v4d *)(Hi + jb + 4 * v);
+    } else {
+#pragma GCC unroll 8
+        for (v = 0; v < nv; v++) a[v] = load_row4(Hi, jb + 4 * v, n);
+    }
+    if (first) a[0][i - jb] += eps;
+#pragma GCC unroll 2
+    for (k = 0; k < i; k++) {
+        const double *Uk = U + (size_t)k * ldu + jb, f = Uk[i - jb];
+#pragma GCC unroll 8
+        for (v = 0; v < nv; v++) a[v] -= f * *(const mpc_v4d *)(Uk + 4 * v);
+    }
+    if (first) {
+        const double p = a[0][i - jb];
+        const mpc_v4l lane = {0, 1, 2, 3}, t = {i - jb, i - jb, i - jb, i - jb};
+        if (!(p > 0)) return -1;
+        *d = sqrt(p);
+        a[0] = (mpc_v4d)((mpc_v4l)(a[0] / *d) & (lane >= t));
+        a[0][i - jb] = *d;
+    } else {
+        a[0] /= *d;
+    }
+#pragma GCC unroll 8
+    for (v = 1; v < nv; v++) a[v] /= *d;
+#pragma GCC unroll 8
+    for (v = 0; v < nv; v++) *(mpc_v4d *)(Ui + jb + 4 * v) = a[v];
+    return 0;
+}
+
+/* row i of X = R^-1 (own_rinv) in the columns c0..c0 + 4 nv - 1, nv <= 8, right of the blocks
+   still to do in row i (they read R_ik for k < c0 only, so X goes in place): -X_ii sum_k>i R_ik
+   X_kj summed in registers in the order of k, each broadcast of R_ik serving every vector whose
+   columns it reaches (X_kj = 0 for j < k: the rows k < c0 all of them, then from the s-th group
+   of 4 rows on the vectors s..), into U and Ri (row i of the packed Rinv, from its diagonal; a
+   vector left of the diagonal spills into row i - 1, written after this one; the entries at and
+   beyond n one by one) */
+static inline __attribute__((always_inline)) void inv_block(const int nv, double *U, int ldu,
+                                                           int n, int i, int c0, double inv,
+                                                           double *Ri)
+{
+    double *Ui = U + (size_t)i * ldu;
+    mpc_v4d a[8];
+    int k, v, s, j;
+#pragma GCC unroll 8
+    for (v = 0; v < nv; v++) a[v] = (mpc_v4d){0, 0, 0, 0};
+#pragma GCC unroll 2
+    for (k = i + 1; k < c0; k++) {
+        const double f = Ui[k], *Xk = U + (size_t)k * ldu + c0;
+#pragma GCC unroll 8
+        for (v = 0; v < nv; v++) a[v] += f * *(const mpc_v4d *)(Xk + 4 * v);
+    }
+#pragma GCC unroll 8
+    for (s = 0; s < nv; s++) {
+        const int kb = c0 + 4 * s > i + 1 ? c0 + 4 * s : i + 1;
+        const int ke = c0 + 4 * s + 4 < n ? c0 + 4 * s + 4 : n;
+        if (kb == c0 + 4 * s && ke == kb + 4) { /* a whole group: no loop to count */
+#pragma GCC unroll 4
+            for (k = kb; k < kb + 4; k++) {
+                const double f = Ui[k], *Xk = U + (size_t)k * ldu + c0;
+#pragma GCC unroll 8
+                for (v = s; v < nv; v++) a[v] += f * *(const mpc_v4d *)(Xk + 4 * v);
+            }
+        } else {
+            for (k = kb; k < ke; k++) {
+                const double f = Ui[k], *Xk = U + (size_t)k * ldu + c0;
+#pragma GCC unroll 8
+                for (v = s; v < nv; v++) a[v] += f * *(const mpc_v4d *)(Xk + 4 * v);
+            }
+        }
+    }
+#pragma GCC unroll 8
+    for (v = 0; v < nv; v++) {
+        const int c = c0 + 4 * v;
+        a[v] *= -inv;
+        *(mpc_v4d *)(Ui + c) = a[v];
+        if (c + 4 <= n) *(mpc_v4d *)(Ri + c - i) = a[v];
+        else
+            for (j = c > i ? c : i; j < n; j++) Ri[j - i] = a[v][j - c];
+    }
 }
 
 /* DAQP's update_Rinv for a dense Hessian: R upper with R'R = H + eps_prox I (Cholesky by rows,
-   each row's vectors summed in registers), X = R^-1 by rows from the last one, into U (dense, ldu
-   columns, n + 1 rows: the last one scratch) and w->Rinv (packed by rows from the diagonal, as
-   DAQP keeps it); EXIT_NONCONVEX at a pivot <= 0, as DAQP. -100: left to DAQP's update_Rinv,
-   where H is diagonal (its RinvD case) or Rinv is not allocated (a diagonal Hessian before) */
+   chol_block), X = R^-1 by rows from the last one (inv_block), into U (dense, ldu columns, zero
+   below the diagonal and right of column n) and w->Rinv (packed by rows from the diagonal, as
+   DAQP keeps it); each entry's terms in the order of the textbook loops' trailing updates:
+   R_ij = (H_ij - sum_k<i R_ki R_kj) / R_ii, X_ij = -X_ii sum_k>i R_ik X_kj. A row's blocks of up
+   to 8 vectors (32 columns: the fewer blocks, the fewer passes over k, each paying its loads of
+   R_ki and loop counting; 8 accumulators and the broadcast fit in AVX's 16 registers) start at
+   its column rounded down to 4 in the Cholesky (H read there directly: no copy into U) and at
+   the column after the diagonal rounded down in the inverse, whose blocks go from the right.
+   EXIT_NONCONVEX at a pivot <= 0 (or NaN), as DAQP, U's rows as they were from that one on.
+   -100: left to DAQP's update_Rinv, where H is diagonal (its RinvD case) or Rinv is not
+   allocated (a diagonal Hessian before) */
+#define MPC_NV_CASES(call) switch (nv) { \
+        case 8: call(8); break; case 7: call(7); break; case 6: call(6); break; \
+        case 5: call(5); break; case 4: call(4); break; case 3: call(3); break; \
+        case 2: call(2); break; default: call(1); break; }
 MPC_CLONES
 static int own_rinv(DAQPWorkspace *w, double *U, int ldu)
 {
     const int n = w->n;
-    const double *H = w->qp->H;
-    int i, j, k, diagonal = 1;
-    double *R;
+    const double *H = w->qp->H, eps = w->settings->eps_prox;
+    int i, j, diagonal = 1;
     for (i = 0; i < n && diagonal; i++)
         for (j = i + 1; j < n; j++)
             if (H[(size_t)i * n + j] > 1e-12 || H[(size_t)i * n + j] < -1e-12) {
@@ -1179,95 +1287,37 @@ static int own_rinv(DAQPWorkspace *w, double *U, int ldu)
                 break;
             }
     if (diagonal || !w->Rinv) return -100;
-    /* Both by rows in 4-wide vectors of U's row, summed in registers over the rows before
-       (after) it, each entry's terms in the same order as the trailing updates of the textbook
-       loops: R_ij = (H_ij - sum_k<i R_ki R_kj) / R_ii, X_ij = -X_ii sum_k>i R_ik X_kj. A row's
-       vectors start at its column rounded down to 4 (ldu is a multiple of 4, the columns
-       n..ldu-1 zero): the up to 3 entries left of its diagonal that they also write (from the
-       rows' spill there, never into an entry right of a diagonal) are zeroed before the
-       inverse, which sums over them as zeros, as gemm_upper does, and on the way out */
     for (i = 0; i < n; i++) {
-        double *Ui = U + (size_t)i * ldu;
-        for (j = i; j < n; j++) Ui[j] = H[(size_t)i * n + j];
-        Ui[i] += w->settings->eps_prox;
+        const double *Hi = H + (size_t)i * n;
+        double d = 0;
+        int jb = i & ~3, bad = 0;
+        while (jb < ldu) {
+            const int nv = (ldu - jb) >> 2 > 8 ? 8 : (ldu - jb) >> 2;
+#define MPC_CHOL(NV) bad = chol_block(NV, U, ldu, Hi, n, i, jb, jb == (i & ~3), eps, &d)
+            MPC_NV_CASES(MPC_CHOL)
+#undef MPC_CHOL
+            if (bad) return EXIT_NONCONVEX;
+            jb += 4 * nv;
+        }
     }
-    for (i = 0; i < n; i++) { /* R in U's upper triangle */
-        double *Ui = U + (size_t)i * ldu, d;
-        int jb = i & ~3;
-        for (; jb + 16 <= ldu; jb += 16) { /* four vectors share each load of R_ki */
-            mpc_v4d a0 = *(mpc_v4d *)(Ui + jb), a1 = *(mpc_v4d *)(Ui + jb + 4);
-            mpc_v4d a2 = *(mpc_v4d *)(Ui + jb + 8), a3 = *(mpc_v4d *)(Ui + jb + 12);
-            for (k = 0; k < i; k++) {
-                const double *Uk = U + (size_t)k * ldu + jb, f = Uk[i - jb];
-                a0 -= f * *(const mpc_v4d *)Uk;
-                a1 -= f * *(const mpc_v4d *)(Uk + 4);
-                a2 -= f * *(const mpc_v4d *)(Uk + 8);
-                a3 -= f * *(const mpc_v4d *)(Uk + 12);
-            }
-            *(mpc_v4d *)(Ui + jb) = a0;
-            *(mpc_v4d *)(Ui + jb + 4) = a1;
-            *(mpc_v4d *)(Ui + jb + 8) = a2;
-            *(mpc_v4d *)(Ui + jb + 12) = a3;
+    for (i = n - 1; i >= 0; i--) {
+        double *Ri = w->Rinv + R_OFFSET(i, n) + i; /* (i, j) at R_OFFSET(i, n) + j */
+        const double inv = 1.0 / U[(size_t)i * ldu + i];
+        const int vlo = (i + 1) >> 2;
+        int ve = ldu >> 2;
+        while (ve > vlo) {
+            const int nv = ve - vlo > 8 ? 8 : ve - vlo;
+#define MPC_INV(NV) inv_block(NV, U, ldu, n, i, 4 * (ve - (NV)), inv, Ri)
+            MPC_NV_CASES(MPC_INV)
+#undef MPC_INV
+            ve -= nv;
         }
-        for (; jb + 8 <= ldu; jb += 8) {
-            mpc_v4d a0 = *(mpc_v4d *)(Ui + jb), a1 = *(mpc_v4d *)(Ui + jb + 4);
-            for (k = 0; k < i; k++) {
-                const double *Uk = U + (size_t)k * ldu, f = Uk[i];
-                a0 -= f * *(const mpc_v4d *)(Uk + jb);
-                a1 -= f * *(const mpc_v4d *)(Uk + jb + 4);
-            }
-            *(mpc_v4d *)(Ui + jb) = a0;
-            *(mpc_v4d *)(Ui + jb + 4) = a1;
-        }
-        if (jb < ldu) {
-            mpc_v4d a0 = *(mpc_v4d *)(Ui + jb);
-            for (k = 0; k < i; k++) {
-                const double *Uk = U + (size_t)k * ldu;
-                a0 -= Uk[i] * *(const mpc_v4d *)(Uk + jb);
-            }
-            *(mpc_v4d *)(Ui + jb) = a0;
-        }
-        d = Ui[i];
-        if (!(d > 0)) { zero_left_of_diagonal(U, n, ldu); return EXIT_NONCONVEX; } /* or NaN */
-        d = sqrt(d);
-        for (jb = i & ~3; jb < ldu; jb += 4) *(mpc_v4d *)(Ui + jb) /= d;
-        Ui[i] = d;
+        U[(size_t)i * ldu + i] = inv;
+        Ri[0] = inv;
     }
-    zero_left_of_diagonal(U, n, ldu);
-    for (i = n - 1; i >= 0; i--) { /* X row i from the rows below it, done */
-        double *Ui = U + (size_t)i * ldu, *t = U + (size_t)n * ldu; /* t: the scratch row */
-        const double inv = 1.0 / Ui[i];
-        const int j0 = (i + 1) & ~3;
-        int jb;
-        for (jb = j0; jb + 8 <= ldu; jb += 8) { /* X_kj = 0 for k > j: the rows to jb + 3 */
-            const int kend0 = jb + 4 < n ? jb + 4 : n, kend1 = jb + 8 < n ? jb + 8 : n;
-            mpc_v4d a0 = {0.0, 0.0, 0.0, 0.0}, a1 = {0.0, 0.0, 0.0, 0.0};
-            for (k = i + 1; k < kend0; k++) { /* two vectors share each load of R_ik */
-                const double f = Ui[k], *Xk = U + (size_t)k * ldu + jb;
-                a0 += f * *(const mpc_v4d *)Xk;
-                a1 += f * *(const mpc_v4d *)(Xk + 4);
-            }
-            for (k = kend0 > i + 1 ? kend0 : i + 1; k < kend1; k++)
-                a1 += Ui[k] * *(const mpc_v4d *)(U + (size_t)k * ldu + jb + 4);
-            *(mpc_v4d *)(t + jb) = a0;
-            *(mpc_v4d *)(t + jb + 4) = a1;
-        }
-        for (; jb < ldu; jb += 4) {
-            const int kend = jb + 4 < n ? jb + 4 : n;
-            mpc_v4d a0 = {0.0, 0.0, 0.0, 0.0};
-            for (k = i + 1; k < kend; k++)
-                a0 += Ui[k] * *(const mpc_v4d *)(U + (size_t)k * ldu + jb);
-            *(mpc_v4d *)(t + jb) = a0;
-        }
-        for (jb = j0; jb < ldu; jb += 4) *(mpc_v4d *)(Ui + jb) = -inv * *(mpc_v4d *)(t + jb);
-        for (j = j0; j < i; j++) Ui[j] = 0.0;
-        Ui[i] = inv;
-    }
-    R = w->Rinv;
-    for (i = 0; i < n; i++, R += n - i + 1)
-        for (j = i; j < n; j++) R[j - i] = U[(size_t)i * ldu + j];
     return 1;
 }
+#undef MPC_NV_CASES
 
 /* DAQP's normalize_M, update_v, normalize_Rinv and update_d (utils.c) for a dense Rinv, in
    vector registers where DAQP runs a scalar chain per entry (~25k of the 2-D benchmark's
