@@ -1414,33 +1414,76 @@ static int update_all(DAQPWorkspace *w, double *U)
 }
 
 
+/* the partial sums of dot4 (lane l: the terms i = l mod 4, i < len rounded down to 4) of four
+   rows a[0..3] with x, transposed: lane q of t[l] is row q's lane l; one load of x serves four */
+static inline __attribute__((always_inline)) void dot4_ptrs4(const double *const *a,
+                                                             const double *x, int len,
+                                                             mpc_v4d *t)
+{
+    const int l4 = len & ~3;
+    mpc_v4d s0 = {0, 0, 0, 0}, s1 = s0, s2 = s0, s3 = s0;
+    int i;
+    for (i = 0; i < l4; i += 4) {
+        const mpc_v4d xv = *(const mpc_v4d *)(x + i);
+        s0 += *(const mpc_v4d *)(a[0] + i) * xv;
+        s1 += *(const mpc_v4d *)(a[1] + i) * xv;
+        s2 += *(const mpc_v4d *)(a[2] + i) * xv;
+        s3 += *(const mpc_v4d *)(a[3] + i) * xv;
+    }
+    t[0] = (mpc_v4d){s0[0], s1[0], s2[0], s3[0]};
+    t[1] = (mpc_v4d){s0[1], s1[1], s2[1], s3[1]};
+    t[2] = (mpc_v4d){s0[2], s1[2], s2[2], s3[2]};
+    t[3] = (mpc_v4d){s0[3], s1[3], s2[3], s3[3]};
+}
+
 /* DAQP's update_LDL_add (factorization.c) for a workspace without soft constraints and with a
-   dense Rinv: the new row of L (Mk Mi over the working set, forward substitution) and D by dot4 */
+   dense Rinv: the new row of L (Mk Mi over the working set, forward substitution) and D, every
+   dot product the very sum dot4 forms. The working set's general rows (M's, n - start long)
+   four at a time against Mi (dot4_ptrs4: one load of Mi serves four), its simple ones (rows of
+   Rinv, each from its own start) alone: on the 2-D crane's warm starts (~18 rows, 40 variables)
+   26.8k instructions a step against 27.8k one at a time; the forward substitution blocked by 4
+   rows of L (their sums up to the block together, its triangle after) cost more than it saved
+   at those lengths */
 MPC_CLONES
 static void ldl_add(DAQPWorkspace *w, const int add)
 {
     const int n = w->n, na = w->n_active, ms = w->ms, new0 = ARSUM(na);
-    const double *Mi, *Mk;
-    double *L = w->L, *D = w->D, sum;
-    int i, j, start;
+    const double *Mi, *Mk, *p[4];
+    double *L = w->L, *D = w->D, *l = L + new0, sum;
+    int i, j, q, start, ng = 0, g[4];
+    mpc_v4d t[4];
     w->sing_ind = EMPTY_IND;
     if (add < ms) { Mi = w->Rinv + R_OFFSET(add, n); start = add; }
     else { Mi = w->M + (size_t)n * (add - ms); start = 0; }
     D[na] = dot4(Mi + start, Mi + start, n - start);
     if (na == 0) return;
-    for (i = 0; i < na; i++) {
-        const int id = w->WS[i];
-        if (id < ms) { Mk = w->Rinv + R_OFFSET(id, n); j = start > id ? start : id; }
-        else { Mk = w->M + (size_t)n * (id - ms); j = start; }
-        L[new0 + i] = dot4(Mk + j, Mi + j, n - j);
+    for (i = 0; i <= na; i++) {
+        const int id = i < na ? w->WS[i] : -1;
+        if (i < na && id < ms) {
+            Mk = w->Rinv + R_OFFSET(id, n);
+            j = start > id ? start : id;
+            l[i] = dot4(Mk + j, Mi + j, n - j);
+            continue;
+        }
+        if (i < na) g[ng++] = i;
+        if (ng == 4 || (i == na && ng > 0)) { /* a short last group repeats its first row */
+            const int len = n - start, l4 = len & ~3;
+            for (q = 0; q < 4; q++)
+                p[q] = w->M + (size_t)n * (w->WS[g[q < ng ? q : 0]] - ms) + start;
+            dot4_ptrs4(p, Mi + start, len, t);
+            for (j = l4; j < len; j++)
+                t[0] += (mpc_v4d){p[0][j], p[1][j], p[2][j], p[3][j]} * Mi[start + j];
+            t[0] = (t[0] + t[1]) + (t[2] + t[3]);
+            for (q = 0; q < ng; q++) l[g[q]] = t[0][q];
+            ng = 0;
+        }
     }
-    for (i = 0; i < na; i++) /* l <- L \ l, L unit lower triangular by rows */
-        L[new0 + i] -= dot4(L + ARSUM(i), L + new0, i);
+    for (i = 0; i < na; i++) l[i] -= dot4(L + ARSUM(i), l, i); /* l <- L \ l, L unit lower */
     sum = D[na];
     for (i = 0; i < na; i++) {
-        const double t = L[new0 + i];
-        L[new0 + i] /= D[i];
-        sum -= t * L[new0 + i];
+        const double t_ = l[i];
+        l[i] /= D[i];
+        sum -= t_ * l[i];
     }
     D[na] = sum;
     if (D[na] < w->settings->zero_tol || na >= n) {
