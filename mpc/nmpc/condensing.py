@@ -1190,11 +1190,12 @@ static inline __attribute__((always_inline)) int chol_block(const int nv, double
         for (v = 0; v < nv; v++) a[v] -= f * *(const mpc_v4d *)(Uk + 4 * v);
     }
     if (first) {
+        static const mpc_v4l keep[4] = {{-1, -1, -1, -1}, {0, -1, -1, -1}, {0, 0, -1, -1},
+                                        {0, 0, 0, -1}}; /* the lanes from the diagonal on */
         const double p = a[0][i - jb];
-        const mpc_v4l lane = {0, 1, 2, 3}, t = {i - jb, i - jb, i - jb, i - jb};
         if (!(p > 0)) return -1;
         *d = sqrt(p);
-        a[0] = (mpc_v4d)((mpc_v4l)(a[0] / *d) & (lane >= t));
+        a[0] = (mpc_v4d)((mpc_v4l)(a[0] / *d) & keep[i - jb]);
         a[0][i - jb] = *d;
     } else {
         a[0] /= *d;
@@ -1218,6 +1219,7 @@ static inline __attribute__((always_inline)) void inv_block(const int nv, double
                                                            double *Ri)
 {
     double *Ui = U + (size_t)i * ldu;
+    const int inside = c0 + 4 * nv <= n; /* no column at or beyond n: vector stores only */
     mpc_v4d a[8];
     int k, v, s, j;
 #pragma GCC unroll 8
@@ -1252,7 +1254,7 @@ static inline __attribute__((always_inline)) void inv_block(const int nv, double
         const int c = c0 + 4 * v;
         a[v] *= -inv;
         *(mpc_v4d *)(Ui + c) = a[v];
-        if (c + 4 <= n) *(mpc_v4d *)(Ri + c - i) = a[v];
+        if (inside || c + 4 <= n) *(mpc_v4d *)(Ri + c - i) = a[v];
         else
             for (j = c > i ? c : i; j < n; j++) Ri[j - i] = a[v][j - c];
     }
