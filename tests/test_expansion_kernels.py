@@ -13,16 +13,20 @@ from mpc.nmpc.condensing import ExpandedStep, KKTCheck, daqp_library
 
 
 def _problem(rng: np.random.Generator, N: int, nx: int, nu: int, ns: int, nrow: int,
-             extra: int) -> dict:
+             extra: int, order_kind: str = "permuted") -> dict:
     """A random expansion problem: N stages, nx states, nu inputs and ns slacks per stage,
-    every second stage sharing its input block with the one before (move blocking)."""
+    every second stage sharing its input block with the one before (move blocking); the
+    trajectory's indices in w permuted, one run from w's third entry, or all of w in order
+    (``order_kind``: the C's scattered loop, its run loop with w's other entries copied, and
+    without)."""
     nv = nu + ns
     ublk = np.arange(N) // 2
     nV = (ublk[-1] + 1) * nu + N * ns + extra
     scol = (ublk[-1] + 1) * nu + ns * np.arange(N)
     n_order = N * (nx + nv) + nx
-    nw = n_order + 3  # entries of w the expansion leaves alone
-    order = rng.permutation(nw)[:n_order]
+    nw = n_order + (0 if order_kind == "whole" else 3)  # entries the expansion leaves alone
+    order = {"permuted": rng.permutation(nw)[:n_order], "run": 2 + np.arange(n_order),
+             "whole": np.arange(n_order)}[order_kind]
     nlam = nw + nrow + 5
     npair = nV + nrow
     dst = nw + rng.permutation(nlam)[:npair]
@@ -96,6 +100,22 @@ def test_expansion_matches_reference(nx: int, nrow: int, extra: int) -> None:
     got, want = _expand(p), _reference(p)
     nw, nlam = p["nw"], p["nlam"]
     # the recursion's entries grow over the stages: relative to the largest of them
+    np.testing.assert_allclose(got[:nw], want[:nw], rtol=0, atol=1e-12 * np.max(np.abs(want)))
+    np.testing.assert_array_equal(got[nw:nw + nlam], want[nw:nw + nlam])
+    np.testing.assert_allclose(got[nw + nlam:], want[nw + nlam:], rtol=1e-11, atol=1e-13)
+
+
+@pytest.mark.parametrize("order_kind", ["run", "whole"])
+@pytest.mark.parametrize("nx, nu, ns", [(4, 1, 0), (4, 2, 1), (10, 2, 2), (3, 1, 1)])
+def test_expansion_run_matches_reference(order_kind: str, nx: int, nu: int, ns: int) -> None:
+    """The C's loop for a trajectory stored in order in w (the transcriptions'), the 2-D
+    crane's nx = 4, nu = 1 unrolled among them, bound violations on both sides."""
+    rng = np.random.default_rng(10 * nx + nu + 100 * ns)
+    p = _problem(rng, N=6, nx=nx, nu=nu, ns=ns, nrow=5, extra=1, order_kind=order_kind)
+    p["bl"][0], p["bu"][1] = p["x"][0] + 2.0, p["x"][1] - 3.0
+    got, want = _expand(p), _reference(p)
+    nw, nlam = p["nw"], p["nlam"]
+    assert want[nw + nlam + 2] >= 3.0
     np.testing.assert_allclose(got[:nw], want[:nw], rtol=0, atol=1e-12 * np.max(np.abs(want)))
     np.testing.assert_array_equal(got[nw:nw + nlam], want[nw:nw + nlam])
     np.testing.assert_allclose(got[nw + nlam:], want[nw + nlam:], rtol=1e-11, atol=1e-13)

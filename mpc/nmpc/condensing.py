@@ -850,22 +850,33 @@ static inline __attribute__((always_inline)) double amax_all(double m, const dou
 /* The KKT check of a dense QP's answer in DAQP's layout (H symmetric, A row-major (nrow, nV),
    bounds and multipliers [simple; general]): out[0] = |H x + g + lam_x + Aᵀ lam_a|∞ / (1 +
    |g|∞), out[2] = the largest bound or row violation (stat: nV scratch); inlined into its
-   callers, so that dot4 runs in their clone. The general rows four at a time (dot4_rows4, their
-   violations in vector lanes), the Aᵀ lam_a terms row after row as before: the same numbers as
+   callers, so that dot4 runs in their clone. H's rows and the general rows four at a time
+   (dot4_rows4, the violations in vector lanes: a max of non-negative numbers, never NaN, does not
+   depend on its order), the Aᵀ lam_a terms row after row as before: the same numbers as
    row-at-a-time dot4 */
 static inline __attribute__((always_inline)) void kkt_check(
     int nV, int nrow, const double *H, const double *g, const double *A, const double *bu,
     const double *bl, const double *x, const double *lam, double *stat, double *out)
 {
-    double kkt = 0.0, gmax = 0.0, prim = 0.0;
+    double kkt = 0.0, gmax, prim = 0.0;
     mpc_v4d pv = {0, 0, 0, 0};
     int i, r, c, q;
-    for (i = 0; i < nV; i++) {
+    for (i = 0; i + 4 <= nV; i += 4) {
+        mpc_v4d hx;
+        dot4_rows4(H + (size_t)i * nV, nV, x, nV, &hx);
+        const mpc_v4d xi = *(const mpc_v4d *)(x + i);
+        *(mpc_v4d *)(stat + i) = (*(const mpc_v4d *)(g + i) + *(const mpc_v4d *)(lam + i)) + hx;
+        const mpc_v4d lo = *(const mpc_v4d *)(bl + i) - xi, hi = xi - *(const mpc_v4d *)(bu + i);
+        const mpc_v4d plo = MPC_POS4(lo), phi = MPC_POS4(hi);
+        pv = MPC_MAX4(pv, plo);
+        pv = MPC_MAX4(pv, phi);
+    }
+    for (; i < nV; i++) {
         stat[i] = g[i] + lam[i] + dot4(H + (size_t)i * nV, x, nV);
-        gmax = amax(gmax, g[i]);
         prim = amax(prim, bl[i] - x[i] > 0 ? bl[i] - x[i] : 0.0);
         prim = amax(prim, x[i] - bu[i] > 0 ? x[i] - bu[i] : 0.0);
     }
+    gmax = amax_all(0.0, g, NULL, nV);
     for (r = 0; r + 4 <= nrow; r += 4) {
         const double *Ar = A + (size_t)r * nV;
         mpc_v4d ax;
@@ -956,6 +967,31 @@ static inline __attribute__((always_inline)) void stage_step(
     }
 }
 
+/* the stage loop of mpc_expand where order is one run (order[j] = j, shifted: out and z point
+   at w's first entry of that run): the copies contiguous, and inlined with the 2-D crane's
+   nx = 4, nv = nu = 1 its stage loops unrolled (the scattered loop, counters and index loads, was
+   ~200 of a stage's instructions there for 5 entries and 5 multiply-adds) */
+static inline __attribute__((always_inline)) void expand_run(
+    int N, int nx, int nv, int nu, int ns, const int *ublk, const int *scol, const double *st,
+    const double *x, const double *z, double *out, double *dx, double *dn, double *v)
+{
+    const int oB = nx * nx, ob = oB + nx * nv, n = nx + nv;
+    int k, r, a;
+    for (k = 0; k < N; k++) {
+        const double *Ak = st + (size_t)k * ns, *Bk = Ak + oB, *bk = Ak + ob;
+        const double *xu = x + (size_t)ublk[k] * nu, *xs = x + scol[k] - nu;
+        const double *zk = z + (size_t)k * n;
+        double *ok = out + (size_t)k * n;
+        for (r = 0; r < nx; r++) ok[r] = zk[r] + dx[r];
+        for (a = 0; a < nu; a++) v[a] = xu[a];
+        for (; a < nv; a++) v[a] = xs[a];
+        for (a = 0; a < nv; a++) ok[nx + a] = zk[nx + a] + v[a];
+        stage_step(nx, nv, Ak, Bk, bk, dx, v, dn);
+        double *t = dx; dx = dn; dn = t;
+    }
+    for (r = 0; r < nx; r++) out[(size_t)N * n + r] = z[(size_t)N * n + r] + dx[r];
+}
+
 /* The expansion of a condensed answer (p: see ExpandedStep._pointers): w+ = w + Δw with Δx̃ by
    the forward recursion Δx̃_{k+1} = A_k Δx̃_k + B_k v_k + b_k from the stage columns, the QP's
    multipliers written to those of the NLP, max|Δw|, and the KKT check of the QP answer: out =
@@ -975,23 +1011,31 @@ int mpc_expand(void **p)
     const double *lam = (const double *)p[14];
     double *out = (double *)p[15], *dx = (double *)p[16], *dn = dx + nx, *v = dn + nx;
     double *stat = v + nv;
-    const int oB = nx * nx, ob = oB + nx * nv;
-    int k, r, a, i, j = 0;
+    const int oB = nx * nx, ob = oB + nx * nv, nord = N * (nx + nv) + nx, o0 = order[0];
+    int k, r, a, i, j = 0, run = 1;
     double dmax = 0.0;
-    memcpy(out, z, sizeof(double) * (size_t)nw);
+    /* the transcriptions' w is [x̃_0, v_0, x̃_1, .., x̃_N] in that order: one run of indices */
+    for (i = 1; i < nord; i++) run &= order[i] == o0 + i;
+    if (!run || o0 != 0 || nord != nw) memcpy(out, z, sizeof(double) * (size_t)nw);
     for (r = 0; r < nx; r++) dx[r] = z[ix0 + r] - z[order[r]];
-    for (k = 0; k < N; k++) {
-        const double *Ak = st + (size_t)k * ns, *Bk = Ak + oB, *bk = Ak + ob;
-        const double *xu = x + (size_t)ublk[k] * nu, *xs = x + scol[k] - nu;
+    if (run && nx == 4 && nv == 1 && nu == 1)
+        expand_run(N, 4, 1, 1, ns, ublk, scol, st, x, z + o0, out + o0, dx, dn, v);
+    else if (run)
+        expand_run(N, nx, nv, nu, ns, ublk, scol, st, x, z + o0, out + o0, dx, dn, v);
+    else {
+        for (k = 0; k < N; k++) {
+            const double *Ak = st + (size_t)k * ns, *Bk = Ak + oB, *bk = Ak + ob;
+            const double *xu = x + (size_t)ublk[k] * nu, *xs = x + scol[k] - nu;
 #pragma GCC unroll 4 /* as the multipliers' copy below */
+            for (r = 0; r < nx; r++, j++) out[order[j]] = z[order[j]] + dx[r];
+            for (a = 0; a < nu; a++) v[a] = xu[a];
+            for (; a < nv; a++) v[a] = xs[a];
+            for (a = 0; a < nv; a++, j++) out[order[j]] = z[order[j]] + v[a];
+            stage_step(nx, nv, Ak, Bk, bk, dx, v, dn);
+            double *t = dx; dx = dn; dn = t;
+        }
         for (r = 0; r < nx; r++, j++) out[order[j]] = z[order[j]] + dx[r];
-        for (a = 0; a < nu; a++) v[a] = xu[a];
-        for (; a < nv; a++) v[a] = xs[a];
-        for (a = 0; a < nv; a++, j++) out[order[j]] = z[order[j]] + v[a];
-        stage_step(nx, nv, Ak, Bk, bk, dx, v, dn);
-        double *t = dx; dx = dn; dn = t;
     }
-    for (r = 0; r < nx; r++, j++) out[order[j]] = z[order[j]] + dx[r];
     dmax = amax_all(dmax, out, z, nw);
     zero(out + nw, nlam);
     /* unrolled: the loop's counter and branch were 2 of its 7 instructions per entry */
