@@ -130,9 +130,10 @@ SHAPES = [(3, 1, 1, 1, 0, 1, 1, (1, 2)), (4, 2, 1, 1, 1, 2, 1, (1, 1, 2)),
           (12, 13, 10, 3, 1, 5, 3, (1, 1, 1, 1, 2, 2, 4)), (5, 13, 13, 3, 0, 0, 0, (2, 3)),
           (6, 36, 34, 2, 1, 2, 4, (1, 1, 2, 2)),
           # the small-state path (nx <= 4, nu <= 4): several inputs, with and without the
-          # augmented state, slacks and path rows, and the 2-D benchmark's layout (N = 40 unit
-          # blocks, one bounded state)
+          # augmented state, slacks and path rows, one input with slacks (H's slack means
+          # alone), and the 2-D benchmark's layout (N = 40 unit blocks, one bounded state)
           (6, 4, 3, 2, 1, 2, 2, (1, 2, 3)), (5, 3, 3, 3, 0, 1, 1, (1, 1, 1, 2)),
+          (7, 4, 3, 1, 1, 2, 2, (1, 2, 4)), (5, 3, 3, 1, 2, 0, 3, (1, 1, 1, 2)),
           (4, 2, 2, 4, 1, 0, 1, (1, 1, 2)), (40, 4, 4, 1, 0, 0, 1, (1,) * 40)]
 
 

@@ -565,6 +565,38 @@ static void small_term(int nx, int n, const double *QN, const double *qN, const 
     else small_term_n(nx, n, QN, qN, GN, eN, Lam, mu);
 }
 
+/* the small path's bounded-state rows of A (row k (nc + nf) + nc + i: state fin[i] of
+   x̃_{k+1}, G_{k+1}ᵀ's entries j < ncn of that state, strided by 4, then zeros): the rows zeroed
+   in 32-byte stores (cloned for them; the nf rows of a stage are consecutive, and without path
+   rows all of A: one run), then the copies two entries a store; not vectorised further (gcc's
+   vectorizer split and peeled these loops: ~150 instructions a row of 40 entries on the 2-D
+   benchmark, as many as mpc_condense's strided scalar copies and call of zero) */
+__attribute__((noinline, optimize("no-tree-loop-distribute-patterns", "no-tree-vectorize")))
+MPC_CLONES
+static void small_state_rows(int N, int nu, int nV, int nc, int nf, const int *ublk,
+                             const int *fin, const double *G, int gs, double *A)
+{
+    const mpc_v4d z4 = {0, 0, 0, 0};
+    const int runs = nc ? N : 1, nz = nc ? nf * nV : N * nf * nV, nz4 = nz & ~3;
+    int k, i, j;
+    for (k = 0; k < runs; k++) {
+        double *Az = A + ((size_t)k * (nc + nf) + nc) * nV;
+#pragma GCC unroll 4
+        for (j = 0; j < nz4; j += 4) *(mpc_v4d *)(Az + j) = z4;
+        for (; j < nz; j++) Az[j] = 0.0;
+    }
+    for (k = 0; k < N; k++) {
+        const int ncn = (ublk[k] + 1) * nu, n2 = ncn & ~1;
+        for (i = 0; i < nf; i++) {
+            const double *q = G + (size_t)(k + 1) * gs + fin[i];
+            double *Ar = A + ((size_t)k * (nc + nf) + nc + i) * nV;
+#pragma GCC unroll 2
+            for (j = 0; j < n2; j += 2) *(mpc_v2d *)(Ar + j) = (mpc_v2d){q[4 * j], q[4 * j + 4]};
+            if (j < ncn) Ar[j] = q[4 * j];
+        }
+    }
+}
+
 /* p: pointers, see mpc/nmpc/condensing.py (CondensedQP._pointers) */
 int mpc_condense(void **p)
 {
@@ -632,7 +664,28 @@ int mpc_condense(void **p)
     }
     zero(H, nV * nV); /* memset's rep stosb: 13k instructions in valgrind at nV = 40 */
     zero(g, nV);
-    for (k = N - 1; k >= 0; k--) {
+    /* the small path's stages: R_k's terms and the slacks' r_k here, the rest in small_stage; a
+       loop of its own (as a branch of the general one its spills and tests were ~150
+       instructions a stage on the 2-D benchmark), one input and no slack written out */
+    for (k = N - 1; k >= 0 && small; k--) {
+        const double *Ak = st + (size_t)k * ns, *Rk = Ak + oR, *rk = Ak + orr;
+        const int off = ublk[k] * nu, nck = k ? (ublk[k - 1] + 1) * nu : 0;
+        if (nv == 1 && nu == 1) {
+            H[off + (size_t)off * nV] += Rk[0];
+        } else {
+            for (a = 0; a < nv; a++) col[a] = a < nu ? off + a : scol[k] + a - nu;
+            for (a = 0; a < nv; a++) {
+                if (a >= nu) g[col[a]] += rk[a];
+                for (c = 0; c < nv; c++) H[col[a] + (size_t)col[c] * nV] += Rk[a + c * nv];
+            }
+        }
+        small_stage(nx, nu, nv, off + nu, nck, off, nV, Ak, Ak + oB, Ak + oQ, Ak + oS,
+                    Ak + oq, rk, Lam, G + (size_t)k * gs, E + (size_t)k * ex, mu, Lam2, mu2, H,
+                    g);
+        double *t = Lam; Lam = Lam2; Lam2 = t;
+        t = mu; mu = mu2; mu2 = t;
+    }
+    for (k = N - 1; k >= 0 && !small; k--) {
         const double *Ak = st + (size_t)k * ns, *Bk = Ak + oB, *Qk = Ak + oQ, *Sk = Ak + oS;
         const double *Rk = Ak + oR, *qk = Ak + oq, *rk = Ak + orr;
         const double *Gk = G + (size_t)k * gs, *ek = E + (size_t)k * ex;
@@ -643,25 +696,16 @@ int mpc_condense(void **p)
         /* S_k's rows as columns (its slack rows are zero), and whether they reach the
            dynamic states */
         int sdyn = 0;
-        for (a = 0; a < nu && !small; a++)
+        for (a = 0; a < nu; a++)
             for (r = 0; r < nx; r++) {
                 Ts[r + a * nx] = Sk[a + r * nv];
                 sdyn |= r < nxd && Ts[r + a * nx] != 0.0;
             }
-        /* B_k's slack columns are zero: r_k alone for a slack (the inputs' entries of g on the
-           small path in small_stage) */
+        /* B_k's slack columns are zero: r_k alone for a slack */
         for (a = 0; a < nv; a++) {
             if (a >= nu) g[col[a]] += rk[a];
-            else if (!small)
-                g[col[a]] += rk[a] + dot4(Bk + a * nx, mu, nx) + dot4(Ts + a * nx, ek, nx);
+            else g[col[a]] += rk[a] + dot4(Bk + a * nx, mu, nx) + dot4(Ts + a * nx, ek, nx);
             for (c = 0; c < nv; c++) H[col[a] + (size_t)col[c] * nV] += Rk[a + c * nv];
-        }
-        if (small) {
-            small_stage(nx, nu, nv, nl, nck, off, nV, Ak, Bk, Qk, Sk, qk, rk, Lam, Gk, ek, mu,
-                        Lam2, mu2, H, g);
-            double *t = Lam; Lam = Lam2; Lam2 = t;
-            t = mu; mu = mu2; mu2 = t;
-            continue;
         }
         /* H's input columns of b(k), rows j < nl: += Λ_{k+1}ᵀ B_k + G_kᵀ S_kᵀ (G_kᵀ's augmented
            columns only on the rows of b(k-1), see gq) */
@@ -683,7 +727,14 @@ int mpc_condense(void **p)
     }
     /* the input part's lower triangle from its upper one; inside a diagonal block, and where
        slacks are involved (their entries are summed in both triangles), the mean of both */
-    for (j = 0; j < nV; j++) {
+    for (j = 0; j < nV && small && nu == 1 && nV > nUc; j++) {
+        /* the small path with one input: no block past j's own entry, the input part written
+           by small_stage; the means with the slack columns alone (rows i >= nUc) */
+        double *Hj = H + (size_t)j * nV;
+        for (i = j + 1 > nUc ? j + 1 : nUc; i < nV; i++)
+            Hj[i] = H[j + (size_t)i * nV] = 0.5 * (Hj[i] + H[j + (size_t)i * nV]);
+    }
+    for (j = 0; j < nV && !(small && nu == 1); j++) {
         /* rows i > j of column j: the mean up to the end of j's block (be), copies up to the
            slacks (ce), the mean from there (a slack column: the mean throughout); split so that
            the loop needs no division (10k of the 2-D benchmark's condensing) */
@@ -700,8 +751,14 @@ int mpc_condense(void **p)
     for (i = 0; i < nV; i++) { bl[i] = -INFB; bu[i] = INFB; }
     for (k = 0; k < N; k++) {
         const double *lv = st + (size_t)k * ns + olv, *uv = st + (size_t)k * ns + ouv;
-        for (a = 0; a < nv; a++) {
-            const int cl = a < nu ? ublk[k] * nu + a : scol[k] + a - nu;
+        double *bli = bl + (size_t)ublk[k] * nu, *bui = bu + (size_t)ublk[k] * nu;
+        /* inputs, then slacks: no test per entry of which it is */
+        for (a = 0; a < nu; a++) {
+            if (lv[a] > bli[a]) bli[a] = lv[a];
+            if (uv[a] < bui[a]) bui[a] = uv[a];
+        }
+        for (; a < nv; a++) {
+            const int cl = scol[k] + a - nu;
             if (lv[a] > bl[cl]) bl[cl] = lv[a];
             if (uv[a] < bu[cl]) bu[cl] = uv[a];
         }
@@ -710,6 +767,7 @@ int mpc_condense(void **p)
     /* general rows, row-major (the columns of a column-major (nV, nrow) matrix): [path and soft
        rows of k, bounded states of k+1] */
     int row = 0;
+    if (small) small_state_rows(N, nu, nV, nc, nf, ublk, fin, G, gs, A);
     for (k = 0; k < N; k++) {
         const double *sk = st + (size_t)k * ns, *Dx = sk + oDx, *Dv = sk + oDv, *ck = sk + oc;
         const double *xf = sk + oxf;
@@ -755,14 +813,11 @@ int mpc_condense(void **p)
         }
         for (i = 0; i < nf; i++, row++) {
             const int s = fin[i];
-            Ar = A + (size_t)row * nV;
-            if (small) {
-#pragma GCC unroll 4
-                for (j = 0; j < ncn; j++) Ar[j] = Gn[4 * j + s];
-            } else {
+            if (!small) { /* the small path's in small_state_rows */
+                Ar = A + (size_t)row * nV;
                 memcpy(Ar, Gn + (size_t)s * nUc, sizeof(double) * (size_t)ncn);
+                zero(Ar + ncn, nV - ncn);
             }
-            zero(Ar + ncn, nV - ncn);
             const double c0 = xf[i] + en[s];
             bl[nV + row] = clipb(xlb[i] - c0);
             bu[nV + row] = clipb(xub[i] - c0);
