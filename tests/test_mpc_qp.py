@@ -391,6 +391,15 @@ def test_move_blocking_options():
         NMPC(ocp, "sqp-rti", move_blocking=(5, 5), condensing="sparse")
     with pytest.raises(ControllerError, match="slack_blocking needs move blocking"):
         NMPC(ocp, "sqp-rti", slack_blocking=(5, 5))
+    # too many states for unblocked condensing, N within the blocks' single head: auto blocks
+    # every interval of the inputs but the slacks by default_slack_blocks, as its reason counts
+    x8, u2, p1 = ca.SX.sym("x", 8), ca.SX.sym("u", 2), ca.SX.sym("p")
+    f8 = ca.Function("f8", [x8, u2, p1], [ca.vertcat(x8[4:], u2, u2)])
+    sway = SoftConstraint(ca.Function("h", [x8, p1], [x8[:2]]), -0.1, 0.1, l1=1e3)
+    wide = NMPC(OCP(f8, N=5, dt=DT, Q=np.ones(8), R=0.1, u_lb=-1, u_ub=1, soft=[sway]),
+                "sqp-rti")
+    assert wide.backend.blocks == (1,) * 5 and wide.backend.slack_blocks == (4, 1)
+    assert "slacks over 2" in wide.qp_reason and "(slacks 4,1)" in wide.qp_path
     assert default_blocks(40) == (1, 1, 1, 1, 2, 2, 4, 4, 8, 8, 8)
     assert default_slack_blocks(40) == (4, 36) and default_slack_blocks(3) == (3,)
     for n in (1, 7, 33, 100):

@@ -35,8 +35,8 @@ states, ``S_k``'s on the model's states, ``D_x``'s edge columns; ``A_k`` and ``Q
 checkerboards, where the two travel axes of a 3-D crane are decoupled) are left out of the
 sums: those terms are exact zeros. The generated code of the same recursion as SX is
 straight-line: ~3·10⁵ instructions for a 3-D crane's 11 blocks, past what gcc compiles in
-reasonable time, and new for every change of a weight; this source is ~700 lines and serves
-every problem.
+reasonable time, and new for every change of a weight; this source (~1000 lines with its small-state
+path and the expansion) serves every problem.
 
 DAQP (the dense QP's solver) is called through its C API from the same library
 (:data:`DAQP_SOURCE`, :class:`DaqpWorkspace`): one :mod:`ctypes` call condenses (blocked problems)
@@ -2608,6 +2608,9 @@ class CompiledCall:
     args, res
         Its inputs and outputs: contiguous float64 arrays of ``f.nnz_in(i)`` and
         ``f.nnz_out(i)`` entries (``None`` for an output nobody reads: the code skips it).
+
+    The entry is called with ``mem = 0`` and no checkout: right for CasADi's generated code of
+    SX functions and maps and for the lane maps, which keep no memory between calls.
 
     Raises
     ------

@@ -196,11 +196,14 @@ class NMPC:
         blocks, self.qp_reason = self._blocking(problem, sqp and qpsol in (None, "daqp")
                                                 and condensing != "sparse", small, move_blocking,
                                                 external=linearize is not None)
+        # auto on a small problem: one block per interval, the unblocked QP condensed in C
+        self._unblocked_c = blocks is not None and small and move_blocking == "auto"
         if (slack_blocking is None and blocks is not None and move_blocking == "auto"
-                and len(blocks) < problem.N):  # blocked inputs, blocked slacks
+                and not small):  # blocked inputs, blocked slacks
             slack_blocking = default_slack_blocks(problem.N)
-        if slack_blocking is not None and (blocks is None or (small and move_blocking == "auto")):
-            raise ControllerError("NMPC slack_blocking needs move blocking")
+        if slack_blocking is not None and (blocks is None or self._unblocked_c):
+            raise ControllerError("NMPC slack_blocking needs move blocking (given as block "
+                                  "lengths, or 'auto' on a problem too large unblocked)")
         # default: the structured path where full condensing applies (measured, tested on the
         # 2-D benchmark), with move blocking where the unblocked dense QP is too large (the
         # 3-D cranes), or for an external linearisation; else the general-sparse qrqp path
@@ -593,12 +596,11 @@ class NMPC:
     @property
     def qp_path(self) -> str:
         """The SQP variants' QP path as a phrase: ``"full condensing, daqp"``, ``"sparse,
-        hpipm"`` (structured) or ``"general sparse, qrqp"``; ``""`` for the nlpsol solvers."""
+        hpipm"`` (structured) or ``"general sparse, qrqp"``; ``""`` for the nlpsol solvers;
+        ``"full condensing in C, daqp"`` for a small problem's unblocked QP condensed in C."""
         b = self.backend
         if isinstance(b, StructuredSQP):
-            unblocked = (len(b.blocks) == len(b.slack_blocks) == self.problem.N
-                         and "(given)" not in self.qp_reason)  # auto: one block per interval
-            blocked = "" if b._cspec is None else " in C" if unblocked else (
+            blocked = "" if b._cspec is None else " in C" if self._unblocked_c else (
                 f" with move blocking {','.join(map(str, b.blocks))}"
                 + ("" if b.slack_blocks == b.blocks or not self.problem.ns else
                    f" (slacks {','.join(map(str, b.slack_blocks))})"))

@@ -34,13 +34,16 @@ Two ways to solve it, chosen by the problem size (``condensing="auto"``):
 
 QP assembly and the expansion of the solution back to the full trajectory are SX, compiled to C
 through the project's compile cache (:func:`crane_pin.symbolic.compile_function`) when that pays.
-An iteration is three calls through preallocated buffers (``Function.buffer``, no argument
-conversion): linearisation and QP assembly (one compiled function), the QP solver, and the
-expansion with the KKT check (one compiled function; on the move-blocked path hand-written C,
-:class:`mpc.nmpc.condensing.ExpandedStep`). With an external ``linearize`` callback no symbolic
-Jacobian of the dynamics is built and the QP assembly is not compiled by default, but for the
-move-blocked path's stage QP blocks (compiled by their size, at most
-:data:`STAGE_QP_COMPILE_MAX_INSTRUCTIONS` per stage: gcc's time stays bounded).
+On the SX-condensed path an iteration is three calls through preallocated buffers
+(``Function.buffer``, no argument conversion): linearisation and QP assembly (one compiled
+function), the QP solver, and the expansion with the KKT check (one compiled function). On the
+C-condensed path (move blocking, or one block per interval for a small problem) the expansion is
+hand-written C too (:class:`mpc.nmpc.condensing.ExpandedStep`), and with every function compiled
+the whole iteration is one C call (:class:`mpc.nmpc.condensing.FusedIteration`). With an
+external ``linearize`` callback no symbolic Jacobian of the dynamics is built and the QP
+assembly is not compiled by default, but for the move-blocked path's stage QP blocks (compiled
+by their size, at most :data:`STAGE_QP_COMPILE_MAX_INSTRUCTIONS` per stage: gcc's time stays
+bounded).
 
 Bounded time: the QP solver has an iteration cap (qpOASES also a CPU-time cap; DAQP through its
 C API, the default, has none: its iteration cap bounds the time; the Python daqp fallback also
