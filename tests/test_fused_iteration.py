@@ -84,8 +84,8 @@ def test_the_shipyard_gantry_fused_iteration_equals_the_calls_one_by_one():
         res = simulate(crane, ctrl, ConstantWind(12.0), duration=2.0)
         assert ctrl.nmpc.stats.fallbacks == 0
         runs.append(np.c_[res.q, res.v, res.u])
+        assert np.abs(res.u).max() > 1e3  # drive forces [N] of a real move, not a standstill
     np.testing.assert_array_equal(runs[0], runs[1])
-    assert np.abs(runs[0][:, -2]).max() > 1e3  # the gantry's drive force [N]: it moved
 
 
 def test_compiled_call_binds_only_known_libraries_and_fitting_arrays():

@@ -1470,9 +1470,10 @@ static void ldp_vectors(DAQPWorkspace *w, const double *U, int ldu)
 }
 
 /* update_ldp(UPDATE_ALL, w) of casadi's DAQP (utils.c) step by step with DAQP's own functions,
-   but Rinv by own_rinv and M = A Rinv by gemm_upper (U: (n + 1) x ldu scratch, ldu = n rounded
-   up to 4; zero below the diagonal and right of column n); DAQP's update_M where Rinv is
-   diagonal (RinvD) or absent */
+   but Rinv by own_rinv and M = A Rinv by gemm_upper (U: n x ldu scratch, ldu = n rounded up to
+   4; zero below the diagonal and right of column n: calloc'd, and own_rinv writes below the
+   diagonal only its vectors' spill, which it stores as 0, so gemm_upper may sum over those
+   entries); DAQP's update_M where Rinv is diagonal (RinvD) or absent */
 static int update_all(DAQPWorkspace *w, double *U)
 {
     const int n = w->n, m = w->m, ldu = (n + 3) & ~3;
@@ -1625,7 +1626,7 @@ static int activate(DAQPWorkspace *w)
 double mpc_daqp_check_update(void)
 {
     enum { n = 7, mA = 9, m = n + mA };
-    double H[n * n], f[n], A[mA * n], bu[m], bl[m], U[(n + 1) * 8], worst = 0;
+    double H[n * n], f[n], A[mA * n], bu[m], bl[m], U[n * 8], worst = 0;
     int sense[m], i, j, k, s;
     struct { DAQPWorkspace w; char pad[WORK_PAD]; } ws[2];
     DAQPProblem qp[2];
@@ -1737,7 +1738,7 @@ void *mpc_daqp_new(const int *dims, void **p, const double *settings)
     d->A_full = d->qp.A; d->bu_full = p[3]; d->bl_full = p[4]; d->sense_full = p[5];
     d->lam_full = p[8];
     d->reach = 0.0;
-    d->U = calloc((n + 1) * (size_t)((n + 3) & ~3), sizeof(double));
+    d->U = calloc((size_t)n * (size_t)((n + 3) & ~3) + 1, sizeof(double));
     d->Ac = calloc(mA * n + 1, sizeof(double));
     d->buc = calloc(m, sizeof(double)); d->blc = calloc(m, sizeof(double));
     d->lamc = calloc(m, sizeof(double));
